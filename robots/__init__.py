@@ -1,0 +1,1 @@
+"""This project's robot descriptions, installed as the ``timescale.robots`` data package."""

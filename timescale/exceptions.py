@@ -1,0 +1,122 @@
+"""The error hierarchy of timescale.
+
+Every error the library raises on bad input derives from :class:`TimescaleError`, carries the
+offending values as attributes and has a one-line message naming the problem (file, joint,
+value), so that the CLI can print ``error: <message>`` and exit non-zero without a traceback.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+
+class TimescaleError(Exception):
+    """Base class of every error timescale raises on bad input."""
+
+
+class RobotLoadError(TimescaleError):
+    """A URDF file is missing, unreadable or malformed."""
+
+    def __init__(self, path: str, reason: str) -> None:
+        self.path = path
+        self.reason = reason
+        super().__init__(f"cannot load URDF '{path}': {reason}")
+
+
+class UnknownRobotError(TimescaleError):
+    """A robot name is neither in ``robots/`` nor in the example-robot-data package."""
+
+    def __init__(self, name: str, known: Sequence[str]) -> None:
+        self.name = name
+        self.known = list(known)
+        super().__init__(
+            f"unknown robot '{name}' (not a file, not a known name); known names: "
+            + ", ".join(self.known)
+        )
+
+
+class UnsupportedJointError(TimescaleError):
+    """The model has a joint that is not a 1-DOF revolute or prismatic joint."""
+
+    def __init__(self, joint: str, joint_type: str, source: str = "") -> None:
+        self.joint = joint
+        self.joint_type = joint_type
+        self.source = source
+        where = f" in '{source}'" if source else ""
+        super().__init__(
+            f"joint '{joint}'{where} is of type {joint_type}; only 1-DOF revolute and "
+            "prismatic joints on a fixed base are supported"
+        )
+
+
+class JointNameError(TimescaleError):
+    """A joint name given by the user does not exist in the model."""
+
+    def __init__(self, joint: str, available: Sequence[str]) -> None:
+        self.joint = joint
+        self.available = list(available)
+        super().__init__(
+            f"no joint named '{joint}'; the model's joints are: " + ", ".join(self.available)
+        )
+
+
+class LimitError(TimescaleError):
+    """A torque (or other) limit is non-finite, non-positive or inverted."""
+
+    def __init__(self, joint: str, value: Any, reason: str) -> None:
+        self.joint = joint
+        self.value = value
+        self.reason = reason
+        super().__init__(f"joint '{joint}': {reason} (got {value})")
+
+
+class ModelError(TimescaleError):
+    """The robot's inertial parameters are not physical (e.g. zero or negative mass)."""
+
+    def __init__(self, body: str, value: Any, reason: str) -> None:
+        self.body = body
+        self.value = value
+        self.reason = reason
+        super().__init__(f"body '{body}': {reason} (got {value})")
+
+
+class ConfigurationError(TimescaleError):
+    """A joint configuration (start or goal) has the wrong length, non-finite or out-of-limit values."""
+
+    def __init__(self, what: str, value: Any, reason: str, joint: str | None = None) -> None:
+        self.what = what
+        self.value = value
+        self.joint = joint
+        self.reason = reason
+        on = f" joint '{joint}'" if joint else ""
+        super().__init__(f"{what}{on}: {reason} (got {value})")
+
+
+class SettingsError(TimescaleError):
+    """A numerical setting (gain, step, rate, duration, tolerance, inertia) is invalid."""
+
+    def __init__(self, name: str, value: Any, reason: str) -> None:
+        self.name = name
+        self.value = value
+        self.reason = reason
+        super().__init__(f"{name}: {reason} (got {value})")
+
+
+class InfeasibleError(TimescaleError):
+    """The task cannot be done under the torque limits (e.g. the paper's assumption (3) fails)."""
+
+    def __init__(self, joint: str, value: Any, reason: str) -> None:
+        self.joint = joint
+        self.value = value
+        self.reason = reason
+        super().__init__(f"joint '{joint}': {reason} (got {value})")
+
+
+class OutputError(TimescaleError):
+    """An output file cannot be written (missing directory, no permission)."""
+
+    def __init__(self, path: str, reason: str) -> None:
+        self.path = path
+        self.reason = reason
+        super().__init__(f"cannot write '{path}': {reason}")

@@ -1,0 +1,506 @@
+"""Robot models: loading a URDF by path or name, joint selection, limits, friction, true dynamics.
+
+The true arm is a Pinocchio model of the controlled joints only (the others locked with
+:func:`pinocchio.buildReducedModel`), with the viscous and Coulomb friction of the URDF's
+``<dynamics damping friction>`` tags added to what Pinocchio's RNEA/ABA compute, eq. (1):
+
+    M(q) q̈ + C(q, q̇) q̇ + g(q) + f(q̇) = τ,     f_i(q̇) = b_i q̇_i + f_Ci sgn(q̇_i).
+
+Names resolve to this project's ``robots/`` first (shipped in the wheel as ``timescale.robots``),
+then to the URDFs of the ``example-robot-data`` package, found through its distribution metadata.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.metadata
+import importlib.resources
+import math
+import os
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from timescale.exceptions import (
+    ConfigurationError,
+    JointNameError,
+    LimitError,
+    ModelError,
+    RobotLoadError,
+    UnknownRobotError,
+    UnsupportedJointError,
+)
+
+#: Standard gravity [m/s^2]; the paper's example uses 9.8.
+STANDARD_GRAVITY = 9.81
+
+_REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
+_PRISMATIC = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
+_URDF_TYPE = {  # Pinocchio's joint model -> the URDF word a user recognises
+    "JointModelRUBX": "continuous",
+    "JointModelRUBY": "continuous",
+    "JointModelRUBZ": "continuous",
+    "JointModelRevoluteUnboundedUnaligned": "continuous",
+    "JointModelFreeFlyer": "floating",
+    "JointModelPlanar": "planar",
+    "JointModelSpherical": "spherical",
+    "JointModelSphericalZYX": "spherical",
+    "JointModelComposite": "composite",
+}
+
+#: Joints locked by default when no ``joints`` are selected: grippers are not part of the arm.
+_DEFAULT_LOCK = re.compile(r"finger|gripper", re.IGNORECASE)
+
+_ERD = "example-robot-data"
+#: Short names for the arms of example-robot-data whose file stem is not the obvious name.
+_ERD_ALIASES = {
+    "ur3": "ur_description/urdf/ur3_robot.urdf",
+    "ur5": "ur_description/urdf/ur5_robot.urdf",
+    "ur10": "ur_description/urdf/ur10_robot.urdf",
+    "panda": "panda_description/urdf/panda.urdf",
+    "z1": "z1_description/urdf/z1.urdf",
+    "kinova": "kinova_description/robots/kinova.urdf",
+    "xarm7": "xarm_description/urdf/xarm7.urdf",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A fixed-base arm of ``n`` 1-DOF joints and its true dynamics.
+
+    Joint-space arrays are 1-D of length ``n`` in the order of :attr:`joint_names`; SI units
+    (rad or m, s, N m or N).
+    """
+
+    name: str
+    source: str  #: the URDF file it came from
+    model: pin.Model  #: reduced model: controlled joints only, nq == nv == n
+    visual_model: pin.GeometryModel | None
+    collision_model: pin.GeometryModel | None
+    package_dirs: tuple[str, ...]
+    joint_names: tuple[str, ...]
+    joint_kinds: tuple[str, ...]  #: "revolute" or "prismatic" per joint
+    q_lower: np.ndarray  #: position limits [rad or m], shape (n,)
+    q_upper: np.ndarray
+    torque_min: np.ndarray  #: τ^min of eq. (2) [N m], shape (n,)
+    torque_max: np.ndarray  #: τ^max of eq. (2) [N m], shape (n,)
+    viscous: np.ndarray  #: b_i [N m s/rad], shape (n,)
+    coulomb: np.ndarray  #: f_Ci [N m], shape (n,)
+    gravity: float  #: magnitude [m/s^2], along -z of the world frame
+    locked: Mapping[str, float] = field(default_factory=dict)  #: locked joints and their value
+    data: pin.Data = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.model.gravity.linear = np.array([0.0, 0.0, -self.gravity])
+        object.__setattr__(self, "data", self.model.createData())
+
+    # ---- sizes and configurations -------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of controlled joints."""
+        return int(self.model.nv)
+
+    def neutral(self) -> np.ndarray:
+        """The zero configuration, moved inside the position limits where zero is outside."""
+        q = np.zeros(self.n)
+        return np.clip(q, self.q_lower, self.q_upper)
+
+    def check_configuration(self, q: Any, what: str = "configuration") -> np.ndarray:
+        """Return ``q`` as a float array of shape (n,), or raise :class:`ConfigurationError`."""
+        try:
+            arr = np.asarray(q, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise ConfigurationError(what, q, "not a list of numbers") from exc
+        if arr.shape != (self.n,):
+            raise ConfigurationError(
+                what,
+                list(arr),
+                f"expected {self.n} values for joints {', '.join(self.joint_names)}",
+            )
+        tol = 1e-9
+        for i, name in enumerate(self.joint_names):
+            if not math.isfinite(arr[i]):
+                raise ConfigurationError(what, arr[i], "value is not finite", joint=name)
+            if arr[i] < self.q_lower[i] - tol or arr[i] > self.q_upper[i] + tol:
+                raise ConfigurationError(
+                    what,
+                    arr[i],
+                    f"outside the joint limits [{self.q_lower[i]:g}, {self.q_upper[i]:g}]",
+                    joint=name,
+                )
+        return arr
+
+    def with_torque_limits(
+        self, torque_min: Any = None, torque_max: Any = None
+    ) -> Robot:
+        """A copy with other torque limits [N m] (scalars broadcast; ``None`` keeps the current)."""
+        tmin = self.torque_min if torque_min is None else _broadcast(torque_min, self.n, "torque_min")
+        tmax = self.torque_max if torque_max is None else _broadcast(torque_max, self.n, "torque_max")
+        _check_torque_limits(self.joint_names, tmin, tmax)
+        return dataclasses.replace(
+            self, model=self.model.copy(), torque_min=tmin.copy(), torque_max=tmax.copy()
+        )
+
+    def with_gravity(self, gravity: float) -> Robot:
+        """A copy under another gravity magnitude [m/s^2]."""
+        return dataclasses.replace(self, model=self.model.copy(), gravity=float(gravity))
+
+    # ---- dynamics of the true arm, eq. (1) ---------------------------------------------
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q) [kg m^2], shape (n, n), symmetric (CRBA fills only the upper triangle)."""
+        M = pin.crba(self.model, self.data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def gravity_torque(self, q: np.ndarray) -> np.ndarray:
+        """g(q) [N m], shape (n,)."""
+        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+
+    def coriolis(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """C(q, q̇) q̇ [N m], shape (n,): RNEA at zero acceleration minus gravity."""
+        h = pin.nonLinearEffects(self.model, self.data, q, v).copy()
+        return h - self.gravity_torque(q)
+
+    def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """C(q, q̇) [kg m^2/s], shape (n, n), the Christoffel form (Ṁ − 2C skew-symmetric)."""
+        return pin.computeCoriolisMatrix(self.model, self.data, q, v).copy()
+
+    def friction_torque(self, v: np.ndarray) -> np.ndarray:
+        """f(q̇) = b q̇ + f_C sgn(q̇) [N m], shape (n,)."""
+        return self.viscous * v + self.coulomb * np.sign(v)
+
+    def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """τ = M q̈ + C q̇ + g + f [N m], shape (n,)."""
+        return pin.rnea(self.model, self.data, q, v, a) + self.friction_torque(v)
+
+    def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """q̈ = M⁻¹(τ − C q̇ − g − f) [rad/s^2], shape (n,), through ABA."""
+        return pin.aba(self.model, self.data, q, v, tau - self.friction_torque(v)).copy()
+
+    def potential_energy(self, q: np.ndarray) -> float:
+        """Gravitational potential energy [J]."""
+        return float(pin.computePotentialEnergy(self.model, self.data, q))
+
+    def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """Kinetic energy ½ q̇ᵀ M q̇ [J]."""
+        return float(pin.computeKineticEnergy(self.model, self.data, q, v))
+
+    def summary(self) -> dict[str, Any]:
+        """A JSON-serialisable description (joints, limits, friction)."""
+        return {
+            "name": self.name,
+            "source": self.source,
+            "joints": list(self.joint_names),
+            "q_lower": self.q_lower.tolist(),
+            "q_upper": self.q_upper.tolist(),
+            "torque_min": self.torque_min.tolist(),
+            "torque_max": self.torque_max.tolist(),
+            "viscous": self.viscous.tolist(),
+            "coulomb": self.coulomb.tolist(),
+            "gravity": self.gravity,
+            "locked": dict(self.locked),
+        }
+
+
+# ---- name resolution --------------------------------------------------------------------
+def project_robots_dir() -> Path:
+    """The folder of this project's URDFs (``robots/``, installed as ``timescale.robots``)."""
+    return Path(str(importlib.resources.files("timescale.robots")))
+
+
+def example_robot_data_dir() -> Path | None:
+    """The ``robots`` folder of the installed example-robot-data package, or ``None``."""
+    try:
+        dist = importlib.metadata.distribution(_ERD)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    for f in dist.files or ():
+        parts = Path(str(f)).parts
+        if "share" in parts and _ERD in parts:
+            i = parts.index(_ERD)
+            if i + 1 < len(parts) and parts[i + 1] == "robots":
+                return Path(str(dist.locate_file(Path(*parts[: i + 2]))))
+    return None
+
+
+@lru_cache(maxsize=1)
+def robot_names() -> dict[str, str]:
+    """Map every known robot name to its URDF path: ``robots/`` first, then example-robot-data."""
+    names: dict[str, str] = {}
+    for p in sorted(project_robots_dir().glob("*.urdf")):
+        names[p.stem] = str(p)
+    erd = example_robot_data_dir()
+    if erd is not None:
+        for alias, rel in _ERD_ALIASES.items():
+            if alias not in names and (erd / rel).is_file():
+                names[alias] = str(erd / rel)
+        for p in sorted(erd.rglob("*.urdf")):
+            key = re.sub(r"[^a-z0-9]+", "_", p.stem.lower()).strip("_")
+            key = re.sub(r"_robot$", "", key)
+            if key in names:
+                key = f"{p.parts[len(erd.parts)].removesuffix('_description')}_{key}"
+            if key not in names and str(p) not in names.values():
+                names[key] = str(p)
+    return names
+
+
+def _package_dirs(urdf: Path) -> tuple[str, ...]:
+    """Folders under which ``package://`` mesh URIs of this URDF resolve."""
+    dirs = [str(urdf.parent), str(urdf.parent.parent)]
+    erd = example_robot_data_dir()
+    if erd is not None:
+        dirs.insert(0, str(erd.parent.parent))  # .../share, holding example-robot-data/
+    return tuple(dict.fromkeys(dirs))
+
+
+def resolve(source: str | os.PathLike[str]) -> tuple[str, Path]:
+    """Return (name, URDF path) for a robot name or a URDF file path."""
+    text = os.fspath(source)
+    names = robot_names()
+    if text in names:
+        return text, Path(names[text])
+    p = Path(text).expanduser()
+    if p.suffix.lower() == ".urdf" or os.sep in text or p.exists():
+        if not p.is_file():
+            raise RobotLoadError(text, "no such file")
+        return p.stem, p
+    raise UnknownRobotError(text, sorted(names))
+
+
+# ---- loading ----------------------------------------------------------------------------
+def load_robot(
+    source: str | os.PathLike[str],
+    joints: Sequence[str] | None = None,
+    locked: Mapping[str, float] | None = None,
+    torque_min: Any = None,
+    torque_max: Any = None,
+    gravity: float = STANDARD_GRAVITY,
+    geometry: bool = True,
+) -> Robot:
+    """Load a fixed-base arm from a URDF path or a robot name.
+
+    Args:
+        source: a name from :func:`robot_names` or a path to a ``.urdf`` file.
+        joints: the controlled joints, in the model's order; the others are locked. Default:
+            every joint except grippers and fingers (names matching ``finger|gripper``).
+        locked: values [rad or m] of locked joints (default 0, clipped into their limits).
+        torque_min, torque_max: overrides of τ^min, τ^max [N m] (scalar or shape (n,));
+            default ∓ the URDF ``effort``.
+        gravity: magnitude [m/s^2], along −z of the world.
+        geometry: also load the visual and collision geometry (for Meshcat).
+
+    Raises:
+        RobotLoadError, UnknownRobotError, UnsupportedJointError, JointNameError, LimitError,
+        ModelError: with a one-line message naming the file, joint or value.
+    """
+    name, path = resolve(source)
+    text = _read_urdf(path)
+    pkg = _package_dirs(path)
+    full, visual, collision = _build(path, text, pkg, geometry)
+    all_names = [full.names[j] for j in range(1, full.njoints)]
+
+    for j in range(1, full.njoints):
+        if full.joints[j].nv == 6 or full.joints[j].shortname() == "JointModelFreeFlyer":
+            raise UnsupportedJointError(full.names[j], "floating (a floating base)", str(path))
+
+    if joints is None:
+        selected = [n for n in all_names if not _DEFAULT_LOCK.search(n)] or all_names
+    else:
+        for jn in joints:
+            if jn not in all_names:
+                raise JointNameError(jn, all_names)
+        selected = [n for n in all_names if n in set(joints)]
+    for jn in selected:
+        kind = full.joints[full.getJointId(jn)].shortname()
+        if kind not in _REVOLUTE + _PRISMATIC:
+            raise UnsupportedJointError(jn, _URDF_TYPE.get(kind, kind), str(path))
+    if not selected:
+        raise JointNameError("(none)", all_names)
+
+    lock_values = dict(locked or {})
+    for jn in lock_values:
+        if jn not in all_names:
+            raise JointNameError(jn, all_names)
+    q_ref = pin.neutral(full)
+    lock_ids: list[int] = []
+    locked_out: dict[str, float] = {}
+    for jn in all_names:
+        if jn in selected:
+            continue
+        jid = full.getJointId(jn)
+        lock_ids.append(jid)
+        jm = full.joints[jid]
+        if jm.nq == 1:
+            lo, hi = full.lowerPositionLimit[jm.idx_q], full.upperPositionLimit[jm.idx_q]
+            val = float(lock_values.get(jn, 0.0))
+            if hi > lo:
+                val = float(np.clip(val, lo, hi))
+            q_ref[jm.idx_q] = val
+            locked_out[jn] = val
+    if lock_ids:
+        if visual is not None and collision is not None:
+            model, (visual, collision) = _reduce_with_geometry(full, visual, collision, lock_ids, q_ref)
+        else:
+            model = pin.buildReducedModel(full, lock_ids, q_ref)
+    else:
+        model = full
+
+    names = tuple(model.names[j] for j in range(1, model.njoints))
+    kinds = tuple(
+        "revolute" if model.joints[j].shortname() in _REVOLUTE else "prismatic"
+        for j in range(1, model.njoints)
+    )
+    n = model.nv
+    lower = np.array(model.lowerPositionLimit, dtype=float)
+    upper = np.array(model.upperPositionLimit, dtype=float)
+    for i in range(n):  # a URDF without <limit lower upper> gives 0, 0: treat as unlimited
+        if not upper[i] > lower[i]:
+            lower[i], upper[i] = -np.inf, np.inf
+    effort = np.array(model.effortLimit, dtype=float)
+    tmax = effort.copy() if torque_max is None else _broadcast(torque_max, n, "torque_max")
+    tmin = -effort.copy() if torque_min is None else _broadcast(torque_min, n, "torque_min")
+    if torque_max is not None and torque_min is None:
+        tmin = -tmax.copy()
+    _check_torque_limits(names, tmin, tmax, str(path) if torque_max is None else "")
+    _check_inertia(model, path)
+
+    robot = Robot(
+        name=name,
+        source=str(path),
+        model=model,
+        visual_model=visual,
+        collision_model=collision,
+        package_dirs=pkg,
+        joint_names=names,
+        joint_kinds=kinds,
+        q_lower=lower,
+        q_upper=upper,
+        torque_min=tmin,
+        torque_max=tmax,
+        viscous=np.array(model.damping, dtype=float),
+        coulomb=np.array(model.friction, dtype=float),
+        gravity=float(gravity),
+        locked=locked_out,
+    )
+    try:
+        np.linalg.cholesky(robot.mass_matrix(robot.neutral()))
+    except np.linalg.LinAlgError:
+        raise ModelError(
+            names[-1], "singular", "the mass matrix is not positive definite (zero inertia?)"
+        ) from None
+    return robot
+
+
+def _read_urdf(path: Path) -> str:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise RobotLoadError(str(path), exc.strerror or str(exc)) from None
+    except UnicodeDecodeError:
+        raise RobotLoadError(str(path), "not a text file") from None
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise RobotLoadError(str(path), f"malformed XML ({exc})") from None
+    if root.tag != "robot":
+        raise RobotLoadError(str(path), f"root element is <{root.tag}>, not <robot>")
+    for j in root.iter("joint"):
+        jtype = j.get("type", "")
+        if jtype in ("floating", "planar"):
+            raise UnsupportedJointError(j.get("name", "?"), jtype, str(path))
+    for link in root.iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        mass = inertial.find("mass")
+        if mass is not None:
+            try:
+                m = float(mass.get("value", "nan"))
+            except ValueError:
+                raise RobotLoadError(str(path), f"link '{link.get('name')}' has a non-numeric mass") from None
+            if not math.isfinite(m) or m < 0:
+                raise ModelError(link.get("name", "?"), m, "mass must be finite and non-negative")
+        inertia = inertial.find("inertia")
+        if inertia is not None:
+            try:
+                vals = {k: float(inertia.get(k, "0")) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+            except ValueError:
+                raise RobotLoadError(str(path), f"link '{link.get('name')}' has a non-numeric inertia") from None
+            inertia_mat = np.array(
+                [
+                    [vals["ixx"], vals["ixy"], vals["ixz"]],
+                    [vals["ixy"], vals["iyy"], vals["iyz"]],
+                    [vals["ixz"], vals["iyz"], vals["izz"]],
+                ]
+            )
+            if not np.all(np.isfinite(inertia_mat)) or np.linalg.eigvalsh(inertia_mat).min() < -1e-12:
+                raise ModelError(
+                    link.get("name", "?"), vals, "rotational inertia must be positive semi-definite"
+                )
+    return text
+
+
+def _build(
+    path: Path, text: str, pkg: tuple[str, ...], geometry: bool
+) -> tuple[pin.Model, pin.GeometryModel | None, pin.GeometryModel | None]:
+    try:
+        if geometry:
+            model, collision, visual = pin.buildModelsFromUrdf(str(path), package_dirs=list(pkg))
+            return model, visual, collision
+        return pin.buildModelFromXML(text), None, None
+    except (ValueError, RuntimeError, OSError) as exc:
+        if geometry:  # meshes that do not resolve must not stop the dynamics from loading
+            try:
+                return pin.buildModelFromXML(text), None, None
+            except (ValueError, RuntimeError) as exc2:
+                exc = exc2
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise RobotLoadError(str(path), msg) from None
+
+
+def _reduce_with_geometry(
+    full: pin.Model,
+    visual: pin.GeometryModel,
+    collision: pin.GeometryModel,
+    lock_ids: list[int],
+    q_ref: np.ndarray,
+) -> tuple[pin.Model, tuple[pin.GeometryModel, pin.GeometryModel]]:
+    model, geoms = pin.buildReducedModel(full, [visual, collision], lock_ids, q_ref)
+    return model, (geoms[0], geoms[1])
+
+
+def _broadcast(value: Any, n: int, what: str) -> np.ndarray:
+    try:
+        arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+    except (TypeError, ValueError):
+        raise LimitError(what, value, f"expected a number or {n} numbers") from None
+    return arr
+
+
+def _check_torque_limits(
+    names: Sequence[str], tmin: np.ndarray, tmax: np.ndarray, source: str = ""
+) -> None:
+    hint = f" in '{source}' (set an <limit effort> or override the torque limits)" if source else ""
+    for i, jn in enumerate(names):
+        if not (math.isfinite(tmax[i]) and math.isfinite(tmin[i])):
+            raise LimitError(jn, (tmin[i], tmax[i]), "torque limits must be finite")
+        if tmax[i] <= 0:
+            raise LimitError(jn, tmax[i], "torque_max must be positive" + hint)
+        if tmin[i] >= tmax[i]:
+            raise LimitError(jn, (tmin[i], tmax[i]), "torque_min must be below torque_max")
+        if tmin[i] >= 0:
+            raise LimitError(jn, tmin[i], "torque_min must be negative so the joint can brake")
+
+
+def _check_inertia(model: pin.Model, path: Path) -> None:
+    for j in range(1, model.njoints):
+        inertia = model.inertias[j]
+        if not math.isfinite(inertia.mass) or inertia.mass < 0:
+            raise ModelError(model.names[j], inertia.mass, f"negative mass in '{path}'")
