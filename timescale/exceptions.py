@@ -120,3 +120,13 @@ class OutputError(TimescaleError):
         self.path = path
         self.reason = reason
         super().__init__(f"cannot write '{path}': {reason}")
+
+
+class SimulationError(TimescaleError):
+    """The simulation diverged (a non-finite state)."""
+
+    def __init__(self, scheme: str, time: float, reason: str) -> None:
+        self.scheme = scheme
+        self.time = time
+        self.reason = reason
+        super().__init__(f"simulation of '{scheme}' failed at t = {time:.6g} s: {reason}")

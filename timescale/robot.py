@@ -106,6 +106,11 @@ class Robot:
         """Number of controlled joints."""
         return int(self.model.nv)
 
+    @property
+    def is_serial(self) -> bool:
+        """True for a chain: every joint's parent is the joint before it."""
+        return all(self.model.parents[j] == j - 1 for j in range(1, self.model.njoints))
+
     def neutral(self) -> np.ndarray:
         """The zero configuration, moved inside the position limits where zero is outside."""
         q = np.zeros(self.n)
@@ -136,12 +141,14 @@ class Robot:
                 )
         return arr
 
-    def with_torque_limits(
-        self, torque_min: Any = None, torque_max: Any = None
-    ) -> Robot:
+    def with_torque_limits(self, torque_min: Any = None, torque_max: Any = None) -> Robot:
         """A copy with other torque limits [N m] (scalars broadcast; ``None`` keeps the current)."""
-        tmin = self.torque_min if torque_min is None else _broadcast(torque_min, self.n, "torque_min")
-        tmax = self.torque_max if torque_max is None else _broadcast(torque_max, self.n, "torque_max")
+        tmin = (
+            self.torque_min if torque_min is None else _broadcast(torque_min, self.n, "torque_min")
+        )
+        tmax = (
+            self.torque_max if torque_max is None else _broadcast(torque_max, self.n, "torque_max")
+        )
         _check_torque_limits(self.joint_names, tmin, tmax)
         return dataclasses.replace(
             self, model=self.model.copy(), torque_min=tmin.copy(), torque_max=tmax.copy()
@@ -342,13 +349,21 @@ def load_robot(
                 val = float(np.clip(val, lo, hi))
             q_ref[jm.idx_q] = val
             locked_out[jn] = val
-    if lock_ids:
-        if visual is not None and collision is not None:
-            model, (visual, collision) = _reduce_with_geometry(full, visual, collision, lock_ids, q_ref)
+        elif jm.nq == 2 and jm.nv == 1:  # continuous joint: Pinocchio's q is (cos θ, sin θ)
+            val = float(lock_values.get(jn, 0.0))
+            q_ref[jm.idx_q : jm.idx_q + 2] = (math.cos(val), math.sin(val))
+            locked_out[jn] = val
+    try:
+        if not lock_ids:
+            model = full
+        elif visual is not None and collision is not None:
+            model, (visual, collision) = _reduce_with_geometry(
+                full, visual, collision, lock_ids, q_ref
+            )
         else:
             model = pin.buildReducedModel(full, lock_ids, q_ref)
-    else:
-        model = full
+    except (ValueError, RuntimeError) as exc:
+        raise RobotLoadError(str(path), f"cannot lock joints: {str(exc).splitlines()[0]}") from None
 
     names = tuple(model.names[j] for j in range(1, model.njoints))
     kinds = tuple(
@@ -424,15 +439,22 @@ def _read_urdf(path: Path) -> str:
             try:
                 m = float(mass.get("value", "nan"))
             except ValueError:
-                raise RobotLoadError(str(path), f"link '{link.get('name')}' has a non-numeric mass") from None
+                raise RobotLoadError(
+                    str(path), f"link '{link.get('name')}' has a non-numeric mass"
+                ) from None
             if not math.isfinite(m) or m < 0:
                 raise ModelError(link.get("name", "?"), m, "mass must be finite and non-negative")
         inertia = inertial.find("inertia")
         if inertia is not None:
             try:
-                vals = {k: float(inertia.get(k, "0")) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+                vals = {
+                    k: float(inertia.get(k, "0"))
+                    for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+                }
             except ValueError:
-                raise RobotLoadError(str(path), f"link '{link.get('name')}' has a non-numeric inertia") from None
+                raise RobotLoadError(
+                    str(path), f"link '{link.get('name')}' has a non-numeric inertia"
+                ) from None
             inertia_mat = np.array(
                 [
                     [vals["ixx"], vals["ixy"], vals["ixz"]],
@@ -440,7 +462,10 @@ def _read_urdf(path: Path) -> str:
                     [vals["ixz"], vals["iyz"], vals["izz"]],
                 ]
             )
-            if not np.all(np.isfinite(inertia_mat)) or np.linalg.eigvalsh(inertia_mat).min() < -1e-12:
+            if (
+                not np.all(np.isfinite(inertia_mat))
+                or np.linalg.eigvalsh(inertia_mat).min() < -1e-12
+            ):
                 raise ModelError(
                     link.get("name", "?"), vals, "rotational inertia must be positive semi-definite"
                 )
@@ -455,12 +480,13 @@ def _build(
             model, collision, visual = pin.buildModelsFromUrdf(str(path), package_dirs=list(pkg))
             return model, visual, collision
         return pin.buildModelFromXML(text), None, None
-    except (ValueError, RuntimeError, OSError) as exc:
+    except (ValueError, RuntimeError, OSError) as first:
+        exc: Exception = first
         if geometry:  # meshes that do not resolve must not stop the dynamics from loading
             try:
                 return pin.buildModelFromXML(text), None, None
-            except (ValueError, RuntimeError) as exc2:
-                exc = exc2
+            except (ValueError, RuntimeError) as second:
+                exc = second
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise RobotLoadError(str(path), msg) from None
 
@@ -490,11 +516,13 @@ def _check_torque_limits(
     hint = f" in '{source}' (set an <limit effort> or override the torque limits)" if source else ""
     for i, jn in enumerate(names):
         if not (math.isfinite(tmax[i]) and math.isfinite(tmin[i])):
-            raise LimitError(jn, (tmin[i], tmax[i]), "torque limits must be finite")
+            raise LimitError(jn, (float(tmin[i]), float(tmax[i])), "torque limits must be finite")
         if tmax[i] <= 0:
             raise LimitError(jn, tmax[i], "torque_max must be positive" + hint)
         if tmin[i] >= tmax[i]:
-            raise LimitError(jn, (tmin[i], tmax[i]), "torque_min must be below torque_max")
+            raise LimitError(
+                jn, (float(tmin[i]), float(tmax[i])), "torque_min must be below torque_max"
+            )
         if tmin[i] >= 0:
             raise LimitError(jn, tmin[i], "torque_min must be negative so the joint can brake")
 

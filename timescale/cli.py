@@ -1,0 +1,573 @@
+"""The ``timescale`` command line: ``robots``, ``run``, ``paper`` (and ``bench``, ``sweep``).
+
+``main(argv)`` returns the exit code, so tests call it directly. Bad input prints one line,
+``timescale: error: ...``, and returns 2; nothing asked to be written is left half-written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+import numpy as np
+
+from timescale import __version__
+from timescale.exceptions import OutputError, SettingsError, TimescaleError
+
+EXIT_OK = 0
+EXIT_ERROR = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error instead of usage + message."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_ERROR, f"timescale: error: {message} (see '{self.prog} --help')\n")
+
+
+def _floats(option: str, text: str | None) -> np.ndarray | None:
+    """'0.1,0.2' -> array; an error names the option and the bad value."""
+    if text is None:
+        return None
+    out = []
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            x = _pi_expr(part) if "pi" in part else float(part)
+        except ValueError:
+            raise SettingsError(option, part, "not a number") from None
+        out.append(x)
+    return np.array(out)
+
+
+def _pi_expr(part: str) -> float:
+    """Accept a/b multiples of pi such as 'pi/4', '-pi/2', '0.5pi', '3*pi/4'."""
+    expr = part.replace(" ", "").replace("*", "")
+    sign = -1.0 if expr.startswith("-") else 1.0
+    expr = expr.lstrip("+-")
+    num, _, den = expr.partition("/")
+    coef = num.replace("pi", "")
+    value = (float(coef) if coef else 1.0) * math.pi
+    if den:
+        value /= float(den)
+    return sign * value
+
+
+def _scalar(option: str, text: str | None) -> float | None:
+    arr = _floats(option, text)
+    if arr is None:
+        return None
+    if arr.size != 1:
+        raise SettingsError(option, text, "expected one number")
+    return float(arr[0])
+
+
+def _progress(enabled: bool) -> Callable[[str, float], None] | None:
+    if not enabled:
+        return None
+
+    def show(label: str, frac: float) -> None:
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r  {label:14s} [{bar:30s}] {100 * frac:3.0f}%")
+        if frac >= 1.0:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return show
+
+
+def _outputs(args: argparse.Namespace, names: Sequence[str]) -> dict[str, Path]:
+    """Check every requested output path before any work, so a bad one fails fast."""
+    from timescale.result import check_writable
+
+    out = {}
+    for name in names:
+        value = getattr(args, name, None)
+        if value:
+            out[name] = check_writable(value)
+    return out
+
+
+# ---- robots ---------------------------------------------------------------------------------
+def cmd_robots(args: argparse.Namespace) -> int:
+    """List the robot names that load as serial arms, with their joint count."""
+    from timescale.robot import load_robot, robot_names
+
+    rows = []
+    with _quiet_stderr():  # urdfdom prints its own complaints on the C stderr
+        for name, path in robot_names().items():
+            try:
+                robot = load_robot(name, geometry=False)
+            except TimescaleError as exc:
+                if args.all:
+                    rows.append((name, "-", f"does not load: {exc}"))
+                continue
+            if not robot.is_serial and not args.all:
+                continue
+            kind = "" if robot.is_serial else " (tree)"
+            extra = ", ".join(robot.joint_names) if args.verbose else path
+            rows.append((name, str(robot.n), extra + kind))
+    width = max(len(r[0]) for r in rows) if rows else 4
+    print(f"{'name':{width}s}  joints  {'joint names' if args.verbose else 'urdf'}")
+    for name, n, extra in rows:
+        print(f"{name:{width}s}  {n:>6s}  {extra}")
+    if not args.all:
+        print("(serial arms only; --all lists every URDF of example-robot-data, trees included)")
+    return EXIT_OK
+
+
+class _quiet_stderr:
+    """Silence file descriptor 2 (C/C++ libraries' messages) inside a ``with`` block."""
+
+    def __enter__(self) -> None:
+        import os
+
+        sys.stderr.flush()
+        self._saved = os.dup(2)
+        self._null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(self._null, 2)
+
+    def __exit__(self, *exc: object) -> None:
+        import os
+
+        os.dup2(self._saved, 2)
+        os.close(self._saved)
+        os.close(self._null)
+
+
+# ---- run ------------------------------------------------------------------------------------
+def _task_from_args(args: argparse.Namespace) -> Any:
+    from timescale.controllers import Gains
+    from timescale.experiment import Task, parse_schemes
+    from timescale.robot import STANDARD_GRAVITY, load_robot
+
+    joints = [j.strip() for j in args.joints.split(",")] if args.joints else None
+    locked: dict[str, float] = {}
+    for item in args.lock or []:
+        key, sep, val = item.partition("=")
+        if not sep:
+            raise SettingsError("--lock", item, "expected NAME=VALUE")
+        v = _scalar("--lock", val)
+        assert v is not None
+        locked[key.strip()] = v
+    gravity = STANDARD_GRAVITY if args.gravity is None else args.gravity
+    robot = load_robot(
+        args.robot,
+        joints=joints,
+        locked=locked,
+        torque_min=_floats("--torque-min", args.torque_min),
+        torque_max=_floats("--torque-max", args.torque_max),
+        gravity=gravity,
+        geometry=bool(args.html or args.view),
+    )
+    goal = _floats("--goal", args.goal)
+    assert goal is not None  # cmd_run checked it was given
+    parsed_start = _floats("--start", args.start)
+    start = robot.neutral() if parsed_start is None else parsed_start
+    m_hat = _floats("--nominal-inertia", args.nominal_inertia)
+    gains = None
+    kp, kv = _floats("--kp", args.kp), _floats("--kv", args.kv)
+    internal = {
+        k: v
+        for k, v in (
+            ("kpc", _scalar("--kpc", args.kpc)),
+            ("kvc", _scalar("--kvc", args.kvc)),
+            ("alpha", _scalar("--alpha", args.alpha)),
+        )
+        if v is not None
+    }
+    if kp is not None or kv is not None or internal:
+        if kp is None or kv is None:
+            from timescale.experiment import prepare
+
+            base = prepare(Task(robot, start, goal, nominal_inertia=m_hat))[2]
+            kp = base.kp if kp is None else kp
+            kv = base.kv if kv is None else kv
+        gains = Gains(kp, kv, **internal)
+    for option, value in (("--dt", args.dt), ("--duration", args.duration), ("--rate", args.rate)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise SettingsError(option, value, "must be positive")
+    return Task(
+        robot=robot,
+        start=start,
+        goal=goal,
+        schemes=parse_schemes(args.scheme),
+        nominal_inertia=m_hat,
+        gains=gains,
+        model=args.model,
+        model_friction=args.model_friction,
+        dt=args.dt if args.dt is not None else 1e-4,
+        rate=args.rate,
+        duration=args.duration,
+        goal_tol=args.goal_tol,
+    )
+
+
+def print_summary(summary: dict[str, Any], file: Any = None) -> None:
+    """The short human-readable summary of a run."""
+    out = file or sys.stdout
+    plan = summary["plan"]
+    print(f"robot {summary['robot']}  joints {', '.join(summary['joints'])}", file=out)
+    print(
+        "goal "
+        + np.array2string(np.array(summary["goal"]), precision=4, separator=", ")
+        + f"  model {summary['model']}  rate "
+        + ("continuous" if summary["rate"] is None else f"{summary['rate']:g} Hz"),
+        file=out,
+    )
+    print(
+        "nominal m̂ "
+        + np.array2string(np.array(summary["nominal_inertia"]), precision=4, separator=", "),
+        file=out,
+    )
+    print(
+        f"plan: t_s = {plan['t_switch']:.4f} s, t_f = {plan['t_final']:.4f} s "
+        f"(s̈ ∈ [{plan['sdd_min'] or 0:.4g}, {plan['sdd_max'] or 0:.4g}])",
+        file=out,
+    )
+    opt = summary.get("optimum")
+    if opt:
+        print(f"exact-model optimum along the line: {opt['duration']:.4f} s", file=out)
+    header = f"{'scheme':14s} {'peak |e_p| [rad]':>17s} {'final [rad]':>12s} {'time to goal':>13s} {'ratio':>6s} {'max |τ|/τmax':>13s} {'saturated':>9s}"
+    print(header, file=out)
+    tmax = np.maximum(np.abs(summary["torque_max"]), np.abs(summary["torque_min"]))
+    for name, s in summary["schemes"].items():
+        ttg = s["time_to_goal"]
+        ratio = s.get("time_to_goal_ratio")
+        use = float(np.max(np.array(s["max_abs_torque"]) / tmax))
+        print(
+            f"{name:14s} {max(s['peak_error']):17.4g} {max(s['final_error']):12.4g} "
+            f"{('never' if ttg is None else f'{ttg:.4f} s'):>13s} "
+            f"{('-' if ratio is None else f'{ratio:.3f}'):>6s} {use:13.3f} "
+            f"{100 * max(s['saturated_fraction']):8.1f}%",
+            file=out,
+        )
+    print(
+        f"(time to goal: within {summary['schemes'][next(iter(summary['schemes']))]['goal_tol']:g} of the goal until the end)",
+        file=out,
+    )
+
+
+def write_outputs(report: Any, paths: dict[str, Path], quiet: bool = False) -> list[Path]:
+    """Write the requested files of a run (json, npz, csv, plot, html)."""
+    from timescale import result as res
+
+    written = []
+    if "json" in paths:
+        written.append(res.save_json(report.summary, paths["json"]))
+    if "npz" in paths:
+        written.append(res.save_npz(report.results, paths["npz"]))
+    if "csv" in paths:
+        written.append(res.save_csv(report.results, paths["csv"]))
+    if "plot" in paths:
+        from timescale.plots import overview_figure
+
+        written.append(overview_figure(report.results, paths["plot"]))
+    if "html" in paths:
+        written.append(_html(report, paths["html"]))
+    if not quiet:
+        for p in written:
+            print(f"wrote {p}")
+    return written
+
+
+def _tracks(report: Any) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]]:
+    names = list(report.results)
+    return [(report.results[n].t, report.results[n].q) for n in names], names
+
+
+def _html(report: Any, path: Path) -> Path:
+    from timescale.viz import record_html
+
+    tracks, labels = _tracks(report)
+    return record_html(report.task.robot, tracks, path, goal=report.plan.path.goal, labels=labels)
+
+
+def _view(report: Any) -> None:
+    from timescale.viz import view_live
+
+    tracks, labels = _tracks(report)
+    view_live(report.task.robot, tracks, goal=report.plan.path.goal, labels=labels)
+
+
+def _add_optimum(report: Any) -> None:
+    """Add the exact-model optimum and each scheme's time_to_goal_ratio to the summary."""
+    try:
+        from timescale.optimum import time_optimal_line
+    except ImportError:  # the optimum module is optional while it is developed
+        return
+    task = report.task
+    opt = time_optimal_line(task.robot, report.plan.path.start, report.plan.path.goal)
+    report.summary["optimum"] = {"duration": opt.duration}
+    for block in report.summary["schemes"].values():
+        ttg = block["time_to_goal"]
+        block["time_to_goal_ratio"] = (
+            None if ttg is None or opt.duration <= 0 else ttg / opt.duration
+        )
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Plan and simulate one point-to-point motion."""
+    from timescale.experiment import run
+
+    if args.goal is None:
+        raise SettingsError("--goal", None, "give the goal configuration, comma-separated")
+    paths = _outputs(args, ("json", "npz", "csv", "plot", "html"))
+    task = _task_from_args(args)
+    t0 = time.perf_counter()
+    report = run(task, progress=_progress(sys.stderr.isatty() and not args.quiet))
+    if not args.no_optimum:
+        _add_optimum(report)
+    if not args.quiet:
+        print_summary(report.summary)
+        print(f"({time.perf_counter() - t0:.1f} s wall)")
+    write_outputs(report, paths, quiet=args.quiet)
+    if args.view:
+        _view(report)
+    return EXIT_OK
+
+
+# ---- paper ----------------------------------------------------------------------------------
+def cmd_paper(args: argparse.Namespace) -> int:
+    """Reproduce Section 6: all three schemes on the two-link arm, files, figures, table."""
+    from timescale import paper, plots
+    from timescale import result as res
+    from timescale.experiment import run
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(str(out), "exists and is not a directory")
+    if not out.parent.is_dir():
+        raise OutputError(str(out), f"folder '{out.parent}' does not exist")
+    if args.dt is not None and not (math.isfinite(args.dt) and args.dt > 0):
+        raise SettingsError("--dt", args.dt, "must be positive")
+    if args.rate is not None and not (math.isfinite(args.rate) and args.rate > 0):
+        raise SettingsError("--rate", args.rate, "must be positive")
+    task = paper.paper_task(dt=args.dt or paper.DT, rate=args.rate)
+    report = run(task, progress=_progress(sys.stderr.isatty() and not args.quiet))
+    if not args.no_optimum:
+        _add_optimum(report)
+    rows = paper.reproduction_rows(report)
+    report.summary["reproduction"] = rows
+    out.mkdir(exist_ok=True)
+    written = [
+        res.save_json(report.summary, out / "summary.json"),
+        res.save_npz(report.results, out / "series.npz"),
+        res.save_csv(report.results, out / "series.csv"),
+    ]
+    figs = {
+        "tracking": "fig3_tracking.png",
+        "dahl_nielsen": "fig4_dahl_nielsen.png",
+        "time_scaling": "fig5_time_scaling.png",
+    }
+    for scheme, fname in figs.items():
+        written.append(plots.scheme_figure(report.results[scheme], out / fname))
+    written.append(plots.error_figure(report.results, out / "fig6_errors.png"))
+    written.append(plots.scale_figure(report.results["time_scaling"], out / "fig7_scale.png"))
+    if not args.no_html:
+        written.append(_html(report, out / "animation.html"))
+    if not args.quiet:
+        print("Reproduction of Section 6 (paper vs. this simulation of the Appendix model)")
+        print(paper.format_table(rows))
+        print()
+        print_summary(report.summary)
+        for p in written:
+            print(f"wrote {p}")
+        if not args.no_html:
+            print(f"open {(out / 'animation.html').resolve().as_uri()} in a browser to watch")
+    if args.view:
+        _view(report)
+    return EXIT_OK
+
+
+# ---- parser ---------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every command (``timescale --help``)."""
+    p = _Parser(
+        prog="timescale",
+        description="Minimum-time point-to-point motion of serial arms under torque limits, "
+        "tracked with dynamic time scaling (ISA Transactions 2006) on Pinocchio.",
+    )
+    p.add_argument("--version", action="version", version=f"timescale {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    r = sub.add_parser("robots", help="list the robot names that load, with their joint count")
+    r.add_argument(
+        "--all", action="store_true", help="also list the names that do not load, and why"
+    )
+    r.add_argument(
+        "--verbose", "-v", action="store_true", help="show joint names instead of the URDF path"
+    )
+    r.set_defaults(func=cmd_robots)
+
+    run = sub.add_parser(
+        "run",
+        help="plan and simulate one motion",
+        description="Plan the nominal time-optimal motion to GOAL and simulate the chosen schemes on the true arm.",
+    )
+    run.add_argument(
+        "robot", metavar="ROBOT", help="a robot name (see 'timescale robots') or a URDF file path"
+    )
+    run.add_argument(
+        "--goal",
+        metavar="Q",
+        help="goal configuration, comma-separated [rad or m], e.g. 'pi/4,0.5'",
+    )
+    run.add_argument(
+        "--start",
+        metavar="Q",
+        help="start configuration [rad or m] (default: zero, clipped into the limits)",
+    )
+    run.add_argument(
+        "--joints",
+        metavar="NAMES",
+        help="comma-separated controlled joints (default: all but grippers)",
+    )
+    run.add_argument(
+        "--lock",
+        metavar="NAME=VALUE",
+        action="append",
+        help="value of a locked joint [rad or m] (repeatable)",
+    )
+    run.add_argument(
+        "--scheme",
+        default="time_scaling",
+        help="time_scaling | dahl_nielsen | tracking | all, or a comma list (default: time_scaling)",
+    )
+    run.add_argument(
+        "--model",
+        default="diagonal",
+        choices=["diagonal", "diagonal+gravity", "full"],
+        help="the controller's nominal model (default: diagonal, the paper's)",
+    )
+    run.add_argument(
+        "--model-friction",
+        action="store_true",
+        help="add the URDF friction to the feedforward of diagonal+gravity/full",
+    )
+    run.add_argument(
+        "--torque-max",
+        metavar="TAU",
+        help="τ_max override [N m]: one value or one per joint (default: URDF effort)",
+    )
+    run.add_argument("--torque-min", metavar="TAU", help="τ_min override [N m] (default: -τ_max)")
+    run.add_argument(
+        "--nominal-inertia",
+        metavar="M",
+        help="nominal inertias m̂ [kg m²] (default: max of diag M(q) along the line)",
+    )
+    run.add_argument(
+        "--kp", metavar="K", help="proportional gains [N m/rad] (default: m̂ ω², ω = 40 rad/s)"
+    )
+    run.add_argument("--kv", metavar="K", help="derivative gains [N m s/rad] (default: 2 m̂ ω)")
+    run.add_argument("--kpc", metavar="K", help="time-scaling k_pc [1/s²] (default 2500)")
+    run.add_argument("--kvc", metavar="K", help="time-scaling k_vc [1/s] (default 100)")
+    run.add_argument("--alpha", metavar="A", help="Dahl–Nielsen α (default 5000)")
+    run.add_argument(
+        "--gravity", type=float, metavar="G", help="gravity magnitude [m/s²] (default 9.81)"
+    )
+    run.add_argument("--dt", type=float, metavar="S", help="integration step [s] (default 1e-4)")
+    run.add_argument(
+        "--rate",
+        type=float,
+        metavar="HZ",
+        help="sampled control rate [Hz] with zero-order hold (default: continuous)",
+    )
+    run.add_argument(
+        "--duration", type=float, metavar="S", help="simulated time [s] (default max(1, 2.5 t_f))"
+    )
+    run.add_argument(
+        "--goal-tol",
+        type=float,
+        default=1e-3,
+        metavar="TOL",
+        help="goal band for time_to_goal [rad or m] (default 1e-3)",
+    )
+    _add_output_options(run)
+    run.set_defaults(func=cmd_run)
+
+    pp = sub.add_parser(
+        "paper",
+        help="reproduce the paper's Section 6 (files, figures, table, animation)",
+        description="Run the paper's example with all three schemes and write summary.json, "
+        "series.npz/.csv, figures fig3-fig7 and animation.html into --out.",
+    )
+    pp.add_argument(
+        "--out",
+        default="timescale-paper",
+        metavar="DIR",
+        help="output folder (default: ./timescale-paper)",
+    )
+    pp.add_argument("--dt", type=float, metavar="S", help="integration step [s] (default 1e-4)")
+    pp.add_argument(
+        "--rate",
+        type=float,
+        metavar="HZ",
+        help="sampled control rate [Hz] (default: continuous, as the paper)",
+    )
+    pp.add_argument("--no-html", action="store_true", help="skip the HTML animation")
+    pp.add_argument(
+        "--view",
+        action="store_true",
+        help="also play the motion in a live Meshcat viewer (Ctrl-C to stop)",
+    )
+    pp.add_argument("--no-optimum", action="store_true", help="skip the exact-model optimum")
+    pp.add_argument("--quiet", "-q", action="store_true", help="print nothing but errors")
+    pp.set_defaults(func=cmd_paper)
+    _add_extra_commands(sub)
+    return p
+
+
+def _add_output_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", metavar="FILE", help="write the summary (JSON)")
+    p.add_argument("--npz", metavar="FILE", help="write the time series (NumPy .npz)")
+    p.add_argument(
+        "--csv", metavar="FILE", help="write the time series (CSV, one row per scheme and sample)"
+    )
+    p.add_argument(
+        "--plot", metavar="FILE.png", help="write a figure: positions, torques, errors, c(t)"
+    )
+    p.add_argument(
+        "--html", metavar="FILE.html", help="write a self-contained HTML animation (Meshcat)"
+    )
+    p.add_argument(
+        "--view",
+        action="store_true",
+        help="play the motion in a live Meshcat viewer, looping until Ctrl-C",
+    )
+    p.add_argument("--no-optimum", action="store_true", help="skip the exact-model optimum")
+    p.add_argument("--quiet", "-q", action="store_true", help="print nothing but errors")
+
+
+def _add_extra_commands(sub: Any) -> None:
+    """Commands that live in their own modules (bench, sweep), registered if present."""
+    for module in ("timescale.bench", "timescale.sweep"):
+        try:
+            mod = __import__(module, fromlist=["add_parser"])
+        except ImportError:
+            continue
+        add = getattr(mod, "add_parser", None)
+        if add is not None:
+            add(sub)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``timescale`` command; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return EXIT_OK
+    try:
+        return int(args.func(args))
+    except TimescaleError as exc:
+        print(f"timescale: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print("timescale: interrupted", file=sys.stderr)
+        return 130

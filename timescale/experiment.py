@@ -1,0 +1,229 @@
+"""One point-to-point task, end to end: plan, controllers, simulations and the summary.
+
+This is what the CLI, the paper reproduction, the benchmark and the sweeps run::
+
+    task = Task(robot, start, goal, schemes=("tracking", "dahl_nielsen", "time_scaling"))
+    report = run(task)
+    report.summary["schemes"]["time_scaling"]["peak_error"]
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from timescale.controllers import SCHEMES, Controller, Gains
+from timescale.exceptions import InfeasibleError, SettingsError
+from timescale.nominal import MODELS, make_model
+from timescale.path import LinePath
+from timescale.planner import BangBangPlan, estimate_nominal_inertia, plan_bang_bang
+from timescale.result import SimulationResult
+from timescale.robot import Robot
+from timescale.simulator import simulate
+
+ALL_SCHEMES = tuple(SCHEMES)
+
+
+@dataclass(frozen=True, eq=False)
+class Task:
+    """Settings of one run; SI units, joint arrays of shape (n,) in the robot's order.
+
+    ``nominal_inertia`` None estimates m̂ from the URDF
+    (:func:`timescale.planner.estimate_nominal_inertia`); ``gains`` None takes
+    :meth:`Gains.from_bandwidth` of m̂; ``duration`` None simulates max(1 s, 2.5 t_f).
+    ``controller_robot`` is the URDF model the controller's nominal model uses (default the
+    plant itself); it only matters for the ``diagonal+gravity`` and ``full`` models.
+    """
+
+    robot: Robot
+    start: np.ndarray
+    goal: np.ndarray
+    schemes: tuple[str, ...] = ("time_scaling",)
+    nominal_inertia: np.ndarray | None = None
+    gains: Gains | None = None
+    model: str = "diagonal"
+    model_friction: bool = False
+    controller_robot: Robot | None = None
+    dt: float = 1e-4
+    rate: float | None = None
+    duration: float | None = None
+    goal_tol: float = 1e-3
+    s0: float = 1.0
+    measurement_noise: tuple[float, float] = (0.0, 0.0)
+    seed: int = 0
+    check_gravity: bool = True
+
+
+@dataclass(frozen=True, eq=False)
+class Report:
+    """What :func:`run` returns: the plan, the series per scheme and the JSON summary."""
+
+    task: Task
+    plan: BangBangPlan
+    nominal_inertia: np.ndarray
+    gains: Gains
+    results: dict[str, SimulationResult] = field(default_factory=dict)
+    summary: dict[str, Any] = field(default_factory=dict)
+
+
+def check_gravity_margin(robot: Robot, path: LinePath, samples: int = 21) -> None:
+    """The paper's assumption (3), f_Ci + |g_i(q)| < τ_i^max, checked along the path.
+
+    Raises :class:`InfeasibleError` naming the joint that cannot hold the arm (and move it
+    against Coulomb friction) somewhere on the line. The τ^min side is checked alike.
+    """
+    ss = np.linspace(path.s0, path.sf, samples) if path.length > 0 else [path.s0]
+    g = np.array([robot.gravity_torque(path(s)) for s in ss])
+    need_hi = g.max(axis=0) + robot.coulomb
+    need_lo = g.min(axis=0) - robot.coulomb
+    for i, name in enumerate(robot.joint_names):
+        if need_hi[i] >= robot.torque_max[i]:
+            raise InfeasibleError(
+                name,
+                float(robot.torque_max[i]),
+                f"torque_max cannot hold the arm on the path: gravity + Coulomb friction need "
+                f"{need_hi[i]:.4g} N m (assumption (3))",
+            )
+        if need_lo[i] <= robot.torque_min[i]:
+            raise InfeasibleError(
+                name,
+                float(robot.torque_min[i]),
+                f"torque_min cannot hold the arm on the path: gravity + Coulomb friction need "
+                f"{need_lo[i]:.4g} N m (assumption (3))",
+            )
+
+
+def prepare(task: Task) -> tuple[BangBangPlan, np.ndarray, Gains]:
+    """Validate the task and build the plan, m̂ and gains (Section 3; Steps 1–2 of Section 5)."""
+    robot = task.robot
+    start = robot.check_configuration(task.start, "start")
+    goal = robot.check_configuration(task.goal, "goal")
+    for s in task.schemes:
+        if s not in SCHEMES:
+            raise SettingsError("scheme", s, "expected one of " + ", ".join(SCHEMES))
+    if task.model not in MODELS:
+        raise SettingsError("model", task.model, "expected one of " + ", ".join(MODELS))
+    if not (math.isfinite(task.goal_tol) and task.goal_tol > 0):
+        raise SettingsError("goal_tol", task.goal_tol, "the goal tolerance must be positive")
+    path = LinePath.between(start, goal, s0=task.s0)
+    if task.check_gravity:
+        check_gravity_margin(robot, path)
+    if task.nominal_inertia is None:
+        m_hat = estimate_nominal_inertia(robot.mass_matrix, path)
+    else:
+        m_hat = np.broadcast_to(np.asarray(task.nominal_inertia, dtype=float), (robot.n,)).copy()
+    plan = plan_bang_bang(path, m_hat, robot.torque_min, robot.torque_max, robot.joint_names)
+    gains = (Gains.from_bandwidth(m_hat) if task.gains is None else task.gains).broadcast(robot.n)
+    return plan, m_hat, gains
+
+
+def make_controller(
+    scheme: str,
+    plan: BangBangPlan,
+    gains: Gains,
+    m_hat: np.ndarray,
+    robot: Robot,
+    model: str = "diagonal",
+    model_friction: bool = False,
+    controller_robot: Robot | None = None,
+) -> Controller:
+    """The controller of ``scheme`` with its nominal model, saturating at the robot's limits."""
+    nominal = make_model(model, m_hat, plan.path.a, controller_robot or robot, model_friction)
+    return SCHEMES[scheme](plan, gains, nominal, robot.torque_min, robot.torque_max)
+
+
+def default_duration(plan: BangBangPlan) -> float:
+    """max(1 s, 2.5 t_f): time for the time-scaled motion to finish and settle."""
+    return max(1.0, 2.5 * plan.duration)
+
+
+def run(
+    task: Task,
+    progress: Callable[[str, float], None] | None = None,
+) -> Report:
+    """Plan, simulate every scheme of ``task`` on the true arm, and summarise.
+
+    ``progress(scheme, fraction)`` is called during each simulation.
+    """
+    plan, m_hat, gains = prepare(task)
+    duration = default_duration(plan) if task.duration is None else task.duration
+    if not (math.isfinite(duration) and duration > 0):
+        raise SettingsError("duration", duration, "the simulated duration must be positive")
+    if duration < plan.duration:
+        raise SettingsError(
+            "duration", duration, f"shorter than the planned motion t_f = {plan.duration:.4g} s"
+        )
+    results: dict[str, SimulationResult] = {}
+    for scheme in task.schemes:
+        ctrl = make_controller(
+            scheme,
+            plan,
+            gains,
+            m_hat,
+            task.robot,
+            task.model,
+            task.model_friction,
+            task.controller_robot,
+        )
+        cb = None if progress is None else (lambda f, s=scheme: progress(s, f))
+        results[scheme] = simulate(
+            task.robot,
+            ctrl,
+            duration,
+            dt=task.dt,
+            rate=task.rate,
+            measurement_noise=task.measurement_noise,
+            seed=task.seed,
+            progress=cb,
+        )
+    summary = make_summary(task, plan, m_hat, gains, results)
+    return Report(task, plan, m_hat, gains, results, summary)
+
+
+def make_summary(
+    task: Task,
+    plan: BangBangPlan,
+    m_hat: np.ndarray,
+    gains: Gains,
+    results: dict[str, SimulationResult],
+) -> dict[str, Any]:
+    """The machine-readable summary (the schema in the README)."""
+    robot = task.robot
+    return {
+        "robot": robot.name,
+        "source": robot.source,
+        "joints": list(robot.joint_names),
+        "start": plan.path.start.tolist(),
+        "goal": plan.path.goal.tolist(),
+        "torque_min": robot.torque_min.tolist(),
+        "torque_max": robot.torque_max.tolist(),
+        "gravity": robot.gravity,
+        "nominal_inertia": m_hat.tolist(),
+        "gains": gains.summary(),
+        "model": task.model,
+        "model_friction": task.model_friction,
+        "dt": task.dt,
+        "rate": task.rate,
+        "plan": plan.summary(),
+        "schemes": {name: r.metrics(task.goal_tol) for name, r in results.items()},
+    }
+
+
+def parse_schemes(text: str | Sequence[str]) -> tuple[str, ...]:
+    """'all', one name, or a comma list -> a tuple of scheme names (validated)."""
+    items = [text] if isinstance(text, str) else list(text)
+    names: list[str] = []
+    for item in items:
+        for part in item.split(","):
+            part = part.strip()
+            if part == "all":
+                names.extend(ALL_SCHEMES)
+            elif part in SCHEMES:
+                names.append(part)
+            else:
+                raise SettingsError("scheme", part, "expected all or one of " + ", ".join(SCHEMES))
+    return tuple(dict.fromkeys(names))

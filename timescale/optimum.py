@@ -1,0 +1,563 @@
+"""The true time-optimal traversal of the straight joint path, by phase-plane integration.
+
+Section 3 of the paper plans the point-to-point motion on the *nominal* model (4), where the
+bang-bang profile (12)–(20) is optimal. This module computes what the *true* arm (1) could do on
+the same path q(s) = a s + b of eq. (5), s ∈ [s0, sf], under the torque limits (2); it is the
+benchmark that tells how far the nominal plan is from the real optimum.
+
+On the path q̇ = a ṡ and q̈ = a s̈, so eq. (1) becomes, joint by joint,
+
+    τ_i = A_i(s) s̈ + B_i(s) ṡ² + D_i ṡ + G_i(s),                                  (★)
+
+    A = M(q) a,  B = C(q, a) a,  D = b∘a,  G = g(q) + f_C∘sgn(a),
+
+the friction sign being that of forward motion (ṡ > 0). For each (s, ṡ) the limits
+τ_i^min ≤ τ_i ≤ τ_i^max give an interval [s̈_lo, s̈_hi] of admissible path accelerations (a joint
+with A_i ≈ 0, a zero-inertia point, bounds ṡ only); where the interval is empty lies above the
+maximum-velocity curve (MVC).
+
+The algorithm is the reachability form of the Bobrow/Shin–McKay phase-plane method (as in
+Pham's TOPP-RA), but with Runge–Kutta steps instead of Euler steps, on a uniform grid in s, in
+the variable x = ṡ² (dx/ds = 2 s̈):
+
+1. backward pass: the largest controllable x at each node, K_i = min(MVC_i, x reached by
+   integrating the maximum deceleration dx/ds = 2 s̈_lo(s, x) backward from (s_{i+1}, K_{i+1})),
+   with K_N = 0 (rest at s_f); this produces the deceleration curves that end at s_f and at the
+   tangent/switch points of the MVC, and follows the MVC on its singular arcs;
+2. forward pass: from rest at s0 integrate the maximum acceleration dx/ds = 2 s̈_hi(s, x) and
+   clip to K: x_{i+1} = min(K_{i+1}, RK4 step from x_i). The switch points are where the clip
+   becomes active.
+
+Between nodes the profile has constant s̈ (x linear in s), so segment i lasts
+Δt_i = 2 Δs / (ṡ_i + ṡ_{i+1}). On the nominal model (constant bounds) this reproduces the closed
+form t_f of eqs. (16)–(20) to rounding, except on the one segment holding the switch point.
+The cross-check against toppra is :func:`toppra_duration` (toppra is an optional dependency).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal, overload
+
+import numpy as np
+import pinocchio as pin
+
+from timescale.exceptions import ConfigurationError, InfeasibleError, SettingsError
+from timescale.robot import Robot
+
+#: Default number of segments of the uniform grid in s.
+DEFAULT_GRID = 1000
+
+#: |A_i| below this fraction of the largest |A| on the path counts as a zero-inertia point: the
+#: joint then bounds ṡ only.
+_ZERO_INERTIA = 1e-9
+
+
+# ---- the result ---------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Optimum:
+    """A time-optimal profile s(t) on the straight path q(s) = a s + b, eq. (5).
+
+    The profile is stored at the ``N + 1`` nodes of a uniform grid in s; between two nodes the
+    path acceleration is constant (:attr:`sdd_segment`), so :meth:`at_time` is exact
+    kinematics. s has the units of the joint with the largest travel [rad] (|a_i| ≤ 1).
+    A zero-length motion has one node and ``duration == 0``.
+    """
+
+    duration: float  #: t_f − t_0 [s]
+    t: np.ndarray  #: node times [s], shape (N+1,), t[0] = 0, t[-1] = duration
+    s: np.ndarray  #: node path parameters [rad], shape (N+1,), s[0] = s0, s[-1] = sf
+    sd: np.ndarray  #: ṡ at the nodes [rad/s], shape (N+1,), sd[0] = sd[-1] = 0
+    sdd: np.ndarray  #: s̈ at the nodes [rad/s^2], shape (N+1,): mean of the adjacent segments
+    sdd_segment: np.ndarray  #: constant s̈ on each segment [rad/s^2], shape (N,)
+    s0: float  #: start of the path [rad]
+    sf: float  #: end of the path [rad]
+    a: np.ndarray  #: path direction of eq. (5), shape (n,)
+    b: np.ndarray  #: path offset of eq. (5) [rad], shape (n,)
+    model: str  #: "true" or "nominal"
+    mvc: np.ndarray = field(repr=False)  #: maximum-velocity curve ṡ_max(s) [rad/s], (N+1,); inf: none
+
+    @property
+    def n_segments(self) -> int:
+        """Number N of grid segments (0 for a zero-length motion)."""
+        return int(self.s.size - 1)
+
+    @overload
+    def at_time(self, t: float) -> tuple[float, float, float]: ...
+
+    @overload
+    def at_time(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+    def at_time(self, t: Any) -> tuple[Any, Any, Any]:
+        """(s, ṡ, s̈) at time(s) ``t`` [s] (scalar, or any array shape).
+
+        Before t = 0 the profile is at rest at s0, after ``duration`` at rest at sf
+        (s̈ = 0 there, as the paper holds s = s_f after t_f).
+        """
+        tt = np.asarray(t, dtype=float)
+        scalar = tt.ndim == 0
+        tt = np.atleast_1d(tt)
+        s = np.empty_like(tt)
+        sd = np.zeros_like(tt)
+        sdd = np.zeros_like(tt)
+        before = tt <= 0.0
+        after = tt >= self.duration
+        s[before] = self.s0
+        s[after & ~before] = self.sf
+        inside = ~(before | after)
+        if np.any(inside) and self.n_segments > 0:
+            ti = tt[inside]
+            k = np.clip(np.searchsorted(self.t, ti, side="right") - 1, 0, self.n_segments - 1)
+            tau = ti - self.t[k]
+            u = self.sdd_segment[k]
+            s[inside] = self.s[k] + self.sd[k] * tau + 0.5 * u * tau**2
+            sd[inside] = np.maximum(self.sd[k] + u * tau, 0.0)
+            sdd[inside] = u
+        if scalar:
+            return float(s[0]), float(sd[0]), float(sdd[0])
+        shape = np.shape(t)
+        return s.reshape(shape), sd.reshape(shape), sdd.reshape(shape)
+
+    def joint_trajectory(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, q̇, q̈) [rad, rad/s, rad/s^2] at times ``t`` [s] (shape (m,)), each shape (m, n)."""
+        s, sd, sdd = self.at_time(np.atleast_1d(np.asarray(t, dtype=float)))
+        return (
+            np.outer(s, self.a) + self.b,
+            np.outer(sd, self.a),
+            np.outer(sdd, self.a),
+        )
+
+
+# ---- the coefficients of (★) ---------------------------------------------------------------
+def line_dynamics(
+    robot: Robot, a: np.ndarray, b: np.ndarray, s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Coefficients of τ = A s̈ + B ṡ² + D ṡ + G along q(s) = a s + b, for ṡ > 0.
+
+    Args:
+        robot: the true arm, eq. (1).
+        a, b: the path of eq. (5), shape (n,) each.
+        s: path parameters [rad], shape (m,).
+
+    Returns:
+        A = M(q) a [N m s^2/rad], B = C(q, a) a [N m s^2/rad^2], D = b∘a [N m s/rad],
+        G = g(q) + f_C∘sgn(a) [N m], each shape (m, n).
+    """
+    model = robot.model
+    data = model.createData()  # not robot.data: keep this safe alongside other users
+    s = np.asarray(s, dtype=float).reshape(-1)
+    m, n = s.size, robot.n
+    A = np.empty((m, n))
+    B = np.empty((m, n))
+    G = np.empty((m, n))
+    zero = np.zeros(n)
+    qs = np.outer(s, a) + b
+    for j in range(m):
+        q = qs[j]
+        G[j] = pin.computeGeneralizedGravity(model, data, q)
+        A[j] = pin.rnea(model, data, q, zero, a)  # M a + g
+        B[j] = pin.nonLinearEffects(model, data, q, a)  # C(q, a) a + g
+    A -= G
+    B -= G
+    D = np.broadcast_to(robot.viscous * a, (m, n)).copy()
+    G_c = G + robot.coulomb * np.sign(a)
+    return A, B, D, G_c
+
+
+# ---- the public planners -------------------------------------------------------------------
+def time_optimal_line(
+    robot: Robot,
+    q_start: Any,
+    q_goal: Any,
+    *,
+    torque_min: Any = None,
+    torque_max: Any = None,
+    model: Literal["true", "nominal"] = "true",
+    m_hat: Any = None,
+    grid: int = DEFAULT_GRID,
+    s0: float = 1.0,
+) -> Optimum:
+    """Minimum-time traversal of the straight path from ``q_start`` to ``q_goal``.
+
+    Args:
+        robot: the arm; its torque limits are used unless overridden.
+        q_start, q_goal: configurations [rad or m], shape (n,), inside the joint limits.
+        torque_min, torque_max: overrides of τ^min, τ^max [N m] (scalar or shape (n,)).
+        model: "true" — the full dynamics (1) with friction; "nominal" — the decoupled model
+            (4), M = diag(m_hat), no gravity, Coriolis or friction (then the result is the
+            bang-bang profile (12)–(20)).
+        m_hat: the nominal inertias m̂_i [N m s^2/rad], shape (n,) (required for "nominal").
+        grid: number N of segments of the uniform grid in s (accuracy ~ N⁻²).
+        s0: start of the path parameter (eq. (5) needs s0 > 0); sf = s0 + max_i |Δq_i|.
+
+    Returns:
+        the :class:`Optimum` profile; ṡ = 0 at both ends.
+
+    Raises:
+        ConfigurationError: bad start/goal; SettingsError: bad grid, s0, model or m_hat;
+        LimitError: bad torque limits; InfeasibleError (naming the joint): the arm cannot hold
+        still somewhere on the path (gravity beyond the limits), or cannot start, pass or stop.
+    """
+    qs = robot.check_configuration(q_start, "start")
+    qg = robot.check_configuration(q_goal, "goal")
+    r = robot
+    if torque_min is not None or torque_max is not None:
+        r = robot.with_torque_limits(torque_min, torque_max)
+    if model == "nominal":
+        if m_hat is None:
+            raise SettingsError("m_hat", None, "the nominal model needs the inertias m_hat")
+        return time_optimal_line_nominal(
+            m_hat, r.torque_min, r.torque_max, qs, qg, grid=grid, s0=s0, names=r.joint_names
+        )
+    if model != "true":
+        raise SettingsError("model", model, "expected 'true' or 'nominal'")
+    _check_grid(grid)
+    a, b, sf = _line(qs, qg, s0)
+    tmin, tmax = r.torque_min, r.torque_max
+    if sf == s0:
+        _check_hold(r.gravity_torque(qs)[None, :], np.array([s0]), qs[None, :], tmin, tmax, r.joint_names)
+        return _rest(s0, a, b, "true")
+    nodes, dsdxi = _grid(s0, sf, grid)
+    A, B, D, G = line_dynamics(r, a, b, nodes)
+    hold = G - r.coulomb * np.sign(a)
+    _check_hold(hold, nodes, np.outer(nodes, a) + b, tmin, tmax, r.joint_names)
+    return _profile(nodes, dsdxi, A, B, D, G, tmin, tmax, r.joint_names, a, b, "true")
+
+
+def time_optimal_line_nominal(
+    m_hat: Any,
+    torque_min: Any,
+    torque_max: Any,
+    q_start: Any,
+    q_goal: Any,
+    *,
+    grid: int = DEFAULT_GRID,
+    s0: float = 1.0,
+    names: tuple[str, ...] | None = None,
+) -> Optimum:
+    """Phase-plane optimum on the decoupled nominal model (4), m̂_i q̈_i = τ_i.
+
+    The same algorithm as :func:`time_optimal_line` with A = m̂∘a and B = D = G = 0; it must
+    reproduce the bang-bang duration of eqs. (13)–(20) (0.37366 s for the paper's example).
+
+    Args:
+        m_hat: nominal inertias [N m s^2/rad], scalar or shape (n,), positive.
+        torque_min, torque_max: τ^min < 0 < τ^max [N m], scalar or shape (n,).
+        q_start, q_goal: shape (n,) [rad].
+        grid, s0: as for :func:`time_optimal_line`.
+        names: joint names for error messages (default "joint1", "joint2", ...).
+    """
+    qs = np.asarray(q_start, dtype=float).reshape(-1)
+    qg = np.asarray(q_goal, dtype=float).reshape(-1)
+    if qs.shape != qg.shape:
+        raise ConfigurationError("goal", list(qg), f"expected {qs.size} values")
+    for what, q in (("start", qs), ("goal", qg)):
+        if not np.all(np.isfinite(q)):
+            raise ConfigurationError(what, list(q), "values must be finite")
+    n = qs.size
+    mh = _vector(m_hat, n, "m_hat")
+    if np.any(~np.isfinite(mh)) or np.any(mh <= 0):
+        raise SettingsError("m_hat", list(mh), "nominal inertias must be positive and finite")
+    tmin = _vector(torque_min, n, "torque_min")
+    tmax = _vector(torque_max, n, "torque_max")
+    if np.any(~np.isfinite(tmin)) or np.any(~np.isfinite(tmax)) or np.any(tmin >= 0) or np.any(tmax <= 0):
+        raise SettingsError("torque limits", (list(tmin), list(tmax)), "need τ^min < 0 < τ^max, finite")
+    _check_grid(grid)
+    names = names or tuple(f"joint{i + 1}" for i in range(n))
+    a, b, sf = _line(qs, qg, s0)
+    if sf == s0:
+        return _rest(s0, a, b, "nominal")
+    nodes, dsdxi = _grid(s0, sf, grid)
+    m = nodes.size
+    A = np.broadcast_to(mh * a, (m, n)).copy()
+    Z = np.zeros((m, n))
+    return _profile(nodes, dsdxi, A, Z, Z, Z, tmin, tmax, names, a, b, "nominal")
+
+
+def toppra_duration(
+    robot: Robot,
+    q_start: Any,
+    q_goal: Any,
+    *,
+    torque_min: Any = None,
+    torque_max: Any = None,
+    gridpoints: int = 1001,
+    s0: float = 1.0,
+) -> float:
+    """Duration [s] of toppra's time-optimal parameterisation of the same straight path.
+
+    Uses ``toppra.constraint.JointTorqueConstraint`` with Pinocchio's RNEA as inverse dynamics
+    and the Coulomb coefficients as ``fs_coef``; toppra cannot model viscous friction, so the
+    arm's b_i are ignored (zero them in ``robot`` for a like-for-like comparison).
+    toppra is an optional dependency (``pip install timescale[bench]``), imported here.
+
+    Args:
+        gridpoints: number of toppra grid points (uniform in s).
+
+    Raises:
+        ImportError: toppra is not installed. InfeasibleError: toppra found no profile.
+    """
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
+
+    qs = robot.check_configuration(q_start, "start")
+    qg = robot.check_configuration(q_goal, "goal")
+    r = robot
+    if torque_min is not None or torque_max is not None:
+        r = robot.with_torque_limits(torque_min, torque_max)
+    a, b, sf = _line(qs, qg, s0)
+    if sf == s0:
+        return 0.0
+    if gridpoints < 3:
+        raise SettingsError("gridpoints", gridpoints, "need at least 3")
+    model = r.model
+    data = model.createData()
+
+    def inv_dyn(q: np.ndarray, v: np.ndarray, acc: np.ndarray) -> np.ndarray:
+        return np.array(pin.rnea(model, data, q, v, acc))
+
+    constraint = toppra.constraint.JointTorqueConstraint(
+        inv_dyn, np.column_stack([r.torque_min, r.torque_max]), r.coulomb
+    )
+    path = toppra.interpolator.PolynomialPath(np.column_stack([b, a]), s_start=s0, s_end=sf)
+    instance = toppra.algorithm.TOPPRA(
+        [constraint], path, gridpoints=np.linspace(s0, sf, int(gridpoints))
+    )
+    traj = instance.compute_trajectory(0, 0)
+    if traj is None:
+        raise InfeasibleError("(path)", instance.problem_data.return_code, "toppra found no profile")
+    return float(traj.duration)
+
+
+# ---- internals -----------------------------------------------------------------------------
+def _vector(value: Any, n: int, what: str) -> np.ndarray:
+    try:
+        return np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+    except (TypeError, ValueError):
+        raise SettingsError(what, value, f"expected a number or {n} numbers") from None
+
+
+def _check_grid(grid: Any) -> None:
+    if isinstance(grid, bool) or not isinstance(grid, int | np.integer) or grid < 2:
+        raise SettingsError("grid", grid, "the number of segments must be an integer ≥ 2")
+
+
+def _line(qs: np.ndarray, qg: np.ndarray, s0: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """a, b, sf of eq. (5) with the default normalisation (NOTES.md)."""
+    if not (math.isfinite(s0) and s0 > 0):
+        raise SettingsError("s0", s0, "the path must start at s0 > 0 (eq. 5)")
+    dq = qg - qs
+    span = float(np.max(np.abs(dq))) if dq.size else 0.0
+    a = dq / span if span > 0 else np.zeros_like(dq)
+    return a, qs - a * s0, float(s0) + span
+
+
+def _rest(s0: float, a: np.ndarray, b: np.ndarray, model: str) -> Optimum:
+    one = np.array([s0])
+    zero = np.zeros(1)
+    return Optimum(0.0, zero.copy(), one, zero.copy(), zero.copy(), np.zeros(0), s0, s0, a, b, model, np.zeros(1))
+
+
+def _check_hold(
+    g: np.ndarray, s: np.ndarray, q: np.ndarray, tmin: np.ndarray, tmax: np.ndarray, names: tuple[str, ...]
+) -> None:
+    """InfeasibleError if the gravity torque g(q(s)) (shape (m, n)) leaves [τ^min, τ^max]."""
+    bad = (g > tmax) | (g < tmin)
+    if np.any(bad):
+        j, i = np.argwhere(bad)[0]
+        lim = (tmin[i], tmax[i])
+        raise InfeasibleError(
+            names[i],
+            float(g[j, i]),
+            f"the gravity torque at s = {s[j]:.6g} (q = {np.round(q[j], 4).tolist()}) is beyond the "
+            f"torque limits [{lim[0]:g}, {lim[1]:g}] N m: the arm cannot hold still on the path",
+        )
+
+
+def _first_exit(a2: np.ndarray, a1: np.ndarray, a0: np.ndarray) -> np.ndarray:
+    """Smallest y ≥ 0 where a2 y² + a1 y + a0 becomes > 0, given a0 ≤ 0 (inf: never)."""
+    finite = np.isfinite(a0)
+    a0 = np.where(finite, a0, 0.0)
+    disc = a1 * a1 - 4.0 * a2 * a0
+    out = np.full(np.broadcast(a2, a1, a0).shape, np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sq = np.sqrt(np.maximum(disc, 0.0))
+        # a1 > 0: the root near zero (stable form); covers a2 > 0, a2 = 0 and a2 < 0 (disc > 0)
+        near = -2.0 * a0 / (a1 + sq)
+        # a1 ≤ 0 and a2 > 0: the positive root
+        far = (-a1 + sq) / (2.0 * a2)
+    out = np.where((a1 > 0) & ((disc > 0) | (a2 >= 0)), near, out)
+    out = np.where((a1 <= 0) & (a2 > 0), far, out)
+    return np.where(finite, np.maximum(out, 0.0), np.inf)
+
+
+def _grid(s0: float, sf: float, grid: int) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes and midpoints s(ξ) [rad], shape (2N+1,), and ds/dξ, for ξ uniform in [0, 1].
+
+    s = s0 + (sf − s0) w(ξ) with the smoothstep w = ξ²(3 − 2ξ): near both ends σ = |s − s_end|
+    goes as ξ², which makes x = ṡ² ≈ c σ + e σ^{3/2} (the σ^{3/2} from viscous friction) and
+    dt = ds/√x smooth in ξ, so the scheme keeps second order up to the rest points.
+    """
+    xi = np.linspace(0.0, 1.0, 2 * grid + 1)
+    L = sf - s0
+    s = s0 + L * xi * xi * (3.0 - 2.0 * xi)
+    s[0], s[-1] = s0, sf
+    return s, 6.0 * L * xi * (1.0 - xi)
+
+
+def _profile(
+    nodes: np.ndarray,
+    dsdxi: np.ndarray,
+    A: np.ndarray,
+    B: np.ndarray,
+    D: np.ndarray,
+    G: np.ndarray,
+    tmin: np.ndarray,
+    tmax: np.ndarray,
+    names: tuple[str, ...],
+    a: np.ndarray,
+    b: np.ndarray,
+    model: str,
+) -> Optimum:
+    """Phase-plane optimum for (★) given on ``nodes`` (2N+1 points: grid nodes and midpoints).
+
+    ``nodes`` = s(ξ) on a uniform ξ grid (:func:`_grid`), ``dsdxi`` = ds/dξ there; A, B, D, G
+    have shape (2N+1, n). The passes integrate dx/dξ = 2 s̈ ds/dξ. Returns the Optimum on the
+    N+1 even nodes.
+    """
+    J, n = A.shape
+    N = (J - 1) // 2
+    h = 1.0 / N  # step in ξ
+
+    # s̈ bounds, joint by joint: lo_k(x) = P_lo − Q x − R √x ≤ s̈ ≤ P_hi − Q x − R √x = hi_k(x)
+    scale = float(np.max(np.abs(A)))
+    regular = np.abs(A) > _ZERO_INERTIA * scale
+    safe = np.where(regular, A, 1.0)
+    inv = 1.0 / safe
+    lo_lim = np.where(A > 0, tmin, tmax)
+    hi_lim = np.where(A > 0, tmax, tmin)
+    P_lo = np.where(regular, (lo_lim - G) * inv, -np.inf)
+    P_hi = np.where(regular, (hi_lim - G) * inv, np.inf)
+    Q = np.where(regular, B * inv, 0.0)
+    R = np.where(regular, D * inv, 0.0)
+
+    # maximum-velocity curve: the first √x where some lo_k exceeds some hi_m, or where a
+    # zero-inertia joint's torque B x + D √x + G leaves its limits
+    a0 = P_lo[:, :, None] - P_hi[:, None, :]  # (J, k, m)
+    a1 = -(R[:, :, None] - R[:, None, :])
+    a2 = -(Q[:, :, None] - Q[:, None, :])
+    a0 = np.where(np.isnan(a0), -np.inf, a0)
+    tol = 1e-12 * (1.0 + np.abs(P_lo[:, :, None]) + np.abs(P_hi[:, None, :]))
+    tol = np.where(np.isfinite(tol), tol, 0.0)
+    conflict = a0 > tol
+    y_pair = _first_exit(a2, a1, np.minimum(a0, 0.0)).reshape(J, -1).min(axis=1)
+    sing = ~regular
+    y_sing = np.full(J, np.inf)
+    if np.any(sing):
+        for c2, c1, c0 in ((B, D, G - tmax), (-B, -D, tmin - G)):
+            c0s = np.where(sing, c0, -np.inf)
+            conflict_s = c0s > 1e-12 * (1.0 + np.abs(G) + np.abs(tmax))
+            if np.any(conflict_s):
+                j, i = np.argwhere(conflict_s)[0]
+                raise InfeasibleError(
+                    names[i], float(G[j, i]), f"the torque at rest at s = {nodes[j]:.6g} is beyond the limits"
+                )
+            ys = _first_exit(np.where(sing, c2, 0.0), np.where(sing, c1, 0.0), np.minimum(c0s, 0.0))
+            y_sing = np.minimum(y_sing, ys.min(axis=1))
+    if np.any(conflict):
+        j, k, m = np.argwhere(conflict)[0]
+        raise InfeasibleError(
+            names[k],
+            float(nodes[j]),
+            f"no path acceleration keeps joints '{names[k]}' and '{names[m]}' within their torque "
+            f"limits at low speed at s = {nodes[j]:.6g}: the arm cannot pass there",
+        )
+    y_mvc = np.minimum(y_pair, y_sing)
+    x_mvc = y_mvc**2  # inf where no velocity bound
+
+    # the passes are sequential: plain Python floats are faster than numpy on n ≤ ~10 values
+    two_w = (2.0 * dsdxi).tolist()
+    # (zero-inertia joints have P = ∓inf, Q = R = 0: they never bind s̈)
+    rows_lo = np.stack([P_lo, Q, R], axis=-1).tolist()  # [node][joint] = [P, Q, R]
+    rows_hi = np.stack([P_hi, Q, R], axis=-1).tolist()
+    x_cap = x_mvc.tolist()
+
+    def f_lo(j: int, x: float) -> float:  # dx/dξ under the maximum deceleration
+        y = math.sqrt(x) if x > 0.0 else 0.0
+        return two_w[j] * max([p - q * x - r * y for p, q, r in rows_lo[j]])
+
+    def f_hi(j: int, x: float) -> float:  # dx/dξ under the maximum acceleration
+        y = math.sqrt(x) if x > 0.0 else 0.0
+        return two_w[j] * min([p - q * x - r * y for p, q, r in rows_hi[j]])
+
+    # 1. backward pass: largest controllable x = ṡ² at each grid node (RK4 on dx/ds = 2 s̈_lo)
+    K = np.empty(N + 1)
+    K[N] = 0.0
+    for i in range(N - 1, -1, -1):
+        j = 2 * i
+        x = K[i + 1]
+        k1 = f_lo(j + 2, x)
+        k2 = f_lo(j + 1, x - 0.5 * h * k1)
+        k3 = f_lo(j + 1, x - 0.5 * h * k2)
+        k4 = f_lo(j, x - h * k3)
+        y = x - h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+        y = min(y, x_cap[j])
+        if y < 0.0:
+            if y < -1e-9 * (1.0 + x):
+                k = int(np.argmax(P_lo[j + 2] - Q[j + 2] * x))
+                raise InfeasibleError(
+                    names[k],
+                    float(nodes[j]),
+                    f"joint '{names[k]}' cannot brake the motion to rest at s = {nodes[-1]:.6g} "
+                    f"(stuck at s = {nodes[j]:.6g})",
+                )
+            y = 0.0
+        K[i] = y
+
+    # 2. forward pass: maximum acceleration from rest, clipped to the controllable set
+    X = np.empty(N + 1)
+    X[0] = 0.0
+    for i in range(N):
+        j = 2 * i
+        x = X[i]
+        k1 = f_hi(j, x)
+        k2 = f_hi(j + 1, x + 0.5 * h * k1)
+        k3 = f_hi(j + 1, x + 0.5 * h * k2)
+        k4 = f_hi(j + 2, x + h * k3)
+        z = x + h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+        z = min(z, K[i + 1])
+        if z <= 0.0 and i < N - 1:
+            k = int(np.argmin(P_hi[j] - Q[j] * x))
+            raise InfeasibleError(
+                names[k],
+                float(nodes[j]),
+                f"joint '{names[k]}' cannot drive the arm forward along the path at s = {nodes[j]:.6g}",
+            )
+        X[i + 1] = max(z, 0.0)
+    X[N] = 0.0
+
+    s = nodes[::2].copy()
+    ds = np.diff(s)
+    sd = np.sqrt(X)
+    dt = 2.0 * ds / (sd[:-1] + sd[1:])
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    u = (X[1:] - X[:-1]) / (2.0 * ds)
+    sdd = np.empty(N + 1)
+    sdd[0], sdd[-1] = u[0], u[-1]
+    sdd[1:-1] = 0.5 * (u[:-1] + u[1:])
+    return Optimum(
+        duration=float(t[-1]),
+        t=t,
+        s=s,
+        sd=sd,
+        sdd=sdd,
+        sdd_segment=u,
+        s0=float(s[0]),
+        sf=float(s[-1]),
+        a=a,
+        b=b,
+        model=model,
+        mvc=np.sqrt(x_mvc[::2]),
+    )

@@ -1,0 +1,220 @@
+"""Simulation results: time series, the per-scheme summary, and safe saving to .npz/.csv/.json."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from timescale.exceptions import OutputError
+
+#: tolerances [rad or m] at which time_to_goal is always reported
+GOAL_TOLERANCES = (1e-2, 1e-3, 1e-4)
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """The time series of one simulated run; arrays have m rows (samples), n columns (joints).
+
+    ``error`` is e_p against the scheme's own reference (Section 6.4): q_d(s(t)) for tracking,
+    q_d(σ) for Dahl–Nielsen, q_d(c(t) s(t)) for time scaling.
+    """
+
+    scheme: str
+    joint_names: tuple[str, ...]
+    t: np.ndarray  #: [s], (m,)
+    q: np.ndarray  #: [rad], (m, n)
+    v: np.ndarray  #: [rad/s], (m, n)
+    tau_cmd: np.ndarray  #: commanded torque before saturation [N m], (m, n)
+    tau: np.ndarray  #: applied (saturated) torque [N m], (m, n)
+    q_ref: np.ndarray  #: the scheme's reference q_d [rad], (m, n)
+    v_ref: np.ndarray  #: its velocity [rad/s], (m, n)
+    path_parameter: np.ndarray  #: s, σ or c s, (m,)
+    scale: np.ndarray  #: c(t) for time scaling, NaN otherwise, (m,)
+    empty: np.ndarray  #: the path-acceleration interval was empty, (m,) bool
+    start: np.ndarray  #: (n,)
+    goal: np.ndarray  #: (n,)
+    torque_min: np.ndarray  #: (n,)
+    torque_max: np.ndarray  #: (n,)
+    t_final: float  #: the plan's t_f [s]
+    dt: float  #: integration step [s]
+    rate: float | None  #: control rate [Hz], None for continuous
+
+    @property
+    def error(self) -> np.ndarray:
+        """e_p = q_d − q [rad], (m, n)."""
+        return self.q_ref - self.q
+
+    @property
+    def duration(self) -> float:
+        """Simulated time [s]."""
+        return float(self.t[-1] - self.t[0])
+
+    def time_to_goal(self, tol: float) -> float | None:
+        """Earliest t after which max_i |q_goal,i − q_i| ≤ tol until the end; None if never."""
+        dist = np.max(np.abs(self.goal - self.q), axis=1)
+        outside = np.flatnonzero(dist > tol)
+        if outside.size == 0:
+            return float(self.t[0])
+        last = int(outside[-1])
+        if last == self.t.size - 1:
+            return None
+        return float(self.t[last + 1])
+
+    def metrics(self, goal_tol: float = 1e-3) -> dict[str, Any]:
+        """The per-scheme block of the summary (see the README's schema)."""
+        err = np.abs(self.error)
+        planned = self.t <= self.t_final + 1e-12
+        clipped = np.abs(self.tau_cmd - self.tau) > 1e-12
+        out: dict[str, Any] = {
+            "peak_error": err.max(axis=0).tolist(),
+            "peak_error_planned": err[planned].max(axis=0).tolist(),
+            "final_error": np.abs(self.goal - self.q[-1]).tolist(),
+            "time_to_goal": self.time_to_goal(goal_tol),
+            "goal_tol": goal_tol,
+            "time_to_goal_at": {f"{tol:g}": self.time_to_goal(tol) for tol in GOAL_TOLERANCES},
+            "max_abs_torque": np.abs(self.tau).max(axis=0).tolist(),
+            "torque_violation": bool(
+                np.any(self.tau > self.torque_max + 1e-9)
+                or np.any(self.tau < self.torque_min - 1e-9)
+            ),
+            "saturated_fraction": clipped.mean(axis=0).tolist(),
+            "empty_interval_fraction": float(np.mean(self.empty)),
+            "duration": self.duration,
+            "dt": self.dt,
+            "rate": self.rate,
+        }
+        if self.scheme == "time_scaling":
+            out["c_min"] = float(np.nanmin(self.scale))
+            out["c_final"] = float(self.scale[-1])
+        return out
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every series by name (what .npz holds)."""
+        return {
+            "t": self.t,
+            "q": self.q,
+            "v": self.v,
+            "tau_cmd": self.tau_cmd,
+            "tau": self.tau,
+            "q_ref": self.q_ref,
+            "v_ref": self.v_ref,
+            "error": self.error,
+            "path_parameter": self.path_parameter,
+            "scale": self.scale,
+            "empty": self.empty,
+            "start": self.start,
+            "goal": self.goal,
+            "torque_min": self.torque_min,
+            "torque_max": self.torque_max,
+            "joint_names": np.array(self.joint_names),
+        }
+
+    def csv_columns(self) -> tuple[list[str], np.ndarray]:
+        """(header, table of shape (m, columns)) for the CSV export."""
+        names: list[str] = ["t"]
+        cols: list[np.ndarray] = [self.t[:, None]]
+        for key, arr in (
+            ("q", self.q),
+            ("v", self.v),
+            ("tau_cmd", self.tau_cmd),
+            ("tau", self.tau),
+            ("q_ref", self.q_ref),
+            ("error", self.error),
+        ):
+            names += [f"{key}[{j}]" for j in self.joint_names]
+            cols.append(arr)
+        names += ["path_parameter", "c", "empty"]
+        cols += [self.path_parameter[:, None], self.scale[:, None], self.empty[:, None]]
+        return names, np.hstack([np.asarray(c, dtype=float) for c in cols])
+
+
+# ---- saving, atomically -------------------------------------------------------------------
+def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> Path:
+    """Write a file through ``write(fh)`` into a temporary file beside it, then rename.
+
+    A failure leaves no half-written file. Raises :class:`OutputError` naming the path if the
+    folder does not exist or is not writable.
+    """
+    target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    if not folder.is_dir():
+        raise OutputError(str(target), f"folder '{folder}' does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=folder)
+    except OSError as exc:
+        raise OutputError(str(target), exc.strerror or str(exc)) from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+        os.replace(tmp, target)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+    return target
+
+
+def check_writable(path: str | os.PathLike[str]) -> Path:
+    """Raise :class:`OutputError` now if ``path`` could not be written later."""
+    target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    if not folder.is_dir():
+        raise OutputError(str(target), f"folder '{folder}' does not exist")
+    if target.is_dir():
+        raise OutputError(str(target), "is a directory")
+    if not os.access(folder, os.W_OK):
+        raise OutputError(str(target), f"folder '{folder}' is not writable")
+    return target
+
+
+def save_npz(results: dict[str, SimulationResult], path: str | os.PathLike[str]) -> Path:
+    """All schemes' series in one .npz, keys ``<scheme>/<series>``."""
+    arrays = {f"{name}/{k}": v for name, r in results.items() for k, v in r.arrays().items()}
+    return atomic_write(path, lambda fh: np.savez_compressed(fh, **arrays))  # type: ignore[arg-type]
+
+
+def save_csv(results: dict[str, SimulationResult], path: str | os.PathLike[str]) -> Path:
+    """A long-format CSV: one row per (scheme, sample), columns of :meth:`csv_columns`."""
+
+    def write(fh: IO[bytes]) -> None:
+        header_done = False
+        for name, r in results.items():
+            header, table = r.csv_columns()
+            if not header_done:
+                fh.write(("scheme," + ",".join(header) + "\n").encode())
+                header_done = True
+            for row in table:
+                fh.write((name + "," + ",".join(f"{x:.10g}" for x in row) + "\n").encode())
+
+    return atomic_write(path, write)
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Turn numpy scalars/arrays and non-finite floats into JSON (NaN/inf become null)."""
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return to_jsonable(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def save_json(summary: dict[str, Any], path: str | os.PathLike[str]) -> Path:
+    """The summary as pretty JSON, written atomically."""
+    text = json.dumps(to_jsonable(summary), indent=2) + "\n"
+    return atomic_write(path, lambda fh: fh.write(text.encode()))
