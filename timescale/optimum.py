@@ -9,34 +9,40 @@ On the path q̇ = a ṡ and q̈ = a s̈, so eq. (1) becomes, joint by joint,
 
     τ_i = A_i(s) s̈ + B_i(s) ṡ² + D_i ṡ + G_i(s),                                  (★)
 
-    A = M(q) a,  B = C(q, a) a,  D = b∘a,  G = g(q) + f_C∘sgn(a),
+    A = M(q) a,  B = C(q, a) a,  D_i = b_i a_i,  G = g(q) + f_C∘sgn(a),
 
-the friction sign being that of forward motion (ṡ > 0). For each (s, ṡ) the limits
+(b_i, f_Ci the viscous and Coulomb friction of eq. (1)), the friction sign being that of forward
+motion (ṡ > 0). For each (s, ṡ) the limits
 τ_i^min ≤ τ_i ≤ τ_i^max give an interval [s̈_lo, s̈_hi] of admissible path accelerations (a joint
 with A_i ≈ 0, a zero-inertia point, bounds ṡ only); where the interval is empty lies above the
 maximum-velocity curve (MVC).
 
 The algorithm is the reachability form of the Bobrow/Shin–McKay phase-plane method (as in
-Pham's TOPP-RA), but with Runge–Kutta steps instead of Euler steps, on a uniform grid in s, in
-the variable x = ṡ² (dx/ds = 2 s̈):
+Pham's TOPP-RA), but with Runge–Kutta (RK4) steps instead of Euler steps and with the exact
+nonlinear interval formulas (the viscous term makes them nonlinear in x), in the variable
+x = ṡ² (dx/ds = 2 s̈), on a grid of N segments graded towards both rest points (see :func:`_grid`):
 
 1. backward pass: the largest controllable x at each node, K_i = min(MVC_i, x reached by
    integrating the maximum deceleration dx/ds = 2 s̈_lo(s, x) backward from (s_{i+1}, K_{i+1})),
    with K_N = 0 (rest at s_f); this produces the deceleration curves that end at s_f and at the
    tangent/switch points of the MVC, and follows the MVC on its singular arcs;
 2. forward pass: from rest at s0 integrate the maximum acceleration dx/ds = 2 s̈_hi(s, x) and
-   clip to K: x_{i+1} = min(K_{i+1}, RK4 step from x_i). The switch points are where the clip
-   becomes active.
+   clip to K: x_{i+1} = min(K_{i+1}, RK4 step from x_i). A switch point is where the clip
+   becomes active; a node is inserted there (where the two curves' chords cross).
 
 Between nodes the profile has constant s̈ (x linear in s), so segment i lasts
-Δt_i = 2 Δs / (ṡ_i + ṡ_{i+1}). On the nominal model (constant bounds) this reproduces the closed
-form t_f of eqs. (16)–(20) to rounding, except on the one segment holding the switch point.
-The cross-check against toppra is :func:`toppra_duration` (toppra is an optional dependency).
+Δt_i = 2 Δs / (ṡ_i + ṡ_{i+1}). The duration converges as N⁻² (relative error ~1e-6 for the
+paper's arm at the default N = 1000); on the nominal model (constant bounds) it is the closed form
+t_f of eqs. (16)–(20) to rounding. The arm must be able to hold still on the path (the paper's
+assumption (3), checked as |g(q(s))| within the limits); feasible islands at high speed above a
+point where the arm cannot pass slowly are not explored. The cross-check against toppra is
+:func:`toppra_duration` (toppra is an optional dependency).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal, overload
 
@@ -46,12 +52,25 @@ import pinocchio as pin
 from timescale.exceptions import ConfigurationError, InfeasibleError, SettingsError
 from timescale.robot import Robot
 
-#: Default number of segments of the uniform grid in s.
+#: Default number N of grid segments.
 DEFAULT_GRID = 1000
 
 #: |A_i| below this fraction of the largest |A| on the path counts as a zero-inertia point: the
 #: joint then bounds ṡ only.
 _ZERO_INERTIA = 1e-9
+
+#: Nodes per block when computing the MVC (bounds the memory of the (nodes, n, n) pair arrays).
+_CHUNK = 4096
+
+__all__ = [
+    "DEFAULT_GRID",
+    "Optimum",
+    "line_dynamics",
+    "time_optimal_line",
+    "time_optimal_line_nominal",
+    "time_optimal_profile",
+    "toppra_duration",
+]
 
 
 # ---- the result ---------------------------------------------------------------------------
@@ -59,7 +78,8 @@ _ZERO_INERTIA = 1e-9
 class Optimum:
     """A time-optimal profile s(t) on the straight path q(s) = a s + b, eq. (5).
 
-    The profile is stored at the ``N + 1`` nodes of a uniform grid in s; between two nodes the
+    The profile is stored at the ``N + 1`` nodes of the grid in s (graded towards both ends, plus
+    one node at each switch point, so N may exceed the ``grid`` asked for); between two nodes the
     path acceleration is constant (:attr:`sdd_segment`), so :meth:`at_time` is exact
     kinematics. s has the units of the joint with the largest travel [rad] (|a_i| ≤ 1).
     A zero-length motion has one node and ``duration == 0``.
@@ -75,8 +95,9 @@ class Optimum:
     sf: float  #: end of the path [rad]
     a: np.ndarray  #: path direction of eq. (5), shape (n,)
     b: np.ndarray  #: path offset of eq. (5) [rad], shape (n,)
-    model: str  #: "true" or "nominal"
-    mvc: np.ndarray = field(repr=False)  #: maximum-velocity curve ṡ_max(s) [rad/s], (N+1,); inf: none
+    model: str  #: "true", "nominal" or "custom"
+    #: the maximum-velocity curve ṡ_max(s) at the nodes [rad/s], shape (N+1,); inf: no bound
+    mvc: np.ndarray = field(repr=False)
 
     @property
     def n_segments(self) -> int:
@@ -92,8 +113,9 @@ class Optimum:
     def at_time(self, t: Any) -> tuple[Any, Any, Any]:
         """(s, ṡ, s̈) at time(s) ``t`` [s] (scalar, or any array shape).
 
-        Before t = 0 the profile is at rest at s0, after ``duration`` at rest at sf
-        (s̈ = 0 there, as the paper holds s = s_f after t_f).
+        Before t = 0 the profile is at rest at s0, from ``duration`` on at rest at sf
+        (s̈ = 0 there, as the paper holds s = s_f after t_f); on [0, t_f) s̈ is the constant of
+        the segment holding t.
         """
         tt = np.asarray(t, dtype=float)
         scalar = tt.ndim == 0
@@ -101,7 +123,7 @@ class Optimum:
         s = np.empty_like(tt)
         sd = np.zeros_like(tt)
         sdd = np.zeros_like(tt)
-        before = tt <= 0.0
+        before = tt < 0.0
         after = tt >= self.duration
         s[before] = self.s0
         s[after & ~before] = self.sf
@@ -141,7 +163,8 @@ def line_dynamics(
         s: path parameters [rad], shape (m,).
 
     Returns:
-        A = M(q) a [N m s^2/rad], B = C(q, a) a [N m s^2/rad^2], D = b∘a [N m s/rad],
+        A = M(q) a [N m s^2/rad], B = C(q, a) a [N m s^2/rad^2], D_i = b_i a_i (viscous b_i)
+        [N m s/rad],
         G = g(q) + f_C∘sgn(a) [N m], each shape (m, n).
     """
     model = robot.model
@@ -183,12 +206,13 @@ def time_optimal_line(
     Args:
         robot: the arm; its torque limits are used unless overridden.
         q_start, q_goal: configurations [rad or m], shape (n,), inside the joint limits.
-        torque_min, torque_max: overrides of τ^min, τ^max [N m] (scalar or shape (n,)).
+        torque_min, torque_max: overrides of τ^min, τ^max [N m] (scalar or shape (n,));
+            ``torque_max`` alone means τ^min = −τ^max, as in :func:`~timescale.robot.load_robot`.
         model: "true" — the full dynamics (1) with friction; "nominal" — the decoupled model
             (4), M = diag(m_hat), no gravity, Coriolis or friction (then the result is the
             bang-bang profile (12)–(20)).
         m_hat: the nominal inertias m̂_i [N m s^2/rad], shape (n,) (required for "nominal").
-        grid: number N of segments of the uniform grid in s (accuracy ~ N⁻²).
+        grid: number N of grid segments (the duration's error goes as N⁻²; the cost as N).
         s0: start of the path parameter (eq. (5) needs s0 > 0); sf = s0 + max_i |Δq_i|.
 
     Returns:
@@ -201,9 +225,7 @@ def time_optimal_line(
     """
     qs = robot.check_configuration(q_start, "start")
     qg = robot.check_configuration(q_goal, "goal")
-    r = robot
-    if torque_min is not None or torque_max is not None:
-        r = robot.with_torque_limits(torque_min, torque_max)
+    r = _with_limits(robot, torque_min, torque_max)
     if model == "nominal":
         if m_hat is None:
             raise SettingsError("m_hat", None, "the nominal model needs the inertias m_hat")
@@ -216,7 +238,9 @@ def time_optimal_line(
     a, b, sf = _line(qs, qg, s0)
     tmin, tmax = r.torque_min, r.torque_max
     if sf == s0:
-        _check_hold(r.gravity_torque(qs)[None, :], np.array([s0]), qs[None, :], tmin, tmax, r.joint_names)
+        _check_hold(
+            r.gravity_torque(qs)[None, :], np.array([s0]), qs[None, :], tmin, tmax, r.joint_names
+        )
         return _rest(s0, a, b, "true")
     nodes, dsdxi = _grid(s0, sf, grid)
     A, B, D, G = line_dynamics(r, a, b, nodes)
@@ -261,8 +285,15 @@ def time_optimal_line_nominal(
         raise SettingsError("m_hat", list(mh), "nominal inertias must be positive and finite")
     tmin = _vector(torque_min, n, "torque_min")
     tmax = _vector(torque_max, n, "torque_max")
-    if np.any(~np.isfinite(tmin)) or np.any(~np.isfinite(tmax)) or np.any(tmin >= 0) or np.any(tmax <= 0):
-        raise SettingsError("torque limits", (list(tmin), list(tmax)), "need τ^min < 0 < τ^max, finite")
+    if (
+        np.any(~np.isfinite(tmin))
+        or np.any(~np.isfinite(tmax))
+        or np.any(tmin >= 0)
+        or np.any(tmax <= 0)
+    ):
+        raise SettingsError(
+            "torque limits", (list(tmin), list(tmax)), "need τ^min < 0 < τ^max, finite"
+        )
     _check_grid(grid)
     names = names or tuple(f"joint{i + 1}" for i in range(n))
     a, b, sf = _line(qs, qg, s0)
@@ -273,6 +304,51 @@ def time_optimal_line_nominal(
     A = np.broadcast_to(mh * a, (m, n)).copy()
     Z = np.zeros((m, n))
     return _profile(nodes, dsdxi, A, Z, Z, Z, tmin, tmax, names, a, b, "nominal")
+
+
+def time_optimal_profile(
+    coefficients: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
+    s0: float,
+    sf: float,
+    torque_min: Any,
+    torque_max: Any,
+    *,
+    grid: int = DEFAULT_GRID,
+    names: tuple[str, ...] | None = None,
+    a: np.ndarray | None = None,
+    b: np.ndarray | None = None,
+    model: str = "custom",
+) -> Optimum:
+    """Time-optimal s(t) from rest at s0 to rest at sf for any dynamics of the form (★).
+
+    The engine behind :func:`time_optimal_line` and :func:`time_optimal_line_nominal`.
+
+    Args:
+        coefficients: s [rad], shape (m,) -> (A, B, D, G), each shape (m, n), such that the
+            torques are τ = A s̈ + B ṡ² + D ṡ + G for ṡ > 0.
+        s0, sf: the path interval, s0 < sf [rad].
+        torque_min, torque_max: τ^min < τ^max [N m], scalar or shape (n,).
+        grid: number N of segments (nodes at s(ξ) for ξ uniform, graded towards both ends).
+        names: joint names for error messages; a, b: stored in the result (the straight path of
+            eq. (5); zeros if not given).
+
+    Raises:
+        InfeasibleError: no admissible profile (the arm cannot start, pass or stop).
+    """
+    _check_grid(grid)
+    if not (math.isfinite(s0) and math.isfinite(sf) and sf > s0):
+        raise SettingsError("sf", sf, f"the path interval must be finite with sf > s0 = {s0}")
+    nodes, dsdxi = _grid(float(s0), float(sf), grid)
+    A, B, D, G = (np.asarray(c, dtype=float) for c in coefficients(nodes))
+    n = A.shape[1]
+    tmin = _vector(torque_min, n, "torque_min")
+    tmax = _vector(torque_max, n, "torque_max")
+    if np.any(tmin >= tmax):
+        raise SettingsError("torque limits", (list(tmin), list(tmax)), "need τ^min < τ^max")
+    names = names or tuple(f"joint{i + 1}" for i in range(n))
+    a_ = np.zeros(n) if a is None else np.asarray(a, dtype=float)
+    b_ = np.zeros(n) if b is None else np.asarray(b, dtype=float)
+    return _profile(nodes, dsdxi, A, B, D, G, tmin, tmax, names, a_, b_, model)
 
 
 def toppra_duration(
@@ -301,12 +377,11 @@ def toppra_duration(
     import toppra
     import toppra.algorithm
     import toppra.constraint
+    import toppra.interpolator
 
     qs = robot.check_configuration(q_start, "start")
     qg = robot.check_configuration(q_goal, "goal")
-    r = robot
-    if torque_min is not None or torque_max is not None:
-        r = robot.with_torque_limits(torque_min, torque_max)
+    r = _with_limits(robot, torque_min, torque_max)
     a, b, sf = _line(qs, qg, s0)
     if sf == s0:
         return 0.0
@@ -327,11 +402,22 @@ def toppra_duration(
     )
     traj = instance.compute_trajectory(0, 0)
     if traj is None:
-        raise InfeasibleError("(path)", instance.problem_data.return_code, "toppra found no profile")
+        raise InfeasibleError(
+            "(path)", instance.problem_data.return_code, "toppra found no profile"
+        )
     return float(traj.duration)
 
 
 # ---- internals -----------------------------------------------------------------------------
+def _with_limits(robot: Robot, torque_min: Any, torque_max: Any) -> Robot:
+    """The robot under overridden limits; ``torque_max`` alone means ±torque_max (as load_robot)."""
+    if torque_min is None and torque_max is None:
+        return robot
+    if torque_min is None:
+        torque_min = -np.asarray(torque_max, dtype=float)
+    return robot.with_torque_limits(torque_min, torque_max)
+
+
 def _vector(value: Any, n: int, what: str) -> np.ndarray:
     try:
         return np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
@@ -357,11 +443,29 @@ def _line(qs: np.ndarray, qg: np.ndarray, s0: float) -> tuple[np.ndarray, np.nda
 def _rest(s0: float, a: np.ndarray, b: np.ndarray, model: str) -> Optimum:
     one = np.array([s0])
     zero = np.zeros(1)
-    return Optimum(0.0, zero.copy(), one, zero.copy(), zero.copy(), np.zeros(0), s0, s0, a, b, model, np.zeros(1))
+    return Optimum(
+        0.0,
+        zero.copy(),
+        one,
+        zero.copy(),
+        zero.copy(),
+        np.zeros(0),
+        s0,
+        s0,
+        a,
+        b,
+        model,
+        np.zeros(1),
+    )
 
 
 def _check_hold(
-    g: np.ndarray, s: np.ndarray, q: np.ndarray, tmin: np.ndarray, tmax: np.ndarray, names: tuple[str, ...]
+    g: np.ndarray,
+    s: np.ndarray,
+    q: np.ndarray,
+    tmin: np.ndarray,
+    tmax: np.ndarray,
+    names: tuple[str, ...],
 ) -> None:
     """InfeasibleError if the gravity torque g(q(s)) (shape (m, n)) leaves [τ^min, τ^max]."""
     bad = (g > tmax) | (g < tmin)
@@ -445,14 +549,24 @@ def _profile(
 
     # maximum-velocity curve: the first √x where some lo_k exceeds some hi_m, or where a
     # zero-inertia joint's torque B x + D √x + G leaves its limits
-    a0 = P_lo[:, :, None] - P_hi[:, None, :]  # (J, k, m)
-    a1 = -(R[:, :, None] - R[:, None, :])
-    a2 = -(Q[:, :, None] - Q[:, None, :])
-    a0 = np.where(np.isnan(a0), -np.inf, a0)
-    tol = 1e-12 * (1.0 + np.abs(P_lo[:, :, None]) + np.abs(P_hi[:, None, :]))
-    tol = np.where(np.isfinite(tol), tol, 0.0)
-    conflict = a0 > tol
-    y_pair = _first_exit(a2, a1, np.minimum(a0, 0.0)).reshape(J, -1).min(axis=1)
+    y_pair = np.empty(J)
+    for c in range(0, J, _CHUNK):  # pairs (lower bound of k, upper bound of m): (J, n, n)
+        sl = slice(c, c + _CHUNK)
+        a0 = P_lo[sl, :, None] - P_hi[sl, None, :]
+        a1 = -(R[sl, :, None] - R[sl, None, :])
+        a2 = -(Q[sl, :, None] - Q[sl, None, :])
+        tol = 1e-12 * (1.0 + np.abs(P_lo[sl, :, None]) + np.abs(P_hi[sl, None, :]))
+        conflict = a0 > np.where(np.isfinite(tol), tol, 0.0)
+        if np.any(conflict):
+            j, k, m = np.argwhere(conflict)[0]
+            j += c
+            raise InfeasibleError(
+                names[k],
+                float(nodes[j]),
+                f"no path acceleration keeps joints '{names[k]}' and '{names[m]}' within their "
+                f"torque limits at low speed at s = {nodes[j]:.6g}: the arm cannot pass there",
+            )
+        y_pair[sl] = _first_exit(a2, a1, np.minimum(a0, 0.0)).reshape(a0.shape[0], -1).min(axis=1)
     sing = ~regular
     y_sing = np.full(J, np.inf)
     if np.any(sing):
@@ -462,18 +576,12 @@ def _profile(
             if np.any(conflict_s):
                 j, i = np.argwhere(conflict_s)[0]
                 raise InfeasibleError(
-                    names[i], float(G[j, i]), f"the torque at rest at s = {nodes[j]:.6g} is beyond the limits"
+                    names[i],
+                    float(G[j, i]),
+                    f"the torque at rest at s = {nodes[j]:.6g} is beyond the limits",
                 )
             ys = _first_exit(np.where(sing, c2, 0.0), np.where(sing, c1, 0.0), np.minimum(c0s, 0.0))
             y_sing = np.minimum(y_sing, ys.min(axis=1))
-    if np.any(conflict):
-        j, k, m = np.argwhere(conflict)[0]
-        raise InfeasibleError(
-            names[k],
-            float(nodes[j]),
-            f"no path acceleration keeps joints '{names[k]}' and '{names[m]}' within their torque "
-            f"limits at low speed at s = {nodes[j]:.6g}: the arm cannot pass there",
-        )
     y_mvc = np.minimum(y_pair, y_sing)
     x_mvc = y_mvc**2  # inf where no velocity bound
 
@@ -484,13 +592,24 @@ def _profile(
     rows_hi = np.stack([P_hi, Q, R], axis=-1).tolist()
     x_cap = x_mvc.tolist()
 
+    # The stages of a Runge–Kutta step are clipped to the MVC of their node: beyond it the
+    # bounds mean nothing, and next to a zero-inertia point (A_k → 0) they jump to ±huge there.
     def f_lo(j: int, x: float) -> float:  # dx/dξ under the maximum deceleration
+        x = min(x, x_cap[j])
         y = math.sqrt(x) if x > 0.0 else 0.0
         return two_w[j] * max([p - q * x - r * y for p, q, r in rows_lo[j]])
 
     def f_hi(j: int, x: float) -> float:  # dx/dξ under the maximum acceleration
+        x = min(x, x_cap[j])
         y = math.sqrt(x) if x > 0.0 else 0.0
         return two_w[j] * min([p - q * x - r * y for p, q, r in rows_hi[j]])
+
+    def brake(j: int, x: float) -> float:  # x at node j + 2 braking hardest from x at node j
+        k1 = f_lo(j, x)
+        k2 = f_lo(j + 1, x + 0.5 * h * k1)
+        k3 = f_lo(j + 1, x + 0.5 * h * k2)
+        k4 = f_lo(j + 2, x + h * k3)
+        return x + h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
 
     # 1. backward pass: largest controllable x = ṡ² at each grid node (RK4 on dx/ds = 2 s̈_lo)
     K = np.empty(N + 1)
@@ -503,22 +622,43 @@ def _profile(
         k3 = f_lo(j + 1, x - 0.5 * h * k2)
         k4 = f_lo(j, x - h * k3)
         y = x - h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
-        y = min(y, x_cap[j])
+        if y > x_cap[j]:
+            # capped by the MVC: keep the cap only if braking from it lands in K_{i+1} (the
+            # one-step map need not be monotone next to zero-inertia points); else bisect
+            y = x_cap[j]
+            tol = 1e-9 * (1.0 + x)
+            if brake(j, y) > x + tol:
+                lo_x, hi_x = 0.0, y
+                for _ in range(60):
+                    mid = 0.5 * (lo_x + hi_x)
+                    if brake(j, mid) > x + tol:
+                        hi_x = mid
+                    else:
+                        lo_x = mid
+                    if hi_x - lo_x <= 1e-12 * (1.0 + hi_x):
+                        break
+                y = lo_x
         if y < 0.0:
-            if y < -1e-9 * (1.0 + x):
-                k = int(np.argmax(P_lo[j + 2] - Q[j + 2] * x))
+            # the arm cannot brake at speed here (the velocity terms push it on); if it can stay
+            # at rest (s̈_lo ≤ 0 at ṡ = 0, as when gravity is within the limits) the optimum
+            # comes to rest at this node, else nothing here is controllable
+            lo_rest = float(np.max(P_lo[j]))
+            if lo_rest > 1e-9 * (1.0 + float(np.max(np.abs(P_lo[j][regular[j]]), initial=0.0))):
+                k = int(np.argmax(P_lo[j]))
                 raise InfeasibleError(
                     names[k],
                     float(nodes[j]),
-                    f"joint '{names[k]}' cannot brake the motion to rest at s = {nodes[-1]:.6g} "
-                    f"(stuck at s = {nodes[j]:.6g})",
+                    f"joint '{names[k]}' cannot keep the arm at rest at s = {nodes[j]:.6g}",
                 )
             y = 0.0
         K[i] = y
 
-    # 2. forward pass: maximum acceleration from rest, clipped to the controllable set
+    # 2. forward pass: maximum acceleration from rest, clipped to the controllable set; where
+    # the clip starts inside a segment (a switch point) a node is inserted where the straight
+    # chords of the acceleration and deceleration curves cross (exact for constant bounds)
     X = np.empty(N + 1)
     X[0] = 0.0
+    switches: list[tuple[int, float, float]] = []  # (segment, fraction θ, x there)
     for i in range(N):
         j = 2 * i
         x = X[i]
@@ -527,24 +667,34 @@ def _profile(
         k3 = f_hi(j + 1, x + 0.5 * h * k2)
         k4 = f_hi(j + 2, x + h * k3)
         z = x + h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
-        z = min(z, K[i + 1])
+        if z > K[i + 1] and x < K[i]:
+            theta = (K[i] - x) / ((z - x) - (K[i + 1] - K[i]))
+            if 1e-9 < theta < 1.0 - 1e-9:
+                switches.append((i, theta, x + theta * (z - x)))
         if z <= 0.0 and i < N - 1:
-            k = int(np.argmin(P_hi[j] - Q[j] * x))
+            k = int(np.argmin(P_hi[j] - Q[j] * x - R[j] * math.sqrt(max(x, 0.0))))
             raise InfeasibleError(
                 names[k],
                 float(nodes[j]),
                 f"joint '{names[k]}' cannot drive the arm forward along the path at s = {nodes[j]:.6g}",
             )
-        X[i + 1] = max(z, 0.0)
+        X[i + 1] = max(min(z, K[i + 1]), 0.0)
     X[N] = 0.0
 
     s = nodes[::2].copy()
+    mvc = np.sqrt(x_mvc[::2])
+    if switches:
+        seg = np.array([w[0] for w in switches])
+        s_ins = s[seg] + np.array([w[1] for w in switches]) * (s[seg + 1] - s[seg])
+        mvc = np.insert(mvc, seg + 1, np.interp(s_ins, s, mvc))
+        X = np.insert(X, seg + 1, [w[2] for w in switches])
+        s = np.insert(s, seg + 1, s_ins)
     ds = np.diff(s)
     sd = np.sqrt(X)
     dt = 2.0 * ds / (sd[:-1] + sd[1:])
     t = np.concatenate([[0.0], np.cumsum(dt)])
     u = (X[1:] - X[:-1]) / (2.0 * ds)
-    sdd = np.empty(N + 1)
+    sdd = np.empty(s.size)
     sdd[0], sdd[-1] = u[0], u[-1]
     sdd[1:-1] = 0.5 * (u[:-1] + u[1:])
     return Optimum(
@@ -559,5 +709,5 @@ def _profile(
         a=a,
         b=b,
         model=model,
-        mvc=np.sqrt(x_mvc[::2]),
+        mvc=mvc,
     )

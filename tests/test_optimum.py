@@ -1,0 +1,338 @@
+"""Tests of timescale.optimum: the true time-optimal traversal of the straight path."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import math
+
+import numpy as np
+import pytest
+
+from timescale.exceptions import InfeasibleError, SettingsError, UnknownRobotError
+from timescale.optimum import (
+    Optimum,
+    line_dynamics,
+    time_optimal_line,
+    time_optimal_line_nominal,
+    time_optimal_profile,
+    toppra_duration,
+)
+from timescale.robot import Robot, load_robot
+
+PAPER_DQ = (math.pi / 4, math.pi / 4)
+PAPER_M_HAT = (2.0, 0.1)
+PAPER_LIMITS = (45.0, 4.0)
+
+UR5_CASES = [
+    ([0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [2.0, -1.0, 1.5, -1.0, 1.0, 0.5]),
+    ([0.0, -1.57, 1.57, 0.0, 0.0, 0.0], [1.0, -0.5, 0.5, 1.0, -1.0, 2.0]),
+]
+PANDA_CASES = [
+    ([0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.5], [1.5, 0.5, -1.0, -1.0, 1.0, 2.5, -1.0]),
+    ([0.0, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0], [-2.0, 1.0, 1.0, -0.5, -1.5, 3.0, 2.0]),
+]
+TWO_LINK_CASES = [([0.0, 0.0], list(PAPER_DQ)), ([0.0, 0.0], [-1.0, 2.0]), ([0.0, 2.0], [1.0, 1.0])]
+
+
+# ---- fixtures ------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def two_link() -> Robot:
+    try:
+        return load_robot("two_link_direct_drive", gravity=9.8, geometry=False)
+    except UnknownRobotError:  # pragma: no cover - the URDF is written by another change
+        pytest.skip("robots/two_link_direct_drive.urdf is not there yet")
+
+
+@pytest.fixture(scope="module")
+def ur5() -> Robot:
+    return load_robot("ur5", geometry=False)
+
+
+@pytest.fixture(scope="module")
+def panda() -> Robot:
+    return load_robot("panda", geometry=False)
+
+
+def no_viscous(robot: Robot) -> Robot:
+    """The same arm without viscous friction (toppra cannot model it)."""
+    return dataclasses.replace(robot, viscous=np.zeros(robot.n), model=robot.model.copy())
+
+
+def bang_bang_duration(m_hat, tmin, tmax, dq) -> float:
+    """Closed form t_f of eqs. (13)–(20), with the sign of a_i handled (NOTES.md)."""
+    m_hat, tmin, tmax, dq = (np.asarray(v, dtype=float) for v in (m_hat, tmin, tmax, dq))
+    span = np.max(np.abs(dq))
+    a = dq / span
+    hi = [
+        (tmax[i] if a[i] > 0 else tmin[i]) / (m_hat[i] * a[i]) for i in range(a.size) if a[i] != 0
+    ]
+    lo = [
+        (tmin[i] if a[i] > 0 else tmax[i]) / (m_hat[i] * a[i]) for i in range(a.size) if a[i] != 0
+    ]
+    sdd_max, sdd_min = min(hi), max(lo)
+    sd_s = math.sqrt(2 * span / (1 / sdd_max + 1 / abs(sdd_min)))
+    t_s = sd_s / sdd_max
+    return t_s + sd_s / abs(sdd_min)
+
+
+def torques(robot: Robot, opt: Optimum, s, sd, sdd) -> np.ndarray:
+    """τ along the profile from the robot's own inverse dynamics, shape (m, n)."""
+    return np.array(
+        [
+            robot.inverse_dynamics(opt.a * s[k] + opt.b, opt.a * sd[k], opt.a * sdd[k])
+            for k in range(len(s))
+        ]
+    )
+
+
+def assert_time_optimal_and_admissible(robot: Robot, opt: Optimum) -> None:
+    """Torques inside the limits and (almost) always one joint on a limit."""
+    span = robot.torque_max - robot.torque_min
+    # at the nodes, away from the rest points (where the Coulomb term is undefined)
+    inner = slice(1, -1)
+    tau = torques(robot, opt, opt.s[inner], opt.sd[inner], opt.sdd[inner])
+    excess = np.maximum(tau - robot.torque_max, robot.torque_min - tau) / span
+    assert excess.max() < 1e-4
+    gap = np.minimum(np.abs(tau - robot.torque_max), np.abs(tau - robot.torque_min)) / span
+    on_limit = np.any(gap < 1e-3, axis=1)
+    assert on_limit.mean() > 0.98
+    # between the nodes (constant s̈ per segment): within a small discretisation error
+    t = np.linspace(0.0, opt.duration, 1201)[1:-1]
+    s, sd, sdd = opt.at_time(t)
+    tau = torques(robot, opt, s, sd, sdd)
+    excess = np.maximum(tau - robot.torque_max, robot.torque_min - tau) / span
+    assert excess.max() < 5e-3
+
+
+# ---- the nominal model: the bang-bang profile of Section 3 ---------------------------------
+def test_nominal_paper_example_is_the_closed_form() -> None:
+    lim = np.array(PAPER_LIMITS)
+    opt = time_optimal_line_nominal(PAPER_M_HAT, -lim, lim, [0.0, 0.0], list(PAPER_DQ))
+    closed = bang_bang_duration(PAPER_M_HAT, -lim, lim, PAPER_DQ)
+    assert closed == pytest.approx(0.37366, abs=1e-5)
+    assert opt.duration == pytest.approx(closed, rel=1e-3)
+    assert opt.duration == pytest.approx(closed, rel=1e-9)  # in fact to rounding
+    assert opt.s0 == 1.0 and opt.sf == pytest.approx(1 + math.pi / 4)
+    np.testing.assert_allclose(opt.a, [1.0, 1.0])
+    np.testing.assert_allclose(opt.b, [-1.0, -1.0])
+    # s̈ = s̈max = min(45/2, 4/0.1) = 22.5 until t_s = t_f / 2, then s̈min = −22.5
+    s, sd, sdd = opt.at_time(np.array([0.25, 0.75]) * opt.duration)
+    np.testing.assert_allclose(sdd, [22.5, -22.5], rtol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("m_hat", "tmin", "tmax", "q_start", "q_goal"),
+    [
+        ((2.0, 0.1), (-45.0, -4.0), (45.0, 4.0), (0.2, -0.3), (-0.9, 0.6)),  # a_1 < 0
+        ((1.0, 0.5, 3.0), (-10.0, -2.0, -30.0), (20.0, 5.0, 12.0), (0, 0, 0), (1.0, -0.4, 2.5)),
+        ((1.0, 0.5), (-3.0, -1.0), (7.0, 1.0), (0.0, 1.0), (2.0, 1.0)),  # joint 2 does not move
+    ],
+)
+def test_nominal_general_matches_closed_form(m_hat, tmin, tmax, q_start, q_goal) -> None:
+    opt = time_optimal_line_nominal(m_hat, tmin, tmax, q_start, q_goal, grid=400)
+    closed = bang_bang_duration(m_hat, tmin, tmax, np.subtract(q_goal, q_start))
+    assert opt.duration == pytest.approx(closed, rel=1e-9)
+    assert opt.model == "nominal"
+
+
+def test_nominal_through_the_robot_entry_point(two_link: Robot) -> None:
+    opt = time_optimal_line(
+        two_link, [0.0, 0.0], list(PAPER_DQ), model="nominal", m_hat=PAPER_M_HAT
+    )
+    assert opt.duration == pytest.approx(0.37366, abs=1e-5)
+
+
+# ---- the true model -----------------------------------------------------------------------
+def test_paper_arm_true_model(two_link: Robot) -> None:
+    opt = time_optimal_line(two_link, [0.0, 0.0], list(PAPER_DQ))
+    assert opt.model == "true"
+    # gravity, friction and the ±4 N m joint make the true optimum slower than the nominal plan
+    assert 0.5 < opt.duration < 0.65
+    assert_time_optimal_and_admissible(two_link, opt)
+
+
+def test_grid_convergence(two_link: Robot) -> None:
+    coarse = time_optimal_line(two_link, [0.0, 0.0], list(PAPER_DQ), grid=300)
+    fine = time_optimal_line(two_link, [0.0, 0.0], list(PAPER_DQ), grid=3000)
+    default = time_optimal_line(two_link, [0.0, 0.0], list(PAPER_DQ))
+    assert coarse.duration == pytest.approx(fine.duration, rel=1e-4)
+    assert default.duration == pytest.approx(fine.duration, rel=1e-5)
+
+
+@pytest.mark.parametrize(("q_start", "q_goal"), TWO_LINK_CASES)
+def test_two_link_admissible(two_link: Robot, q_start, q_goal) -> None:
+    assert_time_optimal_and_admissible(two_link, time_optimal_line(two_link, q_start, q_goal))
+
+
+@pytest.mark.parametrize(("q_start", "q_goal"), UR5_CASES)
+def test_ur5_admissible(ur5: Robot, q_start, q_goal) -> None:
+    assert_time_optimal_and_admissible(ur5, time_optimal_line(ur5, q_start, q_goal))
+
+
+@pytest.mark.parametrize(("q_start", "q_goal"), PANDA_CASES)
+def test_panda_admissible(panda: Robot, q_start, q_goal) -> None:
+    assert_time_optimal_and_admissible(panda, time_optimal_line(panda, q_start, q_goal))
+
+
+def test_boundary_conditions_and_kinematics(ur5: Robot) -> None:
+    q_start, q_goal = UR5_CASES[0]
+    opt = time_optimal_line(ur5, q_start, q_goal, grid=500)
+    n = opt.n_segments
+    assert n >= 500  # plus a node at each switch point
+    assert opt.t.shape == opt.s.shape == opt.sd.shape == opt.sdd.shape == (n + 1,)
+    assert opt.sdd_segment.shape == (n,)
+    assert opt.sd[0] == 0.0 and opt.sd[-1] == 0.0
+    assert opt.s[0] == opt.s0 == 1.0 and opt.s[-1] == opt.sf
+    assert opt.t[0] == 0.0 and opt.t[-1] == opt.duration
+    assert np.all(np.diff(opt.t) > 0) and np.all(np.diff(opt.s) > 0)
+    assert np.all(opt.sd[1:-1] > 0) and np.all(opt.sd <= opt.mvc * (1 + 1e-9))
+    # at_time reproduces the nodes, holds still outside [0, t_f], and is continuous
+    s, sd, _ = opt.at_time(opt.t[:-1])
+    np.testing.assert_allclose(s, opt.s[:-1], atol=1e-12)
+    np.testing.assert_allclose(sd, opt.sd[:-1], atol=1e-12)
+    assert opt.at_time(-1.0) == (opt.s0, 0.0, 0.0)
+    assert opt.at_time(opt.duration) == (opt.sf, 0.0, 0.0)
+    assert opt.at_time(opt.duration + 1.0) == (opt.sf, 0.0, 0.0)
+    tt = np.linspace(0.0, opt.duration, 20001)
+    s, sd, sdd = opt.at_time(tt)
+    assert np.all(np.diff(s) >= -1e-12)
+    assert np.max(np.abs(np.diff(sd))) < 1e-2 * np.max(sd)
+    # ṡ is the time derivative of s
+    np.testing.assert_allclose(np.gradient(s, tt)[1:-1], sd[1:-1], atol=2e-3 * np.max(sd))
+    q, qd, qdd = opt.joint_trajectory(np.array([0.0, opt.duration]))
+    assert q.shape == qd.shape == qdd.shape == (2, 6)
+    np.testing.assert_allclose(q[0], q_start, atol=1e-12)
+    np.testing.assert_allclose(q[1], q_goal, atol=1e-12)
+
+
+def test_zero_length_motion(two_link: Robot) -> None:
+    opt = time_optimal_line(two_link, [0.3, -0.2], [0.3, -0.2])
+    assert opt.duration == 0.0 and opt.n_segments == 0
+    assert opt.at_time(0.5) == (1.0, 0.0, 0.0)
+    s, sd, sdd = opt.at_time(np.array([0.0, 1.0]))
+    np.testing.assert_array_equal(s, [1.0, 1.0])
+    assert time_optimal_line_nominal(1.0, -1.0, 1.0, [0.0], [0.0]).duration == 0.0
+
+
+def test_joint_that_does_not_move_stays_within_limits(ur5: Robot) -> None:
+    q_start = [0.0, -1.0, 1.0, 0.0, 0.0, 0.0]
+    q_goal = [1.5, -1.0, 1.0, 0.0, 0.0, 0.0]  # only the shoulder pan moves
+    opt = time_optimal_line(ur5, q_start, q_goal)
+    assert np.count_nonzero(opt.a) == 1
+    assert_time_optimal_and_admissible(ur5, opt)
+
+
+def test_line_dynamics_reproduce_inverse_dynamics(two_link: Robot) -> None:
+    a, b = np.array([1.0, -0.5]), np.array([-1.0, 0.3])
+    s = np.array([1.0, 1.4, 1.9])
+    A, B, D, G = line_dynamics(two_link, a, b, s)
+    for k, (sd, sdd) in enumerate([(0.5, 2.0), (1.5, -3.0), (2.0, 0.0)]):
+        tau = two_link.inverse_dynamics(a * s[k] + b, a * sd, a * sdd)
+        np.testing.assert_allclose(A[k] * sdd + B[k] * sd**2 + D[k] * sd + G[k], tau, atol=1e-10)
+
+
+def test_singular_arc_on_a_zero_inertia_velocity_limit() -> None:
+    """Joint 2 has A = 0 and bounds ṡ² ≤ c(s) only: the optimum must slide along that MVC.
+
+    With |s̈| ≤ 1 the optimal x = ṡ² is the largest 2-Lipschitz function below c and zero at
+    both ends; c has a dip with steep sides (a tangent point) and gentle parts (a sliding arc).
+    """
+    s0, sf = 1.0, 4.0
+
+    def c(s):
+        return 0.8 + 3.0 * (s - 2.5) ** 2
+
+    def coefficients(s):
+        m = s.size
+        zero = np.zeros((m, 2))
+        A = np.column_stack([np.ones(m), np.zeros(m)])
+        B = np.column_stack([np.zeros(m), 1.0 / c(s)])
+        return A, B, zero, zero
+
+    opt = time_optimal_profile(coefficients, s0, sf, [-1.0, -1.0], [1.0, 1.0], grid=1000)
+    ss = np.linspace(s0, sf, 60001)
+    h = ss[1] - ss[0]
+    x = np.minimum(c(ss), np.minimum(2 * (ss - s0), 2 * (sf - ss)))
+    for i in range(1, x.size):
+        x[i] = min(x[i], x[i - 1] + 2 * h)
+    for i in range(x.size - 2, -1, -1):
+        x[i] = min(x[i], x[i + 1] + 2 * h)
+    sd = np.sqrt(x)
+    reference = float(np.sum(2 * h / (sd[1:] + sd[:-1])))
+    assert opt.duration == pytest.approx(reference, rel=1e-4)
+    assert np.all(opt.sd**2 <= c(opt.s) * (1 + 1e-9))
+    assert np.all(np.abs(opt.sdd_segment) <= 1 + 1e-6)
+
+
+# ---- errors --------------------------------------------------------------------------------
+def test_gravity_beyond_the_limits_is_infeasible(ur5: Robot) -> None:
+    with pytest.raises(InfeasibleError, match="cannot hold still") as info:
+        time_optimal_line(ur5, UR5_CASES[0][0], UR5_CASES[0][1], torque_max=50.0)
+    assert info.value.joint == "shoulder_lift_joint"
+    with pytest.raises(InfeasibleError):  # also for a motion of zero length
+        time_optimal_line(ur5, UR5_CASES[0][0], UR5_CASES[0][0], torque_max=50.0)
+
+
+def test_too_weak_to_pass_the_horizontal_is_infeasible(two_link: Robot) -> None:
+    """Past q1 = π/2 gravity plus Coulomb friction (40.2 + 7.5 N m) exceed the 45 N m motor.
+
+    The arm can hold still everywhere (static friction), but starting at q1 = 1 rad it cannot
+    gather the speed to coast over the top; toppra agrees.
+    """
+    with pytest.raises(InfeasibleError, match="cannot drive the arm forward") as info:
+        time_optimal_line(two_link, [1.0, 0.0], [1.6, 0.0])
+    assert info.value.joint == "joint1"
+    assert time_optimal_line(two_link, [0.0, 0.0], [1.6, 0.0]).duration > 0  # with a run-up
+    if importlib.util.find_spec("toppra") is not None:
+        with pytest.raises(InfeasibleError):
+            toppra_duration(no_viscous(two_link), [1.0, 0.0], [1.6, 0.0])
+
+
+def test_bad_settings(two_link: Robot) -> None:
+    with pytest.raises(SettingsError):
+        time_optimal_line(two_link, [0, 0], [1, 1], grid=1)
+    with pytest.raises(SettingsError):
+        time_optimal_line(two_link, [0, 0], [1, 1], model="bogus")  # type: ignore[arg-type]
+    with pytest.raises(SettingsError):
+        time_optimal_line(two_link, [0, 0], [1, 1], model="nominal")
+    with pytest.raises(SettingsError):
+        time_optimal_line(two_link, [0, 0], [1, 1], s0=0.0)
+    with pytest.raises(SettingsError):
+        time_optimal_line_nominal([1.0, -1.0], -1.0, 1.0, [0, 0], [1, 1])
+
+
+# ---- cross-check with toppra ---------------------------------------------------------------
+def _toppra_cases(request: pytest.FixtureRequest):
+    return [
+        ("ur5", request.getfixturevalue("ur5"), UR5_CASES),
+        ("panda", request.getfixturevalue("panda"), PANDA_CASES),
+        ("two_link_direct_drive", request.getfixturevalue("two_link"), TWO_LINK_CASES),
+    ]
+
+
+def test_agrees_with_toppra_without_viscous_friction(request: pytest.FixtureRequest) -> None:
+    pytest.importorskip("toppra")
+    for name, robot, cases in _toppra_cases(request):
+        arm = no_viscous(robot)
+        for q_start, q_goal in cases:
+            ours = time_optimal_line(arm, q_start, q_goal).duration
+            theirs = toppra_duration(arm, q_start, q_goal, gridpoints=1001)
+            diff = 100.0 * (theirs - ours) / ours
+            print(f"{name} {q_goal}: ours {ours:.6f} s, toppra {theirs:.6f} s ({diff:+.3f} %)")
+            assert abs(diff) < 2.0, (name, q_goal, ours, theirs)
+
+
+def test_report_toppra_on_the_paper_arm_with_viscous_friction(
+    two_link: Robot, record_property: pytest.RecordProperty
+) -> None:
+    """toppra ignores viscous friction; report (not assert) how much that changes t_f."""
+    pytest.importorskip("toppra")
+    ours = time_optimal_line(two_link, [0.0, 0.0], list(PAPER_DQ)).duration
+    theirs = toppra_duration(two_link, [0.0, 0.0], list(PAPER_DQ), gridpoints=1001)
+    diff = 100.0 * (theirs - ours) / ours
+    record_property("toppra_vs_true_optimum_viscous_percent", diff)
+    print(
+        f"paper arm with viscous friction: ours {ours:.5f} s, toppra {theirs:.5f} s ({diff:+.2f} %)"
+    )
+    assert theirs < ours  # without the viscous losses toppra can only be faster
