@@ -68,6 +68,9 @@ class BangBangPlan:
         """(s, ṡ, s̈) at time(s) t [s], eq. (16); before 0 the start, after t_f the goal at rest."""
         t_arr = np.asarray(t, dtype=float)
         s0, ts, tf = self.path.s0, self.t_switch, self.duration
+        if tf <= 0:  # zero-length motion: rest at s0 (s̈^max = inf there, so no arithmetic)
+            rest = np.zeros_like(t_arr)
+            return np.full_like(t_arr, s0), rest, rest.copy()
         t1 = np.clip(t_arr, 0.0, ts)
         t2 = np.clip(t_arr - ts, 0.0, tf - ts)
         s = s0 + 0.5 * self.sdd_max * t1**2 + self.sd_switch * t2 + 0.5 * self.sdd_min * t2**2
@@ -78,9 +81,6 @@ class BangBangPlan:
         inside = (t_arr >= 0) & (t_arr <= tf)
         sd = np.where(inside, sd, 0.0)
         sdd = np.where(inside, sdd, 0.0)
-        if tf <= 0:  # zero-length motion: rest at s0
-            sd = np.zeros_like(t_arr)
-            sdd = np.zeros_like(t_arr)
         if t_arr.ndim == 0:
             return np.asarray(float(s)), np.asarray(float(sd)), np.asarray(float(sdd))
         return s, sd, sdd

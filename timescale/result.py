@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -148,7 +148,7 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     if not folder.is_dir():
         raise OutputError(str(target), f"folder '{folder}' does not exist")
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=folder)
+        fd, tmp = _open_beside(folder, target.name)
     except OSError as exc:
         raise OutputError(str(target), exc.strerror or str(exc)) from None
     try:
@@ -162,6 +162,18 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
             pass
         raise
     return target
+
+
+def _open_beside(folder: Path, name: str) -> tuple[int, str]:
+    """Create a new hidden ``.part`` file in ``folder`` with the permissions a plain open() gives
+    (0o666 less the umask; tempfile.mkstemp would leave the saved file private, 0o600)."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+    while True:
+        tmp = os.path.join(folder, f".{name}.{uuid.uuid4().hex[:12]}.part")
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:
+            continue
 
 
 def check_writable(path: str | os.PathLike[str]) -> Path:

@@ -1,0 +1,570 @@
+"""Tests of the three schemes (timescale.controllers): saturation (2), the tracking law (22)
+written out by hand, the time-scaling bounds (31)–(32) and Dahl–Nielsen's (40) against a
+brute-force scan of the path acceleration, the empty-interval rule, the velocity profile (42)
+against the plan's ṡ², and the stateful sampled interface.
+
+Most tests use a three-joint task with a joint moving backwards (a_2 < 0), a joint that does
+not move (a_3 = 0) and asymmetric torque limits, driven by the paper's diagonal model (4).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.integrate import solve_ivp
+
+from timescale.controllers import (
+    SCHEMES,
+    Controller,
+    DahlNielsenController,
+    Gains,
+    TimeScalingController,
+    TrackingController,
+)
+from timescale.controllers import dahl_nielsen as dn_module
+from timescale.controllers import time_scaling as ts_module
+from timescale.controllers.base import affine_interval, saturate_in
+from timescale.exceptions import SettingsError
+from timescale.nominal import Diagonal
+from timescale.path import LinePath
+from timescale.planner import BangBangPlan, plan_bang_bang
+from timescale.result import SimulationResult
+from timescale.robot import Robot
+from timescale.simulator import simulate
+
+START = np.array([0.2, 0.5, -0.3])
+GOAL = np.array([0.9, 0.1, -0.3])  # a = (1, −4/7, 0)
+M_HAT = np.array([1.5, 0.8, 0.3])
+TMIN = np.array([-30.0, -12.0, -5.0])
+TMAX = np.array([40.0, 10.0, 6.0])
+KP = np.array([400.0, 300.0, 200.0])
+KV = np.array([20.0, 15.0, 10.0])
+GAINS = Gains(KP, KV, kpc=2500.0, kvc=100.0, alpha=5000.0)
+
+
+def _plan() -> BangBangPlan:
+    return plan_bang_bang(LinePath.between(START, GOAL), M_HAT, TMIN, TMAX)
+
+
+def _ctrl(scheme: str, plan: BangBangPlan | None = None) -> Controller:
+    plan = _plan() if plan is None else plan
+    return SCHEMES[scheme](plan, GAINS, Diagonal(M_HAT, plan.path.a), TMIN, TMAX)
+
+
+def _rng(seed: int) -> np.random.Generator:
+    return np.random.default_rng(seed)
+
+
+# ---- brute force ------------------------------------------------------------------------------
+def _scan_interval(
+    torque: Callable[[np.ndarray], np.ndarray], span: float = 400.0, points: int = 400_001
+) -> tuple[float, float]:
+    """The set {x : τ_min ≤ torque(x) ≤ τ_max for every joint}, from a fine scan of x over
+    [−span, span] refined by bisection at both ends; (nan, nan) if no sample is feasible."""
+    x = np.linspace(-span, span, points)
+    tau = torque(x)  # (points, n)
+    ok = np.all((tau >= TMIN - 1e-12) & (tau <= TMAX + 1e-12), axis=1)
+    if not ok.any():
+        return math.nan, math.nan
+    idx = np.flatnonzero(ok)
+    assert idx[0] > 0 and idx[-1] < points - 1, "interval reaches the scan's end"
+    assert np.all(np.diff(idx) == 1), "feasible set is not an interval"
+
+    def feas(v: float) -> bool:
+        t = torque(np.array([v]))[0]
+        return bool(np.all(t >= TMIN - 1e-12) and np.all(t <= TMAX + 1e-12))
+
+    def refine(bad: float, good: float) -> float:
+        for _ in range(80):
+            mid = 0.5 * (bad + good)
+            if feas(mid):
+                good = mid
+            else:
+                bad = mid
+        return good
+
+    return refine(x[idx[0] - 1], x[idx[0]]), refine(x[idx[-1] + 1], x[idx[-1]])
+
+
+def _ts_torque_by_hand(
+    plan: BangBangPlan, t: float, q: np.ndarray, v: np.ndarray, c: float, cd: float
+) -> Callable[[np.ndarray], np.ndarray]:
+    """x = c̈ -> τ of eq. (28): m̂ a (c̈ s + γ) + k_v ė_p + k_p e_p, γ = 2 ċ ṡ + c s̈ (27),
+    e_p = q_d(c s) − q (29), ė_p = a (ċ s + c ṡ) − q̇ (30); shape (len(x), n)."""
+    s, sd, sdd = (float(x) for x in plan.at_time(t))
+    a, b = plan.path.a, plan.path.b
+    gamma = 2 * cd * sd + c * sdd
+    e = a * c * s + b - q
+    ed = a * (cd * s + c * sd) - v
+    return lambda x: np.outer(x * s + gamma, M_HAT * a) + KV * ed + KP * e
+
+
+def _dn_torque_by_hand(
+    plan: BangBangPlan, q: np.ndarray, v: np.ndarray, sigma: float, sigma_d: float
+) -> Callable[[np.ndarray], np.ndarray]:
+    """x = σ̈ -> τ of eq. (38): m̂ a σ̈ + k_v (a σ̇ − q̇) + k_p (q_d(σ) − q)."""
+    a, b = plan.path.a, plan.path.b
+    return lambda x: np.outer(x, M_HAT * a) + KV * (a * sigma_d - v) + KP * (a * sigma + b - q)
+
+
+def _profile_by_hand(plan: BangBangPlan, sigma: float) -> tuple[float, float]:
+    """(v_1², v_2) of eq. (42) with the NOTES.md fixes."""
+    s0, ss, sf = plan.path.s0, plan.s_switch, plan.path.sf
+    if sigma < s0 or sigma > sf:
+        return 0.0, 0.0
+    if sigma <= ss:
+        return 2 * plan.sdd_max * (sigma - s0), plan.sdd_max
+    return 2 * plan.sdd_min * (sigma - sf), plan.sdd_min
+
+
+class _Spy:
+    """Records the (u, lo, hi) each saturate_in call receives."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[float, float, float]] = []
+
+    def __call__(self, u: float, lo: float, hi: float) -> tuple[float, bool]:
+        self.calls.append((u, lo, hi))
+        return saturate_in(u, lo, hi)
+
+
+def _random_ts_state(
+    plan: BangBangPlan, rng: np.random.Generator
+) -> tuple[float, np.ndarray, np.ndarray, float, float]:
+    t = rng.uniform(0.02, plan.duration - 0.02)
+    c = rng.uniform(0.7, 1.05)
+    cd = rng.uniform(-1.0, 1.0)
+    s, sd, _ = (float(x) for x in plan.at_time(t))
+    a = plan.path.a
+    q = plan.path(c * s) + rng.normal(0.0, 0.01, 3)
+    v = a * (cd * s + c * sd) + rng.normal(0.0, 0.1, 3)
+    return t, q, v, c, cd
+
+
+# ---- saturation -----------------------------------------------------------------------------------
+@pytest.mark.parametrize("scheme", list(SCHEMES))
+def test_applied_torque_is_the_clipped_command_and_inside_limits(scheme: str) -> None:
+    """Eq. (2) for every scheme: at wild random states (errors up to ±2 rad, speeds ±20 rad/s)
+    the sent torque saturate(τ_cmd) is inside [τ^min, τ^max] and equals the clip of τ_cmd."""
+    ctrl = _ctrl(scheme)
+    rng = _rng(1)
+    for _ in range(200):
+        t = rng.uniform(-0.1, ctrl.plan.duration + 0.5)
+        q = rng.uniform(-2, 2, 3)
+        v = rng.uniform(-20, 20, 3)
+        z = ctrl.initial_state() + rng.normal(0, 0.2, ctrl.n_states)
+        tau_cmd, zdot = ctrl.law(t, q, v, z)
+        sent = ctrl.saturate(tau_cmd)
+        assert np.all(sent >= TMIN) and np.all(sent <= TMAX)
+        np.testing.assert_array_equal(sent, np.clip(tau_cmd, TMIN, TMAX))
+        assert zdot.shape == (ctrl.n_states,)
+
+
+# ---- tracking, eq. (22) ------------------------------------------------------------------------
+def test_tracking_law_equals_eq22_by_hand(
+    paper_controller: Callable[[str], Controller], paper_plan: BangBangPlan
+) -> None:
+    """Eq. (22) on the paper's example: τ = m̂ q̈_r + k_v (q̇_r − q̇) + k_p (q_r − q) with q_r from
+    eq. (36) written out (s = 11.25 t² + 1, then −11.25 (t − t_s)² + ṡ_s (t − t_s) + 1 + π/8),
+    at random states, before saturation."""
+    ctrl = paper_controller("tracking")
+    rng = _rng(2)
+    ts = math.sqrt((math.pi / 4) / 22.5)
+    sds = 22.5 * ts
+    m_hat, kp, kv = np.array([2.0, 0.1]), 4000.0, 10.0
+    for _ in range(50):
+        t = rng.uniform(0, 2 * ts)
+        if t <= ts:
+            s, sd, sdd = 11.25 * t**2 + 1, 22.5 * t, 22.5
+        else:
+            d = t - ts
+            s, sd, sdd = -11.25 * d**2 + sds * d + 1 + math.pi / 8, sds - 22.5 * d, -22.5
+        qr, qdr, qddr = np.full(2, s - 1), np.full(2, sd), np.full(2, sdd)
+        q = qr + rng.normal(0, 0.05, 2)
+        v = qdr + rng.normal(0, 0.5, 2)
+        tau, zdot = ctrl.law(t, q, v, ctrl.initial_state())
+        np.testing.assert_allclose(tau, m_hat * qddr + kv * (qdr - v) + kp * (qr - q), rtol=1e-9)
+        assert zdot.shape == (0,)
+
+
+# ---- time scaling: the c̈ interval (31)–(32) ---------------------------------------------------------
+def test_time_scaling_cdd_bounds_equal_brute_force_scan(monkeypatch: pytest.MonkeyPatch) -> None:
+    """At random states, the controller's [c̈^min, c̈^max] equals the set of c̈ whose eq.-(28)
+    torque (written by hand) is inside the limits for every joint — found by scanning c̈
+    finely — with a_2 < 0 (τ^min/τ^max swap) and a_3 = 0 (bounds nothing; its torque is
+    feedback only and kept inside here). The returned c̈ is sat(u) with u = −k_vc ċ + k_pc (1 − c)
+    (35), and the commanded torque at it is that torque, inside the limits."""
+    spy = _Spy()
+    monkeypatch.setattr(ts_module, "saturate_in", spy)
+    ctrl = _ctrl("time_scaling")
+    plan = ctrl.plan
+    rng = _rng(3)
+    checked = 0
+    while checked < 15:
+        t, q, v, c, cd = _random_ts_state(plan, rng)
+        torque = _ts_torque_by_hand(plan, t, q, v, c, cd)
+        assert TMIN[2] <= torque(np.zeros(1))[0, 2] <= TMAX[2]
+        lo_bf, hi_bf = _scan_interval(torque)
+        if math.isnan(lo_bf):
+            continue
+        spy.calls.clear()
+        tau, zdot = ctrl.law(t, q, v, np.array([c, cd]))
+        (u, lo, hi) = spy.calls[-1]
+        assert lo == pytest.approx(lo_bf, abs=1e-9)
+        assert hi == pytest.approx(hi_bf, abs=1e-9)
+        assert u == pytest.approx(-100.0 * cd + 2500.0 * (1 - c), rel=1e-12)
+        cdd = float(np.clip(u, lo_bf, hi_bf))
+        assert zdot[0] == pytest.approx(cd, rel=1e-15)
+        assert zdot[1] == pytest.approx(cdd, abs=1e-9)
+        np.testing.assert_allclose(tau, torque(np.array([cdd]))[0], atol=1e-8)
+        assert np.all(tau >= TMIN - 1e-8) and np.all(tau <= TMAX + 1e-8)
+        assert not ctrl.last_empty
+        checked += 1
+
+
+def test_dahl_nielsen_sdd_bounds_equal_brute_force_scan(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The σ̈ interval of eq. (40) equals the brute-force set of σ̈ whose eq.-(38) torque is
+    inside the limits; σ̈ = sat(u) with u = v_2 + (α/2)(v_1² − σ̇²) (41), σ̇ > 0."""
+    spy = _Spy()
+    monkeypatch.setattr(dn_module, "saturate_in", spy)
+    ctrl = _ctrl("dahl_nielsen")
+    plan = ctrl.plan
+    rng = _rng(4)
+    checked = 0
+    while checked < 15:
+        sigma = rng.uniform(plan.path.s0 + 1e-3, plan.path.sf - 1e-3)
+        v1_sq, v2 = _profile_by_hand(plan, sigma)
+        sigma_d = math.sqrt(v1_sq) * rng.uniform(0.8, 1.2) + 1e-3
+        q = plan.path(sigma) + rng.normal(0.0, 0.01, 3)
+        v = plan.path.a * sigma_d + rng.normal(0.0, 0.1, 3)
+        torque = _dn_torque_by_hand(plan, q, v, sigma, sigma_d)
+        lo_bf, hi_bf = _scan_interval(torque)
+        if math.isnan(lo_bf):
+            continue
+        spy.calls.clear()
+        tau, zdot = ctrl.law(0.0, q, v, np.array([sigma, sigma_d]))
+        (u, lo, hi) = spy.calls[-1]
+        assert (lo, hi) == pytest.approx((lo_bf, hi_bf), abs=1e-9)
+        assert u == pytest.approx(v2 + 2500.0 * (v1_sq - sigma_d**2), rel=1e-9, abs=1e-9)
+        sdd = float(np.clip(u, lo_bf, hi_bf))
+        assert zdot == pytest.approx([sigma_d, sdd], abs=1e-9)
+        np.testing.assert_allclose(tau, torque(np.array([sdd]))[0], atol=1e-8)
+        checked += 1
+
+
+def _conflicting_state(plan: BangBangPlan) -> tuple[float, np.ndarray, np.ndarray]:
+    """Mid-motion, joints 1 and 2 each 1 rad behind the reference: k_p e alone exceeds τ^max
+    on joint 1 (forcing c̈ very negative) and on joint 2 (a_2 < 0, forcing c̈ very positive)."""
+    t = plan.t_switch
+    s = float(plan.at_time(t)[0])
+    q = plan.path(s) - np.array([1.0, 1.0, 0.0])
+    v = plan.path.a * float(plan.at_time(t)[1])
+    return t, q, v
+
+
+def test_time_scaling_empty_interval_takes_midpoint_and_flags_it() -> None:
+    """When feedback alone saturates two joints in opposite directions, the by-hand bounds
+    (τ^min_i − B_i)/A_i ≤ c̈ ≤ (τ^max_i − B_i)/A_i (swapped for A_i < 0) cross; the controller
+    returns c̈ = (c̈^min + c̈^max)/2 and sets last_empty; a normal state clears it."""
+    ctrl = _ctrl("time_scaling")
+    plan = ctrl.plan
+    t, q, v = _conflicting_state(plan)
+    torque = _ts_torque_by_hand(plan, t, q, v, 1.0, 0.0)
+    s = float(plan.at_time(t)[0])
+    A = M_HAT * plan.path.a * s
+    B = torque(np.zeros(1))[0]
+    lo = max((TMIN[0] - B[0]) / A[0], (TMAX[1] - B[1]) / A[1])
+    hi = min((TMAX[0] - B[0]) / A[0], (TMIN[1] - B[1]) / A[1])
+    assert lo > hi
+    assert math.isnan(_scan_interval(torque)[0])
+    _, zdot = ctrl.law(t, q, v, np.array([1.0, 0.0]))
+    assert zdot[1] == pytest.approx(0.5 * (lo + hi), rel=1e-12)
+    assert ctrl.last_empty
+    q_ok = plan.path(s)
+    ctrl.law(t, q_ok, v, np.array([1.0, 0.0]))
+    assert not ctrl.last_empty
+
+
+def test_dahl_nielsen_empty_interval_takes_midpoint_and_flags_it() -> None:
+    """The same rule for σ̈ (eq. 40): crossing bounds give σ̈ = midpoint, last_empty set."""
+    ctrl = _ctrl("dahl_nielsen")
+    plan = ctrl.plan
+    t, q, v = _conflicting_state(plan)
+    sigma, sigma_d = plan.s_switch, plan.sd_switch
+    B = _dn_torque_by_hand(plan, q, v, sigma, sigma_d)(np.zeros(1))[0]
+    A = M_HAT * plan.path.a
+    lo = max((TMIN[0] - B[0]) / A[0], (TMAX[1] - B[1]) / A[1])
+    hi = min((TMAX[0] - B[0]) / A[0], (TMIN[1] - B[1]) / A[1])
+    assert lo > hi
+    _, zdot = ctrl.law(t, q, v, np.array([sigma, sigma_d]))
+    assert zdot[1] == pytest.approx(0.5 * (lo + hi), rel=1e-12)
+    assert ctrl.last_empty
+
+
+def test_non_moving_joint_saturating_does_not_empty_the_interval() -> None:
+    """A joint with a_i = 0 cannot be helped by c̈: its feedback saturating alone leaves the
+    interval of the moving joints as it is (not empty), and its sent torque is just clipped."""
+    ctrl = _ctrl("time_scaling")
+    plan = ctrl.plan
+    t = 0.05
+    s, sd, _ = (float(x) for x in plan.at_time(t))
+    q = plan.path(s) - np.array([0.0, 0.0, 1.0])  # joint 3: k_p e = 200 N m ≫ 6 N m
+    v = plan.path.a * sd
+    tau, _ = ctrl.law(t, q, v, np.array([1.0, 0.0]))
+    assert not ctrl.last_empty
+    assert tau[2] == pytest.approx(200.0)
+    assert ctrl.saturate(tau)[2] == TMAX[2]
+    assert np.all(tau[:2] >= TMIN[:2] - 1e-9) and np.all(tau[:2] <= TMAX[:2] + 1e-9)
+
+
+def test_time_scaling_with_inactive_limits_keeps_c_at_one(paper_robot: Robot) -> None:
+    """A slow plan (limits ±4.5, ±0.4 N m in the planner) with huge controller limits (±1e5 N m):
+    the c̈ interval always contains u = 0, so c ≡ 1, ċ ≡ 0 and σ = s exactly (Section 4:
+    without time scaling the reference is the nominal trajectory), and eq. (28) reduces to
+    eq. (22): the run equals plain tracking's."""
+    path = LinePath.between(np.zeros(2), np.full(2, math.pi / 4))
+    m_hat = np.array([2.0, 0.1])
+    slow = plan_bang_bang(path, m_hat, -np.array([4.5, 0.4]), np.array([4.5, 0.4]))
+    big = np.full(2, 1e5)
+    runs = {}
+    for cls in (TimeScalingController, TrackingController):
+        ctrl = cls(slow, Gains.paper(2), Diagonal(m_hat, path.a), -big, big)
+        runs[cls.scheme] = simulate(paper_robot, ctrl, 1.5, dt=2e-4)
+    ts = runs["time_scaling"]
+    assert slow.duration > 1.0
+    np.testing.assert_array_equal(ts.scale, 1.0)
+    np.testing.assert_allclose(ts.path_parameter, slow.at_time(ts.t)[0], atol=1e-14)
+    assert not ts.empty.any()
+    np.testing.assert_allclose(ts.q, runs["tracking"].q, atol=1e-12)
+    np.testing.assert_allclose(ts.tau, runs["tracking"].tau, atol=1e-9)
+
+
+def test_time_scaling_at_c_one_is_eq22_when_limits_inactive() -> None:
+    """At c = 1, ċ = 0 with the tracking torque inside the limits, c̈ = u = 0 and τ of eq. (28)
+    equals eq. (22)'s τ = m̂ a s̈ + k_v ė + k_p e."""
+    ts, tr = _ctrl("time_scaling"), _ctrl("tracking")
+    plan = ts.plan
+    t = 0.3 * plan.duration
+    s, sd, _ = (float(x) for x in plan.at_time(t))
+    q = plan.path(s) + np.array([0.002, -0.001, 0.001])
+    v = plan.path.a * sd
+    tau_ts, zdot = ts.law(t, q, v, np.array([1.0, 0.0]))
+    tau_tr, _ = tr.law(t, q, v, np.zeros(0))
+    assert zdot[1] == 0.0
+    np.testing.assert_allclose(tau_ts, tau_tr, rtol=1e-12, atol=1e-12)
+
+
+# ---- Dahl–Nielsen: profile, forward only, goal hold -------------------------------------------------
+def test_dahl_nielsen_profile_is_the_plans_velocity_squared(paper_plan: BangBangPlan) -> None:
+    """Eq. (42) with the NOTES.md fixes: v_1(s(t))² = ṡ(t)² along the nominal plan (eq. 36
+    written out), v_2 = ½ d(v_1²)/dσ = s̈^max before s_s and s̈^min after (finite differences),
+    v_1² continuous at s_s (= ṡ_s²), and v_1 = v_2 = 0 outside [s_0, s_f]."""
+    ctrl = DahlNielsenController(
+        paper_plan,
+        Gains.paper(2),
+        Diagonal(np.array([2.0, 0.1]), paper_plan.path.a),
+        -np.array([45.0, 4.0]),
+        np.array([45.0, 4.0]),
+    )
+    ts = math.sqrt((math.pi / 4) / 22.5)
+    sds = 22.5 * ts
+    for t in np.linspace(0.0, 2 * ts, 41):
+        if t <= ts:
+            s, sd = 11.25 * t**2 + 1, 22.5 * t
+        else:
+            d = t - ts
+            s, sd = -11.25 * d**2 + sds * d + 1 + math.pi / 8, sds - 22.5 * d
+        v1_sq, v2 = ctrl.profile(min(s, paper_plan.path.sf))
+        assert v1_sq == pytest.approx(sd**2, abs=1e-9)
+        if abs(s - (1 + math.pi / 8)) > 1e-9:  # v_2 jumps at s_s
+            assert v2 == (22.5 if s < 1 + math.pi / 8 else -22.5)
+    h = 1e-6
+    for sigma in np.linspace(1.01, paper_plan.path.sf - 0.01, 17):
+        if abs(sigma - paper_plan.s_switch) < 2 * h:
+            continue
+        fd = (ctrl.profile(sigma + h)[0] - ctrl.profile(sigma - h)[0]) / (2 * h)
+        assert ctrl.profile(sigma)[1] == pytest.approx(0.5 * fd, rel=1e-6)
+    ss = paper_plan.s_switch
+    left, right = ctrl.profile(ss - 1e-12)[0], ctrl.profile(ss + 1e-12)[0]
+    assert left == pytest.approx(sds**2, rel=1e-9) and right == pytest.approx(sds**2, rel=1e-9)
+    for sigma in (0.5, paper_plan.path.sf + 1e-9, 3.0):
+        assert ctrl.profile(sigma) == (0.0, 0.0)
+
+
+def test_dahl_nielsen_never_runs_backwards_near_the_goal() -> None:
+    """σ̇ = 0 just short of s_f, where eq. (41) alone gives u = s̈^min (1 − α (s_f − σ)) < 0:
+    the forward-only rule returns σ̈ = 0; with σ̇ > 0 braking (σ̈ < 0) is allowed."""
+    ctrl = _ctrl("dahl_nielsen")
+    plan = ctrl.plan
+    sigma = plan.path.sf - 0.5 / 5000.0
+    q = plan.path(sigma)
+    v1_sq, v2 = _profile_by_hand(plan, sigma)
+    assert v2 + 2500.0 * v1_sq < 0
+    _, zdot = ctrl.law(0.5, q, np.zeros(3), np.array([sigma, 0.0]))
+    assert zdot[1] == 0.0
+    sigma = 0.5 * (plan.s_switch + plan.path.sf)
+    v1 = math.sqrt(_profile_by_hand(plan, sigma)[0])
+    _, zdot = ctrl.law(0.3, plan.path(sigma), plan.path.a * v1, np.array([sigma, v1]))
+    assert zdot[1] < 0
+
+
+def test_dahl_nielsen_holds_the_goal_once_sigma_reaches_sf() -> None:
+    """σ ≥ s_f: σ stops (ż = 0), the reference is the goal at rest, and τ = k_p (q_goal − q) − k_v q̇
+    (the diagonal model has no feedforward left)."""
+    ctrl = _ctrl("dahl_nielsen")
+    plan = ctrl.plan
+    q = plan.path.goal + np.array([0.01, -0.02, 0.005])
+    v = np.array([0.1, -0.2, 0.05])
+    tau, zdot = ctrl.law(0.9, q, v, np.array([plan.path.sf + 0.01, 0.3]))
+    np.testing.assert_array_equal(zdot, [0.0, 0.0])
+    np.testing.assert_allclose(tau, KP * (plan.path.goal - q) - KV * v, rtol=1e-12)
+    q_ref, v_ref = ctrl.reference(np.array([0.9]), np.array([[plan.path.sf + 0.01, 0.3]]))
+    np.testing.assert_allclose(q_ref[0], plan.path.goal, atol=1e-15)
+    np.testing.assert_array_equal(v_ref[0], np.zeros(3))
+
+
+def test_dahl_nielsen_sigma_is_monotone_and_ends_at_goal_in_paper_run(
+    paper_sim: Callable[..., SimulationResult],
+) -> None:
+    """In the paper's run σ(t) never decreases and reaches s_f: the reference ends at the goal."""
+    r = paper_sim("dahl_nielsen")
+    assert np.all(np.diff(r.path_parameter) >= -1e-12)
+    assert r.path_parameter[-1] == pytest.approx(1 + math.pi / 4, abs=1e-12)
+    np.testing.assert_allclose(r.q_ref[-1], r.goal, atol=1e-12)
+
+
+# ---- the stateful interface -----------------------------------------------------------------------
+@pytest.mark.parametrize("scheme", list(SCHEMES))
+def test_stateful_torque_at_t0_equals_law_and_reset_restores_it(scheme: str) -> None:
+    """torque(0, q, v) = saturate(law(0, q, v, z(t_0))); after more calls (state advanced),
+    reset() brings back the same torque at t = 0 and the initial state."""
+    ctrl = _ctrl(scheme)
+    rng = _rng(5)
+    q = START + rng.normal(0, 0.05, 3)
+    v = rng.normal(0, 0.3, 3)
+    expected = ctrl.saturate(ctrl.law(0.0, q, v, ctrl.initial_state())[0])
+    np.testing.assert_array_equal(ctrl.torque(0.0, q, v), expected)
+    for k in range(1, 6):
+        ctrl.torque(0.01 * k, q + 0.01 * k, v)
+    ctrl.reset()
+    np.testing.assert_array_equal(ctrl.state, ctrl.initial_state())
+    np.testing.assert_array_equal(ctrl.torque(0.0, q, v), expected)
+    assert ctrl.empty_count == 0
+
+
+@pytest.mark.parametrize("scheme", ["time_scaling", "dahl_nielsen"])
+def test_sampled_state_advance_matches_solve_ivp(scheme: str) -> None:
+    """Between samples the internal state follows ż = law(t, q_held, q̇_held, z)[1] (zero-order
+    hold): the advance over a 2 ms period equals scipy's solve_ivp of that ODE (to 1e-4 with the
+    default substeps, 1e-7 with 1e-5 s substeps). For time
+    scaling the state is chosen with c̈ = u unsaturated over the whole period (checked), where
+    eq. (35) is the linear c loop."""
+    ctrl = _ctrl(scheme)
+    plan = ctrl.plan
+    t0 = 0.6 * plan.duration  # braking: the c̈ interval is about [0, 30] here
+    t1 = t0 + 2e-3
+    s, sd, _ = (float(x) for x in plan.at_time(t0))
+    q = plan.path(s) - np.array([0.002, -0.002, 0.0])
+    v = plan.path.a * sd
+    z0 = np.array([0.999, 0.01]) if scheme == "time_scaling" else np.array([s, 0.97 * sd])
+    sol = solve_ivp(
+        lambda t, z: ctrl.law(t, q, v, z)[1],
+        (t0, t1),
+        z0,
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-12,
+        max_step=1e-5,
+        dense_output=True,
+    )
+    if scheme == "time_scaling":
+        for t in np.linspace(t0, t1, 9):
+            c, cd = sol.sol(t)
+            assert ctrl.law(t, q, v, np.array([c, cd]))[1][1] == pytest.approx(
+                -100.0 * cd + 2500.0 * (1 - c), rel=1e-12
+            )
+    # default substeps (1e-4 s; α = 5000 makes the σ loop stiff: |∂σ̈/∂σ̇| = α σ̇ ≈ 1.4e4 1/s)
+    np.testing.assert_allclose(ctrl.advance(t0, t1, q, v, z0), sol.y[:, -1], rtol=1e-4)
+    fine = ctrl.advance(t0, t1, q, v, z0, max_step=1e-5)
+    np.testing.assert_allclose(fine, sol.y[:, -1], rtol=1e-7, atol=1e-10)
+
+
+# ---- the interval helpers and gains ----------------------------------------------------------------
+coeffs = st.floats(min_value=-50, max_value=50, allow_nan=False).map(
+    lambda x: 0.0 if abs(x) < 5 else x
+)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    A=st.lists(coeffs, min_size=1, max_size=5),
+    data=st.data(),
+)
+def test_affine_interval_matches_scan(A: list[float], data: st.DataObject) -> None:
+    """affine_interval(A, B) is the set of x with τ_min ≤ A x + B ≤ τ_max for every joint
+    (A_i < 0 swaps the limits, A_i = 0 is ignored), checked against a bisection on the
+    predicate; an empty result (lo > hi) means no x satisfies all moving joints."""
+    n = len(A)
+    a = np.array(A)
+    B = np.array(data.draw(st.lists(st.floats(-60, 60), min_size=n, max_size=n)))
+    lo_lim = -np.array(data.draw(st.lists(st.floats(0.5, 40), min_size=n, max_size=n)))
+    hi_lim = np.array(data.draw(st.lists(st.floats(0.5, 40), min_size=n, max_size=n)))
+    lo, hi = affine_interval(a, B, lo_lim, hi_lim)
+    moving = a != 0
+    if not moving.any():
+        assert (lo, hi) == (-math.inf, math.inf)
+        return
+
+    def ok(x: float) -> bool:
+        tau = (a * x + B)[moving]
+        return bool(np.all(tau >= lo_lim[moving] - 1e-9) and np.all(tau <= hi_lim[moving] + 1e-9))
+
+    xs = np.linspace(-100, 100, 20001)
+    tau = np.outer(xs, a[moving]) + B[moving]
+    feas = xs[np.all((tau >= lo_lim[moving]) & (tau <= hi_lim[moving]), axis=1)]
+    if lo > hi:
+        assert feas.size == 0
+        return
+    assert ok(lo) and ok(hi)
+    assert not ok(lo - 1e-6) and not ok(hi + 1e-6)
+    assert np.all((feas >= lo - 1e-9) & (feas <= hi + 1e-9))
+
+
+def test_saturate_in_rules() -> None:
+    """sat(u; lo, hi) of eqs. (34), (40): clip into [lo, hi]; an empty interval (lo > hi) gives
+    the midpoint and the empty flag."""
+    assert saturate_in(0.5, -1.0, 2.0) == (0.5, False)
+    assert saturate_in(-3.0, -1.0, 2.0) == (-1.0, False)
+    assert saturate_in(3.0, -1.0, 2.0) == (2.0, False)
+    assert saturate_in(3.0, -math.inf, math.inf) == (3.0, False)
+    assert saturate_in(0.0, 4.0, 2.0) == (3.0, True)
+
+
+def test_gains_from_bandwidth_and_validation() -> None:
+    """k_p = m̂ ω², k_v = 2 ζ m̂ ω (nominal loop (23) with bandwidth ω and damping ζ); the paper's
+    gains are 4000, 10, k_pc 2500, k_vc 100, α 5000; non-positive gains raise SettingsError."""
+    g = Gains.from_bandwidth(np.array([2.0, 0.5]), omega=30.0, zeta=0.7)
+    np.testing.assert_allclose(g.kp, [1800.0, 450.0])
+    np.testing.assert_allclose(g.kv, [84.0, 21.0])
+    p = Gains.paper(2)
+    np.testing.assert_array_equal(p.kp, [4000.0, 4000.0])
+    np.testing.assert_array_equal(p.kv, [10.0, 10.0])
+    assert (p.kpc, p.kvc, p.alpha) == (2500.0, 100.0, 5000.0)
+    np.testing.assert_array_equal(Gains(np.array(5.0), np.array(1.0)).broadcast(3).kp, [5.0] * 3)
+    bad: list[dict[str, Any]] = [
+        {"kp": np.array([1.0, 0.0]), "kv": np.ones(2)},
+        {"kp": np.ones(2), "kv": np.array([-1.0, 1.0])},
+        {"kp": np.ones(2), "kv": np.ones(2), "kpc": 0.0},
+        {"kp": np.ones(2), "kv": np.ones(2), "alpha": math.inf},
+    ]
+    for kwargs in bad:
+        with pytest.raises(SettingsError):
+            Gains(**kwargs)
+    with pytest.raises(SettingsError, match="kp/kv"):
+        Gains(np.ones(2), np.ones(2)).broadcast(3)

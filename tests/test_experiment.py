@@ -1,0 +1,212 @@
+"""Tests of the end-to-end runner (timescale.experiment): the summary's schema on the paper's
+run, the defaults (m̂ from the Appendix's closed-form M, bandwidth gains, duration), the
+gravity-margin check of assumption (3), validation of the task, and scheme parsing."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import reference_two_link as ref
+
+from timescale.controllers import SCHEMES, Gains
+from timescale.exceptions import InfeasibleError, SettingsError, TimescaleError
+from timescale.experiment import (
+    ALL_SCHEMES,
+    Report,
+    Task,
+    check_gravity_margin,
+    default_duration,
+    parse_schemes,
+    prepare,
+    run,
+)
+from timescale.path import LinePath
+from timescale.planner import plan_bang_bang
+from timescale.result import save_json
+from timescale.robot import Robot
+
+GOAL = np.array([math.pi / 4, math.pi / 4])
+
+#: the per-scheme fields of the summary (the README's schema)
+SCHEME_FIELDS = {
+    "peak_error",
+    "peak_error_planned",
+    "final_error",
+    "time_to_goal",
+    "goal_tol",
+    "max_abs_torque",
+    "saturated_fraction",
+    "duration",
+}
+PLAN_FIELDS = {"s0", "sf", "a", "b", "sdd_max", "sdd_min", "t_switch", "t_final"}
+TOP_FIELDS = {
+    "robot",
+    "joints",
+    "start",
+    "goal",
+    "torque_min",
+    "torque_max",
+    "nominal_inertia",
+    "gains",
+    "plan",
+    "schemes",
+}
+
+
+def _short_task(robot: Robot, **change: Any) -> Task:
+    """The paper's task with the time-scaling scheme only, 0.4 s at dt = 2e-4 s, changed by ``change``."""
+    base: dict[str, Any] = {
+        "robot": robot,
+        "start": np.zeros(2),
+        "goal": GOAL,
+        "schemes": ("time_scaling",),
+        "nominal_inertia": np.array([2.0, 0.1]),
+        "gains": Gains.paper(2),
+        "duration": 0.4,
+        "dt": 2e-4,
+    }
+    base.update(change)
+    return Task(**base)
+
+
+# ---- the summary -------------------------------------------------------------------------------
+def test_summary_has_the_schema_fields_with_the_paper_values(paper_report: Report) -> None:
+    """The paper's summary carries robot, joints, start, goal, limits, m̂, gains, the plan
+    block and one block per scheme, with the Section 6 values where the paper states them."""
+    s = paper_report.summary
+    assert TOP_FIELDS <= set(s)
+    assert s["robot"] == "two_link_direct_drive"
+    assert s["joints"] == ["joint1", "joint2"]
+    assert s["start"] == [0.0, 0.0]
+    assert s["goal"] == pytest.approx([math.pi / 4, math.pi / 4])
+    assert s["torque_min"] == [-45.0, -4.0] and s["torque_max"] == [45.0, 4.0]
+    assert s["nominal_inertia"] == [2.0, 0.1]
+    assert s["gains"]["kp"] == [4000.0, 4000.0] and s["gains"]["kv"] == [10.0, 10.0]
+    assert (s["gains"]["kpc"], s["gains"]["kvc"], s["gains"]["alpha"]) == (2500.0, 100.0, 5000.0)
+    plan = s["plan"]
+    assert PLAN_FIELDS <= set(plan)
+    assert (plan["s0"], plan["a"], plan["b"]) == (1.0, [1.0, 1.0], [-1.0, -1.0])
+    assert plan["sf"] == pytest.approx(1 + math.pi / 4)
+    assert (plan["sdd_max"], plan["sdd_min"]) == pytest.approx((22.5, -22.5))
+    assert plan["t_switch"] == pytest.approx(0.1868, abs=5e-4)
+    assert plan["t_final"] == pytest.approx(0.3737, abs=5e-4)
+    assert set(s["schemes"]) == set(ALL_SCHEMES)
+    for name, block in s["schemes"].items():
+        assert SCHEME_FIELDS <= set(block), name
+        for key in (
+            "peak_error",
+            "peak_error_planned",
+            "final_error",
+            "max_abs_torque",
+            "saturated_fraction",
+        ):
+            assert len(block[key]) == 2, (name, key)
+        assert block["duration"] == pytest.approx(1.0)
+        assert ("c_min" in block) == (name == "time_scaling")
+    assert s["schemes"]["time_scaling"]["c_min"] < 1.0
+
+
+def test_summary_is_plain_json(paper_report: Report, tmp_path: Path) -> None:
+    """save_json writes the summary and it reads back equal (no numpy types, no NaN left)."""
+    out = save_json(paper_report.summary, tmp_path / "summary.json")
+    back = json.loads(out.read_text())
+    assert back["plan"]["t_final"] == pytest.approx(paper_report.plan.duration)
+    assert back["schemes"]["time_scaling"]["peak_error"] == pytest.approx(
+        paper_report.summary["schemes"]["time_scaling"]["peak_error"]
+    )
+
+
+def test_peak_error_planned_is_the_peak_up_to_tf(paper_report: Report) -> None:
+    """peak_error_planned = max |e_p| over t ≤ t_f, peak_error over the whole run (≥ it)."""
+    for name, r in paper_report.results.items():
+        block = paper_report.summary["schemes"][name]
+        upto = r.t <= paper_report.plan.duration + 1e-12
+        np.testing.assert_allclose(block["peak_error_planned"], np.abs(r.error[upto]).max(axis=0))
+        assert np.all(np.array(block["peak_error"]) >= np.array(block["peak_error_planned"]))
+
+
+# ---- defaults --------------------------------------------------------------------------------------
+def test_default_nominal_inertia_and_gains(paper_robot: Robot) -> None:
+    """Without m̂ or gains: m̂ = max diag M along the line (q2 ∈ [0, π/4] so M11 peaks at q2 = 0:
+    m1 lc1² + m2 (l1 + lc2)² + I1 + I2; M22 = m2 lc2² + I2, Appendix) and k_p = m̂ · 40²,
+    k_v = 2 m̂ · 40 (Gains.from_bandwidth)."""
+    plan, m_hat, gains = prepare(_short_task(paper_robot, nominal_inertia=None, gains=None))
+    m11 = ref.M1 * ref.LC1**2 + ref.M2 * (ref.L1 + ref.LC2) ** 2 + ref.I1 + ref.I2
+    m22 = ref.M2 * ref.LC2**2 + ref.I2
+    np.testing.assert_allclose(m_hat, [m11, m22], rtol=1e-9)
+    np.testing.assert_allclose(gains.kp, m_hat * 1600.0)
+    np.testing.assert_allclose(gains.kv, m_hat * 80.0)
+    np.testing.assert_allclose(plan.m_hat, m_hat)
+
+
+def test_default_duration_and_progress(paper_robot: Robot) -> None:
+    """duration None simulates max(1 s, 2.5 t_f): 1 s for the paper's t_f = 0.37 s, 2.5 t_f for a
+    slow plan (t_f > 0.4 s); progress(scheme, fraction) reaches 1 for each scheme."""
+    seen: dict[str, float] = {}
+    report = run(
+        _short_task(paper_robot, schemes=("tracking", "time_scaling"), duration=None, dt=1e-3),
+        progress=lambda s, f: seen.__setitem__(s, f),
+    )
+    assert seen == {"tracking": 1.0, "time_scaling": 1.0}
+    assert report.results["tracking"].duration == pytest.approx(1.0)
+    path = LinePath.between(np.zeros(2), GOAL)
+    slow = plan_bang_bang(path, np.array([2.0, 0.1]), -np.array([0.5, 0.05]), np.array([0.5, 0.05]))
+    assert slow.duration > 0.4
+    assert default_duration(slow) == pytest.approx(2.5 * slow.duration)
+
+
+# ---- validation ------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"schemes": ("time_scaling", "magic")}, "scheme"),
+        ({"model": "psychic"}, "model"),
+        ({"goal_tol": 0.0}, "goal_tol"),
+        ({"goal_tol": math.nan}, "goal_tol"),
+        ({"duration": 0.2}, "duration"),
+        ({"duration": -1.0}, "duration"),
+        ({"goal": np.array([0.1, 0.2, 0.3])}, "goal"),
+        ({"s0": 0.0}, "s0"),
+        ({"nominal_inertia": np.array([2.0, -0.1])}, "nominal_inertia"),
+    ],
+)
+def test_bad_tasks_raise_one_line_timescale_errors(
+    paper_robot: Robot, change: dict[str, Any], match: str
+) -> None:
+    """Every bad setting raises a TimescaleError whose one-line message names it; a duration
+    shorter than t_f = 0.37 s is refused."""
+    with pytest.raises(TimescaleError, match=match) as info:
+        run(_short_task(paper_robot, **change))
+    assert "\n" not in str(info.value)
+
+
+def test_gravity_margin_assumption_3(paper_robot: Robot) -> None:
+    """Assumption (3), f_Ci + |g_i(q)| < τ_i^max along the path: with τ_1^max = 20 N m joint 1
+    cannot hold the arm at q1 = π/4 (g_1 ≈ 21.5 N m by the Appendix, plus 7.5 N m Coulomb), so
+    InfeasibleError names joint1; with the paper's ±45 N m the check passes; check_gravity=False
+    skips it."""
+    g_goal = ref.gravity_torque(GOAL)
+    assert g_goal[0] + ref.FC[0] > 20.0
+    weak = paper_robot.with_torque_limits(
+        torque_min=-np.array([20.0, 4.0]), torque_max=np.array([20.0, 4.0])
+    )
+    path = LinePath.between(np.zeros(2), GOAL)
+    with pytest.raises(InfeasibleError, match="joint1"):
+        check_gravity_margin(weak, path)
+    check_gravity_margin(paper_robot, path)
+    plan, _, _ = prepare(_short_task(weak, check_gravity=False))
+    assert plan.duration > 0
+
+
+def test_parse_schemes() -> None:
+    """'all' expands in order, comma lists are split and de-duplicated, unknown names raise."""
+    assert parse_schemes("all") == tuple(SCHEMES)
+    assert parse_schemes("time_scaling, tracking,time_scaling") == ("time_scaling", "tracking")
+    assert parse_schemes(["tracking", "all"]) == ("tracking", "dahl_nielsen", "time_scaling")
+    with pytest.raises(SettingsError, match="nonsense"):
+        parse_schemes("tracking,nonsense")
