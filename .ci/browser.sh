@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Install Debian's headless-capable Chromium for the Meshcat browser test (tests/test_viz.py).
-# Idempotent and quiet: does nothing when /usr/bin/chromium already exists.
-# Usage: bash .ci/browser.sh   (as root, or with sudo available)
+# Install Debian's Chromium for the headless-browser tests of the Meshcat viewer
+# (tests/test_viz.py, timescale.viz.screenshot). Idempotent and quiet: does nothing when
+# /usr/bin/chromium exists; prints apt's log only if the install fails.
+# Usage: bash .ci/browser.sh   (as root, or with sudo)
 set -euo pipefail
 
 if [ -x /usr/bin/chromium ]; then
@@ -13,9 +14,16 @@ if [ "$(id -u)" -ne 0 ]; then
     SUDO="sudo"
 fi
 
+log="$(mktemp)"
+trap 'rm -f "$log"' EXIT
 export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -qq >/dev/null
-$SUDO apt-get install -y -qq --no-install-recommends chromium >/dev/null
+if ! { $SUDO apt-get update -qq && \
+       $SUDO apt-get install -y -qq --no-install-recommends chromium fonts-dejavu-core; } \
+       >"$log" 2>&1; then
+    echo "browser.sh: installing chromium failed:" >&2
+    cat "$log" >&2
+    exit 1
+fi
 
 if [ ! -x /usr/bin/chromium ]; then
     echo "browser.sh: chromium did not install to /usr/bin/chromium" >&2
