@@ -39,7 +39,7 @@ def _floats(option: str, text: str | None) -> np.ndarray | None:
         part = part.strip()
         try:
             x = _pi_expr(part) if "pi" in part else float(part)
-        except ValueError:
+        except (ValueError, ZeroDivisionError):
             raise SettingsError(option, part, "not a number") from None
         out.append(x)
     return np.array(out)
@@ -51,7 +51,9 @@ def _pi_expr(part: str) -> float:
     sign = -1.0 if expr.startswith("-") else 1.0
     expr = expr.lstrip("+-")
     num, _, den = expr.partition("/")
-    coef = num.replace("pi", "")
+    if num.count("pi") != 1 or not (num.startswith("pi") or num.endswith("pi")):
+        raise ValueError(part)
+    coef = num.replace("pi", "", 1)
     value = (float(coef) if coef else 1.0) * math.pi
     if den:
         value /= float(den)
@@ -67,18 +69,38 @@ def _scalar(option: str, text: str | None) -> float | None:
     return float(arr[0])
 
 
+#: A simulation shows a progress bar only once it has run this long [s] (a short run needs none).
+PROGRESS_DELAY = 1.0
+
+
 def _progress(enabled: bool) -> Callable[[str, float], None] | None:
+    """``show(label, fraction)`` drawing a bar on stderr, or None when not enabled (not a
+    terminal, or --quiet). A label's bar appears only after PROGRESS_DELAY [s] of its work."""
     if not enabled:
         return None
+    started: dict[str, float] = {}
+    drawn: set[str] = set()
 
     def show(label: str, frac: float) -> None:
-        bar = "#" * int(30 * frac)
+        now = time.perf_counter()
+        t0 = started.setdefault(label, now)
+        if label not in drawn and now - t0 < PROGRESS_DELAY:
+            return
+        drawn.add(label)
+        bar = "#" * int(30 * min(max(frac, 0.0), 1.0))
         sys.stderr.write(f"\r  {label:14s} [{bar:30s}] {100 * frac:3.0f}%")
         if frac >= 1.0:
             sys.stderr.write("\n")
         sys.stderr.flush()
 
     return show
+
+
+def _status(enabled: bool, text: str | None) -> None:
+    """On a terminal, show ``text`` on stderr while something slow runs; None clears it."""
+    if enabled:
+        sys.stderr.write(f"\r  {text} ..." if text else "\r\033[K")
+        sys.stderr.flush()
 
 
 def _outputs(args: argparse.Namespace, names: Sequence[str]) -> dict[str, Path]:
@@ -192,10 +214,13 @@ def _task_from_args(args: argparse.Namespace) -> Any:
     for option, value in (("--dt", args.dt), ("--duration", args.duration), ("--rate", args.rate)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise SettingsError(option, value, "must be positive")
+    from timescale.arrival import parse_arrival
+
     return Task(
         robot=robot,
         start=start,
         goal=goal,
+        arrival=parse_arrival(getattr(args, "arrival", None)),
         schemes=parse_schemes(args.scheme),
         nominal_inertia=m_hat,
         gains=gains,
@@ -231,24 +256,37 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
         file=out,
     )
     opt = summary.get("optimum")
-    if opt:
+    if opt and opt.get("duration") is None:
+        print(f"exact-model optimum along the line: none ({opt.get('note', '')})", file=out)
+    elif opt:
         print(f"exact-model optimum along the line: {opt['duration']:.4f} s", file=out)
-    header = f"{'scheme':14s} {'peak |e_p| [rad]':>17s} {'final [rad]':>12s} {'time to goal':>13s} {'ratio':>6s} {'max |τ|/τmax':>13s} {'saturated':>9s}"
+    tols = ("0.01", "0.001", "0.0001")
+    header = (
+        f"{'scheme':14s} {'peak |e_p|':>10s} {'final':>9s} "
+        + " ".join(f"{'t@' + t:>9s}" for t in ("1e-2", "1e-3", "1e-4"))
+        + f" {'ratio':>6s} {'|τ|/τmax':>8s} {'clipped':>7s}"
+    )
     print(header, file=out)
     tmax = np.maximum(np.abs(summary["torque_max"]), np.abs(summary["torque_min"]))
+    tol = None
     for name, s in summary["schemes"].items():
-        ttg = s["time_to_goal"]
+        tol = s["goal_tol"]
+        at = s.get("time_to_goal_at", {})
         ratio = s.get("time_to_goal_ratio")
         use = float(np.max(np.array(s["max_abs_torque"]) / tmax))
+        times = " ".join(
+            f"{('never' if at.get(t) is None else f'{at[t]:.4f}'):>9s}" for t in tols
+        )
         print(
-            f"{name:14s} {max(s['peak_error']):17.4g} {max(s['final_error']):12.4g} "
-            f"{('never' if ttg is None else f'{ttg:.4f} s'):>13s} "
-            f"{('-' if ratio is None else f'{ratio:.3f}'):>6s} {use:13.3f} "
-            f"{100 * max(s['saturated_fraction']):8.1f}%",
+            f"{name:14s} {max(s['peak_error']):10.4g} {max(s['final_error']):9.3g} {times} "
+            f"{('-' if ratio is None else f'{ratio:.3f}'):>6s} {use:8.3f} "
+            f"{100 * max(s['saturated_fraction']):6.1f}%",
             file=out,
         )
     print(
-        f"(time to goal: within {summary['schemes'][next(iter(summary['schemes']))]['goal_tol']:g} of the goal until the end)",
+        "(peak |e_p|, final: max over joints [rad]; t@tol: time [s] after which the arm stays "
+        f"within tol of the goal; ratio: time to goal at {tol:g} / exact-model optimum; "
+        "clipped: share of the run with a commanded torque clipped)",
         file=out,
     )
 
@@ -301,8 +339,16 @@ def _add_optimum(report: Any) -> None:
         from timescale.optimum import time_optimal_line
     except ImportError:  # the optimum module is optional while it is developed
         return
+    from timescale.exceptions import InfeasibleError
+
     task = report.task
-    opt = time_optimal_line(task.robot, report.plan.path.start, report.plan.path.goal)
+    try:
+        opt = time_optimal_line(task.robot, report.plan.path.start, report.plan.path.goal)
+    except InfeasibleError as exc:  # the run stands; only the benchmark number is missing
+        report.summary["optimum"] = {"duration": None, "note": f"no exact-model optimum: {exc}"}
+        for block in report.summary["schemes"].values():
+            block["time_to_goal_ratio"] = None
+        return
     report.summary["optimum"] = {"duration": opt.duration}
     for block in report.summary["schemes"].values():
         ttg = block["time_to_goal"]
@@ -451,6 +497,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="add the URDF friction to the feedforward of diagonal+gravity/full",
     )
     run.add_argument(
+        "--arrival",
+        nargs="?",
+        const="default",
+        metavar="PARTS",
+        help="time_scaling's arrival option: 'default' (friction,damping,terminal; also what "
+        "--arrival alone means), 'all' (adds integral), or a comma list of friction, damping, "
+        "integral, terminal, online (default: off, the paper's controller)",
+    )
+    run.add_argument(
         "--torque-max",
         metavar="TAU",
         help="τ_max override [N m]: one value or one per joint (default: URDF effort)",
@@ -564,9 +619,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_OK
     try:
-        return int(args.func(args))
+        with np.errstate(all="ignore"):  # a diverging run is reported once, as SimulationError
+            return int(args.func(args))
     except TimescaleError as exc:
         print(f"timescale: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except MemoryError:
+        print(
+            "timescale: error: out of memory (a very long --duration, a tiny --dt or a very "
+            "high --rate?)",
+            file=sys.stderr,
+        )
         return EXIT_ERROR
     except KeyboardInterrupt:
         print("timescale: interrupted", file=sys.stderr)

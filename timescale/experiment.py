@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from timescale.arrival import Arrival
 from timescale.controllers import SCHEMES, Controller, Gains
 from timescale.exceptions import InfeasibleError, SettingsError
 from timescale.nominal import MODELS, make_model
@@ -37,6 +38,8 @@ class Task:
     :meth:`Gains.from_bandwidth` of m̂; ``duration`` None simulates max(1 s, 2.5 t_f).
     ``controller_robot`` is the URDF model the controller's nominal model uses (default the
     plant itself); it only matters for the ``diagonal+gravity`` and ``full`` models.
+    ``arrival`` (:class:`timescale.arrival.Arrival`) enables the arrival option of the
+    ``time_scaling`` scheme; None (the default) is the paper's controller.
     """
 
     robot: Robot
@@ -56,6 +59,7 @@ class Task:
     measurement_noise: tuple[float, float] = (0.0, 0.0)
     seed: int = 0
     check_gravity: bool = True
+    arrival: Arrival | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,7 +119,15 @@ def prepare(task: Task) -> tuple[BangBangPlan, np.ndarray, Gains]:
     if task.nominal_inertia is None:
         m_hat = estimate_nominal_inertia(robot.mass_matrix, path)
     else:
-        m_hat = np.broadcast_to(np.asarray(task.nominal_inertia, dtype=float), (robot.n,)).copy()
+        try:
+            m_hat = np.broadcast_to(np.asarray(task.nominal_inertia, dtype=float), (robot.n,))
+        except ValueError:
+            raise SettingsError(
+                "nominal_inertia",
+                np.asarray(task.nominal_inertia).tolist(),
+                f"expected 1 or {robot.n} values",
+            ) from None
+        m_hat = m_hat.copy()
     plan = plan_bang_bang(path, m_hat, robot.torque_min, robot.torque_max, robot.joint_names)
     gains = (Gains.from_bandwidth(m_hat) if task.gains is None else task.gains).broadcast(robot.n)
     return plan, m_hat, gains
@@ -130,9 +142,23 @@ def make_controller(
     model: str = "diagonal",
     model_friction: bool = False,
     controller_robot: Robot | None = None,
+    arrival: Arrival | None = None,
 ) -> Controller:
-    """The controller of ``scheme`` with its nominal model, saturating at the robot's limits."""
-    nominal = make_model(model, m_hat, plan.path.a, controller_robot or robot, model_friction)
+    """The controller of ``scheme`` with its nominal model, saturating at the robot's limits.
+
+    ``arrival`` applies to ``time_scaling`` only; its friction part replaces ``model_friction``.
+    """
+    believed = controller_robot or robot
+    if scheme == "time_scaling" and arrival is not None:
+        from timescale.controllers.time_scaling import TimeScalingController
+
+        friction = model_friction and not arrival.friction
+        nominal = make_model(model, m_hat, plan.path.a, believed, friction)
+        law = arrival.build(plan, gains, believed, robot.torque_min, robot.torque_max)
+        return TimeScalingController(
+            plan, gains, nominal, robot.torque_min, robot.torque_max, arrival=law
+        )
+    nominal = make_model(model, m_hat, plan.path.a, believed, model_friction)
     return SCHEMES[scheme](plan, gains, nominal, robot.torque_min, robot.torque_max)
 
 
@@ -168,6 +194,7 @@ def run(
             task.model,
             task.model_friction,
             task.controller_robot,
+            task.arrival,
         )
         cb = None if progress is None else (lambda f, s=scheme: progress(s, f))
         results[scheme] = simulate(
@@ -206,6 +233,7 @@ def make_summary(
         "gains": gains.summary(),
         "model": task.model,
         "model_friction": task.model_friction,
+        "arrival": None if task.arrival is None else task.arrival.summary(),
         "dt": task.dt,
         "rate": task.rate,
         "plan": plan.summary(),

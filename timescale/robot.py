@@ -33,6 +33,7 @@ from timescale.exceptions import (
     LimitError,
     ModelError,
     RobotLoadError,
+    SettingsError,
     UnknownRobotError,
     UnsupportedJointError,
 )
@@ -125,7 +126,7 @@ class Robot:
         if arr.shape != (self.n,):
             raise ConfigurationError(
                 what,
-                list(arr),
+                arr.tolist(),
                 f"expected {self.n} values for joints {', '.join(self.joint_names)}",
             )
         tol = 1e-9
@@ -305,6 +306,8 @@ def load_robot(
         RobotLoadError, UnknownRobotError, UnsupportedJointError, JointNameError, LimitError,
         ModelError: with a one-line message naming the file, joint or value.
     """
+    if not (isinstance(gravity, int | float) and math.isfinite(gravity)):
+        raise SettingsError("gravity", gravity, "must be a finite number [m/s^2]")
     name, path = resolve(source)
     text = _read_urdf(path)
     pkg = _package_dirs(path)
@@ -405,8 +408,12 @@ def load_robot(
     try:
         np.linalg.cholesky(robot.mass_matrix(robot.neutral()))
     except np.linalg.LinAlgError:
+        diag = np.diag(robot.mass_matrix(robot.neutral()))
+        weak = [i for i in range(n) if not diag[i] > 1e-12 * max(1.0, float(np.max(diag)))]
         raise ModelError(
-            names[-1], "singular", "the mass matrix is not positive definite (zero inertia?)"
+            names[weak[0] if weak else -1],
+            "singular",
+            "the mass matrix is not positive definite (zero mass and inertia beyond this joint?)",
         ) from None
     return robot
 
@@ -430,6 +437,7 @@ def _read_urdf(path: Path) -> str:
         jtype = j.get("type", "")
         if jtype in ("floating", "planar"):
             raise UnsupportedJointError(j.get("name", "?"), jtype, str(path))
+    _check_urdf_joints(root, path)
     for link in root.iter("link"):
         inertial = link.find("inertial")
         if inertial is None:
@@ -444,6 +452,8 @@ def _read_urdf(path: Path) -> str:
                 ) from None
             if not math.isfinite(m) or m < 0:
                 raise ModelError(link.get("name", "?"), m, "mass must be finite and non-negative")
+        else:
+            m = math.nan
         inertia = inertial.find("inertia")
         if inertia is not None:
             try:
@@ -469,7 +479,42 @@ def _read_urdf(path: Path) -> str:
                 raise ModelError(
                     link.get("name", "?"), vals, "rotational inertia must be positive semi-definite"
                 )
+            if m == 0 and np.any(inertia_mat != 0):
+                raise ModelError(
+                    link.get("name", "?"), 0.0, "zero mass with a non-zero rotational inertia"
+                )
     return text
+
+
+#: The joint types of the URDF specification (urdfdom rejects any other).
+_URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+
+
+def _check_urdf_joints(root: Any, path: Path) -> None:
+    """Name what urdfdom would reject with a generic message: joint types, <limit>, no links."""
+    if root.find("link") is None:
+        raise RobotLoadError(str(path), "no <link> elements")
+    for j in root.findall("joint"):  # top level only: <transmission> has <joint> children too
+        name, jtype = j.get("name", "?"), j.get("type", "")
+        if jtype in ("spherical", "ball"):
+            raise UnsupportedJointError(name, "spherical", str(path))
+        if jtype not in _URDF_JOINT_TYPES:
+            raise RobotLoadError(str(path), f"joint '{name}' has an unknown type '{jtype}'")
+        if jtype in ("revolute", "prismatic"):
+            limit = j.find("limit")
+            for attr in ("effort", "velocity"):
+                value = None if limit is None else limit.get(attr)
+                if value is None:
+                    raise LimitError(
+                        name,
+                        None,
+                        f"no <limit {attr}=...> in '{path}' (URDF requires effort and velocity "
+                        f"on {jtype} joints)",
+                    )
+                try:
+                    float(value)
+                except ValueError:
+                    raise LimitError(name, value, f"<limit {attr}> is not a number") from None
 
 
 def _build(

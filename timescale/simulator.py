@@ -4,9 +4,10 @@ Two modes:
 
 - continuous (``rate=None``, as in the paper): the controller's law is evaluated at every RK4
   stage and its internal state z is integrated together with the plant, x = (q, q̇, z);
-- sampled (``rate`` in Hz): the controller runs every 1/rate seconds through its stateful
-  :meth:`~timescale.controllers.base.Controller.torque`, the torque is held (zero-order hold)
-  and the plant is integrated with RK4 steps of ``dt`` in between.
+- sampled (``rate`` in Hz): the controller runs every 1/rate seconds through the real-time
+  object a robot loop would use, :class:`timescale.realtime.SampledController` (its
+  ``step(q, q̇)``), the torque is held (zero-order hold) and the plant is integrated with RK4
+  steps of ``dt`` in between.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import pinocchio as pin
 
 from timescale.controllers.base import Controller
 from timescale.exceptions import SettingsError, SimulationError
+from timescale.realtime import SampledController
 from timescale.result import SimulationResult
 from timescale.robot import Robot
 
@@ -38,6 +40,42 @@ def _check_settings(duration: float, dt: float, rate: float | None) -> tuple[int
     steps = math.ceil(duration / dt - 1e-9)
     steps = math.ceil(steps / steps_per_sample) * steps_per_sample
     return steps, steps_per_sample
+
+
+#: up to this many joints the friction of :func:`plant_dynamics` is computed on Python floats
+_SMALL = 8
+
+
+def plant_dynamics(robot: Robot) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """The plant of the simulator: q̈ = f(q, q̇, τ) of eq. (1) [rad/s^2], shape (n,).
+
+    Pinocchio's ABA on ``robot.model`` with the URDF friction b q̇ + f_C sgn(q̇) taken off τ.
+    The function keeps its own Pinocchio Data alive and leaves out the friction terms that are
+    zero for this robot (no viscous: no b q̇; no Coulomb: no sgn), so it costs little more than
+    one bare ``pinocchio.aba`` call.
+    """
+    model, data = robot.model, robot.model.createData()
+    aba, sign, array = pin.aba, np.sign, np.array
+    b, fc = robot.viscous.copy(), robot.coulomb.copy()
+    if np.any(b != 0) and np.any(fc != 0):
+        if robot.n > _SMALL:
+            return lambda q, v, tau: aba(model, data, q, v, tau - (b * v + fc * sign(v)))
+        # few joints: the same arithmetic on Python floats beats five small numpy operations
+        coef = list(zip(b.tolist(), fc.tolist(), strict=True))
+
+        def small(q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+            f = [
+                ti - (bi * vi + fi * ((vi > 0.0) - (vi < 0.0)))
+                for ti, vi, (bi, fi) in zip(tau.tolist(), v.tolist(), coef, strict=True)
+            ]
+            return aba(model, data, q, v, array(f))
+
+        return small
+    if np.any(b != 0):
+        return lambda q, v, tau: aba(model, data, q, v, tau - b * v)
+    if np.any(fc != 0):
+        return lambda q, v, tau: aba(model, data, q, v, tau - fc * sign(v))
+    return lambda q, v, tau: aba(model, data, q, v, tau)
 
 
 def simulate(
@@ -79,35 +117,52 @@ def simulate(
         dt = period / max(1, math.ceil(period / dt - 1e-9))
     steps, per_sample = _check_settings(duration, dt, rate)
     n = robot.n
-    model, data = robot.model, robot.model.createData()
-    b, fc = robot.viscous, robot.coulomb
+    accel = plant_dynamics(robot)
     q = np.array(controller.path.start if q0 is None else q0, dtype=float)
     v = np.zeros(n) if v0 is None else np.array(v0, dtype=float)
     controller.reset()
     z = controller.initial_state()
+    sampled = None if rate is None else SampledController(controller, period=per_sample * dt)
     rng = np.random.default_rng(seed)
     sq, sv = measurement_noise
     noisy = sq > 0 or sv > 0
 
-    def accel(q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        return pin.aba(model, data, q, v, tau - (b * v + fc * np.sign(v)))
-
     sample_every = per_sample if rate is not None else 1
     m = steps // sample_every + 1
+    n_states = controller.n_states
+    # the integrated state x: (q, q̇, z) in continuous mode, (q, q̇) in sampled mode (z is the
+    # controller's); one array, so each RK4 combination is one numpy operation, not three
+    x = np.concatenate((q, v, z)) if rate is None else np.concatenate((q, v))
     T = np.empty(m)
-    Q = np.empty((m, n))
-    V = np.empty((m, n))
+    X = np.empty((m, x.size))
     TC = np.empty((m, n))
     TA = np.empty((m, n))
-    Z = np.empty((m, controller.n_states))
+    Z = np.empty((m, n_states))
     E = np.zeros(m, dtype=bool)
     report_every = max(1, steps // 100)
     h = dt
+    hh, h6 = 0.5 * h, h / 6.0
     row = 0
     tau_hold = np.zeros(n)
+    tau_c = tau_hold
+    n2 = 2 * n
+    law, saturate, cat = controller.law, controller.saturate, np.concatenate
 
     nq = np.zeros(n)
     nv = np.zeros(n)
+
+    def flow(t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Continuous mode: (ẋ, τ_cmd, τ) at (t, x); the law sees the noisy measurement."""
+        q, v, z = x[:n], x[n:n2], x[n2:]
+        tc, zd = law(t, q + nq, v + nv, z) if noisy else law(t, q, v, z)
+        tau = saturate(tc)
+        return cat((v, accel(q, v, tau), zd)), tc, tau
+
+    def held(x: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Sampled mode: ẋ under the held torque."""
+        q, v = x[:n], x[n:]
+        return cat((v, accel(q, v, tau)))
+
     for k in range(steps + 1):
         t = k * h
         if k % sample_every == 0:
@@ -115,49 +170,43 @@ def simulate(
                 nq = rng.normal(0.0, sq, n) if sq > 0 else nq
                 nv = rng.normal(0.0, sv, n) if sv > 0 else nv
             if rate is None:
-                tau_c, zd1 = controller.law(t, q + nq, v + nv, z)
-                tau_hold = controller.saturate(tau_c)
+                k1, tau_c, tau_hold = flow(t, x)  # stage 1 of RK4 is the logged evaluation
             else:
-                tau_hold = controller.torque(t, q + nq, v + nv)
-                tau_c = controller.last_command
-                z = controller.state
-            T[row], Q[row], V[row], TC[row], TA[row], Z[row] = t, q, v, tau_c, tau_hold, z
+                assert sampled is not None
+                q, v = x[:n], x[n:]
+                tau_hold = sampled.step(q + nq, v + nv) if noisy else sampled.step(q, v)
+                tau_c = sampled.last_command
+                Z[row] = controller.state
+            T[row], X[row], TC[row], TA[row] = t, x, tau_c, tau_hold
             E[row] = controller.last_empty
             row += 1
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v)) and np.all(np.isfinite(z))):
+            # one dot product finds a NaN or inf; the exact test only runs if it is not finite
+            if not math.isfinite(x @ x) and not np.all(np.isfinite(x)):
+                raise SimulationError(controller.scheme, t, "the state became non-finite")
+            if rate is not None and not np.all(np.isfinite(Z[row - 1])):
                 raise SimulationError(controller.scheme, t, "the state became non-finite")
         if k == steps:
             break
         if rate is None:
-            # RK4 on x = (q, v, z); stage 1 is the logged evaluation
-            a1 = accel(q, v, tau_hold)
-            q2, v2, z2 = q + 0.5 * h * v, v + 0.5 * h * a1, z + 0.5 * h * zd1
-            tc2, zd2 = controller.law(t + 0.5 * h, q2 + nq, v2 + nv, z2)
-            a2 = accel(q2, v2, controller.saturate(tc2))
-            q3, v3, z3 = q + 0.5 * h * v2, v + 0.5 * h * a2, z + 0.5 * h * zd2
-            tc3, zd3 = controller.law(t + 0.5 * h, q3 + nq, v3 + nv, z3)
-            a3 = accel(q3, v3, controller.saturate(tc3))
-            q4, v4, z4 = q + h * v3, v + h * a3, z + h * zd3
-            tc4, zd4 = controller.law(t + h, q4 + nq, v4 + nv, z4)
-            a4 = accel(q4, v4, controller.saturate(tc4))
-            q = q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-            z = z + h / 6.0 * (zd1 + 2.0 * zd2 + 2.0 * zd3 + zd4)
+            # RK4 on x = (q, v, z)
+            k2 = flow(t + hh, x + hh * k1)[0]
+            k3 = flow(t + hh, x + hh * k2)[0]
+            k4 = flow(t + h, x + h * k3)[0]
         else:
-            a1 = accel(q, v, tau_hold)
-            q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-            a2 = accel(q2, v2, tau_hold)
-            q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-            a3 = accel(q3, v3, tau_hold)
-            q4, v4 = q + h * v3, v + h * a3
-            a4 = accel(q4, v4, tau_hold)
-            q = q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            k1 = held(x, tau_hold)
+            k2 = held(x + hh * k1, tau_hold)
+            k3 = held(x + hh * k2, tau_hold)
+            k4 = held(x + h * k3, tau_hold)
+        x = x + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         if progress is not None and k % report_every == 0:
             progress(k / steps)
     if progress is not None:
         progress(1.0)
 
+    Q = np.ascontiguousarray(X[:, :n])
+    V = np.ascontiguousarray(X[:, n:n2])
+    if rate is None:
+        Z = np.ascontiguousarray(X[:, n2:])
     q_ref, v_ref = controller.reference(T, Z)
     scale = controller.scale(T, Z)
     plan = controller.plan

@@ -112,14 +112,26 @@ def affine_interval(
     """
     lo = -math.inf
     hi = math.inf
-    for i in range(A.size):
-        ai = A[i]
+    # on Python floats: the same IEEE arithmetic, without a numpy scalar per element
+    try:
+        rows = zip(A.tolist(), B.tolist(), torque_min.tolist(), torque_max.tolist(), strict=True)
+    except AttributeError:  # sequences rather than arrays
+        rows = zip(list(A), list(B), list(torque_min), list(torque_max), strict=True)
+    for ai, bi, t_lo, t_hi in rows:  # "if x > lo: lo = x" is max(lo, x), NaN included
         if ai > 0.0:
-            lo = max(lo, (torque_min[i] - B[i]) / ai)
-            hi = min(hi, (torque_max[i] - B[i]) / ai)
+            x = (t_lo - bi) / ai
+            if x > lo:
+                lo = x
+            x = (t_hi - bi) / ai
+            if x < hi:
+                hi = x
         elif ai < 0.0:
-            lo = max(lo, (torque_max[i] - B[i]) / ai)
-            hi = min(hi, (torque_min[i] - B[i]) / ai)
+            x = (t_hi - bi) / ai
+            if x > lo:
+                lo = x
+            x = (t_lo - bi) / ai
+            if x < hi:
+                hi = x
     return lo, hi
 
 

@@ -21,6 +21,7 @@ The scheme's own reference is q_d(σ(t)), Section 6.4.
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar
 
 import numpy as np
@@ -52,24 +53,72 @@ class DahlNielsenController(Controller):
     ) -> tuple[np.ndarray, np.ndarray]:
         sigma, sigma_d = float(z[0]), float(z[1])
         sf = self.plan.path.sf
+        k, h = self.model.coefficients(q, v)
         if sigma >= sf:  # the end of the path: hold the goal
             e = self.a * sf + self.b - q
             fb = self.kv * (-v) + self.kp * e
-            k, h = self.model.coefficients(q, v)
             self.last_empty = False
             return h + fb, np.zeros(2)
+        sigma_dd, self.last_empty, fb = self._acceleration(q, v, sigma, sigma_d, k, h)
+        tau = k * sigma_dd + h + fb  # eq. (38)
+        return tau, np.array([sigma_d, sigma_dd])
+
+    def _acceleration(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        sigma: float,
+        sigma_d: float,
+        k: np.ndarray,
+        h: np.ndarray,
+    ) -> tuple[float, bool, np.ndarray]:
+        """σ̈ of eqs. (39)–(41) for σ < s_f, whether its interval was empty, and the feedback."""
         e = self.a * sigma + self.b - q  # e_p = q_d(σ) − q
         ed = self.a * sigma_d - v
         fb = self.kv * ed + self.kp * e
-        k, h = self.model.coefficients(q, v)
         lo, hi = affine_interval(k, h + fb, self.torque_min, self.torque_max)  # eq. (40)
         v1_sq, v2 = self.profile(sigma)
         u = v2 + 0.5 * self.gains.alpha * (v1_sq - sigma_d * sigma_d)  # eq. (41)
-        sigma_dd, self.last_empty = saturate_in(u, lo, hi)
+        sigma_dd, empty = saturate_in(u, lo, hi)
         if sigma_d <= 0.0 and sigma_dd < 0.0:  # forward only
             sigma_dd = 0.0
-        tau = k * sigma_dd + h + fb  # eq. (38)
-        return tau, np.array([sigma_d, sigma_dd])
+        return sigma_dd, empty, fb
+
+    def advance(
+        self,
+        t0: float,
+        t1: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        z: np.ndarray,
+        max_step: float = 1e-4,
+    ) -> np.ndarray:
+        """z(t1) from z(t0) with (q, v) held: the RK4 substeps of the base class.
+
+        The same arithmetic as :meth:`Controller.advance`, but the nominal model's k(q, q̇),
+        h(q, q̇) are evaluated once, since they depend on the held measurement only, and the
+        torque is not formed: the stiff feedback (41) (α = 5000) needs substeps of ≤ 1e-4 s.
+        """
+        k, h = self.model.coefficients(q, v)
+        sf = self.plan.path.sf
+
+        def rate(z: np.ndarray) -> np.ndarray:
+            sigma, sigma_d = float(z[0]), float(z[1])
+            if sigma >= sf:
+                self.last_empty = False
+                return np.zeros(2)
+            sigma_dd, self.last_empty, _ = self._acceleration(q, v, sigma, sigma_d, k, h)
+            return np.array([sigma_d, sigma_dd])
+
+        steps = max(1, math.ceil((t1 - t0) / max_step - 1e-9))
+        dt = (t1 - t0) / steps
+        for _ in range(steps):
+            k1 = rate(z)
+            k2 = rate(z + dt / 2 * k1)
+            k3 = rate(z + dt / 2 * k2)
+            k4 = rate(z + dt * k3)
+            z = z + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return z
 
     def reference(self, t: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         z = np.atleast_2d(z)

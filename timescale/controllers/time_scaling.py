@@ -13,30 +13,117 @@ An empty c̈ interval takes the midpoint rule of :func:`timescale.controllers.ba
 After t_f the plan holds s = s_f, ṡ = s̈ = 0 while c returns to 1.
 
 With a general nominal model (``timescale.nominal``) m̂ ∘ a becomes k(q, q̇) and h(q, q̇) is
-added to B: the bounds then reflect the torque really left for acceleration.
+added to B: the bounds then reflect the torque really left for acceleration (the derivation
+is in :mod:`timescale.nominal`).
+
+The optional arrival law (:mod:`timescale.arrival`) adds friction compensation, damping and
+integral action to B, and replaces u after t_f (or from t_0 on) by a braking-curve law; without
+it (the default) this is the paper's controller.
+
+Sampled use: :meth:`TimeScalingController.advance` integrates (33)–(35) exactly over a period
+with the measurement held, in the mode (free, saturated, empty) of the period's start:
+
+- free (c̈^min ≤ u ≤ c̈^max) under eq. (35): the linear ODE c̈ = −k_vc ċ + k_pc (1 − c) is solved
+  in closed form, (c − 1, ċ)(t0 + T) = e^{M T} (c − 1, ċ)(t0), M = [[0, 1], [−k_pc, −k_vc]],
+  e^{MT} = e^{μT} (C I + S (M − μ I)), μ = −k_vc/2, δ² = k_vc²/4 − k_pc, and C = cosh δT,
+  S = sinh(δT)/δ (over-damped), C = cos ωT, S = sin(ωT)/ω with ω² = −δ² (under-damped),
+  C = 1, S = T (critically damped, the paper's k_vc = 2 sqrt(k_pc)); a series in δ²T² near 0;
+- saturated or empty: c̈ is the constant of the period's start, c += ċ T + c̈ T²/2, ċ += c̈ T;
+- under the arrival option's braking law (nonlinear), free or saturated: RK4 substeps of at
+  most 1e-4 s of c̈ = sat(u; c̈^min, c̈^max) with the bounds and the braking acceleration of the
+  period's start held (holding c̈ for a whole period would overshoot its stiff velocity loop);
+- the integral state (arrival option): ξ += T ξ̇, exact for a held measurement, then clamped.
 """
 
 from __future__ import annotations
 
-from typing import ClassVar
+import math
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from timescale.controllers.base import Controller, affine_interval, saturate_in
 
+if TYPE_CHECKING:
+    from timescale.arrival import ArrivalLaw
+    from timescale.controllers.base import Gains
+    from timescale.nominal import NominalModel
+    from timescale.planner import BangBangPlan
+
+#: the braking law's free mode is integrated with RK4 steps of at most this [s]
+_BRAKING_STEP = 1e-4
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """Bit-for-bit equal arrays (cheaper than np.array_equal; stricter on -0.0 and NaN, which
+    only means the law is evaluated again)."""
+    return a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def linear_flow(kpc: float, kvc: float, x: float, y: float, dt: float) -> tuple[float, float]:
+    """Exact solution of ẍ = −k_pc x − k_vc ẋ over dt [s] from (x, ẋ) = (x, y).
+
+    Used with x = c − 1, y = ċ: the free mode of eqs. (34)–(35).
+    """
+    mu = -0.5 * kvc
+    delta2 = 0.25 * kvc * kvc - kpc
+    z = delta2 * dt * dt
+    if abs(z) < 1e-6:  # cosh/cos and sinh/sin series, exact to O(z^3)
+        cc = 1.0 + z / 2.0 + z * z / 24.0
+        ss = dt * (1.0 + z / 6.0 + z * z / 120.0)
+    elif delta2 > 0:
+        dl = math.sqrt(delta2)
+        cc = math.cosh(dl * dt)
+        ss = math.sinh(dl * dt) / dl
+    else:
+        om = math.sqrt(-delta2)
+        cc = math.cos(om * dt)
+        ss = math.sin(om * dt) / om
+    ex = math.exp(mu * dt)
+    x1 = ex * (cc * x + ss * (0.5 * kvc * x + y))
+    y1 = ex * (cc * y + ss * (-kpc * x - 0.5 * kvc * y))
+    return x1, y1
+
 
 class TimeScalingController(Controller):
-    """Eqs. (28), (31)–(35); internal state z = (c, ċ)."""
+    """Eqs. (28), (31)–(35); internal state z = (c, ċ), plus ξ (n,) with integral arrival."""
 
     scheme: ClassVar[str] = "time_scaling"
     n_states: ClassVar[int] = 2
 
-    def initial_state(self) -> np.ndarray:
-        return np.array([1.0, 0.0])
+    def __init__(
+        self,
+        plan: BangBangPlan,
+        gains: Gains,
+        model: NominalModel,
+        torque_min: np.ndarray,
+        torque_max: np.ndarray,
+        arrival: ArrivalLaw | None = None,
+    ) -> None:
+        self.arrival = arrival
+        self._friction = arrival is not None and arrival.option.friction
+        self._integral = arrival is not None and arrival.option.integral
+        self._terminal = arrival is not None and arrival.option.terminal
+        self._online = arrival is not None and arrival.option.online
+        self._damping = arrival is not None and arrival.option.damping
+        if self._integral:
+            self.n_states = 2 + plan.path.n  # type: ignore[misc]
+        # the mode of the last law() call: (t, q, v, z, c̈, kind, (A, c̈^min, c̈^max), ξ̇)
+        self._mode: tuple[
+            float, np.ndarray, np.ndarray, np.ndarray, float, str, tuple[float, ...], np.ndarray
+        ]
+        self._mode = (math.nan, np.zeros(0), np.zeros(0), np.zeros(0), 0.0, "", (), np.zeros(0))
+        super().__init__(plan, gains, model, torque_min, torque_max)
 
-    def law(
+    def initial_state(self) -> np.ndarray:
+        z = np.zeros(self.n_states)
+        z[0] = 1.0
+        return z
+
+    def _terms(
         self, t: float, q: np.ndarray, v: np.ndarray, z: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, tuple[float, float, float], float, float, np.ndarray]:
+        """(k s, B, (s, ṡ, s̈), c̈^min, c̈^max, e_p): τ = (k s) c̈ + B, the bounds (31)–(32)."""
         c, cd = float(z[0]), float(z[1])
         s, sd, sdd = self.plan.sample(t)
         sigma = c * s  # eq. (25)
@@ -46,12 +133,125 @@ class TimeScalingController(Controller):
         ed = self.a * sigma_d - v  # eq. (30)
         fb = self.kv * ed + self.kp * e
         k, h = self.model.coefficients(q, v)
+        if self.arrival is not None:
+            if self._damping and t >= self.plan.duration:
+                fb = fb + self.arrival.extra_damping * ed
+            if self._integral:
+                fb = fb + self.arrival.integral_torque(z[2:])
+            if self._friction:
+                h = h + self.arrival.friction_torque(v, e)
         B = k * gamma + h + fb
-        lo, hi = affine_interval(k * s, B, self.torque_min, self.torque_max)  # eqs. (31)–(32)
-        u = -self.gains.kvc * cd + self.gains.kpc * (1.0 - c)  # eq. (35)
+        A = k * s
+        lo, hi = affine_interval(A, B, self.torque_min, self.torque_max)  # eqs. (31)–(32)
+        return A, B, (s, sd, sdd), lo, hi, e
+
+    def cdd_interval(
+        self, t: float, q: np.ndarray, v: np.ndarray, z: np.ndarray
+    ) -> tuple[float, float]:
+        """(c̈^min, c̈^max) of eqs. (31)–(32) [1/s^2] at time t [s], state (q, q̇), z = (c, ċ, …).
+
+        Possibly lo > hi (empty) or infinite ends (no joint moves).
+        """
+        _, _, _, lo, hi, _ = self._terms(t, q, v, z)
+        return lo, hi
+
+    def law(
+        self, t: float, q: np.ndarray, v: np.ndarray, z: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        c, cd = float(z[0]), float(z[1])
+        A, B, (s, sd, sdd), lo, hi, e = self._terms(t, q, v, z)
+        brake = 0.0
+        if self._online or (self._terminal and t >= self.plan.duration):
+            assert self.arrival is not None
+            gamma = 2.0 * cd * sd + c * sdd
+            brake = self.arrival.braking(c * s, s, gamma, lo, hi)
+            u = self.arrival.u(c, cd, s, sd, sdd, brake)
+            kind = "braking"
+        else:
+            u = -self.gains.kvc * cd + self.gains.kpc * (1.0 - c)  # eq. (35)
+            kind = "linear"
         cdd, self.last_empty = saturate_in(u, lo, hi)  # eq. (34)
-        tau = k * (cdd * s) + B  # eq. (28)
-        return tau, np.array([cd, cdd])  # eq. (33)
+        if self.last_empty or (kind == "linear" and cdd != u):
+            kind = "held"
+        tau = A * cdd + B  # eq. (28)
+        zd = np.empty(self.n_states)
+        zd[0] = cd  # eq. (33)
+        zd[1] = cdd
+        xid = np.zeros(0)
+        if self._integral:
+            assert self.arrival is not None
+            xid = self.arrival.integral_rate(t, q, v, e, tau, z[2:])
+            zd[2:] = xid
+        self._mode = (t, q.copy(), v.copy(), z.copy(), cdd, kind, (brake, lo, hi), xid)
+        return tau, zd
+
+    def advance(
+        self,
+        t0: float,
+        t1: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        z: np.ndarray,
+        max_step: float = 1e-4,
+    ) -> np.ndarray:
+        """z(t1) from z(t0) with (q, v) held: the exact zero-order-hold update (module docstring).
+
+        The mode (free under eq. (35) or the terminal law, saturated, empty) is the one of
+        t0 and is kept for the whole interval.
+        """
+        dt = t1 - t0
+        z = np.asarray(z, dtype=float)
+        if not dt > 0:
+            return z.copy()
+        mode = self._mode
+        if not (mode[0] == t0 and _same(mode[3], z) and _same(mode[1], q) and _same(mode[2], v)):
+            self.law(t0, q, v, z)
+            mode = self._mode
+        _, _, _, _, cdd, kind, held, xid = mode
+        c, cd = float(z[0]), float(z[1])
+        if kind == "linear":
+            x1, cd1 = linear_flow(self.gains.kpc, self.gains.kvc, c - 1.0, cd, dt)
+            c1 = 1.0 + x1
+        elif kind == "braking":
+            c1, cd1 = self._braking_flow(t0, c, cd, held, dt)
+        else:  # saturated or empty: c̈ held
+            c1 = c + cd * dt + 0.5 * cdd * dt * dt
+            cd1 = cd + cdd * dt
+        out = z.copy()
+        out[0], out[1] = c1, cd1
+        if self._integral:
+            assert self.arrival is not None
+            out[2:] = self.arrival.clamp_integral(z[2:] + dt * xid)
+        return out
+
+    def _braking_flow(
+        self, t: float, c: float, cd: float, held: tuple[float, ...], dt: float
+    ) -> tuple[float, float]:
+        """RK4 substeps of c̈ = sat(u(c, ċ, s(t)); c̈^min, c̈^max) of the braking law, with the
+        braking A and the bounds of the period's start held."""
+        assert self.arrival is not None
+        law = self.arrival.u
+        sample = self.plan.sample
+        brake, lo, hi = held
+
+        def f(t: float, c: float, cd: float) -> float:
+            s, sd, sdd = sample(t)
+            return min(max(law(c, cd, s, sd, sdd, brake), lo), hi)
+
+        steps = max(1, math.ceil(dt / _BRAKING_STEP - 1e-9))
+        h = dt / steps
+        for _ in range(steps):
+            k1c, k1v = cd, f(t, c, cd)
+            k2c = cd + 0.5 * h * k1v
+            k2v = f(t + 0.5 * h, c + 0.5 * h * k1c, k2c)
+            k3c = cd + 0.5 * h * k2v
+            k3v = f(t + 0.5 * h, c + 0.5 * h * k2c, k3c)
+            k4c = cd + h * k3v
+            k4v = f(t + h, c + h * k3c, k4c)
+            c += h / 6.0 * (k1c + 2 * k2c + 2 * k3c + k4c)
+            cd += h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
+            t += h
+        return c, cd
 
     def reference(self, t: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         z = np.atleast_2d(z)

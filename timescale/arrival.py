@@ -1,0 +1,558 @@
+"""Arrival at the goal: friction compensation, integral action, damping and a braking law.
+
+The paper's controller (28), (33)–(35) with the paper's nominal model stops short of the goal:
+gravity g(q) is not in the feedforward (an offset of g/k_p, about 0.009 rad on the Appendix
+arm), and even with ``diagonal+gravity`` Coulomb friction leaves a dead band of f_C/k_p
+(0.0019 rad on joint 1). The paper's gains (37) damp the nominal loop m̂ s² + k_v s + k_p at
+ζ = k_v / (2 sqrt(k_p m̂)) ≈ 0.06 on joint 1, so whatever error is left at the end of the
+motion rings for seconds. And after t_f the time-scaling factor returns to 1 along the linear
+loop (35), an exponential tail (a double pole at sqrt(k_pc) = 50 1/s) that keeps the reference
+short of the goal long after the true arm could have arrived.
+
+:class:`Arrival` is the option that addresses these; it is off by default (the paper's
+controller) and applies to the ``time_scaling`` scheme only. Its parts, each switchable:
+
+**friction** (default on) — viscous and Coulomb compensation from the controller's URDF model,
+
+    f̂_i = b̂_i q̇_i + f̂_Ci φ_i,  φ_i = sgn(q̇_i)               if |q̇_i| > v_ε,
+                                  φ_i = sat(e_pi / ε_f; −1, 1)  otherwise,
+
+with e_p the position error of eq. (29). While the joint moves this is the URDF's f(q̇) of
+eq. (1); at standstill, where sgn(q̇) is noise, it pushes towards the reference, so that any
+feedback breaks the joint away and the Coulomb dead band shrinks from f_C/k_p to about ε_f
+(default 1e-5 rad). (The sign of the position error, not of the feedback torque: at rest the
+feedback may be holding a torque the model gets wrong, e.g. the integral term below holding a
+wrong payload, and pushing with it would make the arm hunt.) f̂ joins h in the feedforward and in the c̈
+bounds (31)–(32) like the nominal model's own friction term, which it replaces.
+
+**damping** (default on) — after t_f, k_v is raised to the critical damping of the nominal
+loop, k_v,a = max(k_v, 2 ζ_a sqrt(k_p m̂)) with ζ_a = 1 (on ė_p, so a moving reference is
+not braked). It changes nothing where the gains already are critically damped
+(:meth:`Gains.from_bandwidth <timescale.controllers.base.Gains.from_bandwidth>`).
+
+**integral** (default off) — integral action near the goal, ξ̇_i = e_pi and τ_I,i = k_Ii ξ_i
+added to the feedback, with k_Ii = ρ k_v,a,i k_pi / m̂_i. The rule comes from the
+Routh–Hurwitz condition of the nominal PID loop m̂ s³ + k_v s² + k_p s + k_I, stable iff
+k_I < k_v k_p / m̂; for a critically damped PD (k_p = m̂ω², k_v = 2m̂ω) the default ρ = 0.1
+puts the poles at −1.38ω and (−0.31 ± 0.22i)ω, well damped. Anti-windup: ξ integrates only
+after t_f, while max_i |q_goal,i − q_i| ≤ the integral band (0.01 rad) and the arm has settled
+(max_i |q̇_i| ≤ 0.01 rad/s, so transients are not integrated); a joint stops integrating while
+its command is saturated in the direction e_pi pushes (conditional integration), and |τ_I,i| is
+clamped to a fraction (0.5) of min(τ_i^max, −τ_i^min). ξ is part of the controller's internal
+state z = (c, ċ, ξ_1, …, ξ_n). It is for persistent offsets the model does not know (a wrong
+payload, friction the URDF gets wrong); with a right model it only adds a slow mode.
+
+**terminal** (default on) — after t_f the plan holds s = s_f and the time-scaling factor alone
+moves the reference, σ = c s_f: a rest-to-rest motion of the double integrator c̈ under the
+bounds (31)–(32). The terminal law replaces u of eq. (35) by a braking-curve feedback on the
+path left, D = s_f − σ. With A > 0 the braking path acceleration available now (from the
+bounds, σ̈ = c̈ s + γ ∈ [c̈^min s + γ, c̈^max s + γ]: A = −(c̈^min s + γ) for D ≥ 0,
+A = c̈^max s + γ for D < 0),
+
+    σ̇*(D) = sgn(D) (sqrt(2 β A |D| + d²) − d),    d = β A / ω_0,
+    σ̈*    = −g(D) σ̇*(D) + 2 ω_0 (σ̇*(D) − σ̇),      g(D) = dσ̇*/dD = β A / sqrt(2 β A |D| + d²),
+    u     = (σ̈* − γ) / s,      c̈ = sat(u; c̈^min, c̈^max)   (eq. 34).
+
+Along the curve σ̇ = σ̇*(D) the deceleration is g σ̇* ≤ β A, a fraction β (0.9) of what the
+torque limits allow, so the reference brakes as late as the optimum would. Far from the goal
+σ̇* grows as sqrt(2 β A |D|) (arrival in finite time instead of an exponential tail); near it
+σ̇* ≈ ω_0 D and, after t_f (s = s_f, γ = 0, D = s_f (1 − c)), u ≈ ω_0² (1 − c) − 2 ω_0 ċ:
+eq. (35) itself with k_pc = ω_0², k_vc = 2 ω_0, critically damped like the paper's choice
+k_vc = 2 sqrt(k_pc). With ω_0 = sqrt(k_pc) = 50 the law is the paper's near the goal; the
+default ω_0 = 200 1/s shortens the last tail fourfold.
+
+**online** (default off; a proposal) — the same braking law from t_0 on instead of eq. (35), so
+c is free to exceed 1: the reference then runs as fast as the bounds (31)–(32) allow at every
+instant rather than at the pace of the nominal plan, which matters where m̂ makes the plan
+slower than the arm (UR5, the Panda).
+
+:func:`arrival_table` is the measurement the benchmark reports: for the paper's arm, UR5 and the
+Panda and every nominal model, the paper's law and this option side by side.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, cast
+
+import numpy as np
+
+from timescale.exceptions import SettingsError
+
+if TYPE_CHECKING:
+    from timescale.controllers.base import Gains
+    from timescale.planner import BangBangPlan
+    from timescale.robot import Robot
+
+#: the parts of the arrival option, in the order the CLI lists them
+PARTS = ("friction", "damping", "integral", "terminal", "online")
+
+#: the parts :class:`Arrival` enables by default (``--arrival`` without a value)
+DEFAULT_PARTS = ("friction", "damping", "terminal")
+
+#: a braking acceleration is clamped into this range [1/s^2] before use
+_A_MIN = 1e-9
+_A_MAX = 1e9
+
+
+@dataclass(frozen=True)
+class Arrival:
+    """The arrival option of the time-scaling controller (see the module docstring).
+
+    Attributes:
+        friction: compensate the URDF's viscous and Coulomb friction, with standstill handling.
+        damping: after t_f, raise k_v to at least ``damping_ratio`` times critical.
+        integral: integral action near the goal, with anti-windup.
+        terminal: the braking-curve law for c after t_f instead of eq. (35).
+        online: the braking-curve law from t_0 on (c may exceed 1).
+        friction_band: ε_f [rad], the position error below which the standstill Coulomb
+            compensation is proportional instead of full.
+        rest_velocity: v_ε [rad/s], below which a joint counts as at standstill.
+        damping_ratio: ζ_a of the nominal loop m̂ s² + k_v s + k_p after t_f.
+        integral_band: integrate only while max_i |q_goal,i − q_i| ≤ this [rad] ...
+        integral_speed: ... and max_i |q̇_i| ≤ this [rad/s] (the arm has settled).
+        integral_ratio: ρ in k_I = ρ k_v k_p / m̂ (Routh: stable for ρ < 1).
+        integral_limit: |k_I ξ| ≤ this fraction of min(τ^max, −τ^min), per joint.
+        terminal_omega: ω_0 [1/s] of the braking law's linear zone.
+        terminal_margin: β, the fraction of the available braking acceleration used.
+    """
+
+    friction: bool = True
+    damping: bool = True
+    integral: bool = False
+    terminal: bool = True
+    online: bool = False
+    friction_band: float = 1e-5
+    rest_velocity: float = 1e-2
+    damping_ratio: float = 1.0
+    integral_band: float = 1e-2
+    integral_speed: float = 1e-2
+    integral_ratio: float = 0.1
+    integral_limit: float = 0.5
+    terminal_omega: float = 200.0
+    terminal_margin: float = 0.9
+
+    def __post_init__(self) -> None:
+        for name in (
+            "friction_band",
+            "rest_velocity",
+            "damping_ratio",
+            "integral_band",
+            "integral_speed",
+            "terminal_omega",
+        ):
+            val = getattr(self, name)
+            if not (isinstance(val, int | float) and math.isfinite(val) and val > 0):
+                raise SettingsError(f"arrival {name}", val, "must be positive and finite")
+        for name in ("integral_ratio", "integral_limit", "terminal_margin"):
+            val = getattr(self, name)
+            if not (isinstance(val, int | float) and math.isfinite(val) and 0 < val <= 1):
+                raise SettingsError(f"arrival {name}", val, "must be in (0, 1]")
+
+    @classmethod
+    def only(cls, *parts: str, **settings: float) -> Arrival:
+        """The option with exactly ``parts`` enabled, e.g. ``Arrival.only("friction")``."""
+        for p in parts:
+            if p not in PARTS:
+                raise SettingsError("arrival part", p, "expected one of " + ", ".join(PARTS))
+        flags: dict[str, Any] = {p: p in parts for p in PARTS}
+        return cls(**flags, **settings)  # type: ignore[arg-type]
+
+    @property
+    def parts(self) -> tuple[str, ...]:
+        """The enabled parts, e.g. ('friction', 'damping', 'terminal')."""
+        return tuple(p for p in PARTS if getattr(self, p))
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-serialisable settings."""
+        return {
+            "parts": list(self.parts),
+            "friction_band": self.friction_band,
+            "rest_velocity": self.rest_velocity,
+            "damping_ratio": self.damping_ratio,
+            "integral_band": self.integral_band,
+            "integral_speed": self.integral_speed,
+            "integral_ratio": self.integral_ratio,
+            "integral_limit": self.integral_limit,
+            "terminal_omega": self.terminal_omega,
+            "terminal_margin": self.terminal_margin,
+        }
+
+    def build(
+        self,
+        plan: BangBangPlan,
+        gains: Gains,
+        robot: Robot,
+        torque_min: np.ndarray,
+        torque_max: np.ndarray,
+    ) -> ArrivalLaw:
+        """The runtime law for one controller: ``robot`` is the controller's URDF model."""
+        return ArrivalLaw(self, plan, gains, robot.viscous, robot.coulomb, torque_min, torque_max)
+
+
+def parse_arrival(text: str | None) -> Arrival | None:
+    """CLI text -> option. None, 'off' or 'none' -> None (the paper's controller); 'default' or
+    'on' -> :data:`DEFAULT_PARTS`; 'all' -> every part but 'online'; otherwise a comma list of
+    :data:`PARTS`, e.g. 'friction,integral'."""
+    if text is None:
+        return None
+    text = text.strip()
+    if text in ("off", "none"):
+        return None
+    if text in ("", "default", "on"):
+        return Arrival()
+    if text == "all":
+        return Arrival(integral=True)
+    parts = [p.strip() for p in text.split(",") if p.strip()]
+    for p in parts:
+        if p not in PARTS:
+            raise SettingsError(
+                "--arrival", p, "expected default, all, off or a list of " + ", ".join(PARTS)
+            )
+    return Arrival.only(*parts)
+
+
+class ArrivalLaw:
+    """The arrival option bound to one controller: plan, gains, friction and torque limits.
+
+    Built by :meth:`Arrival.build`; the time-scaling controller calls :meth:`friction_torque`,
+    :meth:`integral_torque`, :meth:`integral_rate`, :meth:`braking` and :meth:`path_accel`.
+    """
+
+    def __init__(
+        self,
+        option: Arrival,
+        plan: BangBangPlan,
+        gains: Gains,
+        viscous: np.ndarray,
+        coulomb: np.ndarray,
+        torque_min: np.ndarray,
+        torque_max: np.ndarray,
+    ) -> None:
+        n = plan.path.n
+        g = gains.broadcast(n)
+        m_hat = np.asarray(plan.m_hat, dtype=float)
+        self.option = option
+        self.goal = plan.path.goal.copy()
+        self.sf = plan.path.sf
+        self.t_final = plan.duration
+        self.kp = g.kp
+        self.viscous = np.broadcast_to(np.asarray(viscous, dtype=float), (n,)).copy()
+        self.coulomb = np.broadcast_to(np.asarray(coulomb, dtype=float), (n,)).copy()
+        #: k_v,a − k_v ≥ 0 [N m s/rad], shape (n,): the damping added after t_f
+        self.extra_damping = (
+            np.maximum(0.0, 2.0 * option.damping_ratio * np.sqrt(g.kp * m_hat) - g.kv)
+            if option.damping
+            else np.zeros(n)
+        )
+        #: k_I = ρ k_v,a k_p / m̂ [N m/(rad s)], shape (n,)
+        self.ki = option.integral_ratio * (g.kv + self.extra_damping) * g.kp / m_hat
+        tmin = np.asarray(torque_min, dtype=float)
+        tmax = np.asarray(torque_max, dtype=float)
+        self.torque_min = tmin
+        self.torque_max = tmax
+        #: |ξ_i| ≤ xi_max_i [rad s] so that |k_I ξ| ≤ integral_limit · min(τ^max, −τ^min)
+        self.xi_max = option.integral_limit * np.minimum(tmax, -tmin) / self.ki
+
+    # ---- friction ---------------------------------------------------------------------------
+    def friction_torque(self, v: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """f̂ = b̂ q̇ + f̂_C φ [N m], shape (n,), at velocity q̇ and position error e_p [rad]."""
+        moving = np.abs(v) > self.option.rest_velocity
+        phi = np.where(moving, np.sign(v), np.clip(e / self.option.friction_band, -1.0, 1.0))
+        return self.viscous * v + self.coulomb * phi
+
+    # ---- integral ---------------------------------------------------------------------------
+    def integral_torque(self, xi: np.ndarray) -> np.ndarray:
+        """τ_I = k_I ∘ ξ [N m], shape (n,)."""
+        return self.ki * xi
+
+    def integral_rate(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        e: np.ndarray,
+        tau_cmd: np.ndarray,
+        xi: np.ndarray,
+    ) -> np.ndarray:
+        """ξ̇ [rad], shape (n,): e_p once settled near the goal after t_f, else 0 (anti-windup)."""
+        opt = self.option
+        if (
+            t < self.t_final
+            or np.max(np.abs(self.goal - q)) > opt.integral_band
+            or np.max(np.abs(v)) > opt.integral_speed
+        ):
+            return np.zeros_like(e)
+        push_up = e > 0
+        blocked = (
+            (push_up & (tau_cmd >= self.torque_max))
+            | (~push_up & (tau_cmd <= self.torque_min))
+            | (push_up & (xi >= self.xi_max))
+            | (~push_up & (xi <= -self.xi_max))
+        )
+        return np.where(blocked, 0.0, e)
+
+    def clamp_integral(self, xi: np.ndarray) -> np.ndarray:
+        """ξ clipped into [−ξ_max, ξ_max] (after a sampled update)."""
+        return np.clip(xi, -self.xi_max, self.xi_max)
+
+    # ---- the braking law --------------------------------------------------------------------
+    def braking(self, sigma: float, s: float, gamma: float, lo: float, hi: float) -> float:
+        """A [1/s^2 in s-units]: the braking σ̈ available now, from c̈ ∈ [lo, hi] (31)–(32)."""
+        a = -(lo * s + gamma) if sigma <= self.sf else hi * s + gamma
+        if not math.isfinite(a):
+            return _A_MAX
+        return min(max(a, _A_MIN), _A_MAX)
+
+    def path_accel(self, sigma: float, sigma_d: float, brake: float) -> float:
+        """σ̈* of the braking law at (σ, σ̇) with braking acceleration ``brake`` = A."""
+        w0 = self.option.terminal_omega
+        ba = self.option.terminal_margin * brake
+        left = self.sf - sigma  # D
+        d = ba / w0
+        root = math.sqrt(2.0 * ba * abs(left) + d * d)
+        target = math.copysign(root - d, left)  # σ̇*(D)
+        slope = ba / root  # g(D) = dσ̇*/dD
+        return -slope * target + 2.0 * w0 * (target - sigma_d)
+
+    def u(self, c: float, cd: float, s: float, sd: float, sdd: float, brake: float) -> float:
+        """u = (σ̈* − γ)/s [1/s^2] of the braking law at (c, ċ) and plan sample (s, ṡ, s̈)."""
+        gamma = 2.0 * cd * sd + c * sdd
+        return (self.path_accel(c * s, cd * s + c * sd, brake) - gamma) / s
+
+
+# ---- the exact-model optimum as the plan (a proposal) -----------------------------------------
+class OptimumPlan:
+    """The exact-model optimum (:class:`timescale.optimum.Optimum`) in place of the nominal plan.
+
+    The nominal bang-bang plan is only as fast as m̂ lets it be: on UR5 and the Panda, with m̂
+    the largest diagonal inertia along the path, its t_f is 1.09–1.10 times the exact-model
+    optimum, and time scaling (which returns c to 1) cannot make up the difference. With this
+    plan s(t) is the optimum's own profile, and time scaling keeps what it is for: slowing the
+    reference down whenever the torque limits (with the controller's model) require it.
+    Duck-types the parts of :class:`~timescale.planner.BangBangPlan` the time-scaling
+    controller uses (path, m̂, limits, duration, sample, at_time).
+    """
+
+    def __init__(self, optimum: Any, plan: BangBangPlan) -> None:
+        if abs(optimum.s0 - plan.path.s0) > 1e-9 or abs(optimum.sf - plan.path.sf) > 1e-9:
+            raise SettingsError(
+                "optimum", (optimum.s0, optimum.sf), "not on the plan's path parameter range"
+            )
+        self.optimum = optimum
+        self.nominal = plan
+        self.path = plan.path
+        self.m_hat = plan.m_hat
+        self.torque_min = plan.torque_min
+        self.torque_max = plan.torque_max
+        self.duration = float(optimum.duration)
+
+    @property
+    def t_final(self) -> float:
+        """t_f of the optimum [s]."""
+        return self.duration
+
+    def sample(self, t: float) -> tuple[float, float, float]:
+        """(s, ṡ, s̈) at one time t [s] as floats."""
+        s, sd, sdd = self.optimum.at_time(float(t))
+        return float(s), float(sd), float(sdd)
+
+    def at_time(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s, ṡ, s̈) at time(s) t [s]; at rest at s_0 before 0 and at s_f after t_f."""
+        s, sd, sdd = self.optimum.at_time(np.asarray(t, dtype=float))
+        return np.asarray(s), np.asarray(sd), np.asarray(sdd)
+
+
+# ---- the measurement the benchmark reports ---------------------------------------------------
+@dataclass(frozen=True)
+class ArmCase:
+    """One arm and point-to-point task of :func:`arrival_table` (SI units, shape (n,))."""
+
+    name: str
+    robot: Callable[[], Robot]
+    start: np.ndarray
+    goal: np.ndarray
+    nominal_inertia: np.ndarray | None = None
+    gains: Callable[[], Gains | None] = field(default=lambda: None)
+
+
+def standard_cases() -> list[ArmCase]:
+    """The paper's Section 6 task, a UR5 move and a Panda move (all joints moving).
+
+    - paper: the Appendix arm, (0, 0) → (π/4, π/4), m̂ = (2, 0.1), the gains (37);
+    - ur5: (0, 0, 0, 0, 0, 0) → (1.0, −1.0, 1.2, −0.8, 1.0, 1.0) rad;
+    - panda: (0, −0.785, 0, −2.356, 0, 1.571, 0.785) → (0.5, −0.4, 0.3, −1.9, 0.4, 1.9, 1.2) rad.
+
+    UR5 and Panda take m̂ from the URDF and the default gains (:meth:`Gains.from_bandwidth`).
+    """
+    from timescale import paper
+    from timescale.controllers.base import Gains
+    from timescale.robot import load_robot
+
+    return [
+        ArmCase(
+            "paper",
+            paper.paper_robot,
+            np.array(paper.START),
+            np.array(paper.GOAL),
+            np.array(paper.NOMINAL_INERTIA),
+            lambda: Gains.paper(2),
+        ),
+        ArmCase(
+            "ur5",
+            lambda: load_robot("ur5", geometry=False),
+            np.zeros(6),
+            np.array([1.0, -1.0, 1.2, -0.8, 1.0, 1.0]),
+        ),
+        ArmCase(
+            "panda",
+            lambda: load_robot("panda", geometry=False),
+            np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]),
+            np.array([0.5, -0.4, 0.3, -1.9, 0.4, 1.9, 1.2]),
+        ),
+    ]
+
+
+def measure(
+    case: ArmCase,
+    model: str = "diagonal",
+    arrival: Arrival | None = None,
+    rate: float | None = None,
+    dt: float = 1e-4,
+    duration: float | None = None,
+    optimum: Any = None,
+    robot: Robot | None = None,
+    plan: str = "nominal",
+) -> dict[str, Any]:
+    """Run the time-scaling scheme on ``case`` and measure its arrival.
+
+    ``plan`` "nominal" is the paper's bang-bang plan (Section 3); "optimum" uses the exact-model
+    optimum as s(t) (:class:`OptimumPlan`). ``optimum`` may be given as an
+    :class:`~timescale.optimum.Optimum` or its duration [s] (then only for the ratios).
+
+    Returns a row: case, model, arrival parts, plan, rate, t_f of the plan, the exact-model
+    optimum [s] (computed with :func:`timescale.optimum.time_optimal_line` unless given),
+    time_to_goal at 1e-3 and 1e-4 rad [s] (None if never) and their ratios to the optimum,
+    peak path error max_i |e_pi| [rad], torque_violation (a torque outside its limits),
+    final distance to the goal [rad], final speed max_i |q̇_i| [rad/s], c_min and the
+    fraction of samples with an empty c̈ interval.
+    """
+    from timescale.experiment import Task, make_controller, prepare, run
+    from timescale.simulator import simulate
+
+    if plan not in ("nominal", "optimum"):
+        raise SettingsError("plan", plan, "expected nominal or optimum")
+    robot = case.robot() if robot is None else robot
+    if optimum is None or (plan == "optimum" and isinstance(optimum, int | float)):
+        from timescale.optimum import time_optimal_line
+
+        optimum = time_optimal_line(robot, case.start, case.goal)
+    t_opt = float(optimum) if isinstance(optimum, int | float) else float(optimum.duration)
+    task = Task(
+        robot=robot,
+        start=case.start,
+        goal=case.goal,
+        nominal_inertia=case.nominal_inertia,
+        gains=case.gains(),
+        model=model,
+        arrival=arrival,
+        dt=dt,
+        rate=rate,
+        duration=duration,
+    )
+    if plan == "nominal":
+        report = run(task)
+        res = report.results["time_scaling"]
+        t_final = report.plan.duration
+    else:
+        nominal, m_hat, gains = prepare(task)
+        used = OptimumPlan(optimum, nominal)
+        as_plan = cast("BangBangPlan", used)  # duck-typed: what time scaling reads of a plan
+        ctrl = make_controller("time_scaling", as_plan, gains, m_hat, robot, model, arrival=arrival)
+        length = max(1.0, 2.5 * used.duration) if duration is None else duration
+        res = simulate(robot, ctrl, length, dt=dt, rate=rate)
+        t_final = used.duration
+    t3, t4 = res.time_to_goal(1e-3), res.time_to_goal(1e-4)
+
+    def ratio(t: float | None) -> float | None:
+        return None if t is None or t_opt <= 0 else t / t_opt
+
+    return {
+        "case": case.name,
+        "model": model,
+        "arrival": "+".join(arrival.parts) if arrival is not None else "paper",
+        "plan": plan,
+        "rate": rate,
+        "t_final": t_final,
+        "optimum": t_opt,
+        "time_to_goal_1e-3": t3,
+        "time_to_goal_1e-4": t4,
+        "ratio_1e-3": ratio(t3),
+        "ratio_1e-4": ratio(t4),
+        "peak_error": float(np.max(np.abs(res.error))),
+        "torque_violation": bool(
+            np.any(res.tau > res.torque_max + 1e-9) or np.any(res.tau < res.torque_min - 1e-9)
+        ),
+        "final_distance": float(np.max(np.abs(res.goal - res.q[-1]))),
+        "final_speed": float(np.max(np.abs(res.v[-1]))),
+        "c_min": float(np.nanmin(res.scale)),
+        "empty_fraction": float(np.mean(res.empty)),
+    }
+
+
+def arrival_table(
+    cases: Sequence[ArmCase] | None = None,
+    models: Sequence[str] = ("diagonal", "diagonal+gravity", "full"),
+    options: Sequence[Arrival | None] = (None, Arrival()),
+    rate: float | None = None,
+    dt: float = 1e-4,
+    duration: float = 2.0,
+    progress: Callable[[str], None] | None = None,
+    plans: Sequence[str] = ("nominal",),
+) -> list[dict[str, Any]]:
+    """Rows of :func:`measure` for every case × model × option × plan (the benchmark's table).
+
+    The targets (measured, not asserted): time_to_goal at 1e-4 rad ≤ 1.05 × the optimum, peak
+    path error ≤ 0.01 rad, no torque violation.
+    """
+    from timescale.optimum import time_optimal_line
+
+    rows = []
+    for case in standard_cases() if cases is None else cases:
+        robot = case.robot()
+        opt = time_optimal_line(robot, case.start, case.goal)
+        for model in models:
+            for option in options:
+                for plan in plans:
+                    if progress is not None:
+                        law = "paper" if option is None else "+".join(option.parts)
+                        progress(f"{case.name} {model} {law} {plan}")
+                    rows.append(
+                        measure(
+                            case, model, option, rate, dt, duration, opt, robot=robot, plan=plan
+                        )
+                    )
+    return rows
+
+
+def format_arrival_table(rows: Sequence[dict[str, Any]]) -> str:
+    """The rows of :func:`arrival_table` as aligned text."""
+
+    def f(x: float | None, fmt: str) -> str:
+        return "never" if x is None else format(x, fmt)
+
+    lines = [
+        f"{'arm':6s} {'model':17s} {'law':35s} {'plan':8s} {'t_opt':>6s} {'ttg 1e-3':>8s} "
+        f"{'ttg 1e-4':>8s} {'ratio':>6s} {'peak e':>8s} {'viol':>4s}"
+    ]
+    for r in rows:
+        lines.append(
+            f"{r['case']:6s} {r['model']:17s} {r['arrival']:35s} {r.get('plan', 'nominal'):8s} "
+            f"{r['optimum']:6.4f} "
+            f"{f(r['time_to_goal_1e-3'], '8.4f'):>8s} {f(r['time_to_goal_1e-4'], '8.4f'):>8s} "
+            f"{f(r['ratio_1e-4'], '6.3f'):>6s} {r['peak_error']:8.2e} "
+            f"{'yes' if r['torque_violation'] else 'no':>4s}"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,160 @@
+"""The controller object a robot loop drives at a fixed period: ``step(q, q̇) -> τ``.
+
+::
+
+    ctrl = SampledController(controller, period=1e-3)      # 1 kHz
+    while not ctrl.done:
+        q, v = robot.read()
+        robot.write(ctrl.step(q, v))                       # then wait for the next period
+
+:class:`SampledController` keeps the clock (t_k = t_0 + k T) and, through the wrapped
+:class:`~timescale.controllers.base.Controller`, the internal state: (c, ċ) for time scaling
+(plus ξ with the integral arrival option), (σ, σ̇) for Dahl–Nielsen, nothing for tracking.
+At each call it advances the internal state from the previous sample to t_k with the previous
+measurement held (zero-order hold: the torque and the measurement are constant over a period,
+as on a real sampled loop), then evaluates the law at (t_k, q_k, q̇_k) and returns the
+saturated torque of eq. (2), to be held until the next call.
+
+What is exact in the advance (:meth:`TimeScalingController.advance
+<timescale.controllers.time_scaling.TimeScalingController.advance>`): for the time-scaling
+internal feedback (33)–(35) the mode of the period's start — free (c̈ = u of eq. 35 inside
+[c̈^min, c̈^max]), saturated (c̈ at a bound) or empty (the midpoint rule) — is kept for the
+period, and within that mode the ODE is solved exactly: the free mode is the linear system
+c̈ = −k_vc ċ + k_pc (1 − c), solved in closed form (critically damped, under- or over-damped
+alike, via e^{MT}); a saturated or empty period has a constant c̈ and is integrated as such.
+Not exact: the bounds themselves move within a period (s, ṡ, s̈ advance with the clock while
+the measurement is held), and a mode change inside a period is seen at the next sample only;
+the arrival option's nonlinear braking law (:mod:`timescale.arrival`) uses RK4 substeps
+(≤ 1e-4 s) in its free mode, and its integral state ξ is advanced exactly (ξ̇ is constant
+for a held measurement);
+Dahl–Nielsen's nonlinear feedback (39)–(41) uses RK4 substeps of its law with the measurement
+held (:meth:`Controller.advance <timescale.controllers.base.Controller.advance>`).
+
+The simulator's sampled mode (:func:`timescale.simulator.simulate` with ``rate``) drives this
+same object, so what is simulated is what runs on the robot.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from timescale.controllers.base import Controller
+from timescale.exceptions import ConfigurationError, SettingsError
+
+#: default control rate [Hz]
+DEFAULT_RATE = 1000.0
+
+
+class SampledController:
+    """A controller sampled every ``period`` seconds, with its clock and internal state inside.
+
+    Args:
+        controller: any scheme; this object owns it (``reset`` resets it).
+        period: control period T [s] (default 1 ms, i.e. 1 kHz).
+        goal_tol: :attr:`done` needs max_i |q_goal,i − q_i| ≤ goal_tol [rad or m].
+        rest_tol: and max_i |q̇_i| ≤ rest_tol [rad/s or m/s].
+        t0: the clock at the first :meth:`step` [s], the plan's t_0 = 0 by default.
+
+    Raises:
+        SettingsError: a non-positive or non-finite period or tolerance.
+    """
+
+    def __init__(
+        self,
+        controller: Controller,
+        period: float = 1.0 / DEFAULT_RATE,
+        goal_tol: float = 1e-3,
+        rest_tol: float = 1e-2,
+        t0: float = 0.0,
+    ) -> None:
+        for name, val in (("period", period), ("goal_tol", goal_tol), ("rest_tol", rest_tol)):
+            if not (isinstance(val, int | float) and math.isfinite(val) and val > 0):
+                raise SettingsError(name, val, "must be positive and finite")
+        if not math.isfinite(t0):
+            raise SettingsError("t0", t0, "must be finite")
+        self.controller = controller
+        self.period = float(period)
+        self.goal_tol = float(goal_tol)
+        self.rest_tol = float(rest_tol)
+        self.goal = controller.path.goal.copy()
+        self.n = controller.path.n
+        self.t0 = float(t0)
+        self.reset(t0)
+
+    @classmethod
+    def at_rate(
+        cls, controller: Controller, rate: float = DEFAULT_RATE, **kw: float
+    ) -> SampledController:
+        """The same, given the rate [Hz] instead of the period."""
+        if not (math.isfinite(rate) and rate > 0):
+            raise SettingsError("rate", rate, "the control rate must be positive [Hz]")
+        return cls(controller, 1.0 / rate, **kw)
+
+    @property
+    def rate(self) -> float:
+        """1 / period [Hz]."""
+        return 1.0 / self.period
+
+    def reset(self, t0: float | None = None) -> None:
+        """Back to the start: clock t_0 (default the one given at construction), z(t_0)."""
+        if t0 is not None:
+            self.t0 = float(t0)
+        self.controller.reset()
+        self.samples = 0
+        #: the time of the last :meth:`step` [s], None before the first
+        self.t: float | None = None
+        self.last_command = np.zeros(self.n)
+        self.last_torque = np.zeros(self.n)
+        self.distance = math.inf
+        self.speed = math.inf
+        self._done = False
+
+    @property
+    def next_time(self) -> float:
+        """The clock of the next :meth:`step`: t_0 + k T [s]."""
+        return self.t0 + self.samples * self.period
+
+    @property
+    def state(self) -> np.ndarray:
+        """The internal state z used at the last step (c, ċ, … for time scaling)."""
+        return self.controller.state
+
+    @property
+    def done(self) -> bool:
+        """At the last step the plan was over (t ≥ t_f), the arm within ``goal_tol`` of the goal
+        and at rest (every |q̇_i| ≤ ``rest_tol``). Not latched: a push away clears it."""
+        return self._done
+
+    def step(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The torque τ [N m], shape (n,), to hold for the next period, from the measured joint
+        positions q [rad] and velocities q̇ [rad/s], shape (n,) each.
+
+        Raises:
+            ConfigurationError: q or q̇ of the wrong shape or not finite.
+        """
+        q = self._check(q, "q")
+        v = self._check(v, "v")
+        t = self.next_time
+        tau = self.controller.torque(t, q, v)
+        self.samples += 1
+        self.t = t
+        self.last_command = self.controller.last_command
+        self.last_torque = tau
+        self.distance = float(np.max(np.abs(self.goal - q))) if self.n else 0.0
+        self.speed = float(np.max(np.abs(v))) if self.n else 0.0
+        self._done = (
+            t >= self.controller.plan.duration
+            and self.distance <= self.goal_tol
+            and self.speed <= self.rest_tol
+        )
+        return tau
+
+    def _check(self, x: np.ndarray, what: str) -> np.ndarray:
+        arr = np.asarray(x, dtype=float)
+        if arr.shape != (self.n,):
+            raise ConfigurationError(what, list(np.ravel(arr)), f"expected {self.n} values")
+        if not np.all(np.isfinite(arr)):
+            raise ConfigurationError(what, list(arr), "values must be finite")
+        return arr
