@@ -4,7 +4,8 @@ The simulator stands in for the robot: every period the loop reads (q, q̇) from
 ``SampledController.step(q, q̇)`` and writes the torque back; the "robot" then integrates its
 dynamics (Pinocchio ABA with the URDF friction, RK4 substeps) over one period with the torque
 held. The loop is paced with ``time.perf_counter`` (sleep, then spin for the last 0.3 ms),
-and every period whose work ends after its deadline is counted as a miss::
+and every period whose work (controller step + the simulated arm's integration, both on this
+thread) ends after its deadline is counted as a miss::
 
     python examples/realtime_loop.py                      # the paper's arm, 1 kHz, paper's law
     python examples/realtime_loop.py --model full --arrival
@@ -32,7 +33,7 @@ from timescale.robot import Robot
 class SimulatedArm:
     """A stand-in for the robot: the true dynamics of eq. (1), advanced one period at a time."""
 
-    def __init__(self, robot: Robot, q0: np.ndarray, period: float, substeps: int = 10) -> None:
+    def __init__(self, robot: Robot, q0: np.ndarray, period: float, substeps: int = 5) -> None:
         self.robot = robot
         self.data = robot.model.createData()
         self.q = np.array(q0, dtype=float)
@@ -88,6 +89,9 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=1.5, help="longest run [s]")
     parser.add_argument("--goal-tol", type=float, default=1e-4, help="done band [rad]")
     parser.add_argument("--no-pace", action="store_true", help="do not wait for the clock")
+    parser.add_argument(
+        "--substeps", type=int, default=5, help="RK4 steps of the simulated arm per period"
+    )
     args = parser.parse_args()
 
     case = next(c for c in standard_cases() if c.name == args.robot)
@@ -107,7 +111,7 @@ def main() -> None:
     )
     period = 1.0 / args.rate
     loop = SampledController(controller, period, goal_tol=args.goal_tol, rest_tol=1e-2)
-    arm = SimulatedArm(robot, case.start, period)
+    arm = SimulatedArm(robot, case.start, period, max(1, args.substeps))
 
     steps = int(round(args.duration / period))
     misses = 0

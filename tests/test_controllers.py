@@ -29,6 +29,8 @@ from timescale.controllers import (
 )
 from timescale.controllers import dahl_nielsen as dn_module
 from timescale.controllers import time_scaling as ts_module
+from timescale.controllers.base import PAPER_KPC as PAPER_KPC_
+from timescale.controllers.base import PAPER_KVC as PAPER_KVC_
 from timescale.controllers.base import affine_interval, saturate_in
 from timescale.exceptions import SettingsError
 from timescale.nominal import Diagonal
@@ -268,10 +270,10 @@ def _conflicting_state(plan: BangBangPlan) -> tuple[float, np.ndarray, np.ndarra
     return t, q, v
 
 
-def test_time_scaling_empty_interval_takes_midpoint_and_flags_it() -> None:
+def test_time_scaling_empty_interval_falls_back_to_u_and_flags_it() -> None:
     """When feedback alone saturates two joints in opposite directions, the by-hand bounds
     (τ^min_i − B_i)/A_i ≤ c̈ ≤ (τ^max_i − B_i)/A_i (swapped for A_i < 0) cross; the controller
-    returns c̈ = (c̈^min + c̈^max)/2 and sets last_empty; a normal state clears it."""
+    returns the unconstrained c̈ = u of eq. (35) and sets last_empty; a normal state clears it."""
     ctrl = _ctrl("time_scaling")
     plan = ctrl.plan
     t, q, v = _conflicting_state(plan)
@@ -283,16 +285,18 @@ def test_time_scaling_empty_interval_takes_midpoint_and_flags_it() -> None:
     hi = min((TMAX[0] - B[0]) / A[0], (TMIN[1] - B[1]) / A[1])
     assert lo > hi
     assert math.isnan(_scan_interval(torque)[0])
-    _, zdot = ctrl.law(t, q, v, np.array([1.0, 0.0]))
-    assert zdot[1] == pytest.approx(0.5 * (lo + hi), rel=1e-12)
+    c, cd = 0.9, 0.3
+    _, zdot = ctrl.law(t, q, v, np.array([c, cd]))
+    u = -PAPER_KVC_ * cd + PAPER_KPC_ * (1.0 - c)  # eq. (35), by hand
+    assert zdot[1] == pytest.approx(u, rel=1e-12)
     assert ctrl.last_empty
     q_ok = plan.path(s)
     ctrl.law(t, q_ok, v, np.array([1.0, 0.0]))
     assert not ctrl.last_empty
 
 
-def test_dahl_nielsen_empty_interval_takes_midpoint_and_flags_it() -> None:
-    """The same rule for σ̈ (eq. 40): crossing bounds give σ̈ = midpoint, last_empty set."""
+def test_dahl_nielsen_empty_interval_falls_back_to_u_and_flags_it() -> None:
+    """The same rule for σ̈ (eq. 40): crossing bounds give σ̈ = u of eq. (41), last_empty set."""
     ctrl = _ctrl("dahl_nielsen")
     plan = ctrl.plan
     t, q, v = _conflicting_state(plan)
@@ -303,7 +307,10 @@ def test_dahl_nielsen_empty_interval_takes_midpoint_and_flags_it() -> None:
     hi = min((TMAX[0] - B[0]) / A[0], (TMIN[1] - B[1]) / A[1])
     assert lo > hi
     _, zdot = ctrl.law(t, q, v, np.array([sigma, sigma_d]))
-    assert zdot[1] == pytest.approx(0.5 * (lo + hi), rel=1e-12)
+    # eq. (41) by hand at σ = s_s (end of the accelerating branch, NOTES.md form of (42))
+    v1_sq = 2.0 * plan.sdd_max * (sigma - plan.path.s0)
+    u = plan.sdd_max + 0.5 * 5000.0 * (v1_sq - sigma_d**2)
+    assert zdot[1] == pytest.approx(u, rel=1e-9, abs=1e-9)
     assert ctrl.last_empty
 
 
@@ -538,12 +545,13 @@ def test_affine_interval_matches_scan(A: list[float], data: st.DataObject) -> No
 
 def test_saturate_in_rules() -> None:
     """sat(u; lo, hi) of eqs. (34), (40): clip into [lo, hi]; an empty interval (lo > hi) gives
-    the midpoint and the empty flag."""
+    u itself and the empty flag."""
     assert saturate_in(0.5, -1.0, 2.0) == (0.5, False)
     assert saturate_in(-3.0, -1.0, 2.0) == (-1.0, False)
     assert saturate_in(3.0, -1.0, 2.0) == (2.0, False)
     assert saturate_in(3.0, -math.inf, math.inf) == (3.0, False)
-    assert saturate_in(0.0, 4.0, 2.0) == (3.0, True)
+    assert saturate_in(0.0, 4.0, 2.0) == (0.0, True)
+    assert saturate_in(7.0, 4.0, 2.0) == (7.0, True)
 
 
 def test_gains_from_bandwidth_and_validation() -> None:

@@ -10,10 +10,12 @@ and goal configurations.
 - the time-scaling scheme (eqs. 28–35) on the true arm: the applied torque never leaves the
   limits (2), the commanded torque leaves them only at samples where the c̈ interval was empty
   (counted: ``pytest --hypothesis-show-statistics`` lists them as events), nothing is NaN;
-- c(t) > 0 and arrival in the goal band with the ``diagonal+gravity`` model: this does *not*
-  hold today on a large share of random arms (the scale collapses through zero when the
-  interval stays empty during braking); the property is kept as an expected failure and the
-  shrunk counterexamples as strict-xfail regression tests, until the controller is fixed.
+- c(t) > 0 and arrival in the goal band with the ``diagonal+gravity`` model. With the first
+  empty-interval rule (the midpoint) c(t) collapsed through zero on about half of the random
+  arms; the shrunk counterexamples below are now regression tests, and they pass since an empty
+  interval falls back to u (:func:`timescale.controllers.base.saturate_in`). The property as a
+  whole still fails on some arms (measured: 7 of 40 random arms; e.g. a 6-joint arm that stays
+  outside a 1.75 mrad band): it is kept as a non-strict expected failure, reported.
 
 Examples are cheap (dt = 5e-4 s, plan + 0.5 s simulated); the examples are derandomised so CI
 runs the same ones every time (set ``TIMESCALE_EXPLORE=1`` for fresh random examples).
@@ -21,13 +23,20 @@ runs the same ones every time (set ``TIMESCALE_EXPLORE=1`` for fresh random exam
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import os
+import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, Phase, event, given, note, settings
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import note as _hypothesis_note
+from hypothesis import event as _hypothesis_event
+from hypothesis.control import currently_in_test_context
 from hypothesis import strategies as st
 
 from timescale.chain import ChainParameters, chain_from_values, chain_urdf
@@ -40,6 +49,20 @@ N_SIM = 80  #: examples of the simulated time-scaling invariants
 N_GOAL = 12  #: examples of the c > 0 / goal-band property (an expected failure today)
 DT = 5e-4
 TOL = 1e-9
+
+
+def event(value: str) -> None:
+    """hypothesis.event inside a property test; a no-op in the plain regression tests."""
+    if currently_in_test_context():
+        _hypothesis_event(value)
+
+
+def note(value: str) -> None:
+    """hypothesis.note inside a property test; printed in the plain regression tests."""
+    if currently_in_test_context():
+        _hypothesis_note(value)
+    else:
+        print(value)
 
 
 def _settings(n: int, shrink: bool = True) -> settings:
@@ -105,12 +128,19 @@ def _robot(arm: Arm) -> Robot:
     return _robot_of(chain_urdf(arm.params, f"prop_chain_{arm.params.n}"), arm.params.n)
 
 
+#: the URDFs of this module's arms live (and die) with the test session
+_URDF_DIR = tempfile.TemporaryDirectory(prefix="timescale-properties-")
+
+
 @lru_cache(maxsize=64)
 def _robot_of(text: str, n: int) -> Robot:
-    from timescale.chain import write_chain_urdf
     from timescale.robot import load_robot
 
-    return load_robot(write_chain_urdf(text, f"prop_chain_{n}"), geometry=False)
+    digest = hashlib.sha1(text.encode()).hexdigest()[:16]
+    path = Path(_URDF_DIR.name) / digest / f"prop_chain_{n}.urdf"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(text, encoding="utf-8")
+    return load_robot(path, geometry=False)
 
 
 def _task(arm: Arm, **kw: object) -> Task:
@@ -224,8 +254,8 @@ def _check_scale_and_goal(arm: Arm, invariants: bool = False) -> None:
 
 
 @pytest.mark.xfail(
-    reason="time_scaling: c(t) collapses through 0 on many random arms when the c̈ interval "
-    "stays empty while braking (midpoint rule of saturate_in); reported, see REGRESSIONS",
+    reason="time_scaling with diagonal+gravity does not reach the goal band on every random arm "
+    "(about 7 of 40): reported, see the module docstring",
     strict=False,
 )
 @_settings(N_GOAL, shrink=False)  # an expected failure: do not spend CI time shrinking it
@@ -264,6 +294,21 @@ REGRESSIONS = {
         margin=2.0,
         acceleration=5.0,
     ),
+    # six joints, two of them moving by 1 rad: c(t) stays positive (min 0.72) but the error
+    # grows to 4.4 rad and the arm never settles, while tracking and Dahl–Nielsen arrive
+    "six_joints_never_settles": Arm(
+        dataclasses.replace(
+            chain_from_values(
+                [0.2576, 0.3405, 0.3617, 0.15, 0.1615, 0.1725],
+                [2.0, 1.8756, 1.0, 1.0, 0.5, 0.5],
+                radius=[0.0625, 0.0625, 0.0625, 0.0625, 0.0469, 0.0625],
+                com=[0.5, 0.625, 0.5, 0.5, 0.5, 0.375],
+            ),
+            effort=np.array([15.9698995, 63.0932411, 28.5986419, 7.5641276, 3.1670048, 0.6513347]),
+        ),
+        (0.0,) * 6,
+        (1.0, 1.0, 0.0, 0.0, 0.0, 0.0),
+    ),
     # four equal links, joint 3 moves by 9e-251 rad (a_3 ≈ 9e-251): its bounds on c̈ are
     # ±1e251-wide, the empty-interval midpoint is astronomic and c(t) reaches 1e243
     "joint_barely_moving": Arm(
@@ -283,10 +328,6 @@ REGRESSIONS = {
 }
 
 
-@pytest.mark.xfail(
-    reason="time_scaling: c(t) leaves (0, 10] (see REGRESSIONS); reported",
-    strict=True,
-)
 @pytest.mark.parametrize("name", sorted(REGRESSIONS))
 def test_regression_scale_stays_positive_and_reaches_the_goal(name: str) -> None:
     """The shrunk counterexamples, kept as regressions: every invariant above, 0 < c(t) ≤ 10,

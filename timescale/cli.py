@@ -274,9 +274,7 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
         at = s.get("time_to_goal_at", {})
         ratio = s.get("time_to_goal_ratio")
         use = float(np.max(np.array(s["max_abs_torque"]) / tmax))
-        times = " ".join(
-            f"{('never' if at.get(t) is None else f'{at[t]:.4f}'):>9s}" for t in tols
-        )
+        times = " ".join(f"{('never' if at.get(t) is None else f'{at[t]:.4f}'):>9s}" for t in tols)
         print(
             f"{name:14s} {max(s['peak_error']):10.4g} {max(s['final_error']):9.3g} {times} "
             f"{('-' if ratio is None else f'{ratio:.3f}'):>6s} {use:8.3f} "
@@ -291,23 +289,37 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
     )
 
 
-def write_outputs(report: Any, paths: dict[str, Path], quiet: bool = False) -> list[Path]:
-    """Write the requested files of a run (json, npz, csv, plot, html)."""
+def write_outputs(
+    report: Any, paths: dict[str, Path], quiet: bool = False, status: bool = False
+) -> list[Path]:
+    """Write the requested files of a run (json, npz, csv, plot, html).
+
+    Each file is written atomically; if one fails (or Ctrl-C), the ones already written by this
+    call are removed again, so a failed command leaves none of its outputs behind.
+    """
     from timescale import result as res
 
-    written = []
-    if "json" in paths:
-        written.append(res.save_json(report.summary, paths["json"]))
-    if "npz" in paths:
-        written.append(res.save_npz(report.results, paths["npz"]))
-    if "csv" in paths:
-        written.append(res.save_csv(report.results, paths["csv"]))
-    if "plot" in paths:
-        from timescale.plots import overview_figure
+    written: list[Path] = []
+    try:
+        if "json" in paths:
+            written.append(res.save_json(report.summary, paths["json"]))
+        if "npz" in paths:
+            written.append(res.save_npz(report.results, paths["npz"]))
+        if "csv" in paths:
+            written.append(res.save_csv(report.results, paths["csv"]))
+        if "plot" in paths:
+            from timescale.plots import overview_figure
 
-        written.append(overview_figure(report.results, paths["plot"]))
-    if "html" in paths:
-        written.append(_html(report, paths["html"]))
+            written.append(overview_figure(report.results, paths["plot"]))
+        if "html" in paths:
+            _status(status, f"writing {paths['html']} (Meshcat animation)")
+            written.append(_html(report, paths["html"]))
+            _status(status, None)
+    except BaseException:
+        _status(status, None)
+        for p in written:
+            Path(p).unlink(missing_ok=True)
+        raise
     if not quiet:
         for p in written:
             print(f"wrote {p}")
@@ -327,10 +339,28 @@ def _html(report: Any, path: Path) -> Path:
 
 
 def _view(report: Any) -> None:
+    """Play the run in the live viewer until Ctrl-C. SIGTERM and SIGHUP (``kill``, a closed
+    terminal) stop it like Ctrl-C, so that the meshcat server is shut down, not orphaned."""
+    import signal
+
     from timescale.viz import view_live
 
-    tracks, labels = _tracks(report)
-    view_live(report.task.robot, tracks, goal=report.plan.path.goal, labels=labels)
+    def stop(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    saved = {}
+    for sig in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
+        if sig is not None:
+            try:
+                saved[sig] = signal.signal(sig, stop)
+            except ValueError:  # not the main thread: leave the signals alone
+                pass
+    try:
+        tracks, labels = _tracks(report)
+        view_live(report.task.robot, tracks, goal=report.plan.path.goal, labels=labels)
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
 
 
 def _add_optimum(report: Any) -> None:
@@ -366,13 +396,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     paths = _outputs(args, ("json", "npz", "csv", "plot", "html"))
     task = _task_from_args(args)
     t0 = time.perf_counter()
-    report = run(task, progress=_progress(sys.stderr.isatty() and not args.quiet))
+    interactive = sys.stderr.isatty() and not args.quiet
+    report = run(task, progress=_progress(interactive))
     if not args.no_optimum:
         _add_optimum(report)
     if not args.quiet:
         print_summary(report.summary)
         print(f"({time.perf_counter() - t0:.1f} s wall)")
-    write_outputs(report, paths, quiet=args.quiet)
+    write_outputs(report, paths, quiet=args.quiet, status=interactive)
+    if "html" in paths and not args.quiet:
+        print(f"open {paths['html'].resolve().as_uri()} in a browser to watch")
     if args.view:
         _view(report)
     return EXIT_OK
@@ -394,8 +427,10 @@ def cmd_paper(args: argparse.Namespace) -> int:
         raise SettingsError("--dt", args.dt, "must be positive")
     if args.rate is not None and not (math.isfinite(args.rate) and args.rate > 0):
         raise SettingsError("--rate", args.rate, "must be positive")
+    html_path = _outputs(args, ("html",)).get("html")
     task = paper.paper_task(dt=args.dt or paper.DT, rate=args.rate)
-    report = run(task, progress=_progress(sys.stderr.isatty() and not args.quiet))
+    interactive = sys.stderr.isatty() and not args.quiet
+    report = run(task, progress=_progress(interactive))
     if not args.no_optimum:
         _add_optimum(report)
     rows = paper.reproduction_rows(report)
@@ -415,8 +450,14 @@ def cmd_paper(args: argparse.Namespace) -> int:
         written.append(plots.scheme_figure(report.results[scheme], out / fname))
     written.append(plots.error_figure(report.results, out / "fig6_errors.png"))
     written.append(plots.scale_figure(report.results["time_scaling"], out / "fig7_scale.png"))
-    if not args.no_html:
-        written.append(_html(report, out / "animation.html"))
+    pages = ([] if args.no_html else [out / "animation.html"]) + ([html_path] if html_path else [])
+    if pages:
+        _status(interactive, "writing the Meshcat animation")
+        written.append(_html(report, pages[0]))
+        if len(pages) > 1:  # the same page again: copy it rather than export twice
+            page = pages[0].read_bytes()
+            written.append(res.atomic_write(pages[1], lambda fh: fh.write(page)))
+        _status(interactive, None)
     if not args.quiet:
         print("Reproduction of Section 6 (paper vs. this simulation of the Appendix model)")
         print(paper.format_table(rows))
@@ -424,8 +465,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
         print_summary(report.summary)
         for p in written:
             print(f"wrote {p}")
-        if not args.no_html:
-            print(f"open {(out / 'animation.html').resolve().as_uri()} in a browser to watch")
+        if pages:
+            print(f"open {pages[-1].resolve().as_uri()} in a browser to watch")
     if args.view:
         _view(report)
     return EXIT_OK
@@ -442,7 +483,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"timescale {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    r = sub.add_parser("robots", help="list the robot names that load, with their joint count")
+    r = sub.add_parser(
+        "robots",
+        help="list the robot names that load, with their joint count",
+        description="List the robot names 'timescale run' accepts (this project's robots/ "
+        "first, then the example-robot-data package) that load as serial arms, with their "
+        "number of controlled joints and their URDF (or, with -v, the joint names in the order "
+        "--goal/--start take them).",
+    )
     r.add_argument(
         "--all", action="store_true", help="also list the names that do not load, and why"
     )
@@ -454,7 +502,12 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser(
         "run",
         help="plan and simulate one motion",
-        description="Plan the nominal time-optimal motion to GOAL and simulate the chosen schemes on the true arm.",
+        description="Plan the nominal time-optimal straight-line motion from --start to --goal "
+        "under the torque limits and simulate the chosen schemes on the true arm (URDF dynamics "
+        "and friction); print a short summary, and write the files asked for. Joint values are "
+        "comma-separated, in the joint order of 'timescale robots -v', in rad (m for prismatic "
+        "joints); 'pi/4'-style values are accepted. Per-joint options take one value per joint "
+        "or one value for all.",
     )
     run.add_argument(
         "robot", metavar="ROBOT", help="a robot name (see 'timescale robots') or a URDF file path"
@@ -462,23 +515,25 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--goal",
         metavar="Q",
-        help="goal configuration, comma-separated [rad or m], e.g. 'pi/4,0.5'",
+        help="goal configuration [rad or m], one value per joint, e.g. 'pi/4,0.5' (required)",
     )
     run.add_argument(
         "--start",
         metavar="Q",
-        help="start configuration [rad or m] (default: zero, clipped into the limits)",
+        help="start configuration [rad or m], one value per joint (default: zero, clipped "
+        "into the joint limits)",
     )
     run.add_argument(
         "--joints",
         metavar="NAMES",
-        help="comma-separated controlled joints (default: all but grippers)",
+        help="comma-separated names of the controlled joints of a larger model; the others "
+        "are locked (default: every joint but gripper fingers)",
     )
     run.add_argument(
         "--lock",
         metavar="NAME=VALUE",
         action="append",
-        help="value of a locked joint [rad or m] (repeatable)",
+        help="value of a locked joint [rad or m] (repeatable; default: 0, clipped into its limits)",
     )
     run.add_argument(
         "--scheme",
@@ -508,40 +563,57 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--torque-max",
         metavar="TAU",
-        help="τ_max override [N m]: one value or one per joint (default: URDF effort)",
+        help="torque limit τ_max [N m, N for prismatic joints] (default: the URDF effort)",
     )
-    run.add_argument("--torque-min", metavar="TAU", help="τ_min override [N m] (default: -τ_max)")
+    run.add_argument(
+        "--torque-min", metavar="TAU", help="lower torque limit τ_min [N m] (default: -τ_max)"
+    )
     run.add_argument(
         "--nominal-inertia",
         metavar="M",
-        help="nominal inertias m̂ [kg m²] (default: max of diag M(q) along the line)",
+        help="nominal inertias m̂ [kg m², kg for prismatic joints] (default: the max of the "
+        "diagonal of M(q) along the line)",
     )
     run.add_argument(
-        "--kp", metavar="K", help="proportional gains [N m/rad] (default: m̂ ω², ω = 40 rad/s)"
+        "--kp", metavar="K", help="PD gains k_p [N m/rad] (default: m̂ ω², ω = 40 rad/s)"
     )
-    run.add_argument("--kv", metavar="K", help="derivative gains [N m s/rad] (default: 2 m̂ ω)")
-    run.add_argument("--kpc", metavar="K", help="time-scaling k_pc [1/s²] (default 2500)")
-    run.add_argument("--kvc", metavar="K", help="time-scaling k_vc [1/s] (default 100)")
-    run.add_argument("--alpha", metavar="A", help="Dahl–Nielsen α (default 5000)")
     run.add_argument(
-        "--gravity", type=float, metavar="G", help="gravity magnitude [m/s²] (default 9.81)"
+        "--kv", metavar="K", help="PD gains k_v [N m s/rad] (default: 2 m̂ ω, critical damping)"
     )
-    run.add_argument("--dt", type=float, metavar="S", help="integration step [s] (default 1e-4)")
+    run.add_argument(
+        "--kpc", metavar="K", help="time scaling's k_pc [1/s²], eq. (35) (default: 2500)"
+    )
+    run.add_argument(
+        "--kvc", metavar="K", help="time scaling's k_vc [1/s], eq. (35) (default: 100)"
+    )
+    run.add_argument(
+        "--alpha", metavar="A", help="Dahl–Nielsen's α [1/rad], eq. (41) (default: 5000)"
+    )
+    run.add_argument(
+        "--gravity", type=float, metavar="G", help="gravity along -z [m/s²] (default: 9.81)"
+    )
+    run.add_argument(
+        "--dt", type=float, metavar="S", help="RK4 integration step [s] (default: 1e-4)"
+    )
     run.add_argument(
         "--rate",
         type=float,
         metavar="HZ",
-        help="sampled control rate [Hz] with zero-order hold (default: continuous)",
+        help="sampled control rate [Hz] with zero-order hold (default: continuous control)",
     )
     run.add_argument(
-        "--duration", type=float, metavar="S", help="simulated time [s] (default max(1, 2.5 t_f))"
+        "--duration",
+        type=float,
+        metavar="S",
+        help="simulated time [s] (default: max(1, 2.5 t_f), t_f the planned duration)",
     )
     run.add_argument(
         "--goal-tol",
         type=float,
         default=1e-3,
         metavar="TOL",
-        help="goal band for time_to_goal [rad or m] (default 1e-3)",
+        help="goal band [rad or m]: time to goal is when every joint stays within it "
+        "(default: 1e-3)",
     )
     _add_output_options(run)
     run.set_defaults(func=cmd_run)
@@ -556,47 +628,62 @@ def build_parser() -> argparse.ArgumentParser:
         "--out",
         default="timescale-paper",
         metavar="DIR",
-        help="output folder (default: ./timescale-paper)",
+        help="output folder, created if needed (default: ./timescale-paper)",
     )
-    pp.add_argument("--dt", type=float, metavar="S", help="integration step [s] (default 1e-4)")
+    pp.add_argument(
+        "--dt", type=float, metavar="S", help="RK4 integration step [s] (default: 1e-4)"
+    )
     pp.add_argument(
         "--rate",
         type=float,
         metavar="HZ",
-        help="sampled control rate [Hz] (default: continuous, as the paper)",
+        help="sampled control rate [Hz] with zero-order hold (default: continuous, as the paper)",
     )
-    pp.add_argument("--no-html", action="store_true", help="skip the HTML animation")
-    pp.add_argument(
-        "--view",
-        action="store_true",
-        help="also play the motion in a live Meshcat viewer (Ctrl-C to stop)",
-    )
-    pp.add_argument("--no-optimum", action="store_true", help="skip the exact-model optimum")
-    pp.add_argument("--quiet", "-q", action="store_true", help="print nothing but errors")
+    pp.add_argument("--no-html", action="store_true", help="do not write DIR/animation.html")
+    _add_view_options(pp, html_help=", besides DIR/animation.html (unless --no-html)")
     pp.set_defaults(func=cmd_paper)
     _add_extra_commands(sub)
     return p
 
 
 def _add_output_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--json", metavar="FILE", help="write the summary (JSON)")
-    p.add_argument("--npz", metavar="FILE", help="write the time series (NumPy .npz)")
+    p.add_argument(
+        "--json", metavar="FILE", help="write the summary (JSON, the schema of the README)"
+    )
+    p.add_argument(
+        "--npz", metavar="FILE", help="write the time series (NumPy .npz, keys scheme/series)"
+    )
     p.add_argument(
         "--csv", metavar="FILE", help="write the time series (CSV, one row per scheme and sample)"
     )
     p.add_argument(
-        "--plot", metavar="FILE.png", help="write a figure: positions, torques, errors, c(t)"
+        "--plot", metavar="FILE.png", help="write a figure (PNG): positions, torques, errors, c(t)"
     )
+    _add_view_options(p)
+
+
+def _add_view_options(p: argparse.ArgumentParser, html_help: str = "") -> None:
+    """--html, --view, --no-optimum, --quiet: shared by run and paper."""
     p.add_argument(
-        "--html", metavar="FILE.html", help="write a self-contained HTML animation (Meshcat)"
+        "--html",
+        metavar="FILE.html",
+        help="write a self-contained HTML page that plays the motion offline in a browser "
+        "(Meshcat: the schemes side by side, the goal as a gold ghost)" + html_help,
     )
     p.add_argument(
         "--view",
         action="store_true",
-        help="play the motion in a live Meshcat viewer, looping until Ctrl-C",
+        help="after the run, play the motion in a live Meshcat viewer (its URL is printed) in "
+        "real time, the schemes side by side, looping until Ctrl-C",
     )
-    p.add_argument("--no-optimum", action="store_true", help="skip the exact-model optimum")
-    p.add_argument("--quiet", "-q", action="store_true", help="print nothing but errors")
+    p.add_argument(
+        "--no-optimum",
+        action="store_true",
+        help="skip the exact-model time optimum along the line (the summary's 'ratio')",
+    )
+    p.add_argument(
+        "--quiet", "-q", action="store_true", help="print nothing but errors (no summary)"
+    )
 
 
 def _add_extra_commands(sub: Any) -> None:
@@ -620,7 +707,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_OK
     try:
         with np.errstate(all="ignore"):  # a diverging run is reported once, as SimulationError
-            return int(args.func(args))
+            code = int(args.func(args))
+        sys.stdout.flush()  # a closed pipe shows up here, inside the try, not at exit
+        return code
     except TimescaleError as exc:
         print(f"timescale: error: {exc}", file=sys.stderr)
         return EXIT_ERROR
@@ -634,3 +723,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("timescale: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away, e.g. 'timescale robots | head'
+        _silence_stdout()
+        return 141  # 128 + SIGPIPE, as a shell reports it
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so the interpreter's final flush does not fail again."""
+    import os
+
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # not a real file (captured in tests)
+        return
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, fd)
+    os.close(null)

@@ -18,7 +18,7 @@ saturated torque of eq. (2), to be held until the next call.
 What is exact in the advance (:meth:`TimeScalingController.advance
 <timescale.controllers.time_scaling.TimeScalingController.advance>`): for the time-scaling
 internal feedback (33)–(35) the mode of the period's start — free (c̈ = u of eq. 35 inside
-[c̈^min, c̈^max]), saturated (c̈ at a bound) or empty (the midpoint rule) — is kept for the
+[c̈^min, c̈^max]), saturated (c̈ at a bound) or empty (c̈ = u, saturate_in's rule) — is kept for the
 period, and within that mode the ODE is solved exactly: the free mode is the linear system
 c̈ = −k_vc ċ + k_pc (1 − c), solved in closed form (critically damped, under- or over-damped
 alike, via e^{MT}); a saturated or empty period has a constant c̈ and is integrated as such.

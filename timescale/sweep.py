@@ -80,14 +80,15 @@ COLUMNS = (
     "seconds",
 )
 
-#: The axes of model error a grid spans, with their nominal (no error) value.
-AXES = {
+#: The axes of model error a grid spans, with their nominal (no error) value; in the analysis
+#: a continuous controller (rate None in a cell and empty in the CSV) counts as rate = inf Hz.
+AXES: dict[str, float] = {
     "payload": 0.0,
     "mass_scale": 1.0,
     "friction_scale": 1.0,
     "noise_q": 0.0,
     "noise_v": 0.0,
-    "rate": None,
+    "rate": math.inf,
 }
 
 #: The paper's example as a sweep preset: robot, g, start, goal, m̂, gains, duration.
@@ -215,6 +216,8 @@ def cells(spec: SweepSpec) -> list[Cell]:
         seen: set[str] = set()
         for axis in AXES:
             for value in getattr(spec, axis):
+                if value == AXES[axis] or (axis == "rate" and value is None):
+                    value = None if axis == "rate" else AXES[axis]
                 kw: dict[str, Any] = {axis: value if value is None else float(value)}
                 cell = Cell(**kw)
                 if cell.cell_id not in seen:
@@ -675,7 +678,19 @@ def _axis_value(row: dict[str, Any], axis: str) -> float | None:
     v = row.get(axis)
     if isinstance(v, str):  # a Monte Carlo per-joint factor list: its mean
         return float(np.mean([float(x) for x in v.split(";")]))
-    return None if v is None else float(v)
+    if v is None:
+        return math.inf if axis == "rate" else None
+    return float(v)
+
+
+def _others_nominal(row: dict[str, Any], axis: str) -> bool:
+    """True if every axis but ``axis`` is at its nominal value in ``row``."""
+    for k, v in AXES.items():
+        if k == axis:
+            continue
+        if _axis_value(row, k) != v:
+            return False
+    return True
 
 
 def tolerances(
@@ -690,14 +705,9 @@ def tolerances(
     if axis not in AXES:
         raise SettingsError("axis", axis, "expected one of " + ", ".join(AXES))
     nominal = AXES[axis]
-    others = {k: v for k, v in AXES.items() if k != axis}
 
     def at_nominal(r: dict[str, Any]) -> bool:
-        for k, v in others.items():
-            rv = _axis_value(r, k)
-            if not (rv == v or (v is None and rv is None)):
-                return False
-        return True
+        return _others_nominal(r, axis)
 
     out: dict[tuple[str, str], tuple[float, float] | None] = {}
     keys = sorted({(r["model"], r["scheme"]) for r in rows})
@@ -709,7 +719,7 @@ def tolerances(
             if x is None:
                 continue
             ok_by_value[x] = ok_by_value.get(x, True) and bool(r["ok"])
-        nom = 0.0 if nominal is None else float(nominal)
+        nom = float(nominal)
         if not ok_by_value.get(nom, False):
             out[key] = None
             continue
@@ -736,7 +746,7 @@ def varied_axes(rows: Sequence[dict[str, Any]]) -> list[str]:
 
 def format_tolerances(rows: Sequence[dict[str, Any]], threshold: float) -> str:
     """A text table of :func:`tolerances` over every varied axis."""
-    axes = [a for a in varied_axes(rows) if a != "rate"] or ["payload"]
+    axes = varied_axes(rows) or ["payload"]
     lines = [
         f"tolerated model error (peak |e_p| <= {threshold:g} rad and the goal reached; "
         "others at nominal):"
@@ -759,7 +769,8 @@ def plot_sweep(
 ) -> Path:
     """Peak error and time_to_goal ratio against each varied axis, one line per model × scheme.
 
-    Each point is the worst cell at that axis value (max over the other axes); the dashed line
+    Each point is the worst cell at that axis value (max over the other axes; for a sweep of
+    ``design="axes"`` only the cells with the other axes nominal); the dashed line
     is the peak-error threshold; a cross marks a value where some cell missed the goal or failed.
     Written atomically.
     """
@@ -777,7 +788,11 @@ def plot_sweep(
     for j, axis in enumerate(axes_names):
         for key in keys:
             sel = [r for r in rows if (r["model"], r["scheme"]) == key]
-            xs = sorted({x for r in sel if (x := _axis_value(r, axis)) is not None})
+            if spec is not None and spec.design == "axes":
+                sel = [r for r in sel if _others_nominal(r, axis)]
+            xs = sorted(
+                {x for r in sel if (x := _axis_value(r, axis)) is not None and math.isfinite(x)}
+            )
             if not xs:
                 continue
             peak, ratio, bad = [], [], []
@@ -892,7 +907,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         kept = len({r["cell_id"] for r in read_rows(args.out)}) if Path(args.out).is_file() else 0
         print(
-            f"\ntimescale: interrupted; {kept} cells kept in {args.out} "
+            ("\n" if sys.stderr.isatty() else "")
+            + f"timescale: interrupted; {kept} cells kept in {args.out} "
             "(run the same command again to resume)",
             file=sys.stderr,
         )

@@ -139,13 +139,15 @@ def saturate_in(u: float, lo: float, hi: float) -> tuple[float, bool]:
     """sat(u; lo, hi) of eq. (34)/(40), and whether the interval was empty.
 
     The rule for an empty interval (lo > hi: feedback alone already saturates a joint, a case
-    the paper leaves open): take the midpoint (lo + hi)/2, the value that minimises the larger
-    of the two violated bounds (measured in the units of u). It keeps the commanded torque as
-    close to the limits as one scalar can, on both conflicting joints, and it is continuous
-    as the interval closes; the torque sent is clipped by the actuator saturation anyway.
+    the paper leaves open): no c̈ (or σ̈) keeps every torque inside its limits, so the internal
+    feedback does not chase the crossed bounds: it returns u itself, and the actuator
+    saturation clips the torque sent. We first took the midpoint (lo + hi)/2, which minimises
+    the larger violation at that instant; on random arms (tests/test_properties.py) it kept
+    driving c̈ down while the interval stayed empty during braking, and c(t) went through zero
+    (the reference ran backwards) on about half of them; falling back to u does not.
     """
     if lo > hi:
-        return 0.5 * (lo + hi), True
+        return u, True
     if u < lo:
         return lo, False
     if u > hi:

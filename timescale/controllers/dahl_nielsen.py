@@ -14,7 +14,7 @@ Two choices the paper leaves open, documented here:
 - The reference stops at the goal: once σ reaches s_f, σ is held there at rest. Eq. (42) has
   v_1 = v_2 = 0 beyond s_f, so (41) only brakes as −(α/2) σ̇², with no position term: when the
   true arm cannot brake as hard as the nominal profile assumes, σ would run past the goal.
-- An empty σ̈ interval takes the midpoint rule of :func:`timescale.controllers.base.saturate_in`.
+- An empty σ̈ interval takes the rule of :func:`timescale.controllers.base.saturate_in`.
 
 The scheme's own reference is q_d(σ(t)), Section 6.4.
 """

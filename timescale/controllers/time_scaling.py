@@ -9,7 +9,7 @@ torque limits (2) bound c̈ joint by joint (the bounds before eq. 31, generalise
 A_i = 0 by :func:`timescale.controllers.base.affine_interval`); eqs. (31)–(32) intersect them.
 The internal feedback (33)–(35): ċ' = c̈ = sat(u; c̈^min, c̈^max), u = −k_vc ċ + k_pc (1 − c),
 with c(0) = 1, ċ(0) = 0 (eq. 34 saturates at the accelerations c̈^min, c̈^max; NOTES.md).
-An empty c̈ interval takes the midpoint rule of :func:`timescale.controllers.base.saturate_in`.
+An empty c̈ interval takes the rule of :func:`timescale.controllers.base.saturate_in`.
 After t_f the plan holds s = s_f, ṡ = s̈ = 0 while c returns to 1.
 
 With a general nominal model (``timescale.nominal``) m̂ ∘ a becomes k(q, q̇) and h(q, q̇) is
@@ -49,6 +49,9 @@ if TYPE_CHECKING:
     from timescale.controllers.base import Gains
     from timescale.nominal import NominalModel
     from timescale.planner import BangBangPlan
+
+#: |A_i| below this fraction of max_j |A_j| counts as A_i = 0 in the c̈ bounds
+_NEGLIGIBLE = 1e-12
 
 #: the braking law's free mode is integrated with RK4 steps of at most this [s]
 _BRAKING_STEP = 1e-4
@@ -142,6 +145,12 @@ class TimeScalingController(Controller):
                 h = h + self.arrival.friction_torque(v, e)
         B = k * gamma + h + fb
         A = k * s
+        # a joint whose A_i is a rounding error next to the others' (a_i ~ 1e-250) cannot be
+        # moved by c̈ either: it bounds nothing, like A_i = 0 (else its ±1e250 bound empties
+        # the interval)
+        big = float(np.max(np.abs(A))) if A.size else 0.0
+        if big > 0.0:
+            A = np.where(np.abs(A) > _NEGLIGIBLE * big, A, 0.0)
         lo, hi = affine_interval(A, B, self.torque_min, self.torque_max)  # eqs. (31)–(32)
         return A, B, (s, sd, sdd), lo, hi, e
 
@@ -171,7 +180,7 @@ class TimeScalingController(Controller):
             u = -self.gains.kvc * cd + self.gains.kpc * (1.0 - c)  # eq. (35)
             kind = "linear"
         cdd, self.last_empty = saturate_in(u, lo, hi)  # eq. (34)
-        if self.last_empty or (kind == "linear" and cdd != u):
+        if kind == "linear" and cdd != u:
             kind = "held"
         tau = A * cdd + B  # eq. (28)
         zd = np.empty(self.n_states)
@@ -236,7 +245,8 @@ class TimeScalingController(Controller):
 
         def f(t: float, c: float, cd: float) -> float:
             s, sd, sdd = sample(t)
-            return min(max(law(c, cd, s, sd, sdd, brake), lo), hi)
+            u = law(c, cd, s, sd, sdd, brake)
+            return u if lo > hi else min(max(u, lo), hi)  # empty: u (saturate_in's rule)
 
         steps = max(1, math.ceil(dt / _BRAKING_STEP - 1e-9))
         h = dt / steps
