@@ -440,6 +440,10 @@ def cmd_paper(args: argparse.Namespace) -> int:
         res.save_json(report.summary, out / "summary.json"),
         res.save_npz(report.results, out / "series.npz"),
         res.save_csv(report.results, out / "series.csv"),
+        res.atomic_write(
+            out / "reproduction.md",
+            lambda fh: fh.write((paper.format_markdown(rows) + "\n").encode()),
+        ),
     ]
     figs = {
         "tracking": "fig3_tracking.png",

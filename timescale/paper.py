@@ -140,3 +140,14 @@ def format_table(rows: list[dict[str, Any]]) -> str:
             f"{100 * r['rel_diff']:+7.1f}%" + (f"  ({r['note']})" if r["note"] else "")
         )
     return "\n".join(lines)
+
+
+def format_markdown(rows: list[dict[str, Any]]) -> str:
+    """The reproduction table as Markdown (the README's table; ``paper`` writes it too)."""
+    lines = ["| quantity | where | paper | ours | difference |", "|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(
+            f"| {r['label'].replace('|', chr(92) + '|')} | {r['where']} | {r['paper']:.4g} | {r['ours']:.4g} | "
+            f"{100 * r['rel_diff']:+.1f} %{' (see below)' if r['note'] else ''} |"
+        )
+    return "\n".join(lines)
