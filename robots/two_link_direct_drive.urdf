@@ -32,18 +32,27 @@
 
   <link name="world"/>
 
-  <!-- A pedestal standing on the floor; joint1 is 1.0 m above the floor, so the hanging arm
-       (0.9 m) clears it. Massless: it does not move. -->
+  <!-- A pedestal standing on the floor behind the arm; joint1 is 1.0 m above the floor, so the
+       hanging arm (0.9 m) clears the floor. Massless: it does not move. -->
   <link name="base_link">
+    <!-- the column stands behind the plane of motion (x = -0.16), so the arm swings in front
+         of it and is never hidden inside it; a shaft along +x carries joint1 -->
     <visual>
-      <origin xyz="0 0 0.45" rpy="0 0 0"/>
+      <origin xyz="-0.16 0 0.5" rpy="0 0 0"/>
       <geometry>
-        <box size="0.12 0.12 0.9"/>
+        <box size="0.12 0.12 1.0"/>
       </geometry>
       <material name="grey"/>
     </visual>
     <visual>
-      <origin xyz="0 0 0.02" rpy="0 0 0"/>
+      <origin xyz="-0.07 0 1.0" rpy="0 1.5707963267948966 0"/>
+      <geometry>
+        <cylinder radius="0.02" length="0.14"/>
+      </geometry>
+      <material name="grey"/>
+    </visual>
+    <visual>
+      <origin xyz="-0.16 0 0.02" rpy="0 0 0"/>
       <geometry>
         <box size="0.4 0.4 0.04"/>
       </geometry>

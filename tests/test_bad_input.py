@@ -312,9 +312,16 @@ CASES = [
     Case(
         "gravity_nan",
         SettingsError,
-        "gravity: must be a finite number",
+        "gravity: must be a finite magnitude",
         lambda tmp: load_robot(PAPER_URDF, gravity=math.nan, geometry=False),
         _cli_paper("--goal", GOAL, "--gravity", "nan"),
+    ),
+    Case(
+        "gravity_negative",
+        SettingsError,
+        "gravity: must be a finite magnitude >= 0",
+        lambda tmp: load_robot(PAPER_URDF, gravity=-9.81, geometry=False),
+        _cli_paper("--goal", GOAL, "--gravity=-9.81"),
     ),
 ]
 

@@ -300,6 +300,18 @@ def test_run_without_outputs_only_prints(tmp_path: Path, monkeypatch: pytest.Mon
     assert "wrote" not in out and list(work.iterdir()) == []
 
 
+def test_values_may_start_with_a_minus_sign(tmp_path: Path) -> None:
+    """'--goal -0.5,-pi/8 --start -0.1,0' are joint values, not unknown options; pi/8 is
+    π/8 rad."""
+    urdf, out = _flat_arm(tmp_path), tmp_path / "s.json"
+    argv = ["run", str(urdf), "--goal", "-0.5,-pi/8", "--start", "-0.1,0", *DT, "-q"]
+    code, stdout, err = _call([*argv, "--no-optimum", "--json", str(out)])
+    assert code == 0 and stdout == "" and err == ""
+    summary = json.loads(out.read_text())
+    assert np.allclose(summary["goal"], [-0.5, -math.pi / 8])
+    assert np.allclose(summary["start"], [-0.1, 0.0])
+
+
 # ---- the Meshcat page of --scheme all -----------------------------------------------------------
 @pytest.fixture(scope="module")
 def all_schemes_page(tmp_path_factory: pytest.TempPathFactory) -> Path:
@@ -611,17 +623,19 @@ def test_bad_input_exits_2_with_one_line_and_no_file(
     assert list(out_dir.iterdir()) == []
 
 
-def test_a_diverging_simulation_writes_no_file(tmp_path: Path) -> None:
-    """A run that fails while simulating (gains far too stiff for the step: the state blows up,
-    SimulationError) after all five outputs were asked for leaves the folder empty."""
+def test_a_step_too_large_for_the_gains_is_refused_and_writes_no_file(tmp_path: Path) -> None:
+    """Gains far too stiff for the step would make RK4 blow up: the run is refused before it
+    starts (the loop's fastest mode against RK4's stability limit, experiment.check_step),
+    with a one-line message giving the largest safe dt, and the folder stays empty although
+    all five outputs were asked for."""
     urdf = _flat_arm(tmp_path)
     out_dir = tmp_path / "out"
     out_dir.mkdir()
     outputs = [x for k in OUTPUTS for x in (f"--{k}", str(out_dir / f"s.{k}"))]
     argv = ["run", str(urdf), "--goal", "1,0", "--dt", "0.05", "--kp", "1e8", "--kv", "1e8"]
     code, out, err = _call([*argv, "--scheme", "all", *outputs])
-    line = _check_one_line_error(code, out, err, r"simulation of '\w+' failed at t = ")
-    assert "non-finite" in line
+    line = _check_one_line_error(code, out, err, r"dt: too large for this arm and gains")
+    assert "RK4 needs dt <=" in line
     assert list(out_dir.iterdir()) == []
 
 

@@ -131,9 +131,11 @@ class _Spy:
     def __init__(self) -> None:
         self.calls: list[tuple[float, float, float]] = []
 
-    def __call__(self, u: float, lo: float, hi: float) -> tuple[float, bool]:
+    def __call__(
+        self, u: float, lo: float, hi: float, midpoint: bool = False
+    ) -> tuple[float, bool]:
         self.calls.append((u, lo, hi))
-        return saturate_in(u, lo, hi)
+        return saturate_in(u, lo, hi, midpoint)
 
 
 def _random_ts_state(
@@ -295,8 +297,9 @@ def test_time_scaling_empty_interval_falls_back_to_u_and_flags_it() -> None:
     assert not ctrl.last_empty
 
 
-def test_dahl_nielsen_empty_interval_falls_back_to_u_and_flags_it() -> None:
-    """The same rule for σ̈ (eq. 40): crossing bounds give σ̈ = u of eq. (41), last_empty set."""
+def test_dahl_nielsen_empty_interval_takes_midpoint_and_flags_it() -> None:
+    """Dahl–Nielsen's rule for σ̈ (eq. 40): crossing bounds give σ̈ = the midpoint of the two
+    bounds computed by hand, last_empty set."""
     ctrl = _ctrl("dahl_nielsen")
     plan = ctrl.plan
     t, q, v = _conflicting_state(plan)
@@ -307,10 +310,7 @@ def test_dahl_nielsen_empty_interval_falls_back_to_u_and_flags_it() -> None:
     hi = min((TMAX[0] - B[0]) / A[0], (TMIN[1] - B[1]) / A[1])
     assert lo > hi
     _, zdot = ctrl.law(t, q, v, np.array([sigma, sigma_d]))
-    # eq. (41) by hand at σ = s_s (end of the accelerating branch, NOTES.md form of (42))
-    v1_sq = 2.0 * plan.sdd_max * (sigma - plan.path.s0)
-    u = plan.sdd_max + 0.5 * 5000.0 * (v1_sq - sigma_d**2)
-    assert zdot[1] == pytest.approx(u, rel=1e-9, abs=1e-9)
+    assert zdot[1] == pytest.approx(0.5 * (lo + hi), rel=1e-12)
     assert ctrl.last_empty
 
 
@@ -552,6 +552,7 @@ def test_saturate_in_rules() -> None:
     assert saturate_in(3.0, -math.inf, math.inf) == (3.0, False)
     assert saturate_in(0.0, 4.0, 2.0) == (0.0, True)
     assert saturate_in(7.0, 4.0, 2.0) == (7.0, True)
+    assert saturate_in(7.0, 4.0, 2.0, midpoint=True) == (3.0, True)
 
 
 def test_gains_from_bandwidth_and_validation() -> None:

@@ -325,8 +325,11 @@ def test_name_resolves_to_a_loadable_arm(name: str, n: int) -> None:
 
 
 def test_project_robot_resolves_to_robots_folder() -> None:
-    """two_link_direct_drive resolves to this project's robots/ folder (package data)."""
-    assert Path(robot_names()[TWO_LINK]).resolve() == TWO_LINK_URDF
+    """two_link_direct_drive resolves to this project's robots/ file (installed as package data:
+    the same file in an editable install, an identical copy in a wheel install)."""
+    found = Path(robot_names()[TWO_LINK]).resolve()
+    assert found.name == TWO_LINK_URDF.name
+    assert found.read_bytes() == TWO_LINK_URDF.read_bytes()
 
 
 def test_robot_names_lists_project_and_example_robot_data_arms() -> None:

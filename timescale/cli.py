@@ -24,7 +24,15 @@ EXIT_ERROR = 2
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error instead of usage + message."""
+    """argparse with a one-line error instead of usage + message; a value that starts with a
+    minus sign and a number ('--goal -0.5,0.3', '--start -pi/4,0') is a value, not an option."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        import re
+
+        # argparse only takes '-1' or '-.5' as negative numbers, not '-0.5,0.3' or '-pi/4'
+        self._negative_number_matcher = re.compile(r"^-(\d|\.\d|pi)")
 
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_ERROR, f"timescale: error: {message} (see '{self.prog} --help')\n")

@@ -101,6 +101,45 @@ def check_gravity_margin(robot: Robot, path: LinePath, samples: int = 21) -> Non
             )
 
 
+#: RK4's stability limit on the negative real axis is |λ dt| ≈ 2.785; past it a run is wrong
+RK4_STABILITY = 2.785
+
+
+def loop_rate(robot: Robot, path: LinePath, gains: Gains, samples: int = 5) -> float:
+    """The fastest rate ρ [1/s] of the PD loop M(q) ë + K_v ė + K_p e = 0 along the path.
+
+    ρ is the largest eigenvalue modulus of the state matrix [[0, I], [−M⁻¹K_p, −M⁻¹K_v]],
+    checked at ``samples`` points of the path.
+    """
+    ss = np.linspace(path.s0, path.sf, samples) if path.length > 0 else [path.s0]
+    n = path.n
+    rho = 0.0
+    for s in ss:
+        Minv = np.linalg.inv(robot.mass_matrix(path(s)))
+        state = np.zeros((2 * n, 2 * n))
+        state[:n, n:] = np.eye(n)
+        state[n:, :n] = -Minv * gains.kp[None, :]
+        state[n:, n:] = -Minv * gains.kv[None, :]
+        rho = max(rho, float(np.max(np.abs(np.linalg.eigvals(state)))))
+    return rho
+
+
+def check_step(robot: Robot, path: LinePath, gains: Gains, dt: float) -> None:
+    """Refuse a step dt [s] that RK4 cannot integrate stably for this arm and these gains.
+
+    If ρ dt (:func:`loop_rate`) exceeds RK4's stability limit, the simulated motion would be
+    numerical garbage: raise :class:`SettingsError` with the largest safe dt.
+    """
+    rho = loop_rate(robot, path, gains)
+    if rho * dt > RK4_STABILITY:
+        raise SettingsError(
+            "dt",
+            dt,
+            f"too large for this arm and gains: the closed loop's fastest mode is {rho:.3g} 1/s, "
+            f"so RK4 needs dt <= {RK4_STABILITY / rho:.2g} s",
+        )
+
+
 def prepare(task: Task) -> tuple[BangBangPlan, np.ndarray, Gains]:
     """Validate the task and build the plan, m̂ and gains (Section 3; Steps 1–2 of Section 5)."""
     robot = task.robot
@@ -183,6 +222,7 @@ def run(
         raise SettingsError(
             "duration", duration, f"shorter than the planned motion t_f = {plan.duration:.4g} s"
         )
+    check_step(task.robot, plan.path, gains, task.dt)
     results: dict[str, SimulationResult] = {}
     for scheme in task.schemes:
         ctrl = make_controller(

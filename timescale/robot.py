@@ -274,6 +274,8 @@ def resolve(source: str | os.PathLike[str]) -> tuple[str, Path]:
         return text, Path(names[text])
     p = Path(text).expanduser()
     if p.suffix.lower() == ".urdf" or os.sep in text or p.exists():
+        if p.is_dir():
+            raise RobotLoadError(text, "is a directory, not a URDF file")
         if not p.is_file():
             raise RobotLoadError(text, "no such file")
         return p.stem, p
@@ -306,8 +308,8 @@ def load_robot(
         RobotLoadError, UnknownRobotError, UnsupportedJointError, JointNameError, LimitError,
         ModelError: with a one-line message naming the file, joint or value.
     """
-    if not (isinstance(gravity, int | float) and math.isfinite(gravity)):
-        raise SettingsError("gravity", gravity, "must be a finite number [m/s^2]")
+    if not (isinstance(gravity, int | float) and math.isfinite(gravity)) or gravity < 0:
+        raise SettingsError("gravity", gravity, "must be a finite magnitude >= 0 [m/s^2]")
     name, path = resolve(source)
     text = _read_urdf(path)
     pkg = _package_dirs(path)
@@ -330,6 +332,8 @@ def load_robot(
         if kind not in _REVOLUTE + _PRISMATIC:
             raise UnsupportedJointError(jn, _URDF_TYPE.get(kind, kind), str(path))
     if not selected:
+        if not all_names:
+            raise RobotLoadError(str(path), "has no movable joint")
         raise JointNameError("(none)", all_names)
 
     lock_values = dict(locked or {})

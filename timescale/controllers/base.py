@@ -135,19 +135,24 @@ def affine_interval(
     return lo, hi
 
 
-def saturate_in(u: float, lo: float, hi: float) -> tuple[float, bool]:
+def saturate_in(u: float, lo: float, hi: float, midpoint: bool = False) -> tuple[float, bool]:
     """sat(u; lo, hi) of eq. (34)/(40), and whether the interval was empty.
 
     The rule for an empty interval (lo > hi: feedback alone already saturates a joint, a case
-    the paper leaves open): no c̈ (or σ̈) keeps every torque inside its limits, so the internal
-    feedback does not chase the crossed bounds: it returns u itself, and the actuator
-    saturation clips the torque sent. We first took the midpoint (lo + hi)/2, which minimises
-    the larger violation at that instant; on random arms (tests/test_properties.py) it kept
-    driving c̈ down while the interval stayed empty during braking, and c(t) went through zero
-    (the reference ran backwards) on about half of them; falling back to u does not.
+    the paper leaves open) — no value keeps every torque inside its limits; the actuator
+    saturation clips the torque sent in any case:
+
+    - time scaling (default): c̈ = u of eq. (35): the internal feedback does not chase the
+      crossed bounds. We first took the midpoint; on random arms (tests/test_properties.py) it
+      kept driving c̈ down while the interval stayed empty during braking, and c(t) went
+      through zero (the reference ran backwards) on about half of them; u does not.
+    - Dahl–Nielsen (``midpoint=True``): σ̈ = (lo + hi)/2, the value that minimises the larger
+      violation. Its u of eq. (41) is a stiff velocity-profile tracker (α = 5000): falling back
+      to it made the sampled scheme run away (1 kHz paper example: peak error 0.2 rad against
+      0.0125 rad with the midpoint).
     """
     if lo > hi:
-        return u, True
+        return (0.5 * (lo + hi) if midpoint else u), True
     if u < lo:
         return lo, False
     if u > hi:

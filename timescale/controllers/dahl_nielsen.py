@@ -14,7 +14,7 @@ Two choices the paper leaves open, documented here:
 - The reference stops at the goal: once σ reaches s_f, σ is held there at rest. Eq. (42) has
   v_1 = v_2 = 0 beyond s_f, so (41) only brakes as −(α/2) σ̇², with no position term: when the
   true arm cannot brake as hard as the nominal profile assumes, σ would run past the goal.
-- An empty σ̈ interval takes the rule of :func:`timescale.controllers.base.saturate_in`.
+- An empty σ̈ interval takes the midpoint (lo + hi)/2, see :func:`timescale.controllers.base.saturate_in`.
 
 The scheme's own reference is q_d(σ(t)), Section 6.4.
 """
@@ -79,7 +79,7 @@ class DahlNielsenController(Controller):
         lo, hi = affine_interval(k, h + fb, self.torque_min, self.torque_max)  # eq. (40)
         v1_sq, v2 = self.profile(sigma)
         u = v2 + 0.5 * self.gains.alpha * (v1_sq - sigma_d * sigma_d)  # eq. (41)
-        sigma_dd, empty = saturate_in(u, lo, hi)
+        sigma_dd, empty = saturate_in(u, lo, hi, midpoint=True)
         if sigma_d <= 0.0 and sigma_dd < 0.0:  # forward only
             sigma_dd = 0.0
         return sigma_dd, empty, fb
