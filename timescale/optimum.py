@@ -50,6 +50,7 @@ import numpy as np
 import pinocchio as pin
 
 from timescale.exceptions import ConfigurationError, InfeasibleError, SettingsError
+from timescale.path import LinePath
 from timescale.robot import Robot
 
 #: Default number N of grid segments.
@@ -431,13 +432,9 @@ def _check_grid(grid: Any) -> None:
 
 
 def _line(qs: np.ndarray, qg: np.ndarray, s0: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """a, b, sf of eq. (5) with the default normalisation (NOTES.md)."""
-    if not (math.isfinite(s0) and s0 > 0):
-        raise SettingsError("s0", s0, "the path must start at s0 > 0 (eq. 5)")
-    dq = qg - qs
-    span = float(np.max(np.abs(dq))) if dq.size else 0.0
-    a = dq / span if span > 0 else np.zeros_like(dq)
-    return a, qs - a * s0, float(s0) + span
+    """a, b, sf of eq. (5) with the default normalisation (NOTES.md), as the planner's path."""
+    path = LinePath.between(qs, qg, s0=s0)
+    return path.a, path.b, path.sf
 
 
 def _rest(s0: float, a: np.ndarray, b: np.ndarray, model: str) -> Optimum:
