@@ -217,8 +217,15 @@ class Robot:
 
 # ---- name resolution --------------------------------------------------------------------
 def project_robots_dir() -> Path:
-    """The folder of this project's URDFs (``robots/``, installed as ``timescale.robots``)."""
-    return Path(str(importlib.resources.files("timescale.robots")))
+    """The folder of this project's URDFs (``robots/``, installed as ``timescale.robots``).
+
+    From an uninstalled source tree (``python -m pytest`` in a clone) the package data is not
+    mapped yet: fall back to the ``robots/`` folder beside the package.
+    """
+    try:
+        return Path(str(importlib.resources.files("timescale.robots")))
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parents[1] / "robots"
 
 
 def example_robot_data_dir() -> Path | None:
