@@ -4,6 +4,7 @@ gravity-margin check of assumption (3), validation of the task, and scheme parsi
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -210,3 +211,34 @@ def test_parse_schemes() -> None:
     assert parse_schemes(["tracking", "all"]) == ("tracking", "dahl_nielsen", "time_scaling")
     with pytest.raises(SettingsError, match="nonsense"):
         parse_schemes("tracking,nonsense")
+
+
+def test_plan_optimum_follows_the_exact_model_optimum_and_arrives() -> None:
+    """Task(plan="optimum"): tracking and time scaling follow the exact-model optimum of the
+    same line (their t_final is the phase-plane optimum's duration, computed here
+    independently), Dahl–Nielsen keeps the nominal bang-bang plan (its profile (42) needs
+    it); with the full model and arrival the time-scaling arm reaches the 1e-4 rad band with
+    no torque over a limit."""
+    from timescale.arrival import Arrival
+    from timescale.optimum import time_optimal_line
+    from timescale.paper import paper_task
+
+    base = paper_task()
+    task = dataclasses.replace(base, model="full", arrival=Arrival(), plan="optimum")
+    report = run(task)
+    optimum = time_optimal_line(base.robot, base.start, base.goal)
+    ts = report.results["time_scaling"]
+    assert ts.t_final == pytest.approx(optimum.duration, rel=1e-9)
+    assert report.results["tracking"].t_final == pytest.approx(optimum.duration, rel=1e-9)
+    assert report.results["dahl_nielsen"].t_final == pytest.approx(report.plan.duration)
+    assert np.all(ts.tau <= ts.torque_max + 1e-9) and np.all(ts.tau >= ts.torque_min - 1e-9)
+    assert ts.time_to_goal(1e-4) is not None
+    assert report.summary["plan_source"] == "optimum"
+
+
+def test_unknown_plan_is_refused() -> None:
+    """A plan other than nominal/optimum raises SettingsError naming it."""
+    from timescale.paper import paper_task
+
+    with pytest.raises(SettingsError, match="plan"):
+        run(dataclasses.replace(paper_task(), plan="fastest"))

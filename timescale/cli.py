@@ -234,6 +234,7 @@ def _task_from_args(args: argparse.Namespace) -> Any:
         gains=gains,
         model=args.model,
         model_friction=args.model_friction,
+        plan=args.plan,
         dt=args.dt if args.dt is not None else 1e-4,
         rate=args.rate,
         duration=args.duration,
@@ -557,6 +558,14 @@ def build_parser() -> argparse.ArgumentParser:
         default="diagonal",
         choices=["diagonal", "diagonal+gravity", "full"],
         help="the controller's nominal model (default: diagonal, the paper's)",
+    )
+    run.add_argument(
+        "--plan",
+        default="nominal",
+        choices=["nominal", "optimum"],
+        help="s(t) to follow: nominal (the paper's bang-bang plan of the nominal model) or "
+        "optimum (the exact-model time optimum along the line, for tracking and time_scaling; "
+        "dahl_nielsen keeps the nominal plan) (default: nominal)",
     )
     run.add_argument(
         "--model-friction",

@@ -40,6 +40,11 @@ class Task:
     plant itself); it only matters for the ``diagonal+gravity`` and ``full`` models.
     ``arrival`` (:class:`timescale.arrival.Arrival`) enables the arrival option of the
     ``time_scaling`` scheme; None (the default) is the paper's controller.
+    ``plan`` "nominal" (the paper: the bang-bang s(t) of the nominal model) or "optimum": the
+    exact-model time optimum along the same line, computed on the controller's URDF model
+    (``controller_robot``, default the plant), as s(t) of ``tracking`` and ``time_scaling``
+    (:class:`timescale.arrival.OptimumPlan`); Dahl–Nielsen keeps the nominal plan, whose
+    bang-bang profile its velocity profile (42) is built from.
     """
 
     robot: Robot
@@ -60,6 +65,10 @@ class Task:
     seed: int = 0
     check_gravity: bool = True
     arrival: Arrival | None = None
+    plan: str = "nominal"
+
+
+PLANS = ("nominal", "optimum")
 
 
 @dataclass(frozen=True, eq=False)
@@ -223,11 +232,25 @@ def run(
             "duration", duration, f"shorter than the planned motion t_f = {plan.duration:.4g} s"
         )
     check_step(task.robot, plan.path, gains, task.dt)
+    if task.plan not in PLANS:
+        raise SettingsError("plan", task.plan, "expected one of " + ", ".join(PLANS))
+    followed: Any = plan
+    if task.plan == "optimum":
+        from timescale.arrival import OptimumPlan
+        from timescale.optimum import time_optimal_line
+
+        believed = task.controller_robot or task.robot
+        optimum = time_optimal_line(believed, plan.path.start, plan.path.goal, s0=plan.path.s0)
+        followed = OptimumPlan(optimum, plan)
+        if duration < followed.duration:
+            raise SettingsError(
+                "duration", duration, f"shorter than the optimum's t_f = {followed.duration:.4g} s"
+            )
     results: dict[str, SimulationResult] = {}
     for scheme in task.schemes:
         ctrl = make_controller(
             scheme,
-            plan,
+            plan if scheme == "dahl_nielsen" else followed,
             gains,
             m_hat,
             task.robot,
@@ -248,6 +271,7 @@ def run(
             progress=cb,
         )
     summary = make_summary(task, plan, m_hat, gains, results)
+    summary["plan_followed_t_final"] = float(followed.duration)
     return Report(task, plan, m_hat, gains, results, summary)
 
 
@@ -274,6 +298,7 @@ def make_summary(
         "model": task.model,
         "model_friction": task.model_friction,
         "arrival": None if task.arrival is None else task.arrival.summary(),
+        "plan_source": task.plan,
         "dt": task.dt,
         "rate": task.rate,
         "plan": plan.summary(),
