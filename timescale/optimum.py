@@ -49,7 +49,7 @@ from typing import Any, Literal, overload
 import numpy as np
 import pinocchio as pin
 
-from timescale.exceptions import ConfigurationError, InfeasibleError, SettingsError
+from timescale.exceptions import InfeasibleError, SettingsError
 from timescale.path import LinePath
 from timescale.robot import Robot
 
@@ -273,14 +273,8 @@ def time_optimal_line_nominal(
         grid, s0: as for :func:`time_optimal_line`.
         names: joint names for error messages (default "joint1", "joint2", ...).
     """
-    qs = np.asarray(q_start, dtype=float).reshape(-1)
-    qg = np.asarray(q_goal, dtype=float).reshape(-1)
-    if qs.shape != qg.shape:
-        raise ConfigurationError("goal", list(qg), f"expected {qs.size} values")
-    for what, q in (("start", qs), ("goal", qg)):
-        if not np.all(np.isfinite(q)):
-            raise ConfigurationError(what, list(q), "values must be finite")
-    n = qs.size
+    path = LinePath.between(q_start, q_goal, s0=s0)  # checks shapes, finiteness and s0
+    n = path.n
     mh = _vector(m_hat, n, "m_hat")
     if np.any(~np.isfinite(mh)) or np.any(mh <= 0):
         raise SettingsError("m_hat", list(mh), "nominal inertias must be positive and finite")
@@ -297,7 +291,7 @@ def time_optimal_line_nominal(
         )
     _check_grid(grid)
     names = names or tuple(f"joint{i + 1}" for i in range(n))
-    a, b, sf = _line(qs, qg, s0)
+    a, b, sf = path.a, path.b, path.sf
     if sf == s0:
         return _rest(s0, a, b, "nominal")
     nodes, dsdxi = _grid(s0, sf, grid)
