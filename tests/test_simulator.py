@@ -267,6 +267,28 @@ def test_progress_is_reported_up_to_one(paper_robot: Robot, paper_controller: Ct
     assert seen[-1] == 1.0 and seen == sorted(seen) and 0.0 <= seen[0]
 
 
+@pytest.mark.parametrize("rate", [None, 1000.0])
+def test_stop_cuts_the_run_at_the_first_sample_it_accepts(
+    paper_robot: Robot, paper_controller: CtrlFn, rate: float | None
+) -> None:
+    """stop(t, q, q̇) ends the run at the first logged sample where it is True: the result is
+    the full run's series up to that sample, bit for bit, and stop saw the true state."""
+    kw: dict[str, Any] = {"duration": 0.2, "dt": 1e-4, "rate": rate}
+    full = simulate(paper_robot, paper_controller("time_scaling"), **kw)
+    seen: list[tuple[float, np.ndarray]] = []
+
+    def stop(t: float, q: np.ndarray, v: np.ndarray) -> bool:
+        seen.append((t, q))
+        return bool(abs(q[0] - full.start[0]) > 0.1)  # joint 1 a tenth of a radian on
+
+    cut = simulate(paper_robot, paper_controller("time_scaling"), stop=stop, **kw)
+    k = int(np.flatnonzero(np.abs(full.q[:, 0] - full.start[0]) > 0.1)[0])
+    assert 0 < k < full.t.size - 1 and cut.t.size == k + 1 and len(seen) == k + 1
+    for name in ("t", "q", "v", "tau", "tau_cmd", "q_ref", "scale", "path_parameter"):
+        np.testing.assert_array_equal(getattr(cut, name), getattr(full, name)[: k + 1], name)
+    np.testing.assert_array_equal(seen[-1][1], full.q[k])
+
+
 # ---- generality: 6- and 7-joint arms --------------------------------------------------------------------
 #: start and goal [rad] per arm; each goal has joints moving both ways and one joint that stays
 ARM_TASKS = {

@@ -89,6 +89,7 @@ def simulate(
     measurement_noise: tuple[float, float] = (0.0, 0.0),
     seed: int = 0,
     progress: Callable[[float], None] | None = None,
+    stop: Callable[[float, np.ndarray, np.ndarray], bool] | None = None,
 ) -> SimulationResult:
     """Simulate ``controller`` on ``robot`` (the true arm) for ``duration`` seconds.
 
@@ -104,6 +105,10 @@ def simulate(
             continuous mode and added to every stage's state).
         seed: of the noise generator.
         progress: called with the fraction done, about a hundred times.
+        stop: called as ``stop(t, q, v)`` at every logged sample (t [s], q, q̇ of shape (n,),
+            the true state); True ends the run there, with that sample the last one logged
+            (e.g. once the arm has settled at the goal). The series are those of a full run,
+            cut short.
 
     Returns:
         The logged series: every step in continuous mode, every control sample in sampled mode.
@@ -185,6 +190,8 @@ def simulate(
                 raise SimulationError(controller.scheme, t, "the state became non-finite")
             if rate is not None and not np.all(np.isfinite(Z[row - 1])):
                 raise SimulationError(controller.scheme, t, "the state became non-finite")
+            if stop is not None and stop(t, x[:n].copy(), x[n:n2].copy()):
+                break
         if k == steps:
             break
         if rate is None:
@@ -202,6 +209,9 @@ def simulate(
             progress(k / steps)
     if progress is not None:
         progress(1.0)
+    if row < m:  # stopped early
+        m = row
+        T, X, TC, TA, Z, E = T[:m], X[:m], TC[:m], TA[:m], Z[:m], E[:m]
 
     Q = np.ascontiguousarray(X[:, :n])
     V = np.ascontiguousarray(X[:, n:n2])
