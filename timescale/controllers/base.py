@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -269,17 +270,28 @@ class Controller(ABC):
         max_step: float = 1e-4,
     ) -> np.ndarray:
         """z(t1) from z(t0) with the measurement (q, v) held: RK4 substeps of ż from :meth:`law`."""
-        steps = max(1, math.ceil((t1 - t0) / max_step - 1e-9))
-        h = (t1 - t0) / steps
-        t = t0
-        for _ in range(steps):
-            k1 = self.law(t, q, v, z)[1]
-            k2 = self.law(t + h / 2, q, v, z + h / 2 * k1)[1]
-            k3 = self.law(t + h / 2, q, v, z + h / 2 * k2)[1]
-            k4 = self.law(t + h, q, v, z + h * k3)[1]
-            z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            t += h
-        return z
+        return rk4_substeps(lambda t, z: self.law(t, q, v, z)[1], t0, t1, z, max_step)
+
+
+def rk4_substeps(
+    rate: Callable[[float, np.ndarray], np.ndarray],
+    t0: float,
+    t1: float,
+    z: np.ndarray,
+    max_step: float,
+) -> np.ndarray:
+    """z(t1) from z(t0) under ż = rate(t, z): equal RK4 substeps [s] of at most ``max_step``."""
+    steps = max(1, math.ceil((t1 - t0) / max_step - 1e-9))
+    h = (t1 - t0) / steps
+    t = t0
+    for _ in range(steps):
+        k1 = rate(t, z)
+        k2 = rate(t + h / 2, z + h / 2 * k1)
+        k3 = rate(t + h / 2, z + h / 2 * k2)
+        k4 = rate(t + h, z + h * k3)
+        z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        t += h
+    return z
 
 
 def describe(controller: Controller) -> dict[str, Any]:

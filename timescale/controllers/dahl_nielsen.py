@@ -21,12 +21,11 @@ The scheme's own reference is q_d(σ(t)), Section 6.4.
 
 from __future__ import annotations
 
-import math
 from typing import ClassVar
 
 import numpy as np
 
-from timescale.controllers.base import Controller, affine_interval, saturate_in
+from timescale.controllers.base import Controller, affine_interval, rk4_substeps, saturate_in
 
 
 class DahlNielsenController(Controller):
@@ -102,7 +101,7 @@ class DahlNielsenController(Controller):
         k, h = self.model.coefficients(q, v)
         sf = self.plan.path.sf
 
-        def rate(z: np.ndarray) -> np.ndarray:
+        def rate(t: float, z: np.ndarray) -> np.ndarray:  # autonomous: (41) has no t
             sigma, sigma_d = float(z[0]), float(z[1])
             if sigma >= sf:
                 self.last_empty = False
@@ -110,15 +109,7 @@ class DahlNielsenController(Controller):
             sigma_dd, self.last_empty, _ = self._acceleration(q, v, sigma, sigma_d, k, h)
             return np.array([sigma_d, sigma_dd])
 
-        steps = max(1, math.ceil((t1 - t0) / max_step - 1e-9))
-        dt = (t1 - t0) / steps
-        for _ in range(steps):
-            k1 = rate(z)
-            k2 = rate(z + dt / 2 * k1)
-            k3 = rate(z + dt / 2 * k2)
-            k4 = rate(z + dt * k3)
-            z = z + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        return z
+        return rk4_substeps(rate, t0, t1, z, max_step)
 
     def reference(self, t: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         z = np.atleast_2d(z)
