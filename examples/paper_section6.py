@@ -20,19 +20,20 @@ from pathlib import Path
 
 import numpy as np
 
-from timescale import paper, plots
-from timescale.controllers import (
+from timescale.control import (
     DahlNielsenController,
     Gains,
     TimeScalingController,
     TrackingController,
 )
 from timescale.experiment import Report, make_summary
-from timescale.nominal import Diagonal
-from timescale.path import LinePath
-from timescale.planner import plan_bang_bang
-from timescale.robot import load_robot
-from timescale.simulator import simulate
+from timescale.model.nominal import Diagonal
+from timescale.model.robot import load_robot
+from timescale.plan.bang_bang import plan_bang_bang
+from timescale.plan.path import LinePath
+from timescale.show import plots
+from timescale.sim.simulator import simulate
+from timescale.studies import paper
 
 
 def main(out: Path) -> None:
@@ -73,7 +74,7 @@ def main(out: Path) -> None:
     results = {c.scheme: simulate(robot, c, duration=1.0, dt=1e-4) for c in controllers}
 
     # 6. Compare with the paper: pack everything into a Report (what timescale.experiment.run
-    #    returns) so that timescale.paper's helpers can build the reproduction table.
+    #    returns) so that timescale.studies.paper's helpers can build the reproduction table.
     task = paper.paper_task(robot)
     summary = make_summary(task, plan, m_hat, gains, results)
     report = Report(task, plan, m_hat, gains, results, summary)

@@ -24,10 +24,11 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from timescale.arrival import Arrival, standard_cases
+from timescale.control.arrival import Arrival
+from timescale.control.sampled import SampledController
 from timescale.experiment import Task, make_controller, prepare
-from timescale.realtime import SampledController
-from timescale.robot import Robot
+from timescale.model.robot import Robot
+from timescale.studies.arrival import standard_cases
 
 
 class SimulatedArm:

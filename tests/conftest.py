@@ -10,16 +10,16 @@ from functools import cache
 import numpy as np
 import pytest
 
-from timescale.controllers import SCHEMES, Controller, Gains
+from timescale.control import SCHEMES, Controller, Gains
 from timescale.exceptions import RobotLoadError, UnknownRobotError
 from timescale.experiment import Report, run
-from timescale.nominal import Diagonal
-from timescale.paper import paper_task
-from timescale.path import LinePath
-from timescale.planner import BangBangPlan, plan_bang_bang
-from timescale.result import SimulationResult
-from timescale.robot import Robot, load_robot
-from timescale.simulator import simulate
+from timescale.model.nominal import Diagonal
+from timescale.model.robot import Robot, load_robot
+from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
+from timescale.plan.path import LinePath
+from timescale.sim.result import SimulationResult
+from timescale.sim.simulator import simulate
+from timescale.studies.paper import paper_task
 
 #: Section 6: m̂ [kg m^2], start and goal [rad], simulated time [s], g [m/s^2]
 PAPER_M_HAT = np.array([2.0, 0.1])

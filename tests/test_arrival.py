@@ -1,4 +1,4 @@
-"""Tests of the arrival option (timescale.arrival): reaching and staying in the 1e-4 rad goal band
+"""Tests of the arrival option (timescale.control.arrival): reaching and staying in the 1e-4 rad goal band
 with the gravity-aware models, the statics of the dead band it removes, the integral action on
 a persistent offset, the braking law's closed forms, and the option's plumbing (Task, CLI).
 
@@ -17,25 +17,23 @@ import numpy as np
 import pytest
 import reference_two_link as ref
 
-from timescale.arrival import (
+from timescale.cli import main
+from timescale.control import Gains
+from timescale.control.arrival import (
     DEFAULT_PARTS,
     PARTS,
-    ArmCase,
     Arrival,
     ArrivalLaw,
-    format_arrival_table,
-    measure,
     parse_arrival,
-    standard_cases,
 )
-from timescale.cli import main
-from timescale.controllers import Gains
 from timescale.exceptions import SettingsError
 from timescale.experiment import Task, run
-from timescale.nominal import with_payload
-from timescale.planner import BangBangPlan
-from timescale.result import SimulationResult
-from timescale.robot import Robot
+from timescale.model.nominal import with_payload
+from timescale.model.robot import Robot
+from timescale.plan.bang_bang import BangBangPlan
+from timescale.plan.base import Plan
+from timescale.sim.result import SimulationResult
+from timescale.studies.arrival import ArmCase, format_arrival_table, measure, standard_cases
 
 #: simulated time per arm [s]: long enough to arrive and to show that the arm stays
 DURATION = {"paper": 1.2, "ur5": 0.9, "panda": 0.8}
@@ -168,7 +166,12 @@ def test_integral_action_removes_a_persistent_offset(paper_robot: Robot) -> None
 
 def _law(paper_plan: BangBangPlan, paper_robot: Robot, **kw: float) -> ArrivalLaw:
     return Arrival(**kw).build(  # type: ignore[arg-type]
-        paper_plan, Gains.paper(2), paper_robot, paper_robot.torque_min, paper_robot.torque_max
+        paper_plan,
+        paper_plan.m_hat,
+        Gains.paper(2),
+        paper_robot,
+        paper_robot.torque_min,
+        paper_robot.torque_max,
     )
 
 
@@ -293,7 +296,7 @@ def test_optimum_plan_is_feasible_for_the_exact_model(paper_robot: Robot) -> Non
     the profile is one the arm can follow: time scaling barely slows it (c ≥ 0.99 throughout,
     where the nominal plan drives c down to about 0.76), and the arm reaches the 1e-4 rad band;
     the plan's samples are the optimum's own (s, ṡ, s̈)."""
-    from timescale.optimum import time_optimal_line
+    from timescale.plan.optimum import time_optimal_line
 
     case = _case("paper")
     opt = time_optimal_line(paper_robot, case.start, case.goal)
@@ -311,9 +314,9 @@ def test_optimum_plan_is_feasible_for_the_exact_model(paper_robot: Robot) -> Non
     )
     assert row["c_min"] >= 0.99
     assert row["time_to_goal_1e-4"] is not None and row["torque_violation"] is False
-    from timescale.arrival import OptimumPlan
-    from timescale.experiment import prepare
-
-    plan = OptimumPlan(opt, prepare(Task(paper_robot, case.start, case.goal))[0])
+    assert isinstance(opt, Plan)
+    nominal = run(Task(paper_robot, case.start, case.goal, schemes=("tracking",))).plan
+    np.testing.assert_allclose(opt.path.a, nominal.path.a, rtol=0, atol=0)
+    assert (opt.path.s0, opt.path.sf) == (nominal.path.s0, nominal.path.sf)
     for t in (0.0, 0.1, 0.3, opt.duration, opt.duration + 1.0):
-        np.testing.assert_allclose(plan.sample(t), opt.at_time(t), rtol=1e-12)
+        np.testing.assert_allclose(opt.sample(t), opt.at_time(t), rtol=1e-12)

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from timescale.cli import main
-from timescale.controllers import Gains
+from timescale.control import Gains
 from timescale.exceptions import (
     ConfigurationError,
     InfeasibleError,
@@ -33,7 +33,7 @@ from timescale.exceptions import (
     UnsupportedJointError,
 )
 from timescale.experiment import Task, prepare, run
-from timescale.robot import load_robot
+from timescale.model.robot import load_robot
 
 PAPER_URDF = Path(__file__).resolve().parents[1] / "robots" / "two_link_direct_drive.urdf"
 TEXT = PAPER_URDF.read_text(encoding="utf-8")
@@ -420,7 +420,7 @@ def test_sweep_refuses_a_file_of_another_sweep(tmp_path: Path) -> None:
     """Resuming into a CSV written by a sweep with other fixed settings is refused (it would
     mix two experiments in one table), and the file is left as it was."""
     from timescale.exceptions import OutputError
-    from timescale.sweep import COLUMNS, SweepSpec, run_sweep
+    from timescale.studies.sweep import COLUMNS, SweepSpec, run_sweep
 
     out = tmp_path / "sweep.csv"
     row = ",".join(["other", "cell"] + [""] * (len(COLUMNS) - 2))

@@ -1,4 +1,4 @@
-"""Tests of ``timescale bench`` (timescale.bench): the table's columns and the physics of its rows.
+"""Tests of ``timescale bench`` (timescale.studies.bench): the table's columns and the physics of its rows.
 
 One ``timescale bench --quick --json FILE`` run is shared by the module. Nothing here asserts a
 time: the compute-cost numbers are checked for presence and sign only.
@@ -19,9 +19,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from timescale import bench
-from timescale.cli import _add_optimum, main, print_summary
+from timescale.cli import main
+from timescale.cli.common import add_optimum, print_summary
 from timescale.exceptions import InfeasibleError
+from timescale.studies import bench
 
 QUALITY_KEYS = {
     "robot",
@@ -103,7 +104,7 @@ def test_quick_bench_prints_every_table_and_writes_the_json(quick) -> None:
 
 def test_quality_rows_cover_every_scheme_and_model_side_by_side(quick) -> None:
     """Each quick arm has a row per scheme; the paper's arm has every nominal model (diagonal,
-    diagonal+gravity, full) with the paper's law, and arrival rows where timescale.arrival
+    diagonal+gravity, full) with the paper's law, and arrival rows where timescale.control.arrival
     exists; every row carries the columns of the issue."""
     _, _, doc = quick
     rows = doc["quality"]
@@ -268,15 +269,15 @@ def _fake_report() -> SimpleNamespace:
 
 
 def test_optimum_and_ratio_join_the_summary(monkeypatch: pytest.MonkeyPatch) -> None:
-    """_add_optimum writes "optimum": {"duration"} and time_to_goal_ratio = time_to_goal /
+    """add_optimum writes "optimum": {"duration"} and time_to_goal_ratio = time_to_goal /
     duration per scheme; print_summary shows both."""
-    import timescale.optimum
+    import timescale.plan.optimum
 
     monkeypatch.setattr(
-        timescale.optimum, "time_optimal_line", lambda *a, **k: SimpleNamespace(duration=0.5)
+        timescale.plan.optimum, "time_optimal_line", lambda *a, **k: SimpleNamespace(duration=0.5)
     )
     report = _fake_report()
-    _add_optimum(report)
+    add_optimum(report)
     assert report.summary["optimum"] == {"duration": 0.5}
     assert report.summary["schemes"]["time_scaling"]["time_to_goal_ratio"] == pytest.approx(1.2)
     out = io.StringIO()
@@ -289,14 +290,14 @@ def test_infeasible_optimum_is_recorded_as_null_with_a_note(
 ) -> None:
     """When the exact-model optimum does not exist (InfeasibleError), the run is not failed:
     "optimum" is {"duration": null, "note": ...}, every ratio null, and the summary prints."""
-    import timescale.optimum
+    import timescale.plan.optimum
 
     def infeasible(*a: Any, **k: Any) -> None:
         raise InfeasibleError("joint2", 5.0, "cannot hold the arm")
 
-    monkeypatch.setattr(timescale.optimum, "time_optimal_line", infeasible)
+    monkeypatch.setattr(timescale.plan.optimum, "time_optimal_line", infeasible)
     report = _fake_report()
-    _add_optimum(report)
+    add_optimum(report)
     opt = report.summary["optimum"]
     assert opt["duration"] is None and "joint2" in opt["note"]
     assert report.summary["schemes"]["time_scaling"]["time_to_goal_ratio"] is None

@@ -34,8 +34,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from timescale import cli, viz
+from timescale import cli
 from timescale.cli import main
+from timescale.show import viz
 
 HAVE_CHROMIUM = os.path.isfile(viz.CHROMIUM) and os.access(viz.CHROMIUM, os.X_OK)
 needs_chromium = pytest.mark.skipif(
@@ -515,9 +516,9 @@ def test_progress_bar_only_for_long_work(
     """The bar of a simulation appears only once it has run PROGRESS_DELAY; a short one draws
     nothing; off a terminal (or with --quiet) there is no progress at all."""
     now = [100.0]
-    monkeypatch.setattr(cli.time, "perf_counter", lambda: now[0])
-    show = cli._progress(True)
-    assert show is not None and cli._progress(False) is None
+    monkeypatch.setattr(cli.common.time, "perf_counter", lambda: now[0])
+    show = cli.progress(True)
+    assert show is not None and cli.progress(False) is None
     show("short", 0.0)
     now[0] += 0.5 * cli.PROGRESS_DELAY
     show("short", 1.0)

@@ -1,4 +1,4 @@
-"""Tests of the three schemes (timescale.controllers): saturation (2), the tracking law (22)
+"""Tests of the three schemes (timescale.control): saturation (2), the tracking law (22)
 written out by hand, the time-scaling bounds (31)–(32) and Dahl–Nielsen's (40) against a
 brute-force scan of the path acceleration, the empty-interval rule, the velocity profile (42)
 against the plan's ṡ², and the stateful sampled interface.
@@ -19,7 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from timescale.controllers import (
+from timescale.control import (
     SCHEMES,
     Controller,
     DahlNielsenController,
@@ -27,18 +27,18 @@ from timescale.controllers import (
     TimeScalingController,
     TrackingController,
 )
-from timescale.controllers import dahl_nielsen as dn_module
-from timescale.controllers import time_scaling as ts_module
-from timescale.controllers.base import PAPER_KPC as PAPER_KPC_
-from timescale.controllers.base import PAPER_KVC as PAPER_KVC_
-from timescale.controllers.base import affine_interval, saturate_in
+from timescale.control import dahl_nielsen as dn_module
+from timescale.control import time_scaling as ts_module
+from timescale.control.base import PAPER_KPC as PAPER_KPC_
+from timescale.control.base import PAPER_KVC as PAPER_KVC_
+from timescale.control.base import affine_interval, saturate_in
 from timescale.exceptions import SettingsError
-from timescale.nominal import Diagonal
-from timescale.path import LinePath
-from timescale.planner import BangBangPlan, plan_bang_bang
-from timescale.result import SimulationResult
-from timescale.robot import Robot
-from timescale.simulator import simulate
+from timescale.model.nominal import Diagonal
+from timescale.model.robot import Robot
+from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
+from timescale.plan.path import LinePath
+from timescale.sim.result import SimulationResult
+from timescale.sim.simulator import simulate
 
 START = np.array([0.2, 0.5, -0.3])
 GOAL = np.array([0.9, 0.1, -0.3])  # a = (1, −4/7, 0)

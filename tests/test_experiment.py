@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import reference_two_link as ref
 
-from timescale.controllers import SCHEMES, Gains
+from timescale.control import SCHEMES, Gains
 from timescale.exceptions import InfeasibleError, SettingsError, TimescaleError
 from timescale.experiment import (
     ALL_SCHEMES,
@@ -26,10 +26,10 @@ from timescale.experiment import (
     prepare,
     run,
 )
-from timescale.path import LinePath
-from timescale.planner import plan_bang_bang
-from timescale.result import save_json
-from timescale.robot import Robot
+from timescale.model.robot import Robot
+from timescale.plan.bang_bang import plan_bang_bang
+from timescale.plan.path import LinePath
+from timescale.sim.result import save_json
 
 GOAL = np.array([math.pi / 4, math.pi / 4])
 
@@ -219,9 +219,9 @@ def test_plan_optimum_follows_the_exact_model_optimum_and_arrives() -> None:
     independently), Dahl–Nielsen keeps the nominal bang-bang plan (its profile (42) needs
     it); with the full model and arrival the time-scaling arm reaches the 1e-4 rad band with
     no torque over a limit."""
-    from timescale.arrival import Arrival
-    from timescale.optimum import time_optimal_line
-    from timescale.paper import paper_task
+    from timescale.control.arrival import Arrival
+    from timescale.plan.optimum import time_optimal_line
+    from timescale.studies.paper import paper_task
 
     base = paper_task()
     task = dataclasses.replace(base, model="full", arrival=Arrival(), plan="optimum")
@@ -238,7 +238,7 @@ def test_plan_optimum_follows_the_exact_model_optimum_and_arrives() -> None:
 
 def test_unknown_plan_is_refused() -> None:
     """A plan other than nominal/optimum raises SettingsError naming it."""
-    from timescale.paper import paper_task
+    from timescale.studies.paper import paper_task
 
     with pytest.raises(SettingsError, match="plan"):
         run(dataclasses.replace(paper_task(), plan="fastest"))

@@ -1,4 +1,4 @@
-"""Tests of the nominal models (timescale.nominal) and of the c̈ bounds (31)–(32) they give.
+"""Tests of the nominal models (timescale.model.nominal) and of the c̈ bounds (31)–(32) they give.
 
 The references are independent of the code under test: the Appendix closed form of
 ``reference_two_link`` for the paper's arm, and Pinocchio's CRBA mass matrix, Coriolis matrix
@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 import reference_two_link as ref
 
-from timescale.controllers import Gains, TimeScalingController
+from timescale.control import Gains, TimeScalingController
 from timescale.exceptions import JointNameError, SettingsError
-from timescale.nominal import MODELS, Full, make_model, with_payload
-from timescale.path import LinePath
-from timescale.planner import BangBangPlan, estimate_nominal_inertia, plan_bang_bang
-from timescale.robot import Robot
+from timescale.model.nominal import MODELS, Full, make_model, with_payload
+from timescale.model.robot import Robot
+from timescale.plan.bang_bang import BangBangPlan, estimate_nominal_inertia, plan_bang_bang
+from timescale.plan.path import LinePath
 
 #: (arm, start, goal): the paper's task, a UR5 move with joints moving backwards (a_i < 0) and
 #: a Panda move; the Panda's joint 3 does not move (a_3 = 0)

@@ -1,4 +1,4 @@
-"""Numerical trust in the simulator (timescale.simulator, fixed-step RK4 on Pinocchio's ABA):
+"""Numerical trust in the simulator (timescale.sim.simulator, fixed-step RK4 on Pinocchio's ABA):
 
 - step convergence: halving the step changes every metric of the summary (peak error, time to
   the 0.01 rad goal band, peak torque, c_min, saturated share) by less than 2 % on the
@@ -19,13 +19,13 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from timescale.chain import serial_chain
-from timescale.controllers.tracking import TrackingController
+from timescale.control.tracking import TrackingController
 from timescale.exceptions import UnknownRobotError
 from timescale.experiment import Report, Task, make_controller, prepare, run
-from timescale.paper import paper_task
-from timescale.robot import Robot, load_robot
-from timescale.simulator import simulate
+from timescale.model.chain import serial_chain
+from timescale.model.robot import Robot, load_robot
+from timescale.sim.simulator import simulate
+from timescale.studies.paper import paper_task
 
 DT = 2e-4  #: the coarser step; the finer one is DT / 2
 RTOL = 0.02  #: "halving the step changes every metric by < 2 %"

@@ -1,4 +1,4 @@
-"""Tests of timescale.optimum: the true time-optimal traversal of the straight path."""
+"""Tests of timescale.plan.optimum: the true time-optimal traversal of the straight path."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from timescale.exceptions import InfeasibleError, SettingsError, UnknownRobotError
-from timescale.optimum import (
+from timescale.model.robot import Robot, load_robot
+from timescale.plan.optimum import (
     Optimum,
     line_dynamics,
     time_optimal_line,
@@ -18,7 +19,6 @@ from timescale.optimum import (
     time_optimal_profile,
     toppra_duration,
 )
-from timescale.robot import Robot, load_robot
 
 PAPER_DQ = (math.pi / 4, math.pi / 4)
 PAPER_M_HAT = (2.0, 0.1)

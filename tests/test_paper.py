@@ -1,4 +1,4 @@
-"""Tests of the Section 6 reproduction (timescale.paper) and of the tutorial script
+"""Tests of the Section 6 reproduction (timescale.studies.paper) and of the tutorial script
 examples/paper_section6.py: the task carries the paper's settings, the table compares with the
 numbers printed in the paper's text, and the example runs end to end into a given folder."""
 
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from timescale.experiment import Report
-from timescale.paper import (
+from timescale.studies.paper import (
     EXPLANATIONS,
     PAPER_NUMBERS,
     format_table,

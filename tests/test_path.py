@@ -1,4 +1,4 @@
-"""Tests of the straight joint path q_d(s) = a s + b of eq. (5) (timescale.path): the NOTES.md
+"""Tests of the straight joint path q_d(s) = a s + b of eq. (5) (timescale.plan.path): the NOTES.md
 normalisation (exact on the paper's example), the toppra-style ``path(s, order)`` call checked
 against toppra's own spline interpolator, zero-length motions and bad input."""
 
@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from timescale.exceptions import ConfigurationError, SettingsError
-from timescale.path import LinePath
+from timescale.plan.path import LinePath
 
 joint_values = st.floats(min_value=-3.0, max_value=3.0, allow_nan=False)
 

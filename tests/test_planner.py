@@ -1,4 +1,4 @@
-"""Tests of the time-optimal bang-bang plan of Section 3 (timescale.planner).
+"""Tests of the time-optimal bang-bang plan of Section 3 (timescale.plan.bang_bang).
 
 References, all independent of the planner's closed form: the paper's eq. (36) numbers, a
 numerical integration of the bang-bang law (scipy ``solve_ivp``) against the boundary conditions
@@ -21,14 +21,14 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import linprog
 
 from timescale.exceptions import InfeasibleError, SettingsError
-from timescale.path import LinePath
-from timescale.planner import (
+from timescale.model.robot import Robot
+from timescale.plan.bang_bang import (
     BangBangPlan,
     acceleration_bounds,
     estimate_nominal_inertia,
     plan_bang_bang,
 )
-from timescale.robot import Robot
+from timescale.plan.path import LinePath
 
 # ---- an asymmetric two-joint task: joint 2 moves backwards and binds the acceleration -------
 ASYM_START = np.array([0.0, 0.2])

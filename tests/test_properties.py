@@ -1,11 +1,11 @@
 """Property tests (hypothesis) on random serial arms: 2–7 revolute joints with axes cycling
 z, y, x, random link lengths, masses, inertias, viscous and Coulomb friction, and torque limits
-that satisfy the paper's assumption (3) everywhere (:mod:`timescale.chain`), with random start
+that satisfy the paper's assumption (3) everywhere (:mod:`timescale.model.chain`), with random start
 and goal configurations.
 
 - the nominal plan (Section 3): boundary conditions (6), s(t_s), ṡ(t_s) continuous, its
   duration equal to the phase-plane optimum of the nominal model computed independently
-  (:func:`timescale.optimum.time_optimal_line` with ``model="nominal"``), and its nominal
+  (:func:`timescale.plan.optimum.time_optimal_line` with ``model="nominal"``), and its nominal
   torques (15) inside the limits with the binding joint exactly on its limit;
 - the time-scaling scheme (eqs. 28–35) on the true arm: the applied torque never leaves the
   limits (2), the commanded torque leaves them only at samples where the c̈ interval was empty
@@ -14,7 +14,7 @@ and goal configurations.
   (the goal band: the PD loop's static-friction dead band + 1e-3 rad). It took two fixes in
   the library and one in these tests to hold: the empty-interval midpoint rule drove c(t)
   through zero on about half of the arms (now c̈ = u,
-  :func:`timescale.controllers.base.saturate_in`); a step of 5e-4 s that RK4 could not
+  :func:`timescale.control.base.saturate_in`); a step of 5e-4 s that RK4 could not
   integrate on arms with light distal links (the library now refuses such a step, and the step
   here is the largest safe one); and gains chosen on the effective inertia 1/max (M⁻¹)_ii,
   which on a vertical first joint is tiny (k_p = 0.39 N m/rad on a two-link arm): those arms
@@ -49,11 +49,11 @@ from hypothesis import note as _hypothesis_note
 from hypothesis import strategies as st
 from hypothesis.control import currently_in_test_context
 
-from timescale.chain import ChainParameters, chain_from_values, chain_urdf
-from timescale.controllers import Gains
+from timescale.control import Gains
 from timescale.experiment import Report, Task, loop_rate, make_controller, prepare, run
-from timescale.robot import Robot
-from timescale.simulator import simulate
+from timescale.model.chain import ChainParameters, chain_from_values, chain_urdf
+from timescale.model.robot import Robot
+from timescale.sim.simulator import simulate
 
 EXPLORE = bool(os.environ.get("TIMESCALE_EXPLORE"))
 N_PLAN = 150  #: examples of the plan properties (no simulation)
@@ -113,7 +113,7 @@ def _floats(lo: float, hi: float) -> st.SearchStrategy[float]:
 
 @st.composite
 def arms(draw: st.DrawFn, n_min: int = 2, n_max: int = 7) -> Arm:
-    """A random arm (the ranges of :func:`timescale.chain.chain_parameters`) and a task."""
+    """A random arm (the ranges of :func:`timescale.model.chain.chain_parameters`) and a task."""
     n = draw(st.integers(n_min, n_max))
 
     def vec(lo: float, hi: float) -> list[float]:
@@ -147,7 +147,7 @@ _URDF_DIR = tempfile.TemporaryDirectory(prefix="timescale-properties-")
 
 @lru_cache(maxsize=64)
 def _robot_of(text: str, n: int) -> Robot:
-    from timescale.robot import load_robot
+    from timescale.model.robot import load_robot
 
     digest = hashlib.sha1(text.encode()).hexdigest()[:16]
     path = Path(_URDF_DIR.name) / digest / f"prop_chain_{n}.urdf"
@@ -181,7 +181,7 @@ def test_plan_meets_boundary_conditions_and_sits_on_the_torque_limits(arm: Arm) 
     assert right[1] - right[0] == pytest.approx(0.0, abs=1e-6 * max(1.0, plan.sd_switch))
     assert np.allclose(path(path.sf), arm.goal, atol=1e-12)
 
-    from timescale.optimum import time_optimal_line
+    from timescale.plan.optimum import time_optimal_line
 
     nominal = time_optimal_line(robot, arm.start, arm.goal, model="nominal", m_hat=m_hat)
     assert plan.duration == pytest.approx(nominal.duration, rel=1e-6)

@@ -1,4 +1,4 @@
-"""Tests of the sampled real-time controller (timescale.realtime) and of its exact zero-order-hold
+"""Tests of the sampled real-time controller (timescale.control.sampled) and of its exact zero-order-hold
 update of the time-scaling internal feedback (33)–(35).
 
 References: the matrix exponential (scipy.linalg.expm) of the linear c loop, constant-
@@ -16,14 +16,14 @@ import pinocchio as pin
 import pytest
 from scipy.linalg import expm
 
-from timescale.controllers import Controller, Gains, TimeScalingController
+from timescale.control import Controller, Gains, TimeScalingController
+from timescale.control.sampled import SampledController
 from timescale.exceptions import ConfigurationError, SettingsError
-from timescale.nominal import Diagonal
-from timescale.planner import BangBangPlan
-from timescale.realtime import SampledController
-from timescale.result import SimulationResult
-from timescale.robot import Robot
-from timescale.simulator import simulate
+from timescale.model.nominal import Diagonal
+from timescale.model.robot import Robot
+from timescale.plan.bang_bang import BangBangPlan
+from timescale.sim.result import SimulationResult
+from timescale.sim.simulator import simulate
 
 #: Section 6.4: peak |e_p1|, |e_p2| [rad] of the time-scaling scheme
 PAPER_PEAK = (0.01, 0.001)

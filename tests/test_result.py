@@ -1,4 +1,4 @@
-"""Tests of simulation results (timescale.result): the metrics on hand-built series whose answers
+"""Tests of simulation results (timescale.sim.result): the metrics on hand-built series whose answers
 are known by construction, time_to_goal semantics, and saving to .npz/.csv/.json — round trips,
 atomicity (a failing writer leaves nothing behind) and the errors for unwritable places."""
 
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from timescale.exceptions import OutputError
-from timescale.result import (
+from timescale.sim.result import (
     GOAL_TOLERANCES,
     SimulationResult,
     atomic_write,

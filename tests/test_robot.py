@@ -1,4 +1,4 @@
-"""Tests of the robot model layer (timescale.robot): the paper's arm against its closed form,
+"""Tests of the robot model layer (timescale.model.robot): the paper's arm against its closed form,
 physical sanity of every arm that loads, name resolution, joint selection, limits and bad input.
 """
 
@@ -24,7 +24,7 @@ from timescale.exceptions import (
     UnknownRobotError,
     UnsupportedJointError,
 )
-from timescale.robot import STANDARD_GRAVITY, Robot, load_robot, robot_names
+from timescale.model.robot import STANDARD_GRAVITY, Robot, load_robot, robot_names
 
 TWO_LINK = "two_link_direct_drive"
 TWO_LINK_URDF = Path(__file__).resolve().parents[1] / "robots" / f"{TWO_LINK}.urdf"

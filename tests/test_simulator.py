@@ -1,4 +1,4 @@
-"""Tests of the simulator (timescale.simulator) on the paper's example and on 6- and 7-joint
+"""Tests of the simulator (timescale.sim.simulator) on the paper's example and on 6- and 7-joint
 arms: the paper's Section 6.4 error bounds, saturation, c(t), step-size convergence, sampled
 control, and physical invariants of the integrator (energy conservation without friction,
 dissipation with it, the PD/gravity steady state).
@@ -14,15 +14,15 @@ from typing import Any, ClassVar
 import numpy as np
 import pytest
 
-from timescale.controllers import SCHEMES, Controller, Gains
+from timescale.control import SCHEMES, Controller, Gains
 from timescale.exceptions import SettingsError, SimulationError
 from timescale.experiment import Report, Task, run
-from timescale.nominal import Diagonal
-from timescale.path import LinePath
-from timescale.planner import BangBangPlan, plan_bang_bang
-from timescale.result import SimulationResult
-from timescale.robot import Robot
-from timescale.simulator import simulate
+from timescale.model.nominal import Diagonal
+from timescale.model.robot import Robot
+from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
+from timescale.plan.path import LinePath
+from timescale.sim.result import SimulationResult
+from timescale.sim.simulator import simulate
 
 #: Section 6.4: Dahl–Nielsen and time scaling keep |e_p1| ≈ 0.01 rad, |e_p2| ≈ 0.001 rad;
 #: we allow 20 % over the paper's one-digit values.

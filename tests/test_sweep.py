@@ -1,4 +1,4 @@
-"""Robustness sweeps (timescale.sweep) and model error (timescale.perturb).
+"""Robustness sweeps (timescale.studies.sweep) and model error (timescale.model.perturb).
 
 - perturb: closed forms of the dynamics' linearity in the inertial parameters (g(q) and M(q)
   scale with a uniform mass factor; a payload adds its weight's torque), the nominal arm is
@@ -22,9 +22,9 @@ import pinocchio as pin
 import pytest
 
 from timescale.cli import main
-from timescale.perturb import Perturbation, perturb
-from timescale.robot import Robot, load_robot
-from timescale.sweep import (
+from timescale.model.perturb import Perturbation, perturb
+from timescale.model.robot import Robot, load_robot
+from timescale.studies.sweep import (
     COLUMNS,
     Cell,
     SweepSpec,

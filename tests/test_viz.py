@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from timescale import viz
-from timescale.robot import load_robot, robot_names
+from timescale.model.robot import load_robot, robot_names
+from timescale.show import viz
 
 HAVE_CHROMIUM = os.path.isfile(viz.CHROMIUM) and os.access(viz.CHROMIUM, os.X_OK)
 needs_chromium = pytest.mark.skipif(
@@ -73,7 +73,7 @@ def ur5_page(tmp_path_factory, robots) -> Path:
 # ---- light import -----------------------------------------------------------------------
 def test_import_stays_light() -> None:
     code = (
-        "import sys, timescale, timescale.viz;"
+        "import sys, timescale, timescale.show.viz;"
         "print([m for m in ('meshcat', 'pinocchio.visualize', 'matplotlib', 'zmq') "
         "if m in sys.modules])"
     )

@@ -16,15 +16,16 @@ from typing import Any
 
 import numpy as np
 
-from timescale.arrival import Arrival
-from timescale.controllers import SCHEMES, Controller, Gains
+from timescale.control import SCHEMES, Controller, Gains
+from timescale.control.arrival import Arrival
 from timescale.exceptions import InfeasibleError, SettingsError
-from timescale.nominal import MODELS, make_model
-from timescale.path import LinePath
-from timescale.planner import BangBangPlan, estimate_nominal_inertia, plan_bang_bang
-from timescale.result import SimulationResult
-from timescale.robot import Robot
-from timescale.simulator import simulate
+from timescale.model.nominal import MODELS, make_model
+from timescale.model.robot import Robot
+from timescale.plan.bang_bang import BangBangPlan, estimate_nominal_inertia, plan_bang_bang
+from timescale.plan.base import Plan
+from timescale.plan.path import LinePath
+from timescale.sim.result import SimulationResult
+from timescale.sim.simulator import simulate
 
 ALL_SCHEMES = tuple(SCHEMES)
 
@@ -34,16 +35,16 @@ class Task:
     """Settings of one run; SI units, joint arrays of shape (n,) in the robot's order.
 
     ``nominal_inertia`` None estimates m̂ from the URDF
-    (:func:`timescale.planner.estimate_nominal_inertia`); ``gains`` None takes
+    (:func:`timescale.plan.bang_bang.estimate_nominal_inertia`); ``gains`` None takes
     :meth:`Gains.from_bandwidth` of m̂; ``duration`` None simulates max(1 s, 2.5 t_f).
     ``controller_robot`` is the URDF model the controller's nominal model uses (default the
     plant itself); it only matters for the ``diagonal+gravity`` and ``full`` models.
-    ``arrival`` (:class:`timescale.arrival.Arrival`) enables the arrival option of the
+    ``arrival`` (:class:`timescale.control.arrival.Arrival`) enables the arrival option of the
     ``time_scaling`` scheme; None (the default) is the paper's controller.
     ``plan`` "nominal" (the paper: the bang-bang s(t) of the nominal model) or "optimum": the
     exact-model time optimum along the same line, computed on the controller's URDF model
     (``controller_robot``, default the plant), as s(t) of ``tracking`` and ``time_scaling``
-    (:class:`timescale.arrival.OptimumPlan`); Dahl–Nielsen keeps the nominal plan, whose
+    (:class:`timescale.plan.optimum.Optimum`, a :class:`~timescale.plan.base.Plan` itself); Dahl–Nielsen keeps the nominal plan, whose
     bang-bang profile its velocity profile (42) is built from.
     """
 
@@ -183,7 +184,7 @@ def prepare(task: Task) -> tuple[BangBangPlan, np.ndarray, Gains]:
 
 def make_controller(
     scheme: str,
-    plan: BangBangPlan,
+    plan: Plan,
     gains: Gains,
     m_hat: np.ndarray,
     robot: Robot,
@@ -198,11 +199,11 @@ def make_controller(
     """
     believed = controller_robot or robot
     if scheme == "time_scaling" and arrival is not None:
-        from timescale.controllers.time_scaling import TimeScalingController
+        from timescale.control.time_scaling import TimeScalingController
 
         friction = model_friction and not arrival.friction
         nominal = make_model(model, m_hat, plan.path.a, believed, friction)
-        law = arrival.build(plan, gains, believed, robot.torque_min, robot.torque_max)
+        law = arrival.build(plan, m_hat, gains, believed, robot.torque_min, robot.torque_max)
         return TimeScalingController(
             plan, gains, nominal, robot.torque_min, robot.torque_max, arrival=law
         )
@@ -210,7 +211,7 @@ def make_controller(
     return SCHEMES[scheme](plan, gains, nominal, robot.torque_min, robot.torque_max)
 
 
-def default_duration(plan: BangBangPlan) -> float:
+def default_duration(plan: Plan) -> float:
     """max(1 s, 2.5 t_f): time for the time-scaled motion to finish and settle."""
     return max(1.0, 2.5 * plan.duration)
 
@@ -234,14 +235,13 @@ def run(
     check_step(task.robot, plan.path, gains, task.dt)
     if task.plan not in PLANS:
         raise SettingsError("plan", task.plan, "expected one of " + ", ".join(PLANS))
-    followed: Any = plan
+    followed: Plan = plan
     if task.plan == "optimum":
-        from timescale.arrival import OptimumPlan
-        from timescale.optimum import time_optimal_line
+        from timescale.plan.optimum import time_optimal_line
 
         believed = task.controller_robot or task.robot
         optimum = time_optimal_line(believed, plan.path.start, plan.path.goal, s0=plan.path.s0)
-        followed = OptimumPlan(optimum, plan)
+        followed = optimum
         if duration < followed.duration:
             raise SettingsError(
                 "duration", duration, f"shorter than the optimum's t_f = {followed.duration:.4g} s"

@@ -50,8 +50,8 @@ import numpy as np
 import pinocchio as pin
 
 from timescale.exceptions import InfeasibleError, SettingsError
-from timescale.path import LinePath
-from timescale.robot import Robot
+from timescale.model.robot import Robot
+from timescale.plan.path import LinePath
 
 #: Default number N of grid segments.
 DEFAULT_GRID = 1000
@@ -99,6 +99,17 @@ class Optimum:
     model: str  #: "true", "nominal" or "custom"
     #: the maximum-velocity curve ṡ_max(s) at the nodes [rad/s], shape (N+1,); inf: no bound
     mvc: np.ndarray = field(repr=False)
+
+    @property
+    def path(self) -> LinePath:
+        """The straight path q_d(s) = a s + b, s ∈ [s0, sf], eq. (5), this profile runs along."""
+        return LinePath(a=self.a, b=self.b, s0=self.s0, sf=self.sf)
+
+    def sample(self, t: float) -> tuple[float, float, float]:
+        """(s, ṡ, s̈) at one time t [s] as floats (the :class:`~timescale.plan.base.Plan` hot
+        path)."""
+        s, sd, sdd = self.at_time(float(t))
+        return float(s), float(sd), float(sdd)
 
     @property
     def n_segments(self) -> int:
@@ -208,7 +219,7 @@ def time_optimal_line(
         robot: the arm; its torque limits are used unless overridden.
         q_start, q_goal: configurations [rad or m], shape (n,), inside the joint limits.
         torque_min, torque_max: overrides of τ^min, τ^max [N m] (scalar or shape (n,));
-            ``torque_max`` alone means τ^min = −τ^max, as in :func:`~timescale.robot.load_robot`.
+            ``torque_max`` alone means τ^min = −τ^max, as in :func:`~timescale.model.robot.load_robot`.
         model: "true" — the full dynamics (1) with friction; "nominal" — the decoupled model
             (4), M = diag(m_hat), no gravity, Coriolis or friction (then the result is the
             bang-bang profile (12)–(20)).

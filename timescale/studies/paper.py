@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from timescale.controllers import Gains
+from timescale.control import Gains
 from timescale.experiment import ALL_SCHEMES, Report, Task
-from timescale.robot import Robot, load_robot
+from timescale.model.robot import Robot, load_robot
 
 ROBOT = "two_link_direct_drive"
 GRAVITY = 9.8

@@ -8,7 +8,7 @@
         robot.write(ctrl.step(q, v))                       # then wait for the next period
 
 :class:`SampledController` keeps the clock (t_k = t_0 + k T) and, through the wrapped
-:class:`~timescale.controllers.base.Controller`, the internal state: (c, ċ) for time scaling
+:class:`~timescale.control.base.Controller`, the internal state: (c, ċ) for time scaling
 (plus ξ with the integral arrival option), (σ, σ̇) for Dahl–Nielsen, nothing for tracking.
 At each call it advances the internal state from the previous sample to t_k with the previous
 measurement held (zero-order hold: the torque and the measurement are constant over a period,
@@ -16,7 +16,7 @@ as on a real sampled loop), then evaluates the law at (t_k, q_k, q̇_k) and retu
 saturated torque of eq. (2), to be held until the next call.
 
 What is exact in the advance (:meth:`TimeScalingController.advance
-<timescale.controllers.time_scaling.TimeScalingController.advance>`): for the time-scaling
+<timescale.control.time_scaling.TimeScalingController.advance>`): for the time-scaling
 internal feedback (33)–(35) the mode of the period's start — free (c̈ = u of eq. 35 inside
 [c̈^min, c̈^max]), saturated (c̈ at a bound) or empty (c̈ = u, saturate_in's rule) — is kept for the
 period, and within that mode the ODE is solved exactly: the free mode is the linear system
@@ -24,13 +24,13 @@ c̈ = −k_vc ċ + k_pc (1 − c), solved in closed form (critically damped, und
 alike, via e^{MT}); a saturated or empty period has a constant c̈ and is integrated as such.
 Not exact: the bounds themselves move within a period (s, ṡ, s̈ advance with the clock while
 the measurement is held), and a mode change inside a period is seen at the next sample only;
-the arrival option's nonlinear braking law (:mod:`timescale.arrival`) uses RK4 substeps
+the arrival option's nonlinear braking law (:mod:`timescale.control.arrival`) uses RK4 substeps
 (≤ 1e-4 s) in its free mode, and its integral state ξ is advanced exactly (ξ̇ is constant
 for a held measurement);
 Dahl–Nielsen's nonlinear feedback (39)–(41) uses RK4 substeps of its law with the measurement
-held (:meth:`Controller.advance <timescale.controllers.base.Controller.advance>`).
+held (:meth:`Controller.advance <timescale.control.base.Controller.advance>`).
 
-The simulator's sampled mode (:func:`timescale.simulator.simulate` with ``rate``) drives this
+The simulator's sampled mode (:func:`timescale.sim.simulator.simulate` with ``rate``) drives this
 same object, so what is simulated is what runs on the robot.
 """
 
@@ -40,7 +40,7 @@ import math
 
 import numpy as np
 
-from timescale.controllers.base import Controller
+from timescale.control.base import Controller
 from timescale.exceptions import ConfigurationError, SettingsError
 
 #: default control rate [Hz]

@@ -6,27 +6,27 @@ Two sections, printed as tables and, with ``--json FILE``, written as one JSON d
 with fixed start/goal pairs (:data:`ARMS`), every scheme (tracking, eq. 22; Dahl–Nielsen,
 eqs. 38–42; time scaling, eqs. 28–35) under every nominal model (diagonal, eq. 4;
 diagonal+gravity; full) is simulated on the true arm (1) with the torque limits (2), and,
-where :mod:`timescale.arrival` exists, the time-scaling scheme with the arrival option too.
+where :mod:`timescale.control.arrival` exists, the time-scaling scheme with the arrival option too.
 Per row: time_to_goal at 1e-2, 1e-3 and 1e-4 rad [s] (the first time after which every joint
 stays within the band until the end of the simulation; ``None``: never), its ratio to the
-exact-model optimum (:func:`timescale.optimum.time_optimal_line`, the true minimum time along
+exact-model optimum (:func:`timescale.plan.optimum.time_optimal_line`, the true minimum time along
 the same straight path), the peak tracking error max_i |e_pi| against the scheme's own
 reference [rad], the final error [rad] and whether a torque ever left its limits.
 
 **Compute cost** — for 2, 6 and 7 joints (paper arm, UR5, Panda) and for generated serial chains
-of 20 and 50 joints (:func:`timescale.chain.serial_chain`), measured side by side in one process
+of 20 and 50 joints (:func:`timescale.model.chain.serial_chain`), measured side by side in one process
 (interleaved batches, median over batches, garbage collector off), as ratios, so they hold on a
 noisy machine:
 
 - one controller evaluation (``law`` + saturation, the continuous-time tick the simulator makes
   at every RK4 stage) and one sampled tick at 1 kHz (:meth:`Controller.torque
-  <timescale.controllers.base.Controller.torque>`: advance the internal state over the period,
+  <timescale.control.base.Controller.torque>`: advance the internal state over the period,
   evaluate the law, saturate), each divided by one bare ``pinocchio.rnea`` call on the same
   robot (target ≤ 5×);
 - the simulator's plant-dynamics evaluation (ABA plus the URDF friction, eq. (1)) divided by one
   bare ``pinocchio.aba`` call (target ≤ 2.5×), and the simulator's whole cost per dynamics
   evaluation (integrator and logging included, with a controller that costs nothing);
-- the closed-form planner (:func:`timescale.planner.plan_bang_bang`, eqs. 12–20) next to toppra
+- the closed-form planner (:func:`timescale.plan.bang_bang.plan_bang_bang`, eqs. 12–20) next to toppra
   on the same task (target: toppra / planner ≥ 100), and the exact-model phase-plane optimum;
 - simulated seconds per wall second for 1 s of motion, per scheme.
 
@@ -36,14 +36,12 @@ toppra is optional (``pip install timescale[bench]``); without it its column say
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import gc
 import math
 import os
 import platform
 import statistics
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -57,8 +55,8 @@ import numpy as np
 from timescale.exceptions import SettingsError, TimescaleError
 
 if TYPE_CHECKING:
-    from timescale.controllers import Controller, Gains
-    from timescale.robot import Robot
+    from timescale.control import Controller, Gains
+    from timescale.model.robot import Robot
 
 #: goal bands of time_to_goal [rad]
 TOLERANCES = (1e-2, 1e-3, 1e-4)
@@ -77,7 +75,7 @@ QUICK_QUALITY = ("paper", "ur5")
 QUICK_COST = ("paper", "ur5")
 TOPPRA_MISSING = "toppra not installed"
 
-#: a scheme row with the arrival option of :mod:`timescale.arrival` (issue 6)
+#: a scheme row with the arrival option of :mod:`timescale.control.arrival` (issue 6)
 PAPER_LAW = "paper"
 
 
@@ -104,20 +102,20 @@ class BenchArm:
 
 
 def _paper_robot() -> Robot:
-    from timescale import paper
+    from timescale.studies import paper
 
     return paper.paper_robot()
 
 
 def _paper_gains(robot: Robot, start: np.ndarray, goal: np.ndarray) -> Gains:
-    from timescale.controllers import Gains
+    from timescale.control import Gains
 
     return Gains.paper(robot.n)
 
 
 def _load(name: str) -> Callable[[], Robot]:
     def load() -> Robot:
-        from timescale.robot import load_robot
+        from timescale.model.robot import load_robot
 
         return load_robot(name, geometry=False)
 
@@ -132,8 +130,8 @@ def _chain(n: int) -> Callable[[], Robot]:
 
 
 def _serial_chain(n: int) -> Robot:
-    """The generated n-joint chain of :mod:`timescale.chain` (seed 0)."""
-    from timescale.chain import serial_chain
+    """The generated n-joint chain of :mod:`timescale.model.chain` (seed 0)."""
+    from timescale.model.chain import serial_chain
 
     return serial_chain(n, seed=0)
 
@@ -146,7 +144,7 @@ def _uniform_gains(robot: Robot, start: np.ndarray, goal: np.ndarray) -> Gains:
     RK4 at dt = 1e-4 s integrates. With these gains it is at most 2ω, so the simulation of the
     cost section runs, though the chain then does not track the plan: it is only the load.
     """
-    from timescale.controllers import Gains
+    from timescale.control import Gains
 
     mu = min(
         float(np.linalg.eigvalsh(robot.mass_matrix(start + s * (goal - start))).min())
@@ -204,9 +202,9 @@ def bench_arm(name: str) -> BenchArm:
 
 # ---- motion quality ---------------------------------------------------------------------------
 def _arrival_option() -> Any:
-    """The default arrival option (all parts) if :mod:`timescale.arrival` and Task support it."""
+    """The default arrival option (all parts) if :mod:`timescale.control.arrival` and Task support it."""
     try:
-        from timescale.arrival import Arrival
+        from timescale.control.arrival import Arrival
         from timescale.experiment import Task
     except ImportError:
         return None
@@ -231,13 +229,13 @@ def quality_rows(
         models: the nominal models to run.
         dt: integration step [s].
         min_duration: simulated time is max(min_duration, 2.5 t_f) [s].
-        arrival: also run time scaling with :class:`timescale.arrival.Arrival` (if present).
+        arrival: also run time scaling with :class:`timescale.control.arrival.Arrival` (if present).
 
     Returns:
         One dict per (motion, scheme, model, law); see the module docstring.
     """
     from timescale.experiment import ALL_SCHEMES, Task, prepare, run
-    from timescale.optimum import time_optimal_line
+    from timescale.plan.optimum import time_optimal_line
 
     robot = arm.load()
     option = _arrival_option() if arrival else None
@@ -326,7 +324,7 @@ def _hold_controller(
 
     Used to measure what the simulator itself costs per dynamics evaluation.
     """
-    from timescale.controllers.tracking import TrackingController
+    from timescale.control.tracking import TrackingController
 
     held = np.clip(tau, tmin, tmax)
 
@@ -392,11 +390,11 @@ def _plant_dynamics(
     robot: Robot,
 ) -> tuple[Callable[[np.ndarray, np.ndarray, np.ndarray], Any], str]:
     """The simulator's plant-dynamics function q̈ = f(q, q̇, τ) and where it came from."""
-    from timescale import simulator
+    from timescale.sim import simulator
 
     make = getattr(simulator, "plant_dynamics", None)
     if make is not None:
-        return make(robot), "timescale.simulator.plant_dynamics"
+        return make(robot), "timescale.sim.simulator.plant_dynamics"
     import pinocchio as pin  # the formula simulate() used inline before plant_dynamics existed
 
     model, data = robot.model, robot.model.createData()
@@ -423,9 +421,9 @@ def cost_row(
     import pinocchio as pin
 
     from timescale.experiment import ALL_SCHEMES, Task, make_controller, prepare
-    from timescale.nominal import make_model
-    from timescale.planner import plan_bang_bang
-    from timescale.simulator import simulate
+    from timescale.model.nominal import make_model
+    from timescale.plan.bang_bang import plan_bang_bang
+    from timescale.sim.simulator import simulate
 
     rounds = 41 if quick else 201
     sim_seconds = 0.25 if quick else 1.0
@@ -582,7 +580,7 @@ def cost_row(
         row["toppra_note"] = "skipped (--no-toppra)"
     else:
         try:
-            from timescale.optimum import toppra_duration
+            from timescale.plan.optimum import toppra_duration
 
             toppra_duration(robot, start, goal)  # warm-up (imports, first-call setup)
             wall, cpu = _timed(lambda: toppra_duration(robot, start, goal), 1 if quick else 3)
@@ -594,7 +592,7 @@ def cost_row(
             row["toppra_note"] = f"toppra failed: {exc}"
     row["optimum_ms"] = None
     try:
-        from timescale.optimum import time_optimal_line
+        from timescale.plan.optimum import time_optimal_line
 
         _, cpu = _timed(lambda: time_optimal_line(robot, start, goal), 1 if quick else 3)
         row["optimum_ms"] = 1e3 * cpu
@@ -829,58 +827,3 @@ def format_bench(doc: dict[str, Any]) -> str:
         lines += ["", format_cost(doc["cost"])]
     lines += ["", f"({doc['wall_seconds']:.0f} s wall)"]
     return "\n".join(lines)
-
-
-# ---- the command --------------------------------------------------------------------------------
-def cmd_bench(args: argparse.Namespace) -> int:
-    """``timescale bench``: run, print the tables, write --json."""
-    from timescale.result import check_writable, save_json
-
-    target = check_writable(args.json) if args.json else None
-    robots = None
-    if args.robots:
-        robots = [r.strip() for r in args.robots.split(",") if r.strip()]
-        for r in robots:
-            bench_arm(r)  # fail fast on a bad name
-    sections = ("quality", "cost") if args.only is None else (args.only,)
-
-    def progress(msg: str) -> None:
-        sys.stderr.write(f"\r  {msg[:70]:70s}")
-        sys.stderr.flush()
-
-    show = progress if sys.stderr.isatty() else None
-    doc = run_bench(
-        robots, quick=args.quick, toppra=not args.no_toppra, sections=sections, progress=show
-    )
-    if show is not None:
-        sys.stderr.write("\r" + " " * 74 + "\r")
-    print(format_bench(doc))
-    if target is not None:
-        save_json(doc, target)
-        print(f"wrote {target}")
-    return 0
-
-
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Register ``bench`` into the CLI's subparsers (called by :mod:`timescale.cli`)."""
-    p: argparse.ArgumentParser = subparsers.add_parser(
-        "bench",
-        help="benchmark: time to goal vs the exact-model optimum, and compute cost",
-        description="Simulate every scheme and nominal model on the paper's arm, UR5 and Panda "
-        "against the exact-model optimum, and time the controller, the dynamics, the planner "
-        "(vs toppra) and the simulator for 2 to 50 joints. Targets are printed, not enforced.",
-    )
-    p.add_argument("--quick", action="store_true", help="the short version (under a minute)")
-    p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
-    p.add_argument(
-        "--robots",
-        metavar="NAMES",
-        help="comma list of paper, ur5, panda, chainN (default: paper,ur5,panda + chain20,chain50 "
-        "for the cost section)",
-    )
-    p.add_argument("--no-toppra", action="store_true", help="do not time toppra")
-    p.add_argument(
-        "--only", choices=["quality", "cost"], help="run one section only (default both)"
-    )
-    p.set_defaults(func=cmd_bench)
-    return p

@@ -1,6 +1,6 @@
 """Meshcat views of arm motions: a self-contained HTML export, a live viewer, a headless screenshot.
 
-Every function takes the :class:`~timescale.robot.Robot` and a list of *tracks*, one per scheme
+Every function takes the :class:`~timescale.model.robot.Robot` and a list of *tracks*, one per scheme
 (e.g. tracking, dahl_nielsen, time_scaling): ``(t, q)`` with ``t`` [s] of shape (N,), strictly
 increasing, and ``q`` [rad or m] of shape (N, n). The arms are drawn side by side along the world
 y axis (one per track, each on a colour-coded disc under a label of the same colour), all on one
@@ -13,7 +13,7 @@ clock, and a translucent ghost of the arm (plus a small frame at its end effecto
 * :func:`screenshot` renders an exported HTML file in real headless Chromium to a PNG.
 
 Meshcat, Pinocchio's visualizer and matplotlib are imported lazily inside these functions, so
-``import timescale`` (and even ``import timescale.viz``) stays light.
+``import timescale`` (and even ``import timescale.show.viz``) stays light.
 
 Implementation notes (meshcat 0.3.2, pinocchio 4.x):
 
@@ -60,7 +60,7 @@ from timescale.exceptions import TimescaleError
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
-    from timescale.robot import Robot
+    from timescale.model.robot import Robot
 
 #: Where :func:`screenshot` looks for Chromium (Debian's package; see ``.ci/browser.sh``).
 CHROMIUM = "/usr/bin/chromium"
@@ -68,7 +68,7 @@ CHROMIUM = "/usr/bin/chromium"
 #: A colour: ``"#rrggbb"``, a matplotlib name (``"tab:red"``) or 3/4 floats in [0, 1].
 Color = str | Sequence[float]
 
-#: Scheme colours shared with :mod:`timescale.plots`.
+#: Scheme colours shared with :mod:`timescale.show.plots`.
 SCHEME_COLORS: dict[str, str] = {
     "tracking": "tab:red",
     "dahl_nielsen": "tab:blue",
@@ -1435,10 +1435,10 @@ __all__ = [
 
 
 def _demo(argv: Sequence[str]) -> None:
-    """``python -m timescale.viz [ROBOT] [OUT.png] [OUT.html]``: a smooth move to a goal,
+    """``python -m timescale.show.viz [ROBOT] [OUT.png] [OUT.html]``: a smooth move to a goal,
     exported to HTML (a temporary file unless OUT.html is given) and captured mid-motion in
     headless Chromium; this is how ``examples/media/ur5_viewer.png`` is made."""
-    from timescale.robot import load_robot
+    from timescale.model.robot import load_robot
 
     robot = load_robot(argv[0] if argv else "ur5")
     png = Path(argv[1] if len(argv) > 1 else f"{robot.name}_viewer.png")

@@ -5,7 +5,7 @@ Two modes:
 - continuous (``rate=None``, as in the paper): the controller's law is evaluated at every RK4
   stage and its internal state z is integrated together with the plant, x = (q, q̇, z);
 - sampled (``rate`` in Hz): the controller runs every 1/rate seconds through the real-time
-  object a robot loop would use, :class:`timescale.realtime.SampledController` (its
+  object a robot loop would use, :class:`timescale.control.sampled.SampledController` (its
   ``step(q, q̇)``), the torque is held (zero-order hold) and the plant is integrated with RK4
   steps of ``dt`` in between.
 """
@@ -18,11 +18,11 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from timescale.controllers.base import Controller
+from timescale.control.base import Controller
+from timescale.control.sampled import SampledController
 from timescale.exceptions import SettingsError, SimulationError
-from timescale.realtime import SampledController
-from timescale.result import SimulationResult
-from timescale.robot import Robot
+from timescale.model.robot import Robot
+from timescale.sim.result import SimulationResult
 
 
 def _check_settings(duration: float, dt: float, rate: float | None) -> tuple[int, int]:

@@ -36,7 +36,7 @@ left for acceleration once gravity (and friction) are held. For ``full`` A_i = (
 which couples the joints: a joint that does not move (a_i = 0) still gets A_i ≠ 0 through
 M̂_ij a_j and is bounded, and A_i may have either sign along the path. The same algebra gives
 the s̈ interval of eq. (22) (s = 1, γ = 0 replaced by p̈ = s̈) and the σ̈ interval of eq. (40);
-:func:`timescale.controllers.base.affine_interval` computes all of them.
+:func:`timescale.control.base.affine_interval` computes all of them.
 
 The controller's URDF model may differ from the plant (e.g. a wrong payload,
 :func:`with_payload`): pass it as ``robot``.
@@ -54,7 +54,7 @@ import pinocchio as pin
 from timescale.exceptions import JointNameError, SettingsError
 
 if TYPE_CHECKING:
-    from timescale.robot import Robot
+    from timescale.model.robot import Robot
 
 MODELS = ("diagonal", "diagonal+gravity", "full")
 

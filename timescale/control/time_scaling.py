@@ -6,17 +6,17 @@ The reference is q_d(σ) with σ = c s (25)–(26); the tracking law (28) is
 
 so τ_i = A_i c̈ + B_i with A_i = m̂_i a_i s and B_i = m̂_i a_i γ + k_vi ė_pi + k_pi e_pi, and the
 torque limits (2) bound c̈ joint by joint (the bounds before eq. 31, generalised to A_i < 0 and
-A_i = 0 by :func:`timescale.controllers.base.affine_interval`); eqs. (31)–(32) intersect them.
+A_i = 0 by :func:`timescale.control.base.affine_interval`); eqs. (31)–(32) intersect them.
 The internal feedback (33)–(35): ċ' = c̈ = sat(u; c̈^min, c̈^max), u = −k_vc ċ + k_pc (1 − c),
 with c(0) = 1, ċ(0) = 0 (eq. 34 saturates at the accelerations c̈^min, c̈^max; NOTES.md).
-An empty c̈ interval takes the rule of :func:`timescale.controllers.base.saturate_in`.
+An empty c̈ interval takes the rule of :func:`timescale.control.base.saturate_in`.
 After t_f the plan holds s = s_f, ṡ = s̈ = 0 while c returns to 1.
 
-With a general nominal model (``timescale.nominal``) m̂ ∘ a becomes k(q, q̇) and h(q, q̇) is
+With a general nominal model (``timescale.model.nominal``) m̂ ∘ a becomes k(q, q̇) and h(q, q̇) is
 added to B: the bounds then reflect the torque really left for acceleration (the derivation
-is in :mod:`timescale.nominal`).
+is in :mod:`timescale.model.nominal`).
 
-The optional arrival law (:mod:`timescale.arrival`) adds friction compensation, damping and
+The optional arrival law (:mod:`timescale.control.arrival`) adds friction compensation, damping and
 integral action to B, and replaces u after t_f (or from t_0 on) by a braking-curve law; without
 it (the default) this is the paper's controller.
 
@@ -42,13 +42,13 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from timescale.controllers.base import Controller, affine_interval, saturate_in
+from timescale.control.base import Controller, affine_interval, saturate_in
 
 if TYPE_CHECKING:
-    from timescale.arrival import ArrivalLaw
-    from timescale.controllers.base import Gains
-    from timescale.nominal import NominalModel
-    from timescale.planner import BangBangPlan
+    from timescale.control.arrival import ArrivalLaw
+    from timescale.control.base import Gains
+    from timescale.model.nominal import NominalModel
+    from timescale.plan.base import Plan
 
 #: |A_i| below this fraction of max_j |A_j| counts as A_i = 0 in the c̈ bounds
 _NEGLIGIBLE = 1e-12
@@ -96,7 +96,7 @@ class TimeScalingController(Controller):
 
     def __init__(
         self,
-        plan: BangBangPlan,
+        plan: Plan,
         gains: Gains,
         model: NominalModel,
         torque_min: np.ndarray,

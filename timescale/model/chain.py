@@ -14,7 +14,7 @@ where c_j is the distance of body j's centre of mass from its own joint (the lev
 about any axis through joint i is at most the length of the chain between them), and the effort
 is ``margin`` × (f_Ci + that bound) with ``margin`` > 1.
 
-    >>> from timescale.chain import serial_chain
+    >>> from timescale.model.chain import serial_chain
     >>> robot = serial_chain(4, seed=1)
     >>> robot.n
     4
@@ -35,7 +35,7 @@ import numpy as np
 from timescale.exceptions import SettingsError
 
 if TYPE_CHECKING:
-    from timescale.robot import Robot
+    from timescale.model.robot import Robot
 
 #: joint axes, cycled along the chain
 AXES = ("0 0 1", "0 1 0", "1 0 0")
@@ -339,8 +339,8 @@ def chain_robot(
     gravity: float = GRAVITY,
     geometry: bool = False,
 ) -> Robot:
-    """The :class:`~timescale.robot.Robot` of these chain parameters (written, then loaded)."""
-    from timescale.robot import load_robot
+    """The :class:`~timescale.model.robot.Robot` of these chain parameters (written, then loaded)."""
+    from timescale.model.robot import load_robot
 
     path = write_chain_urdf(chain_urdf(params, name), name)
     return load_robot(path, gravity=gravity, geometry=geometry)

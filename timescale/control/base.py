@@ -21,8 +21,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from timescale.exceptions import SettingsError
-from timescale.nominal import NominalModel
-from timescale.planner import BangBangPlan
+from timescale.model.nominal import NominalModel
+from timescale.plan.base import Plan
 
 #: The paper's gains, eq. (37) and Sections 6.2–6.3.
 PAPER_KP = 4000.0
@@ -174,7 +174,7 @@ class Controller(ABC):
 
     def __init__(
         self,
-        plan: BangBangPlan,
+        plan: Plan,
         gains: Gains,
         model: NominalModel,
         torque_min: np.ndarray,

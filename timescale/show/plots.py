@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from timescale.result import SimulationResult, atomic_write
+from timescale.sim.result import SimulationResult, atomic_write
 
 _TITLES = {
     "tracking": "Trajectory tracking control, eq. (22)",

@@ -28,7 +28,7 @@ bounds (31)–(32) like the nominal model's own friction term, which it replaces
 **damping** (default on) — after t_f, k_v is raised to the critical damping of the nominal
 loop, k_v,a = max(k_v, 2 ζ_a sqrt(k_p m̂)) with ζ_a = 1 (on ė_p, so a moving reference is
 not braked). It changes nothing where the gains already are critically damped
-(:meth:`Gains.from_bandwidth <timescale.controllers.base.Gains.from_bandwidth>`).
+(:meth:`Gains.from_bandwidth <timescale.control.base.Gains.from_bandwidth>`).
 
 **integral** (default off) — integral action near the goal, ξ̇_i = e_pi and τ_I,i = k_Ii ξ_i
 added to the feedback, with k_Ii = ρ k_v,a,i k_pi / m̂_i. The rule comes from the
@@ -66,25 +66,24 @@ c is free to exceed 1: the reference then runs as fast as the bounds (31)–(32)
 instant rather than at the pace of the nominal plan, which matters where m̂ makes the plan
 slower than the arm (UR5, the Panda).
 
-:func:`arrival_table` is the measurement the benchmark reports: for the paper's arm, UR5 and the
-Panda and every nominal model, the paper's law and this option side by side.
+The measurement the benchmark reports (the paper's law and this option side by side on the
+paper's arm, UR5 and the Panda) is :mod:`timescale.studies.arrival`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, cast
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from timescale.exceptions import SettingsError
 
 if TYPE_CHECKING:
-    from timescale.controllers.base import Gains
-    from timescale.planner import BangBangPlan
-    from timescale.robot import Robot
+    from timescale.control.base import Gains
+    from timescale.model.robot import Robot
+    from timescale.plan.base import Plan
 
 #: the parts of the arrival option, in the order the CLI lists them
 PARTS = ("friction", "damping", "integral", "terminal", "online")
@@ -182,14 +181,17 @@ class Arrival:
 
     def build(
         self,
-        plan: BangBangPlan,
+        plan: Plan,
+        m_hat: np.ndarray,
         gains: Gains,
         robot: Robot,
         torque_min: np.ndarray,
         torque_max: np.ndarray,
     ) -> ArrivalLaw:
         """The runtime law for one controller: ``robot`` is the controller's URDF model."""
-        return ArrivalLaw(self, plan, gains, robot.viscous, robot.coulomb, torque_min, torque_max)
+        return ArrivalLaw(
+            self, plan, m_hat, gains, robot.viscous, robot.coulomb, torque_min, torque_max
+        )
 
 
 def parse_arrival(text: str | None) -> Arrival | None:
@@ -224,7 +226,8 @@ class ArrivalLaw:
     def __init__(
         self,
         option: Arrival,
-        plan: BangBangPlan,
+        plan: Plan,
+        m_hat: np.ndarray,
         gains: Gains,
         viscous: np.ndarray,
         coulomb: np.ndarray,
@@ -233,7 +236,7 @@ class ArrivalLaw:
     ) -> None:
         n = plan.path.n
         g = gains.broadcast(n)
-        m_hat = np.asarray(plan.m_hat, dtype=float)
+        m_hat = np.asarray(m_hat, dtype=float)
         self.option = option
         self.goal = plan.path.goal.copy()
         self.sf = plan.path.sf
@@ -321,238 +324,3 @@ class ArrivalLaw:
         """u = (σ̈* − γ)/s [1/s^2] of the braking law at (c, ċ) and plan sample (s, ṡ, s̈)."""
         gamma = 2.0 * cd * sd + c * sdd
         return (self.path_accel(c * s, cd * s + c * sd, brake) - gamma) / s
-
-
-# ---- the exact-model optimum as the plan (a proposal) -----------------------------------------
-class OptimumPlan:
-    """The exact-model optimum (:class:`timescale.optimum.Optimum`) in place of the nominal plan.
-
-    The nominal bang-bang plan is only as fast as m̂ lets it be: on UR5 and the Panda, with m̂
-    the largest diagonal inertia along the path, its t_f is 1.09–1.10 times the exact-model
-    optimum, and time scaling (which returns c to 1) cannot make up the difference. With this
-    plan s(t) is the optimum's own profile, and time scaling keeps what it is for: slowing the
-    reference down whenever the torque limits (with the controller's model) require it.
-    Duck-types the parts of :class:`~timescale.planner.BangBangPlan` the time-scaling
-    controller uses (path, m̂, limits, duration, sample, at_time).
-    """
-
-    def __init__(self, optimum: Any, plan: BangBangPlan) -> None:
-        if abs(optimum.s0 - plan.path.s0) > 1e-9 or abs(optimum.sf - plan.path.sf) > 1e-9:
-            raise SettingsError(
-                "optimum", (optimum.s0, optimum.sf), "not on the plan's path parameter range"
-            )
-        self.optimum = optimum
-        self.nominal = plan
-        self.path = plan.path
-        self.m_hat = plan.m_hat
-        self.torque_min = plan.torque_min
-        self.torque_max = plan.torque_max
-        self.duration = float(optimum.duration)
-
-    @property
-    def t_final(self) -> float:
-        """t_f of the optimum [s]."""
-        return self.duration
-
-    def sample(self, t: float) -> tuple[float, float, float]:
-        """(s, ṡ, s̈) at one time t [s] as floats."""
-        s, sd, sdd = self.optimum.at_time(float(t))
-        return float(s), float(sd), float(sdd)
-
-    def at_time(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(s, ṡ, s̈) at time(s) t [s]; at rest at s_0 before 0 and at s_f after t_f."""
-        s, sd, sdd = self.optimum.at_time(np.asarray(t, dtype=float))
-        return np.asarray(s), np.asarray(sd), np.asarray(sdd)
-
-
-# ---- the measurement the benchmark reports ---------------------------------------------------
-@dataclass(frozen=True)
-class ArmCase:
-    """One arm and point-to-point task of :func:`arrival_table` (SI units, shape (n,))."""
-
-    name: str
-    robot: Callable[[], Robot]
-    start: np.ndarray
-    goal: np.ndarray
-    nominal_inertia: np.ndarray | None = None
-    gains: Callable[[], Gains | None] = field(default=lambda: None)
-
-
-def standard_cases() -> list[ArmCase]:
-    """The paper's Section 6 task, a UR5 move and a Panda move (all joints moving).
-
-    - paper: the Appendix arm, (0, 0) → (π/4, π/4), m̂ = (2, 0.1), the gains (37);
-    - ur5: (0, 0, 0, 0, 0, 0) → (1.0, −1.0, 1.2, −0.8, 1.0, 1.0) rad;
-    - panda: (0, −0.785, 0, −2.356, 0, 1.571, 0.785) → (0.5, −0.4, 0.3, −1.9, 0.4, 1.9, 1.2) rad.
-
-    UR5 and Panda take m̂ from the URDF and the default gains (:meth:`Gains.from_bandwidth`).
-    """
-    from timescale import paper
-    from timescale.controllers.base import Gains
-    from timescale.robot import load_robot
-
-    return [
-        ArmCase(
-            "paper",
-            paper.paper_robot,
-            np.array(paper.START),
-            np.array(paper.GOAL),
-            np.array(paper.NOMINAL_INERTIA),
-            lambda: Gains.paper(2),
-        ),
-        ArmCase(
-            "ur5",
-            lambda: load_robot("ur5", geometry=False),
-            np.zeros(6),
-            np.array([1.0, -1.0, 1.2, -0.8, 1.0, 1.0]),
-        ),
-        ArmCase(
-            "panda",
-            lambda: load_robot("panda", geometry=False),
-            np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]),
-            np.array([0.5, -0.4, 0.3, -1.9, 0.4, 1.9, 1.2]),
-        ),
-    ]
-
-
-def measure(
-    case: ArmCase,
-    model: str = "diagonal",
-    arrival: Arrival | None = None,
-    rate: float | None = None,
-    dt: float = 1e-4,
-    duration: float | None = None,
-    optimum: Any = None,
-    robot: Robot | None = None,
-    plan: str = "nominal",
-) -> dict[str, Any]:
-    """Run the time-scaling scheme on ``case`` and measure its arrival.
-
-    ``plan`` "nominal" is the paper's bang-bang plan (Section 3); "optimum" uses the exact-model
-    optimum as s(t) (:class:`OptimumPlan`). ``optimum`` may be given as an
-    :class:`~timescale.optimum.Optimum` or its duration [s] (then only for the ratios).
-
-    Returns a row: case, model, arrival parts, plan, rate, t_f of the plan, the exact-model
-    optimum [s] (computed with :func:`timescale.optimum.time_optimal_line` unless given),
-    time_to_goal at 1e-3 and 1e-4 rad [s] (None if never) and their ratios to the optimum,
-    peak path error max_i |e_pi| [rad], torque_violation (a torque outside its limits),
-    final distance to the goal [rad], final speed max_i |q̇_i| [rad/s], c_min and the
-    fraction of samples with an empty c̈ interval.
-    """
-    from timescale.experiment import Task, make_controller, prepare, run
-    from timescale.simulator import simulate
-
-    if plan not in ("nominal", "optimum"):
-        raise SettingsError("plan", plan, "expected nominal or optimum")
-    robot = case.robot() if robot is None else robot
-    if optimum is None or (plan == "optimum" and isinstance(optimum, int | float)):
-        from timescale.optimum import time_optimal_line
-
-        optimum = time_optimal_line(robot, case.start, case.goal)
-    t_opt = float(optimum) if isinstance(optimum, int | float) else float(optimum.duration)
-    task = Task(
-        robot=robot,
-        start=case.start,
-        goal=case.goal,
-        nominal_inertia=case.nominal_inertia,
-        gains=case.gains(),
-        model=model,
-        arrival=arrival,
-        dt=dt,
-        rate=rate,
-        duration=duration,
-    )
-    if plan == "nominal":
-        report = run(task)
-        res = report.results["time_scaling"]
-        t_final = report.plan.duration
-    else:
-        nominal, m_hat, gains = prepare(task)
-        used = OptimumPlan(optimum, nominal)
-        as_plan = cast("BangBangPlan", used)  # duck-typed: what time scaling reads of a plan
-        ctrl = make_controller("time_scaling", as_plan, gains, m_hat, robot, model, arrival=arrival)
-        length = max(1.0, 2.5 * used.duration) if duration is None else duration
-        res = simulate(robot, ctrl, length, dt=dt, rate=rate)
-        t_final = used.duration
-    t3, t4 = res.time_to_goal(1e-3), res.time_to_goal(1e-4)
-
-    def ratio(t: float | None) -> float | None:
-        return None if t is None or t_opt <= 0 else t / t_opt
-
-    return {
-        "case": case.name,
-        "model": model,
-        "arrival": "+".join(arrival.parts) if arrival is not None else "paper",
-        "plan": plan,
-        "rate": rate,
-        "t_final": t_final,
-        "optimum": t_opt,
-        "time_to_goal_1e-3": t3,
-        "time_to_goal_1e-4": t4,
-        "ratio_1e-3": ratio(t3),
-        "ratio_1e-4": ratio(t4),
-        "peak_error": float(np.max(np.abs(res.error))),
-        "torque_violation": bool(
-            np.any(res.tau > res.torque_max + 1e-9) or np.any(res.tau < res.torque_min - 1e-9)
-        ),
-        "final_distance": float(np.max(np.abs(res.goal - res.q[-1]))),
-        "final_speed": float(np.max(np.abs(res.v[-1]))),
-        "c_min": float(np.nanmin(res.scale)),
-        "empty_fraction": float(np.mean(res.empty)),
-    }
-
-
-def arrival_table(
-    cases: Sequence[ArmCase] | None = None,
-    models: Sequence[str] = ("diagonal", "diagonal+gravity", "full"),
-    options: Sequence[Arrival | None] = (None, Arrival()),
-    rate: float | None = None,
-    dt: float = 1e-4,
-    duration: float = 2.0,
-    progress: Callable[[str], None] | None = None,
-    plans: Sequence[str] = ("nominal",),
-) -> list[dict[str, Any]]:
-    """Rows of :func:`measure` for every case × model × option × plan (the benchmark's table).
-
-    The targets (measured, not asserted): time_to_goal at 1e-4 rad ≤ 1.05 × the optimum, peak
-    path error ≤ 0.01 rad, no torque violation.
-    """
-    from timescale.optimum import time_optimal_line
-
-    rows = []
-    for case in standard_cases() if cases is None else cases:
-        robot = case.robot()
-        opt = time_optimal_line(robot, case.start, case.goal)
-        for model in models:
-            for option in options:
-                for plan in plans:
-                    if progress is not None:
-                        law = "paper" if option is None else "+".join(option.parts)
-                        progress(f"{case.name} {model} {law} {plan}")
-                    rows.append(
-                        measure(
-                            case, model, option, rate, dt, duration, opt, robot=robot, plan=plan
-                        )
-                    )
-    return rows
-
-
-def format_arrival_table(rows: Sequence[dict[str, Any]]) -> str:
-    """The rows of :func:`arrival_table` as aligned text."""
-
-    def f(x: float | None, fmt: str) -> str:
-        return "never" if x is None else format(x, fmt)
-
-    lines = [
-        f"{'arm':6s} {'model':17s} {'law':35s} {'plan':8s} {'t_opt':>6s} {'ttg 1e-3':>8s} "
-        f"{'ttg 1e-4':>8s} {'ratio':>6s} {'peak e':>8s} {'viol':>4s}"
-    ]
-    for r in rows:
-        lines.append(
-            f"{r['case']:6s} {r['model']:17s} {r['arrival']:35s} {r.get('plan', 'nominal'):8s} "
-            f"{r['optimum']:6.4f} "
-            f"{f(r['time_to_goal_1e-3'], '8.4f'):>8s} {f(r['time_to_goal_1e-4'], '8.4f'):>8s} "
-            f"{f(r['ratio_1e-4'], '6.3f'):>6s} {r['peak_error']:8.2e} "
-            f"{'yes' if r['torque_violation'] else 'no':>4s}"
-        )
-    return "\n".join(lines)

@@ -14,7 +14,7 @@ Two choices the paper leaves open, documented here:
 - The reference stops at the goal: once σ reaches s_f, σ is held there at rest. Eq. (42) has
   v_1 = v_2 = 0 beyond s_f, so (41) only brakes as −(α/2) σ̇², with no position term: when the
   true arm cannot brake as hard as the nominal profile assumes, σ would run past the goal.
-- An empty σ̈ interval takes the midpoint (lo + hi)/2, see :func:`timescale.controllers.base.saturate_in`.
+- An empty σ̈ interval takes the midpoint (lo + hi)/2, see :func:`timescale.control.base.saturate_in`.
 
 The scheme's own reference is q_d(σ(t)), Section 6.4.
 """
@@ -25,7 +25,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from timescale.controllers.base import Controller, affine_interval, rk4_substeps, saturate_in
+from timescale.control.base import Controller, affine_interval, rk4_substeps, saturate_in
+from timescale.plan.bang_bang import BangBangPlan
 
 
 class DahlNielsenController(Controller):
@@ -33,6 +34,8 @@ class DahlNielsenController(Controller):
 
     scheme: ClassVar[str] = "dahl_nielsen"
     n_states: ClassVar[int] = 2
+    #: the velocity profile (42) is built from the bang-bang plan's switch point and bounds
+    plan: BangBangPlan
 
     def initial_state(self) -> np.ndarray:
         return np.array([self.plan.path.s0, 0.0])

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from timescale.exceptions import InfeasibleError, SettingsError
-from timescale.path import LinePath
+from timescale.plan.path import LinePath
 
 
 def acceleration_bounds(
@@ -184,7 +184,7 @@ def estimate_nominal_inertia(
     The rule for arms without a user-given m̂: the largest diagonal inertia each joint sees
     along the straight line, so the nominal plan asks no more acceleration than the heaviest
     pose allows (the paper's m̂ are in the same spirit: rough, diagonal, constant).
-    ``mass_matrix`` is a callable q -> M(q), e.g. :meth:`timescale.robot.Robot.mass_matrix`.
+    ``mass_matrix`` is a callable q -> M(q), e.g. :meth:`timescale.model.robot.Robot.mass_matrix`.
     """
     ss = np.linspace(path.s0, path.sf, max(2, samples)) if path.length > 0 else [path.s0]
     diag = np.array([np.diag(mass_matrix(path(s))) for s in ss])

@@ -1,7 +1,7 @@
 """Model error: a perturbed copy of an arm, to be the *plant* while the controller keeps the URDF.
 
 The controller's nominal model (m̂, and ĝ / M̂ for the ``diagonal+gravity`` / ``full`` models) is
-built from the unperturbed :class:`~timescale.robot.Robot`; the simulator integrates the
+built from the unperturbed :class:`~timescale.model.robot.Robot`; the simulator integrates the
 perturbed one. :func:`perturb` never touches its input: it returns a new Robot with its own
 Pinocchio model (``robot.model.copy()``), whose body inertias (``pin.Inertia`` objects of
 ``model.inertias``) and friction are changed:
@@ -31,7 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 from timescale.exceptions import SettingsError
-from timescale.robot import Robot
+from timescale.model.robot import Robot
 
 
 @dataclass(frozen=True)

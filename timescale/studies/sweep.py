@@ -1,6 +1,6 @@
 """Robustness sweeps: every scheme and nominal model against a grid (or Monte Carlo) of model error.
 
-A *cell* is one true arm and one sensing/control setting: a :class:`~timescale.perturb.Perturbation`
+A *cell* is one true arm and one sensing/control setting: a :class:`~timescale.model.perturb.Perturbation`
 of the URDF arm (payload on the last body, mass/inertia scale, friction scale), sensor noise on
 q [rad] and q̇ [rad/s], and a control rate [Hz] (or continuous). In every cell each nominal
 model × scheme is simulated on the perturbed arm, while the controller keeps the *unperturbed*
@@ -10,7 +10,7 @@ the tidy table per cell × scheme × model:
     peak_error [rad]         max over joints and time of |e_p| against the scheme's reference
     time_to_goal [s]         when the arm enters the goal band (goal_tol) for good (empty: never)
     optimum [s]              the exact-model time-optimal duration of the *perturbed* arm on the
-                             same line (:func:`timescale.optimum.time_optimal_line`)
+                             same line (:func:`timescale.plan.optimum.time_optimal_line`)
     time_to_goal_ratio       time_to_goal / optimum (≥ 1 up to the goal band)
     torque_violation         the applied torque ever left [τ^min, τ^max] (a bug if true)
     saturated_fraction       largest fraction of samples any joint's command was clipped
@@ -31,7 +31,6 @@ the optional ``sweep`` extra and is imported only then).
 
 from __future__ import annotations
 
-import argparse
 import csv
 import hashlib
 import io
@@ -196,7 +195,7 @@ def cells(spec: SweepSpec) -> list[Cell]:
     """The cells of ``spec``: the Cartesian grid, or Monte Carlo draws × noise × rate."""
     import itertools
 
-    from timescale.perturb import random_perturbation
+    from timescale.model.perturb import random_perturbation
 
     tail = list(itertools.product(spec.noise_q, spec.noise_v, spec.rate))
     out: list[Cell] = []
@@ -233,7 +232,7 @@ def cells(spec: SweepSpec) -> list[Cell]:
 def validate(spec: SweepSpec) -> None:
     """Check ``spec`` before any work (raises a :class:`TimescaleError` naming the problem)."""
     from timescale.experiment import ALL_SCHEMES, prepare
-    from timescale.nominal import MODELS
+    from timescale.model.nominal import MODELS
 
     for s in spec.schemes:
         if s not in ALL_SCHEMES:
@@ -287,16 +286,16 @@ def validate(spec: SweepSpec) -> None:
 
 @lru_cache(maxsize=8)
 def _load(robot: str, gravity: float) -> Any:
-    from timescale.robot import load_robot
+    from timescale.model.robot import load_robot
 
     return load_robot(robot, gravity=gravity, geometry=False)
 
 
 def _nominal(spec: SweepSpec) -> tuple[Any, Any]:
     """(the unperturbed Robot, the Task on it with every scheme) of ``spec``."""
-    from timescale import paper
-    from timescale.controllers import Gains
+    from timescale.control import Gains
     from timescale.experiment import Task
+    from timescale.studies import paper
 
     is_paper = spec.robot == PAPER
     gravity = spec.gravity if spec.gravity is not None else (paper.GRAVITY if is_paper else 9.81)
@@ -347,7 +346,7 @@ def run_cell(spec: SweepSpec, cell: Cell) -> list[dict[str, Any]]:
     Runs in a worker process (or a Dask worker): everything it needs is in its arguments.
     """
     from timescale.experiment import prepare, run
-    from timescale.perturb import perturb
+    from timescale.model.perturb import perturb
 
     robot, task = _nominal(spec)
     plan, m_hat, gains = prepare(task)
@@ -355,7 +354,7 @@ def run_cell(spec: SweepSpec, cell: Cell) -> list[dict[str, Any]]:
     optimum: float | None = None
     if spec.optimum:
         try:
-            from timescale.optimum import time_optimal_line
+            from timescale.plan.optimum import time_optimal_line
 
             optimum = time_optimal_line(plant, plan.path.start, plan.path.goal).duration
         except ImportError:  # the optimum module is optional
@@ -495,7 +494,7 @@ def _write_rows(fh: Any, rows: Iterable[dict[str, Any]]) -> None:
 
 def _start_file(path: Path, keep: list[dict[str, Any]]) -> None:
     """(Re)write ``path`` atomically with the header and the rows kept from a previous run."""
-    from timescale.result import atomic_write
+    from timescale.sim.result import atomic_write
 
     buf = io.StringIO()
     csv.writer(buf, lineterminator="\n").writerow(COLUMNS)
@@ -606,7 +605,7 @@ def run_sweep(
     path = None if out is None else Path(out)
     kept: list[dict[str, Any]] = []
     if path is not None:
-        from timescale.result import check_writable
+        from timescale.sim.result import check_writable
 
         check_writable(path)
         if plot is not None:
@@ -779,7 +778,7 @@ def plot_sweep(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from timescale.result import atomic_write
+    from timescale.sim.result import atomic_write
 
     axes_names = varied_axes(rows) or ["payload"]
     threshold = spec.threshold if spec is not None else 0.01
@@ -824,165 +823,3 @@ def plot_sweep(
     plt.close(fig)
     data = buf.getvalue()
     return atomic_write(path, lambda fh: fh.write(data))
-
-
-# ---- the CLI command -----------------------------------------------------------------------------
-def _values(option: str, text: str | None, default: tuple[Any, ...]) -> tuple[Any, ...]:
-    """'a,b,c' or 'lo:hi:n' (n values, ends included) -> a tuple of floats."""
-    if text is None:
-        return default
-    text = text.strip()
-    if text.count(":") == 2 and "," not in text:
-        lo_t, hi_t, n_t = text.split(":")
-        try:
-            lo, hi, n = float(lo_t), float(hi_t), int(n_t)
-        except ValueError:
-            raise SettingsError(option, text, "expected LO:HI:N or a comma list") from None
-        if n < 1:
-            raise SettingsError(option, text, "N must be at least 1")
-        return tuple(round(float(x), 12) for x in np.linspace(lo, hi, n))
-    out: list[Any] = []
-    for part in text.split(","):
-        part = part.strip()
-        if option == "--rate" and part in ("continuous", "none", "inf"):
-            out.append(None)
-            continue
-        try:
-            x = float(part)
-        except ValueError:
-            raise SettingsError(option, part, "not a number") from None
-        if not math.isfinite(x):
-            raise SettingsError(option, part, "must be finite")
-        out.append(x)
-    return tuple(dict.fromkeys(out))
-
-
-def cmd_sweep(args: argparse.Namespace) -> int:
-    """Run a robustness sweep and print how much model error each scheme tolerates."""
-    from timescale.cli import _floats
-    from timescale.experiment import parse_schemes
-
-    goal = _floats("--goal", args.goal)
-    start = _floats("--start", args.start)
-    if goal is None and args.robot != PAPER:
-        raise SettingsError("--goal", None, "give the goal configuration, comma-separated")
-    if args.workers is not None and args.workers < 1:
-        raise SettingsError("--workers", args.workers, "must be at least 1")
-    models = tuple(m.strip() for m in args.model.split(",") if m.strip())
-    spec = SweepSpec(
-        robot=args.robot,
-        goal=None if goal is None else tuple(float(x) for x in goal),
-        start=None if start is None else tuple(float(x) for x in start),
-        schemes=parse_schemes(args.scheme),
-        models=models,
-        payload=_values("--payload", args.payload, (0.0,)),
-        mass_scale=_values("--mass-scale", args.mass_scale, (1.0,)),
-        friction_scale=_values("--friction-scale", args.friction_scale, (1.0,)),
-        noise_q=_values("--noise-q", args.noise_q, (0.0,)),
-        noise_v=_values("--noise-v", args.noise_v, (0.0,)),
-        rate=_values("--rate", args.rate, (None,)),
-        monte_carlo=args.monte_carlo,
-        seed=args.seed,
-        dt=args.dt,
-        duration=args.duration,
-        goal_tol=args.goal_tol,
-        threshold=args.threshold,
-        gravity=args.gravity,
-        paper_gains=args.paper_gains,
-        bandwidth=args.bandwidth,
-        design="axes" if args.axes else "grid",
-        optimum=not args.no_optimum,
-    )
-    t0 = time.perf_counter()
-    try:
-        result = run_sweep(
-            spec,
-            args.out,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            progress=sys.stderr.isatty() and not args.quiet,
-            resume=not args.overwrite,
-            plot=args.plot,
-        )
-    except KeyboardInterrupt:
-        kept = len({r["cell_id"] for r in read_rows(args.out)}) if Path(args.out).is_file() else 0
-        print(
-            ("\n" if sys.stderr.isatty() else "")
-            + f"timescale: interrupted; {kept} cells kept in {args.out} "
-            "(run the same command again to resume)",
-            file=sys.stderr,
-        )
-        return 130
-    if not args.quiet:
-        print(
-            f"{len(result.rows)} rows, {result.computed} cells computed, {result.skipped} "
-            f"resumed from {args.out} ({time.perf_counter() - t0:.1f} s wall)"
-        )
-        print(format_tolerances(result.rows, spec.threshold))
-        print(f"wrote {args.out}")
-        if result.plot is not None:
-            print(f"wrote {result.plot}")
-    return 0
-
-
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Register the ``sweep`` command with the ``timescale`` CLI (see timescale.cli)."""
-    p = subparsers.add_parser(
-        "sweep",
-        help="robustness sweep over model error (payload, masses, friction, noise, rate)",
-        description="Simulate every scheme and nominal model on perturbed copies of the arm "
-        "(the controller keeps the URDF) over a grid or Monte Carlo of model error; write a "
-        "tidy CSV (one row per cell x model x scheme, appended as cells finish, resumed if "
-        "interrupted) and print the error each scheme tolerates. Values: a comma list or "
-        "LO:HI:N.",
-    )
-    p.add_argument("robot", metavar="ROBOT", help="a robot name, a URDF path, or 'paper'")
-    p.add_argument("--goal", metavar="Q", help="goal [rad or m], comma-separated")
-    p.add_argument("--start", metavar="Q", help="start [rad or m] (default: neutral)")
-    p.add_argument("--scheme", default="all", help="schemes (default: all)")
-    p.add_argument(
-        "--model",
-        default="diagonal,diagonal+gravity",
-        help="nominal models, comma list (default: diagonal,diagonal+gravity)",
-    )
-    p.add_argument("--payload", metavar="V", help="payload / last body's mass, e.g. -0.5:1:7")
-    p.add_argument("--mass-scale", metavar="V", help="mass+inertia factor of every body")
-    p.add_argument("--friction-scale", metavar="V", help="friction factor, e.g. 0,1,2")
-    p.add_argument("--noise-q", metavar="V", help="sensor noise std on q [rad]")
-    p.add_argument("--noise-v", metavar="V", help="sensor noise std on q̇ [rad/s]")
-    p.add_argument("--rate", metavar="V", help="control rates [Hz] or 'continuous'")
-    p.add_argument(
-        "--monte-carlo",
-        type=int,
-        default=0,
-        metavar="N",
-        help="N random draws within the payload/mass/friction ranges instead of a grid",
-    )
-    p.add_argument("--seed", type=int, default=0, help="Monte Carlo and noise seed")
-    p.add_argument("--dt", type=float, default=1e-4, metavar="S", help="step [s] (1e-4)")
-    p.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
-    p.add_argument("--goal-tol", type=float, default=1e-3, metavar="TOL", help="goal band")
-    p.add_argument(
-        "--threshold", type=float, default=0.01, metavar="RAD", help="peak-error bound (0.01)"
-    )
-    p.add_argument("--gravity", type=float, metavar="G", help="[m/s²] (9.81; 9.8 for paper)")
-    p.add_argument("--paper-gains", action="store_true", help="k_p = 4000, k_v = 10, ...")
-    p.add_argument(
-        "--bandwidth", type=float, metavar="W", help="gains k_p = m̂ W², k_v = 2 m̂ W (W = 40)"
-    )
-    p.add_argument(
-        "--axes",
-        action="store_true",
-        help="sweep each axis alone, the others nominal (default: the full grid)",
-    )
-    p.add_argument("--no-optimum", action="store_true", help="skip the exact-model optimum")
-    p.add_argument("--out", default="sweep.csv", metavar="FILE.csv", help="(sweep.csv)")
-    p.add_argument("--plot", metavar="FILE.png", help="also write a figure")
-    p.add_argument("--overwrite", action="store_true", help="start afresh instead of resuming")
-    p.add_argument("--workers", type=int, metavar="N", help="local processes (one per CPU)")
-    p.add_argument(
-        "--scheduler", metavar="ADDR", help="run on a Dask cluster, e.g. tcp://host:8786"
-    )
-    p.add_argument("--quiet", "-q", action="store_true", help="print nothing but errors")
-    p.set_defaults(func=cmd_sweep)
-    return p

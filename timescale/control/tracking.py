@@ -6,13 +6,13 @@ from typing import ClassVar
 
 import numpy as np
 
-from timescale.controllers.base import Controller
+from timescale.control.base import Controller
 
 
 class TrackingController(Controller):
     """Eq. (22) on the nominal trajectory q_r(t) = a s(t) + b of eq. (21).
 
-    With a general nominal model the feedforward is k s̈ + h (``timescale.nominal``); for the
+    With a general nominal model the feedforward is k s̈ + h (``timescale.model.nominal``); for the
     paper's ``diagonal`` model that is m̂ ∘ a s̈ = m̂ q̈_r exactly.
     """
 

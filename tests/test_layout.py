@@ -1,0 +1,174 @@
+"""The package's import graph: no cycles, and every import points down the layers.
+
+Lazy imports inside functions count (they are still a dependency); imports under
+``if TYPE_CHECKING:`` do not (they never run). The layers, bottom to top, are those of the
+README's Design section.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+import timescale
+
+ROOT = Path(timescale.__file__).parent
+
+#: layer of each top-level part of the package, bottom (0) to top; a module may import from its
+#: own layer and the ones below it only
+LAYERS = {
+    "exceptions": 0,
+    "model": 1,
+    "plan": 2,
+    "control": 3,
+    "sim": 4,
+    "experiment": 5,
+    "studies": 6,
+    "show": 6,
+    "cli": 7,
+    "__main__": 8,
+}
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _is_type_checking(node: ast.If) -> bool:
+    test = node.test
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
+
+
+def _imports(path: Path, name: str) -> set[str]:
+    """The timescale modules ``path`` imports at run time (lazy ones included)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+
+    def visit(node: ast.AST) -> None:
+        if isinstance(node, ast.If) and _is_type_checking(node):
+            for child in node.orelse:
+                visit(child)
+            return
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names if a.name.startswith("timescale"))
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            if mod.startswith("timescale"):
+                found.add(mod)
+                for alias in node.names:  # 'from timescale.cli import run' imports a module
+                    if (ROOT.parent / (mod + "." + alias.name).replace(".", "/")).exists() or (
+                        ROOT.parent / ((mod + "." + alias.name).replace(".", "/") + ".py")
+                    ).exists():
+                        found.add(mod + "." + alias.name)
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(tree)
+    found.discard(name)
+    return found
+
+
+def _graph() -> dict[str, set[str]]:
+    graph = {}
+    for path in sorted(ROOT.rglob("*.py")):
+        name = _module_name(path)
+        if name == "timescale":  # the package face re-exports by name, lazily
+            continue
+        graph[name] = {m for m in _imports(path, name) if m != "timescale"}
+    return graph
+
+
+def _layer(module: str) -> int:
+    part = module.split(".")[1]
+    return LAYERS[part]
+
+
+def test_every_module_has_a_layer() -> None:
+    """Each part of the package is placed in the layer map (a new folder must be placed)."""
+    for module in _graph():
+        assert module.split(".")[1] in LAYERS, module
+
+
+def test_no_import_cycle() -> None:
+    """No cycle among the package's modules, lazy imports included (Tarjan's SCC)."""
+    graph = _graph()
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    cycles: list[list[str]] = []
+    counter = [0]
+
+    def strong(v: str) -> None:
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in graph:
+                continue
+            if w not in index:
+                strong(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                cycles.append(sorted(comp))
+
+    for v in graph:
+        if v not in index:
+            strong(v)
+    assert cycles == []
+
+
+def test_imports_point_down_the_layers() -> None:
+    """model → plan → control → sim → experiment → studies/show → cli: nothing imports upward."""
+    bad = [
+        f"{m} (layer {_layer(m)}) imports {d} (layer {_layer(d)})"
+        for m, deps in _graph().items()
+        for d in deps
+        if d in _graph() and _layer(d) > _layer(m)
+    ]
+    assert bad == []
+
+
+@pytest.mark.parametrize("name", timescale.__all__)
+def test_public_name_resolves(name: str) -> None:
+    """Every name of ``timescale.__all__`` is importable from the package face."""
+    assert getattr(timescale, name) is not None
+
+
+def test_import_is_light() -> None:
+    """``import timescale`` loads neither Pinocchio nor the viewer nor matplotlib."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, timescale; "
+        "print(sorted(m for m in ('pinocchio', 'meshcat', 'matplotlib', 'scipy') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

@@ -1,0 +1,79 @@
+"""The ``timescale`` command line: ``robots``, ``run``, ``paper``, ``bench``, ``sweep``.
+
+One module per command (argument parsing and printing only; the work is done by the layers
+below). ``main(argv)`` returns the exit code, so tests call it directly. Bad input prints one
+line, ``timescale: error: ...``, and returns 2; nothing asked to be written is left
+half-written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+from timescale import __version__
+from timescale.cli import bench, paper, robots, run, sweep
+from timescale.cli.common import EXIT_ERROR, EXIT_OK, PROGRESS_DELAY, Parser, progress
+from timescale.exceptions import TimescaleError
+
+__all__ = ["EXIT_ERROR", "EXIT_OK", "PROGRESS_DELAY", "build_parser", "main", "progress"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every command (``timescale --help``)."""
+    p = Parser(
+        prog="timescale",
+        description="Minimum-time point-to-point motion of serial arms under torque limits, "
+        "tracked with dynamic time scaling (ISA Transactions 2006) on Pinocchio.",
+    )
+    p.add_argument("--version", action="version", version=f"timescale {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
+    for command in (robots, run, paper, bench, sweep):
+        command.add_parser(sub)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``timescale`` command; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return EXIT_OK
+    try:
+        with np.errstate(all="ignore"):  # a diverging run is reported once, as SimulationError
+            code = int(args.func(args))
+        sys.stdout.flush()  # a closed pipe shows up here, inside the try, not at exit
+        return code
+    except TimescaleError as exc:
+        print(f"timescale: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except MemoryError:
+        print(
+            "timescale: error: out of memory (a very long --duration, a tiny --dt or a very "
+            "high --rate?)",
+            file=sys.stderr,
+        )
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print("timescale: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # the reader went away, e.g. 'timescale robots | head'
+        _silence_stdout()
+        return 141  # 128 + SIGPIPE, as a shell reports it
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so the interpreter's final flush does not fail again."""
+    import os
+
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # not a real file (captured in tests)
+        return
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, fd)
+    os.close(null)

@@ -1,0 +1,115 @@
+"""``timescale paper``: the paper's Section 6, reproduced (files, figures, table, page)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from timescale.cli.common import (
+    EXIT_OK,
+    add_optimum,
+    add_view_options,
+    html_page,
+    outputs,
+    print_summary,
+    progress,
+    status,
+    view,
+)
+from timescale.exceptions import OutputError, SettingsError
+
+
+def cmd_paper(args: argparse.Namespace) -> int:
+    """Reproduce Section 6: all three schemes on the two-link arm, files, figures, table."""
+    from timescale.experiment import run
+    from timescale.show import plots
+    from timescale.sim import result as res
+    from timescale.studies import paper
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(str(out), "exists and is not a directory")
+    if not out.parent.is_dir():
+        raise OutputError(str(out), f"folder '{out.parent}' does not exist")
+    if args.dt is not None and not (math.isfinite(args.dt) and args.dt > 0):
+        raise SettingsError("--dt", args.dt, "must be positive")
+    if args.rate is not None and not (math.isfinite(args.rate) and args.rate > 0):
+        raise SettingsError("--rate", args.rate, "must be positive")
+    html_path = outputs(args, ("html",)).get("html")
+    task = paper.paper_task(dt=args.dt or paper.DT, rate=args.rate)
+    interactive = sys.stderr.isatty() and not args.quiet
+    report = run(task, progress=progress(interactive))
+    if not args.no_optimum:
+        add_optimum(report)
+    rows = paper.reproduction_rows(report)
+    report.summary["reproduction"] = rows
+    out.mkdir(exist_ok=True)
+    written = [
+        res.save_json(report.summary, out / "summary.json"),
+        res.save_npz(report.results, out / "series.npz"),
+        res.save_csv(report.results, out / "series.csv"),
+        res.atomic_write(
+            out / "reproduction.md",
+            lambda fh: fh.write((paper.format_markdown(rows) + "\n").encode()),
+        ),
+    ]
+    figs = {
+        "tracking": "fig3_tracking.png",
+        "dahl_nielsen": "fig4_dahl_nielsen.png",
+        "time_scaling": "fig5_time_scaling.png",
+    }
+    for scheme, fname in figs.items():
+        written.append(plots.scheme_figure(report.results[scheme], out / fname))
+    written.append(plots.error_figure(report.results, out / "fig6_errors.png"))
+    written.append(plots.scale_figure(report.results["time_scaling"], out / "fig7_scale.png"))
+    pages = ([] if args.no_html else [out / "animation.html"]) + ([html_path] if html_path else [])
+    if pages:
+        status(interactive, "writing the Meshcat animation")
+        written.append(html_page(report, pages[0]))
+        if len(pages) > 1:  # the same page again: copy it rather than export twice
+            page = pages[0].read_bytes()
+            written.append(res.atomic_write(pages[1], lambda fh: fh.write(page)))
+        status(interactive, None)
+    if not args.quiet:
+        print("Reproduction of Section 6 (paper vs. this simulation of the Appendix model)")
+        print(paper.format_table(rows))
+        print()
+        print_summary(report.summary)
+        for p in written:
+            print(f"wrote {p}")
+        if pages:
+            print(f"open {pages[-1].resolve().as_uri()} in a browser to watch")
+    if args.view:
+        view(report)
+    return EXIT_OK
+
+
+def add_parser(sub: Any) -> None:
+    """Register ``paper``."""
+    pp = sub.add_parser(
+        "paper",
+        help="reproduce the paper's Section 6 (files, figures, table, animation)",
+        description="Run the paper's example with all three schemes and write summary.json, "
+        "series.npz/.csv, figures fig3-fig7 and animation.html into --out.",
+    )
+    pp.add_argument(
+        "--out",
+        default="timescale-paper",
+        metavar="DIR",
+        help="output folder, created if needed (default: ./timescale-paper)",
+    )
+    pp.add_argument(
+        "--dt", type=float, metavar="S", help="RK4 integration step [s] (default: 1e-4)"
+    )
+    pp.add_argument(
+        "--rate",
+        type=float,
+        metavar="HZ",
+        help="sampled control rate [Hz] with zero-order hold (default: continuous, as the paper)",
+    )
+    pp.add_argument("--no-html", action="store_true", help="do not write DIR/animation.html")
+    add_view_options(pp, html_help=", besides DIR/animation.html (unless --no-html)")
+    pp.set_defaults(func=cmd_paper)
