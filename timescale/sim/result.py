@@ -46,6 +46,7 @@ class SimulationResult:
     t_final: float  #: the plan's t_f [s]
     dt: float  #: integration step [s]
     rate: float | None  #: control rate [Hz], None for continuous
+    plant: str = "pinocchio"  #: the plant that produced it (:mod:`timescale.sim.plant`)
 
     @property
     def error(self) -> np.ndarray:
@@ -90,6 +91,7 @@ class SimulationResult:
             "duration": self.duration,
             "dt": self.dt,
             "rate": self.rate,
+            "plant": self.plant,
         }
         if self.scheme == "time_scaling":
             out["c_min"] = float(np.nanmin(self.scale))

@@ -1,13 +1,15 @@
-"""Run a controller on the true arm: Pinocchio ABA with the URDF friction, fixed-step RK4.
+"""Run a controller on the true arm (a :mod:`plant <timescale.sim.plant>`), fixed steps ``dt``.
 
-Two modes:
+The plant is Pinocchio's eq. (1) with the URDF friction, stick–slip, RK4 with event location
+(:class:`timescale.sim.plant.PinocchioPlant`, the default), or MuJoCo (``plant="mujoco"``,
+sampled control only). Two modes:
 
 - continuous (``rate=None``, as in the paper): the controller's law is evaluated at every RK4
   stage and its internal state z is integrated together with the plant, x = (q, q̇, z);
 - sampled (``rate`` in Hz): the controller runs every 1/rate seconds through the real-time
   object a robot loop would use, :class:`timescale.control.sampled.SampledController` (its
-  ``step(q, q̇)``), the torque is held (zero-order hold) and the plant is integrated with RK4
-  steps of ``dt`` in between.
+  ``step(q, q̇)``), the torque is held (zero-order hold) and the plant is advanced with steps
+  of ``dt`` in between.
 """
 
 from __future__ import annotations
@@ -16,13 +18,15 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-import pinocchio as pin
 
 from timescale.control.base import Controller
 from timescale.control.sampled import SampledController
 from timescale.exceptions import SettingsError, SimulationError
 from timescale.model.robot import Robot
+from timescale.sim.plant import Plant, make_plant, plant_dynamics
 from timescale.sim.result import SimulationResult
+
+__all__ = ["plant_dynamics", "simulate"]  # plant_dynamics: the "sign" plant, kept importable here
 
 
 def _check_settings(duration: float, dt: float, rate: float | None) -> tuple[int, int]:
@@ -42,42 +46,6 @@ def _check_settings(duration: float, dt: float, rate: float | None) -> tuple[int
     return steps, steps_per_sample
 
 
-#: up to this many joints the friction of :func:`plant_dynamics` is computed on Python floats
-_SMALL = 8
-
-
-def plant_dynamics(robot: Robot) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
-    """The plant of the simulator: q̈ = f(q, q̇, τ) of eq. (1) [rad/s^2], shape (n,).
-
-    Pinocchio's ABA on ``robot.model`` with the URDF friction b q̇ + f_C sgn(q̇) taken off τ.
-    The function keeps its own Pinocchio Data alive and leaves out the friction terms that are
-    zero for this robot (no viscous: no b q̇; no Coulomb: no sgn), so it costs little more than
-    one bare ``pinocchio.aba`` call.
-    """
-    model, data = robot.model, robot.model.createData()
-    aba, sign, array = pin.aba, np.sign, np.array
-    b, fc = robot.viscous.copy(), robot.coulomb.copy()
-    if np.any(b != 0) and np.any(fc != 0):
-        if robot.n > _SMALL:
-            return lambda q, v, tau: aba(model, data, q, v, tau - (b * v + fc * sign(v)))
-        # few joints: the same arithmetic on Python floats beats five small numpy operations
-        coef = list(zip(b.tolist(), fc.tolist(), strict=True))
-
-        def small(q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-            f = [
-                ti - (bi * vi + fi * ((vi > 0.0) - (vi < 0.0)))
-                for ti, vi, (bi, fi) in zip(tau.tolist(), v.tolist(), coef, strict=True)
-            ]
-            return aba(model, data, q, v, array(f))
-
-        return small
-    if np.any(b != 0):
-        return lambda q, v, tau: aba(model, data, q, v, tau - b * v)
-    if np.any(fc != 0):
-        return lambda q, v, tau: aba(model, data, q, v, tau - fc * sign(v))
-    return lambda q, v, tau: aba(model, data, q, v, tau)
-
-
 def simulate(
     robot: Robot,
     controller: Controller,
@@ -90,6 +58,7 @@ def simulate(
     seed: int = 0,
     progress: Callable[[float], None] | None = None,
     stop: Callable[[float, np.ndarray, np.ndarray], bool] | None = None,
+    plant: str | Plant = "pinocchio",
 ) -> SimulationResult:
     """Simulate ``controller`` on ``robot`` (the true arm) for ``duration`` seconds.
 
@@ -109,12 +78,15 @@ def simulate(
             the true state); True ends the run there, with that sample the last one logged
             (e.g. once the arm has settled at the goal). The series are those of a full run,
             cut short.
+        plant: "pinocchio" (default), "mujoco" (the extra ``timescale[mujoco]``; sampled mode
+            only), or a :class:`~timescale.sim.plant.Plant` object for ``robot``.
 
     Returns:
         The logged series: every step in continuous mode, every control sample in sampled mode.
 
     Raises:
-        SettingsError: a non-positive step, duration or rate.
+        SettingsError: a non-positive step, duration or rate; an unknown plant, MuJoCo missing,
+            or a plant that cannot run continuous control without ``rate``.
         SimulationError: the state became non-finite.
     """
     if rate is not None and math.isfinite(rate) and rate > 0 and dt > 0:
@@ -122,7 +94,11 @@ def simulate(
         dt = period / max(1, math.ceil(period / dt - 1e-9))
     steps, per_sample = _check_settings(duration, dt, rate)
     n = robot.n
-    accel = plant_dynamics(robot)
+    sim_plant = make_plant(robot, plant)
+    if rate is None and not sim_plant.continuous:
+        raise SettingsError(
+            "rate", None, f"the {sim_plant.name} plant runs sampled control only: give a rate [Hz]"
+        )
     q = np.array(controller.path.start if q0 is None else q0, dtype=float)
     v = np.zeros(n) if v0 is None else np.array(v0, dtype=float)
     controller.reset()
@@ -136,7 +112,7 @@ def simulate(
     m = steps // sample_every + 1
     n_states = controller.n_states
     # the integrated state x: (q, q̇, z) in continuous mode, (q, q̇) in sampled mode (z is the
-    # controller's); one array, so each RK4 combination is one numpy operation, not three
+    # controller's)
     x = np.concatenate((q, v, z)) if rate is None else np.concatenate((q, v))
     T = np.empty(m)
     X = np.empty((m, x.size))
@@ -146,28 +122,24 @@ def simulate(
     E = np.zeros(m, dtype=bool)
     report_every = max(1, steps // 100)
     h = dt
-    hh, h6 = 0.5 * h, h / 6.0
     row = 0
     tau_hold = np.zeros(n)
     tau_c = tau_hold
     n2 = 2 * n
-    law, saturate, cat = controller.law, controller.saturate, np.concatenate
+    law, saturate = controller.law, controller.saturate
+    empty = np.zeros(0)
+    advance = sim_plant.advance
 
     nq = np.zeros(n)
     nv = np.zeros(n)
 
-    def flow(t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Continuous mode: (ẋ, τ_cmd, τ) at (t, x); the law sees the noisy measurement."""
+    def flow(t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Continuous mode: (τ, ż) at (t, x); the law sees the noisy measurement."""
         q, v, z = x[:n], x[n:n2], x[n2:]
         tc, zd = law(t, q + nq, v + nv, z) if noisy else law(t, q, v, z)
-        tau = saturate(tc)
-        return cat((v, accel(q, v, tau), zd)), tc, tau
+        return saturate(tc), zd
 
-    def held(x: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Sampled mode: ẋ under the held torque."""
-        q, v = x[:n], x[n:]
-        return cat((v, accel(q, v, tau)))
-
+    first: tuple[np.ndarray, np.ndarray] | None = None
     for k in range(steps + 1):
         t = k * h
         if k % sample_every == 0:
@@ -175,13 +147,18 @@ def simulate(
                 nq = rng.normal(0.0, sq, n) if sq > 0 else nq
                 nv = rng.normal(0.0, sv, n) if sv > 0 else nv
             if rate is None:
-                k1, tau_c, tau_hold = flow(t, x)  # stage 1 of RK4 is the logged evaluation
+                # stage 1 of the step is the logged evaluation
+                qx, vx, zx = x[:n], x[n:n2], x[n2:]
+                tau_c, zd = law(t, qx + nq, vx + nv, zx) if noisy else law(t, qx, vx, zx)
+                tau_hold = saturate(tau_c)
             else:
                 assert sampled is not None
                 q, v = x[:n], x[n:]
                 tau_hold = sampled.step(q + nq, v + nv) if noisy else sampled.step(q, v)
                 tau_c = sampled.last_command
                 Z[row] = controller.state
+                zd = empty
+            first = (tau_hold, zd)
             T[row], X[row], TC[row], TA[row] = t, x, tau_c, tau_hold
             E[row] = controller.last_empty
             row += 1
@@ -190,21 +167,18 @@ def simulate(
                 raise SimulationError(controller.scheme, t, "the state became non-finite")
             if rate is not None and not np.all(np.isfinite(Z[row - 1])):
                 raise SimulationError(controller.scheme, t, "the state became non-finite")
+            if not math.isfinite(tau_hold @ tau_hold) and not np.all(np.isfinite(tau_hold)):
+                raise SimulationError(controller.scheme, t, "the torque became non-finite")
             if stop is not None and stop(t, x[:n].copy(), x[n:n2].copy()):
                 break
         if k == steps:
             break
         if rate is None:
-            # RK4 on x = (q, v, z)
-            k2 = flow(t + hh, x + hh * k1)[0]
-            k3 = flow(t + hh, x + hh * k2)[0]
-            k4 = flow(t + h, x + h * k3)[0]
+            x = advance(t, x, h, flow, first)
         else:
-            k1 = held(x, tau_hold)
-            k2 = held(x + hh * k1, tau_hold)
-            k3 = held(x + hh * k2, tau_hold)
-            k4 = held(x + h * k3, tau_hold)
-        x = x + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            held = (tau_hold, empty)
+            x = advance(t, x, h, lambda t, x, held=held: held, held)
+        first = None
         if progress is not None and k % report_every == 0:
             progress(k / steps)
     if progress is not None:
@@ -240,4 +214,5 @@ def simulate(
         t_final=plan.duration,
         dt=h,
         rate=rate,
+        plant=sim_plant.name,
     )
