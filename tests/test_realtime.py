@@ -156,8 +156,14 @@ def test_simulator_sampled_mode_is_the_sampled_controller(
     paper_robot: Robot, paper_plan: BangBangPlan
 ) -> None:
     """The simulator at 1 kHz sends the torques of a SampledController driven by a plant loop
-    written here (ABA with the URDF friction, RK4 steps of 0.1 ms under zero-order hold)."""
-    res = simulate(paper_robot, _ts(paper_plan, paper_robot), 0.05, dt=1e-4, rate=1000.0)
+    written here (ABA with the URDF friction, RK4 steps of 0.1 ms under zero-order hold); the
+    loop's friction is f_C sgn(q̇) at every stage, the simulator's ``"sign"`` plant."""
+    from timescale.sim.plant import PinocchioPlant
+
+    sign = PinocchioPlant(paper_robot, friction="sign")
+    res = simulate(
+        paper_robot, _ts(paper_plan, paper_robot), 0.05, dt=1e-4, rate=1000.0, plant=sign
+    )
     loop = SampledController(_ts(paper_plan, paper_robot), period=1e-3)
     model, data = paper_robot.model, paper_robot.model.createData()
 

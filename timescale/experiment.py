@@ -24,6 +24,7 @@ from timescale.model.robot import Robot
 from timescale.plan.bang_bang import BangBangPlan, estimate_nominal_inertia, plan_bang_bang
 from timescale.plan.base import Plan
 from timescale.plan.path import LinePath
+from timescale.sim.plant import Plant, make_plant
 from timescale.sim.result import SimulationResult
 from timescale.sim.simulator import simulate
 
@@ -41,6 +42,9 @@ class Task:
     plant itself); it only matters for the ``diagonal+gravity`` and ``full`` models.
     ``arrival`` (:class:`timescale.control.arrival.Arrival`) enables the arrival option of the
     ``time_scaling`` scheme; None (the default) is the paper's controller.
+    ``plant`` the true arm's simulator: "pinocchio" (eq. (1) with stick–slip friction, the
+    default) or "mujoco" (the extra ``timescale[mujoco]``; needs a ``rate``), see
+    :mod:`timescale.sim.plant`.
     ``plan`` "nominal" (the paper: the bang-bang s(t) of the nominal model) or "optimum": the
     exact-model time optimum along the same line, computed on the controller's URDF model
     (``controller_robot``, default the plant), as s(t) of ``tracking`` and ``time_scaling``
@@ -67,6 +71,7 @@ class Task:
     check_gravity: bool = True
     arrival: Arrival | None = None
     plan: str = "nominal"
+    plant: str = "pinocchio"
 
 
 PLANS = ("nominal", "optimum")
@@ -211,6 +216,17 @@ def make_controller(
     return SCHEMES[scheme](plan, gains, nominal, robot.torque_min, robot.torque_max)
 
 
+def check_plant(task: Task) -> Plant:
+    """The task's plant (:func:`timescale.sim.plant.make_plant`), refused before any run if it
+    is unknown, not installed, or cannot run the task's control mode."""
+    plant = make_plant(task.robot, task.plant)
+    if task.rate is None and not plant.continuous:
+        raise SettingsError(
+            "rate", None, f"the {plant.name} plant runs sampled control only: give a rate [Hz] (--rate)"
+        )
+    return plant
+
+
 def default_duration(plan: Plan) -> float:
     """max(1 s, 2.5 t_f): time for the time-scaled motion to finish and settle."""
     return max(1.0, 2.5 * plan.duration)
@@ -233,6 +249,7 @@ def run(
             "duration", duration, f"shorter than the planned motion t_f = {plan.duration:.4g} s"
         )
     check_step(task.robot, plan.path, gains, task.dt)
+    plant = check_plant(task)
     if task.plan not in PLANS:
         raise SettingsError("plan", task.plan, "expected one of " + ", ".join(PLANS))
     followed: Plan = plan
@@ -269,8 +286,10 @@ def run(
             measurement_noise=task.measurement_noise,
             seed=task.seed,
             progress=cb,
+            plant=task.plant,
         )
     summary = make_summary(task, plan, m_hat, gains, results)
+    summary["plant_settings"] = plant.summary()
     summary["plan_followed_t_final"] = float(followed.duration)
     return Report(task, plan, m_hat, gains, results, summary)
 
@@ -299,6 +318,7 @@ def make_summary(
         "model_friction": task.model_friction,
         "arrival": None if task.arrival is None else task.arrival.summary(),
         "plan_source": task.plan,
+        "plant": task.plant,
         "dt": task.dt,
         "rate": task.rate,
         "plan": plan.summary(),

@@ -150,7 +150,8 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
         "goal "
         + np.array2string(np.array(summary["goal"]), precision=4, separator=", ")
         + f"  model {summary['model']}  rate "
-        + ("continuous" if summary["rate"] is None else f"{summary['rate']:g} Hz"),
+        + ("continuous" if summary["rate"] is None else f"{summary['rate']:g} Hz")
+        + f"  plant {summary.get('plant', 'pinocchio')}",
         file=out,
     )
     print(
@@ -310,6 +311,18 @@ def add_output_options(p: argparse.ArgumentParser) -> None:
         "--plot", metavar="FILE.png", help="write a figure (PNG): positions, torques, errors, c(t)"
     )
     add_view_options(p)
+
+
+def add_plant_option(p: argparse.ArgumentParser) -> None:
+    """--plant: which simulator is the true arm (run, paper, sweep)."""
+    p.add_argument(
+        "--plant",
+        default="pinocchio",
+        choices=["pinocchio", "mujoco"],
+        help="the true arm's simulator: pinocchio (eq. (1), stick-slip Coulomb friction, RK4) "
+        "or mujoco (MuJoCo compiles the URDF; needs --rate and the extra timescale[mujoco]) "
+        "(default: pinocchio)",
+    )
 
 
 def add_view_options(p: argparse.ArgumentParser, html_help: str = "") -> None:

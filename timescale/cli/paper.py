@@ -11,6 +11,7 @@ from typing import Any
 from timescale.cli.common import (
     EXIT_OK,
     add_optimum,
+    add_plant_option,
     add_view_options,
     html_page,
     outputs,
@@ -39,7 +40,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     if args.rate is not None and not (math.isfinite(args.rate) and args.rate > 0):
         raise SettingsError("--rate", args.rate, "must be positive")
     html_path = outputs(args, ("html",)).get("html")
-    task = paper.paper_task(dt=args.dt or paper.DT, rate=args.rate)
+    task = paper.paper_task(dt=args.dt or paper.DT, rate=args.rate, plant=args.plant)
     interactive = sys.stderr.isatty() and not args.quiet
     report = run(task, progress=progress(interactive))
     if not args.no_optimum:
@@ -110,6 +111,7 @@ def add_parser(sub: Any) -> None:
         metavar="HZ",
         help="sampled control rate [Hz] with zero-order hold (default: continuous, as the paper)",
     )
+    add_plant_option(pp)
     pp.add_argument("--no-html", action="store_true", help="do not write DIR/animation.html")
     add_view_options(pp, html_help=", besides DIR/animation.html (unless --no-html)")
     pp.set_defaults(func=cmd_paper)

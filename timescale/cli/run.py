@@ -12,6 +12,7 @@ from timescale.cli.common import (
     EXIT_OK,
     add_optimum,
     add_output_options,
+    add_plant_option,
     floats,
     outputs,
     print_summary,
@@ -91,6 +92,7 @@ def _task_from_args(args: argparse.Namespace) -> Any:
         rate=args.rate,
         duration=args.duration,
         goal_tol=args.goal_tol,
+        plant=args.plant,
     )
 
 
@@ -244,5 +246,6 @@ def add_parser(sub: Any) -> None:
         help="goal band [rad or m]: time to goal is when every joint stays within it "
         "(default: 1e-3)",
     )
+    add_plant_option(run)
     add_output_options(run)
     run.set_defaults(func=cmd_run)

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from timescale.cli.common import floats
+from timescale.cli.common import add_plant_option, floats
 from timescale.exceptions import SettingsError
 from timescale.experiment import parse_schemes
 from timescale.studies.sweep import PAPER, SweepSpec, format_tolerances, read_rows, run_sweep
@@ -79,6 +79,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         bandwidth=args.bandwidth,
         design="axes" if args.axes else "grid",
         optimum=not args.no_optimum,
+        plant=args.plant,
     )
     t0 = time.perf_counter()
     try:
@@ -163,6 +164,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="sweep each axis alone, the others nominal (default: the full grid)",
     )
     p.add_argument("--no-optimum", action="store_true", help="skip the exact-model optimum")
+    add_plant_option(p)
     p.add_argument("--out", default="sweep.csv", metavar="FILE.csv", help="(sweep.csv)")
     p.add_argument("--plot", metavar="FILE.png", help="also write a figure")
     p.add_argument("--overwrite", action="store_true", help="start afresh instead of resuming")

@@ -97,7 +97,9 @@ def simulate(
     sim_plant = make_plant(robot, plant)
     if rate is None and not sim_plant.continuous:
         raise SettingsError(
-            "rate", None, f"the {sim_plant.name} plant runs sampled control only: give a rate [Hz]"
+            "rate",
+            None,
+            f"the {sim_plant.name} plant runs sampled control only: give a rate [Hz]",
         )
     q = np.array(controller.path.start if q0 is None else q0, dtype=float)
     v = np.zeros(n) if v0 is None else np.array(v0, dtype=float)

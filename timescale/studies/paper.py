@@ -70,8 +70,13 @@ def paper_robot() -> Robot:
     return load_robot(ROBOT, gravity=GRAVITY)
 
 
-def paper_task(robot: Robot | None = None, dt: float = DT, rate: float | None = None) -> Task:
-    """The Section 6 task with all three schemes."""
+def paper_task(
+    robot: Robot | None = None,
+    dt: float = DT,
+    rate: float | None = None,
+    plant: str = "pinocchio",
+) -> Task:
+    """The Section 6 task with all three schemes, on ``plant`` (:mod:`timescale.sim.plant`)."""
     return Task(
         robot=paper_robot() if robot is None else robot,
         start=np.array(START),
@@ -82,6 +87,7 @@ def paper_task(robot: Robot | None = None, dt: float = DT, rate: float | None = 
         duration=DURATION,
         dt=dt,
         rate=rate,
+        plant=plant,
     )
 
 

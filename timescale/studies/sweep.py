@@ -134,6 +134,7 @@ class SweepSpec:
     bandwidth: float | None = None  #: ω [rad/s] of Gains.from_bandwidth (None: its default 40)
     design: str = "grid"  #: "grid" (Cartesian product) or "axes" (one axis at a time)
     optimum: bool = True
+    plant: str = "pinocchio"  #: the true arm's simulator (:mod:`timescale.sim.plant`)
 
     def fixed(self) -> dict[str, Any]:
         """The settings every cell shares (what ``sweep_id`` hashes)."""
@@ -146,6 +147,7 @@ class SweepSpec:
             paper_gains=self.paper_gains,
             bandwidth=self.bandwidth,
             optimum=self.optimum,
+            plant=self.plant,
         )
         return out
 
@@ -276,6 +278,10 @@ def validate(spec: SweepSpec) -> None:
         raise SettingsError("duration", spec.duration, "must be positive")
     robot, task = _nominal(spec)
     plan = prepare(task)[0]  # start/goal, limits, assumption (3) on the nominal arm
+    from timescale.experiment import check_plant
+
+    for rate in spec.rate:  # the plant exists, is installed, and can run every control mode
+        check_plant(replace(task, rate=rate))
     if spec.duration is not None and spec.duration < plan.duration:
         raise SettingsError(
             "duration",
@@ -331,6 +337,7 @@ def _nominal(spec: SweepSpec) -> tuple[Any, Any]:
         dt=spec.dt,
         duration=duration,
         goal_tol=spec.goal_tol,
+        plant=spec.plant,
     )
     return robot, task
 
