@@ -265,4 +265,6 @@ def test_missing_mujoco_is_a_one_line_error_naming_the_extra(
     )
     err = capsys.readouterr().err
     assert code == 2
-    assert err.count("\n") == 1 and "timescale[mujoco]" in err and err.startswith("timescale: error")
+    assert (
+        err.count("\n") == 1 and "timescale[mujoco]" in err and err.startswith("timescale: error")
+    )

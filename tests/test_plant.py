@@ -89,9 +89,7 @@ def test_arm_inside_the_friction_cone_stays_put_for_ten_seconds(
     def zero(t: float) -> np.ndarray:
         return np.zeros(2)
 
-    r = simulate(
-        paper_robot, open_loop(paper_robot, HOLD_POSE, zero), 10.0, dt=1e-4, rate=rate
-    )
+    r = simulate(paper_robot, open_loop(paper_robot, HOLD_POSE, zero), 10.0, dt=1e-4, rate=rate)
     assert r.t[-1] == pytest.approx(10.0)
     assert float(np.max(np.abs(r.q - HOLD_POSE))) <= 1e-9
     assert float(np.max(np.abs(r.v))) == 0.0

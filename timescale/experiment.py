@@ -222,7 +222,9 @@ def check_plant(task: Task) -> Plant:
     plant = make_plant(task.robot, task.plant)
     if task.rate is None and not plant.continuous:
         raise SettingsError(
-            "rate", None, f"the {plant.name} plant runs sampled control only: give a rate [Hz] (--rate)"
+            "rate",
+            None,
+            f"the {plant.name} plant runs sampled control only: give a rate [Hz] (--rate)",
         )
     return plant
 

@@ -66,8 +66,12 @@ def _axis(joint: ET.Element) -> np.ndarray:
 
 def _origin(joint: ET.Element) -> pin.SE3:
     el = joint.find("origin")
-    xyz = np.zeros(3) if el is None else np.array([float(x) for x in el.get("xyz", "0 0 0").split()])
-    rpy = np.zeros(3) if el is None else np.array([float(x) for x in el.get("rpy", "0 0 0").split()])
+    xyz = (
+        np.zeros(3) if el is None else np.array([float(x) for x in el.get("xyz", "0 0 0").split()])
+    )
+    rpy = (
+        np.zeros(3) if el is None else np.array([float(x) for x in el.get("rpy", "0 0 0").split()])
+    )
     return pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz)
 
 
@@ -108,9 +112,7 @@ def urdf_for_mujoco(robot: Robot) -> str:
             for el in joint.findall(tag):
                 joint.remove(el)
     mj = ET.SubElement(root, "mujoco")
-    ET.SubElement(
-        mj, "compiler", discardvisual="true", inertiafromgeom="false", fusestatic="true"
-    )
+    ET.SubElement(mj, "compiler", discardvisual="true", inertiafromgeom="false", fusestatic="true")
     return ET.tostring(root, encoding="unicode")
 
 

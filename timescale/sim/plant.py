@@ -76,12 +76,12 @@ _EMPTY = np.zeros(0)
 class Plant(Protocol):
     """What the simulator needs of a plant."""
 
-    name: str  #: "pinocchio", "mujoco"
+    name: ClassVar[str]  #: "pinocchio", "mujoco"
     robot: Robot
     n: int
     #: True: :meth:`advance` evaluates ``inputs`` at every stage (the continuous control law);
     #: False: it holds ``inputs(t, x)`` over the step (sampled control only)
-    continuous: bool
+    continuous: ClassVar[bool]
 
     def advance(
         self,
@@ -454,9 +454,7 @@ class PinocchioPlant:
         return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def _constrained(
-    M: np.ndarray, r: np.ndarray, stuck: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def _constrained(M: np.ndarray, r: np.ndarray, stuck: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Solve M a = r − λ with a_j = 0 and λ_j free on ``stuck`` joints, λ = 0 elsewhere.
 
     Returns (a, λ), shape (n,) each: a_F = M_FF⁻¹ r_F, λ_S = r_S − M_SF a_F (λ = 0 on F).

@@ -23,7 +23,7 @@ from timescale.control.base import Controller
 from timescale.control.sampled import SampledController
 from timescale.exceptions import SettingsError, SimulationError
 from timescale.model.robot import Robot
-from timescale.sim.plant import Plant, make_plant, plant_dynamics
+from timescale.sim.plant import HeldTorque, Plant, make_plant, plant_dynamics
 from timescale.sim.result import SimulationResult
 
 __all__ = ["plant_dynamics", "simulate"]  # plant_dynamics: the "sign" plant, kept importable here
@@ -178,8 +178,7 @@ def simulate(
         if rate is None:
             x = advance(t, x, h, flow, first)
         else:
-            held = (tau_hold, empty)
-            x = advance(t, x, h, lambda t, x, held=held: held, held)
+            x = advance(t, x, h, HeldTorque(tau_hold), (tau_hold, empty))
         first = None
         if progress is not None and k % report_every == 0:
             progress(k / steps)
