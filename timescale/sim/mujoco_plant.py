@@ -33,14 +33,16 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import pinocchio as pin
 
 from timescale.exceptions import RobotLoadError
 from timescale.model.robot import Robot
-from timescale.sim.plant import Inputs
+
+if TYPE_CHECKING:  # plant.py imports this module lazily: no run-time import back
+    from timescale.sim.plant import Inputs
 
 #: the solver settings the plant runs with (stated in the summary)
 SETTINGS: dict[str, Any] = {
