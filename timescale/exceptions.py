@@ -25,14 +25,25 @@ class RobotLoadError(TimescaleError):
 
 
 class UnknownRobotError(TimescaleError):
-    """A robot name is neither in ``robots/`` nor in the example-robot-data package."""
+    """A robot name is neither in ``robots/`` nor in the example-robot-data package.
 
-    def __init__(self, name: str, known: Sequence[str]) -> None:
+    ``suggestions`` are the closest known names (may be empty); ``known`` every known name.
+    """
+
+    def __init__(
+        self, name: str, known: Sequence[str], suggestions: Sequence[str] | None = None
+    ) -> None:
         self.name = name
         self.known = list(known)
+        self.suggestions = list(suggestions or [])
+        quoted = [repr(x) for x in self.suggestions]
+        hint = ""
+        if quoted:
+            listed = quoted[0] if len(quoted) == 1 else ", ".join(quoted[:-1]) + " or " + quoted[-1]
+            hint = f": did you mean {listed}?"
         super().__init__(
-            f"unknown robot '{name}' (not a file, not a known name); known names: "
-            + ", ".join(self.known)
+            f"unknown robot '{name}'{hint} (not a file, not a known name; 'timescale robots' "
+            "lists the arms)"
         )
 
 

@@ -112,13 +112,13 @@ def status(enabled: bool, text: str | None) -> None:
 
 def outputs(args: argparse.Namespace, names: Sequence[str]) -> dict[str, Path]:
     """Check every requested output path before any work, so a bad one fails fast."""
-    from timescale.sim.result import check_writable
+    from timescale.sim.result import check_figure, check_writable
 
     out = {}
     for name in names:
         value = getattr(args, name, None)
         if value:
-            out[name] = check_writable(value)
+            out[name] = check_figure(value) if name == "plot" else check_writable(value)
     return out
 
 
@@ -218,7 +218,16 @@ def write_outputs(
         if "plot" in paths:
             from timescale.show.plots import overview_figure
 
-            written.append(overview_figure(report.results, paths["plot"]))
+            written.append(
+                overview_figure(
+                    report.results,
+                    paths["plot"],
+                    robot=report.task.robot,
+                    model=report.task.model,
+                    goal_tol=report.task.goal_tol,
+                    note=_figure_note(report),
+                )
+            )
         if "html" in paths:
             status(interactive, f"writing {paths['html']} (Meshcat animation)")
             written.append(html_page(report, paths["html"]))
@@ -232,6 +241,20 @@ def write_outputs(
         for p in written:
             print(f"wrote {p}")
     return written
+
+
+def _figure_note(report: Any) -> str:
+    """What the figure's title adds to robot, schemes and model: the non-default settings."""
+    task = report.task
+    parts = []
+    if task.model_friction:
+        parts.append("+ URDF friction")
+    if task.arrival is not None:
+        parts.append("arrival option")
+    if task.plan != "nominal":
+        parts.append(f"plan {task.plan}")
+    parts.append("continuous control" if task.rate is None else f"{task.rate:g} Hz control")
+    return ", " + ", ".join(parts)
 
 
 def _tracks(report: Any) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]]:
@@ -307,7 +330,11 @@ def add_output_options(p: argparse.ArgumentParser) -> None:
         "--csv", metavar="FILE", help="write the time series (CSV, one row per scheme and sample)"
     )
     p.add_argument(
-        "--plot", metavar="FILE.png", help="write a figure (PNG): positions, torques, errors, c(t)"
+        "--plot",
+        metavar="FILE",
+        help="write a figure, one column per scheme: positions, velocities and torques against "
+        "their limits, distance to the goal, c(t); the format follows the extension: .png, "
+        ".svg, .pdf or .jpg",
     )
     add_view_options(p)
 

@@ -20,7 +20,7 @@ import os
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache, lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,7 @@ from timescale.exceptions import (
     ModelError,
     RobotLoadError,
     SettingsError,
+    TimescaleError,
     UnknownRobotError,
     UnsupportedJointError,
 )
@@ -274,7 +275,11 @@ def _package_dirs(urdf: Path) -> tuple[str, ...]:
 
 
 def resolve(source: str | os.PathLike[str]) -> tuple[str, Path]:
-    """Return (name, URDF path) for a robot name or a URDF file path."""
+    """Return (name, URDF path) for a robot name or a URDF file path.
+
+    A name is matched exactly, then (if no file of that name exists) ignoring case: ``UR5``
+    is ``ur5``. An unknown name raises :class:`UnknownRobotError` with the closest serial arms.
+    """
     text = os.fspath(source)
     names = robot_names()
     if text in names:
@@ -286,7 +291,39 @@ def resolve(source: str | os.PathLike[str]) -> tuple[str, Path]:
         if not p.is_file():
             raise RobotLoadError(text, "no such file")
         return p.stem, p
-    raise UnknownRobotError(text, sorted(names))
+    folded = {k.casefold(): k for k in names}
+    if text.casefold() in folded:
+        key = folded[text.casefold()]
+        return key, Path(names[key])
+    raise UnknownRobotError(text, sorted(names), suggest_names(text))
+
+
+def suggest_names(text: str, limit: int = 3) -> list[str]:
+    """The known names closest to ``text`` (:func:`difflib.get_close_matches`, ignoring case)
+    that load as serial arms, best first: what 'did you mean' offers for a mistyped name."""
+    import difflib
+
+    names = robot_names()
+    folded = {k.casefold(): k for k in names}
+    want = text.casefold()
+    close = difflib.get_close_matches(want, list(folded), n=4 * limit, cutoff=0.6)
+    starts = sorted((k for k in folded if k.startswith(want)), key=len) if want else []
+    out: list[str] = []
+    for key in dict.fromkeys(close + starts):  # a typo first, then a name it begins
+        if is_serial_arm(folded[key]):
+            out.append(folded[key])
+        if len(out) == limit:
+            break
+    return out
+
+
+@cache
+def is_serial_arm(name: str) -> bool:
+    """True if the known robot ``name`` loads as a serial arm (what ``timescale robots`` lists)."""
+    try:
+        return load_robot(name, geometry=False).is_serial
+    except TimescaleError:
+        return False
 
 
 # ---- loading ----------------------------------------------------------------------------
@@ -559,10 +596,13 @@ def _reduce_with_geometry(
 
 
 def _broadcast(value: Any, n: int, what: str) -> np.ndarray:
+    """``value`` (a number or n numbers) as shape (n,); :class:`SettingsError` naming ``what``
+    (the setting, not a joint) otherwise."""
     try:
         arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
     except (TypeError, ValueError):
-        raise LimitError(what, value, f"expected a number or {n} numbers") from None
+        shown = np.asarray(value).tolist() if np.ndim(value) else value
+        raise SettingsError(what, shown, f"expected 1 or {n} values, one per joint") from None
     return arr
 
 

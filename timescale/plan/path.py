@@ -7,7 +7,7 @@ Callable as ``path(s, order)`` like a toppra path: ``order`` 0 gives q_d(s), 1 g
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,6 +27,11 @@ class LinePath:
     b: np.ndarray  #: shape (n,)
     s0: float
     sf: float
+    #: the end points as given to :meth:`between` [rad or m], shape (n,): a s0 + b and a sf + b
+    #: in exact arithmetic, but in floating point a s_f + b may differ from the goal in the
+    #: last bit (0.3 comes back as 0.29999999999999993); None: computed from a, b
+    q_start: np.ndarray | None = field(default=None, repr=False)
+    q_goal: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def between(cls, q_start: np.ndarray, q_goal: np.ndarray, s0: float = 1.0) -> LinePath:
@@ -49,7 +54,7 @@ class LinePath:
         span = float(np.max(np.abs(dq))) if dq.size else 0.0
         a = dq / span if span > 0 else np.zeros_like(dq)
         b = qs - a * s0
-        return cls(a=a, b=b, s0=float(s0), sf=float(s0) + span)
+        return cls(a=a, b=b, s0=float(s0), sf=float(s0) + span, q_start=qs.copy(), q_goal=qg.copy())
 
     @property
     def n(self) -> int:
@@ -68,13 +73,13 @@ class LinePath:
 
     @property
     def start(self) -> np.ndarray:
-        """q_d(s0), shape (n,)."""
-        return self.a * self.s0 + self.b
+        """q_d(s0), shape (n,): the start exactly as given to :meth:`between`."""
+        return self.a * self.s0 + self.b if self.q_start is None else self.q_start.copy()
 
     @property
     def goal(self) -> np.ndarray:
-        """q_d(sf), shape (n,)."""
-        return self.a * self.sf + self.b
+        """q_d(sf), shape (n,): the goal exactly as given to :meth:`between`."""
+        return self.a * self.sf + self.b if self.q_goal is None else self.q_goal.copy()
 
     def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
         """q_d(s) (order 0), a (order 1) or 0 (order 2); shape (n,) or (len(s), n)."""

@@ -131,7 +131,7 @@ class SimulationResult:
         ):
             names += [f"{key}[{j}]" for j in self.joint_names]
             cols.append(arr)
-        names += ["path_parameter", "c", "empty"]
+        names += ["path_parameter", "scale", "empty"]  # the .npz names
         cols += [self.path_parameter[:, None], self.scale[:, None], self.empty[:, None]]
         return names, np.hstack([np.asarray(c, dtype=float) for c in cols])
 
@@ -144,9 +144,7 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     folder does not exist or is not writable.
     """
     target = Path(path)
-    folder = target.parent if str(target.parent) else Path(".")
-    if not folder.is_dir():
-        raise OutputError(str(target), f"folder '{folder}' does not exist")
+    folder = _folder_of(target)
     try:
         fd, tmp = _open_beside(folder, target.name)
     except OSError as exc:
@@ -164,6 +162,20 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     return target
 
 
+def _folder_of(target: Path) -> Path:
+    """The existing folder ``target`` goes into, or :class:`OutputError` saying why there is
+    none: the folder does not exist, or a part of the path is a file (``my_arm.urdf/out.png``)."""
+    folder = target.parent if str(target.parent) else Path(".")
+    if folder.is_dir():
+        return folder
+    for part in (folder, *folder.parents):  # the nearest part of the path that exists
+        if part.exists():
+            if not part.is_dir():
+                raise OutputError(str(target), f"'{part}' is a file, not a folder")
+            break
+    raise OutputError(str(target), f"folder '{folder}' does not exist")
+
+
 def _open_beside(folder: Path, name: str) -> tuple[int, str]:
     """Create a new hidden ``.part`` file in ``folder`` with the permissions a plain open() gives
     (0o666 less the umask; tempfile.mkstemp would leave the saved file private, 0o600)."""
@@ -179,13 +191,38 @@ def _open_beside(folder: Path, name: str) -> tuple[int, str]:
 def check_writable(path: str | os.PathLike[str]) -> Path:
     """Raise :class:`OutputError` now if ``path`` could not be written later."""
     target = Path(path)
-    folder = target.parent if str(target.parent) else Path(".")
-    if not folder.is_dir():
-        raise OutputError(str(target), f"folder '{folder}' does not exist")
+    folder = _folder_of(target)
     if target.is_dir():
         raise OutputError(str(target), "is a directory")
     if not os.access(folder, os.W_OK):
         raise OutputError(str(target), f"folder '{folder}' is not writable")
+    return target
+
+
+#: Figure formats by file extension (matplotlib writes them all; JPEG through Pillow, which
+#: matplotlib requires).
+FIGURE_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf", ".jpg": "jpeg", ".jpeg": "jpeg"}
+
+
+def figure_format(path: str | os.PathLike[str]) -> str:
+    """The matplotlib format of a figure file, from its extension (``out.pdf`` -> ``"pdf"``).
+
+    Raises :class:`OutputError` naming the file for any other extension, so a figure is never
+    written in one format under another's name.
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix not in FIGURE_FORMATS:
+        raise OutputError(
+            str(path),
+            f"a figure must be .png, .svg, .pdf or .jpg, not '{suffix or '(no extension)'}'",
+        )
+    return FIGURE_FORMATS[suffix]
+
+
+def check_figure(path: str | os.PathLike[str]) -> Path:
+    """:func:`check_writable` and :func:`figure_format` together, before any work."""
+    target = check_writable(path)
+    figure_format(target)
     return target
 
 
