@@ -17,7 +17,7 @@ import numpy as np
 from timescale import __version__
 from timescale.cli import bench, paper, robots, run, sweep
 from timescale.cli.common import EXIT_ERROR, EXIT_OK, PROGRESS_DELAY, Parser, progress
-from timescale.exceptions import TimescaleError
+from timescale.exceptions import SettingsError, TimescaleError
 
 __all__ = ["EXIT_ERROR", "EXIT_OK", "PROGRESS_DELAY", "build_parser", "main", "progress"]
 
@@ -49,7 +49,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stdout.flush()  # a closed pipe shows up here, inside the try, not at exit
         return code
     except TimescaleError as exc:
-        print(f"timescale: error: {exc}", file=sys.stderr)
+        print(f"timescale: error: {_as_option(exc, parser, args)}", file=sys.stderr)
         return EXIT_ERROR
     except MemoryError:
         print(
@@ -64,6 +64,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # the reader went away, e.g. 'timescale robots | head'
         _silence_stdout()
         return 141  # 128 + SIGPIPE, as a shell reports it
+
+
+def _as_option(
+    exc: TimescaleError, parser: argparse.ArgumentParser, args: argparse.Namespace
+) -> TimescaleError:
+    """A setting the library names as in Python (``torque_max``) renamed to the command's
+    option (``--torque-max``) with the value as typed, when the command has that option; the
+    user then reads which option to fix."""
+    if not isinstance(exc, SettingsError) or exc.name.startswith("-"):
+        return exc
+    option = "--" + exc.name.replace("_", "-")
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    command = sub.choices.get(args.command)
+    if command is None or option not in {s for a in command._actions for s in a.option_strings}:
+        return exc
+    typed = getattr(args, exc.name, None)
+    return SettingsError(option, exc.value if typed is None else typed, exc.reason)
 
 
 def _silence_stdout() -> None:

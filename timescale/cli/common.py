@@ -195,6 +195,37 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
         "clipped: share of the run with a commanded torque clipped)",
         file=out,
     )
+    if plan["t_final"] == 0:
+        for line in zero_length_verdicts(summary):
+            print(line, file=out)
+
+
+def zero_length_verdicts(summary: dict[str, Any]) -> list[str]:
+    """What a zero-length motion (goal = start) did, in plain words: the controllers hold the
+    arm at the goal; a scheme arrived if the arm stayed within the goal band from the start,
+    otherwise the lines say how far it drifted and why."""
+    lines = ["zero-length motion (goal = start): nothing to plan; every scheme holds the arm"]
+    held: list[str] = []
+    drifted: list[str] = []
+    for name, s in summary["schemes"].items():
+        ttg = s["time_to_goal"]
+        (held if ttg is not None and ttg <= 0 else drifted).append(name)
+    tol = next(iter(summary["schemes"].values()))["goal_tol"]
+    if held:
+        lines.append(f"  arrived (stayed within {tol:g} rad of the goal): {', '.join(held)}")
+    if drifted:
+        drift = max(max(summary["schemes"][n]["peak_error"]) for n in drifted)
+        why = (
+            "the paper's diagonal model has no gravity term, so the arm sags until the PD "
+            "torque holds it; --model diagonal+gravity holds it in place"
+            if summary.get("model") == "diagonal" and summary.get("gravity", 0) > 0
+            else "the controller's model does not hold the arm within the band"
+        )
+        lines.append(
+            f"  not arrived: {', '.join(drifted)} drift up to {drift:.3g} rad from the goal, "
+            f"outside the {tol:g} rad band ({why})"
+        )
+    return lines
 
 
 def write_outputs(

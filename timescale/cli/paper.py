@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -24,21 +25,47 @@ from timescale.exceptions import OutputError, SettingsError
 
 def cmd_paper(args: argparse.Namespace) -> int:
     """Reproduce Section 6: all three schemes on the two-link arm, files, figures, table."""
-    from timescale.experiment import run
-    from timescale.show import plots
     from timescale.sim import result as res
-    from timescale.studies import paper
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
-        raise OutputError(str(out), "exists and is not a directory")
-    if not out.parent.is_dir():
-        raise OutputError(str(out), f"folder '{out.parent}' does not exist")
+        raise OutputError(str(out), "exists and is not a folder")
+    if not out.exists():
+        res.check_writable(out)  # its parent: a folder that exists, is writable, not a file
+    elif not os.access(out, os.W_OK):
+        raise OutputError(str(out), "the folder is not writable")
     if args.dt is not None and not (math.isfinite(args.dt) and args.dt > 0):
         raise SettingsError("--dt", args.dt, "must be positive")
     if args.rate is not None and not (math.isfinite(args.rate) and args.rate > 0):
         raise SettingsError("--rate", args.rate, "must be positive")
     html_path = outputs(args, ("html",)).get("html")
+    made = _make_folder(out)  # before the run: a folder that cannot be made fails now
+    try:
+        return _paper(args, out, html_path)
+    except BaseException:
+        if made and not any(out.iterdir()):  # leave nothing behind, not even the folder
+            out.rmdir()
+        raise
+
+
+def _make_folder(out: Path) -> bool:
+    """Create ``out`` if needed (True if this call made it); OutputError if it cannot be."""
+    if out.is_dir():
+        return False
+    try:
+        out.mkdir()
+    except OSError as exc:
+        raise OutputError(str(out), f"cannot create the folder ({exc.strerror or exc})") from None
+    return True
+
+
+def _paper(args: argparse.Namespace, out: Path, html_path: Path | None) -> int:
+    """The run, the files and the printout of :func:`cmd_paper`, into the folder ``out``."""
+    from timescale.experiment import run
+    from timescale.show import plots
+    from timescale.sim import result as res
+    from timescale.studies import paper
+
     task = paper.paper_task(dt=args.dt or paper.DT, rate=args.rate)
     interactive = sys.stderr.isatty() and not args.quiet
     report = run(task, progress=progress(interactive))
@@ -46,7 +73,6 @@ def cmd_paper(args: argparse.Namespace) -> int:
         add_optimum(report)
     rows = paper.reproduction_rows(report)
     report.summary["reproduction"] = rows
-    out.mkdir(exist_ok=True)
     written = [
         res.save_json(report.summary, out / "summary.json"),
         res.save_npz(report.results, out / "series.npz"),

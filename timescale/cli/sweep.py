@@ -55,6 +55,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise SettingsError("--goal", None, "give the goal configuration, comma-separated")
     if args.workers is not None and args.workers < 1:
         raise SettingsError("--workers", args.workers, "must be at least 1")
+    if args.plot:
+        from timescale.sim.result import check_figure
+
+        check_figure(args.plot)  # an unknown figure format fails before the first cell
     models = tuple(m.strip() for m in args.model.split(",") if m.strip())
     spec = SweepSpec(
         robot=args.robot,
@@ -105,7 +109,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             f"{len(result.rows)} rows, {result.computed} cells computed, {result.skipped} "
             f"resumed from {args.out} ({time.perf_counter() - t0:.1f} s wall)"
         )
-        print(format_tolerances(result.rows, spec.threshold))
+        print(format_tolerances(result.rows, spec.threshold, spec.goal_tol))
         print(f"wrote {args.out}")
         if result.plot is not None:
             print(f"wrote {result.plot}")
@@ -124,51 +128,128 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "LO:HI:N.",
     )
     p.add_argument("robot", metavar="ROBOT", help="a robot name, a URDF path, or 'paper'")
-    p.add_argument("--goal", metavar="Q", help="goal [rad or m], comma-separated")
-    p.add_argument("--start", metavar="Q", help="start [rad or m] (default: neutral)")
-    p.add_argument("--scheme", default="all", help="schemes (default: all)")
+    p.add_argument(
+        "--goal",
+        metavar="Q",
+        help="goal [rad or m], comma-separated (required, except for 'paper': its goal)",
+    )
+    p.add_argument(
+        "--start",
+        metavar="Q",
+        help="start [rad or m] (default: the neutral pose; for 'paper' its start)",
+    )
+    p.add_argument("--scheme", default="all", help="schemes, comma list or 'all' (default: all)")
     p.add_argument(
         "--model",
         default="diagonal,diagonal+gravity",
         help="nominal models, comma list (default: diagonal,diagonal+gravity)",
     )
-    p.add_argument("--payload", metavar="V", help="payload / last body's mass, e.g. -0.5:1:7")
-    p.add_argument("--mass-scale", metavar="V", help="mass+inertia factor of every body")
-    p.add_argument("--friction-scale", metavar="V", help="friction factor, e.g. 0,1,2")
-    p.add_argument("--noise-q", metavar="V", help="sensor noise std on q [rad]")
-    p.add_argument("--noise-v", metavar="V", help="sensor noise std on q̇ [rad/s]")
-    p.add_argument("--rate", metavar="V", help="control rates [Hz] or 'continuous'")
+    p.add_argument(
+        "--payload",
+        metavar="V",
+        help="payload on the last link [× its mass], e.g. -0.5:1:7 (default: 0)",
+    )
+    p.add_argument(
+        "--mass-scale",
+        metavar="V",
+        help="mass and inertia factor of every link [× URDF] (default: 1)",
+    )
+    p.add_argument(
+        "--friction-scale",
+        metavar="V",
+        help="viscous and Coulomb friction factor [× URDF], e.g. 0,1,2 (default: 1)",
+    )
+    p.add_argument("--noise-q", metavar="V", help="sensor noise std on q [rad] (default: 0)")
+    p.add_argument("--noise-v", metavar="V", help="sensor noise std on q̇ [rad/s] (default: 0)")
+    p.add_argument(
+        "--rate",
+        metavar="V",
+        help="control rates [Hz] or 'continuous' (default: continuous)",
+    )
     p.add_argument(
         "--monte-carlo",
         type=int,
         default=0,
         metavar="N",
-        help="N random draws within the payload/mass/friction ranges instead of a grid",
+        help="N random draws within the payload/mass/friction ranges instead of a grid "
+        "(default: 0, the grid)",
     )
-    p.add_argument("--seed", type=int, default=0, help="Monte Carlo and noise seed")
-    p.add_argument("--dt", type=float, default=1e-4, metavar="S", help="step [s] (1e-4)")
-    p.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
-    p.add_argument("--goal-tol", type=float, default=1e-3, metavar="TOL", help="goal band")
+    p.add_argument("--seed", type=int, default=0, help="Monte Carlo and noise seed (default: 0)")
     p.add_argument(
-        "--threshold", type=float, default=0.01, metavar="RAD", help="peak-error bound (0.01)"
+        "--dt", type=float, default=1e-4, metavar="S", help="RK4 step [s] (default: 1e-4)"
     )
-    p.add_argument("--gravity", type=float, metavar="G", help="[m/s²] (9.81; 9.8 for paper)")
-    p.add_argument("--paper-gains", action="store_true", help="k_p = 4000, k_v = 10, ...")
     p.add_argument(
-        "--bandwidth", type=float, metavar="W", help="gains k_p = m̂ W², k_v = 2 m̂ W (W = 40)"
+        "--duration",
+        type=float,
+        metavar="S",
+        help="simulated time per run [s] (default: max(1 s, 2.5 t_f), t_f the planned "
+        "duration; 1 s for 'paper')",
+    )
+    p.add_argument(
+        "--goal-tol",
+        type=float,
+        default=1e-3,
+        metavar="TOL",
+        help="goal band [rad or m]: a run has reached the goal when every joint stays within "
+        "it until the end (default: 1e-3)",
+    )
+    p.add_argument(
+        "--threshold",
+        type=float,
+        default=0.01,
+        metavar="RAD",
+        help="peak tracking error [rad] a tolerated cell stays under (default: 0.01)",
+    )
+    p.add_argument(
+        "--gravity",
+        type=float,
+        metavar="G",
+        help="gravity along -z [m/s²] (default: 9.81; 9.8 for 'paper')",
+    )
+    p.add_argument(
+        "--paper-gains",
+        action="store_true",
+        help="the paper's gains (37): k_p = 4000, k_v = 10, ... (always for 'paper')",
+    )
+    p.add_argument(
+        "--bandwidth",
+        type=float,
+        metavar="W",
+        help="gains k_p = m̂ W², k_v = 2 m̂ W, W [rad/s] (default: 40)",
     )
     p.add_argument(
         "--axes",
         action="store_true",
         help="sweep each axis alone, the others nominal (default: the full grid)",
     )
-    p.add_argument("--no-optimum", action="store_true", help="skip the exact-model optimum")
-    p.add_argument("--out", default="sweep.csv", metavar="FILE.csv", help="(sweep.csv)")
-    p.add_argument("--plot", metavar="FILE.png", help="also write a figure")
-    p.add_argument("--overwrite", action="store_true", help="start afresh instead of resuming")
-    p.add_argument("--workers", type=int, metavar="N", help="local processes (one per CPU)")
     p.add_argument(
-        "--scheduler", metavar="ADDR", help="run on a Dask cluster, e.g. tcp://host:8786"
+        "--no-optimum",
+        action="store_true",
+        help="skip the exact-model optimum (no time-to-goal ratio)",
+    )
+    p.add_argument(
+        "--out",
+        default="sweep.csv",
+        metavar="FILE.csv",
+        help="the table, appended to as cells finish (default: sweep.csv)",
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FILE",
+        help="also write a figure (.png, .svg, .pdf or .jpg): peak error and time-to-goal "
+        "ratio against each swept axis",
+    )
+    p.add_argument("--overwrite", action="store_true", help="start afresh instead of resuming")
+    p.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="local processes (default: one per CPU)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDR",
+        help="run on a Dask cluster, e.g. tcp://host:8786 (default: local processes)",
     )
     p.add_argument("--quiet", "-q", action="store_true", help="print nothing but errors")
     p.set_defaults(func=cmd_sweep)

@@ -35,14 +35,21 @@ def _pyplot() -> Any:
     return plt
 
 
-def _save(fig: Any, path: str | os.PathLike[str]) -> Path:
-    """Write ``fig`` atomically in the format of ``path``'s extension (PNG/JPEG at 110 dpi)."""
+def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 110) -> Path:
+    """Write ``fig`` atomically in the format of ``path``'s extension (PNG/JPEG at ``dpi``;
+    SVG with its text as text, searchable and editable) and close it."""
+    plt = _pyplot()
     buf = io.BytesIO()
     try:
-        fig.savefig(buf, format=figure_format(path), dpi=110)
+        fmt = figure_format(path)
+        with plt.rc_context({"svg.fonttype": "none"}):
+            fig.savefig(buf, format=fmt, dpi=dpi)
     finally:
-        _pyplot().close(fig)
+        plt.close(fig)
     return atomic_write(path, lambda fh: fh.write(buf.getvalue()))
+
+
+_save = save_figure
 
 
 def scheme_figure(result: SimulationResult, path: str | os.PathLike[str]) -> Path:
@@ -177,7 +184,23 @@ def overview_figure(
     goal_tol: float = 1e-3,
     note: str = "",
 ) -> Path:
-    """The figure of ``timescale run --plot``: one column per scheme (small multiples), rows
+    """Write :func:`overview` (``timescale run --plot``) to ``path``, in the format of its
+    extension (.png, .svg, .pdf, .jpg; another is refused before anything is drawn)."""
+    figure_format(path)
+    fig = overview(results, robot=robot, model=model, goal_tol=goal_tol, note=note)
+    return save_figure(fig, path)
+
+
+def overview(
+    results: dict[str, SimulationResult],
+    *,
+    robot: Any = None,
+    model: str | None = None,
+    goal_tol: float = 1e-3,
+    note: str = "",
+) -> Any:
+    """The matplotlib Figure of ``timescale run --plot``: one column per scheme (small
+    multiples), rows
 
     1. joint positions q_i [rad] (solid), the scheme's reference q_d (dashed), the goal (dotted);
     2. joint velocities q̇_i as a fraction of their limit (±1 drawn), or in [rad/s] when no
@@ -189,10 +212,10 @@ def overview_figure(
 
     In rows 1–3 colour means the joint (the legend gives each joint's name and limits); in row
     4 the quantity. The title gives the robot, start → goal, the nominal model and the schemes
-    (``robot`` a :class:`~timescale.model.robot.Robot`, optional; ``note`` is appended). The
-    format follows ``path``'s extension. Written atomically.
+    (``robot`` a :class:`~timescale.model.robot.Robot`, optional; ``note`` is appended).
+    Axes are labelled by their row in ``fig.axes_by_row`` (``"q"``, ``"v"``, ``"tau"``,
+    ``"goal"``, ``"c"``: a list of the row's axes, one per scheme).
     """
-    figure_format(path)  # refuse an unknown extension before drawing
     plt = _pyplot()
     from matplotlib.lines import Line2D
 
@@ -215,7 +238,7 @@ def overview_figure(
     )
     axs = fig.subplots(len(rows), ncol, sharex=True, sharey="row", squeeze=False)
     row = {name: k for k, name in enumerate(rows)}
-    limit_style = {"color": "0.25", "lw": 0.9, "ls": "-."}
+    limit_style: dict[str, Any] = {"color": "0.25", "lw": 0.9, "ls": "-."}
     free: list[Any] = []  # the cells of row 5 beside c(t), where the legends go
     for j, scheme in enumerate(names):
         r = results[scheme]
@@ -327,4 +350,5 @@ def overview_figure(
     line1 = f"{who}: {', '.join(names)}" + (f", nominal model '{model}'" if model else "") + note
     line2 = f"start {_fmt_q(first.start)} → goal {_fmt_q(first.goal)} [{u_q}]"
     fig.suptitle(line1 + "\n" + line2, fontsize=11)
-    return _save(fig, path)
+    fig.axes_by_row = {name: list(axs[k, :]) for name, k in row.items()}
+    return fig

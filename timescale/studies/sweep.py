@@ -605,11 +605,11 @@ def run_sweep(
     path = None if out is None else Path(out)
     kept: list[dict[str, Any]] = []
     if path is not None:
-        from timescale.sim.result import check_writable
+        from timescale.sim.result import check_figure, check_writable
 
         check_writable(path)
         if plot is not None:
-            check_writable(plot)
+            check_figure(plot)
         if resume and path.exists():
             old = read_rows(path)
             foreign = {r["sweep_id"] for r in old} - {spec.sweep_id}
@@ -743,12 +743,20 @@ def varied_axes(rows: Sequence[dict[str, Any]]) -> list[str]:
     return out
 
 
-def format_tolerances(rows: Sequence[dict[str, Any]], threshold: float) -> str:
-    """A text table of :func:`tolerances` over every varied axis."""
+def format_tolerances(
+    rows: Sequence[dict[str, Any]], threshold: float, goal_tol: float | None = None
+) -> str:
+    """A text table of :func:`tolerances` over every varied axis; the heading states the
+    criterion: the peak-error ``threshold`` [rad] and the goal band ``goal_tol`` [rad or m]
+    "reached" was judged by (when given)."""
     axes = varied_axes(rows) or ["payload"]
+    reached = (
+        "the goal reached"
+        if goal_tol is None
+        else f"the goal reached: within {goal_tol:g} rad of it for good (--goal-tol)"
+    )
     lines = [
-        f"tolerated model error (peak |e_p| <= {threshold:g} rad and the goal reached; "
-        "others at nominal):"
+        f"tolerated model error (peak |e_p| <= {threshold:g} rad and {reached}; others at nominal):"
     ]
     keys = sorted({(r["model"], r["scheme"]) for r in rows})
     width = max((len(f"{m} / {s}") for m, s in keys), default=10)
@@ -763,63 +771,202 @@ def format_tolerances(rows: Sequence[dict[str, Any]], threshold: float) -> str:
     return "\n".join(lines)
 
 
+#: what each axis sweeps, and its unit, for the figure's x axes
+AXIS_LABELS = {
+    "payload": "payload on the last link [× its mass]",
+    "mass_scale": "mass and inertia of every link [× URDF]",
+    "friction_scale": "viscous and Coulomb friction [× URDF]",
+    "noise_q": "sensor noise on q, std [rad]",
+    "noise_v": "sensor noise on q̇, std [rad/s]",
+    "rate": "control rate [Hz]",
+}
+#: the schemes' colours (as in the paper figures) and the models' line styles and markers
+_SCHEME_COLORS = {"tracking": "tab:red", "dahl_nielsen": "tab:blue", "time_scaling": "tab:green"}
+_MODEL_STYLES = {
+    "diagonal": ("-", "o"),
+    "diagonal+gravity": ("--", "s"),
+    "full": (":", "^"),
+}
+
+
+def _worst(at: Sequence[dict[str, Any]]) -> tuple[float, float, str]:
+    """(worst peak error [rad], worst time-to-goal ratio, verdict) over the cells ``at`` one
+    axis value: verdict "failed" if some run failed, "missed" if some never reached the goal
+    band, else "" (the ratio is then the worst one)."""
+    pe = [r["peak_error"] for r in at if r["peak_error"] is not None]
+    rt = [r["time_to_goal_ratio"] for r in at if r["time_to_goal_ratio"] is not None]
+    if any(r["failure"] for r in at):
+        verdict = "failed"
+    elif not all(r["reached"] for r in at):
+        verdict = "missed"
+    else:
+        verdict = ""
+    return (max(pe) if pe else math.nan, max(rt) if rt else math.nan, verdict)
+
+
 def plot_sweep(
     rows: Sequence[dict[str, Any]], path: str | os.PathLike[str], spec: SweepSpec | None = None
 ) -> Path:
-    """Peak error and time_to_goal ratio against each varied axis, one line per model × scheme.
+    """Write :func:`sweep_figure` of ``rows`` to ``path`` atomically, in the format of its
+    extension (.png, .svg, .pdf, .jpg; another is refused before anything is drawn)."""
+    from timescale.show.plots import save_figure
+    from timescale.sim.result import figure_format
+
+    figure_format(path)
+    return save_figure(sweep_figure(rows, spec), path)
+
+
+def sweep_figure(rows: Sequence[dict[str, Any]], spec: SweepSpec | None = None) -> Any:
+    """Peak error and time-to-goal ratio against each varied axis, one line per model × scheme.
 
     Each point is the worst cell at that axis value (max over the other axes; for a sweep of
-    ``design="axes"`` only the cells with the other axes nominal); the dashed line
-    is the peak-error threshold; a cross marks a value where some cell missed the goal or failed.
-    Written atomically.
+    ``design="axes"`` only the cells with the other axes nominal). Colour is the scheme, line
+    style and marker the nominal model; the lines are spread sideways by a few per cent of the
+    axis so that coinciding ones stay visible. The peak-error threshold and the optimum
+    (ratio 1) are drawn and labelled; a value where some cell never reached the goal band, or
+    failed, has no ratio: it is marked in a band above the ratios ("goal not reached",
+    "failed"), never as a ratio. x axes say what they sweep, with its unit (:data:`AXIS_LABELS`);
+    a continuous controller sits at the right end of the rate axis. Returns the matplotlib
+    Figure (row 0: peak error, row 1: ratio; one column per axis).
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from timescale.sim.result import atomic_write
+    from matplotlib.lines import Line2D
 
     axes_names = varied_axes(rows) or ["payload"]
     threshold = spec.threshold if spec is not None else 0.01
-    fig, axs = plt.subplots(2, len(axes_names), figsize=(4.5 * len(axes_names), 6.5), squeeze=False)
+    goal_tol = spec.goal_tol if spec is not None else None
     keys = sorted({(r["model"], r["scheme"]) for r in rows})
+    fig, axs = plt.subplots(
+        2,
+        len(axes_names),
+        figsize=(max(9.0, 5.2 * len(axes_names)), 8.0 + 0.1 * len(keys)),
+        squeeze=False,
+        layout="constrained",
+    )
+    styles: dict[tuple[str, str], dict[str, Any]] = {}
+    for k, key in enumerate(keys):
+        ls, marker = _MODEL_STYLES.get(key[0], ("-.", "D"))
+        color = _SCHEME_COLORS.get(key[1], f"C{k}")
+        styles[key] = {
+            "color": color,
+            "ls": ls,
+            "marker": marker,
+            "ms": 5,
+            "lw": 1.3,
+            "mfc": color if key[0] == "diagonal" else "white",
+        }
     for j, axis in enumerate(axes_names):
-        for key in keys:
+        top, bottom = axs[0, j], axs[1, j]
+        finite = [x for r in rows if (x := _axis_value(r, axis)) is not None and math.isfinite(x)]
+        is_rate = axis == "rate"
+        cont_x = (2.0 * max(finite) if finite else 1e4) if is_rate else None
+        span = (max(finite) - min(finite)) if len(set(finite)) > 1 else 1.0
+        marks: list[tuple[int, float, str]] = []  # (line, x, verdict) drawn in the band
+        ratios_seen: list[float] = []
+        for k, key in enumerate(keys):
             sel = [r for r in rows if (r["model"], r["scheme"]) == key]
             if spec is not None and spec.design == "axes":
                 sel = [r for r in sel if _others_nominal(r, axis)]
-            xs = sorted(
-                {x for r in sel if (x := _axis_value(r, axis)) is not None and math.isfinite(x)}
-            )
+            xs = sorted({x for r in sel if (x := _axis_value(r, axis)) is not None})
+            if not is_rate:
+                xs = [x for x in xs if math.isfinite(x)]
             if not xs:
                 continue
-            peak, ratio, bad = [], [], []
+            dodge = (k - (len(keys) - 1) / 2) * 0.006  # a fraction of the axis
+            px, peak, ratio = [], [], []
             for x in xs:
-                at = [r for r in sel if _axis_value(r, axis) == x]
-                pe = [r["peak_error"] for r in at if r["peak_error"] is not None]
-                rt = [r["time_to_goal_ratio"] for r in at if r["time_to_goal_ratio"] is not None]
-                peak.append(max(pe) if pe else np.nan)
-                ratio.append(max(rt) if rt else np.nan)
-                bad.append(not all(r["reached"] and not r["failure"] for r in at))
-            label = f"{key[1]} ({key[0]})"
-            (line,) = axs[0, j].semilogy(xs, peak, marker="o", ms=3, label=label)
-            axs[1, j].plot(xs, ratio, marker="o", ms=3, color=line.get_color())
-            bx = [x for x, b in zip(xs, bad, strict=True) if b]
-            if bx:
-                axs[1, j].plot(bx, [1.0] * len(bx), "x", color=line.get_color(), ms=8)
-        axs[0, j].axhline(threshold, ls="--", color="k", lw=0.8)
-        axs[0, j].set_ylabel("peak |e_p| [rad]")
-        axs[1, j].set_ylabel("time_to_goal / optimum")
-        axs[1, j].set_xlabel(axis)
-        axs[0, j].grid(True, which="both", alpha=0.3)
-        axs[1, j].grid(True, alpha=0.3)
-    axs[0, 0].legend(fontsize=7)
-    title = "robustness sweep" if spec is None else f"robustness sweep: {spec.robot}"
-    fig.suptitle(title + " (x: goal missed or failure)")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    data = buf.getvalue()
-    return atomic_write(path, lambda fh: fh.write(data))
+                pe, rt, verdict = _worst([r for r in sel if _axis_value(r, axis) == x])
+                xp = x if math.isfinite(x) else float(cont_x or 0.0)
+                xp = xp * (1 + 4 * dodge) if is_rate else xp + dodge * span
+                px.append(xp)
+                peak.append(pe)
+                ratio.append(math.nan if verdict else rt)
+                if verdict:
+                    marks.append((k, xp, verdict))
+                elif math.isfinite(rt):
+                    ratios_seen.append(rt)
+            top.plot(px, peak, **styles[key])
+            bottom.plot(px, ratio, **styles[key])
+            failed = [x for x, pe in zip(px, peak, strict=True) if not math.isfinite(pe)]
+            if failed:  # no peak error to draw: an X at the top edge
+                top.plot(
+                    failed,
+                    [0.97] * len(failed),
+                    "X",
+                    color=styles[key]["color"],
+                    ms=8,
+                    transform=top.get_xaxis_transform(),
+                    clip_on=False,
+                )
+        top.set_yscale("log")
+        top.axhline(threshold, ls="--", color="k", lw=0.9)
+        top.set_ylabel("peak tracking error max |e_p| [rad]")
+        bottom.axhline(1.0, ls=":", color="k", lw=0.9)
+        bottom.set_ylabel("time to goal / optimum [–]")
+        # the band above the ratios: one row per line; a value with a cell that never reached
+        # the goal band shows the line's marker there, a failed run an X
+        lo, hi = min([1.0, *ratios_seen]), max([1.0, *ratios_seen])
+        row_h = 0.07 * max(hi - lo, 0.05)
+        band_lo = hi + 1.5 * row_h
+        band_hi = band_lo + row_h * len(keys)
+        bottom.axhspan(band_lo, band_hi, color="0.92", zorder=0, lw=0)
+        for k, xp, verdict in marks:
+            y = band_lo + (len(keys) - k - 0.5) * row_h
+            st = styles[keys[k]]
+            if verdict == "missed":
+                bottom.plot(
+                    [xp], [y], ls="", marker=st["marker"], color=st["color"], mfc=st["mfc"], ms=6
+                )
+            else:
+                bottom.plot([xp], [y], ls="", marker="X", color=st["color"], ms=8)
+        from matplotlib.ticker import MaxNLocator
+
+        ticks = [t for t in MaxNLocator(5).tick_values(lo, hi) if lo - row_h <= t <= hi + row_h]
+        bottom.set_yticks(
+            [*ticks, (band_lo + band_hi) / 2], [f"{t:g}" for t in ticks] + ["goal not\nreached"]
+        )
+        bottom.set_ylim(lo - row_h, band_hi)
+        for ax in (top, bottom):
+            if is_rate:
+                ax.set_xscale("log")
+            ax.grid(True, which="both", alpha=0.3)
+        if cont_x is not None:
+            values = sorted(set(finite))
+            for ax in (top, bottom):
+                ax.set_xticks([*values, cont_x], [f"{x:g}" for x in values] + ["continuous"])
+                ax.minorticks_off()
+        label = AXIS_LABELS.get(axis, axis)
+        if spec is not None and spec.monte_carlo and axis in ("mass_scale", "friction_scale"):
+            label += " (mean of each draw)"
+        bottom.set_xlabel(label)
+    band = f"{goal_tol:g} rad band" if goal_tol is not None else "goal band"
+    handles: list[Any] = [
+        Line2D([], [], **styles[key], label=f"{key[1]} ({key[0]} model)") for key in keys
+    ]
+    handles += [
+        Line2D([], [], ls="--", color="k", lw=0.9, label=f"threshold {threshold:g} rad (ok below)"),
+        Line2D([], [], ls=":", color="k", lw=0.9, label="the perturbed arm's optimum (ratio 1)"),
+        Line2D(
+            [],
+            [],
+            ls="",
+            marker="s",
+            color="0.88",
+            ms=10,
+            label=f"grey band, one row per line: the line's marker where a cell never got\n"
+            f"within the {band} for good, X where a run failed (the CSV says why)",
+        ),
+    ]
+    fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=8, frameon=False)
+    robot = "" if spec is None else f" of {spec.robot}"
+    fig.suptitle(
+        f"Robustness sweep{robot} — the worst cell at each value; ok = peak error ≤ "
+        f"{threshold:g} rad and within the {band} for good\n(the plant is perturbed, the "
+        "controller keeps the URDF model; lines spread sideways a little so that coinciding "
+        "ones stay visible)",
+        fontsize=10,
+    )
+    return fig
