@@ -286,6 +286,7 @@ CASES = [
         "nominal_inertia: expected 1 or 2 values",
         _paper(nominal_inertia=np.array([1.0, 2.0, 3.0])),
         _cli_paper("--goal", GOAL, "--nominal-inertia", "1,2,3"),
+        cli_match="--nominal-inertia: expected 1 or 2 values",  # the option, as typed
     ),
     Case("dt_zero", SettingsError, "dt", _paper(dt=0.0), _cli_paper("--goal", GOAL, "--dt", "0")),
     Case(
@@ -385,9 +386,12 @@ def test_cli_prints_one_line_and_exits_nonzero_without_output(
 # ---- the sweep command ------------------------------------------------------------------------
 SWEEP_CASES = {
     "payload_minus_one": (["paper", "--payload=-1"], "payload: must be > -1"),
-    "mass_scale_zero": (["paper", "--mass-scale", "0,1"], "mass_scale: factors must be positive"),
-    "friction_negative": (["paper", "--friction-scale=-1"], "friction_scale: must be non-negative"),
-    "noise_negative": (["paper", "--noise-q=-0.1"], "noise_q: noise must be non-negative"),
+    "mass_scale_zero": (["paper", "--mass-scale", "0,1"], "--mass-scale: factors must be positive"),
+    "friction_negative": (
+        ["paper", "--friction-scale=-1"],
+        "--friction-scale: must be non-negative",
+    ),
+    "noise_negative": (["paper", "--noise-q=-0.1"], "--noise-q: noise must be non-negative"),
     "rate_zero": (["paper", "--rate", "0"], "rate: control rates must be positive"),
     "bad_range": (["paper", "--payload", "0:1:x"], "--payload: expected LO:HI:N"),
     "workers_zero": (["paper", "--workers", "0"], "--workers: must be at least 1"),

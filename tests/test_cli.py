@@ -133,9 +133,10 @@ def test_robots_lists_the_project_and_example_robot_data_arms() -> None:
     rows = {line.split()[0]: line.split()[1] for line in out.splitlines()[1:] if line.strip()}
     assert rows["two_link_direct_drive"] == "2"
     assert rows["ur5"] == "6"
-    code, out, _ = _call(["robots", "-v"])
-    ur5 = next(line for line in out.splitlines() if line.startswith("ur5 "))
-    assert "shoulder_pan_joint" in ur5 and "wrist_3_joint" in ur5  # the --goal order
+    code, out, _ = _call(["robots", "-v", "ur5"])
+    joints = re.findall(r"^\s+q(\d)\s+(\S+)\s", out, re.M)  # the --goal order, numbered
+    assert [int(k) for k, _ in joints] == list(range(1, 7))
+    assert joints[0][1] == "shoulder_pan_joint" and joints[-1][1] == "wrist_3_joint"
 
 
 # ---- run: one run per robot, every output file ------------------------------------------------
@@ -479,6 +480,10 @@ UNITS = {
     ).split(),
     "paper": ["--dt", "--rate"],
     "robots": [],
+    "sweep": (
+        "--goal --start --payload --mass-scale --friction-scale --noise-q --noise-v --rate "
+        "--dt --duration --goal-tol --threshold --gravity --bandwidth"
+    ).split(),
 }
 
 
@@ -569,6 +574,13 @@ BAD = {
     "kp_wrong_length": (["{flat}", "--goal", "1,0", "--kp", "1,2,3"], "expected 2 values"),
 }
 OUTPUTS = ("json", "npz", "csv", "plot", "html")
+
+
+def _out_name(kind: str) -> str:
+    """s.json, s.npz, ...; the figure as s.png (its format follows the extension)."""
+    return "s.png" if kind == "plot" else f"s.{kind}"
+
+
 BAD.update(
     {
         f"{kind}_in_missing_folder": (
@@ -613,7 +625,7 @@ def test_bad_input_exits_2_with_one_line_and_no_file(
         argv.append(a)
     out_dir = tmp_path / "out"
     out_dir.mkdir()
-    outputs = [x for k in OUTPUTS for x in (f"--{k}", str(out_dir / f"s.{k}"))]
+    outputs = [x for k in OUTPUTS for x in (f"--{k}", str(out_dir / _out_name(k)))]
     # a bad output path given later on the line overrides the good one of the same kind
     try:
         code = main(["run", *outputs, *argv, "--no-optimum"])
@@ -632,7 +644,7 @@ def test_a_step_too_large_for_the_gains_is_refused_and_writes_no_file(tmp_path: 
     urdf = _flat_arm(tmp_path)
     out_dir = tmp_path / "out"
     out_dir.mkdir()
-    outputs = [x for k in OUTPUTS for x in (f"--{k}", str(out_dir / f"s.{k}"))]
+    outputs = [x for k in OUTPUTS for x in (f"--{k}", str(out_dir / _out_name(k)))]
     argv = ["run", str(urdf), "--goal", "1,0", "--dt", "0.05", "--kp", "1e8", "--kv", "1e8"]
     code, out, err = _call([*argv, "--scheme", "all", *outputs])
     line = _check_one_line_error(code, out, err, r"dt: too large for this arm and gains")
@@ -654,7 +666,7 @@ def test_a_failed_html_export_removes_the_files_already_written(
     urdf = _flat_arm(tmp_path)
     out_dir = tmp_path / "out"
     out_dir.mkdir()
-    outputs = [x for k in OUTPUTS for x in (f"--{k}", str(out_dir / f"s.{k}"))]
+    outputs = [x for k in OUTPUTS for x in (f"--{k}", str(out_dir / _out_name(k)))]
     code, out, err = _call(["run", str(urdf), "--goal", "1,0", *DT, "--no-optimum", *outputs])
     if isinstance(failure, KeyboardInterrupt):
         assert code == 130 and err == "timescale: interrupted\n"

@@ -153,8 +153,9 @@ def test_save_npz_round_trip(tmp_path: Path) -> None:
 
 
 def test_save_csv_round_trip(tmp_path: Path) -> None:
-    """One row per (scheme, sample) with the header of csv_columns; values to 10 digits; NaN c
-    of the non-time-scaling schemes reads back as NaN."""
+    """One row per (scheme, sample) with the header of csv_columns; values to 10 digits; NaN
+    scale c(t) of the non-time-scaling schemes reads back as NaN; the series are named as in
+    the .npz ('scale', not 'c')."""
     results = _results()
     out = save_csv(results, tmp_path / "runs.csv")
     with open(out, newline="") as fh:
@@ -162,12 +163,12 @@ def test_save_csv_round_trip(tmp_path: Path) -> None:
     header, body = rows[0], rows[1:]
     names, _ = results["tracking"].csv_columns()
     assert header == ["scheme", *names]
-    assert "q[j1]" in header and "c" in header
+    assert "q[j1]" in header and "scale" in header and "c" not in header
     assert len(body) == 2 * T.size
     for name, r in results.items():
         mine = np.array([[float(x) for x in row[1:]] for row in body if row[0] == name])
         np.testing.assert_allclose(mine, r.csv_columns()[1], rtol=1e-9, atol=1e-15)
-    c_col = header.index("c")
+    c_col = header.index("scale")
     assert all(math.isnan(float(row[c_col])) for row in body if row[0] == "tracking")
 
 

@@ -20,6 +20,7 @@ from timescale.exceptions import (
     LimitError,
     ModelError,
     RobotLoadError,
+    SettingsError,
     TimescaleError,
     UnknownRobotError,
     UnsupportedJointError,
@@ -473,14 +474,31 @@ def test_root_not_robot_raises_robot_load_error(tmp_path: Path) -> None:
     assert "<sdf>" in str(info.value)
 
 
-def test_unknown_robot_name_lists_known_names() -> None:
-    """An unknown name: UnknownRobotError naming it and listing the known names."""
+def test_unknown_robot_name_suggests_the_closest_arms() -> None:
+    """An unknown name: UnknownRobotError naming it and offering the closest names that load as
+    serial arms (difflib, or a name it begins), not every known name; a name far from all
+    offers none. ``known`` still holds every name."""
+    with pytest.raises(UnknownRobotError) as info:
+        load_robot("two_link_direct_drvie")  # a typo
+    assert info.value.suggestions[0] == TWO_LINK
+    assert f"did you mean '{TWO_LINK}'" in str(info.value)
+    with pytest.raises(UnknownRobotError) as info:
+        load_robot("two_link")  # the start of a name
+    assert info.value.suggestions == [TWO_LINK]
     with pytest.raises(UnknownRobotError) as info:
         load_robot("no_such_robot_xyz")
     msg = str(info.value)
-    assert "no_such_robot_xyz" in msg
-    assert TWO_LINK in msg and "ur5" in msg
+    assert "no_such_robot_xyz" in msg and info.value.suggestions == []
+    assert TWO_LINK not in msg and "\n" not in msg
     assert TWO_LINK in info.value.known
+    for name in info.value.suggestions:
+        assert load_robot(name, geometry=False).is_serial
+
+
+def test_robot_names_match_ignoring_case() -> None:
+    """'TWO_LINK_Direct_Drive' is the project's two_link_direct_drive (same URDF, same name)."""
+    robot = load_robot("TWO_LINK_Direct_Drive", geometry=False)
+    assert robot.name == TWO_LINK and Path(robot.source) == Path(robot_names()[TWO_LINK])
 
 
 @pytest.mark.parametrize("joint_type", ["floating", "continuous"])
@@ -560,10 +578,12 @@ def test_non_negative_torque_min_raises_limit_error() -> None:
         load_robot(TWO_LINK, torque_min=[1.0, -4.0])
 
 
-def test_wrong_length_torque_limit_raises_limit_error() -> None:
-    """A torque-limit array of the wrong length: LimitError saying how many are expected."""
-    with pytest.raises(LimitError, match="2 numbers"):
+def test_wrong_length_torque_limit_raises_settings_error() -> None:
+    """A torque-limit array of the wrong length: SettingsError naming the setting (not as if it
+    were a joint) and saying how many values are expected."""
+    with pytest.raises(SettingsError, match=r"^torque_max: expected 1 or 2 values") as info:
         load_robot(TWO_LINK, torque_max=[1.0, 2.0, 3.0])
+    assert info.value.name == "torque_max" and info.value.value == [1.0, 2.0, 3.0]
 
 
 def test_negative_mass_raises_model_error(tmp_path: Path) -> None:
