@@ -172,3 +172,8 @@ def test_import_is_light() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_all_lists_exactly_the_lazy_names() -> None:
+    """``__all__`` names every lazily resolved public name, plus the error base and version."""
+    assert set(timescale.__all__) == set(timescale._PUBLIC) | {"TimescaleError", "__version__"}

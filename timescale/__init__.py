@@ -43,7 +43,30 @@ _PUBLIC = {
     "run": "timescale.experiment",
 }
 
-__all__ = ["TimescaleError", "__version__", *_PUBLIC]
+__all__ = [
+    "Arrival",
+    "BangBangPlan",
+    "Controller",
+    "DahlNielsenController",
+    "Gains",
+    "LinePath",
+    "Optimum",
+    "Plan",
+    "Report",
+    "Robot",
+    "SampledController",
+    "SimulationResult",
+    "Task",
+    "TimeScalingController",
+    "TimescaleError",
+    "TrackingController",
+    "__version__",
+    "load_robot",
+    "plan_bang_bang",
+    "run",
+    "simulate",
+    "time_optimal_line",
+]
 
 if TYPE_CHECKING:
     from timescale.control.arrival import Arrival
