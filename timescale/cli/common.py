@@ -112,13 +112,13 @@ def status(enabled: bool, text: str | None) -> None:
 
 def outputs(args: argparse.Namespace, names: Sequence[str]) -> dict[str, Path]:
     """Check every requested output path before any work, so a bad one fails fast."""
-    from timescale.sim.result import check_writable
+    from timescale.sim.result import check_figure, check_writable
 
     out = {}
     for name in names:
         value = getattr(args, name, None)
         if value:
-            out[name] = check_writable(value)
+            out[name] = check_figure(value) if name == "plot" else check_writable(value)
     return out
 
 
@@ -195,6 +195,37 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
         "clipped: share of the run with a commanded torque clipped)",
         file=out,
     )
+    if plan["t_final"] == 0:
+        for line in zero_length_verdicts(summary):
+            print(line, file=out)
+
+
+def zero_length_verdicts(summary: dict[str, Any]) -> list[str]:
+    """What a zero-length motion (goal = start) did, in plain words: the controllers hold the
+    arm at the goal; a scheme arrived if the arm stayed within the goal band from the start,
+    otherwise the lines say how far it drifted and why."""
+    lines = ["zero-length motion (goal = start): nothing to plan; every scheme holds the arm"]
+    held: list[str] = []
+    drifted: list[str] = []
+    for name, s in summary["schemes"].items():
+        ttg = s["time_to_goal"]
+        (held if ttg is not None and ttg <= 0 else drifted).append(name)
+    tol = next(iter(summary["schemes"].values()))["goal_tol"]
+    if held:
+        lines.append(f"  arrived (stayed within {tol:g} rad of the goal): {', '.join(held)}")
+    if drifted:
+        drift = max(max(summary["schemes"][n]["peak_error"]) for n in drifted)
+        why = (
+            "the paper's diagonal model has no gravity term, so the arm sags until the PD "
+            "torque holds it; --model diagonal+gravity holds it in place"
+            if summary.get("model") == "diagonal" and summary.get("gravity", 0) > 0
+            else "the controller's model does not hold the arm within the band"
+        )
+        lines.append(
+            f"  not arrived: {', '.join(drifted)} drift up to {drift:.3g} rad from the goal, "
+            f"outside the {tol:g} rad band ({why})"
+        )
+    return lines
 
 
 def write_outputs(
@@ -218,7 +249,16 @@ def write_outputs(
         if "plot" in paths:
             from timescale.show.plots import overview_figure
 
-            written.append(overview_figure(report.results, paths["plot"]))
+            written.append(
+                overview_figure(
+                    report.results,
+                    paths["plot"],
+                    robot=report.task.robot,
+                    model=report.task.model,
+                    goal_tol=report.task.goal_tol,
+                    note=_figure_note(report),
+                )
+            )
         if "html" in paths:
             status(interactive, f"writing {paths['html']} (Meshcat animation)")
             written.append(html_page(report, paths["html"]))
@@ -232,6 +272,20 @@ def write_outputs(
         for p in written:
             print(f"wrote {p}")
     return written
+
+
+def _figure_note(report: Any) -> str:
+    """What the figure's title adds to robot, schemes and model: the non-default settings."""
+    task = report.task
+    parts = []
+    if task.model_friction:
+        parts.append("+ URDF friction")
+    if task.arrival is not None:
+        parts.append("arrival option")
+    if task.plan != "nominal":
+        parts.append(f"plan {task.plan}")
+    parts.append("continuous control" if task.rate is None else f"{task.rate:g} Hz control")
+    return ", " + ", ".join(parts)
 
 
 def _tracks(report: Any) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]]:
@@ -307,7 +361,11 @@ def add_output_options(p: argparse.ArgumentParser) -> None:
         "--csv", metavar="FILE", help="write the time series (CSV, one row per scheme and sample)"
     )
     p.add_argument(
-        "--plot", metavar="FILE.png", help="write a figure (PNG): positions, torques, errors, c(t)"
+        "--plot",
+        metavar="FILE",
+        help="write a figure, one column per scheme: positions, velocities and torques against "
+        "their limits, distance to the goal, c(t); the format follows the extension: .png, "
+        ".svg, .pdf or .jpg",
     )
     add_view_options(p)
 
