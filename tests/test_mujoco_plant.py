@@ -226,7 +226,7 @@ def test_cli_run_and_paper_accept_plant_mujoco(
     code = main(["paper", "--plant", "mujoco", "--out", str(tmp_path / "p"), "--no-html"])
     err = capsys.readouterr().err
     assert code == 2
-    assert err.startswith("timescale: error: rate") and err.count("\n") == 1
+    assert err.startswith("timescale: error: --rate:") and err.count("\n") == 1
 
 
 def test_sweep_runs_on_mujoco(tmp_path: Any) -> None:

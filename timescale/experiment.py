@@ -224,7 +224,7 @@ def check_plant(task: Task) -> Plant:
         raise SettingsError(
             "rate",
             None,
-            f"the {plant.name} plant runs sampled control only: give a rate [Hz] (--rate)",
+            f"the {plant.name} plant runs sampled control only: give a control rate [Hz]",
         )
     return plant
 
