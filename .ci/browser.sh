@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Install Debian's Chromium for the headless-browser tests of the Meshcat viewer
-# (tests/test_viz.py, timescale.viz.screenshot). Idempotent and quiet: does nothing when
+# (tests/test_viz.py, timescale.show.viz.screenshot). Idempotent and quiet: does nothing when
 # /usr/bin/chromium exists; prints apt's log only if the install fails.
 # Usage: bash .ci/browser.sh   (as root, or with sudo)
 set -euo pipefail

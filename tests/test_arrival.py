@@ -23,7 +23,7 @@ from timescale.control.arrival import (
     DEFAULT_PARTS,
     PARTS,
     Arrival,
-    ArrivalLaw,
+    BrakingLaw,
     parse_arrival,
 )
 from timescale.exceptions import SettingsError
@@ -57,10 +57,12 @@ def _run(
     controller_robot: Robot | None = None,
 ) -> SimulationResult:
     case = _case(name)
-    task = Task(
-        robot=robot,
-        start=case.start,
-        goal=case.goal,
+    # the paper's configuration but for the model and the arrival option measured here (the
+    # measurement of timescale.studies.arrival; the Task defaults are chosen on the arm matrix)
+    task = Task.paper_defaults(
+        robot,
+        case.start,
+        case.goal,
         nominal_inertia=case.nominal_inertia,
         gains=case.gains(),
         model=model,
@@ -164,8 +166,8 @@ def test_integral_action_removes_a_persistent_offset(paper_robot: Robot) -> None
     assert np.max(np.abs(with_i.goal - with_i.q[-1])) < 1e-4
 
 
-def _law(paper_plan: BangBangPlan, paper_robot: Robot, **kw: float) -> ArrivalLaw:
-    return Arrival(**kw).build(  # type: ignore[arg-type]
+def _law(paper_plan: BangBangPlan, paper_robot: Robot, **kw: float) -> BrakingLaw:
+    parts = Arrival(**kw).build(  # type: ignore[arg-type]
         paper_plan,
         paper_plan.m_hat,
         Gains.paper(2),
@@ -173,6 +175,7 @@ def _law(paper_plan: BangBangPlan, paper_robot: Robot, **kw: float) -> ArrivalLa
         paper_robot.torque_min,
         paper_robot.torque_max,
     )
+    return next(p for p in parts if isinstance(p, BrakingLaw))
 
 
 def test_braking_law_near_the_goal_is_eq35_with_omega0(
@@ -205,23 +208,26 @@ def test_braking_law_on_its_curve_decelerates_at_beta_a(
         assert -beta * A <= sdd < -0.95 * beta * A
 
 
-def test_default_task_is_the_papers_controller(paper_robot: Robot) -> None:
-    """Without the option the time-scaling controller has the paper's state (c, ċ) and the
-    summary says so (arrival: null); with it the summary lists the parts."""
+def test_paper_defaults_task_is_the_papers_controller(paper_robot: Robot) -> None:
+    """In the paper's configuration (Task.paper_defaults; the default Task has the arrival stage
+    since the defaults were chosen on the arm matrix) the time-scaling controller has the
+    paper's state (c, ċ) and the summary says so (arrival: null); with the option the summary
+    lists the parts."""
     case = _case("paper")
     base = dict(
-        robot=paper_robot,
-        start=case.start,
-        goal=case.goal,
         nominal_inertia=case.nominal_inertia,
         gains=case.gains(),
         duration=0.4,
         dt=2e-4,
     )
-    rep = run(Task(**base))  # type: ignore[arg-type]
+    rep = run(Task.paper_defaults(paper_robot, case.start, case.goal, **base))
     assert rep.summary["arrival"] is None
     assert rep.results["time_scaling"].scale.shape == rep.results["time_scaling"].t.shape
-    rep = run(Task(**base, arrival=Arrival(integral=True)))  # type: ignore[arg-type]
+    rep = run(
+        Task.paper_defaults(
+            paper_robot, case.start, case.goal, arrival=Arrival(integral=True), **base
+        )
+    )
     assert rep.summary["arrival"]["parts"] == ["friction", "damping", "integral", "terminal"]
 
 
@@ -264,6 +270,7 @@ def test_cli_run_records_the_arrival_option(tmp_path: Path) -> None:
             "--rate",
             "1000",
             "--arrival",
+            "--paper-defaults",  # the paper's gains and plan (t_f = 0.374 s), as before
             "--duration",
             "0.4",
             "--no-optimum",

@@ -26,6 +26,7 @@ from timescale.exceptions import (
     ConfigurationError,
     InfeasibleError,
     LimitError,
+    MimicJointError,
     ModelError,
     RobotLoadError,
     SettingsError,
@@ -74,6 +75,11 @@ URDFS: dict[str, str | None] = {
     "no_limit": _variant(JOINT2_LIMIT, ""),
     "no_effort": _variant(JOINT2_LIMIT, JOINT2_LIMIT.replace('effort="4" ', "")),
     "zero_effort": _variant(JOINT2_LIMIT, JOINT2_LIMIT.replace('effort="4"', 'effort="0"')),
+    "negative_velocity": _variant(
+        JOINT2_LIMIT, JOINT2_LIMIT.replace('velocity="10"', 'velocity="-10"')
+    ),
+    # joint 2 follows joint 1: not an independent actuator, and joint 1 cannot move alone
+    "mimic_joint": _variant(JOINT2_LIMIT, JOINT2_LIMIT + '\n    <mimic joint="joint1"/>'),
 }
 
 
@@ -190,6 +196,20 @@ CASES = [
         _load("zero_effort"),
         _cli_urdf("zero_effort"),
     ),
+    Case(
+        "negative_velocity",
+        LimitError,
+        "'joint2'.*<limit velocity>.*must be >= 0",
+        _load("negative_velocity"),
+        _cli_urdf("negative_velocity"),
+    ),
+    Case(
+        "mimic_joint",
+        MimicJointError,
+        "'joint2'.*<mimic> of 'joint1'.*coupled joints are not supported",
+        _load("mimic_joint"),
+        _cli_urdf("mimic_joint"),
+    ),
     # ---- goals -----------------------------------------------------------------------------
     Case(
         "goal_wrong_length",
@@ -256,6 +276,50 @@ CASES = [
         _limits(torque_max=[10.0, 4.0]),
         _cli_paper("--goal", GOAL, "--torque-max", "10,4"),
     ),
+    # ---- velocity and acceleration limits, speed override ------------------------------------
+    *[
+        Case(
+            f"{what}_{label}",
+            LimitError,
+            f"'joint1'.*{what} must be positive",
+            _paper(**{what: value}),
+            _cli_paper("--goal", GOAL, f"--{what.replace('_', '-')}={text}"),
+            cli_match=f"--{what.replace('_', '-')}: limits must be positive",
+        )
+        for what in ("velocity_max", "accel_max")
+        for label, value, text in (
+            ("zero", 0.0, "0"),
+            ("negative", np.array([-1.0, 2.0]), "-1,2"),
+            ("nan", np.array([math.nan, 2.0]), "nan,2"),
+        )
+    ],
+    *[
+        Case(
+            f"{what}_wrong_length",
+            SettingsError,
+            f"{what}: expected 1 or 2 values",
+            _paper(**{what: np.array([1.0, 2.0, 3.0])}),
+            _cli_paper("--goal", GOAL, f"--{what.replace('_', '-')}", "1,2,3"),
+            cli_match=f"--{what.replace('_', '-')}: expected 1 value or 2",
+        )
+        for what in ("velocity_max", "accel_max")
+    ],
+    *[
+        Case(
+            f"velocity_scale_{label}",
+            SettingsError,
+            "velocity_scale: the speed override must be in \\(0, 1\\]",
+            _paper(velocity_scale=value),
+            _cli_paper("--goal", GOAL, f"--velocity-scale={value}"),
+            cli_match="--velocity-scale: must be in \\(0, 1\\]",
+        )
+        for label, value in (
+            ("zero", 0.0),
+            ("negative", -0.5),
+            ("above_one", 1.5),
+            ("nan", math.nan),
+        )
+    ],
     # ---- settings --------------------------------------------------------------------------
     Case("s0_zero", SettingsError, "s0", _paper(s0=0.0), None),  # s0 is not a CLI option
     Case("s0_negative", SettingsError, "s0", _paper(s0=-1.0), None),

@@ -86,18 +86,29 @@ def test_quick_bench_prints_every_table_and_writes_the_json(quick) -> None:
         "Controller cost",
         "Plant dynamics",
         "Simulation speed",
+        "Lockstep batch",
         "Planning the same task",
     ):
         assert heading in text
     for column in ("ttg 0.0001 (ratio)", "peak e", "τ viol", "dyn×ABA", "toppra/planner"):
         assert column in text
-    for target in ("target ≤ 5×", "target ≤ 2.5×", "target toppra/planner ≥ 100"):
+    for target in (
+        "tracking ≤ 3×, Dahl–Nielsen ≤ 10×, time scaling ≤ 5×",
+        "target ≤ 2.5×",
+        "target ≥ 5 for time scaling",
+        "target ≥ 10×",
+        "target toppra/planner ≥ 100",
+    ):
         assert target in text
     assert {"machine", "settings", "targets", "quality", "cost"} <= set(doc)
     assert doc["targets"] == {
         "tick_over_rnea": 5.0,
+        "tick_over_rnea_tracking": 3.0,
+        "tick_over_rnea_dahl_nielsen": 10.0,
         "dynamics_over_aba": 2.5,
         "toppra_over_planner": 100.0,
+        "sim_rate": 5.0,
+        "batch_speedup": 10.0,
     }
     assert {"cpu", "cores", "python", "pinocchio"} <= set(doc["machine"])
 
@@ -191,6 +202,11 @@ def test_cost_rows_have_every_measurement_for_each_joint_count(quick) -> None:
             assert SCHEME_COST_KEYS <= set(s)
             assert s["law_over_rnea"] > 0 and s["tick_over_rnea"] > 0
             assert s["sim_rate"] is not None and s["sim_rate"] > 0
+        batch = r["batch"]
+        assert {"size", "cell_rate", "single_rate", "speedup", "backend"} <= set(batch)
+        assert batch["size"] == bench.BATCH and batch["backend"] in ("pool", "loop")
+        assert batch["cell_rate"] > 0 and batch["single_rate"] > 0
+        assert batch["speedup"] == pytest.approx(batch["cell_rate"] / batch["single_rate"])
         if HAS_TOPPRA:
             assert r["toppra_ms"] > 0 and r["toppra_over_planner"] > 0
         else:
@@ -240,6 +256,13 @@ def test_uniform_chain_gains_bound_the_closed_loop_rate() -> None:
 
 
 # ---- the summary's optimum (timescale run / paper) ---------------------------------------------
+def _no_limits(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The fake report has no robot: the optimum (faked too) gets no task limits."""
+    import timescale.experiment
+
+    monkeypatch.setattr(timescale.experiment, "task_limits", lambda task: None)
+
+
 def _fake_report() -> SimpleNamespace:
     path = SimpleNamespace(start=np.zeros(2), goal=np.ones(2))
     block = {
@@ -276,6 +299,7 @@ def test_optimum_and_ratio_join_the_summary(monkeypatch: pytest.MonkeyPatch) -> 
     monkeypatch.setattr(
         timescale.plan.optimum, "time_optimal_line", lambda *a, **k: SimpleNamespace(duration=0.5)
     )
+    _no_limits(monkeypatch)
     report = _fake_report()
     add_optimum(report)
     assert report.summary["optimum"] == {"duration": 0.5}
@@ -296,6 +320,7 @@ def test_infeasible_optimum_is_recorded_as_null_with_a_note(
         raise InfeasibleError("joint2", 5.0, "cannot hold the arm")
 
     monkeypatch.setattr(timescale.plan.optimum, "time_optimal_line", infeasible)
+    _no_limits(monkeypatch)
     report = _fake_report()
     add_optimum(report)
     opt = report.summary["optimum"]

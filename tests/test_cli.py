@@ -115,12 +115,21 @@ def _commands(html: str) -> list[dict[str, Any]]:
 
 
 def _arm_groups(html: str) -> dict[str, set[str]]:
-    """scene group (one per arm) -> its children (robot, goal, disc, label) in the page."""
+    """scene group (one per arm) -> its parts (robot, goal, disc, label) in the page: the arms
+    are the children of the one object at /meshcat/arms, their labels those at /meshcat/labels
+    (nodes named ``<arm>__<part>``)."""
     groups: dict[str, set[str]] = {}
     for c in _commands(html):
-        m = re.match(r"/meshcat/(arm\d+_[a-z_]+)/([a-z_]+)", c.get("path", ""))
-        if m and c["type"] == "set_object":
-            groups.setdefault(m.group(1), set()).add(m.group(2))
+        if c["type"] != "set_object" or c["path"] not in ("/meshcat/arms", "/meshcat/labels"):
+            continue
+        for node in c["object"]["object"].get("children", []):
+            if "__" in node["name"]:  # a label
+                arm, part = node["name"].split("__", 1)
+                groups.setdefault(arm, set()).add(part)
+                continue
+            groups.setdefault(node["name"], set())
+            for child in node.get("children", []):
+                groups[node["name"]].add(child["name"].split("__", 1)[1])
     return groups
 
 
@@ -202,14 +211,13 @@ def test_arm_reaches_the_goal_band(run_all_outputs: Run) -> None:
 
 
 def test_flat_arm_stops_inside_the_friction_dead_band(tmp_path: Path) -> None:
-    """In a horizontal plane the paper's controller (no gravity term, default gains) leaves the
-    arm at rest where the PD torque no longer beats Coulomb friction: |k_p,i e_i| <= f_C,i with
-    f_C from the URDF's <dynamics friction>."""
+    """In a horizontal plane the paper's controller (--paper-defaults: no gravity term, no
+    friction compensation, bandwidth gains) leaves the arm at rest where the PD torque no longer
+    beats Coulomb friction: |k_p,i e_i| <= f_C,i with f_C from the URDF's <dynamics friction>."""
     urdf, out = _flat_arm(tmp_path), tmp_path / "s.json"
     npz = tmp_path / "s.npz"
-    code, _, err = _call(
-        ["run", str(urdf), "--goal", "1.0,-0.8", *DT, "--json", str(out), "--npz", str(npz)]
-    )
+    argv = ["run", str(urdf), "--goal", "1.0,-0.8", *DT, "--paper-defaults"]
+    code, _, err = _call([*argv, "--json", str(out), "--npz", str(npz)])
     assert code == 0, err
     kp = np.array(json.loads(out.read_text())["gains"]["kp"])
     series = np.load(npz)
@@ -238,7 +246,18 @@ def test_json_parses_to_the_schema(run_all_outputs: Run) -> None:
     assert n == 2 and np.allclose(s["goal"], run_all_outputs.goal)
     assert np.allclose(s["torque_max"], run_all_outputs.effort)
     assert len(block["peak_error"]) == n and s["dt"] == 2e-4
-    assert math.isclose(s["plan"]["t_final"], 2 * s["plan"]["t_switch"], rel_tol=1e-9)  # (20)
+    plan = s["plan"]
+    assert {"sd_max", "t_coast", "t_brake", "s_brake", "phases", "profile"} <= set(plan)
+    assert {"velocity_max", "accel_max", "velocity_scale", "velocity_unlimited"} <= set(s)
+    assert {"max_velocity_ratio", "max_reference_velocity_ratio", "peak_velocity"} <= set(block)
+    # symmetric limits: the braking phase mirrors the acceleration phase (eqs. 18-19), around
+    # the coast at ṡ_max if a velocity limit binds (the flat arm's 5 rad/s does)
+    braking = plan["t_final"] - plan["t_brake"]
+    assert math.isclose(braking, plan["t_switch"], rel_tol=1e-9)
+    assert math.isclose(plan["t_brake"], plan["t_switch"] + plan["t_coast"], rel_tol=1e-12)
+    if plan["t_coast"] > 0:
+        assert plan["sd_switch"] == plan["sd_max"]
+        assert block["max_reference_velocity_ratio"] <= 1 + 1e-9
 
 
 def test_npz_has_the_arrays(run_all_outputs: Run) -> None:
@@ -280,7 +299,7 @@ def test_plot_is_a_png_that_decodes(run_all_outputs: Run) -> None:
 
 def test_html_contains_the_animation(run_all_outputs: Run) -> None:
     """--html writes one self-contained Meshcat page: the viewer inlined, one animation, the arm
-    and its gold goal ghost in one group."""
+    and its magenta goal ghost in one group."""
     html = run_all_outputs.files["html"].read_text(encoding="utf-8")
     assert "MeshCat.Viewer" in html and not re.search(r"<script[^>]+src=", html)
     kinds = [c["type"] for c in _commands(html)]
@@ -326,14 +345,19 @@ def all_schemes_page(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_scheme_all_page_has_three_arms(all_schemes_page: Path) -> None:
     """--scheme all --html: three arm groups, one per scheme in the summary's order, each with
-    the arm, its goal ghost, a disc and a label; one clip per moving link of each arm."""
+    the arm, its goal ghost, a disc and a label; the animation moves the links of each arm."""
     html = all_schemes_page.read_text(encoding="utf-8")
     groups = _arm_groups(html)
     assert list(groups) == [f"arm{i}_{s}" for i, s in enumerate(SCHEMES)]
     assert all({"robot", "goal", "disc", "label"} <= children for children in groups.values())
     anim = next(c for c in _commands(html) if c["type"] == "set_animation")
-    clips = {a["path"].split("/")[2] for a in anim["animations"]}
-    assert clips == set(groups)
+    moved = {
+        t["name"].split("__", 1)[0]
+        for a in anim["animations"]
+        for t in a["clip"]["tracks"]
+        if "__robot__" in t["name"]
+    }
+    assert moved == set(groups)
 
 
 @needs_chromium
@@ -354,7 +378,7 @@ def test_scheme_all_page_renders_three_arms_in_chromium(
         counts = [int(near[:, cols].sum()) for cols in thirds]
         assert counts[k] > 200 and counts[k] > 5 * max(np.delete(counts, k)), (scheme, counts)
     r, g, b = scene[..., 0], scene[..., 1], scene[..., 2]
-    orange = (r > 0.6) & (g > 0.3) & (g < 0.7) & (b < 0.25)  # link 2 (the ghost is paler)
+    orange = (r > 0.6) & (g > 0.3) & (g < 0.7) & (b < 0.25)  # link 2 (the ghost is magenta)
     assert all(orange[:, cols].sum() > 100 for cols in thirds)
 
 

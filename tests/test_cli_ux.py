@@ -64,7 +64,11 @@ def test_run_plot_title_legend_and_units_name_everything(tmp_path: Path) -> None
     assert code == 0, err
     text = _svg_text(svg)
     title = " ".join(t for t in text if t.startswith("flat_arm:") or t.startswith("start ("))
-    assert "flat_arm: tracking, dahl_nielsen, time_scaling, nominal model 'diagonal'" in title
+    # the defaults of run (README): diagonal+gravity with the arrival stage
+    assert (
+        "flat_arm: tracking, dahl_nielsen, time_scaling, nominal model 'diagonal+gravity', "
+        "arrival option" in title
+    )
     assert "start (0.1, 0.2) → goal (1, -0.8) [rad]" in title
     limits = _urdf_joints(urdf)
     for i, name in enumerate(("shoulder", "elbow")):
@@ -416,9 +420,9 @@ def test_json_echoes_start_and_goal_as_typed(tmp_path: Path) -> None:
 
 def test_zero_length_motion_arrives_or_says_why(tmp_path: Path) -> None:
     """goal = start: with gravity compensated the arm is held and reported arrived (time to
-    goal 0); with the paper's diagonal model it sags and the summary says by how much (the
-    JSON's peak error) and why (no gravity term), instead of a bare 'never'. The figure is
-    written too."""
+    goal 0); with the paper's diagonal model (--paper-defaults) it sags and the summary says by
+    how much (the JSON's peak error) and why (no gravity term), instead of a bare 'never'. The
+    figure is written too."""
     base = ["run", TWO_LINK, "--start", "0.5,0.5", "--goal", "0.5,0.5", *DT, "--no-optimum"]
     held, png = tmp_path / "held.json", tmp_path / "held.png"
     code, out, err = _call(
@@ -431,7 +435,7 @@ def test_zero_length_motion_arrives_or_says_why(tmp_path: Path) -> None:
     assert block["time_to_goal"] == 0.0 and max(block["final_error"]) < 1e-3
     assert png.read_bytes()[:8] == MAGIC[".png"]
     sag = tmp_path / "sag.json"
-    code, out, err = _call([*base, "--json", str(sag)])
+    code, out, err = _call([*base, "--paper-defaults", "--json", str(sag)])
     assert code == 0, err
     drift = max(json.loads(sag.read_text())["schemes"]["time_scaling"]["peak_error"])
     assert drift > 1e-3

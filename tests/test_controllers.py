@@ -9,6 +9,7 @@ not move (a_3 = 0) and asymmetric torque limits, driven by the paper's diagonal 
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Callable
 from typing import Any
@@ -467,11 +468,12 @@ def test_stateful_torque_at_t0_equals_law_and_reset_restores_it(scheme: str) -> 
 
 @pytest.mark.parametrize("scheme", ["time_scaling", "dahl_nielsen"])
 def test_sampled_state_advance_matches_solve_ivp(scheme: str) -> None:
-    """Between samples the internal state follows ż = law(t, q_held, q̇_held, z)[1] (zero-order
-    hold): the advance over a 2 ms period equals scipy's solve_ivp of that ODE (to 1e-4 with the
-    default substeps, 1e-7 with 1e-5 s substeps). For time
-    scaling the state is chosen with c̈ = u unsaturated over the whole period (checked), where
-    eq. (35) is the linear c loop."""
+    """Between samples the internal state follows ż = law(t, q̂(t), q̇, z)[1] with the
+    measurement of the period's start: held (q̂ = q, zero-order hold) for time scaling, carried
+    forward at its velocity (q̂ = q + q̇ (t − t0)) for Dahl–Nielsen. The advance over a 2 ms
+    period equals scipy's solve_ivp of that ODE (to 1e-4 with the default substeps, 1e-7 with
+    1e-5 s substeps). For time scaling the state is chosen with c̈ = u unsaturated over the
+    whole period (checked), where eq. (35) is the linear c loop."""
     ctrl = _ctrl(scheme)
     plan = ctrl.plan
     t0 = 0.6 * plan.duration  # braking: the c̈ interval is about [0, 30] here
@@ -480,8 +482,9 @@ def test_sampled_state_advance_matches_solve_ivp(scheme: str) -> None:
     q = plan.path(s) - np.array([0.002, -0.002, 0.0])
     v = plan.path.a * sd
     z0 = np.array([0.999, 0.01]) if scheme == "time_scaling" else np.array([s, 0.97 * sd])
+    carried = scheme == "dahl_nielsen"
     sol = solve_ivp(
-        lambda t, z: ctrl.law(t, q, v, z)[1],
+        lambda t, z: ctrl.law(t, q + v * (t - t0) if carried else q, v, z)[1],
         (t0, t1),
         z0,
         method="DOP853",
@@ -577,3 +580,176 @@ def test_gains_from_bandwidth_and_validation() -> None:
             Gains(**kwargs)
     with pytest.raises(SettingsError, match="kp/kv"):
         Gains(np.ones(2), np.ones(2)).broadcast(3)
+
+
+# ---- velocity and acceleration limits on the reference -------------------------------------------
+#: the paper's task with a 2 rad/s velocity limit on both joints: the plan coasts at ṡ = 2
+#: (a = (1, 1)) and, when c recovers after the torque-saturated start, σ̇ = ċ s + c ṡ > 2
+V_LIMIT = 2.0
+
+
+def _coasting_paper(limits_in_controller: bool, scheme: str = "time_scaling", **kw: Any):
+    from conftest import PAPER_M_HAT, _paper_robot
+
+    from timescale.plan.limits import Limits
+
+    robot = _paper_robot()
+    path = LinePath.between(np.zeros(2), np.full(2, math.pi / 4))
+    limits = Limits(robot.torque_min, robot.torque_max, np.full(2, V_LIMIT), np.full(2, math.inf))
+    plan = plan_bang_bang(path, PAPER_M_HAT, limits)
+    used = (
+        limits if limits_in_controller else Limits.torque_only(robot.torque_min, robot.torque_max)
+    )
+    ctrl = SCHEMES[scheme](plan, Gains.paper(2), Diagonal(PAPER_M_HAT, path.a), used, **kw)
+    return robot, plan, ctrl
+
+
+@pytest.mark.parametrize("rate", [None, 1000.0], ids=["continuous", "sampled_1kHz"])
+def test_time_scaling_reference_never_exceeds_the_velocity_limits(rate: float | None) -> None:
+    """The paper's arm with 2 rad/s velocity limits: without the velocity bound in the c̈
+    interval, the reference q̇_d = a (ċ s + c ṡ) exceeds 2 rad/s by more than 3 % while c
+    recovers on the coast; with it, max_i |q̇_d,i| / v_i ≤ 1 + 1e-9 at every sample, in
+    continuous mode (the viability bound) and sampled at 1 kHz (the next-sample bound), and the
+    applied torque stays within ±45, ±4 N m."""
+    robot, plan, free = _coasting_paper(False)
+    assert plan.t_coast > 0
+    over = simulate(robot, free, 0.8, dt=1e-4, rate=rate)
+    assert np.max(np.abs(over.v_ref)) / V_LIMIT > 1.03
+    robot, plan, ctrl = _coasting_paper(True)
+    res = simulate(robot, ctrl, 0.8, dt=1e-4, rate=rate)
+    ratio = res.velocity_ratios()[1]
+    assert ratio is not None and ratio <= 1 + 1e-9
+    assert ratio == pytest.approx(1.0, abs=1e-6)  # the reference rides on its cap
+    assert res.metrics()["max_reference_velocity_ratio"] == ratio
+    assert np.all(res.tau <= robot.torque_max + 1e-12) and np.all(
+        res.tau >= robot.torque_min - 1e-12
+    )
+    np.testing.assert_array_equal(res.velocity_max, [V_LIMIT, V_LIMIT])
+
+
+def test_time_scaling_with_the_online_arrival_law_stays_within_the_velocity_limits() -> None:
+    """The online arrival law lets c exceed 1 (the reference runs as fast as the torque bounds
+    allow): the velocity bound caps it, ratio ≤ 1 + 1e-9, continuous and sampled."""
+    from conftest import PAPER_M_HAT
+
+    from timescale.control.arrival import Arrival
+
+    for rate in (None, 500.0):
+        robot, plan, ctrl0 = _coasting_paper(True)
+        law = Arrival(online=True).build(
+            plan, PAPER_M_HAT, Gains.paper(2), robot, robot.torque_min, robot.torque_max
+        )
+        ctrl = TimeScalingController(plan, Gains.paper(2), ctrl0.model, ctrl0.limits, parts=law)
+        res = simulate(robot, ctrl, 0.8, dt=1e-4, rate=rate)
+        assert float(np.max(res.scale)) > 1.0  # c runs past 1: the law is online
+        ratio = res.velocity_ratios()[1]
+        assert ratio is not None and ratio <= 1 + 1e-9, (rate, ratio)
+
+
+def test_velocity_bound_wins_over_the_torque_interval() -> None:
+    """On the coast (c = 1, ċ = 0, σ̇ = ṡ_max) with the arm ahead of its reference, the torque
+    interval asks for c̈ ≥ lo > 0, i.e. for a faster reference; the velocity bound allows at most
+    c̈ = (λ (σ̇_max − σ̇) − γ)/s = 0. The velocity bound wins: c̈ = 0, and the commanded torque
+    B is left for the actuator saturation to clip."""
+    robot, plan, ctrl = _coasting_paper(True)
+    t = 0.5 * (plan.t_switch + plan.t_brake)
+    s, sd, sdd = plan.sample(t)
+    assert (sd, sdd) == (V_LIMIT, 0.0)
+    q = plan.path(s) + np.array([0.02, 0.0])  # joint 1 ahead: k_p e_1 = −80 N m < τ_1^min
+    v = plan.path.a * sd
+    z = np.array([1.0, 0.0])
+    lo, hi = ctrl.cdd_interval(t, q, v, z)
+    assert 0.0 < lo <= hi
+    tau, zd = ctrl.law(t, q, v, z)
+    assert zd[1] == 0.0
+    assert np.any(tau < robot.torque_min)  # the torque the interval could not save: clipped
+    free = _coasting_paper(False)[2]
+    assert free.law(t, q, v, z)[1][1] == pytest.approx(lo)
+
+
+@pytest.mark.parametrize("compiled", [False, True], ids=["numpy", "compiled"])
+def test_next_sample_interval_puts_the_next_samples_velocity_on_the_limit(compiled: bool) -> None:
+    """In sampled mode the c̈ held over a period comes from |σ̇(t+T)| ≤ σ̇_max, exactly: from a
+    state where the free flow of eq. (35) would end above the limit, the held c̈ lands σ̇ of the
+    next sample on σ̇_max (to rounding), and the period runs in the held mode (checked on the
+    NumPy law's recorded mode; the compiled tick, where Numba is installed, must land the same)."""
+    from timescale import jit
+    from timescale.control.base import next_sample_interval
+    from timescale.control.sampled import SampledController
+
+    with contextlib.nullcontext() if compiled else jit.disabled():
+        _next_sample_case(compiled, next_sample_interval, SampledController)
+
+
+def _next_sample_case(compiled: bool, next_sample_interval: Any, SampledController: Any) -> None:
+    robot, plan, ctrl = _coasting_paper(True)
+    loop = SampledController(ctrl, period=1e-3)
+    assert ctrl.period == 1e-3
+    t = 0.5 * (plan.t_switch + plan.t_brake)
+    loop.t0 = t
+    c0 = 0.995  # slightly slowed down: eq. (35) pulls c back up with u = 12.5 1/s², inside
+    ctrl._z = np.array([c0, 0.0])  # the torque interval, but σ̇ would end above 2 rad/s
+    s, sd, _ = plan.sample(t)
+    q, v = plan.path(c0 * s), plan.path.a * c0 * sd  # on the reference
+    lo_t, hi_t = ctrl.cdd_interval(t, q, v, np.array([c0, 0.0]))
+    u = PAPER_KPC_ * (1 - c0)
+    assert lo_t < u < hi_t
+    x1, cd1 = ts_module.linear_flow(PAPER_KPC_, PAPER_KVC_, c0 - 1, 0.0, 1e-3)
+    s1, sd1, _ = plan.sample(t + 1e-3)
+    assert cd1 * s1 + (1 + x1) * sd1 > V_LIMIT  # the free flow would overshoot
+    loop.step(q, v)
+    lo, hi = next_sample_interval(c0, 0.0, s1, sd1, 1e-3, V_LIMIT)
+    if not compiled:
+        assert ctrl._mode[5] == "held" and ctrl._mode[4] == hi
+    loop.step(q, v)
+    c, cd = ctrl.state[:2]
+    assert cd * s1 + c * sd1 == pytest.approx(V_LIMIT, rel=1e-12)
+
+
+def test_acceleration_limits_cap_the_reference_acceleration() -> None:
+    """With |q̈_i| ≤ 15 rad/s² (a = (1, 1), so |σ̈| ≤ 15 < 22.5 of the torque limits) the plan
+    accelerates at 15 and the time-scaling reference's σ̈ = c̈ s + γ stays within ±15 at every
+    law evaluation (continuous mode), though the torque interval would allow more."""
+    from conftest import PAPER_M_HAT, _paper_robot
+
+    from timescale.plan.limits import Limits
+
+    robot = _paper_robot()
+    path = LinePath.between(np.zeros(2), np.full(2, math.pi / 4))
+    lim = Limits(robot.torque_min, robot.torque_max, np.full(2, 10.0), np.full(2, 15.0))
+    plan = plan_bang_bang(path, PAPER_M_HAT, lim)
+    assert (plan.sdd_min, plan.sdd_max) == (-15.0, 15.0)
+    ctrl = TimeScalingController(plan, Gains.paper(2), Diagonal(PAPER_M_HAT, path.a), lim)
+    seen: list[float] = []
+    law = ctrl.law
+
+    def spy(t: float, q: np.ndarray, v: np.ndarray, z: np.ndarray):
+        tau, zd = law(t, q, v, z)
+        s, sd, sdd = plan.sample(t)
+        seen.append(zd[1] * s + 2 * z[1] * sd + z[0] * sdd)
+        return tau, zd
+
+    ctrl.law = spy  # type: ignore[method-assign]
+    simulate(robot, ctrl, 0.5, dt=2e-4)
+    assert max(abs(x) for x in seen) <= 15.0 * (1 + 1e-12)
+
+
+def test_dahl_nielsen_profile_coasts_at_the_velocity_limit() -> None:
+    """Eq. (42) with the plan's coast: v_1(σ)² = min(2 s̈^max (σ − s0), ṡ_max², 2 |s̈^min| (s_f − σ))
+    on [s0, s_f] (the phase-plane curve of the bang–coast–bang plan), v_2 = 0 on the coast; and
+    Dahl–Nielsen's reference velocity never exceeds 2 rad/s on the arm (ratio ≤ 1 + 1e-9)."""
+    robot, plan, ctrl = _coasting_paper(True, "dahl_nielsen")
+    assert isinstance(ctrl, DahlNielsenController)
+    for sigma in np.linspace(plan.path.s0, plan.path.sf, 301):
+        v1_sq, v2 = ctrl.profile(float(sigma))
+        expected = min(
+            2 * plan.sdd_max * (sigma - plan.path.s0),
+            V_LIMIT**2,
+            2 * -plan.sdd_min * (plan.path.sf - sigma),
+        )
+        assert v1_sq == pytest.approx(expected, abs=1e-9)
+        if plan.s_switch + 1e-9 < sigma < plan.s_brake - 1e-9:
+            assert v2 == 0.0
+    res = simulate(robot, ctrl, 0.8, dt=1e-4)
+    ratio = res.velocity_ratios()[1]
+    assert ratio is not None and ratio <= 1 + 1e-9

@@ -28,6 +28,7 @@ from timescale.experiment import (
 )
 from timescale.model.robot import Robot
 from timescale.plan.bang_bang import plan_bang_bang
+from timescale.plan.limits import Limits
 from timescale.plan.path import LinePath
 from timescale.sim.result import save_json
 
@@ -72,7 +73,9 @@ def _short_task(robot: Robot, **change: Any) -> Task:
         "dt": 2e-4,
     }
     base.update(change)
-    return Task(**base)
+    # the paper's configuration (the defaults of Task are chosen on the arm matrix)
+    robot, start, goal = base.pop("robot"), base.pop("start"), base.pop("goal")
+    return Task.paper_defaults(robot, start, goal, **base)
 
 
 # ---- the summary -------------------------------------------------------------------------------
@@ -134,15 +137,39 @@ def test_peak_error_planned_is_the_peak_up_to_tf(paper_report: Report) -> None:
 # ---- defaults --------------------------------------------------------------------------------------
 def test_default_nominal_inertia_and_gains(paper_robot: Robot) -> None:
     """Without m̂ or gains: m̂ = max diag M along the line (q2 ∈ [0, π/4] so M11 peaks at q2 = 0:
-    m1 lc1² + m2 (l1 + lc2)² + I1 + I2; M22 = m2 lc2² + I2, Appendix) and k_p = m̂ · 40²,
-    k_v = 2 m̂ · 40 (Gains.from_bandwidth)."""
-    plan, m_hat, gains = prepare(_short_task(paper_robot, nominal_inertia=None, gains=None))
+    m1 lc1² + m2 (l1 + lc2)² + I1 + I2; M22 = m2 lc2² + I2, Appendix); the "bandwidth" rule gives
+    k_p = m̂ · 40², k_v = 2 m̂ · 40 (Gains.from_bandwidth)."""
+    task = _short_task(paper_robot, nominal_inertia=None, gains=None, gain_rule="bandwidth")
+    plan, m_hat, gains = prepare(task)
     m11 = ref.M1 * ref.LC1**2 + ref.M2 * (ref.L1 + ref.LC2) ** 2 + ref.I1 + ref.I2
     m22 = ref.M2 * ref.LC2**2 + ref.I2
     np.testing.assert_allclose(m_hat, [m11, m22], rtol=1e-9)
     np.testing.assert_allclose(gains.kp, m_hat * 1600.0)
     np.testing.assert_allclose(gains.kv, m_hat * 80.0)
     np.testing.assert_allclose(plan.m_hat, m_hat)
+
+
+def test_default_gains_follow_inertia_and_friction(paper_robot: Robot) -> None:
+    """The default "arm" rule (Gains.for_arm) on the paper's arm, recomputed from the Appendix's
+    closed forms: k_p,i = max(m̂_i ω², min(f_Ci / (0.5 goal_tol), τ_i^hold / goal_tol)) with
+    τ_i^hold = τ_i^max − max_path |g_i| − f_Ci (symmetric limits) and ω = max(40, 20 / t_f) for
+    the t_f of the plan under the URDF's own limits; the actuator cap binds
+    on both joints (8.50e3 and 4.75e2 N m/rad, above m̂ ω²) since the Coulomb floor 1.5e4 and
+    3.4e3 N m/rad would saturate a goal-band error; k_v = 2 sqrt(k_p m̂) (critical damping)."""
+    defaults = {"nominal_inertia": None, "gains": None, "gain_rule": "arm", "derived_limits": True}
+    plan, m_hat, gains = prepare(_short_task(paper_robot, **defaults))
+    ss = np.linspace(0.0, 1.0, 21)
+    g = np.array([ref.gravity_torque(s * GOAL, paper_robot.gravity) for s in ss])
+    hold = ref.TAU_MAX - np.abs(g).max(axis=0) - ref.FC
+    own = plan_bang_bang(plan.path, m_hat, Limits.from_robot(paper_robot))  # no derived limits
+    omega = max(40.0, 20.0 / own.duration)
+    expected = np.maximum(m_hat * omega**2, np.minimum(ref.FC / 0.5e-3, hold / 1e-3))
+    np.testing.assert_allclose(gains.kp, expected, rtol=1e-9)
+    np.testing.assert_allclose(gains.kv, 2.0 * np.sqrt(expected * m_hat), rtol=1e-12)
+    assert np.all(gains.kp > m_hat * omega**2)  # friction and actuator, not the bandwidth, decide
+    # a looser band lowers the floor below the cap on joint 1: f_C1 / (0.5 · 0.01) = 1500 N m/rad
+    loose = prepare(_short_task(paper_robot, **defaults, goal_tol=0.01))[2]
+    assert loose.kp[0] == pytest.approx(max(m_hat[0] * omega**2, ref.FC[0] / 0.005), rel=1e-12)
 
 
 def test_default_duration_and_progress(paper_robot: Robot) -> None:

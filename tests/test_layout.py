@@ -20,6 +20,8 @@ ROOT = Path(timescale.__file__).parent
 #: own layer and the ones below it only
 LAYERS = {
     "exceptions": 0,
+    "jit": 0,
+    "robots": 0,  # the shipped URDFs (robots/ installed as timescale.robots in a wheel): data only
     "model": 1,
     "plan": 2,
     "control": 3,

@@ -87,15 +87,23 @@ def torques(robot: Robot, opt: Optimum, s, sd, sdd) -> np.ndarray:
 
 
 def assert_time_optimal_and_admissible(robot: Robot, opt: Optimum) -> None:
-    """Torques inside the limits and (almost) always one joint on a limit."""
+    """Torques and joint velocities (the URDF's, the default limits) inside the limits, and
+    (almost) always one joint on a limit: a torque limit, or a velocity limit on a coast."""
     span = robot.torque_max - robot.torque_min
     # at the nodes, away from the rest points (where the Coulomb term is undefined)
     inner = slice(1, -1)
     tau = torques(robot, opt, opt.s[inner], opt.sd[inner], opt.sdd[inner])
-    excess = np.maximum(tau - robot.torque_max, robot.torque_min - tau) / span
-    assert excess.max() < 1e-4
+    excess = (np.maximum(tau - robot.torque_max, robot.torque_min - tau) / span).max(axis=1)
+    qd = np.abs(np.outer(opt.sd[inner], opt.a))
+    assert np.all(qd <= robot.velocity_max * (1 + 1e-9))
+    coast = np.any(qd >= robot.velocity_max * (1 - 1e-9), axis=1)
+    # 1e-4 of the span; 3e-4 within two nodes of a coast on a velocity limit (the chord s̈ of
+    # the segment that meets the flat MVC; it shrinks as about N^-1.2)
+    near = np.convolve(coast.astype(float), np.ones(5), mode="same") > 0
+    assert excess[~near].max(initial=0.0) < 1e-4
+    assert excess.max() < 3e-4
     gap = np.minimum(np.abs(tau - robot.torque_max), np.abs(tau - robot.torque_min)) / span
-    on_limit = np.any(gap < 1e-3, axis=1)
+    on_limit = np.any(gap < 1e-3, axis=1) | coast
     assert on_limit.mean() > 0.98
     # between the nodes (constant s̈ per segment): within a small discretisation error
     t = np.linspace(0.0, opt.duration, 1201)[1:-1]
@@ -336,3 +344,100 @@ def test_report_toppra_on_the_paper_arm_with_viscous_friction(
         f"paper arm with viscous friction: ours {ours:.5f} s, toppra {theirs:.5f} s ({diff:+.2f} %)"
     )
     assert theirs < ours  # without the viscous losses toppra can only be faster
+
+
+# ---- kinematic limits ----------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("m_hat", "tmin", "tmax", "vmax", "amax", "q_start", "q_goal"),
+    [
+        # the paper's example with ṡ capped at 3 rad/s by joint 2: a coast
+        ((2.0, 0.1), (-45.0, -4.0), (45.0, 4.0), (10.0, 3.0), None, (0, 0), PAPER_DQ),
+        # asymmetric torque limits, a joint that does not move, acceleration limits
+        (
+            (1.0, 0.5, 3.0),
+            (-10.0, -2.0, -30.0),
+            (20.0, 5.0, 12.0),
+            (0.5, 9.0, math.inf),
+            (math.inf, 4.0, 3.0),
+            (0, 0, 0),
+            (1.0, 0.0, 2.5),
+        ),
+        # only the acceleration limits bind
+        ((1.0, 0.5), (-3.0, -1.0), (7.0, 1.0), None, (0.5, 0.5), (0.0, 1.0), (2.0, -0.5)),
+    ],
+    ids=["coast", "coast_and_accel", "accel_only"],
+)
+def test_nominal_optimum_with_kinematic_limits_is_the_bang_coast_bang_plan(
+    m_hat, tmin, tmax, vmax, amax, q_start, q_goal
+) -> None:
+    """The phase-plane optimum of the nominal model (MVC capped by the velocity limits, the
+    acceleration limits as a row of the s̈ bounds) reproduces the closed-form bang–coast–bang
+    plan of timescale.plan.bang_bang: two independent algorithms, one duration (to the grid's
+    error); its ṡ never exceeds the cap."""
+    from timescale.plan.bang_bang import plan_bang_bang
+    from timescale.plan.limits import Limits
+    from timescale.plan.path import LinePath
+
+    n = len(m_hat)
+    inf = np.full(n, math.inf)
+    vm = inf if vmax is None else np.array(vmax, dtype=float)
+    am = inf if amax is None else np.array(amax, dtype=float)
+    opt = time_optimal_line_nominal(
+        m_hat, tmin, tmax, q_start, q_goal, grid=600, velocity_max=vm, accel_max=am
+    )
+    lim = Limits(np.array(tmin, float), np.array(tmax, float), vm, am)
+    plan = plan_bang_bang(
+        LinePath.between(np.array(q_start, float), np.array(q_goal, float)), np.array(m_hat), lim
+    )
+    # to the grid's O(N^-2) error where the coast meets the braking curve between two nodes
+    # (2.4e-7 at N = 600; the bang-bang corners are exact)
+    assert opt.duration == pytest.approx(plan.duration, rel=1e-6)
+    assert np.all(opt.sd <= lim.path_velocity_max(opt.a) * (1 + 1e-12))
+    if vmax is not None:
+        assert plan.t_coast > 0
+    without = time_optimal_line_nominal(m_hat, tmin, tmax, q_start, q_goal, grid=600)
+    assert without.duration < opt.duration  # the limits bind: they cost time
+
+
+def test_true_optimum_respects_the_urdf_velocity_limits(ur5: Robot) -> None:
+    """By default the exact-model optimum uses the URDF velocity limits: the UR5 move of the
+    issue coasts at shoulder_pan's 3.15 rad/s (|a| = 1), and is slower than the torque-only
+    optimum (0.2096 s)."""
+    from timescale.plan.limits import Limits
+
+    q_start, q_goal = UR5_TOPPRA_CASE
+    opt = time_optimal_line(ur5, q_start, q_goal)
+    assert np.max(np.abs(np.outer(opt.sd, opt.a)) / ur5.velocity_max) == pytest.approx(
+        1.0, rel=1e-9
+    )
+    torque_only = Limits.torque_only(ur5.torque_min, ur5.torque_max)
+    fast = time_optimal_line(ur5, q_start, q_goal, limits=torque_only)
+    assert fast.duration == pytest.approx(0.2096, abs=1e-4)
+    assert opt.duration > 1.5 * fast.duration
+    assert_time_optimal_and_admissible(ur5, opt)
+
+
+#: the issue's UR5 cross-check: today 0.2096 s (torque only), toppra with the URDF velocity
+#: and torque limits 0.3236 s
+UR5_TOPPRA_CASE = ((0.1, -1.3, 1.1, -1.2, -1.4, 0.2), (1.0, -1.9, 1.6, -0.5, -0.6, -0.4))
+
+
+@pytest.mark.parametrize(
+    "accel", [None, (8.0, 8.0, 8.0, 20.0, 20.0, 20.0)], ids=["velocity", "velocity_and_accel"]
+)
+def test_agrees_with_toppra_under_velocity_and_acceleration_limits(ur5: Robot, accel) -> None:
+    """With toppra's JointVelocityConstraint (the URDF's velocity limits) and
+    JointAccelerationConstraint next to its torque constraint, toppra and the phase-plane
+    optimum agree within 0.5 % on the issue's UR5 move (0.3236 s with velocity limits)."""
+    pytest.importorskip("toppra")
+    from timescale.plan.limits import Limits
+
+    arm = no_viscous(ur5)
+    limits = Limits.from_robot(arm, accel_max=accel)
+    q_start, q_goal = UR5_TOPPRA_CASE
+    ours = time_optimal_line(arm, q_start, q_goal, limits=limits).duration
+    theirs = toppra_duration(arm, q_start, q_goal, limits=limits, gridpoints=1001)
+    print(f"UR5 {accel}: ours {ours:.6f} s, toppra {theirs:.6f} s")
+    assert ours == pytest.approx(theirs, rel=5e-3)
+    if accel is None:
+        assert ours == pytest.approx(0.3236, abs=5e-4)

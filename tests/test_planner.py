@@ -28,6 +28,7 @@ from timescale.plan.bang_bang import (
     estimate_nominal_inertia,
     plan_bang_bang,
 )
+from timescale.plan.limits import Limits
 from timescale.plan.path import LinePath
 
 # ---- an asymmetric two-joint task: joint 2 moves backwards and binds the acceleration -------
@@ -408,3 +409,218 @@ def test_limits_not_straddling_zero_raise_infeasible_naming_joint() -> None:
         )
     plan = plan_bang_bang(path, np.ones(2), np.array([-1.0, 0.5]), np.array([1.0, 2.0]))
     assert plan.duration > 0
+
+
+# ---- kinematic limits: bang–coast–bang ------------------------------------------------------------
+def _lp_min_time_joint_limits(
+    a: np.ndarray,
+    k: np.ndarray,
+    tmin: np.ndarray,
+    tmax: np.ndarray,
+    vmax: np.ndarray,
+    amax: np.ndarray,
+    L: float,
+    bracket: tuple[float, float],
+    N: int = 300,
+) -> tuple[float, np.ndarray]:
+    """Minimum rest-to-rest time over piecewise-constant s̈_k on N steps, with every joint's own
+    limits as LP rows (torque k_i u_j ∈ [τ_i^min, τ_i^max], |a_i u_j| ≤ α_i and |a_i v_j| ≤ v_i
+    on the step-end speeds v_j = v_{j−1} + h u_j): nothing of the closed form (no s-space bounds,
+    no phase structure). Bisection on T (inside ``bracket``) of the largest distance
+    h Σ v_j (exact for piecewise-constant s̈); returns (T, [0, v_1, …, v_N])."""
+    from scipy import sparse
+
+    eye = sparse.identity(N, format="csr")
+    zero = sparse.csr_matrix((N, N))
+    rows, rhs = [], []
+
+    def add(block: sparse.csr_matrix, coef: float, bound: float) -> None:
+        if coef != 0 and math.isfinite(bound):
+            rows.append(coef * block)
+            rhs.append(np.full(N, bound))
+
+    on_u, on_v = sparse.hstack([eye, zero]), sparse.hstack([zero, eye])
+    for i in range(a.size):
+        add(on_u, k[i], tmax[i])
+        add(on_u, -k[i], -tmin[i])
+        for sign in (1.0, -1.0):
+            add(on_u, sign * abs(a[i]), amax[i])
+            add(on_v, sign * abs(a[i]), vmax[i])
+    A_ub = sparse.vstack(rows) if rows else None
+    b_ub = np.concatenate(rhs) if rhs else None
+    shift = sparse.eye(N, k=-1, format="csr")
+
+    def best(T: float) -> tuple[float, np.ndarray]:
+        h = T / N
+        A_eq = sparse.hstack([-h * eye, eye - shift])  # v_j − v_{j−1} − h u_j = 0
+        A_eq = sparse.vstack([A_eq, sparse.hstack([zero[:1], eye[-1:]])])  # v_N = 0
+        cost = np.concatenate([np.zeros(N), -h * np.ones(N)])
+        res = linprog(
+            cost,
+            A_ub=A_ub,
+            b_ub=b_ub,
+            A_eq=A_eq,
+            b_eq=np.zeros(N + 1),
+            bounds=[(None, None)] * (2 * N),
+            method="highs",
+        )
+        assert res.status == 0
+        return -float(res.fun), np.concatenate([[0.0], res.x[N:]])
+
+    lo, hi = bracket
+    assert best(lo)[0] < L <= best(hi)[0]
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        if best(mid)[0] < L:
+            lo = mid
+        else:
+            hi = mid
+    return hi, best(hi)[1]
+
+
+def _random_limits(seed: int, n: int) -> dict[str, np.ndarray]:
+    """Random asymmetric torque limits, m̂, a start and goal with one joint that does not move,
+    velocity limits that bind (or not) and acceleration limits on some joints."""
+    rng = np.random.default_rng(seed)
+    start = rng.uniform(-1, 1, n)
+    goal = start + rng.uniform(-1.5, 1.5, n)
+    goal[rng.integers(n)] = start[rng.integers(n)]  # maybe a joint that does not move
+    still = rng.integers(n)
+    goal[still] = start[still]
+    return {
+        "start": start,
+        "goal": goal,
+        "m_hat": rng.uniform(0.2, 3.0, n),
+        "tmin": -rng.uniform(1.0, 40.0, n),
+        "tmax": rng.uniform(1.0, 40.0, n),
+        "vmax": np.where(rng.random(n) < 0.8, rng.uniform(0.3, 4.0, n), math.inf),
+        "amax": np.where(rng.random(n) < 0.5, rng.uniform(2.0, 30.0, n), math.inf),
+    }
+
+
+#: seeds 1, 2, 7 coast; 6 is acceleration-limited; 8, 10, 11 coast and are acceleration-limited
+#: (11 on both s̈ bounds); every case has a joint that does not move
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 6, 7, 8, 10, 11])
+def test_bang_coast_bang_is_the_linear_programs_minimum_time(seed: int) -> None:
+    """Under torque, velocity and acceleration limits together (asymmetric torque limits, a joint
+    that does not move, some joints unlimited), the closed-form t_f equals the minimum time of an
+    LP over all piecewise-constant s̈ with every joint's limits as its own rows (no bang–bang or
+    coast structure assumed), to the LP's O(1/N) discretisation; the LP's velocity peak is the
+    plan's ṡ_max where the plan coasts; the plan's joint velocities and accelerations stay
+    within the limits."""
+    n = 2 + seed % 3
+    d = _random_limits(seed, n)
+    path = LinePath.between(d["start"], d["goal"])
+    limits = Limits(d["tmin"], d["tmax"], d["vmax"], d["amax"])
+    plan = plan_bang_bang(path, d["m_hat"], limits)
+    a = path.a
+    if plan.duration == 0.0:
+        return
+    bracket = (0.5 * plan.duration, 2.0 * plan.duration)  # where to look, not the answer
+    T, sd = _lp_min_time_joint_limits(
+        a, d["m_hat"] * a, d["tmin"], d["tmax"], d["vmax"], d["amax"], path.length, bracket
+    )
+    assert plan.duration == pytest.approx(T, rel=2e-3)
+    if plan.t_coast > 0:
+        assert float(np.max(sd)) == pytest.approx(plan.sd_max, rel=1e-6)
+    t = np.linspace(0.0, plan.duration, 2001)
+    _, qd, qdd = plan.joints_at_time(t)
+    assert np.all(np.abs(qd) <= d["vmax"] * (1 + 1e-12))
+    assert np.all(np.abs(qdd) <= d["amax"] * (1 + 1e-12))
+    tau = plan.nominal_torque(t)
+    assert np.all(tau <= d["tmax"] * (1 + 1e-12)) and np.all(tau >= d["tmin"] * (1 + 1e-12))
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 6))
+def test_bang_coast_bang_follows_the_phase_plane_limit_curve(seed: int, n: int) -> None:
+    """Phase-plane check on random limits: ṡ(t) at every time equals the largest speed the
+    limits allow at s(t), min(sqrt(2 s̈^max (s − s0)), ṡ_max, sqrt(2 |s̈^min| (s_f − s))) (the
+    time-optimal profile is the lowest of the acceleration curve from rest, the velocity cap and
+    the braking curve into rest); s̈^max, s̈^min, ṡ_max are recomputed here joint by joint from
+    the limits; the boundary conditions (6) hold and s, ṡ are continuous at t_s and t_b."""
+    d = _random_limits(seed, n)
+    path = LinePath.between(d["start"], d["goal"])
+    plan = plan_bang_bang(path, d["m_hat"], Limits(d["tmin"], d["tmax"], d["vmax"], d["amax"]))
+    a = path.a
+    moving = a != 0
+    if not np.any(moving):
+        assert plan.duration == 0.0
+        return
+    k = d["m_hat"] * a
+    A = min(
+        *[(d["tmax"][i] if k[i] > 0 else d["tmin"][i]) / k[i] for i in np.flatnonzero(moving)],
+        *[d["amax"][i] / abs(a[i]) for i in np.flatnonzero(moving)],
+        math.inf,
+    )
+    D = max(
+        *[(d["tmin"][i] if k[i] > 0 else d["tmax"][i]) / k[i] for i in np.flatnonzero(moving)],
+        *[-d["amax"][i] / abs(a[i]) for i in np.flatnonzero(moving)],
+        -math.inf,
+    )
+    V = min([d["vmax"][i] / abs(a[i]) for i in np.flatnonzero(moving)] + [math.inf])
+    assert (plan.sdd_max, plan.sdd_min, plan.sd_max) == pytest.approx((A, D, V), rel=1e-12)
+    t = np.linspace(0.0, plan.duration, 4001)
+    s, sd, _ = plan.at_time(t)
+    limit = np.minimum(
+        np.minimum(np.sqrt(2 * A * np.maximum(s - path.s0, 0)), V),
+        np.sqrt(2 * -D * np.maximum(path.sf - s, 0)),
+    )
+    np.testing.assert_allclose(sd, limit, atol=1e-6 * max(1.0, float(np.max(sd))))
+    assert plan.at_time(plan.duration)[0] == pytest.approx(path.sf, rel=1e-12)
+    for tk in (plan.t_switch, plan.t_brake):
+        eps = 1e-9 * plan.duration
+        left, right = plan.at_time(np.array([tk - eps, tk + eps]))[:2]
+        assert left[1] == pytest.approx(left[0], abs=1e-6)
+        assert right[1] == pytest.approx(right[0], abs=1e-6 * max(1.0, plan.sd_switch))
+    for tt in t[::97]:
+        assert plan.sample(float(tt)) == pytest.approx(
+            tuple(float(x) for x in plan.at_time(float(tt))), abs=1e-12
+        )
+
+
+def test_velocity_limit_that_does_not_bind_gives_the_paper_plan_bit_for_bit(
+    paper_plan: BangBangPlan,
+) -> None:
+    """The paper's arm has <limit velocity="10"> and its plan peaks at ṡ_s = 4.2: with the
+    velocity limits the plan is the torque-only plan of eqs. (12)–(20), every number and every
+    sample equal (not approximately: bit for bit), with t_coast = 0 and t_b = t_s."""
+    path = paper_plan.path
+    limited = plan_bang_bang(
+        path,
+        paper_plan.m_hat,
+        Limits(
+            paper_plan.torque_min, paper_plan.torque_max, np.full(2, 10.0), np.full(2, math.inf)
+        ),
+    )
+    assert limited.t_coast == 0.0 and limited.t_brake == limited.t_switch
+    for name in ("sdd_max", "sdd_min", "t_switch", "duration", "s_switch", "sd_switch"):
+        assert getattr(limited, name) == getattr(paper_plan, name), name
+    t = np.linspace(-0.1, 0.5, 601)
+    for x, y in zip(limited.at_time(t), paper_plan.at_time(t), strict=True):
+        np.testing.assert_array_equal(x, y)
+    for tt in t:
+        assert limited.sample(float(tt)) == paper_plan.sample(float(tt))
+
+
+def test_velocity_limit_coasts_at_the_cap_in_closed_form() -> None:
+    """The paper's example with v = 3 rad/s on joint 2 (a = (1, 1), so ṡ_max = 3 < 4.2): accelerate
+    at 22.5 to ṡ = 3 (t_s = 3/22.5), coast, brake at −22.5: t_f = L/ṡ_max + ṡ_max/22.5, the known
+    time of a trapezoidal profile; summary() lists the phases and the binding joint."""
+    path = LinePath.between(np.zeros(2), np.full(2, math.pi / 4))
+    lim = Limits(
+        np.array([-45.0, -4.0]),
+        np.array([45.0, 4.0]),
+        np.array([10.0, 3.0]),
+        np.full(2, math.inf),
+        ("joint1", "joint2"),
+    )
+    plan = plan_bang_bang(path, np.array([2.0, 0.1]), lim)
+    assert plan.t_switch == pytest.approx(3.0 / 22.5, rel=1e-14)
+    assert plan.duration == pytest.approx(path.length / 3.0 + 3.0 / 22.5, rel=1e-14)
+    assert plan.t_coast == pytest.approx(path.length / 3.0 - 3.0 / 22.5, rel=1e-13)
+    summary = plan.summary()
+    assert summary["profile"] == "bang-coast-bang"
+    assert summary["velocity_limited_by"] == "joint2" and summary["sd_max"] == 3.0
+    assert summary["phases"]["coast"] == [plan.t_switch, plan.t_brake]
+    assert plan.sample(0.5 * (plan.t_switch + plan.t_brake))[1:] == (3.0, 0.0)

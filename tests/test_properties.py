@@ -10,6 +10,8 @@ and goal configurations.
 - the time-scaling scheme (eqs. 28–35) on the true arm: the applied torque never leaves the
   limits (2), the commanded torque leaves them only at samples where the c̈ interval was empty
   (counted: ``pytest --hypothesis-show-statistics`` lists them as events), nothing is NaN;
+- the time-scaling reference never exceeds a joint velocity limit (random limits that bind,
+  continuous and sampled, with or without the online arrival law);
 - c(t) > 0 and arrival in the goal band with the ``diagonal+gravity`` model, within t_f + 8 s
   (the goal band: the PD loop's static-friction dead band + 1e-3 rad). It took two fixes in
   the library and one in these tests to hold: the empty-interval midpoint rule drove c(t)
@@ -157,7 +159,9 @@ def _robot_of(text: str, n: int) -> Robot:
 
 
 def _task(arm: Arm, **kw: object) -> Task:
-    return Task(_robot(arm), np.array(arm.start), np.array(arm.goal), **kw)  # type: ignore[arg-type]
+    """The paper's configuration on the random arm (the properties below are the paper's plan
+    and laws; the defaults of run are measured on the arm matrix, tests/test_matrix.py)."""
+    return Task.paper_defaults(_robot(arm), np.array(arm.start), np.array(arm.goal), **kw)
 
 
 # ---- the plan ---------------------------------------------------------------------------------
@@ -166,8 +170,9 @@ def _task(arm: Arm, **kw: object) -> Task:
 def test_plan_meets_boundary_conditions_and_sits_on_the_torque_limits(arm: Arm) -> None:
     """Eq. (6): s(0) = s0, ṡ(0) = 0, s(t_f) = s_f, ṡ(t_f) = 0 (and rest after t_f); s and ṡ are
     continuous at t_s; t_f equals the nominal model's phase-plane optimum (an independent
-    algorithm); eq. (15): τ_i = m̂_i a_i s̈ stays in [τ_i^min, τ_i^max] and the binding joint
-    is exactly on its limit in both phases."""
+    algorithm; both under the URDF's 10 rad/s velocity limits, which add a coast where they
+    bind); eq. (15): τ_i = m̂_i a_i s̈ stays in [τ_i^min, τ_i^max] and the binding joint
+    is exactly on its limit while accelerating and while braking."""
     robot = _robot(arm)
     plan, m_hat, _ = prepare(_task(arm))
     path = plan.path
@@ -190,7 +195,9 @@ def test_plan_meets_boundary_conditions_and_sits_on_the_torque_limits(arm: Arm) 
     if path.length == 0:  # nothing moves: the plan is to stay, no torque sits on a limit
         assert plan.duration == 0.0
         return
-    for t in (0.5 * plan.t_switch, 0.5 * (plan.t_switch + plan.duration)):
+    # the acceleration and braking phases (the URDF's 10 rad/s may add a coast between them,
+    # where s̈ = 0 and no torque is on a limit)
+    for t in (0.5 * plan.t_switch, 0.5 * (plan.t_brake + plan.duration)):
         tau = plan.nominal_torque(t)
         assert np.all(tau <= robot.torque_max * (1 + TOL)) and np.all(
             tau >= robot.torque_min * (1 + TOL)
@@ -253,7 +260,9 @@ def _settled(goal: np.ndarray, band: float) -> Callable[[float, np.ndarray, np.n
 @given(arm=arms())
 def test_time_scaling_respects_the_limits_and_stays_finite(arm: Arm) -> None:
     """Eq. (2) on the applied torque at every sample; a commanded torque outside the limits of a
-    moving joint only where the c̈ interval of eqs. (31)–(32) was empty; q, q̇, τ and c(t)
+    moving joint only where the c̈ interval of eqs. (31)–(32) was empty (with the URDF's joint
+    velocity limits folded in: where the velocity bound on the reference overrides the torque
+    interval, that counts as empty); q, q̇, τ and c(t)
     finite. A joint that does not move along the path (A_i = m̂_i a_i s = 0, or below 1e-12
     max_j |A_j| as the controller rounds it) bounds no c̈ (NOTES.md): its torque is feedback
     only and may be clipped with the interval non-empty."""
@@ -313,6 +322,69 @@ def test_time_scaling_scale_stays_positive_and_reaches_the_goal(arm: Arm) -> Non
     """With the diagonal+gravity model: 0 < c(t) ≤ 10 throughout and the arm inside the goal
     band (static-friction dead band + 1e-3 rad) within t_f + 8 s."""
     _check_scale_and_goal(arm)
+
+
+# ---- the velocity limits -----------------------------------------------------------------------
+N_VELOCITY = 30  #: examples of the reference-velocity property
+
+
+@dataclass(frozen=True)
+class VelocityCase:
+    """A random arm and task, velocity limits as fractions of each joint's unlimited plan
+    peak |a_i| ṡ_s (below 1: the limit binds), and how the time-scaling scheme runs."""
+
+    arm: Arm
+    fractions: tuple[float, ...]
+    rate: float | None
+    online: bool
+
+
+@st.composite
+def velocity_cases(draw: st.DrawFn) -> VelocityCase:
+    arm = draw(arms())
+    n = arm.params.n
+    fractions = tuple(draw(st.lists(_floats(0.3, 1.3), min_size=n, max_size=n)))
+    return VelocityCase(
+        arm, fractions, draw(st.sampled_from([None, 1000.0, 250.0])), draw(st.booleans())
+    )
+
+
+@_settings(N_VELOCITY)
+@given(case=velocity_cases())
+def test_time_scaling_reference_never_exceeds_a_velocity_limit(case: VelocityCase) -> None:
+    """On random arms with random joint velocity limits (30–130 % of each joint's peak speed in
+    the torque-only plan, so that they bind on most arms), continuous or sampled (1 kHz, 250 Hz),
+    with the paper's internal feedback or the online arrival law (c free to exceed 1): the
+    reference q̇_d = a (ċ s + c ṡ) never exceeds a velocity limit, max_i |q̇_d,i| / v_i ≤
+    1 + 1e-9 at every sample; the plan itself (bang–coast–bang) stays within them; the applied
+    torque stays within its limits."""
+    from timescale.control.arrival import Arrival
+
+    arm = case.arm
+    robot = _robot(arm)
+    free, _, _ = prepare(_task(arm, velocity_max=np.inf))
+    peak = np.abs(free.path.a) * free.sd_switch
+    vmax = np.where(peak > 0, np.array(case.fractions) * peak, 1.0)
+    plan, m_hat, gains = prepare(_task(arm, velocity_max=vmax))
+    t = np.linspace(0.0, plan.duration, 501)
+    assert np.all(np.abs(plan.joints_at_time(t)[1]) <= vmax * (1 + 1e-12))
+    dt = min(DT, 2.0 / loop_rate(robot, plan.path, gains))
+    task = _task(
+        arm,
+        schemes=("time_scaling",),
+        model="diagonal+gravity",
+        dt=dt,
+        rate=case.rate,
+        duration=plan.duration + 0.5,
+        velocity_max=vmax,
+        arrival=Arrival(online=True) if case.online else None,
+    )
+    r = run(task).results["time_scaling"]
+    ratio = r.velocity_ratios()[1]
+    assert ratio is not None and ratio <= 1 + 1e-9, ratio
+    assert np.all(r.tau <= robot.torque_max + TOL) and np.all(r.tau >= robot.torque_min - TOL)
+    event(f"coast: {plan.t_coast > 0}; reference on its cap: {ratio > 1 - 1e-6}")
+    note(f"ratio {ratio!r}, c in [{np.min(r.scale):.4g}, {np.max(r.scale):.4g}]")
 
 
 # ---- shrunk counterexamples ---------------------------------------------------------------------

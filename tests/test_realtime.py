@@ -206,3 +206,24 @@ def test_bad_settings_and_measurements_raise(paper_robot: Robot, paper_plan: Ban
         loop.step(np.zeros(3), np.zeros(2))
     with pytest.raises(ConfigurationError, match="finite"):
         loop.step(np.zeros(2), np.array([0.0, math.nan]))
+
+
+def test_dahl_nielsen_sampled_peak_error_converges_monotonically_to_continuous(
+    paper_sim: Callable[..., SimulationResult],
+) -> None:
+    """The rate effect: Dahl–Nielsen's peak |e_p1| on the paper's example, sampled at 1, 2, 5,
+    10 and 20 kHz, approaches the continuous run's monotonically and to first order in the
+    period (the gap about halves with the period), ending within 0.1 % of it at 20 kHz. With
+    the measurement held over the period it did not (1.254e-2, 1.090e-2, 6.39e-3, 7.99e-3,
+    9.05e-3 against 1.014e-2 rad): σ is tied to the arm by k_p/k (40 000 1/s² on joint 2) in
+    a saturated period, and the stale position held it back; the advance now carries the
+    position forward at the measured velocity (DahlNielsenController.advance)."""
+    cont = float(np.abs(paper_sim("dahl_nielsen").error[:, 0]).max())
+    gaps = []
+    for rate in (1000.0, 2000.0, 5000.0, 10000.0, 20000.0):
+        peak = float(np.abs(paper_sim("dahl_nielsen", rate=rate).error[:, 0]).max())
+        gaps.append(abs(peak - cont))
+    assert all(b < a for a, b in zip(gaps, gaps[1:], strict=False)), gaps
+    assert gaps[0] < 0.02 * cont, gaps
+    assert gaps[-1] < 1e-3 * cont, gaps
+    assert 0.35 < gaps[-1] / gaps[-2] < 0.65, gaps  # first order: 10 → 20 kHz halves it

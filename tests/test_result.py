@@ -263,3 +263,27 @@ def test_check_writable_read_only_folder(tmp_path: Path) -> None:
             check_writable(ro / "a.json")
     finally:
         ro.chmod(0o700)
+
+
+def test_velocity_ratios_against_the_limits_by_hand() -> None:
+    """max_velocity_ratio and max_reference_velocity_ratio are max_t,i |q̇_i|/v_i of the true
+    arm and of the reference, over the joints that have a limit (v = (2, inf): joint 2 counts
+    for nothing); without any limit both are None; velocity_max defaults to inf and is saved."""
+    import dataclasses
+
+    base = synthetic("time_scaling")
+    m = base.t.size
+    v = np.zeros((m, 2))
+    v[3] = [-1.5, 40.0]
+    v_ref = np.zeros((m, 2))
+    v_ref[2] = [2.0, -99.0]
+    r = dataclasses.replace(base, v=v, v_ref=v_ref, velocity_max=np.array([2.0, np.inf]))
+    block = r.metrics()
+    assert block["max_velocity_ratio"] == 0.75
+    assert block["max_reference_velocity_ratio"] == 1.0
+    assert block["peak_velocity"] == [1.5, 40.0]
+    np.testing.assert_array_equal(r.arrays()["velocity_max"], [2.0, np.inf])
+    unlimited = dataclasses.replace(base, v=v, v_ref=v_ref)
+    np.testing.assert_array_equal(unlimited.velocity_max, [np.inf, np.inf])
+    assert unlimited.metrics()["max_velocity_ratio"] is None
+    assert unlimited.metrics()["max_reference_velocity_ratio"] is None

@@ -612,3 +612,130 @@ def test_all_load_errors_are_timescale_errors(tmp_path: Path) -> None:
     for source in (tmp_path / "missing.urdf", "no_such_robot_xyz", _urdf(tmp_path, mass2="-1")):
         with pytest.raises(TimescaleError):
             load_robot(source)
+
+
+# ---- velocity limits and mimic joints ------------------------------------------------------------
+def _text_variant(old: str, new: str) -> str:
+    text = TWO_LINK_URDF.read_text(encoding="utf-8")
+    assert text.count(old) == 1, old
+    return text.replace(old, new)
+
+
+def test_velocity_limits_are_the_urdf_values() -> None:
+    """Robot.velocity_max is the URDF's <limit velocity> per joint, in the model's joint order
+    (UR5: 3.15 rad/s on the three big joints, 3.2 on the wrist; the paper's arm: 10 rad/s)."""
+    ur5 = _arm("ur5")
+    np.testing.assert_array_equal(ur5.velocity_max, [3.15, 3.15, 3.15, 3.2, 3.2, 3.2])
+    assert ur5.velocity_unlimited == ()
+    np.testing.assert_array_equal(load_robot(TWO_LINK).velocity_max, [10.0, 10.0])
+    panda = _arm("panda")  # the fingers (0.2 m/s) are locked: only the arm's joints remain
+    np.testing.assert_array_equal(panda.velocity_max, [2.175] * 4 + [2.61] * 3)
+    faster = ur5.with_velocity_limits(6.0)
+    np.testing.assert_array_equal(faster.velocity_max, np.full(6, 6.0))
+    with pytest.raises(LimitError, match="'wrist_3_joint'.*velocity_max must be positive"):
+        ur5.with_velocity_limits([1, 1, 1, 1, 1, 0])
+
+
+def test_velocity_zero_in_the_urdf_means_no_limit_with_a_warning(tmp_path: Path) -> None:
+    """<limit velocity="0"> (some files' "not given", e.g. example-robot-data's double
+    pendulum) is the documented rule: no velocity limit (inf, never 0 or a silently unlimited
+    plan): the joint is listed in velocity_unlimited and summary(), and a LimitWarning names
+    the file and the joint."""
+    from timescale.exceptions import LimitWarning
+
+    text = _text_variant('effort="4" velocity="10"', 'effort="4" velocity="0"')  # joint 2 only
+    path = tmp_path / "zero_velocity.urdf"
+    path.write_text(text, encoding="utf-8")
+    with pytest.warns(LimitWarning, match=r"zero_velocity\.urdf.*joint2.*no velocity limit"):
+        robot = load_robot(path, geometry=False)
+    assert robot.velocity_max[0] == 10.0 and robot.velocity_max[1] == math.inf
+    assert robot.velocity_unlimited == ("joint2",)
+    assert robot.summary()["velocity_unlimited"] == ["joint2"]
+
+
+def test_velocity_zero_is_reported_by_the_cli_and_the_summary(tmp_path: Path) -> None:
+    """`timescale run` on such a file prints one 'timescale: note:' line naming the joint, the
+    summary lists it under velocity_unlimited and the plan is torque-limited (finite)."""
+    import contextlib
+    import io
+    import json
+
+    from timescale.cli import main
+
+    path = tmp_path / "zero_velocity.urdf"
+    path.write_text(_text_variant('effort="4" velocity="10"', 'effort="4" velocity="0"'))
+    out, err = io.StringIO(), io.StringIO()
+    summary = tmp_path / "s.json"
+    argv = ["run", str(path), "--goal", "0.5,0.5", "--dt", "2e-4", "--duration", "0.6"]
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([*argv, "--no-optimum", "--json", str(summary)])
+    assert code == 0, err.getvalue()
+    notes = [ln for ln in err.getvalue().splitlines() if ln.strip()]
+    assert len(notes) == 1 and notes[0].startswith("timescale: note: ") and "joint2" in notes[0]
+    assert "no velocity limit on joint2" in out.getvalue()
+    s = json.loads(summary.read_text())
+    assert s["velocity_unlimited"] == ["joint2"] and s["velocity_max"] == [10.0, None]
+    assert 0 < s["plan"]["t_final"] < 1 and s["plan"]["t_coast"] == 0.0
+
+
+def _mimic_chain(tmp_path: Path, multiplier: float, offset: float) -> Path:
+    """The paper's arm with a third, light link whose joint mimics joint 2."""
+    link3 = f"""  <link name="link3">
+    <inertial><origin xyz="0 0 -0.02"/><mass value="0.1"/>
+      <inertia ixx="0.0001" ixy="0" ixz="0" iyy="0.0001" iyz="0" izz="0.0001"/></inertial>
+  </link>
+  <joint name="joint3" type="revolute">
+    <parent link="link2"/><child link="link3"/><origin xyz="0 0 -0.2"/><axis xyz="1 0 0"/>
+    <limit lower="-3" upper="3" effort="1" velocity="10"/>
+    <mimic joint="joint2" multiplier="{multiplier}" offset="{offset}"/>
+  </joint>
+</robot>"""
+    text = TWO_LINK_URDF.read_text(encoding="utf-8").replace("</robot>", link3)
+    path = tmp_path / "mimic.urdf"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_mimic_joint_is_locked_where_its_leader_is(tmp_path: Path) -> None:
+    """A <mimic> joint is never an actuator: with its leader locked at 0.5 rad it is locked at
+    multiplier · 0.5 + offset, and joint 1's gravity torque is the full (three-joint) model's
+    at that pose (Pinocchio on the same file, mimic ignored)."""
+    path = _mimic_chain(tmp_path, multiplier=-2.0, offset=0.1)
+    robot = load_robot(path, joints=["joint1"], locked={"joint2": 0.5}, geometry=False)
+    assert robot.joint_names == ("joint1",)
+    assert robot.locked == {"joint2": 0.5, "joint3": pytest.approx(-0.9)}
+    full = pin.buildModelFromUrdf(str(path))
+    full.gravity.linear = np.array([0.0, 0.0, -robot.gravity])
+    g_full = pin.computeGeneralizedGravity(full, full.createData(), np.array([0.3, 0.5, -0.9]))
+    assert robot.gravity_torque(np.array([0.3]))[0] == pytest.approx(g_full[0], rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("joints", "locked", "match"),
+    [
+        (None, None, "'joint3'.*<mimic> of 'joint2'.*'joint2' is controlled"),
+        (["joint1", "joint3"], None, "'joint3'.*<mimic> of 'joint2'.*not an independent actuator"),
+        (["joint1"], {"joint3": 0.2}, "'joint3'.*lock that joint instead"),
+    ],
+    ids=["leader_controlled_by_default", "mimic_selected", "mimic_given_a_lock_value"],
+)
+def test_mimic_joint_is_refused_where_it_would_act_alone(
+    tmp_path: Path, joints: list[str] | None, locked: dict[str, float] | None, match: str
+) -> None:
+    """Driving a mimic joint on its own, or its leader without it, is refused with a
+    MimicJointError naming the joint and its leader (coupled joints are not supported)."""
+    from timescale.exceptions import MimicJointError
+
+    path = _mimic_chain(tmp_path, multiplier=1.0, offset=0.0)
+    with pytest.raises(MimicJointError, match=match) as info:
+        load_robot(path, joints=joints, locked=locked, geometry=False)
+    assert info.value.joint == "joint3" and info.value.leader == "joint2"
+    assert "\n" not in str(info.value)
+
+
+def test_panda_fingers_are_mimic_joints_locked_together() -> None:
+    """panda_finger_joint2 mimics panda_finger_joint1 (example-robot-data's panda.urdf): both
+    are locked by default and the second follows a lock value given to the first."""
+    panda = load_robot("panda", locked={"panda_finger_joint1": 0.02}, geometry=False)
+    assert panda.n == 7
+    assert panda.locked == {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02}

@@ -368,10 +368,16 @@ def test_tracking_reaches_the_band_too(arm_report: ArmReport) -> None:
 
 
 def test_plan_uses_the_arm_limits(arm_report: ArmReport) -> None:
-    """The nominal torques m̂ a s̈ of the arm's plan touch a limit and stay inside all (eq. 15)."""
+    """The nominal torques m̂ a s̈ of the arm's plan stay inside every limit (eq. 15), and the
+    accelerating phase is on a constraint: a torque limit, or (with the default derived limits)
+    the plan's acceleration limit |a_i| s̈_max = a_max,i of some joint."""
     robot, report = arm_report
     plan: BangBangPlan = report.plan
     tau = plan.nominal_torque(np.array([0.5 * plan.t_switch]))[0]
     assert np.all(tau <= robot.torque_max + 1e-9) and np.all(tau >= robot.torque_min - 1e-9)
     gap = np.minimum(np.abs(tau - robot.torque_max), np.abs(tau - robot.torque_min))
-    assert gap.min() < 1e-9
+    assert plan.limits is not None
+    accel = np.abs(plan.path.a) * plan.sdd_max
+    assert np.all(accel <= plan.limits.accel_max * (1 + 1e-12))
+    accel_gap = np.abs(accel - plan.limits.accel_max) / plan.limits.accel_max
+    assert min(gap.min(), accel_gap.min()) < 1e-9, (gap, accel_gap)

@@ -1,17 +1,23 @@
-"""The Meshcat layer: self-contained HTML export, real headless-Chromium rendering, live viewer.
+"""The Meshcat layer: meshes, the shared-geometry scene, the HTML export, the live viewer, all
+checked in real headless Chromium.
 
-The browser tests run Debian's Chromium (``/usr/bin/chromium``, installed by ``.ci/browser.sh``)
-on the exported file, with no mock: they skip only when Chromium is absent.
+The browser tests run Debian's Chromium (``/usr/bin/chromium``, installed by ``bash
+.ci/browser.sh`` or ``apt-get install chromium``) on the exported file or the live server's URL,
+with no mock: they skip only when Chromium is absent.
 """
 
 from __future__ import annotations
 
 import base64
+import contextlib
 import os
 import re
+import signal
 import subprocess
 import sys
+import urllib.error
 import urllib.request
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -19,15 +25,21 @@ import pytest
 
 from timescale.model.robot import load_robot, robot_names
 from timescale.show import viz
+from timescale.show.viz import meshes, scene, server, threejs
 
 HAVE_CHROMIUM = os.path.isfile(viz.CHROMIUM) and os.access(viz.CHROMIUM, os.X_OK)
 needs_chromium = pytest.mark.skipif(
     not HAVE_CHROMIUM,
-    reason=f"headless Chromium not installed at {viz.CHROMIUM} (bash .ci/browser.sh installs it)",
+    reason=f"headless Chromium not installed at {viz.CHROMIUM}: run `bash .ci/browser.sh` "
+    "(Debian: apt-get install chromium)",
 )
 ROBOTS = ["ur5"] + (["two_link_direct_drive"] if "two_link_direct_drive" in robot_names() else [])
+SCHEMES = ["tracking", "dahl_nielsen", "time_scaling"]
+#: the arm with the most triangles of ``timescale robots`` (398 884; z1 is next with 244 392)
+LARGEST = "so101"
 FPS = 20.0
 BACKGROUND = (0.20, 0.40, 0.60)  # uniform, so "background" is one colour in the screenshot
+MAGENTA = np.array(viz.GHOST_RGBA[:3])
 
 
 def _goal(robot) -> tuple[np.ndarray, np.ndarray]:
@@ -35,8 +47,8 @@ def _goal(robot) -> tuple[np.ndarray, np.ndarray]:
         return np.array([-0.4, -1.75, 1.9, -1.7, -1.57, 0.0]), np.array(
             [1.3, -0.75, 1.0, -1.8, -1.57, 0.6]
         )
-    q0 = robot.neutral()
-    return q0, np.clip(q0 + 0.9, robot.q_lower, robot.q_upper)
+    q0 = np.clip(robot.neutral(), robot.q_lower, robot.q_upper)
+    return q0, np.clip(q0 + 0.6, robot.q_lower, robot.q_upper)
 
 
 def _move(q0: np.ndarray, q1: np.ndarray, duration: float, n: int = 41):
@@ -46,12 +58,29 @@ def _move(q0: np.ndarray, q1: np.ndarray, duration: float, n: int = 41):
     return t, q0 + s[:, None] * (q1 - q0)
 
 
+def _three(robot):
+    """Three moves to one goal, 1.0, 1.2 and 1.4 s long (like ``--scheme all``)."""
+    q0, q1 = _goal(robot)
+    return [_move(q0, q1, d) for d in (1.0, 1.2, 1.4)], q1
+
+
 def _commands(html: str) -> list[dict]:
     """The meshcat commands replayed by an exported page (msgpack in base64 data: URLs)."""
     import umsgpack
 
     blobs = re.findall(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)', html)
     return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+def _walk(node: dict) -> Iterator[dict]:
+    yield node
+    for child in node.get("children", []):
+        yield from _walk(child)
+
+
+def _object(cmds: list[dict], path: str) -> dict:
+    (payload,) = [c["object"] for c in cmds if c["type"] == "set_object" and c["path"] == path]
+    return payload
 
 
 @pytest.fixture(scope="module")
@@ -70,30 +99,130 @@ def ur5_page(tmp_path_factory, robots) -> Path:
     )
 
 
+@contextlib.contextmanager
+def _tracking_servers(monkeypatch) -> Iterator[list]:
+    """The meshcat server subprocesses the code under test shuts down."""
+    servers: list = []
+    shutdown = server.shutdown
+    monkeypatch.setattr(server, "shutdown", lambda w: (servers.append(w.server_proc), shutdown(w)))
+    yield servers
+
+
 # ---- light import -----------------------------------------------------------------------
 def test_import_stays_light() -> None:
+    """Importing the package and the viewer loads none of the heavy viewer libraries."""
+    heavy = ("meshcat", "pinocchio.visualize", "matplotlib", "zmq", "trimesh", "PIL", "umsgpack")
     code = (
         "import sys, timescale, timescale.show.viz;"
-        "print([m for m in ('meshcat', 'pinocchio.visualize', 'matplotlib', 'zmq') "
-        "if m in sys.modules])"
+        f"print([m for m in {heavy!r} if m in sys.modules])"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
 
 
+# ---- meshes -------------------------------------------------------------------------------
+def test_mesh_files_read_by_trimesh_sit_where_coal_has_them(robots) -> None:
+    """Every UR5 Collada file read by trimesh/pycollada has the box of the triangles coal loaded
+    for Pinocchio, per-material colours from the file (grey tubes, black joints, blue caps),
+    and about coal's triangle count (assimp drops a few degenerate ones)."""
+    robot = robots["ur5"]
+    colours = set()
+    for go in robot.visual_model.geometryObjects:
+        pieces = viz.read_mesh(go.meshPath, scale=go.meshScale)
+        verts = np.vstack([m.vertices for m, _ in pieces])
+        go.geometry.computeLocalAABB()
+        assert np.allclose(verts.min(axis=0), go.geometry.aabb_local.min_, atol=1e-4)
+        assert np.allclose(verts.max(axis=0), go.geometry.aabb_local.max_, atol=1e-4)
+        faces = sum(len(m.faces) for m, _ in pieces)
+        assert abs(faces - go.geometry.num_tris) <= 0.01 * go.geometry.num_tris
+        colours |= {rgba for _, rgba in pieces}
+    assert None not in colours and len(colours) >= 3
+
+
+@pytest.mark.parametrize("name", ["ur5", LARGEST])
+def test_decimated_arm_keeps_its_shape(name) -> None:
+    """Decimated to the triangle budget, each link keeps its box (within 3 % of its size) and
+    its surface area (within 8 %), and every part has unit normals, one per vertex."""
+    robot = load_robot(name)
+    _, links = meshes.arm_meshes(robot)
+    _, full = meshes.arm_meshes(robot, max_triangles=10**9)
+    before = sum(link.triangles_in for link in links)
+    after = meshes.triangle_count(links)
+    print(f"\n{name}: {before} -> {after} triangles")
+    # quadric decimation stops early where every collapse would fold a face (so101)
+    assert after < before and after <= max(1.05 * meshes.DEFAULT_MAX_TRIANGLES, 0.35 * before)
+    for small, big in zip(links, full, strict=True):
+        assert small.name == big.name and small.source == big.source == "file"
+        v_small = np.vstack([p.vertices for p in small.parts])
+        v_big = np.vstack([p.vertices for p in big.parts])
+        size = float(np.linalg.norm(v_big.max(axis=0) - v_big.min(axis=0)))
+        assert np.allclose(v_small.min(axis=0), v_big.min(axis=0), atol=0.03 * size)
+        assert np.allclose(v_small.max(axis=0), v_big.max(axis=0), atol=0.03 * size)
+        area = [sum(_area(p) for p in link.parts) for link in (small, big)]
+        assert abs(area[0] - area[1]) <= 0.08 * area[1], (small.name, area)
+        for p in small.parts:
+            assert p.normals is not None and p.normals.shape == p.vertices.shape
+            assert np.allclose(np.linalg.norm(p.normals, axis=1), 1.0, atol=1e-3)
+
+
+def _area(part: meshes.MeshPart) -> float:
+    a, b, c = (part.vertices[part.faces[:, k]].astype(float) for k in range(3))
+    return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
+
+
+def test_primitives_are_tessellated_where_coal_has_them(robots) -> None:
+    """The two-link arm's URDF boxes, cylinders and spheres fill coal's boxes of them."""
+    if "two_link_direct_drive" not in robots:
+        pytest.skip("robots/two_link_direct_drive.urdf not found")
+    robot = robots["two_link_direct_drive"]
+    _, links = meshes.arm_meshes(robot)
+    assert {link.source for link in links} == {"primitive"}
+    for link in links:
+        go = robot.visual_model.geometryObjects[link.index]
+        go.geometry.computeLocalAABB()
+        v = np.vstack([p.vertices for p in link.parts])
+        assert np.allclose(v.min(axis=0), go.geometry.aabb_local.min_, atol=2e-3)
+        assert np.allclose(v.max(axis=0), go.geometry.aabb_local.max_, atol=2e-3)
+
+
+def test_quantized_mesh_decodes_to_the_vertices() -> None:
+    """The int16 grid times the node matrix gives back every vertex within half a grid step
+    (< 10 µm for a 0.6 m part), int8 normals within 1 degree, uint16 indices unchanged."""
+    rng = np.random.default_rng(1)
+    v = rng.uniform([-0.1, -0.05, 0.0], [0.5, 0.05, 0.2], size=(500, 3))
+    n = rng.normal(size=(500, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    f = rng.integers(0, 500, size=(300, 3))
+    js = threejs.ThreeJson("t")
+    _, M = js.mesh(v, f, n)
+    data = js.geometries[0]["data"]
+    position, normal = data["attributes"]["position"], data["attributes"]["normal"]
+    assert position["normalized"] and normal["normalized"]  # the GPU reads them as [-1, 1]
+    grid = np.frombuffer(position["array"].data, np.int16).reshape(-1, 4) / 32767.0
+    assert np.all(grid[:, 3] == 0)
+    back = grid[:, :3] @ M[:3, :3].T + M[:3, 3]
+    step = M[0, 0] / 32767.0
+    assert np.max(np.abs(back - v)) <= step / 2 + 1e-12 and step < 10e-6
+    n8 = np.frombuffer(normal["array"].data, np.int8).reshape(-1, 4)[:, :3] / 127
+    cos = np.sum(n8 * n, axis=1) / np.linalg.norm(n8, axis=1)
+    assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1.0
+    assert data["index"]["type"] == "Uint16Array"
+    assert np.array_equal(np.frombuffer(data["index"]["array"].data, np.uint16), f.reshape(-1))
+
+
 # ---- HTML export --------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ROBOTS)
 def test_record_html_is_self_contained(tmp_path, robots, monkeypatch, name) -> None:
+    """One file, nothing loaded from elsewhere; every arm and ghost names the same geometries
+    (sent once); one animation: a position and a quaternion track per moving link of each
+    arm, one key per frame at FPS; the meshcat server was killed and reaped."""
     robot = robots[name]
     q0, q1 = _goal(robot)
-    servers = []
-    shutdown = viz._shutdown
-    monkeypatch.setattr(viz, "_shutdown", lambda w: (servers.append(w.server_proc), shutdown(w)))
     tracks = [_move(q0, q1, 1.0), _move(q0, q1, 1.4)]
-    labels = ["tracking", "time_scaling"]
-    out = viz.record_html(
-        robot, tracks, tmp_path / "sub" / "m.html", fps=FPS, goal=q1, labels=labels
-    )
+    with _tracking_servers(monkeypatch) as servers:
+        out = viz.record_html(
+            robot, tracks, tmp_path / "sub" / "m.html", fps=FPS, goal=q1, labels=SCHEMES[:2]
+        )
 
     assert out == tmp_path / "sub" / "m.html" and out.is_file()
     assert sorted(p.name for p in out.parent.iterdir()) == ["m.html"]  # no temp file left
@@ -104,40 +233,83 @@ def test_record_html_is_self_contained(tmp_path, robots, monkeypatch, name) -> N
     assert not re.search(r'(src|href)\s*=\s*["\']?(https?:)?//', html)
     fetched = re.findall(r'fetch\("([^"]{0,40})', html)
     assert fetched and all(f.startswith("data:") for f in fetched)
-    assert f"<title>{robot.name}" in html and "tracking" in html and "time_scaling" in html
+    assert f"<title>{robot.name}" in html
 
-    # the animation: one clip per moving geometry of each arm, one key per frame at FPS
     cmds = _commands(html)
-    kinds = [c["type"] for c in cmds]
-    assert kinds.count("set_animation") == 1
-    anim = next(c for c in cmds if c["type"] == "set_animation")
-    moving = sum(1 for go in robot.visual_model.geometryObjects if go.parentJoint != 0)
-    assert len(anim["animations"]) == len(tracks) * moving
+    arms = _object(cmds, scene.ARMS_PATH)
+    uses: dict[str, dict[str, int]] = {"robot": {}, "goal": {}}
+    for node in _walk(arms["object"]):
+        kind = next((k for k in uses if f"__{k}__" in node["name"]), None)
+        if node["type"] == "Mesh" and kind is not None:
+            uses[kind][node["geometry"]] = uses[kind].get(node["geometry"], 0) + 1
+    _, links = meshes.arm_meshes(robot)
+    n_parts = sum(len(link.parts) for link in links)
+    n_moving = sum(len(link.ghost_parts) for link in links if link.moving)
+    # each geometry is in the page once and named by every copy: both arms, both ghosts
+    assert len(uses["robot"]) == n_parts and set(uses["robot"].values()) == {len(tracks)}
+    assert len(uses["goal"]) == n_moving and set(uses["goal"].values()) == {len(tracks)}
+    sent = {g["uuid"] for g in arms["geometries"]}
+    assert sent == set(uses["robot"]) | set(uses["goal"]) | {  # + the disc and the triad
+        n["geometry"] for n in _walk(arms["object"]) if n["name"].endswith(("__disc", "__target"))
+    }
+
+    (anim,) = [c for c in cmds if c["type"] == "set_animation"]
+    clips = {a["path"]: a["clip"] for a in anim["animations"]}
+    assert set(clips) == {scene.ARMS_PATH, scene.CLOCK_PATH}
     frames = int(np.ceil((1.4 + 2 * 0.5) * FPS)) + 1  # the longer track and the holds
-    for a in anim["animations"]:
-        assert a["clip"]["fps"] == FPS
-        by_name = {t["name"]: t for t in a["clip"]["tracks"]}
-        assert set(by_name) == {".position", ".quaternion"}
-        assert len(by_name[".position"]["keys"]) == frames
-    # the arms and the ghosts carry meshes (Collada read here, or Pinocchio's primitives)
-    objects = [c["path"] for c in cmds if c["type"] == "set_object"]
-    assert sum("/goal/visuals/" in p for p in objects) >= len(tracks) * moving
-    assert sum("/robot/visuals/" in p for p in objects) >= len(tracks) * robot.visual_model.ngeoms
-
-    # the meshcat server subprocess was killed and reaped
-    assert len(servers) == 1 and servers[0].returncode is not None
-    assert not os.path.exists(f"/proc/{servers[0].pid}")
+    moving = sum(1 for link in links if link.moving)
+    arm_tracks = clips[scene.ARMS_PATH]["tracks"]
+    assert clips[scene.ARMS_PATH]["fps"] == FPS
+    assert len(arm_tracks) == 2 * len(tracks) * moving
+    for track in arm_tracks:
+        assert track["name"].endswith((".position", ".quaternion"))
+        assert len(track["times"].data) == 4 * frames  # float32 key times, one per frame
+    assert not os.path.exists(f"/proc/{servers[0].pid}") and servers[0].returncode is not None
 
 
-def test_meshcat_session_kills_its_server() -> None:
-    with viz._meshcat_session() as vis:
-        proc = vis.window.server_proc
-        assert proc.poll() is None
-        assert vis.url().startswith("http://127.0.0.1:")
-    assert proc.returncode is not None and not os.path.exists(f"/proc/{proc.pid}")
+def test_page_size_barely_grows_with_the_number_of_arms(tmp_path, robots) -> None:
+    """The meshes are in the page once: three UR5 side by side (with three ghosts) add less
+    than 0.5 MB (their animation, labels) to the page of one."""
+    robot = robots["ur5"]
+    tracks, goal = _three(robot)
+    one = viz.record_html(robot, tracks[:1], tmp_path / "one.html", goal=goal)
+    three = viz.record_html(robot, tracks, tmp_path / "three.html", goal=goal, labels=SCHEMES)
+    sizes = [one.stat().st_size / 1e6, three.stat().st_size / 1e6]
+    print(f"\nur5 page: {sizes[0]:.2f} MB with one arm, {sizes[1]:.2f} MB with three")
+    assert sizes[1] - sizes[0] < 0.5
+
+
+def test_time_readout_spells_the_motion_time(robots) -> None:
+    """At every frame, the readout's visible glyphs spell the motion time (0 during the first
+    hold, then clip time minus the hold, the duration during the last) to 0.01 s."""
+    robot = robots["ur5"]
+    tracks, goal = _three(robot)
+    frames = scene.resample(scene.check_tracks(robot, tracks), FPS, 0.5)
+    built = scene.build_scene(robot, frames, goal, SCHEMES, scene.pick_colors(None, SCHEMES, 3))
+    (anim,) = [c for c in built.commands if c["type"] == "set_animation"]
+    clock_tracks = next(a for a in anim["animations"] if a["path"] == scene.CLOCK_PATH)["clip"]
+    by_cell: dict[int, list[tuple[int, dict]]] = {}
+    for track in clock_tracks["tracks"]:
+        cell, glyph = map(
+            int, re.fullmatch(r"hud_digit(\d+)_(\d)\.visible", track["name"]).groups()
+        )
+        by_cell.setdefault(cell, []).append((glyph, track))
+    for k in range(len(frames.times)):
+        shown = ""
+        for cell in sorted(by_cell):
+            on = [
+                g
+                for g, tr in by_cell[cell]
+                if tr["values"][int(np.searchsorted(tr["times"], k, side="right")) - 1]
+            ]
+            assert len(on) <= 1
+            shown += str(on[0]) if on else ""
+        expected = np.clip(frames.times[k] - 0.5, 0.0, 1.4)
+        assert int(shown) == round(expected * 100), (k, shown, expected)
 
 
 def test_failed_write_leaves_no_file(tmp_path, robots, monkeypatch) -> None:
+    """A failing rename leaves the previous file as it was and no temporary file."""
     robot = robots[ROBOTS[-1]]
     q0, q1 = _goal(robot)
     target = tmp_path / "out.html"
@@ -146,7 +318,7 @@ def test_failed_write_leaves_no_file(tmp_path, robots, monkeypatch) -> None:
     def boom(src, dst):
         raise OSError("disk full")
 
-    monkeypatch.setattr(viz.os, "replace", boom)
+    monkeypatch.setattr(os, "replace", boom)
     with pytest.raises(OSError, match="disk full"):
         viz.record_html(robot, [_move(q0, q1, 0.5, 11)], target, fps=10)
     assert target.read_text() == "previous"
@@ -179,24 +351,17 @@ def test_record_html_rejects_bad_options(tmp_path, robots) -> None:
         viz.record_html(robot, [track], tmp_path / "x.html", goal=[0.0, 1.0])
     with pytest.raises(viz.VizError, match="list of"):
         viz.record_html(robot, track, tmp_path / "x.html")  # type: ignore[arg-type]
+    with pytest.raises(viz.VizError, match="rate"):
+        viz.view_live(robot, [track], rate=0.0)
+    assert not (tmp_path / "x.html").exists()
 
 
-def test_collada_reader_matches_coal(robots) -> None:
-    """The UR5 meshes read here sit exactly where coal's triangles are, with the file's colours."""
-    robot = robots["ur5"]
-    for go in robot.visual_model.geometryObjects:
-        parts = viz.read_collada(go.meshPath, scale=go.meshScale)
-        verts = np.vstack([p.vertices for p in parts])
-        go.geometry.computeLocalAABB()
-        assert np.allclose(verts.min(axis=0), go.geometry.aabb_local.min_, atol=1e-4)
-        assert np.allclose(verts.max(axis=0), go.geometry.aabb_local.max_, atol=1e-4)
-        assert all(p.normals is not None and p.normals.shape == p.vertices.shape for p in parts)
-        faces = sum(len(p.faces) for p in parts)  # assimp drops a few degenerate triangles
-        assert abs(faces - go.geometry.num_tris) <= 0.01 * go.geometry.num_tris
-    colours = {
-        p.rgba for go in robot.visual_model.geometryObjects for p in viz.read_collada(go.meshPath)
-    }
-    assert len(colours) >= 3  # grey tubes, black joints, blue caps
+def test_meshcat_session_kills_its_server() -> None:
+    with server.meshcat_session() as vis:
+        proc = vis.window.server_proc
+        assert proc.poll() is None
+        assert vis.url().startswith("http://127.0.0.1:")
+    assert proc.returncode is not None and not os.path.exists(f"/proc/{proc.pid}")
 
 
 # ---- real headless Chromium ------------------------------------------------------------------
@@ -208,34 +373,63 @@ def _pixels(png: Path) -> np.ndarray:
     return img[..., :3]
 
 
-def _background_mask(img: np.ndarray) -> np.ndarray:
-    return np.all(np.abs(img - np.array(BACKGROUND, dtype=np.float32)) < 4.5 / 255, axis=2)
+def _near(img: np.ndarray, rgb, tol: float = 0.12) -> np.ndarray:
+    return np.all(np.abs(img - np.asarray(rgb, dtype=np.float32)) < tol, axis=2)
+
+
+def _ghostly(img: np.ndarray) -> np.ndarray:
+    """Magenta-ish pixels: red and blue well above green (the ghost over any arm colour)."""
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    return (r > g + 0.15) & (b > g + 0.15)
+
+
+def _legend_shown(img: np.ndarray) -> bool:
+    """The legend's light translucent panel covers most of the top centre."""
+    h, w = img.shape[:2]
+    panel = img[int(0.06 * h) : int(0.12 * h), int(0.35 * w) : int(0.65 * w)]
+    return bool(np.mean(np.min(panel, axis=2) > 0.75) > 0.5)
+
+
+def _three_arms_visible(img: np.ndarray) -> list[tuple[int, float]]:
+    """Per scheme colour (its disc and label), the pixel count and mean column below the
+    legend; asserts each colour shows and that they come left to right in the schemes' order."""
+    scene_px = img[img.shape[0] // 6 :, :]
+    cols = np.arange(scene_px.shape[1])
+    table = []
+    for name in SCHEMES:
+        near = _near(scene_px, viz.to_rgb(viz.SCHEME_COLORS[name]))
+        count = int(near.sum())
+        assert count > 300, (name, count)
+        table.append((count, float((near.sum(axis=0) * cols).sum() / count)))
+    xs = [x for _, x in table]
+    assert xs == sorted(xs) and xs[2] - xs[0] > 0.3 * scene_px.shape[1], table
+    return table
 
 
 @needs_chromium
 def test_screenshot_shows_the_arm(ur5_page, tmp_path) -> None:
+    """The UR5's black joints, the magenta ghost and the legend are on screen."""
     png = viz.screenshot(ur5_page, tmp_path / "shot.png", size=(800, 600), at=0.9)
     assert png == tmp_path / "shot.png" and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     img = _pixels(png)
     assert img.shape[:2] == (600, 800)
-    scene = img[130:, :]  # below the legend and meshcat's "Open Controls" bar
-    bg = _background_mask(scene)
-    n_bg, n_other = int(bg.sum()), int((~bg).sum())
-    print(f"\nscreenshot: {n_other} of {bg.size} scene pixels differ from the background")
-    assert n_bg > 0.30 * bg.size, "WebGL did not paint the scene's background"
-    assert n_other > 0.03 * bg.size, "the arm is not visible"
-    # the arm's black joints and the gold ghost are both on screen
-    dark = np.all(scene < 0.12, axis=2).sum()
-    gold = ((scene[..., 0] > scene[..., 2] + 0.15) & (scene[..., 1] > scene[..., 2])).sum()
-    assert dark > 500 and gold > 500
+    bg = _near(img, BACKGROUND, 4.5 / 255)
+    print(f"\nscreenshot: {int((~bg).sum())} of {bg.size} pixels differ from the background")
+    assert bg.sum() > 0.30 * bg.size, "WebGL did not paint the scene's background"
+    assert (~bg).sum() > 0.03 * bg.size, "the arm is not visible"
+    dark = np.all(img < 0.12, axis=2)[120:].sum()
+    assert dark > 500 and _ghostly(img[120:]).sum() > 500
+    assert _legend_shown(img)
 
 
 @needs_chromium
 def test_screenshot_follows_the_animation(ur5_page, tmp_path) -> None:
+    """The arm and the readout change between two instants of the clip."""
     early = _pixels(viz.screenshot(ur5_page, tmp_path / "a.png", size=(640, 480), at=0.2))
-    late = _pixels(viz.screenshot(ur5_page, tmp_path / "b.png", size=(640, 480), at=2.4))
-    changed = np.any(np.abs(early - late) > 0.1, axis=2).mean()
-    assert changed > 0.02  # the arm moved between the two instants
+    late = _pixels(viz.screenshot(ur5_page, tmp_path / "b.png", size=(640, 480), at=1.87))
+    changed = np.any(np.abs(early - late) > 0.1, axis=2)
+    assert changed[100:].mean() > 0.02  # the arm moved between the two instants
+    assert changed[:80, 200:440].sum() > 40  # and the readout at the top: 0.00 s, 1.37 s
 
 
 def test_screenshot_without_chromium(tmp_path, ur5_page) -> None:
@@ -244,41 +438,119 @@ def test_screenshot_without_chromium(tmp_path, ur5_page) -> None:
     assert not (tmp_path / "x.png").exists()
 
 
+@needs_chromium
+def test_largest_arm_page_is_small_and_renders_three_arms(tmp_path) -> None:
+    """The --scheme all page of the arm with the most triangles is at most 15 MB, and headless
+    Chromium shows its three arms (red, blue, green discs and labels from left to right) with
+    their magenta goal ghosts. (Its render time is measured by
+    examples/page_sizes.py, not here.)"""
+    robot = load_robot(LARGEST)
+    tracks, goal = _three(robot)
+    page = viz.record_html(robot, tracks, tmp_path / "page.html", goal=goal, labels=SCHEMES)
+    mb = page.stat().st_size / 1e6
+    print(f"\n{LARGEST} --scheme all page: {mb:.1f} MB")
+    assert mb <= 15.0
+    img = _pixels(viz.screenshot(page, tmp_path / "page.png", size=(800, 600), at=0.9))
+    print(_three_arms_visible(img))
+    thirds = np.array_split(np.arange(img.shape[1]), 3)
+    assert all(_ghostly(img[100:, cols]).sum() > 200 for cols in thirds)
+
+
 # ---- live viewer --------------------------------------------------------------------------
 def test_view_live_plays_once(robots, monkeypatch, capsys) -> None:
+    """loop=False: the server gets the whole scene, the call returns after the motion (at
+    rate 10) and the server is killed."""
     robot = robots[ROBOTS[-1]]
-    servers = []
-    shutdown = viz._shutdown
-    monkeypatch.setattr(viz, "_shutdown", lambda w: (servers.append(w.server_proc), shutdown(w)))
-    viz.view_live(
-        robot, [_move(*_goal(robot), 0.5, 11)], loop=False, rate=10.0, wait_for_browser=False
-    )
+    with _tracking_servers(monkeypatch) as servers:
+        viz.view_live(
+            robot, [_move(*_goal(robot), 0.5, 11)], loop=False, rate=10.0, wait_for_browser=False
+        )
     assert "Meshcat viewer: http://127.0.0.1:" in capsys.readouterr().out
     assert servers and servers[0].returncode is not None
 
 
 def test_view_live_loops_until_ctrl_c(robots, monkeypatch, capsys) -> None:
-    """Replays past the end until KeyboardInterrupt, which ends it cleanly; the page is served."""
+    """It serves the page until KeyboardInterrupt, which ends it cleanly and kills the server."""
+    from timescale.show.viz import live
+
     robot = robots[ROBOTS[-1]]
-    servers, calls, pages = [], [], []
-    shutdown = viz._shutdown
-    monkeypatch.setattr(viz, "_shutdown", lambda w: (servers.append(w.server_proc), shutdown(w)))
-    display = viz._Scene.display
+    pages: list[str] = []
 
-    def counting(self, k):
-        if not calls:
-            url = self.vis.url()
-            pages.append(urllib.request.urlopen(url, timeout=10).read().decode("utf-8", "replace"))
-        calls.append(k)
-        if len(calls) >= 60:
-            raise KeyboardInterrupt
-        display(self, k)
+    def interrupted(seconds: float) -> None:
+        url = re.search(r"(http://\S+)", capsys.readouterr().out).group(1)
+        pages.append(urllib.request.urlopen(url, timeout=10).read().decode("utf-8", "replace"))
+        raise KeyboardInterrupt
 
-    monkeypatch.setattr(viz._Scene, "display", counting)
-    track = _move(*_goal(robot), 0.5, 11)
-    viz.view_live(robot, [track], goal=track[1][-1], loop=True, rate=20.0, fps=FPS)
-    frames_per_loop = int(np.ceil((0.5 + 2 * 0.5) * FPS)) + 1
-    assert len(calls) == 60 > frames_per_loop and calls.count(0) >= 2  # it looped
-    assert "MeshCat" in pages[0] or "main.min.js" in pages[0]
+    monkeypatch.setattr(live, "_sleep", interrupted)
+    with _tracking_servers(monkeypatch) as servers:
+        track = _move(*_goal(robot), 0.5, 11)
+        viz.view_live(robot, [track], goal=track[1][-1], loop=True, fps=FPS)
+    assert "main.min.js" in pages[0] or "MeshCat" in pages[0]
     assert "stopped" in capsys.readouterr().out
     assert servers and servers[0].returncode is not None
+
+
+_LIVE = """
+import signal, sys
+signal.signal(signal.SIGINT, signal.default_int_handler)
+import numpy as np
+from timescale.model.robot import load_robot
+from timescale.show.viz import view_live
+robot = load_robot("ur5")
+q0 = np.array([0.0, -1.2, 1.0, -1.0, -1.5, 0.0])
+q1 = np.array([0.8, -1.7, 1.0, -0.4, -1.1, -0.3])
+tracks = []
+for d in (1.0, 1.2, 1.4):
+    t = np.linspace(0.0, d, 41)
+    s = (1.0 - np.cos(np.pi * t / d)) / 2.0
+    tracks.append((t, q0 + s[:, None] * (q1 - q0)))
+view_live(robot, tracks, goal=q1, labels=["tracking", "dahl_nielsen", "time_scaling"])
+"""
+
+
+def _serving(url: str) -> bool:
+    try:
+        with urllib.request.urlopen(url, timeout=5):
+            return True
+    except (urllib.error.URLError, ConnectionError, TimeoutError):
+        return False
+
+
+@needs_chromium
+def test_live_viewer_in_chromium_shows_the_exported_scene(tmp_path) -> None:
+    """view_live on the UR5 (three schemes), screenshotted in headless Chromium at the printed
+    URL: the three arms with their red, blue and green discs and labels from left to right, the
+    magenta ghosts, the legend; then SIGINT ends it (exit 0, 'stopped.') and
+    the server no longer answers."""
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _LIVE],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        assert proc.stdout is not None
+        url = None
+        for line in proc.stdout:
+            m = re.search(r"Meshcat viewer: (\S+)", line)
+            if m:
+                url = m.group(1)
+                break
+        assert url is not None, proc.stderr.read() if proc.stderr else ""
+        # about 1 s into the clip (0.5 s into the motion), the ghosts stand apart from the arms
+        png = viz.screenshot(url, tmp_path / "live.png", size=(800, 600), wait_ms=1000)
+        img = _pixels(png)
+        print(_three_arms_visible(img))
+        assert _ghostly(img[100:]).sum() > 500
+        assert _legend_shown(img)
+        assert proc.poll() is None  # still serving
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    assert proc.returncode == 0, err
+    assert "stopped." in out and "Traceback" not in err
+    assert not _serving(url)

@@ -24,6 +24,7 @@ _PUBLIC = {
     "load_robot": "timescale.model.robot",
     "Robot": "timescale.model.robot",
     "LinePath": "timescale.plan.path",
+    "Limits": "timescale.plan.limits",
     "Plan": "timescale.plan.base",
     "BangBangPlan": "timescale.plan.bang_bang",
     "plan_bang_bang": "timescale.plan.bang_bang",
@@ -49,6 +50,7 @@ __all__ = [
     "Controller",
     "DahlNielsenController",
     "Gains",
+    "Limits",
     "LinePath",
     "Optimum",
     "Plan",
@@ -79,6 +81,7 @@ if TYPE_CHECKING:
     from timescale.model.robot import Robot, load_robot
     from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
     from timescale.plan.base import Plan
+    from timescale.plan.limits import Limits
     from timescale.plan.optimum import Optimum, time_optimal_line
     from timescale.plan.path import LinePath
     from timescale.sim.result import SimulationResult

@@ -61,6 +61,22 @@ class UnsupportedJointError(TimescaleError):
         )
 
 
+class MimicJointError(UnsupportedJointError):
+    """A URDF ``<mimic>`` joint would be driven as an independent actuator, or left behind while
+    the joint it follows moves."""
+
+    def __init__(self, joint: str, leader: str, reason: str, source: str = "") -> None:
+        self.joint = joint
+        self.joint_type = "mimic"
+        self.leader = leader
+        self.reason = reason
+        self.source = source
+        where = f" in '{source}'" if source else ""
+        TimescaleError.__init__(
+            self, f"joint '{joint}'{where} is a <mimic> of '{leader}': {reason}"
+        )
+
+
 class JointNameError(TimescaleError):
     """A joint name given by the user does not exist in the model."""
 
@@ -122,6 +138,11 @@ class InfeasibleError(TimescaleError):
         self.value = value
         self.reason = reason
         super().__init__(f"joint '{joint}': {reason} (got {value})")
+
+
+class LimitWarning(UserWarning):
+    """A limit was read by a documented rule the user should know about (e.g. a URDF
+    ``<limit velocity="0">`` taken as "no velocity limit")."""
 
 
 class OutputError(TimescaleError):

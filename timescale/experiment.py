@@ -9,6 +9,7 @@ This is what the CLI, the paper reproduction, the benchmark and the sweeps run::
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -17,31 +18,59 @@ from typing import Any
 import numpy as np
 
 from timescale.control import SCHEMES, Controller, Gains
-from timescale.control.arrival import Arrival
-from timescale.exceptions import InfeasibleError, SettingsError
+from timescale.control.arrival import Arrival, ArrivalPart, hooks
+from timescale.control.base import DEFAULT_OMEGA, PAPER_ALPHA
+from timescale.exceptions import InfeasibleError, SettingsError, TimescaleError
 from timescale.model.nominal import MODELS, make_model
 from timescale.model.robot import Robot
 from timescale.plan.bang_bang import BangBangPlan, estimate_nominal_inertia, plan_bang_bang
 from timescale.plan.base import Plan
+from timescale.plan.limits import Limits
 from timescale.plan.path import LinePath
 from timescale.sim.plant import Plant, make_plant
-from timescale.sim.result import SimulationResult
+from timescale.sim.result import REST_SPEED, REST_WINDOW, SimulationResult
 from timescale.sim.simulator import simulate
 
 ALL_SCHEMES = tuple(SCHEMES)
+
+
+#: the arrival stage of the defaults (friction compensation, damping after t_f, braking law)
+DEFAULT_ARRIVAL = Arrival()
+#: the default nominal model: the paper's diagonal m̂ plus the URDF's gravity (and, through
+#: the arrival stage, its friction)
+DEFAULT_MODEL = "diagonal+gravity"
+#: the gain rules when ``Task.gains`` is None: "arm" (:meth:`Gains.for_arm`, the default) or
+#: "bandwidth" (:meth:`Gains.from_bandwidth`, k_p = m̂ ω², the paper-style rule)
+GAIN_RULES = ("arm", "bandwidth")
+#: the integration step when none is given, unless the closed loop needs a smaller one [s]
+DEFAULT_DT = 1e-4
 
 
 @dataclass(frozen=True, eq=False)
 class Task:
     """Settings of one run; SI units, joint arrays of shape (n,) in the robot's order.
 
+    The defaults are those of ``timescale run`` (chosen on the arm matrix, ``timescale bench
+    --arms``; see the README): the diagonal m̂ with the URDF's gravity (``diagonal+gravity``),
+    the arrival stage (:data:`DEFAULT_ARRIVAL`) and gains that follow each joint's inertia and
+    friction (:meth:`Gains.for_arm`). :meth:`paper_defaults` is the paper's configuration.
+
     ``nominal_inertia`` None estimates m̂ from the URDF
-    (:func:`timescale.plan.bang_bang.estimate_nominal_inertia`); ``gains`` None takes
-    :meth:`Gains.from_bandwidth` of m̂; ``duration`` None simulates max(1 s, 2.5 t_f).
+    (:func:`timescale.plan.bang_bang.estimate_nominal_inertia`); ``gains`` None takes the
+    ``gain_rule`` ("arm": :meth:`Gains.for_arm`; "bandwidth": :meth:`Gains.from_bandwidth`);
+    ``duration`` None simulates max(1 s, 2.5 t_f); ``dt`` None takes :data:`DEFAULT_DT`, or
+    less where the motion is short (:func:`motion_dt`) or the closed loop fast (:func:`auto_dt`).
     ``controller_robot`` is the URDF model the controller's nominal model uses (default the
     plant itself); it only matters for the ``diagonal+gravity`` and ``full`` models.
-    ``arrival`` (:class:`timescale.control.arrival.Arrival`) enables the arrival option of the
-    ``time_scaling`` scheme; None (the default) is the paper's controller.
+    ``arrival`` (:class:`timescale.control.arrival.Arrival`) is the arrival stage: its friction
+    compensation and damping join every scheme's law, its braking law and integral action are
+    time scaling's; None is the paper's controller.
+    Limits (:class:`timescale.plan.limits.Limits`, :func:`task_limits`): the robot's torque
+    limits and URDF velocity limits, unless ``velocity_max`` [rad/s or m/s] (a scalar or one
+    value per joint; inf: none) overrides the latter; ``accel_max`` [rad/s^2] (same form)
+    adds joint acceleration limits (default none); ``velocity_scale`` ∈ (0, 1] scales the
+    velocity limits like an industrial speed override. The plan, the optimum and every
+    controller use these same limits.
     ``plant`` the true arm's simulator: "pinocchio" (eq. (1) with stick–slip friction, the
     default) or "mujoco" (the extra ``timescale[mujoco]``; needs a ``rate``), see
     :mod:`timescale.sim.plant`.
@@ -50,6 +79,12 @@ class Task:
     (``controller_robot``, default the plant), as s(t) of ``tracking`` and ``time_scaling``
     (:class:`timescale.plan.optimum.Optimum`, a :class:`~timescale.plan.base.Plan` itself); Dahl–Nielsen keeps the nominal plan, whose
     bang-bang profile its velocity profile (42) is built from.
+    ``stop_at_rest`` ends each simulation once the arm has stayed at rest inside the goal band
+    for :data:`REST_HOLD` seconds after the plan's t_f (:func:`at_rest_stop`).
+    ``derived_limits`` tightens the plan's limits where the arm or its loop cannot do more
+    (:func:`derived_limits`: the friction speed, and the following acceleration of the
+    decoupled models); the velocity ratios of the summary stay measured against the task's
+    own limits.
     """
 
     robot: Robot
@@ -58,10 +93,10 @@ class Task:
     schemes: tuple[str, ...] = ("time_scaling",)
     nominal_inertia: np.ndarray | None = None
     gains: Gains | None = None
-    model: str = "diagonal"
+    model: str = DEFAULT_MODEL
     model_friction: bool = False
     controller_robot: Robot | None = None
-    dt: float = 1e-4
+    dt: float | None = None
     rate: float | None = None
     duration: float | None = None
     goal_tol: float = 1e-3
@@ -69,9 +104,34 @@ class Task:
     measurement_noise: tuple[float, float] = (0.0, 0.0)
     seed: int = 0
     check_gravity: bool = True
-    arrival: Arrival | None = None
+    arrival: Arrival | None = DEFAULT_ARRIVAL
     plan: str = "nominal"
+    velocity_max: Any = None
+    accel_max: Any = None
+    velocity_scale: float = 1.0
     plant: str = "pinocchio"
+    gain_rule: str = "arm"
+    stop_at_rest: bool = False
+    derived_limits: bool = True
+
+    @classmethod
+    def paper_defaults(cls, robot: Robot, start: np.ndarray, goal: np.ndarray, **kw: Any) -> Task:
+        """The paper's configuration on any arm: the diagonal model (4) without gravity or
+        friction, no arrival stage (eqs. 28, 33–35 as written), k_p = m̂ ω², k_v = 2 m̂ ω with
+        ω = 40 rad/s (:meth:`Gains.from_bandwidth`), the nominal bang-bang plan under the
+        task's own limits only (no :func:`derived_limits`), dt = 1e-4 s.
+        Keywords override (e.g. ``gains=Gains.paper(2)`` for the paper's own arm)."""
+        settings: dict[str, Any] = dict(
+            model="diagonal",
+            model_friction=False,
+            arrival=None,
+            gain_rule="bandwidth",
+            plan="nominal",
+            dt=DEFAULT_DT,
+            derived_limits=False,
+        )
+        settings.update(kw)
+        return cls(robot, start, goal, **settings)
 
 
 PLANS = ("nominal", "optimum")
@@ -89,16 +149,34 @@ class Report:
     summary: dict[str, Any] = field(default_factory=dict)
 
 
+def _gravity_range(
+    robot: Robot, path: LinePath, samples: int = 21
+) -> tuple[np.ndarray, np.ndarray]:
+    """(min, max) over ``samples`` points of the path of g(q) [N m], shape (n,) each."""
+    ss = np.linspace(path.s0, path.sf, samples) if path.length > 0 else [path.s0]
+    g = np.array([robot.gravity_torque(path(s)) for s in ss])
+    return g.min(axis=0), g.max(axis=0)
+
+
+def holding_torque(robot: Robot, path: LinePath) -> np.ndarray:
+    """τ^hold [N m], shape (n,): what is left of each joint's torque range for acceleration and
+    feedback once gravity and Coulomb friction are held anywhere on the path,
+    min(τ^max − max g − f_C, −τ^min + min g − f_C); positive iff assumption (3) holds."""
+    g_lo, g_hi = _gravity_range(robot, path)
+    return np.minimum(
+        robot.torque_max - g_hi - robot.coulomb, -robot.torque_min + g_lo - robot.coulomb
+    )
+
+
 def check_gravity_margin(robot: Robot, path: LinePath, samples: int = 21) -> None:
     """The paper's assumption (3), f_Ci + |g_i(q)| < τ_i^max, checked along the path.
 
     Raises :class:`InfeasibleError` naming the joint that cannot hold the arm (and move it
     against Coulomb friction) somewhere on the line. The τ^min side is checked alike.
     """
-    ss = np.linspace(path.s0, path.sf, samples) if path.length > 0 else [path.s0]
-    g = np.array([robot.gravity_torque(path(s)) for s in ss])
-    need_hi = g.max(axis=0) + robot.coulomb
-    need_lo = g.min(axis=0) - robot.coulomb
+    g_lo, g_hi = _gravity_range(robot, path, samples)
+    need_hi = g_hi + robot.coulomb
+    need_lo = g_lo - robot.coulomb
     for i, name in enumerate(robot.joint_names):
         if need_hi[i] >= robot.torque_max[i]:
             raise InfeasibleError(
@@ -155,6 +233,50 @@ def check_step(robot: Robot, path: LinePath, gains: Gains, dt: float) -> None:
         )
 
 
+def task_limits(task: Task) -> Limits:
+    """The task's limits: the robot's torque and URDF velocity limits with the task's overrides.
+
+    Raises:
+        SettingsError: a wrong number of values, or a velocity scale outside (0, 1].
+        LimitError (naming the joint): a velocity or acceleration limit that is NaN or ≤ 0.
+    """
+    return Limits.from_robot(task.robot, task.velocity_max, task.accel_max, task.velocity_scale)
+
+
+#: the sampled loop's gains keep ω T ≤ this (T the control period): a zero-order-hold PD on
+#: the nominal double integrator m̂ ë = −k_p e − k_v ė is well inside its stability region there
+SAMPLED_OMEGA_PERIOD = 0.5
+
+
+def omega_max(dt: float, rate: float | None) -> float:
+    """ω_max [rad/s] of :meth:`Gains.for_arm`: a joint's loop ω_i = sqrt(k_p,i/m̂_i) with its
+    critically damped double pole at −ω_i stays well inside RK4's stability limit at step dt
+    [s] (ω dt ≤ 2.785 / 2) and, when sampled at ``rate`` [Hz], ω T ≤ 0.5."""
+    bound = RK4_STABILITY / (2.0 * dt)
+    if rate is not None and math.isfinite(rate) and rate > 0:
+        bound = min(bound, SAMPLED_OMEGA_PERIOD * rate)
+    return bound
+
+
+#: the rate α σ̇ [1/s] of Dahl–Nielsen's internal loop (41) the default α keeps to
+DAHL_NIELSEN_RATE = 1e4
+
+
+def dahl_nielsen_alpha(plan: BangBangPlan) -> float:
+    """The default α [1/rad] of eq. (41): the paper's 5000, lowered so that α ṡ_max ≤ 1e4 1/s.
+
+    Linearised about the profile, (41) gives d(σ̇ − v_1)/dt ≈ −α σ̇ (σ̇ − v_1): a loop of rate
+    α σ̇ (2.1e4 1/s at the paper's peak ṡ = 4.2 1/s). On a fast arm it grows with ṡ_max
+    (z1: ṡ up to 15 1/s without velocity limits, 1e5 1/s; the flying arms' "velocity 10000"
+    more) and then sets the integration step (RK4: dt ≤ 2.785 / (α ṡ)), not the motion;
+    1e4 1/s is still a hundred times faster than the PD loop (ω ≈ 40–4000 rad/s).
+    """
+    peak = abs(float(plan.sd_switch))
+    if not peak > 0:
+        return PAPER_ALPHA
+    return min(PAPER_ALPHA, DAHL_NIELSEN_RATE / peak)
+
+
 def prepare(task: Task) -> tuple[BangBangPlan, np.ndarray, Gains]:
     """Validate the task and build the plan, m̂ and gains (Section 3; Steps 1–2 of Section 5)."""
     robot = task.robot
@@ -165,8 +287,12 @@ def prepare(task: Task) -> tuple[BangBangPlan, np.ndarray, Gains]:
             raise SettingsError("scheme", s, "expected one of " + ", ".join(SCHEMES))
     if task.model not in MODELS:
         raise SettingsError("model", task.model, "expected one of " + ", ".join(MODELS))
+    if task.gain_rule not in GAIN_RULES:
+        raise SettingsError("gain_rule", task.gain_rule, "expected one of " + ", ".join(GAIN_RULES))
     if not (math.isfinite(task.goal_tol) and task.goal_tol > 0):
         raise SettingsError("goal_tol", task.goal_tol, "the goal tolerance must be positive")
+    if task.dt is not None and not (math.isfinite(task.dt) and task.dt > 0):
+        raise SettingsError("dt", task.dt, "the integration step must be positive")
     path = LinePath.between(start, goal, s0=task.s0)
     if task.check_gravity:
         check_gravity_margin(robot, path)
@@ -182,9 +308,157 @@ def prepare(task: Task) -> tuple[BangBangPlan, np.ndarray, Gains]:
                 f"expected 1 or {robot.n} values",
             ) from None
         m_hat = m_hat.copy()
-    plan = plan_bang_bang(path, m_hat, robot.torque_min, robot.torque_max, robot.joint_names)
-    gains = (Gains.from_bandwidth(m_hat) if task.gains is None else task.gains).broadcast(robot.n)
-    return plan, m_hat, gains
+    for i, name in enumerate(robot.joint_names):  # before any rule divides by it
+        if not (math.isfinite(m_hat[i]) and m_hat[i] > 0):
+            raise SettingsError(f"nominal_inertia of '{name}'", m_hat[i], "must be positive")
+    limits = task_limits(task)
+    hold = holding_torque(robot, path)
+    if task.gains is not None:
+        gains = task.gains.broadcast(robot.n)
+    elif task.gain_rule == "bandwidth":
+        gains = Gains.from_bandwidth(m_hat)
+    else:
+        quickest = plan_bang_bang(path, m_hat, limits, joint_names=robot.joint_names).duration
+        gains = Gains.for_arm(
+            m_hat,
+            robot.coulomb,
+            hold,
+            task.goal_tol,
+            omega=motion_omega(quickest),
+            omega_max=omega_max(motion_dt(quickest) if task.dt is None else task.dt, task.rate),
+        )
+    if task.derived_limits:
+        limits = derived_limits(limits, robot, hold, m_hat, gains, task.model)
+    plan = plan_bang_bang(path, m_hat, limits, joint_names=robot.joint_names)
+    if task.gains is None and task.gain_rule == "arm":
+        gains = dataclasses.replace(gains, alpha=dahl_nielsen_alpha(plan))
+    return plan, m_hat, gains.broadcast(robot.n)
+
+
+#: κ of :func:`derived_limits`: a decoupled model's plan reaches a joint's velocity limit in
+#: no less than κ time constants 1/ω_i of the joint's loop
+FOLLOW_CONSTANTS = 3.0
+
+
+def derived_limits(
+    limits: Limits, robot: Robot, hold: np.ndarray, m_hat: np.ndarray, gains: Gains, model: str
+) -> Limits:
+    """The defaults' limits: the task's, tightened where the arm or its loop cannot do more.
+
+    - **Friction speed**: a joint with viscous friction b_i cannot move faster than
+      v_f,i = τ_i^hold / b_i (τ^hold of :func:`holding_torque`: the torque left once gravity and
+      Coulomb friction are held, all of it spent on b_i q̇_i); v_max,i ← min(v_max,i, v_f,i).
+      The nominal model (4) knows no friction, so without this its plan may ask a speed the
+      arm never reaches (the hextilt flying arm: b = 0.1 N m s/rad, τ^max = 0.3 N m, v_f ≈ 2
+      rad/s against no URDF limit) and time scaling stretches it far past t_f.
+    - **Following acceleration** (decoupled models, ``diagonal`` and ``diagonal+gravity``
+      only): α_max,i ← min(α_max,i, v_max,i ω_i / κ), ω_i = sqrt(k_p,i / m̂_i), κ =
+      :data:`FOLLOW_CONSTANTS`: the plan takes at least κ loop time constants to reach a
+      joint's velocity limit. With m̂_i = max M_ii along the line, a bang of t_s ≪ 1/ω_i
+      (UR3: 4 ms against 25 ms) drives a joint whose true M_ii is smaller, or that the
+      others' accelerations push through the coupling M_ij q̈_j, past the reference before
+      its PD reacts: the arm overshot its velocity limit by up to 2.4× on the arm matrix.
+      The ``full`` model feeds M̂ a σ̈ forward and needs no such bound.
+
+    Only finite velocity limits give an acceleration bound.
+    """
+    b = np.asarray(robot.viscous, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        friction_speed = np.where(b > 0, np.maximum(hold, 0.0) / b, np.inf)
+    friction_speed = np.where(friction_speed > 0, friction_speed, np.inf)
+    vmax = np.minimum(limits.velocity_max, friction_speed)
+    amax = np.asarray(limits.accel_max, dtype=float)
+    if model in ("diagonal", "diagonal+gravity"):
+        omega = np.sqrt(gains.kp / np.asarray(m_hat, dtype=float))
+        follow = np.where(np.isfinite(vmax), vmax * omega / FOLLOW_CONSTANTS, np.inf)
+        amax = np.minimum(amax, follow)
+    return dataclasses.replace(limits, velocity_max=vmax, accel_max=amax)
+
+
+#: ω t_f of :func:`motion_omega`: the loop's time constant is at most t_f / this
+MOTION_OMEGA_PERIODS = 20.0
+#: :func:`motion_omega` stays below this [rad/s]
+MOTION_OMEGA_MAX = 1000.0
+
+
+def motion_omega(t_final: float) -> float:
+    """The bandwidth ω [rad/s] of the default gains: max(40 rad/s, min(1000 rad/s, 20 / t_f))
+    with t_f [s] the nominal plan's duration under the task's own limits.
+
+    A critically damped loop takes ωt ≈ 7 to bring an error of 1e-2 rad into a 1e-3 band
+    ((1 + ωt) e^{−ωt} ≤ 0.1 needs ωt ≥ 3.9, ≤ 0.01 needs 6.6): at 40 rad/s that is 0.1–0.17 s,
+    nothing on a 2 s UR motion but twice the whole motion of a light arm (so101: t_f ≈ 0.2 s;
+    finger_edu, 1000 N m on 5e-3 kg m²: 2 ms). 20 / t_f keeps it within about a third of t_f.
+    Above 1000 rad/s (finger_edu) every tracking error saturates the joint (k_p e > τ^max for
+    e > τ^max / (m̂ ω²)), time scaling's c̈ interval empties and c falls (0.6 at 3000 rad/s):
+    the arm arrived 34 × later than the optimum at 14000 rad/s, 6 × at 1000 rad/s.
+    """
+    if not (math.isfinite(t_final) and t_final > 0):
+        return DEFAULT_OMEGA
+    return max(DEFAULT_OMEGA, min(MOTION_OMEGA_MAX, MOTION_OMEGA_PERIODS / t_final))
+
+
+#: a default step resolves the nominal motion in at least this many steps
+STEPS_PER_MOTION = 500
+
+
+def motion_dt(t_final: float) -> float:
+    """The default step's ceiling [s]: :data:`DEFAULT_DT`, or t_f / 500 for a motion shorter
+    than 0.05 s (finger_edu's placeholder limits, 1000 N m on 5e-3 kg m², give t_f ≈ 2 ms: 20
+    steps of 1e-4 s would not resolve it, nor its time into the goal band)."""
+    if not (math.isfinite(t_final) and t_final > 0):
+        return DEFAULT_DT
+    return min(DEFAULT_DT, t_final / STEPS_PER_MOTION)
+
+
+#: the share of RK4's stability limit :func:`auto_dt` uses
+DT_SAFETY = 0.5
+
+
+def auto_dt(
+    robot: Robot, plan: BangBangPlan, gains: Gains, schemes: Sequence[str], ceiling: float
+) -> float:
+    """The integration step [s] of a task without one: ``ceiling``, or less where the closed
+    loop is faster: dt ≤ ``DT_SAFETY`` · 2.785 / ρ with ρ the PD loop's fastest mode
+    (:func:`loop_rate`, the plant's viscous friction added to K_v) and, for Dahl–Nielsen, its
+    internal loop (41), whose linearisation has rate α σ̇ ≤ α ṡ_max (ṡ_max = the plan's ṡ at t_s)."""
+    viscous = Gains(
+        gains.kp, gains.kv + np.maximum(robot.viscous, 0.0), gains.kpc, gains.kvc, gains.alpha
+    )
+    rho = loop_rate(robot, plan.path, viscous)
+    if "dahl_nielsen" in schemes:
+        rho = max(rho, gains.alpha * abs(plan.sd_switch))
+    if rho <= 0:
+        return ceiling
+    return min(ceiling, DT_SAFETY * RK4_STABILITY / rho)
+
+
+#: :func:`at_rest_stop` ends a run after the arm has been at rest in the band this long [s]
+REST_HOLD = 0.1
+
+
+def at_rest_stop(
+    goal: np.ndarray, goal_tol: float, t_final: float, hold: float = REST_HOLD
+) -> Callable[[float, np.ndarray, np.ndarray], bool]:
+    """A ``stop(t, q, q̇)`` for :func:`simulate`: True once, after t_f [s], the arm has been
+    within ``goal_tol`` of ``goal`` and at rest for ``hold`` seconds: every joint within
+    :data:`REST_SPEED` / 10 × ``hold`` of where it was when the hold began (stricter than the
+    verdict, so a slow creep is not cut short; a position test, for the reason given in
+    :meth:`SimulationResult.rest_speed`)."""
+    held: list[tuple[float, np.ndarray] | None] = [None]
+    drift = REST_SPEED / 10.0 * hold
+
+    def stop(t: float, q: np.ndarray, v: np.ndarray) -> bool:
+        first = held[0]
+        if t < t_final or np.max(np.abs(goal - q)) > goal_tol:
+            held[0] = None
+            return False
+        if first is None or np.max(np.abs(q - first[1])) > drift:
+            held[0] = (t, q.copy())
+            return False
+        return t - first[0] >= hold
+
+    return stop
 
 
 def make_controller(
@@ -197,23 +471,26 @@ def make_controller(
     model_friction: bool = False,
     controller_robot: Robot | None = None,
     arrival: Arrival | None = None,
+    limits: Limits | None = None,
 ) -> Controller:
-    """The controller of ``scheme`` with its nominal model, saturating at the robot's limits.
+    """The controller of ``scheme`` with its nominal model, under ``limits``.
 
-    ``arrival`` applies to ``time_scaling`` only; its friction part replaces ``model_friction``.
+    ``limits`` default: the plan's (a :class:`BangBangPlan` carries them), else the robot's
+    torque and URDF velocity limits. ``arrival``: its friction and damping parts join every
+    scheme, the others ``time_scaling`` only; its friction part replaces ``model_friction``.
     """
     believed = controller_robot or robot
-    if scheme == "time_scaling" and arrival is not None:
-        from timescale.control.time_scaling import TimeScalingController
-
+    if limits is None:
+        limits = getattr(plan, "limits", None) or Limits.from_robot(robot)
+    parts: tuple[ArrivalPart, ...] = ()
+    friction = model_friction
+    if arrival is not None:
         friction = model_friction and not arrival.friction
-        nominal = make_model(model, m_hat, plan.path.a, believed, friction)
-        law = arrival.build(plan, m_hat, gains, believed, robot.torque_min, robot.torque_max)
-        return TimeScalingController(
-            plan, gains, nominal, robot.torque_min, robot.torque_max, arrival=law
-        )
-    nominal = make_model(model, m_hat, plan.path.a, believed, model_friction)
-    return SCHEMES[scheme](plan, gains, nominal, robot.torque_min, robot.torque_max)
+        parts = arrival.build(plan, m_hat, gains, believed, limits.torque_min, limits.torque_max)
+        if not SCHEMES[scheme].stateful_parts:  # tracking, Dahl–Nielsen: the terms of their laws
+            parts = tuple(p for p in parts if not hooks(p) & {"rate", "steers"})
+    nominal = make_model(model, m_hat, plan.path.a, believed, friction)
+    return SCHEMES[scheme](plan, gains, nominal, limits, parts=parts)
 
 
 def check_plant(task: Task) -> Plant:
@@ -250,7 +527,9 @@ def run(
         raise SettingsError(
             "duration", duration, f"shorter than the planned motion t_f = {plan.duration:.4g} s"
         )
-    check_step(task.robot, plan.path, gains, task.dt)
+    ceiling = motion_dt(plan.duration)
+    dt = auto_dt(task.robot, plan, gains, task.schemes, ceiling) if task.dt is None else task.dt
+    check_step(task.robot, plan.path, gains, dt)
     plant = check_plant(task)
     if task.plan not in PLANS:
         raise SettingsError("plan", task.plan, "expected one of " + ", ".join(PLANS))
@@ -259,7 +538,9 @@ def run(
         from timescale.plan.optimum import time_optimal_line
 
         believed = task.controller_robot or task.robot
-        optimum = time_optimal_line(believed, plan.path.start, plan.path.goal, s0=plan.path.s0)
+        optimum = time_optimal_line(
+            believed, plan.path.start, plan.path.goal, s0=plan.path.s0, limits=plan.limits
+        )
         followed = optimum
         if duration < followed.duration:
             raise SettingsError(
@@ -277,23 +558,128 @@ def run(
             task.model_friction,
             task.controller_robot,
             task.arrival,
+            plan.limits,
         )
         cb = None if progress is None else (lambda f, s=scheme: progress(s, f))
+        stop = (
+            at_rest_stop(plan.path.goal, task.goal_tol, ctrl.plan.duration)
+            if task.stop_at_rest
+            else None
+        )
         results[scheme] = simulate(
             task.robot,
             ctrl,
             duration,
-            dt=task.dt,
+            dt=dt,
             rate=task.rate,
             measurement_noise=task.measurement_noise,
             seed=task.seed,
             progress=cb,
+            stop=stop,
             plant=task.plant,
         )
-    summary = make_summary(task, plan, m_hat, gains, results)
+    own = task_limits(task).velocity_max  # the ratios against the task's own limits
+    results = {k: dataclasses.replace(r, velocity_max=own) for k, r in results.items()}
+    summary = make_summary(task, plan, m_hat, gains, results, dt)
     summary["plant_settings"] = plant.summary()
     summary["plan_followed_t_final"] = float(followed.duration)
+    for scheme, block in summary["schemes"].items():
+        block["verdict"] = verdict(task, gains, results[scheme], duration)
     return Report(task, plan, m_hat, gains, results, summary)
+
+
+def run_batch(
+    tasks: Sequence[Task], backend: str = "auto", threads: int = 1
+) -> list[Report | TimescaleError]:
+    """:func:`run` of every task, their simulations in lockstep batches
+    (:func:`timescale.sim.batch.simulate_batch`): the tasks that share a plant (the same
+    ``Robot`` object) and a duration run together, whatever their goals, gains, models, noise,
+    seeds and rates. Each report is the one :func:`run` gives (``backend="loop"``: bit for bit;
+    "pool": to rounding). A task that fails (bad settings, a run that diverged) gets its error
+    in its place. Tasks with ``stop_at_rest`` or the ``optimum`` plan run by :func:`run`.
+    """
+    from timescale.sim.batch import simulate_batch
+
+    out: list[Report | TimescaleError | None] = [None] * len(tasks)
+    prepared: list[tuple[int, Any, Any, Any, float, float, list[Controller]]] = []
+    for i, task in enumerate(tasks):
+        try:
+            if task.stop_at_rest or task.plan != "nominal" or task.plant != "pinocchio":
+                out[i] = run(task)
+                continue
+            plan, m_hat, gains = prepare(task)
+            duration = default_duration(plan) if task.duration is None else task.duration
+            if not (math.isfinite(duration) and duration > 0):
+                raise SettingsError("duration", duration, "the simulated duration must be positive")
+            if duration < plan.duration:
+                raise SettingsError(
+                    "duration",
+                    duration,
+                    f"shorter than the planned motion t_f = {plan.duration:.4g} s",
+                )
+            dt = (
+                auto_dt(task.robot, plan, gains, task.schemes, DEFAULT_DT)
+                if task.dt is None
+                else task.dt
+            )
+            check_step(task.robot, plan.path, gains, dt)
+            ctrls = [
+                make_controller(
+                    scheme,
+                    plan,
+                    gains,
+                    m_hat,
+                    task.robot,
+                    task.model,
+                    task.model_friction,
+                    task.controller_robot,
+                    task.arrival,
+                    plan.limits,
+                )
+                for scheme in task.schemes
+            ]
+        except TimescaleError as exc:
+            out[i] = exc
+            continue
+        prepared.append((i, plan, m_hat, gains, duration, dt, ctrls))
+    groups: dict[
+        tuple[int, float, float], list[tuple[int, Any, Any, Any, float, float, list[Controller]]]
+    ] = {}
+    for item in prepared:
+        groups.setdefault((id(tasks[item[0]].robot), item[4], item[5]), []).append(item)
+    for (_, duration, dt), items in groups.items():
+        robot = tasks[items[0][0]].robot
+        ctrls = [c for item in items for c in item[6]]
+        owners = [item[0] for item in items for _ in item[6]]
+        results = simulate_batch(
+            robot,
+            ctrls,
+            duration,
+            dt=dt,
+            rate=[tasks[i].rate for i in owners],
+            measurement_noise=[tasks[i].measurement_noise for i in owners],
+            seed=[tasks[i].seed for i in owners],
+            backend=backend,
+            threads=threads,
+            errors="return",
+        )
+        k = 0
+        for i, plan, m_hat, gains, _, dt_i, item_ctrls in items:
+            task = tasks[i]
+            mine = results[k : k + len(item_ctrls)]
+            k += len(item_ctrls)
+            failed = [r for r in mine if isinstance(r, TimescaleError)]
+            if failed:
+                out[i] = failed[0]
+                continue
+            res = {c.scheme: r for c, r in zip(item_ctrls, mine, strict=True)}
+            summary = make_summary(task, plan, m_hat, gains, res, dt_i)  # type: ignore[arg-type]
+            summary["plant_settings"] = make_plant(task.robot, task.plant).summary()
+            summary["plan_followed_t_final"] = float(plan.duration)
+            for scheme, block in summary["schemes"].items():
+                block["verdict"] = verdict(task, gains, res[scheme], duration)  # type: ignore[arg-type]
+            out[i] = Report(task, plan, m_hat, gains, res, summary)  # type: ignore[arg-type]
+    return [r for r in out if r is not None]
 
 
 def make_summary(
@@ -302,9 +688,12 @@ def make_summary(
     m_hat: np.ndarray,
     gains: Gains,
     results: dict[str, SimulationResult],
+    dt: float | None = None,
 ) -> dict[str, Any]:
-    """The machine-readable summary (the schema in the README)."""
+    """The machine-readable summary (the schema in the README); ``dt`` [s] the step used."""
     robot = task.robot
+    limits = task_limits(task)  # the task's own: what the velocity ratios are measured against
+    planned = plan.limits or limits  # with derived_limits, the tighter ones the plan obeyed
     return {
         "robot": robot.name,
         "source": robot.source,
@@ -313,6 +702,12 @@ def make_summary(
         "goal": plan.path.goal.tolist(),
         "torque_min": robot.torque_min.tolist(),
         "torque_max": robot.torque_max.tolist(),
+        "velocity_max": limits.velocity_max.tolist(),
+        "accel_max": limits.accel_max.tolist(),
+        "velocity_scale": limits.velocity_scale,
+        "velocity_unlimited": list(limits.velocity_unlimited),
+        "plan_velocity_max": planned.velocity_max.tolist(),
+        "plan_accel_max": planned.accel_max.tolist(),
         "gravity": robot.gravity,
         "nominal_inertia": m_hat.tolist(),
         "gains": gains.summary(),
@@ -321,11 +716,109 @@ def make_summary(
         "arrival": None if task.arrival is None else task.arrival.summary(),
         "plan_source": task.plan,
         "plant": task.plant,
-        "dt": task.dt,
+        "gain_rule": "given" if task.gains is not None else task.gain_rule,
+        "dt": task.dt if dt is None else dt,
         "rate": task.rate,
         "plan": plan.summary(),
         "schemes": {name: r.metrics(task.goal_tol) for name, r in results.items()},
     }
+
+
+def verdict(task: Task, gains: Gains, result: SimulationResult, duration: float) -> dict[str, Any]:
+    """Did the scheme arrive (at rest within ``goal_tol``, :meth:`SimulationResult.arrived`)?
+
+    If not: the worst joint (largest |q_goal,i − q_i| at the end), its error, and the cause the
+    statics of eq. (1) can name, with the option that would help, checked in this order:
+
+    - still moving at the end (the mean |q̇| over the last 0.1 s > :data:`REST_SPEED`; for time
+      scaling also c ≠ 1; a joint at its velocity limit is named): the run is too short, a
+      longer ``--duration``;
+    - at rest with the worst joint's torque at a limit: the limit holds it;
+    - at rest: k_p e = g − ĝ + f with |f| ≤ f_C (Coulomb stick) gives the gravity offset
+      (g − ĝ)/k_p (ĝ = 0 for the ``diagonal`` model) and the Coulomb dead band f_C/k_p (0 with
+      the arrival stage's standstill friction compensation); whichever explains the error is
+      named, or neither.
+
+    Returns ``{"arrived", "joint", "error", "speed", "cause", "help", "line"}`` (``line``: the
+    one-line message ``run`` prints; None when arrived).
+    """
+    robot = task.robot
+    n = robot.n
+    q = result.q[-1]
+    err = np.abs(result.goal - q)
+    speed = result.rest_speed()
+    arrived = result.arrived(task.goal_tol)
+    i = int(np.argmax(err)) if n else 0
+    out: dict[str, Any] = {
+        "arrived": arrived,
+        "joint": robot.joint_names[i] if n else None,
+        "error": float(err[i]) if n else 0.0,
+        "speed": speed,
+        "cause": None,
+        "help": None,
+        "line": None,
+    }
+    if arrived or not n:
+        return out
+    unit = "m" if robot.joint_kinds[i] == "prismatic" else "rad"
+    c_final = float(result.scale[-1]) if result.scheme == "time_scaling" else 1.0
+    kp = float(gains.kp[i])
+    tau = float(result.tau[-1, i])
+    if speed > REST_SPEED or abs(c_final - 1.0) > 1e-6:
+        j = max(0, int(np.searchsorted(result.t, result.t[-1] - REST_WINDOW)) - 1)
+        fastest = int(np.argmax(np.abs(q - result.q[j])))
+        moving = (
+            f"still moving at the end of the run (|q̇| = {speed:.3g} on "
+            f"{robot.joint_names[fastest]} at t = {result.t[-1]:.3g} s)"
+        )
+        vmax = np.asarray(result.velocity_max, dtype=float)
+        at_limit = np.flatnonzero(np.abs(result.v[-1]) >= 0.99 * vmax)
+        if at_limit.size:
+            j = int(at_limit[0])
+            moving += f", {robot.joint_names[j]} at its velocity limit {vmax[j]:.3g}"
+        if result.scheme == "time_scaling" and abs(c_final - 1.0) > 1e-6:
+            moving += f", time scaling's c = {c_final:.4g} not back to 1"
+        cause = moving + ": the run is too short"
+        hint = f"a longer --duration (now {duration:.3g} s)"
+    elif tau >= robot.torque_max[i] - 1e-9 or tau <= robot.torque_min[i] + 1e-9:
+        cause = f"its torque is held at the limit {tau:.4g} N m"
+        hint = "more torque (--torque-max) or a goal the joint can hold (assumption (3))"
+    else:
+        g = robot.gravity_torque(q)[i]
+        believed = task.controller_robot or robot
+        g_hat = 0.0 if task.model == "diagonal" else float(believed.gravity_torque(q)[i])
+        offset = abs(g - g_hat) / kp
+        compensated = task.arrival is not None and task.arrival.friction
+        band = 0.0 if compensated else float(robot.coulomb[i]) / kp
+        slack = 1e-6 * err[i] + 1e-12
+        if offset > 0 and err[i] <= offset + band + slack and offset >= band:
+            cause = f"gravity offset g/k_p = {offset:.3g} {unit}" + (
+                f" plus a Coulomb dead band of up to f_C/k_p = {band:.3g} {unit}" if band else ""
+            )
+            hint = (
+                "--model diagonal+gravity (or full)"
+                if task.model == "diagonal"
+                else "--arrival all (integral action: the controller's gravity model is wrong)"
+            )
+        elif band > 0 and err[i] <= offset + band + slack:
+            cause = f"Coulomb dead band f_C/k_p = {band:.3g} {unit}"
+            hint = (
+                "--arrival (friction compensation at standstill) or a larger --kp"
+                if task.arrival is None
+                else "the arrival stage's friction part (--arrival friction,...) or a larger --kp"
+            )
+        else:
+            cause = (
+                f"at rest, not explained by gravity (g/k_p = {offset:.3g} {unit}) or Coulomb "
+                f"friction (f_C/k_p = {band:.3g} {unit})"
+            )
+            hint = "--arrival all (integral action) or --model full"
+    out["cause"], out["help"] = cause, hint
+    out["line"] = (
+        f"{result.scheme} did not arrive: joint {robot.joint_names[i]} ends {err[i]:.3g} {unit} "
+        f"from the goal ({cause}); try {hint}"
+    )
+    return out
 
 
 def parse_schemes(text: str | Sequence[str]) -> tuple[str, ...]:

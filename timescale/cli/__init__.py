@@ -9,15 +9,18 @@ half-written.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
+from typing import Any
 
 import numpy as np
 
 from timescale import __version__
 from timescale.cli import bench, paper, robots, run, sweep
 from timescale.cli.common import EXIT_ERROR, EXIT_OK, PROGRESS_DELAY, Parser, progress
-from timescale.exceptions import SettingsError, TimescaleError
+from timescale.exceptions import LimitWarning, SettingsError, TimescaleError
 
 __all__ = ["EXIT_ERROR", "EXIT_OK", "PROGRESS_DELAY", "build_parser", "main", "progress"]
 
@@ -44,7 +47,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_OK
     try:
-        with np.errstate(all="ignore"):  # a diverging run is reported once, as SimulationError
+        with np.errstate(all="ignore"), _notes():  # a diverging run: one SimulationError
             code = int(args.func(args))
         sys.stdout.flush()  # a closed pipe shows up here, inside the try, not at exit
         return code
@@ -64,6 +67,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # the reader went away, e.g. 'timescale robots | head'
         _silence_stdout()
         return 141  # 128 + SIGPIPE, as a shell reports it
+
+
+@contextlib.contextmanager
+def _notes() -> Iterator[None]:
+    """Print each :class:`~timescale.exceptions.LimitWarning` once, as one line
+    ``timescale: note: ...`` on stderr (other warnings as Python prints them)."""
+    original = warnings.showwarning
+
+    def show(message: Any, category: Any, *rest: Any, **kw: Any) -> None:
+        if isinstance(category, type) and issubclass(category, LimitWarning):
+            print(f"timescale: note: {message}", file=sys.stderr)
+        else:
+            original(message, category, *rest, **kw)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("default", LimitWarning)
+        warnings.showwarning = show
+        yield
 
 
 def _as_option(

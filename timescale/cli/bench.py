@@ -17,8 +17,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
     robots = None
     if args.robots:
         robots = [r.strip() for r in args.robots.split(",") if r.strip()]
-        for r in robots:
-            bench_arm(r)  # fail fast on a bad name
+    if args.arms:
+        return _arms(args, robots, target)
+    for r in robots or ():
+        bench_arm(r)  # fail fast on a bad name
     sections = ("quality", "cost") if args.only is None else (args.only,)
 
     def progress(msg: str) -> None:
@@ -32,6 +34,44 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if show is not None:
         sys.stderr.write("\r" + " " * 74 + "\r")
     print(format_bench(doc))
+    if target is not None:
+        save_json(doc, target)
+        print(f"wrote {target}")
+    return 0
+
+
+def _arms(args: argparse.Namespace, robots: list[str] | None, target: Any) -> int:
+    """``timescale bench --arms``: the acceptance matrix (timescale.studies.bench.arms)."""
+    from timescale.cli.common import quiet_stderr
+    from timescale.model.robot import resolve
+    from timescale.sim.result import save_json
+    from timescale.studies.bench.arms import format_matrix, run_matrix
+
+    for r in robots or ():
+        resolve(r)  # fail fast on a bad name
+    from timescale.experiment import parse_schemes
+
+    configs = [c.strip() for c in args.configs.split(",") if c.strip()]
+    schemes = parse_schemes(args.scheme)
+
+    def progress(msg: str) -> None:
+        sys.stderr.write(f"\r  {msg[:70]:70s}")
+        sys.stderr.flush()
+
+    show = progress if sys.stderr.isatty() else None
+    with quiet_stderr():  # urdfdom's own complaints while the arms load
+        doc = run_matrix(
+            robots,
+            pairs=args.pairs,
+            seed=args.seed,
+            configs=configs,
+            schemes=schemes,
+            workers=args.workers,
+            progress=show,
+        )
+    if show is not None:
+        sys.stderr.write("\r" + " " * 74 + "\r")
+    print(format_matrix(doc))
     if target is not None:
         save_json(doc, target)
         print(f"wrote {target}")
@@ -53,11 +93,38 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--robots",
         metavar="NAMES",
         help="comma list of paper, ur5, panda, chainN (default: paper,ur5,panda + chain20,chain50 "
-        "for the cost section)",
+        "for the cost section); with --arms, robot names of 'timescale robots'",
     )
     p.add_argument("--no-toppra", action="store_true", help="do not time toppra")
     p.add_argument(
         "--only", choices=["quality", "cost"], help="run one section only (default both)"
+    )
+    p.add_argument(
+        "--arms",
+        action="store_true",
+        help="the acceptance matrix instead: every serial arm of 'timescale robots' (or "
+        "--robots) with seeded random start/goal pairs, every scheme, the defaults of "
+        "'timescale run' and the best options; one row per run and a summary with the targets",
+    )
+    p.add_argument(
+        "--pairs", type=int, default=3, help="with --arms: feasible pairs per arm (default: 3)"
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="with --arms: seed of the pairs (default: 0)"
+    )
+    p.add_argument(
+        "--configs",
+        default="defaults,best",
+        help="with --arms: comma list of defaults, best (--model full --plan optimum), paper "
+        "(--paper-defaults) (default: defaults,best)",
+    )
+    p.add_argument(
+        "--scheme",
+        default="all",
+        help="with --arms: all, one scheme or a comma list (default: all)",
+    )
+    p.add_argument(
+        "--workers", type=int, help="with --arms: processes (default: min(2, CPUs); 1: none)"
     )
     p.set_defaults(func=cmd_bench)
     return p

@@ -20,6 +20,8 @@ from timescale.exceptions import SettingsError
 
 EXIT_OK = 0
 EXIT_ERROR = 2
+#: ``run --require-arrival``: a selected scheme did not arrive
+EXIT_NOT_ARRIVED = 3
 
 
 class Parser(argparse.ArgumentParser):
@@ -164,6 +166,27 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
         f"(s̈ ∈ [{plan['sdd_min'] or 0:.4g}, {plan['sdd_max'] or 0:.4g}])",
         file=out,
     )
+    if plan.get("t_coast", 0.0) > 0:
+        print(
+            f"  bang-coast-bang: coast at ṡ_max = {plan['sd_max']:.4g} 1/s for "
+            f"{plan['t_coast']:.4f} s, braking from t_b = {plan['t_brake']:.4f} s (velocity "
+            f"limit of {plan.get('velocity_limited_by') or '?'})",
+            file=out,
+        )
+    scale = summary.get("velocity_scale", 1.0)
+    if scale != 1.0:
+        print(
+            f"  velocity limits scaled by {scale:g} (--velocity-scale; a joint without a limit "
+            "stays without one)",
+            file=out,
+        )
+    if summary.get("velocity_unlimited"):
+        print(
+            "  no velocity limit on "
+            + ", ".join(summary["velocity_unlimited"])
+            + ' (URDF velocity="0" taken as not given)',
+            file=out,
+        )
     opt = summary.get("optimum")
     if opt and opt.get("duration") is None:
         print(f"exact-model optimum along the line: none ({opt.get('note', '')})", file=out)
@@ -173,7 +196,7 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
     header = (
         f"{'scheme':14s} {'peak |e_p|':>10s} {'final':>9s} "
         + " ".join(f"{'t@' + t:>9s}" for t in ("1e-2", "1e-3", "1e-4"))
-        + f" {'ratio':>6s} {'|τ|/τmax':>8s} {'clipped':>7s}"
+        + f" {'ratio':>6s} {'|τ|/τmax':>8s} {'clipped':>7s} {'arrived':>7s}"
     )
     print(header, file=out)
     tmax = np.maximum(np.abs(summary["torque_max"]), np.abs(summary["torque_min"]))
@@ -187,13 +210,23 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
         print(
             f"{name:14s} {max(s['peak_error']):10.4g} {max(s['final_error']):9.3g} {times} "
             f"{('-' if ratio is None else f'{ratio:.3f}'):>6s} {use:8.3f} "
-            f"{100 * max(s['saturated_fraction']):6.1f}%",
+            f"{100 * max(s['saturated_fraction']):6.1f}% "
+            f"{('yes' if s['arrived'] else 'NO') if 'arrived' in s else '-':>7s}",
             file=out,
         )
+    ratios = [
+        f"{name} arm {s['max_velocity_ratio']:.3f} / reference "
+        f"{s['max_reference_velocity_ratio']:.3f}"
+        for name, s in summary["schemes"].items()
+        if s.get("max_velocity_ratio") is not None
+    ]
+    if ratios:
+        print("max |q̇_i|/v_max,i: " + "; ".join(ratios), file=out)
     print(
         "(peak |e_p|, final: max over joints [rad]; t@tol: time [s] after which the arm stays "
         f"within tol of the goal; ratio: time to goal at {tol:g} / exact-model optimum; "
-        "clipped: share of the run with a commanded torque clipped)",
+        "clipped: share of the run with a commanded torque clipped; arrived: at rest, "
+        "|q̇| ≤ 1e-3, within the goal band at the end)",
         file=out,
     )
     if plan["t_final"] == 0:
@@ -334,10 +367,16 @@ def add_optimum(report: Any) -> None:
     except ImportError:  # the optimum module is optional while it is developed
         return
     from timescale.exceptions import InfeasibleError
+    from timescale.experiment import task_limits
 
     task = report.task
     try:
-        opt = time_optimal_line(task.robot, report.plan.path.start, report.plan.path.goal)
+        opt = time_optimal_line(
+            task.robot,
+            report.plan.path.start,
+            report.plan.path.goal,
+            limits=task_limits(task),  # the task's own, not the plan's derived ones
+        )
     except InfeasibleError as exc:  # the run stands; only the benchmark number is missing
         report.summary["optimum"] = {"duration": None, "note": f"no exact-model optimum: {exc}"}
         for block in report.summary["schemes"].values():
@@ -389,13 +428,14 @@ def add_view_options(p: argparse.ArgumentParser, html_help: str = "") -> None:
         "--html",
         metavar="FILE.html",
         help="write a self-contained HTML page that plays the motion offline in a browser "
-        "(Meshcat: the schemes side by side, the goal as a gold ghost)" + html_help,
+        "(Meshcat: the schemes side by side, the goal as a magenta ghost, a legend with the "
+        "time)" + html_help,
     )
     p.add_argument(
         "--view",
         action="store_true",
-        help="after the run, play the motion in a live Meshcat viewer (its URL is printed) in "
-        "real time, the schemes side by side, looping until Ctrl-C",
+        help="after the run, serve the same scene in a live Meshcat viewer (its URL is printed), "
+        "playing in real time, looping until Ctrl-C",
     )
     p.add_argument(
         "--no-optimum",

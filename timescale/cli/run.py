@@ -9,6 +9,7 @@ import time
 from typing import Any
 
 from timescale.cli.common import (
+    EXIT_NOT_ARRIVED,
     EXIT_OK,
     add_optimum,
     add_output_options,
@@ -26,7 +27,8 @@ from timescale.exceptions import SettingsError
 
 def _task_from_args(args: argparse.Namespace) -> Any:
     from timescale.control import Gains
-    from timescale.experiment import Task, parse_schemes
+    from timescale.control.arrival import parse_arrival
+    from timescale.experiment import DEFAULT_DT, DEFAULT_MODEL, Task, parse_schemes
     from timescale.model.robot import STANDARD_GRAVITY, load_robot
 
     joints = [j.strip() for j in args.joints.split(",")] if args.joints else None
@@ -53,7 +55,9 @@ def _task_from_args(args: argparse.Namespace) -> Any:
     parsed_start = floats("--start", args.start)
     start = robot.neutral() if parsed_start is None else parsed_start
     m_hat = floats("--nominal-inertia", args.nominal_inertia)
-    gains = None
+    paper_mode = bool(getattr(args, "paper_defaults", False))
+    rule = args.gains or ("bandwidth" if paper_mode else "arm")
+    gains = Gains.paper(robot.n) if rule == "paper" else None
     kp, kv = floats("--kp", args.kp), floats("--kv", args.kv)
     internal = {
         k: v
@@ -64,36 +68,59 @@ def _task_from_args(args: argparse.Namespace) -> Any:
         )
         if v is not None
     }
+    velocity_scale = scalar("--velocity-scale", args.velocity_scale)
+    if velocity_scale is not None and not (0 < velocity_scale <= 1):  # NaN too
+        raise SettingsError("--velocity-scale", velocity_scale, "must be in (0, 1]")
+    settings: dict[str, Any] = {
+        "model": args.model or ("diagonal" if paper_mode else DEFAULT_MODEL),
+        "arrival": parse_arrival(args.arrival or ("off" if paper_mode else "default")),
+        "gain_rule": "bandwidth" if rule == "paper" else rule,
+        "derived_limits": not paper_mode,
+        "model_friction": args.model_friction,
+        "plan": args.plan,
+        "dt": args.dt if args.dt is not None else (DEFAULT_DT if paper_mode else None),
+        "rate": args.rate,
+        "goal_tol": args.goal_tol,
+        "velocity_max": _limit_values("--velocity-max", args.velocity_max, robot.n),
+        "accel_max": _limit_values("--accel-max", args.accel_max, robot.n),
+        "velocity_scale": 1.0 if velocity_scale is None else velocity_scale,
+        "plant": args.plant,
+    }
     if kp is not None or kv is not None or internal:
         if kp is None or kv is None:
             from timescale.experiment import prepare
 
-            base = prepare(Task(robot, start, goal, nominal_inertia=m_hat))[2]
+            base = gains or prepare(Task(robot, start, goal, nominal_inertia=m_hat, **settings))[2]
             kp = base.kp if kp is None else kp
             kv = base.kv if kv is None else kv
         gains = Gains(kp, kv, **internal)
     for option, value in (("--dt", args.dt), ("--duration", args.duration), ("--rate", args.rate)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise SettingsError(option, value, "must be positive")
-    from timescale.control.arrival import parse_arrival
-
     return Task(
         robot=robot,
         start=start,
         goal=goal,
-        arrival=parse_arrival(getattr(args, "arrival", None)),
         schemes=parse_schemes(args.scheme),
         nominal_inertia=m_hat,
         gains=gains,
-        model=args.model,
-        model_friction=args.model_friction,
-        plan=args.plan,
-        dt=args.dt if args.dt is not None else 1e-4,
-        rate=args.rate,
         duration=args.duration,
-        goal_tol=args.goal_tol,
-        plant=args.plant,
+        **settings,
     )
+
+
+def _limit_values(option: str, text: str | None, n: int) -> Any:
+    """A per-joint limit option: one value or n values, each positive or inf; else SettingsError
+    naming the option (the values are checked again, per joint, by the task's Limits)."""
+    values = floats(option, text)
+    if values is None:
+        return None
+    if values.size not in (1, n):
+        raise SettingsError(option, text, f"expected 1 value or {n} (one per joint)")
+    for x in values:
+        if not x > 0:  # NaN too
+            raise SettingsError(option, text, "limits must be positive (inf: no limit)")
+    return values if values.size > 1 else float(values[0])
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -112,11 +139,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not args.quiet:
         print_summary(report.summary)
         print(f"({time.perf_counter() - t0:.1f} s wall)")
+    for block in report.summary["schemes"].values():  # the verdict, also when --quiet
+        if block["verdict"]["line"]:
+            print(block["verdict"]["line"], file=sys.stdout if not args.quiet else sys.stderr)
     write_outputs(report, paths, quiet=args.quiet, interactive=interactive)
     if "html" in paths and not args.quiet:
         print(f"open {paths['html'].resolve().as_uri()} in a browser to watch")
     if args.view:
         view(report)
+    missed = [s for s, b in report.summary["schemes"].items() if not b["arrived"]]
+    if missed and args.require_arrival:
+        return EXIT_NOT_ARRIVED
     return EXIT_OK
 
 
@@ -165,9 +198,29 @@ def add_parser(sub: Any) -> None:
     )
     run.add_argument(
         "--model",
-        default="diagonal",
         choices=["diagonal", "diagonal+gravity", "full"],
-        help="the controller's nominal model (default: diagonal, the paper's)",
+        help="the controller's nominal model: diagonal (the paper's m̂ only), diagonal+gravity "
+        "(m̂ plus the URDF's gravity) or full (inverse dynamics) (default: diagonal+gravity)",
+    )
+    run.add_argument(
+        "--paper-defaults",
+        action="store_true",
+        help="the paper's configuration instead of the defaults: --model diagonal --arrival off "
+        "--gains bandwidth --dt 1e-4 and the plan under the URDF's own limits only (no friction "
+        "speed or following acceleration); each still overridable",
+    )
+    run.add_argument(
+        "--gains",
+        choices=["arm", "bandwidth", "paper"],
+        help="gain rule when --kp/--kv are not given: arm (k_p = max(m̂ ω², f_C/(0.5 goal_tol)) "
+        "within the actuator and step bounds, k_v critical; README), bandwidth (k_p = m̂ ω², "
+        "k_v = 2 m̂ ω, ω = 40 rad/s) or paper (k_p = 4000, k_v = 10, eq. (37)) (default: arm)",
+    )
+    run.add_argument(
+        "--require-arrival",
+        action="store_true",
+        help="exit with status 3 if a selected scheme does not end at rest (|q̇| ≤ 1e-3) within "
+        "--goal-tol of the goal",
     )
     run.add_argument(
         "--plan",
@@ -187,9 +240,10 @@ def add_parser(sub: Any) -> None:
         nargs="?",
         const="default",
         metavar="PARTS",
-        help="time_scaling's arrival option: 'default' (friction,damping,terminal; also what "
-        "--arrival alone means), 'all' (adds integral), or a comma list of friction, damping, "
-        "integral, terminal, online (default: off, the paper's controller)",
+        help="the arrival stage: 'default' (friction,damping,terminal; also what --arrival "
+        "alone means), 'all' (adds integral), 'off' (the paper's controller), or a comma list of "
+        "friction, damping, integral, terminal, online; friction and damping join every "
+        "scheme, the others time_scaling only (default: default)",
     )
     run.add_argument(
         "--torque-max",
@@ -200,17 +254,32 @@ def add_parser(sub: Any) -> None:
         "--torque-min", metavar="TAU", help="lower torque limit τ_min [N m] (default: -τ_max)"
     )
     run.add_argument(
+        "--velocity-max",
+        metavar="V",
+        help="joint velocity limits [rad/s, m/s for prismatic joints], one value or one per "
+        "joint; 'inf' for none (default: the URDF <limit velocity>; velocity=\"0\" there "
+        "means none, with a notice)",
+    )
+    run.add_argument(
+        "--accel-max",
+        metavar="A",
+        help="joint acceleration limits [rad/s², m/s²], one value or one per joint "
+        "(default: none; URDF has no such tag)",
+    )
+    run.add_argument(
+        "--velocity-scale",
+        metavar="F",
+        help="speed override 0 < F <= 1: the velocity limits used are F times the above, as on "
+        "an industrial controller (default: 1)",
+    )
+    run.add_argument(
         "--nominal-inertia",
         metavar="M",
         help="nominal inertias m̂ [kg m², kg for prismatic joints] (default: the max of the "
         "diagonal of M(q) along the line)",
     )
-    run.add_argument(
-        "--kp", metavar="K", help="PD gains k_p [N m/rad] (default: m̂ ω², ω = 40 rad/s)"
-    )
-    run.add_argument(
-        "--kv", metavar="K", help="PD gains k_v [N m s/rad] (default: 2 m̂ ω, critical damping)"
-    )
+    run.add_argument("--kp", metavar="K", help="PD gains k_p [N m/rad] (default: --gains)")
+    run.add_argument("--kv", metavar="K", help="PD gains k_v [N m s/rad] (default: --gains)")
     run.add_argument(
         "--kpc", metavar="K", help="time scaling's k_pc [1/s²], eq. (35) (default: 2500)"
     )
@@ -224,7 +293,10 @@ def add_parser(sub: Any) -> None:
         "--gravity", type=float, metavar="G", help="gravity along -z [m/s²] (default: 9.81)"
     )
     run.add_argument(
-        "--dt", type=float, metavar="S", help="RK4 integration step [s] (default: 1e-4)"
+        "--dt",
+        type=float,
+        metavar="S",
+        help="RK4 integration step [s] (default: 1e-4, or less where the closed loop needs it)",
     )
     run.add_argument(
         "--rate",

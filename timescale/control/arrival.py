@@ -9,8 +9,13 @@ motion rings for seconds. And after t_f the time-scaling factor returns to 1 alo
 loop (35), an exponential tail (a double pole at sqrt(k_pc) = 50 1/s) that keeps the reference
 short of the goal long after the true arm could have arrived.
 
-:class:`Arrival` is the option that addresses these; it is off by default (the paper's
-controller) and applies to the ``time_scaling`` scheme only. Its parts, each switchable:
+:class:`Arrival` is the option that addresses these (``None``: the paper's controller). Its
+parts, each switchable, are built by :meth:`Arrival.build` as separate objects
+(:class:`ArrivalPart`) that a controller holds as a tuple and calls through a small interface
+— a feedforward term of h, a feedback term, an internal-state rate, a replacement of u of
+eq. (35) — instead of flags tested inside its law. Friction compensation and damping are
+terms every scheme's law has room for (tracking, Dahl–Nielsen, time scaling); the integral
+state and the braking law are time scaling's only:
 
 **friction** (default on) — viscous and Coulomb compensation from the controller's URDF model,
 
@@ -24,6 +29,15 @@ feedback breaks the joint away and the Coulomb dead band shrinks from f_C/k_p to
 feedback may be holding a torque the model gets wrong, e.g. the integral term below holding a
 wrong payload, and pushing with it would make the arm hunt.) f̂ joins h in the feedforward and in the c̈
 bounds (31)–(32) like the nominal model's own friction term, which it replaces.
+Near the goal f̂_C e_p/ε_f is a spring of stiffness f̂_C/ε_f; on a light joint (z1's wrist:
+m̂ = 8e-4 kg m², f_C = 1 N m) it would ring at sqrt(f̂_C/(ε_f m̂)) ≈ 1.1e4 rad/s against the
+sgn(q̇) of the true friction, a limit cycle of 5e-7 rad at 0.01 rad/s that never comes to
+rest. So ε_f,i = max(ε_f, f̂_Ci/(m̂_i ω_f²)), ω_f = 2000 rad/s: the spring is no faster than
+ω_f; and v_ε,i = max(v_ε, f̂_Ci/(m̂_i ω_f)): a joint slower than that is stopped by its Coulomb
+friction within 1/ω_f, so the sign of its q̇ says nothing on the spring's time scale (and the
+simulator's stick, sgn(q̇) switching from step to step, jitters q̇ by about f_C dt/M_ii, 0.1
+rad/s on z1's wrist at dt = 1e-4 s). The paper's arm (at most 1.3e3 rad/s and 8.5e-3 rad/s),
+UR5 and the Panda (no Coulomb friction) keep ε_f and v_ε.
 
 **damping** (default on) — after t_f, k_v is raised to the critical damping of the nominal
 loop, k_v,a = max(k_v, 2 ζ_a sqrt(k_p m̂)) with ζ_a = 1 (on ė_p, so a moving reference is
@@ -109,6 +123,10 @@ class Arrival:
         friction_band: ε_f [rad], the position error below which the standstill Coulomb
             compensation is proportional instead of full.
         rest_velocity: v_ε [rad/s], below which a joint counts as at standstill.
+        friction_omega: ω_f [rad/s]: on joint i, ε_f is raised to f̂_Ci / (m̂_i ω_f²) where
+            the standstill compensation, a spring of stiffness f̂_Ci / ε_f, would otherwise be
+            faster than ω_f on the joint's nominal inertia (a light wrist against its
+            friction), and v_ε to f̂_Ci / (m̂_i ω_f).
         damping_ratio: ζ_a of the nominal loop m̂ s² + k_v s + k_p after t_f.
         integral_band: integrate only while max_i |q_goal,i − q_i| ≤ this [rad] ...
         integral_speed: ... and max_i |q̇_i| ≤ this [rad/s] (the arm has settled).
@@ -125,6 +143,7 @@ class Arrival:
     online: bool = False
     friction_band: float = 1e-5
     rest_velocity: float = 1e-2
+    friction_omega: float = 2000.0
     damping_ratio: float = 1.0
     integral_band: float = 1e-2
     integral_speed: float = 1e-2
@@ -137,6 +156,7 @@ class Arrival:
         for name in (
             "friction_band",
             "rest_velocity",
+            "friction_omega",
             "damping_ratio",
             "integral_band",
             "integral_speed",
@@ -170,6 +190,7 @@ class Arrival:
             "parts": list(self.parts),
             "friction_band": self.friction_band,
             "rest_velocity": self.rest_velocity,
+            "friction_omega": self.friction_omega,
             "damping_ratio": self.damping_ratio,
             "integral_band": self.integral_band,
             "integral_speed": self.integral_speed,
@@ -187,11 +208,53 @@ class Arrival:
         robot: Robot,
         torque_min: np.ndarray,
         torque_max: np.ndarray,
-    ) -> ArrivalLaw:
-        """The runtime law for one controller: ``robot`` is the controller's URDF model."""
-        return ArrivalLaw(
-            self, plan, m_hat, gains, robot.viscous, robot.coulomb, torque_min, torque_max
+    ) -> tuple[ArrivalPart, ...]:
+        """The runtime parts for one controller, in the order of :data:`PARTS`; ``robot`` is
+        the controller's URDF model. The braking law is one part whether ``terminal``,
+        ``online`` or both are enabled (``online`` steers from t_0, ``terminal`` after t_f)."""
+        n = plan.path.n
+        g = gains.broadcast(n)
+        m = np.asarray(m_hat, dtype=float)
+        damping = (
+            np.maximum(0.0, 2.0 * self.damping_ratio * np.sqrt(g.kp * m) - g.kv)
+            if self.damping
+            else np.zeros(n)
         )
+        parts: list[ArrivalPart] = []
+        if self.friction:
+            parts.append(
+                FrictionCompensation(
+                    robot.viscous,
+                    robot.coulomb,
+                    np.maximum(self.friction_band, robot.coulomb / (m * self.friction_omega**2)),
+                    np.maximum(self.rest_velocity, robot.coulomb / (m * self.friction_omega)),
+                )
+            )
+        if self.damping:
+            parts.append(ExtraDamping(damping, plan.duration))
+        if self.integral:
+            parts.append(
+                IntegralAction(
+                    self,
+                    plan,
+                    m,
+                    g.kp,
+                    g.kv + damping,
+                    np.asarray(torque_min, dtype=float),
+                    np.asarray(torque_max, dtype=float),
+                )
+            )
+        if self.terminal or self.online:
+            parts.append(
+                BrakingLaw(
+                    plan.path.sf,
+                    plan.duration,
+                    self.terminal_omega,
+                    self.terminal_margin,
+                    from_start=self.online,
+                )
+            )
+        return tuple(parts)
 
 
 def parse_arrival(text: str | None) -> Arrival | None:
@@ -216,92 +279,212 @@ def parse_arrival(text: str | None) -> Arrival | None:
     return Arrival.only(*parts)
 
 
-class ArrivalLaw:
-    """The arrival option bound to one controller: plan, gains, friction and torque limits.
+class ArrivalPart:
+    """One concern of the arrival stage, called by a controller through a small interface.
 
-    Built by :meth:`Arrival.build`; the time-scaling controller calls :meth:`friction_torque`,
-    :meth:`integral_torque`, :meth:`integral_rate`, :meth:`braking` and :meth:`path_accel`.
+    A controller holds its parts as a tuple and calls, for each part, only the hooks the part
+    overrides (:func:`hooks`); every hook is a term of the law, not a switch inside it:
+
+    - :meth:`feedforward` — a torque added to h of the nominal model (τ = k p̈ + h), so it
+      also enters the c̈ (σ̈) bounds (31)–(32), like the model's own gravity and friction;
+    - :meth:`feedback` — a torque added to the PD feedback k_v ė_p + k_p e_p;
+    - :attr:`n_states`, :meth:`rate`, :meth:`clamp` — an internal state x of the part (a
+      slice of the controller's z), its rate ẋ and a clamp after a sampled update;
+    - :meth:`steers`, :meth:`u` — replaces u of eq. (35) by the part's own c̈ law at time t
+      (time scaling only; at most one such part).
+
+    The stateless parts (feedforward, feedback) apply to every scheme; the others to the
+    time-scaling scheme only.
     """
 
-    def __init__(
-        self,
-        option: Arrival,
-        plan: Plan,
-        m_hat: np.ndarray,
-        gains: Gains,
-        viscous: np.ndarray,
-        coulomb: np.ndarray,
-        torque_min: np.ndarray,
-        torque_max: np.ndarray,
-    ) -> None:
-        n = plan.path.n
-        g = gains.broadcast(n)
-        m_hat = np.asarray(m_hat, dtype=float)
-        self.option = option
-        self.goal = plan.path.goal.copy()
-        self.sf = plan.path.sf
-        self.t_final = plan.duration
-        self.kp = g.kp
-        self.viscous = np.broadcast_to(np.asarray(viscous, dtype=float), (n,)).copy()
-        self.coulomb = np.broadcast_to(np.asarray(coulomb, dtype=float), (n,)).copy()
-        #: k_v,a − k_v ≥ 0 [N m s/rad], shape (n,): the damping added after t_f
-        self.extra_damping = (
-            np.maximum(0.0, 2.0 * option.damping_ratio * np.sqrt(g.kp * m_hat) - g.kv)
-            if option.damping
-            else np.zeros(n)
-        )
-        #: k_I = ρ k_v,a k_p / m̂ [N m/(rad s)], shape (n,)
-        self.ki = option.integral_ratio * (g.kv + self.extra_damping) * g.kp / m_hat
-        tmin = np.asarray(torque_min, dtype=float)
-        tmax = np.asarray(torque_max, dtype=float)
-        self.torque_min = tmin
-        self.torque_max = tmax
-        #: |ξ_i| ≤ xi_max_i [rad s] so that |k_I ξ| ≤ integral_limit · min(τ^max, −τ^min)
-        self.xi_max = option.integral_limit * np.minimum(tmax, -tmin) / self.ki
+    #: the name of the part (one of :data:`PARTS`, "braking" for terminal/online)
+    name: str = ""
+    #: size of the part's internal state
+    n_states: int = 0
 
-    # ---- friction ---------------------------------------------------------------------------
-    def friction_torque(self, v: np.ndarray, e: np.ndarray) -> np.ndarray:
-        """f̂ = b̂ q̇ + f̂_C φ [N m], shape (n,), at velocity q̇ and position error e_p [rad]."""
-        moving = np.abs(v) > self.option.rest_velocity
-        phi = np.where(moving, np.sign(v), np.clip(e / self.option.friction_band, -1.0, 1.0))
-        return self.viscous * v + self.coulomb * phi
+    def feedforward(self, t: float, q: np.ndarray, v: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """Torque [N m], shape (n,), added to h at time t [s], state (q, q̇), error e_p."""
+        raise NotImplementedError
 
-    # ---- integral ---------------------------------------------------------------------------
-    def integral_torque(self, xi: np.ndarray) -> np.ndarray:
-        """τ_I = k_I ∘ ξ [N m], shape (n,)."""
-        return self.ki * xi
+    def feedback(self, t: float, e: np.ndarray, ed: np.ndarray, x: np.ndarray) -> np.ndarray | None:
+        """Torque [N m], shape (n,), added to the feedback (None: nothing at this t)."""
+        raise NotImplementedError
 
-    def integral_rate(
+    def rate(
         self,
         t: float,
         q: np.ndarray,
         v: np.ndarray,
         e: np.ndarray,
         tau_cmd: np.ndarray,
-        xi: np.ndarray,
+        x: np.ndarray,
+    ) -> np.ndarray:
+        """ẋ, shape (n_states,), given the commanded torque τ_cmd [N m] (before saturation)."""
+        raise NotImplementedError
+
+    def clamp(self, x: np.ndarray) -> np.ndarray:
+        """x kept inside its bounds after a sampled update x += T ẋ."""
+        return x
+
+    def steers(self, t: float) -> bool:
+        """Whether :meth:`u` replaces u of eq. (35) at time t [s]."""
+        raise NotImplementedError
+
+    def braking(self, sigma: float, s: float, gamma: float, lo: float, hi: float) -> float:
+        """The part's own acceleration parameter of :meth:`u`, from the c̈ bounds (held over a
+        sampled period)."""
+        raise NotImplementedError
+
+    def u(self, c: float, cd: float, s: float, sd: float, sdd: float, brake: float) -> float:
+        """u [1/s^2] at (c, ċ), plan sample (s, ṡ, s̈) and :meth:`braking`'s value."""
+        raise NotImplementedError
+
+
+def hooks(part: ArrivalPart) -> frozenset[str]:
+    """The hooks ``part`` implements: a subset of feedforward, feedback, rate, steers."""
+    return frozenset(
+        name
+        for name in ("feedforward", "feedback", "rate", "steers")
+        if getattr(type(part), name) is not getattr(ArrivalPart, name)
+    )
+
+
+class FrictionCompensation(ArrivalPart):
+    """The URDF's viscous and Coulomb friction as feedforward, with standstill handling:
+    f̂ = b̂ q̇ + f̂_C φ, φ = sgn(q̇) moving, sat(e_p/ε_f; −1, 1) at standstill (module docstring).
+
+    Args:
+        viscous, coulomb: b̂ [N m s/rad], f̂_C [N m] of the controller's model, shape (n,).
+        band: ε_f [rad]; rest_velocity: v_ε [rad/s]; each a scalar or shape (n,).
+    """
+
+    name = "friction"
+
+    def __init__(
+        self,
+        viscous: np.ndarray,
+        coulomb: np.ndarray,
+        band: float | np.ndarray,
+        rest_velocity: float | np.ndarray,
+    ) -> None:
+        self.viscous = np.asarray(viscous, dtype=float).copy()
+        self.coulomb = np.broadcast_to(np.asarray(coulomb, dtype=float), self.viscous.shape).copy()
+        self.band = band
+        self.rest_velocity = rest_velocity
+
+    def feedforward(self, t: float, q: np.ndarray, v: np.ndarray, e: np.ndarray) -> np.ndarray:
+        moving = np.abs(v) > self.rest_velocity
+        phi = np.where(moving, np.sign(v), np.clip(e / self.band, -1.0, 1.0))
+        return self.viscous * v + self.coulomb * phi
+
+
+class ExtraDamping(ArrivalPart):
+    """After t_f, k_v raised to k_v,a = max(k_v, 2 ζ_a sqrt(k_p m̂)): the torque (k_v,a − k_v) ė_p.
+
+    Args:
+        extra: k_v,a − k_v ≥ 0 [N m s/rad], shape (n,); t_final: t_f [s].
+    """
+
+    name = "damping"
+
+    def __init__(self, extra: np.ndarray, t_final: float) -> None:
+        self.extra = np.asarray(extra, dtype=float).copy()
+        self.t_final = t_final
+
+    def feedback(self, t: float, e: np.ndarray, ed: np.ndarray, x: np.ndarray) -> np.ndarray | None:
+        return self.extra * ed if t >= self.t_final else None
+
+
+class IntegralAction(ArrivalPart):
+    """Integral action near the goal with anti-windup: τ_I = k_I ∘ ξ, ξ̇ = e_p once settled near
+    the goal after t_f (module docstring); its state is ξ, shape (n,).
+
+    Args:
+        option: the band, speed, ratio and limit settings.
+        plan: t_f and the goal.
+        m_hat: m̂, shape (n,); kp, kv_after: k_p and k_v,a (the damping after t_f), shape (n,).
+        torque_min, torque_max: τ^min, τ^max [N m], shape (n,).
+    """
+
+    name = "integral"
+
+    def __init__(
+        self,
+        option: Arrival,
+        plan: Plan,
+        m_hat: np.ndarray,
+        kp: np.ndarray,
+        kv_after: np.ndarray,
+        torque_min: np.ndarray,
+        torque_max: np.ndarray,
+    ) -> None:
+        self.n_states = plan.path.n
+        self.goal = plan.path.goal.copy()
+        self.t_final = plan.duration
+        self.band = option.integral_band
+        self.speed = option.integral_speed
+        #: k_I = ρ k_v,a k_p / m̂ [N m/(rad s)], shape (n,)
+        self.ki = option.integral_ratio * kv_after * kp / m_hat
+        self.torque_min = torque_min
+        self.torque_max = torque_max
+        #: |ξ_i| ≤ xi_max_i [rad s] so that |k_I ξ| ≤ integral_limit · min(τ^max, −τ^min)
+        self.xi_max = option.integral_limit * np.minimum(torque_max, -torque_min) / self.ki
+
+    def feedback(self, t: float, e: np.ndarray, ed: np.ndarray, x: np.ndarray) -> np.ndarray:
+        return self.ki * x
+
+    def rate(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        e: np.ndarray,
+        tau_cmd: np.ndarray,
+        x: np.ndarray,
     ) -> np.ndarray:
         """ξ̇ [rad], shape (n,): e_p once settled near the goal after t_f, else 0 (anti-windup)."""
-        opt = self.option
         if (
             t < self.t_final
-            or np.max(np.abs(self.goal - q)) > opt.integral_band
-            or np.max(np.abs(v)) > opt.integral_speed
+            or np.max(np.abs(self.goal - q)) > self.band
+            or np.max(np.abs(v)) > self.speed
         ):
             return np.zeros_like(e)
         push_up = e > 0
         blocked = (
             (push_up & (tau_cmd >= self.torque_max))
             | (~push_up & (tau_cmd <= self.torque_min))
-            | (push_up & (xi >= self.xi_max))
-            | (~push_up & (xi <= -self.xi_max))
+            | (push_up & (x >= self.xi_max))
+            | (~push_up & (x <= -self.xi_max))
         )
         return np.where(blocked, 0.0, e)
 
-    def clamp_integral(self, xi: np.ndarray) -> np.ndarray:
+    def clamp(self, x: np.ndarray) -> np.ndarray:
         """ξ clipped into [−ξ_max, ξ_max] (after a sampled update)."""
-        return np.clip(xi, -self.xi_max, self.xi_max)
+        return np.clip(x, -self.xi_max, self.xi_max)
 
-    # ---- the braking law --------------------------------------------------------------------
+
+class BrakingLaw(ArrivalPart):
+    """The braking-curve law for c (module docstring, **terminal** and **online**): after t_f,
+    or from t_0 on with ``from_start``, it replaces u of eq. (35).
+
+    Args:
+        sf: s_f of the path; t_final: t_f [s]; omega: ω_0 [1/s]; margin: β in (0, 1].
+    """
+
+    name = "braking"
+
+    def __init__(
+        self, sf: float, t_final: float, omega: float, margin: float, from_start: bool = False
+    ) -> None:
+        self.sf = sf
+        self.t_final = t_final
+        self.omega = omega
+        self.margin = margin
+        self.from_start = from_start
+
+    def steers(self, t: float) -> bool:
+        return self.from_start or t >= self.t_final
+
     def braking(self, sigma: float, s: float, gamma: float, lo: float, hi: float) -> float:
         """A [1/s^2 in s-units]: the braking σ̈ available now, from c̈ ∈ [lo, hi] (31)–(32)."""
         a = -(lo * s + gamma) if sigma <= self.sf else hi * s + gamma
@@ -311,8 +494,8 @@ class ArrivalLaw:
 
     def path_accel(self, sigma: float, sigma_d: float, brake: float) -> float:
         """σ̈* of the braking law at (σ, σ̇) with braking acceleration ``brake`` = A."""
-        w0 = self.option.terminal_omega
-        ba = self.option.terminal_margin * brake
+        w0 = self.omega
+        ba = self.margin * brake
         left = self.sf - sigma  # D
         d = ba / w0
         root = math.sqrt(2.0 * ba * abs(left) + d * d)

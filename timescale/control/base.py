@@ -8,6 +8,11 @@ for Dahl–Nielsen; nothing for plain tracking)::
 The simulator integrates z together with the plant in continuous mode (no one-step lag). For a
 sampled loop, :meth:`Controller.torque` keeps z inside and advances it between calls.
 Every scheme applies the actuator saturation of eq. (2) to what it sends: :meth:`saturate`.
+
+The limits a controller works under are one :class:`~timescale.plan.limits.Limits` (torque,
+velocity, acceleration), the same object the plan was made with. Torque saturation is physical
+(the actuator clips whatever is asked); the velocity and acceleration limits bound the
+reference the schemes generate online (:func:`velocity_interval`, :func:`next_sample_interval`).
 """
 
 from __future__ import annotations
@@ -20,9 +25,15 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from timescale import jit
+from timescale.control.arrival import ArrivalPart, hooks
 from timescale.exceptions import SettingsError
 from timescale.model.nominal import NominalModel
 from timescale.plan.base import Plan
+from timescale.plan.limits import Limits
+
+_NO_STATE = slice(0, 0)
+_F64 = np.dtype(np.float64)
 
 #: The paper's gains, eq. (37) and Sections 6.2–6.3.
 PAPER_KP = 4000.0
@@ -30,6 +41,32 @@ PAPER_KV = 10.0
 PAPER_KPC = 2500.0
 PAPER_KVC = 100.0
 PAPER_ALPHA = 5000.0
+
+#: ω [rad/s] of the bandwidth rule k_p = m̂ ω² (:meth:`Gains.from_bandwidth`, :meth:`Gains.for_arm`)
+DEFAULT_OMEGA = 40.0
+#: φ of :meth:`Gains.for_arm`: uncompensated Coulomb friction may hold a joint at most φ goal_tol off
+FRICTION_BAND_SHARE = 0.5
+
+#: λ [1/s] of the velocity viability bound σ̈ ≤ λ (σ̇_max − σ̇) in continuous mode
+#: (:func:`velocity_interval`): the reference bends onto its velocity cap over about 1/λ = 1 ms
+VELOCITY_RATE = 1000.0
+
+#: an integrator of step h resolves the bound with λ h ≤ this (:func:`velocity_rate_for`)
+VELOCITY_RATE_STEP = 0.1
+
+
+def velocity_rate_for(step: float | None) -> float:
+    """λ [1/s] for an integrator of step ``step`` [s]: min(VELOCITY_RATE, 0.1 / step).
+
+    The bound makes the margin y = σ̇_max − σ̇ decay as e^{−λt} once active, a stiff mode of
+    rate λ whose direction in the state (c, ċ) turns with s(t), ṡ(t): RK4 on it is not exact
+    and its error grows as about (λ h)^4 (on a random arm, riding the cap: 1e-8 of σ̇_max at
+    λ h = 0.5, 6e-10 at 0.2, none at 0.1; 1.6e-4 at 1.5). λ h ≤ 0.1 keeps it below the 1e-9
+    the guarantee allows (tests/test_properties.py). None: VELOCITY_RATE.
+    """
+    if step is None or not step > 0:
+        return VELOCITY_RATE
+    return min(VELOCITY_RATE, VELOCITY_RATE_STEP / step)
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,7 +103,11 @@ class Gains:
 
     @classmethod
     def from_bandwidth(
-        cls, m_hat: np.ndarray, omega: float = 40.0, zeta: float = 1.0, **internal: float
+        cls,
+        m_hat: np.ndarray,
+        omega: float = DEFAULT_OMEGA,
+        zeta: float = 1.0,
+        **internal: float,
     ) -> Gains:
         """k_p = m̂ ω², k_v = 2 ζ m̂ ω: the nominal loop (23) with bandwidth ω [rad/s], damping ζ.
 
@@ -75,6 +116,49 @@ class Gains:
         """
         m = np.asarray(m_hat, dtype=float)
         return cls(m * omega**2, 2.0 * zeta * m * omega, **internal)
+
+    @classmethod
+    def for_arm(
+        cls,
+        m_hat: np.ndarray,
+        coulomb: np.ndarray,
+        holding: np.ndarray,
+        goal_tol: float,
+        omega: float = DEFAULT_OMEGA,
+        omega_max: float = math.inf,
+        band_share: float = FRICTION_BAND_SHARE,
+        zeta: float = 1.0,
+        **internal: float,
+    ) -> Gains:
+        """The default gains of ``timescale run``: the bandwidth rule, raised where Coulomb
+        friction could hold a joint outside the goal band, and bounded.
+
+        Per joint i (m̂_i [kg m^2], f_Ci [N m], goal band δ = ``goal_tol`` [rad], φ = ``band_share``):
+
+        - k_p,i ≥ m̂_i ω² (the nominal loop (23) with bandwidth ω, as :meth:`from_bandwidth`);
+        - k_p,i ≥ f_Ci / (φ δ): at rest, |k_p,i e_i| ≤ f_Ci is all Coulomb friction can hold
+          against the feedback (statics of eq. (1)), so even with *no* friction compensation
+          the dead band f_Ci / k_p,i is at most φ δ, inside the band;
+        - that friction floor is capped by the actuator, k_p,i ≤ τ_i^hold / δ with τ_i^hold
+          (``holding``) the torque left after gravity and Coulomb friction (assumption (3)): a
+          goal-band error alone must not saturate the joint, or the loop near the goal would be
+          bang–bang; and by the integration, m̂_i ω_i² ≤ m̂_i ω_max² (ω_max [rad/s] from the
+          RK4 step or the sampling rate, see :func:`timescale.experiment.prepare`);
+        - k_v,i = 2 ζ sqrt(k_p,i m̂_i): every joint's nominal loop critically damped (ζ = 1) at
+          its own ω_i = sqrt(k_p,i / m̂_i).
+
+        Where the caps win (τ^hold / δ < f_C / (φ δ): an actuator weak against its friction),
+        the arrival stage's friction compensation is what removes the dead band.
+        Arrays have shape (n,).
+        """
+        m = np.asarray(m_hat, dtype=float)
+        fc = np.broadcast_to(np.asarray(coulomb, dtype=float), m.shape)
+        hold = np.broadcast_to(np.asarray(holding, dtype=float), m.shape)
+        base = m * omega**2
+        floor = fc / (band_share * goal_tol)
+        cap = np.minimum(np.maximum(hold, 0.0) / goal_tol, m * omega_max**2)
+        kp = np.maximum(base, np.minimum(floor, cap))
+        return cls(kp, 2.0 * zeta * np.sqrt(kp * m), **internal)
 
     def broadcast(self, n: int) -> Gains:
         """The same gains with kp, kv of shape (n,)."""
@@ -161,25 +245,117 @@ def saturate_in(u: float, lo: float, hi: float, midpoint: bool = False) -> tuple
     return u, False
 
 
+def velocity_interval(sigma_d: float, sd_max: float, rate: float) -> tuple[float, float]:
+    """The path accelerations σ̈ that keep |σ̇| ≤ σ̇_max viable in continuous time [1/s^2].
+
+    The reference velocity of joint i is q̇_d,i = a_i σ̇, so |q̇_d,i| ≤ v_i for every joint is
+    |σ̇| ≤ σ̇_max = min_i v_i/|a_i| (``sd_max``; the plan's ṡ_max). σ̇ is driven by σ̈ alone,
+    so the velocity bound is a state constraint of a single integrator. A bound that acts only
+    on the boundary (σ̈ ≤ 0 once σ̇ = σ̇_max) is discontinuous and an integrator steps over it;
+    the viability (control-barrier) condition
+
+        σ̈ ≤ λ (σ̇_max − σ̇),     σ̈ ≥ −λ (σ̇_max + σ̇),     λ = ``rate`` > 0,
+
+    is Lipschitz in the state, holds at every point of the set, and along any solution gives
+    d/dt (σ̇_max − σ̇) ≥ −λ (σ̇_max − σ̇), hence σ̇_max − σ̇(t) ≥ (σ̇_max − σ̇(t_0)) e^{−λ(t−t_0)}
+    ≥ 0 (and alike for −σ̇_max): a reference that starts within the bound never leaves it. It is
+    the one-step braking condition σ̇ + h σ̈ ≤ σ̇_max with horizon h = 1/λ. On a RK4 step h
+    where the bound holds with equality at every stage, the margin y = σ̇_max − σ̇ is multiplied
+    by R(−λh) = Σ_{k≤4} (−λh)^k/k!, which is positive for every h (the degree-4 Taylor
+    polynomial of e^x has no real root), so the step keeps y ≥ 0 too. The interval is never
+    empty when |σ̇| ≤ σ̇_max (its width is 2 λ σ̇_max). Returns (lo, hi); (−inf, inf) without a
+    velocity limit. Where the bound is active the reference approaches its cap exponentially
+    (over about 1/λ) instead of hitting it. The R(−λh) argument holds for a state the bound
+    acts on directly (Dahl–Nielsen's σ̇); for time scaling σ̇ = ċ s + c ṡ is not a state and RK4
+    adds an error that grows as (λ h)^4, which is why the simulator uses
+    λ = :func:`velocity_rate_for` (dt), and a step across a jump of the plan's s̈ is only
+    first-order accurate, which is why the simulator splits such steps while the bound acts.
+    """
+    if not math.isfinite(sd_max):
+        return -math.inf, math.inf
+    return -rate * (sd_max + sigma_d), rate * (sd_max - sigma_d)
+
+
+def next_sample_interval(
+    c: float, cd: float, s1: float, sd1: float, period: float, sd_max: float
+) -> tuple[float, float]:
+    """The held time-scaling accelerations c̈ [1/s^2] that put σ̇ of the next sample within ±σ̇_max.
+
+    Sampled mode (zero-order hold, period T): over [t, t + T] a held c̈ = C gives
+    ċ(t+T) = ċ + C T and c(t+T) = c + ċ T + C T²/2, so with the plan's (s_1, ṡ_1) at t + T,
+
+        σ̇(t+T) = ċ(t+T) s_1 + c(t+T) ṡ_1 = P + C Q,
+        P = ċ s_1 + (c + ċ T) ṡ_1,   Q = T s_1 + T² ṡ_1 / 2 > 0   (s_1 ≥ s_0 > 0, ṡ_1 ≥ 0),
+
+    and |σ̇(t+T)| ≤ σ̇_max is (−σ̇_max − P)/Q ≤ C ≤ (σ̇_max − P)/Q: the exact condition of the next
+    instant the loop sees (never empty: its width is 2 σ̇_max / Q). Returns (lo, hi).
+    """
+    if not math.isfinite(sd_max):
+        return -math.inf, math.inf
+    p = cd * s1 + (c + cd * period) * sd1
+    q = period * s1 + 0.5 * period * period * sd1
+    return (-sd_max - p) / q, (sd_max - p) / q
+
+
+def clip_into(x: float, lo: float, hi: float) -> float:
+    """x clipped into [lo, hi] (a non-empty interval)."""
+    if x < lo:
+        return lo
+    if x > hi:
+        return hi
+    return x
+
+
 class Controller(ABC):
     """Base of the three schemes: a continuous law with internal state, and saturation.
 
     Subclasses implement :meth:`law`, :meth:`reference` and, if they have internal state,
     :meth:`initial_state`.
+
+    ``parts`` (:class:`~timescale.control.arrival.ArrivalPart`) are the arrival stage's terms:
+    a law adds :meth:`part_feedforward` to h and :meth:`part_feedback` to its PD feedback.
+    A part with a state of its own (integral action) or one that replaces the internal
+    feedback (the braking law) needs a scheme that integrates it (``stateful_parts``: time
+    scaling); its state follows the scheme's own in z.
     """
 
     scheme: ClassVar[str] = ""
-    #: internal state size
+    #: internal state size (the scheme's own; an instance adds its parts' states)
     n_states: ClassVar[int] = 0
+    #: whether the scheme integrates parts' states and lets a part steer its internal feedback
+    stateful_parts: ClassVar[bool] = False
 
     def __init__(
         self,
         plan: Plan,
         gains: Gains,
         model: NominalModel,
-        torque_min: np.ndarray,
-        torque_max: np.ndarray,
+        torque_min: np.ndarray | Limits,
+        torque_max: np.ndarray | None = None,
+        parts: tuple[ArrivalPart, ...] = (),
     ) -> None:
+        self.parts = tuple(parts)
+        own = type(self).n_states
+        offset = own
+        stateful: list[tuple[ArrivalPart, slice]] = []
+        for p in self.parts:
+            needs = hooks(p) & {"rate", "steers"}
+            if needs and not self.stateful_parts:
+                raise SettingsError(
+                    "arrival", p.name, f"applies to time scaling only, not to {self.scheme}"
+                )
+            if "rate" in needs:
+                stateful.append((p, slice(offset, offset + p.n_states)))
+                offset += p.n_states
+        if offset != own:
+            self.n_states = offset  # type: ignore[misc]
+        #: the stateful parts and their slices of z
+        self._stateful = tuple(stateful)
+        own_slice = {id(p): sl for p, sl in stateful}
+        self._ff_parts = tuple(p for p in self.parts if "feedforward" in hooks(p))
+        self._fb_parts = tuple(
+            (p, own_slice.get(id(p), _NO_STATE)) for p in self.parts if "feedback" in hooks(p)
+        )
         self.plan = plan
         self.path = plan.path
         n = plan.path.n
@@ -187,10 +363,31 @@ class Controller(ABC):
         self.kp = self.gains.kp
         self.kv = self.gains.kv
         self.model = model
-        self.torque_min = np.asarray(torque_min, dtype=float).copy()
-        self.torque_max = np.asarray(torque_max, dtype=float).copy()
+        if isinstance(torque_min, Limits):
+            limits = torque_min
+        else:
+            if torque_max is None:
+                raise SettingsError("torque_max", None, "give torque_max with torque_min")
+            limits = Limits.torque_only(torque_min, torque_max)
+        if limits.n != n:
+            raise SettingsError("limits", limits.n, f"expected limits for {n} joints")
+        #: the torque, velocity and acceleration limits (inf: none)
+        self.limits = limits
+        self.torque_min = limits.torque_min.copy()
+        self.torque_max = limits.torque_max.copy()
         self.a = plan.path.a
         self.b = plan.path.b
+        #: σ̇_max = min_i v_i/|a_i| [1/s]: the reference's path-velocity cap (inf: none)
+        self.sd_max = limits.path_velocity_max(self.a)
+        #: σ̈ cap min_i α_i/|a_i| [1/s^2] from the acceleration limits (inf: none)
+        self.sdd_cap = limits.path_accel_max(self.a)
+        #: λ of :func:`velocity_interval` [1/s]
+        self.velocity_rate = VELOCITY_RATE
+        #: the control period T [s] when driven by a sampled loop
+        #: (:class:`~timescale.control.sampled.SampledController` sets it), None: continuous
+        self.period: float | None = None
+        #: how many law evaluations had their path acceleration clipped by the velocity bound
+        self.velocity_clips = 0
         self.empty_count = 0
         #: set by every :meth:`law` call: the path-acceleration interval was empty
         self.last_empty = False
@@ -200,6 +397,8 @@ class Controller(ABC):
         self._z = self.initial_state()
         self._q_held: np.ndarray | None = None
         self._v_held: np.ndarray | None = None
+        #: the compiled law (timescale.control.kernels.FastLaw), built at the first torque()
+        self._fast: Any = None
 
     # ---- the continuous law ---------------------------------------------------------------
     def initial_state(self) -> np.ndarray:
@@ -215,6 +414,25 @@ class Controller(ABC):
     @abstractmethod
     def reference(self, t: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The scheme's own reference (q_d, q̇_d), shape (m, n), for times t (m,), states z (m, k)."""
+
+    def part_feedforward(
+        self, t: float, q: np.ndarray, v: np.ndarray, e: np.ndarray, h: np.ndarray
+    ) -> np.ndarray:
+        """h [N m] plus every part's feedforward term at time t [s], state (q, q̇), error e_p."""
+        for p in self._ff_parts:
+            h = h + p.feedforward(t, q, v, e)
+        return h
+
+    def part_feedback(
+        self, t: float, e: np.ndarray, ed: np.ndarray, z: np.ndarray, fb: np.ndarray
+    ) -> np.ndarray:
+        """The PD feedback ``fb`` [N m] plus every part's feedback term (a stateful part sees
+        its slice of z)."""
+        for p, sl in self._fb_parts:
+            term = p.feedback(t, e, ed, z[sl])
+            if term is not None:
+                fb = fb + term
+        return fb
 
     def path_parameter(self, t: np.ndarray, z: np.ndarray) -> np.ndarray:
         """The path parameter the reference is evaluated at (s, σ or c s), shape (m,)."""
@@ -236,11 +454,46 @@ class Controller(ABC):
         self._q_held = None
         self._v_held = None
         self.empty_count = 0
+        if getattr(self, "_fast", None):
+            self._fast.restart()
 
     @property
     def state(self) -> np.ndarray:
         """The internal state z at the last :meth:`torque` call, shape (n_states,)."""
         return self._z.copy()
+
+    def fast(self) -> Any:
+        """The compiled law (:class:`timescale.control.kernels.FastLaw`) this controller's
+        :meth:`torque` runs, or None where only the NumPy code applies (no Numba, a subclass
+        with a law of its own, an option the kernels lack). Compiles on the first call."""
+        f = self._fast
+        if f is None:
+            if not jit.enabled():
+                return None
+            from timescale.control.kernels import fast_law
+
+            f = self._fast = fast_law(self) or False
+        if not f or jit.off():
+            return None
+        if f.period != self.period:
+            f.set_period(self.period)
+        if f.velocity_rate != self.velocity_rate:  # the simulator may set λ for its step
+            f.set_velocity_rate(self.velocity_rate)
+        return f
+
+    def warm_up(self) -> None:
+        """Compile (or load from Numba's cache) what :meth:`torque` runs, so that the first
+        tick of a real-time loop is as fast as the others. The state is left as it was."""
+        fast = self.fast()
+        if fast is None:
+            return
+        from timescale.control.kernels import FastLaw
+
+        scratch = FastLaw(self, fast.scheme)
+        z = self.initial_state()
+        start = self.path.start
+        scratch.tick(z, 0.0, start, start * 0)
+        scratch.tick(z, 1e-3, start, start * 0)
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The saturated torque [N m] to apply from time t [s] on, for a sampled loop.
@@ -248,6 +501,14 @@ class Controller(ABC):
         The internal state is first advanced from the previous call to t with the previous
         measurement held (zero-order hold), then the law is evaluated at (t, q, v).
         """
+        fast = self.fast()
+        if fast is not None:
+            if type(q) is not np.ndarray or q.dtype != _F64 or not q.flags.c_contiguous:
+                q = np.ascontiguousarray(q, dtype=float)
+            if type(v) is not np.ndarray or v.dtype != _F64 or not v.flags.c_contiguous:
+                v = np.ascontiguousarray(v, dtype=float)
+            if q.shape == v.shape == (fast.n,):
+                return self._fast_torque(fast, t, q, v)
         if self._t is not None and t > self._t and self.n_states:
             assert self._q_held is not None and self._v_held is not None
             self._z = self.advance(self._t, t, self._q_held, self._v_held, self._z)
@@ -259,6 +520,28 @@ class Controller(ABC):
         if self.last_empty:
             self.empty_count += 1
         return self.saturate(tau)
+
+    def _fast_torque(self, fast: Any, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """:meth:`torque` by the compiled law: the same numbers in one call (q, q̇ float64,
+        contiguous, shape (n,))."""
+        if not fast.constant_model:  # k, h at the new measurement; those of the held one kept
+            import timescale.control.kernels as K
+
+            PJ = fast.PJ
+            PJ[K.J_KO] = PJ[K.J_K]
+            PJ[K.J_HO] = PJ[K.J_H]
+            k, h = self.model.coefficients(q, v)
+            PJ[K.J_K] = k
+            PJ[K.J_H] = h
+        if not fast.bang_bang:
+            fast.put_sample(t)
+        empty = fast.tick(self._z, t, q, v)
+        self._t = t
+        self.last_empty = empty
+        self.last_command = fast.tc.copy()
+        if empty:
+            self.empty_count += 1
+        return fast.ta.copy()  # type: ignore[no-any-return]
 
     def advance(
         self,

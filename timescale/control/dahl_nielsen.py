@@ -16,16 +16,36 @@ Two choices the paper leaves open, documented here:
   true arm cannot brake as hard as the nominal profile assumes, σ would run past the goal.
 - An empty σ̈ interval takes the midpoint (lo + hi)/2, see :func:`timescale.control.base.saturate_in`.
 
+The arrival stage's stateless parts (``parts``: friction compensation in h, hence in the σ̈
+bounds (40); damping after t_f in the feedback) add their terms; eq. (41) is left as it is.
+
+Kinematic limits (not in the paper): the velocity profile gets the plan's coast at ṡ_max
+(:meth:`DahlNielsenController.profile`), and σ̈ is clipped, after the torque interval (40),
+into the acceleration cap |σ̈| ≤ min_i α_i/|a_i| and then into the velocity viability bound
+σ̈ ∈ [−λ(σ̇_max + σ̇), λ(σ̇_max − σ̇)] of :func:`timescale.control.base.velocity_interval`
+(the velocity bound wins, as for time scaling: :mod:`timescale.control.time_scaling`; such a
+conflict counts as an empty interval). σ̇ is the
+scheme's own state, so the bound acts on it directly, in continuous and sampled use alike (the
+sampled advance integrates the same law in RK4 substeps).
+
 The scheme's own reference is q_d(σ(t)), Section 6.4.
 """
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar
 
 import numpy as np
 
-from timescale.control.base import Controller, affine_interval, rk4_substeps, saturate_in
+from timescale.control.base import (
+    Controller,
+    affine_interval,
+    clip_into,
+    rk4_substeps,
+    saturate_in,
+    velocity_interval,
+)
 from timescale.plan.bang_bang import BangBangPlan
 
 
@@ -33,21 +53,35 @@ class DahlNielsenController(Controller):
     """Eqs. (38)–(42); internal state z = (σ, σ̇), with σ(0) = s_0, σ̇(0) = v_1(s_0) = 0."""
 
     scheme: ClassVar[str] = "dahl_nielsen"
+    #: the compiled form of this law (timescale.control.kernels), not inherited by subclasses
+    kernel_scheme: ClassVar[int] = 1
     n_states: ClassVar[int] = 2
     #: the velocity profile (42) is built from the bang-bang plan's switch point and bounds
     plan: BangBangPlan
+
+    @property
+    def _kinematic(self) -> bool:
+        return self.sd_max < math.inf or self.sdd_cap < math.inf
 
     def initial_state(self) -> np.ndarray:
         return np.array([self.plan.path.s0, 0.0])
 
     def profile(self, sigma: float) -> tuple[float, float]:
-        """(v_1(σ)², v_2(σ)) of eq. (42) [1/s^2 in s-units]."""
+        """(v_1(σ)², v_2(σ)) of eq. (42) [1/s^2 in s-units], with the plan's coast.
+
+        Under a velocity limit the plan is bang–coast–bang (:mod:`timescale.plan.bang_bang`)
+        and the profile gets the same coast: v_1(σ) = ṡ_max and v_2(σ) = 0 for
+        s_s < σ < s_b (s_b = s(t_b), where the braking branch sqrt(2 s̈^min (σ − s_f)) meets
+        ṡ_max); with s_b = s_s (no velocity limit binding) it is eq. (42) exactly.
+        """
         p = self.plan
         s0, sf = p.path.s0, p.path.sf
         if p.duration <= 0.0 or sigma < s0 or sigma > sf:
             return 0.0, 0.0
         if sigma <= p.s_switch:
             return 2.0 * p.sdd_max * (sigma - s0), p.sdd_max
+        if sigma < p.s_brake:  # the coast at ṡ_max
+            return p.sd_switch * p.sd_switch, 0.0
         return 2.0 * p.sdd_min * (sigma - sf), p.sdd_min
 
     def law(
@@ -58,33 +92,47 @@ class DahlNielsenController(Controller):
         k, h = self.model.coefficients(q, v)
         if sigma >= sf:  # the end of the path: hold the goal
             e = self.a * sf + self.b - q
-            fb = self.kv * (-v) + self.kp * e
+            fb = self.part_feedback(t, e, -v, z, self.kv * (-v) + self.kp * e)
             self.last_empty = False
-            return h + fb, np.zeros(2)
-        sigma_dd, self.last_empty, fb = self._acceleration(q, v, sigma, sigma_d, k, h)
+            return self.part_feedforward(t, q, v, e, h) + fb, np.zeros(2)
+        sigma_dd, self.last_empty, fb, h = self._acceleration(t, q, v, z, k, h)
         tau = k * sigma_dd + h + fb  # eq. (38)
         return tau, np.array([sigma_d, sigma_dd])
 
     def _acceleration(
         self,
+        t: float,
         q: np.ndarray,
         v: np.ndarray,
-        sigma: float,
-        sigma_d: float,
+        z: np.ndarray,
         k: np.ndarray,
         h: np.ndarray,
-    ) -> tuple[float, bool, np.ndarray]:
-        """σ̈ of eqs. (39)–(41) for σ < s_f, whether its interval was empty, and the feedback."""
+    ) -> tuple[float, bool, np.ndarray, np.ndarray]:
+        """σ̈ of eqs. (39)–(41) for σ < s_f, whether its interval was empty, the feedback and h
+        (with the arrival parts' terms, which enter the σ̈ bounds of eq. (40))."""
+        sigma, sigma_d = float(z[0]), float(z[1])
         e = self.a * sigma + self.b - q  # e_p = q_d(σ) − q
         ed = self.a * sigma_d - v
-        fb = self.kv * ed + self.kp * e
+        fb = self.part_feedback(t, e, ed, z, self.kv * ed + self.kp * e)
+        h = self.part_feedforward(t, q, v, e, h)
         lo, hi = affine_interval(k, h + fb, self.torque_min, self.torque_max)  # eq. (40)
         v1_sq, v2 = self.profile(sigma)
         u = v2 + 0.5 * self.gains.alpha * (v1_sq - sigma_d * sigma_d)  # eq. (41)
         sigma_dd, empty = saturate_in(u, lo, hi, midpoint=True)
+        if self._kinematic:  # the acceleration cap, then the velocity bound (module docstring)
+            torque_dd = sigma_dd
+            cap = self.sdd_cap
+            sigma_dd = clip_into(sigma_dd, -cap, cap)
+            v_lo, v_hi = velocity_interval(sigma_d, self.sd_max, self.velocity_rate)
+            before = sigma_dd
+            sigma_dd = clip_into(sigma_dd, v_lo, v_hi)
+            if sigma_dd != before:
+                self.velocity_clips += 1
+            if sigma_dd != torque_dd and not lo <= sigma_dd <= hi:
+                empty = True  # the combined interval (40) ∩ acceleration ∩ velocity is empty
         if sigma_d <= 0.0 and sigma_dd < 0.0:  # forward only
             sigma_dd = 0.0
-        return sigma_dd, empty, fb
+        return sigma_dd, empty, fb, h
 
     def advance(
         self,
@@ -95,24 +143,37 @@ class DahlNielsenController(Controller):
         z: np.ndarray,
         max_step: float = 1e-4,
     ) -> np.ndarray:
-        """z(t1) from z(t0) with (q, v) held: the RK4 substeps of the base class.
+        """z(t1) from z(t0) over a period that starts with the measurement (q, q̇).
 
-        The same arithmetic as :meth:`Controller.advance`, but the nominal model's k(q, q̇),
-        h(q, q̇) are evaluated once, since they depend on the held measurement only, and the
-        torque is not formed: the stiff feedback (41) (α = 5000) needs substeps of ≤ 1e-4 s.
+        RK4 substeps (≤ ``max_step``) of eqs. (39)–(41), with the measured position carried
+        forward at the measured velocity, q̂(t) = q + q̇ (t − t0), and q̇ held. Holding q as well
+        (zero-order hold) biases σ̈: in a saturated period σ̈ = (τ_j^lim − h_j − k_vj ė_pj −
+        k_pj e_pj)/k_j ties σ to the arm with the stiffness k_pj/k_j (40 000 1/s² on the
+        paper's joint 2), so a position that lags by q̇ (t − t0) holds σ back by about
+        (k_p/k) q̇ T/2 in acceleration, of the order of σ̈ itself at 1 kHz. The sampled run then
+        tracked a slower reference and its peak error was not the continuous one at any rate:
+        1.254e-2, 1.090e-2, 6.39e-3, 7.99e-3, 9.05e-3 rad at 1, 2, 5, 10, 20 kHz against
+        1.014e-2 continuous (joint 1, Section 6); carried forward the error is O(T²) and the
+        table converges monotonically (tests/test_realtime.py).
+        The nominal model's k(q, q̇), h(q, q̇) are those of the measurement (evaluated once).
+        Eq. (41) is stiff (|∂σ̈/∂σ̇| = α σ̇ ≈ 2e4 1/s): RK4 steps of 1e-4 s resolve it (1e-5 s
+        changes the table above by less than 1e-7 rad). The free mode σ̈ = v_2 + (α/2)(v_1(σ)²
+        − σ̇²) has no closed form in t (with w = e^{ασ/2} it becomes ẅ = (α/2) v_2 w (1 + 2 ln w)
+        on a branch of eq. (42)), so the update stays numerical; compiled
+        (:mod:`timescale.control.kernels`) it costs a few µs per period.
         """
         k, h = self.model.coefficients(q, v)
         sf = self.plan.path.sf
 
-        def rate(t: float, z: np.ndarray) -> np.ndarray:  # autonomous: (41) has no t
-            sigma, sigma_d = float(z[0]), float(z[1])
-            if sigma >= sf:
+        def rate(tau: float, z: np.ndarray) -> np.ndarray:  # tau: time into the period
+            if float(z[0]) >= sf:
                 self.last_empty = False
                 return np.zeros(2)
-            sigma_dd, self.last_empty, _ = self._acceleration(q, v, sigma, sigma_d, k, h)
-            return np.array([sigma_d, sigma_dd])
+            q_hat = q + v * tau
+            sigma_dd, self.last_empty, _, _ = self._acceleration(t0 + tau, q_hat, v, z, k, h)
+            return np.array([float(z[1]), sigma_dd])
 
-        return rk4_substeps(rate, t0, t1, z, max_step)
+        return rk4_substeps(rate, 0.0, t1 - t0, z, max_step)
 
     def reference(self, t: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         z = np.atleast_2d(z)

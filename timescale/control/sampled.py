@@ -27,8 +27,19 @@ the measurement is held), and a mode change inside a period is seen at the next 
 the arrival option's nonlinear braking law (:mod:`timescale.control.arrival`) uses RK4 substeps
 (≤ 1e-4 s) in its free mode, and its integral state ξ is advanced exactly (ξ̇ is constant
 for a held measurement);
-Dahl–Nielsen's nonlinear feedback (39)–(41) uses RK4 substeps of its law with the measurement
-held (:meth:`Controller.advance <timescale.control.base.Controller.advance>`).
+Dahl–Nielsen's nonlinear feedback (39)–(41) uses RK4 substeps (≤ 1e-4 s) of its law with the
+measured position carried forward at the measured velocity, q̂ = q + q̇ (t − t_k)
+(:meth:`DahlNielsenController.advance
+<timescale.control.dahl_nielsen.DahlNielsenController.advance>`; holding q made σ lag and the
+sampled peak error miss the continuous one at every rate).
+
+Where Numba is installed, one tick (advance, law, saturation) is one compiled call
+(:mod:`timescale.control.kernels`, the same numbers as the NumPy code); the constructor compiles
+it, or loads it from Numba's cache, so that the first tick of a loop is not the slow one.
+
+The period is also handed to the controller (``controller.period``): time scaling bounds the
+c̈ it holds over a period so that the reference's velocity at the next sample stays within the
+joint velocity limits (:func:`~timescale.control.base.next_sample_interval`).
 
 The simulator's sampled mode (:func:`timescale.sim.simulator.simulate` with ``rate``) drives this
 same object, so what is simulated is what runs on the robot.
@@ -76,12 +87,16 @@ class SampledController:
             raise SettingsError("t0", t0, "must be finite")
         self.controller = controller
         self.period = float(period)
+        # the controller's bounds on the reference look one period ahead (velocity limits)
+        controller.period = self.period
         self.goal_tol = float(goal_tol)
         self.rest_tol = float(rest_tol)
         self.goal = controller.path.goal.copy()
         self.n = controller.path.n
         self.t0 = float(t0)
         self.reset(t0)
+        # compile (or load) the controller's compiled law now, not at the first tick
+        controller.warm_up()
 
     @classmethod
     def at_rate(

@@ -16,9 +16,50 @@ With a general nominal model (``timescale.model.nominal``) m̂ ∘ a becomes k(q
 added to B: the bounds then reflect the torque really left for acceleration (the derivation
 is in :mod:`timescale.model.nominal`).
 
-The optional arrival law (:mod:`timescale.control.arrival`) adds friction compensation, damping and
-integral action to B, and replaces u after t_f (or from t_0 on) by a braking-curve law; without
-it (the default) this is the paper's controller.
+The optional arrival stage (:mod:`timescale.control.arrival`) is a tuple of parts the controller
+calls through one small interface (:class:`~timescale.control.arrival.ArrivalPart`): friction
+compensation (a feedforward term of h), damping after t_f and integral action (feedback terms;
+the integral part has a state ξ, part of z), and a braking-curve law that replaces u after t_f
+(or from t_0 on). Without parts this is the paper's controller.
+
+Velocity and acceleration limits (not in the paper). The reference velocity is
+q̇_d = a σ̇ with σ̇ = ċ s + c ṡ, which exceeds the plan's ṡ whenever ċ > 0 (c recovering towards
+1 after a slow-down, or running past 1 under the online arrival law). |q̇_d,i| ≤ v_i for every
+joint is |σ̇| ≤ σ̇_max = min_i v_i/|a_i| (the plan's ṡ_max), a state constraint; σ̇ is driven by
+σ̈ = c̈ s + γ (27), so a bound on σ̈ that keeps the constraint viable is, with s > 0, a bound on
+c̈ that joins the interval (31)–(32):
+
+- continuous mode: σ̈ ∈ [−λ(σ̇_max + σ̇), λ(σ̇_max − σ̇)] (:func:`~timescale.control.base.velocity_interval`:
+  d/dt(σ̇_max − σ̇) ≥ −λ(σ̇_max − σ̇), so σ̇ never crosses σ̇_max; λ = min(1000, 0.1/dt) 1/s
+  in the simulator, :func:`~timescale.control.base.velocity_rate_for`), i.e.
+
+      c̈_v^max = (λ (σ̇_max − σ̇) − γ) / s,     c̈_v^min = (−λ (σ̇_max + σ̇) − γ) / s;
+
+- sampled mode (period T, zero-order hold): the exact condition on the next sample,
+  |σ̇(t+T)| ≤ σ̇_max with the held c̈ (:func:`~timescale.control.base.next_sample_interval`):
+  a saturated period's c̈ is clipped into it; a free period (the linear flow, or the braking
+  law) whose flow would end beyond ±σ̇_max becomes a held one at the bound, so that
+  σ̇(t+T) = ±σ̇_max.
+
+The acceleration limits |q̈_d,i| ≤ α_i bound σ̈ alike: c̈ ∈ [(−s̈_acc − γ)/s, (s̈_acc − γ)/s]
+with s̈_acc = min_i α_i/|a_i| (at the period's start in sampled mode). c̈ is first saturated into
+the torque interval (31)–(32) (with its empty-interval rule), then clipped into the acceleration
+bound, then into the velocity bound. Where they conflict (the combined interval is empty:
+counted as an empty interval, ``empty_interval_fraction``) the velocity bound wins: the torque
+limits are enforced anyway by the actuator saturation (2), physically, on whatever is commanded,
+while a reference beyond a joint's velocity limit would be followed by the arm; the
+acceleration limit, a planning choice like the velocity one, yields to it (the velocity
+interval contains σ̈ = 0 while |σ̇| ≤ σ̇_max, so the two only conflict in sampled mode).
+
+The guarantee: max_i |q̇_d,i| / v_i ≤ 1 + 1e-9 at every logged sample, continuous or sampled
+(tests/test_properties.py on random arms with binding limits, tests/test_controllers.py).
+Sampled, it is exact to rounding (≤ 1 + 2e-15 measured) and holds at the control samples, the
+reference the loop uses, not between them. Continuous, the exact flow never crosses the limit;
+what remains is the RK4 error of the simulator, kept small by λ dt ≤ 0.1
+(:func:`~timescale.control.base.velocity_rate_for`) and by redoing the steps that cross a jump
+of the plan's s̈ while the bound acts (:mod:`timescale.sim.simulator`): ≤ 1 + 4e-11 measured
+on 100 random arms. With no velocity limit binding (the paper's arm: 10 rad/s against a peak of
+4.2) nothing changes, bit for bit.
 
 Sampled use: :meth:`TimeScalingController.advance` integrates (33)–(35) exactly over a period
 with the measurement held, in the mode (free, saturated, empty) of the period's start:
@@ -32,7 +73,8 @@ with the measurement held, in the mode (free, saturated, empty) of the period's 
 - under the arrival option's braking law (nonlinear), free or saturated: RK4 substeps of at
   most 1e-4 s of c̈ = sat(u; c̈^min, c̈^max) with the bounds and the braking acceleration of the
   period's start held (holding c̈ for a whole period would overshoot its stiff velocity loop);
-- the integral state (arrival option): ξ += T ξ̇, exact for a held measurement, then clamped.
+- a part's state (the arrival option's integral ξ): x += T ẋ, exact for a held measurement,
+  then clamped by the part.
 """
 
 from __future__ import annotations
@@ -42,13 +84,25 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from timescale.control.base import Controller, affine_interval, saturate_in
+from timescale.control.arrival import hooks
+from timescale.control.base import (
+    Controller,
+    affine_interval,
+    clip_into,
+    next_sample_interval,
+    saturate_in,
+    velocity_interval,
+)
+from timescale.exceptions import SettingsError
 
 if TYPE_CHECKING:
-    from timescale.control.arrival import ArrivalLaw
+    from collections.abc import Sequence
+
+    from timescale.control.arrival import ArrivalPart
     from timescale.control.base import Gains
     from timescale.model.nominal import NominalModel
     from timescale.plan.base import Plan
+    from timescale.plan.limits import Limits
 
 #: |A_i| below this fraction of max_j |A_j| counts as A_i = 0 in the c̈ bounds
 _NEGLIGIBLE = 1e-12
@@ -89,34 +143,47 @@ def linear_flow(kpc: float, kvc: float, x: float, y: float, dt: float) -> tuple[
 
 
 class TimeScalingController(Controller):
-    """Eqs. (28), (31)–(35); internal state z = (c, ċ), plus ξ (n,) with integral arrival."""
+    """Eqs. (28), (31)–(35); internal state z = (c, ċ), then the states of the arrival parts
+    (ξ, shape (n,), with integral action)."""
 
     scheme: ClassVar[str] = "time_scaling"
+    #: the compiled form of this law (timescale.control.kernels), not inherited by subclasses
+    kernel_scheme: ClassVar[int] = 2
     n_states: ClassVar[int] = 2
+    stateful_parts: ClassVar[bool] = True
+    #: the part that replaces u of eq. (35), or None (the paper's internal feedback)
+    _steer: ArrivalPart | None
 
     def __init__(
         self,
         plan: Plan,
         gains: Gains,
         model: NominalModel,
-        torque_min: np.ndarray,
-        torque_max: np.ndarray,
-        arrival: ArrivalLaw | None = None,
+        torque_min: np.ndarray | Limits,
+        torque_max: np.ndarray | None = None,
+        parts: Sequence[ArrivalPart] = (),
     ) -> None:
-        self.arrival = arrival
-        self._friction = arrival is not None and arrival.option.friction
-        self._integral = arrival is not None and arrival.option.integral
-        self._terminal = arrival is not None and arrival.option.terminal
-        self._online = arrival is not None and arrival.option.online
-        self._damping = arrival is not None and arrival.option.damping
-        if self._integral:
-            self.n_states = 2 + plan.path.n  # type: ignore[misc]
-        # the mode of the last law() call: (t, q, v, z, c̈, kind, (A, c̈^min, c̈^max), ξ̇)
+        parts = tuple(parts)
+        steering = [p for p in parts if "steers" in hooks(p)]
+        if len(steering) > 1:
+            raise SettingsError(
+                "arrival", [p.name for p in steering], "at most one part may replace eq. (35)"
+            )
+        self._steer = steering[0] if steering else None
+        # the mode of the last law() call: (t, q, v, z, c̈, kind, (A, c̈^min, c̈^max), ẋ per part)
         self._mode: tuple[
-            float, np.ndarray, np.ndarray, np.ndarray, float, str, tuple[float, ...], np.ndarray
+            float,
+            np.ndarray,
+            np.ndarray,
+            np.ndarray,
+            float,
+            str,
+            tuple[float, ...],
+            tuple[np.ndarray, ...],
         ]
-        self._mode = (math.nan, np.zeros(0), np.zeros(0), np.zeros(0), 0.0, "", (), np.zeros(0))
-        super().__init__(plan, gains, model, torque_min, torque_max)
+        self._mode = (math.nan, np.zeros(0), np.zeros(0), np.zeros(0), 0.0, "", (), ())
+        super().__init__(plan, gains, model, torque_min, torque_max, parts=parts)
+        self._kinematic = self.sd_max < math.inf or self.sdd_cap < math.inf
 
     def initial_state(self) -> np.ndarray:
         z = np.zeros(self.n_states)
@@ -134,15 +201,9 @@ class TimeScalingController(Controller):
         gamma = 2.0 * cd * sd + c * sdd  # eq. (27)
         e = self.a * sigma + self.b - q  # eq. (29)
         ed = self.a * sigma_d - v  # eq. (30)
-        fb = self.kv * ed + self.kp * e
         k, h = self.model.coefficients(q, v)
-        if self.arrival is not None:
-            if self._damping and t >= self.plan.duration:
-                fb = fb + self.arrival.extra_damping * ed
-            if self._integral:
-                fb = fb + self.arrival.integral_torque(z[2:])
-            if self._friction:
-                h = h + self.arrival.friction_torque(v, e)
+        fb = self.part_feedback(t, e, ed, z, self.kv * ed + self.kp * e)
+        h = self.part_feedforward(t, q, v, e, h)
         B = k * gamma + h + fb
         A = k * s
         # a joint whose A_i is a rounding error next to the others' (a_i ~ 1e-250) cannot be
@@ -170,11 +231,11 @@ class TimeScalingController(Controller):
         c, cd = float(z[0]), float(z[1])
         A, B, (s, sd, sdd), lo, hi, e = self._terms(t, q, v, z)
         brake = 0.0
-        if self._online or (self._terminal and t >= self.plan.duration):
-            assert self.arrival is not None
+        steer = self._steer
+        if steer is not None and steer.steers(t):
             gamma = 2.0 * cd * sd + c * sdd
-            brake = self.arrival.braking(c * s, s, gamma, lo, hi)
-            u = self.arrival.u(c, cd, s, sd, sdd, brake)
+            brake = steer.braking(c * s, s, gamma, lo, hi)
+            u = steer.u(c, cd, s, sd, sdd, brake)
             kind = "braking"
         else:
             u = -self.gains.kvc * cd + self.gains.kpc * (1.0 - c)  # eq. (35)
@@ -182,17 +243,72 @@ class TimeScalingController(Controller):
         cdd, self.last_empty = saturate_in(u, lo, hi)  # eq. (34)
         if kind == "linear" and cdd != u:
             kind = "held"
+        if self._kinematic:
+            torque_cdd = cdd
+            cdd, kind = self._kinematic_bounds(t, c, cd, s, sd, sdd, cdd, kind, (brake, lo, hi))
+            # the kinematic bounds took c̈ out of the torque interval: the combined interval,
+            # (31)–(32) ∩ acceleration ∩ velocity, was empty
+            if cdd != torque_cdd and not lo <= cdd <= hi:
+                self.last_empty = True
         tau = A * cdd + B  # eq. (28)
         zd = np.empty(self.n_states)
         zd[0] = cd  # eq. (33)
         zd[1] = cdd
-        xid = np.zeros(0)
-        if self._integral:
-            assert self.arrival is not None
-            xid = self.arrival.integral_rate(t, q, v, e, tau, z[2:])
-            zd[2:] = xid
-        self._mode = (t, q.copy(), v.copy(), z.copy(), cdd, kind, (brake, lo, hi), xid)
+        rates = []
+        for part, sl in self._stateful:
+            xd = part.rate(t, q, v, e, tau, z[sl])
+            zd[sl] = xd
+            rates.append(xd)
+        self._mode = (t, q.copy(), v.copy(), z.copy(), cdd, kind, (brake, lo, hi), tuple(rates))
         return tau, zd
+
+    def _kinematic_bounds(
+        self,
+        t: float,
+        c: float,
+        cd: float,
+        s: float,
+        sd: float,
+        sdd: float,
+        cdd: float,
+        kind: str,
+        held: tuple[float, float, float],
+    ) -> tuple[float, str]:
+        """c̈ and its mode after the acceleration and velocity bounds on the reference (the
+        module docstring, "Velocity and acceleration limits"): clipped into the σ̈ cap, then
+        into the velocity bound, which wins over both the torque interval and the σ̈ cap."""
+        gamma = 2.0 * cd * sd + c * sdd  # eq. (27)
+        x = cdd
+        cap = self.sdd_cap
+        if cap < math.inf:  # |a_i σ̈| ≤ α_i: σ̈ = c̈ s + γ ∈ [−cap, cap]
+            x = clip_into(x, (-cap - gamma) / s, (cap - gamma) / s)
+        if self.sd_max < math.inf:
+            if self.period is None:  # continuous: the viability bound, λ (σ̇_max ∓ σ̇)
+                v_lo, v_hi = velocity_interval(cd * s + c * sd, self.sd_max, self.velocity_rate)
+                before = x
+                x = clip_into(x, (v_lo - gamma) / s, (v_hi - gamma) / s)
+                if x != before:
+                    self.velocity_clips += 1
+            else:  # sampled: σ̇ at the next sample, under the mode the period will run in
+                period = self.period
+                s1, sd1, _ = self.plan.sample(t + period)
+                n_lo, n_hi = next_sample_interval(c, cd, s1, sd1, period, self.sd_max)
+                if x != cdd or kind == "held":
+                    x = clip_into(x, n_lo, n_hi)
+                else:  # free or braking: where would its flow put σ̇ at t + T?
+                    if kind == "linear":
+                        x1, cd1 = linear_flow(self.gains.kpc, self.gains.kvc, c - 1.0, cd, period)
+                        c1 = 1.0 + x1
+                    else:
+                        c1, cd1 = self._braking_flow(t, c, cd, held, period)
+                    sigma_d1 = cd1 * s1 + c1 * sd1
+                    if sigma_d1 > self.sd_max:
+                        x = n_hi
+                    elif sigma_d1 < -self.sd_max:
+                        x = n_lo
+        if x != cdd:
+            return x, "held"
+        return cdd, kind
 
     def advance(
         self,
@@ -216,7 +332,7 @@ class TimeScalingController(Controller):
         if not (mode[0] == t0 and _same(mode[3], z) and _same(mode[1], q) and _same(mode[2], v)):
             self.law(t0, q, v, z)
             mode = self._mode
-        _, _, _, _, cdd, kind, held, xid = mode
+        _, _, _, _, cdd, kind, held, rates = mode
         c, cd = float(z[0]), float(z[1])
         if kind == "linear":
             x1, cd1 = linear_flow(self.gains.kpc, self.gains.kvc, c - 1.0, cd, dt)
@@ -228,9 +344,8 @@ class TimeScalingController(Controller):
             cd1 = cd + cdd * dt
         out = z.copy()
         out[0], out[1] = c1, cd1
-        if self._integral:
-            assert self.arrival is not None
-            out[2:] = self.arrival.clamp_integral(z[2:] + dt * xid)
+        for (part, sl), xd in zip(self._stateful, rates, strict=True):
+            out[sl] = part.clamp(z[sl] + dt * xd)
         return out
 
     def _braking_flow(
@@ -238,8 +353,8 @@ class TimeScalingController(Controller):
     ) -> tuple[float, float]:
         """RK4 substeps of c̈ = sat(u(c, ċ, s(t)); c̈^min, c̈^max) of the braking law, with the
         braking A and the bounds of the period's start held."""
-        assert self.arrival is not None
-        law = self.arrival.u
+        assert self._steer is not None
+        law = self._steer.u
         sample = self.plan.sample
         brake, lo, hi = held
 

@@ -31,6 +31,7 @@ from timescale.exceptions import (
     ConfigurationError,
     JointNameError,
     LimitError,
+    MimicJointError,
     ModelError,
     RobotLoadError,
     SettingsError,
@@ -96,11 +97,20 @@ class Robot:
     coulomb: np.ndarray  #: f_Ci [N m], shape (n,)
     gravity: float  #: magnitude [m/s^2], along -z of the world frame
     locked: Mapping[str, float] = field(default_factory=dict)  #: locked joints and their value
+    #: the URDF's ``<limit velocity>`` [rad/s or m/s], shape (n,); inf: no limit (``velocity="0"``
+    #: in the URDF, see :func:`load_robot`). Default (empty): no limit on any joint.
+    velocity_max: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: joints whose URDF gives ``velocity="0"``, taken as "not given": no velocity limit
+    velocity_unlimited: tuple[str, ...] = ()
     data: pin.Data = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.model.gravity.linear = np.array([0.0, 0.0, -self.gravity])
         object.__setattr__(self, "data", self.model.createData())
+        vmax = np.asarray(self.velocity_max, dtype=float).reshape(-1)
+        if vmax.size == 0:
+            vmax = np.full(self.model.nv, np.inf)
+        object.__setattr__(self, "velocity_max", vmax.copy())
 
     # ---- sizes and configurations -------------------------------------------------------
     @property
@@ -156,6 +166,18 @@ class Robot:
             self, model=self.model.copy(), torque_min=tmin.copy(), torque_max=tmax.copy()
         )
 
+    def with_velocity_limits(self, velocity_max: Any) -> Robot:
+        """A copy with other velocity limits [rad/s or m/s] (scalar or shape (n,); inf: none).
+
+        Raises:
+            LimitError: a limit that is NaN or not positive, or the wrong number of values.
+        """
+        vmax = _broadcast(velocity_max, self.n, "velocity_max")
+        _check_velocity_limits(self.joint_names, vmax)
+        return dataclasses.replace(
+            self, model=self.model.copy(), velocity_max=vmax.copy(), velocity_unlimited=()
+        )
+
     def with_gravity(self, gravity: float) -> Robot:
         """A copy under another gravity magnitude [m/s^2]."""
         return dataclasses.replace(self, model=self.model.copy(), gravity=float(gravity))
@@ -209,6 +231,8 @@ class Robot:
             "q_upper": self.q_upper.tolist(),
             "torque_min": self.torque_min.tolist(),
             "torque_max": self.torque_max.tolist(),
+            "velocity_max": self.velocity_max.tolist(),
+            "velocity_unlimited": list(self.velocity_unlimited),
             "viscous": self.viscous.tolist(),
             "coulomb": self.coulomb.tolist(),
             "gravity": self.gravity,
@@ -348,9 +372,20 @@ def load_robot(
         gravity: magnitude [m/s^2], along −z of the world.
         geometry: also load the visual and collision geometry (for Meshcat).
 
+    Velocity limits: :attr:`Robot.velocity_max` is the URDF's ``<limit velocity>``; a joint
+    with ``velocity="0"`` (some files' way of saying "not given") gets none (inf), is listed in
+    :attr:`Robot.velocity_unlimited`, and a :class:`~timescale.exceptions.LimitWarning` names it.
+
+    Mimic joints (``<mimic joint="leader" multiplier offset>``) are not independent actuators:
+    they are never controlled, and are locked at multiplier · q_leader + offset with their
+    leader locked (panda's second finger follows the first, both locked by default). A
+    selected mimic joint, a controlled leader of a mimic joint, or a ``locked`` value for a
+    mimic joint raise :class:`~timescale.exceptions.MimicJointError` naming the joint.
+
     Raises:
-        RobotLoadError, UnknownRobotError, UnsupportedJointError, JointNameError, LimitError,
-        ModelError: with a one-line message naming the file, joint or value.
+        RobotLoadError, UnknownRobotError, UnsupportedJointError, MimicJointError,
+        JointNameError, LimitError, ModelError: with a one-line message naming the file,
+        joint or value.
     """
     if not (isinstance(gravity, int | float) and math.isfinite(gravity)) or gravity < 0:
         raise SettingsError("gravity", gravity, "must be a finite magnitude >= 0 [m/s^2]")
@@ -364,13 +399,33 @@ def load_robot(
         if full.joints[j].nv == 6 or full.joints[j].shortname() == "JointModelFreeFlyer":
             raise UnsupportedJointError(full.names[j], "floating (a floating base)", str(path))
 
+    mimics = {k: v for k, v in _mimic_joints(text, path).items() if k in all_names}
     if joints is None:
-        selected = [n for n in all_names if not _DEFAULT_LOCK.search(n)] or all_names
+        selected = [n for n in all_names if not _DEFAULT_LOCK.search(n) and n not in mimics] or [
+            n for n in all_names if n not in mimics
+        ]
     else:
         for jn in joints:
             if jn not in all_names:
                 raise JointNameError(jn, all_names)
         selected = [n for n in all_names if n in set(joints)]
+    for jn, (leader, _, _) in mimics.items():
+        if jn in selected:
+            raise MimicJointError(
+                jn,
+                leader,
+                "it follows that joint and is not an independent actuator; leave it out of "
+                "the controlled joints (it is then locked where its leader is)",
+                str(path),
+            )
+        if leader in selected:
+            raise MimicJointError(
+                jn,
+                leader,
+                f"'{leader}' is controlled but coupled joints are not supported; lock "
+                f"'{leader}' too (leave it out of the controlled joints)",
+                str(path),
+            )
     for jn in selected:
         kind = full.joints[full.getJointId(jn)].shortname()
         if kind not in _REVOLUTE + _PRISMATIC:
@@ -384,15 +439,28 @@ def load_robot(
     for jn in lock_values:
         if jn not in all_names:
             raise JointNameError(jn, all_names)
+        if jn in mimics:
+            raise MimicJointError(
+                jn,
+                mimics[jn][0],
+                f"its value follows '{mimics[jn][0]}'; lock that joint instead",
+                str(path),
+            )
     q_ref = pin.neutral(full)
     lock_ids: list[int] = []
     locked_out: dict[str, float] = {}
-    for jn in all_names:
+    # leaders first, so that a mimic joint is locked where its leader is:
+    # q_mimic = multiplier · q_leader + offset (the URDF's <mimic> rule)
+    order = [jn for jn in all_names if jn not in mimics] + [jn for jn in all_names if jn in mimics]
+    for jn in order:
         if jn in selected:
             continue
         jid = full.getJointId(jn)
         lock_ids.append(jid)
         jm = full.joints[jid]
+        if jn in mimics:
+            leader, multiplier, offset = mimics[jn]
+            lock_values[jn] = multiplier * locked_out.get(leader, 0.0) + offset
         if jm.nq == 1:
             lo, hi = full.lowerPositionLimit[jm.idx_q], full.upperPositionLimit[jm.idx_q]
             val = float(lock_values.get(jn, 0.0))
@@ -434,6 +502,7 @@ def load_robot(
         tmin = -tmax.copy()
     _check_torque_limits(names, tmin, tmax, str(path) if torque_max is None else "")
     _check_inertia(model, path)
+    vmax, unlimited = _velocity_limits(names, np.array(model.velocityLimit, dtype=float), path)
 
     robot = Robot(
         name=name,
@@ -452,6 +521,8 @@ def load_robot(
         coulomb=np.array(model.friction, dtype=float),
         gravity=float(gravity),
         locked=locked_out,
+        velocity_max=vmax,
+        velocity_unlimited=unlimited,
     )
     try:
         np.linalg.cholesky(robot.mass_matrix(robot.neutral()))
@@ -560,9 +631,11 @@ def _check_urdf_joints(root: Any, path: Path) -> None:
                         f"on {jtype} joints)",
                     )
                 try:
-                    float(value)
+                    number = float(value)
                 except ValueError:
                     raise LimitError(name, value, f"<limit {attr}> is not a number") from None
+                if attr == "velocity" and not number >= 0:  # NaN too (0: see _velocity_limits)
+                    raise LimitError(name, number, f"<limit velocity> in '{path}' must be >= 0")
 
 
 def _build(
@@ -621,6 +694,69 @@ def _check_torque_limits(
             )
         if tmin[i] >= 0:
             raise LimitError(jn, tmin[i], "torque_min must be negative so the joint can brake")
+
+
+def _velocity_limits(
+    names: Sequence[str], velocity: np.ndarray, path: Path
+) -> tuple[np.ndarray, tuple[str, ...]]:
+    """v_max [rad/s or m/s] from the URDF's ``<limit velocity>``, and the joints without one.
+
+    The rule for ``velocity="0"``: some URDFs (example-robot-data's double pendulum, files
+    exported from CAD) write 0 for "not given", and a joint that may not move at all cannot be
+    the intent of a motion planner's input. Such a joint gets no velocity limit (inf), it is
+    listed in :attr:`Robot.velocity_unlimited` (the run's summary and the CLI say so), and a
+    :class:`~timescale.exceptions.LimitWarning` naming the joints is issued.
+    A negative or NaN velocity is refused (LimitError).
+    """
+    vmax = velocity.astype(float).copy()
+    unlimited = []
+    for i, jn in enumerate(names):
+        if not (vmax[i] >= 0):
+            raise LimitError(jn, float(vmax[i]), f"<limit velocity> in '{path}' must be >= 0")
+        if vmax[i] == 0:
+            vmax[i] = np.inf
+            unlimited.append(jn)
+    if unlimited:
+        _warn(
+            f"'{path}': <limit velocity=\"0\"> on joint(s) {', '.join(unlimited)} taken as no "
+            "velocity limit (override with --velocity-max / Task.velocity_max)",
+        )
+    return vmax, tuple(unlimited)
+
+
+def _warn(message: str) -> None:
+    """A LimitWarning (Python's default filter shows each message once per process)."""
+    import warnings
+
+    from timescale.exceptions import LimitWarning
+
+    warnings.warn(message, LimitWarning, stacklevel=4)
+
+
+def _check_velocity_limits(names: Sequence[str], vmax: np.ndarray) -> None:
+    for i, jn in enumerate(names):
+        if not vmax[i] > 0:
+            raise LimitError(jn, float(vmax[i]), "velocity_max must be positive (inf: no limit)")
+
+
+def _mimic_joints(text: str, path: Path) -> dict[str, tuple[str, float, float]]:
+    """{joint: (leader, multiplier, offset)} of the URDF's ``<mimic>`` tags (top-level joints)."""
+    import xml.etree.ElementTree as ET
+
+    out: dict[str, tuple[str, float, float]] = {}
+    for j in ET.fromstring(text).findall("joint"):
+        mimic = j.find("mimic")
+        if mimic is None:
+            continue
+        try:
+            mult = float(mimic.get("multiplier", "1"))
+            off = float(mimic.get("offset", "0"))
+        except ValueError:
+            raise RobotLoadError(
+                str(path), f"joint '{j.get('name')}' has a non-numeric <mimic>"
+            ) from None
+        out[j.get("name", "?")] = (mimic.get("joint", "?"), mult, off)
+    return out
 
 
 def _check_inertia(model: pin.Model, path: Path) -> None:

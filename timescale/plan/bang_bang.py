@@ -1,4 +1,5 @@
-"""The time-optimal bang-bang path parameter s(t) for the nominal model (Section 3).
+"""The time-optimal path parameter s(t) for the nominal model (Section 3), under torque,
+velocity and acceleration limits: bang–bang (12)–(20), or bang–coast–bang.
 
 For the decoupled nominal model m̂_i q̈_i = τ_i (eq. 4) on the path q_d(s) = a s + b (eq. 5),
 τ_i = m̂_i a_i s̈ (eq. 9) and the admissible s̈ is the intersection over joints of eq. (10).
@@ -9,6 +10,22 @@ switching time solves eqs. (17)–(20) in closed form:
 
     ṡ_s = sqrt(2 (s_f − s_0) / (1/s̈^max + 1/|s̈^min|)),   t_s = ṡ_s / s̈^max,
     t_f = t_s + ṡ_s / |s̈^min|,   s_s = s_0 + ṡ_s² / (2 s̈^max).
+
+Kinematic limits (:class:`~timescale.plan.limits.Limits`), which the paper does not have:
+|q̇_i| ≤ v_i and |q̈_i| ≤ α_i become |ṡ| ≤ ṡ_max = min_i v_i/|a_i| and
+|s̈| ≤ s̈_acc = min_i α_i/|a_i| on the line (moving joints only). The acceleration limit caps
+eqs. (13)–(14) alongside the torque: s̈^max = min(eq. 13, s̈_acc), s̈^min = max(eq. 14, −s̈_acc).
+The velocity limit is a state constraint on the double integrator (11); the minimum-time
+rest-to-rest motion under ṡ ≤ ṡ_max and s̈ ∈ [s̈^min, s̈^max] is bang–coast–bang (Pontryagin with
+the state constraint; any profile that reaches ṡ_max earlier or leaves it later breaks one of the
+bounds): if the bang–bang peak ṡ_s above is at most ṡ_max, the plan is the bang–bang one,
+unchanged (bit for bit); otherwise
+
+    accelerate at s̈^max to ṡ_max:   t_s = ṡ_max / s̈^max,       s_s = s_0 + ṡ_max² / (2 s̈^max),
+    coast at ṡ_max:                 t_c = (s_f − s_0 − ṡ_max²/(2 s̈^max) − ṡ_max²/(2 |s̈^min|)) / ṡ_max,
+    brake at s̈^min to rest:         t_b = t_s + t_c,  t_f = t_b + ṡ_max / |s̈^min|,
+
+with ṡ_s = ṡ_max (the coast length is ≥ 0 exactly when the bang–bang peak exceeds ṡ_max).
 """
 
 from __future__ import annotations
@@ -20,13 +37,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from timescale.exceptions import InfeasibleError, SettingsError
+from timescale.plan.limits import Limits
 from timescale.plan.path import LinePath
 
 
 def acceleration_bounds(
-    a: np.ndarray, m_hat: np.ndarray, torque_min: np.ndarray, torque_max: np.ndarray
+    a: np.ndarray,
+    m_hat: np.ndarray,
+    torque_min: np.ndarray,
+    torque_max: np.ndarray,
+    accel_max: np.ndarray | None = None,
 ) -> tuple[float, float]:
-    """(s̈^min, s̈^max) of eqs. (13)–(14), generalised to a_i < 0 and a_i = 0.
+    """(s̈^min, s̈^max) of eqs. (13)–(14), generalised to a_i < 0 and a_i = 0, and capped by
+    the joint acceleration limits α_i [rad/s^2] (shape (n,), inf: none) at ∓min_i α_i/|a_i|.
 
     Returns (−inf, inf) when no joint moves.
     """
@@ -37,12 +60,30 @@ def acceleration_bounds(
     with np.errstate(divide="ignore"):
         hi = np.where(k > 0, torque_max / k, torque_min / k)[moving]
         lo = np.where(k > 0, torque_min / k, torque_max / k)[moving]
-    return float(np.max(lo)), float(np.min(hi))
+    sdd_min, sdd_max = float(np.max(lo)), float(np.min(hi))
+    if accel_max is not None:
+        cap = _path_bound(np.asarray(accel_max, dtype=float), a)
+        if cap < sdd_max:
+            sdd_max = cap
+        if -cap > sdd_min:
+            sdd_min = -cap
+    return sdd_min, sdd_max
+
+
+def _path_bound(limit: np.ndarray, a: np.ndarray) -> float:
+    """min over a_i ≠ 0 of limit_i / |a_i| (inf if none)."""
+    mag = np.abs(a)
+    moving = mag > 0
+    if not np.any(moving):
+        return math.inf
+    return float(np.min(limit[moving] / mag[moving]))
 
 
 @dataclass(frozen=True, eq=False)
 class BangBangPlan:
-    """s(t) of eq. (16): s̈ = s̈^max on [0, t_s], s̈ = s̈^min on (t_s, t_f], then hold s_f.
+    """s(t) of eq. (16) with an optional coast: s̈ = s̈^max on [0, t_s], ṡ = ṡ_max on
+    (t_s, t_b] (bang–coast–bang only; t_b = t_s otherwise), s̈ = s̈^min on (t_b, t_f], then
+    hold s_f.
 
     Times [s] are measured from t_0 = 0. ``at_time`` returns (s, ṡ, s̈) like ruckig's
     trajectory; ``joints_at_time`` the nominal trajectory q_r(t) = a s(t) + b of eq. (21).
@@ -52,32 +93,57 @@ class BangBangPlan:
     m_hat: np.ndarray  #: nominal inertias m̂ [kg m^2], shape (n,)
     torque_min: np.ndarray  #: [N m], shape (n,)
     torque_max: np.ndarray  #: [N m], shape (n,)
-    sdd_max: float  #: eq. (13) [1/s^2]
-    sdd_min: float  #: eq. (14) [1/s^2]
-    t_switch: float  #: t_s [s]
+    sdd_max: float  #: eq. (13), capped by the acceleration limits [1/s^2]
+    sdd_min: float  #: eq. (14), capped by the acceleration limits [1/s^2]
+    t_switch: float  #: t_s, the end of the acceleration phase [s]
     duration: float  #: t_f [s]
     s_switch: float  #: s_s = s(t_s)
-    sd_switch: float  #: ṡ_s = ṡ(t_s) [1/s]
+    sd_switch: float  #: ṡ_s = ṡ(t_s), the peak path velocity [1/s]
+    t_coast: float = 0.0  #: length of the coast at ṡ_max [s]; 0: bang–bang
+    sd_max: float = math.inf  #: ṡ_max = min_i v_i/|a_i| [1/s]; inf: no velocity limit
+    limits: Limits | None = None  #: the limits the plan was made under
 
     @property
     def t_final(self) -> float:
         """t_f [s], the same as :attr:`duration`."""
         return self.duration
 
+    @property
+    def t_brake(self) -> float:
+        """t_b = t_s + t_coast [s], the start of the deceleration phase."""
+        return self.t_switch + self.t_coast
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        """The times [s] where s̈ jumps: t_s, t_b (if there is a coast) and t_f; () at rest."""
+        if self.duration <= 0:
+            return ()
+        return tuple(sorted({self.t_switch, self.t_brake, self.duration}))
+
+    @property
+    def s_brake(self) -> float:
+        """s(t_b), where the deceleration starts (s_s for a bang–bang plan)."""
+        return self.s_switch + self.sd_switch * self.t_coast
+
     def at_time(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(s, ṡ, s̈) at time(s) t [s], eq. (16); before 0 the start, after t_f the goal at rest."""
         t_arr = np.asarray(t, dtype=float)
         s0, ts, tf = self.path.s0, self.t_switch, self.duration
+        tb = self.t_brake
         if tf <= 0:  # zero-length motion: rest at s0 (s̈^max = inf there, so no arithmetic)
             rest = np.zeros_like(t_arr)
             return np.full_like(t_arr, s0), rest, rest.copy()
         t1 = np.clip(t_arr, 0.0, ts)
-        t2 = np.clip(t_arr - ts, 0.0, tf - ts)
+        t2 = np.clip(t_arr - tb, 0.0, tf - tb)
         s = s0 + 0.5 * self.sdd_max * t1**2 + self.sd_switch * t2 + 0.5 * self.sdd_min * t2**2
         sd = np.where(t_arr <= ts, self.sdd_max * t1, self.sd_switch + self.sdd_min * t2)
         sdd = np.where(
             (t_arr >= 0) & (t_arr <= ts), self.sdd_max, np.where(t_arr <= tf, self.sdd_min, 0.0)
         )
+        if self.t_coast > 0.0:  # the coast (t_s, t_b]: ṡ = ṡ_max, s̈ = 0
+            tc = np.clip(t_arr - ts, 0.0, self.t_coast)
+            s = s + self.sd_switch * tc
+            sdd = np.where((t_arr > ts) & (t_arr <= tb), 0.0, sdd)
         inside = (t_arr >= 0) & (t_arr <= tf)
         sd = np.where(inside, sd, 0.0)
         sdd = np.where(inside, sdd, 0.0)
@@ -93,9 +159,12 @@ class BangBangPlan:
         if t <= ts:
             return self.path.s0 + 0.5 * self.sdd_max * t * t, self.sdd_max * t, self.sdd_max
         if t <= tf:
-            d = t - ts
+            tb = self.t_brake
+            if t <= tb:  # coast (never for a bang–bang plan: t_b = t_s)
+                return self.s_switch + self.sd_switch * (t - ts), self.sd_switch, 0.0
+            d = t - tb
             return (
-                self.s_switch + self.sd_switch * d + 0.5 * self.sdd_min * d * d,
+                self.s_brake + self.sd_switch * d + 0.5 * self.sdd_min * d * d,
                 self.sd_switch + self.sdd_min * d,
                 self.sdd_min,
             )
@@ -113,7 +182,12 @@ class BangBangPlan:
         return np.multiply.outer(sdd, self.m_hat * self.path.a)
 
     def summary(self) -> dict[str, object]:
-        """The JSON "plan" block: s0, sf, a, b, sdd_max, sdd_min, t_switch, t_final, ..."""
+        """The JSON "plan" block: s0, sf, a, b, sdd_max, sdd_min, t_switch, t_final, ..., and
+        the velocity cap sd_max (None: no limit), t_coast, t_brake, s_brake and the phases
+        [start, end] [s] of accelerate / coast / brake."""
+        joint = None
+        if self.limits is not None and self.t_coast > 0:
+            joint = self.limits.binding_velocity_joint(self.path.a)
         return {
             "s0": self.path.s0,
             "sf": self.path.sf,
@@ -125,6 +199,17 @@ class BangBangPlan:
             "t_final": self.duration,
             "s_switch": self.s_switch,
             "sd_switch": self.sd_switch,
+            "sd_max": _finite_or_none(self.sd_max),
+            "t_coast": self.t_coast,
+            "t_brake": self.t_brake,
+            "s_brake": self.s_brake,
+            "profile": "bang-coast-bang" if self.t_coast > 0 else "bang-bang",
+            "velocity_limited_by": joint,
+            "phases": {
+                "accelerate": [0.0, self.t_switch],
+                "coast": [self.t_switch, self.t_brake],
+                "brake": [self.t_brake, self.duration],
+            },
         }
 
 
@@ -135,27 +220,39 @@ def _finite_or_none(x: float) -> float | None:
 def plan_bang_bang(
     path: LinePath,
     m_hat: np.ndarray,
-    torque_min: np.ndarray,
-    torque_max: np.ndarray,
+    torque_min: np.ndarray | Limits,
+    torque_max: np.ndarray | None = None,
     joint_names: tuple[str, ...] | None = None,
 ) -> BangBangPlan:
-    """The time-optimal s(t) of eqs. (12)–(20) for the nominal model (4) on ``path``.
+    """The time-optimal s(t) of eqs. (12)–(20) for the nominal model (4) on ``path``, with the
+    coast at ṡ_max when a velocity limit binds (module docstring).
 
     Args:
         path: the straight path, eq. (5).
         m_hat: nominal inertias m̂ [kg m^2 or kg], shape (n,), positive.
-        torque_min, torque_max: τ^min < 0 < τ^max [N m], shape (n,).
-        joint_names: for error messages.
+        torque_min: a :class:`~timescale.plan.limits.Limits` (torque, velocity and
+            acceleration limits), or τ^min < 0 [N m], shape (n,), with ``torque_max``: then
+            torque limits alone (the paper's case).
+        torque_max: τ^max > 0 [N m], shape (n,), when ``torque_min`` is an array.
+        joint_names: for error messages (default: the limits' names).
 
     Raises:
         SettingsError: a non-positive or non-finite m̂.
         InfeasibleError: a moving joint whose limits do not straddle zero.
     """
     n = path.n
-    names = joint_names or tuple(f"joint {i}" for i in range(n))
+    if isinstance(torque_min, Limits):
+        limits = torque_min
+        if limits.n != n:
+            raise SettingsError("limits", limits.n, f"expected limits for {n} joints")
+    else:
+        if torque_max is None:
+            raise SettingsError("torque_max", None, "give torque_max with torque_min")
+        limits = Limits.torque_only(torque_min, torque_max, tuple(joint_names or ()))
+    names = joint_names or limits.joint_names
     m_hat = np.asarray(m_hat, dtype=float).reshape(-1)
-    tmin = np.asarray(torque_min, dtype=float).reshape(-1)
-    tmax = np.asarray(torque_max, dtype=float).reshape(-1)
+    tmin = limits.torque_min.copy()
+    tmax = limits.torque_max.copy()
     if m_hat.shape != (n,):
         raise SettingsError("nominal_inertia", list(m_hat), f"expected {n} values")
     for i in range(n):
@@ -165,15 +262,32 @@ def plan_bang_bang(
             raise InfeasibleError(
                 names[i], (tmin[i], tmax[i]), "torque limits must straddle 0 to start and stop"
             )
-    sdd_min, sdd_max = acceleration_bounds(path.a, m_hat, tmin, tmax)
+    sdd_min, sdd_max = acceleration_bounds(path.a, m_hat, tmin, tmax, limits.accel_max)
+    sd_cap = limits.path_velocity_max(path.a)
     length = path.length
     if length <= 0:  # zero-length motion: the plan is to stay
-        return BangBangPlan(path, m_hat, tmin, tmax, sdd_max, sdd_min, 0.0, 0.0, path.s0, 0.0)
+        return BangBangPlan(
+            path, m_hat, tmin, tmax, sdd_max, sdd_min, 0.0, 0.0, path.s0, 0.0, 0.0, sd_cap, limits
+        )
     sd_s = math.sqrt(2.0 * length / (1.0 / sdd_max + 1.0 / -sdd_min))  # eqs. (17)–(20)
-    t_s = sd_s / sdd_max  # eq. (18)
-    t_f = t_s + sd_s / -sdd_min  # eq. (19)
-    s_s = path.s0 + 0.5 * sdd_max * t_s**2  # eq. (20)
-    return BangBangPlan(path, m_hat, tmin, tmax, sdd_max, sdd_min, t_s, t_f, s_s, sd_s)
+    if sd_s <= sd_cap:  # bang–bang: the paper's plan
+        t_s = sd_s / sdd_max  # eq. (18)
+        t_f = t_s + sd_s / -sdd_min  # eq. (19)
+        s_s = path.s0 + 0.5 * sdd_max * t_s**2  # eq. (20)
+        return BangBangPlan(
+            path, m_hat, tmin, tmax, sdd_max, sdd_min, t_s, t_f, s_s, sd_s, 0.0, sd_cap, limits
+        )
+    # bang–coast–bang: accelerate to ṡ_max, coast, brake (module docstring)
+    sd_s = sd_cap
+    t_s = sd_s / sdd_max
+    s_s = path.s0 + 0.5 * sdd_max * t_s**2
+    t_dec = sd_s / -sdd_min
+    s_dec = 0.5 * sd_s * t_dec  # the braking distance ṡ_max² / (2 |s̈^min|)
+    t_c = max(0.0, (path.sf - s_s - s_dec) / sd_s)
+    t_f = t_s + t_c + t_dec
+    return BangBangPlan(
+        path, m_hat, tmin, tmax, sdd_max, sdd_min, t_s, t_f, s_s, sd_s, t_c, sd_cap, limits
+    )
 
 
 def estimate_nominal_inertia(

@@ -17,6 +17,12 @@ motion (ṡ > 0). For each (s, ṡ) the limits
 with A_i ≈ 0, a zero-inertia point, bounds ṡ only); where the interval is empty lies above the
 maximum-velocity curve (MVC).
 
+Kinematic limits (:class:`~timescale.plan.limits.Limits`): on the line q̇ = a ṡ and q̈ = a s̈,
+so the joint velocity limits |q̇_i| ≤ v_i cap the MVC at ṡ_max = min_i v_i/|a_i| (a flat
+stretch of the MVC, followed as a singular arc) and the acceleration limits |q̈_i| ≤ α_i add
+the constant bounds |s̈| ≤ min_i α_i/|a_i| to [s̈_lo, s̈_hi] (one more row of the interval, with
+no ṡ dependence). By default the robot's URDF velocity limits apply.
+
 The algorithm is the reachability form of the Bobrow/Shin–McKay phase-plane method (as in
 Pham's TOPP-RA), but with Runge–Kutta (RK4) steps instead of Euler steps and with the exact
 nonlinear interval formulas (the viscous term makes them nonlinear in x), in the variable
@@ -51,6 +57,7 @@ import pinocchio as pin
 
 from timescale.exceptions import InfeasibleError, SettingsError
 from timescale.model.robot import Robot
+from timescale.plan.limits import Limits, joint_vector
 from timescale.plan.path import LinePath
 
 #: Default number N of grid segments.
@@ -212,11 +219,15 @@ def time_optimal_line(
     m_hat: Any = None,
     grid: int = DEFAULT_GRID,
     s0: float = 1.0,
+    limits: Limits | None = None,
 ) -> Optimum:
     """Minimum-time traversal of the straight path from ``q_start`` to ``q_goal``.
 
     Args:
-        robot: the arm; its torque limits are used unless overridden.
+        robot: the arm; its torque limits and URDF velocity limits are used unless overridden.
+        limits: the task's :class:`~timescale.plan.limits.Limits` (torque, velocity,
+            acceleration), e.g. the plan's; default ``Limits.from_robot(robot)`` (with the
+            ``torque_min``/``torque_max`` overrides below).
         q_start, q_goal: configurations [rad or m], shape (n,), inside the joint limits.
         torque_min, torque_max: overrides of τ^min, τ^max [N m] (scalar or shape (n,));
             ``torque_max`` alone means τ^min = −τ^max, as in :func:`~timescale.model.robot.load_robot`.
@@ -238,17 +249,28 @@ def time_optimal_line(
     qs = robot.check_configuration(q_start, "start")
     qg = robot.check_configuration(q_goal, "goal")
     r = _with_limits(robot, torque_min, torque_max)
+    lim = _limits_for(r, limits, torque_min, torque_max)
     if model == "nominal":
         if m_hat is None:
             raise SettingsError("m_hat", None, "the nominal model needs the inertias m_hat")
         return time_optimal_line_nominal(
-            m_hat, r.torque_min, r.torque_max, qs, qg, grid=grid, s0=s0, names=r.joint_names
+            m_hat,
+            lim.torque_min,
+            lim.torque_max,
+            qs,
+            qg,
+            grid=grid,
+            s0=s0,
+            names=r.joint_names,
+            velocity_max=lim.velocity_max,
+            accel_max=lim.accel_max,
         )
     if model != "true":
         raise SettingsError("model", model, "expected 'true' or 'nominal'")
     _check_grid(grid)
     a, b, sf = _line(qs, qg, s0)
-    tmin, tmax = r.torque_min, r.torque_max
+    tmin, tmax = lim.torque_min, lim.torque_max
+    sd_cap, sdd_cap = lim.path_velocity_max(a), lim.path_accel_max(a)
     if sf == s0:
         _check_hold(
             r.gravity_torque(qs)[None, :], np.array([s0]), qs[None, :], tmin, tmax, r.joint_names
@@ -258,7 +280,9 @@ def time_optimal_line(
     A, B, D, G = line_dynamics(r, a, b, nodes)
     hold = G - r.coulomb * np.sign(a)
     _check_hold(hold, nodes, np.outer(nodes, a) + b, tmin, tmax, r.joint_names)
-    return _profile(nodes, dsdxi, A, B, D, G, tmin, tmax, r.joint_names, a, b, "true")
+    return _profile(
+        nodes, dsdxi, A, B, D, G, tmin, tmax, r.joint_names, a, b, "true", sd_cap, sdd_cap
+    )
 
 
 def time_optimal_line_nominal(
@@ -271,11 +295,14 @@ def time_optimal_line_nominal(
     grid: int = DEFAULT_GRID,
     s0: float = 1.0,
     names: tuple[str, ...] | None = None,
+    velocity_max: Any = None,
+    accel_max: Any = None,
 ) -> Optimum:
     """Phase-plane optimum on the decoupled nominal model (4), m̂_i q̈_i = τ_i.
 
     The same algorithm as :func:`time_optimal_line` with A = m̂∘a and B = D = G = 0; it must
-    reproduce the bang-bang duration of eqs. (13)–(20) (0.37366 s for the paper's example).
+    reproduce the bang-bang duration of eqs. (13)–(20) (0.37366 s for the paper's example),
+    and the bang–coast–bang one of :mod:`timescale.plan.bang_bang` under velocity limits.
 
     Args:
         m_hat: nominal inertias [N m s^2/rad], scalar or shape (n,), positive.
@@ -283,6 +310,8 @@ def time_optimal_line_nominal(
         q_start, q_goal: shape (n,) [rad].
         grid, s0: as for :func:`time_optimal_line`.
         names: joint names for error messages (default "joint1", "joint2", ...).
+        velocity_max, accel_max: joint limits v_i [rad/s], α_i [rad/s^2], scalar or shape
+            (n,); None or inf: none.
     """
     path = LinePath.between(q_start, q_goal, s0=s0)  # checks shapes, finiteness and s0
     n = path.n
@@ -302,6 +331,14 @@ def time_optimal_line_nominal(
         )
     _check_grid(grid)
     names = names or tuple(f"joint{i + 1}" for i in range(n))
+    inf = np.full(n, math.inf)
+    lim = Limits(
+        tmin,
+        tmax,
+        inf if velocity_max is None else joint_vector(velocity_max, n, "velocity_max"),
+        inf if accel_max is None else joint_vector(accel_max, n, "accel_max"),
+        names,
+    )
     a, b, sf = path.a, path.b, path.sf
     if sf == s0:
         return _rest(s0, a, b, "nominal")
@@ -309,7 +346,22 @@ def time_optimal_line_nominal(
     m = nodes.size
     A = np.broadcast_to(mh * a, (m, n)).copy()
     Z = np.zeros((m, n))
-    return _profile(nodes, dsdxi, A, Z, Z, Z, tmin, tmax, names, a, b, "nominal")
+    return _profile(
+        nodes,
+        dsdxi,
+        A,
+        Z,
+        Z,
+        Z,
+        tmin,
+        tmax,
+        names,
+        a,
+        b,
+        "nominal",
+        lim.path_velocity_max(a),
+        lim.path_accel_max(a),
+    )
 
 
 def time_optimal_profile(
@@ -324,6 +376,8 @@ def time_optimal_profile(
     a: np.ndarray | None = None,
     b: np.ndarray | None = None,
     model: str = "custom",
+    sd_max: float = math.inf,
+    sdd_cap: float = math.inf,
 ) -> Optimum:
     """Time-optimal s(t) from rest at s0 to rest at sf for any dynamics of the form (★).
 
@@ -337,6 +391,8 @@ def time_optimal_profile(
         grid: number N of segments (nodes at s(ξ) for ξ uniform, graded towards both ends).
         names: joint names for error messages; a, b: stored in the result (the straight path of
             eq. (5); zeros if not given).
+        sd_max: a cap on ṡ [1/s] (velocity limits; inf: none); sdd_cap: |s̈| ≤ sdd_cap
+            [1/s^2] (acceleration limits; inf: none).
 
     Raises:
         InfeasibleError: no admissible profile (the arm cannot start, pass or stop).
@@ -354,7 +410,7 @@ def time_optimal_profile(
     names = names or tuple(f"joint{i + 1}" for i in range(n))
     a_ = np.zeros(n) if a is None else np.asarray(a, dtype=float)
     b_ = np.zeros(n) if b is None else np.asarray(b, dtype=float)
-    return _profile(nodes, dsdxi, A, B, D, G, tmin, tmax, names, a_, b_, model)
+    return _profile(nodes, dsdxi, A, B, D, G, tmin, tmax, names, a_, b_, model, sd_max, sdd_cap)
 
 
 def toppra_duration(
@@ -366,12 +422,16 @@ def toppra_duration(
     torque_max: Any = None,
     gridpoints: int = 1001,
     s0: float = 1.0,
+    limits: Limits | None = None,
 ) -> float:
     """Duration [s] of toppra's time-optimal parameterisation of the same straight path.
 
     Uses ``toppra.constraint.JointTorqueConstraint`` with Pinocchio's RNEA as inverse dynamics
-    and the Coulomb coefficients as ``fs_coef``; toppra cannot model viscous friction, so the
-    arm's b_i are ignored (zero them in ``robot`` for a like-for-like comparison).
+    and the Coulomb coefficients as ``fs_coef``, plus ``JointVelocityConstraint`` and
+    ``JointAccelerationConstraint`` for the finite velocity and acceleration limits of
+    ``limits`` (default ``Limits.from_robot(robot)``: the URDF's velocity limits); toppra cannot
+    model viscous friction, so the arm's b_i are ignored (zero them in ``robot`` for a
+    like-for-like comparison).
     toppra is an optional dependency (``pip install timescale[bench]``), imported here.
 
     Args:
@@ -388,6 +448,7 @@ def toppra_duration(
     qs = robot.check_configuration(q_start, "start")
     qg = robot.check_configuration(q_goal, "goal")
     r = _with_limits(robot, torque_min, torque_max)
+    lim = _limits_for(r, limits, torque_min, torque_max)
     a, b, sf = _line(qs, qg, s0)
     if sf == s0:
         return 0.0
@@ -399,12 +460,22 @@ def toppra_duration(
     def inv_dyn(q: np.ndarray, v: np.ndarray, acc: np.ndarray) -> np.ndarray:
         return np.array(pin.rnea(model, data, q, v, acc))
 
-    constraint = toppra.constraint.JointTorqueConstraint(
-        inv_dyn, np.column_stack([r.torque_min, r.torque_max]), r.coulomb
-    )
+    constraints: list[Any] = [
+        toppra.constraint.JointTorqueConstraint(
+            inv_dyn, np.column_stack([lim.torque_min, lim.torque_max]), r.coulomb
+        )
+    ]
+    # toppra wants finite bounds: a joint without a limit gets one that never binds
+    for bound, kind in (
+        (lim.velocity_max, toppra.constraint.JointVelocityConstraint),
+        (lim.accel_max, toppra.constraint.JointAccelerationConstraint),
+    ):
+        if np.any(np.isfinite(bound)):
+            big = np.where(np.isfinite(bound), bound, _NO_BOUND)
+            constraints.append(kind(np.column_stack([-big, big])))
     path = toppra.interpolator.PolynomialPath(np.column_stack([b, a]), s_start=s0, s_end=sf)
     instance = toppra.algorithm.TOPPRA(
-        [constraint], path, gridpoints=np.linspace(s0, sf, int(gridpoints))
+        constraints, path, gridpoints=np.linspace(s0, sf, int(gridpoints))
     )
     traj = instance.compute_trajectory(0, 0)
     if traj is None:
@@ -415,6 +486,29 @@ def toppra_duration(
 
 
 # ---- internals -----------------------------------------------------------------------------
+#: a joint limit toppra is given where there is none (it wants finite bounds) [rad/s, rad/s^2]
+_NO_BOUND = 1e9
+
+
+def _limits_for(robot: Robot, limits: Limits | None, torque_min: Any, torque_max: Any) -> Limits:
+    """``limits``, or the robot's (torque overrides already applied to ``robot``)."""
+    if limits is None:
+        return Limits.from_robot(robot)
+    if limits.n != robot.n:
+        raise SettingsError("limits", limits.n, f"expected limits for {robot.n} joints")
+    if torque_min is not None or torque_max is not None:  # the explicit torque overrides win
+        return Limits(
+            robot.torque_min,
+            robot.torque_max,
+            limits.velocity_max,
+            limits.accel_max,
+            limits.joint_names,
+            limits.velocity_scale,
+            limits.velocity_unlimited,
+        )
+    return limits
+
+
 def _with_limits(robot: Robot, torque_min: Any, torque_max: Any) -> Robot:
     """The robot under overridden limits; ``torque_max`` alone means ±torque_max (as load_robot)."""
     if torque_min is None and torque_max is None:
@@ -526,12 +620,15 @@ def _profile(
     a: np.ndarray,
     b: np.ndarray,
     model: str,
+    sd_max: float = math.inf,
+    sdd_cap: float = math.inf,
 ) -> Optimum:
     """Phase-plane optimum for (★) given on ``nodes`` (2N+1 points: grid nodes and midpoints).
 
     ``nodes`` = s(ξ) on a uniform ξ grid (:func:`_grid`), ``dsdxi`` = ds/dξ there; A, B, D, G
-    have shape (2N+1, n). The passes integrate dx/dξ = 2 s̈ ds/dξ. Returns the Optimum on the
-    N+1 even nodes.
+    have shape (2N+1, n). The passes integrate dx/dξ = 2 s̈ ds/dξ. ``sd_max`` caps the MVC
+    (velocity limits), ``sdd_cap`` adds |s̈| ≤ sdd_cap (acceleration limits) as one more row
+    of the bounds. Returns the Optimum on the N+1 even nodes.
     """
     J, n = A.shape
     N = (J - 1) // 2
@@ -548,6 +645,15 @@ def _profile(
     P_hi = np.where(regular, (hi_lim - G) * inv, np.inf)
     Q = np.where(regular, B * inv, 0.0)
     R = np.where(regular, D * inv, 0.0)
+    if math.isfinite(sdd_cap):
+        # the acceleration limits: one more (regular) row −cap ≤ s̈ ≤ cap, independent of ṡ
+        col = np.full((J, 1), float(sdd_cap))
+        P_lo = np.hstack([P_lo, -col])
+        P_hi = np.hstack([P_hi, col])
+        Q = np.hstack([Q, np.zeros((J, 1))])
+        R = np.hstack([R, np.zeros((J, 1))])
+        regular = np.hstack([regular, np.ones((J, 1), dtype=bool)])
+        names = (*names, "(acceleration limit)")
 
     # maximum-velocity curve: the first √x where some lo_k exceeds some hi_m, or where a
     # zero-inertia joint's torque B x + D √x + G leaves its limits
@@ -569,7 +675,7 @@ def _profile(
                 f"torque limits at low speed at s = {nodes[j]:.6g}: the arm cannot pass there",
             )
         y_pair[sl] = _first_exit(a2, a1, np.minimum(a0, 0.0)).reshape(a0.shape[0], -1).min(axis=1)
-    sing = ~regular
+    sing = ~regular[:, :n]  # the joints' own rows (not the acceleration-limit row)
     y_sing = np.full(J, np.inf)
     if np.any(sing):
         for c2, c1, c0 in ((B, D, G - tmax), (-B, -D, tmin - G)):
@@ -584,7 +690,7 @@ def _profile(
                 )
             ys = _first_exit(np.where(sing, c2, 0.0), np.where(sing, c1, 0.0), np.minimum(c0s, 0.0))
             y_sing = np.minimum(y_sing, ys.min(axis=1))
-    y_mvc = np.minimum(y_pair, y_sing)
+    y_mvc = np.minimum(np.minimum(y_pair, y_sing), sd_max)  # the velocity limits cap it
     x_mvc = y_mvc**2  # inf where no velocity bound
 
     # the passes are sequential: plain Python floats are faster than numpy on n ≤ ~10 values

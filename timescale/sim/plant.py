@@ -115,7 +115,7 @@ def make_plant(robot: Robot, plant: str | Plant = "pinocchio") -> Plant:
     if not isinstance(plant, str):
         return plant
     if plant == "pinocchio":
-        return PinocchioPlant(robot)
+        return PinocchioPlant(robot)  # type: ignore[return-value]  # ClassVar name/continuous
     if plant == "mujoco":
         try:
             import mujoco  # noqa: F401

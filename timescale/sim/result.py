@@ -17,6 +17,10 @@ from timescale.exceptions import OutputError
 
 #: tolerances [rad or m] at which time_to_goal is always reported
 GOAL_TOLERANCES = (1e-2, 1e-3, 1e-4)
+#: at rest: max_i |q̇_i| ≤ this [rad/s or m/s] (the ``arrived`` verdict of :meth:`metrics`)
+REST_SPEED = 1e-3
+#: q̇ of the rest test is the mean over this last stretch of the run [s] (:meth:`rest_speed`)
+REST_WINDOW = 0.1
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,6 +51,29 @@ class SimulationResult:
     dt: float  #: integration step [s]
     rate: float | None  #: control rate [Hz], None for continuous
     plant: str = "pinocchio"  #: the plant that produced it (:mod:`timescale.sim.plant`)
+    #: the joint velocity limits v_max [rad/s or m/s], (n,); inf where a joint has none
+    #: (default: none)
+    velocity_max: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        n = len(self.joint_names)
+        vmax = (
+            np.full(n, np.inf)
+            if self.velocity_max is None
+            else np.asarray(self.velocity_max, dtype=float).reshape(-1)
+        )
+        object.__setattr__(self, "velocity_max", vmax)
+
+    def velocity_ratios(self) -> tuple[float | None, float | None]:
+        """(max_i,t |q̇_i|/v_i of the true arm, the same of the reference q̇_d); None for both
+        when no joint has a velocity limit."""
+        vmax = np.asarray(self.velocity_max)
+        limited = np.isfinite(vmax)
+        if not np.any(limited):
+            return None, None
+        true = np.abs(self.v[:, limited]) / vmax[limited]
+        ref = np.abs(self.v_ref[:, limited]) / vmax[limited]
+        return float(np.max(true, initial=0.0)), float(np.max(ref, initial=0.0))
 
     @property
     def error(self) -> np.ndarray:
@@ -69,6 +96,33 @@ class SimulationResult:
             return None
         return float(self.t[last + 1])
 
+    def rest_speed(self, window: float = REST_WINDOW) -> float:
+        """max_i |q_i(T) − q_i(T − w)| / w [rad/s]: the speed at the end T of the run, as the
+        mean over the last ``window`` w [s] (the whole run if it is shorter).
+
+        Why a mean and not q̇(T): at rest the simulator's Coulomb friction f_C sgn(q̇) switches
+        sign from step to step (a numerical stick), which leaves a velocity jitter of about
+        f_C dt / M_ii — 0.1 rad/s on a light wrist (z1: f_C = 1 N m, M_66 ≈ 8e-4 kg m², dt =
+        1e-4 s) — while the position jitters by up to 1e-5 rad. A robot's velocity estimate is
+        a difference over periods as well; a jitter of amplitude A moves the mean by ≤ 2A / w,
+        2e-4 rad/s for w = 0.1 s, while a creep at the 1e-3 rad/s of the test moves the arm
+        1e-4 rad over it.
+        """
+        if self.t.size < 2:
+            return 0.0
+        j = int(np.searchsorted(self.t, self.t[-1] - window, side="right")) - 1
+        j = min(max(j, 0), self.t.size - 2)
+        span = float(self.t[-1] - self.t[j])
+        return float(np.max(np.abs(self.q[-1] - self.q[j]), initial=0.0)) / span
+
+    def arrived(self, goal_tol: float = 1e-3) -> bool:
+        """The arm ends at rest (:meth:`rest_speed` ≤ :data:`REST_SPEED`) within ``goal_tol``
+        of the goal (every joint)."""
+        return bool(
+            self.rest_speed() <= REST_SPEED
+            and np.max(np.abs(self.goal - self.q[-1]), initial=0.0) <= goal_tol
+        )
+
     def metrics(self, goal_tol: float = 1e-3) -> dict[str, Any]:
         """The per-scheme block of the summary (see the README's schema)."""
         err = np.abs(self.error)
@@ -78,6 +132,8 @@ class SimulationResult:
             "peak_error": err.max(axis=0).tolist(),
             "peak_error_planned": err[planned].max(axis=0).tolist(),
             "final_error": np.abs(self.goal - self.q[-1]).tolist(),
+            "final_speed": self.rest_speed(),
+            "arrived": self.arrived(goal_tol),
             "time_to_goal": self.time_to_goal(goal_tol),
             "goal_tol": goal_tol,
             "time_to_goal_at": {f"{tol:g}": self.time_to_goal(tol) for tol in GOAL_TOLERANCES},
@@ -93,6 +149,10 @@ class SimulationResult:
             "rate": self.rate,
             "plant": self.plant,
         }
+        true_ratio, ref_ratio = self.velocity_ratios()
+        out["peak_velocity"] = np.abs(self.v).max(axis=0).tolist()
+        out["max_velocity_ratio"] = true_ratio
+        out["max_reference_velocity_ratio"] = ref_ratio
         if self.scheme == "time_scaling":
             out["c_min"] = float(np.nanmin(self.scale))
             out["c_final"] = float(self.scale[-1])
@@ -116,6 +176,7 @@ class SimulationResult:
             "goal": self.goal,
             "torque_min": self.torque_min,
             "torque_max": self.torque_max,
+            "velocity_max": np.asarray(self.velocity_max),
             "joint_names": np.array(self.joint_names),
         }
 

@@ -10,16 +10,25 @@ sampled control only). Two modes:
   object a robot loop would use, :class:`timescale.control.sampled.SampledController` (its
   ``step(q, q̇)``), the torque is held (zero-order hold) and the plant is advanced with steps
   of ``dt`` in between.
+
+Continuous mode and the plan's jumps: s̈ of a bang–(coast–)bang plan jumps at t_s, t_b and t_f,
+so the controller's state equation is discontinuous in t there and a RK4 step across a jump is
+only first-order accurate. That matters for the velocity bound on the time-scaling reference
+(σ̇ = ċ s + c ṡ riding on σ̇_max when the plan starts braking: a 8e-4 overshoot on a random
+arm): a step across a jump during which the bound acted is redone in pieces that end on the
+jump (:func:`_split_step`). Steps where it did not act are left alone, so runs that never touch
+a velocity limit (the paper's) are bit for bit what they were. The logged time grid is the same.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
-from timescale.control.base import Controller
+from timescale.control.base import Controller, velocity_rate_for
 from timescale.control.sampled import SampledController
 from timescale.exceptions import SettingsError, SimulationError
 from timescale.model.robot import Robot
@@ -44,6 +53,43 @@ def _check_settings(duration: float, dt: float, rate: float | None) -> tuple[int
     steps = math.ceil(duration / dt - 1e-9)
     steps = math.ceil(steps / steps_per_sample) * steps_per_sample
     return steps, steps_per_sample
+
+
+#: counters a plant may keep of its steps (restored when a step is redone in pieces)
+_PLANT_COUNTERS = ("events", "unresolved")
+
+
+def _split_step(
+    plant: Plant,
+    flow: Callable[[float, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    t: float,
+    x: np.ndarray,
+    first: tuple[np.ndarray, np.ndarray] | None,
+    t_end: float,
+    jumps: list[float],
+) -> np.ndarray:
+    """x(t_end) by plant steps over [t, b_1], [b_1⁺, b_2], …, [b_m⁺, t_end] that end on the jumps
+    b_j of the plan's s̈ (each piece's stages see one side of a jump only: the right side from
+    the next float after b_j on)."""
+    a = t
+    for b in [*jumps, t_end]:
+        if b > a:
+            x = plant.advance(a, x, b - a, flow, first)
+        first = None
+        if b < t_end:
+            a = math.nextafter(b, math.inf)
+    return x
+
+
+def _fast_path(plant: Plant, controller: Controller) -> Any:
+    """The compiled law for the lean loop (:mod:`timescale.sim.lean`), or None."""
+    from timescale import jit
+
+    if not jit.enabled():
+        return None
+    from timescale.sim import lean
+
+    return lean.fast_path(plant, controller)
 
 
 def simulate(
@@ -105,6 +151,11 @@ def simulate(
     v = np.zeros(n) if v0 is None else np.array(v0, dtype=float)
     controller.reset()
     z = controller.initial_state()
+    controller.period = None  # continuous, unless the sampled loop below sets its period
+    # the velocity viability bound's rate λ, resolved by RK4 steps of dt in continuous mode
+    # (λ dt ≤ 0.1); sampled, time scaling uses the exact next-sample bound and Dahl–Nielsen's
+    # substeps are ≤ 1e-4 s
+    controller.velocity_rate = velocity_rate_for(dt if rate is None else None)
     sampled = None if rate is None else SampledController(controller, period=per_sample * dt)
     rng = np.random.default_rng(seed)
     sq, sv = measurement_noise
@@ -113,6 +164,29 @@ def simulate(
     sample_every = per_sample if rate is not None else 1
     m = steps // sample_every + 1
     n_states = controller.n_states
+    # the compiled loop does not redo a step in pieces at the plan's s̈ jumps (_split_step): in
+    # continuous mode with a velocity limit that can bind, the NumPy loop runs
+    splits = rate is None and any(b > 0 for b in getattr(controller.plan, "breakpoints", ()))
+    bound = math.isfinite(getattr(controller, "sd_max", math.inf))
+    fast = None if (splits and bound) else _fast_path(sim_plant, controller)
+    if fast is not None:
+        from timescale.sim import lean
+
+        runner = lean.continuous if rate is None else lean.sampled_mode
+        T, X, TC, TA, Z, E = runner(
+            sim_plant,  # type: ignore[arg-type]
+            controller,
+            fast,
+            sampled,
+            x0=(q, v, z),
+            steps=steps,
+            every=sample_every,
+            h=dt,
+            noise=(sq, sv, rng),
+            progress=progress,
+            stop=stop,
+        )
+        return _result(robot, controller, T, X, TC, TA, Z, E, dt, rate, sim_plant.name)
     # the integrated state x: (q, q̇, z) in continuous mode, (q, q̇) in sampled mode (z is the
     # controller's)
     x = np.concatenate((q, v, z)) if rate is None else np.concatenate((q, v))
@@ -142,8 +216,15 @@ def simulate(
         return saturate(tc), zd
 
     first: tuple[np.ndarray, np.ndarray] | None = None
+    # the plan's times where s̈ jumps (t_s, t_b, t_f): a RK4 step across one has an O(h) error
+    # in the controller's state; where the reference's velocity bound acted during such a
+    # step, the step is redone in pieces that end on the jump (module docstring)
+    jumps = [b for b in getattr(controller.plan, "breakpoints", ()) if b > 0]
+    clips = controller.velocity_clips
     for k in range(steps + 1):
         t = k * h
+        if rate is None and jumps:
+            clips = controller.velocity_clips
         if k % sample_every == 0:
             if noisy:
                 nq = rng.normal(0.0, sq, n) if sq > 0 else nq
@@ -176,7 +257,19 @@ def simulate(
         if k == steps:
             break
         if rate is None:
-            x = advance(t, x, h, flow, first)
+            inside = [b for b in jumps if t < b < t + h]
+            if inside:
+                counts = {
+                    c: getattr(sim_plant, c) for c in _PLANT_COUNTERS if hasattr(sim_plant, c)
+                }
+                x_next = advance(t, x, h, flow, first)
+                if controller.velocity_clips != clips:
+                    for c, value in counts.items():
+                        setattr(sim_plant, c, value)
+                    x_next = _split_step(sim_plant, flow, t, x, first, t + h, inside)
+                x = x_next
+            else:
+                x = advance(t, x, h, flow, first)
         else:
             x = advance(t, x, h, HeldTorque(tau_hold), (tau_hold, empty))
         first = None
@@ -187,7 +280,27 @@ def simulate(
     if row < m:  # stopped early
         m = row
         T, X, TC, TA, Z, E = T[:m], X[:m], TC[:m], TA[:m], Z[:m], E[:m]
+    return _result(robot, controller, T, X, TC, TA, Z, E, h, rate, sim_plant.name)
 
+
+def _result(
+    robot: Robot,
+    controller: Controller,
+    T: np.ndarray,
+    X: np.ndarray,
+    TC: np.ndarray,
+    TA: np.ndarray,
+    Z: np.ndarray,
+    E: np.ndarray,
+    h: float,
+    rate: float | None,
+    plant: str,
+) -> SimulationResult:
+    """The SimulationResult of the logged rows: T (m,), X (m, 2n [+ n_z]), τ_cmd, τ (m, n),
+    Z (m, n_z) in sampled mode, E (m,)."""
+    n = robot.n
+    n2 = 2 * n
+    m = T.size
     Q = np.ascontiguousarray(X[:, :n])
     V = np.ascontiguousarray(X[:, n:n2])
     if rate is None:
@@ -212,8 +325,9 @@ def simulate(
         goal=controller.path.goal,
         torque_min=controller.torque_min.copy(),
         torque_max=controller.torque_max.copy(),
+        velocity_max=controller.limits.velocity_max.copy(),
         t_final=plan.duration,
         dt=h,
         rate=rate,
-        plant=sim_plant.name,
+        plant=plant,
     )

@@ -41,7 +41,9 @@ def standard_cases() -> list[ArmCase]:
     - ur5: (0, 0, 0, 0, 0, 0) → (1.0, −1.0, 1.2, −0.8, 1.0, 1.0) rad;
     - panda: (0, −0.785, 0, −2.356, 0, 1.571, 0.785) → (0.5, −0.4, 0.3, −1.9, 0.4, 1.9, 1.2) rad.
 
-    UR5 and Panda take m̂ from the URDF and the default gains (:meth:`Gains.from_bandwidth`).
+    UR5 and Panda take m̂ from the URDF and the bandwidth gains (:meth:`Gains.from_bandwidth`);
+    every run is the paper's configuration (:meth:`Task.paper_defaults`) but for the model and
+    the arrival option measured.
     """
     from timescale.control.base import Gains
     from timescale.model.robot import load_robot
@@ -106,10 +108,10 @@ def measure(
 
         optimum = time_optimal_line(robot, case.start, case.goal)
     t_opt = float(optimum) if isinstance(optimum, int | float) else float(optimum.duration)
-    task = Task(
-        robot=robot,
-        start=case.start,
-        goal=case.goal,
+    task = Task.paper_defaults(
+        robot,
+        case.start,
+        case.goal,
         nominal_inertia=case.nominal_inertia,
         gains=case.gains(),
         model=model,

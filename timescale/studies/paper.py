@@ -76,11 +76,13 @@ def paper_task(
     rate: float | None = None,
     plant: str = "pinocchio",
 ) -> Task:
-    """The Section 6 task with all three schemes, on ``plant`` (:mod:`timescale.sim.plant`)."""
-    return Task(
-        robot=paper_robot() if robot is None else robot,
-        start=np.array(START),
-        goal=np.array(GOAL),
+    """The Section 6 task with all three schemes on ``plant`` (:mod:`timescale.sim.plant`), in
+    the paper's configuration (:meth:`Task.paper_defaults`: diagonal model, no arrival stage)
+    with its m̂ and gains."""
+    return Task.paper_defaults(
+        paper_robot() if robot is None else robot,
+        np.array(START),
+        np.array(GOAL),
         schemes=ALL_SCHEMES,
         nominal_inertia=np.array(NOMINAL_INERTIA),
         gains=Gains.paper(2),

@@ -1,0 +1,176 @@
+"""Tests of the lockstep batch (timescale.sim.batch.simulate_batch, experiment.run_batch) and of
+the sweep's batched cells: each batched run against the same run made alone by simulate()."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from timescale import jit
+from timescale.control import SCHEMES, Controller
+from timescale.exceptions import SettingsError
+from timescale.experiment import Task, make_controller, prepare, run, run_batch
+from timescale.model.robot import Robot
+from timescale.sim.batch import simulate_batch
+from timescale.sim.result import SimulationResult
+from timescale.sim.simulator import simulate
+from timescale.studies import bench
+
+pytestmark = pytest.mark.skipif(not jit.enabled(), reason="Numba is not installed")
+
+FIELDS = ("t", "q", "v", "tau", "tau_cmd", "path_parameter", "scale", "empty")
+
+
+def _mixed(robot: Robot, name: str, count: int) -> list[Callable[[], Controller]]:
+    """Makers of ``count`` controllers on ``robot``: every scheme, goals along the bench motion,
+    the three nominal models."""
+    spec = bench.bench_arm(name)
+    start, goal = (np.array(x) for x in spec.motions[0])
+    m_hat = None if spec.nominal_inertia is None else np.array(spec.nominal_inertia)
+    makers = []
+    models = ("diagonal", "full", "diagonal", "diagonal+gravity")
+    for i in range(count):
+        g = start + (goal - start) * (0.55 + 0.45 * i / max(1, count - 1))
+        model = models[i % len(models)]
+        task = Task(
+            robot,
+            start,
+            g,
+            nominal_inertia=m_hat,
+            gains=spec.gains(robot, start, g),
+            arrival=None,
+            dt=1e-4,
+            model=model,
+        )
+        plan, m, gains = prepare(task)
+        scheme = list(SCHEMES)[i % 3]
+        makers.append(
+            lambda s=scheme, p=plan, m=m, gn=gains, md=model: make_controller(
+                s, p, gn, m, robot, md
+            )
+        )
+    return makers
+
+
+def _same(a: SimulationResult, b: SimulationResult, tol: float = 0.0) -> None:
+    for field in FIELDS:
+        x, y = np.asarray(getattr(a, field)), np.asarray(getattr(b, field))
+        assert x.shape == y.shape, field
+        if tol == 0.0 or x.dtype == bool:
+            np.testing.assert_array_equal(x, y, err_msg=field)
+        else:
+            scale = max(1.0, float(np.nanmax(np.abs(y))))
+            assert np.nanmax(np.abs(x - y)) <= tol * scale, field
+
+
+@pytest.mark.parametrize("name", ["paper", "ur5"])
+@pytest.mark.parametrize("rate", [None, 1000.0, "mixed"])
+def test_loop_batch_equals_single_runs_bit_for_bit(
+    name: str, rate: float | str | None, arm: Callable[[str], Robot]
+) -> None:
+    """Ten runs in lockstep (every scheme and nominal model, different goals, noise on some,
+    seeds, continuous or sampled or a mix of 500 Hz / 1 kHz / continuous) with the loop backend:
+    each equals simulate() of the same controller alone, bit for bit — on the paper's arm with
+    its stick–slip friction events too."""
+    robot = bench.bench_arm(name).load() if name == "paper" else arm(name)
+    makers = _mixed(robot, name, 10)
+    rates = [None, 1000.0, 500.0] * 4 if rate == "mixed" else [rate] * 10
+    rates = rates[:10]
+    noise = [(1e-4, 1e-3) if i % 4 == 0 else (0.0, 0.0) for i in range(10)]
+    batch = simulate_batch(
+        robot,
+        [mk() for mk in makers],
+        0.25,
+        rate=rates,
+        measurement_noise=noise,
+        seed=list(range(10)),
+        backend="loop",
+    )
+    for i, mk in enumerate(makers):
+        alone = simulate(robot, mk(), 0.25, rate=rates[i], measurement_noise=noise[i], seed=i)
+        assert isinstance(batch[i], SimulationResult)
+        _same(batch[i], alone)  # type: ignore[arg-type]
+
+
+def test_pool_batch_equals_single_runs_to_rounding(arm: Callable[[str], Robot]) -> None:
+    """The pool backend (Pinocchio's abaInParallel, WORLD convention): 16 UR5 runs equal their
+    single runs to 1e-12 in q, q̇, σ and c; torques to 1e-9 of their scale (the k_p = m̂ ω² gains
+    multiply the rounding difference)."""
+    robot = arm("ur5")
+    makers = _mixed(robot, "ur5", 16)
+    batch = simulate_batch(robot, [mk() for mk in makers], 0.25, backend="pool")
+    for i, mk in enumerate(makers):
+        alone = simulate(robot, mk(), 0.25)
+        b = batch[i]
+        assert isinstance(b, SimulationResult)
+        for field in ("q", "v", "path_parameter"):
+            np.testing.assert_allclose(getattr(b, field), getattr(alone, field), rtol=0, atol=1e-12)
+        scale = float(np.max(np.abs(alone.tau)))
+        assert np.max(np.abs(b.tau - alone.tau)) <= 1e-9 * scale
+
+
+def test_run_batch_equals_run(paper_robot: Robot) -> None:
+    """experiment.run_batch: the reports of several tasks (models, rates, noise) equal run()'s,
+    summary included; a task with bad settings gets its error in its place."""
+    from timescale.studies import paper
+
+    base = paper.paper_task(paper_robot)
+    tasks = [
+        base,
+        dataclasses.replace(base, model="diagonal+gravity", rate=1000.0),
+        dataclasses.replace(base, measurement_noise=(1e-4, 1e-3), seed=4),
+        dataclasses.replace(base, duration=0.1),  # shorter than t_f: refused
+    ]
+    reports = run_batch(tasks, backend="loop")
+    assert isinstance(reports[3], SettingsError)
+    for task, rep in zip(tasks[:3], reports[:3], strict=True):
+        alone = run(task)
+        assert not isinstance(rep, Exception)
+        assert rep.summary == alone.summary
+        for scheme, res in alone.results.items():
+            _same(rep.results[scheme], res)
+
+
+def test_batch_settings_are_checked(
+    paper_controller: Callable[[str], Controller], paper_robot: Robot
+) -> None:
+    """A bad backend, thread count or per-run list length raises SettingsError naming it; the
+    same controller twice is refused."""
+    a, b = paper_controller("tracking"), paper_controller("time_scaling")
+    for kw, name in (
+        ({"backend": "gpu"}, "backend"),
+        ({"threads": 0}, "threads"),
+        ({"rate": [None]}, "rate"),
+        ({"seed": [1, 2, 3]}, "seed"),
+    ):
+        with pytest.raises(SettingsError, match=name):
+            simulate_batch(paper_robot, [a, b], 0.1, **kw)  # type: ignore[arg-type]
+    with pytest.raises(SettingsError, match="controllers"):
+        simulate_batch(paper_robot, [a, a], 0.1)
+
+
+def test_sweep_batches_equal_cells_run_one_by_one() -> None:
+    """The sweep's batched cells (cells on one perturbed arm in one lockstep batch) give the
+    rows of the cells run one by one, but for the timing column."""
+    from timescale.studies.sweep import SweepSpec, cells, run_cells
+
+    spec = SweepSpec(
+        "paper",
+        payload=(0.0, 0.5),
+        noise_q=(0.0, 1e-4),
+        rate=(None, 1000.0),
+        models=("diagonal", "diagonal+gravity"),
+        duration=0.45,
+        optimum=False,
+    )
+    todo = cells(spec)
+    batched = run_cells(spec, todo)
+    alone = run_cells(spec, todo, batch=False)
+    for rows_b, rows_a in zip(batched, alone, strict=True):
+        for rb, ra in zip(rows_b, rows_a, strict=True):
+            assert {k: v for k, v in rb.items() if k != "seconds"} == {
+                k: v for k, v in ra.items() if k != "seconds"
+            }

@@ -1,0 +1,299 @@
+"""Tests of the defaults of ``timescale run`` / ``Task`` and of the verdict on every run:
+
+- the gain rule :meth:`Gains.for_arm` against its closed form (friction floor, actuator and
+  step caps, critical damping);
+- the arrival stage as parts a controller calls through one interface (a part's feedforward
+  term reaches the torque exactly; a stateful part is refused where the scheme cannot
+  integrate it; tracking and Dahl–Nielsen lose the Coulomb dead band with the friction part);
+- ``arrived`` and the cause line (statics of eq. (1): gravity offset g/k_p, Coulomb dead band
+  f_C/k_p; a run too short), ``--require-arrival`` (exit 3) and ``--paper-defaults``.
+
+References: closed forms written out here, the Appendix model (tests/reference_two_link.py),
+and the statics k_p e = g − ĝ + f, |f| ≤ f_C, at rest.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+import reference_two_link as ref
+
+from timescale.cli import main
+from timescale.control import Gains
+from timescale.control.arrival import Arrival, ArrivalPart, IntegralAction
+from timescale.control.tracking import TrackingController
+from timescale.exceptions import SettingsError
+from timescale.experiment import Task, prepare, run
+from timescale.model.nominal import Diagonal
+from timescale.model.robot import Robot
+from timescale.plan.bang_bang import BangBangPlan
+from timescale.sim.result import SimulationResult
+
+GOAL = np.array([math.pi / 4, math.pi / 4])
+PAPER = {"nominal_inertia": np.array([2.0, 0.1]), "gains": Gains.paper(2), "dt": 2e-4}
+
+
+def _call(argv: list[str]) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+# ---- the gain rule ----------------------------------------------------------------------------
+def test_for_arm_gains_closed_form() -> None:
+    """k_p,i = max(m̂_i ω², min(f_Ci/(φ δ), τ_i^hold/δ, m̂_i ω_max²)), k_v,i = 2 sqrt(k_p,i m̂_i):
+    joint 0 keeps the bandwidth gain (no friction), joint 1 takes the friction floor, joint 2
+    the actuator cap, joint 3 the step cap; every joint is critically damped (ζ = 1)."""
+    m = np.array([2.0, 0.01, 0.01, 1e-4])
+    fc = np.array([0.0, 1.0, 1.0, 1.0])
+    hold = np.array([100.0, 100.0, 0.5, 100.0])
+    g = Gains.for_arm(m, fc, hold, goal_tol=1e-3, omega=40.0, omega_max=3000.0)
+    expected = np.array([2.0 * 1600.0, 1.0 / 0.5e-3, 0.5 / 1e-3, 1e-4 * 3000.0**2])
+    np.testing.assert_allclose(g.kp, expected, rtol=1e-12)
+    np.testing.assert_allclose(g.kv / (2.0 * np.sqrt(g.kp * m)), 1.0, rtol=1e-12)
+    # the friction floor keeps uncompensated Coulomb friction inside half the band where it wins
+    assert fc[1] / g.kp[1] == pytest.approx(0.5e-3)
+
+
+def test_default_gains_keep_the_coulomb_dead_band_inside_the_band(
+    arm: Callable[[str], Robot],
+) -> None:
+    """On z1 (f_C = 1 or 2 N m on every joint, wrists of 1e-3 kg m²) the default gains make the
+    uncompensated dead band f_C/k_p at most half the goal band on every joint, where the
+    bandwidth rule k_p = m̂ 40² left z1's wrist at f_C/k_p ≈ 0.8 rad."""
+    robot = arm("z1")
+    start, goal = robot.neutral(), np.clip(np.full(6, 0.5), robot.q_lower, robot.q_upper)
+    task = Task(robot, start, goal)
+    _, m_hat, gains = prepare(task)
+    assert np.all(robot.coulomb / gains.kp <= 0.5 * task.goal_tol + 1e-15)
+    old = Gains.from_bandwidth(m_hat)
+    assert np.max(robot.coulomb / old.kp) > 0.5
+
+
+def test_derived_limits_friction_speed_and_following_acceleration(paper_robot: Robot) -> None:
+    """The defaults' plan limits on the paper's arm, from the Appendix: v_max,i = min(10 rad/s
+    (URDF), τ_i^hold / b_i) — the speed at which viscous friction takes all the torque left
+    after gravity and Coulomb friction (3.7 and 2.7 rad/s here) — and, the model being
+    decoupled, α_max,i = v_max,i ω_i / 3 with ω_i = sqrt(k_p,i / m̂_i); the paper's
+    configuration and the full model keep the URDF's velocity limits and no acceleration limit
+    (full: the friction speed only)."""
+    plan, m_hat, gains = prepare(Task(paper_robot, np.zeros(2), GOAL))
+    ss = np.linspace(0.0, 1.0, 21)
+    g = np.array([ref.gravity_torque(s * GOAL, paper_robot.gravity) for s in ss])
+    hold = ref.TAU_MAX - np.abs(g).max(axis=0) - ref.FC
+    vmax = np.minimum(10.0, hold / ref.B)
+    np.testing.assert_allclose(plan.limits.velocity_max, vmax, rtol=1e-9)
+    assert np.all(vmax < 10.0)
+    np.testing.assert_allclose(
+        plan.limits.accel_max, vmax * np.sqrt(gains.kp / m_hat) / 3.0, rtol=1e-9
+    )
+    paper = prepare(Task.paper_defaults(paper_robot, np.zeros(2), GOAL))[0]
+    np.testing.assert_array_equal(paper.limits.velocity_max, [10.0, 10.0])
+    assert np.all(np.isinf(paper.limits.accel_max))
+    full = prepare(Task(paper_robot, np.zeros(2), GOAL, model="full"))[0]
+    np.testing.assert_allclose(full.limits.velocity_max, vmax, rtol=1e-9)
+    assert np.all(np.isinf(full.limits.accel_max))
+
+
+# ---- parts ------------------------------------------------------------------------------------
+class _Push(ArrivalPart):
+    """A constant feedforward torque: what a part adds must reach τ exactly."""
+
+    name = "push"
+
+    def __init__(self, tau: np.ndarray) -> None:
+        self.tau = tau
+
+    def feedforward(self, t: float, q: np.ndarray, v: np.ndarray, e: np.ndarray) -> np.ndarray:
+        return self.tau
+
+
+def test_a_part_is_a_term_of_the_law(paper_plan: BangBangPlan, paper_robot: Robot) -> None:
+    """A part's feedforward term is added to the tracking law (22) unchanged: τ(with part) −
+    τ(without) = the part's torque, at several states; a stateful part (integral action) is
+    refused by a scheme that cannot integrate it, naming the part."""
+    model = Diagonal(paper_plan.m_hat, paper_plan.path.a)
+    push = np.array([0.3, -0.2])
+    args = (paper_plan, Gains.paper(2), model, paper_robot.torque_min, paper_robot.torque_max)
+    bare = TrackingController(*args)
+    pushed = TrackingController(*args, parts=(_Push(push),))
+    rng = np.random.default_rng(1)
+    for t in (0.0, 0.1, 0.3, 0.5):
+        q, v = rng.normal(size=2), rng.normal(size=2)
+        diff = pushed.law(t, q, v, np.zeros(0))[0] - bare.law(t, q, v, np.zeros(0))[0]
+        np.testing.assert_allclose(diff, push, rtol=0, atol=1e-12)
+    integral = IntegralAction(
+        Arrival(integral=True),
+        paper_plan,
+        paper_plan.m_hat,
+        np.full(2, 4000.0),
+        np.full(2, 10.0),
+        paper_robot.torque_min,
+        paper_robot.torque_max,
+    )
+    with pytest.raises(SettingsError, match="integral"):
+        TrackingController(*args, parts=(integral,))
+
+
+@pytest.mark.parametrize("scheme", ["tracking", "dahl_nielsen"])
+def test_friction_part_removes_the_dead_band_of_every_scheme(
+    scheme: str, paper_robot: Robot
+) -> None:
+    """Tracking and Dahl–Nielsen with diagonal+gravity and the bandwidth gains (k_p = m̂ 40²):
+    without the arrival stage they stop inside the Coulomb dead band, |k_p e| ≤ f_C (statics),
+    and more than 5e-4 rad from the goal; with its friction part (the term time scaling has
+    too) the band shrinks to the statics of the standstill compensation on the stick–slip
+    plant: a stuck joint breaks away only when (k_p + f̂_C/ε_f) |e| ≥ f_C, so it ends within
+    f_C/(k_p + f_C/ε_f) ≈ ε_f = 1e-5 rad, 50 × closer than without."""
+    kp = np.array([2.0, 0.1]) * 1600.0
+    ends = {}
+    for label, arrival in (("without", None), ("with", Arrival.only("friction", "damping"))):
+        task = Task.paper_defaults(
+            paper_robot,
+            np.zeros(2),
+            GOAL,
+            schemes=(scheme,),
+            model="diagonal+gravity",
+            nominal_inertia=np.array([2.0, 0.1]),
+            duration=1.5,
+            dt=2e-4,
+            arrival=arrival,
+        )
+        res = run(task).results[scheme]
+        ends[label] = np.abs(res.goal - res.q[-1])
+    assert np.all(kp * ends["without"] <= ref.FC + 1e-6)
+    assert np.max(ends["without"]) > 5e-4
+    eps = Arrival().friction_band
+    assert np.all(ends["with"] <= ref.FC / (kp + ref.FC / eps) * (1 + 1e-9))
+    assert np.max(ends["with"]) < np.max(ends["without"]) / 50
+
+
+# ---- the verdict -----------------------------------------------------------------------------
+def _result(q_end: np.ndarray, v_end: np.ndarray, goal: np.ndarray) -> SimulationResult:
+    """A two-sample series ending at (q_end, v_end) 10 ms after a sample at q_end − v_end·0.01."""
+    n = goal.size
+    t = np.array([0.0, 0.01])
+    q = np.vstack([q_end - v_end * 0.01, q_end])
+    v = np.vstack([v_end, v_end])
+    z = np.zeros((2, n))
+    return SimulationResult(
+        "tracking",
+        tuple(f"j{i}" for i in range(n)),
+        t,
+        q,
+        v,
+        z,
+        z,
+        q,
+        v,
+        np.zeros(2),
+        np.full(2, np.nan),
+        np.zeros(2, dtype=bool),
+        np.zeros(n),
+        goal,
+        -np.ones(n),
+        np.ones(n),
+        0.0,
+        1e-3,
+        None,
+    )
+
+
+def test_arrived_means_at_rest_inside_the_band() -> None:
+    """arrived ⇔ max |q_goal − q(T)| ≤ goal_tol and the mean speed over the last 0.1 s (here the
+    whole 10 ms series) ≤ 1e-3 rad/s:
+    inside and still: yes; inside but moving at 2e-3 rad/s: no; at rest outside: no."""
+    goal = np.zeros(2)
+    assert _result(np.array([5e-4, -5e-4]), np.zeros(2), goal).arrived(1e-3)
+    assert not _result(np.array([5e-4, 0.0]), np.array([2e-3, 0.0]), goal).arrived(1e-3)
+    assert not _result(np.array([2e-3, 0.0]), np.zeros(2), goal).arrived(1e-3)
+    assert _result(np.array([2e-3, 0.0]), np.zeros(2), goal).arrived(1e-2)
+
+
+def test_verdict_names_the_gravity_offset(paper_robot: Robot) -> None:
+    """The paper's configuration (no gravity in the model) stops g/k_p short: the verdict is
+    not arrived, names joint1 and the gravity offset g_1(q)/k_p = 0.0072 rad (Appendix g at
+    the final q) and points to --model diagonal+gravity."""
+    report = run(Task.paper_defaults(paper_robot, np.zeros(2), GOAL, duration=1.0, **PAPER))
+    block = report.summary["schemes"]["time_scaling"]
+    v = block["verdict"]
+    assert block["arrived"] is False and v["arrived"] is False
+    assert v["joint"] == "joint1"
+    q_end = report.results["time_scaling"].q[-1]
+    offset = abs(ref.gravity_torque(q_end, paper_robot.gravity)[0]) / 4000.0
+    assert f"g/k_p = {offset:.3g} rad" in v["line"]
+    assert "--model diagonal+gravity" in v["line"]
+
+
+def test_verdict_names_the_coulomb_dead_band(paper_robot: Robot) -> None:
+    """diagonal+gravity without the arrival stage, 1e-4 rad band: joint1 rests inside the dead
+    band f_C1/k_p = 7.5/4000 = 1.9e-3 rad but outside the band; the line names it."""
+    task = Task.paper_defaults(
+        paper_robot,
+        np.zeros(2),
+        GOAL,
+        duration=1.0,
+        model="diagonal+gravity",
+        goal_tol=1e-4,
+        **PAPER,
+    )
+    v = run(task).summary["schemes"]["time_scaling"]["verdict"]
+    assert v["arrived"] is False and v["joint"] == "joint1"
+    assert f"f_C/k_p = {ref.FC[0] / 4000.0:.3g} rad" in v["line"]
+    assert "--arrival" in v["line"]
+
+
+def test_verdict_says_when_the_run_is_too_short(paper_robot: Robot) -> None:
+    """The defaults arrive on the paper's arm given time; cut at t_f + 0.03 s the arm is still
+    moving: not arrived, "the run is too short", try a longer --duration."""
+    task = Task(paper_robot, np.zeros(2), GOAL, dt=2e-4)
+    t_f = prepare(task)[0].duration
+    v = run(Task(paper_robot, np.zeros(2), GOAL, dt=2e-4, duration=t_f + 0.03)).summary["schemes"][
+        "time_scaling"
+    ]["verdict"]
+    assert v["arrived"] is False
+    assert "the run is too short" in v["line"] and "--duration" in v["line"]
+    assert run(task).summary["schemes"]["time_scaling"]["arrived"] is True
+
+
+# ---- the CLI ---------------------------------------------------------------------------------
+def test_require_arrival_exits_3_with_the_cause_line(tmp_path: Path) -> None:
+    """--paper-defaults on the paper's arm does not arrive: with --require-arrival ``run``
+    prints the cause line and exits 3, without it exits 0; the defaults arrive and exit 0.
+    The summary records the configuration (model, arrival, gain rule)."""
+    common = [
+        "run",
+        "two_link_direct_drive",
+        "--goal",
+        "pi/4,pi/4",
+        "--gravity",
+        "9.8",
+        "--dt",
+        "2e-4",
+        "--duration",
+        "1",
+        "--no-optimum",
+    ]
+    out = tmp_path / "s.json"
+    code, text, _ = _call([*common, "--paper-defaults", "--require-arrival", "--json", str(out)])
+    assert code == 3
+    assert "time_scaling did not arrive: joint joint1" in text
+    summary = json.loads(out.read_text())
+    assert summary["model"] == "diagonal" and summary["arrival"] is None
+    assert summary["gain_rule"] == "bandwidth"
+    code, _, _ = _call([*common, "--paper-defaults"])
+    assert code == 0
+    code, text, _ = _call([*common, "--require-arrival", "--json", str(out)])
+    assert code == 0 and "did not arrive" not in text
+    summary = json.loads(out.read_text())
+    assert summary["model"] == "diagonal+gravity" and summary["gain_rule"] == "arm"
+    assert summary["arrival"]["parts"] == ["friction", "damping", "terminal"]
+    assert summary["schemes"]["time_scaling"]["arrived"] is True

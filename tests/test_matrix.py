@@ -1,0 +1,107 @@
+"""Tests of the arm matrix (``timescale bench --arms``, timescale.studies.bench.arms), as a few
+fast regression cases; the full matrix is a benchmark, run by hand, never a timed test.
+
+- the seeded pairs lie inside the joint limits, repeat for a seed, and a pair that breaks
+  assumption (3) (checked here with the Appendix's closed-form gravity) is refused and
+  counted apart;
+- z1 and xarm7 pairs that the paper's configuration (the old defaults) left far from the goal
+  arrive with the defaults, with the reference inside the velocity limits, no torque beyond a
+  limit and never before 0.95 × the exact-model optimum.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+import reference_two_link as ref
+
+from timescale.cli import main
+from timescale.model.robot import Robot, project_robots_dir
+from timescale.studies.bench.arms import draw_pairs
+
+#: joint 1 of the paper's arm with 44 N m instead of 45: gravity (up to 40 N m) + f_C = 7.5 N m
+#: cannot be held on much of the range
+WEAK_EFFORT = 44.0
+
+
+def _weak_arm(folder: Path) -> Path:
+    text = (project_robots_dir() / "two_link_direct_drive.urdf").read_text()
+    first = text.index('effort="45')
+    end = text.index('"', first + len('effort="'))
+    weak = folder / "weak_two_link.urdf"
+    weak.write_text(text[:first] + f'effort="{WEAK_EFFORT:g}' + text[end:])
+    return weak
+
+
+def test_pairs_are_seeded_inside_the_limits_and_refusals_counted_apart(tmp_path: Path) -> None:
+    """draw_pairs: the same seed draws the same pairs, inside the joint limits; a pair is refused
+    exactly when f_C1 + max_line |g_1| ≥ τ_1^max (Appendix gravity, g = 9.81, 21 points along
+    the line), with the one-line error of assumption (3) naming the joint; it keeps drawing
+    until 3 pairs are feasible."""
+    urdf = str(_weak_arm(tmp_path))
+    pairs = draw_pairs(urdf, 3, seed=7)
+    assert pairs == draw_pairs(urdf, 3, seed=7)
+    assert pairs != draw_pairs(urdf, 3, seed=8)
+    assert sum(p.refused is None for p in pairs) == 3
+    refused = [p for p in pairs if p.refused is not None]
+    assert refused, "the weak joint should refuse some of the draws"
+    for p in pairs:
+        start, goal = np.array(p.start), np.array(p.goal)
+        assert np.all(np.abs(start) <= math.pi) and np.all(np.abs(goal) <= math.pi)
+        line = [start + s * (goal - start) for s in np.linspace(0.0, 1.0, 21)]
+        g1 = max(abs(ref.gravity_torque(q, 9.81)[0]) for q in line)
+        infeasible = g1 + ref.FC[0] >= WEAK_EFFORT
+        assert (p.refused is not None) == infeasible, (p, g1)
+        if p.refused is not None:
+            assert "assumption (3)" in p.refused and "joint1" in p.refused
+
+
+def test_z1_and_xarm7_arrive_with_the_defaults(tmp_path: Path, arm: Callable[[str], Robot]) -> None:
+    """timescale bench --arms on one seeded pair of z1 and of xarm7, time scaling, the defaults
+    and the paper's configuration: with the paper's (the old defaults of run) neither arm
+    arrives, each with a cause line; with the defaults both do, the reference stays within the
+    velocity limits (≤ 1 + 1e-9), no torque passes a limit, the band is not reached before
+    0.95 × the exact-model optimum; the JSON holds rows and a summary with the targets."""
+    arm("z1"), arm("xarm7")  # skip without example-robot-data
+    out = tmp_path / "m.json"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(io.StringIO()):
+        code = main(
+            [
+                "bench", "--arms", "--robots", "z1,xarm7", "--pairs", "1",
+                "--configs", "defaults,paper", "--scheme", "time_scaling",
+                "--workers", "1", "--json", str(out),
+            ]
+        )  # fmt: skip
+    assert code == 0
+    doc = json.loads(out.read_text())
+    rows = {(r["robot"], r["config"]): r for r in doc["rows"]}
+    assert set(rows) == {(a, c) for a in ("z1", "xarm7") for c in ("defaults", "paper")}
+    for name in ("z1", "xarm7"):
+        before, after = rows[(name, "paper")], rows[(name, "defaults")]
+        assert before["arrived"] is False and "did not arrive" in before["verdict"]
+        assert after["arrived"] is True and after["verdict"] is None
+        assert after["max_reference_velocity_ratio"] <= 1 + 1e-9
+        assert after["torque_ratio"] <= 1 + 1e-9
+        assert after["ratio"] >= 0.95
+    summary = doc["summary"]
+    assert summary["by_scheme"]["defaults/time_scaling"]["arrived"] == 2
+    assert summary["targets"]["defaults: time_scaling arrived share"]["met"] is True
+    assert "Targets" in buf.getvalue() and "z1" in buf.getvalue()
+
+
+@pytest.mark.parametrize("bad", [["--configs", "fastest"], ["--pairs", "0"]])
+def test_bad_matrix_options_are_one_line_errors(bad: list[str]) -> None:
+    """An unknown configuration or no pairs: exit 2 with one line naming the option."""
+    err = io.StringIO()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+        code = main(["bench", "--arms", "--robots", "z1", *bad])
+    assert code == 2
+    assert err.getvalue().count("\n") == 1 and bad[0] in err.getvalue()

@@ -1,0 +1,266 @@
+"""Tests of the lean simulation path (timescale.jit, timescale.control.kernels, timescale.sim.lean).
+
+The lean path must compute what the NumPy code computes: the references are (1) trajectories
+of the code at commit 00479ec, before any of this existed (tests/data/reference_00479ec.npz,
+made by tests/data/make_reference.py from an export of that commit), and (2) the NumPy path of
+today's code, run in the same test with the compiled kernels switched off. Speed itself is
+measured by ``timescale bench --only cost``, never asserted here.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from timescale import jit
+from timescale.control import SCHEMES, Controller, Gains
+from timescale.experiment import Task, make_controller, prepare
+from timescale.model.nominal import Diagonal
+from timescale.model.robot import Robot
+from timescale.plan.bang_bang import plan_bang_bang
+from timescale.plan.limits import Limits
+from timescale.plan.path import LinePath
+from timescale.sim.plant import PinocchioPlant
+from timescale.sim.result import SimulationResult
+from timescale.sim.simulator import simulate
+from timescale.studies import bench
+
+pytestmark = pytest.mark.skipif(not jit.enabled(), reason="Numba is not installed")
+
+REFERENCE = Path(__file__).parent / "data" / "reference_00479ec.npz"
+#: what the lean path must agree to with the references (it is bit-identical in practice)
+TOL = 1e-12
+FIELDS = ("q", "v", "tau", "tau_cmd", "path_parameter")
+
+
+@cache
+def _reference() -> dict[str, np.ndarray]:
+    with np.load(REFERENCE) as data:
+        return {k: data[k] for k in data.files}
+
+
+def _old_semantics(
+    robot: Robot,
+    start: np.ndarray,
+    goal: np.ndarray,
+    scheme: str,
+    model: str,
+    m_hat: np.ndarray | None,
+    gains: Gains | None,
+    duration: float,
+    rate: float | None = None,
+) -> SimulationResult:
+    """A run as commit 00479ec made it: no velocity limits (none derived either), no arrival
+    stage, m̂-bandwidth gains, the ``sign`` friction plant, dt = 1e-4 s."""
+    task = Task(
+        robot=robot,
+        start=start,
+        goal=goal,
+        schemes=(scheme,),
+        nominal_inertia=m_hat,
+        gains=gains,
+        model=model,
+        arrival=None,
+        gain_rule="bandwidth",
+        velocity_max=math.inf,
+        derived_limits=False,
+        dt=1e-4,
+    )
+    plan, m, g = prepare(task)
+    ctrl = make_controller(scheme, plan, g, m, robot, model)
+    plant = PinocchioPlant(robot, friction="sign")
+    return simulate(robot, ctrl, duration, dt=1e-4, rate=rate, plant=plant)
+
+
+def _compare(res: SimulationResult, key: str, until: float) -> None:
+    ref = _reference()
+    t = ref[f"{key}|t"]
+    rows = np.flatnonzero(t <= until + 1e-12)
+    idx = np.searchsorted(res.t, t[rows] - 1e-12)
+    np.testing.assert_allclose(res.t[idx], t[rows], rtol=0, atol=1e-12)
+    for field in FIELDS:
+        want = ref[f"{key}|{field}"][rows]
+        got = np.asarray(getattr(res, field))[idx]
+        scale = max(1.0, float(np.max(np.abs(want))))
+        assert np.max(np.abs(got - want)) <= TOL * scale, (key, field)
+
+
+@pytest.mark.parametrize("rate", [None, 1000.0])
+def test_lean_path_reproduces_section6_of_commit_00479ec(
+    paper_robot: Robot, rate: float | None
+) -> None:
+    """The paper's Section 6 (every scheme, 1 s, continuous; tracking and time scaling sampled at
+    1 kHz, whose sampled update did not change) on the lean path equals the trajectories that
+    commit 00479ec computed, to 1e-12 at every stored sample (every 10 ms)."""
+    from timescale.studies import paper
+
+    schemes = tuple(SCHEMES) if rate is None else ("tracking", "time_scaling")
+    for scheme in schemes:
+        res = _old_semantics(
+            paper_robot,
+            np.array(paper.START),
+            np.array(paper.GOAL),
+            scheme,
+            "diagonal",
+            np.array(paper.NOMINAL_INERTIA),
+            Gains.paper(2),
+            paper.DURATION,
+            rate,
+        )
+        _compare(res, f"paper6|{scheme}|{rate}", paper.DURATION)
+
+
+@pytest.mark.parametrize("name", ["paper", "ur5", "panda"])
+@pytest.mark.parametrize("model", ["diagonal", "diagonal+gravity", "full"])
+def test_lean_path_reproduces_the_bench_motions_of_commit_00479ec(
+    name: str, model: str, arm: Callable[[str], Robot]
+) -> None:
+    """Every bench motion × scheme under each nominal model: the first 0.4 s on the lean path
+    (time scaling slowed, Dahl–Nielsen's profile, saturations, the motion's switch) equal
+    commit 00479ec's run to 1e-12 at every stored sample."""
+    spec = bench.bench_arm(name)
+    robot = spec.load() if name == "paper" else arm(name)
+    for k, (start, goal) in enumerate(spec.motions):
+        s, g = np.array(start), np.array(goal)
+        m_hat = None if spec.nominal_inertia is None else np.array(spec.nominal_inertia)
+        for scheme in SCHEMES:
+            res = _old_semantics(robot, s, g, scheme, model, m_hat, spec.gains(robot, s, g), 0.4)
+            _compare(res, f"bench|{name}|{k}|{model}|paper|{scheme}", 0.4)
+
+
+def _pair(run: Callable[[], SimulationResult]) -> tuple[SimulationResult, SimulationResult]:
+    lean = run()
+    with jit.disabled():
+        numpy = run()
+    return lean, numpy
+
+
+def _assert_same(a: SimulationResult, b: SimulationResult) -> None:
+    assert a.t.shape == b.t.shape
+    for field in (*FIELDS, "t", "empty", "scale"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+
+
+CASES = [
+    {},
+    {"rate": 1000.0},
+    {"rate": 2000.0, "measurement_noise": (1e-4, 1e-3)},
+    {"model": "full", "measurement_noise": (1e-4, 1e-3)},
+    {"model": "diagonal+gravity", "rate": 500.0},
+]
+
+
+@pytest.mark.parametrize("name", ["paper", "ur5", "panda"])
+@pytest.mark.parametrize(
+    "case", CASES, ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()) or "plain"
+)
+def test_lean_path_equals_the_numpy_path(
+    name: str, case: dict, arm: Callable[[str], Robot]
+) -> None:
+    """Today's laws, plant and limits (URDF velocity limits, the stick–slip plant with its events
+    on the paper's arm): every scheme, continuous and sampled, with measurement noise and every
+    nominal model, gives the same series bit for bit on the lean path as on the NumPy path."""
+    spec = bench.bench_arm(name)
+    robot = spec.load() if name == "paper" else arm(name)
+    start, goal = (np.array(x) for x in spec.motions[0])
+    task = Task(
+        robot=robot,
+        start=start,
+        goal=goal,
+        nominal_inertia=None if spec.nominal_inertia is None else np.array(spec.nominal_inertia),
+        gains=spec.gains(robot, start, goal),
+        arrival=None,
+        dt=1e-4,
+        **{k: v for k, v in case.items() if k == "model"},
+    )
+    plan, m_hat, gains = prepare(task)
+    for scheme in SCHEMES:
+
+        def run(scheme: str = scheme) -> SimulationResult:
+            ctrl = make_controller(scheme, plan, gains, m_hat, robot, task.model)
+            return simulate(
+                robot,
+                ctrl,
+                0.3,
+                dt=1e-4,
+                rate=case.get("rate"),
+                measurement_noise=case.get("measurement_noise", (0.0, 0.0)),
+                seed=3,
+            )
+
+        lean, numpy = _pair(run)
+        _assert_same(lean, numpy)
+
+
+def test_lean_path_takes_the_plants_stick_slip_events(
+    paper_robot: Robot, paper_controller: Callable[[str], Controller]
+) -> None:
+    """The paper's arm has Coulomb friction: its first step starts at rest (a stuck candidate)
+    and velocities cross zero during the motion and while it settles (located events). Those
+    steps are the plant's own code, the others compiled; over 1 s (motion and hold) the series
+    equal the NumPy loop's bit for bit, and the plant did locate events."""
+    plants = []
+
+    def run(scheme: str) -> SimulationResult:
+        plant = PinocchioPlant(paper_robot)
+        plants.append(plant)
+        return simulate(paper_robot, paper_controller(scheme), 1.0, plant=plant)
+
+    for scheme in SCHEMES:
+        lean, numpy = _pair(lambda scheme=scheme: run(scheme))
+        _assert_same(lean, numpy)
+    assert all(p.events > 0 for p in plants)
+
+
+def _three_joint(scheme: str, velocity: float = math.inf) -> Controller:
+    """test_controllers' task: a_2 < 0, a_3 = 0, asymmetric torque limits; optional velocity
+    limits (then the plan has a coast and the bounds on the reference act)."""
+    start, goal = np.array([0.2, 0.5, -0.3]), np.array([0.9, 0.1, -0.3])
+    m_hat = np.array([1.5, 0.8, 0.3])
+    limits = Limits(
+        torque_min=np.array([-30.0, -12.0, -5.0]),
+        torque_max=np.array([40.0, 10.0, 6.0]),
+        velocity_max=np.full(3, velocity),
+        accel_max=np.full(3, math.inf),
+        joint_names=("a", "b", "c"),
+    )
+    plan = plan_bang_bang(LinePath.between(start, goal), m_hat, limits)
+    gains = Gains(np.array([400.0, 300.0, 200.0]), np.array([20.0, 15.0, 10.0]))
+    return SCHEMES[scheme](plan, gains, Diagonal(m_hat, plan.path.a), limits)
+
+
+@pytest.mark.parametrize("scheme", list(SCHEMES))
+@pytest.mark.parametrize("velocity", [math.inf, 0.9], ids=["torque only", "velocity limits"])
+@pytest.mark.parametrize("period", [1e-3, 2.5e-4])
+def test_compiled_tick_equals_the_numpy_tick(scheme: str, velocity: float, period: float) -> None:
+    """Controller.torque through the compiled kernel (advance over the period, law,
+    saturation) returns the same torques, commands, empty flags and internal states as the
+    NumPy code, bit for bit, over 400 ticks of noisy measurements around the reference, with a
+    reset in the middle."""
+    from timescale.control.sampled import SampledController
+
+    rng = np.random.default_rng(7)
+    fast, ref = _three_joint(scheme, velocity), _three_joint(scheme, velocity)
+    loops = SampledController(fast, period), SampledController(ref, period)
+    plan = fast.plan
+    for k in range(400):
+        if k == 200:
+            for loop in loops:
+                loop.reset()
+        t = (k % 200) * period
+        s, sd, _ = (float(x) for x in plan.at_time(t))
+        q = plan.path(s) + rng.normal(0.0, 0.02, 3)
+        v = plan.path.a * sd + rng.normal(0.0, 0.3, 3)
+        tau_fast = loops[0].step(q, v)
+        with jit.disabled():
+            tau_ref = loops[1].step(q, v)
+        np.testing.assert_array_equal(tau_fast, tau_ref)
+        np.testing.assert_array_equal(fast.last_command, ref.last_command)
+        np.testing.assert_array_equal(fast.state, ref.state)
+        assert fast.last_empty == ref.last_empty
+    assert fast.empty_count == ref.empty_count

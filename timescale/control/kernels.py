@@ -1,0 +1,815 @@
+"""The three control laws as scalar loops for Numba: the fast path of :mod:`timescale.control`.
+
+Each function here computes what the NumPy code of its scheme computes, element by element in
+the same order of operations, so the two agree to the last bit (no fastmath, no fused
+multiply-add; tests/test_speed.py compares them). The NumPy code stays the readable
+statement of the equations; this module is what runs when Numba is installed
+(:mod:`timescale.jit`).
+
+A controller's numbers live in two arrays (built by :class:`FastLaw`):
+
+- ``PJ`` (rows × n): per-joint rows, see the ``J_*`` indices: a, b of eq. (5), k_p, k_v,
+  τ^min, τ^max, the nominal model's k and h (constant for ``diagonal``; written before each
+  evaluation for the other models), and work rows (τ_cmd, τ, A, B, the held measurement …);
+- ``PS``: scalars, see the ``S_*`` indices: k_pc, k_vc, α, the bang-bang plan (s_0, s_f, t_s,
+  t_f, s̈^max, s̈^min, s_s, ṡ_s), a sample (s, ṡ, s̈) of any other plan, the time-scaling mode.
+
+One call of :func:`tick` is one :meth:`Controller.torque
+<timescale.control.base.Controller.torque>`: advance the internal state over the period, then
+evaluate the law and saturate.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from timescale.jit import njit
+
+if TYPE_CHECKING:
+    from timescale.control.base import Controller
+
+#: scheme codes
+TRACKING, DAHL_NIELSEN, TIME_SCALING = 0, 1, 2
+
+# rows of PJ
+J_A, J_B, J_KP, J_KV, J_TMIN, J_TMAX, J_K, J_H = 0, 1, 2, 3, 4, 5, 6, 7
+J_TC, J_TA, J_AA, J_BB, J_QH, J_VH, J_QX, J_KO, J_HO = 8, 9, 10, 11, 12, 13, 14, 15, 16
+J_ROWS = 17
+# slots of PS
+S_KPC, S_KVC, S_ALPHA = 0, 1, 2
+S_S0, S_SF, S_TS, S_TF, S_SDDMAX, S_SDDMIN, S_SS, S_SDS = 3, 4, 5, 6, 7, 8, 9, 10
+S_BB, S_S, S_SD, S_SDD = 11, 12, 13, 14
+S_CDD, S_KIND, S_EMPTY, S_MAXSTEP = 15, 16, 17, 18
+S_TB, S_SB, S_SDMAX, S_SDDCAP, S_VRATE, S_PERIOD, S_S1, S_SD1 = 19, 20, 21, 22, 23, 24, 25, 26
+S_SCHEME, S_T0 = 27, 28
+S_SIZE = 29
+
+#: |A_i| below this fraction of max_j |A_j| counts as A_i = 0 (time_scaling._NEGLIGIBLE)
+NEGLIGIBLE = 1e-12
+
+
+@njit
+def sample(PS: Any, t: float) -> tuple[float, float, float]:
+    """(s, ṡ, s̈) at t: BangBangPlan.sample, or the sample written into PS by the caller."""
+    if PS[S_BB] == 0.0:
+        return PS[S_S], PS[S_SD], PS[S_SDD]
+    ts = PS[S_TS]
+    tf = PS[S_TF]
+    if t <= 0.0 or tf <= 0.0:
+        return PS[S_S0], 0.0, (PS[S_SDDMAX] if t == 0.0 and tf > 0.0 else 0.0)
+    if t <= ts:
+        return PS[S_S0] + 0.5 * PS[S_SDDMAX] * t * t, PS[S_SDDMAX] * t, PS[S_SDDMAX]
+    if t <= tf:
+        tb = PS[S_TB]
+        if t <= tb:  # coast (never for a bang–bang plan: t_b = t_s)
+            return PS[S_SS] + PS[S_SDS] * (t - ts), PS[S_SDS], 0.0
+        d = t - tb
+        return (
+            PS[S_SB] + PS[S_SDS] * d + 0.5 * PS[S_SDDMIN] * d * d,
+            PS[S_SDS] + PS[S_SDDMIN] * d,
+            PS[S_SDDMIN],
+        )
+    return PS[S_SF], 0.0, 0.0
+
+
+@njit
+def sample_ahead(PS: Any, t: float) -> tuple[float, float]:
+    """(s, ṡ) one period ahead, at t + T: for a bang-bang plan computed, else given in PS."""
+    if PS[S_BB] == 0.0:
+        return PS[S_S1], PS[S_SD1]
+    s, sd, _ = sample(PS, t + PS[S_PERIOD])
+    return s, sd
+
+
+@njit
+def clip_into(x: float, lo: float, hi: float) -> float:
+    """base.clip_into."""
+    if x < lo:
+        return lo
+    if x > hi:
+        return hi
+    return x
+
+
+@njit
+def velocity_interval(sigma_d: float, sd_max: float, rate: float) -> tuple[float, float]:
+    """base.velocity_interval."""
+    if not math.isfinite(sd_max):
+        return -math.inf, math.inf
+    return -rate * (sd_max + sigma_d), rate * (sd_max - sigma_d)
+
+
+@njit
+def interval(A: Any, B: Any, tmin: Any, tmax: Any) -> tuple[float, float]:
+    """base.affine_interval: the x with τ^min ≤ A x + B ≤ τ^max for every joint."""
+    lo = -math.inf
+    hi = math.inf
+    for i in range(A.size):
+        ai = A[i]
+        bi = B[i]
+        if ai > 0.0:
+            x = (tmin[i] - bi) / ai
+            if x > lo:
+                lo = x
+            x = (tmax[i] - bi) / ai
+            if x < hi:
+                hi = x
+        elif ai < 0.0:
+            x = (tmax[i] - bi) / ai
+            if x > lo:
+                lo = x
+            x = (tmin[i] - bi) / ai
+            if x < hi:
+                hi = x
+    return lo, hi
+
+
+@njit
+def saturate_in(u: float, lo: float, hi: float, midpoint: bool) -> tuple[float, bool]:
+    """base.saturate_in."""
+    if lo > hi:
+        return (0.5 * (lo + hi) if midpoint else u), True
+    if u < lo:
+        return lo, False
+    if u > hi:
+        return hi, False
+    return u, False
+
+
+@njit
+def saturate(PJ: Any) -> None:
+    """τ = min(max(τ_cmd, τ^min), τ^max) of eq. (2), row J_TC into row J_TA (NaN stays NaN)."""
+    for i in range(PJ.shape[1]):
+        x = PJ[J_TC, i]
+        lo = PJ[J_TMIN, i]
+        hi = PJ[J_TMAX, i]
+        if x != x:
+            PJ[J_TA, i] = x
+        else:
+            y = x if x > lo else lo
+            PJ[J_TA, i] = y if y < hi else hi
+
+
+@njit
+def tracking_law(PJ: Any, PS: Any, t: float, q: Any, v: Any) -> bool:
+    """Eq. (22): τ_cmd into row J_TC; TrackingController.law."""
+    s, sd, sdd = sample(PS, t)
+    for i in range(PJ.shape[1]):
+        a = PJ[J_A, i]
+        e = a * s + PJ[J_B, i] - q[i]
+        ed = a * sd - v[i]
+        PJ[J_TC, i] = PJ[J_K, i] * sdd + PJ[J_H, i] + PJ[J_KV, i] * ed + PJ[J_KP, i] * e
+    return False
+
+
+@njit
+def dn_profile(PS: Any, sigma: float) -> tuple[float, float]:
+    """(v_1², v_2) of eq. (42); DahlNielsenController.profile."""
+    s0 = PS[S_S0]
+    sf = PS[S_SF]
+    if PS[S_TF] <= 0.0 or sigma < s0 or sigma > sf:
+        return 0.0, 0.0
+    if sigma <= PS[S_SS]:
+        return 2.0 * PS[S_SDDMAX] * (sigma - s0), PS[S_SDDMAX]
+    if sigma < PS[S_SB]:  # the coast at ṡ_max
+        return PS[S_SDS] * PS[S_SDS], 0.0
+    return 2.0 * PS[S_SDDMIN] * (sigma - sf), PS[S_SDDMIN]
+
+
+@njit
+def dn_acceleration(
+    PJ: Any, PS: Any, q: Any, v: Any, sigma: float, sigma_d: float, k: Any, h: Any, fb: Any
+) -> tuple[float, bool]:
+    """σ̈ of eqs. (39)–(41) for σ < s_f and the feedback into ``fb``; its ``_acceleration``."""
+    n = PJ.shape[1]
+    B = PJ[J_BB]
+    for i in range(n):
+        a = PJ[J_A, i]
+        e = a * sigma + PJ[J_B, i] - q[i]
+        ed = a * sigma_d - v[i]
+        f = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
+        fb[i] = f
+        B[i] = h[i] + f
+    lo, hi = interval(k, B, PJ[J_TMIN], PJ[J_TMAX])  # eq. (40)
+    v1_sq, v2 = dn_profile(PS, sigma)
+    u = v2 + 0.5 * PS[S_ALPHA] * (v1_sq - sigma_d * sigma_d)  # eq. (41)
+    sdd, empty = saturate_in(u, lo, hi, True)
+    sd_max = PS[S_SDMAX]
+    cap = PS[S_SDDCAP]
+    if sd_max < math.inf or cap < math.inf:  # the acceleration cap, then the velocity bound
+        torque_dd = sdd
+        sdd = clip_into(sdd, -cap, cap)
+        v_lo, v_hi = velocity_interval(sigma_d, sd_max, PS[S_VRATE])
+        sdd = clip_into(sdd, v_lo, v_hi)
+        if sdd != torque_dd and not lo <= sdd <= hi:
+            empty = True  # the combined interval (40) ∩ acceleration ∩ velocity is empty
+    if sigma_d <= 0.0 and sdd < 0.0:  # forward only
+        sdd = 0.0
+    return sdd, empty
+
+
+@njit
+def dn_law(PJ: Any, PS: Any, q: Any, v: Any, z: Any, zd: Any) -> bool:
+    """Eqs. (38)–(42): τ_cmd into row J_TC, ż into ``zd``; DahlNielsenController.law."""
+    sigma = z[0]
+    sigma_d = z[1]
+    sf = PS[S_SF]
+    n = PJ.shape[1]
+    if sigma >= sf:  # the end of the path: hold the goal
+        for i in range(n):
+            e = PJ[J_A, i] * sf + PJ[J_B, i] - q[i]
+            fb = PJ[J_KV, i] * (-v[i]) + PJ[J_KP, i] * e
+            PJ[J_TC, i] = PJ[J_H, i] + fb
+        zd[0] = 0.0
+        zd[1] = 0.0
+        return False
+    fb = PJ[J_AA]
+    sdd, empty = dn_acceleration(PJ, PS, q, v, sigma, sigma_d, PJ[J_K], PJ[J_H], fb)
+    for i in range(n):
+        PJ[J_TC, i] = PJ[J_K, i] * sdd + PJ[J_H, i] + fb[i]  # eq. (38)
+    zd[0] = sigma_d
+    zd[1] = sdd
+    return empty
+
+
+@njit
+def dn_rate(
+    PJ: Any, PS: Any, q: Any, v: Any, dt: float, sigma: float, sigma_d: float
+) -> tuple[float, float, bool]:
+    """(σ̇, σ̈) at (σ, σ̇) a time dt into a period, the measurement (q, q̇) of its start carried
+    forward to q + q̇ dt (DahlNielsenController.advance); k, h of the measurement; zero once
+    σ ≥ s_f."""
+    if sigma >= PS[S_SF]:
+        return 0.0, 0.0, False
+    qx = PJ[J_QX]
+    for i in range(q.size):
+        qx[i] = q[i] + v[i] * dt
+    sdd, empty = dn_acceleration(PJ, PS, qx, v, sigma, sigma_d, PJ[J_KO], PJ[J_HO], PJ[J_AA])
+    return sigma_d, sdd, empty
+
+
+@njit
+def dn_advance(PJ: Any, PS: Any, t0: float, t1: float, q: Any, v: Any, z: Any) -> bool:
+    """z(t1) from z(t0) in place: the RK4 substeps of DahlNielsenController.advance."""
+    max_step = PS[S_MAXSTEP]
+    steps = max(1, math.ceil((t1 - t0) / max_step - 1e-9))
+    h = (t1 - t0) / steps
+    s = z[0]
+    sd = z[1]
+    tau = 0.0  # time into the period
+    empty = False
+    for _ in range(steps):
+        k1s, k1v, empty = dn_rate(PJ, PS, q, v, tau, s, sd)
+        k2s, k2v, empty = dn_rate(PJ, PS, q, v, tau + h / 2, s + h / 2 * k1s, sd + h / 2 * k1v)
+        k3s, k3v, empty = dn_rate(PJ, PS, q, v, tau + h / 2, s + h / 2 * k2s, sd + h / 2 * k2v)
+        k4s, k4v, empty = dn_rate(PJ, PS, q, v, tau + h, s + h * k3s, sd + h * k3v)
+        s = s + h / 6 * (k1s + 2 * k2s + 2 * k3s + k4s)
+        sd = sd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        tau += h
+    z[0] = s
+    z[1] = sd
+    return empty
+
+
+@njit
+def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
+    """Eqs. (25)–(35): τ_cmd into row J_TC, ż into ``zd``, the mode into PS;
+    TimeScalingController.law without the arrival option."""
+    c = z[0]
+    cd = z[1]
+    s, sd, sdd = sample(PS, t)
+    sigma = c * s  # eq. (25)
+    sigma_d = cd * s + c * sd
+    gamma = 2.0 * cd * sd + c * sdd  # eq. (27)
+    n = PJ.shape[1]
+    A = PJ[J_AA]
+    B = PJ[J_BB]
+    big = 0.0
+    nan = False
+    for i in range(n):
+        a = PJ[J_A, i]
+        e = a * sigma + PJ[J_B, i] - q[i]  # eq. (29)
+        ed = a * sigma_d - v[i]  # eq. (30)
+        fb = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
+        k = PJ[J_K, i]
+        B[i] = k * gamma + PJ[J_H, i] + fb
+        x = k * s
+        A[i] = x
+        ax = abs(x)
+        if ax != ax:
+            nan = True
+        elif ax > big:
+            big = ax
+    if n > 0 and not nan and big > 0.0:
+        thr = NEGLIGIBLE * big
+        for i in range(n):
+            if not abs(A[i]) > thr:
+                A[i] = 0.0
+    lo, hi = interval(A, B, PJ[J_TMIN], PJ[J_TMAX])  # eqs. (31)–(32)
+    u = -PS[S_KVC] * cd + PS[S_KPC] * (1.0 - c)  # eq. (35)
+    cdd, empty = saturate_in(u, lo, hi, False)  # eq. (34)
+    kind = 0.0 if cdd == u else 1.0
+    if PS[S_SDMAX] < math.inf or PS[S_SDDCAP] < math.inf:
+        x = ts_kinematic(PS, t, c, cd, s, sd, sdd, cdd, kind)
+        if x != cdd:
+            # the kinematic bounds took c̈ out of the torque interval: the combined interval
+            # was empty (TimeScalingController.law)
+            if not lo <= x <= hi:
+                empty = True
+            cdd = x
+            kind = 1.0
+    for i in range(n):
+        PJ[J_TC, i] = A[i] * cdd + B[i]  # eq. (28)
+    zd[0] = cd  # eq. (33)
+    zd[1] = cdd
+    PS[S_CDD] = cdd
+    PS[S_KIND] = kind
+    return empty
+
+
+@njit
+def ts_kinematic(
+    PS: Any, t: float, c: float, cd: float, s: float, sd: float, sdd: float, cdd: float, kind: float
+) -> float:
+    """c̈ after the acceleration and velocity bounds on the reference:
+    TimeScalingController._kinematic_bounds without the braking law."""
+    gamma = 2.0 * cd * sd + c * sdd  # eq. (27)
+    x = cdd
+    cap = PS[S_SDDCAP]
+    sd_max = PS[S_SDMAX]
+    if cap < math.inf:
+        x = clip_into(x, (-cap - gamma) / s, (cap - gamma) / s)
+    if sd_max < math.inf:
+        period = PS[S_PERIOD]
+        if period == 0.0:  # continuous: the viability bound
+            v_lo, v_hi = velocity_interval(cd * s + c * sd, sd_max, PS[S_VRATE])
+            x = clip_into(x, (v_lo - gamma) / s, (v_hi - gamma) / s)
+        else:  # sampled: σ̇ at the next sample (base.next_sample_interval)
+            s1, sd1 = sample_ahead(PS, t)
+            p = cd * s1 + (c + cd * period) * sd1
+            qq = period * s1 + 0.5 * period * period * sd1
+            n_lo = (-sd_max - p) / qq
+            n_hi = (sd_max - p) / qq
+            if x != cdd or kind == 1.0:
+                x = clip_into(x, n_lo, n_hi)
+            else:  # free: where would the linear flow put σ̇ at t + T?
+                x1, cd1 = linear_flow(PS[S_KPC], PS[S_KVC], c - 1.0, cd, period)
+                c1 = 1.0 + x1
+                sigma_d1 = cd1 * s1 + c1 * sd1
+                if sigma_d1 > sd_max:
+                    x = n_hi
+                elif sigma_d1 < -sd_max:
+                    x = n_lo
+    return x
+
+
+@njit
+def linear_flow(kpc: float, kvc: float, x: float, y: float, dt: float) -> tuple[float, float]:
+    """time_scaling.linear_flow."""
+    mu = -0.5 * kvc
+    delta2 = 0.25 * kvc * kvc - kpc
+    w = delta2 * dt * dt
+    if abs(w) < 1e-6:
+        cc = 1.0 + w / 2.0 + w * w / 24.0
+        ss = dt * (1.0 + w / 6.0 + w * w / 120.0)
+    elif delta2 > 0:
+        dl = math.sqrt(delta2)
+        cc = math.cosh(dl * dt)
+        ss = math.sinh(dl * dt) / dl
+    else:
+        om = math.sqrt(-delta2)
+        cc = math.cos(om * dt)
+        ss = math.sin(om * dt) / om
+    ex = math.exp(mu * dt)
+    x1 = ex * (cc * x + ss * (0.5 * kvc * x + y))
+    y1 = ex * (cc * y + ss * (-kpc * x - 0.5 * kvc * y))
+    return x1, y1
+
+
+@njit
+def ts_advance(PS: Any, dt: float, z: Any) -> None:
+    """TimeScalingController.advance over dt in place, in the mode of the last ts_law."""
+    if not dt > 0:
+        return
+    c = z[0]
+    cd = z[1]
+    if PS[S_KIND] == 0.0:
+        x1, cd1 = linear_flow(PS[S_KPC], PS[S_KVC], c - 1.0, cd, dt)
+        c1 = 1.0 + x1
+    else:
+        cdd = PS[S_CDD]
+        c1 = c + cd * dt + 0.5 * cdd * dt * dt
+        cd1 = cd + cdd * dt
+    z[0] = c1
+    z[1] = cd1
+
+
+@njit
+def law(scheme: int, PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
+    """The law of ``scheme`` at (t, q, q̇, z): τ_cmd into J_TC, τ into J_TA, ż into ``zd``."""
+    if scheme == TRACKING:
+        empty = tracking_law(PJ, PS, t, q, v)
+    elif scheme == DAHL_NIELSEN:
+        empty = dn_law(PJ, PS, q, v, z, zd)
+    else:
+        empty = ts_law(PJ, PS, t, q, v, z, zd)
+    saturate(PJ)
+    return empty
+
+
+@njit
+def tick(PJ: Any, PS: Any, z: Any, zd: Any, t: float, q: Any, v: Any) -> bool:
+    """Controller.torque: advance z from the previous call's time PS[S_T0] (NaN: none) to t
+    with the held measurement, hold (q, q̇), evaluate the law; τ_cmd in J_TC, τ in J_TA;
+    returns the empty flag. The scheme is PS[S_SCHEME]."""
+    n = PJ.shape[1]
+    scheme = int(PS[S_SCHEME])
+    t0 = PS[S_T0]
+    if t0 == t0 and t > t0 and z.size > 0:
+        if scheme == DAHL_NIELSEN:
+            dn_advance(PJ, PS, t0, t, PJ[J_QH], PJ[J_VH], z)
+        elif scheme == TIME_SCALING:
+            ts_advance(PS, t - t0, z)
+    PS[S_T0] = t
+    for i in range(n):
+        PJ[J_QH, i] = q[i]
+        PJ[J_VH, i] = v[i]
+    return law(scheme, PJ, PS, t, PJ[J_QH], PJ[J_VH], z, zd)
+
+
+# ---- the simulator's RK4 stages (driven by timescale.sim.lean) ---------------------------------
+# They live in this module, with the laws they call, because Numba's on-disk cache is keyed on
+# the source file of each compiled function: a stage in another file would keep running the
+# code of an older law after this file changed.
+#
+# The stages of :class:`timescale.sim.plant.PinocchioPlant` with the control law, the friction
+# and the logging in one call per stage; the arithmetic is the plant's, operation for operation
+# (x + h/2 k₁, …, then x + (h/6)(k₁ + 2 k₂ + 2 k₃ + k₄) in that order). Friction as the plant has
+# it: the ``sign`` model (f_C sgn(q̇) of each stage's velocity), or stick–slip while every joint
+# with Coulomb friction slips (its sign fixed over the step, the step's end checked against the
+# guard s_j q̇_j > 0). A step that starts with such a joint exactly at rest (STUCK) or whose guard
+# fails (GUARD) is handed back, and the plant's own code takes it from the saved start of the step.
+# The work array W (rows × N, N = 2n + n_z) holds x = (q, q̇, z) in continuous mode, (q, q̇) in
+# sampled mode.
+
+# rows of W
+W_X, W_XS, W_S, W_K, W_ZD, W_TF, W_NQ, W_NV, W_QM, W_VM = range(10)
+W_FB, W_FC, W_TA, W_X0, W_SG, W_TA0, W_ZD0 = range(10, 17)
+W_ROWS = 17
+# flags of cont_stage
+PREP, LAW, NOISY = 1, 2, 4
+#: friction codes (flags >> FR_SHIFT): 0 none, 1 viscous, 2 Coulomb sgn, 3 both; STICK_SLIP: b q̇ +
+#: f_C s with s fixed over the step
+FR_SHIFT = 4
+STICK_SLIP = 4
+# status bits returned
+EMPTY, NONFINITE, BAD_TORQUE, STUCK, GUARD = 1, 2, 4, 8, 16
+
+
+@njit
+def _friction(W: Any, n: int, fr: int, tau: Any) -> None:
+    """τ − f(q̇) into row W_TF, q̇ the stage state's: the plant's friction of eq. (1)."""
+    XS = W[W_XS]
+    TF = W[W_TF]
+    for i in range(n):
+        vi = XS[n + i]
+        if fr == STICK_SLIP:  # PinocchioPlant._flow, slipping: tau − (b v + f_C s)
+            TF[i] = tau[i] - (W[W_FB, i] * vi + W[W_FC, i] * W[W_SG, i])
+        elif fr == 3:  # plant_dynamics, both terms (few joints: the sign on floats)
+            sg = 1.0 if vi > 0.0 else (-1.0 if vi < 0.0 else (vi if vi != vi else 0.0))
+            TF[i] = tau[i] - (W[W_FB, i] * vi + W[W_FC, i] * sg)
+        elif fr == 1:
+            TF[i] = tau[i] - W[W_FB, i] * vi
+        elif fr == 2:
+            sg = 1.0 if vi > 0.0 else (-1.0 if vi < 0.0 else (vi if vi != vi else 0.0))
+            TF[i] = tau[i] - W[W_FC, i] * sg
+        else:
+            TF[i] = tau[i]
+
+
+@njit
+def _start(W: Any, n: int, N: int, fr: int) -> int:
+    """Stage 0: the step starts at x (saved in W_X0); under stick–slip the signs s_j of the
+    step, and STUCK if a joint with Coulomb friction is exactly at rest."""
+    X = W[W_X]
+    for i in range(N):
+        W[W_XS, i] = X[i]
+        W[W_X0, i] = X[i]
+    status = 0
+    if fr == STICK_SLIP:
+        for i in range(n):
+            vi = X[n + i]
+            if W[W_FC, i] > 0.0:
+                if vi == 0.0:
+                    status |= STUCK
+                W[W_SG, i] = 1.0 if vi > 0.0 else (-1.0 if vi < 0.0 else vi)
+            else:
+                W[W_SG, i] = 0.0
+    return status
+
+
+@njit
+def _rk4(W: Any, a: Any, j: int, h: float, n: int, N: int, fr: int) -> int:
+    """Stage j = 1, 2, 3 from the ABA result ``a`` of the stage before: k_{j} = (q̇, a, ż), the
+    sum, the stage state x + c k (c = h/2, h/2, h); j = 4 ends the step, x + (h/6) Σ, and
+    checks the stick–slip guard (GUARD if a slipping joint's velocity reached zero)."""
+    X = W[W_X]
+    XS = W[W_XS]
+    S = W[W_S]
+    K = W[W_K]
+    ZD = W[W_ZD]
+    n2 = 2 * n
+    for i in range(N):
+        if i < n:
+            K[i] = XS[n + i]
+        elif i < n2:
+            K[i] = a[i - n]
+        else:
+            K[i] = ZD[i - n2]
+    if j == 4:
+        h6 = h / 6.0
+        for i in range(N):
+            S[i] = S[i] + K[i]
+            X[i] = X[i] + h6 * S[i]
+        if fr == STICK_SLIP:
+            for i in range(n):
+                sg = W[W_SG, i]
+                if sg != 0.0 and sg * X[n + i] <= 0.0:
+                    return GUARD
+        return 0
+    c = 0.5 * h if j < 3 else h
+    for i in range(N):
+        if j == 1:
+            S[i] = K[i]
+        else:
+            S[i] = S[i] + 2.0 * K[i]
+        XS[i] = X[i] + c * K[i]
+    return 0
+
+
+@njit
+def cont_stage(
+    scheme: int,
+    W: Any,
+    PJ: Any,
+    PS: Any,
+    a: Any,
+    log: Any,
+    t: float,
+    j: int,
+    h: float,
+    row: int,
+    flags: int,
+) -> int:
+    """One stage of the continuous mode. PREP: the stage state (j = 0 starts the step, j = 4
+    ends it and returns); LAW: the law at the (noisy) stage state, the friction, and at j = 0
+    the logged row. Returns the status bits."""
+    n = PJ.shape[1]
+    N = W.shape[1]
+    n2 = 2 * n
+    XS = W[W_XS]
+    noisy = (flags & NOISY) != 0
+    fr = flags >> FR_SHIFT
+    status = 0
+    if flags & PREP:
+        if j == 0:
+            status = _start(W, n, N, fr)
+        else:
+            status = _rk4(W, a, j, h, n, N, fr)
+            if j == 4:
+                return status
+        if noisy:
+            for i in range(n):
+                W[W_QM, i] = XS[i] + W[W_NQ, i]
+                W[W_VM, i] = XS[n + i] + W[W_NV, i]
+    if not flags & LAW:
+        return status
+    if noisy:
+        q = W[W_QM, :n]
+        v = W[W_VM, :n]
+    else:
+        q = XS[:n]
+        v = XS[n:n2]
+    zd = W[W_ZD, : N - n2]
+    empty = law(scheme, PJ, PS, t, q, v, XS[n2:], zd)
+    tau = PJ[J_TA]
+    _friction(W, n, fr, tau)
+    if empty:
+        status |= EMPTY
+    if j == 0:
+        X = W[W_X]
+        out = log[row]
+        out[0] = t
+        for i in range(N):
+            out[1 + i] = X[i]
+            if not (X[i] - X[i] == 0.0):  # inf or nan
+                status |= NONFINITE
+        for i in range(n):
+            out[1 + N + i] = PJ[J_TC, i]
+            out[1 + N + n + i] = tau[i]
+            W[W_TA0, i] = tau[i]
+            if not (tau[i] - tau[i] == 0.0):
+                status |= BAD_TORQUE
+        for i in range(N - n2):
+            W[W_ZD0, i] = zd[i]
+        out[1 + N + n2] = 1.0 if empty else 0.0
+    return status
+
+
+@njit
+def held_stage(W: Any, a: Any, j: int, h: float, fr: int) -> int:
+    """One stage of the sampled mode, x = (q, q̇), the torque in row W_TA held: j = 0 starts a
+    step, 1–3 the inner stages, 4 ends it. Returns the status bits (STUCK, GUARD)."""
+    N = W.shape[1]
+    n = N // 2
+    if j == 0:
+        status = _start(W, n, N, fr)
+    else:
+        status = _rk4(W, a, j, h, n, N, fr)
+        if j == 4:
+            return status
+    _friction(W, n, fr, W[W_TA])
+    return status
+
+
+@njit
+def batch_cont(
+    W3: Any,
+    PJ3: Any,
+    PS2: Any,
+    Q: Any,
+    V: Any,
+    TF: Any,
+    A: Any,
+    log3: Any,
+    live: Any,
+    status: Any,
+    t: float,
+    j: int,
+    h: float,
+    row: int,
+    flags: Any,
+) -> int:
+    """cont_stage on every live column b of a lockstep batch (W3[b], PJ3[b], PS2[b]; A[:, b]
+    the ABA result of the stage before), then the stage's (q, q̇, τ − f) into the columns of
+    Q, V, TF for the next ABA. Per-column flags; the status bits per column into ``status``,
+    their union returned."""
+    B = W3.shape[0]
+    n = PJ3.shape[2]
+    out = 0
+    for b in range(B):
+        if not live[b]:
+            status[b] = 0
+            continue
+        W = W3[b]
+        st = cont_stage(
+            int(PS2[b, S_SCHEME]), W, PJ3[b], PS2[b], A[:, b], log3[b], t, j, h, row, flags[b]
+        )
+        status[b] = st
+        out |= st
+        for i in range(n):
+            Q[i, b] = W[W_XS, i]
+            V[i, b] = W[W_XS, n + i]
+            TF[i, b] = W[W_TF, i]
+    return out
+
+
+@njit
+def batch_held(
+    W3: Any, Q: Any, V: Any, TF: Any, A: Any, live: Any, status: Any, j: int, h: float, fr: Any
+) -> int:
+    """held_stage on every live column of a lockstep batch; see :func:`batch_cont`."""
+    B = W3.shape[0]
+    n = Q.shape[0]
+    out = 0
+    for b in range(B):
+        if not live[b]:
+            status[b] = 0
+            continue
+        W = W3[b]
+        st = held_stage(W, A[:, b], j, h, fr[b])
+        status[b] = st
+        out |= st
+        for i in range(n):
+            Q[i, b] = W[W_XS, i]
+            V[i, b] = W[W_XS, n + i]
+            TF[i, b] = W[W_TF, i]
+    return out
+
+
+class FastLaw:
+    """The compiled law of one controller: its PJ, PS arrays and the scheme code.
+
+    Built by :func:`fast_law`; ``constant_model`` says that k, h of the nominal model are
+    constants (``diagonal``) already in PJ; otherwise the caller writes them (rows J_K, J_H)
+    before each evaluation, from ``controller.model.coefficients`` at the measured state.
+    """
+
+    def __init__(self, controller: Controller, scheme: int) -> None:
+        from timescale.model.nominal import Diagonal
+        from timescale.plan.bang_bang import BangBangPlan
+
+        n = controller.path.n
+        self.scheme = scheme
+        self.n = n
+        self.n_states = controller.n_states
+        PJ = np.zeros((J_ROWS, n))
+        PJ[J_A] = controller.a
+        PJ[J_B] = controller.b
+        PJ[J_KP] = controller.kp
+        PJ[J_KV] = controller.kv
+        PJ[J_TMIN] = controller.torque_min
+        PJ[J_TMAX] = controller.torque_max
+        self.constant_model = type(controller.model) is Diagonal
+        if self.constant_model:
+            k, h = controller.model.coefficients(PJ[J_QH], PJ[J_VH])
+            PJ[J_K] = k
+            PJ[J_H] = h
+            PJ[J_KO] = k
+            PJ[J_HO] = h
+        PS = np.zeros(S_SIZE)
+        g = controller.gains
+        PS[S_KPC], PS[S_KVC], PS[S_ALPHA] = g.kpc, g.kvc, g.alpha
+        plan = controller.plan
+        PS[S_S0], PS[S_SF] = controller.path.s0, controller.path.sf
+        PS[S_TF] = plan.duration
+        self.bang_bang = type(plan) is BangBangPlan
+        if isinstance(plan, BangBangPlan):
+            PS[S_TS], PS[S_SDDMAX], PS[S_SDDMIN] = plan.t_switch, plan.sdd_max, plan.sdd_min
+            PS[S_SS], PS[S_SDS] = plan.s_switch, plan.sd_switch
+        PS[S_BB] = 1.0 if self.bang_bang else 0.0
+        PS[S_MAXSTEP] = 1e-4
+        if isinstance(plan, BangBangPlan):
+            PS[S_TB], PS[S_SB] = plan.t_brake, plan.s_brake
+        PS[S_SDMAX] = controller.sd_max
+        PS[S_SDDCAP] = controller.sdd_cap
+        PS[S_VRATE] = controller.velocity_rate
+        PS[S_SCHEME] = scheme
+        PS[S_T0] = math.nan
+        self.PJ = PJ
+        self.PS = PS
+        self.zd = np.zeros(controller.n_states)
+        self.sample = plan.sample
+        self.tc = PJ[J_TC]  # views of the outputs
+        self.ta = PJ[J_TA]
+        self.period: float | None = None
+        self.velocity_rate = controller.velocity_rate
+        self._tick: Any = None
+
+    def set_velocity_rate(self, rate: float) -> None:
+        """λ [1/s] of the velocity viability bound (base.velocity_interval)."""
+        self.velocity_rate = rate
+        self.PS[S_VRATE] = rate
+
+    def set_period(self, period: float | None) -> None:
+        """The control period T [s] of the sampled loop (None: continuous)."""
+        self.period = period
+        self.PS[S_PERIOD] = 0.0 if period is None else period
+
+    def restart(self) -> None:
+        """Forget the previous call's time (the controller was reset)."""
+        self.PS[S_T0] = math.nan
+
+    def tick(self, z: np.ndarray, t: float, q: np.ndarray, v: np.ndarray) -> bool:
+        """One Controller.torque (see :func:`tick`) through the kernel's entry point."""
+        if self._tick is None:
+            from timescale import jit
+
+            scratch = np.zeros(self.n)
+            self._tick = jit.entry(tick, self.PJ, self.PS, z, self.zd, 0.0, scratch, scratch)
+        return bool(self._tick(self.PJ, self.PS, z, self.zd, t, q, v))
+
+    def put_sample(self, t: float) -> None:
+        """Write (s, ṡ, s̈) at t (and (s, ṡ) at t + T when sampled) of a plan that is not a
+        bang-bang plan into PS."""
+        if not self.bang_bang:
+            s, sd, sdd = self.sample(t)
+            PS = self.PS
+            PS[S_S], PS[S_SD], PS[S_SDD] = s, sd, sdd
+            if PS[S_PERIOD] > 0.0:
+                s1, sd1, _ = self.sample(t + PS[S_PERIOD])
+                PS[S_S1], PS[S_SD1] = s1, sd1
+
+
+def fast_law(controller: Controller) -> FastLaw | None:
+    """The compiled law of ``controller``, or None where only the NumPy code applies.
+
+    None: Numba is not available or switched off, the controller is a subclass that may
+    override the law (only the classes that declare ``kernel_scheme`` themselves qualify), it
+    has arrival parts (:mod:`timescale.control.arrival`), which the kernels do not have, or it
+    is Dahl–Nielsen on a plan other than the bang-bang one its profile (42) is built from.
+    """
+    from timescale import jit
+    from timescale.plan.bang_bang import BangBangPlan
+
+    if not jit.enabled() or controller.parts:
+        return None
+    scheme = type(controller).__dict__.get("kernel_scheme")
+    if scheme is None:
+        return None
+    if scheme == DAHL_NIELSEN and not isinstance(controller.plan, BangBangPlan):
+        return None
+    return FastLaw(controller, scheme)

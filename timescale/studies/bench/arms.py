@@ -1,0 +1,495 @@
+"""``timescale bench --arms``: the acceptance matrix of ``timescale run`` on real arms.
+
+Every serial arm that ``timescale robots`` lists, with seeded random start/goal pairs drawn
+uniformly inside each arm's joint limits ([−π, π] for a joint without limits), is run with
+every scheme under one or more *configurations*:
+
+- ``defaults``: the defaults of ``timescale run`` / :class:`~timescale.experiment.Task`;
+- ``best``: the defaults with ``--model full --plan optimum``;
+- ``paper``: the paper's configuration (:meth:`Task.paper_defaults
+  <timescale.experiment.Task.paper_defaults>`, ``--paper-defaults``; what ``run`` did before
+  its defaults were chosen on this matrix).
+
+A pair whose straight line breaks the arm's own assumption (3) (gravity and Coulomb friction
+beyond a torque limit somewhere on the line) is refused with the task's one-line error and
+counted apart; the next seeded draw replaces it, so every arm runs ``pairs`` pairs (at most
+``4 × pairs`` draws). Each run stops early once the arm has been at rest in the goal band
+for :data:`~timescale.experiment.REST_HOLD` after t_f (the verdict is the same as for the full
+duration, which ``run`` simulates; the measured times are those of the full run, cut short).
+
+One row per (arm, pair, configuration, scheme): ``arrived`` (at rest, |q̇| ≤ 1e-3, within
+1e-3 rad of the goal at the end), the cause line when not, max_i,t |q̇_i|/v_max,i of the arm
+and of the scheme's reference, max_i,t |τ_i|/τ_i^limit, the time into the 1e-3 rad band and
+its ratio to the exact-model time optimum with the same torque and velocity limits
+(:func:`timescale.plan.optimum.time_optimal_line`). The summary checks the targets of
+:data:`TARGETS`, which are measured and printed, never asserted.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import statistics
+import sys
+import time
+import zlib
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from timescale.exceptions import InfeasibleError, SettingsError, TimescaleError
+from timescale.studies.bench.common import _f
+
+if TYPE_CHECKING:
+    from timescale.model.robot import Robot
+
+#: the configurations the matrix can run (module docstring)
+CONFIGS = ("defaults", "best", "paper")
+#: what each configuration sets on top of the Task defaults
+CONFIG_SETTINGS: dict[str, dict[str, Any]] = {
+    "defaults": {},
+    "best": {"model": "full", "plan": "optimum"},
+}
+#: the goal band of the verdict and of the time measured [rad]
+BAND = 1e-3
+#: the targets (issue): measured and printed beside the numbers, never asserted
+TARGETS = {
+    "time_scaling_arrived_share": 0.95,  # time scaling arrives on ≥ 95 % of pairs (defaults)
+    "reference_velocity_ratio": 1.0 + 1e-9,  # no reference beyond a velocity limit, ever
+    "arm_velocity_ratio": 1.05,  # the true arm ≤ 1.05 × its velocity limits ...
+    "arm_velocity_share": 0.95,  # ... on ≥ 95 % of runs
+    "torque_ratio": 1.0 + 1e-9,  # no applied torque beyond a limit
+    "median_ratio_defaults": 1.3,  # median t@1e-3 / optimum with the defaults
+    "median_ratio_best_per_arm": 1.05,  # ... and on every arm with --model full --plan optimum
+}
+#: the scheme the arrival and time targets are judged on
+PRODUCT = "time_scaling"
+
+
+def serial_arm_names() -> list[str]:
+    """The names ``timescale robots`` lists: every known robot that loads as a serial arm."""
+    from timescale.model.robot import load_robot, robot_names
+
+    names = []
+    for name in robot_names():
+        try:
+            robot = load_robot(name, geometry=False)
+        except TimescaleError:
+            continue
+        if robot.is_serial:
+            names.append(name)
+    return names
+
+
+@lru_cache(maxsize=32)
+def _robot(name: str) -> Robot:
+    from timescale.model.robot import load_robot
+
+    return load_robot(name, geometry=False)
+
+
+def _box(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.where(np.isfinite(robot.q_lower), robot.q_lower, -math.pi)
+    hi = np.where(np.isfinite(robot.q_upper), robot.q_upper, math.pi)
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class Pair:
+    """One drawn start/goal pair [rad], shape (n,) each; ``refused``: the one-line error of a
+    pair the arm's own limits cannot do (assumption (3)), else None."""
+
+    arm: str
+    draw: int
+    start: tuple[float, ...]
+    goal: tuple[float, ...]
+    refused: str | None = None
+
+
+def draw_pairs(name: str, pairs: int, seed: int = 0) -> list[Pair]:
+    """Seeded uniform pairs inside the joint limits of arm ``name`` until ``pairs`` of them are
+    feasible (assumption (3) along the line) or ``4 × pairs`` were drawn; refused ones are
+    returned too, with their error. The stream depends on (seed, name) only."""
+    from timescale.experiment import check_gravity_margin
+    from timescale.plan.path import LinePath
+
+    robot = _robot(name)
+    lo, hi = _box(robot)
+    rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
+    out: list[Pair] = []
+    ok = 0
+    for k in range(4 * pairs):
+        if ok >= pairs:
+            break
+        start, goal = rng.uniform(lo, hi), rng.uniform(lo, hi)
+        refused = None
+        try:
+            check_gravity_margin(robot, LinePath.between(start, goal))
+            ok += 1
+        except InfeasibleError as exc:
+            refused = str(exc)
+        out.append(Pair(name, k, tuple(start.tolist()), tuple(goal.tolist()), refused))
+    return out
+
+
+def _torque_ratio(tau: np.ndarray, tmin: np.ndarray, tmax: np.ndarray) -> float:
+    """max_i,t of τ_i/τ_i^max (τ_i > 0) or τ_i/τ_i^min (τ_i < 0): 1 at a limit."""
+    up = np.max(tau / tmax[None, :], initial=0.0)
+    down = np.max(tau / tmin[None, :], initial=0.0)
+    return float(max(up, down))
+
+
+def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list[dict[str, Any]]:
+    """Run ``pair`` under each configuration with every scheme: one row per (config, scheme).
+
+    Runs in a worker process: everything it needs is in its arguments.
+    """
+    from timescale.experiment import Task, run, task_limits
+    from timescale.plan.optimum import time_optimal_line
+
+    robot = _robot(pair.arm)
+    start, goal = np.array(pair.start), np.array(pair.goal)
+    base = {
+        "robot": pair.arm,
+        "n": robot.n,
+        "draw": pair.draw,
+        "start": list(pair.start),
+        "goal": list(pair.goal),
+    }
+    rows: list[dict[str, Any]] = []
+    optimum: float | None = None
+    optimum_note = None
+    for config in configs:
+        if config == "paper":
+            task = Task.paper_defaults(robot, start, goal, schemes=tuple(schemes))
+        else:
+            task = Task(robot, start, goal, schemes=tuple(schemes), **CONFIG_SETTINGS[config])
+        task = _with(task, goal_tol=BAND, stop_at_rest=True)
+        t0 = time.perf_counter()
+        try:
+            report = run(task)
+        except TimescaleError as exc:
+            for scheme in schemes:
+                rows.append({**base, "config": config, "scheme": scheme, "error": str(exc)})
+            continue
+        wall = time.perf_counter() - t0
+        if optimum is None and optimum_note is None:
+            try:
+                optimum = time_optimal_line(  # the task's own limits, not the derived ones
+                    robot, report.plan.path.start, report.plan.path.goal, limits=task_limits(task)
+                ).duration
+            except TimescaleError as exc:
+                optimum_note = str(exc)
+        for scheme, m in report.summary["schemes"].items():
+            res = report.results[scheme]
+            ttg = m["time_to_goal_at"][f"{BAND:g}"]
+            rows.append(
+                {
+                    **base,
+                    "config": config,
+                    "scheme": scheme,
+                    "arrived": bool(m["arrived"]),
+                    "verdict": m["verdict"]["line"],
+                    "max_velocity_ratio": m["max_velocity_ratio"],
+                    "max_reference_velocity_ratio": m["max_reference_velocity_ratio"],
+                    "torque_ratio": _torque_ratio(res.tau, res.torque_min, res.torque_max),
+                    "time_to_band": ttg,
+                    "optimum": optimum,
+                    "optimum_note": optimum_note,
+                    "ratio": None if ttg is None or not optimum else ttg / optimum,
+                    "t_final": report.plan.duration,
+                    "dt": report.summary["dt"],
+                    "simulated": float(res.t[-1]),
+                    "seconds": wall / len(schemes),
+                }
+            )
+    return rows
+
+
+def _with(task: Any, **changes: Any) -> Any:
+    import dataclasses
+
+    return dataclasses.replace(task, **changes)
+
+
+def _jobs(
+    pairs: Sequence[Pair], configs: Sequence[str], schemes: Sequence[str], workers: int
+) -> Iterator[list[dict[str, Any]]]:
+    todo = [p for p in pairs if p.refused is None]
+    if workers <= 1 or len(todo) <= 1:
+        for p in todo:
+            yield run_pair(p, configs, schemes)
+        return
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    ctx = multiprocessing.get_context("spawn" if sys.platform == "darwin" else "forkserver")
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    try:
+        pending = {pool.submit(run_pair, p, configs, schemes) for p in todo}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for f in done:
+                yield f.result()
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+def run_matrix(
+    arms: Sequence[str] | None = None,
+    pairs: int = 3,
+    seed: int = 0,
+    configs: Sequence[str] = ("defaults", "best"),
+    schemes: Sequence[str] = ("tracking", "dahl_nielsen", "time_scaling"),
+    workers: int | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Run the matrix and return its document (what ``--json`` writes): settings, refused
+    pairs, rows (one per run and scheme), summary (:func:`summarize`) and wall time [s].
+
+    Args:
+        arms: robot names (default :func:`serial_arm_names`).
+        pairs: feasible pairs per arm (at least 1).
+        seed: of the pair draws.
+        configs: a subset of :data:`CONFIGS`.
+        workers: processes (default min(2, CPUs)); 1 runs in this process.
+    """
+    for c in configs:
+        if c not in CONFIGS:
+            raise SettingsError("--configs", c, "expected " + ", ".join(CONFIGS))
+    if pairs < 1:
+        raise SettingsError("--pairs", pairs, "must be at least 1")
+    t_start = time.perf_counter()
+    names = serial_arm_names() if arms is None else list(arms)
+    drawn: list[Pair] = []
+    for name in names:
+        drawn += draw_pairs(name, pairs, seed)
+    n_workers = workers or max(1, min(2, os.cpu_count() or 1))
+    rows: list[dict[str, Any]] = []
+    todo = sum(p.refused is None for p in drawn)
+    for k, chunk in enumerate(_jobs(drawn, configs, schemes, n_workers), 1):
+        rows += chunk
+        if progress is not None:
+            progress(f"{k}/{todo} pairs ({chunk[0]['robot']})")
+    order = {n: i for i, n in enumerate(names)}
+    rows.sort(
+        key=lambda r: (
+            order[r["robot"]],
+            r["draw"],
+            list(configs).index(r["config"]),
+            list(schemes).index(r["scheme"]),
+        )
+    )
+    refused = [
+        {"robot": p.arm, "draw": p.draw, "start": p.start, "goal": p.goal, "error": p.refused}
+        for p in drawn
+        if p.refused is not None
+    ]
+    doc: dict[str, Any] = {
+        "settings": {
+            "arms": names,
+            "pairs": pairs,
+            "seed": seed,
+            "configs": list(configs),
+            "schemes": list(schemes),
+            "band": BAND,
+            "workers": n_workers,
+        },
+        "targets": dict(TARGETS),
+        "refused": refused,
+        "rows": rows,
+    }
+    doc["summary"] = summarize(rows, refused, configs, schemes)
+    doc["wall_seconds"] = time.perf_counter() - t_start
+    return doc
+
+
+def _share(flags: Sequence[bool]) -> float | None:
+    return None if not flags else sum(flags) / len(flags)
+
+
+def _median(values: Sequence[float | None]) -> float | None:
+    """The median with "never arrived" (None) counted as +inf; None for no values."""
+    if not values:
+        return None
+    return statistics.median([math.inf if v is None else v for v in values])
+
+
+def summarize(
+    rows: Sequence[dict[str, Any]],
+    refused: Sequence[dict[str, Any]],
+    configs: Sequence[str],
+    schemes: Sequence[str],
+) -> dict[str, Any]:
+    """Per (config, scheme): runs, arrived share, shares within the velocity and torque
+    targets, median and max ratio; per (config, arm) for time scaling: arrived count and
+    median ratio; and each target of :data:`TARGETS` with its measured value and whether met."""
+    ok = [r for r in rows if "error" not in r]
+    out: dict[str, Any] = {
+        "refused": len(refused),
+        "errors": sum("error" in r for r in rows),
+        "by_scheme": {},
+        "by_arm": {},
+        "targets": {},
+    }
+    for config in configs:
+        for scheme in schemes:
+            sel = [r for r in ok if r["config"] == config and r["scheme"] == scheme]
+            if not sel:
+                continue
+            ref = [r["max_reference_velocity_ratio"] for r in sel]
+            arm = [r["max_velocity_ratio"] for r in sel]
+            out["by_scheme"][f"{config}/{scheme}"] = {
+                "runs": len(sel),
+                "arrived": sum(r["arrived"] for r in sel),
+                "arrived_share": _share([r["arrived"] for r in sel]),
+                "reference_within": _share(
+                    [x is None or x <= TARGETS["reference_velocity_ratio"] for x in ref]
+                ),
+                "max_reference_velocity_ratio": max(
+                    (x for x in ref if x is not None), default=None
+                ),
+                "arm_within": _share(
+                    [x is None or x <= TARGETS["arm_velocity_ratio"] for x in arm]
+                ),
+                "max_velocity_ratio": max((x for x in arm if x is not None), default=None),
+                "max_torque_ratio": max(r["torque_ratio"] for r in sel),
+                "median_ratio": _median([r["ratio"] for r in sel]),
+                "max_ratio": max(
+                    (math.inf if r["ratio"] is None else r["ratio"] for r in sel), default=None
+                ),
+            }
+        arms: dict[str, Any] = {}
+        for r in ok:
+            if r["config"] == config and r["scheme"] == PRODUCT:
+                a = arms.setdefault(r["robot"], {"runs": 0, "arrived": 0, "ratios": []})
+                a["runs"] += 1
+                a["arrived"] += int(r["arrived"])
+                a["ratios"].append(r["ratio"])
+        for a in arms.values():
+            ratios = a.pop("ratios")
+            a["median_ratio"] = _median(ratios)
+            a["max_ratio"] = max(math.inf if x is None else x for x in ratios)
+        out["by_arm"][config] = arms
+    t = out["targets"]
+
+    def target(key: str, value: float | None, limit: float, below: bool = True) -> None:
+        met = value is not None and (value <= limit if below else value >= limit)
+        t[key] = {"value": value, "limit": limit, "met": met}
+
+    def block(config: str, scheme: str) -> dict[str, Any] | None:
+        b: dict[str, Any] | None = out["by_scheme"].get(f"{config}/{scheme}")
+        return b
+
+    main = "defaults" if "defaults" in configs else configs[0]
+    product = block(main, PRODUCT)
+    if product is not None:
+        target(
+            f"{main}: {PRODUCT} arrived share",
+            product["arrived_share"],
+            TARGETS["time_scaling_arrived_share"],
+            below=False,
+        )
+        target(
+            f"{main}: {PRODUCT} median t@1e-3 / optimum",
+            product["median_ratio"],
+            TARGETS["median_ratio_defaults"],
+        )
+    all_ok = [r for r in ok]
+    ref_all = [r["max_reference_velocity_ratio"] for r in all_ok]
+    target(
+        "every run and scheme: reference velocity ratio ≤ 1 + 1e-9 (share)",
+        _share([x is None or x <= TARGETS["reference_velocity_ratio"] for x in ref_all]),
+        1.0,
+        below=False,
+    )
+    target(
+        "every run and scheme: arm velocity ratio ≤ 1.05 (share)",
+        _share(
+            [
+                x is None or x <= TARGETS["arm_velocity_ratio"]
+                for x in (r["max_velocity_ratio"] for r in all_ok)
+            ]
+        ),
+        TARGETS["arm_velocity_share"],
+        below=False,
+    )
+    target(
+        "every run and scheme: max |τ|/τ_limit",
+        max((r["torque_ratio"] for r in all_ok), default=None),
+        TARGETS["torque_ratio"],
+    )
+    if "best" in out["by_arm"]:
+        per_arm = [a["median_ratio"] for a in out["by_arm"]["best"].values()]
+        target(
+            f"best: {PRODUCT} worst per-arm median t@1e-3 / optimum",
+            max(per_arm) if per_arm else None,
+            TARGETS["median_ratio_best_per_arm"],
+        )
+    return out
+
+
+def format_matrix(doc: dict[str, Any]) -> str:
+    """The matrix as text: one row per run and scheme, the refused pairs, the summary."""
+    lines = [
+        f"Arm matrix: {len(doc['settings']['arms'])} arms × {doc['settings']['pairs']} seeded "
+        f"pairs (seed {doc['settings']['seed']}), configs {', '.join(doc['settings']['configs'])};"
+        f" band {doc['settings']['band']:g} rad; v/v_max of the arm and the reference, "
+        "|τ|/τ_limit, t@band / optimum (torque + velocity limits)",
+        f"{'robot':22s} {'#':>2s} {'config':8s} {'scheme':13s} {'arrived':>7s} {'v arm':>6s} "
+        f"{'v ref':>6s} {'τ':>5s} {'t@band':>7s} {'t_opt':>6s} {'ratio':>6s}",
+    ]
+    for r in doc["rows"]:
+        head = f"{r['robot'][:22]:22s} {r['draw']:2d} {r['config']:8s} {r['scheme']:13s} "
+        if "error" in r:
+            lines.append(head + f"failed: {r['error']}")
+            continue
+        lines.append(
+            head
+            + f"{'yes' if r['arrived'] else 'NO':>7s} {_f(r['max_velocity_ratio'], '6.3f'):>6s} "
+            f"{_f(r['max_reference_velocity_ratio'], '6.3f'):>6s} {r['torque_ratio']:5.3f} "
+            f"{_f(r['time_to_band'], '7.4f', 'never'):>7s} {_f(r['optimum'], '6.4f'):>6s} "
+            f"{_f(r['ratio'], '6.3f'):>6s}"
+        )
+        if r["verdict"]:
+            lines.append("    " + r["verdict"])
+    if doc["refused"]:
+        lines.append("")
+        lines.append(f"Refused pairs ({len(doc['refused'])}, assumption (3), counted apart):")
+        for p in doc["refused"]:
+            lines.append(f"  {p['robot']} draw {p['draw']}: {p['error']}")
+    s = doc["summary"]
+    lines += [
+        "",
+        f"{'config/scheme':28s} {'runs':>4s} {'arrived':>9s} {'ref ≤1':>7s} {'arm ≤1.05':>9s} "
+        f"{'max v arm':>9s} {'max τ':>6s} {'median':>7s} {'max':>7s}",
+    ]
+    for key, b in s["by_scheme"].items():
+        lines.append(
+            f"{key:28s} {b['runs']:4d} {b['arrived']:4d} ({100 * b['arrived_share']:3.0f}%) "
+            f"{100 * b['reference_within']:6.0f}% {100 * b['arm_within']:8.0f}% "
+            f"{_f(b['max_velocity_ratio'], '9.3f'):>9s} {b['max_torque_ratio']:6.3f} "
+            f"{_f(b['median_ratio'], '7.3f'):>7s} {_f(b['max_ratio'], '7.3f'):>7s}"
+        )
+    for config, arms in s["by_arm"].items():
+        lines.append("")
+        lines.append(f"{config}, {PRODUCT}, per arm: arrived/runs, median and max t@band / optimum")
+        for name, a in arms.items():
+            lines.append(
+                f"  {name:22s} {a['arrived']}/{a['runs']}  {_f(a['median_ratio'], '6.3f'):>6s}  "
+                f"{_f(a['max_ratio'], '6.3f'):>6s}"
+            )
+    lines.append("")
+    lines.append(
+        f"Targets (measured, not asserted); refused pairs: {s['refused']}, errors: {s['errors']}"
+    )
+    for key, t in s["targets"].items():
+        lines.append(
+            f"  {key}: {_f(t['value'], '.4g')} (target {t['limit']:g}) "
+            f"{'met' if t['met'] else 'NOT MET'}"
+        )
+    lines.append(f"({doc['wall_seconds']:.0f} s wall, {doc['settings']['workers']} workers)")
+    return "\n".join(lines)
