@@ -341,7 +341,13 @@ FOLLOW_CONSTANTS = 3.0
 
 
 def derived_limits(
-    limits: Limits, robot: Robot, hold: np.ndarray, m_hat: np.ndarray, gains: Gains, model: str
+    limits: Limits,
+    robot: Robot,
+    hold: np.ndarray,
+    m_hat: np.ndarray,
+    gains: Gains,
+    model: str,
+    friction_speed: bool = True,
 ) -> Limits:
     """The defaults' limits: the task's, tightened where the arm or its loop cannot do more.
 
@@ -360,13 +366,17 @@ def derived_limits(
       its PD reacts: the arm overshot its velocity limit by up to 2.4× on the arm matrix.
       The ``full`` model feeds M̂ a σ̈ forward and needs no such bound.
 
-    Only finite velocity limits give an acceleration bound.
+    Only finite velocity limits give an acceleration bound. ``friction_speed=False`` leaves the
+    first out: for the exact-model optimum (``--plan optimum``), whose dynamics hold the
+    friction and the gravity at each point of the line, so it needs no constant cap computed
+    with the worst gravity on the line (which can make a plan crawl along all of it).
     """
-    b = np.asarray(robot.viscous, dtype=float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        friction_speed = np.where(b > 0, np.maximum(hold, 0.0) / b, np.inf)
-    friction_speed = np.where(friction_speed > 0, friction_speed, np.inf)
-    vmax = np.minimum(limits.velocity_max, friction_speed)
+    vmax = np.asarray(limits.velocity_max, dtype=float)
+    if friction_speed:
+        b = np.asarray(robot.viscous, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            v_f = np.where(b > 0, np.maximum(hold, 0.0) / b, np.inf)
+        vmax = np.minimum(vmax, np.where(v_f > 0, v_f, np.inf))
     amax = np.asarray(limits.accel_max, dtype=float)
     if model in ("diagonal", "diagonal+gravity"):
         omega = np.sqrt(gains.kp / np.asarray(m_hat, dtype=float))
@@ -534,13 +544,19 @@ def run(
     if task.plan not in PLANS:
         raise SettingsError("plan", task.plan, "expected one of " + ", ".join(PLANS))
     followed: Plan = plan
+    followed_limits = plan.limits
     if task.plan == "optimum":
         from timescale.plan.optimum import time_optimal_line
 
         believed = task.controller_robot or task.robot
+        own = task_limits(task)
+        if task.derived_limits:  # the following acceleration only: the optimum knows friction
+            hold = holding_torque(task.robot, plan.path)
+            own = derived_limits(own, task.robot, hold, m_hat, gains, task.model, False)
         optimum = time_optimal_line(
-            believed, plan.path.start, plan.path.goal, s0=plan.path.s0, limits=plan.limits
+            believed, plan.path.start, plan.path.goal, s0=plan.path.s0, limits=own
         )
+        followed_limits = own
         followed = optimum
         if duration < followed.duration:
             raise SettingsError(
@@ -558,7 +574,7 @@ def run(
             task.model_friction,
             task.controller_robot,
             task.arrival,
-            plan.limits,
+            plan.limits if scheme == "dahl_nielsen" else followed_limits,
         )
         cb = None if progress is None else (lambda f, s=scheme: progress(s, f))
         stop = (

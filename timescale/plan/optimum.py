@@ -119,6 +119,16 @@ class Optimum:
         return float(s), float(sd), float(sdd)
 
     @property
+    def breakpoints(self) -> tuple[float, ...]:
+        """The times [s] where s̈ jumps: the nodes between segments of different s̈, and t_f;
+        () at rest. (The simulator redoes a step across one where a velocity bound acted.)"""
+        if self.duration <= 0 or self.n_segments == 0:
+            return ()
+        u = self.sdd_segment
+        inner = self.t[1:-1][u[1:] != u[:-1]]
+        return (*(float(x) for x in inner), float(self.duration))
+
+    @property
     def n_segments(self) -> int:
         """Number N of grid segments (0 for a zero-length motion)."""
         return int(self.s.size - 1)
@@ -134,7 +144,7 @@ class Optimum:
 
         Before t = 0 the profile is at rest at s0, from ``duration`` on at rest at sf
         (s̈ = 0 there, as the paper holds s = s_f after t_f); on [0, t_f) s̈ is the constant of
-        the segment holding t.
+        the segment holding t, the segment (t_k, t_k+1] (the first one at t = 0).
         """
         tt = np.asarray(t, dtype=float)
         scalar = tt.ndim == 0
@@ -149,7 +159,9 @@ class Optimum:
         inside = ~(before | after)
         if np.any(inside) and self.n_segments > 0:
             ti = tt[inside]
-            k = np.clip(np.searchsorted(self.t, ti, side="right") - 1, 0, self.n_segments - 1)
+            # at a node, the segment that ends there (as BangBangPlan.sample at t_s), so that
+            # a step that ends on a jump of s̈ sees its left side only (simulator._split_step)
+            k = np.clip(np.searchsorted(self.t, ti, side="left") - 1, 0, self.n_segments - 1)
             tau = ti - self.t[k]
             u = self.sdd_segment[k]
             s[inside] = self.s[k] + self.sd[k] * tau + 0.5 * u * tau**2
