@@ -594,8 +594,8 @@ def run(
             stop=stop,
             plant=task.plant,
         )
-    own = task_limits(task).velocity_max  # the ratios against the task's own limits
-    results = {k: dataclasses.replace(r, velocity_max=own) for k, r in results.items()}
+    own_v = task_limits(task).velocity_max  # the ratios against the task's own limits
+    results = {k: dataclasses.replace(r, velocity_max=own_v) for k, r in results.items()}
     summary = make_summary(task, plan, m_hat, gains, results, dt)
     summary["plant_settings"] = plant.summary()
     summary["plan_followed_t_final"] = float(followed.duration)
