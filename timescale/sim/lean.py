@@ -12,6 +12,8 @@ the same numbers, so the run is the NumPy loop's, bit for bit (tests/test_speed.
 
 from __future__ import annotations
 
+import bisect
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -23,7 +25,7 @@ from timescale.control import kernels as F
 from timescale.control.base import Controller
 from timescale.control.sampled import SampledController
 from timescale.exceptions import SimulationError
-from timescale.sim.plant import HeldTorque, PinocchioPlant, Plant
+from timescale.sim.plant import HeldTorque, PinocchioPlant, Plant, advance_across
 
 
 def friction_code(plant: PinocchioPlant) -> int:
@@ -117,6 +119,10 @@ def continuous(
         first = (W[F.W_TA0, :n].copy(), W[F.W_ZD0, : N - n2].copy())
         x[:] = plant.advance(t, W[F.W_X0].copy(), h, flow, first)
 
+    # the plan's s̈ jumps, where the velocity bound may act: a step across one is the plant's
+    # step with the NumPy law, redone in pieces if the bound acted (as in simulate's loop)
+    bound = math.isfinite(getattr(controller, "sd_max", math.inf))
+    jumps = sorted(b for b in getattr(controller.plan, "breakpoints", ()) if b > 0) if bound else []
     for k in range(steps + 1):
         t = k * h
         if noisy:
@@ -135,7 +141,13 @@ def continuous(
             break
         if k == steps:
             break
-        if status & F.STUCK:
+        inside = jumps[bisect.bisect_right(jumps, t) : bisect.bisect_left(jumps, t + h)]
+        if inside:
+            clips = controller.velocity_clips
+            x[:] = advance_across(
+                plant, controller, flow, t, W[F.W_X0].copy(), h, None, inside, clips
+            )
+        elif status & F.STUCK:
             by_plant(t)
         else:
             a = aba(model, data, qs, vs, tf)

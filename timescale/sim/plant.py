@@ -165,6 +165,63 @@ def plant_dynamics(robot: Robot) -> Callable[[np.ndarray, np.ndarray, np.ndarray
     return lambda q, v, tau: aba(model, data, q, v, tau)
 
 
+#: counters a plant may keep of its steps (restored when a step is redone in pieces)
+PLANT_COUNTERS = ("events", "unresolved")
+
+#: the system's input a plant integrates: (t, x) -> (τ applied, ż of the controller)
+Flow = Callable[[float, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def split_advance(
+    plant: Plant,
+    flow: Flow,
+    t: float,
+    x: np.ndarray,
+    first: tuple[np.ndarray, np.ndarray] | None,
+    t_end: float,
+    jumps: list[float],
+) -> np.ndarray:
+    """x(t_end) by plant steps over [t, b_1], [b_1⁺, b_2], …, [b_m⁺, t_end] that end on the jumps
+    b_j of the plan's s̈ (each piece's stages see one side of a jump only: the plans give the
+    left side at b_j, the right side from the next float after b_j on)."""
+    a = t
+    for b in [*jumps, t_end]:
+        if b > a:
+            x = plant.advance(a, x, b - a, flow, first)
+        first = None
+        if b < t_end:
+            a = math.nextafter(b, math.inf)
+    return x
+
+
+def advance_across(
+    plant: Plant,
+    controller: Any,
+    flow: Flow,
+    t: float,
+    x: np.ndarray,
+    h: float,
+    first: tuple[np.ndarray, np.ndarray] | None,
+    jumps: list[float],
+    clips: int,
+) -> np.ndarray:
+    """x(t + h) for a continuous step that crosses the plan's s̈ jumps ``jumps`` (in (t, t+h)).
+
+    A RK4 step across a jump is first-order accurate only. Where the time-scaling reference's
+    velocity bound acted during the step (``controller.velocity_clips`` moved on from
+    ``clips``, its count at the start of the step, the evaluation at t included), the step is
+    redone in pieces that end on the jumps (:func:`split_advance`); otherwise it is kept, so
+    runs that never touch a velocity limit are bit for bit a plain RK4 run.
+    """
+    counts = {c: getattr(plant, c) for c in PLANT_COUNTERS if hasattr(plant, c)}
+    x_next = plant.advance(t, x, h, flow, first)
+    if getattr(controller, "velocity_clips", clips) != clips:
+        for c, value in counts.items():
+            setattr(plant, c, value)
+        x_next = split_advance(plant, flow, t, x, first, t + h, jumps)
+    return x_next
+
+
 class HeldTorque:
     """``inputs`` of a step under a torque held constant (zero-order hold, nothing else)."""
 

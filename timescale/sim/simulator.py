@@ -16,7 +16,7 @@ so the controller's state equation is discontinuous in t there and a RK4 step ac
 only first-order accurate. That matters for the velocity bound on the time-scaling reference
 (σ̇ = ċ s + c ṡ riding on σ̇_max when the plan starts braking: a 8e-4 overshoot on a random
 arm): a step across a jump during which the bound acted is redone in pieces that end on the
-jump (:func:`_split_step`). Steps where it did not act are left alone, so runs that never touch
+jump (:func:`timescale.sim.plant.advance_across`, in the NumPy and the compiled loop alike). Steps where it did not act are left alone, so runs that never touch
 a velocity limit (the paper's) are bit for bit what they were. The logged time grid is the same.
 """
 
@@ -33,7 +33,13 @@ from timescale.control.base import Controller, velocity_rate_for
 from timescale.control.sampled import SampledController
 from timescale.exceptions import SettingsError, SimulationError
 from timescale.model.robot import Robot
-from timescale.sim.plant import HeldTorque, Plant, make_plant, plant_dynamics
+from timescale.sim.plant import (
+    HeldTorque,
+    Plant,
+    advance_across,
+    make_plant,
+    plant_dynamics,
+)
 from timescale.sim.result import SimulationResult
 
 __all__ = ["plant_dynamics", "simulate"]  # plant_dynamics: the "sign" plant, kept importable here
@@ -54,32 +60,6 @@ def _check_settings(duration: float, dt: float, rate: float | None) -> tuple[int
     steps = math.ceil(duration / dt - 1e-9)
     steps = math.ceil(steps / steps_per_sample) * steps_per_sample
     return steps, steps_per_sample
-
-
-#: counters a plant may keep of its steps (restored when a step is redone in pieces)
-_PLANT_COUNTERS = ("events", "unresolved")
-
-
-def _split_step(
-    plant: Plant,
-    flow: Callable[[float, np.ndarray], tuple[np.ndarray, np.ndarray]],
-    t: float,
-    x: np.ndarray,
-    first: tuple[np.ndarray, np.ndarray] | None,
-    t_end: float,
-    jumps: list[float],
-) -> np.ndarray:
-    """x(t_end) by plant steps over [t, b_1], [b_1⁺, b_2], …, [b_m⁺, t_end] that end on the jumps
-    b_j of the plan's s̈ (each piece's stages see one side of a jump only: the right side from
-    the next float after b_j on)."""
-    a = t
-    for b in [*jumps, t_end]:
-        if b > a:
-            x = plant.advance(a, x, b - a, flow, first)
-        first = None
-        if b < t_end:
-            a = math.nextafter(b, math.inf)
-    return x
 
 
 def _fast_path(plant: Plant, controller: Controller) -> Any:
@@ -165,11 +145,7 @@ def simulate(
     sample_every = per_sample if rate is not None else 1
     m = steps // sample_every + 1
     n_states = controller.n_states
-    # the compiled loop does not redo a step in pieces at the plan's s̈ jumps (_split_step): in
-    # continuous mode with a velocity limit that can bind, the NumPy loop runs
-    splits = rate is None and any(b > 0 for b in getattr(controller.plan, "breakpoints", ()))
-    bound = math.isfinite(getattr(controller, "sd_max", math.inf))
-    fast = None if (splits and bound) else _fast_path(sim_plant, controller)
+    fast = _fast_path(sim_plant, controller)
     if fast is not None:
         from timescale.sim import lean
 
@@ -261,15 +237,7 @@ def simulate(
             lo = bisect.bisect_right(jumps, t)  # the optimum has a jump at every node
             inside = jumps[lo : bisect.bisect_left(jumps, t + h)]
             if inside:
-                counts = {
-                    c: getattr(sim_plant, c) for c in _PLANT_COUNTERS if hasattr(sim_plant, c)
-                }
-                x_next = advance(t, x, h, flow, first)
-                if controller.velocity_clips != clips:
-                    for c, value in counts.items():
-                        setattr(sim_plant, c, value)
-                    x_next = _split_step(sim_plant, flow, t, x, first, t + h, inside)
-                x = x_next
+                x = advance_across(sim_plant, controller, flow, t, x, h, first, inside, clips)
             else:
                 x = advance(t, x, h, flow, first)
         else:
