@@ -174,3 +174,36 @@ def test_sweep_batches_equal_cells_run_one_by_one() -> None:
             assert {k: v for k, v in rb.items() if k != "seconds"} == {
                 k: v for k, v in ra.items() if k != "seconds"
             }
+
+
+def test_batch_with_a_binding_velocity_limit_equals_single_runs(paper_robot: Robot) -> None:
+    """The paper's arm under 2 rad/s velocity limits (a bang–coast–bang plan whose velocity
+    bound acts on time scaling's reference as c recovers): eight time-scaling runs in lockstep,
+    goals along the line, continuous control, equal their single runs bit for bit (the steps
+    across the plan's s̈ jumps are taken by the plant, split where the bound acted, in both), and
+    their references stay within the limits."""
+    from timescale.plan.limits import Limits
+
+    robot = paper_robot
+    start = np.zeros(2)
+    limits = Limits(robot.torque_min, robot.torque_max, np.full(2, 2.0), np.full(2, np.inf))
+    makers = []
+    for i in range(8):
+        goal = np.full(2, np.pi / 4) * (0.7 + 0.3 * i / 7)
+        task = Task.paper_defaults(robot, start, goal, velocity_max=2.0)
+        plan, m, gains = prepare(task)
+        assert plan.t_coast > 0
+        makers.append(
+            lambda p=plan, m=m, gn=gains: make_controller(
+                "time_scaling", p, gn, m, robot, "diagonal", limits=limits
+            )
+        )
+    ctrls = [mk() for mk in makers]
+    batch = simulate_batch(robot, ctrls, 0.6, backend="loop")
+    assert sum(c.velocity_clips for c in ctrls) > 0  # the bound acted
+    for i, mk in enumerate(makers):
+        alone = simulate(robot, mk(), 0.6)
+        assert isinstance(batch[i], SimulationResult)
+        _same(batch[i], alone)  # type: ignore[arg-type]
+        ratio = alone.velocity_ratios()[1]
+        assert ratio is not None and ratio <= 1 + 1e-9

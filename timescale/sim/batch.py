@@ -23,6 +23,7 @@ controller without a compiled law (arrival parts, a subclass) runs by
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -36,7 +37,7 @@ from timescale.control.base import Controller
 from timescale.control.sampled import SampledController
 from timescale.exceptions import SettingsError, SimulationError, TimescaleError
 from timescale.model.robot import Robot
-from timescale.sim.plant import HeldTorque, PinocchioPlant
+from timescale.sim.plant import HeldTorque, PinocchioPlant, advance_across
 from timescale.sim.result import SimulationResult
 
 BACKENDS = ("auto", "loop", "pool")
@@ -152,12 +153,6 @@ def simulate_batch(
     groups: dict[tuple[bool, float, int], list[_Column]] = {}
     for col in cols:
         fast = col.controller.fast() if jit.enabled() else None
-        # as in simulate(): where a velocity bound may split a continuous step at a plan jump,
-        # the column runs alone on the NumPy loop (the lockstep kernels do not split steps)
-        plan_jumps = any(b > 0 for b in getattr(col.controller.plan, "breakpoints", ()))
-        splits = col.rate is None and plan_jumps
-        if splits and math.isfinite(getattr(col.controller, "sd_max", math.inf)):
-            fast = None
         if fast is None or B == 1:
             col.result = _single(simulate, robot, col, duration, dt, friction, errors)
             continue
@@ -375,6 +370,32 @@ class _Lockstep:
             first = (W[K.W_TA0, :n].copy(), W[K.W_ZD0, :nzb].copy())
             W[K.W_X, : n2 + nzb] = self.plants[b].advance(t, x0, h, flow, first)
 
+        def across(b: int, t: float, inside: list[float]) -> None:
+            """A step across the plan's s̈ jumps, as simulate() takes it (advance_across)."""
+            W = W3[b]
+            nzb = cols[b].controller.n_states
+
+            def flow(t: float, xs: np.ndarray, b: int = b) -> tuple[np.ndarray, np.ndarray]:
+                q, v, z = xs[:n], xs[n:n2], xs[n2 : n2 + nzb]
+                if noisy[b]:
+                    tc, zd = laws[b](t, q + nq[b], v + nv[b], z)
+                else:
+                    tc, zd = laws[b](t, q, v, z)
+                return sats[b](tc), zd
+
+            ctrl = cols[b].controller
+            x0 = W[K.W_X0, : n2 + nzb].copy()
+            W[K.W_X, : n2 + nzb] = advance_across(
+                self.plants[b], ctrl, flow, t, x0, h, None, inside, ctrl.velocity_clips
+            )
+
+        # each column's plan jumps where its velocity bound may act (as in simulate())
+        jumps = [
+            sorted(b for b in getattr(col.controller.plan, "breakpoints", ()) if b > 0)
+            if math.isfinite(getattr(col.controller, "sd_max", math.inf))
+            else []
+            for col in cols
+        ]
         rows = 0
         for k in range(steps + 1):
             t = k * h
@@ -407,8 +428,17 @@ class _Lockstep:
                 if any_st & K.STUCK
                 else []
             )
-            for b in stuck:  # this step by the plant; the column sits out the compiled stages
-                live[b] = False
+            crossing = []
+            for b in range(B):
+                if jumps[b] and live[b]:
+                    jb = jumps[b]
+                    inside = jb[bisect.bisect_right(jb, t) : bisect.bisect_left(jb, t + h)]
+                    if inside:
+                        crossing.append((b, inside))
+            if crossing:
+                stuck = [b for b in stuck if all(b != c for c, _ in crossing)]
+            for b in [*stuck, *(c for c, _ in crossing)]:  # this step by the plant: the column
+                live[b] = False  # sits out the compiled stages
             self._aba(Q, V, TF, A)
             for j, tj in ((1, t + hh), (2, t + hh), (3, t + h)):
                 stage(W3, PJ3, PS2, Q, V, TF, A, log3, live, status, tj, j, h, k, both)
@@ -420,10 +450,14 @@ class _Lockstep:
                 & K.GUARD
             ):
                 for bb in np.flatnonzero(status & K.GUARD):
-                    by_plant(int(bb), t)
+                    if live[bb]:
+                        by_plant(int(bb), t)
             for b in stuck:
                 live[b] = True
                 by_plant(b, t)
+            for b, inside in crossing:
+                live[b] = True
+                across(b, t, inside)
         out: list[tuple[np.ndarray, ...]] = []
         for b, col in enumerate(cols):
             lg = log3[b, :rows]
