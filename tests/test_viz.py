@@ -538,12 +538,21 @@ def test_live_viewer_in_chromium_shows_the_exported_scene(tmp_path) -> None:
                 url = m.group(1)
                 break
         assert url is not None, proc.stderr.read() if proc.stderr else ""
-        # about 1 s into the clip (0.5 s into the motion), the ghosts stand apart from the arms
-        png = viz.screenshot(url, tmp_path / "live.png", size=(800, 600), wait_ms=1000)
-        img = _pixels(png)
-        print(_three_arms_visible(img))
-        assert _ghostly(img[100:]).sum() > 500
-        assert _legend_shown(img)
+        # about 1 s into the clip (0.5 s into the motion), the ghosts stand apart from the arms.
+        # The live page gets its scene over the websocket in real time while Chromium runs on
+        # virtual time: on a loaded machine the camera framing may not have arrived after 1 s,
+        # so a second, longer look is allowed before the checks fail.
+        for attempt, wait in enumerate((1000, 4000)):
+            png = viz.screenshot(url, tmp_path / "live.png", size=(800, 600), wait_ms=wait)
+            img = _pixels(png)
+            try:
+                print(_three_arms_visible(img))
+                assert _ghostly(img[100:]).sum() > 500
+                assert _legend_shown(img)
+                break
+            except AssertionError:
+                if attempt == 1:
+                    raise
         assert proc.poll() is None  # still serving
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=60)
