@@ -12,6 +12,8 @@ the same numbers, so the run is the NumPy loop's, bit for bit (tests/test_speed.
 
 from __future__ import annotations
 
+import bisect
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -23,14 +25,7 @@ from timescale.control import kernels as F
 from timescale.control.base import Controller
 from timescale.control.sampled import SampledController
 from timescale.exceptions import SimulationError
-from timescale.sim.plant import (
-    HeldTorque,
-    PinocchioPlant,
-    Plant,
-    advance_across,
-    jumps_in,
-    plan_jumps,
-)
+from timescale.sim.plant import HeldTorque, PinocchioPlant, Plant, advance_across
 
 
 def friction_code(plant: PinocchioPlant) -> int:
@@ -126,7 +121,8 @@ def continuous(
 
     # the plan's s̈ jumps, where the velocity bound may act: a step across one is the plant's
     # step with the NumPy law, redone in pieces if the bound acted (as in simulate's loop)
-    jumps = plan_jumps(controller)
+    bound = math.isfinite(getattr(controller, "sd_max", math.inf))
+    jumps = sorted(b for b in getattr(controller.plan, "breakpoints", ()) if b > 0) if bound else []
     for k in range(steps + 1):
         t = k * h
         if noisy:
@@ -145,7 +141,7 @@ def continuous(
             break
         if k == steps:
             break
-        inside = jumps_in(jumps, t, h)
+        inside = jumps[bisect.bisect_right(jumps, t) : bisect.bisect_left(jumps, t + h)]
         if inside:
             clips = controller.velocity_clips
             x[:] = advance_across(
