@@ -44,11 +44,22 @@ def test_pairs_are_seeded_inside_the_limits_and_refusals_counted_apart(tmp_path:
     """draw_pairs: the same seed draws the same pairs, inside the joint limits; a pair is refused
     exactly when f_C1 + max_line |g_1| ≥ τ_1^max (Appendix gravity, g = 9.81, 21 points along
     the line), with the one-line error of assumption (3) naming the joint; it keeps drawing
-    until 3 pairs are feasible."""
+    until 3 pairs are feasible or 12 were drawn. The stream depends on the file's name, not on
+    the temporary folder it sits in (it did once, and the count then varied between runs)."""
     urdf = str(_weak_arm(tmp_path))
-    pairs = draw_pairs(urdf, 3, seed=7)
-    assert pairs == draw_pairs(urdf, 3, seed=7)
-    assert pairs != draw_pairs(urdf, 3, seed=8)
+    pairs = draw_pairs(urdf, 3, seed=0)
+    assert pairs == draw_pairs(urdf, 3, seed=0)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    moved = draw_pairs(str(_weak_arm(elsewhere)), 3, seed=0)
+    assert [(p.start, p.goal, p.refused) for p in moved] == [
+        (p.start, p.goal, p.refused) for p in pairs
+    ]
+    assert pairs != draw_pairs(urdf, 3, seed=1)
+    for seed in range(6):
+        drawn = draw_pairs(urdf, 3, seed=seed)
+        feasible = sum(p.refused is None for p in drawn)
+        assert feasible == 3 or (feasible < 3 and len(drawn) == 12), (seed, feasible, len(drawn))
     assert sum(p.refused is None for p in pairs) == 3
     refused = [p for p in pairs if p.refused is not None]
     assert refused, "the weak joint should refuse some of the draws"

@@ -36,6 +36,7 @@ import zlib
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -91,6 +92,11 @@ def _robot(name: str) -> Robot:
     return load_robot(name, geometry=False)
 
 
+def _stream_key(name: str) -> str:
+    """The part of an arm's name that seeds its pairs: a URDF path's file name, else the name."""
+    return Path(name).name if name.endswith(".urdf") else name
+
+
 def _box(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     lo = np.where(np.isfinite(robot.q_lower), robot.q_lower, -math.pi)
     hi = np.where(np.isfinite(robot.q_upper), robot.q_upper, math.pi)
@@ -112,13 +118,15 @@ class Pair:
 def draw_pairs(name: str, pairs: int, seed: int = 0) -> list[Pair]:
     """Seeded uniform pairs inside the joint limits of arm ``name`` until ``pairs`` of them are
     feasible (assumption (3) along the line) or ``4 × pairs`` were drawn; refused ones are
-    returned too, with their error. The stream depends on (seed, name) only."""
+    returned too, with their error. The stream depends on (seed, the arm's name) only: for a
+    URDF path, its file name, so a file drawn from a temporary folder gives the same pairs
+    wherever the folder is."""
     from timescale.experiment import check_gravity_margin
     from timescale.plan.path import LinePath
 
     robot = _robot(name)
     lo, hi = _box(robot)
-    rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
+    rng = np.random.default_rng([seed, zlib.crc32(_stream_key(name).encode())])
     out: list[Pair] = []
     ok = 0
     for k in range(4 * pairs):
