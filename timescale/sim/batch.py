@@ -23,7 +23,6 @@ controller without a compiled law (arrival parts, a subclass) runs by
 
 from __future__ import annotations
 
-import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -37,7 +36,13 @@ from timescale.control.base import Controller
 from timescale.control.sampled import SampledController
 from timescale.exceptions import SettingsError, SimulationError, TimescaleError
 from timescale.model.robot import Robot
-from timescale.sim.plant import HeldTorque, PinocchioPlant, advance_across
+from timescale.sim.plant import (
+    HeldTorque,
+    PinocchioPlant,
+    advance_across,
+    jumps_in,
+    plan_jumps,
+)
 from timescale.sim.result import SimulationResult
 
 BACKENDS = ("auto", "loop", "pool")
@@ -354,11 +359,11 @@ class _Lockstep:
                 V[:, b] = W3[b, K.W_XS, n:n2]
                 TF[:, b] = W3[b, K.W_TF, :n]
 
-        def by_plant(b: int, t: float) -> None:
-            W = W3[b]
+        def column_flow(b: int) -> Any:
+            """Column b's input for a step the plant takes itself: its NumPy law (simulate's)."""
             nzb = cols[b].controller.n_states
 
-            def flow(t: float, xs: np.ndarray, b: int = b) -> tuple[np.ndarray, np.ndarray]:
+            def flow(t: float, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                 q, v, z = xs[:n], xs[n:n2], xs[n2 : n2 + nzb]
                 if noisy[b]:
                     tc, zd = laws[b](t, q + nq[b], v + nv[b], z)
@@ -366,36 +371,26 @@ class _Lockstep:
                     tc, zd = laws[b](t, q, v, z)
                 return sats[b](tc), zd
 
+            return flow
+
+        def by_plant(b: int, t: float) -> None:
+            W = W3[b]
+            nzb = cols[b].controller.n_states
             x0 = W[K.W_X0, : n2 + nzb].copy()
             first = (W[K.W_TA0, :n].copy(), W[K.W_ZD0, :nzb].copy())
-            W[K.W_X, : n2 + nzb] = self.plants[b].advance(t, x0, h, flow, first)
+            W[K.W_X, : n2 + nzb] = self.plants[b].advance(t, x0, h, column_flow(b), first)
 
         def across(b: int, t: float, inside: list[float]) -> None:
             """A step across the plan's s̈ jumps, as simulate() takes it (advance_across)."""
             W = W3[b]
-            nzb = cols[b].controller.n_states
-
-            def flow(t: float, xs: np.ndarray, b: int = b) -> tuple[np.ndarray, np.ndarray]:
-                q, v, z = xs[:n], xs[n:n2], xs[n2 : n2 + nzb]
-                if noisy[b]:
-                    tc, zd = laws[b](t, q + nq[b], v + nv[b], z)
-                else:
-                    tc, zd = laws[b](t, q, v, z)
-                return sats[b](tc), zd
-
             ctrl = cols[b].controller
-            x0 = W[K.W_X0, : n2 + nzb].copy()
-            W[K.W_X, : n2 + nzb] = advance_across(
-                self.plants[b], ctrl, flow, t, x0, h, None, inside, ctrl.velocity_clips
+            x0 = W[K.W_X0, : n2 + ctrl.n_states].copy()
+            W[K.W_X, : n2 + ctrl.n_states] = advance_across(
+                self.plants[b], ctrl, column_flow(b), t, x0, h, None, inside, ctrl.velocity_clips
             )
 
         # each column's plan jumps where its velocity bound may act (as in simulate())
-        jumps = [
-            sorted(b for b in getattr(col.controller.plan, "breakpoints", ()) if b > 0)
-            if math.isfinite(getattr(col.controller, "sd_max", math.inf))
-            else []
-            for col in cols
-        ]
+        jumps = [plan_jumps(col.controller) for col in cols]
         rows = 0
         for k in range(steps + 1):
             t = k * h
@@ -431,8 +426,7 @@ class _Lockstep:
             crossing = []
             for b in range(B):
                 if jumps[b] and live[b]:
-                    jb = jumps[b]
-                    inside = jb[bisect.bisect_right(jb, t) : bisect.bisect_left(jb, t + h)]
+                    inside = jumps_in(jumps[b], t, h)
                     if inside:
                         crossing.append((b, inside))
             if crossing:

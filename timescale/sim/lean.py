@@ -12,8 +12,6 @@ the same numbers, so the run is the NumPy loop's, bit for bit (tests/test_speed.
 
 from __future__ import annotations
 
-import bisect
-import math
 from collections.abc import Callable
 from typing import Any
 
@@ -25,7 +23,14 @@ from timescale.control import kernels as F
 from timescale.control.base import Controller
 from timescale.control.sampled import SampledController
 from timescale.exceptions import SimulationError
-from timescale.sim.plant import HeldTorque, PinocchioPlant, Plant, advance_across
+from timescale.sim.plant import (
+    HeldTorque,
+    PinocchioPlant,
+    Plant,
+    advance_across,
+    jumps_in,
+    plan_jumps,
+)
 
 
 def friction_code(plant: PinocchioPlant) -> int:
@@ -121,8 +126,7 @@ def continuous(
 
     # the plan's s̈ jumps, where the velocity bound may act: a step across one is the plant's
     # step with the NumPy law, redone in pieces if the bound acted (as in simulate's loop)
-    bound = math.isfinite(getattr(controller, "sd_max", math.inf))
-    jumps = sorted(b for b in getattr(controller.plan, "breakpoints", ()) if b > 0) if bound else []
+    jumps = plan_jumps(controller)
     for k in range(steps + 1):
         t = k * h
         if noisy:
@@ -141,7 +145,7 @@ def continuous(
             break
         if k == steps:
             break
-        inside = jumps[bisect.bisect_right(jumps, t) : bisect.bisect_left(jumps, t + h)]
+        inside = jumps_in(jumps, t, h)
         if inside:
             clips = controller.velocity_clips
             x[:] = advance_across(

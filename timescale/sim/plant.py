@@ -42,6 +42,7 @@ term is zero (q̇_j = 0). A joint without Coulomb friction has no modes and no g
 
 from __future__ import annotations
 
+import bisect
 import itertools
 import math
 from collections.abc import Callable
@@ -170,6 +171,19 @@ PLANT_COUNTERS = ("events", "unresolved")
 
 #: the system's input a plant integrates: (t, x) -> (τ applied, ż of the controller)
 Flow = Callable[[float, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def plan_jumps(controller: Any) -> list[float]:
+    """The times t > 0 [s] where the controller's plan's s̈ jumps (sorted), where a velocity
+    bound on its reference may act (finite ``sd_max``); [] otherwise."""
+    if not math.isfinite(getattr(controller, "sd_max", math.inf)):
+        return []
+    return sorted(b for b in getattr(controller.plan, "breakpoints", ()) if b > 0)
+
+
+def jumps_in(jumps: list[float], t: float, h: float) -> list[float]:
+    """The jumps strictly inside the step (t, t + h) (the optimum has one at every node)."""
+    return jumps[bisect.bisect_right(jumps, t) : bisect.bisect_left(jumps, t + h)]
 
 
 def split_advance(

@@ -22,7 +22,6 @@ a velocity limit (the paper's) are bit for bit what they were. The logged time g
 
 from __future__ import annotations
 
-import bisect
 import math
 from collections.abc import Callable
 from typing import Any
@@ -37,7 +36,9 @@ from timescale.sim.plant import (
     HeldTorque,
     Plant,
     advance_across,
+    jumps_in,
     make_plant,
+    plan_jumps,
     plant_dynamics,
 )
 from timescale.sim.result import SimulationResult
@@ -196,7 +197,7 @@ def simulate(
     # the plan's times where s̈ jumps (t_s, t_b, t_f): a RK4 step across one has an O(h) error
     # in the controller's state; where the reference's velocity bound acted during such a
     # step, the step is redone in pieces that end on the jump (module docstring)
-    jumps = sorted(b for b in getattr(controller.plan, "breakpoints", ()) if b > 0)
+    jumps = plan_jumps(controller)
     clips = controller.velocity_clips
     for k in range(steps + 1):
         t = k * h
@@ -234,8 +235,7 @@ def simulate(
         if k == steps:
             break
         if rate is None:
-            lo = bisect.bisect_right(jumps, t)  # the optimum has a jump at every node
-            inside = jumps[lo : bisect.bisect_left(jumps, t + h)]
+            inside = jumps_in(jumps, t, h)
             if inside:
                 x = advance_across(sim_plant, controller, flow, t, x, h, first, inside, clips)
             else:
