@@ -63,6 +63,40 @@ def test_for_arm_gains_closed_form() -> None:
     assert fc[1] / g.kp[1] == pytest.approx(0.5e-3)
 
 
+def test_time_scaling_loop_follows_the_joint_bandwidth() -> None:
+    """k_pc = ω_c², k_vc = 2 ω_c, ω_c = 1.25 min(ω, ω_max) ≥ 50: exactly the paper's 2500 and
+    100 at the default ω = 40 rad/s (and below it), 125 1/s at ω = 100, bounded by ω_max; an
+    explicit k_pc wins."""
+    m, fc, hold = np.ones(2), np.zeros(2), np.full(2, 10.0)
+    paper = Gains.for_arm(m, fc, hold, 1e-3)
+    assert (paper.kpc, paper.kvc) == (2500.0, 100.0)
+    assert Gains.for_arm(m, fc, hold, 1e-3, omega=10.0).kpc == 2500.0
+    fast = Gains.for_arm(m, fc, hold, 1e-3, omega=100.0)
+    assert fast.kpc == pytest.approx(125.0**2) and fast.kvc == pytest.approx(250.0)
+    capped = Gains.for_arm(m, fc, hold, 1e-3, omega=1000.0, omega_max=200.0)
+    assert capped.kvc == pytest.approx(2.0 * 250.0)
+    assert Gains.for_arm(m, fc, hold, 1e-3, omega=100.0, kpc=7.0).kpc == 7.0
+
+
+def test_short_plans_get_faster_velocity_bound_and_braking_law() -> None:
+    """velocity_rate_for: λ = min(max(1000, 100/t_f), 0.1/dt), λ = 1000 1/s on plans of
+    t_f ≥ 0.1 s as before; Arrival.terminal_omega_for: ω_0 = max(200, 100/t_f), 200 1/s from
+    t_f = 0.5 s on; the braking part's steer_rate is 2 ω_0."""
+    from timescale.control.arrival import BrakingLaw
+    from timescale.control.base import velocity_rate_for
+
+    assert velocity_rate_for(1e-4, 2.0) == 1000.0 == velocity_rate_for(1e-4, 0.1)
+    assert velocity_rate_for(1e-6, 1e-3) == pytest.approx(1e5)
+    assert velocity_rate_for(1e-5, 1e-3) == pytest.approx(1e4)  # the step's bound
+    assert velocity_rate_for(None, 1e-3) == 1000.0  # sampled: the exact next-sample bound
+    arrival = Arrival()
+    assert arrival.terminal_omega_for(1.0) == 200.0 == arrival.terminal_omega_for(0.5)
+    assert arrival.terminal_omega_for(1e-3) == pytest.approx(1e5)
+    assert BrakingLaw(1.0, 1e-3, arrival.terminal_omega_for(1e-3), 0.9).steer_rate == (
+        pytest.approx(2e5)
+    )
+
+
 def test_default_gains_keep_the_coulomb_dead_band_inside_the_band(
     arm: Callable[[str], Robot],
 ) -> None:

@@ -116,3 +116,37 @@ def test_bad_matrix_options_are_one_line_errors(bad: list[str]) -> None:
         code = main(["bench", "--arms", "--robots", "z1", *bad])
     assert code == 2
     assert err.getvalue().count("\n") == 1 and bad[0] in err.getvalue()
+
+
+@pytest.mark.parametrize(("name", "draw"), [("so101", 0), ("finger_edu", 1)])
+def test_short_motions_reach_the_band_with_the_optimum(
+    name: str, draw: int, arm: Callable[[str], Robot]
+) -> None:
+    """Matrix pairs (seed 0) of the two arms with the shortest motions, with the best options
+    (--model full --plan optimum): so101's optimum takes 0.19 s, finger_edu's 3.5 ms (its URDF
+    gives 1000 N m to a 5e-3 kg m² finger). The arm reaches the 1e-3 band within 1.05 × the
+    exact-model optimum under the same limits, and ends at rest there, with no reference beyond
+    a velocity limit and no torque beyond a limit. With the loops timed for a 1 s motion (the
+    velocity bound's 1 ms bend, c's 50 1/s, the braking law's 200 1/s) they took 1.055 × and
+    13.3 ×."""
+    from timescale.experiment import Task, run, task_limits
+    from timescale.plan.optimum import time_optimal_line
+
+    robot = arm(name)
+    pair = draw_pairs(name, 3, seed=0)[draw]
+    assert pair.refused is None
+    start, goal = np.array(pair.start), np.array(pair.goal)
+    task = Task(
+        robot, start, goal, schemes=("time_scaling",), model="full", plan="optimum",
+        goal_tol=1e-3, stop_at_rest=True,
+    )  # fmt: skip
+    report = run(task)
+    res = report.results["time_scaling"]
+    optimum = time_optimal_line(robot, start, goal, limits=task_limits(task)).duration
+    reached = res.time_to_goal(1e-3)
+    assert reached is not None and res.arrived(1e-3)
+    assert reached <= 1.05 * optimum, (reached, optimum)
+    arm_ratio, ref_ratio = res.velocity_ratios()
+    assert ref_ratio is not None and ref_ratio <= 1 + 1e-9
+    torque = np.maximum(res.tau / res.torque_max, res.tau / res.torque_min)
+    assert float(np.max(torque)) <= 1 + 1e-9

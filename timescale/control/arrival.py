@@ -73,7 +73,10 @@ torque limits allow, so the reference brakes as late as the optimum would. Far f
 σ̇* ≈ ω_0 D and, after t_f (s = s_f, γ = 0, D = s_f (1 − c)), u ≈ ω_0² (1 − c) − 2 ω_0 ċ:
 eq. (35) itself with k_pc = ω_0², k_vc = 2 ω_0, critically damped like the paper's choice
 k_vc = 2 sqrt(k_pc). With ω_0 = sqrt(k_pc) = 50 the law is the paper's near the goal; the
-default ω_0 = 200 1/s shortens the last tail fourfold.
+default ω_0 = max(200 1/s, 100 / t_f) shortens the last tail fourfold on a plan of t_f ≥ 0.5 s
+and keeps it within a few percent of t_f on a shorter one (the linear zone settles in about
+4/ω_0: 20 ms at 200 1/s, which was 14 × the whole motion of finger_edu, t_f = 1.4 ms, and
+10 % of so101's 0.2 s).
 
 **online** (default off; a proposal) — the same braking law from t_0 on instead of eq. (35), so
 c is free to exceed 1: the reference then runs as fast as the bounds (31)–(32) allow at every
@@ -132,7 +135,8 @@ class Arrival:
         integral_speed: ... and max_i |q̇_i| ≤ this [rad/s] (the arm has settled).
         integral_ratio: ρ in k_I = ρ k_v k_p / m̂ (Routh: stable for ρ < 1).
         integral_limit: |k_I ξ| ≤ this fraction of min(τ^max, −τ^min), per joint.
-        terminal_omega: ω_0 [1/s] of the braking law's linear zone.
+        terminal_omega: the floor of ω_0 [1/s], the braking law's linear zone ...
+        terminal_periods: ... ω_0 = max(terminal_omega, terminal_periods / t_f).
         terminal_margin: β, the fraction of the available braking acceleration used.
     """
 
@@ -151,6 +155,7 @@ class Arrival:
     integral_limit: float = 0.5
     terminal_omega: float = 200.0
     terminal_margin: float = 0.9
+    terminal_periods: float = 100.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -161,6 +166,7 @@ class Arrival:
             "integral_band",
             "integral_speed",
             "terminal_omega",
+            "terminal_periods",
         ):
             val = getattr(self, name)
             if not (isinstance(val, int | float) and math.isfinite(val) and val > 0):
@@ -198,7 +204,14 @@ class Arrival:
             "integral_limit": self.integral_limit,
             "terminal_omega": self.terminal_omega,
             "terminal_margin": self.terminal_margin,
+            "terminal_periods": self.terminal_periods,
         }
+
+    def terminal_omega_for(self, t_final: float) -> float:
+        """ω_0 [1/s] of the braking law on a plan of duration ``t_final`` [s]."""
+        if math.isfinite(t_final) and t_final > 0:
+            return max(self.terminal_omega, self.terminal_periods / t_final)
+        return self.terminal_omega
 
     def build(
         self,
@@ -249,7 +262,7 @@ class Arrival:
                 BrakingLaw(
                     plan.path.sf,
                     plan.duration,
-                    self.terminal_omega,
+                    self.terminal_omega_for(plan.duration),
                     self.terminal_margin,
                     from_start=self.online,
                 )
@@ -301,6 +314,9 @@ class ArrivalPart:
     name: str = ""
     #: size of the part's internal state
     n_states: int = 0
+    #: the fastest rate [1/s] of the c̈ law it steers with (0: it does not steer); a sampled
+    #: controller's substeps resolve it
+    steer_rate: float = 0.0
 
     def feedforward(self, t: float, q: np.ndarray, v: np.ndarray, e: np.ndarray) -> np.ndarray:
         """Torque [N m], shape (n,), added to h at time t [s], state (q, q̇), error e_p."""
@@ -481,6 +497,7 @@ class BrakingLaw(ArrivalPart):
         self.omega = omega
         self.margin = margin
         self.from_start = from_start
+        self.steer_rate = 2.0 * omega  # the linear zone's u ≈ ω_0² (1 − c) − 2 ω_0 ċ
 
     def steers(self, t: float) -> bool:
         return self.from_start or t >= self.t_final

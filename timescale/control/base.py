@@ -44,6 +44,8 @@ PAPER_ALPHA = 5000.0
 
 #: ω [rad/s] of the bandwidth rule k_p = m̂ ω² (:meth:`Gains.from_bandwidth`, :meth:`Gains.for_arm`)
 DEFAULT_OMEGA = 40.0
+#: ω_c / ω of :meth:`Gains.for_arm`: the paper's sqrt(k_pc) = 50 1/s over ω = 40 rad/s
+C_LOOP_RATIO = 1.25
 #: φ of :meth:`Gains.for_arm`: uncompensated Coulomb friction may hold a joint at most φ goal_tol off
 FRICTION_BAND_SHARE = 0.5
 
@@ -53,20 +55,35 @@ VELOCITY_RATE = 1000.0
 
 #: an integrator of step h resolves the bound with λ h ≤ this (:func:`velocity_rate_for`)
 VELOCITY_RATE_STEP = 0.1
+#: λ t_f ≥ this on a short plan (:func:`velocity_rate_for`): the bend onto the cap ≤ 1 % of t_f
+VELOCITY_RATE_PERIODS = 100.0
 
 
-def velocity_rate_for(step: float | None) -> float:
-    """λ [1/s] for an integrator of step ``step`` [s]: min(VELOCITY_RATE, 0.1 / step).
+def velocity_rate_for(step: float | None, duration: float | None = None) -> float:
+    """λ [1/s] for an integrator of step ``step`` [s] and a plan of ``duration`` [s]:
+    min(max(VELOCITY_RATE, VELOCITY_RATE_PERIODS / duration), 0.1 / step).
 
     The bound makes the margin y = σ̇_max − σ̇ decay as e^{−λt} once active, a stiff mode of
     rate λ whose direction in the state (c, ċ) turns with s(t), ṡ(t): RK4 on it is not exact
     and its error grows as about (λ h)^4 (on a random arm, riding the cap: 1e-8 of σ̇_max at
     λ h = 0.5, 6e-10 at 0.2, none at 0.1; 1.6e-4 at 1.5). λ h ≤ 0.1 keeps it below the 1e-9
-    the guarantee allows (tests/test_properties.py). None: VELOCITY_RATE.
+    the guarantee allows (tests/test_properties.py).
+
+    The bound also throttles a plan that accelerates into its velocity cap: near the cap it
+    allows σ̈ ≤ λ (σ̇_max − σ̇), so the reference bends onto the cap over about 1/λ. On a plan
+    of t_f ≥ 0.1 s the 1 ms of λ = 1000 1/s costs nothing; on a plan of milliseconds
+    (finger_edu's placeholder limits: t_f = 1.4 ms, coasting at 1000 1/s after s̈ = 1.3e6
+    1/s²) it held σ̈ below the plan's from t = 0, so c fell to 0.48 and the reference went back
+    behind the start. λ t_f ≥ ``VELOCITY_RATE_PERIODS`` keeps the bend within 1 % of t_f.
+    ``step`` None (sampled control, whose bound is exact): λ for the step ≤ 1e-4 s of the
+    substeps, VELOCITY_RATE.
     """
     if step is None or not step > 0:
         return VELOCITY_RATE
-    return min(VELOCITY_RATE, VELOCITY_RATE_STEP / step)
+    wanted = VELOCITY_RATE
+    if duration is not None and math.isfinite(duration) and duration > 0:
+        wanted = max(VELOCITY_RATE, VELOCITY_RATE_PERIODS / duration)
+    return min(wanted, VELOCITY_RATE_STEP / step)
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,6 +163,12 @@ class Gains:
           RK4 step or the sampling rate, see :func:`timescale.experiment.prepare`);
         - k_v,i = 2 ζ sqrt(k_p,i m̂_i): every joint's nominal loop critically damped (ζ = 1) at
           its own ω_i = sqrt(k_p,i / m̂_i).
+        - the time-scaling loop (35): k_pc = ω_c², k_vc = 2 ω_c with ω_c = (50/40) min(ω, ω_max),
+          never below the paper's 50 1/s (k_pc = 2500, k_vc = 100, which it is at the default
+          ω = 40 rad/s): c keeps its ratio to the joint loops, so on a short motion it recovers
+          from a slow-down within the motion (so101, t_f ≈ 0.2 s, ω = 100 rad/s: the arm
+          reached the goal band 5 % after the optimum with 50 1/s, before it with 125 1/s).
+          ``internal`` (kpc, kvc, alpha) overrides.
 
         Where the caps win (τ^hold / δ < f_C / (φ δ): an actuator weak against its friction),
         the arrival stage's friction compensation is what removes the dead band.
@@ -158,7 +181,9 @@ class Gains:
         floor = fc / (band_share * goal_tol)
         cap = np.minimum(np.maximum(hold, 0.0) / goal_tol, m * omega_max**2)
         kp = np.maximum(base, np.minimum(floor, cap))
-        return cls(kp, 2.0 * zeta * np.sqrt(kp * m), **internal)
+        omega_c = max(C_LOOP_RATIO * min(omega, omega_max), math.sqrt(PAPER_KPC))
+        loop = {"kpc": omega_c * omega_c, "kvc": 2.0 * omega_c} | internal
+        return cls(kp, 2.0 * zeta * np.sqrt(kp * m), **loop)
 
     def broadcast(self, n: int) -> Gains:
         """The same gains with kp, kv of shape (n,)."""

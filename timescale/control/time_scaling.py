@@ -71,7 +71,7 @@ with the measurement held, in the mode (free, saturated, empty) of the period's 
   C = 1, S = T (critically damped, the paper's k_vc = 2 sqrt(k_pc)); a series in δ²T² near 0;
 - saturated or empty: c̈ is the constant of the period's start, c += ċ T + c̈ T²/2, ċ += c̈ T;
 - under the arrival option's braking law (nonlinear), free or saturated: RK4 substeps of at
-  most 1e-4 s of c̈ = sat(u; c̈^min, c̈^max) with the bounds and the braking acceleration of the
+  most min(1e-4 s, 0.25/ω_0) of c̈ = sat(u; c̈^min, c̈^max) with the bounds and the braking acceleration of the
   period's start held (holding c̈ for a whole period would overshoot its stiff velocity loop);
 - a part's state (the arrival option's integral ξ): x += T ẋ, exact for a held measurement,
   then clamped by the part.
@@ -107,8 +107,10 @@ if TYPE_CHECKING:
 #: |A_i| below this fraction of max_j |A_j| counts as A_i = 0 in the c̈ bounds
 _NEGLIGIBLE = 1e-12
 
-#: the braking law's free mode is integrated with RK4 steps of at most this [s]
+#: the braking law's free mode is integrated with RK4 steps of at most this [s] ...
 _BRAKING_STEP = 1e-4
+#: ... and of at most this / its rate 2 ω_0 (well inside RK4's stability region)
+_BRAKING_STEP_RATE = 0.5
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -363,7 +365,9 @@ class TimeScalingController(Controller):
             u = law(c, cd, s, sd, sdd, brake)
             return u if lo > hi else min(max(u, lo), hi)  # empty: u (saturate_in's rule)
 
-        steps = max(1, math.ceil(dt / _BRAKING_STEP - 1e-9))
+        rate = self._steer.steer_rate
+        step = min(_BRAKING_STEP, _BRAKING_STEP_RATE / rate) if rate > 0 else _BRAKING_STEP
+        steps = max(1, math.ceil(dt / step - 1e-9))
         h = dt / steps
         for _ in range(steps):
             k1c, k1v = cd, f(t, c, cd)

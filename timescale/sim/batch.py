@@ -32,7 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from timescale import jit
-from timescale.control.base import Controller
+from timescale.control.base import Controller, velocity_rate_for
 from timescale.control.sampled import SampledController
 from timescale.exceptions import SettingsError, SimulationError, TimescaleError
 from timescale.model.robot import Robot
@@ -282,6 +282,7 @@ class _Lockstep:
             ctrl = col.controller
             ctrl.reset()
             ctrl.period = None
+            ctrl.velocity_rate = velocity_rate_for(h, ctrl.plan.duration)  # as simulate()
             fasts.append(ctrl.fast())
         W3 = np.zeros((B, K.W_ROWS, N))
         PJ3 = np.stack([f.PJ for f in fasts])
@@ -476,6 +477,7 @@ class _Lockstep:
             ctrl = col.controller
             ctrl.reset()
             ctrl.period = None
+            ctrl.velocity_rate = velocity_rate_for(None)  # as simulate(), sampled
             loops.append(SampledController(ctrl, period=col.every * h))
             ctrl.warm_up()
         W3 = np.zeros((B, K.W_ROWS, n2))

@@ -137,7 +137,9 @@ def simulate(
     # the velocity viability bound's rate λ, resolved by RK4 steps of dt in continuous mode
     # (λ dt ≤ 0.1); sampled, time scaling uses the exact next-sample bound and Dahl–Nielsen's
     # substeps are ≤ 1e-4 s
-    controller.velocity_rate = velocity_rate_for(dt if rate is None else None)
+    controller.velocity_rate = velocity_rate_for(
+        dt if rate is None else None, controller.plan.duration
+    )
     sampled = None if rate is None else SampledController(controller, period=per_sample * dt)
     rng = np.random.default_rng(seed)
     sq, sv = measurement_noise
