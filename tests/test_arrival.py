@@ -186,7 +186,9 @@ def test_braking_law_near_the_goal_is_eq35_with_omega0(
     with ω_0 = 50 that is the paper's own k_pc = 2500, k_vc = 100."""
     sf = paper_plan.path.sf
     for w0 in (50.0, 200.0):
-        law = _law(paper_plan, paper_robot, terminal_omega=w0)
+        # terminal_periods ≈ 0: ω_0 is the floor itself, not 100 / t_f (270 1/s here)
+        law = _law(paper_plan, paper_robot, terminal_omega=w0, terminal_periods=1e-9)
+        assert law.omega == w0
         for e, cd in ((1e-7, 0.0), (-2e-7, 1e-6), (5e-8, -3e-6)):
             u = law.u(1.0 - e, cd, sf, 0.0, 0.0, 10.0)
             assert u == pytest.approx(w0**2 * e - 2 * w0 * cd, rel=1e-3, abs=1e-9)
@@ -199,7 +201,8 @@ def test_braking_law_on_its_curve_decelerates_at_beta_a(
     σ̈* = −β A (1 − d / sqrt(2 β A D + d²)) → −β A: the reference brakes at the fraction β of
     the available deceleration A."""
     law = _law(paper_plan, paper_robot)
-    beta, w0, sf, A = 0.9, 200.0, paper_plan.path.sf, 12.0
+    beta, w0, sf, A = 0.9, law.omega, paper_plan.path.sf, 12.0
+    assert w0 == pytest.approx(100.0 / paper_plan.duration)  # max(200, 100 / t_f), t_f = 0.37 s
     d = beta * A / w0
     for D in (0.2, 0.5, 1.0):
         root = math.sqrt(2 * beta * A * D + d * d)
