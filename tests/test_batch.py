@@ -207,3 +207,45 @@ def test_batch_with_a_binding_velocity_limit_equals_single_runs(paper_robot: Rob
         _same(batch[i], alone)  # type: ignore[arg-type]
         ratio = alone.velocity_ratios()[1]
         assert ratio is not None and ratio <= 1 + 1e-9
+
+
+@pytest.mark.parametrize("name", ["paper", "ur5"])
+def test_batch_with_the_default_arrival_parts_equals_single_runs(
+    name: str, arm: Callable[[str], Robot]
+) -> None:
+    """The defaults of ``timescale run`` (diagonal+gravity or full, friction compensation,
+    damping after t_f, the terminal braking law) run compiled in lockstep: nine runs (every
+    scheme at every rate: continuous, 1 kHz, 500 Hz; goals along the motion, noise on some), through t_f
+    and into the arrival, each equal simulate() of the same controller alone, bit for bit."""
+    robot = bench.bench_arm(name).load() if name == "paper" else arm(name)
+    start, goal = (np.array(x) for x in bench.bench_arm(name).motions[0])
+    makers = []
+    durations = []
+    for i in range(9):
+        g = start + (goal - start) * (0.6 + 0.4 * i / 8)
+        task = Task(robot, start, g, dt=1e-4, model="full" if i % 4 == 3 else "diagonal+gravity")
+        plan, m, gains = prepare(task)
+        durations.append(plan.duration)
+        scheme = list(SCHEMES)[i // 3]  # with rates[i % 3]: every scheme at every rate
+        makers.append(
+            lambda s=scheme, p=plan, m=m, gn=gains, t=task: make_controller(
+                s, p, gn, m, robot, t.model, arrival=t.arrival
+            )
+        )
+    assert all(mk().parts and mk().fast() is not None for mk in makers)
+    duration = max(durations) + 0.05
+    rates = [None, 1000.0, 500.0] * 3
+    noise = [(1e-4, 1e-3) if i % 4 == 0 else (0.0, 0.0) for i in range(9)]
+    batch = simulate_batch(
+        robot,
+        [mk() for mk in makers],
+        duration,
+        rate=rates,
+        measurement_noise=noise,
+        seed=list(range(9)),
+        backend="loop",
+    )
+    for i, mk in enumerate(makers):
+        alone = simulate(robot, mk(), duration, rate=rates[i], measurement_noise=noise[i], seed=i)
+        assert isinstance(batch[i], SimulationResult)
+        _same(batch[i], alone)  # type: ignore[arg-type]

@@ -264,3 +264,161 @@ def test_compiled_tick_equals_the_numpy_tick(scheme: str, velocity: float, perio
         np.testing.assert_array_equal(fast.state, ref.state)
         assert fast.last_empty == ref.last_empty
     assert fast.empty_count == ref.empty_count
+
+
+# ---- the arrival parts of the defaults (friction compensation, damping, braking law) ----------
+def _default_task(name: str, robot: Robot, **kw: object) -> Task:
+    """``timescale run``'s defaults on the first bench motion of ``name``: diagonal+gravity,
+    the arrival stage (friction, damping, terminal), the arm gain rule; dt = 1e-4 s."""
+    start, goal = (np.array(x) for x in bench.bench_arm(name).motions[0])
+    return Task(robot=robot, start=start, goal=goal, dt=1e-4, **kw)  # type: ignore[arg-type]
+
+
+DEFAULT_CASES = [
+    {},
+    {"rate": 1000.0},
+    {"model": "full", "measurement_noise": (1e-4, 1e-3)},
+]
+
+
+@pytest.mark.parametrize("name", ["paper", "ur5", "panda"])
+@pytest.mark.parametrize(
+    "case", DEFAULT_CASES, ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()) or "plain"
+)
+def test_lean_path_with_the_default_arrival_parts_equals_the_numpy_path(
+    name: str, case: dict, arm: Callable[[str], Robot]
+) -> None:
+    """The defaults of ``timescale run`` (friction compensation with its standstill handling,
+    damping after t_f, the terminal braking law for time scaling; diagonal+gravity or the full
+    model) run compiled, and every scheme, continuous or sampled at 1 kHz, through t_f and
+    0.12 s of arrival, gives the NumPy path's series bit for bit (on the paper's arm with its
+    stick–slip events, on UR5 and the Panda)."""
+    robot = bench.bench_arm(name).load() if name == "paper" else arm(name)
+    task = _default_task(name, robot, **{k: v for k, v in case.items() if k == "model"})
+    plan, m_hat, gains = prepare(task)
+    duration = plan.duration + 0.12
+    for scheme in SCHEMES:
+
+        def make(scheme: str = scheme) -> Controller:
+            return make_controller(
+                scheme, plan, gains, m_hat, robot, task.model, arrival=task.arrival
+            )
+
+        ctrl = make()
+        want = {"friction", "damping"} | ({"braking"} if scheme == "time_scaling" else set())
+        assert {p.name for p in ctrl.parts} == want
+        assert ctrl.fast() is not None  # the compiled law, not the NumPy fallback
+
+        def run(make: Callable[[], Controller] = make) -> SimulationResult:
+            return simulate(
+                robot,
+                make(),
+                duration,
+                dt=1e-4,
+                rate=case.get("rate"),
+                measurement_noise=case.get("measurement_noise", (0.0, 0.0)),
+                seed=5,
+            )
+
+        lean, numpy = _pair(run)
+        _assert_same(lean, numpy)
+
+
+def _three_joint_parts(scheme: str, velocity: float, online: bool) -> Controller:
+    """_three_joint with arrival parts whose every branch the ticks below reach: Coulomb
+    friction with a standstill band of 0.02 rad and rest velocities that the measured q̇ crosses,
+    damping after t_f and, for time scaling, the braking law (after t_f, or ``online``)."""
+    from timescale.control.arrival import BrakingLaw, ExtraDamping, FrictionCompensation
+
+    base = _three_joint(scheme, velocity)
+    plan = base.plan
+    tf = plan.duration
+    parts: list = [
+        FrictionCompensation(
+            np.array([0.3, 0.1, 0.05]), np.array([0.5, 0.2, 0.0]), 0.02, np.array([0.4, 0.3, 0.2])
+        ),
+        ExtraDamping(np.array([5.0, 3.0, 0.0]), tf),
+    ]
+    if scheme == "time_scaling":
+        parts.append(BrakingLaw(plan.path.sf, tf, max(200.0, 100.0 / tf), 0.9, online))
+    return SCHEMES[scheme](plan, base.gains, base.model, base.limits, parts=tuple(parts))
+
+
+@pytest.mark.parametrize(
+    ("scheme", "online"),
+    [(s, False) for s in SCHEMES] + [("time_scaling", True)],
+    ids=[*SCHEMES, "time_scaling-online"],
+)
+@pytest.mark.parametrize("velocity", [math.inf, 0.9], ids=["torque only", "velocity limits"])
+@pytest.mark.parametrize("period", [1e-3, 2.5e-4])
+def test_compiled_tick_with_arrival_parts_equals_the_numpy_tick(
+    scheme: str, online: bool, velocity: float, period: float
+) -> None:
+    """Controller.torque with friction compensation (moving and standstill), damping after t_f
+    and the braking law (terminal, or online from t_0) through the compiled kernel returns the
+    NumPy code's torques, commands, empty flags and internal states bit for bit, over 1.6 t_f of
+    noisy measurements around the reference, with a reset in the middle."""
+    from timescale.control.sampled import SampledController
+
+    rng = np.random.default_rng(11)
+    fast = _three_joint_parts(scheme, velocity, online)
+    ref = _three_joint_parts(scheme, velocity, online)
+    assert fast.fast() is not None
+    loops = SampledController(fast, period), SampledController(ref, period)
+    plan = fast.plan
+    ticks = math.ceil(1.6 * plan.duration / period)
+    for k in range(2 * ticks):
+        if k == ticks:
+            for loop in loops:
+                loop.reset()
+        t = (k % ticks) * period
+        s, sd, _ = (float(x) for x in plan.at_time(t))
+        q = plan.path(s) + rng.normal(0.0, 0.02, 3)
+        v = plan.path.a * sd + rng.normal(0.0, 0.3, 3)
+        tau_fast = loops[0].step(q, v)
+        with jit.disabled():
+            tau_ref = loops[1].step(q, v)
+        np.testing.assert_array_equal(tau_fast, tau_ref)
+        np.testing.assert_array_equal(fast.last_command, ref.last_command)
+        np.testing.assert_array_equal(fast.state, ref.state)
+        assert fast.last_empty == ref.last_empty
+    assert fast.empty_count == ref.empty_count
+
+
+def test_integral_action_keeps_the_numpy_law(paper_robot: Robot) -> None:
+    """Integral action (a state of its own) has no compiled form: a run whose parts include it
+    takes the NumPy law (fast_law is None) and, with Numba on, gives the series of the NumPy
+    path bit for bit, continuous and sampled, its ξ moving after t_f."""
+    from timescale.control import kernels
+    from timescale.control.arrival import Arrival
+
+    task = _default_task("paper", paper_robot, arrival=Arrival(integral=True))
+    plan, m_hat, gains = prepare(task)
+
+    def make() -> Controller:
+        return make_controller(
+            "time_scaling", plan, gains, m_hat, paper_robot, task.model, arrival=task.arrival
+        )
+
+    assert "integral" in {p.name for p in make().parts}
+    assert kernels.fast_law(make()) is None
+    for rate in (None, 1000.0):
+        ctrls: list[Controller] = []
+
+        def run(rate: float | None = rate, ctrls: list[Controller] = ctrls) -> SimulationResult:
+            ctrls.append(make())
+            return simulate(paper_robot, ctrls[-1], 0.8, rate=rate)
+
+        lean, numpy = _pair(run)
+        _assert_same(lean, numpy)
+        if rate is not None:  # the run reached the integrating phase: ξ moved
+            assert np.any(ctrls[0].state[2:] != 0.0)
+            np.testing.assert_array_equal(ctrls[0].state, ctrls[1].state)
+
+
+def test_the_kernels_braking_clamp_is_the_arrival_modules() -> None:
+    """The braking acceleration's clamp in the kernels (literals, for Numba's cache) is the one
+    of timescale.control.arrival."""
+    from timescale.control import arrival, kernels
+
+    assert (kernels.A_MIN, kernels.A_MAX) == (arrival._A_MIN, arrival._A_MAX)

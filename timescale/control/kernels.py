@@ -14,6 +14,12 @@ A controller's numbers live in two arrays (built by :class:`FastLaw`):
 - ``PS``: scalars, see the ``S_*`` indices: k_pc, k_vc, α, the bang-bang plan (s_0, s_f, t_s,
   t_f, s̈^max, s̈^min, s_s, ṡ_s), a sample (s, ṡ, s̈) of any other plan, the time-scaling mode.
 
+The arrival parts the kernels have (:mod:`timescale.control.arrival`; the defaults of
+``timescale run``): friction compensation with its standstill handling and the extra damping
+after t_f, in every scheme's law, and the braking law (terminal, or online from t_0) of time
+scaling, continuous and sampled. Integral action stays NumPy-only (:func:`fast_law` returns
+None for it). The parts' terms are added where the NumPy laws add them, in the same order.
+
 One call of :func:`tick` is one :meth:`Controller.torque
 <timescale.control.base.Controller.torque>`: advance the internal state over the period, then
 evaluate the law and saturate.
@@ -37,7 +43,10 @@ TRACKING, DAHL_NIELSEN, TIME_SCALING = 0, 1, 2
 # rows of PJ
 J_A, J_B, J_KP, J_KV, J_TMIN, J_TMAX, J_K, J_H = 0, 1, 2, 3, 4, 5, 6, 7
 J_TC, J_TA, J_AA, J_BB, J_QH, J_VH, J_QX, J_KO, J_HO = 8, 9, 10, 11, 12, 13, 14, 15, 16
-J_ROWS = 17
+# the arrival parts (timescale.control.arrival): friction compensation b̂, f̂_C, ε_f, v_ε; the
+# extra damping k_v,a − k_v; a work row for h plus the friction term
+J_FV, J_FC, J_FBAND, J_FREST, J_DX, J_HF = 17, 18, 19, 20, 21, 22
+J_ROWS = 23
 # slots of PS
 S_KPC, S_KVC, S_ALPHA = 0, 1, 2
 S_S0, S_SF, S_TS, S_TF, S_SDDMAX, S_SDDMIN, S_SS, S_SDS = 3, 4, 5, 6, 7, 8, 9, 10
@@ -45,10 +54,21 @@ S_BB, S_S, S_SD, S_SDD = 11, 12, 13, 14
 S_CDD, S_KIND, S_EMPTY, S_MAXSTEP = 15, 16, 17, 18
 S_TB, S_SB, S_SDMAX, S_SDDCAP, S_VRATE, S_PERIOD, S_S1, S_SD1 = 19, 20, 21, 22, 23, 24, 25, 26
 S_SCHEME, S_T0 = 27, 28
-S_SIZE = 29
+# the arrival parts: flags (1.0: the part is there), the damping's t_f, the braking law's
+# s_f, t_f, ω_0, β, from_start, RK4 substep; the (A, c̈^min, c̈^max) of the last ts_law
+S_FRIC, S_DAMP, S_DTF = 29, 30, 31
+S_BRAKE, S_BSF, S_BTF, S_BW0, S_BBETA, S_BFROM, S_BSTEP = 32, 33, 34, 35, 36, 37, 38
+S_HBRK, S_HLO, S_HHI = 39, 40, 41
+S_SIZE = 42
+#: mode codes of ts_law (PS[S_KIND]): the linear flow of eq. (35), c̈ held, the braking law
+FREE, HELD, BRAKING = 0.0, 1.0, 2.0
 
 #: |A_i| below this fraction of max_j |A_j| counts as A_i = 0 (time_scaling._NEGLIGIBLE)
 NEGLIGIBLE = 1e-12
+#: the braking acceleration's clamp [1/s^2] (arrival._A_MIN, arrival._A_MAX; literals here
+#: because Numba's cache only sees this file's source)
+A_MIN = 1e-9
+A_MAX = 1e9
 
 
 @njit
@@ -154,14 +174,40 @@ def saturate(PJ: Any) -> None:
 
 
 @njit
+def friction_term(PJ: Any, i: int, vi: float, e: float) -> float:
+    """FrictionCompensation.feedforward of joint i at velocity q̇_i, error e_pi: b̂ q̇ + f̂_C φ,
+    φ = sgn(q̇) moving (|q̇| > v_ε), sat(e_p/ε_f; −1, 1) at standstill (NaN stays NaN)."""
+    if abs(vi) > PJ[J_FREST, i]:
+        phi = 1.0 if vi > 0.0 else (-1.0 if vi < 0.0 else 0.0)
+    else:
+        x = e / PJ[J_FBAND, i]
+        phi = -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
+    return PJ[J_FV, i] * vi + PJ[J_FC, i] * phi
+
+
+@njit
+def damping_on(PS: Any, t: float) -> bool:
+    """ExtraDamping.feedback is a term at t (the part is there and t ≥ t_f)."""
+    return PS[S_DAMP] != 0.0 and t >= PS[S_DTF]
+
+
+@njit
 def tracking_law(PJ: Any, PS: Any, t: float, q: Any, v: Any) -> bool:
-    """Eq. (22): τ_cmd into row J_TC; TrackingController.law."""
+    """Eq. (22): τ_cmd into row J_TC; TrackingController.law, with the arrival parts' damping
+    (feedback) and then friction (feedforward) added as its part_feedback/part_feedforward."""
     s, sd, sdd = sample(PS, t)
+    fric = PS[S_FRIC] != 0.0
+    damp = damping_on(PS, t)
     for i in range(PJ.shape[1]):
         a = PJ[J_A, i]
         e = a * s + PJ[J_B, i] - q[i]
         ed = a * sd - v[i]
-        PJ[J_TC, i] = PJ[J_K, i] * sdd + PJ[J_H, i] + PJ[J_KV, i] * ed + PJ[J_KP, i] * e
+        tc = PJ[J_K, i] * sdd + PJ[J_H, i] + PJ[J_KV, i] * ed + PJ[J_KP, i] * e
+        if damp:
+            tc = tc + PJ[J_DX, i] * ed
+        if fric:
+            tc = tc + friction_term(PJ, i, v[i], e)
+        PJ[J_TC, i] = tc
     return False
 
 
@@ -181,18 +227,37 @@ def dn_profile(PS: Any, sigma: float) -> tuple[float, float]:
 
 @njit
 def dn_acceleration(
-    PJ: Any, PS: Any, q: Any, v: Any, sigma: float, sigma_d: float, k: Any, h: Any, fb: Any
+    PJ: Any,
+    PS: Any,
+    t: float,
+    q: Any,
+    v: Any,
+    sigma: float,
+    sigma_d: float,
+    k: Any,
+    h: Any,
+    fb: Any,
 ) -> tuple[float, bool]:
-    """σ̈ of eqs. (39)–(41) for σ < s_f and the feedback into ``fb``; its ``_acceleration``."""
+    """σ̈ of eqs. (39)–(41) for σ < s_f, the feedback into ``fb`` and h with the friction term
+    into row J_HF; its ``_acceleration`` at time t."""
     n = PJ.shape[1]
     B = PJ[J_BB]
+    HF = PJ[J_HF]
+    fric = PS[S_FRIC] != 0.0
+    damp = damping_on(PS, t)
     for i in range(n):
         a = PJ[J_A, i]
         e = a * sigma + PJ[J_B, i] - q[i]
         ed = a * sigma_d - v[i]
         f = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
+        if damp:
+            f = f + PJ[J_DX, i] * ed
         fb[i] = f
-        B[i] = h[i] + f
+        hh = h[i]
+        if fric:
+            hh = hh + friction_term(PJ, i, v[i], e)
+        HF[i] = hh
+        B[i] = hh + f
     lo, hi = interval(k, B, PJ[J_TMIN], PJ[J_TMAX])  # eq. (40)
     v1_sq, v2 = dn_profile(PS, sigma)
     u = v2 + 0.5 * PS[S_ALPHA] * (v1_sq - sigma_d * sigma_d)  # eq. (41)
@@ -212,24 +277,32 @@ def dn_acceleration(
 
 
 @njit
-def dn_law(PJ: Any, PS: Any, q: Any, v: Any, z: Any, zd: Any) -> bool:
+def dn_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
     """Eqs. (38)–(42): τ_cmd into row J_TC, ż into ``zd``; DahlNielsenController.law."""
     sigma = z[0]
     sigma_d = z[1]
     sf = PS[S_SF]
     n = PJ.shape[1]
     if sigma >= sf:  # the end of the path: hold the goal
+        fric = PS[S_FRIC] != 0.0
+        damp = damping_on(PS, t)
         for i in range(n):
             e = PJ[J_A, i] * sf + PJ[J_B, i] - q[i]
-            fb = PJ[J_KV, i] * (-v[i]) + PJ[J_KP, i] * e
-            PJ[J_TC, i] = PJ[J_H, i] + fb
+            ed = -v[i]
+            fb = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
+            if damp:
+                fb = fb + PJ[J_DX, i] * ed
+            hh = PJ[J_H, i]
+            if fric:
+                hh = hh + friction_term(PJ, i, v[i], e)
+            PJ[J_TC, i] = hh + fb
         zd[0] = 0.0
         zd[1] = 0.0
         return False
     fb = PJ[J_AA]
-    sdd, empty = dn_acceleration(PJ, PS, q, v, sigma, sigma_d, PJ[J_K], PJ[J_H], fb)
+    sdd, empty = dn_acceleration(PJ, PS, t, q, v, sigma, sigma_d, PJ[J_K], PJ[J_H], fb)
     for i in range(n):
-        PJ[J_TC, i] = PJ[J_K, i] * sdd + PJ[J_H, i] + fb[i]  # eq. (38)
+        PJ[J_TC, i] = PJ[J_K, i] * sdd + PJ[J_HF, i] + fb[i]  # eq. (38)
     zd[0] = sigma_d
     zd[1] = sdd
     return empty
@@ -237,17 +310,19 @@ def dn_law(PJ: Any, PS: Any, q: Any, v: Any, z: Any, zd: Any) -> bool:
 
 @njit
 def dn_rate(
-    PJ: Any, PS: Any, q: Any, v: Any, dt: float, sigma: float, sigma_d: float
+    PJ: Any, PS: Any, q: Any, v: Any, t0: float, dt: float, sigma: float, sigma_d: float
 ) -> tuple[float, float, bool]:
-    """(σ̇, σ̈) at (σ, σ̇) a time dt into a period, the measurement (q, q̇) of its start carried
-    forward to q + q̇ dt (DahlNielsenController.advance); k, h of the measurement; zero once
-    σ ≥ s_f."""
+    """(σ̇, σ̈) at (σ, σ̇) a time dt into a period that starts at t0, the measurement (q, q̇) of
+    its start carried forward to q + q̇ dt (DahlNielsenController.advance); k, h of the
+    measurement; zero once σ ≥ s_f."""
     if sigma >= PS[S_SF]:
         return 0.0, 0.0, False
     qx = PJ[J_QX]
     for i in range(q.size):
         qx[i] = q[i] + v[i] * dt
-    sdd, empty = dn_acceleration(PJ, PS, qx, v, sigma, sigma_d, PJ[J_KO], PJ[J_HO], PJ[J_AA])
+    sdd, empty = dn_acceleration(
+        PJ, PS, t0 + dt, qx, v, sigma, sigma_d, PJ[J_KO], PJ[J_HO], PJ[J_AA]
+    )
     return sigma_d, sdd, empty
 
 
@@ -262,10 +337,10 @@ def dn_advance(PJ: Any, PS: Any, t0: float, t1: float, q: Any, v: Any, z: Any) -
     tau = 0.0  # time into the period
     empty = False
     for _ in range(steps):
-        k1s, k1v, empty = dn_rate(PJ, PS, q, v, tau, s, sd)
-        k2s, k2v, empty = dn_rate(PJ, PS, q, v, tau + h / 2, s + h / 2 * k1s, sd + h / 2 * k1v)
-        k3s, k3v, empty = dn_rate(PJ, PS, q, v, tau + h / 2, s + h / 2 * k2s, sd + h / 2 * k2v)
-        k4s, k4v, empty = dn_rate(PJ, PS, q, v, tau + h, s + h * k3s, sd + h * k3v)
+        k1s, k1v, empty = dn_rate(PJ, PS, q, v, t0, tau, s, sd)
+        k2s, k2v, empty = dn_rate(PJ, PS, q, v, t0, tau + h / 2, s + h / 2 * k1s, sd + h / 2 * k1v)
+        k3s, k3v, empty = dn_rate(PJ, PS, q, v, t0, tau + h / 2, s + h / 2 * k2s, sd + h / 2 * k2v)
+        k4s, k4v, empty = dn_rate(PJ, PS, q, v, t0, tau + h, s + h * k3s, sd + h * k3v)
         s = s + h / 6 * (k1s + 2 * k2s + 2 * k3s + k4s)
         sd = sd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
         tau += h
@@ -277,7 +352,7 @@ def dn_advance(PJ: Any, PS: Any, t0: float, t1: float, q: Any, v: Any, z: Any) -
 @njit
 def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
     """Eqs. (25)–(35): τ_cmd into row J_TC, ż into ``zd``, the mode into PS;
-    TimeScalingController.law without the arrival option."""
+    TimeScalingController.law, with the arrival parts' friction, damping and braking law."""
     c = z[0]
     cd = z[1]
     s, sd, sdd = sample(PS, t)
@@ -289,13 +364,20 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
     B = PJ[J_BB]
     big = 0.0
     nan = False
+    fric = PS[S_FRIC] != 0.0
+    damp = damping_on(PS, t)
     for i in range(n):
         a = PJ[J_A, i]
         e = a * sigma + PJ[J_B, i] - q[i]  # eq. (29)
         ed = a * sigma_d - v[i]  # eq. (30)
         fb = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
+        if damp:
+            fb = fb + PJ[J_DX, i] * ed
+        hh = PJ[J_H, i]
+        if fric:
+            hh = hh + friction_term(PJ, i, v[i], e)
         k = PJ[J_K, i]
-        B[i] = k * gamma + PJ[J_H, i] + fb
+        B[i] = k * gamma + hh + fb
         x = k * s
         A[i] = x
         ax = abs(x)
@@ -309,9 +391,21 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
             if not abs(A[i]) > thr:
                 A[i] = 0.0
     lo, hi = interval(A, B, PJ[J_TMIN], PJ[J_TMAX])  # eqs. (31)–(32)
-    u = -PS[S_KVC] * cd + PS[S_KPC] * (1.0 - c)  # eq. (35)
+    steer = PS[S_BRAKE] != 0.0 and (PS[S_BFROM] != 0.0 or t >= PS[S_BTF])
+    brake = 0.0
+    if steer:  # the braking law replaces eq. (35) (BrakingLaw.braking, .u)
+        brake = braking_accel(PS, sigma, s, gamma, lo, hi)
+        u = braking_u(PS, c, cd, s, sd, sdd, brake)
+    else:
+        u = -PS[S_KVC] * cd + PS[S_KPC] * (1.0 - c)  # eq. (35)
     cdd, empty = saturate_in(u, lo, hi, False)  # eq. (34)
-    kind = 0.0 if cdd == u else 1.0
+    if steer:
+        kind = BRAKING  # saturated or not: its flow saturates (TimeScalingController.law)
+    else:
+        kind = FREE if cdd == u else HELD
+    PS[S_HBRK] = brake
+    PS[S_HLO] = lo
+    PS[S_HHI] = hi
     if PS[S_SDMAX] < math.inf or PS[S_SDDCAP] < math.inf:
         x = ts_kinematic(PS, t, c, cd, s, sd, sdd, cdd, kind)
         if x != cdd:
@@ -320,7 +414,7 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
             if not lo <= x <= hi:
                 empty = True
             cdd = x
-            kind = 1.0
+            kind = HELD
     for i in range(n):
         PJ[J_TC, i] = A[i] * cdd + B[i]  # eq. (28)
     zd[0] = cd  # eq. (33)
@@ -335,7 +429,7 @@ def ts_kinematic(
     PS: Any, t: float, c: float, cd: float, s: float, sd: float, sdd: float, cdd: float, kind: float
 ) -> float:
     """c̈ after the acceleration and velocity bounds on the reference:
-    TimeScalingController._kinematic_bounds without the braking law."""
+    TimeScalingController._kinematic_bounds (the braking law's held A, c̈^min, c̈^max in PS)."""
     gamma = 2.0 * cd * sd + c * sdd  # eq. (27)
     x = cdd
     cap = PS[S_SDDCAP]
@@ -353,11 +447,14 @@ def ts_kinematic(
             qq = period * s1 + 0.5 * period * period * sd1
             n_lo = (-sd_max - p) / qq
             n_hi = (sd_max - p) / qq
-            if x != cdd or kind == 1.0:
+            if x != cdd or kind == HELD:
                 x = clip_into(x, n_lo, n_hi)
-            else:  # free: where would the linear flow put σ̇ at t + T?
-                x1, cd1 = linear_flow(PS[S_KPC], PS[S_KVC], c - 1.0, cd, period)
-                c1 = 1.0 + x1
+            else:  # free or braking: where would its flow put σ̇ at t + T?
+                if kind == FREE:
+                    x1, cd1 = linear_flow(PS[S_KPC], PS[S_KVC], c - 1.0, cd, period)
+                    c1 = 1.0 + x1
+                else:
+                    c1, cd1 = braking_flow(PS, t, c, cd, period)
                 sigma_d1 = cd1 * s1 + c1 * sd1
                 if sigma_d1 > sd_max:
                     x = n_hi
@@ -390,15 +487,84 @@ def linear_flow(kpc: float, kvc: float, x: float, y: float, dt: float) -> tuple[
 
 
 @njit
-def ts_advance(PS: Any, dt: float, z: Any) -> None:
-    """TimeScalingController.advance over dt in place, in the mode of the last ts_law."""
+def braking_accel(PS: Any, sigma: float, s: float, gamma: float, lo: float, hi: float) -> float:
+    """BrakingLaw.braking: A, the braking σ̈ available now from c̈ ∈ [lo, hi] (31)–(32),
+    clamped into [A_MIN, A_MAX] (as Python's min(max(a, A_MIN), A_MAX))."""
+    if sigma <= PS[S_BSF]:
+        a = -(lo * s + gamma)
+    else:
+        a = hi * s + gamma
+    if not math.isfinite(a):
+        return A_MAX
+    a = A_MIN if A_MIN > a else a
+    return A_MAX if A_MAX < a else a
+
+
+@njit
+def braking_u(PS: Any, c: float, cd: float, s: float, sd: float, sdd: float, brake: float) -> float:
+    """BrakingLaw.u: u = (σ̈* − γ)/s [1/s^2] at (c, ċ), plan sample (s, ṡ, s̈), A = ``brake``
+    (BrakingLaw.path_accel inline, operation for operation)."""
+    gamma = 2.0 * cd * sd + c * sdd
+    sigma = c * s
+    sigma_d = cd * s + c * sd
+    w0 = PS[S_BW0]
+    ba = PS[S_BBETA] * brake
+    left = PS[S_BSF] - sigma  # D
+    d = ba / w0
+    root = math.sqrt(2.0 * ba * abs(left) + d * d)
+    target = math.copysign(root - d, left)  # σ̇*(D)
+    slope = ba / root  # g(D)
+    return (-slope * target + 2.0 * w0 * (target - sigma_d) - gamma) / s
+
+
+@njit
+def braking_rate(PS: Any, t: float, c: float, cd: float) -> float:
+    """c̈ = sat(u; c̈^min, c̈^max) of the braking law at time t, with the A and the bounds held
+    in PS (u itself if the interval is empty); the f of TimeScalingController._braking_flow."""
+    s, sd, sdd = sample(PS, t)
+    u = braking_u(PS, c, cd, s, sd, sdd, PS[S_HBRK])
+    lo = PS[S_HLO]
+    hi = PS[S_HHI]
+    if lo > hi:
+        return u
+    x = lo if lo > u else u  # min(max(u, lo), hi) as Python takes it
+    return hi if hi < x else x
+
+
+@njit
+def braking_flow(PS: Any, t: float, c: float, cd: float, dt: float) -> tuple[float, float]:
+    """(c, ċ) after dt [s] from time t: TimeScalingController._braking_flow, RK4 substeps of
+    at most PS[S_BSTEP] (a bang-bang plan: its sample at every substep)."""
+    steps = max(1, math.ceil(dt / PS[S_BSTEP] - 1e-9))
+    h = dt / steps
+    for _ in range(steps):
+        k1c = cd
+        k1v = braking_rate(PS, t, c, cd)
+        k2c = cd + 0.5 * h * k1v
+        k2v = braking_rate(PS, t + 0.5 * h, c + 0.5 * h * k1c, k2c)
+        k3c = cd + 0.5 * h * k2v
+        k3v = braking_rate(PS, t + 0.5 * h, c + 0.5 * h * k2c, k3c)
+        k4c = cd + h * k3v
+        k4v = braking_rate(PS, t + h, c + h * k3c, k4c)
+        c += h / 6.0 * (k1c + 2.0 * k2c + 2.0 * k3c + k4c)
+        cd += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+        t += h
+    return c, cd
+
+
+@njit
+def ts_advance(PS: Any, t0: float, dt: float, z: Any) -> None:
+    """TimeScalingController.advance over dt from t0 in place, in the mode of the last ts_law."""
     if not dt > 0:
         return
     c = z[0]
     cd = z[1]
-    if PS[S_KIND] == 0.0:
+    kind = PS[S_KIND]
+    if kind == FREE:
         x1, cd1 = linear_flow(PS[S_KPC], PS[S_KVC], c - 1.0, cd, dt)
         c1 = 1.0 + x1
+    elif kind == BRAKING:
+        c1, cd1 = braking_flow(PS, t0, c, cd, dt)
     else:
         cdd = PS[S_CDD]
         c1 = c + cd * dt + 0.5 * cdd * dt * dt
@@ -413,7 +579,7 @@ def law(scheme: int, PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any
     if scheme == TRACKING:
         empty = tracking_law(PJ, PS, t, q, v)
     elif scheme == DAHL_NIELSEN:
-        empty = dn_law(PJ, PS, q, v, z, zd)
+        empty = dn_law(PJ, PS, t, q, v, z, zd)
     else:
         empty = ts_law(PJ, PS, t, q, v, z, zd)
     saturate(PJ)
@@ -432,7 +598,7 @@ def tick(PJ: Any, PS: Any, z: Any, zd: Any, t: float, q: Any, v: Any) -> bool:
         if scheme == DAHL_NIELSEN:
             dn_advance(PJ, PS, t0, t, PJ[J_QH], PJ[J_VH], z)
         elif scheme == TIME_SCALING:
-            ts_advance(PS, t - t0, z)
+            ts_advance(PS, t0, t - t0, z)
     PS[S_T0] = t
     for i in range(n):
         PJ[J_QH, i] = q[i]
@@ -749,6 +915,7 @@ class FastLaw:
         PS[S_VRATE] = controller.velocity_rate
         PS[S_SCHEME] = scheme
         PS[S_T0] = math.nan
+        _put_parts(controller, PJ, PS)
         self.PJ = PJ
         self.PS = PS
         self.zd = np.zeros(controller.n_states)
@@ -794,22 +961,77 @@ class FastLaw:
                 PS[S_S1], PS[S_SD1] = s1, sd1
 
 
+def _put_parts(controller: Controller, PJ: np.ndarray, PS: np.ndarray) -> None:
+    """The arrival parts' numbers into PJ, PS (parts :func:`compiled_parts` accepted)."""
+    from timescale.control.arrival import BrakingLaw, ExtraDamping, FrictionCompensation
+    from timescale.control.time_scaling import _BRAKING_STEP, _BRAKING_STEP_RATE
+
+    shape = (PJ.shape[1],)
+    for p in controller.parts:
+        if isinstance(p, FrictionCompensation):
+            PS[S_FRIC] = 1.0
+            PJ[J_FV] = p.viscous
+            PJ[J_FC] = p.coulomb
+            PJ[J_FBAND] = np.broadcast_to(np.asarray(p.band, dtype=float), shape)
+            PJ[J_FREST] = np.broadcast_to(np.asarray(p.rest_velocity, dtype=float), shape)
+        elif isinstance(p, ExtraDamping):
+            PS[S_DAMP] = 1.0
+            PS[S_DTF] = p.t_final
+            PJ[J_DX] = p.extra
+        elif isinstance(p, BrakingLaw):
+            PS[S_BRAKE] = 1.0
+            PS[S_BSF], PS[S_BTF] = p.sf, p.t_final
+            PS[S_BW0], PS[S_BBETA] = p.omega, p.margin
+            PS[S_BFROM] = 1.0 if p.from_start else 0.0
+            # the substep of TimeScalingController._braking_flow, by its own expression
+            rate = p.steer_rate
+            PS[S_BSTEP] = (
+                min(_BRAKING_STEP, _BRAKING_STEP_RATE / rate) if rate > 0 else _BRAKING_STEP
+            )
+
+
+def compiled_parts(controller: Controller, scheme: int) -> bool:
+    """Whether the kernels have every arrival part of ``controller``: at most one each of
+    FrictionCompensation, ExtraDamping and (time scaling on a bang-bang plan, whose sample the
+    sampled braking flow takes at every substep) BrakingLaw, of exactly those classes (a
+    subclass may override its term). IntegralAction (a state of its own, anti-windup on the
+    commanded torque) and anything else: False."""
+    from timescale.control.arrival import BrakingLaw, ExtraDamping, FrictionCompensation
+    from timescale.plan.bang_bang import BangBangPlan
+
+    allowed: set[type] = {FrictionCompensation, ExtraDamping}
+    if scheme == TIME_SCALING and type(controller.plan) is BangBangPlan:
+        allowed.add(BrakingLaw)
+    seen: set[type] = set()
+    for p in controller.parts:
+        kind = type(p)
+        if kind not in allowed or kind in seen:
+            return False
+        seen.add(kind)
+    return True
+
+
 def fast_law(controller: Controller) -> FastLaw | None:
     """The compiled law of ``controller``, or None where only the NumPy code applies.
 
     None: Numba is not available or switched off, the controller is a subclass that may
     override the law (only the classes that declare ``kernel_scheme`` themselves qualify), it
-    has arrival parts (:mod:`timescale.control.arrival`), which the kernels do not have, or it
-    is Dahl–Nielsen on a plan other than the bang-bang one its profile (42) is built from.
+    is Dahl–Nielsen on a plan other than the bang-bang one its profile (42) is built from, or
+    it has an arrival part the kernels lack (:func:`compiled_parts`): integral action, the
+    braking law on a plan other than the bang-bang one, a subclass or a repeated part. The
+    defaults of ``timescale run`` (friction compensation, damping after t_f, the terminal
+    braking law) and the online braking law are compiled.
     """
     from timescale import jit
     from timescale.plan.bang_bang import BangBangPlan
 
-    if not jit.enabled() or controller.parts:
+    if not jit.enabled():
         return None
     scheme = type(controller).__dict__.get("kernel_scheme")
     if scheme is None:
         return None
     if scheme == DAHL_NIELSEN and not isinstance(controller.plan, BangBangPlan):
+        return None
+    if controller.parts and not compiled_parts(controller, scheme):
         return None
     return FastLaw(controller, scheme)

@@ -23,6 +23,7 @@ from timescale.control import kernels as F
 from timescale.control.base import Controller
 from timescale.control.sampled import SampledController
 from timescale.exceptions import SimulationError
+from timescale.model.nominal import DiagonalGravity
 from timescale.sim.plant import (
     HeldTorque,
     PinocchioPlant,
@@ -103,16 +104,33 @@ def continuous(
     nv = np.zeros(n)
     offsets = (0.0, hh, hh, h)
 
+    # diagonal+gravity without friction (the default model): k = m̂ ∘ a is constant, h = ĝ(q)
+    # is the model's own Pinocchio call, made here without the method and its tuple
+    model_h = controller.model
+    gravity_only = False
+    gravity, g_model, g_data = pin.computeGeneralizedGravity, None, None
+    if isinstance(model_h, DiagonalGravity) and type(model_h) is DiagonalGravity:
+        gravity_only = not model_h.friction
+        if gravity_only:
+            PJ[K.J_K] = model_h.k
+            g_model, g_data = model_h.model, model_h.data
+    H = PJ[K.J_H]
+    law_only = base | F.LAW
+
     def at(t: float, j: int) -> int:
         if constant:
             put(t)
-            return int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, base | F.PREP | F.LAW))
-        status = int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, base | F.PREP))
-        k, hv = coefficients(qm, vm)
-        PJ[K.J_K] = k
-        PJ[K.J_H] = hv
-        put(t)
-        return status | int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, base | F.LAW))
+            return int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, both))
+        status = int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, prep))
+        if gravity_only:
+            H[:] = gravity(g_model, g_data, qm)
+        else:
+            k, hv = coefficients(qm, vm)
+            PJ[K.J_K] = k
+            PJ[K.J_H] = hv
+        if not bang_bang:
+            put(t)
+        return status | int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, law_only))
 
     def flow(t: float, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The plant's input in a step it takes itself: the NumPy law (simulate's flow)."""
