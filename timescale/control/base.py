@@ -553,11 +553,14 @@ class Controller(ABC):
             import timescale.control.kernels as K
 
             PJ = fast.PJ
-            PJ[K.J_KO] = PJ[K.J_K]
             PJ[K.J_HO] = PJ[K.J_H]
-            k, h = self.model.coefficients(q, v)
-            PJ[K.J_K] = k
-            PJ[K.J_H] = h
+            if fast.gravity is not None:  # diagonal+gravity: k constant, h = ĝ(q)
+                PJ[K.J_H] = fast.gravity(q)
+            else:
+                PJ[K.J_KO] = PJ[K.J_K]
+                k, h = self.model.coefficients(q, v)
+                PJ[K.J_K] = k
+                PJ[K.J_H] = h
         if not fast.bang_bang:
             fast.put_sample(t)
         empty = fast.tick(self._z, t, q, v)

@@ -28,6 +28,7 @@ evaluate the law and saturate.
 from __future__ import annotations
 
 import math
+from functools import partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -872,10 +873,13 @@ class FastLaw:
     Built by :func:`fast_law`; ``constant_model`` says that k, h of the nominal model are
     constants (``diagonal``) already in PJ; otherwise the caller writes them (rows J_K, J_H)
     before each evaluation, from ``controller.model.coefficients`` at the measured state.
+    ``gravity`` (``diagonal+gravity`` without the model's friction, the default model): k is
+    constant and already in PJ (rows J_K, J_KO), and h is ``gravity()`` at q, the very
+    Pinocchio call of DiagonalGravity.coefficients without the method and its tuple.
     """
 
     def __init__(self, controller: Controller, scheme: int) -> None:
-        from timescale.model.nominal import Diagonal
+        from timescale.model.nominal import Diagonal, DiagonalGravity
         from timescale.plan.bang_bang import BangBangPlan
 
         n = controller.path.n
@@ -896,6 +900,15 @@ class FastLaw:
             PJ[J_H] = h
             PJ[J_KO] = k
             PJ[J_HO] = h
+        model = controller.model
+        self.gravity: Any = None
+        if isinstance(model, DiagonalGravity) and type(model) is DiagonalGravity:
+            if not model.friction:
+                import pinocchio as pin
+
+                PJ[J_K] = model.k
+                PJ[J_KO] = model.k
+                self.gravity = partial(pin.computeGeneralizedGravity, model.model, model.data)
         PS = np.zeros(S_SIZE)
         g = controller.gains
         PS[S_KPC], PS[S_KVC], PS[S_ALPHA] = g.kpc, g.kvc, g.alpha

@@ -17,8 +17,9 @@ stick–slip; a column whose step needs the plant's own event handling takes tha
 :meth:`~timescale.sim.plant.PinocchioPlant.advance`, alone), the controller's sampled loop
 (:class:`~timescale.control.sampled.SampledController`), the noise drawn per column from its
 own seed in the same order. Columns run in lockstep groups of the same mode and step; a
-controller without a compiled law (arrival parts, a subclass) runs by
-:func:`~timescale.sim.simulator.simulate` on its own.
+controller without a compiled law (integral action, a subclass:
+:func:`timescale.control.kernels.fast_law`) runs by :func:`~timescale.sim.simulator.simulate`
+on its own.
 """
 
 from __future__ import annotations
@@ -336,9 +337,12 @@ class _Lockstep:
                         if noisy[b]
                         else (W3[b, K.W_XS, :n], W3[b, K.W_XS, n:n2])
                     )
-                    k, hv = cols[b].controller.model.coefficients(qm, vm)
-                    PJb[K.J_K] = k
-                    PJb[K.J_H] = hv
+                    if f.gravity is not None:  # diagonal+gravity: k constant, h = ĝ(q)
+                        PJb[K.J_H] = f.gravity(qm)
+                    else:
+                        k, hv = cols[b].controller.model.coefficients(qm, vm)
+                        PJb[K.J_K] = k
+                        PJb[K.J_H] = hv
                 if not f.bang_bang:
                     s, sd, sdd = f.sample(t)
                     PS2[b, K.S_S], PS2[b, K.S_SD], PS2[b, K.S_SDD] = s, sd, sdd

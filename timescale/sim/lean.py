@@ -23,7 +23,6 @@ from timescale.control import kernels as F
 from timescale.control.base import Controller
 from timescale.control.sampled import SampledController
 from timescale.exceptions import SimulationError
-from timescale.model.nominal import DiagonalGravity
 from timescale.sim.plant import (
     HeldTorque,
     PinocchioPlant,
@@ -104,16 +103,9 @@ def continuous(
     nv = np.zeros(n)
     offsets = (0.0, hh, hh, h)
 
-    # diagonal+gravity without friction (the default model): k = m̂ ∘ a is constant, h = ĝ(q)
-    # is the model's own Pinocchio call, made here without the method and its tuple
-    model_h = controller.model
-    gravity_only = False
-    gravity, g_model, g_data = pin.computeGeneralizedGravity, None, None
-    if isinstance(model_h, DiagonalGravity) and type(model_h) is DiagonalGravity:
-        gravity_only = not model_h.friction
-        if gravity_only:
-            PJ[K.J_K] = model_h.k
-            g_model, g_data = model_h.model, model_h.data
+    # diagonal+gravity without friction (the default model): k = m̂ ∘ a is constant (in PJ),
+    # h = ĝ(q) the model's own Pinocchio call (FastLaw.gravity)
+    gravity = fast.gravity
     H = PJ[K.J_H]
     law_only = base | F.LAW
 
@@ -122,8 +114,8 @@ def continuous(
             put(t)
             return int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, both))
         status = int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, prep))
-        if gravity_only:
-            H[:] = gravity(g_model, g_data, qm)
+        if gravity is not None:
+            H[:] = gravity(qm)
         else:
             k, hv = coefficients(qm, vm)
             PJ[K.J_K] = k

@@ -178,6 +178,27 @@ def cost_row(
         for t, q, v in zip(tick_t, tq, tv, strict=True)
     ]
     chunk = 4
+    # the defaults of ``timescale run`` on the same motion: their ticks beside the paper's
+    defaults = _defaults_setup(robot, start, goal)
+    default_ctrls: dict[str, Controller] = {}
+    if not isinstance(defaults, str):
+        d_task, d_plan, d_m, d_gains = defaults
+        d_t = [k * period for k in range(max(8, int(1.2 * d_plan.duration / period)))]
+        dq, dv, _ = d_plan.joints_at_time(np.array(d_t))
+        d_ticks = [
+            (t, np.ascontiguousarray(q + offset), np.ascontiguousarray(v))
+            for t, q, v in zip(d_t, dq, dv, strict=True)
+        ]
+        for scheme in SCHEMES:
+            d_ctrl = make_controller(
+                scheme, d_plan, d_gains, d_m, robot, d_task.model, arrival=d_task.arrival
+            )
+            default_ctrls[scheme] = d_ctrl
+            d_ticker = make_controller(
+                scheme, d_plan, d_gains, d_m, robot, d_task.model, arrival=d_task.arrival
+            )
+            d_ticker.reset()
+            batches[f"dtick:{scheme}"] = (_tick_batch(d_ticker, d_ticks, chunk), chunk)
     taus: list[np.ndarray] = []
     for scheme in SCHEMES:
         ctrl = make_controller(scheme, plan, gains, m_hat, robot, "diagonal")
@@ -196,20 +217,8 @@ def cost_row(
 
         ticker = make_controller(scheme, plan, gains, m_hat, robot, "diagonal")
         ticker.reset()
-        where = [0]
-
-        def tick_batch(ctrl: Controller = ticker, where: list[int] = where) -> None:
-            i = where[0]
-            if i + chunk > n_ticks:
-                ctrl.reset()
-                i = 0
-            torque = ctrl.torque
-            for t, q, v in ticks[i : i + chunk]:
-                torque(t, q, v)
-            where[0] = i + chunk
-
         batches[f"law:{scheme}"] = (law_batch, count)
-        batches[f"tick:{scheme}"] = (tick_batch, chunk)
+        batches[f"tick:{scheme}"] = (_tick_batch(ticker, ticks, chunk), chunk)
     dyn, dyn_source = _plant_dynamics(robot)
 
     def aba_batch() -> None:
@@ -280,6 +289,9 @@ def cost_row(
             c["sim_rate"] = c["sim_rate_cpu"] = None
             c["sim_error"] = str(exc)
 
+    # the defaults' simulated seconds per second, beside the paper configuration's above
+    row["defaults"] = _defaults_cost(robot, defaults, default_ctrls, sim_seconds, us, med, row)
+
     # the lockstep batch: BATCH runs of time scaling to goals along the motion, one plant
     if progress is not None:
         progress(f"{arm.name}: batch of {BATCH}")
@@ -314,6 +326,80 @@ def cost_row(
     except (ImportError, TimescaleError) as exc:
         row["optimum_note"] = str(exc)
     return row
+
+
+def _tick_batch(
+    ctrl: Controller, ticks: list[tuple[float, np.ndarray, np.ndarray]], chunk: int
+) -> Callable[[], None]:
+    """One sample of the sampled ticks: ``chunk`` Controller.torque calls along ``ticks``,
+    resuming where the last sample stopped (a reset at the end)."""
+    where = [0]
+
+    def tick_batch() -> None:
+        i = where[0]
+        if i + chunk > len(ticks):
+            ctrl.reset()
+            i = 0
+        torque = ctrl.torque
+        for t, q, v in ticks[i : i + chunk]:
+            torque(t, q, v)
+        where[0] = i + chunk
+
+    return tick_batch
+
+
+def _defaults_setup(robot: Robot, start: np.ndarray, goal: np.ndarray) -> Any:
+    """(task, plan, m̂, gains) of ``timescale run``'s defaults (:class:`Task`: diagonal+gravity,
+    the arrival stage, the arm gain rule) on the motion, dt = DT; or the error's text."""
+    from timescale.experiment import ALL_SCHEMES, Task, prepare
+
+    try:
+        task = Task(robot, start, goal, schemes=ALL_SCHEMES, dt=DT)
+        plan, m_hat, gains = prepare(task)
+    except TimescaleError as exc:
+        return str(exc)
+    return task, plan, m_hat, gains
+
+
+def _defaults_cost(
+    robot: Robot,
+    defaults: Any,
+    ctrls: dict[str, Controller],
+    sim_seconds: float,
+    us: dict[str, float],
+    med: dict[str, float],
+    row: dict[str, Any],
+) -> dict[str, Any]:
+    """The ``defaults`` block of a cost row: per scheme the 1 kHz tick (µs, × RNEA, measured with
+    the paper configuration's) and simulated seconds per wall (CPU) second, continuous,
+    dt = DT, with the paper configuration's rate over it (``paper_over_defaults``)."""
+    from timescale.sim.simulator import simulate
+
+    if isinstance(defaults, str):
+        return {"error": defaults}
+    task = defaults[0]
+    out: dict[str, Any] = {
+        "model": task.model,
+        "arrival": None if task.arrival is None else list(task.arrival.parts),
+        "schemes": {},
+    }
+    for scheme, ctrl in ctrls.items():
+        c: dict[str, Any] = {
+            "tick_us": us[f"dtick:{scheme}"],
+            "tick_over_rnea": med[f"dtick:{scheme}"] / med["rnea"],
+        }
+        try:
+            simulate(robot, ctrl, 0.01, dt=DT)  # compile or load the kernels first
+            c["sim_path"] = "lean" if ctrl.fast() is not None else "numpy"
+            wall, cpu = _timed(partial(simulate, robot, ctrl, sim_seconds, dt=DT), 1)
+            c["sim_rate"], c["sim_rate_cpu"] = sim_seconds / wall, sim_seconds / cpu
+            paper = row["schemes"][scheme].get("sim_rate_cpu")
+            c["paper_over_defaults_cpu"] = None if not paper else paper / c["sim_rate_cpu"]
+        except TimescaleError as exc:
+            c["sim_rate"] = c["sim_rate_cpu"] = c["paper_over_defaults_cpu"] = None
+            c["sim_error"] = str(exc)
+        out["schemes"][scheme] = c
+    return out
 
 
 #: runs in the batch of the cost section (the issue's B = 64)
@@ -420,6 +506,14 @@ def format_cost(rows: Sequence[dict[str, Any]]) -> str:
             f"{r['robot']:8s} {r['n']:3d} {r['rnea_us']:8.2f} "
             + " ".join(f"{c:>18s}" for c in cells)
         )
+        d = r.get("defaults") or {}
+        if d.get("schemes"):  # the defaults' ticks (their law is the NumPy code's, not timed)
+            cells = []
+            for s in SCHEMES:
+                c = d["schemes"][s]
+                cells.append(f"{'-':>18s}")
+                cells.append(f"{c['tick_us']:9.1f} ({c['tick_over_rnea']:6.1f}×)")
+            out.append(f"{'  defaults':12s} {'':8s} " + " ".join(f"{c:>18s}" for c in cells))
     out.append("")
     out.append(
         f"Plant dynamics: one evaluation (ABA + friction) × one bare pinocchio.aba "
@@ -441,7 +535,8 @@ def format_cost(rows: Sequence[dict[str, Any]]) -> str:
     out.append(
         f"Simulation speed: simulated seconds per wall second (per CPU second) over {secs:g} s "
         f"of motion, dt = {DT:g} s, continuous control law, diagonal model "
-        f"[target ≥ {t['sim_rate']:g} for time scaling]"
+        f"[target ≥ {t['sim_rate']:g} for time scaling]; 'defaults': timescale run's defaults "
+        "(diagonal+gravity, arrival friction/damping/terminal, arm gains)"
     )
     out.append(f"{'robot':8s} {'n':>3s} " + " ".join(f"{s:>18s}" for s in SCHEMES))
     for r in rows:
@@ -453,6 +548,17 @@ def format_cost(rows: Sequence[dict[str, Any]]) -> str:
             else:
                 cells.append(f"{c['sim_rate']:8.3f} ({c['sim_rate_cpu']:6.3f})")
         out.append(f"{r['robot']:8s} {r['n']:3d} " + " ".join(f"{c:>18s}" for c in cells))
+        d = r.get("defaults") or {}
+        if d.get("schemes"):  # timescale run's defaults on the same motion
+            cells = []
+            for s in SCHEMES:
+                c = d["schemes"][s]
+                cells.append(
+                    f"{'failed':>18s}"
+                    if c.get("sim_rate") is None
+                    else f"{c['sim_rate']:8.3f} ({c['sim_rate_cpu']:6.3f})"
+                )
+            out.append(f"{'  defaults':12s} " + " ".join(f"{c:>18s}" for c in cells))
     out.append("")
     out.append(
         f"Lockstep batch: {BATCH} time-scaling runs on one plant (goals along the motion), "
