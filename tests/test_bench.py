@@ -187,8 +187,9 @@ def test_saturated_schemes_never_exceed_the_torque_limits(quick) -> None:
 
 def test_cost_rows_have_every_measurement_for_each_joint_count(quick) -> None:
     """The cost section has a row per quick robot with its joint count (paper 2, UR5 6), the
-    bare RNEA/ABA costs, the ratios beside the targets, per-scheme law/tick/simulation speed and
-    the planner next to toppra — all positive numbers (their size is not tested)."""
+    bare RNEA/ABA costs, the ratios beside the targets, per-scheme law/tick/simulation speed, the
+    same for ``timescale run``'s defaults (on the compiled path) and the planner next to toppra —
+    all positive numbers (their size is not tested)."""
     _, _, doc = quick
     rows = {r["robot"]: r for r in doc["cost"]}
     assert set(rows) == set(bench.QUICK_COST)
@@ -202,6 +203,19 @@ def test_cost_rows_have_every_measurement_for_each_joint_count(quick) -> None:
             assert SCHEME_COST_KEYS <= set(s)
             assert s["law_over_rnea"] > 0 and s["tick_over_rnea"] > 0
             assert s["sim_rate"] is not None and s["sim_rate"] > 0
+        # timescale run's defaults beside the paper configuration, on the compiled path
+        d = r["defaults"]
+        assert d["model"] == "diagonal+gravity" and d["arrival"] == [
+            "friction",
+            "damping",
+            "terminal",
+        ]
+        assert set(d["schemes"]) == set(bench.SCHEMES)
+        for s in d["schemes"].values():
+            assert s["sim_path"] == "lean"
+            assert (
+                s["sim_rate"] > 0 and s["tick_over_rnea"] > 0 and s["paper_over_defaults_cpu"] > 0
+            )
         batch = r["batch"]
         assert {"size", "cell_rate", "single_rate", "speedup", "backend"} <= set(batch)
         assert batch["size"] == bench.BATCH and batch["backend"] in ("pool", "loop")
