@@ -85,6 +85,11 @@ slower than the arm (UR5, the Panda).
 
 The measurement the benchmark reports (the paper's law and this option side by side on the
 paper's arm, UR5 and the Panda) is :mod:`timescale.studies.arrival`.
+
+Compiled form: friction compensation, damping and the braking law (terminal or online, on the
+bang-bang plan) are in :mod:`timescale.control.kernels`, bit for bit the NumPy terms here, so
+the defaults run on the fast path; integral action runs on the NumPy law only
+(:func:`timescale.control.kernels.fast_law` returns None for it).
 """
 
 from __future__ import annotations

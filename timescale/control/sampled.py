@@ -34,7 +34,8 @@ measured position carried forward at the measured velocity, q̂ = q + q̇ (t −
 sampled peak error miss the continuous one at every rate).
 
 Where Numba is installed, one tick (advance, law, saturation) is one compiled call
-(:mod:`timescale.control.kernels`, the same numbers as the NumPy code); the constructor compiles
+(:mod:`timescale.control.kernels`, the same numbers as the NumPy code; with the arrival
+option's friction, damping and braking law too, not with its integral action); the constructor compiles
 it, or loads it from Numba's cache, so that the first tick of a loop is not the slow one.
 
 The period is also handed to the controller (``controller.period``): time scaling bounds the
