@@ -117,6 +117,12 @@ DEFAULT_PARTS = ("friction", "damping", "terminal")
 _A_MIN = 1e-9
 _A_MAX = 1e9
 
+#: a sampled controller integrates the braking law's free mode with RK4 substeps of at most
+#: this [s] ...
+BRAKING_STEP = 1e-4
+#: ... and of at most this / its rate 2 ω_0 (well inside RK4's stability region)
+BRAKING_STEP_RATE = 0.5
+
 
 @dataclass(frozen=True)
 class Arrival:

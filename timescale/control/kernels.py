@@ -976,8 +976,13 @@ class FastLaw:
 
 def _put_parts(controller: Controller, PJ: np.ndarray, PS: np.ndarray) -> None:
     """The arrival parts' numbers into PJ, PS (parts :func:`compiled_parts` accepted)."""
-    from timescale.control.arrival import BrakingLaw, ExtraDamping, FrictionCompensation
-    from timescale.control.time_scaling import _BRAKING_STEP, _BRAKING_STEP_RATE
+    from timescale.control.arrival import (
+        BRAKING_STEP,
+        BRAKING_STEP_RATE,
+        BrakingLaw,
+        ExtraDamping,
+        FrictionCompensation,
+    )
 
     shape = (PJ.shape[1],)
     for p in controller.parts:
@@ -998,9 +1003,7 @@ def _put_parts(controller: Controller, PJ: np.ndarray, PS: np.ndarray) -> None:
             PS[S_BFROM] = 1.0 if p.from_start else 0.0
             # the substep of TimeScalingController._braking_flow, by its own expression
             rate = p.steer_rate
-            PS[S_BSTEP] = (
-                min(_BRAKING_STEP, _BRAKING_STEP_RATE / rate) if rate > 0 else _BRAKING_STEP
-            )
+            PS[S_BSTEP] = min(BRAKING_STEP, BRAKING_STEP_RATE / rate) if rate > 0 else BRAKING_STEP
 
 
 def compiled_parts(controller: Controller, scheme: int) -> bool:

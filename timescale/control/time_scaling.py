@@ -84,7 +84,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from timescale.control.arrival import hooks
+from timescale.control.arrival import BRAKING_STEP, BRAKING_STEP_RATE, hooks
 from timescale.control.base import (
     Controller,
     affine_interval,
@@ -107,10 +107,9 @@ if TYPE_CHECKING:
 #: |A_i| below this fraction of max_j |A_j| counts as A_i = 0 in the c̈ bounds
 _NEGLIGIBLE = 1e-12
 
-#: the braking law's free mode is integrated with RK4 steps of at most this [s] ...
-_BRAKING_STEP = 1e-4
-#: ... and of at most this / its rate 2 ω_0 (well inside RK4's stability region)
-_BRAKING_STEP_RATE = 0.5
+#: the braking law's sampled RK4 substeps (arrival.BRAKING_STEP, arrival.BRAKING_STEP_RATE)
+_BRAKING_STEP = BRAKING_STEP
+_BRAKING_STEP_RATE = BRAKING_STEP_RATE
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
