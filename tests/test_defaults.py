@@ -63,21 +63,6 @@ def test_for_arm_gains_closed_form() -> None:
     assert fc[1] / g.kp[1] == pytest.approx(0.5e-3)
 
 
-def test_time_scaling_loop_follows_the_joint_bandwidth() -> None:
-    """k_pc = ω_c², k_vc = 2 ω_c, ω_c = 1.25 min(ω, ω_max) ≥ 50: exactly the paper's 2500 and
-    100 at the default ω = 40 rad/s (and below it), 125 1/s at ω = 100, bounded by ω_max; an
-    explicit k_pc wins."""
-    m, fc, hold = np.ones(2), np.zeros(2), np.full(2, 10.0)
-    paper = Gains.for_arm(m, fc, hold, 1e-3)
-    assert (paper.kpc, paper.kvc) == (2500.0, 100.0)
-    assert Gains.for_arm(m, fc, hold, 1e-3, omega=10.0).kpc == 2500.0
-    fast = Gains.for_arm(m, fc, hold, 1e-3, omega=100.0)
-    assert fast.kpc == pytest.approx(125.0**2) and fast.kvc == pytest.approx(250.0)
-    capped = Gains.for_arm(m, fc, hold, 1e-3, omega=1000.0, omega_max=200.0)
-    assert capped.kvc == pytest.approx(2.0 * 250.0)
-    assert Gains.for_arm(m, fc, hold, 1e-3, omega=100.0, kpc=7.0).kpc == 7.0
-
-
 def test_short_plans_get_faster_velocity_bound_and_braking_law() -> None:
     """velocity_rate_for: λ = min(max(1000, 100/t_f), 0.1/dt), λ = 1000 1/s on plans of
     t_f ≥ 0.1 s as before; Arrival.terminal_omega_for: ω_0 = max(200, 100/t_f), 200 1/s from

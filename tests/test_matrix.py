@@ -127,8 +127,7 @@ def test_short_motions_reach_the_band_with_the_optimum(
     gives 1000 N m to a 5e-3 kg m² finger). The arm reaches the 1e-3 band within 1.05 × the
     exact-model optimum under the same limits, and ends at rest there, with no reference beyond
     a velocity limit and no torque beyond a limit. With the loops timed for a 1 s motion (the
-    velocity bound's 1 ms bend, c's 50 1/s, the braking law's 200 1/s) they took 1.055 × and
-    13.3 ×."""
+    velocity bound's 1 ms bend, the braking law's 200 1/s) they took 1.055 × and 13.3 ×."""
     from timescale.experiment import Task, run, task_limits
     from timescale.plan.optimum import time_optimal_line
 

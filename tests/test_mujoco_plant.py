@@ -143,24 +143,20 @@ def test_with_friction_hard_frictionloss_agrees_with_stick_slip() -> None:
     """The paper's arm with its friction (b q̇ + f_C sgn q̇), time scaling at 1 kHz over 1.5 s,
     ending stuck near the goal: MuJoCo (damping = b, frictionloss = f_C, solref (2 dt, 1),
     solimp d = 0.9999) agrees with the stick–slip plant to 1e-6 rad (measured 8e-8) over the
-    whole run, and its resting arm moves < 1e-6 rad in the last 0.3 s (the stick–slip plant's:
-    0; joint 1 comes to rest at about 1.1 s, still at 3e-10 rad/s at 1.0 s). With MuJoCo's default friction softness (solref (0.02 s, 1), solimp (0.9, 0.95, …)) the
+    whole run, and its resting arm moves < 1e-6 rad in the last 0.5 s (the stick–slip plant's:
+    0). With MuJoCo's default friction softness (solref (0.02 s, 1), solimp (0.9, 0.95, …)) the
     same run differs by more than 1e-3 rad and creeps by more than 1e-4 rad: the regularised
     constraint lets a stuck joint slide."""
     robot = _robot("two_link_direct_drive")
     start, goal = TASKS[robot.name]
     plan, m_hat, gains = prepare(Task(robot, start, goal))
-    # the paper's c loop (k_pc = 2500, k_vc = 100), on which the bound was measured; with the
-    # defaults' faster one on this short motion (ω_c = 60 1/s) the two plants differ by 8e-6 rad
-    # where the friction sticks at other instants
-    gains = dataclasses.replace(gains, kpc=2500.0, kvc=100.0)
 
     def sim(plant: Any) -> SimulationResult:
         ctrl = make_controller("time_scaling", plan, gains, m_hat, robot)
         return simulate(robot, ctrl, 1.5, dt=1e-4, rate=1000.0, plant=plant)
 
     ours, hard = sim("pinocchio"), sim("mujoco")
-    late = ours.t >= 1.2
+    late = ours.t >= 1.0
     assert float(np.max(np.ptp(ours.q[late], axis=0))) == 0.0
     assert float(np.max(np.abs(ours.q - hard.q))) <= 1e-6
     assert float(np.max(np.ptp(hard.q[late], axis=0))) <= 1e-6

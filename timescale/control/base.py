@@ -44,8 +44,6 @@ PAPER_ALPHA = 5000.0
 
 #: ω [rad/s] of the bandwidth rule k_p = m̂ ω² (:meth:`Gains.from_bandwidth`, :meth:`Gains.for_arm`)
 DEFAULT_OMEGA = 40.0
-#: ω_c / ω of :meth:`Gains.for_arm`: the paper's sqrt(k_pc) = 50 1/s over ω = 40 rad/s
-C_LOOP_RATIO = 1.25
 #: φ of :meth:`Gains.for_arm`: uncompensated Coulomb friction may hold a joint at most φ goal_tol off
 FRICTION_BAND_SHARE = 0.5
 
@@ -163,15 +161,15 @@ class Gains:
           RK4 step or the sampling rate, see :func:`timescale.experiment.prepare`);
         - k_v,i = 2 ζ sqrt(k_p,i m̂_i): every joint's nominal loop critically damped (ζ = 1) at
           its own ω_i = sqrt(k_p,i / m̂_i).
-        - the time-scaling loop (35): k_pc = ω_c², k_vc = 2 ω_c with ω_c = (50/40) min(ω, ω_max),
-          never below the paper's 50 1/s (k_pc = 2500, k_vc = 100, which it is at the default
-          ω = 40 rad/s): c keeps its ratio to the joint loops, so on a short motion it recovers
-          from a slow-down within the motion (so101, t_f ≈ 0.2 s, ω = 100 rad/s: the arm
-          reached the goal band 5 % after the optimum with 50 1/s, before it with 125 1/s).
-          ``internal`` (kpc, kvc, alpha) overrides.
 
         Where the caps win (τ^hold / δ < f_C / (φ δ): an actuator weak against its friction),
         the arrival stage's friction compensation is what removes the dead band.
+
+        k_pc, k_vc (35) stay the paper's 2500 and 100 (``internal`` overrides). A c loop scaled
+        with ω (ω_c = 1.25 ω, the paper's ratio) was tried on the arm matrix: so101 reached the
+        band at 0.99 × the optimum instead of 1.02 ×, but a 0.2 s motion of the paper's arm at
+        1.35 × instead of 0.97 ×: c reached t_f still rising fast, and the braking law after t_f
+        could not stop the reference before it overshot the goal by 0.03 rad.
         Arrays have shape (n,).
         """
         m = np.asarray(m_hat, dtype=float)
@@ -181,9 +179,7 @@ class Gains:
         floor = fc / (band_share * goal_tol)
         cap = np.minimum(np.maximum(hold, 0.0) / goal_tol, m * omega_max**2)
         kp = np.maximum(base, np.minimum(floor, cap))
-        omega_c = max(C_LOOP_RATIO * min(omega, omega_max), math.sqrt(PAPER_KPC))
-        loop = {"kpc": omega_c * omega_c, "kvc": 2.0 * omega_c} | internal
-        return cls(kp, 2.0 * zeta * np.sqrt(kp * m), **loop)
+        return cls(kp, 2.0 * zeta * np.sqrt(kp * m), **internal)
 
     def broadcast(self, n: int) -> Gains:
         """The same gains with kp, kv of shape (n,)."""
