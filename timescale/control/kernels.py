@@ -242,10 +242,8 @@ def dn_acceleration(
     """σ̈ of eqs. (39)–(41) for σ < s_f, the feedback into ``fb`` and h with the friction term
     into row J_HF; its ``_acceleration`` at time t."""
     n = PJ.shape[1]
-    B = PJ[J_BB]
-    HF = PJ[J_HF]
     fric = PS[S_FRIC] != 0.0
-    damp = damping_on(PS, t)
+    damp = PS[S_DAMP] != 0.0 and t >= PS[S_DTF]  # damping_on
     for i in range(n):
         a = PJ[J_A, i]
         e = a * sigma + PJ[J_B, i] - q[i]
@@ -257,8 +255,9 @@ def dn_acceleration(
         hh = h[i]
         if fric:
             hh = hh + friction_term(PJ, i, v[i], e)
-        HF[i] = hh
-        B[i] = hh + f
+        PJ[J_HF, i] = hh
+        PJ[J_BB, i] = hh + f
+    B = PJ[J_BB]
     lo, hi = interval(k, B, PJ[J_TMIN], PJ[J_TMAX])  # eq. (40)
     v1_sq, v2 = dn_profile(PS, sigma)
     u = v2 + 0.5 * PS[S_ALPHA] * (v1_sq - sigma_d * sigma_d)  # eq. (41)
