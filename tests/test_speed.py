@@ -234,25 +234,21 @@ def _three_joint(scheme: str, velocity: float = math.inf) -> Controller:
     return SCHEMES[scheme](plan, gains, Diagonal(m_hat, plan.path.a), limits)
 
 
-@pytest.mark.parametrize("scheme", list(SCHEMES))
-@pytest.mark.parametrize("velocity", [math.inf, 0.9], ids=["torque only", "velocity limits"])
-@pytest.mark.parametrize("period", [1e-3, 2.5e-4])
-def test_compiled_tick_equals_the_numpy_tick(scheme: str, velocity: float, period: float) -> None:
-    """Controller.torque through the compiled kernel (advance over the period, law,
-    saturation) returns the same torques, commands, empty flags and internal states as the
-    NumPy code, bit for bit, over 400 ticks of noisy measurements around the reference, with a
-    reset in the middle."""
+def _ticks_agree(
+    fast: Controller, ref: Controller, period: float, ticks: int, rng: np.random.Generator
+) -> None:
+    """``ticks`` sampled ticks of ``fast`` (compiled) and ``ref`` (NumPy) on the same noisy
+    measurements around the reference, a reset, and the same ticks again: torques, commands,
+    empty flags and internal states equal bit for bit."""
     from timescale.control.sampled import SampledController
 
-    rng = np.random.default_rng(7)
-    fast, ref = _three_joint(scheme, velocity), _three_joint(scheme, velocity)
     loops = SampledController(fast, period), SampledController(ref, period)
     plan = fast.plan
-    for k in range(400):
-        if k == 200:
+    for k in range(2 * ticks):
+        if k == ticks:
             for loop in loops:
                 loop.reset()
-        t = (k % 200) * period
+        t = (k % ticks) * period
         s, sd, _ = (float(x) for x in plan.at_time(t))
         q = plan.path(s) + rng.normal(0.0, 0.02, 3)
         v = plan.path.a * sd + rng.normal(0.0, 0.3, 3)
@@ -264,6 +260,20 @@ def test_compiled_tick_equals_the_numpy_tick(scheme: str, velocity: float, perio
         np.testing.assert_array_equal(fast.state, ref.state)
         assert fast.last_empty == ref.last_empty
     assert fast.empty_count == ref.empty_count
+
+
+@pytest.mark.parametrize("scheme", list(SCHEMES))
+@pytest.mark.parametrize("velocity", [math.inf, 0.9], ids=["torque only", "velocity limits"])
+@pytest.mark.parametrize("period", [1e-3, 2.5e-4])
+def test_compiled_tick_equals_the_numpy_tick(scheme: str, velocity: float, period: float) -> None:
+    """Controller.torque through the compiled kernel (advance over the period, law,
+    saturation) returns the same torques, commands, empty flags and internal states as the
+    NumPy code, bit for bit, over 400 ticks of noisy measurements around the reference, with a
+    reset in the middle."""
+
+    rng = np.random.default_rng(7)
+    fast, ref = _three_joint(scheme, velocity), _three_joint(scheme, velocity)
+    _ticks_agree(fast, ref, period, 200, rng)
 
 
 # ---- the arrival parts of the defaults (friction compensation, damping, braking law) ----------
@@ -358,31 +368,12 @@ def test_compiled_tick_with_arrival_parts_equals_the_numpy_tick(
     and the braking law (terminal, or online from t_0) through the compiled kernel returns the
     NumPy code's torques, commands, empty flags and internal states bit for bit, over 1.6 t_f of
     noisy measurements around the reference, with a reset in the middle."""
-    from timescale.control.sampled import SampledController
 
     rng = np.random.default_rng(11)
     fast = _three_joint_parts(scheme, velocity, online)
     ref = _three_joint_parts(scheme, velocity, online)
     assert fast.fast() is not None
-    loops = SampledController(fast, period), SampledController(ref, period)
-    plan = fast.plan
-    ticks = math.ceil(1.6 * plan.duration / period)
-    for k in range(2 * ticks):
-        if k == ticks:
-            for loop in loops:
-                loop.reset()
-        t = (k % ticks) * period
-        s, sd, _ = (float(x) for x in plan.at_time(t))
-        q = plan.path(s) + rng.normal(0.0, 0.02, 3)
-        v = plan.path.a * sd + rng.normal(0.0, 0.3, 3)
-        tau_fast = loops[0].step(q, v)
-        with jit.disabled():
-            tau_ref = loops[1].step(q, v)
-        np.testing.assert_array_equal(tau_fast, tau_ref)
-        np.testing.assert_array_equal(fast.last_command, ref.last_command)
-        np.testing.assert_array_equal(fast.state, ref.state)
-        assert fast.last_empty == ref.last_empty
-    assert fast.empty_count == ref.empty_count
+    _ticks_agree(fast, ref, period, math.ceil(1.6 * fast.plan.duration / period), rng)
 
 
 def test_integral_action_keeps_the_numpy_law(paper_robot: Robot) -> None:

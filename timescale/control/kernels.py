@@ -193,6 +193,19 @@ def damping_on(PS: Any, t: float) -> bool:
 
 
 @njit
+def with_parts(
+    PJ: Any, i: int, fb: float, h: float, ed: float, vi: float, e: float, damp: bool, fric: bool
+) -> tuple[float, float]:
+    """(feedback, h) of joint i with the parts' terms, as part_feedback/part_feedforward add
+    them: + (k_v,a − k_v) ė_p while damping acts, + the friction term with compensation."""
+    if damp:
+        fb = fb + PJ[J_DX, i] * ed
+    if fric:
+        h = h + friction_term(PJ, i, vi, e)
+    return fb, h
+
+
+@njit
 def tracking_law(PJ: Any, PS: Any, t: float, q: Any, v: Any) -> bool:
     """Eq. (22): τ_cmd into row J_TC; TrackingController.law, with the arrival parts' damping
     (feedback) and then friction (feedforward) added as its part_feedback/part_feedforward."""
@@ -249,12 +262,8 @@ def dn_acceleration(
         e = a * sigma + PJ[J_B, i] - q[i]
         ed = a * sigma_d - v[i]
         f = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
-        if damp:
-            f = f + PJ[J_DX, i] * ed
+        f, hh = with_parts(PJ, i, f, h[i], ed, v[i], e, damp, fric)
         fb[i] = f
-        hh = h[i]
-        if fric:
-            hh = hh + friction_term(PJ, i, v[i], e)
         PJ[J_HF, i] = hh
         PJ[J_BB, i] = hh + f
     B = PJ[J_BB]
@@ -290,11 +299,7 @@ def dn_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
             e = PJ[J_A, i] * sf + PJ[J_B, i] - q[i]
             ed = -v[i]
             fb = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
-            if damp:
-                fb = fb + PJ[J_DX, i] * ed
-            hh = PJ[J_H, i]
-            if fric:
-                hh = hh + friction_term(PJ, i, v[i], e)
+            fb, hh = with_parts(PJ, i, fb, PJ[J_H, i], ed, v[i], e, damp, fric)
             PJ[J_TC, i] = hh + fb
         zd[0] = 0.0
         zd[1] = 0.0
@@ -371,11 +376,7 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
         e = a * sigma + PJ[J_B, i] - q[i]  # eq. (29)
         ed = a * sigma_d - v[i]  # eq. (30)
         fb = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
-        if damp:
-            fb = fb + PJ[J_DX, i] * ed
-        hh = PJ[J_H, i]
-        if fric:
-            hh = hh + friction_term(PJ, i, v[i], e)
+        fb, hh = with_parts(PJ, i, fb, PJ[J_H, i], ed, v[i], e, damp, fric)
         k = PJ[J_K, i]
         B[i] = k * gamma + hh + fb
         x = k * s
