@@ -329,6 +329,13 @@ class ArrivalPart:
     #: controller's substeps resolve it
     steer_rate: float = 0.0
 
+    @property
+    def substep(self) -> float:
+        """The longest RK4 substep [s] a sampled controller takes of the c̈ law the part
+        steers with: min(BRAKING_STEP, BRAKING_STEP_RATE / steer_rate)."""
+        rate = self.steer_rate
+        return min(BRAKING_STEP, BRAKING_STEP_RATE / rate) if rate > 0 else BRAKING_STEP
+
     def feedforward(self, t: float, q: np.ndarray, v: np.ndarray, e: np.ndarray) -> np.ndarray:
         """Torque [N m], shape (n,), added to h at time t [s], state (q, q̇), error e_p."""
         raise NotImplementedError

@@ -256,7 +256,9 @@ def dn_acceleration(
     into row J_HF; its ``_acceleration`` at time t."""
     n = PJ.shape[1]
     fric = PS[S_FRIC] != 0.0
-    damp = PS[S_DAMP] != 0.0 and t >= PS[S_DTF]  # damping_on
+    # damping_on written out: this runs 40 × per sampled tick, and the call measured 7.5 → 11.6
+    # µs a tick on UR5
+    damp = PS[S_DAMP] != 0.0 and t >= PS[S_DTF]
     for i in range(n):
         a = PJ[J_A, i]
         e = a * sigma + PJ[J_B, i] - q[i]
@@ -902,13 +904,12 @@ class FastLaw:
             PJ[J_HO] = h
         model = controller.model
         self.gravity: Any = None
-        if isinstance(model, DiagonalGravity) and type(model) is DiagonalGravity:
-            if not model.friction:
-                import pinocchio as pin
+        if type(model) is DiagonalGravity and not model.friction:
+            import pinocchio as pin
 
-                PJ[J_K] = model.k
-                PJ[J_KO] = model.k
-                self.gravity = partial(pin.computeGeneralizedGravity, model.model, model.data)
+            PJ[J_K] = model.k
+            PJ[J_KO] = model.k
+            self.gravity = partial(pin.computeGeneralizedGravity, model.model, model.data)
         PS = np.zeros(S_SIZE)
         g = controller.gains
         PS[S_KPC], PS[S_KVC], PS[S_ALPHA] = g.kpc, g.kvc, g.alpha
@@ -976,13 +977,7 @@ class FastLaw:
 
 def _put_parts(controller: Controller, PJ: np.ndarray, PS: np.ndarray) -> None:
     """The arrival parts' numbers into PJ, PS (parts :func:`compiled_parts` accepted)."""
-    from timescale.control.arrival import (
-        BRAKING_STEP,
-        BRAKING_STEP_RATE,
-        BrakingLaw,
-        ExtraDamping,
-        FrictionCompensation,
-    )
+    from timescale.control.arrival import BrakingLaw, ExtraDamping, FrictionCompensation
 
     shape = (PJ.shape[1],)
     for p in controller.parts:
@@ -1001,9 +996,7 @@ def _put_parts(controller: Controller, PJ: np.ndarray, PS: np.ndarray) -> None:
             PS[S_BSF], PS[S_BTF] = p.sf, p.t_final
             PS[S_BW0], PS[S_BBETA] = p.omega, p.margin
             PS[S_BFROM] = 1.0 if p.from_start else 0.0
-            # the substep of TimeScalingController._braking_flow, by its own expression
-            rate = p.steer_rate
-            PS[S_BSTEP] = min(BRAKING_STEP, BRAKING_STEP_RATE / rate) if rate > 0 else BRAKING_STEP
+            PS[S_BSTEP] = p.substep  # that of TimeScalingController._braking_flow
 
 
 def compiled_parts(controller: Controller, scheme: int) -> bool:

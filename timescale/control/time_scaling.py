@@ -84,7 +84,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from timescale.control.arrival import BRAKING_STEP, BRAKING_STEP_RATE, hooks
+from timescale.control.arrival import hooks
 from timescale.control.base import (
     Controller,
     affine_interval,
@@ -106,10 +106,6 @@ if TYPE_CHECKING:
 
 #: |A_i| below this fraction of max_j |A_j| counts as A_i = 0 in the c̈ bounds
 _NEGLIGIBLE = 1e-12
-
-#: the braking law's sampled RK4 substeps (arrival.BRAKING_STEP, arrival.BRAKING_STEP_RATE)
-_BRAKING_STEP = BRAKING_STEP
-_BRAKING_STEP_RATE = BRAKING_STEP_RATE
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -364,9 +360,7 @@ class TimeScalingController(Controller):
             u = law(c, cd, s, sd, sdd, brake)
             return u if lo > hi else min(max(u, lo), hi)  # empty: u (saturate_in's rule)
 
-        rate = self._steer.steer_rate
-        step = min(_BRAKING_STEP, _BRAKING_STEP_RATE / rate) if rate > 0 else _BRAKING_STEP
-        steps = max(1, math.ceil(dt / step - 1e-9))
+        steps = max(1, math.ceil(dt / self._steer.substep - 1e-9))
         h = dt / steps
         for _ in range(steps):
             k1c, k1v = cd, f(t, c, cd)
