@@ -646,6 +646,81 @@ def test_time_scaling_with_the_online_arrival_law_stays_within_the_velocity_limi
         assert ratio is not None and ratio <= 1 + 1e-9, (rate, ratio)
 
 
+def _ride_the_most_allowed(
+    plan: Any,
+    rule: Callable[..., tuple[float, float]],
+    c: float,
+    cd: float,
+    t0: float,
+    t1: float,
+    rate: float,
+) -> float:
+    """RK4 of c̈ = c̈^max(t, c, ċ) of ``rule`` (the most the velocity bound allows), h = 1e-5
+    s; returns the largest σ̇ − σ̇_max on the way."""
+    sd_max = plan.sd_max
+    worst = -math.inf
+
+    def f(t: float, c: float, cd: float) -> float:
+        s, sd, sdd = plan.sample(t)
+        return rule(c, cd, s, sd, 2.0 * cd * sd + c * sdd, sd_max, rate)[1]
+
+    h = 1e-5
+    t = t0
+    while t < t1 - 1e-12:
+        k1c, k1v = cd, f(t, c, cd)
+        k2c, k2v = cd + 0.5 * h * k1v, f(t + 0.5 * h, c + 0.5 * h * k1c, cd + 0.5 * h * k1v)
+        k3c, k3v = cd + 0.5 * h * k2v, f(t + 0.5 * h, c + 0.5 * h * k2c, cd + 0.5 * h * k2v)
+        k4c, k4v = cd + h * k3v, f(t + h, c + h * k3c, cd + h * k3v)
+        c += h / 6.0 * (k1c + 2 * k2c + 2 * k3c + k4c)
+        cd += h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        t += h
+        s, sd, _ = plan.sample(t)
+        worst = max(worst, cd * s + c * sd - sd_max)
+    return worst
+
+
+def test_behind_the_plan_the_velocity_bound_lets_c_hold() -> None:
+    """base.scale_velocity_interval: in the last 1/λ before the plan meets its velocity cap at
+    full acceleration (the start of the coast), the barrier λ (σ̇_max − σ̇) alone asks c̈ < 0
+    on the plan itself (c = 1, ċ = 0); behind the plan (c ≤ 1, ċ ≤ 0) the bound allows c̈ = 0,
+    and ahead of it, or far from the cap, it is the barrier. So following the plan (c̈ = 0)
+    stays allowed across the corner, where the barrier alone forbids it; and riding the most
+    either bound allows (RK4), from the plan or from states behind it, σ̇ never exceeds σ̇_max."""
+    from timescale.control.base import scale_velocity_interval, velocity_interval
+
+    def barrier(c, cd, s, sd, gamma, sd_max, rate):  # type: ignore[no-untyped-def]
+        v_lo, v_hi = velocity_interval(cd * s + c * sd, sd_max, rate)
+        return (v_lo - gamma) / s, (v_hi - gamma) / s
+
+    _, plan, _ = _coasting_paper(True)
+    rate = 1000.0
+    t = plan.t_switch - 0.5 / rate
+    s, sd, sdd = plan.sample(t)
+    assert sdd > 0 and sd < plan.sd_max and rate * (plan.sd_max - sd) < sdd
+    args = (s, sd, sdd, plan.sd_max, rate)
+    assert barrier(1.0, 0.0, s, sd, sdd, plan.sd_max, rate)[1] < 0.0
+    assert scale_velocity_interval(1.0, 0.0, s, sd, sdd, plan.sd_max, rate)[1] == 0.0
+    for c, cd in [(1.001, 0.0), (1.0, 0.01), (0.999, 0.02)]:  # ahead: the barrier
+        gamma = 2.0 * cd * sd + c * sdd
+        assert scale_velocity_interval(c, cd, s, sd, gamma, *args[3:]) == barrier(
+            c, cd, s, sd, gamma, *args[3:]
+        )
+    s0, sd0, _ = plan.sample(0.5 * plan.t_switch)  # far from the cap: the barrier
+    assert scale_velocity_interval(0.99, -0.1, s0, sd0, 0.0, plan.sd_max, rate) == barrier(
+        0.99, -0.1, s0, sd0, 0.0, plan.sd_max, rate
+    )
+    t0, t1 = plan.t_switch - 5.0 / rate, plan.t_switch + 20.0 / rate
+    on_plan = [plan.sample(t) for t in np.linspace(t0, t1, 201)]  # c = 1, ċ = 0: γ = s̈
+    relaxed = [scale_velocity_interval(1.0, 0.0, s, sd, sdd, plan.sd_max, rate)[1]
+               for s, sd, sdd in on_plan]  # fmt: skip
+    held = [barrier(1.0, 0.0, s, sd, sdd, plan.sd_max, rate)[1] for s, sd, sdd in on_plan]
+    assert min(relaxed) >= 0.0 > min(held)  # following the plan (c̈ = 0) is allowed
+    for rule in (scale_velocity_interval, barrier):
+        for c, cd in [(1.0, 0.0), (0.995, 0.0), (0.999, -0.05), (0.98, -0.3)]:
+            over = _ride_the_most_allowed(plan, rule, c, cd, t0, t1, rate)
+            assert over <= 1e-9 * plan.sd_max, (rule, c, cd, over)
+
+
 def test_velocity_bound_wins_over_the_torque_interval() -> None:
     """On the coast (c = 1, ċ = 0, σ̇ = ṡ_max) with the arm ahead of its reference, the torque
     interval asks for c̈ ≥ lo > 0, i.e. for a faster reference; the velocity bound allows at most

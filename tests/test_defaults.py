@@ -82,6 +82,20 @@ def test_short_plans_get_faster_velocity_bound_and_braking_law() -> None:
     )
 
 
+def test_default_bandwidth_is_capped_for_the_decoupled_models_only() -> None:
+    """motion_omega: ω = max(40, min(1000, 20/t_f)) rad/s for the decoupled models, whose
+    tracking errors saturate a joint above 1000 rad/s; max(40, 20/t_f) for the full model,
+    whose feedforward leaves the loop little to correct. The same below t_f = 20 ms."""
+    from timescale.experiment import motion_omega
+
+    for model in ("diagonal", "diagonal+gravity", "full"):
+        assert motion_omega(2.0, model) == 40.0
+        assert motion_omega(0.1, model) == pytest.approx(200.0)
+        assert motion_omega(0.02, model) == pytest.approx(1000.0)
+    assert motion_omega(2e-3, "diagonal+gravity") == 1000.0 == motion_omega(2e-3, "diagonal")
+    assert motion_omega(2e-3, "full") == pytest.approx(1e4)
+
+
 def test_default_gains_keep_the_coulomb_dead_band_inside_the_band(
     arm: Callable[[str], Robot],
 ) -> None:

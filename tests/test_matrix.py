@@ -118,7 +118,9 @@ def test_bad_matrix_options_are_one_line_errors(bad: list[str]) -> None:
     assert err.getvalue().count("\n") == 1 and bad[0] in err.getvalue()
 
 
-@pytest.mark.parametrize(("name", "draw"), [("so101", 0), ("finger_edu", 1)])
+@pytest.mark.parametrize(
+    ("name", "draw"), [("so101", 0), ("finger_edu", 0), ("finger_edu", 1), ("finger_edu", 2)]
+)
 def test_short_motions_reach_the_band_with_the_optimum(
     name: str, draw: int, arm: Callable[[str], Robot]
 ) -> None:
@@ -127,7 +129,11 @@ def test_short_motions_reach_the_band_with_the_optimum(
     gives 1000 N m to a 5e-3 kg m² finger). The arm reaches the 1e-3 band within 1.05 × the
     exact-model optimum under the same limits, and ends at rest there, with no reference beyond
     a velocity limit and no torque beyond a limit. With the loops timed for a 1 s motion (the
-    velocity bound's 1 ms bend, the braking law's 200 1/s) they took 1.055 × and 13.3 ×."""
+    velocity bound's 1 ms bend, the braking law's 200 1/s) so101 and finger_edu's draw 1 took
+    1.055 × and 13.3 ×. finger_edu's draw 0 took 1.14 × while the velocity barrier held the
+    reference back where the optimum meets its velocity cap at full acceleration (see
+    base.scale_velocity_interval), draw 2 1.20 × while the full model's loop was capped at
+    1000 rad/s (experiment.motion_omega)."""
     from timescale.experiment import Task, run, task_limits
     from timescale.plan.optimum import time_optimal_line
 

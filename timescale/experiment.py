@@ -324,7 +324,7 @@ def prepare(task: Task) -> tuple[BangBangPlan, np.ndarray, Gains]:
             robot.coulomb,
             hold,
             task.goal_tol,
-            omega=motion_omega(quickest),
+            omega=motion_omega(quickest, task.model),
             omega_max=omega_max(motion_dt(quickest) if task.dt is None else task.dt, task.rate),
         )
     if task.derived_limits:
@@ -391,9 +391,10 @@ MOTION_OMEGA_PERIODS = 20.0
 MOTION_OMEGA_MAX = 1000.0
 
 
-def motion_omega(t_final: float) -> float:
+def motion_omega(t_final: float, model: str = DEFAULT_MODEL) -> float:
     """The bandwidth ω [rad/s] of the default gains: max(40 rad/s, min(1000 rad/s, 20 / t_f))
-    with t_f [s] the nominal plan's duration under the task's own limits.
+    with t_f [s] the nominal plan's duration under the task's own limits; for the ``full``
+    model max(40 rad/s, 20 / t_f) (:meth:`Gains.for_arm` still bounds it by the integration).
 
     A critically damped loop takes ωt ≈ 7 to bring an error of 1e-2 rad into a 1e-3 band
     ((1 + ωt) e^{−ωt} ≤ 0.1 needs ωt ≥ 3.9, ≤ 0.01 needs 6.6): at 40 rad/s that is 0.1–0.17 s,
@@ -401,11 +402,16 @@ def motion_omega(t_final: float) -> float:
     finger_edu, 1000 N m on 5e-3 kg m²: 2 ms). 20 / t_f keeps it within about a third of t_f.
     Above 1000 rad/s (finger_edu) every tracking error saturates the joint (k_p e > τ^max for
     e > τ^max / (m̂ ω²)), time scaling's c̈ interval empties and c falls (0.6 at 3000 rad/s):
-    the arm arrived 34 × later than the optimum at 14000 rad/s, 6 × at 1000 rad/s.
+    the arm arrived 34 × later than the optimum at 14000 rad/s, 6 × at 1000 rad/s. That is a
+    decoupled model's error, which feedback must take up; the ``full`` model's feedforward
+    leaves feedback little to do (finger_edu: |e| ≤ 2e-5 rad on the optimum), and there the cap
+    only slowed the last approach: the arm lagged its arrived reference by 1e-3 rad at 1000
+    rad/s and reached the band at 1.20 × the optimum, at 1.02 × with 20 / t_f = 2760 rad/s.
     """
     if not (math.isfinite(t_final) and t_final > 0):
         return DEFAULT_OMEGA
-    return max(DEFAULT_OMEGA, min(MOTION_OMEGA_MAX, MOTION_OMEGA_PERIODS / t_final))
+    cap = math.inf if model == "full" else MOTION_OMEGA_MAX
+    return max(DEFAULT_OMEGA, min(cap, MOTION_OMEGA_PERIODS / t_final))
 
 
 #: a default step resolves the nominal motion in at least this many steps

@@ -297,6 +297,34 @@ def velocity_interval(sigma_d: float, sd_max: float, rate: float) -> tuple[float
     return -rate * (sd_max + sigma_d), rate * (sd_max - sigma_d)
 
 
+def scale_velocity_interval(
+    c: float, cd: float, s: float, sd: float, gamma: float, sd_max: float, rate: float
+) -> tuple[float, float]:
+    """The c̈ [1/s^2] of time scaling that keep |σ̇| ≤ σ̇_max viable in continuous time.
+
+    σ̈ = c̈ s + γ (27) in :func:`velocity_interval`, c = ``c``, ċ = ``cd``, s, ṡ = ``s``,
+    ``sd`` of the plan (s > 0), γ = 2 ċ ṡ + c s̈; and one relaxation the barrier does not need:
+    behind the plan (c ≤ 1, ċ ≤ 0, ṡ ≥ 0), σ̇ = ċ s + c ṡ ≤ ṡ ≤ σ̇_max, and c̈ ≤ 0 keeps
+    ċ ≤ 0 and c ≤ 1, so that set is invariant under any c̈ ≤ 0: there c̈^max is raised to 0
+    where the barrier asks less (if that leaves the interval non-empty). The plan's own
+    ṡ ≤ σ̇_max at each instant is what makes this exact, also at the stages of a RK4 step.
+
+    Why: a plan that reaches σ̇_max at full acceleration (the exact-model optimum, where its
+    profile meets the velocity-limit curve) closes the margin σ̇_max − ṡ at the rate s̈, faster
+    than λ (σ̇_max − ṡ) in its last 1/λ. On the plan itself (c = 1, ċ = 0) the barrier then
+    forced c̈ < 0, and the velocity it took, about s̈/λ, was given back only at the pace of
+    c's loop (35): on finger_edu's 1.4 ms optimum c fell to 0.991 by t_f and the arm reached
+    the goal band at 1.14 × the optimum; with the relaxation, at 0.98 ×.
+    Returns (lo, hi); (−inf, inf) without a velocity limit.
+    """
+    v_lo, v_hi = velocity_interval(cd * s + c * sd, sd_max, rate)
+    lo = (v_lo - gamma) / s
+    hi = (v_hi - gamma) / s
+    if hi < 0.0 and lo <= 0.0 and c <= 1.0 and cd <= 0.0 and sd >= 0.0:
+        hi = 0.0
+    return lo, hi
+
+
 def next_sample_interval(
     c: float, cd: float, s1: float, sd1: float, period: float, sd_max: float
 ) -> tuple[float, float]:

@@ -124,6 +124,19 @@ def velocity_interval(sigma_d: float, sd_max: float, rate: float) -> tuple[float
 
 
 @njit
+def scale_velocity_interval(
+    c: float, cd: float, s: float, sd: float, gamma: float, sd_max: float, rate: float
+) -> tuple[float, float]:
+    """base.scale_velocity_interval."""
+    v_lo, v_hi = velocity_interval(cd * s + c * sd, sd_max, rate)
+    lo = (v_lo - gamma) / s
+    hi = (v_hi - gamma) / s
+    if hi < 0.0 and lo <= 0.0 and c <= 1.0 and cd <= 0.0 and sd >= 0.0:
+        hi = 0.0
+    return lo, hi
+
+
+@njit
 def interval(A: Any, B: Any, tmin: Any, tmax: Any) -> tuple[float, float]:
     """base.affine_interval: the x with τ^min ≤ A x + B ≤ τ^max for every joint."""
     lo = -math.inf
@@ -442,8 +455,8 @@ def ts_kinematic(
     if sd_max < math.inf:
         period = PS[S_PERIOD]
         if period == 0.0:  # continuous: the viability bound
-            v_lo, v_hi = velocity_interval(cd * s + c * sd, sd_max, PS[S_VRATE])
-            x = clip_into(x, (v_lo - gamma) / s, (v_hi - gamma) / s)
+            v_lo, v_hi = scale_velocity_interval(c, cd, s, sd, gamma, sd_max, PS[S_VRATE])
+            x = clip_into(x, v_lo, v_hi)
         else:  # sampled: σ̇ at the next sample (base.next_sample_interval)
             s1, sd1 = sample_ahead(PS, t)
             p = cd * s1 + (c + cd * period) * sd1

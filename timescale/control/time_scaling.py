@@ -30,10 +30,14 @@ joint is |σ̇| ≤ σ̇_max = min_i v_i/|a_i| (the plan's ṡ_max), a state con
 c̈ that joins the interval (31)–(32):
 
 - continuous mode: σ̈ ∈ [−λ(σ̇_max + σ̇), λ(σ̇_max − σ̇)] (:func:`~timescale.control.base.velocity_interval`:
-  d/dt(σ̇_max − σ̇) ≥ −λ(σ̇_max − σ̇), so σ̇ never crosses σ̇_max; λ = min(1000, 0.1/dt) 1/s
-  in the simulator, :func:`~timescale.control.base.velocity_rate_for`), i.e.
+  d/dt(σ̇_max − σ̇) ≥ −λ(σ̇_max − σ̇), so σ̇ never crosses σ̇_max; λ = min(max(1000,
+  100/t_f), 0.1/dt) 1/s in the simulator, :func:`~timescale.control.base.velocity_rate_for`), i.e.
 
-      c̈_v^max = (λ (σ̇_max − σ̇) − γ) / s,     c̈_v^min = (−λ (σ̇_max + σ̇) − γ) / s;
+      c̈_v^max = (λ (σ̇_max − σ̇) − γ) / s,     c̈_v^min = (−λ (σ̇_max + σ̇) − γ) / s,
+
+  with c̈_v^max raised to 0 behind the plan (c ≤ 1, ċ ≤ 0: there σ̇ ≤ ṡ ≤ σ̇_max whatever
+  c̈ ≤ 0 does), so that following a plan that meets its cap at full acceleration stays allowed
+  (:func:`~timescale.control.base.scale_velocity_interval`);
 
 - sampled mode (period T, zero-order hold): the exact condition on the next sample,
   |σ̇(t+T)| ≤ σ̇_max with the held c̈ (:func:`~timescale.control.base.next_sample_interval`):
@@ -91,7 +95,7 @@ from timescale.control.base import (
     clip_into,
     next_sample_interval,
     saturate_in,
-    velocity_interval,
+    scale_velocity_interval,
 )
 from timescale.exceptions import SettingsError
 
@@ -281,9 +285,11 @@ class TimeScalingController(Controller):
             x = clip_into(x, (-cap - gamma) / s, (cap - gamma) / s)
         if self.sd_max < math.inf:
             if self.period is None:  # continuous: the viability bound, λ (σ̇_max ∓ σ̇)
-                v_lo, v_hi = velocity_interval(cd * s + c * sd, self.sd_max, self.velocity_rate)
                 before = x
-                x = clip_into(x, (v_lo - gamma) / s, (v_hi - gamma) / s)
+                x = clip_into(
+                    x,
+                    *scale_velocity_interval(c, cd, s, sd, gamma, self.sd_max, self.velocity_rate),
+                )
                 if x != before:
                     self.velocity_clips += 1
             else:  # sampled: σ̇ at the next sample, under the mode the period will run in

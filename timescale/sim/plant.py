@@ -337,7 +337,8 @@ class PinocchioPlant:
         k = int(cand.sum())
         for _ in range(4 * k + 4):
             a, lam = _constrained(M, r - self.fc * s, stuck)
-            over = np.where(stuck, np.abs(lam) / np.where(self.fc > 0, self.fc, 1.0), 0.0)
+            with np.errstate(over="ignore"):  # |λ| ≫ f_C (random arms) is inf: released alike
+                over = np.where(stuck, np.abs(lam) / np.where(self.fc > 0, self.fc, 1.0), 0.0)
             against = cand & ~stuck & (s * a <= 0.0)
             if against.any():  # released, but would move against its sign: hold it again
                 stuck |= against
