@@ -34,6 +34,7 @@ from timescale.experiment import Task, prepare, run
 from timescale.model.nominal import Diagonal
 from timescale.model.robot import Robot
 from timescale.plan.bang_bang import BangBangPlan
+from timescale.plan.path import LinePath
 from timescale.sim.result import SimulationResult
 
 GOAL = np.array([math.pi / 4, math.pi / 4])
@@ -113,16 +114,17 @@ def test_default_gains_keep_the_coulomb_dead_band_inside_the_band(
 
 def test_derived_limits_friction_speed_and_following_acceleration(paper_robot: Robot) -> None:
     """The defaults' plan limits on the paper's arm, from the Appendix: v_max,i = min(10 rad/s
-    (URDF), τ_i^hold / b_i) — the speed at which viscous friction takes all the torque left
-    after gravity and Coulomb friction (3.7 and 2.7 rad/s here) — and, the model being
-    decoupled, α_max,i = v_max,i ω_i / 3 with ω_i = sqrt(k_p,i / m̂_i); the paper's
-    configuration and the full model keep the URDF's velocity limits and no acceleration limit
-    (full: the friction speed only)."""
+    (URDF), v_f,i), v_f,i the least along the line of (τ_i^max − g_i(q) − f_Ci)/b_i, the speed
+    at which viscous friction takes all the torque left after gravity and Coulomb friction for
+    a joint moving up (both do here) — and, the model being decoupled,
+    α_max,i = v_max,i ω_i / 3 with ω_i = sqrt(k_p,i / m̂_i); the paper's configuration and the
+    full model keep the URDF's velocity limits and no acceleration limit (full: the friction
+    speed only)."""
     plan, m_hat, gains = prepare(Task(paper_robot, np.zeros(2), GOAL))
     ss = np.linspace(0.0, 1.0, 21)
     g = np.array([ref.gravity_torque(s * GOAL, paper_robot.gravity) for s in ss])
-    hold = ref.TAU_MAX - np.abs(g).max(axis=0) - ref.FC
-    vmax = np.minimum(10.0, hold / ref.B)
+    v_f = np.min(ref.TAU_MAX - g - ref.FC, axis=0) / ref.B
+    vmax = np.minimum(10.0, v_f)
     np.testing.assert_allclose(plan.limits.velocity_max, vmax, rtol=1e-9)
     assert np.all(vmax < 10.0)
     np.testing.assert_allclose(
@@ -134,6 +136,42 @@ def test_derived_limits_friction_speed_and_following_acceleration(paper_robot: R
     full = prepare(Task(paper_robot, np.zeros(2), GOAL, model="full"))[0]
     np.testing.assert_allclose(full.limits.velocity_max, vmax, rtol=1e-9)
     assert np.all(np.isinf(full.limits.accel_max))
+
+
+@pytest.mark.parametrize(("name", "draw"), [("talos_left_arm", 8), ("two_link_direct_drive", 9)])
+def test_friction_speed_is_where_the_joint_runs_out_of_torque(
+    name: str, draw: int, arm: Callable[[str], Robot]
+) -> None:
+    """friction_speed against Pinocchio's RNEA with the URDF's friction: joint i alone moving
+    at v_f,i in its direction along the line needs exactly its torque limit at the line's
+    worst sample, and no more than it at any other (steady motion, q̈ = 0). On talos' matrix
+    pair 8, arm_left_5_joint moving up has 1.5 rad/s where the two-sided holding torque gave
+    1.16 rad/s."""
+    from timescale.experiment import friction_speed, holding_torque
+    from timescale.studies.bench.arms import draw_pairs
+
+    robot = arm(name)
+    pair = next(p for p in draw_pairs(name, 3, seed=0) if p.draw == draw)
+    path = LinePath.between(np.array(pair.start), np.array(pair.goal))
+    v_f = friction_speed(robot, path)
+    ss = np.linspace(path.s0, path.sf, 21)
+    for i in range(robot.n):
+        if not (robot.viscous[i] > 0 and path.a[i] != 0):
+            assert v_f[i] == math.inf
+            continue
+        v = np.zeros(robot.n)
+        v[i] = math.copysign(v_f[i], path.a[i])
+        need = np.array([robot.inverse_dynamics(path(s), v, np.zeros(robot.n))[i] for s in ss])
+        limit = robot.torque_max[i] if path.a[i] > 0 else robot.torque_min[i]
+        slack = (limit - need) * math.copysign(1.0, path.a[i])  # ≥ 0: the torque suffices
+        assert np.min(slack) == pytest.approx(0.0, abs=1e-9 * abs(limit))
+        assert np.all(slack >= -1e-9 * abs(limit))
+    if name == "talos_left_arm":
+        j = robot.joint_names.index("arm_left_5_joint")
+        two_sided = holding_torque(robot, path)[j] / robot.viscous[j]
+        assert v_f[j] == pytest.approx(1.50, abs=0.01) and two_sided == pytest.approx(
+            1.16, abs=0.01
+        )
 
 
 # ---- parts ------------------------------------------------------------------------------------

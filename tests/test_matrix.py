@@ -155,3 +155,32 @@ def test_short_motions_reach_the_band_with_the_optimum(
     assert ref_ratio is not None and ref_ratio <= 1 + 1e-9
     torque = np.maximum(res.tau / res.torque_max, res.tau / res.torque_min)
     assert float(np.max(torque)) <= 1 + 1e-9
+
+
+def test_the_friction_speed_cap_is_taken_in_the_direction_of_motion(
+    arm: Callable[[str], Robot],
+) -> None:
+    """talos' matrix pair 8 (seed 0) with the defaults: the nominal plan's friction-speed cap
+    of arm_left_5_joint is the speed its torque holds moving up (1.5 rad/s,
+    experiment.friction_speed), not the two-sided holding torque's 1.16 rad/s. Time scaling
+    arrives within 1.3 × the optimum (1.58 × with the two-sided cap), the arm within 1.05 × its
+    velocity limits, no reference beyond them and no torque beyond a limit."""
+    from timescale.experiment import Task, run, task_limits
+    from timescale.plan.optimum import time_optimal_line
+
+    robot = arm("talos_left_arm")
+    pair = next(p for p in draw_pairs("talos_left_arm", 3, seed=0) if p.draw == 8)
+    assert pair.refused is None
+    start, goal = np.array(pair.start), np.array(pair.goal)
+    task = Task(robot, start, goal, goal_tol=1e-3, stop_at_rest=True)
+    report = run(task)
+    res = report.results["time_scaling"]
+    optimum = time_optimal_line(robot, start, goal, limits=task_limits(task)).duration
+    reached = res.time_to_goal(1e-3)
+    assert reached is not None and res.arrived(1e-3)
+    assert reached <= 1.3 * optimum, (reached, optimum)
+    arm_ratio, ref_ratio = res.velocity_ratios()
+    assert ref_ratio is not None and ref_ratio <= 1 + 1e-9
+    assert arm_ratio is not None and arm_ratio <= 1.05
+    torque = np.maximum(res.tau / res.torque_max, res.tau / res.torque_min)
+    assert float(np.max(torque)) <= 1 + 1e-9

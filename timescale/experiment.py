@@ -168,6 +168,34 @@ def holding_torque(robot: Robot, path: LinePath) -> np.ndarray:
     )
 
 
+def friction_speed(robot: Robot, path: LinePath, samples: int = 21) -> np.ndarray:
+    """v_f [rad/s or m/s], shape (n,): per joint, the least over ``samples`` points of the line
+    of the speed at which viscous friction takes all the torque left in the direction the joint
+    moves: (τ_i^max − g_i(q) − f_Ci)/b_i for a_i > 0, (−τ_i^min + g_i(q) − f_Ci)/b_i for
+    a_i < 0 (steady motion of joint i in eq. (1): τ_i = g_i + b_i q̇_i + f_Ci sgn q̇_i, its own
+    velocity adding no Coriolis torque on a serial chain); inf where b_i = 0 or the joint does
+    not move.
+
+    The direction matters: :func:`holding_torque` takes the worse of both sides, which is the
+    right margin for feedback but not for a speed: talos' arm_left_5_joint, moving up, can
+    hold 1.5 rad/s where the two-sided margin said 1.16 (the matrix pair went from 1.58 × to
+    1.25 × the optimum). Not the median along the line either: with one speed cap for the
+    whole line, a plan faster than the arm where it is weak makes time scaling's c̈ interval
+    empty there (the torque for friction, gravity and feedback alone exceeds the limit,
+    whatever σ̈), the arm falls behind and then catches up beyond its velocity limit (talos:
+    1.41 × its URDF limit, measured).
+    """
+    ss = np.linspace(path.s0, path.sf, samples) if path.length > 0 else [path.s0]
+    g = np.array([robot.gravity_torque(path(s)) for s in ss])
+    up = robot.torque_max[None, :] - g - robot.coulomb[None, :]
+    down = -robot.torque_min[None, :] + g - robot.coulomb[None, :]
+    left = np.min(np.where(path.a[None, :] >= 0.0, up, down), axis=0)
+    b = np.asarray(robot.viscous, dtype=float)
+    moves = (b > 0) & (path.a != 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(moves, np.maximum(left, 0.0) / np.where(moves, b, 1.0), np.inf)
+
+
 def check_gravity_margin(robot: Robot, path: LinePath, samples: int = 21) -> None:
     """The paper's assumption (3), f_Ci + |g_i(q)| < τ_i^max, checked along the path.
 
@@ -328,7 +356,7 @@ def prepare(task: Task) -> tuple[BangBangPlan, np.ndarray, Gains]:
             omega_max=omega_max(motion_dt(quickest) if task.dt is None else task.dt, task.rate),
         )
     if task.derived_limits:
-        limits = derived_limits(limits, robot, hold, m_hat, gains, task.model)
+        limits = derived_limits(limits, robot, path, m_hat, gains, task.model)
     plan = plan_bang_bang(path, m_hat, limits, joint_names=robot.joint_names)
     if task.gains is None and task.gain_rule == "arm":
         gains = dataclasses.replace(gains, alpha=dahl_nielsen_alpha(plan))
@@ -343,20 +371,21 @@ FOLLOW_CONSTANTS = 3.0
 def derived_limits(
     limits: Limits,
     robot: Robot,
-    hold: np.ndarray,
+    path: LinePath,
     m_hat: np.ndarray,
     gains: Gains,
     model: str,
-    friction_speed: bool = True,
+    with_friction_speed: bool = True,
 ) -> Limits:
     """The defaults' limits: the task's, tightened where the arm or its loop cannot do more.
 
-    - **Friction speed**: a joint with viscous friction b_i cannot move faster than
-      v_f,i = τ_i^hold / b_i (τ^hold of :func:`holding_torque`: the torque left once gravity and
-      Coulomb friction are held, all of it spent on b_i q̇_i); v_max,i ← min(v_max,i, v_f,i).
-      The nominal model (4) knows no friction, so without this its plan may ask a speed the
-      arm never reaches (the hextilt flying arm: b = 0.1 N m s/rad, τ^max = 0.3 N m, v_f ≈ 2
-      rad/s against no URDF limit) and time scaling stretches it far past t_f.
+    - **Friction speed**: a joint with viscous friction b_i cannot move faster than the speed
+      v_f,i at which b_i q̇_i takes all the torque left once gravity and Coulomb friction are
+      held (:func:`friction_speed`: the least along ``path``, in the direction the joint
+      moves); v_max,i ← min(v_max,i, v_f,i). The nominal model (4) knows no friction, so
+      without this its plan may ask a speed the arm never reaches (the hextilt flying arm:
+      b = 0.1 N m s/rad, τ^max = 0.3 N m, v_f ≈ 2 rad/s against no URDF limit) and time
+      scaling stretches it far past t_f.
     - **Following acceleration** (decoupled models, ``diagonal`` and ``diagonal+gravity``
       only): α_max,i ← min(α_max,i, v_max,i ω_i / κ), ω_i = sqrt(k_p,i / m̂_i), κ =
       :data:`FOLLOW_CONSTANTS`: the plan takes at least κ loop time constants to reach a
@@ -366,16 +395,14 @@ def derived_limits(
       its PD reacts: the arm overshot its velocity limit by up to 2.4× on the arm matrix.
       The ``full`` model feeds M̂ a σ̈ forward and needs no such bound.
 
-    Only finite velocity limits give an acceleration bound. ``friction_speed=False`` leaves the
-    first out: for the exact-model optimum (``--plan optimum``), whose dynamics hold the
+    Only finite velocity limits give an acceleration bound. ``with_friction_speed=False`` leaves
+    the first out: for the exact-model optimum (``--plan optimum``), whose dynamics hold the
     friction and the gravity at each point of the line, so it needs no constant cap computed
     with the worst gravity on the line (which can make a plan crawl along all of it).
     """
     vmax = np.asarray(limits.velocity_max, dtype=float)
-    if friction_speed:
-        b = np.asarray(robot.viscous, dtype=float)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            v_f = np.where(b > 0, np.maximum(hold, 0.0) / b, np.inf)
+    if with_friction_speed:
+        v_f = friction_speed(robot, path)
         vmax = np.minimum(vmax, np.where(v_f > 0, v_f, np.inf))
     amax = np.asarray(limits.accel_max, dtype=float)
     if model in ("diagonal", "diagonal+gravity"):
@@ -557,8 +584,7 @@ def run(
         believed = task.controller_robot or task.robot
         own = task_limits(task)
         if task.derived_limits:  # the following acceleration only: the optimum knows friction
-            hold = holding_torque(task.robot, plan.path)
-            own = derived_limits(own, task.robot, hold, m_hat, gains, task.model, False)
+            own = derived_limits(own, task.robot, plan.path, m_hat, gains, task.model, False)
         optimum = time_optimal_line(
             believed, plan.path.start, plan.path.goal, s0=plan.path.s0, limits=own
         )
