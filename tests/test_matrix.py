@@ -17,6 +17,7 @@ import json
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -24,6 +25,7 @@ import reference_two_link as ref
 
 from timescale.cli import main
 from timescale.model.robot import Robot, project_robots_dir
+from timescale.sim.result import SimulationResult
 from timescale.studies.bench.arms import draw_pairs
 
 #: joint 1 of the paper's arm with 44 N m instead of 45: gravity (up to 40 N m) + f_C = 7.5 N m
@@ -118,6 +120,31 @@ def test_bad_matrix_options_are_one_line_errors(bad: list[str]) -> None:
     assert err.getvalue().count("\n") == 1 and bad[0] in err.getvalue()
 
 
+def _time_scaling_on_pair(
+    robot: Robot, name: str, draw: int, **settings: Any
+) -> tuple[SimulationResult, float]:
+    """Time scaling on matrix pair ``draw`` (seed 0) of ``name`` with the defaults and
+    ``settings``, into the 1e-3 band and at rest there: (its result, t@1e-3 / the exact-model
+    optimum under the task's limits), after checking it arrived with no reference beyond a
+    velocity limit and no torque beyond a limit."""
+    from timescale.experiment import Task, run, task_limits
+    from timescale.plan.optimum import time_optimal_line
+
+    pair = next(p for p in draw_pairs(name, 3, seed=0) if p.draw == draw)
+    assert pair.refused is None
+    start, goal = np.array(pair.start), np.array(pair.goal)
+    task = Task(robot, start, goal, goal_tol=1e-3, stop_at_rest=True, **settings)
+    res = run(task).results["time_scaling"]
+    optimum = time_optimal_line(robot, start, goal, limits=task_limits(task)).duration
+    reached = res.time_to_goal(1e-3)
+    assert reached is not None and res.arrived(1e-3)
+    _, ref_ratio = res.velocity_ratios()
+    assert ref_ratio is not None and ref_ratio <= 1 + 1e-9
+    torque = np.maximum(res.tau / res.torque_max, res.tau / res.torque_min)
+    assert float(np.max(torque)) <= 1 + 1e-9
+    return res, reached / optimum
+
+
 @pytest.mark.parametrize(
     ("name", "draw"), [("so101", 0), ("finger_edu", 0), ("finger_edu", 1), ("finger_edu", 2)]
 )
@@ -125,8 +152,8 @@ def test_short_motions_reach_the_band_with_the_optimum(
     name: str, draw: int, arm: Callable[[str], Robot]
 ) -> None:
     """Matrix pairs (seed 0) of the two arms with the shortest motions, with the best options
-    (--model full --plan optimum): so101's optimum takes 0.19 s, finger_edu's 3.5 ms (its URDF
-    gives 1000 N m to a 5e-3 kg m² finger). The arm reaches the 1e-3 band within 1.05 × the
+    (--model full --plan optimum): so101's optimum takes 0.19 s, finger_edu's 1.4–7 ms (its
+    URDF gives 1000 N m to a 5e-3 kg m² finger). The arm reaches the 1e-3 band within 1.05 × the
     exact-model optimum under the same limits, and ends at rest there, with no reference beyond
     a velocity limit and no torque beyond a limit. With the loops timed for a 1 s motion (the
     velocity bound's 1 ms bend, the braking law's 200 1/s) so101 and finger_edu's draw 1 took
@@ -134,27 +161,10 @@ def test_short_motions_reach_the_band_with_the_optimum(
     reference back where the optimum meets its velocity cap at full acceleration (see
     base.scale_velocity_interval), draw 2 1.20 × while the full model's loop was capped at
     1000 rad/s (experiment.motion_omega)."""
-    from timescale.experiment import Task, run, task_limits
-    from timescale.plan.optimum import time_optimal_line
-
-    robot = arm(name)
-    pair = draw_pairs(name, 3, seed=0)[draw]
-    assert pair.refused is None
-    start, goal = np.array(pair.start), np.array(pair.goal)
-    task = Task(
-        robot, start, goal, schemes=("time_scaling",), model="full", plan="optimum",
-        goal_tol=1e-3, stop_at_rest=True,
-    )  # fmt: skip
-    report = run(task)
-    res = report.results["time_scaling"]
-    optimum = time_optimal_line(robot, start, goal, limits=task_limits(task)).duration
-    reached = res.time_to_goal(1e-3)
-    assert reached is not None and res.arrived(1e-3)
-    assert reached <= 1.05 * optimum, (reached, optimum)
-    arm_ratio, ref_ratio = res.velocity_ratios()
-    assert ref_ratio is not None and ref_ratio <= 1 + 1e-9
-    torque = np.maximum(res.tau / res.torque_max, res.tau / res.torque_min)
-    assert float(np.max(torque)) <= 1 + 1e-9
+    _, ratio = _time_scaling_on_pair(
+        arm(name), name, draw, schemes=("time_scaling",), model="full", plan="optimum"
+    )
+    assert ratio <= 1.05
 
 
 def test_the_friction_speed_cap_is_taken_in_the_direction_of_motion(
@@ -165,22 +175,9 @@ def test_the_friction_speed_cap_is_taken_in_the_direction_of_motion(
     experiment.friction_speed), not the two-sided holding torque's 1.16 rad/s. Time scaling
     arrives within 1.3 × the optimum (1.58 × with the two-sided cap), the arm within 1.05 × its
     velocity limits, no reference beyond them and no torque beyond a limit."""
-    from timescale.experiment import Task, run, task_limits
-    from timescale.plan.optimum import time_optimal_line
-
-    robot = arm("talos_left_arm")
-    pair = next(p for p in draw_pairs("talos_left_arm", 3, seed=0) if p.draw == 8)
-    assert pair.refused is None
-    start, goal = np.array(pair.start), np.array(pair.goal)
-    task = Task(robot, start, goal, goal_tol=1e-3, stop_at_rest=True)
-    report = run(task)
-    res = report.results["time_scaling"]
-    optimum = time_optimal_line(robot, start, goal, limits=task_limits(task)).duration
-    reached = res.time_to_goal(1e-3)
-    assert reached is not None and res.arrived(1e-3)
-    assert reached <= 1.3 * optimum, (reached, optimum)
-    arm_ratio, ref_ratio = res.velocity_ratios()
-    assert ref_ratio is not None and ref_ratio <= 1 + 1e-9
+    res, ratio = _time_scaling_on_pair(
+        arm("talos_left_arm"), "talos_left_arm", 8, schemes=("time_scaling",)
+    )
+    assert ratio <= 1.3
+    arm_ratio, _ = res.velocity_ratios()
     assert arm_ratio is not None and arm_ratio <= 1.05
-    torque = np.maximum(res.tau / res.torque_max, res.tau / res.torque_min)
-    assert float(np.max(torque)) <= 1 + 1e-9

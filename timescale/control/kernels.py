@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from timescale.control import base as _base
 from timescale.jit import njit
 
 if TYPE_CHECKING:
@@ -123,17 +124,8 @@ def velocity_interval(sigma_d: float, sd_max: float, rate: float) -> tuple[float
     return -rate * (sd_max + sigma_d), rate * (sd_max - sigma_d)
 
 
-@njit
-def scale_velocity_interval(
-    c: float, cd: float, s: float, sd: float, gamma: float, sd_max: float, rate: float
-) -> tuple[float, float]:
-    """base.scale_velocity_interval."""
-    v_lo, v_hi = velocity_interval(cd * s + c * sd, sd_max, rate)
-    lo = (v_lo - gamma) / s
-    hi = (v_hi - gamma) / s
-    if hi < 0.0 and lo <= 0.0 and c <= 1.0 and cd <= 0.0 and sd >= 0.0:
-        hi = 0.0
-    return lo, hi
+#: base.scale_velocity_interval, compiled as it is
+scale_velocity_interval = njit(_base.scale_velocity_interval)
 
 
 @njit
