@@ -431,9 +431,10 @@ def motion_omega(t_final: float, model: str = DEFAULT_MODEL) -> float:
     e > τ^max / (m̂ ω²)), time scaling's c̈ interval empties and c falls (0.6 at 3000 rad/s):
     the arm arrived 34 × later than the optimum at 14000 rad/s, 6 × at 1000 rad/s. That is a
     decoupled model's error, which feedback must take up; the ``full`` model's feedforward
-    leaves feedback little to do (finger_edu: |e| ≤ 2e-5 rad on the optimum), and there the cap
-    only slowed the last approach: the arm lagged its arrived reference by 1e-3 rad at 1000
-    rad/s and reached the band at 1.20 × the optimum, at 1.02 × with 20 / t_f = 2760 rad/s.
+    leaves feedback only the model's small errors, and there the cap only slowed the last
+    approach: on finger_edu's matrix pair 2 the arm lagged its arrived reference by 1e-3 rad at
+    1000 rad/s and reached the band at 1.20 × the optimum, at 1.02 × with 20 / t_f = 2760
+    rad/s (no other arm of the matrix has t_f < 20 ms, where the two rules differ).
     """
     if not (math.isfinite(t_final) and t_final > 0):
         return DEFAULT_OMEGA

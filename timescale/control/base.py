@@ -306,8 +306,10 @@ def scale_velocity_interval(
     ``sd`` of the plan (s > 0), γ = 2 ċ ṡ + c s̈; and one relaxation the barrier does not need:
     behind the plan (c ≤ 1, ċ ≤ 0, ṡ ≥ 0), σ̇ = ċ s + c ṡ ≤ ṡ ≤ σ̇_max, and c̈ ≤ 0 keeps
     ċ ≤ 0 and c ≤ 1, so that set is invariant under any c̈ ≤ 0: there c̈^max is raised to 0
-    where the barrier asks less (if that leaves the interval non-empty). The plan's own
-    ṡ ≤ σ̇_max at each instant is what makes this exact, also at the stages of a RK4 step.
+    where the barrier asks less (if that leaves the interval non-empty). The bound there is the
+    plan's own ṡ ≤ σ̇_max at each instant, not a rate the integrator must resolve; with it the
+    arm matrix measured |σ̇| ≤ (1 + 4.9e-11) σ̇_max, and tests/test_properties.py holds random
+    arms to 1 + 1e-9.
 
     Why: a plan that reaches σ̇_max at full acceleration (the exact-model optimum, where its
     profile meets the velocity-limit curve) closes the margin σ̇_max − ṡ at the rate s̈, faster
