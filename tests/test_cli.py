@@ -188,6 +188,25 @@ def test_run_prints_the_summary_and_the_files(run_all_outputs: Run) -> None:
     assert f"open {r.files['html'].resolve().as_uri()}" in r.out
 
 
+def test_run_says_where_the_friction_speed_lowered_the_plan(run_all_outputs: Run) -> None:
+    """The summary names every joint whose planned velocity limit is below the task's (the
+    derived friction speed), with both values as the JSON holds them, and no line where none
+    is: the paper's arm (b = 2.288, 0.175 N m s/rad) has both joints lowered below 10 rad/s."""
+    r = run_all_outputs
+    doc = json.loads(r.files["json"].read_text())
+    own, planned = np.array(doc["velocity_max"]), np.array(doc["plan_velocity_max"])
+    lowered = [i for i in range(own.size) if planned[i] < own[i]]
+    line = [x for x in r.out.splitlines() if "velocity limits lowered" in x]
+    if not lowered:
+        assert line == []
+        return
+    assert len(line) == 1
+    for i in lowered:
+        assert f"{doc['joints'][i]} {planned[i]:.4g} (limit {own[i]:.4g})" in line[0]
+    if doc["robot"] == "two_link_direct_drive":
+        assert lowered == [0, 1] and np.all(planned < 10.0)
+
+
 def test_time_scaling_torques_stay_within_the_urdf_limits(run_all_outputs: Run) -> None:
     """Time scaling (eqs. 28-35) keeps the commanded torque, not only the applied one, inside the
     URDF's <limit effort> on every joint, at every sample."""

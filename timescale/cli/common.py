@@ -180,6 +180,19 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
             "stays without one)",
             file=out,
         )
+    own = np.asarray(summary.get("velocity_max", []), dtype=float)
+    planned = np.asarray(summary.get("plan_velocity_max", own), dtype=float)
+    lowered = [i for i in range(own.size) if planned[i] < own[i]]
+    if lowered:  # the derived friction speed (experiment.friction_speed) binds
+        print(
+            "  nominal plan's velocity limits lowered to what the torque holds against "
+            "viscous friction at the line's weakest point: "
+            + ", ".join(
+                f"{summary['joints'][i]} {planned[i]:.4g} (limit {own[i]:.4g})" for i in lowered
+            )
+            + " (--plan optimum needs no such cap)",
+            file=out,
+        )
     if summary.get("velocity_unlimited"):
         print(
             "  no velocity limit on "
