@@ -320,6 +320,17 @@ CASES = [
             ("nan", math.nan),
         )
     ],
+    *[
+        Case(
+            f"optimum_margin_{label}",
+            SettingsError,
+            "optimum_margin: must be in \\[0, 1\\)",
+            _paper(plan="optimum", optimum_margin=value),
+            _cli_paper("--goal", GOAL, "--plan", "optimum", f"--optimum-margin={value}"),
+            cli_match="--optimum-margin: must be in \\[0, 1\\)",
+        )
+        for label, value in (("negative", -0.1), ("one", 1.0), ("nan", math.nan))
+    ],
     # ---- settings --------------------------------------------------------------------------
     Case("s0_zero", SettingsError, "s0", _paper(s0=0.0), None),  # s0 is not a CLI option
     Case("s0_negative", SettingsError, "s0", _paper(s0=-1.0), None),

@@ -242,21 +242,36 @@ def test_parse_schemes() -> None:
 
 def test_plan_optimum_follows_the_exact_model_optimum_and_arrives() -> None:
     """Task(plan="optimum"): tracking and time scaling follow the exact-model optimum of the
-    same line (their t_final is the phase-plane optimum's duration, computed here
-    independently), Dahl–Nielsen keeps the nominal bang-bang plan (its profile (42) needs
-    it); with the full model and arrival the time-scaling arm reaches the 1e-4 rad band with
-    no torque over a limit."""
+    same line with optimum_margin (2 %) of each torque limit left to feedback (their t_final
+    is the phase-plane optimum's duration at 0.98 × the limits, computed here independently;
+    with optimum_margin=0, the exact optimum's), while the controllers keep the full limits;
+    Dahl–Nielsen keeps the nominal bang-bang plan (its profile (42) needs it); with the full
+    model and arrival the time-scaling arm reaches the 1e-4 rad band with no torque over a
+    limit."""
     from timescale.control.arrival import Arrival
     from timescale.plan.optimum import time_optimal_line
     from timescale.studies.paper import paper_task
 
     base = paper_task()
     task = dataclasses.replace(base, model="full", arrival=Arrival(), plan="optimum")
+    assert task.optimum_margin == 0.02
     report = run(task)
-    optimum = time_optimal_line(base.robot, base.start, base.goal)
+    robot = base.robot
+    optimum = time_optimal_line(robot, base.start, base.goal)
+    kept = time_optimal_line(
+        robot, base.start, base.goal, torque_min=0.98 * robot.torque_min,
+        torque_max=0.98 * robot.torque_max,
+    )  # fmt: skip
     ts = report.results["time_scaling"]
-    assert ts.t_final == pytest.approx(optimum.duration, rel=1e-9)
-    assert report.results["tracking"].t_final == pytest.approx(optimum.duration, rel=1e-9)
+    assert ts.t_final == pytest.approx(kept.duration, rel=1e-9)
+    # less torque, a slower optimum: +2.4 % here, where gravity and Coulomb friction take up to
+    # 36.5 of joint 1's 45 N m and the 0.9 N m kept is up to 11 % of what is left to accelerate
+    assert optimum.duration < kept.duration < 1.05 * optimum.duration
+    assert report.results["tracking"].t_final == pytest.approx(kept.duration, rel=1e-9)
+    np.testing.assert_array_equal(ts.torque_max, robot.torque_max)
+    np.testing.assert_array_equal(ts.torque_min, robot.torque_min)
+    exact = run(dataclasses.replace(task, schemes=("time_scaling",), optimum_margin=0.0))
+    assert exact.results["time_scaling"].t_final == pytest.approx(optimum.duration, rel=1e-9)
     assert report.results["dahl_nielsen"].t_final == pytest.approx(report.plan.duration)
     assert np.all(ts.tau <= ts.torque_max + 1e-9) and np.all(ts.tau >= ts.torque_min - 1e-9)
     assert ts.time_to_goal(1e-4) is not None

@@ -46,6 +46,18 @@ GAIN_RULES = ("arm", "bandwidth")
 DEFAULT_DT = 1e-4
 
 
+#: the default share of each torque limit the followed optimum (``--plan optimum``) leaves to
+#: feedback (:attr:`Task.optimum_margin`). The optimum rides a torque limit in every bang, so a
+#: controller following it exactly has no torque left for the smallest correction: time
+#: scaling's c̈ interval then pushes c off 1 (on talos, c = 1.015 at t_f while a joint rode its
+#: limit braking), and the arm reached the goal band at 1.12 × the optimum. With 2 % left that
+#: run took 1.01 ×. The cost is the bang phases' share of the torque left for acceleration:
+#: little on a motion that coasts at a velocity limit (UR5: 0.9988 → 0.9992 × on a matrix
+#: pair), 2.4 % on the paper arm's Section 6 line, where gravity and Coulomb friction take up to
+#: 36.5 of joint 1's 45 N m.
+OPTIMUM_MARGIN = 0.02
+
+
 @dataclass(frozen=True, eq=False)
 class Task:
     """Settings of one run; SI units, joint arrays of shape (n,) in the robot's order.
@@ -79,6 +91,10 @@ class Task:
     (``controller_robot``, default the plant), as s(t) of ``tracking`` and ``time_scaling``
     (:class:`timescale.plan.optimum.Optimum`, a :class:`~timescale.plan.base.Plan` itself); Dahl–Nielsen keeps the nominal plan, whose
     bang-bang profile its velocity profile (42) is built from.
+    ``optimum_margin`` ∈ [0, 1): with ``plan="optimum"``, the share of each torque limit the
+    followed optimum leaves to feedback (default :data:`OPTIMUM_MARGIN`); the controllers and the
+    actuators keep the full limits, and the optimum the summary and the benchmark compare
+    against is the one without a margin.
     ``stop_at_rest`` ends each simulation once the arm has stayed at rest inside the goal band
     for :data:`REST_HOLD` seconds after the plan's t_f (:func:`at_rest_stop`).
     ``derived_limits`` tightens the plan's limits where the arm or its loop cannot do more
@@ -113,6 +129,7 @@ class Task:
     gain_rule: str = "arm"
     stop_at_rest: bool = False
     derived_limits: bool = True
+    optimum_margin: float = OPTIMUM_MARGIN
 
     @classmethod
     def paper_defaults(cls, robot: Robot, start: np.ndarray, goal: np.ndarray, **kw: Any) -> Task:
@@ -586,8 +603,19 @@ def run(
         own = task_limits(task)
         if task.derived_limits:  # the following acceleration only: the optimum knows friction
             own = derived_limits(own, task.robot, plan.path, m_hat, gains, task.model, False)
-        optimum = time_optimal_line(
-            believed, plan.path.start, plan.path.goal, s0=plan.path.s0, limits=own
+        margin = task.optimum_margin
+        if not (math.isfinite(margin) and 0.0 <= margin < 1.0):
+            raise SettingsError("optimum_margin", margin, "must be in [0, 1)")
+        optimum = time_optimal_line(  # with feedback's share of the torque left out
+            believed,
+            plan.path.start,
+            plan.path.goal,
+            s0=plan.path.s0,
+            limits=dataclasses.replace(
+                own,
+                torque_min=own.torque_min * (1 - margin),
+                torque_max=own.torque_max * (1 - margin),
+            ),
         )
         followed_limits = own
         followed = optimum

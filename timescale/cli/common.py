@@ -183,7 +183,10 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
     own = np.asarray(summary.get("velocity_max", []), dtype=float)
     planned = np.asarray(summary.get("plan_velocity_max", own), dtype=float)
     lowered = [i for i in range(own.size) if planned[i] < own[i]]
-    if lowered:  # the derived friction speed (experiment.friction_speed) binds
+    nominal_followed = summary.get("plan_source") != "optimum" or "dahl_nielsen" in summary.get(
+        "schemes", {}
+    )
+    if lowered and nominal_followed:  # the derived friction speed (friction_speed) binds
         print(
             "  nominal plan's velocity limits lowered to what the torque holds against "
             "viscous friction at the line's weakest point: "

@@ -71,6 +71,9 @@ def _task_from_args(args: argparse.Namespace) -> Any:
     velocity_scale = scalar("--velocity-scale", args.velocity_scale)
     if velocity_scale is not None and not (0 < velocity_scale <= 1):  # NaN too
         raise SettingsError("--velocity-scale", velocity_scale, "must be in (0, 1]")
+    margin = scalar("--optimum-margin", args.optimum_margin)
+    if margin is not None and not (0 <= margin < 1):  # NaN too
+        raise SettingsError("--optimum-margin", margin, "must be in [0, 1)")
     settings: dict[str, Any] = {
         "model": args.model or ("diagonal" if paper_mode else DEFAULT_MODEL),
         "arrival": parse_arrival(args.arrival or ("off" if paper_mode else "default")),
@@ -86,6 +89,8 @@ def _task_from_args(args: argparse.Namespace) -> Any:
         "velocity_scale": 1.0 if velocity_scale is None else velocity_scale,
         "plant": args.plant,
     }
+    if margin is not None:
+        settings["optimum_margin"] = margin
     if kp is not None or kv is not None or internal:
         if kp is None or kv is None:
             from timescale.experiment import prepare
@@ -229,6 +234,13 @@ def add_parser(sub: Any) -> None:
         help="s(t) to follow: nominal (the paper's bang-bang plan of the nominal model) or "
         "optimum (the exact-model time optimum along the line, for tracking and time_scaling; "
         "dahl_nielsen keeps the nominal plan) (default: nominal)",
+    )
+    run.add_argument(
+        "--optimum-margin",
+        default=None,
+        metavar="F",
+        help="with --plan optimum: the share of each torque limit the followed optimum leaves "
+        "to feedback, 0 <= F < 1 (default: 0.02; the controllers keep the full limits)",
     )
     run.add_argument(
         "--model-friction",
