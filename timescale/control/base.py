@@ -319,11 +319,11 @@ def scale_velocity_interval(
     the goal band at 1.14 × the optimum; with the relaxation, at 0.98 ×.
     Returns (lo, hi); (−inf, inf) without a velocity limit.
     """
-    if not math.isfinite(sd_max):  # :func:`velocity_interval` written out: Numba compiles this
-        return -math.inf, math.inf  # function as it is (kernels.scale_velocity_interval)
-    sigma_d = cd * s + c * sd
-    lo = (-rate * (sd_max + sigma_d) - gamma) / s
-    hi = (rate * (sd_max - sigma_d) - gamma) / s
+    if not math.isfinite(sd_max):
+        return -math.inf, math.inf
+    v_lo, v_hi = velocity_interval(cd * s + c * sd, sd_max, rate)
+    lo = (v_lo - gamma) / s
+    hi = (v_hi - gamma) / s
     if hi < 0.0 and lo <= 0.0 and c <= 1.0 and cd <= 0.0 and sd >= 0.0:
         hi = 0.0
     return lo, hi

@@ -33,7 +33,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from timescale.control import base as _base
 from timescale.jit import njit
 
 if TYPE_CHECKING:
@@ -124,8 +123,20 @@ def velocity_interval(sigma_d: float, sd_max: float, rate: float) -> tuple[float
     return -rate * (sd_max + sigma_d), rate * (sd_max - sigma_d)
 
 
-#: base.scale_velocity_interval, compiled as it is
-scale_velocity_interval = njit(_base.scale_velocity_interval)
+@njit
+def scale_velocity_interval(
+    c: float, cd: float, s: float, sd: float, gamma: float, sd_max: float, rate: float
+) -> tuple[float, float]:
+    """base.scale_velocity_interval (a copy: kernels imports nothing of timescale.control,
+    which imports it lazily)."""
+    lo, hi = velocity_interval(cd * s + c * sd, sd_max, rate)
+    if not math.isfinite(sd_max):
+        return lo, hi
+    lo = (lo - gamma) / s
+    hi = (hi - gamma) / s
+    if hi < 0.0 and lo <= 0.0 and c <= 1.0 and cd <= 0.0 and sd >= 0.0:
+        hi = 0.0
+    return lo, hi
 
 
 @njit
