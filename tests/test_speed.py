@@ -13,6 +13,7 @@ import math
 from collections.abc import Callable
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -133,6 +134,26 @@ def test_lean_path_reproduces_the_bench_motions_of_commit_00479ec(
             _compare(res, f"bench|{name}|{k}|{model}|paper|{scheme}", 0.4)
 
 
+def _case_id(case: dict[str, Any]) -> str:
+    """A parametrized case's test id: its settings, or "plain"."""
+    return ",".join(f"{k}={v}" for k, v in case.items()) or "plain"
+
+
+def _simulate_case(
+    robot: Robot, ctrl: Controller, duration: float, case: dict[str, Any], seed: int
+) -> SimulationResult:
+    """simulate at dt = 1e-4 s with a case's ``rate`` and ``measurement_noise`` (if any)."""
+    return simulate(
+        robot,
+        ctrl,
+        duration,
+        dt=1e-4,
+        rate=case.get("rate"),
+        measurement_noise=case.get("measurement_noise", (0.0, 0.0)),
+        seed=seed,
+    )
+
+
 def _pair(run: Callable[[], SimulationResult]) -> tuple[SimulationResult, SimulationResult]:
     lean = run()
     with jit.disabled():
@@ -156,9 +177,7 @@ CASES = [
 
 
 @pytest.mark.parametrize("name", ["paper", "ur5", "panda"])
-@pytest.mark.parametrize(
-    "case", CASES, ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()) or "plain"
-)
+@pytest.mark.parametrize("case", CASES, ids=_case_id)
 def test_lean_path_equals_the_numpy_path(
     name: str, case: dict, arm: Callable[[str], Robot]
 ) -> None:
@@ -183,15 +202,7 @@ def test_lean_path_equals_the_numpy_path(
 
         def run(scheme: str = scheme) -> SimulationResult:
             ctrl = make_controller(scheme, plan, gains, m_hat, robot, task.model)
-            return simulate(
-                robot,
-                ctrl,
-                0.3,
-                dt=1e-4,
-                rate=case.get("rate"),
-                measurement_noise=case.get("measurement_noise", (0.0, 0.0)),
-                seed=3,
-            )
+            return _simulate_case(robot, ctrl, 0.3, case, seed=3)
 
         lean, numpy = _pair(run)
         _assert_same(lean, numpy)
@@ -292,9 +303,7 @@ DEFAULT_CASES = [
 
 
 @pytest.mark.parametrize("name", ["paper", "ur5", "panda"])
-@pytest.mark.parametrize(
-    "case", DEFAULT_CASES, ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()) or "plain"
-)
+@pytest.mark.parametrize("case", DEFAULT_CASES, ids=_case_id)
 def test_lean_path_with_the_default_arrival_parts_equals_the_numpy_path(
     name: str, case: dict, arm: Callable[[str], Robot]
 ) -> None:
@@ -320,15 +329,7 @@ def test_lean_path_with_the_default_arrival_parts_equals_the_numpy_path(
         assert ctrl.fast() is not None  # the compiled law, not the NumPy fallback
 
         def run(make: Callable[[], Controller] = make) -> SimulationResult:
-            return simulate(
-                robot,
-                make(),
-                duration,
-                dt=1e-4,
-                rate=case.get("rate"),
-                measurement_noise=case.get("measurement_noise", (0.0, 0.0)),
-                seed=5,
-            )
+            return _simulate_case(robot, make(), duration, case, seed=5)
 
         lean, numpy = _pair(run)
         _assert_same(lean, numpy)

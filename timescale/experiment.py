@@ -202,11 +202,10 @@ def friction_speed(robot: Robot, path: LinePath, samples: int = 21) -> np.ndarra
     whatever σ̈), the arm falls behind and then catches up beyond its velocity limit (talos:
     1.41 × its URDF limit, measured).
     """
-    ss = np.linspace(path.s0, path.sf, samples) if path.length > 0 else [path.s0]
-    g = np.array([robot.gravity_torque(path(s)) for s in ss])
-    up = robot.torque_max[None, :] - g - robot.coulomb[None, :]
-    down = -robot.torque_min[None, :] + g - robot.coulomb[None, :]
-    left = np.min(np.where(path.a[None, :] >= 0.0, up, down), axis=0)
+    g_lo, g_hi = _gravity_range(robot, path, samples)  # the least over the line, per side
+    up = robot.torque_max - g_hi - robot.coulomb
+    down = -robot.torque_min + g_lo - robot.coulomb
+    left = np.where(path.a >= 0.0, up, down)
     b = np.asarray(robot.viscous, dtype=float)
     moves = (b > 0) & (path.a != 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
