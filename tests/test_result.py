@@ -249,6 +249,25 @@ def test_check_writable(tmp_path: Path) -> None:
         check_writable(tmp_path / "missing" / "a.json")
     with pytest.raises(OutputError, match="directory"):
         check_writable(tmp_path)
+    assert list(tmp_path.iterdir()) == []  # the check's own files are gone again
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
+def test_check_writable_creates_the_file_itself() -> None:
+    """/proc takes no new file although its folder passes os.access for root: the check creates
+    the file itself, so it fails there before any work; a device (/dev/null) is refused too,
+    since the atomic rename would replace it."""
+    with pytest.raises(OutputError, match=r"'/proc/x\.json': cannot create it"):
+        check_writable("/proc/x.json")
+    with pytest.raises(OutputError, match="not a regular file"):
+        check_writable("/dev/null")
+
+
+def test_check_writable_checks_the_extension(tmp_path: Path) -> None:
+    """With suffixes, a file name of another extension is refused (any case accepted)."""
+    assert check_writable(tmp_path / "a.HTML", (".html",)) == tmp_path / "a.HTML"
+    with pytest.raises(OutputError, match=r"expected a \.html file name, not '\.txt'"):
+        check_writable(tmp_path / "a.txt", (".html",))
 
 
 def test_check_writable_read_only_folder(tmp_path: Path) -> None:
@@ -259,7 +278,7 @@ def test_check_writable_read_only_folder(tmp_path: Path) -> None:
     try:
         if os.access(ro, os.W_OK):
             pytest.skip("running with permissions that ignore read-only folders (root)")
-        with pytest.raises(OutputError, match="not writable"):
+        with pytest.raises(OutputError, match="cannot create it"):
             check_writable(ro / "a.json")
     finally:
         ro.chmod(0o700)

@@ -204,7 +204,8 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     """Write a file through ``write(fh)`` into a temporary file beside it, then rename.
 
     A failure leaves no half-written file. Raises :class:`OutputError` naming the path if the
-    folder does not exist or is not writable.
+    folder does not exist or is not writable, or if the system refuses the write itself (a
+    full disk, a file system that takes no files).
     """
     target = Path(path)
     folder = _folder_of(target)
@@ -216,11 +217,13 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
         with os.fdopen(fd, "wb") as fh:
             write(fh)
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except OSError:
             pass
+        if isinstance(exc, OSError):
+            raise OutputError(str(target), exc.strerror or str(exc)) from None
         raise
     return target
 
@@ -251,14 +254,46 @@ def _open_beside(folder: Path, name: str) -> tuple[int, str]:
             continue
 
 
-def check_writable(path: str | os.PathLike[str]) -> Path:
-    """Raise :class:`OutputError` now if ``path`` could not be written later."""
+def check_writable(path: str | os.PathLike[str], suffixes: tuple[str, ...] = ()) -> Path:
+    """Raise :class:`OutputError` now if ``path`` could not be written later.
+
+    The check does what the writing will do, so that it holds for every user (root included,
+    for whom permission bits say little) and every file system (``/proc`` takes no new file
+    although its folder looks writable): it creates the file itself when it does not exist yet
+    and the temporary file :func:`atomic_write` writes beside it, and removes both again. An
+    existing file is left untouched. ``suffixes`` (e.g. ``(".html",)``): the extensions the
+    file must have, any case.
+    """
     target = Path(path)
     folder = _folder_of(target)
+    if suffixes and target.suffix.lower() not in suffixes:
+        raise OutputError(
+            str(target),
+            f"expected a {' or '.join(suffixes)} file name, not "
+            f"'{target.suffix or '(no extension)'}'",
+        )
     if target.is_dir():
         raise OutputError(str(target), "is a directory")
-    if not os.access(folder, os.W_OK):
-        raise OutputError(str(target), f"folder '{folder}' is not writable")
+    if target.exists() and not target.is_file():  # /dev/null: the rename would replace it
+        raise OutputError(str(target), "is not a regular file (a device or a pipe?)")
+    if not target.exists():
+        try:
+            fd = os.open(target, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except OSError as exc:
+            raise OutputError(str(target), f"cannot create it ({exc.strerror or exc})") from None
+        os.close(fd)
+        try:
+            os.unlink(target)
+        except OSError as exc:
+            raise OutputError(str(target), f"cannot remove it ({exc.strerror or exc})") from None
+    try:
+        fd, tmp = _open_beside(folder, target.name)
+    except OSError as exc:
+        raise OutputError(
+            str(target), f"folder '{folder}' takes no new file ({exc.strerror or exc})"
+        ) from None
+    os.close(fd)
+    os.unlink(tmp)
     return target
 
 
