@@ -604,7 +604,13 @@ BAD = {
     "goal_too_many": (["{flat}", "--goal", "0.1,0.2,0.3"], "expected 2 values"),
     "goal_too_few": (["{flat}", "--goal", "0.1"], "expected 2 values"),
     "goal_not_a_number": (["{flat}", "--goal", "0.1,abc"], "--goal: not a number"),
-    "goal_empty_value": (["{flat}", "--goal", "0.1,,0.2"], "--goal: not a number"),
+    "goal_empty_value": (["{flat}", "--goal", "0.1,,0.2"], "--goal: empty value at position 2"),
+    "goal_trailing_comma": (["{flat}", "--goal", "pi/2,"], "--goal: empty value at position 2"),
+    "goal_missing_says_where_joints_are": (
+        ["{flat}"],
+        r"--goal: give the goal.*robots -v .*flat_arm\.urdf'[^(]*$",
+    ),
+    "html_not_html": (["{flat}", "--goal", "1,0", "--html", "{tmp}/x.txt"], r"x\.txt'.*\.html"),
     "goal_outside_limits": (["{flat}", "--goal", "3,0"], "'shoulder': outside the joint limits"),
     "start_outside_limits": (["{flat}", "--goal", "0,0", "--start", "0,-2.6"], "'elbow'"),
     "torque_zero": (["{flat}", "--goal", "1,0", "--torque-max", "20,0"], "'elbow'.*positive"),
@@ -696,11 +702,13 @@ def test_a_step_too_large_for_the_gains_is_refused_and_writes_no_file(tmp_path: 
 
 
 @pytest.mark.parametrize("failure", [viz.MeshcatServerError("no server"), KeyboardInterrupt()])
-def test_a_failed_html_export_removes_the_files_already_written(
+def test_a_failed_html_export_keeps_the_files_already_written(
     failure: BaseException, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The HTML page is written last; if it fails (the meshcat server does not start) or the user
-    presses Ctrl-C while it is exported, the JSON/NPZ/CSV/PNG written just before are removed."""
+    presses Ctrl-C while it is exported, the JSON/NPZ/CSV/PNG written just before are kept,
+    whole (the JSON parses), and named: 'wrote FILE' each, and the one error line (or the
+    interruption's note) lists them. No page and no temporary file is left."""
 
     def broken(*args: Any, **kwargs: Any) -> Path:
         raise failure
@@ -711,8 +719,39 @@ def test_a_failed_html_export_removes_the_files_already_written(
     out_dir.mkdir()
     outputs = [x for k in OUTPUTS for x in (f"--{k}", str(out_dir / _out_name(k)))]
     code, out, err = _call(["run", str(urdf), "--goal", "1,0", *DT, "--no-optimum", *outputs])
+    kept = [out_dir / _out_name(k) for k in OUTPUTS if k != "html"]
     if isinstance(failure, KeyboardInterrupt):
-        assert code == 130 and err == "timescale: interrupted\n"
+        assert code == 130
+        assert err.splitlines()[-1] == "timescale: interrupted"
+        assert all(str(p) in err.splitlines()[0] for p in kept), err
     else:
-        _check_one_line_error(code, out, err, "no server")
-    assert list(out_dir.iterdir()) == []
+        line = _check_one_line_error(code, out, err, r"cannot write '.*s\.html': no server")
+        assert all(str(p) in line.split("written and kept:")[1] for p in kept), line
+    assert sorted(out_dir.iterdir()) == sorted(kept)
+    for p in kept:
+        assert f"wrote {p}" in out
+    assert json.loads((out_dir / "s.json").read_text())["joints"] == ["shoulder", "elbow"]
+
+
+def test_an_output_that_cannot_be_created_fails_before_any_work(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """/proc takes no new file although os.access says its folder is writable (for root): the
+    run stops before it plans or simulates (experiment.run is never called), with one line
+    naming the file, and the other outputs asked for are not created either."""
+    if not Path("/proc/self").is_dir():
+        pytest.skip("needs Linux's /proc")
+    import timescale.experiment as experiment
+
+    def never(*args: Any, **kwargs: Any) -> Any:
+        raise AssertionError("the run started although an output cannot be written")
+
+    monkeypatch.setattr(experiment, "run", never)
+    urdf = _flat_arm(tmp_path)
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    argv = ["run", str(urdf), "--goal", "1,0", "--json", str(out_dir / "a.json")]
+    argv += ["--plot", str(out_dir / "a.png"), "--html", "/proc/x.html"]
+    code, out, err = _call(argv)
+    _check_one_line_error(code, out, err, r"cannot write '/proc/x\.html': cannot create it")
+    assert out == "" and list(out_dir.iterdir()) == []

@@ -448,3 +448,111 @@ def test_flat_arm_torque_limits_are_the_urdf_efforts(tmp_path: Path) -> None:
     the reference above agrees with the constants of test_cli (a check of the reference)."""
     efforts = [j["effort"] for j in _urdf_joints(_flat_arm(tmp_path)).values()]
     assert efforts == list(FLAT_EFFORT)
+
+
+# ---- robots -v on files that do not load as they are ------------------------------------------
+def test_robots_verbose_on_a_file_that_is_not_a_urdf_exits_2(tmp_path: Path) -> None:
+    """'robots -v FILE' where FILE is not XML: exit 2, as 'run FILE' does, with one error line
+    naming the file and the reason, and nothing on stdout."""
+    bad = tmp_path / "notes.urdf"
+    bad.write_text("this is not XML\n")
+    code, out, err = _call(["robots", "-v", str(bad)])
+    _check_one_line_error(code, out, err, rf"'{re.escape(str(bad))}': malformed XML")
+    assert out == ""
+    code, out, err = _call(["run", str(bad), "--goal", "0"])
+    _check_one_line_error(code, out, err, "malformed XML")
+
+
+def test_robots_verbose_lists_the_joints_of_a_file_whose_efforts_are_all_zero(
+    tmp_path: Path,
+) -> None:
+    """A URDF whose <limit effort> are all 0 cannot run as it is, but 'robots -v' still lists its
+    joints in order (names and limits as in the XML, effort ±0) and says to give --torque-max
+    with one value per joint; 'run' with --torque-max in that order then runs."""
+    text = re.sub(r'effort="[^"]*"', 'effort="0"', TWO_LINK_URDF.read_text())
+    urdf = tmp_path / "no_effort.urdf"
+    urdf.write_text(text)
+    code, out, err = _call(["robots", "-v", str(urdf)])
+    assert code == 0, err
+    rows = [ln.split() for ln in out.splitlines() if re.match(r"\s+q\d+\s", ln)]
+    assert [r[1] for r in rows] == list(_urdf_joints(urdf))
+    assert all(r[6] == "±0" for r in rows), rows
+    assert "--torque-max with 2 values, one per joint in this order" in out
+    code, out, err = _call(["run", str(urdf), "--goal", "0.1,0.1", "--torque-max", "45,4", *DT])
+    assert code == 0, err
+
+
+# ---- run: the plan first, the times, one closing line; 'paper' as a robot name -----------------
+def test_run_prints_the_plan_before_it_simulates(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Before the simulation starts, 'run' has printed the plan: its t_f, and the joint whose
+    limit caps it. Paper arm, Section 6 task: s̈_max = min(45 / (2.0 · 1), 4 / (0.1 · 1)) =
+    22.5 is joint 1's torque (eq. 13, a_i = 1), t_f = 2 sqrt((s_f − s_0) / 22.5) = 0.3736 s."""
+    import sys
+
+    import timescale.experiment as experiment
+
+    seen: list[str] = []
+
+    def stop_at_start(*args: Any, **kwargs: Any) -> Any:
+        seen.append(sys.stdout.getvalue())  # type: ignore[attr-defined]
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(experiment, "run", stop_at_start)
+    code, out, _ = _call(["run", "paper"])
+    assert code == 130 and seen == [out]
+    first, second = out.splitlines()[:2]
+    m = re.match(
+        r"plan: t_f = (\d\.\d+) s \(bang-bang for the nominal model m̂\); simulating 1 s$", first
+    )
+    assert m, first
+    assert float(m.group(1)) == pytest.approx(2 * math.sqrt((math.pi / 4) / 22.5), abs=1e-4)
+    assert second == "  capped accelerating and braking by joint1's torque [-45, 45] N m"
+
+
+def test_run_paper_is_the_section_6_task_and_ends_with_one_line(tmp_path: Path) -> None:
+    """'run paper' (a name, as 'bench --robots paper' and 'sweep paper' take it) is the paper's
+    Section 6 task: g = 9.8, m̂ = (2.0, 0.1), gains (37), t_s = 0.1868 s (eq. 36). Its output ends
+    with the two times (simulating, writing the one file) and one closing line whose worst
+    limit ratios are the JSON's peak |q̇_i|/v_max,i and |τ_i|/τ_max,i."""
+    js = tmp_path / "s.json"
+    code, out, err = _call(["run", "paper", "--dt", "2e-4", "--json", str(js)])
+    assert code == 0, err
+    s = json.loads(js.read_text())
+    assert s["gravity"] == 9.8 and s["nominal_inertia"] == [2.0, 0.1]
+    assert s["gains"]["kp"] == [4000.0, 4000.0] and s["gains"]["kv"] == [10.0, 10.0]
+    assert round(s["plan"]["t_switch"], 4) == 0.1868
+    lines = out.splitlines()
+    assert re.fullmatch(
+        r"\(\d+\.\d s planning and simulating \+ \d+\.\d s writing 1 file = \d+\.\d s wall\)",
+        lines[-2],
+    ), lines[-2]
+    block = s["schemes"]["time_scaling"]
+    v = max(np.array(block["peak_velocity"]) / np.array(s["velocity_max"]))
+    tau = max(np.array(block["max_abs_torque"]) / np.array(s["torque_max"]))
+    assert not block["arrived"]  # the paper's controller: no gravity term
+    assert lines[-1].startswith("result: time_scaling did not arrive (see above); ")
+    assert f"|q̇|/v_max {v:.3f} (" in lines[-1] and f"|τ|/τ_max {tau:.3f} (" in lines[-1]
+
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def test_readme_run_example_prints_what_the_readme_shows() -> None:
+    """The README's '$ timescale run paper ...' example, run as written: every line it shows
+    (but '…' and the wall time) is printed as shown, and the commands of its Use block name
+    'run paper' as the paper's task."""
+    text = README.read_text(encoding="utf-8")
+    use = text.split("## Use", 1)[1].split("```bash", 1)[1].split("```", 1)[0]
+    assert re.search(r"^timescale run paper\s+# the paper's Section 6 task", use, re.M)
+    m = re.search(r"```\n\$ (timescale run paper[^\n]*)\n(.*?)```", text, re.S)
+    assert m, "the README's example of 'run paper' output"
+    argv = m.group(1).split()[1:]
+    shown = [x for x in m.group(2).splitlines() if x not in ("…",) and "s wall)" not in x]
+    code, out, err = _call(argv)
+    assert code == 0, err
+    printed = out.splitlines()
+    for line in shown:
+        if line.startswith("result:"):  # the numbers, to the digits shown
+            assert printed[-1] == line, (printed[-1], line)
+        else:
+            assert line in printed, line

@@ -99,13 +99,18 @@ class LimitError(TimescaleError):
 
 
 class ModelError(TimescaleError):
-    """The robot's inertial parameters are not physical (e.g. zero or negative mass)."""
+    """The robot's inertial parameters are not physical (e.g. zero or negative mass).
 
-    def __init__(self, body: str, value: Any, reason: str) -> None:
+    ``body`` is the name of what the message is about, ``kind`` what it is in the URDF: a
+    ``"link"`` (its ``<inertial>``) or a ``"joint"`` (the mass matrix beyond it).
+    """
+
+    def __init__(self, body: str, value: Any, reason: str, kind: str = "link") -> None:
         self.body = body
         self.value = value
         self.reason = reason
-        super().__init__(f"body '{body}': {reason} (got {value})")
+        self.kind = kind
+        super().__init__(f"{kind} '{body}': {reason} (got {value})")
 
 
 class ConfigurationError(TimescaleError):
@@ -125,9 +130,9 @@ class SettingsError(TimescaleError):
 
     def __init__(self, name: str, value: Any, reason: str) -> None:
         self.name = name
-        self.value = value
+        self.value = value  #: None: the setting was not given (the message then says no "got")
         self.reason = reason
-        super().__init__(f"{name}: {reason} (got {value})")
+        super().__init__(f"{name}: {reason}" + ("" if value is None else f" (got {value})"))
 
 
 class InfeasibleError(TimescaleError):

@@ -44,8 +44,10 @@ def floats(option: str, text: str | None) -> np.ndarray | None:
     if text is None:
         return None
     out = []
-    for part in text.split(","):
+    for k, part in enumerate(text.split(","), start=1):
         part = part.strip()
+        if not part:
+            raise SettingsError(option, text, f"empty value at position {k}")
         try:
             x = _pi_expr(part) if "pi" in part else float(part)
         except (ValueError, ZeroDivisionError):
@@ -112,15 +114,24 @@ def status(enabled: bool, text: str | None) -> None:
         sys.stderr.flush()
 
 
+#: the file extensions an output option takes (a figure: :data:`~timescale.sim.result.FIGURE_FORMATS`)
+OUTPUT_SUFFIXES = {"html": (".html", ".htm")}
+
+
 def outputs(args: argparse.Namespace, names: Sequence[str]) -> dict[str, Path]:
-    """Check every requested output path before any work, so a bad one fails fast."""
+    """Check every requested output path before any work, so a bad one fails fast: each file is
+    created and removed again (:func:`~timescale.sim.result.check_writable`)."""
     from timescale.sim.result import check_figure, check_writable
 
     out = {}
     for name in names:
         value = getattr(args, name, None)
         if value:
-            out[name] = check_figure(value) if name == "plot" else check_writable(value)
+            out[name] = (
+                check_figure(value)
+                if name == "plot"
+                else check_writable(value, OUTPUT_SUFFIXES.get(name, ()))
+            )
     return out
 
 
@@ -207,7 +218,13 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
     if opt and opt.get("duration") is None:
         print(f"exact-model optimum along the line: none ({opt.get('note', '')})", file=out)
     elif opt:
-        print(f"exact-model optimum along the line: {opt['duration']:.4f} s", file=out)
+        print(
+            f"exact-model optimum along the line: {opt['duration']:.4f} s (the true arm's "
+            "minimum time, the yardstick of 'ratio'; not the plan: the plan's t_f = "
+            f"{plan['t_final']:.4f} s is the minimum time of the nominal model m̂, which is "
+            "not the arm)",
+            file=out,
+        )
     tols = ("0.01", "0.001", "0.0001")
     header = (
         f"{'scheme':14s} {'peak |e_p|':>10s} {'final':>9s} "
@@ -250,6 +267,59 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
             print(line, file=out)
 
 
+def verdict_lines(summary: dict[str, Any]) -> list[str]:
+    """One line per scheme that did not arrive, saying why and what would help (the
+    ``verdict`` of :func:`timescale.experiment.verdict`); ``run`` and ``paper`` print them."""
+    return [
+        b["verdict"]["line"]
+        for b in summary["schemes"].values()
+        if b.get("verdict", {}).get("line")
+    ]
+
+
+def closing_line(summary: dict[str, Any]) -> str:
+    """The one line a run ends with: which schemes arrived and when (against the exact-model
+    optimum), which did not, and the worst limit ratio of the true arm over every scheme
+    (|q̇_i|/v_max,i, and |τ_i|/τ_max,i of the applied torque), with its joint and scheme."""
+    schemes = summary["schemes"]
+    opt = (summary.get("optimum") or {}).get("duration")
+    arrived = [n for n, b in schemes.items() if b.get("arrived")]
+    missed = [n for n in schemes if n not in arrived]
+    parts = []
+    for name in arrived:
+        b = schemes[name]
+        ttg = b.get("time_to_goal")
+        when = "" if ttg is None else f" in {ttg:.4g} s"
+        ratio = b.get("time_to_goal_ratio")
+        if ratio is not None and opt:
+            when += f" = {ratio:.3g} × the optimum {opt:.4g} s"
+        parts.append(f"{name} arrived{when}")
+    if missed:
+        parts.append(f"{', '.join(missed)} did not arrive (see above)")
+    joints = summary["joints"]
+    tmax = np.maximum(np.abs(summary["torque_max"]), np.abs(summary["torque_min"]))
+    vmax = np.array([math.inf if v is None else v for v in summary["velocity_max"]], dtype=float)
+    worst: dict[str, tuple[float, str, str]] = {}
+    for name, b in schemes.items():
+        for what, peak, limit in (
+            ("|q̇|/v_max", b.get("peak_velocity"), vmax),
+            ("|τ|/τ_max", b.get("max_abs_torque"), tmax),
+        ):
+            if peak is None:
+                continue
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = np.where(np.isfinite(limit), np.abs(np.asarray(peak, float)) / limit, 0.0)
+            i = int(np.argmax(r))
+            if r[i] > 0 and (what not in worst or r[i] > worst[what][0]):
+                worst[what] = (float(r[i]), joints[i], name)
+    if worst:
+        parts.append(
+            "worst limit ratio "
+            + ", ".join(f"{w} {r:.3f} ({j}, {n})" for w, (r, j, n) in worst.items())
+        )
+    return "result: " + "; ".join(parts)
+
+
 def zero_length_verdicts(summary: dict[str, Any]) -> list[str]:
     """What a zero-length motion (goal = start) did, in plain words: the controllers hold the
     arm at the goal; a scheme arrived if the arm stayed within the goal band from the start,
@@ -281,46 +351,69 @@ def zero_length_verdicts(summary: dict[str, Any]) -> list[str]:
 def write_outputs(
     report: Any, paths: dict[str, Path], quiet: bool = False, interactive: bool = False
 ) -> list[Path]:
-    """Write the requested files of a run (json, npz, csv, plot, html).
+    """Write the requested files of a run (json, npz, csv, plot, html); return those written.
 
-    Each file is written atomically; if one fails (or Ctrl-C), the ones already written by this
-    call are removed again, so a failed command leaves none of its outputs behind.
+    Each file is written atomically (never half-written). If one cannot be written, the others
+    are still written and kept: the ones written are printed (``wrote FILE``), then an
+    :class:`~timescale.exceptions.OutputError` names the file that failed, why, and which were
+    written. On Ctrl-C the files already written are kept and named on stderr.
     """
+    from timescale.exceptions import OutputError, TimescaleError
     from timescale.sim import result as res
 
-    written: list[Path] = []
-    try:
-        if "json" in paths:
-            written.append(res.save_json(report.summary, paths["json"]))
-        if "npz" in paths:
-            written.append(res.save_npz(report.results, paths["npz"]))
-        if "csv" in paths:
-            written.append(res.save_csv(report.results, paths["csv"]))
-        if "plot" in paths:
-            from timescale.show.plots import overview_figure
+    def plot(path: Path) -> Path:
+        from timescale.show.plots import overview_figure
 
-            written.append(
-                overview_figure(
-                    report.results,
-                    paths["plot"],
-                    robot=report.task.robot,
-                    model=report.task.model,
-                    goal_tol=report.task.goal_tol,
-                    note=_figure_note(report),
-                )
-            )
-        if "html" in paths:
-            status(interactive, f"writing {paths['html']} (Meshcat animation)")
-            written.append(html_page(report, paths["html"]))
+        return overview_figure(
+            report.results,
+            path,
+            robot=report.task.robot,
+            model=report.task.model,
+            goal_tol=report.task.goal_tol,
+            note=_figure_note(report),
+        )
+
+    def page(path: Path) -> Path:
+        status(interactive, f"writing {path} (Meshcat animation)")
+        try:
+            return html_page(report, path)
+        finally:
             status(interactive, None)
-    except BaseException:
-        status(interactive, None)
-        for p in written:
-            Path(p).unlink(missing_ok=True)
+
+    writers: dict[str, Callable[[Path], Path]] = {
+        "json": lambda p: res.save_json(report.summary, p),
+        "npz": lambda p: res.save_npz(report.results, p),
+        "csv": lambda p: res.save_csv(report.results, p),
+        "plot": plot,
+        "html": page,
+    }
+    written: list[Path] = []
+    failed: list[tuple[Path, str]] = []
+    try:
+        for kind, write in writers.items():
+            if kind not in paths:
+                continue
+            try:
+                written.append(write(paths[kind]))
+            except (TimescaleError, OSError) as exc:
+                reason = exc.reason if isinstance(exc, OutputError) else str(exc)
+                failed.append((paths[kind], reason))
+                continue
+            if not quiet:
+                print(f"wrote {written[-1]}")
+    except KeyboardInterrupt:
+        if written:
+            print(
+                "timescale: kept the files written before the interruption: "
+                + ", ".join(str(p) for p in written),
+                file=sys.stderr,
+            )
         raise
-    if not quiet:
-        for p in written:
-            print(f"wrote {p}")
+    if failed:
+        kept = ", ".join(str(p) for p in written) if written else "none"
+        first, why = failed[0]
+        others = "".join(f"; also '{p}': {r}" for p, r in failed[1:])
+        raise OutputError(str(first), f"{why}{others} (written and kept: {kept})")
     return written
 
 

@@ -8,17 +8,21 @@ import sys
 import time
 from typing import Any
 
+import numpy as np
+
 from timescale.cli.common import (
     EXIT_NOT_ARRIVED,
     EXIT_OK,
     add_optimum,
     add_output_options,
     add_plant_option,
+    closing_line,
     floats,
     outputs,
     print_summary,
     progress,
     scalar,
+    verdict_lines,
     view,
     write_outputs,
 )
@@ -40,9 +44,15 @@ def _task_from_args(args: argparse.Namespace) -> Any:
         v = scalar("--lock", val)
         assert v is not None
         locked[key.strip()] = v
-    gravity = STANDARD_GRAVITY if args.gravity is None else args.gravity
+    is_paper = _is_paper(args.robot)
+    if is_paper:  # the Section 6 task; every option still overrides
+        from timescale.studies import paper
+
+        gravity = paper.GRAVITY if args.gravity is None else args.gravity
+    else:
+        gravity = STANDARD_GRAVITY if args.gravity is None else args.gravity
     robot = load_robot(
-        args.robot,
+        paper.ROBOT if is_paper else args.robot,
         joints=joints,
         locked=locked,
         torque_min=floats("--torque-min", args.torque_min),
@@ -51,12 +61,16 @@ def _task_from_args(args: argparse.Namespace) -> Any:
         geometry=bool(args.html or args.view),
     )
     goal = floats("--goal", args.goal)
-    assert goal is not None  # cmd_run checked it was given
     parsed_start = floats("--start", args.start)
-    start = robot.neutral() if parsed_start is None else parsed_start
     m_hat = floats("--nominal-inertia", args.nominal_inertia)
-    paper_mode = bool(getattr(args, "paper_defaults", False))
-    rule = args.gains or ("bandwidth" if paper_mode else "arm")
+    if is_paper:
+        goal = np.array(paper.GOAL) if goal is None else goal
+        parsed_start = np.array(paper.START) if parsed_start is None else parsed_start
+        m_hat = np.array(paper.NOMINAL_INERTIA) if m_hat is None else m_hat
+    assert goal is not None  # cmd_run checked it was given
+    start = robot.neutral() if parsed_start is None else parsed_start
+    paper_mode = is_paper or bool(getattr(args, "paper_defaults", False))
+    rule = args.gains or ("paper" if is_paper else "bandwidth" if paper_mode else "arm")
     gains = Gains.paper(robot.n) if rule == "paper" else None
     kp, kv = floats("--kp", args.kp), floats("--kv", args.kv)
     internal = {
@@ -109,7 +123,7 @@ def _task_from_args(args: argparse.Namespace) -> Any:
         schemes=parse_schemes(args.scheme),
         nominal_inertia=m_hat,
         gains=gains,
-        duration=args.duration,
+        duration=paper.DURATION if is_paper and args.duration is None else args.duration,
         **settings,
     )
 
@@ -129,33 +143,118 @@ def _limit_values(option: str, text: str | None, n: int) -> Any:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """Plan and simulate one point-to-point motion."""
+    """Plan and simulate one motion: the plan first (before the wait), then the summary, the
+    verdicts, the files, the two times and one closing line."""
     from timescale.experiment import run
 
-    if args.goal is None:
-        raise SettingsError("--goal", None, "give the goal configuration, comma-separated")
+    if args.goal is None and not _is_paper(args.robot):
+        raise SettingsError(
+            "--goal",
+            None,
+            "give the goal configuration, comma-separated, one value per joint in the order "
+            f"'timescale robots -v {args.robot}' lists them",
+        )
     paths = outputs(args, ("json", "npz", "csv", "plot", "html"))
     task = _task_from_args(args)
     t0 = time.perf_counter()
+    if not args.quiet:
+        for line in plan_preview(task):
+            print(line)
+        sys.stdout.flush()  # seen before the wait, also through a pipe
     interactive = sys.stderr.isatty() and not args.quiet
     report = run(task, progress=progress(interactive))
     if not args.no_optimum:
         add_optimum(report)
+    simulated = time.perf_counter() - t0
     if not args.quiet:
         print_summary(report.summary)
-        print(f"({time.perf_counter() - t0:.1f} s wall)")
-    for block in report.summary["schemes"].values():  # the verdict, also when --quiet
-        if block["verdict"]["line"]:
-            print(block["verdict"]["line"], file=sys.stdout if not args.quiet else sys.stderr)
+    for line in verdict_lines(report.summary):  # the verdict, also when --quiet
+        print(line, file=sys.stdout if not args.quiet else sys.stderr)
+    t1 = time.perf_counter()
     write_outputs(report, paths, quiet=args.quiet, interactive=interactive)
-    if "html" in paths and not args.quiet:
-        print(f"open {paths['html'].resolve().as_uri()} in a browser to watch")
+    writing = time.perf_counter() - t1
+    if not args.quiet:
+        if "html" in paths:
+            print(f"open {paths['html'].resolve().as_uri()} in a browser to watch")
+        print(
+            f"({simulated:.1f} s planning and simulating"
+            + (
+                f" + {writing:.1f} s writing {len(paths)} file{'s' * (len(paths) > 1)}"
+                if paths
+                else ""
+            )
+            + f" = {simulated + writing:.1f} s wall)"
+        )
+        print(closing_line(report.summary))
     if args.view:
         view(report)
     missed = [s for s, b in report.summary["schemes"].items() if not b["arrived"]]
     if missed and args.require_arrival:
         return EXIT_NOT_ARRIVED
     return EXIT_OK
+
+
+def plan_preview(task: Any) -> list[str]:
+    """What ``run`` prints before it simulates: the plan's t_f, the limits it obeys and the
+    joints whose limits cap it (so that a slow motion explains itself before the wait)."""
+    from timescale.experiment import default_duration, prepare, task_limits
+    from timescale.plan.bang_bang import acceleration_bounds
+
+    plan, m_hat, _ = prepare(task)
+    names = task.robot.joint_names
+    lim = plan.limits
+    a = np.asarray(plan.path.a, dtype=float)
+    duration = default_duration(plan) if task.duration is None else task.duration
+    info = plan.summary()
+    lines = [
+        f"plan: t_f = {plan.duration:.4f} s ({info.get('profile', 'plan')} for the nominal "
+        f"model m̂); simulating {duration:.4g} s"
+        + (" of the exact-model optimum instead (--plan optimum)" if task.plan == "optimum" else "")
+    ]
+    if lim is None or not np.any(a != 0):
+        return lines
+    unit = ["rad" if k == "revolute" else "m" for k in task.robot.joint_kinds]
+
+    def own_bound(i: int, accel: bool) -> tuple[float, float]:
+        """(s̈^min, s̈^max) of joint i alone: the one law of acceleration_bounds, one joint."""
+        only = np.where(np.arange(a.size) == i, a, 0.0)
+        cap = np.asarray(lim.accel_max, dtype=float) if accel else None
+        return acceleration_bounds(only, m_hat, lim.torque_min, lim.torque_max, cap)
+
+    moving = [i for i in range(a.size) if a[i] != 0]
+    sides: dict[str, list[str]] = {}
+    for side, k in (("accelerating", 1), ("braking", 0)):
+        bounds = {i: abs(own_bound(i, True)[k]) for i in moving}
+        i = min(bounds, key=bounds.__getitem__)
+        by_torque = math.isclose(abs(own_bound(i, False)[k]), bounds[i], rel_tol=1e-12)
+        what = (
+            f"{names[i]}'s torque [{lim.torque_min[i]:.4g}, {lim.torque_max[i]:.4g}] N m"
+            if by_torque
+            else f"{names[i]}'s acceleration limit {lim.accel_max[i]:.4g} {unit[i]}/s²"
+        )
+        sides.setdefault(what, []).append(side)
+    caps = [f"{' and '.join(side)} by {what}" for what, side in sides.items()]
+    joint = info.get("velocity_limited_by")
+    if info.get("t_coast", 0.0) and joint in names:
+        i = names.index(joint)
+        own = float(task_limits(task).velocity_max[i])
+        planned = float(lim.velocity_max[i])
+        caps.append(
+            f"coasting {info['t_coast']:.4g} s at {joint}'s velocity limit {planned:.4g} "
+            f"{unit[i]}/s"
+            + (
+                f" (lowered from {own:.4g} by the friction speed, see below)"
+                if planned < own * (1 - 1e-12)
+                else ""
+            )
+        )
+    lines.append("  capped " + "; ".join(caps))
+    return lines
+
+
+def _is_paper(robot: str) -> bool:
+    """The name 'paper': the Section 6 task (its arm, g, start, goal, m̂ and gains)."""
+    return robot.casefold() == "paper"
 
 
 def add_parser(sub: Any) -> None:
@@ -171,12 +270,17 @@ def add_parser(sub: Any) -> None:
         "or one value for all.",
     )
     run.add_argument(
-        "robot", metavar="ROBOT", help="a robot name (see 'timescale robots') or a URDF file path"
+        "robot",
+        metavar="ROBOT",
+        help="a robot name (see 'timescale robots'), a URDF file path, or 'paper': the paper's "
+        "Section 6 task (its arm, g = 9.8, start, goal, m̂ = (2.0, 0.1) and gains (37), in the "
+        "paper's configuration; each option still overrides)",
     )
     run.add_argument(
         "--goal",
         metavar="Q",
-        help="goal configuration [rad or m], one value per joint, e.g. 'pi/4,0.5' (required)",
+        help="goal configuration [rad or m], one value per joint, e.g. 'pi/4,0.5' (required, "
+        "except for 'paper': its goal)",
     )
     run.add_argument(
         "--start",
