@@ -131,3 +131,51 @@ def test_example_script_runs_into_the_given_folder(tmp_path: Path) -> None:
     for p in pngs:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not (tmp_path / "paper-out").exists()
+
+
+def test_reproduction_markdown_explains_every_row_it_marks(paper_report: Report) -> None:
+    """reproduction.md's table marks a row '(see below)' only where an explanation follows in the
+    same text: one bullet per marked row, naming the row and giving its documented reason."""
+    from timescale.studies.paper import format_markdown
+
+    rows = reproduction_rows(paper_report)
+    text = format_markdown(rows)
+    table, _, below = text.partition("\n\n")
+    marked = [
+        r
+        for r in rows
+        if "(see below)"
+        in next(x for x in table.splitlines() if r["label"].replace("|", "\\|") in x)
+    ]
+    assert [r["key"] for r in marked] == ["tracking_e2"]
+    bullets = [x for x in below.splitlines() if x.startswith("- ")]
+    assert len(bullets) == len(marked)
+    for r, bullet in zip(marked, bullets, strict=True):
+        assert r["label"] in bullet and EXPLANATIONS[r["key"]] in bullet
+
+
+def test_paper_command_prints_the_verdicts_and_what_the_optimum_is(tmp_path: Path) -> None:
+    """'timescale paper' prints, as 'run' does, one verdict line per scheme that did not arrive
+    (the paper's controller has no gravity term: all three stop short), saying why; and the
+    exact-model optimum's line says it is not the plan's t_f (0.5717 s against 0.3737 s for the
+    Section 6 task, eq. 36)."""
+    import json
+
+    from test_cli import _call
+
+    out = tmp_path / "p"
+    code, stdout, err = _call(["paper", "--out", str(out), "--no-html", "--dt", "2e-4"])
+    assert code == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    missed = [s for s, b in summary["schemes"].items() if not b["arrived"]]
+    assert missed == ["tracking", "dahl_nielsen", "time_scaling"]
+    for scheme in missed:
+        line = summary["schemes"][scheme]["verdict"]["line"]
+        assert line.startswith(f"{scheme} did not arrive: joint ") and line in stdout.splitlines()
+    opt = next(x for x in stdout.splitlines() if x.startswith("exact-model optimum"))
+    assert f"{summary['optimum']['duration']:.4f} s" in opt and "not the plan" in opt
+    assert f"t_f = {summary['plan']['t_final']:.4f} s" in opt
+    assert abs(summary["plan"]["t_final"] - 0.3736) < 1e-4
+    assert summary["optimum"]["duration"] > summary["plan"]["t_final"]
+    md = (out / "reproduction.md").read_text()
+    assert "(see below)" in md and EXPLANATIONS["tracking_e2"] in md

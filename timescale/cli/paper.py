@@ -19,6 +19,7 @@ from timescale.cli.common import (
     print_summary,
     progress,
     status,
+    verdict_lines,
     view,
 )
 from timescale.exceptions import OutputError, SettingsError
@@ -105,6 +106,15 @@ def _paper(args: argparse.Namespace, out: Path, html_path: Path | None) -> int:
         print(paper.format_table(rows))
         print()
         print_summary(report.summary)
+        for line in verdict_lines(report.summary):
+            print(line)
+        if any(line for line in verdict_lines(report.summary)):
+            print(
+                "(the paper's controller as written: no gravity term and no arrival stage, so "
+                "the arm settles where the PD balances gravity and friction; 'timescale run "
+                "paper --scheme all --model diagonal+gravity --arrival' is the same task with "
+                "the options under which Dahl–Nielsen and time scaling arrive)"
+            )
         for p in written:
             print(f"wrote {p}")
         if pages:

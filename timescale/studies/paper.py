@@ -151,11 +151,20 @@ def format_table(rows: list[dict[str, Any]]) -> str:
 
 
 def format_markdown(rows: list[dict[str, Any]]) -> str:
-    """The reproduction table as Markdown (the README's table; ``paper`` writes it too)."""
+    """The reproduction table as Markdown (the README's table; ``paper`` writes it as
+    ``reproduction.md``), followed by the explanation of every row marked "(see below)"."""
     lines = ["| quantity | where | paper | ours | difference |", "|---|---|---|---|---|"]
     for r in rows:
         lines.append(
             f"| {r['label'].replace('|', chr(92) + '|')} | {r['where']} | {r['paper']:.4g} | {r['ours']:.4g} | "
             f"{100 * r['rel_diff']:+.1f} %{' (see below)' if r['note'] else ''} |"
         )
+    noted = [r for r in rows if r["note"]]
+    if noted:
+        lines += ["", "Where we differ by more than 10 %:", ""]
+        for r in noted:
+            lines.append(
+                f"- **{r['label']}** ({r['ours']:.4g} against the paper's {r['paper']:.4g}): "
+                f"{r['note']}."
+            )
     return "\n".join(lines)
