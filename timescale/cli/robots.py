@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from timescale.cli.common import EXIT_OK, quiet_stderr
-from timescale.exceptions import TimescaleError
+from timescale.cli.common import EXIT_ERROR, EXIT_OK, quiet_stderr
+from timescale.exceptions import LimitError, TimescaleError
 
 
 def cmd_robots(args: argparse.Namespace) -> int:
@@ -23,6 +24,10 @@ def cmd_robots(args: argparse.Namespace) -> int:
     sources: dict[str, str] = {}  # what to show -> what to load (a known name or a URDF path)
     if chosen:
         for text in chosen:  # an unknown name fails here, with the closest names
+            if text.casefold() == "paper":  # the paper's arm, as in run, bench and sweep
+                from timescale.studies.paper import ROBOT
+
+                text = ROBOT
             name, path = resolve(text)
             is_name = known.get(name) == str(path)
             sources[name if is_name else text] = name if is_name else str(path)
@@ -30,10 +35,21 @@ def cmd_robots(args: argparse.Namespace) -> int:
         sources = {name: name for name in known}
     rows = []
     loaded = []
+    notes: dict[str, str] = {}  # robot name -> what 'run' will need (efforts of 0)
     with quiet_stderr():  # urdfdom prints its own complaints on the C stderr
         for name, source in sources.items():
             try:
                 robot = load_robot(source, geometry=False)
+            except LimitError as exc:  # no usable <limit effort>: still show the joints
+                robot = _without_efforts(source)
+                if robot is None:
+                    if args.all or chosen:
+                        rows.append((name, "-", f"does not load: {exc}"))
+                    continue
+                notes[robot.name] = (
+                    f"  (as is, 'timescale run' refuses this file: {exc}; give --torque-max "
+                    f"with {robot.n} values, one per joint in this order)"
+                )
             except TimescaleError as exc:
                 if args.all or chosen:
                     rows.append((name, "-", f"does not load: {exc}"))
@@ -43,14 +59,19 @@ def cmd_robots(args: argparse.Namespace) -> int:
             kind = "" if robot.is_serial else " (tree)"
             rows.append((name, str(robot.n), robot.source + kind))
             loaded.append(robot)
+    failed = [r for r in rows if r[1] == "-"]
     if args.verbose:
-        failed = [r for r in rows if r[1] == "-"]
         for k, robot in enumerate(loaded):
             if k:
                 print()
             print(joint_table(robot))
+            if robot.name in notes:
+                print(notes[robot.name])
         for name, _, why in failed:
-            print(f"\n{name}: {why}")
+            if chosen:  # asked for by name: an error, as 'run' reports it
+                print(f"timescale: error: {why.removeprefix('does not load: ')}", file=sys.stderr)
+            else:
+                print(f"\n{name}: {why}")
     else:
         width = max(len(r[0]) for r in rows) if rows else 4
         print(f"{'name':{width}s}  joints  urdf")
@@ -62,7 +83,25 @@ def cmd_robots(args: argparse.Namespace) -> int:
             + ("" if args.verbose else "; -v shows each arm's joints and limits")
             + ")"
         )
+    if chosen and failed:  # a name or file asked for that does not load, as 'run' says
+        return EXIT_ERROR
     return EXIT_OK
+
+
+def _without_efforts(source: str) -> Any:
+    """The arm of ``source`` with placeholder torque limits of 1 and its URDF efforts kept in
+    :attr:`Robot.torque_max` for the table (None if it still does not load): the joints
+    of a file whose efforts are all 0 can still be listed, in the order --torque-max takes."""
+    import dataclasses
+
+    from timescale.model.robot import load_robot
+
+    try:
+        robot = load_robot(source, geometry=False, torque_max=1.0)
+    except TimescaleError:
+        return None
+    effort = np.array(robot.model.effortLimit, dtype=float)
+    return dataclasses.replace(robot, torque_min=-effort, torque_max=effort)
 
 
 def _interval(lo: float, hi: float) -> str:
