@@ -739,3 +739,81 @@ def test_panda_fingers_are_mimic_joints_locked_together() -> None:
     panda = load_robot("panda", locked={"panda_finger_joint1": 0.02}, geometry=False)
     assert panda.n == 7
     assert panda.locked == {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02}
+
+
+def test_mimic_of_the_only_controlled_joint_does_not_advise_locking_it(tmp_path: Path) -> None:
+    """The paper's arm with joint 2 a <mimic> of joint 1: joint 1 is then the only controlled
+    joint, and locking it would leave none, so the message says that instead of advising it."""
+    from timescale.exceptions import MimicJointError
+
+    path = tmp_path / "mimic2.urdf"
+    limit2 = (
+        '<limit lower="-3.141592653589793" upper="3.141592653589793" effort="4" velocity="10"/>'
+    )
+    path.write_text(_text_variant(limit2, limit2 + '\n    <mimic joint="joint1"/>'))
+    with pytest.raises(MimicJointError, match="'joint2'.*<mimic> of 'joint1'") as info:
+        load_robot(path, geometry=False)
+    msg = str(info.value)
+    assert "would leave no joint to control" in msg and "lock 'joint1'" not in msg
+
+
+# ---- massless links with an inertia -------------------------------------------------------------
+INERTIAL = (
+    '<inertial><origin xyz="0 0 0.3"/><mass value="{m}"/>'
+    '<inertia ixx="{i}" ixy="0" ixz="0" iyy="{i}" iyz="0" izz="{i}"/></inertial>'
+)
+
+
+def _with_inertial(tmp_path: Path, link: str, mass: float, inertia: float) -> Path:
+    """The paper's arm with an <inertial> added to ``link`` (base_link, or tool: welded to link2)."""
+    old = f'<link name="{link}">'
+    path = tmp_path / f"{link}_{mass:g}_{inertia:g}.urdf"
+    path.write_text(_text_variant(old, old + INERTIAL.format(m=mass, i=inertia)))
+    return path
+
+
+Q_TEST = [np.array([0.3, 0.7]), np.array([-1.2, 2.0]), np.zeros(2)]
+
+
+def test_a_massless_base_welded_to_the_world_is_accepted_with_a_note(tmp_path: Path) -> None:
+    """A zero-mass base link with an inertia tensor, welded to the world, does not move: the
+    arm's M(q) and g(q) are bit-identical to those of the same file with a 0.01 kg base and to
+    the file without it; it loads with one LimitWarning naming the link."""
+    from timescale.exceptions import LimitWarning
+
+    with pytest.warns(LimitWarning, match=r"link 'base_link'.*welded to the world") as notes:
+        massless = load_robot(_with_inertial(tmp_path, "base_link", 0.0, 0.02), geometry=False)
+    assert len(notes) == 1
+    light = load_robot(_with_inertial(tmp_path, "base_link", 0.01, 0.02), geometry=False)
+    plain = load_robot(TWO_LINK, geometry=False)
+    for q in Q_TEST:
+        for other in (light, plain):
+            np.testing.assert_array_equal(massless.mass_matrix(q), other.mass_matrix(q))
+            np.testing.assert_array_equal(massless.gravity_torque(q), other.gravity_torque(q))
+
+
+def test_a_massless_fixed_child_is_merged_into_its_parent_as_pinocchio_does(
+    tmp_path: Path,
+) -> None:
+    """A zero-mass link with an inertia welded to link 2 (the tool frame) is merged into link 2's
+    body: a note names both, and the rotational inertia about joint 2's axis adds to the
+    Appendix's M(q) (Table 1 closed form, tests/reference_two_link.py): M22 and M12 grow by
+    exactly I = 0.02 kg m², M11 by I too, g(q) is unchanged (no mass)."""
+    from timescale.exceptions import LimitWarning
+
+    with pytest.warns(LimitWarning, match=r"link 'tool'.*welded to 'link2'.*merged"):
+        robot = load_robot(_with_inertial(tmp_path, "tool", 0.0, 0.02), geometry=False)
+    plain = load_robot(TWO_LINK, geometry=False)
+    for q in Q_TEST:
+        added = robot.mass_matrix(q) - ref.mass_matrix(q)
+        np.testing.assert_allclose(added, np.full((2, 2), 0.02), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(robot.gravity_torque(q), plain.gravity_torque(q), atol=1e-12)
+
+
+def test_a_moving_body_with_only_a_massless_inertia_is_refused(tmp_path: Path) -> None:
+    """link2 of zero mass with its inertia (and nothing with mass welded to it) would be a
+    rotating inertia that nothing carries: ModelError naming the link, as a link."""
+    path = tmp_path / "link2_massless.urdf"
+    path.write_text(_text_variant('<mass value="3.88"/>', '<mass value="0"/>'))
+    with pytest.raises(ModelError, match=r"^link 'link2': zero mass with a non-zero rotational"):
+        load_robot(path, geometry=False)

@@ -418,6 +418,15 @@ def load_robot(
                 "the controlled joints (it is then locked where its leader is)",
                 str(path),
             )
+        if leader in selected and len(selected) == 1:  # locking it leaves nothing to move
+            raise MimicJointError(
+                jn,
+                leader,
+                f"'{leader}' is the only controlled joint and coupled joints are not "
+                "supported, so locking it would leave no joint to control (without the "
+                "<mimic> tag both joints are driven independently)",
+                str(path),
+            )
         if leader in selected:
             raise MimicJointError(
                 jn,
@@ -533,6 +542,7 @@ def load_robot(
             names[weak[0] if weak else -1],
             "singular",
             "the mass matrix is not positive definite (zero mass and inertia beyond this joint?)",
+            kind="joint",
         ) from None
     return robot
 
@@ -557,6 +567,7 @@ def _read_urdf(path: Path) -> str:
         if jtype in ("floating", "planar"):
             raise UnsupportedJointError(j.get("name", "?"), jtype, str(path))
     _check_urdf_joints(root, path)
+    massless: list[str] = []
     for link in root.iter("link"):
         inertial = link.find("inertial")
         if inertial is None:
@@ -599,10 +610,75 @@ def _read_urdf(path: Path) -> str:
                     link.get("name", "?"), vals, "rotational inertia must be positive semi-definite"
                 )
             if m == 0 and np.any(inertia_mat != 0):
-                raise ModelError(
-                    link.get("name", "?"), 0.0, "zero mass with a non-zero rotational inertia"
-                )
+                massless.append(link.get("name", "?"))
+    _check_massless_inertia(root, massless, path)
     return text
+
+
+def _check_massless_inertia(root: Any, links: Sequence[str], path: Path) -> None:
+    """Links of zero mass with a rotational inertia: accepted, with a one-line note, where they
+    do not change the dynamics or are merged into a body with mass, refused where they would
+    make M(q) wrong.
+
+    Pinocchio builds one body per moving joint and merges every link welded to it by fixed
+    joints into that body (masses, centres of mass and inertias added). So a massless link with
+    an inertia is
+
+    - welded to the world (the root link, or fixed to it): it never moves, and M(q), g(q) are
+      the same as without it: accepted;
+    - welded to a body that has mass (its own links' masses add up to > 0): its inertia is merged
+      into that body, which is physical (a body of positive mass may have any positive
+      semi-definite inertia): accepted, as Pinocchio does;
+    - the only inertia of a body without mass: a rotating inertia nothing carries, which a
+      mistyped or half-exported file gives: refused (ModelError naming the link).
+    """
+    if not links:
+        return
+    parent: dict[str, tuple[str, str]] = {}  # child link -> (parent link, joint type)
+    for j in root.findall("joint"):
+        p, c = j.find("parent"), j.find("child")
+        if p is not None and c is not None:
+            parent[c.get("link", "")] = (p.get("link", ""), j.get("type", ""))
+    mass: dict[str, float] = {}
+    for link in root.iter("link"):
+        m = link.find("inertial/mass")
+        try:
+            mass[link.get("name", "?")] = 0.0 if m is None else float(m.get("value", "0"))
+        except ValueError:
+            mass[link.get("name", "?")] = 0.0
+
+    def body(name: str) -> str | None:
+        """The link whose joint moves ``name`` (through fixed joints); None: the world."""
+        seen = set()
+        while name in parent and name not in seen:
+            seen.add(name)
+            up, kind = parent[name]
+            if kind != "fixed":
+                return name
+            name = up
+        return None
+
+    for name in links:
+        owner = body(name)
+        if owner is None:
+            _warn(
+                f"'{path}': link '{name}' has zero mass and a rotational inertia; it is "
+                "welded to the world, so it does not move and is ignored"
+            )
+            continue
+        carried = sum(m for link, m in mass.items() if body(link) == owner)
+        if not carried > 0:
+            raise ModelError(
+                name,
+                0.0,
+                "zero mass with a non-zero rotational inertia, and no link of the body it "
+                f"belongs to ('{owner}' and the links welded to it) has mass",
+            )
+        _warn(
+            f"'{path}': link '{name}' has zero mass and a rotational inertia; it is welded to "
+            f"'{owner}', whose body carries {carried:.4g} kg, and merged into it as "
+            "Pinocchio does"
+        )
 
 
 #: The joint types of the URDF specification (urdfdom rejects any other).
@@ -763,4 +839,6 @@ def _check_inertia(model: pin.Model, path: Path) -> None:
     for j in range(1, model.njoints):
         inertia = model.inertias[j]
         if not math.isfinite(inertia.mass) or inertia.mass < 0:
-            raise ModelError(model.names[j], inertia.mass, f"negative mass in '{path}'")
+            raise ModelError(
+                model.names[j], inertia.mass, f"negative mass in '{path}'", kind="joint"
+            )
