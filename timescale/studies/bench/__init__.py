@@ -57,6 +57,7 @@ from timescale.studies.bench.common import (
     BenchArm,
     bench_arm,
     machine,
+    missing_parts,
 )
 from timescale.studies.bench.cost import BATCH, cost_row, format_cost
 from timescale.studies.bench.quality import _arrival_option, format_quality, quality_rows
@@ -157,8 +158,10 @@ def format_bench(doc: dict[str, Any]) -> str:
     lines = [
         f"timescale bench{' --quick' if doc['settings']['quick'] else ''}: {m['cpu']}, "
         f"{m['cores']} cores, {m['platform']}; Python {m['python']}, pinocchio {m['pinocchio']}, "
-        f"numpy {m['numpy']}, toppra {m['toppra'] or '(not installed)'}",
+        f"numpy {m['numpy']}, toppra {m['toppra'] or '(not installed)'}, "
+        f"numba {m.get('numba') or '(not installed)'}",
     ]
+    lines += [f"  missing: {part}" for part in missing_parts(m)]
     if doc["quality"]:
         lines += [
             "",

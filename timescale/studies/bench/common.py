@@ -215,6 +215,8 @@ def machine() -> dict[str, Any]:
         except metadata.PackageNotFoundError:
             return None
 
+    from timescale import jit
+
     return {
         "cpu": cpu,
         "cores": os.cpu_count(),
@@ -223,5 +225,26 @@ def machine() -> dict[str, Any]:
         "pinocchio": version("pin"),
         "numpy": version("numpy"),
         "toppra": version("toppra"),
+        "numba": version("numba"),
+        "numba_used": jit.enabled(),  # False also where TIMESCALE_NUMBA=0 switched it off
         "timescale": version("timescale"),
     }
+
+
+#: the optional parts the benchmark measures or uses, and the extra that installs each
+OPTIONAL_PARTS = {
+    "numba": ("fast", "the compiled control laws and simulator loop"),
+    "toppra": ("bench", "the planner's comparison with toppra"),
+}
+
+
+def missing_parts(m: dict[str, Any]) -> list[str]:
+    """One phrase per optional part absent from :func:`machine`'s ``m`` (or switched off), with
+    the command that installs it: what the benchmark's header names."""
+    out = []
+    for dist, (extra, what) in OPTIONAL_PARTS.items():
+        if m.get(dist) is None:
+            out.append(f"{dist} not installed ({what}: pip install 'timescale[{extra}]')")
+        elif dist == "numba" and m.get("numba_used") is False:
+            out.append("numba switched off by TIMESCALE_NUMBA=0 (the NumPy code runs, slower)")
+    return out
