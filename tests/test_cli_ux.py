@@ -556,3 +556,52 @@ def test_readme_run_example_prints_what_the_readme_shows() -> None:
             assert printed[-1] == line, (printed[-1], line)
         else:
             assert line in printed, line
+
+
+def test_paper_checks_each_of_its_files_before_any_work(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """'paper --out DIR' where one of the files it writes cannot be (a folder named
+    fig5_time_scaling.png sits in DIR): exit 2 with one line naming that file, before the run
+    starts (experiment.run is never called), and DIR holds only what was there."""
+    import timescale.experiment as experiment
+
+    def never(*args: Any, **kwargs: Any) -> Any:
+        raise AssertionError("the run started although an output cannot be written")
+
+    monkeypatch.setattr(experiment, "run", never)
+    out = tmp_path / "p"
+    (out / "fig5_time_scaling.png").mkdir(parents=True)
+    code, stdout, err = _call(["paper", "--out", str(out)])
+    _check_one_line_error(code, stdout, err, r"fig5_time_scaling\.png': is a directory")
+    assert [p.name for p in out.iterdir()] == ["fig5_time_scaling.png"]
+
+
+def test_help_wording_names_defaults_and_choices() -> None:
+    """Help texts say what a default is (no '(default: default)'), sweep --model lists its
+    choices, and sweep's --start default is worded as run's (the same rule, robot.neutral)."""
+    from test_cli import _subparser
+
+    def helps(command: str) -> dict[str, str]:
+        return {
+            a.option_strings[0]: a.help or ""
+            for a in _subparser(command)._actions
+            if a.option_strings
+        }
+
+    run_help, sweep_help = helps("run"), helps("sweep")
+    assert all("(default: default)" not in h for h in (*run_help.values(), *sweep_help.values()))
+    assert "diagonal, diagonal+gravity, full" in sweep_help["--model"]
+    assert "zero, clipped into the joint limits" in run_help["--start"]
+    assert "zero, clipped into the joint limits" in sweep_help["--start"]
+
+
+def test_a_seven_joint_summary_keeps_each_vector_on_one_line() -> None:
+    """print_summary writes goal and m̂ of a 7-joint arm on one line each (numpy wrapped them),
+    to 4 decimals."""
+    from timescale.cli.common import _vector
+
+    seven = [0.1234567, 2.345678, 0.0123, 1.5, 0.25, 3.75, 0.015625]
+    text = _vector(seven)
+    assert "\n" not in text and text.count(",") == 6
+    assert np.allclose([float(x) for x in text.strip("[]").split(",")], seven, rtol=0, atol=5e-5)

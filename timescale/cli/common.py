@@ -161,15 +161,14 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
     print(f"robot {summary['robot']}  joints {', '.join(summary['joints'])}", file=out)
     print(
         "goal "
-        + np.array2string(np.array(summary["goal"]), precision=4, separator=", ")
+        + _vector(summary["goal"])
         + f"  model {summary['model']}  rate "
         + ("continuous" if summary["rate"] is None else f"{summary['rate']:g} Hz")
         + f"  plant {summary.get('plant', 'pinocchio')}",
         file=out,
     )
     print(
-        "nominal m̂ "
-        + np.array2string(np.array(summary["nominal_inertia"]), precision=4, separator=", "),
+        "nominal m̂ " + _vector(summary["nominal_inertia"]),
         file=out,
     )
     print(
@@ -318,6 +317,12 @@ def closing_line(summary: dict[str, Any]) -> str:
             + ", ".join(f"{w} {r:.3f} ({j}, {n})" for w, (r, j, n) in worst.items())
         )
     return "result: " + "; ".join(parts)
+
+
+def _vector(values: Sequence[float]) -> str:
+    """A joint vector on one line, 4 significant digits (numpy's own wrapping at 75 characters
+    split a 7-joint m̂ over two lines)."""
+    return np.array2string(np.array(values), precision=4, separator=", ", max_line_width=10**6)
 
 
 def zero_length_verdicts(summary: dict[str, Any]) -> list[str]:

@@ -43,11 +43,26 @@ def cmd_paper(args: argparse.Namespace) -> int:
     html_path = outputs(args, ("html",)).get("html")
     made = _make_folder(out)  # before the run: a folder that cannot be made fails now
     try:
+        names = [*DATA_FILES, *FIGURES.values(), *([] if args.no_html else [PAGE])]
+        for name in names:  # each file created and removed again: what the run will write
+            res.check_writable(out / name)
         return _paper(args, out, html_path)
     except BaseException:
         if made and not any(out.iterdir()):  # leave nothing behind, not even the folder
             out.rmdir()
         raise
+
+
+#: the files ``paper`` writes into its folder: data, figures per scheme (+ fig6, fig7), page
+DATA_FILES = ("summary.json", "series.npz", "series.csv", "reproduction.md")
+FIGURES = {
+    "tracking": "fig3_tracking.png",
+    "dahl_nielsen": "fig4_dahl_nielsen.png",
+    "time_scaling": "fig5_time_scaling.png",
+    "errors": "fig6_errors.png",
+    "scale": "fig7_scale.png",
+}
+PAGE = "animation.html"
 
 
 def _make_folder(out: Path) -> bool:
@@ -75,25 +90,18 @@ def _paper(args: argparse.Namespace, out: Path, html_path: Path | None) -> int:
         add_optimum(report)
     rows = paper.reproduction_rows(report)
     report.summary["reproduction"] = rows
+    summary, npz, csv, md = (out / name for name in DATA_FILES)
     written = [
-        res.save_json(report.summary, out / "summary.json"),
-        res.save_npz(report.results, out / "series.npz"),
-        res.save_csv(report.results, out / "series.csv"),
-        res.atomic_write(
-            out / "reproduction.md",
-            lambda fh: fh.write((paper.format_markdown(rows) + "\n").encode()),
-        ),
+        res.save_json(report.summary, summary),
+        res.save_npz(report.results, npz),
+        res.save_csv(report.results, csv),
+        res.atomic_write(md, lambda fh: fh.write((paper.format_markdown(rows) + "\n").encode())),
     ]
-    figs = {
-        "tracking": "fig3_tracking.png",
-        "dahl_nielsen": "fig4_dahl_nielsen.png",
-        "time_scaling": "fig5_time_scaling.png",
-    }
-    for scheme, fname in figs.items():
-        written.append(plots.scheme_figure(report.results[scheme], out / fname))
-    written.append(plots.error_figure(report.results, out / "fig6_errors.png"))
-    written.append(plots.scale_figure(report.results["time_scaling"], out / "fig7_scale.png"))
-    pages = ([] if args.no_html else [out / "animation.html"]) + ([html_path] if html_path else [])
+    for scheme in ("tracking", "dahl_nielsen", "time_scaling"):
+        written.append(plots.scheme_figure(report.results[scheme], out / FIGURES[scheme]))
+    written.append(plots.error_figure(report.results, out / FIGURES["errors"]))
+    written.append(plots.scale_figure(report.results["time_scaling"], out / FIGURES["scale"]))
+    pages = ([] if args.no_html else [out / PAGE]) + ([html_path] if html_path else [])
     if pages:
         status(interactive, "writing the Meshcat animation")
         written.append(html_page(report, pages[0]))

@@ -359,7 +359,8 @@ def add_parser(sub: Any) -> None:
         help="the arrival stage: 'default' (friction,damping,terminal; also what --arrival "
         "alone means), 'all' (adds integral), 'off' (the paper's controller), or a comma list of "
         "friction, damping, integral, terminal, online; friction and damping join every "
-        "scheme, the others time_scaling only (default: default)",
+        "scheme, the others time_scaling only (default: the 'default' parts; with "
+        "--paper-defaults or for 'paper': off)",
     )
     run.add_argument(
         "--torque-max",

@@ -137,13 +137,15 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--start",
         metavar="Q",
-        help="start [rad or m] (default: the neutral pose; for 'paper' its start)",
+        help="start [rad or m] (default: zero, clipped into the joint limits, as in run; for "
+        "'paper' its start)",
     )
     p.add_argument("--scheme", default="all", help="schemes, comma list or 'all' (default: all)")
     p.add_argument(
         "--model",
         default="diagonal,diagonal+gravity",
-        help="nominal models, comma list (default: diagonal,diagonal+gravity)",
+        help="nominal models, comma list of diagonal, diagonal+gravity, full (default: "
+        "diagonal,diagonal+gravity)",
     )
     p.add_argument(
         "--payload",
