@@ -605,3 +605,35 @@ def test_a_seven_joint_summary_keeps_each_vector_on_one_line() -> None:
     text = _vector(seven)
     assert "\n" not in text and text.count(",") == 6
     assert np.allclose([float(x) for x in text.strip("[]").split(",")], seven, rtol=0, atol=5e-5)
+
+
+def test_bench_header_names_every_missing_optional_part_with_its_install_command() -> None:
+    """The benchmark's header line names numba's and toppra's versions; each one missing is
+    named on a line of its own with the pip command of the extra that brings it (pyproject's
+    [project.optional-dependencies], read here as TOML), and Numba switched off says so."""
+    import tomllib
+
+    from timescale.studies.bench import format_bench, machine
+
+    extras = tomllib.loads((README.parent / "pyproject.toml").read_text())["project"][
+        "optional-dependencies"
+    ]
+    doc = {"machine": machine(), "settings": {"quick": True}, "quality": [], "cost": []}
+    doc["wall_seconds"] = 1.0
+    for numba, toppra, used in (
+        (None, None, False),
+        ("0.60", "0.6.10", False),
+        ("0.60", None, True),
+    ):
+        doc["machine"] = {**machine(), "numba": numba, "toppra": toppra, "numba_used": used}
+        lines = format_bench(doc).splitlines()
+        assert f"numba {numba or '(not installed)'}" in lines[0]
+        missing = [x for x in lines if x.startswith("  missing: ")]
+        want = [d for d, v in (("numba", numba), ("toppra", toppra)) if v is None]
+        assert [x.split()[1] for x in missing if "not installed" in x] == want
+        for x in missing:
+            name = x.split()[1]
+            if "not installed" in x:
+                extra = re.search(r"pip install 'timescale\[(\w+)\]'", x)
+                assert extra and any(d.startswith(name) for d in extras[extra.group(1)]), x
+        assert any("TIMESCALE_NUMBA=0" in x for x in missing) == (numba is not None and not used)
