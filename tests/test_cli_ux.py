@@ -637,3 +637,22 @@ def test_bench_header_names_every_missing_optional_part_with_its_install_command
                 extra = re.search(r"pip install 'timescale\[(\w+)\]'", x)
                 assert extra and any(d.startswith(name) for d in extras[extra.group(1)]), x
         assert any("TIMESCALE_NUMBA=0" in x for x in missing) == (numba is not None and not used)
+
+
+def test_readme_paper_defaults_example_prints_what_the_readme_says() -> None:
+    """The README's '--paper-defaults' line of its Use block, run as written: m̂ and t_s are the
+    values the README gives for it (the paper's law with the URDF's m̂ and g = 9.81), not the
+    paper's (2.0, 0.1) and 0.1868 s, which 'run paper' prints."""
+    text = README.read_text(encoding="utf-8")
+    use = text.split("## Use", 1)[1].split("```bash", 1)[1].split("```", 1)[0]
+    line = next(x for x in use.splitlines() if "--paper-defaults" in x)
+    argv = line.split("#", 1)[0].split()[1:]
+    flat = " ".join(text.split())
+    assert "m̂ the largest diagonal of M(q) along the line, (2.52, 0.099) there" in flat
+    assert "hence t_s = 0.2097 s" in flat
+    code, out, err = _call(argv)
+    assert code == 0, err
+    m = re.search(r"^nominal m̂ \[(\S+), (\S+)\]$", out, re.M)
+    assert m, out
+    assert (round(float(m.group(1)), 2), round(float(m.group(2)), 3)) == (2.52, 0.099)
+    assert re.search(r"^plan: t_s = 0\.2097 s", out, re.M), out
