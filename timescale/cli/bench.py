@@ -87,7 +87,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "against the exact-model optimum, and time the controller, the dynamics, the planner "
         "(vs toppra) and the simulator for 2 to 50 joints. Targets are printed, not enforced.",
     )
-    p.add_argument("--quick", action="store_true", help="the short version (under a minute)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="the short version: the paper's arm and UR5, one motion each, fewer models, "
+        "shorter runs (about 35 s of CPU time with Numba, 160 s without; the wall time is "
+        "printed at the end)",
+    )
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     p.add_argument(
         "--robots",

@@ -104,7 +104,8 @@ def run_bench(
             section and those plus chain20, chain50 for the cost section (``quick``: paper and
             ur5, one motion each, fewer models and shorter runs). Chains are in the cost section
             only.
-        quick: the short version (under a minute).
+        quick: the short version (about 35 s of CPU time with Numba, 160 s without, on a
+            2-core AMD EPYC; ``wall_seconds`` says what it took).
         toppra: time toppra (if installed).
         sections: "quality" and/or "cost".
     """
