@@ -179,3 +179,35 @@ def test_paper_command_prints_the_verdicts_and_what_the_optimum_is(tmp_path: Pat
     assert summary["optimum"]["duration"] > summary["plan"]["t_final"]
     md = (out / "reproduction.md").read_text()
     assert "(see below)" in md and EXPLANATIONS["tracking_e2"] in md
+
+
+def test_paper_keeps_the_files_written_when_one_fails(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """If one of paper's files cannot be written at the end (fig7 here, its writer refused), the
+    others are still written, whole, and kept; the one error line names the file that failed
+    and every file that was written."""
+    import json
+
+    from test_cli import _call, _check_one_line_error
+
+    from timescale.exceptions import OutputError
+    from timescale.show import plots
+
+    def refused(result: object, path: Path) -> Path:
+        raise OutputError(str(path), "no space left on device")
+
+    monkeypatch.setattr(plots, "scale_figure", refused)
+    out = tmp_path / "p"
+    argv = ["paper", "--out", str(out), "--no-html", "--no-optimum", "--dt", "2e-4"]
+    code, stdout, err = _call(argv)
+    line = _check_one_line_error(code, stdout, err, r"fig7_scale\.png': no space left on device")
+    kept = sorted(p.name for p in out.iterdir())
+    assert kept == sorted(
+        ["summary.json", "series.npz", "series.csv", "reproduction.md"]
+        + [f"fig{k}" for k in ("3_tracking.png", "4_dahl_nielsen.png", "5_time_scaling.png")]
+        + ["fig6_errors.png"]
+    )
+    for name in kept:
+        assert str(out / name) in line.split("written and kept:")[1]
+    assert json.loads((out / "summary.json").read_text())["robot"] == "two_link_direct_drive"

@@ -363,7 +363,6 @@ def write_outputs(
     :class:`~timescale.exceptions.OutputError` names the file that failed, why, and which were
     written. On Ctrl-C the files already written are kept and named on stderr.
     """
-    from timescale.exceptions import OutputError, TimescaleError
     from timescale.sim import result as res
 
     def plot(path: Path) -> Path:
@@ -392,17 +391,32 @@ def write_outputs(
         "plot": plot,
         "html": page,
     }
+    jobs = [(paths[k], w) for k, w in writers.items() if k in paths]
+    return write_all(jobs, quiet=quiet)
+
+
+def write_all(
+    jobs: Sequence[tuple[Path, Callable[[Path], Path]]], quiet: bool = True
+) -> list[Path]:
+    """Run each ``write(path)`` of ``jobs`` in order and return the paths written.
+
+    A file that cannot be written (an :class:`~timescale.exceptions.OutputError`, any
+    TimescaleError or OSError of its writer) does not stop the others: they are written and
+    kept, ``wrote FILE`` is printed for each unless ``quiet``, and then one OutputError names the
+    file(s) that failed, why, and the files written. On Ctrl-C the files written are kept and
+    named on stderr before the interruption goes on.
+    """
+    from timescale.exceptions import OutputError, TimescaleError
+
     written: list[Path] = []
     failed: list[tuple[Path, str]] = []
     try:
-        for kind, write in writers.items():
-            if kind not in paths:
-                continue
+        for path, write in jobs:
             try:
-                written.append(write(paths[kind]))
+                written.append(write(path))
             except (TimescaleError, OSError) as exc:
                 reason = exc.reason if isinstance(exc, OutputError) else str(exc)
-                failed.append((paths[kind], reason))
+                failed.append((path, reason))
                 continue
             if not quiet:
                 print(f"wrote {written[-1]}")

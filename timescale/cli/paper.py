@@ -6,6 +6,8 @@ import argparse
 import math
 import os
 import sys
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +23,7 @@ from timescale.cli.common import (
     status,
     verdict_lines,
     view,
+    write_all,
 )
 from timescale.exceptions import OutputError, SettingsError
 
@@ -91,24 +94,34 @@ def _paper(args: argparse.Namespace, out: Path, html_path: Path | None) -> int:
     rows = paper.reproduction_rows(report)
     report.summary["reproduction"] = rows
     summary, npz, csv, md = (out / name for name in DATA_FILES)
-    written = [
-        res.save_json(report.summary, summary),
-        res.save_npz(report.results, npz),
-        res.save_csv(report.results, csv),
-        res.atomic_write(md, lambda fh: fh.write((paper.format_markdown(rows) + "\n").encode())),
+    markdown = (paper.format_markdown(rows) + "\n").encode()
+    jobs: list[tuple[Path, Callable[[Path], Path]]] = [
+        (summary, lambda p: res.save_json(report.summary, p)),
+        (npz, lambda p: res.save_npz(report.results, p)),
+        (csv, lambda p: res.save_csv(report.results, p)),
+        (md, lambda p: res.atomic_write(p, lambda fh: fh.write(markdown))),
     ]
     for scheme in ("tracking", "dahl_nielsen", "time_scaling"):
-        written.append(plots.scheme_figure(report.results[scheme], out / FIGURES[scheme]))
-    written.append(plots.error_figure(report.results, out / FIGURES["errors"]))
-    written.append(plots.scale_figure(report.results["time_scaling"], out / FIGURES["scale"]))
+        jobs.append((out / FIGURES[scheme], partial(plots.scheme_figure, report.results[scheme])))
+    jobs.append((out / FIGURES["errors"], partial(plots.error_figure, report.results)))
+    jobs.append(
+        (out / FIGURES["scale"], partial(plots.scale_figure, report.results["time_scaling"]))
+    )
     pages = ([] if args.no_html else [out / PAGE]) + ([html_path] if html_path else [])
-    if pages:
+
+    def first_page(path: Path) -> Path:
         status(interactive, "writing the Meshcat animation")
-        written.append(html_page(report, pages[0]))
-        if len(pages) > 1:  # the same page again: copy it rather than export twice
-            page = pages[0].read_bytes()
-            written.append(res.atomic_write(pages[1], lambda fh: fh.write(page)))
-        status(interactive, None)
+        try:
+            return html_page(report, path)
+        finally:
+            status(interactive, None)
+
+    def copy_page(path: Path) -> Path:  # the same page again: copied rather than exported twice
+        page = pages[0].read_bytes()
+        return res.atomic_write(path, lambda fh: fh.write(page))
+
+    jobs += list(zip(pages, (first_page, copy_page), strict=False))
+    written = write_all(jobs)
     if not args.quiet:
         print("Reproduction of Section 6 (paper vs. this simulation of the Appendix model)")
         print(paper.format_table(rows))
