@@ -512,7 +512,8 @@ def test_run_prints_the_plan_before_it_simulates(monkeypatch: pytest.MonkeyPatch
 def test_run_paper_is_the_section_6_task_and_ends_with_one_line(tmp_path: Path) -> None:
     """'run paper' (a name, as 'bench --robots paper' and 'sweep paper' take it) is the paper's
     Section 6 task: g = 9.8, m̂ = (2.0, 0.1), gains (37), t_s = 0.1868 s (eq. 36). Its output ends
-    with the two times (simulating, writing the one file) and one closing line whose worst
+    with the times (simulating, writing the one file, the whole command; the first two add up to
+    no more than the last) and one closing line whose worst
     limit ratios are the JSON's peak |q̇_i|/v_max,i and |τ_i|/τ_max,i."""
     js = tmp_path / "s.json"
     code, out, err = _call(["run", "paper", "--dt", "2e-4", "--json", str(js)])
@@ -522,10 +523,14 @@ def test_run_paper_is_the_section_6_task_and_ends_with_one_line(tmp_path: Path) 
     assert s["gains"]["kp"] == [4000.0, 4000.0] and s["gains"]["kv"] == [10.0, 10.0]
     assert round(s["plan"]["t_switch"], 4) == 0.1868
     lines = out.splitlines()
-    assert re.fullmatch(
-        r"\(\d+\.\d s planning and simulating \+ \d+\.\d s writing 1 file = \d+\.\d s wall\)",
+    m = re.fullmatch(
+        r"\((\d+\.\d) s simulating, (\d+\.\d) s writing 1 file; (\d+\.\d) s wall in all, "
+        r"loading included\)",
         lines[-2],
-    ), lines[-2]
+    )
+    assert m, lines[-2]
+    simulating, writing, wall = (float(x) for x in m.groups())
+    assert simulating + writing <= wall + 0.1
     block = s["schemes"]["time_scaling"]
     v = max(np.array(block["peak_velocity"]) / np.array(s["velocity_max"]))
     tau = max(np.array(block["max_abs_torque"]) / np.array(s["torque_max"]))
@@ -547,7 +552,7 @@ def test_readme_run_example_prints_what_the_readme_shows() -> None:
     m = re.search(r"```\n\$ (timescale run paper[^\n]*)\n(.*?)```", text, re.S)
     assert m, "the README's example of 'run paper' output"
     argv = m.group(1).split()[1:]
-    shown = [x for x in m.group(2).splitlines() if x not in ("…",) and "s wall)" not in x]
+    shown = [x for x in m.group(2).splitlines() if x not in ("…",) and "s wall in all" not in x]
     code, out, err = _call(argv)
     assert code == 0, err
     printed = out.splitlines()

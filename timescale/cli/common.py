@@ -217,11 +217,17 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
     if opt and opt.get("duration") is None:
         print(f"exact-model optimum along the line: none ({opt.get('note', '')})", file=out)
     elif opt:
+        followed = summary.get("plan_followed_t_final")
+        what = (
+            "--plan optimum followed the optimum with a share of each torque limit left to "
+            f"feedback, t_f = {followed:.4f} s"
+            if summary.get("plan_source") == "optimum" and followed is not None
+            else f"not the plan: the plan's t_f = {plan['t_final']:.4f} s is the minimum time "
+            "of the nominal model m̂, which is not the arm"
+        )
         print(
             f"exact-model optimum along the line: {opt['duration']:.4f} s (the true arm's "
-            "minimum time, the yardstick of 'ratio'; not the plan: the plan's t_f = "
-            f"{plan['t_final']:.4f} s is the minimum time of the nominal model m̂, which is "
-            "not the arm)",
+            f"minimum time, the yardstick of 'ratio'; {what})",
             file=out,
         )
     tols = ("0.01", "0.001", "0.0001")

@@ -147,6 +147,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     verdicts, the files, the two times and one closing line."""
     from timescale.experiment import run
 
+    started = time.perf_counter()
     if args.goal is None and not _is_paper(args.robot):
         raise SettingsError(
             "--goal",
@@ -156,12 +157,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     paths = outputs(args, ("json", "npz", "csv", "plot", "html"))
     task = _task_from_args(args)
-    t0 = time.perf_counter()
     if not args.quiet:
         for line in plan_preview(task):
             print(line)
         sys.stdout.flush()  # seen before the wait, also through a pipe
     interactive = sys.stderr.isatty() and not args.quiet
+    t0 = time.perf_counter()
     report = run(task, progress=progress(interactive))
     if not args.no_optimum:
         add_optimum(report)
@@ -176,14 +177,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not args.quiet:
         if "html" in paths:
             print(f"open {paths['html'].resolve().as_uri()} in a browser to watch")
+        files = f"{len(paths)} file{'s' * (len(paths) > 1)}"
         print(
-            f"({simulated:.1f} s planning and simulating"
-            + (
-                f" + {writing:.1f} s writing {len(paths)} file{'s' * (len(paths) > 1)}"
-                if paths
-                else ""
-            )
-            + f" = {simulated + writing:.1f} s wall)"
+            f"({simulated:.1f} s simulating"
+            + (f", {writing:.1f} s writing {files}" if paths else "")
+            + f"; {time.perf_counter() - started:.1f} s wall in all, loading included)"
         )
         print(closing_line(report.summary))
     if args.view:
@@ -206,10 +204,15 @@ def plan_preview(task: Any) -> list[str]:
     a = np.asarray(plan.path.a, dtype=float)
     duration = default_duration(plan) if task.duration is None else task.duration
     info = plan.summary()
+    followed = (
+        "; the schemes but dahl_nielsen follow the exact-model optimum along the line instead "
+        "(--plan optimum, computed next)"
+        if task.plan == "optimum"
+        else f"; simulating {duration:.4g} s"
+    )
     lines = [
         f"plan: t_f = {plan.duration:.4f} s ({info.get('profile', 'plan')} for the nominal "
-        f"model m̂); simulating {duration:.4g} s"
-        + (" of the exact-model optimum instead (--plan optimum)" if task.plan == "optimum" else "")
+        f"model m̂){followed}"
     ]
     if lim is None or not np.any(a != 0):
         return lines
