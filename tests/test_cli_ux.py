@@ -661,3 +661,16 @@ def test_readme_paper_defaults_example_prints_what_the_readme_says() -> None:
     assert m, out
     assert (round(float(m.group(1)), 2), round(float(m.group(2)), 3)) == (2.52, 0.099)
     assert re.search(r"^plan: t_s = 0\.2097 s", out, re.M), out
+
+
+def test_the_paper_arm_has_one_set_of_names_in_every_command() -> None:
+    """'paper' and 'two_link_direct_drive' (any case) name the same arm in bench --robots, as
+    'paper' does in run, robots and sweep; an unknown bench name lists both."""
+    from timescale.exceptions import SettingsError
+    from timescale.studies.bench import bench_arm
+
+    assert bench_arm("two_link_direct_drive") is bench_arm("paper") is bench_arm("PAPER")
+    with pytest.raises(SettingsError, match=r"paper \(or two_link_direct_drive\)"):
+        bench_arm("paper_arm")
+    code, out, err = _call(["robots", "paper"])
+    assert code == 0 and re.search(rf"^{TWO_LINK}\s+2\s", out, re.M), out + err

@@ -180,13 +180,19 @@ def bench_arm(name: str) -> BenchArm:
     Raises:
         SettingsError: an unknown name.
     """
-    if name in ARMS:
-        return ARMS[name]
+    from timescale.studies.paper import ROBOT
+
+    key = name.casefold()
+    key = "paper" if key == ROBOT else key  # the paper's arm under either of its names
+    if key in ARMS:
+        return ARMS[key]
     if name.startswith("chain") and name[5:].isdigit() and int(name[5:]) >= 1:
         n = int(name[5:])
         motion = ((0.0,) * n, (0.3,) * n)
         return BenchArm(name, _chain(n), (motion,), gains=_uniform_gains, cost_only=True)
-    raise SettingsError("--robots", name, "expected paper, ur5, panda or chainN (N joints)")
+    raise SettingsError(
+        "--robots", name, f"expected paper (or {ROBOT}), ur5, panda or chainN (N joints)"
+    )
 
 
 def _ratio(t: float | None, optimum: float | None) -> float | None:
