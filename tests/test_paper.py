@@ -158,7 +158,7 @@ def test_paper_command_prints_the_verdicts_and_what_the_optimum_is(tmp_path: Pat
     """'timescale paper' prints, as 'run' does, one verdict line per scheme that did not arrive
     (the paper's controller has no gravity term: all three stop short), saying why; and the
     exact-model optimum's line says it is not the plan's t_f (0.5717 s against 0.3737 s for the
-    Section 6 task, eq. 36)."""
+    Section 6 task, eq. 36); the last line gives the time, the writing of the files counted."""
     import json
 
     from test_cli import _call
@@ -179,6 +179,12 @@ def test_paper_command_prints_the_verdicts_and_what_the_optimum_is(tmp_path: Pat
     assert summary["optimum"]["duration"] > summary["plan"]["t_final"]
     md = (out / "reproduction.md").read_text()
     assert "(see below)" in md and EXPLANATIONS["tracking_e2"] in md
+    import re
+
+    last = stdout.splitlines()[-1]  # the time, writing counted: 9 files without the page
+    m = re.fullmatch(r"\((\S+) s simulating, (\S+) s writing 9 files; (\S+) s wall in all\)", last)
+    assert m, last
+    assert float(m.group(1)) + float(m.group(2)) <= float(m.group(3)) + 0.1
 
 
 def test_paper_keeps_the_files_written_when_one_fails(

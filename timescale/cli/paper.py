@@ -6,6 +6,7 @@ import argparse
 import math
 import os
 import sys
+import time
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
@@ -88,6 +89,7 @@ def _paper(args: argparse.Namespace, out: Path, html_path: Path | None) -> int:
 
     task = paper.paper_task(dt=args.dt or paper.DT, rate=args.rate, plant=args.plant)
     interactive = sys.stderr.isatty() and not args.quiet
+    t0 = time.perf_counter()
     report = run(task, progress=progress(interactive))
     if not args.no_optimum:
         add_optimum(report)
@@ -121,7 +123,9 @@ def _paper(args: argparse.Namespace, out: Path, html_path: Path | None) -> int:
         return res.atomic_write(path, lambda fh: fh.write(page))
 
     jobs += list(zip(pages, (first_page, copy_page), strict=False))
+    t1 = time.perf_counter()
     written = write_all(jobs)
+    writing = time.perf_counter() - t1
     if not args.quiet:
         print("Reproduction of Section 6 (paper vs. this simulation of the Appendix model)")
         print(paper.format_table(rows))
@@ -140,6 +144,10 @@ def _paper(args: argparse.Namespace, out: Path, html_path: Path | None) -> int:
             print(f"wrote {p}")
         if pages:
             print(f"open {pages[-1].resolve().as_uri()} in a browser to watch")
+        print(
+            f"({t1 - t0:.1f} s simulating, {writing:.1f} s writing {len(written)} files; "
+            f"{time.perf_counter() - t0:.1f} s wall in all)"
+        )
     if args.view:
         view(report)
     return EXIT_OK
