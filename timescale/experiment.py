@@ -19,7 +19,7 @@ import numpy as np
 
 from timescale.control import SCHEMES, Controller, Gains
 from timescale.control.arrival import Arrival, ArrivalPart, hooks
-from timescale.control.base import DEFAULT_OMEGA, PAPER_ALPHA
+from timescale.control.base import DEFAULT_OMEGA, PAPER_ALPHA, ArmBound
 from timescale.exceptions import InfeasibleError, SettingsError, TimescaleError
 from timescale.model.nominal import MODELS, make_model
 from timescale.model.robot import Robot
@@ -95,6 +95,9 @@ class Task:
     followed optimum leaves to feedback (default :data:`OPTIMUM_MARGIN`); the controllers and the
     actuators keep the full limits, and the optimum the summary and the benchmark compare
     against is the one without a margin.
+    ``arm_bound`` joins every scheme's torque limits with the viability bound that keeps the
+    true arm inside its velocity and position limits (:func:`arm_bound`,
+    :class:`~timescale.control.base.ArmBound`; the paper's configuration has none).
     ``stop_at_rest`` ends each simulation once the arm has stayed at rest inside the goal band
     for :data:`REST_HOLD` seconds after the plan's t_f (:func:`at_rest_stop`).
     ``derived_limits`` tightens the plan's limits where the arm or its loop cannot do more
@@ -130,6 +133,7 @@ class Task:
     stop_at_rest: bool = False
     derived_limits: bool = True
     optimum_margin: float = OPTIMUM_MARGIN
+    arm_bound: bool = True
 
     @classmethod
     def paper_defaults(cls, robot: Robot, start: np.ndarray, goal: np.ndarray, **kw: Any) -> Task:
@@ -146,6 +150,7 @@ class Task:
             plan="nominal",
             dt=DEFAULT_DT,
             derived_limits=False,
+            arm_bound=False,
         )
         settings.update(kw)
         return cls(robot, start, goal, **settings)
@@ -471,6 +476,32 @@ def motion_dt(t_final: float) -> float:
     return min(DEFAULT_DT, t_final / STEPS_PER_MOTION)
 
 
+#: a default step resolves the time a reference takes to reach a velocity limit in this many steps
+STEPS_PER_PHASE = 20
+
+
+def phase_time(plan: Plan, velocity_max: np.ndarray) -> float:
+    """The shortest time [s] in which a joint's reference can go from rest to its velocity
+    limit on ``plan``: min_i v_i / (|a_i| max_t |s̈(t)|), v [rad/s] shape (n,) (inf: none).
+
+    A step longer than a tenth of it lets a joint cross its limit between two steps before any
+    bound sees it: on a 6-joint arm the optimum reached v_max in 0.24 ms, 2.4 steps of 1e-4 s,
+    and the arm ran at 1.11 × v_max; at 2e-5 s (12 steps), at 1.001 ×."""
+    if not plan.duration > 0:
+        return math.inf
+    t = np.linspace(0.0, plan.duration, 2001)
+    peak = float(np.max(np.abs(np.asarray(plan.at_time(t)[2], dtype=float))))
+    acc = np.abs(plan.path.a) * peak
+    with np.errstate(divide="ignore", invalid="ignore"):
+        times = np.where(acc > 0, np.asarray(velocity_max, dtype=float) / acc, math.inf)
+    return float(np.min(times, initial=math.inf))
+
+
+def phase_dt(plans: Sequence[Plan], velocity_max: np.ndarray) -> float:
+    """The default step's ceiling [s] from the plans' phases: :func:`phase_time` / 20."""
+    return min((phase_time(p, velocity_max) for p in plans), default=math.inf) / STEPS_PER_PHASE
+
+
 #: the share of RK4's stability limit :func:`auto_dt` uses
 DT_SAFETY = 0.5
 
@@ -521,6 +552,34 @@ def at_rest_stop(
     return stop
 
 
+#: :func:`arm_bound` brakes toward a position limit with this share of the acceleration left
+ARM_BRAKING_SHARE = 0.5
+
+
+def arm_bound(
+    task: Task, m_hat: np.ndarray, holding: np.ndarray, limits: Limits | None = None
+) -> ArmBound | None:
+    """The defaults' viability bound on the true arm (:class:`~timescale.control.base.ArmBound`),
+    or None where ``task.arm_bound`` is off: the task's own velocity limits (URDF or
+    ``velocity_max``, with ``velocity_scale``; not the plan's derived ones; ``limits``: those,
+    if already built), the URDF's position limits, m̂, and the braking deceleration β_i =
+    0.5 τ_i^hold / m̂_i toward a position limit (τ^hold [N m]: the torque left after gravity and
+    Coulomb friction along the line, :func:`holding_torque`; capped by an acceleration limit),
+    the share of the joint's own acceleration the position barrier may ask of it."""
+    if not task.arm_bound:
+        return None
+    own = task_limits(task) if limits is None else limits
+    m = np.asarray(m_hat, dtype=float)
+    beta = np.minimum(ARM_BRAKING_SHARE * np.maximum(holding, 0.0) / m, own.accel_max)
+    return ArmBound(
+        inertia=m,
+        velocity_max=own.velocity_max,
+        lower=task.robot.q_lower,
+        upper=task.robot.q_upper,
+        braking=np.where(np.isfinite(beta), beta, 0.0),
+    )
+
+
 def make_controller(
     scheme: str,
     plan: Plan,
@@ -532,12 +591,14 @@ def make_controller(
     controller_robot: Robot | None = None,
     arrival: Arrival | None = None,
     limits: Limits | None = None,
+    arm: ArmBound | None = None,
 ) -> Controller:
     """The controller of ``scheme`` with its nominal model, under ``limits``.
 
     ``limits`` default: the plan's (a :class:`BangBangPlan` carries them), else the robot's
     torque and URDF velocity limits. ``arrival``: its friction and damping parts join every
     scheme, the others ``time_scaling`` only; its friction part replaces ``model_friction``.
+    ``arm``: the viability bound on the true arm (:func:`arm_bound`), None: none.
     """
     believed = controller_robot or robot
     if limits is None:
@@ -550,7 +611,7 @@ def make_controller(
         if not SCHEMES[scheme].stateful_parts:  # tracking, Dahl–Nielsen: the terms of their laws
             parts = tuple(p for p in parts if not hooks(p) & {"rate", "steers"})
     nominal = make_model(model, m_hat, plan.path.a, believed, friction)
-    return SCHEMES[scheme](plan, gains, nominal, limits, parts=parts)
+    return SCHEMES[scheme](plan, gains, nominal, limits, parts=parts, arm_bound=arm)
 
 
 def check_plant(task: Task) -> Plant:
@@ -580,19 +641,9 @@ def run(
     ``progress(scheme, fraction)`` is called during each simulation.
     """
     plan, m_hat, gains = prepare(task)
-    duration = default_duration(plan) if task.duration is None else task.duration
-    if not (math.isfinite(duration) and duration > 0):
-        raise SettingsError("duration", duration, "the simulated duration must be positive")
-    if duration < plan.duration:
-        raise SettingsError(
-            "duration", duration, f"shorter than the planned motion t_f = {plan.duration:.4g} s"
-        )
-    ceiling = motion_dt(plan.duration)
-    dt = auto_dt(task.robot, plan, gains, task.schemes, ceiling) if task.dt is None else task.dt
-    check_step(task.robot, plan.path, gains, dt)
-    plant = check_plant(task)
     if task.plan not in PLANS:
         raise SettingsError("plan", task.plan, "expected one of " + ", ".join(PLANS))
+    plant = check_plant(task)
     followed: Plan = plan
     followed_limits = plan.limits
     if task.plan == "optimum":
@@ -618,11 +669,23 @@ def run(
         )
         followed_limits = own
         followed = optimum
-        if duration < followed.duration:
-            raise SettingsError(
-                "duration", duration, f"shorter than the optimum's t_f = {followed.duration:.4g} s"
-            )
+    # each scheme's own plan: Dahl–Nielsen's profile (42) is the nominal plan's
+    used = [plan if scheme == "dahl_nielsen" else followed for scheme in task.schemes]
+    longest = max(used, key=lambda p: p.duration)
+    duration = default_duration(longest) if task.duration is None else task.duration
+    if not (math.isfinite(duration) and duration > 0):
+        raise SettingsError("duration", duration, "the simulated duration must be positive")
+    if duration < longest.duration:
+        what = "planned motion" if longest is plan else "followed optimum"
+        raise SettingsError(
+            "duration", duration, f"shorter than the {what}'s t_f = {longest.duration:.4g} s"
+        )
+    own_v = task_limits(task).velocity_max  # the ratios against the task's own limits
+    ceiling = min(motion_dt(min(p.duration for p in used)), phase_dt(used, own_v))
+    dt = auto_dt(task.robot, plan, gains, task.schemes, ceiling) if task.dt is None else task.dt
+    check_step(task.robot, plan.path, gains, dt)
     results: dict[str, SimulationResult] = {}
+    arm = arm_bound(task, m_hat, holding_torque(task.robot, plan.path))
     for scheme in task.schemes:
         ctrl = make_controller(
             scheme,
@@ -635,6 +698,7 @@ def run(
             task.controller_robot,
             task.arrival,
             plan.limits if scheme == "dahl_nielsen" else followed_limits,
+            arm,
         )
         cb = None if progress is None else (lambda f, s=scheme: progress(s, f))
         stop = (
@@ -654,9 +718,14 @@ def run(
             stop=stop,
             plant=task.plant,
         )
-    own_v = task_limits(task).velocity_max  # the ratios against the task's own limits
     results = {k: dataclasses.replace(r, velocity_max=own_v) for k, r in results.items()}
     summary = make_summary(task, plan, m_hat, gains, results, dt)
+    wanted = phase_dt(used, own_v)
+    if task.dt is not None and task.dt > wanted:
+        summary.setdefault("notes", []).append(
+            f"dt = {task.dt:.3g} s is coarse for this plan: a joint's reference reaches its "
+            f"velocity limit in {STEPS_PER_PHASE * wanted:.3g} s; dt ≤ {wanted:.3g} s resolves it"
+        )
     summary["plant_settings"] = plant.summary()
     summary["plan_followed_t_final"] = float(followed.duration)
     for scheme, block in summary["schemes"].items():
@@ -699,6 +768,7 @@ def run_batch(
                 else task.dt
             )
             check_step(task.robot, plan.path, gains, dt)
+            arm = arm_bound(task, m_hat, holding_torque(task.robot, plan.path))
             ctrls = [
                 make_controller(
                     scheme,
@@ -711,6 +781,7 @@ def run_batch(
                     task.controller_robot,
                     task.arrival,
                     plan.limits,
+                    arm,
                 )
                 for scheme in task.schemes
             ]

@@ -206,6 +206,88 @@ class Gains:
         }
 
 
+@dataclass(frozen=True, eq=False)
+class ArmBound:
+    """The viability bound that keeps the *true arm* inside its velocity and position limits.
+
+    The reference's velocity bound (:func:`velocity_interval`) keeps q̇_d within v; the arm
+    itself may still cross it, by the coupling the decoupled model does not know or the catch-up
+    of a tracking error (on the arm matrix up to 1.16 × v_max with time scaling and 1.7 × with
+    plain tracking). This bound acts on the arm's own measured state. Per joint i, with the
+    controller's nominal acceleration m̂_i q̈_i = τ_i − ĥ_i (ĥ: the nominal model's h plus the
+    arrival parts' feedforward, the torque the controller believes holds the joint), the
+    viability (control-barrier) condition of the reference's bound, on q̇_i:
+
+        q̈_i ≤ λ (v̄_i − q̇_i),   q̈_i ≥ λ (v̲_i − q̇_i),   i.e.
+        τ_i ∈ [ĥ_i + m̂_i λ (v̲_i − q̇_i), ĥ_i + m̂_i λ (v̄_i − q̇_i)],
+
+    along which d/dt (v̄_i − q̇_i) ≥ −λ (v̄_i − q̇_i) where the model is right: a joint inside
+    the bound approaches it exponentially and never crosses it. Where the model is wrong (the
+    coupling M_ij q̈_j, a wrong m̂_i) the bound is a velocity loop of gain m̂_i λ that acts only
+    near the limit, so the arm's excess is the model's error over m̂_i λ, not an integral of it
+    (a wrist of m̂ = 4e-5 kg m² pushed by its neighbours ran at 1.09 × v_max with the PD's own
+    k_v = m̂ · 80 1/s as the gain; λ is the reference bound's, ≥ 1000 1/s).
+    λ: continuous, the reference bound's rate (:func:`velocity_rate_for`: λ dt ≤ 0.1, well
+    inside RK4's stability for the loop m̂ λ / M_ii); sampled with period T, at most 0.5 / T
+    (:func:`timescale.control.kernels.arm_rate`), so the held correction m̂ λ T (v − q̇) takes
+    at most half the excess per period on the nominal joint.
+
+    The position limits enter as a cap on the velocity toward them, the braking curve of a
+    deceleration β_i [rad/s^2] (``braking``), linear within the last κ = λ/2 of it:
+
+        v̄_i = min(v_i, sqrt(2 β_i d_i^+), κ d_i^+),   d_i^+ = q_i^upper − q_i,
+        v̲_i = max(−v_i, −sqrt(2 β_i d_i^−), −κ d_i^−),  d_i^− = q_i − q_i^lower,
+
+    (beyond a limit, d < 0, the cap is κ d: back inside). Along q̇_i ≤ sqrt(2 β d) the joint
+    can still stop at the limit with deceleration β; the defaults take β_i as half the
+    acceleration the torque left after gravity and Coulomb friction gives the nominal joint
+    (:func:`timescale.experiment.arm_bound`); β_i = 0: no position term.
+    v̲_i < v̄_i whenever q_i^lower < q_i^upper, so the box is never empty; its clip into the
+    torque limits [τ^min, τ^max] may be a single point, a limit: **torque limits win** where the
+    two conflict (they are physical; a command beyond them is clipped by the actuator anyway),
+    and within them the velocity bound is preferred to the scheme's own feedback.
+
+    Every scheme joins the box with its torque limits: time scaling's c̈ interval (31)–(32) and
+    Dahl–Nielsen's σ̈ interval (40) are taken within the box clipped into [τ^min, τ^max], so c
+    (σ) slows the reference down rather than letting feedback push the arm across a limit, and
+    each scheme's command is clipped into the box before the actuator saturation (2), in
+    continuous and sampled mode alike (clip(clip(τ, box), [τ^min, τ^max]) is the clip into the
+    box within the limits). Arrays of shape (n,): ``inertia`` m̂ [kg m^2] (> 0),
+    ``velocity_max`` [rad/s] (inf: none), ``lower``, ``upper`` [rad] (±inf: none), ``braking``
+    β [rad/s^2] (≥ 0).
+    """
+
+    inertia: np.ndarray
+    velocity_max: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    braking: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = np.asarray(self.inertia).size
+        for name in ("inertia", "velocity_max", "lower", "upper", "braking"):
+            arr = np.ascontiguousarray(np.broadcast_to(getattr(self, name), (n,)), dtype=float)
+            object.__setattr__(self, name, arr)
+        if not np.all(np.isfinite(self.inertia) & (self.inertia > 0)):
+            raise SettingsError("arm_bound.inertia", self.inertia.tolist(), "must be positive")
+        if np.any(np.isnan(self.velocity_max)) or np.any(self.velocity_max <= 0):
+            raise SettingsError(
+                "arm_bound.velocity_max", self.velocity_max.tolist(), "must be positive"
+            )
+        if not np.all(self.lower <= self.upper):
+            raise SettingsError(
+                "arm_bound.lower/upper",
+                [self.lower.tolist(), self.upper.tolist()],
+                "lower must not be above upper",
+            )
+        if not np.all(np.isfinite(self.braking) & (self.braking >= 0)):
+            raise SettingsError("arm_bound.braking", self.braking.tolist(), "must be ≥ 0")
+
+    @property
+    def n(self) -> int:
+        return int(self.inertia.size)
+
+
 def affine_interval(
     A: np.ndarray, B: np.ndarray, torque_min: np.ndarray, torque_max: np.ndarray
 ) -> tuple[float, float]:
@@ -386,6 +468,7 @@ class Controller(ABC):
         torque_min: np.ndarray | Limits,
         torque_max: np.ndarray | None = None,
         parts: tuple[ArrivalPart, ...] = (),
+        arm_bound: ArmBound | None = None,
     ) -> None:
         self.parts = tuple(parts)
         own = type(self).n_states
@@ -426,6 +509,12 @@ class Controller(ABC):
             raise SettingsError("limits", limits.n, f"expected limits for {n} joints")
         #: the torque, velocity and acceleration limits (inf: none)
         self.limits = limits
+        if arm_bound is not None and arm_bound.n != n:
+            raise SettingsError("arm_bound", arm_bound.n, f"expected a bound for {n} joints")
+        #: the viability bound on the true arm's velocities and positions (None: none)
+        self.arm_bound = arm_bound
+        # its torque box at the last law evaluation: (vlo, vhi, elo, ehi), see arm_limits
+        self._box = np.zeros((4, n))
         self.torque_min = limits.torque_min.copy()
         self.torque_max = limits.torque_max.copy()
         self.a = plan.path.a
@@ -494,6 +583,49 @@ class Controller(ABC):
     def scale(self, t: np.ndarray, z: np.ndarray) -> np.ndarray | None:
         """c(t) for time scaling; ``None`` for the schemes that have no c."""
         return None
+
+    def arm_limits(
+        self, h: np.ndarray, q: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """The torque box of :class:`ArmBound` at the measured (q, q̇) [rad, rad/s], with ĥ = ``h``
+        [N m] (the model's h plus the parts' feedforward): (lo, hi) and (lo, hi) within the
+        torque limits, each of shape (n,); None without a bound. The arithmetic is the kernels'
+        :func:`~timescale.control.kernels.arm_limits` itself."""
+        bound = self.arm_bound
+        if bound is None:
+            return None
+        from timescale.control.kernels import arm_limits, arm_rate
+
+        box = self._box
+        arm_limits(
+            bound.inertia,
+            bound.velocity_max,
+            bound.braking,
+            bound.lower,
+            bound.upper,
+            self.torque_min,
+            self.torque_max,
+            np.ascontiguousarray(h, dtype=float),
+            np.ascontiguousarray(q, dtype=float),
+            np.ascontiguousarray(v, dtype=float),
+            arm_rate(self.velocity_rate, 0.0 if self.period is None else self.period),
+            box[0],
+            box[1],
+            box[2],
+            box[3],
+        )
+        return box[0].copy(), box[1].copy(), box[2].copy(), box[3].copy()
+
+    @staticmethod
+    def clip_command(tau: np.ndarray, box: tuple[np.ndarray, ...] | None) -> np.ndarray:
+        """τ clipped into the arm bound's box (:meth:`arm_limits`; ``None``: τ as it is)."""
+        if box is None:
+            return tau
+        from timescale.control.kernels import clip_rows
+
+        out = np.array(tau, dtype=float)
+        clip_rows(out, box[0], box[1])
+        return out
 
     def saturate(self, tau: np.ndarray) -> np.ndarray:
         """The actuator saturation of eq. (2): clip each τ_i into [τ_i^min, τ_i^max]."""

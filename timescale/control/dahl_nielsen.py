@@ -94,9 +94,10 @@ class DahlNielsenController(Controller):
             e = self.a * sf + self.b - q
             fb = self.part_feedback(t, e, -v, z, self.kv * (-v) + self.kp * e)
             self.last_empty = False
-            return self.part_feedforward(t, q, v, e, h) + fb, np.zeros(2)
-        sigma_dd, self.last_empty, fb, h = self._acceleration(t, q, v, z, k, h)
-        tau = k * sigma_dd + h + fb  # eq. (38)
+            hh = self.part_feedforward(t, q, v, e, h)
+            return self.clip_command(hh + fb, self.arm_limits(hh, q, v)), np.zeros(2)
+        sigma_dd, self.last_empty, fb, h, box = self._acceleration(t, q, v, z, k, h)
+        tau = self.clip_command(k * sigma_dd + h + fb, box)  # eq. (38), within the arm's bound
         return tau, np.array([sigma_d, sigma_dd])
 
     def _acceleration(
@@ -107,15 +108,21 @@ class DahlNielsenController(Controller):
         z: np.ndarray,
         k: np.ndarray,
         h: np.ndarray,
-    ) -> tuple[float, bool, np.ndarray, np.ndarray]:
+    ) -> tuple[float, bool, np.ndarray, np.ndarray, tuple[np.ndarray, ...] | None]:
         """σ̈ of eqs. (39)–(41) for σ < s_f, whether its interval was empty, the feedback and h
-        (with the arrival parts' terms, which enter the σ̈ bounds of eq. (40))."""
+        (with the arrival parts' terms, which enter the σ̈ bounds of eq. (40)), and the box of
+        the arm's viability bound (:class:`~timescale.control.base.ArmBound`), within which
+        eq. (40) is taken."""
         sigma, sigma_d = float(z[0]), float(z[1])
         e = self.a * sigma + self.b - q  # e_p = q_d(σ) − q
         ed = self.a * sigma_d - v
         fb = self.part_feedback(t, e, ed, z, self.kv * ed + self.kp * e)
         h = self.part_feedforward(t, q, v, e, h)
-        lo, hi = affine_interval(k, h + fb, self.torque_min, self.torque_max)  # eq. (40)
+        box = self.arm_limits(h, q, v)
+        if box is None:
+            lo, hi = affine_interval(k, h + fb, self.torque_min, self.torque_max)  # eq. (40)
+        else:
+            lo, hi = affine_interval(k, h + fb, box[2], box[3])
         v1_sq, v2 = self.profile(sigma)
         u = v2 + 0.5 * self.gains.alpha * (v1_sq - sigma_d * sigma_d)  # eq. (41)
         sigma_dd, empty = saturate_in(u, lo, hi, midpoint=True)
@@ -132,7 +139,7 @@ class DahlNielsenController(Controller):
                 empty = True  # the combined interval (40) ∩ acceleration ∩ velocity is empty
         if sigma_d <= 0.0 and sigma_dd < 0.0:  # forward only
             sigma_dd = 0.0
-        return sigma_dd, empty, fb, h
+        return sigma_dd, empty, fb, h, box
 
     def advance(
         self,
@@ -170,7 +177,7 @@ class DahlNielsenController(Controller):
                 self.last_empty = False
                 return np.zeros(2)
             q_hat = q + v * tau
-            sigma_dd, self.last_empty, _, _ = self._acceleration(t0 + tau, q_hat, v, z, k, h)
+            sigma_dd, self.last_empty, _, _, _ = self._acceleration(t0 + tau, q_hat, v, z, k, h)
             return np.array([float(z[1]), sigma_dd])
 
         return rk4_substeps(rate, 0.0, t1 - t0, z, max_step)

@@ -47,7 +47,10 @@ J_TC, J_TA, J_AA, J_BB, J_QH, J_VH, J_QX, J_KO, J_HO = 8, 9, 10, 11, 12, 13, 14,
 # the arrival parts (timescale.control.arrival): friction compensation b̂, f̂_C, ε_f, v_ε; the
 # extra damping k_v,a − k_v; a work row for h plus the friction term
 J_FV, J_FC, J_FBAND, J_FREST, J_DX, J_HF = 17, 18, 19, 20, 21, 22
-J_ROWS = 23
+# the arm's viability bound (base.ArmBound): m̂, v_max, β, q_lower, q_upper; work rows: the
+# torque box of the bound (VLO, VHI) and that box within the torque limits (ELO, EHI)
+J_VG, J_VMX, J_KQ, J_QLO, J_QHI, J_VLO, J_VHI, J_ELO, J_EHI = 23, 24, 25, 26, 27, 28, 29, 30, 31
+J_ROWS = 32
 # slots of PS
 S_KPC, S_KVC, S_ALPHA = 0, 1, 2
 S_S0, S_SF, S_TS, S_TF, S_SDDMAX, S_SDDMIN, S_SS, S_SDS = 3, 4, 5, 6, 7, 8, 9, 10
@@ -60,7 +63,9 @@ S_SCHEME, S_T0 = 27, 28
 S_FRIC, S_DAMP, S_DTF = 29, 30, 31
 S_BRAKE, S_BSF, S_BTF, S_BW0, S_BBETA, S_BFROM, S_BSTEP = 32, 33, 34, 35, 36, 37, 38
 S_HBRK, S_HLO, S_HHI = 39, 40, 41
-S_SIZE = 42
+# the arm's viability bound: 1.0 when the controller has one
+S_ARM = 42
+S_SIZE = 43
 #: mode codes of ts_law (PS[S_KIND]): the linear flow of eq. (35), c̈ held, the braking law
 FREE, HELD, BRAKING = 0.0, 1.0, 2.0
 
@@ -113,6 +118,116 @@ def clip_into(x: float, lo: float, hi: float) -> float:
     if x > hi:
         return hi
     return x
+
+
+@njit
+def clip_rows(x: Any, lo: Any, hi: Any) -> None:
+    """x_i clipped into [lo_i, hi_i] in place, as :func:`clip_into` (NaN stays NaN)."""
+    for i in range(x.size):
+        x[i] = clip_into(x[i], lo[i], hi[i])
+
+
+#: the sampled loop's bound keeps λ T ≤ this (base.ArmBound; T the control period)
+ARM_SAMPLED_RATE = 0.5
+
+
+#: the arm's bound runs this many times faster than the reference's (base.ArmBound)
+ARM_RATE_FACTOR = 5.0
+
+
+@njit
+def arm_rate(velocity_rate: float, period: float) -> float:
+    """λ [1/s] of the arm's viability bound (base.ArmBound): ``ARM_RATE_FACTOR`` × the
+    reference bound's λ, and at most ``ARM_SAMPLED_RATE`` / T when sampled with period T [s]
+    (``period`` 0: continuous)."""
+    x = ARM_RATE_FACTOR * velocity_rate
+    if period > 0.0:
+        y = ARM_SAMPLED_RATE / period
+        if y < x:
+            return y
+    return x
+
+
+@njit
+def braking_cap(d: float, beta: float, kappa: float) -> float:
+    """The speed [rad/s] toward a position limit d ≥ 0 [rad] away that can still stop at it with
+    deceleration β [rad/s^2]: min(sqrt(2 β d), κ d) (κ d near the limit, where the square root's
+    slope is unbounded); κ d < 0 beyond it (d < 0: back inside)."""
+    if d <= 0.0:
+        return kappa * d
+    x = kappa * d
+    y = math.sqrt(2.0 * beta * d)
+    return x if x < y else y
+
+
+@njit
+def arm_limits(
+    m: Any,
+    vmax: Any,
+    beta: Any,
+    qlo: Any,
+    qhi: Any,
+    tmin: Any,
+    tmax: Any,
+    h: Any,
+    q: Any,
+    v: Any,
+    rate: float,
+    vlo: Any,
+    vhi: Any,
+    elo: Any,
+    ehi: Any,
+) -> None:
+    """The torque box of the arm's viability bound (:class:`timescale.control.base.ArmBound`,
+    where it is derived) at the measured (q, q̇), per joint i, λ = ``rate``, κ = λ/2:
+
+        v̄_i = min(v_i, braking_cap(q_i^upper − q_i)),  v̲_i = max(−v_i, −braking_cap(q_i − q_i^lower)),
+        [vlo_i, vhi_i] = [ĥ_i + m̂_i λ (v̲_i − q̇_i), ĥ_i + m̂_i λ (v̄_i − q̇_i)],
+
+    with ĥ = ``h`` the nominal model's h plus the arrival parts' feedforward, and that box
+    clipped into the torque limits, [elo_i, ehi_i] (torque limits win where the two conflict).
+    β_i = 0: no position term. Written into ``vlo``, ``vhi``, ``elo``, ``ehi``."""
+    kappa = 0.5 * rate
+    for i in range(m.size):
+        up = vmax[i]
+        dn = -up
+        b = beta[i]
+        if b > 0.0:
+            x = braking_cap(qhi[i] - q[i], b, kappa)
+            if x < up:
+                up = x
+            x = -braking_cap(q[i] - qlo[i], b, kappa)
+            if x > dn:
+                dn = x
+        g = m[i] * rate
+        lo = h[i] + g * (dn - v[i])
+        hi = h[i] + g * (up - v[i])
+        vlo[i] = lo
+        vhi[i] = hi
+        elo[i] = clip_into(lo, tmin[i], tmax[i])
+        ehi[i] = clip_into(hi, tmin[i], tmax[i])
+
+
+@njit
+def arm_rows(PJ: Any, PS: Any, q: Any, v: Any) -> None:
+    """:func:`arm_limits` on the rows of PJ, ĥ from row J_HF."""
+    arm_limits(
+        PJ[J_VG],
+        PJ[J_VMX],
+        PJ[J_KQ],
+        PJ[J_QLO],
+        PJ[J_QHI],
+        PJ[J_TMIN],
+        PJ[J_TMAX],
+        PJ[J_HF],
+        q,
+        v,
+        arm_rate(PS[S_VRATE], PS[S_PERIOD]),
+        PJ[J_VLO],
+        PJ[J_VHI],
+        PJ[J_ELO],
+        PJ[J_EHI],
+    )
 
 
 @njit
@@ -228,6 +343,7 @@ def tracking_law(PJ: Any, PS: Any, t: float, q: Any, v: Any) -> bool:
     s, sd, sdd = sample(PS, t)
     fric = PS[S_FRIC] != 0.0
     damp = damping_on(PS, t)
+    arm = PS[S_ARM] != 0.0
     for i in range(PJ.shape[1]):
         a = PJ[J_A, i]
         e = a * s + PJ[J_B, i] - q[i]
@@ -235,9 +351,16 @@ def tracking_law(PJ: Any, PS: Any, t: float, q: Any, v: Any) -> bool:
         tc = PJ[J_K, i] * sdd + PJ[J_H, i] + PJ[J_KV, i] * ed + PJ[J_KP, i] * e
         if damp:
             tc = tc + PJ[J_DX, i] * ed
+        hh = PJ[J_H, i]
         if fric:
-            tc = tc + friction_term(PJ, i, v[i], e)
+            f = friction_term(PJ, i, v[i], e)
+            tc = tc + f
+            hh = hh + f
         PJ[J_TC, i] = tc
+        PJ[J_HF, i] = hh
+    if arm:  # the arm's viability bound (base.ArmBound)
+        arm_rows(PJ, PS, q, v)
+        clip_rows(PJ[J_TC], PJ[J_VLO], PJ[J_VHI])
     return False
 
 
@@ -285,7 +408,11 @@ def dn_acceleration(
         PJ[J_HF, i] = hh
         PJ[J_BB, i] = hh + f
     B = PJ[J_BB]
-    lo, hi = interval(k, B, PJ[J_TMIN], PJ[J_TMAX])  # eq. (40)
+    if PS[S_ARM] != 0.0:  # eq. (40) within the arm's viability bound (base.ArmBound)
+        arm_rows(PJ, PS, q, v)
+        lo, hi = interval(k, B, PJ[J_ELO], PJ[J_EHI])
+    else:
+        lo, hi = interval(k, B, PJ[J_TMIN], PJ[J_TMAX])  # eq. (40)
     v1_sq, v2 = dn_profile(PS, sigma)
     u = v2 + 0.5 * PS[S_ALPHA] * (v1_sq - sigma_d * sigma_d)  # eq. (41)
     sdd, empty = saturate_in(u, lo, hi, True)
@@ -319,6 +446,10 @@ def dn_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
             fb = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
             fb, hh = with_parts(PJ, i, fb, PJ[J_H, i], ed, v[i], e, damp, fric)
             PJ[J_TC, i] = hh + fb
+            PJ[J_HF, i] = hh
+        if PS[S_ARM] != 0.0:
+            arm_rows(PJ, PS, q, v)
+            clip_rows(PJ[J_TC], PJ[J_VLO], PJ[J_VHI])
         zd[0] = 0.0
         zd[1] = 0.0
         return False
@@ -326,6 +457,8 @@ def dn_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
     sdd, empty = dn_acceleration(PJ, PS, t, q, v, sigma, sigma_d, PJ[J_K], PJ[J_H], fb)
     for i in range(n):
         PJ[J_TC, i] = PJ[J_K, i] * sdd + PJ[J_HF, i] + fb[i]  # eq. (38)
+    if PS[S_ARM] != 0.0:  # the box of this (q, q̇), written by dn_acceleration
+        clip_rows(PJ[J_TC], PJ[J_VLO], PJ[J_VHI])
     zd[0] = sigma_d
     zd[1] = sdd
     return empty
@@ -395,6 +528,7 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
         ed = a * sigma_d - v[i]  # eq. (30)
         fb = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
         fb, hh = with_parts(PJ, i, fb, PJ[J_H, i], ed, v[i], e, damp, fric)
+        PJ[J_HF, i] = hh
         k = PJ[J_K, i]
         B[i] = k * gamma + hh + fb
         x = k * s
@@ -409,7 +543,12 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
         for i in range(n):
             if not abs(A[i]) > thr:
                 A[i] = 0.0
-    lo, hi = interval(A, B, PJ[J_TMIN], PJ[J_TMAX])  # eqs. (31)–(32)
+    arm = PS[S_ARM] != 0.0
+    if arm:  # eqs. (31)–(32) within the arm's viability bound (base.ArmBound)
+        arm_rows(PJ, PS, q, v)
+        lo, hi = interval(A, B, PJ[J_ELO], PJ[J_EHI])
+    else:
+        lo, hi = interval(A, B, PJ[J_TMIN], PJ[J_TMAX])  # eqs. (31)–(32)
     steer = PS[S_BRAKE] != 0.0 and (PS[S_BFROM] != 0.0 or t >= PS[S_BTF])
     brake = 0.0
     if steer:  # the braking law replaces eq. (35) (BrakingLaw.braking, .u)
@@ -436,6 +575,8 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
             kind = HELD
     for i in range(n):
         PJ[J_TC, i] = A[i] * cdd + B[i]  # eq. (28)
+    if arm:
+        clip_rows(PJ[J_TC], PJ[J_VLO], PJ[J_VHI])
     zd[0] = cd  # eq. (33)
     zd[1] = cdd
     PS[S_CDD] = cdd
@@ -946,6 +1087,14 @@ class FastLaw:
         PS[S_SCHEME] = scheme
         PS[S_T0] = math.nan
         _put_parts(controller, PJ, PS)
+        bound = controller.arm_bound
+        if bound is not None:
+            PS[S_ARM] = 1.0
+            PJ[J_VG] = bound.inertia
+            PJ[J_VMX] = bound.velocity_max
+            PJ[J_KQ] = bound.braking
+            PJ[J_QLO] = bound.lower
+            PJ[J_QHI] = bound.upper
         self.PJ = PJ
         self.PS = PS
         self.zd = np.zeros(controller.n_states)

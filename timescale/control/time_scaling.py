@@ -103,7 +103,7 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from timescale.control.arrival import ArrivalPart
-    from timescale.control.base import Gains
+    from timescale.control.base import ArmBound, Gains
     from timescale.model.nominal import NominalModel
     from timescale.plan.base import Plan
     from timescale.plan.limits import Limits
@@ -163,6 +163,7 @@ class TimeScalingController(Controller):
         torque_min: np.ndarray | Limits,
         torque_max: np.ndarray | None = None,
         parts: Sequence[ArrivalPart] = (),
+        arm_bound: ArmBound | None = None,
     ) -> None:
         parts = tuple(parts)
         steering = [p for p in parts if "steers" in hooks(p)]
@@ -183,7 +184,9 @@ class TimeScalingController(Controller):
             tuple[np.ndarray, ...],
         ]
         self._mode = (math.nan, np.zeros(0), np.zeros(0), np.zeros(0), 0.0, "", (), ())
-        super().__init__(plan, gains, model, torque_min, torque_max, parts=parts)
+        super().__init__(
+            plan, gains, model, torque_min, torque_max, parts=parts, arm_bound=arm_bound
+        )
         self._kinematic = self.sd_max < math.inf or self.sdd_cap < math.inf
 
     def initial_state(self) -> np.ndarray:
@@ -193,8 +196,17 @@ class TimeScalingController(Controller):
 
     def _terms(
         self, t: float, q: np.ndarray, v: np.ndarray, z: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, tuple[float, float, float], float, float, np.ndarray]:
-        """(k s, B, (s, ṡ, s̈), c̈^min, c̈^max, e_p): τ = (k s) c̈ + B, the bounds (31)–(32)."""
+    ) -> tuple[
+        np.ndarray,
+        np.ndarray,
+        tuple[float, float, float],
+        float,
+        float,
+        np.ndarray,
+        tuple[np.ndarray, ...] | None,
+    ]:
+        """(k s, B, (s, ṡ, s̈), c̈^min, c̈^max, e_p, the arm bound's box): τ = (k s) c̈ + B, the
+        bounds (31)–(32), within the box of :class:`~timescale.control.base.ArmBound` if any."""
         c, cd = float(z[0]), float(z[1])
         s, sd, sdd = self.plan.sample(t)
         sigma = c * s  # eq. (25)
@@ -213,8 +225,12 @@ class TimeScalingController(Controller):
         big = float(np.max(np.abs(A))) if A.size else 0.0
         if big > 0.0:
             A = np.where(np.abs(A) > _NEGLIGIBLE * big, A, 0.0)
-        lo, hi = affine_interval(A, B, self.torque_min, self.torque_max)  # eqs. (31)–(32)
-        return A, B, (s, sd, sdd), lo, hi, e
+        box = self.arm_limits(h, q, v)
+        if box is None:
+            lo, hi = affine_interval(A, B, self.torque_min, self.torque_max)  # eqs. (31)–(32)
+        else:  # within the arm's viability bound
+            lo, hi = affine_interval(A, B, box[2], box[3])
+        return A, B, (s, sd, sdd), lo, hi, e, box
 
     def cdd_interval(
         self, t: float, q: np.ndarray, v: np.ndarray, z: np.ndarray
@@ -223,14 +239,14 @@ class TimeScalingController(Controller):
 
         Possibly lo > hi (empty) or infinite ends (no joint moves).
         """
-        _, _, _, lo, hi, _ = self._terms(t, q, v, z)
+        _, _, _, lo, hi, _, _ = self._terms(t, q, v, z)
         return lo, hi
 
     def law(
         self, t: float, q: np.ndarray, v: np.ndarray, z: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         c, cd = float(z[0]), float(z[1])
-        A, B, (s, sd, sdd), lo, hi, e = self._terms(t, q, v, z)
+        A, B, (s, sd, sdd), lo, hi, e, box = self._terms(t, q, v, z)
         brake = 0.0
         steer = self._steer
         if steer is not None and steer.steers(t):
@@ -251,7 +267,7 @@ class TimeScalingController(Controller):
             # (31)–(32) ∩ acceleration ∩ velocity, was empty
             if cdd != torque_cdd and not lo <= cdd <= hi:
                 self.last_empty = True
-        tau = A * cdd + B  # eq. (28)
+        tau = self.clip_command(A * cdd + B, box)  # eq. (28), within the arm's bound
         zd = np.empty(self.n_states)
         zd[0] = cd  # eq. (33)
         zd[1] = cdd

@@ -33,6 +33,10 @@ class TrackingController(Controller):
         tau = k * sdd + h + self.kv * ed + self.kp * e
         # the arrival parts' terms (friction compensation, damping after t_f), if any
         tau = self.part_feedforward(t, q, v, e, self.part_feedback(t, e, ed, z, tau))
+        if self.arm_bound is not None:  # the arm's viability bound (base.ArmBound)
+            tau = self.clip_command(
+                tau, self.arm_limits(self.part_feedforward(t, q, v, e, h), q, v)
+            )
         return tau, z
 
     def reference(self, t: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,139 @@
+"""Tests of the arm's viability bound (timescale.control.base.ArmBound): its torque box against
+the closed form, and on the paper's arm driven far past its limits, the true arm kept inside
+its velocity and position limits in every scheme, continuous and sampled, where the same runs
+without the bound leave them; the compiled and the NumPy law agree bit for bit with it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import PAPER_M_HAT, _paper_robot
+
+from timescale import jit
+from timescale.control import SCHEMES
+from timescale.control.base import ArmBound, Gains
+from timescale.control.kernels import arm_limits, arm_rate, braking_cap
+from timescale.exceptions import SettingsError
+from timescale.model.nominal import Diagonal
+from timescale.plan.bang_bang import plan_bang_bang
+from timescale.plan.path import LinePath
+from timescale.sim.simulator import simulate
+
+#: the arm's own velocity limit in these tests [rad/s]; the plan, made without it, asks 4.2
+V_ARM = 1.5
+
+
+def test_box_is_the_closed_form() -> None:
+    """Per joint: [ĥ + m̂ λ (v̲ − q̇), ĥ + m̂ λ (v̄ − q̇)] with v̄ = min(v, sqrt(2 β d), κ d),
+    κ = λ/2, then clipped into [τ^min, τ^max], written out by hand for three joints: one far
+    from its limits, one near its upper position limit, one beyond its velocity limit."""
+    m = np.array([2.0, 0.5, 1.0])
+    vmax = np.array([3.0, 3.0, 1.0])
+    beta = np.array([10.0, 10.0, 0.0])
+    qlo = np.array([-1.0, -1.0, -1.0])
+    qhi = np.array([1.0, 1.0, 1.0])
+    tmin = np.array([-45.0, -45.0, -5.0])
+    tmax = np.array([45.0, 45.0, 5.0])
+    h = np.array([1.0, -2.0, 0.5])
+    q = np.array([0.0, 0.99, 0.0])
+    v = np.array([2.5, 1.0, 1.2])
+    rate = 1000.0
+    out = [np.zeros(3) for _ in range(4)]
+    arm_limits(m, vmax, beta, qlo, qhi, tmin, tmax, h, q, v, rate, *out)
+    vlo, vhi, elo, ehi = out
+    # joint 0: the velocity cap 3 (sqrt(2·10·1) = 4.47 and 500·1 are larger)
+    assert vhi[0] == pytest.approx(1.0 + 2.0 * 1000.0 * (3.0 - 2.5))
+    assert vlo[0] == pytest.approx(1.0 + 2.0 * 1000.0 * (-3.0 - 2.5))
+    assert (elo[0], ehi[0]) == (-45.0, 45.0)
+    # joint 1: 0.01 rad below its upper limit: v̄ = min(3, sqrt(0.2), 5) = 0.4472
+    assert vhi[1] == pytest.approx(-2.0 + 0.5 * 1000.0 * (math.sqrt(0.2) - 1.0))
+    assert ehi[1] == -45.0  # 1 rad/s toward it: brake as hard as the limit allows
+    # joint 2: no position term (β = 0), 0.2 rad/s beyond its limit: the box's top is below
+    # τ^min, and the torque limit wins
+    assert vhi[2] == pytest.approx(0.5 + 1000.0 * (1.0 - 1.2))
+    assert ehi[2] == -5.0 and elo[2] == -5.0
+    assert braking_cap(-0.01, 10.0, 500.0) == pytest.approx(-5.0)  # beyond: back inside
+    assert braking_cap(1e-6, 10.0, 500.0) == pytest.approx(5e-4)  # κ d near the limit
+    assert arm_rate(1000.0, 0.0) == 5000.0 and arm_rate(1000.0, 1e-3) == 500.0
+
+
+def test_bad_bound_is_refused() -> None:
+    with pytest.raises(SettingsError, match="inertia"):
+        ArmBound(np.array([1.0, 0.0]), 1.0, -1.0, 1.0, 0.0)
+    with pytest.raises(SettingsError, match="lower"):
+        ArmBound(np.array([1.0]), 1.0, 1.0, -1.0, 0.0)
+
+
+def _paper(scheme: str, bound: ArmBound | None):
+    """The paper's Section 6 task and controller of ``scheme`` (gains (37)), the plan made
+    with the torque limits only (ṡ peaks at 4.2 1/s), and ``bound`` on the arm."""
+    robot = _paper_robot()
+    path = LinePath.between(np.zeros(2), np.full(2, math.pi / 4))
+    plan = plan_bang_bang(path, PAPER_M_HAT, robot.torque_min, robot.torque_max)
+    model = Diagonal(PAPER_M_HAT, path.a)
+    ctrl = SCHEMES[scheme](
+        plan, Gains.paper(2), model, robot.torque_min, robot.torque_max, arm_bound=bound
+    )
+    return robot, ctrl
+
+
+def _bound(upper: np.ndarray | None = None) -> ArmBound:
+    robot = _paper_robot()
+    return ArmBound(
+        PAPER_M_HAT,
+        np.full(2, V_ARM),
+        robot.q_lower,
+        robot.q_upper if upper is None else upper,
+        np.array([10.0, 10.0]),
+    )
+
+
+@pytest.mark.parametrize("rate", [None, 1000.0], ids=["continuous", "sampled_1kHz"])
+@pytest.mark.parametrize("scheme", ["tracking", "dahl_nielsen", "time_scaling"])
+def test_the_arm_stays_within_its_velocity_limits(scheme: str, rate: float | None) -> None:
+    """A plan that asks 4.2 rad/s of an arm whose own limit is 1.5 rad/s: without the bound the
+    true arm runs past 2 rad/s in every scheme; with it, max_t |q̇_i| ≤ 1.01 × 2.5 on both joints in
+    every scheme continuous, ≤ 1.02 × sampled at 1 kHz (λ = 500 1/s there: joint 2's coupling
+    torque while joint 1 accelerates over m̂_2 λ = 50 N m s/rad), and the applied
+    torque stays inside ±45, ±4 N m."""
+    robot, free = _paper(scheme, None)
+    res = simulate(robot, free, 0.45, dt=1e-4, rate=rate)
+    assert np.max(np.abs(res.v)) > 1.3 * V_ARM
+    robot, ctrl = _paper(scheme, _bound())
+    res = simulate(robot, ctrl, 0.45, dt=1e-4, rate=rate)
+    assert np.max(np.abs(res.v)) <= (1.01 if rate is None else 1.02) * V_ARM
+    assert np.all(res.tau <= robot.torque_max + 1e-12)
+    assert np.all(res.tau >= robot.torque_min - 1e-12)
+
+
+@pytest.mark.parametrize("rate", [None, 1000.0], ids=["continuous", "sampled_1kHz"])
+def test_the_arm_stays_within_its_position_limits(rate: float | None) -> None:
+    """Plain tracking with the paper's gains overshoots joint 2's goal π/4 by 0.28 rad (Section
+    6.4's failure of eq. (22)); with an upper limit 0.02 rad above the goal in the bound, joint
+    2 stays below it to 1e-3 rad."""
+    robot, free = _paper("tracking", None)
+    res = simulate(robot, free, 1.0, dt=1e-4, rate=rate)
+    upper = np.array([math.pi, math.pi / 4 + 0.02])
+    assert np.max(res.q[:, 1]) > upper[1] + 0.1
+    robot, ctrl = _paper("tracking", _bound(upper))
+    res = simulate(robot, ctrl, 1.0, dt=1e-4, rate=rate)
+    assert np.max(res.q[:, 1]) <= upper[1] + 1e-3
+
+
+@pytest.mark.skipif(not jit.enabled(), reason="Numba is not installed")
+@pytest.mark.parametrize(
+    ("scheme", "rate"),
+    [("tracking", 1000.0), ("dahl_nielsen", None), ("time_scaling", None), ("time_scaling", 1e3)],
+)
+def test_compiled_law_with_the_bound_is_the_numpy_law(scheme: str, rate: float | None) -> None:
+    """The compiled single run and the NumPy law give the same series to the last bit with the
+    bound active (it clips from t ≈ 0.1 s on)."""
+    robot, ctrl = _paper(scheme, _bound())
+    fast = simulate(robot, ctrl, 0.25, dt=1e-4, rate=rate)
+    robot, ctrl = _paper(scheme, _bound())
+    with jit.disabled():
+        slow = simulate(robot, ctrl, 0.25, dt=1e-4, rate=rate)
+    np.testing.assert_array_equal(fast.q, slow.q)
+    np.testing.assert_array_equal(fast.tau, slow.tau)
