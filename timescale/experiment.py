@@ -552,25 +552,26 @@ def at_rest_stop(
     return stop
 
 
-#: :func:`arm_bound` brakes toward a position limit with this share of the acceleration left
+#: :func:`arm_bound` brakes toward a position limit with this share of the torque limit
 ARM_BRAKING_SHARE = 0.5
 
 
-def arm_bound(
-    task: Task, m_hat: np.ndarray, holding: np.ndarray, limits: Limits | None = None
-) -> ArmBound | None:
+def arm_bound(task: Task, m_hat: np.ndarray, limits: Limits | None = None) -> ArmBound | None:
     """The defaults' viability bound on the true arm (:class:`~timescale.control.base.ArmBound`),
     or None where ``task.arm_bound`` is off: the task's own velocity limits (URDF or
     ``velocity_max``, with ``velocity_scale``; not the plan's derived ones; ``limits``: those,
-    if already built), the URDF's position limits, m̂, and the braking deceleration β_i =
-    0.5 τ_i^hold / m̂_i toward a position limit (τ^hold [N m]: the torque left after gravity and
-    Coulomb friction along the line, :func:`holding_torque`; capped by an acceleration limit),
-    the share of the joint's own acceleration the position barrier may ask of it."""
+    if already built), the URDF's position limits, m̂, and the braking deceleration toward a
+    position limit β_i = 0.5 min(τ_i^max, −τ_i^min) / m̂_i (capped by an acceleration limit):
+    half the torque, the other half left to gravity and friction, whose sum assumption (3)
+    keeps below the limit. (Not the torque left after gravity along the line, τ^hold: on a
+    joint that is nearly too weak at one point of the line, τ^hold ≈ 0 gave β ≈ 0, and
+    sqrt(2 β d) held the joint at 0.3 rad/s everywhere, far from any position limit.)"""
     if not task.arm_bound:
         return None
     own = task_limits(task) if limits is None else limits
     m = np.asarray(m_hat, dtype=float)
-    beta = np.minimum(ARM_BRAKING_SHARE * np.maximum(holding, 0.0) / m, own.accel_max)
+    torque = np.minimum(own.torque_max, -own.torque_min)
+    beta = np.minimum(ARM_BRAKING_SHARE * np.maximum(torque, 0.0) / m, own.accel_max)
     return ArmBound(
         inertia=m,
         velocity_max=own.velocity_max,
@@ -685,7 +686,7 @@ def run(
     dt = auto_dt(task.robot, plan, gains, task.schemes, ceiling) if task.dt is None else task.dt
     check_step(task.robot, plan.path, gains, dt)
     results: dict[str, SimulationResult] = {}
-    arm = arm_bound(task, m_hat, holding_torque(task.robot, plan.path))
+    arm = arm_bound(task, m_hat)
     for scheme in task.schemes:
         ctrl = make_controller(
             scheme,
@@ -768,7 +769,7 @@ def run_batch(
                 else task.dt
             )
             check_step(task.robot, plan.path, gains, dt)
-            arm = arm_bound(task, m_hat, holding_torque(task.robot, plan.path))
+            arm = arm_bound(task, m_hat)
             ctrls = [
                 make_controller(
                     scheme,
