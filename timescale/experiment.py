@@ -169,6 +169,8 @@ class Report:
     gains: Gains
     results: dict[str, SimulationResult] = field(default_factory=dict)
     summary: dict[str, Any] = field(default_factory=dict)
+    #: the plan each scheme followed (``plan`` itself, or the optimum under ``plan="optimum"``)
+    plans: dict[str, Plan] = field(default_factory=dict)
 
 
 def _gravity_range(
@@ -690,6 +692,7 @@ def run(
     dt = auto_dt(task.robot, plan, gains, task.schemes, ceiling) if task.dt is None else task.dt
     check_step(task.robot, plan.path, gains, dt)
     results: dict[str, SimulationResult] = {}
+    plans: dict[str, Plan] = {}
     arm = arm_bound(task, m_hat)
     for scheme in task.schemes:
         ctrl = make_controller(
@@ -705,6 +708,7 @@ def run(
             plan.limits if scheme == "dahl_nielsen" else followed_limits,
             arm,
         )
+        plans[scheme] = ctrl.plan
         cb = None if progress is None else (lambda f, s=scheme: progress(s, f))
         stop = (
             at_rest_stop(plan.path.goal, task.goal_tol, ctrl.plan.duration)
@@ -735,7 +739,7 @@ def run(
     summary["plan_followed_t_final"] = float(followed.duration)
     for scheme, block in summary["schemes"].items():
         block["verdict"] = verdict(task, gains, results[scheme], duration)
-    return Report(task, plan, m_hat, gains, results, summary)
+    return Report(task, plan, m_hat, gains, results, summary, plans)
 
 
 def run_batch(
@@ -830,7 +834,8 @@ def run_batch(
             summary["plan_followed_t_final"] = float(plan.duration)
             for scheme, block in summary["schemes"].items():
                 block["verdict"] = verdict(task, gains, res[scheme], duration)  # type: ignore[arg-type]
-            out[i] = Report(task, plan, m_hat, gains, res, summary)  # type: ignore[arg-type]
+            followed = {c.scheme: c.plan for c in item_ctrls}
+            out[i] = Report(task, plan, m_hat, gains, res, summary, followed)  # type: ignore[arg-type]
     return [r for r in out if r is not None]
 
 

@@ -1,0 +1,171 @@
+"""Joint trajectories out, in the shape of a ROS ``trajectory_msgs/JointTrajectory``.
+
+A position-controlled robot, a ROS tool (``rqt_joint_trajectory_controller``, a
+``FollowJointTrajectory`` action client) or another simulator can replay what ``timescale``
+planned or what its reference really did::
+
+    {"joint_names": [...],
+     "points": [{"positions": [...], "velocities": [...], "accelerations": [...],
+                 "effort": [...], "time_from_start": {"sec": 0, "nanosec": 10000000}}, ...]}
+
+Two trajectories per run (:func:`trajectories`):
+
+- ``planned``: the plan the scheme follows, q_d(s(t)) with q̇_d = q_d′ ṡ and q̈_d = q_d′ s̈
+  (exact, from the plan; no effort: the plan has no torque of the true arm);
+- ``executed``, per scheme: the reference the controller really tracked, in real time: for time
+  scaling q_d(c(t) s(t)), with c applied (the one to replay on a position-controlled robot: it
+  already went as fast as the torque limits allowed), with the applied torque as ``effort``.
+  Its positions and velocities are the logged reference, interpolated linearly at the output
+  times; its accelerations are the derivative of the logged reference velocity (central
+  differences on the log, then interpolated).
+
+Sampled at ``rate`` [Hz] (default 100) from t = 0 to the end of the run, both ends included.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from timescale.exceptions import SettingsError
+from timescale.sim.result import atomic_write
+
+if TYPE_CHECKING:
+    from timescale.plan.base import Plan
+    from timescale.sim.result import SimulationResult
+
+#: the default sampling rate of a written trajectory [Hz]
+TRAJECTORY_RATE = 100.0
+#: the file formats :func:`save_trajectories` writes, by extension
+TRAJECTORY_FORMATS = (".json", ".csv")
+
+
+def sample_times(duration: float, rate: float) -> np.ndarray:
+    """0, 1/rate, …, and ``duration`` itself [s] (the last point is the end, not past it)."""
+    if not (math.isfinite(rate) and rate > 0):
+        raise SettingsError("trajectory_rate", rate, "the trajectory rate [Hz] must be positive")
+    steps = max(1, math.ceil(duration * rate - 1e-9))
+    t = np.arange(steps + 1, dtype=float) / rate
+    t[-1] = max(duration, 0.0)
+    return t
+
+
+def _stamp(t: float) -> dict[str, int]:
+    """A ROS Duration: whole seconds and nanoseconds."""
+    ns = int(round(t * 1e9))
+    return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
+
+
+def joint_trajectory(
+    joint_names: tuple[str, ...] | list[str],
+    t: np.ndarray,
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    accelerations: np.ndarray,
+    effort: np.ndarray | None = None,
+) -> dict[str, Any]:
+    """The JointTrajectory message as a dict: times t [s] (m,), arrays (m, n) in SI units."""
+    points = []
+    for k, tk in enumerate(np.asarray(t, dtype=float)):
+        points.append(
+            {
+                "positions": positions[k].tolist(),
+                "velocities": velocities[k].tolist(),
+                "accelerations": accelerations[k].tolist(),
+                "effort": [] if effort is None else effort[k].tolist(),
+                "time_from_start": _stamp(float(tk)),
+            }
+        )
+    return {"joint_names": list(joint_names), "points": points}
+
+
+def planned(plan: Plan, joint_names: tuple[str, ...], t: np.ndarray) -> dict[str, Any]:
+    """The plan's joint trajectory at times t [s]: q_d(s), a ṡ, a s̈ (eq. 5)."""
+    s, sd, sdd = (np.atleast_1d(np.asarray(x, dtype=float)) for x in plan.at_time(t))
+    a = plan.path.a
+    q = np.asarray(plan.path(s), dtype=float).reshape(len(t), -1)
+    return joint_trajectory(joint_names, t, q, np.outer(sd, a), np.outer(sdd, a))
+
+
+def executed(result: SimulationResult, t: np.ndarray) -> dict[str, Any]:
+    """The scheme's own reference as the run logged it (c applied), at times t [s], with the
+    applied torque as effort."""
+
+    def at(series: np.ndarray) -> np.ndarray:
+        return np.column_stack(
+            [np.interp(t, result.t, series[:, j]) for j in range(series.shape[1])]
+        )
+
+    acc = (
+        np.gradient(result.v_ref, result.t, axis=0)
+        if result.t.size > 1
+        else np.zeros_like(result.v_ref)
+    )
+    return joint_trajectory(
+        result.joint_names, t, at(result.q_ref), at(result.v_ref), at(acc), at(result.tau)
+    )
+
+
+def trajectories(
+    plans: dict[str, Plan],
+    results: dict[str, SimulationResult],
+    rate: float = TRAJECTORY_RATE,
+) -> dict[str, Any]:
+    """{"rate": rate, "planned": {scheme: JointTrajectory}, "executed": {scheme: JointTrajectory}}:
+    each scheme's followed plan and its executed reference, sampled at ``rate`` [Hz] over its
+    run."""
+    out: dict[str, Any] = {"rate": rate, "planned": {}, "executed": {}}
+    for scheme, res in results.items():
+        t = sample_times(float(res.t[-1]), rate)
+        out["planned"][scheme] = planned(plans[scheme], res.joint_names, t)
+        out["executed"][scheme] = executed(res, t)
+    return out
+
+
+def check_trajectory_file(path: str | os.PathLike[str]) -> str:
+    """The format of ``path`` (".json" or ".csv"), or a one-line error naming it."""
+    ext = Path(path).suffix.lower()
+    if ext not in TRAJECTORY_FORMATS:
+        raise SettingsError(
+            "trajectory", str(path), "expected a .json or .csv file (ROS JointTrajectory shape)"
+        )
+    return ext
+
+
+def save_trajectories(doc: dict[str, Any], path: str | os.PathLike[str]) -> Path:
+    """Write :func:`trajectories`' output atomically: JSON as it is, or CSV with one row per
+    point: kind (planned/executed), scheme, time_from_start [s], then positions, velocities,
+    accelerations and effort per joint (effort empty for a plan)."""
+    if check_trajectory_file(path) == ".json":
+        text = json.dumps(doc)
+        return atomic_write(path, lambda fh: fh.write(text.encode()))
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    names: list[str] = []
+    for kind in ("planned", "executed"):
+        for traj in doc[kind].values():
+            names = traj["joint_names"]
+            break
+    cols = ["kind", "scheme", "time_from_start"]
+    for what in ("position", "velocity", "acceleration", "effort"):
+        cols += [f"{what}_{name}" for name in names]
+    writer.writerow(cols)
+    for kind in ("planned", "executed"):
+        for scheme, traj in doc[kind].items():
+            for p in traj["points"]:
+                stamp = p["time_from_start"]
+                effort = p["effort"] or [""] * len(names)
+                writer.writerow(
+                    [kind, scheme, f"{stamp['sec'] + stamp['nanosec'] * 1e-9:.9f}"]
+                    + [repr(x) for x in p["positions"] + p["velocities"] + p["accelerations"]]
+                    + [x if x == "" else repr(x) for x in effort]
+                )
+    data = buf.getvalue().encode()
+    return atomic_write(path, lambda fh: fh.write(data))
