@@ -416,7 +416,11 @@ def derived_limits(
       (UR3: 4 ms against 25 ms) drives a joint whose true M_ii is smaller, or that the
       others' accelerations push through the coupling M_ij q̈_j, past the reference before
       its PD reacts: the arm overshot its velocity limit by up to 2.4× on the arm matrix.
-      The ``full`` model feeds M̂ a σ̈ forward and needs no such bound.
+      The ``full`` model feeds M̂ a σ̈ forward and needs no such bound. Measured again once the
+      arm's viability bound (:func:`arm_bound`) guarded the arm itself: without the cap the
+      defaults' median time to the band went from 1.106 to 1.094 × the optimum on 12 pairs of
+      six arms (seed 1), but the arm ran at up to 1.39 × v_max (so101, Dahl–Nielsen) and 8 of
+      36 runs above 1.01 × instead of 3: the bound cannot undo a bang that outruns the loop.
 
     Only finite velocity limits give an acceleration bound. ``with_friction_speed=False`` leaves
     the first out: for the exact-model optimum (``--plan optimum``), whose dynamics hold the
@@ -431,10 +435,6 @@ def derived_limits(
     if model in ("diagonal", "diagonal+gravity"):
         omega = np.sqrt(gains.kp / np.asarray(m_hat, dtype=float))
         follow = np.where(np.isfinite(vmax), vmax * omega / FOLLOW_CONSTANTS, np.inf)
-        import os
-
-        if os.environ.get("TS_NOFOLLOW"):
-            follow = follow * np.inf
         amax = np.minimum(amax, follow)
     return dataclasses.replace(limits, velocity_max=vmax, accel_max=amax)
 
@@ -639,44 +639,61 @@ def default_duration(plan: Plan) -> float:
     return max(1.0, 2.5 * plan.duration)
 
 
-def run(
-    task: Task,
-    progress: Callable[[str, float], None] | None = None,
-) -> Report:
-    """Plan, simulate every scheme of ``task`` on the true arm, and summarise.
+@dataclass(frozen=True, eq=False)
+class Setup:
+    """Everything a task's simulations need, built and checked before any of them runs
+    (:func:`setup`): the one preparation :func:`run` and :func:`run_batch` share."""
 
-    ``progress(scheme, fraction)`` is called during each simulation.
+    plan: BangBangPlan  #: the nominal plan
+    m_hat: np.ndarray  #: m̂ [kg m^2], (n,)
+    gains: Gains
+    #: each scheme's controller, in the task's order
+    controllers: dict[str, Controller]
+    followed: Plan  #: the plan tracking and time scaling follow
+    duration: float  #: simulated [s]
+    dt: float  #: the integration step [s]
+    velocity_max: np.ndarray  #: the task's own velocity limits, (n,): the ratios' reference
+    notes: tuple[str, ...] = ()  #: one-line notes for the summary
+
+
+def setup(task: Task) -> Setup:
+    """Validate ``task`` and build its plans, gains, step, duration and controllers.
+
+    Each scheme runs for the plan it follows (the optimum under ``plan="optimum"``, the
+    nominal plan for Dahl–Nielsen, whose profile (42) is built from it): the default duration
+    is :func:`default_duration` of the longest of them and a given one may not be shorter; the
+    default step resolves each followed plan (:func:`motion_dt`, :func:`phase_dt`) and the
+    closed loop (:func:`auto_dt`).
     """
     plan, m_hat, gains = prepare(task)
     if task.plan not in PLANS:
         raise SettingsError("plan", task.plan, "expected one of " + ", ".join(PLANS))
-    plant = check_plant(task)
+    check_plant(task)
+    own = task_limits(task)
     followed: Plan = plan
     followed_limits = plan.limits
     if task.plan == "optimum":
         from timescale.plan.optimum import time_optimal_line
 
         believed = task.controller_robot or task.robot
-        own = task_limits(task)
+        limits = own
         if task.derived_limits:  # the following acceleration only: the optimum knows friction
-            own = derived_limits(own, task.robot, plan.path, m_hat, gains, task.model, False)
+            limits = derived_limits(own, task.robot, plan.path, m_hat, gains, task.model, False)
         margin = task.optimum_margin
         if not (math.isfinite(margin) and 0.0 <= margin < 1.0):
             raise SettingsError("optimum_margin", margin, "must be in [0, 1)")
-        optimum = time_optimal_line(  # with feedback's share of the torque left out
+        followed = time_optimal_line(  # with feedback's share of the torque left out
             believed,
             plan.path.start,
             plan.path.goal,
             s0=plan.path.s0,
             limits=dataclasses.replace(
-                own,
-                torque_min=own.torque_min * (1 - margin),
-                torque_max=own.torque_max * (1 - margin),
+                limits,
+                torque_min=limits.torque_min * (1 - margin),
+                torque_max=limits.torque_max * (1 - margin),
             ),
         )
-        followed_limits = own
-        followed = optimum
-    # each scheme's own plan: Dahl–Nielsen's profile (42) is the nominal plan's
+        followed_limits = limits
     used = [plan if scheme == "dahl_nielsen" else followed for scheme in task.schemes]
     longest = max(used, key=lambda p: p.duration)
     duration = default_duration(longest) if task.duration is None else task.duration
@@ -687,15 +704,19 @@ def run(
         raise SettingsError(
             "duration", duration, f"shorter than the {what}'s t_f = {longest.duration:.4g} s"
         )
-    own_v = task_limits(task).velocity_max  # the ratios against the task's own limits
-    ceiling = min(motion_dt(min(p.duration for p in used)), phase_dt(used, own_v))
+    wanted = phase_dt(used, own.velocity_max)
+    ceiling = min(motion_dt(min(p.duration for p in used)), wanted)
     dt = auto_dt(task.robot, plan, gains, task.schemes, ceiling) if task.dt is None else task.dt
     check_step(task.robot, plan.path, gains, dt)
-    results: dict[str, SimulationResult] = {}
-    plans: dict[str, Plan] = {}
-    arm = arm_bound(task, m_hat)
-    for scheme in task.schemes:
-        ctrl = make_controller(
+    notes: tuple[str, ...] = ()
+    if task.dt is not None and task.dt > wanted:
+        notes = (
+            f"dt = {task.dt:.3g} s is coarse for this plan: a joint's reference reaches its "
+            f"velocity limit in {STEPS_PER_PHASE * wanted:.3g} s; dt ≤ {wanted:.3g} s resolves it",
+        )
+    arm = arm_bound(task, m_hat, own)
+    controllers = {
+        scheme: make_controller(
             scheme,
             plan if scheme == "dahl_nielsen" else followed,
             gains,
@@ -708,18 +729,50 @@ def run(
             plan.limits if scheme == "dahl_nielsen" else followed_limits,
             arm,
         )
-        plans[scheme] = ctrl.plan
+        for scheme in task.schemes
+    }
+    return Setup(plan, m_hat, gains, controllers, followed, duration, dt, own.velocity_max, notes)
+
+
+def report(task: Task, prepared: Setup, results: dict[str, SimulationResult]) -> Report:
+    """The :class:`Report` of ``task`` from its simulations: the velocity ratios against the
+    task's own limits, the summary with its notes and verdicts."""
+    vmax = prepared.velocity_max
+    results = {k: dataclasses.replace(r, velocity_max=vmax) for k, r in results.items()}
+    plan, m_hat, gains = prepared.plan, prepared.m_hat, prepared.gains
+    summary = make_summary(task, plan, m_hat, gains, results, prepared.dt)
+    if prepared.notes:
+        summary["notes"] = list(prepared.notes)
+    summary["plant_settings"] = make_plant(task.robot, task.plant).summary()
+    summary["plan_followed_t_final"] = float(prepared.followed.duration)
+    for scheme, block in summary["schemes"].items():
+        block["verdict"] = verdict(task, gains, results[scheme], prepared.duration)
+    plans = {scheme: c.plan for scheme, c in prepared.controllers.items()}
+    return Report(task, plan, m_hat, gains, results, summary, plans)
+
+
+def run(
+    task: Task,
+    progress: Callable[[str, float], None] | None = None,
+) -> Report:
+    """Plan, simulate every scheme of ``task`` on the true arm, and summarise.
+
+    ``progress(scheme, fraction)`` is called during each simulation.
+    """
+    prepared = setup(task)
+    results: dict[str, SimulationResult] = {}
+    for scheme, ctrl in prepared.controllers.items():
         cb = None if progress is None else (lambda f, s=scheme: progress(s, f))
         stop = (
-            at_rest_stop(plan.path.goal, task.goal_tol, ctrl.plan.duration)
+            at_rest_stop(prepared.plan.path.goal, task.goal_tol, ctrl.plan.duration)
             if task.stop_at_rest
             else None
         )
         results[scheme] = simulate(
             task.robot,
             ctrl,
-            duration,
-            dt=dt,
+            prepared.duration,
+            dt=prepared.dt,
             rate=task.rate,
             measurement_noise=task.measurement_noise,
             seed=task.seed,
@@ -727,19 +780,7 @@ def run(
             stop=stop,
             plant=task.plant,
         )
-    results = {k: dataclasses.replace(r, velocity_max=own_v) for k, r in results.items()}
-    summary = make_summary(task, plan, m_hat, gains, results, dt)
-    wanted = phase_dt(used, own_v)
-    if task.dt is not None and task.dt > wanted:
-        summary.setdefault("notes", []).append(
-            f"dt = {task.dt:.3g} s is coarse for this plan: a joint's reference reaches its "
-            f"velocity limit in {STEPS_PER_PHASE * wanted:.3g} s; dt ≤ {wanted:.3g} s resolves it"
-        )
-    summary["plant_settings"] = plant.summary()
-    summary["plan_followed_t_final"] = float(followed.duration)
-    for scheme, block in summary["schemes"].items():
-        block["verdict"] = verdict(task, gains, results[scheme], duration)
-    return Report(task, plan, m_hat, gains, results, summary, plans)
+    return report(task, prepared, results)
 
 
 def run_batch(
@@ -747,66 +788,31 @@ def run_batch(
 ) -> list[Report | TimescaleError]:
     """:func:`run` of every task, their simulations in lockstep batches
     (:func:`timescale.sim.batch.simulate_batch`): the tasks that share a plant (the same
-    ``Robot`` object) and a duration run together, whatever their goals, gains, models, noise,
-    seeds and rates. Each report is the one :func:`run` gives (``backend="loop"``: bit for bit;
-    "pool": to rounding). A task that fails (bad settings, a run that diverged) gets its error
-    in its place. Tasks with ``stop_at_rest`` or the ``optimum`` plan run by :func:`run`.
+    ``Robot`` object), a duration and a step run together, whatever their goals, gains, models,
+    noise, seeds and rates. Each task is prepared by the same :func:`setup` as :func:`run`, so
+    each report is the one :func:`run` gives (``backend="loop"``: bit for bit; "pool": to
+    rounding). A task that fails (bad settings, a run that diverged) gets its error in its
+    place. Tasks with ``stop_at_rest``, the ``optimum`` plan or another plant run by :func:`run`.
     """
     from timescale.sim.batch import simulate_batch
 
     out: list[Report | TimescaleError | None] = [None] * len(tasks)
-    prepared: list[tuple[int, Any, Any, Any, float, float, list[Controller]]] = []
+    groups: dict[tuple[int, float, float], list[tuple[int, Setup]]] = {}
     for i, task in enumerate(tasks):
         try:
             if task.stop_at_rest or task.plan != "nominal" or task.plant != "pinocchio":
                 out[i] = run(task)
                 continue
-            plan, m_hat, gains = prepare(task)
-            duration = default_duration(plan) if task.duration is None else task.duration
-            if not (math.isfinite(duration) and duration > 0):
-                raise SettingsError("duration", duration, "the simulated duration must be positive")
-            if duration < plan.duration:
-                raise SettingsError(
-                    "duration",
-                    duration,
-                    f"shorter than the planned motion t_f = {plan.duration:.4g} s",
-                )
-            dt = (
-                auto_dt(task.robot, plan, gains, task.schemes, DEFAULT_DT)
-                if task.dt is None
-                else task.dt
-            )
-            check_step(task.robot, plan.path, gains, dt)
-            arm = arm_bound(task, m_hat)
-            ctrls = [
-                make_controller(
-                    scheme,
-                    plan,
-                    gains,
-                    m_hat,
-                    task.robot,
-                    task.model,
-                    task.model_friction,
-                    task.controller_robot,
-                    task.arrival,
-                    plan.limits,
-                    arm,
-                )
-                for scheme in task.schemes
-            ]
+            prepared = setup(task)
         except TimescaleError as exc:
             out[i] = exc
             continue
-        prepared.append((i, plan, m_hat, gains, duration, dt, ctrls))
-    groups: dict[
-        tuple[int, float, float], list[tuple[int, Any, Any, Any, float, float, list[Controller]]]
-    ] = {}
-    for item in prepared:
-        groups.setdefault((id(tasks[item[0]].robot), item[4], item[5]), []).append(item)
+        key = (id(task.robot), prepared.duration, prepared.dt)
+        groups.setdefault(key, []).append((i, prepared))
     for (_, duration, dt), items in groups.items():
         robot = tasks[items[0][0]].robot
-        ctrls = [c for item in items for c in item[6]]
-        owners = [item[0] for item in items for _ in item[6]]
+        ctrls = [c for _, p in items for c in p.controllers.values()]
+        owners = [i for i, p in items for _ in p.controllers]
         results = simulate_batch(
             robot,
             ctrls,
@@ -820,22 +826,15 @@ def run_batch(
             errors="return",
         )
         k = 0
-        for i, plan, m_hat, gains, _, dt_i, item_ctrls in items:
-            task = tasks[i]
-            mine = results[k : k + len(item_ctrls)]
-            k += len(item_ctrls)
+        for i, prepared in items:
+            mine = results[k : k + len(prepared.controllers)]
+            k += len(prepared.controllers)
             failed = [r for r in mine if isinstance(r, TimescaleError)]
             if failed:
                 out[i] = failed[0]
                 continue
-            res = {c.scheme: r for c, r in zip(item_ctrls, mine, strict=True)}
-            summary = make_summary(task, plan, m_hat, gains, res, dt_i)  # type: ignore[arg-type]
-            summary["plant_settings"] = make_plant(task.robot, task.plant).summary()
-            summary["plan_followed_t_final"] = float(plan.duration)
-            for scheme, block in summary["schemes"].items():
-                block["verdict"] = verdict(task, gains, res[scheme], duration)  # type: ignore[arg-type]
-            followed = {c.scheme: c.plan for c in item_ctrls}
-            out[i] = Report(task, plan, m_hat, gains, res, summary, followed)  # type: ignore[arg-type]
+            res = dict(zip(prepared.controllers, mine, strict=True))
+            out[i] = report(tasks[i], prepared, res)  # type: ignore[arg-type]
     return [r for r in out if r is not None]
 
 
