@@ -19,7 +19,7 @@ import numpy as np
 
 from timescale.control import SCHEMES, Controller, Gains
 from timescale.control.arrival import Arrival, ArrivalPart, hooks
-from timescale.control.base import DEFAULT_OMEGA, PAPER_ALPHA
+from timescale.control.base import DEFAULT_OMEGA, PAPER_ALPHA, ArmBound
 from timescale.exceptions import InfeasibleError, SettingsError, TimescaleError
 from timescale.model.nominal import MODELS, make_model
 from timescale.model.robot import Robot
@@ -95,6 +95,9 @@ class Task:
     followed optimum leaves to feedback (default :data:`OPTIMUM_MARGIN`); the controllers and the
     actuators keep the full limits, and the optimum the summary and the benchmark compare
     against is the one without a margin.
+    ``arm_bound`` joins every scheme's torque limits with the viability bound that keeps the
+    true arm inside its velocity and position limits (:func:`arm_bound`,
+    :class:`~timescale.control.base.ArmBound`; the paper's configuration has none).
     ``stop_at_rest`` ends each simulation once the arm has stayed at rest inside the goal band
     for :data:`REST_HOLD` seconds after the plan's t_f (:func:`at_rest_stop`).
     ``derived_limits`` tightens the plan's limits where the arm or its loop cannot do more
@@ -130,6 +133,7 @@ class Task:
     stop_at_rest: bool = False
     derived_limits: bool = True
     optimum_margin: float = OPTIMUM_MARGIN
+    arm_bound: bool = True
 
     @classmethod
     def paper_defaults(cls, robot: Robot, start: np.ndarray, goal: np.ndarray, **kw: Any) -> Task:
@@ -146,6 +150,7 @@ class Task:
             plan="nominal",
             dt=DEFAULT_DT,
             derived_limits=False,
+            arm_bound=False,
         )
         settings.update(kw)
         return cls(robot, start, goal, **settings)
@@ -164,6 +169,8 @@ class Report:
     gains: Gains
     results: dict[str, SimulationResult] = field(default_factory=dict)
     summary: dict[str, Any] = field(default_factory=dict)
+    #: the plan each scheme followed (``plan`` itself, or the optimum under ``plan="optimum"``)
+    plans: dict[str, Plan] = field(default_factory=dict)
 
 
 def _gravity_range(
@@ -409,7 +416,11 @@ def derived_limits(
       (UR3: 4 ms against 25 ms) drives a joint whose true M_ii is smaller, or that the
       others' accelerations push through the coupling M_ij q̈_j, past the reference before
       its PD reacts: the arm overshot its velocity limit by up to 2.4× on the arm matrix.
-      The ``full`` model feeds M̂ a σ̈ forward and needs no such bound.
+      The ``full`` model feeds M̂ a σ̈ forward and needs no such bound. Measured again once the
+      arm's viability bound (:func:`arm_bound`) guarded the arm itself: without the cap the
+      defaults' median time to the band went from 1.106 to 1.094 × the optimum on 12 pairs of
+      six arms (seed 1), but the arm ran at up to 1.39 × v_max (so101, Dahl–Nielsen) and 8 of
+      36 runs above 1.01 × instead of 3: the bound cannot undo a bang that outruns the loop.
 
     Only finite velocity limits give an acceleration bound. ``with_friction_speed=False`` leaves
     the first out: for the exact-model optimum (``--plan optimum``), whose dynamics hold the
@@ -471,6 +482,32 @@ def motion_dt(t_final: float) -> float:
     return min(DEFAULT_DT, t_final / STEPS_PER_MOTION)
 
 
+#: a default step resolves the time a reference takes to reach a velocity limit in this many steps
+STEPS_PER_PHASE = 20
+
+
+def phase_time(plan: Plan, velocity_max: np.ndarray) -> float:
+    """The shortest time [s] in which a joint's reference can go from rest to its velocity
+    limit on ``plan``: min_i v_i / (|a_i| max_t |s̈(t)|), v [rad/s] shape (n,) (inf: none).
+
+    A step longer than a tenth of it lets a joint cross its limit between two steps before any
+    bound sees it: on a 6-joint arm the optimum reached v_max in 0.24 ms, 2.4 steps of 1e-4 s,
+    and the arm ran at 1.11 × v_max; at 2e-5 s (12 steps), at 1.001 ×."""
+    if not plan.duration > 0:
+        return math.inf
+    t = np.linspace(0.0, plan.duration, 2001)
+    peak = float(np.max(np.abs(np.asarray(plan.at_time(t)[2], dtype=float))))
+    acc = np.abs(plan.path.a) * peak
+    with np.errstate(divide="ignore", invalid="ignore"):
+        times = np.where(acc > 0, np.asarray(velocity_max, dtype=float) / acc, math.inf)
+    return float(np.min(times, initial=math.inf))
+
+
+def phase_dt(plans: Sequence[Plan], velocity_max: np.ndarray) -> float:
+    """The default step's ceiling [s] from the plans' phases: :func:`phase_time` / 20."""
+    return min((phase_time(p, velocity_max) for p in plans), default=math.inf) / STEPS_PER_PHASE
+
+
 #: the share of RK4's stability limit :func:`auto_dt` uses
 DT_SAFETY = 0.5
 
@@ -521,6 +558,35 @@ def at_rest_stop(
     return stop
 
 
+#: :func:`arm_bound` brakes toward a position limit with this share of the torque limit
+ARM_BRAKING_SHARE = 0.5
+
+
+def arm_bound(task: Task, m_hat: np.ndarray, limits: Limits | None = None) -> ArmBound | None:
+    """The defaults' viability bound on the true arm (:class:`~timescale.control.base.ArmBound`),
+    or None where ``task.arm_bound`` is off: the task's own velocity limits (URDF or
+    ``velocity_max``, with ``velocity_scale``; not the plan's derived ones; ``limits``: those,
+    if already built), the URDF's position limits, m̂, and the braking deceleration toward a
+    position limit β_i = 0.5 min(τ_i^max, −τ_i^min) / m̂_i (capped by an acceleration limit):
+    half the torque, the other half left to gravity and friction, whose sum assumption (3)
+    keeps below the limit. (Not the torque left after gravity along the line, τ^hold: on a
+    joint that is nearly too weak at one point of the line, τ^hold ≈ 0 gave β ≈ 0, and
+    sqrt(2 β d) held the joint at 0.3 rad/s everywhere, far from any position limit.)"""
+    if not task.arm_bound:
+        return None
+    own = task_limits(task) if limits is None else limits
+    m = np.asarray(m_hat, dtype=float)
+    torque = np.minimum(own.torque_max, -own.torque_min)
+    beta = np.minimum(ARM_BRAKING_SHARE * np.maximum(torque, 0.0) / m, own.accel_max)
+    return ArmBound(
+        inertia=m,
+        velocity_max=own.velocity_max,
+        lower=task.robot.q_lower,
+        upper=task.robot.q_upper,
+        braking=np.where(np.isfinite(beta), beta, 0.0),
+    )
+
+
 def make_controller(
     scheme: str,
     plan: Plan,
@@ -532,12 +598,14 @@ def make_controller(
     controller_robot: Robot | None = None,
     arrival: Arrival | None = None,
     limits: Limits | None = None,
+    arm: ArmBound | None = None,
 ) -> Controller:
     """The controller of ``scheme`` with its nominal model, under ``limits``.
 
     ``limits`` default: the plan's (a :class:`BangBangPlan` carries them), else the robot's
     torque and URDF velocity limits. ``arrival``: its friction and damping parts join every
     scheme, the others ``time_scaling`` only; its friction part replaces ``model_friction``.
+    ``arm``: the viability bound on the true arm (:func:`arm_bound`), None: none.
     """
     believed = controller_robot or robot
     if limits is None:
@@ -550,7 +618,7 @@ def make_controller(
         if not SCHEMES[scheme].stateful_parts:  # tracking, Dahl–Nielsen: the terms of their laws
             parts = tuple(p for p in parts if not hooks(p) & {"rate", "steers"})
     nominal = make_model(model, m_hat, plan.path.a, believed, friction)
-    return SCHEMES[scheme](plan, gains, nominal, limits, parts=parts)
+    return SCHEMES[scheme](plan, gains, nominal, limits, parts=parts, arm_bound=arm)
 
 
 def check_plant(task: Task) -> Plant:
@@ -571,60 +639,84 @@ def default_duration(plan: Plan) -> float:
     return max(1.0, 2.5 * plan.duration)
 
 
-def run(
-    task: Task,
-    progress: Callable[[str, float], None] | None = None,
-) -> Report:
-    """Plan, simulate every scheme of ``task`` on the true arm, and summarise.
+@dataclass(frozen=True, eq=False)
+class Setup:
+    """Everything a task's simulations need, built and checked before any of them runs
+    (:func:`setup`): the one preparation :func:`run` and :func:`run_batch` share."""
 
-    ``progress(scheme, fraction)`` is called during each simulation.
+    plan: BangBangPlan  #: the nominal plan
+    m_hat: np.ndarray  #: m̂ [kg m^2], (n,)
+    gains: Gains
+    #: each scheme's controller, in the task's order
+    controllers: dict[str, Controller]
+    followed: Plan  #: the plan tracking and time scaling follow
+    duration: float  #: simulated [s]
+    dt: float  #: the integration step [s]
+    velocity_max: np.ndarray  #: the task's own velocity limits, (n,): the ratios' reference
+    notes: tuple[str, ...] = ()  #: one-line notes for the summary
+
+
+def setup(task: Task) -> Setup:
+    """Validate ``task`` and build its plans, gains, step, duration and controllers.
+
+    Each scheme runs for the plan it follows (the optimum under ``plan="optimum"``, the
+    nominal plan for Dahl–Nielsen, whose profile (42) is built from it): the default duration
+    is :func:`default_duration` of the longest of them and a given one may not be shorter; the
+    default step resolves each followed plan (:func:`motion_dt`, :func:`phase_dt`) and the
+    closed loop (:func:`auto_dt`).
     """
     plan, m_hat, gains = prepare(task)
-    duration = default_duration(plan) if task.duration is None else task.duration
-    if not (math.isfinite(duration) and duration > 0):
-        raise SettingsError("duration", duration, "the simulated duration must be positive")
-    if duration < plan.duration:
-        raise SettingsError(
-            "duration", duration, f"shorter than the planned motion t_f = {plan.duration:.4g} s"
-        )
-    ceiling = motion_dt(plan.duration)
-    dt = auto_dt(task.robot, plan, gains, task.schemes, ceiling) if task.dt is None else task.dt
-    check_step(task.robot, plan.path, gains, dt)
-    plant = check_plant(task)
     if task.plan not in PLANS:
         raise SettingsError("plan", task.plan, "expected one of " + ", ".join(PLANS))
+    check_plant(task)
+    own = task_limits(task)
     followed: Plan = plan
     followed_limits = plan.limits
     if task.plan == "optimum":
         from timescale.plan.optimum import time_optimal_line
 
         believed = task.controller_robot or task.robot
-        own = task_limits(task)
+        limits = own
         if task.derived_limits:  # the following acceleration only: the optimum knows friction
-            own = derived_limits(own, task.robot, plan.path, m_hat, gains, task.model, False)
+            limits = derived_limits(own, task.robot, plan.path, m_hat, gains, task.model, False)
         margin = task.optimum_margin
         if not (math.isfinite(margin) and 0.0 <= margin < 1.0):
             raise SettingsError("optimum_margin", margin, "must be in [0, 1)")
-        optimum = time_optimal_line(  # with feedback's share of the torque left out
+        followed = time_optimal_line(  # with feedback's share of the torque left out
             believed,
             plan.path.start,
             plan.path.goal,
             s0=plan.path.s0,
             limits=dataclasses.replace(
-                own,
-                torque_min=own.torque_min * (1 - margin),
-                torque_max=own.torque_max * (1 - margin),
+                limits,
+                torque_min=limits.torque_min * (1 - margin),
+                torque_max=limits.torque_max * (1 - margin),
             ),
         )
-        followed_limits = own
-        followed = optimum
-        if duration < followed.duration:
-            raise SettingsError(
-                "duration", duration, f"shorter than the optimum's t_f = {followed.duration:.4g} s"
-            )
-    results: dict[str, SimulationResult] = {}
-    for scheme in task.schemes:
-        ctrl = make_controller(
+        followed_limits = limits
+    used = [plan if scheme == "dahl_nielsen" else followed for scheme in task.schemes]
+    longest = max(used, key=lambda p: p.duration)
+    duration = default_duration(longest) if task.duration is None else task.duration
+    if not (math.isfinite(duration) and duration > 0):
+        raise SettingsError("duration", duration, "the simulated duration must be positive")
+    if duration < longest.duration:
+        what = "planned motion" if longest is plan else "followed optimum"
+        raise SettingsError(
+            "duration", duration, f"shorter than the {what}'s t_f = {longest.duration:.4g} s"
+        )
+    wanted = phase_dt(used, own.velocity_max)
+    ceiling = min(motion_dt(min(p.duration for p in used)), wanted)
+    dt = auto_dt(task.robot, plan, gains, task.schemes, ceiling) if task.dt is None else task.dt
+    check_step(task.robot, plan.path, gains, dt)
+    notes: tuple[str, ...] = ()
+    if task.dt is not None and task.dt > wanted:
+        notes = (
+            f"dt = {task.dt:.3g} s is coarse for this plan: a joint's reference reaches its "
+            f"velocity limit in {STEPS_PER_PHASE * wanted:.3g} s; dt ≤ {wanted:.3g} s resolves it",
+        )
+    arm = arm_bound(task, m_hat, own)
+    controllers = {
+        scheme: make_controller(
             scheme,
             plan if scheme == "dahl_nielsen" else followed,
             gains,
@@ -635,18 +727,52 @@ def run(
             task.controller_robot,
             task.arrival,
             plan.limits if scheme == "dahl_nielsen" else followed_limits,
+            arm,
         )
+        for scheme in task.schemes
+    }
+    return Setup(plan, m_hat, gains, controllers, followed, duration, dt, own.velocity_max, notes)
+
+
+def report(task: Task, prepared: Setup, results: dict[str, SimulationResult]) -> Report:
+    """The :class:`Report` of ``task`` from its simulations: the velocity ratios against the
+    task's own limits, the summary with its notes and verdicts."""
+    vmax = prepared.velocity_max
+    results = {k: dataclasses.replace(r, velocity_max=vmax) for k, r in results.items()}
+    plan, m_hat, gains = prepared.plan, prepared.m_hat, prepared.gains
+    summary = make_summary(task, plan, m_hat, gains, results, prepared.dt)
+    if prepared.notes:
+        summary["notes"] = list(prepared.notes)
+    summary["plant_settings"] = make_plant(task.robot, task.plant).summary()
+    summary["plan_followed_t_final"] = float(prepared.followed.duration)
+    for scheme, block in summary["schemes"].items():
+        block["verdict"] = verdict(task, gains, results[scheme], prepared.duration)
+    plans = {scheme: c.plan for scheme, c in prepared.controllers.items()}
+    return Report(task, plan, m_hat, gains, results, summary, plans)
+
+
+def run(
+    task: Task,
+    progress: Callable[[str, float], None] | None = None,
+) -> Report:
+    """Plan, simulate every scheme of ``task`` on the true arm, and summarise.
+
+    ``progress(scheme, fraction)`` is called during each simulation.
+    """
+    prepared = setup(task)
+    results: dict[str, SimulationResult] = {}
+    for scheme, ctrl in prepared.controllers.items():
         cb = None if progress is None else (lambda f, s=scheme: progress(s, f))
         stop = (
-            at_rest_stop(plan.path.goal, task.goal_tol, ctrl.plan.duration)
+            at_rest_stop(prepared.plan.path.goal, task.goal_tol, ctrl.plan.duration)
             if task.stop_at_rest
             else None
         )
         results[scheme] = simulate(
             task.robot,
             ctrl,
-            duration,
-            dt=dt,
+            prepared.duration,
+            dt=prepared.dt,
             rate=task.rate,
             measurement_noise=task.measurement_noise,
             seed=task.seed,
@@ -654,14 +780,7 @@ def run(
             stop=stop,
             plant=task.plant,
         )
-    own_v = task_limits(task).velocity_max  # the ratios against the task's own limits
-    results = {k: dataclasses.replace(r, velocity_max=own_v) for k, r in results.items()}
-    summary = make_summary(task, plan, m_hat, gains, results, dt)
-    summary["plant_settings"] = plant.summary()
-    summary["plan_followed_t_final"] = float(followed.duration)
-    for scheme, block in summary["schemes"].items():
-        block["verdict"] = verdict(task, gains, results[scheme], duration)
-    return Report(task, plan, m_hat, gains, results, summary)
+    return report(task, prepared, results)
 
 
 def run_batch(
@@ -669,64 +788,31 @@ def run_batch(
 ) -> list[Report | TimescaleError]:
     """:func:`run` of every task, their simulations in lockstep batches
     (:func:`timescale.sim.batch.simulate_batch`): the tasks that share a plant (the same
-    ``Robot`` object) and a duration run together, whatever their goals, gains, models, noise,
-    seeds and rates. Each report is the one :func:`run` gives (``backend="loop"``: bit for bit;
-    "pool": to rounding). A task that fails (bad settings, a run that diverged) gets its error
-    in its place. Tasks with ``stop_at_rest`` or the ``optimum`` plan run by :func:`run`.
+    ``Robot`` object), a duration and a step run together, whatever their goals, gains, models,
+    noise, seeds and rates. Each task is prepared by the same :func:`setup` as :func:`run`, so
+    each report is the one :func:`run` gives (``backend="loop"``: bit for bit; "pool": to
+    rounding). A task that fails (bad settings, a run that diverged) gets its error in its
+    place. Tasks with ``stop_at_rest``, the ``optimum`` plan or another plant run by :func:`run`.
     """
     from timescale.sim.batch import simulate_batch
 
     out: list[Report | TimescaleError | None] = [None] * len(tasks)
-    prepared: list[tuple[int, Any, Any, Any, float, float, list[Controller]]] = []
+    groups: dict[tuple[int, float, float], list[tuple[int, Setup]]] = {}
     for i, task in enumerate(tasks):
         try:
             if task.stop_at_rest or task.plan != "nominal" or task.plant != "pinocchio":
                 out[i] = run(task)
                 continue
-            plan, m_hat, gains = prepare(task)
-            duration = default_duration(plan) if task.duration is None else task.duration
-            if not (math.isfinite(duration) and duration > 0):
-                raise SettingsError("duration", duration, "the simulated duration must be positive")
-            if duration < plan.duration:
-                raise SettingsError(
-                    "duration",
-                    duration,
-                    f"shorter than the planned motion t_f = {plan.duration:.4g} s",
-                )
-            dt = (
-                auto_dt(task.robot, plan, gains, task.schemes, DEFAULT_DT)
-                if task.dt is None
-                else task.dt
-            )
-            check_step(task.robot, plan.path, gains, dt)
-            ctrls = [
-                make_controller(
-                    scheme,
-                    plan,
-                    gains,
-                    m_hat,
-                    task.robot,
-                    task.model,
-                    task.model_friction,
-                    task.controller_robot,
-                    task.arrival,
-                    plan.limits,
-                )
-                for scheme in task.schemes
-            ]
+            prepared = setup(task)
         except TimescaleError as exc:
             out[i] = exc
             continue
-        prepared.append((i, plan, m_hat, gains, duration, dt, ctrls))
-    groups: dict[
-        tuple[int, float, float], list[tuple[int, Any, Any, Any, float, float, list[Controller]]]
-    ] = {}
-    for item in prepared:
-        groups.setdefault((id(tasks[item[0]].robot), item[4], item[5]), []).append(item)
+        key = (id(task.robot), prepared.duration, prepared.dt)
+        groups.setdefault(key, []).append((i, prepared))
     for (_, duration, dt), items in groups.items():
         robot = tasks[items[0][0]].robot
-        ctrls = [c for item in items for c in item[6]]
-        owners = [item[0] for item in items for _ in item[6]]
+        ctrls = [c for _, p in items for c in p.controllers.values()]
+        owners = [i for i, p in items for _ in p.controllers]
         results = simulate_batch(
             robot,
             ctrls,
@@ -740,21 +826,15 @@ def run_batch(
             errors="return",
         )
         k = 0
-        for i, plan, m_hat, gains, _, dt_i, item_ctrls in items:
-            task = tasks[i]
-            mine = results[k : k + len(item_ctrls)]
-            k += len(item_ctrls)
+        for i, prepared in items:
+            mine = results[k : k + len(prepared.controllers)]
+            k += len(prepared.controllers)
             failed = [r for r in mine if isinstance(r, TimescaleError)]
             if failed:
                 out[i] = failed[0]
                 continue
-            res = {c.scheme: r for c, r in zip(item_ctrls, mine, strict=True)}
-            summary = make_summary(task, plan, m_hat, gains, res, dt_i)  # type: ignore[arg-type]
-            summary["plant_settings"] = make_plant(task.robot, task.plant).summary()
-            summary["plan_followed_t_final"] = float(plan.duration)
-            for scheme, block in summary["schemes"].items():
-                block["verdict"] = verdict(task, gains, res[scheme], duration)  # type: ignore[arg-type]
-            out[i] = Report(task, plan, m_hat, gains, res, summary)  # type: ignore[arg-type]
+            res = dict(zip(prepared.controllers, mine, strict=True))
+            out[i] = report(tasks[i], prepared, res)  # type: ignore[arg-type]
     return [r for r in out if r is not None]
 
 
