@@ -755,3 +755,65 @@ def test_an_output_that_cannot_be_created_fails_before_any_work(
     code, out, err = _call(argv)
     _check_one_line_error(code, out, err, r"cannot write '/proc/x\.html': cannot create it")
     assert out == "" and list(out_dir.iterdir()) == []
+
+
+# ---- trajectories out (issue 22 item 5) and the step note ------------------------------------
+def test_trajectory_file_is_a_joint_trajectory_per_scheme(tmp_path: Path) -> None:
+    """--trajectory FILE.json: per scheme the planned and the executed joint trajectory in ROS
+    JointTrajectory shape, sampled at --trajectory-rate over the run, t_f of the plan inside;
+    the executed reference ends at the goal, its effort within the paper's ±45, ±4 N m."""
+    path = tmp_path / "traj.json"
+    code, out, err = _call(
+        ["run", "paper", "--scheme", "time_scaling", "--trajectory", str(path)]
+        + ["--trajectory-rate", "50"]
+    )
+    assert code == 0, err
+    doc = json.loads(path.read_text())
+    assert doc["rate"] == 50.0
+    planned = doc["planned"]["time_scaling"]
+    executed = doc["executed"]["time_scaling"]
+    assert planned["joint_names"] == ["joint1", "joint2"]
+    assert len(planned["points"]) == len(executed["points"]) == 51  # 1 s at 50 Hz, both ends
+    last = executed["points"][-1]
+    assert last["time_from_start"] == {"sec": 1, "nanosec": 0}
+    np.testing.assert_allclose(last["positions"], [math.pi / 4] * 2, atol=2e-3)
+    effort = np.array([p["effort"] for p in executed["points"]])
+    assert np.all(np.abs(effort) <= np.array(PAPER_EFFORT) + 1e-9)
+    assert set(planned["points"][0]) == {
+        "positions",
+        "velocities",
+        "accelerations",
+        "effort",
+        "time_from_start",
+    }
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--trajectory", "x.txt"], "expected a .json or .csv"),
+        (["--trajectory", "x.json", "--trajectory-rate", "0"], "--trajectory-rate"),
+    ],
+)
+def test_bad_trajectory_options_fail_before_any_work(
+    args: list[str], needle: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from timescale import experiment
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(experiment, "run", lambda *a, **k: pytest.fail("ran"))
+    code, out, err = _call(["run", "paper", *args])
+    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_coarse_step_gets_a_note(tmp_path: Path) -> None:
+    """The paper's arm capped at 0.2 rad/s: its reference reaches the cap in 0.2/22.5 = 8.9 ms,
+    so --dt 5e-4 s (18 steps) is noted as coarse (dt ≤ 4.4e-4 s resolves it)."""
+    code, out, err = _call(
+        ["run", "paper", "--scheme", "tracking", "--velocity-max", "0.2", "--dt", "5e-4"]
+        + ["--duration", "6"]
+    )
+    assert code == 0, err
+    notes = [line for line in out.splitlines() if line.startswith("note: dt = 0.0005 s")]
+    assert len(notes) == 1 and "dt ≤ 0.000444 s" in notes[0]

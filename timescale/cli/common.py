@@ -115,7 +115,7 @@ def status(enabled: bool, text: str | None) -> None:
 
 
 #: the file extensions an output option takes (a figure: :data:`~timescale.sim.result.FIGURE_FORMATS`)
-OUTPUT_SUFFIXES = {"html": (".html", ".htm")}
+OUTPUT_SUFFIXES = {"html": (".html", ".htm"), "trajectory": (".json", ".csv")}
 
 
 def outputs(args: argparse.Namespace, names: Sequence[str]) -> dict[str, Path]:
@@ -252,6 +252,8 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
             f"{('yes' if s['arrived'] else 'NO') if 'arrived' in s else '-':>7s}",
             file=out,
         )
+    for note in summary.get("notes", []):
+        print(f"note: {note}", file=out)
     ratios = [
         f"{name} arm {s['max_velocity_ratio']:.3f} / reference "
         f"{s['max_reference_velocity_ratio']:.3f}"
@@ -360,9 +362,14 @@ def zero_length_verdicts(summary: dict[str, Any]) -> list[str]:
 
 
 def write_outputs(
-    report: Any, paths: dict[str, Path], quiet: bool = False, interactive: bool = False
+    report: Any,
+    paths: dict[str, Path],
+    quiet: bool = False,
+    interactive: bool = False,
+    trajectory_rate: float = 100.0,
 ) -> list[Path]:
-    """Write the requested files of a run (json, npz, csv, plot, html); return those written.
+    """Write the requested files of a run (trajectory, json, npz, csv, plot, html); return
+    those written (``trajectory_rate`` [Hz]: the trajectory file's sampling).
 
     Each file is written atomically (never half-written). If one cannot be written, the others
     are still written and kept: the ones written are printed (``wrote FILE``), then an
@@ -390,7 +397,14 @@ def write_outputs(
         finally:
             status(interactive, None)
 
+    def trajectory(path: Path) -> Path:
+        from timescale.sim import trajectory as tr
+
+        doc = tr.trajectories(report.plans, report.results, trajectory_rate)
+        return tr.save_trajectories(doc, path)
+
     writers: dict[str, Callable[[Path], Path]] = {
+        "trajectory": trajectory,
         "json": lambda p: res.save_json(report.summary, p),
         "npz": lambda p: res.save_npz(report.results, p),
         "csv": lambda p: res.save_csv(report.results, p),
@@ -540,6 +554,21 @@ def add_output_options(p: argparse.ArgumentParser) -> None:
         help="write a figure, one column per scheme: positions, velocities and torques against "
         "their limits, distance to the goal, c(t); the format follows the extension: .png, "
         ".svg, .pdf or .jpg",
+    )
+    p.add_argument(
+        "--trajectory",
+        metavar="FILE",
+        help="write each scheme's planned and executed joint trajectory in the shape of a ROS "
+        "JointTrajectory (joint_names; points with positions, velocities, accelerations, "
+        "effort, time_from_start), .json or .csv; with time scaling the executed reference has "
+        "c applied: the one to replay on a position-controlled robot",
+    )
+    p.add_argument(
+        "--trajectory-rate",
+        type=float,
+        default=100.0,
+        metavar="HZ",
+        help="sampling rate of --trajectory [Hz] (default: 100)",
     )
     add_view_options(p)
 

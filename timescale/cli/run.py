@@ -155,7 +155,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             "give the goal configuration, comma-separated, one value per joint in the order "
             f"'timescale robots -v {args.robot}' lists them",
         )
-    paths = outputs(args, ("json", "npz", "csv", "plot", "html"))
+    rate = args.trajectory_rate
+    if not (math.isfinite(rate) and rate > 0):
+        raise SettingsError("--trajectory-rate", rate, "the sampling rate [Hz] must be positive")
+    paths = outputs(args, ("trajectory", "json", "npz", "csv", "plot", "html"))
     task = _task_from_args(args)
     if not args.quiet:
         for line in plan_preview(task):
@@ -172,7 +175,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     for line in verdict_lines(report.summary):  # the verdict, also when --quiet
         print(line, file=sys.stdout if not args.quiet else sys.stderr)
     t1 = time.perf_counter()
-    write_outputs(report, paths, quiet=args.quiet, interactive=interactive)
+    write_outputs(report, paths, args.quiet, interactive, trajectory_rate=rate)
     writing = time.perf_counter() - t1
     if not args.quiet:
         if "html" in paths:
