@@ -54,15 +54,22 @@ class SimulationResult:
     #: the joint velocity limits v_max [rad/s or m/s], (n,); inf where a joint has none
     #: (default: none)
     velocity_max: np.ndarray | None = None
+    #: the joint position limits q_lower, q_upper [rad or m], (n,) each; ±inf where a joint has
+    #: none (default: none)
+    position_lower: np.ndarray | None = None
+    position_upper: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.joint_names)
-        vmax = (
-            np.full(n, np.inf)
-            if self.velocity_max is None
-            else np.asarray(self.velocity_max, dtype=float).reshape(-1)
-        )
-        object.__setattr__(self, "velocity_max", vmax)
+
+        def limit(value: np.ndarray | None, fill: float) -> np.ndarray:
+            if value is None:
+                return np.full(n, fill)
+            return np.asarray(value, dtype=float).reshape(-1)
+
+        object.__setattr__(self, "velocity_max", limit(self.velocity_max, np.inf))
+        object.__setattr__(self, "position_lower", limit(self.position_lower, -np.inf))
+        object.__setattr__(self, "position_upper", limit(self.position_upper, np.inf))
 
     def velocity_ratios(self) -> tuple[float | None, float | None]:
         """(max_i,t |q̇_i|/v_i of the true arm, the same of the reference q̇_d); None for both
@@ -74,6 +81,15 @@ class SimulationResult:
         true = np.abs(self.v[:, limited]) / vmax[limited]
         ref = np.abs(self.v_ref[:, limited]) / vmax[limited]
         return float(np.max(true, initial=0.0)), float(np.max(ref, initial=0.0))
+
+    def position_violation(self) -> float:
+        """max_i,t of how far the true arm is outside [q_lower,i, q_upper,i] [rad or m]:
+        max(q_lower,i − q_i, q_i − q_upper,i, 0); 0 when it stayed inside (or has no limits)."""
+        lower = np.asarray(self.position_lower)
+        upper = np.asarray(self.position_upper)
+        below = lower[None, :] - self.q
+        above = self.q - upper[None, :]
+        return float(max(np.max(below, initial=0.0), np.max(above, initial=0.0)))
 
     @property
     def error(self) -> np.ndarray:
@@ -153,6 +169,7 @@ class SimulationResult:
         out["peak_velocity"] = np.abs(self.v).max(axis=0).tolist()
         out["max_velocity_ratio"] = true_ratio
         out["max_reference_velocity_ratio"] = ref_ratio
+        out["max_position_violation"] = self.position_violation()
         if self.scheme == "time_scaling":
             out["c_min"] = float(np.nanmin(self.scale))
             out["c_final"] = float(self.scale[-1])

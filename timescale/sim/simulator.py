@@ -298,6 +298,8 @@ def _result(
         torque_min=controller.torque_min.copy(),
         torque_max=controller.torque_max.copy(),
         velocity_max=controller.limits.velocity_max.copy(),
+        position_lower=robot.q_lower.copy(),
+        position_upper=robot.q_upper.copy(),
         t_final=plan.duration,
         dt=h,
         rate=rate,
