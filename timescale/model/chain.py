@@ -39,6 +39,8 @@ if TYPE_CHECKING:
 
 #: joint axes, cycled along the chain
 AXES = ("0 0 1", "0 1 0", "1 0 0")
+#: the URDF axis of each axis name of :attr:`ChainParameters.axes`
+_AXIS_XYZ = {"x": "1 0 0", "y": "0 1 0", "z": "0 0 1"}
 #: default gravity the effort limits are sized for [m/s^2]
 GRAVITY = 9.81
 
@@ -55,6 +57,13 @@ class ChainParameters:
     friction: np.ndarray  #: f_Ci [N m]
     effort: np.ndarray  #: τ_i^max = −τ_i^min [N m]
     gravity_bound: np.ndarray  #: the bound on max_q |g_i(q)| above [N m]
+    #: URDF velocity limits v_i [rad/s]; None: 10 rad/s on every joint
+    velocity: np.ndarray | None = None
+    #: URDF position limits [rad]; None: [−π, π] on every joint
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
+    #: joint axes ("x", "y" or "z" per joint); None: :data:`AXES` cycled
+    axes: tuple[str, ...] | None = None
 
     @property
     def n(self) -> int:
@@ -200,14 +209,18 @@ def chain_from_values(
 
 
 def _inertia_range(
-    L: np.ndarray, m: np.ndarray, r: np.ndarray, c: np.ndarray
+    L: np.ndarray,
+    m: np.ndarray,
+    r: np.ndarray,
+    c: np.ndarray,
+    axes: tuple[str, ...] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(min, max) of diag M(q) [kg m^2] over q = 0 and 32 random configurations, shape (n,)."""
     import pinocchio as pin
 
     n = L.size
     zero = np.zeros(n)
-    probe = ChainParameters(L, m, r, c, zero, zero, np.ones(n), zero)
+    probe = ChainParameters(L, m, r, c, zero, zero, np.ones(n), zero, axes=axes)
     model = pin.buildModelFromXML(chain_urdf(probe, "probe"))
     data = model.createData()
     local = np.random.default_rng(0)  # the same probes for every chain: deterministic
@@ -231,7 +244,16 @@ def chain_urdf(params: ChainParameters, name: str = "serial_chain") -> str:
     ]
     parent = "base_link"
     offset = 0.0
-    for i in range(params.n):
+    n = params.n
+    velocity = np.full(n, 10.0) if params.velocity is None else params.velocity
+    lower = np.full(n, -math.pi) if params.lower is None else params.lower
+    upper = np.full(n, math.pi) if params.upper is None else params.upper
+    axes = (
+        [AXES[i % len(AXES)] for i in range(n)]
+        if params.axes is None
+        else [_AXIS_XYZ[a] for a in params.axes]
+    )
+    for i in range(n):
         L, m, r, c = params.lengths[i], params.masses[i], params.radii[i], params.com[i]
         ixx = m * (3.0 * r * r + L * L) / 12.0  # solid cylinder about its centre of mass
         izz = 0.5 * m * r * r
@@ -253,9 +275,9 @@ def chain_urdf(params: ChainParameters, name: str = "serial_chain") -> str:
             f'  <joint name="joint{i + 1}" type="revolute">',
             f'    <parent link="{parent}"/><child link="{link}"/>',
             f'    <origin xyz="0 0 {offset:.12g}" rpy="0 0 0"/>',
-            f'    <axis xyz="{AXES[i % len(AXES)]}"/>',
-            f'    <limit lower="{-math.pi:.17g}" upper="{math.pi:.17g}" '
-            f'effort="{params.effort[i]:.12g}" velocity="10"/>',
+            f'    <axis xyz="{axes[i]}"/>',
+            f'    <limit lower="{lower[i]:.17g}" upper="{upper[i]:.17g}" '
+            f'effort="{params.effort[i]:.12g}" velocity="{velocity[i]:.12g}"/>',
             f'    <dynamics damping="{params.damping[i]:.12g}" '
             f'friction="{params.friction[i]:.12g}"/>',
             "  </joint>",
@@ -344,3 +366,86 @@ def chain_robot(
 
     path = write_chain_urdf(chain_urdf(params, name), name)
     return load_robot(path, gravity=gravity, geometry=geometry)
+
+
+# ---- arms with gear boxes: what the arm matrix runs besides the known robots ---------------
+#: rated torques of the gear boxes a joint can get [N m] (harmonic-drive-like sizes); a joint
+#: that needs more gets the next multiple of 100 N m
+GEAR_SIZES = (2.0, 5.0, 12.0, 28.0, 56.0, 100.0, 150.0, 200.0, 330.0, 500.0, 800.0)
+
+
+def _gear_size(torque: float) -> float:
+    """The smallest rated torque of :data:`GEAR_SIZES` ≥ ``torque`` [N m]."""
+    for size in GEAR_SIZES:
+        if size >= torque:
+            return size
+    return 100.0 * math.ceil(torque / 100.0)
+
+
+def gearbox_chain_parameters(n: int, seed: int, gravity: float = GRAVITY) -> ChainParameters:
+    """The parameters of a seeded ``n``-joint arm built like an industrial or cobot arm.
+
+    - **Links**: a base column (0.08–0.2 m), an upper arm and a forearm (0.25–0.55 m; for
+      n ≥ 3), wrist links (0.06–0.15 m). Mass m_i = s (ρ_i L_i + μ_i) with a size class s drawn
+      log-uniformly in [0.4, 2.5], linear density ρ_i ∈ [8, 20] kg/m and a motor and housing
+      μ_i ∈ [0.2, 0.8] kg (UR5: 8.4 kg on its 0.425 m upper arm, 1.2 kg per wrist link);
+      cylinder radius (0.03–0.07 m) × √s, centre of mass at 0.3–0.7 of the link.
+    - **Axes**: z (vertical), then y, then y, z or x at random (0.45, 0.35, 0.2).
+    - **Gear boxes**: joint i needs τ_i = (k_i G_i + α_i I_i) / (1 − k_i φ_i), k_i ∈ [1.5, 3]
+      the margin over gravity (G_i of :func:`gravity_bound`, 0 for the vertical first axis),
+      α_i the acceleration it gives at its largest inertia I_i = max_q M_ii(q) (log-uniform,
+      [8, 60] rad/s^2 on the first three joints, [20, 300] on the wrist), φ_i below; it gets the next size of :data:`GEAR_SIZES` as its
+      effort limit τ_i^max. Friction scales with the gear's rated torque: Coulomb
+      f_Ci = φ_i τ_i^max, φ_i ∈ [0.02, 0.08], viscous b_i = β_i τ_i^max / v_i, β_i ∈
+      [0.02, 0.1] (at its top speed viscous friction takes 2–10 % of the rating). Assumption
+      (3) holds everywhere: τ^max (1 − k φ) ≥ k G gives f_C + G < τ^max for k > 1.
+    - **URDF-style limits**: velocity v_i ∈ [2, 3.2] rad/s on the first three joints, [3, 6.3]
+      on the wrist; position [−U(1.6, 3.1), U(1.6, 3.1)] rad, or with probability 0.2 (not on
+      the first joint) an elbow-like one-sided range [−U(2.5, 3.1), −U(0, 0.2)] (the Panda's
+      joint 4: [−3.07, −0.07]).
+
+    Args:
+        n: number of joints, ≥ 1.
+        seed: of the draw (the same arm for the same (n, seed)).
+        gravity: the gravity magnitude the gear boxes are sized for [m/s^2].
+    """
+    if not (isinstance(n, int | np.integer) and n >= 1):
+        raise SettingsError("n", n, "the number of joints must be a positive integer")
+    n = int(n)
+    rng = np.random.default_rng([int(seed), n, 20])
+    size = math.exp(rng.uniform(math.log(0.4), math.log(2.5)))
+    long_link = (np.arange(n) >= 1) & (np.arange(n) <= 2)
+    L = np.where(long_link, rng.uniform(0.25, 0.55, n), rng.uniform(0.06, 0.15, n))
+    L[0] = rng.uniform(0.08, 0.2)
+    m = size * (rng.uniform(8.0, 20.0, n) * L + rng.uniform(0.2, 0.8, n))
+    r = rng.uniform(0.03, 0.07, n) * math.sqrt(size)
+    c = rng.uniform(0.3, 0.7, n) * L
+    axes = ["z"] + [str(a) for a in rng.choice(["y", "z", "x"], n - 1, p=[0.45, 0.35, 0.2])]
+    if n >= 2:
+        axes[1] = "y"
+    k = rng.uniform(1.5, 3.0, n)
+    low, high = np.where(np.arange(n) < 3, 8.0, 20.0), np.where(np.arange(n) < 3, 60.0, 300.0)
+    alpha = np.exp(rng.uniform(np.log(low), np.log(high)))
+    phi = rng.uniform(0.02, 0.08, n)
+    beta = rng.uniform(0.02, 0.1, n)
+    velocity = np.where(np.arange(n) < 3, rng.uniform(2.0, 3.2, n), rng.uniform(3.0, 6.3, n))
+    lower = -rng.uniform(1.6, 3.1, n)
+    upper = rng.uniform(1.6, 3.1, n)
+    elbow = rng.uniform(size=n) < 0.2
+    elbow[0] = False
+    lower = np.where(elbow, -rng.uniform(2.5, 3.1, n), lower)
+    upper = np.where(elbow, -rng.uniform(0.0, 0.2, n), upper)
+    g_bound = gravity_bound(L, m, c, gravity)
+    g_bound[0] = 0.0  # the first axis is the world's z: gravity never loads it
+    _, i_max = _inertia_range(L, m, r, c, tuple(axes))
+    need = (k * g_bound + alpha * i_max) / (1.0 - k * phi)
+    effort = np.array([_gear_size(float(x)) for x in need])
+    fc = phi * effort
+    b = beta * effort / velocity
+    return ChainParameters(L, m, r, c, b, fc, effort, g_bound, velocity, lower, upper, tuple(axes))
+
+
+def gearbox_chain(n: int, seed: int, gravity: float = GRAVITY, geometry: bool = False) -> Robot:
+    """The arm of :func:`gearbox_chain_parameters` (n, seed), named ``gearbox_chain_<n>_seed<seed>``."""
+    params = gearbox_chain_parameters(n, seed, gravity)
+    return chain_robot(params, f"gearbox_chain_{n}_seed{seed}", gravity, geometry)
