@@ -77,9 +77,9 @@ def test_pairs_are_seeded_inside_the_limits_and_refusals_counted_apart(tmp_path:
 
 
 def test_z1_and_xarm7_arrive_with_the_defaults(tmp_path: Path, arm: Callable[[str], Robot]) -> None:
-    """timescale bench --arms on one seeded pair of z1 and of xarm7, time scaling, the defaults
-    and the paper's configuration: with the paper's (the old defaults of run) neither arm
-    arrives, each with a cause line; with the defaults both do, the reference stays within the
+    """timescale bench --arms on one seeded pair (the uniform draw) of z1 and of xarm7, time
+    scaling, the defaults and the paper's configuration: with the paper's (the old defaults of
+    run) neither arm arrives, each with a cause line; with the defaults both do, the reference stays within the
     velocity limits (≤ 1 + 1e-9), no torque passes a limit, the band is not reached before
     0.95 × the exact-model optimum; the JSON holds rows and a summary with the targets."""
     arm("z1"), arm("xarm7")  # skip without example-robot-data
@@ -90,7 +90,7 @@ def test_z1_and_xarm7_arrive_with_the_defaults(tmp_path: Path, arm: Callable[[st
             [
                 "bench", "--arms", "--robots", "z1,xarm7", "--pairs", "1",
                 "--configs", "defaults,paper", "--scheme", "time_scaling",
-                "--workers", "1", "--json", str(out),
+                "--workers", "1", "--draw", "uniform", "--json", str(out),
             ]
         )  # fmt: skip
     assert code == 0
@@ -181,3 +181,208 @@ def test_the_friction_speed_cap_is_taken_in_the_direction_of_motion(
     assert ratio <= 1.3
     arm_ratio, _ = res.velocity_ratios()
     assert arm_ratio is not None and arm_ratio <= 1.05
+
+
+# ---- issue 20: position limits, the log-uniform draw, the generated arms, the targets ---------
+def _series(q: np.ndarray, lower: Any, upper: Any) -> SimulationResult:
+    """A hand-made result with joint positions ``q`` (m, n) and these position limits."""
+    m, n = q.shape
+    zeros = np.zeros((m, n))
+    return SimulationResult(
+        scheme="tracking",
+        joint_names=tuple(f"j{i + 1}" for i in range(n)),
+        t=np.linspace(0.0, 1.0, m),
+        q=q,
+        v=zeros,
+        tau_cmd=zeros,
+        tau=zeros,
+        q_ref=q,
+        v_ref=zeros,
+        path_parameter=np.linspace(1.0, 2.0, m),
+        scale=np.full(m, np.nan),
+        empty=np.zeros(m, dtype=bool),
+        start=q[0],
+        goal=q[-1],
+        torque_min=np.full(n, -1.0),
+        torque_max=np.full(n, 1.0),
+        t_final=1.0,
+        dt=1.0 / (m - 1),
+        rate=None,
+        position_lower=None if lower is None else np.asarray(lower, dtype=float),
+        position_upper=None if upper is None else np.asarray(upper, dtype=float),
+    )
+
+
+def test_max_position_violation_of_a_hand_made_series() -> None:
+    """max_position_violation is max_i,t of how far q_i is outside [q_lower,i, q_upper,i]:
+    joint 1 runs 1.2 sin(π t / 2) up to 1.2 against an upper limit of 1 (0.2 out), joint 2
+    runs down to −0.85 against a lower limit of −0.5 (0.35 out): 0.35. Inside the limits, or
+    with no limits, it is 0; a series that only touches a limit is 0 too."""
+    t = np.linspace(0.0, 2.0, 201)
+    q = np.column_stack([1.2 * np.sin(math.pi * t / 2), -0.85 * t / 2])
+    out = _series(q, [-1.0, -0.5], [1.0, 0.5])
+    assert out.position_violation() == pytest.approx(0.35, abs=1e-12)
+    assert out.metrics()["max_position_violation"] == pytest.approx(0.35, abs=1e-12)
+    upper_only = _series(q[:, :1], [-1.0], [1.0])
+    assert upper_only.metrics()["max_position_violation"] == pytest.approx(0.2, abs=1e-12)
+    assert _series(q, [-1.3, -1.0], [1.3, 1.0]).metrics()["max_position_violation"] == 0.0
+    assert _series(q, None, None).metrics()["max_position_violation"] == 0.0
+    touching = _series(q, [-1.3, -0.85], [1.2, 1.0])
+    assert touching.metrics()["max_position_violation"] == 0.0
+
+
+def test_a_simulated_arm_is_measured_against_its_own_position_limits(
+    paper_robot: Robot, paper_controller: Callable[[str], Any]
+) -> None:
+    """The simulator hands the plant's position limits to the result: the paper's motion to
+    π/4 on an arm whose URDF range ends at 0.7 rad goes 0.085 rad or more past it, and the
+    metric is exactly max_t q_i(t) − 0.7 of the simulated series (worst joint)."""
+    import dataclasses
+
+    from timescale.sim.simulator import simulate
+
+    narrow = dataclasses.replace(paper_robot, q_upper=np.array([0.7, 0.7]))
+    res = simulate(narrow, paper_controller("tracking"), 0.6)
+    assert np.array_equal(res.position_upper, [0.7, 0.7])
+    assert np.array_equal(res.position_lower, paper_robot.q_lower)
+    by_hand = float(np.max(res.q) - 0.7)
+    assert by_hand >= math.pi / 4 - 0.7 - 1e-3
+    assert res.metrics()["max_position_violation"] == by_hand
+
+
+def test_the_matrix_draws_motion_sizes_log_uniformly_inside_the_limits() -> None:
+    """draw="loguniform" (the matrix's default): per pair one size s, every joint moving
+    s × its range |q_upper − q_lower|; start and goal inside the limits; ln s uniform on
+    [ln 0.02, ln 1], checked with the Kolmogorov–Smirnov distance of 400 sizes against the
+    log-uniform CDF F(s) = ln(s/0.02)/ln 50 (bound 1.63/√N: α = 0.01). The old uniform draw,
+    per joint |U − U'| of the range, is far from that CDF (distance > 0.2), so the bound can
+    fail."""
+    from timescale.studies.bench.arms import SIZE_RANGE, _robot, chain_names
+
+    name = chain_names(1, 2)[0]  # a 5-joint generated arm: no refusals (assumption (3) holds)
+    robot = _robot(name)
+    lo, hi = robot.q_lower, robot.q_upper
+    assert np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))
+    pairs = draw_pairs(name, 400, seed=3, draw="loguniform")
+    assert len(pairs) == 400 and all(p.refused is None for p in pairs)
+
+    def ks(sizes: np.ndarray) -> float:
+        x = np.sort(np.log(sizes / SIZE_RANGE[0]) / np.log(SIZE_RANGE[1] / SIZE_RANGE[0]))
+        k = np.arange(1, x.size + 1)
+        return float(max(np.max(k / x.size - x), np.max(x - (k - 1) / x.size)))
+
+    sizes = []
+    for p in pairs:
+        start, goal = np.array(p.start), np.array(p.goal)
+        assert np.all(start >= lo) and np.all(start <= hi)
+        assert np.all(goal >= lo) and np.all(goal <= hi)
+        fraction = np.abs(goal - start) / (hi - lo)
+        assert np.allclose(fraction, fraction[0], rtol=0, atol=1e-12), fraction
+        assert p.size == pytest.approx(fraction[0], abs=1e-12)
+        sizes.append(fraction[0])
+    sizes_arr = np.array(sizes)
+    assert np.all((sizes_arr >= SIZE_RANGE[0] - 1e-12) & (sizes_arr <= SIZE_RANGE[1] + 1e-12))
+    assert ks(sizes_arr) <= 1.63 / math.sqrt(sizes_arr.size)
+    old = draw_pairs(name, 400, seed=3, draw="uniform")
+    joint1 = np.array([abs(p.goal[0] - p.start[0]) for p in old]) / (hi[0] - lo[0])
+    assert ks(np.maximum(joint1, SIZE_RANGE[0])) > 0.2
+
+
+def test_generated_gear_box_arms_hold_assumption_3_with_friction_scaled_by_the_gear() -> None:
+    """gearbox_chain_parameters, 3 to 7 joints: the URDF loads back with the drawn limits;
+    Coulomb friction is 2–8 % of the rated torque, viscous friction at top speed 2–10 %; the
+    rated torques are gear sizes; the velocity limits are 2–3.2 rad/s on the first three
+    joints and 3–6.3 rad/s on the wrist; and assumption (3), f_C,i + |g_i(q)| < τ_i^max,
+    holds at 300 random configurations inside the limits (pinocchio's gravity, independently
+    of the bound the sizing used)."""
+    import pinocchio as pin
+
+    from timescale.model.chain import GEAR_SIZES, gearbox_chain, gearbox_chain_parameters
+
+    rng = np.random.default_rng(0)
+    for seed in range(5):
+        n = 3 + seed
+        p = gearbox_chain_parameters(n, seed)
+        robot = gearbox_chain(n, seed)
+        assert robot.is_serial and robot.n == n
+        assert np.allclose(robot.torque_max, p.effort) and np.allclose(robot.coulomb, p.friction)
+        assert np.allclose(robot.velocity_max, p.velocity)
+        assert np.allclose(robot.q_lower, p.lower) and np.allclose(robot.q_upper, p.upper)
+        assert np.all(robot.q_lower < robot.q_upper)
+        assert all(e in GEAR_SIZES or e % 100 == 0 for e in p.effort)
+        phi = p.friction / p.effort
+        beta = p.damping * p.velocity / p.effort
+        assert np.all((phi >= 0.02) & (phi <= 0.08)), phi
+        assert np.all((beta >= 0.02) & (beta <= 0.1)), beta
+        assert np.all((p.velocity[:3] >= 2.0) & (p.velocity[:3] <= 3.2))
+        assert np.all((p.velocity[3:] >= 3.0) & (p.velocity[3:] <= 6.3))
+        data = robot.model.createData()
+        for _ in range(300):
+            q = rng.uniform(robot.q_lower, robot.q_upper)
+            g = pin.computeGeneralizedGravity(robot.model, data, q)
+            assert np.all(np.abs(g) + robot.coulomb < robot.torque_max), (seed, q, g)
+
+
+def test_the_matrix_runs_the_generated_arms_as_their_own_group_and_prints_every_target() -> None:
+    """run_matrix on the paper's arm plus one generated arm (``chains=1``), one log-uniform
+    pair, time scaling and tracking with the defaults: rows of both groups; each row carries
+    the arm's position-limit excursion; the summary has a block per group; every target of
+    the judged configuration is printed with its measured value, which is the one recomputed
+    here from the rows (arrived share, the share within 1.01 × and 1.05 × v_max, the largest
+    excursion and torque ratio, the worst per-arm median)."""
+    from timescale.studies.bench.arms import format_matrix, run_matrix
+
+    doc = run_matrix(
+        ["two_link_direct_drive"],
+        pairs=1,
+        seed=[0],
+        configs=("defaults",),
+        schemes=("tracking", "time_scaling"),
+        workers=1,
+        chains=1,
+    )
+    rows = doc["rows"]
+    assert doc["settings"]["draw"] == "loguniform"
+    assert {(r["robot"], r["group"]) for r in rows} == {
+        ("two_link_direct_drive", "robots"),
+        ("gearbox_chain_3_seed0", "chains"),
+    }
+    assert all(r["max_position_violation"] >= 0.0 and r["size"] is not None for r in rows)
+    summary = doc["summary"]
+    assert set(summary["groups"]) == {"robots", "chains"}
+    t = summary["targets"]
+    ts = [r for r in rows if r["scheme"] == "time_scaling"]
+    assert t["defaults: time_scaling arrived share"]["value"] == sum(
+        r["arrived"] for r in ts
+    ) / len(ts)
+    for scheme in ("tracking", "time_scaling"):
+        sel = [r["max_velocity_ratio"] for r in rows if r["scheme"] == scheme]
+        tight = t[f"defaults/{scheme}: arm ≤ 1.01 v_max (share of runs)"]
+        assert tight["value"] == sum(x <= 1.01 for x in sel) / len(sel)
+        loose = t[f"defaults/{scheme}: arm ≤ 1.05 v_max (share of runs)"]
+        assert loose["value"] == sum(x <= 1.05 for x in sel) / len(sel)
+        assert loose["met"] == (loose["value"] >= 1.0)
+    violation = t["every run and scheme: max position violation [rad or m]"]
+    assert violation["value"] == max(r["max_position_violation"] for r in rows)
+    assert violation["met"] == (violation["value"] <= 0.0)
+    torque = t["every run and scheme: max |τ|/τ_limit"]
+    assert torque["value"] == max(r["torque_ratio"] for r in rows)
+    worst = t["defaults: time_scaling worst per-arm median t@1e-3 / optimum"]
+    assert worst["value"] == max(r["ratio"] for r in ts)  # one pair per arm: its median
+    text = format_matrix(doc)
+    for key in t:
+        assert key in text
+    assert "Group 'chains' alone" in text and "gearbox_chain_3_seed0" in text
+
+
+@pytest.mark.parametrize(
+    "bad", [["--seed", "0,x"], ["--seed", "-1"], ["--chains", "-1"], ["--chain-seed", "-2"]]
+)
+def test_bad_seed_and_chain_options_are_one_line_errors(bad: list[str]) -> None:
+    """A seed list that is not integers, a negative seed or a negative chain count: exit 2
+    with one line naming the option, before any arm is run."""
+    err = io.StringIO()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+        code = main(["bench", "--arms", "--robots", "two_link_direct_drive", *bad])
+    assert code == 2
+    assert err.getvalue().count("\n") == 1 and bad[0] in err.getvalue()

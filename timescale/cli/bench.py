@@ -49,10 +49,17 @@ def _arms(args: argparse.Namespace, robots: list[str] | None, target: Any) -> in
 
     for r in robots or ():
         resolve(r)  # fail fast on a bad name
+    from timescale.exceptions import SettingsError
     from timescale.experiment import parse_schemes
 
     configs = [c.strip() for c in args.configs.split(",") if c.strip()]
     schemes = parse_schemes(args.scheme)
+    try:
+        seeds = [int(k) for k in str(args.seed).split(",") if k.strip()]
+    except ValueError:
+        raise SettingsError(
+            "--seed", args.seed, "expected an integer or a comma list of integers"
+        ) from None
 
     def progress(msg: str) -> None:
         sys.stderr.write(f"\r  {msg[:70]:70s}")
@@ -63,11 +70,14 @@ def _arms(args: argparse.Namespace, robots: list[str] | None, target: Any) -> in
         doc = run_matrix(
             robots,
             pairs=args.pairs,
-            seed=args.seed,
+            seed=seeds,
             configs=configs,
             schemes=schemes,
             workers=args.workers,
             progress=show,
+            draw=args.draw,
+            chains=args.chains,
+            chain_seed=args.chain_seed,
         )
     if show is not None:
         sys.stderr.write("\r" + " " * 74 + "\r")
@@ -93,7 +103,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--robots",
         metavar="NAMES",
         help="comma list of paper, ur5, panda, chainN (default: paper,ur5,panda + chain20,chain50 "
-        "for the cost section); with --arms, robot names of 'timescale robots'",
+        "for the cost section); with --arms, robot names of 'timescale robots' or URDF files "
+        "(your own arms: --robots my_arm.urdf,other.urdf)",
     )
     p.add_argument("--no-toppra", action="store_true", help="do not time toppra")
     p.add_argument(
@@ -103,14 +114,36 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--arms",
         action="store_true",
         help="the acceptance matrix instead: every serial arm of 'timescale robots' (or "
-        "--robots) with seeded random start/goal pairs, every scheme, the defaults of "
-        "'timescale run' and the best options; one row per run and a summary with the targets",
+        "--robots) and generated gear-box arms (--chains) with seeded random start/goal pairs, "
+        "every scheme, the defaults of 'timescale run' and the best options; one row per run "
+        "and a summary with the targets",
     )
     p.add_argument(
         "--pairs", type=int, default=3, help="with --arms: feasible pairs per arm (default: 3)"
     )
     p.add_argument(
-        "--seed", type=int, default=0, help="with --arms: seed of the pairs (default: 0)"
+        "--seed",
+        default="0",
+        help="with --arms: seed of the pairs, or a comma list (0,1,2): pairs per seed (default: 0)",
+    )
+    p.add_argument(
+        "--draw",
+        choices=["loguniform", "uniform"],
+        default="loguniform",
+        help="with --arms: motion sizes log-uniform in 2-100 %% of each joint's range, or "
+        "start and goal uniform inside the limits (default: loguniform)",
+    )
+    p.add_argument(
+        "--chains",
+        type=int,
+        help="with --arms: generated gear-box arms of 3-7 joints added as their own row group "
+        "(default: 5, none with --robots)",
+    )
+    p.add_argument(
+        "--chain-seed",
+        type=int,
+        default=0,
+        help="with --arms: seed of the first generated arm (default: 0)",
     )
     p.add_argument(
         "--configs",

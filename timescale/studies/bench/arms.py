@@ -1,34 +1,53 @@
 """``timescale bench --arms``: the acceptance matrix of ``timescale run`` on real arms.
 
-Every serial arm that ``timescale robots`` lists, with seeded random start/goal pairs drawn
-uniformly inside each arm's joint limits ([−π, π] for a joint without limits), is run with
-every scheme under one or more *configurations*:
+Two row groups of serial arms:
+
+- ``robots``: every serial arm that ``timescale robots`` lists (or the names and URDF files of
+  ``--robots``);
+- ``chains``: generated arms the defaults were never tuned on
+  (:func:`timescale.model.chain.gearbox_chain_parameters`: realistic masses, gear boxes whose
+  Coulomb and viscous friction scale with their rated torque, URDF-style velocity and
+  position limits), ``gearbox_chain_<n>_seed<k>`` with n = 3 + k mod 5 joints.
+
+Each arm gets seeded random start/goal pairs inside its joint limits ([−π, π] for a joint
+without limits), drawn one of two ways (:data:`DRAWS`):
+
+- ``loguniform`` (the default): a motion size s, log-uniform in [:data:`SIZE_RANGE`] (2 % to
+  100 %), per pair; every joint moves s × its range (q_upper − q_lower) in a random direction,
+  from a start drawn uniformly where the whole motion fits inside the limits. Short motions
+  are as common as long ones on a log scale;
+- ``uniform``: start and goal independently uniform inside the limits (the first draw of this
+  matrix: mostly long motions, a third of the range on average).
+
+Every pair is run with every scheme under one or more *configurations*:
 
 - ``defaults``: the defaults of ``timescale run`` / :class:`~timescale.experiment.Task`;
 - ``best``: the defaults with ``--model full --plan optimum``;
 - ``paper``: the paper's configuration (:meth:`Task.paper_defaults
   <timescale.experiment.Task.paper_defaults>`, ``--paper-defaults``; what ``run`` did before
-  its defaults were chosen on this matrix).
+  its defaults were chosen on this matrix), shown for comparison and judged by no target.
 
 A pair whose straight line breaks the arm's own assumption (3) (gravity and Coulomb friction
 beyond a torque limit somewhere on the line) is refused with the task's one-line error and
-counted apart; the next seeded draw replaces it, so every arm runs ``pairs`` pairs (at most
-``4 × pairs`` draws). Each run stops early once the arm has been at rest in the goal band
+counted apart; the next seeded draw replaces it, so every arm runs ``pairs`` pairs per seed (at
+most ``4 × pairs`` draws). Each run stops early once the arm has been at rest in the goal band
 for :data:`~timescale.experiment.REST_HOLD` after t_f (the verdict is the same as for the full
 duration, which ``run`` simulates; the measured times are those of the full run, cut short).
 
-One row per (arm, pair, configuration, scheme): ``arrived`` (at rest, |q̇| ≤ 1e-3, within
+One row per (arm, seed, pair, configuration, scheme): ``arrived`` (at rest, |q̇| ≤ 1e-3, within
 1e-3 rad of the goal at the end), the cause line when not, max_i,t |q̇_i|/v_max,i of the arm
-and of the scheme's reference, max_i,t |τ_i|/τ_i^limit, the time into the 1e-3 rad band and
-its ratio to the exact-model time optimum with the same torque and velocity limits
-(:func:`timescale.plan.optimum.time_optimal_line`). The summary checks the targets of
-:data:`TARGETS`, which are measured and printed, never asserted.
+and of the scheme's reference, how far the arm went outside its position limits
+(``max_position_violation`` [rad or m], 0 inside), max_i,t |τ_i|/τ_i^limit, the time into the
+1e-3 rad band and its ratio to the exact-model time optimum with the same torque and velocity
+limits (:func:`timescale.plan.optimum.time_optimal_line`). The summary checks the targets of
+:data:`TARGETS` on all rows and on each group, measured and printed, never asserted.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 import statistics
 import sys
 import time
@@ -56,16 +75,33 @@ CONFIG_SETTINGS: dict[str, dict[str, Any]] = {
 }
 #: the goal band of the verdict and of the time measured [rad]
 BAND = 1e-3
-#: the targets (issue): measured and printed beside the numbers, never asserted
+#: the targets (issue 20): measured and printed beside the numbers, never asserted
 TARGETS = {
-    "time_scaling_arrived_share": 0.95,  # time scaling arrives on ≥ 95 % of pairs (defaults)
+    "time_scaling_arrived_share": 0.98,  # time scaling arrives on ≥ 98 % of pairs (defaults)
     "reference_velocity_ratio": 1.0 + 1e-9,  # no reference beyond a velocity limit, ever
-    "arm_velocity_ratio": 1.05,  # the true arm ≤ 1.05 × its velocity limits ...
-    "arm_velocity_share": 0.95,  # ... on ≥ 95 % of runs
+    "arm_velocity_ratio_tight": 1.01,  # the true arm ≤ 1.01 × its velocity limits ...
+    "arm_velocity_share_tight": 0.99,  # ... on ≥ 99 % of runs, every scheme (defaults)
+    "arm_velocity_ratio": 1.05,  # and ≤ 1.05 × ...
+    "arm_velocity_share": 1.0,  # ... on every run, every scheme (defaults)
+    "position_violation": 0.0,  # the true arm never outside its position limits [rad or m]
     "torque_ratio": 1.0 + 1e-9,  # no applied torque beyond a limit
-    "median_ratio_defaults": 1.3,  # median t@1e-3 / optimum with the defaults
-    "median_ratio_best_per_arm": 1.05,  # ... and on every arm with --model full --plan optimum
+    "median_ratio_defaults": 1.15,  # median t@1e-3 / optimum with the defaults ...
+    "median_ratio_defaults_per_arm": 1.3,  # ... on every arm ...
+    "max_ratio_defaults": 2.0,  # ... and no single run above
+    "median_ratio_best_per_arm": 1.05,  # --model full --plan optimum: every arm's median ...
+    "max_ratio_best": 1.2,  # ... no single run above ...
+    "arm_velocity_share_best_tight": 1.0,  # ... the arm ≤ 1.01 × v_max on every run
 }
+#: how the pairs are drawn (module docstring); the first is the default
+DRAWS = ("loguniform", "uniform")
+#: the motion sizes of the log-uniform draw, as fractions of each joint's range
+SIZE_RANGE = (0.02, 1.0)
+#: the row groups: the named robots and URDF files, and the generated arms
+GROUPS = ("robots", "chains")
+#: the generated arms of the matrix by default (seeds 0..4: 3 to 7 joints)
+DEFAULT_CHAINS = 5
+#: a generated arm's name: gearbox_chain_<n>_seed<k>
+CHAIN_NAME = re.compile(r"^gearbox_chain_(\d+)_seed(\d+)$")
 #: the scheme the arrival and time targets are judged on
 PRODUCT = "time_scaling"
 
@@ -85,10 +121,26 @@ def serial_arm_names() -> list[str]:
     return names
 
 
+def chain_names(count: int, first_seed: int = 0) -> list[str]:
+    """The names of ``count`` generated arms with seeds ``first_seed``, ``first_seed`` + 1, …;
+    seed k has n = 3 + k mod 5 joints."""
+    return [f"gearbox_chain_{3 + k % 5}_seed{k}" for k in range(first_seed, first_seed + count)]
+
+
+def group_of(name: str) -> str:
+    """The row group of an arm name: ``chains`` for a generated arm, else ``robots``."""
+    return "chains" if CHAIN_NAME.match(name) else "robots"
+
+
 @lru_cache(maxsize=32)
 def _robot(name: str) -> Robot:
     from timescale.model.robot import load_robot
 
+    match = CHAIN_NAME.match(name)
+    if match:
+        from timescale.model.chain import gearbox_chain
+
+        return gearbox_chain(int(match.group(1)), int(match.group(2)))
     return load_robot(name, geometry=False)
 
 
@@ -106,24 +158,46 @@ def _box(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
 @dataclass(frozen=True)
 class Pair:
     """One drawn start/goal pair [rad], shape (n,) each; ``refused``: the one-line error of a
-    pair the arm's own limits cannot do (assumption (3)), else None."""
+    pair the arm's own limits cannot do (assumption (3)), else None; ``size``: the drawn motion
+    size s (a fraction of each joint's range) of the log-uniform draw, None for ``uniform``."""
 
     arm: str
     draw: int
     start: tuple[float, ...]
     goal: tuple[float, ...]
     refused: str | None = None
+    seed: int = 0
+    size: float | None = None
 
 
-def draw_pairs(name: str, pairs: int, seed: int = 0) -> list[Pair]:
-    """Seeded uniform pairs inside the joint limits of arm ``name`` until ``pairs`` of them are
-    feasible (assumption (3) along the line) or ``4 × pairs`` were drawn; refused ones are
-    returned too, with their error. The stream depends on (seed, the arm's name) only: for a
-    URDF path, its file name, so a file drawn from a temporary folder gives the same pairs
-    wherever the folder is."""
+def _draw_one(
+    rng: np.random.Generator, lo: np.ndarray, hi: np.ndarray, draw: str
+) -> tuple[np.ndarray, np.ndarray, float | None]:
+    """(start, goal, size) of one draw inside [lo, hi] (module docstring)."""
+    if draw == "uniform":
+        return rng.uniform(lo, hi), rng.uniform(lo, hi), None
+    low, high = SIZE_RANGE
+    size = float(math.exp(rng.uniform(math.log(low), math.log(high))))
+    step = size * (hi - lo)
+    sign = np.where(rng.uniform(size=lo.size) < 0.5, -1.0, 1.0)
+    base = rng.uniform(lo, hi - step)  # the lower end of the motion: the whole of it fits
+    start = np.where(sign > 0, base, base + step)
+    goal = np.where(sign > 0, base + step, base)
+    return np.clip(start, lo, hi), np.clip(goal, lo, hi), size
+
+
+def draw_pairs(name: str, pairs: int, seed: int = 0, draw: str = "uniform") -> list[Pair]:
+    """Seeded pairs inside the joint limits of arm ``name`` (drawn as ``draw`` of
+    :data:`DRAWS` says; ``uniform`` here, the draw of the pairs that the tests and the README
+    name as "matrix pair k (seed 0)"; the matrix itself draws ``loguniform`` by default) until ``pairs`` of them are feasible (assumption (3) along the line)
+    or ``4 × pairs`` were drawn; refused ones are returned too, with their error. The stream
+    depends on (seed, the arm's name) only: for a URDF path, its file name, so a file drawn
+    from a temporary folder gives the same pairs wherever the folder is."""
     from timescale.experiment import check_gravity_margin
     from timescale.plan.path import LinePath
 
+    if draw not in DRAWS:
+        raise SettingsError("--draw", draw, "expected " + " or ".join(DRAWS))
     robot = _robot(name)
     lo, hi = _box(robot)
     rng = np.random.default_rng([seed, zlib.crc32(_stream_key(name).encode())])
@@ -132,14 +206,14 @@ def draw_pairs(name: str, pairs: int, seed: int = 0) -> list[Pair]:
     for k in range(4 * pairs):
         if ok >= pairs:
             break
-        start, goal = rng.uniform(lo, hi), rng.uniform(lo, hi)
+        start, goal, size = _draw_one(rng, lo, hi, draw)
         refused = None
         try:
             check_gravity_margin(robot, LinePath.between(start, goal))
             ok += 1
         except InfeasibleError as exc:
             refused = str(exc)
-        out.append(Pair(name, k, tuple(start.tolist()), tuple(goal.tolist()), refused))
+        out.append(Pair(name, k, tuple(start.tolist()), tuple(goal.tolist()), refused, seed, size))
     return out
 
 
@@ -162,8 +236,11 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
     start, goal = np.array(pair.start), np.array(pair.goal)
     base = {
         "robot": pair.arm,
+        "group": group_of(pair.arm),
         "n": robot.n,
+        "seed": pair.seed,
         "draw": pair.draw,
+        "size": pair.size,
         "start": list(pair.start),
         "goal": list(pair.goal),
     }
@@ -203,6 +280,7 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
                     "verdict": m["verdict"]["line"],
                     "max_velocity_ratio": m["max_velocity_ratio"],
                     "max_reference_velocity_ratio": m["max_reference_velocity_ratio"],
+                    "max_position_violation": m["max_position_violation"],
                     "torque_ratio": _torque_ratio(res.tau, res.torque_min, res.torque_max),
                     "time_to_band": ttg,
                     "optimum": optimum,
@@ -249,32 +327,51 @@ def _jobs(
 def run_matrix(
     arms: Sequence[str] | None = None,
     pairs: int = 3,
-    seed: int = 0,
+    seed: int | Sequence[int] = 0,
     configs: Sequence[str] = ("defaults", "best"),
     schemes: Sequence[str] = ("tracking", "dahl_nielsen", "time_scaling"),
     workers: int | None = None,
     progress: Callable[[str], None] | None = None,
+    draw: str = "loguniform",
+    chains: int | None = None,
+    chain_seed: int = 0,
 ) -> dict[str, Any]:
     """Run the matrix and return its document (what ``--json`` writes): settings, refused
     pairs, rows (one per run and scheme), summary (:func:`summarize`) and wall time [s].
 
     Args:
-        arms: robot names (default :func:`serial_arm_names`).
-        pairs: feasible pairs per arm (at least 1).
-        seed: of the pair draws.
+        arms: robot names or URDF files (default :func:`serial_arm_names`).
+        pairs: feasible pairs per arm and seed (at least 1).
+        seed: of the pair draws, or several: each seed draws its own ``pairs`` pairs.
         configs: a subset of :data:`CONFIGS`.
         workers: processes (default min(2, CPUs)); 1 runs in this process.
+        draw: how pairs are drawn, one of :data:`DRAWS`.
+        chains: generated arms added as the ``chains`` group (:func:`chain_names`); default
+            :data:`DEFAULT_CHAINS` when ``arms`` is None, else none.
+        chain_seed: the seed of the first generated arm.
     """
     for c in configs:
         if c not in CONFIGS:
             raise SettingsError("--configs", c, "expected " + ", ".join(CONFIGS))
     if pairs < 1:
         raise SettingsError("--pairs", pairs, "must be at least 1")
+    if draw not in DRAWS:
+        raise SettingsError("--draw", draw, "expected " + " or ".join(DRAWS))
+    seeds = [seed] if isinstance(seed, int) else list(seed)
+    if not seeds or any(k < 0 for k in seeds):
+        raise SettingsError("--seed", seeds, "expected one or more seeds, each 0 or more")
+    n_chains = (DEFAULT_CHAINS if arms is None else 0) if chains is None else chains
+    if n_chains < 0:
+        raise SettingsError("--chains", n_chains, "must be 0 or more")
+    if chain_seed < 0:
+        raise SettingsError("--chain-seed", chain_seed, "must be 0 or more")
     t_start = time.perf_counter()
     names = serial_arm_names() if arms is None else list(arms)
+    names += [c for c in chain_names(n_chains, chain_seed) if c not in names]
     drawn: list[Pair] = []
-    for name in names:
-        drawn += draw_pairs(name, pairs, seed)
+    for k in seeds:
+        for name in names:
+            drawn += draw_pairs(name, pairs, k, draw)
     n_workers = workers or max(1, min(2, os.cpu_count() or 1))
     rows: list[dict[str, Any]] = []
     todo = sum(p.refused is None for p in drawn)
@@ -286,13 +383,22 @@ def run_matrix(
     rows.sort(
         key=lambda r: (
             order[r["robot"]],
+            seeds.index(r["seed"]),
             r["draw"],
             list(configs).index(r["config"]),
             list(schemes).index(r["scheme"]),
         )
     )
     refused = [
-        {"robot": p.arm, "draw": p.draw, "start": p.start, "goal": p.goal, "error": p.refused}
+        {
+            "robot": p.arm,
+            "group": group_of(p.arm),
+            "seed": p.seed,
+            "draw": p.draw,
+            "start": p.start,
+            "goal": p.goal,
+            "error": p.refused,
+        }
         for p in drawn
         if p.refused is not None
     ]
@@ -300,7 +406,11 @@ def run_matrix(
         "settings": {
             "arms": names,
             "pairs": pairs,
-            "seed": seed,
+            "seeds": seeds,
+            "draw": draw,
+            "size_range": list(SIZE_RANGE) if draw == "loguniform" else None,
+            "chains": n_chains,
+            "chain_seed": chain_seed,
             "configs": list(configs),
             "schemes": list(schemes),
             "band": BAND,
@@ -311,6 +421,17 @@ def run_matrix(
         "rows": rows,
     }
     doc["summary"] = summarize(rows, refused, configs, schemes)
+    groups = [g for g in GROUPS if any(group_of(n) == g for n in names)]
+    if len(groups) > 1:
+        doc["summary"]["groups"] = {
+            g: summarize(
+                [r for r in rows if r["group"] == g],
+                [r for r in refused if r["group"] == g],
+                configs,
+                schemes,
+            )
+            for g in groups
+        }
     doc["wall_seconds"] = time.perf_counter() - t_start
     return doc
 
@@ -326,6 +447,11 @@ def _median(values: Sequence[float | None]) -> float | None:
     return statistics.median([math.inf if v is None else v for v in values])
 
 
+def _within(values: Sequence[float | None], limit: float) -> float | None:
+    """The share of values ≤ ``limit`` (None, no velocity limit at all, counts as within)."""
+    return _share([x is None or x <= limit for x in values])
+
+
 def summarize(
     rows: Sequence[dict[str, Any]],
     refused: Sequence[dict[str, Any]],
@@ -333,8 +459,9 @@ def summarize(
     schemes: Sequence[str],
 ) -> dict[str, Any]:
     """Per (config, scheme): runs, arrived share, shares within the velocity and torque
-    targets, median and max ratio; per (config, arm) for time scaling: arrived count and
-    median ratio; and each target of :data:`TARGETS` with its measured value and whether met."""
+    targets, the largest position violation, median and max ratio; per (config, arm) for time
+    scaling: arrived count, median and max ratio; and each target of :data:`TARGETS` with its
+    measured value and whether it is met. The ``paper`` configuration is judged by none."""
     ok = [r for r in rows if "error" not in r]
     out: dict[str, Any] = {
         "refused": len(refused),
@@ -354,16 +481,14 @@ def summarize(
                 "runs": len(sel),
                 "arrived": sum(r["arrived"] for r in sel),
                 "arrived_share": _share([r["arrived"] for r in sel]),
-                "reference_within": _share(
-                    [x is None or x <= TARGETS["reference_velocity_ratio"] for x in ref]
-                ),
+                "reference_within": _within(ref, TARGETS["reference_velocity_ratio"]),
                 "max_reference_velocity_ratio": max(
                     (x for x in ref if x is not None), default=None
                 ),
-                "arm_within": _share(
-                    [x is None or x <= TARGETS["arm_velocity_ratio"] for x in arm]
-                ),
+                "arm_within_tight": _within(arm, TARGETS["arm_velocity_ratio_tight"]),
+                "arm_within": _within(arm, TARGETS["arm_velocity_ratio"]),
                 "max_velocity_ratio": max((x for x in arm if x is not None), default=None),
+                "max_position_violation": max(r["max_position_violation"] for r in sel),
                 "max_torque_ratio": max(r["torque_ratio"] for r in sel),
                 "median_ratio": _median([r["ratio"] for r in sel]),
                 "max_ratio": max(
@@ -386,15 +511,20 @@ def summarize(
 
     def target(key: str, value: float | None, limit: float, below: bool = True) -> None:
         met = value is not None and (value <= limit if below else value >= limit)
-        t[key] = {"value": value, "limit": limit, "met": met}
+        t[key] = {"value": value, "limit": limit, "below": below, "met": met}
 
     def block(config: str, scheme: str) -> dict[str, Any] | None:
         b: dict[str, Any] | None = out["by_scheme"].get(f"{config}/{scheme}")
         return b
 
-    main = "defaults" if "defaults" in configs else configs[0]
-    product = block(main, PRODUCT)
-    if product is not None:
+    def worst_arm_median(config: str) -> float | None:
+        per_arm = [a["median_ratio"] for a in out["by_arm"].get(config, {}).values()]
+        return max(per_arm) if per_arm else None
+
+    judged = [c for c in configs if c != "paper"]
+    main = "defaults" if "defaults" in configs else (judged[0] if judged else None)
+    product = None if main is None else block(main, PRODUCT)
+    if main is not None and product is not None:
         target(
             f"{main}: {PRODUCT} arrived share",
             product["arrived_share"],
@@ -406,59 +536,149 @@ def summarize(
             product["median_ratio"],
             TARGETS["median_ratio_defaults"],
         )
-    all_ok = [r for r in ok]
-    ref_all = [r["max_reference_velocity_ratio"] for r in all_ok]
-    target(
-        "every run and scheme: reference velocity ratio ≤ 1 + 1e-9 (share)",
-        _share([x is None or x <= TARGETS["reference_velocity_ratio"] for x in ref_all]),
-        1.0,
-        below=False,
-    )
-    target(
-        "every run and scheme: arm velocity ratio ≤ 1.05 (share)",
-        _share(
-            [
-                x is None or x <= TARGETS["arm_velocity_ratio"]
-                for x in (r["max_velocity_ratio"] for r in all_ok)
-            ]
-        ),
-        TARGETS["arm_velocity_share"],
-        below=False,
-    )
-    target(
-        "every run and scheme: max |τ|/τ_limit",
-        max((r["torque_ratio"] for r in all_ok), default=None),
-        TARGETS["torque_ratio"],
-    )
-    if "best" in out["by_arm"]:
-        per_arm = [a["median_ratio"] for a in out["by_arm"]["best"].values()]
+        target(
+            f"{main}: {PRODUCT} worst per-arm median t@1e-3 / optimum",
+            worst_arm_median(main),
+            TARGETS["median_ratio_defaults_per_arm"],
+        )
+        target(
+            f"{main}: {PRODUCT} worst run t@1e-3 / optimum",
+            product["max_ratio"],
+            TARGETS["max_ratio_defaults"],
+        )
+    if main is not None:
+        for scheme in schemes:
+            b = block(main, scheme)
+            if b is None:
+                continue
+            target(
+                f"{main}/{scheme}: arm ≤ 1.01 v_max (share of runs)",
+                b["arm_within_tight"],
+                TARGETS["arm_velocity_share_tight"],
+                below=False,
+            )
+            target(
+                f"{main}/{scheme}: arm ≤ 1.05 v_max (share of runs)",
+                b["arm_within"],
+                TARGETS["arm_velocity_share"],
+                below=False,
+            )
+    judged_rows = [r for r in ok if r["config"] != "paper"]
+    if judged_rows:
+        target(
+            "every run and scheme: reference velocity ratio ≤ 1 + 1e-9 (share)",
+            _within(
+                [r["max_reference_velocity_ratio"] for r in judged_rows],
+                TARGETS["reference_velocity_ratio"],
+            ),
+            1.0,
+            below=False,
+        )
+        target(
+            "every run and scheme: max position violation [rad or m]",
+            max(r["max_position_violation"] for r in judged_rows),
+            TARGETS["position_violation"],
+        )
+        target(
+            "every run and scheme: max |τ|/τ_limit",
+            max(r["torque_ratio"] for r in judged_rows),
+            TARGETS["torque_ratio"],
+        )
+    if "best" in configs and out["by_arm"].get("best"):
         target(
             f"best: {PRODUCT} worst per-arm median t@1e-3 / optimum",
-            max(per_arm) if per_arm else None,
+            worst_arm_median("best"),
             TARGETS["median_ratio_best_per_arm"],
         )
+        best = block("best", PRODUCT)
+        target(
+            f"best: {PRODUCT} worst run t@1e-3 / optimum",
+            None if best is None else best["max_ratio"],
+            TARGETS["max_ratio_best"],
+        )
+        for scheme in schemes:
+            b = block("best", scheme)
+            if b is not None:
+                target(
+                    f"best/{scheme}: arm ≤ 1.01 v_max (share of runs)",
+                    b["arm_within_tight"],
+                    TARGETS["arm_velocity_share_best_tight"],
+                    below=False,
+                )
     return out
 
 
-def format_matrix(doc: dict[str, Any]) -> str:
-    """The matrix as text: one row per run and scheme, the refused pairs, the summary."""
+def _pct(share: float | None) -> str:
+    return "-" if share is None else f"{100 * share:.0f}%"
+
+
+def _summary_lines(s: dict[str, Any], title: str) -> list[str]:
+    """The by-scheme table, the per-arm medians and the targets of one summary."""
     lines = [
-        f"Arm matrix: {len(doc['settings']['arms'])} arms × {doc['settings']['pairs']} seeded "
-        f"pairs (seed {doc['settings']['seed']}), configs {', '.join(doc['settings']['configs'])};"
-        f" band {doc['settings']['band']:g} rad; v/v_max of the arm and the reference, "
-        "|τ|/τ_limit, t@band / optimum (torque + velocity limits)",
-        f"{'robot':22s} {'#':>2s} {'config':8s} {'scheme':13s} {'arrived':>7s} {'v arm':>6s} "
-        f"{'v ref':>6s} {'τ':>5s} {'t@band':>7s} {'t_opt':>6s} {'ratio':>6s}",
+        "",
+        title,
+        f"{'config/scheme':28s} {'runs':>4s} {'arrived':>9s} {'ref ≤1':>7s} {'arm ≤1.01':>9s} "
+        f"{'arm ≤1.05':>9s} {'max v arm':>9s} {'max pos':>8s} {'max τ':>6s} {'median':>7s} "
+        f"{'max':>7s}",
+    ]
+    for key, b in s["by_scheme"].items():
+        lines.append(
+            f"{key:28s} {b['runs']:4d} {b['arrived']:4d} ({100 * b['arrived_share']:3.0f}%) "
+            f"{_pct(b['reference_within']):>7s} {_pct(b['arm_within_tight']):>9s} "
+            f"{_pct(b['arm_within']):>9s} {_f(b['max_velocity_ratio'], '9.3f'):>9s} "
+            f"{b['max_position_violation']:8.2g} {b['max_torque_ratio']:6.3f} "
+            f"{_f(b['median_ratio'], '7.3f'):>7s} {_f(b['max_ratio'], '7.3f'):>7s}"
+        )
+    for config, arms in s["by_arm"].items():
+        lines.append(f"{config}, {PRODUCT}, per arm: arrived/runs, median and max t@band / optimum")
+        for name, a in arms.items():
+            lines.append(
+                f"  {name:22s} {a['arrived']}/{a['runs']}  {_f(a['median_ratio'], '6.3f'):>6s}  "
+                f"{_f(a['max_ratio'], '6.3f'):>6s}"
+            )
+    lines.append(
+        f"Targets (measured, not asserted); refused pairs: {s['refused']}, errors: {s['errors']}"
+    )
+    for key, t in s["targets"].items():
+        lines.append(
+            f"  {key}: {_f(t['value'], '.4g')} (target {'≤' if t['below'] else '≥'} "
+            f"{t['limit']:g}) {'met' if t['met'] else 'NOT MET'}"
+        )
+    return lines
+
+
+def format_matrix(doc: dict[str, Any]) -> str:
+    """The matrix as text: one row per run and scheme, the refused pairs, the summaries."""
+    st = doc["settings"]
+    seeds = ", ".join(str(k) for k in st["seeds"])
+    size = (
+        f"log-uniform sizes {100 * st['size_range'][0]:g}–{100 * st['size_range'][1]:g} % of "
+        "each joint's range"
+        if st["draw"] == "loguniform"
+        else "uniform start and goal"
+    )
+    lines = [
+        f"Arm matrix: {len(st['arms'])} arms ({st['chains']} generated) × {st['pairs']} seeded "
+        f"pairs per seed (seeds {seeds}; {size}), configs {', '.join(st['configs'])}; band "
+        f"{st['band']:g} rad; v/v_max of the arm and the reference, the arm's largest excursion "
+        "outside its position limits, |τ|/τ_limit, t@band / optimum (torque + velocity limits)",
+        f"{'robot':22s} {'seed':>4s} {'#':>2s} {'size':>5s} {'config':8s} {'scheme':13s} "
+        f"{'arrived':>7s} {'v arm':>6s} {'v ref':>6s} {'pos':>7s} {'τ':>5s} {'t@band':>7s} "
+        f"{'t_opt':>6s} {'ratio':>6s}",
     ]
     for r in doc["rows"]:
-        head = f"{r['robot'][:22]:22s} {r['draw']:2d} {r['config']:8s} {r['scheme']:13s} "
+        head = (
+            f"{r['robot'][:22]:22s} {r['seed']:4d} {r['draw']:2d} {_f(r['size'], '5.3f'):>5s} "
+            f"{r['config']:8s} {r['scheme']:13s} "
+        )
         if "error" in r:
             lines.append(head + f"failed: {r['error']}")
             continue
         lines.append(
             head
             + f"{'yes' if r['arrived'] else 'NO':>7s} {_f(r['max_velocity_ratio'], '6.3f'):>6s} "
-            f"{_f(r['max_reference_velocity_ratio'], '6.3f'):>6s} {r['torque_ratio']:5.3f} "
+            f"{_f(r['max_reference_velocity_ratio'], '6.3f'):>6s} "
+            f"{r['max_position_violation']:7.2g} {r['torque_ratio']:5.3f} "
             f"{_f(r['time_to_band'], '7.4f', 'never'):>7s} {_f(r['optimum'], '6.4f'):>6s} "
             f"{_f(r['ratio'], '6.3f'):>6s}"
         )
@@ -468,36 +688,10 @@ def format_matrix(doc: dict[str, Any]) -> str:
         lines.append("")
         lines.append(f"Refused pairs ({len(doc['refused'])}, assumption (3), counted apart):")
         for p in doc["refused"]:
-            lines.append(f"  {p['robot']} draw {p['draw']}: {p['error']}")
+            lines.append(f"  {p['robot']} seed {p['seed']} draw {p['draw']}: {p['error']}")
     s = doc["summary"]
-    lines += [
-        "",
-        f"{'config/scheme':28s} {'runs':>4s} {'arrived':>9s} {'ref ≤1':>7s} {'arm ≤1.05':>9s} "
-        f"{'max v arm':>9s} {'max τ':>6s} {'median':>7s} {'max':>7s}",
-    ]
-    for key, b in s["by_scheme"].items():
-        lines.append(
-            f"{key:28s} {b['runs']:4d} {b['arrived']:4d} ({100 * b['arrived_share']:3.0f}%) "
-            f"{100 * b['reference_within']:6.0f}% {100 * b['arm_within']:8.0f}% "
-            f"{_f(b['max_velocity_ratio'], '9.3f'):>9s} {b['max_torque_ratio']:6.3f} "
-            f"{_f(b['median_ratio'], '7.3f'):>7s} {_f(b['max_ratio'], '7.3f'):>7s}"
-        )
-    for config, arms in s["by_arm"].items():
-        lines.append("")
-        lines.append(f"{config}, {PRODUCT}, per arm: arrived/runs, median and max t@band / optimum")
-        for name, a in arms.items():
-            lines.append(
-                f"  {name:22s} {a['arrived']}/{a['runs']}  {_f(a['median_ratio'], '6.3f'):>6s}  "
-                f"{_f(a['max_ratio'], '6.3f'):>6s}"
-            )
-    lines.append("")
-    lines.append(
-        f"Targets (measured, not asserted); refused pairs: {s['refused']}, errors: {s['errors']}"
-    )
-    for key, t in s["targets"].items():
-        lines.append(
-            f"  {key}: {_f(t['value'], '.4g')} (target {t['limit']:g}) "
-            f"{'met' if t['met'] else 'NOT MET'}"
-        )
-    lines.append(f"({doc['wall_seconds']:.0f} s wall, {doc['settings']['workers']} workers)")
+    lines += _summary_lines(s, "All arms")
+    for group, g in s.get("groups", {}).items():
+        lines += _summary_lines(g, f"Group '{group}' alone")
+    lines.append(f"({doc['wall_seconds']:.0f} s wall, {st['workers']} workers)")
     return "\n".join(lines)
