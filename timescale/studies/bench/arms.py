@@ -149,6 +149,16 @@ def _stream_key(name: str) -> str:
     return Path(name).name if name.endswith(".urdf") else name
 
 
+def label(name: str) -> str:
+    """How the tables print an arm, in 22 characters: a URDF path as its folder and file name
+    (``kuka_iiwa/model.urdf``), or its file name where that is too long; a name as it is."""
+    if name.endswith(".urdf"):
+        p = Path(name)
+        both = f"{p.parent.name}/{p.name}"
+        name = both if p.parent.name and len(both) <= 22 else p.name
+    return name if len(name) <= 22 else name[:10] + "…" + name[-11:]
+
+
 def _box(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     lo = np.where(np.isfinite(robot.q_lower), robot.q_lower, -math.pi)
     hi = np.where(np.isfinite(robot.q_upper), robot.q_upper, math.pi)
@@ -378,7 +388,7 @@ def run_matrix(
     for k, chunk in enumerate(_jobs(drawn, configs, schemes, n_workers), 1):
         rows += chunk
         if progress is not None:
-            progress(f"{k}/{todo} pairs ({chunk[0]['robot']})")
+            progress(f"{k}/{todo} pairs ({label(chunk[0]['robot'])})")
     order = {n: i for i, n in enumerate(names)}
     rows.sort(
         key=lambda r: (
@@ -633,7 +643,7 @@ def _summary_lines(s: dict[str, Any], title: str) -> list[str]:
         lines.append(f"{config}, {PRODUCT}, per arm: arrived/runs, median and max t@band / optimum")
         for name, a in arms.items():
             lines.append(
-                f"  {name:22s} {a['arrived']}/{a['runs']}  {_f(a['median_ratio'], '6.3f'):>6s}  "
+                f"  {label(name):22s} {a['arrived']}/{a['runs']}  {_f(a['median_ratio'], '6.3f'):>6s}  "
                 f"{_f(a['max_ratio'], '6.3f'):>6s}"
             )
     lines.append(
@@ -668,7 +678,7 @@ def format_matrix(doc: dict[str, Any]) -> str:
     ]
     for r in doc["rows"]:
         head = (
-            f"{r['robot'][:22]:22s} {r['seed']:4d} {r['draw']:2d} {_f(r['size'], '5.3f'):>5s} "
+            f"{label(r['robot']):22s} {r['seed']:4d} {r['draw']:2d} {_f(r['size'], '5.3f'):>5s} "
             f"{r['config']:8s} {r['scheme']:13s} "
         )
         if "error" in r:
@@ -688,7 +698,7 @@ def format_matrix(doc: dict[str, Any]) -> str:
         lines.append("")
         lines.append(f"Refused pairs ({len(doc['refused'])}, assumption (3), counted apart):")
         for p in doc["refused"]:
-            lines.append(f"  {p['robot']} seed {p['seed']} draw {p['draw']}: {p['error']}")
+            lines.append(f"  {label(p['robot'])} seed {p['seed']} draw {p['draw']}: {p['error']}")
     s = doc["summary"]
     lines += _summary_lines(s, "All arms")
     for group, g in s.get("groups", {}).items():
