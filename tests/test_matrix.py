@@ -386,3 +386,19 @@ def test_bad_seed_and_chain_options_are_one_line_errors(bad: list[str]) -> None:
         code = main(["bench", "--arms", "--robots", "two_link_direct_drive", *bad])
     assert code == 2
     assert err.getvalue().count("\n") == 1 and bad[0] in err.getvalue()
+
+
+def test_a_urdf_that_does_not_load_is_named_before_any_run(tmp_path: Path) -> None:
+    """--robots with a good arm and a URDF whose link 2 has zero mass but a rotational inertia
+    (as pybullet_data's kuka_iiwa/model.urdf has on its base): exit 2, one line naming that
+    file and the body, before any pair is run."""
+    text = (project_robots_dir() / "two_link_direct_drive.urdf").read_text()
+    bad = tmp_path / "massless_link.urdf"
+    bad.write_text(text.replace('<mass value="3.88"/>', '<mass value="0"/>'))
+    err, out = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(["bench", "--arms", "--robots", f"two_link_direct_drive,{bad}"])
+    assert code == 2
+    assert err.getvalue().count("\n") == 1, err.getvalue()
+    assert str(bad) in err.getvalue() and "zero mass" in err.getvalue()
+    assert out.getvalue() == ""

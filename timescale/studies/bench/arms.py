@@ -60,7 +60,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from timescale.exceptions import InfeasibleError, SettingsError, TimescaleError
+from timescale.exceptions import (
+    InfeasibleError,
+    RobotLoadError,
+    SettingsError,
+    TimescaleError,
+    UnknownRobotError,
+)
 from timescale.studies.bench.common import _f
 
 if TYPE_CHECKING:
@@ -378,6 +384,13 @@ def run_matrix(
     t_start = time.perf_counter()
     names = serial_arm_names() if arms is None else list(arms)
     names += [c for c in chain_names(n_chains, chain_seed) if c not in names]
+    for name in names:  # every arm loads, or a one-line error naming it, before any run
+        try:
+            _robot(name)
+        except (RobotLoadError, UnknownRobotError):
+            raise
+        except TimescaleError as exc:
+            raise RobotLoadError(name, str(exc)) from None
     drawn: list[Pair] = []
     for k in seeds:
         for name in names:
