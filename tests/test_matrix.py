@@ -348,6 +348,9 @@ def test_the_matrix_runs_the_generated_arms_as_their_own_group_and_prints_every_
         ("gearbox_chain_3_seed0", "chains"),
     }
     assert all(r["max_position_violation"] >= 0.0 and r["size"] is not None for r in rows)
+    for r in rows:  # the band-to-band ratio: the optimum enters the band before its t_f
+        assert 0.0 < r["optimum_at_band"] < r["optimum"]
+        assert r["ratio_at_band"] == pytest.approx(r["time_to_band"] / r["optimum_at_band"])
     summary = doc["summary"]
     assert set(summary["groups"]) == {"robots", "chains"}
     t = summary["targets"]
@@ -402,3 +405,22 @@ def test_a_urdf_that_does_not_load_is_named_before_any_run(tmp_path: Path) -> No
     assert err.getvalue().count("\n") == 1, err.getvalue()
     assert str(bad) in err.getvalue() and "zero mass" in err.getvalue()
     assert out.getvalue() == ""
+
+
+def test_the_optimum_enters_the_band_when_the_closed_form_bang_bang_does() -> None:
+    """optimum_at_band on the paper's example (Section 6), nominal model, no velocity limits:
+    the bang-bang profile brakes at s̈ = −A, A = min(45/2, 4/0.1) = 22.5 rad/s², so it is
+    within δ of the goal from t_f − sqrt(2 δ / A), t_f = 2 sqrt((π/4) / A) = 0.37366 s
+    (eq. (36)); δ = 1e-3 rad gives 0.36423 s. A band wider than the motion is entered at 0."""
+    from timescale.plan.optimum import time_optimal_line_nominal
+    from timescale.studies.bench.arms import optimum_at_band
+
+    start, goal = np.zeros(2), np.full(2, math.pi / 4)
+    opt = time_optimal_line_nominal([2.0, 0.1], [-45.0, -4.0], [45.0, 4.0], start, goal)
+    accel = min(45.0 / 2.0, 4.0 / 0.1)
+    t_f = 2.0 * math.sqrt((math.pi / 4) / accel)
+    assert opt.duration == pytest.approx(t_f, rel=1e-9)
+    for band in (1e-3, 1e-2, 0.1):
+        expected = t_f - math.sqrt(2.0 * band / accel)
+        assert optimum_at_band(opt, band) == pytest.approx(expected, abs=1e-9), band
+    assert optimum_at_band(opt, 1.0) == 0.0

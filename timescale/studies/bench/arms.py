@@ -71,6 +71,7 @@ from timescale.studies.bench.common import _f
 
 if TYPE_CHECKING:
     from timescale.model.robot import Robot
+    from timescale.plan.optimum import Optimum
 
 #: the configurations the matrix can run (module docstring)
 CONFIGS = ("defaults", "best", "paper")
@@ -240,6 +241,30 @@ def _torque_ratio(tau: np.ndarray, tmin: np.ndarray, tmax: np.ndarray) -> float:
     return float(max(up, down))
 
 
+def optimum_at_band(opt: Optimum, band: float) -> float:
+    """When the exact optimum ``opt`` enters the goal band [s]: the first t with
+    max_i |q_goal,i − q_i(t)| = max_i |a_i| (s_f − s(t)) ≤ ``band`` [rad] (s rises
+    monotonically; bisection on :meth:`Optimum.at_time` to 1e-12 of t_f).
+
+    The row's ``ratio_at_band`` divides the arm's time to the band by this, not by t_f: on a
+    short motion the band is a fair share of the way (on a 0.1 rad motion braking at full
+    torque, the last 1e-3 rad take ~10 % of the braking), and t@band / t_f can fall below 1
+    for an arm that follows the optimum exactly.
+    """
+    reach = float(np.max(np.abs(opt.a), initial=0.0))
+    if opt.duration <= 0 or reach * (opt.sf - opt.s0) <= band:
+        return 0.0
+    target = opt.sf - band / reach
+    lo, hi = 0.0, float(opt.duration)
+    while hi - lo > 1e-12 * opt.duration:
+        mid = 0.5 * (lo + hi)
+        if float(opt.at_time(mid)[0]) >= target:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
 def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list[dict[str, Any]]:
     """Run ``pair`` under each configuration with every scheme: one row per (config, scheme).
 
@@ -262,6 +287,7 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
     }
     rows: list[dict[str, Any]] = []
     optimum: float | None = None
+    at_band: float | None = None
     optimum_note = None
     for config in configs:
         if config == "paper":
@@ -279,9 +305,10 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
         wall = time.perf_counter() - t0
         if optimum is None and optimum_note is None:
             try:
-                optimum = time_optimal_line(  # the task's own limits, not the derived ones
+                exact = time_optimal_line(  # the task's own limits, not the derived ones
                     robot, report.plan.path.start, report.plan.path.goal, limits=task_limits(task)
-                ).duration
+                )
+                optimum, at_band = exact.duration, optimum_at_band(exact, BAND)
             except TimescaleError as exc:
                 optimum_note = str(exc)
         for scheme, m in report.summary["schemes"].items():
@@ -302,6 +329,8 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
                     "optimum": optimum,
                     "optimum_note": optimum_note,
                     "ratio": None if ttg is None or not optimum else ttg / optimum,
+                    "optimum_at_band": at_band,
+                    "ratio_at_band": None if ttg is None or not at_band else ttg / at_band,
                     "t_final": report.plan.duration,
                     "dt": report.summary["dt"],
                     "simulated": float(res.t[-1]),
@@ -514,6 +543,7 @@ def summarize(
                 "max_position_violation": max(r["max_position_violation"] for r in sel),
                 "max_torque_ratio": max(r["torque_ratio"] for r in sel),
                 "median_ratio": _median([r["ratio"] for r in sel]),
+                "median_ratio_at_band": _median([r.get("ratio_at_band") for r in sel]),
                 "max_ratio": max(
                     (math.inf if r["ratio"] is None else r["ratio"] for r in sel), default=None
                 ),
@@ -642,7 +672,7 @@ def _summary_lines(s: dict[str, Any], title: str) -> list[str]:
         title,
         f"{'config/scheme':28s} {'runs':>4s} {'arrived':>9s} {'ref ≤1':>7s} {'arm ≤1.01':>9s} "
         f"{'arm ≤1.05':>9s} {'max v arm':>9s} {'max pos':>8s} {'max τ':>6s} {'median':>7s} "
-        f"{'max':>7s}",
+        f"{'max':>7s} {'med b/b':>7s}",
     ]
     for key, b in s["by_scheme"].items():
         lines.append(
@@ -650,8 +680,13 @@ def _summary_lines(s: dict[str, Any], title: str) -> list[str]:
             f"{_pct(b['reference_within']):>7s} {_pct(b['arm_within_tight']):>9s} "
             f"{_pct(b['arm_within']):>9s} {_f(b['max_velocity_ratio'], '9.3f'):>9s} "
             f"{b['max_position_violation']:8.2g} {b['max_torque_ratio']:6.3f} "
-            f"{_f(b['median_ratio'], '7.3f'):>7s} {_f(b['max_ratio'], '7.3f'):>7s}"
+            f"{_f(b['median_ratio'], '7.3f'):>7s} {_f(b['max_ratio'], '7.3f'):>7s} "
+            f"{_f(b['median_ratio_at_band'], '7.3f'):>7s}"
         )
+    lines.append(
+        "(median, max: t@band / the optimum's t_f, what the targets judge; med b/b: t@band / "
+        "the optimum's own time into the band)"
+    )
     for config, arms in s["by_arm"].items():
         lines.append(f"{config}, {PRODUCT}, per arm: arrived/runs, median and max t@band / optimum")
         for name, a in arms.items():
