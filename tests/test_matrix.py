@@ -184,8 +184,11 @@ def test_the_friction_speed_cap_is_taken_in_the_direction_of_motion(
 
 
 # ---- issue 20: position limits, the log-uniform draw, the generated arms, the targets ---------
-def _series(q: np.ndarray, lower: Any, upper: Any) -> SimulationResult:
-    """A hand-made result with joint positions ``q`` (m, n) and these position limits."""
+def _series(
+    q: np.ndarray, lower: Any, upper: Any, q_ref: np.ndarray | None = None
+) -> SimulationResult:
+    """A hand-made result with joint positions ``q`` (m, n), reference ``q_ref`` (default
+    ``q``) and these position limits."""
     m, n = q.shape
     zeros = np.zeros((m, n))
     return SimulationResult(
@@ -196,7 +199,7 @@ def _series(q: np.ndarray, lower: Any, upper: Any) -> SimulationResult:
         v=zeros,
         tau_cmd=zeros,
         tau=zeros,
-        q_ref=q,
+        q_ref=q if q_ref is None else q_ref,
         v_ref=zeros,
         path_parameter=np.linspace(1.0, 2.0, m),
         scale=np.full(m, np.nan),
@@ -217,12 +220,16 @@ def test_max_position_violation_of_a_hand_made_series() -> None:
     """max_position_violation is max_i,t of how far q_i is outside [q_lower,i, q_upper,i]:
     joint 1 runs 1.2 sin(π t / 2) up to 1.2 against an upper limit of 1 (0.2 out), joint 2
     runs down to −0.85 against a lower limit of −0.5 (0.35 out): 0.35. Inside the limits, or
-    with no limits, it is 0; a series that only touches a limit is 0 too."""
+    with no limits, it is 0; a series that only touches a limit is 0 too. A reference 0.1
+    rad ahead on joint 1 and 0.05 on joint 2 is measured apart (0.3 and 0.4 out: 0.4)."""
     t = np.linspace(0.0, 2.0, 201)
     q = np.column_stack([1.2 * np.sin(math.pi * t / 2), -0.85 * t / 2])
     out = _series(q, [-1.0, -0.5], [1.0, 0.5])
-    assert out.position_violation() == pytest.approx(0.35, abs=1e-12)
+    assert out.position_violations()[0] == pytest.approx(0.35, abs=1e-12)
     assert out.metrics()["max_position_violation"] == pytest.approx(0.35, abs=1e-12)
+    ahead = _series(q, [-1.0, -0.5], [1.0, 0.5], q_ref=q + np.array([0.1, -0.05]))
+    assert ahead.position_violations() == pytest.approx((0.35, 0.4), abs=1e-12)
+    assert ahead.metrics()["max_reference_position_violation"] == pytest.approx(0.4, abs=1e-12)
     upper_only = _series(q[:, :1], [-1.0], [1.0])
     assert upper_only.metrics()["max_position_violation"] == pytest.approx(0.2, abs=1e-12)
     assert _series(q, [-1.3, -1.0], [1.3, 1.0]).metrics()["max_position_violation"] == 0.0

@@ -82,14 +82,17 @@ class SimulationResult:
         ref = np.abs(self.v_ref[:, limited]) / vmax[limited]
         return float(np.max(true, initial=0.0)), float(np.max(ref, initial=0.0))
 
-    def position_violation(self) -> float:
-        """max_i,t of how far the true arm is outside [q_lower,i, q_upper,i] [rad or m]:
-        max(q_lower,i − q_i, q_i − q_upper,i, 0); 0 when it stayed inside (or has no limits)."""
-        lower = np.asarray(self.position_lower)
-        upper = np.asarray(self.position_upper)
-        below = lower[None, :] - self.q
-        above = self.q - upper[None, :]
-        return float(max(np.max(below, initial=0.0), np.max(above, initial=0.0)))
+    def position_violations(self) -> tuple[float, float]:
+        """(of the true arm q, of the scheme's reference q_d): max_i,t of how far it is outside
+        [q_lower,i, q_upper,i] [rad or m], max(q_lower,i − q_i, q_i − q_upper,i, 0); 0 when it
+        stayed inside (or no joint has limits)."""
+        lower = np.asarray(self.position_lower)[None, :]
+        upper = np.asarray(self.position_upper)[None, :]
+
+        def outside(q: np.ndarray) -> float:
+            return float(max(np.max(lower - q, initial=0.0), np.max(q - upper, initial=0.0)))
+
+        return outside(self.q), outside(self.q_ref)
 
     @property
     def error(self) -> np.ndarray:
@@ -169,7 +172,9 @@ class SimulationResult:
         out["peak_velocity"] = np.abs(self.v).max(axis=0).tolist()
         out["max_velocity_ratio"] = true_ratio
         out["max_reference_velocity_ratio"] = ref_ratio
-        out["max_position_violation"] = self.position_violation()
+        arm_out, ref_out = self.position_violations()
+        out["max_position_violation"] = arm_out
+        out["max_reference_position_violation"] = ref_out
         if self.scheme == "time_scaling":
             out["c_min"] = float(np.nanmin(self.scale))
             out["c_final"] = float(self.scale[-1])

@@ -324,6 +324,7 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
                     "max_velocity_ratio": m["max_velocity_ratio"],
                     "max_reference_velocity_ratio": m["max_reference_velocity_ratio"],
                     "max_position_violation": m["max_position_violation"],
+                    "max_reference_position_violation": m["max_reference_position_violation"],
                     "torque_ratio": _torque_ratio(res.tau, res.torque_min, res.torque_max),
                     "time_to_band": ttg,
                     "optimum": optimum,
@@ -541,6 +542,9 @@ def summarize(
                 "arm_within": _within(arm, TARGETS["arm_velocity_ratio"]),
                 "max_velocity_ratio": max((x for x in arm if x is not None), default=None),
                 "max_position_violation": max(r["max_position_violation"] for r in sel),
+                "max_reference_position_violation": max(
+                    r.get("max_reference_position_violation", 0.0) for r in sel
+                ),
                 "max_torque_ratio": max(r["torque_ratio"] for r in sel),
                 "median_ratio": _median([r["ratio"] for r in sel]),
                 "median_ratio_at_band": _median([r.get("ratio_at_band") for r in sel]),
@@ -671,7 +675,8 @@ def _summary_lines(s: dict[str, Any], title: str) -> list[str]:
         "",
         title,
         f"{'config/scheme':28s} {'runs':>4s} {'arrived':>9s} {'ref ≤1':>7s} {'arm ≤1.01':>9s} "
-        f"{'arm ≤1.05':>9s} {'max v arm':>9s} {'max pos':>8s} {'max τ':>6s} {'median':>7s} "
+        f"{'arm ≤1.05':>9s} {'max v arm':>9s} {'max pos':>8s} {'ref pos':>8s} {'max τ':>6s} "
+        f"{'median':>7s} "
         f"{'max':>7s} {'med b/b':>7s}",
     ]
     for key, b in s["by_scheme"].items():
@@ -679,13 +684,15 @@ def _summary_lines(s: dict[str, Any], title: str) -> list[str]:
             f"{key:28s} {b['runs']:4d} {b['arrived']:4d} ({100 * b['arrived_share']:3.0f}%) "
             f"{_pct(b['reference_within']):>7s} {_pct(b['arm_within_tight']):>9s} "
             f"{_pct(b['arm_within']):>9s} {_f(b['max_velocity_ratio'], '9.3f'):>9s} "
-            f"{b['max_position_violation']:8.2g} {b['max_torque_ratio']:6.3f} "
+            f"{b['max_position_violation']:8.2g} {b['max_reference_position_violation']:8.2g} "
+            f"{b['max_torque_ratio']:6.3f} "
             f"{_f(b['median_ratio'], '7.3f'):>7s} {_f(b['max_ratio'], '7.3f'):>7s} "
             f"{_f(b['median_ratio_at_band'], '7.3f'):>7s}"
         )
     lines.append(
-        "(median, max: t@band / the optimum's t_f, what the targets judge; med b/b: t@band / "
-        "the optimum's own time into the band)"
+        "(max pos, ref pos: the arm's and the reference's largest excursion outside the "
+        "position limits [rad or m]; median, max: t@band / the optimum's t_f, what the targets "
+        "judge; med b/b: t@band / the optimum's own time into the band)"
     )
     for config, arms in s["by_arm"].items():
         lines.append(f"{config}, {PRODUCT}, per arm: arrived/runs, median and max t@band / optimum")
