@@ -54,15 +54,22 @@ class SimulationResult:
     #: the joint velocity limits v_max [rad/s or m/s], (n,); inf where a joint has none
     #: (default: none)
     velocity_max: np.ndarray | None = None
+    #: the joint position limits q_lower, q_upper [rad or m], (n,) each; ±inf where a joint has
+    #: none (default: none)
+    position_lower: np.ndarray | None = None
+    position_upper: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.joint_names)
-        vmax = (
-            np.full(n, np.inf)
-            if self.velocity_max is None
-            else np.asarray(self.velocity_max, dtype=float).reshape(-1)
-        )
-        object.__setattr__(self, "velocity_max", vmax)
+
+        def limit(value: np.ndarray | None, fill: float) -> np.ndarray:
+            if value is None:
+                return np.full(n, fill)
+            return np.asarray(value, dtype=float).reshape(-1)
+
+        object.__setattr__(self, "velocity_max", limit(self.velocity_max, np.inf))
+        object.__setattr__(self, "position_lower", limit(self.position_lower, -np.inf))
+        object.__setattr__(self, "position_upper", limit(self.position_upper, np.inf))
 
     def velocity_ratios(self) -> tuple[float | None, float | None]:
         """(max_i,t |q̇_i|/v_i of the true arm, the same of the reference q̇_d); None for both
@@ -74,6 +81,18 @@ class SimulationResult:
         true = np.abs(self.v[:, limited]) / vmax[limited]
         ref = np.abs(self.v_ref[:, limited]) / vmax[limited]
         return float(np.max(true, initial=0.0)), float(np.max(ref, initial=0.0))
+
+    def position_violations(self) -> tuple[float, float]:
+        """(of the true arm q, of the scheme's reference q_d): max_i,t of how far it is outside
+        [q_lower,i, q_upper,i] [rad or m], max(q_lower,i − q_i, q_i − q_upper,i, 0); 0 when it
+        stayed inside (or no joint has limits)."""
+        lower = np.asarray(self.position_lower)[None, :]
+        upper = np.asarray(self.position_upper)[None, :]
+
+        def outside(q: np.ndarray) -> float:
+            return float(max(np.max(lower - q, initial=0.0), np.max(q - upper, initial=0.0)))
+
+        return outside(self.q), outside(self.q_ref)
 
     @property
     def error(self) -> np.ndarray:
@@ -153,6 +172,9 @@ class SimulationResult:
         out["peak_velocity"] = np.abs(self.v).max(axis=0).tolist()
         out["max_velocity_ratio"] = true_ratio
         out["max_reference_velocity_ratio"] = ref_ratio
+        arm_out, ref_out = self.position_violations()
+        out["max_position_violation"] = arm_out
+        out["max_reference_position_violation"] = ref_out
         if self.scheme == "time_scaling":
             out["c_min"] = float(np.nanmin(self.scale))
             out["c_final"] = float(self.scale[-1])
