@@ -26,7 +26,7 @@ no ṡ dependence). By default the robot's URDF velocity limits apply.
 The algorithm is the reachability form of the Bobrow/Shin–McKay phase-plane method (as in
 Pham's TOPP-RA), but with Runge–Kutta (RK4) steps instead of Euler steps and with the exact
 nonlinear interval formulas (the viscous term makes them nonlinear in x), in the variable
-x = ṡ² (dx/ds = 2 s̈), on a grid of N segments graded towards both rest points (see :func:`_grid`):
+x = ṡ² (dx/ds = 2 s̈), on a grid of N segments graded towards both rest points (see :func:`timescale.plan.phase_plane.grid`):
 
 1. backward pass: the largest controllable x at each node, K_i = min(MVC_i, x reached by
    integrating the maximum deceleration dx/ds = 2 s̈_lo(s, x) backward from (s_{i+1}, K_{i+1})),
@@ -62,13 +62,6 @@ from timescale.plan.path import LinePath
 
 #: Default number N of grid segments.
 DEFAULT_GRID = 1000
-
-#: |A_i| below this fraction of the largest |A| on the path counts as a zero-inertia point: the
-#: joint then bounds ṡ only.
-_ZERO_INERTIA = 1e-9
-
-#: Nodes per block when computing the MVC (bounds the memory of the (nodes, n, n) pair arrays).
-_CHUNK = 4096
 
 __all__ = [
     "DEFAULT_GRID",
@@ -537,6 +530,13 @@ def _vector(value: Any, n: int, what: str) -> np.ndarray:
         raise SettingsError(what, value, f"expected a number or {n} numbers") from None
 
 
+def _grid(s0: float, sf: float, grid: int) -> tuple[np.ndarray, np.ndarray]:
+    """The graded grid of :func:`timescale.plan.phase_plane.grid`."""
+    from timescale.plan import phase_plane
+
+    return phase_plane.grid(s0, sf, grid)
+
+
 def _check_grid(grid: Any) -> None:
     if isinstance(grid, bool) or not isinstance(grid, int | np.integer) or grid < 2:
         raise SettingsError("grid", grid, "the number of segments must be an integer ≥ 2")
@@ -588,37 +588,6 @@ def _check_hold(
         )
 
 
-def _first_exit(a2: np.ndarray, a1: np.ndarray, a0: np.ndarray) -> np.ndarray:
-    """Smallest y ≥ 0 where a2 y² + a1 y + a0 becomes > 0, given a0 ≤ 0 (inf: never)."""
-    finite = np.isfinite(a0)
-    a0 = np.where(finite, a0, 0.0)
-    disc = a1 * a1 - 4.0 * a2 * a0
-    out = np.full(np.broadcast(a2, a1, a0).shape, np.inf)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sq = np.sqrt(np.maximum(disc, 0.0))
-        # a1 > 0: the root near zero (stable form); covers a2 > 0, a2 = 0 and a2 < 0 (disc > 0)
-        near = -2.0 * a0 / (a1 + sq)
-        # a1 ≤ 0 and a2 > 0: the positive root
-        far = (-a1 + sq) / (2.0 * a2)
-    out = np.where((a1 > 0) & ((disc > 0) | (a2 >= 0)), near, out)
-    out = np.where((a1 <= 0) & (a2 > 0), far, out)
-    return np.where(finite, np.maximum(out, 0.0), np.inf)
-
-
-def _grid(s0: float, sf: float, grid: int) -> tuple[np.ndarray, np.ndarray]:
-    """Nodes and midpoints s(ξ) [rad], shape (2N+1,), and ds/dξ, for ξ uniform in [0, 1].
-
-    s = s0 + (sf − s0) w(ξ) with the smoothstep w = ξ²(3 − 2ξ): near both ends σ = |s − s_end|
-    goes as ξ², which makes x = ṡ² ≈ c σ + e σ^{3/2} (the σ^{3/2} from viscous friction) and
-    dt = ds/√x smooth in ξ, so the scheme keeps second order up to the rest points.
-    """
-    xi = np.linspace(0.0, 1.0, 2 * grid + 1)
-    L = sf - s0
-    s = s0 + L * xi * xi * (3.0 - 2.0 * xi)
-    s[0], s[-1] = s0, sf
-    return s, 6.0 * L * xi * (1.0 - xi)
-
-
 def _profile(
     nodes: np.ndarray,
     dsdxi: np.ndarray,
@@ -632,183 +601,27 @@ def _profile(
     a: np.ndarray,
     b: np.ndarray,
     model: str,
-    sd_max: float = math.inf,
+    sd_max: float | np.ndarray = math.inf,
     sdd_cap: float = math.inf,
 ) -> Optimum:
     """Phase-plane optimum for (★) given on ``nodes`` (2N+1 points: grid nodes and midpoints).
 
-    ``nodes`` = s(ξ) on a uniform ξ grid (:func:`_grid`), ``dsdxi`` = ds/dξ there; A, B, D, G
+    ``nodes`` = s(ξ) on a uniform ξ grid (:func:`timescale.plan.phase_plane.grid`), ``dsdxi`` = ds/dξ there; A, B, D, G
     have shape (2N+1, n). The passes integrate dx/dξ = 2 s̈ ds/dξ. ``sd_max`` caps the MVC
     (velocity limits), ``sdd_cap`` adds |s̈| ≤ sdd_cap (acceleration limits) as one more row
     of the bounds. Returns the Optimum on the N+1 even nodes.
     """
-    J, n = A.shape
-    N = (J - 1) // 2
-    h = 1.0 / N  # step in ξ
+    from timescale.plan import phase_plane
 
-    # s̈ bounds, joint by joint: lo_k(x) = P_lo − Q x − R √x ≤ s̈ ≤ P_hi − Q x − R √x = hi_k(x)
-    scale = float(np.max(np.abs(A)))
-    regular = np.abs(A) > _ZERO_INERTIA * scale
-    safe = np.where(regular, A, 1.0)
-    inv = 1.0 / safe
-    lo_lim = np.where(A > 0, tmin, tmax)
-    hi_lim = np.where(A > 0, tmax, tmin)
-    P_lo = np.where(regular, (lo_lim - G) * inv, -np.inf)
-    P_hi = np.where(regular, (hi_lim - G) * inv, np.inf)
-    Q = np.where(regular, B * inv, 0.0)
-    R = np.where(regular, D * inv, 0.0)
-    if math.isfinite(sdd_cap):
-        # the acceleration limits: one more (regular) row −cap ≤ s̈ ≤ cap, independent of ṡ
-        col = np.full((J, 1), float(sdd_cap))
-        P_lo = np.hstack([P_lo, -col])
-        P_hi = np.hstack([P_hi, col])
-        Q = np.hstack([Q, np.zeros((J, 1))])
-        R = np.hstack([R, np.zeros((J, 1))])
-        regular = np.hstack([regular, np.ones((J, 1), dtype=bool)])
-        names = (*names, "(acceleration limit)")
+    rows = phase_plane.canonical_rows(nodes, A, B, D, G, tmin, tmax, names, sd_max, sdd_cap)
+    prof = phase_plane.solve(nodes, dsdxi, rows)
+    return profile_to_optimum(prof, a, b, model)
 
-    # maximum-velocity curve: the first √x where some lo_k exceeds some hi_m, or where a
-    # zero-inertia joint's torque B x + D √x + G leaves its limits
-    y_pair = np.empty(J)
-    for c in range(0, J, _CHUNK):  # pairs (lower bound of k, upper bound of m): (J, n, n)
-        sl = slice(c, c + _CHUNK)
-        a0 = P_lo[sl, :, None] - P_hi[sl, None, :]
-        a1 = -(R[sl, :, None] - R[sl, None, :])
-        a2 = -(Q[sl, :, None] - Q[sl, None, :])
-        tol = 1e-12 * (1.0 + np.abs(P_lo[sl, :, None]) + np.abs(P_hi[sl, None, :]))
-        conflict = a0 > np.where(np.isfinite(tol), tol, 0.0)
-        if np.any(conflict):
-            j, k, m = np.argwhere(conflict)[0]
-            j += c
-            raise InfeasibleError(
-                names[k],
-                float(nodes[j]),
-                f"no path acceleration keeps joints '{names[k]}' and '{names[m]}' within their "
-                f"torque limits at low speed at s = {nodes[j]:.6g}: the arm cannot pass there",
-            )
-        y_pair[sl] = _first_exit(a2, a1, np.minimum(a0, 0.0)).reshape(a0.shape[0], -1).min(axis=1)
-    sing = ~regular[:, :n]  # the joints' own rows (not the acceleration-limit row)
-    y_sing = np.full(J, np.inf)
-    if np.any(sing):
-        for c2, c1, c0 in ((B, D, G - tmax), (-B, -D, tmin - G)):
-            c0s = np.where(sing, c0, -np.inf)
-            conflict_s = c0s > 1e-12 * (1.0 + np.abs(G) + np.abs(tmax))
-            if np.any(conflict_s):
-                j, i = np.argwhere(conflict_s)[0]
-                raise InfeasibleError(
-                    names[i],
-                    float(G[j, i]),
-                    f"the torque at rest at s = {nodes[j]:.6g} is beyond the limits",
-                )
-            ys = _first_exit(np.where(sing, c2, 0.0), np.where(sing, c1, 0.0), np.minimum(c0s, 0.0))
-            y_sing = np.minimum(y_sing, ys.min(axis=1))
-    y_mvc = np.minimum(np.minimum(y_pair, y_sing), sd_max)  # the velocity limits cap it
-    x_mvc = y_mvc**2  # inf where no velocity bound
 
-    # the passes are sequential: plain Python floats are faster than numpy on n ≤ ~10 values
-    two_w = (2.0 * dsdxi).tolist()
-    # (zero-inertia joints have P = ∓inf, Q = R = 0: they never bind s̈)
-    rows_lo = np.stack([P_lo, Q, R], axis=-1).tolist()  # [node][joint] = [P, Q, R]
-    rows_hi = np.stack([P_hi, Q, R], axis=-1).tolist()
-    x_cap = x_mvc.tolist()
-
-    # The stages of a Runge–Kutta step are clipped to the MVC of their node: beyond it the
-    # bounds mean nothing, and next to a zero-inertia point (A_k → 0) they jump to ±huge there.
-    def f_lo(j: int, x: float) -> float:  # dx/dξ under the maximum deceleration
-        x = min(x, x_cap[j])
-        y = math.sqrt(x) if x > 0.0 else 0.0
-        return two_w[j] * max([p - q * x - r * y for p, q, r in rows_lo[j]])
-
-    def f_hi(j: int, x: float) -> float:  # dx/dξ under the maximum acceleration
-        x = min(x, x_cap[j])
-        y = math.sqrt(x) if x > 0.0 else 0.0
-        return two_w[j] * min([p - q * x - r * y for p, q, r in rows_hi[j]])
-
-    def brake(j: int, x: float) -> float:  # x at node j + 2 braking hardest from x at node j
-        k1 = f_lo(j, x)
-        k2 = f_lo(j + 1, x + 0.5 * h * k1)
-        k3 = f_lo(j + 1, x + 0.5 * h * k2)
-        k4 = f_lo(j + 2, x + h * k3)
-        return x + h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
-
-    # 1. backward pass: largest controllable x = ṡ² at each grid node (RK4 on dx/ds = 2 s̈_lo)
-    K = np.empty(N + 1)
-    K[N] = 0.0
-    for i in range(N - 1, -1, -1):
-        j = 2 * i
-        x = K[i + 1]
-        k1 = f_lo(j + 2, x)
-        k2 = f_lo(j + 1, x - 0.5 * h * k1)
-        k3 = f_lo(j + 1, x - 0.5 * h * k2)
-        k4 = f_lo(j, x - h * k3)
-        y = x - h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
-        if y > x_cap[j]:
-            # capped by the MVC: keep the cap only if braking from it lands in K_{i+1} (the
-            # one-step map need not be monotone next to zero-inertia points); else bisect
-            y = x_cap[j]
-            tol = 1e-9 * (1.0 + x)
-            if brake(j, y) > x + tol:
-                lo_x, hi_x = 0.0, y
-                for _ in range(60):
-                    mid = 0.5 * (lo_x + hi_x)
-                    if brake(j, mid) > x + tol:
-                        hi_x = mid
-                    else:
-                        lo_x = mid
-                    if hi_x - lo_x <= 1e-12 * (1.0 + hi_x):
-                        break
-                y = lo_x
-        if y < 0.0:
-            # the arm cannot brake at speed here (the velocity terms push it on); if it can stay
-            # at rest (s̈_lo ≤ 0 at ṡ = 0, as when gravity is within the limits) the optimum
-            # comes to rest at this node, else nothing here is controllable
-            lo_rest = float(np.max(P_lo[j]))
-            if lo_rest > 1e-9 * (1.0 + float(np.max(np.abs(P_lo[j][regular[j]]), initial=0.0))):
-                k = int(np.argmax(P_lo[j]))
-                raise InfeasibleError(
-                    names[k],
-                    float(nodes[j]),
-                    f"joint '{names[k]}' cannot keep the arm at rest at s = {nodes[j]:.6g}",
-                )
-            y = 0.0
-        K[i] = y
-
-    # 2. forward pass: maximum acceleration from rest, clipped to the controllable set; where
-    # the clip starts inside a segment (a switch point) a node is inserted where the straight
-    # chords of the acceleration and deceleration curves cross (exact for constant bounds)
-    X = np.empty(N + 1)
-    X[0] = 0.0
-    switches: list[tuple[int, float, float]] = []  # (segment, fraction θ, x there)
-    for i in range(N):
-        j = 2 * i
-        x = X[i]
-        k1 = f_hi(j, x)
-        k2 = f_hi(j + 1, x + 0.5 * h * k1)
-        k3 = f_hi(j + 1, x + 0.5 * h * k2)
-        k4 = f_hi(j + 2, x + h * k3)
-        z = x + h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
-        if z > K[i + 1] and x < K[i]:
-            theta = (K[i] - x) / ((z - x) - (K[i + 1] - K[i]))
-            if 1e-9 < theta < 1.0 - 1e-9:
-                switches.append((i, theta, x + theta * (z - x)))
-        if z <= 0.0 and i < N - 1:
-            k = int(np.argmin(P_hi[j] - Q[j] * x - R[j] * math.sqrt(max(x, 0.0))))
-            raise InfeasibleError(
-                names[k],
-                float(nodes[j]),
-                f"joint '{names[k]}' cannot drive the arm forward along the path at s = {nodes[j]:.6g}",
-            )
-        X[i + 1] = max(min(z, K[i + 1]), 0.0)
-    X[N] = 0.0
-
-    s = nodes[::2].copy()
-    mvc = np.sqrt(x_mvc[::2])
-    if switches:
-        seg = np.array([w[0] for w in switches])
-        s_ins = s[seg] + np.array([w[1] for w in switches]) * (s[seg + 1] - s[seg])
-        mvc = np.insert(mvc, seg + 1, np.interp(s_ins, s, mvc))
-        X = np.insert(X, seg + 1, [w[2] for w in switches])
-        s = np.insert(s, seg + 1, s_ins)
+def profile_to_optimum(prof: Any, a: np.ndarray, b: np.ndarray, model: str) -> Optimum:
+    """The :class:`Optimum` of the passes' ``prof`` (:class:`timescale.plan.phase_plane.Profile`):
+    node times from constant s̈ on each segment, Δt_i = 2 Δs / (ṡ_i + ṡ_{i+1})."""
+    s, X, mvc = prof.s, prof.x, prof.mvc
     ds = np.diff(s)
     sd = np.sqrt(X)
     dt = 2.0 * ds / (sd[:-1] + sd[1:])

@@ -1,0 +1,363 @@
+"""The one phase-plane algorithm: constraints → canonical form → backward/forward passes.
+
+Every time-optimal profile s(t) of this package along the straight path q(s) = a s + b of
+eq. (5) — the exact-model optimum of :mod:`timescale.plan.optimum` and the nominal plan under
+limits that vary along the line (:mod:`timescale.plan.line_plan`) — is computed here, in
+toppra's shape: each constraint is brought to the **canonical form**
+
+    lo_k ≤ A_k(s) s̈ + B_k(s) ṡ² + D_k(s) ṡ + G_k(s) ≤ hi_k,       k = 1 … K,           (C)
+
+plus a cap ṡ ≤ ṡ_cap(s) (the velocity limits, a function of s), and one algorithm solves it.
+With x = ṡ² and y = ṡ = √x (forward motion), a row with A_k > 0 reads
+
+    s̈ ∈ [P_lo,k − Q_k x − R_k y,  P_hi,k − Q_k x − R_k y],
+    P_lo,k = (lo_k − G_k)/A_k,  P_hi,k = (hi_k − G_k)/A_k,  Q_k = B_k/A_k,  R_k = D_k/A_k,
+
+and with A_k < 0 lo_k and hi_k swap roles (:func:`canonical_rows`). A row with A_k ≈ 0 (a
+zero-inertia point) bounds x only. Where the rows are
+
+- **torque** rows: τ_i = A_i s̈ + B_i ṡ² + D_i ṡ + G_i ∈ [τ_i^min, τ_i^max], joint by joint
+  (the true arm (1): A = M(q) a, B = C(q, a) a, D = b∘a, G = g(q) + f_C∘sgn(a); the nominal
+  model: A = m̂∘a, B = D = 0, G = ĝ(q(s)) + f_C∘sgn(a));
+- **acceleration** rows: |a_i s̈| ≤ α_i, i.e. one row s̈ ∈ [−s̈_acc, s̈_acc],
+  s̈_acc = min_i α_i/|a_i| (A = 1, B = D = G = 0);
+- **velocity** limits: |a_i ṡ| ≤ v_i(s) caps the maximum-velocity curve (MVC) at
+  ṡ_cap(s) = min_i v_i(s)/|a_i| (a flat stretch of the MVC, followed as a singular arc).
+
+The MVC is the first √x where the interval empties (some lower bound exceeds some upper bound,
+or a zero-inertia row leaves its limits), capped by ṡ_cap. The passes, in x on a grid of N
+segments graded towards both rest points (:func:`grid`), with Runge–Kutta (RK4) steps of
+dx/dξ = 2 s̈ ds/dξ:
+
+1. backward pass: the largest controllable x at each node, K_i = min(MVC_i, x reached by
+   integrating the maximum deceleration backward from (s_{i+1}, K_{i+1})), K_N = 0;
+2. forward pass: from rest at s0 the maximum acceleration, clipped to K; where the clip starts
+   inside a segment (a switch point) a node is inserted where the two chords cross.
+
+The passes are compiled (:func:`timescale.jit.njit`; plain Python on lists when Numba is off,
+the same numbers in the same order). On N = 1000 segments of UR5 they take about 1 ms.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from timescale.exceptions import InfeasibleError
+from timescale.jit import _numba, njit
+
+#: |A_k| below this fraction of the largest |A| on the path counts as a zero-inertia point: the
+#: row then bounds ṡ only.
+ZERO_INERTIA = 1e-9
+
+#: Nodes per block when computing the MVC (bounds the memory of the (nodes, K, K) pair arrays).
+_CHUNK = 4096
+
+__all__ = ["Canonical", "Profile", "canonical_rows", "grid", "solve"]
+
+
+@dataclass(frozen=True, eq=False)
+class Canonical:
+    """Constraints (C) on the nodes of a grid, as s̈ bounds P − Q x − R √x per row.
+
+    Arrays of shape (J, K): J nodes, K rows; ``regular`` False where A_k ≈ 0 (the row then has
+    P_lo = −inf, P_hi = inf, Q = R = 0 and bounds x through :attr:`x_mvc` only).
+    """
+
+    P_lo: np.ndarray  #: lower bound at x = 0 [1/s^2 in s-units]
+    P_hi: np.ndarray  #: upper bound at x = 0 [1/s^2]
+    Q: np.ndarray  #: coefficient of x = ṡ² [1/s-unit]
+    R: np.ndarray  #: coefficient of ṡ [1/s]
+    regular: np.ndarray  #: bool, A_k not ≈ 0
+    x_mvc: np.ndarray  #: the MVC ṡ_max(s)² at the nodes, shape (J,); inf: no bound
+    names: tuple[str, ...]  #: one per row, for messages
+
+
+@dataclass(frozen=True, eq=False)
+class Profile:
+    """The passes' result on the N + 1 even nodes (plus any inserted switch nodes)."""
+
+    s: np.ndarray  #: node path parameters, shape (M,)
+    x: np.ndarray  #: ṡ² at the nodes, shape (M,)
+    mvc: np.ndarray  #: ṡ_max at the nodes, shape (M,); inf: no bound
+
+
+def grid(s0: float, sf: float, segments: int) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes and midpoints s(ξ) [rad], shape (2N+1,), and ds/dξ, for ξ uniform in [0, 1].
+
+    s = s0 + (sf − s0) w(ξ) with the smoothstep w = ξ²(3 − 2ξ): near both ends σ = |s − s_end|
+    goes as ξ², which makes x = ṡ² ≈ c σ + e σ^{3/2} (the σ^{3/2} from viscous friction) and
+    dt = ds/√x smooth in ξ, so the scheme keeps second order up to the rest points.
+    """
+    xi = np.linspace(0.0, 1.0, 2 * segments + 1)
+    L = sf - s0
+    s = s0 + L * xi * xi * (3.0 - 2.0 * xi)
+    s[0], s[-1] = s0, sf
+    return s, 6.0 * L * xi * (1.0 - xi)
+
+
+def first_exit(a2: np.ndarray, a1: np.ndarray, a0: np.ndarray) -> np.ndarray:
+    """Smallest y ≥ 0 where a2 y² + a1 y + a0 becomes > 0, given a0 ≤ 0 (inf: never)."""
+    finite = np.isfinite(a0)
+    a0 = np.where(finite, a0, 0.0)
+    disc = a1 * a1 - 4.0 * a2 * a0
+    out = np.full(np.broadcast(a2, a1, a0).shape, np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sq = np.sqrt(np.maximum(disc, 0.0))
+        # a1 > 0: the root near zero (stable form); covers a2 > 0, a2 = 0 and a2 < 0 (disc > 0)
+        near = -2.0 * a0 / (a1 + sq)
+        # a1 ≤ 0 and a2 > 0: the positive root
+        far = (-a1 + sq) / (2.0 * a2)
+    out = np.where((a1 > 0) & ((disc > 0) | (a2 >= 0)), near, out)
+    out = np.where((a1 <= 0) & (a2 > 0), far, out)
+    return np.where(finite, np.maximum(out, 0.0), np.inf)
+
+
+def canonical_rows(
+    nodes: np.ndarray,
+    A: np.ndarray,
+    B: np.ndarray,
+    D: np.ndarray,
+    G: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    names: tuple[str, ...],
+    sd_cap: float | np.ndarray = math.inf,
+    sdd_cap: float = math.inf,
+) -> Canonical:
+    """The canonical form of the torque rows (C) (A, B, D, G of shape (J, n) on ``nodes``,
+    limits lo < hi of shape (n,)), plus the acceleration row |s̈| ≤ ``sdd_cap`` [1/s^2] and the
+    velocity cap ṡ ≤ ``sd_cap`` [1/s] (a scalar or one value per node), with the MVC.
+
+    Raises:
+        InfeasibleError: two rows conflict at rest somewhere (no s̈ keeps both within their
+            limits at low speed), or a zero-inertia row is beyond its limits at rest.
+    """
+    J, n = A.shape
+    scale = float(np.max(np.abs(A)))
+    regular = np.abs(A) > ZERO_INERTIA * scale
+    safe = np.where(regular, A, 1.0)
+    inv = 1.0 / safe
+    lo_lim = np.where(A > 0, lo, hi)
+    hi_lim = np.where(A > 0, hi, lo)
+    P_lo = np.where(regular, (lo_lim - G) * inv, -np.inf)
+    P_hi = np.where(regular, (hi_lim - G) * inv, np.inf)
+    Q = np.where(regular, B * inv, 0.0)
+    R = np.where(regular, D * inv, 0.0)
+    if math.isfinite(sdd_cap):
+        # the acceleration limits: one more (regular) row −cap ≤ s̈ ≤ cap, independent of ṡ
+        col = np.full((J, 1), float(sdd_cap))
+        P_lo = np.hstack([P_lo, -col])
+        P_hi = np.hstack([P_hi, col])
+        Q = np.hstack([Q, np.zeros((J, 1))])
+        R = np.hstack([R, np.zeros((J, 1))])
+        regular = np.hstack([regular, np.ones((J, 1), dtype=bool)])
+        names = (*names, "(acceleration limit)")
+
+    # maximum-velocity curve: the first √x where some lo_k exceeds some hi_m, or where a
+    # zero-inertia row's torque B x + D √x + G leaves its limits
+    y_pair = np.empty(J)
+    for c in range(0, J, _CHUNK):  # pairs (lower bound of k, upper bound of m): (J, K, K)
+        sl = slice(c, c + _CHUNK)
+        a0 = P_lo[sl, :, None] - P_hi[sl, None, :]
+        a1 = -(R[sl, :, None] - R[sl, None, :])
+        a2 = -(Q[sl, :, None] - Q[sl, None, :])
+        tol = 1e-12 * (1.0 + np.abs(P_lo[sl, :, None]) + np.abs(P_hi[sl, None, :]))
+        conflict = a0 > np.where(np.isfinite(tol), tol, 0.0)
+        if np.any(conflict):
+            j, k, m = np.argwhere(conflict)[0]
+            j += c
+            raise InfeasibleError(
+                names[k],
+                float(nodes[j]),
+                f"no path acceleration keeps joints '{names[k]}' and '{names[m]}' within their "
+                f"torque limits at low speed at s = {nodes[j]:.6g}: the arm cannot pass there",
+            )
+        y_pair[sl] = first_exit(a2, a1, np.minimum(a0, 0.0)).reshape(a0.shape[0], -1).min(axis=1)
+    sing = ~regular[:, :n]  # the torque rows' own (not the acceleration-limit row)
+    y_sing = np.full(J, np.inf)
+    if np.any(sing):
+        for c2, c1, c0 in ((B, D, G - hi), (-B, -D, lo - G)):
+            c0s = np.where(sing, c0, -np.inf)
+            conflict_s = c0s > 1e-12 * (1.0 + np.abs(G) + np.abs(hi))
+            if np.any(conflict_s):
+                j, i = np.argwhere(conflict_s)[0]
+                raise InfeasibleError(
+                    names[i],
+                    float(G[j, i]),
+                    f"the torque at rest at s = {nodes[j]:.6g} is beyond the limits",
+                )
+            ys = first_exit(np.where(sing, c2, 0.0), np.where(sing, c1, 0.0), np.minimum(c0s, 0.0))
+            y_sing = np.minimum(y_sing, ys.min(axis=1))
+    y_mvc = np.minimum(np.minimum(y_pair, y_sing), sd_cap)  # the velocity limits cap it
+    return Canonical(P_lo, P_hi, Q, R, regular, y_mvc**2, names)
+
+
+# ---- the compiled passes -----------------------------------------------------------------
+# Written on indexable rows (row[k]) so that the same source runs compiled on arrays and, where
+# Numba is off, as plain Python on lists (faster there than NumPy on ≤ ~10 values).
+
+
+@njit
+def _rate(P: Any, Q: Any, R: Any, two_w: Any, x_cap: Any, j: int, x: float, up: bool) -> float:
+    """dx/dξ at node j under the maximum deceleration (``up`` False) or acceleration (True).
+
+    x is first clipped to the node's MVC: beyond it the bounds mean nothing, and next to a
+    zero-inertia point (A_k → 0) they jump to ±huge there."""
+    cap = x_cap[j]
+    if x > cap:
+        x = cap
+    y = math.sqrt(x) if x > 0.0 else 0.0
+    p, q, r = P[j], Q[j], R[j]
+    best = p[0] - q[0] * x - r[0] * y
+    for k in range(1, len(p)):
+        v = p[k] - q[k] * x - r[k] * y
+        if (v < best) if up else (v > best):
+            best = v
+    return two_w[j] * best  # type: ignore[no-any-return]
+
+
+@njit
+def _brake(P: Any, Q: Any, R: Any, two_w: Any, x_cap: Any, j: int, x: float, h: float) -> float:
+    """x at node j + 2 braking hardest from x at node j (one RK4 step forward)."""
+    k1 = _rate(P, Q, R, two_w, x_cap, j, x, False)
+    k2 = _rate(P, Q, R, two_w, x_cap, j + 1, x + 0.5 * h * k1, False)
+    k3 = _rate(P, Q, R, two_w, x_cap, j + 1, x + 0.5 * h * k2, False)
+    k4 = _rate(P, Q, R, two_w, x_cap, j + 2, x + h * k3, False)
+    return x + h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+
+
+@njit
+def _passes(
+    PL: Any,
+    PH: Any,
+    Q: Any,
+    R: Any,
+    REG: Any,
+    two_w: Any,
+    x_cap: Any,
+    N: int,
+    K: Any,
+    X: Any,
+    SW: Any,
+) -> tuple[int, int, int]:
+    """The backward pass into K (N + 1,), the forward pass into X (N + 1,), the switch points
+    into SW (N, 3) rows (segment, θ, x). Returns (status, node, switches): status 0 done,
+    1 cannot keep the arm at rest at ``node``, 2 cannot drive it forward at ``node``."""
+    h = 1.0 / N  # step in ξ
+    K[N] = 0.0
+    for i in range(N - 1, -1, -1):
+        j = 2 * i
+        x = K[i + 1]
+        k1 = _rate(PL, Q, R, two_w, x_cap, j + 2, x, False)
+        k2 = _rate(PL, Q, R, two_w, x_cap, j + 1, x - 0.5 * h * k1, False)
+        k3 = _rate(PL, Q, R, two_w, x_cap, j + 1, x - 0.5 * h * k2, False)
+        k4 = _rate(PL, Q, R, two_w, x_cap, j, x - h * k3, False)
+        y = x - h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+        if y > x_cap[j]:
+            # capped by the MVC: keep the cap only if braking from it lands in K_{i+1} (the
+            # one-step map need not be monotone next to zero-inertia points); else bisect
+            y = x_cap[j]
+            tol = 1e-9 * (1.0 + x)
+            if _brake(PL, Q, R, two_w, x_cap, j, y, h) > x + tol:
+                lo_x, hi_x = 0.0, y
+                for _ in range(60):
+                    mid = 0.5 * (lo_x + hi_x)
+                    if _brake(PL, Q, R, two_w, x_cap, j, mid, h) > x + tol:
+                        hi_x = mid
+                    else:
+                        lo_x = mid
+                    if hi_x - lo_x <= 1e-12 * (1.0 + hi_x):
+                        break
+                y = lo_x
+        if y < 0.0:
+            # the arm cannot brake at speed here (the velocity terms push it on); if it can stay
+            # at rest (s̈_lo ≤ 0 at ṡ = 0, as when gravity is within the limits) the optimum
+            # comes to rest at this node, else nothing here is controllable
+            row, reg = PL[j], REG[j]
+            lo_rest = row[0]
+            big = 0.0
+            for k in range(len(row)):
+                if row[k] > lo_rest:
+                    lo_rest = row[k]
+                if reg[k] and abs(row[k]) > big:
+                    big = abs(row[k])
+            if lo_rest > 1e-9 * (1.0 + big):
+                return 1, j, 0
+            y = 0.0
+        K[i] = y
+
+    X[0] = 0.0
+    count = 0
+    for i in range(N):
+        j = 2 * i
+        x = X[i]
+        k1 = _rate(PH, Q, R, two_w, x_cap, j, x, True)
+        k2 = _rate(PH, Q, R, two_w, x_cap, j + 1, x + 0.5 * h * k1, True)
+        k3 = _rate(PH, Q, R, two_w, x_cap, j + 1, x + 0.5 * h * k2, True)
+        k4 = _rate(PH, Q, R, two_w, x_cap, j + 2, x + h * k3, True)
+        z = x + h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+        if z > K[i + 1] and x < K[i]:
+            theta = (K[i] - x) / ((z - x) - (K[i + 1] - K[i]))
+            if 1e-9 < theta < 1.0 - 1e-9:
+                SW[count, 0] = i
+                SW[count, 1] = theta
+                SW[count, 2] = x + theta * (z - x)
+                count += 1
+        if z <= 0.0 and i < N - 1:
+            X[i] = x
+            return 2, j, count
+        X[i + 1] = max(min(z, K[i + 1]), 0.0)
+    X[N] = 0.0
+    return 0, 0, count
+
+
+def solve(nodes: np.ndarray, dsdxi: np.ndarray, rows: Canonical) -> Profile:
+    """The time-optimal x = ṡ² for the constraints ``rows`` on ``nodes`` (2N+1 points from
+    :func:`grid`, ``dsdxi`` = ds/dξ there): the backward and forward passes, switch nodes
+    inserted.
+
+    Raises:
+        InfeasibleError (naming the row): the arm cannot stay at rest or cannot be driven
+            forward somewhere on the path.
+    """
+    J = nodes.size
+    N = (J - 1) // 2
+    K = np.empty(N + 1)
+    X = np.empty(N + 1)
+    SW = np.empty((N, 3))
+    arrays = (rows.P_lo, rows.P_hi, rows.Q, rows.R, rows.regular, 2.0 * dsdxi, rows.x_mvc)
+    args: tuple[Any, ...]
+    if _numba():
+        args = tuple(np.ascontiguousarray(a) for a in arrays)
+    else:  # plain Python: lists are faster to index than arrays
+        args = tuple(a.tolist() for a in arrays)
+    status, j, count = _passes(*args, N, K, X, SW)
+    names = rows.names
+    if status == 1:
+        k = int(np.argmax(rows.P_lo[j]))
+        raise InfeasibleError(
+            names[k],
+            float(nodes[j]),
+            f"joint '{names[k]}' cannot keep the arm at rest at s = {nodes[j]:.6g}",
+        )
+    if status == 2:
+        x = float(X[j // 2])
+        k = int(np.argmin(rows.P_hi[j] - rows.Q[j] * x - rows.R[j] * math.sqrt(max(x, 0.0))))
+        raise InfeasibleError(
+            names[k],
+            float(nodes[j]),
+            f"joint '{names[k]}' cannot drive the arm forward along the path at s = {nodes[j]:.6g}",
+        )
+    s = nodes[::2].copy()
+    mvc = np.sqrt(rows.x_mvc[::2])
+    if count:
+        seg = SW[:count, 0].astype(int)
+        s_ins = s[seg] + SW[:count, 1] * (s[seg + 1] - s[seg])
+        mvc = np.insert(mvc, seg + 1, np.interp(s_ins, s, mvc))
+        X = np.insert(X, seg + 1, SW[:count, 2])
+        s = np.insert(s, seg + 1, s_ins)
+    return Profile(s, X, mvc)
