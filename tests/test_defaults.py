@@ -112,30 +112,60 @@ def test_default_gains_keep_the_coulomb_dead_band_inside_the_band(
     assert np.max(robot.coulomb / old.kp) > 0.5
 
 
-def test_derived_limits_friction_speed_and_following_acceleration(paper_robot: Robot) -> None:
-    """The defaults' plan limits on the paper's arm, from the Appendix: v_max,i = min(10 rad/s
-    (URDF), v_f,i), v_f,i the least along the line of (τ_i^max − g_i(q) − f_Ci)/b_i, the speed
-    at which viscous friction takes all the torque left after gravity and Coulomb friction for
-    a joint moving up (both do here) — and, the model being decoupled,
-    α_max,i = v_max,i ω_i / 3 with ω_i = sqrt(k_p,i / m̂_i); the paper's configuration and the
-    full model keep the URDF's velocity limits and no acceleration limit (full: the friction
-    speed only)."""
+def test_derived_limits_follow_the_line_and_keep_the_following_acceleration(
+    paper_robot: Robot,
+) -> None:
+    """The defaults' plan on the paper's arm, from the Appendix: the controllers keep the URDF's
+    10 rad/s (the friction speed is no longer one cap for the whole line) and, the model being
+    decoupled, α_max,i = v_max,i ω_i / 3 with ω_i = sqrt(k_p,i / m̂_i); the plan itself is the
+    phase-plane optimum of the nominal model with gravity, Coulomb and viscous friction
+    (LinePlan). The paper's configuration keeps the closed-form plan under the URDF's velocity
+    limits and no acceleration limit; the full model no acceleration limit either."""
+    from timescale.plan.line_plan import LinePlan
+
     plan, m_hat, gains = prepare(Task(paper_robot, np.zeros(2), GOAL))
-    ss = np.linspace(0.0, 1.0, 21)
-    g = np.array([ref.gravity_torque(s * GOAL, paper_robot.gravity) for s in ss])
-    v_f = np.min(ref.TAU_MAX - g - ref.FC, axis=0) / ref.B
-    vmax = np.minimum(10.0, v_f)
-    np.testing.assert_allclose(plan.limits.velocity_max, vmax, rtol=1e-9)
-    assert np.all(vmax < 10.0)
+    assert isinstance(plan, LinePlan)
+    np.testing.assert_array_equal(plan.limits.velocity_max, [10.0, 10.0])
     np.testing.assert_allclose(
-        plan.limits.accel_max, vmax * np.sqrt(gains.kp / m_hat) / 3.0, rtol=1e-9
+        plan.limits.accel_max, 10.0 * np.sqrt(gains.kp / m_hat) / 3.0, rtol=1e-12
     )
     paper = prepare(Task.paper_defaults(paper_robot, np.zeros(2), GOAL))[0]
+    assert type(paper) is BangBangPlan
     np.testing.assert_array_equal(paper.limits.velocity_max, [10.0, 10.0])
     assert np.all(np.isinf(paper.limits.accel_max))
     full = prepare(Task(paper_robot, np.zeros(2), GOAL, model="full"))[0]
-    np.testing.assert_allclose(full.limits.velocity_max, vmax, rtol=1e-9)
+    np.testing.assert_array_equal(full.limits.velocity_max, [10.0, 10.0])
     assert np.all(np.isinf(full.limits.accel_max))
+
+
+def test_default_plan_never_speeds_up_past_the_friction_speed_at_its_point(
+    paper_robot: Robot,
+) -> None:
+    """On the issue's goal (2π/5, −π/4) the friction speed of joint 1 falls from 16 rad/s at
+    the start to 0.056 rad/s at the goal (the Appendix model at g = 9.8 m/s²: (τ^max − g(q) −
+    f_C)/b; 0.039 rad/s at the 9.81 of ``timescale run``). The
+    defaults' plan may be faster than the friction speed of a point only while it brakes
+    there (s̈ < 0: friction and gravity help, as the arm can), never accelerating or holding
+    speed; and it is no slower than 1.01 × the exact-model optimum, where one cap for the line
+    (the least) made it 57 × slower."""
+    from timescale.experiment import friction_speed_along
+    from timescale.plan.optimum import time_optimal_line
+
+    goal = np.array([2 * math.pi / 5, -math.pi / 4])
+    plan = prepare(Task(paper_robot, np.zeros(2), goal))[0]
+    path = plan.path
+    s = plan.s[:-1]  # each segment's start node and its s̈
+    g = np.array([ref.gravity_torque(path(x), paper_robot.gravity) for x in s])
+    v_f = (ref.TAU_MAX - g - ref.FC) / ref.B  # both joints: joint 1 moves up, joint 2 down...
+    v_f[:, 1] = (-ref.TAU_MIN[1] + g[:, 1] - ref.FC[1]) / ref.B[1]  # ...joint 2 moves down
+    np.testing.assert_allclose(friction_speed_along(paper_robot, path, s), v_f, rtol=1e-9)
+    assert v_f[0, 0] > 15.0 and np.min(v_f[:, 0]) < 0.06  # the least: 0.056 rad/s
+    speed = np.abs(np.outer(plan.sd[:-1], path.a))
+    faster = np.any(speed > v_f * (1 + 1e-9), axis=1)
+    assert np.count_nonzero(faster) > 10  # it does brake through the weak end of the line
+    assert np.all(plan.sdd_segment[faster] < 0.0)
+    exact = time_optimal_line(paper_robot, np.zeros(2), goal).duration
+    assert plan.duration <= 1.01 * exact
 
 
 @pytest.mark.parametrize(("name", "draw"), [("talos_left_arm", 8), ("two_link_direct_drive", 9)])

@@ -23,9 +23,10 @@ from timescale.control.base import DEFAULT_OMEGA, PAPER_ALPHA
 from timescale.exceptions import InfeasibleError, SettingsError, TimescaleError
 from timescale.model.nominal import MODELS, make_model
 from timescale.model.robot import Robot
-from timescale.plan.bang_bang import BangBangPlan, estimate_nominal_inertia, plan_bang_bang
+from timescale.plan.bang_bang import estimate_nominal_inertia, plan_bang_bang
 from timescale.plan.base import Plan
 from timescale.plan.limits import Limits
+from timescale.plan.line_plan import NominalPlan, plan_line
 from timescale.plan.path import LinePath
 from timescale.sim.plant import Plant, make_plant
 from timescale.sim.result import REST_SPEED, REST_WINDOW, SimulationResult
@@ -159,7 +160,7 @@ class Report:
     """What :func:`run` returns: the plan, the series per scheme and the JSON summary."""
 
     task: Task
-    plan: BangBangPlan
+    plan: NominalPlan
     nominal_inertia: np.ndarray
     gains: Gains
     results: dict[str, SimulationResult] = field(default_factory=dict)
@@ -191,20 +192,38 @@ def friction_speed(robot: Robot, path: LinePath, samples: int = 21) -> np.ndarra
     moves: (τ_i^max − g_i(q) − f_Ci)/b_i for a_i > 0, (−τ_i^min + g_i(q) − f_Ci)/b_i for
     a_i < 0 (steady motion of joint i in eq. (1): τ_i = g_i + b_i q̇_i + f_Ci sgn q̇_i, its own
     velocity adding no Coriolis torque on a serial chain); inf where b_i = 0 or the joint does
-    not move.
+    not move. :func:`friction_speed_along` gives it at each point of the line.
 
     The direction matters: :func:`holding_torque` takes the worse of both sides, which is the
     right margin for feedback but not for a speed: talos' arm_left_5_joint, moving up, can
-    hold 1.5 rad/s where the two-sided margin said 1.16 (the matrix pair went from 1.58 × to
-    1.25 × the optimum). Not the median along the line either: with one speed cap for the
-    whole line, a plan faster than the arm where it is weak makes time scaling's c̈ interval
-    empty there (the torque for friction, gravity and feedback alone exceeds the limit,
-    whatever σ̈), the arm falls behind and then catches up beyond its velocity limit (talos:
-    1.41 × its URDF limit, measured).
+    hold 1.5 rad/s where the two-sided margin said 1.16.
     """
     g_lo, g_hi = _gravity_range(robot, path, samples)  # the least over the line, per side
-    up = robot.torque_max - g_hi - robot.coulomb
-    down = -robot.torque_min + g_lo - robot.coulomb
+    return _friction_speed(robot, path, g_hi, g_lo)
+
+
+def friction_speed_along(robot: Robot, path: LinePath, s: np.ndarray) -> np.ndarray:
+    """v_f,i(s) [rad/s or m/s], shape (m, n): the friction speed of :func:`friction_speed` at
+    each point q(s) of the line (s shape (m,)), not the least along it: the velocity cap of
+    the nominal plan (:func:`timescale.plan.line_plan.plan_line`), which follows the line.
+
+    A constant cap had to be the least along the line: a plan faster than the arm where it is
+    weak makes time scaling's c̈ interval empty there (the torque for friction, gravity and
+    feedback alone exceeds the limit, whatever σ̈), the arm falls behind and then catches up
+    beyond its velocity limit (talos, with the median: 1.41 × its URDF limit). A cap that
+    follows the line is nowhere faster than the arm and nowhere slower than it needs to be."""
+    g = np.array([robot.gravity_torque(path(x)) for x in np.asarray(s, dtype=float)])
+    return _friction_speed(robot, path, g.reshape(-1, robot.n), g.reshape(-1, robot.n))
+
+
+def _friction_speed(
+    robot: Robot, path: LinePath, g_up: np.ndarray, g_down: np.ndarray
+) -> np.ndarray:
+    """The friction speed law: max(torque left, 0)/b_i in the direction of motion, with the
+    gravity g_up [N m] a joint moving up holds against and g_down one moving down (shape (n,)
+    or (m, n)); inf where b_i = 0 or the joint does not move."""
+    up = robot.torque_max - g_up - robot.coulomb
+    down = -robot.torque_min + g_down - robot.coulomb
     left = np.where(path.a >= 0.0, up, down)
     b = np.asarray(robot.viscous, dtype=float)
     moves = (b > 0) & (path.a != 0.0)
@@ -306,7 +325,7 @@ def omega_max(dt: float, rate: float | None) -> float:
 DAHL_NIELSEN_RATE = 1e4
 
 
-def dahl_nielsen_alpha(plan: BangBangPlan) -> float:
+def dahl_nielsen_alpha(plan: NominalPlan) -> float:
     """The default α [1/rad] of eq. (41): the paper's 5000, lowered so that α ṡ_max ≤ 1e4 1/s.
 
     Linearised about the profile, (41) gives d(σ̇ − v_1)/dt ≈ −α σ̇ (σ̇ − v_1): a loop of rate
@@ -321,8 +340,12 @@ def dahl_nielsen_alpha(plan: BangBangPlan) -> float:
     return min(PAPER_ALPHA, DAHL_NIELSEN_RATE / peak)
 
 
-def prepare(task: Task) -> tuple[BangBangPlan, np.ndarray, Gains]:
-    """Validate the task and build the plan, m̂ and gains (Section 3; Steps 1–2 of Section 5)."""
+def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
+    """Validate the task and build the plan, m̂ and gains (Section 3; Steps 1–2 of Section 5).
+
+    The plan: with ``derived_limits`` (the defaults) :func:`nominal_plan`, the nominal model's
+    time optimum under limits that follow the line; without (the paper's configuration) the
+    closed-form bang-bang plan of eqs. (12)–(20) under the task's own limits."""
     robot = task.robot
     start = robot.check_configuration(task.start, "start")
     goal = robot.check_configuration(task.goal, "goal")
@@ -372,8 +395,10 @@ def prepare(task: Task) -> tuple[BangBangPlan, np.ndarray, Gains]:
             omega_max=omega_max(motion_dt(quickest) if task.dt is None else task.dt, task.rate),
         )
     if task.derived_limits:
-        limits = derived_limits(limits, robot, path, m_hat, gains, task.model)
-    plan = plan_bang_bang(path, m_hat, limits, joint_names=robot.joint_names)
+        limits = derived_limits(limits, robot, path, m_hat, gains, task.model, False)
+        plan: NominalPlan = nominal_plan(task, path, m_hat, limits)
+    else:  # the task's own limits, constant along the line: the closed form (the paper's plan)
+        plan = plan_bang_bang(path, m_hat, limits, joint_names=robot.joint_names)
     if task.gains is None and task.gain_rule == "arm":
         gains = dataclasses.replace(gains, alpha=dahl_nielsen_alpha(plan))
     return plan, m_hat, gains.broadcast(robot.n)
@@ -428,6 +453,33 @@ def derived_limits(
     return dataclasses.replace(limits, velocity_max=vmax, accel_max=amax)
 
 
+def nominal_plan(task: Task, path: LinePath, m_hat: np.ndarray, limits: Limits) -> NominalPlan:
+    """The defaults' nominal plan (:func:`timescale.plan.line_plan.plan_line`): the nominal
+    model's time optimum on ``path`` under ``limits`` (the task's, with the following
+    acceleration of :func:`derived_limits`) and the limits that vary along the line:
+
+    - the torque left after gravity and Coulomb friction at each point, τ^max − ĝ(q(s)) − f_C
+      and τ^min − ĝ(q(s)) − f_C for a joint moving up (f_C's sign flips for one moving down),
+      ĝ the gravity of the controller's URDF model where the nominal model has it
+      (``diagonal+gravity``, ``full``; 0 for ``diagonal``, whose controller does not feed
+      gravity forward);
+    - the friction speed at each point (:func:`friction_speed_along`, of the plant's URDF as
+      :func:`friction_speed` was).
+
+    Where all of these are constant along the line the result is the closed-form plan.
+    """
+    robot = task.robot
+    believed = task.controller_robot or robot
+    friction = robot.coulomb * np.sign(path.a)
+
+    def offset(s: np.ndarray) -> np.ndarray:
+        if task.model == "diagonal":
+            return np.broadcast_to(friction, (s.size, robot.n))
+        return np.array([believed.gravity_torque(path(x)) for x in s]) + friction
+
+    return plan_line(path, m_hat, limits, torque_offset=offset, viscous=robot.viscous)
+
+
 #: ω t_f of :func:`motion_omega`: the loop's time constant is at most t_f / this
 MOTION_OMEGA_PERIODS = 20.0
 #: :func:`motion_omega` stays below this [rad/s]
@@ -476,7 +528,7 @@ DT_SAFETY = 0.5
 
 
 def auto_dt(
-    robot: Robot, plan: BangBangPlan, gains: Gains, schemes: Sequence[str], ceiling: float
+    robot: Robot, plan: NominalPlan, gains: Gains, schemes: Sequence[str], ceiling: float
 ) -> float:
     """The integration step [s] of a task without one: ``ceiling``, or less where the closed
     loop is faster: dt ≤ ``DT_SAFETY`` · 2.785 / ρ with ρ the PD loop's fastest mode
@@ -760,7 +812,7 @@ def run_batch(
 
 def make_summary(
     task: Task,
-    plan: BangBangPlan,
+    plan: NominalPlan,
     m_hat: np.ndarray,
     gains: Gains,
     results: dict[str, SimulationResult],

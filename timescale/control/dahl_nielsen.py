@@ -47,6 +47,7 @@ from timescale.control.base import (
     velocity_interval,
 )
 from timescale.plan.bang_bang import BangBangPlan
+from timescale.plan.line_plan import NominalPlan
 
 
 class DahlNielsenController(Controller):
@@ -56,8 +57,9 @@ class DahlNielsenController(Controller):
     #: the compiled form of this law (timescale.control.kernels), not inherited by subclasses
     kernel_scheme: ClassVar[int] = 1
     n_states: ClassVar[int] = 2
-    #: the velocity profile (42) is built from the bang-bang plan's switch point and bounds
-    plan: BangBangPlan
+    #: the velocity profile (42) is built from the bang-bang plan's switch point and bounds, or
+    #: read off the nominal plan's phase-plane profile where it has limits along the line
+    plan: NominalPlan
 
     @property
     def _kinematic(self) -> bool:
@@ -72,9 +74,14 @@ class DahlNielsenController(Controller):
         Under a velocity limit the plan is bang–coast–bang (:mod:`timescale.plan.bang_bang`)
         and the profile gets the same coast: v_1(σ) = ṡ_max and v_2(σ) = 0 for
         s_s < σ < s_b (s_b = s(t_b), where the braking branch sqrt(2 s̈^min (σ − s_f)) meets
-        ṡ_max); with s_b = s_s (no velocity limit binding) it is eq. (42) exactly.
+        ṡ_max); with s_b = s_s (no velocity limit binding) it is eq. (42) exactly. On the
+        defaults' phase-plane plan (:class:`~timescale.plan.line_plan.LinePlan`) v_1(σ)² is the
+        plan's ṡ² at s = σ and v_2 its s̈ there (:meth:`LinePlan.profile_at`), the same
+        definition v_2 = v_1 dv_1/dσ.
         """
         p = self.plan
+        if not isinstance(p, BangBangPlan):  # a phase-plane plan: its own ṡ(σ)², s̈(σ)
+            return p.profile_at(sigma)
         s0, sf = p.path.s0, p.path.sf
         if p.duration <= 0.0 or sigma < s0 or sigma > sf:
             return 0.0, 0.0

@@ -1017,20 +1017,25 @@ def _put_parts(controller: Controller, PJ: np.ndarray, PS: np.ndarray) -> None:
 
 def compiled_parts(controller: Controller, scheme: int) -> bool:
     """Whether the kernels have every arrival part of ``controller``: at most one each of
-    FrictionCompensation, ExtraDamping and (time scaling on a bang-bang plan, whose sample the
-    sampled braking flow takes at every substep) BrakingLaw, of exactly those classes (a
-    subclass may override its term). IntegralAction (a state of its own, anti-windup on the
-    commanded torque) and anything else: False."""
+    FrictionCompensation, ExtraDamping and (time scaling) BrakingLaw, of exactly those classes
+    (a subclass may override its term). The sampled braking flow takes the plan's sample at
+    every substep: a bang-bang plan's is computed in the kernel, any other plan's is the one
+    written at the tick, which is exact for the terminal law alone (it steers from t_f on,
+    where every plan rests at s_f), not for the online one on such a plan. IntegralAction (a
+    state of its own, anti-windup on the commanded torque) and anything else: False."""
     from timescale.control.arrival import BrakingLaw, ExtraDamping, FrictionCompensation
     from timescale.plan.bang_bang import BangBangPlan
 
     allowed: set[type] = {FrictionCompensation, ExtraDamping}
-    if scheme == TIME_SCALING and type(controller.plan) is BangBangPlan:
+    bang_bang = type(controller.plan) is BangBangPlan
+    if scheme == TIME_SCALING:
         allowed.add(BrakingLaw)
     seen: set[type] = set()
     for p in controller.parts:
         kind = type(p)
         if kind not in allowed or kind in seen:
+            return False
+        if kind is BrakingLaw and not bang_bang and p.from_start:  # type: ignore[attr-defined]
             return False
         seen.add(kind)
     return True
@@ -1043,7 +1048,7 @@ def fast_law(controller: Controller) -> FastLaw | None:
     override the law (only the classes that declare ``kernel_scheme`` themselves qualify), it
     is Dahl–Nielsen on a plan other than the bang-bang one its profile (42) is built from, or
     it has an arrival part the kernels lack (:func:`compiled_parts`): integral action, the
-    braking law on a plan other than the bang-bang one, a subclass or a repeated part. The
+    online braking law on a plan other than the bang-bang one, a subclass or a repeated part. The
     defaults of ``timescale run`` (friction compensation, damping after t_f, the terminal
     braking law) and the online braking law are compiled.
     """

@@ -47,6 +47,8 @@ point where the arm cannot pass slowly are not explored. The cross-check against
 
 from __future__ import annotations
 
+import bisect
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -107,9 +109,25 @@ class Optimum:
 
     def sample(self, t: float) -> tuple[float, float, float]:
         """(s, ṡ, s̈) at one time t [s] as floats (the :class:`~timescale.plan.base.Plan` hot
-        path)."""
-        s, sd, sdd = self.at_time(float(t))
-        return float(s), float(sd), float(sdd)
+        path): :meth:`at_time` of a scalar, the same numbers, on Python floats (a bisection of
+        the node times instead of NumPy's, a tenth of the cost)."""
+        t = float(t)
+        if t < 0.0:
+            return self.s0, 0.0, 0.0
+        if t >= self.duration:
+            return self.sf, 0.0, 0.0
+        times, s, sd, u = self._lists
+        if not u:
+            return self.sf, 0.0, 0.0
+        k = min(max(bisect.bisect_left(times, t) - 1, 0), len(u) - 1)
+        tau = t - times[k]
+        uk = u[k]
+        return s[k] + sd[k] * tau + 0.5 * uk * tau**2, max(sd[k] + uk * tau, 0.0), uk
+
+    @functools.cached_property
+    def _lists(self) -> tuple[list[float], list[float], list[float], list[float]]:
+        """t, s, ṡ at the nodes and s̈ per segment as Python lists, for :meth:`sample`."""
+        return self.t.tolist(), self.s.tolist(), self.sd.tolist(), self.sdd_segment.tolist()
 
     @property
     def breakpoints(self) -> tuple[float, ...]:

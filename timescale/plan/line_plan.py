@@ -1,0 +1,351 @@
+"""The nominal plan under limits that vary along the line: the phase-plane time optimum of the
+nominal model.
+
+The paper's plan (:mod:`timescale.plan.bang_bang`) is optimal for the nominal model (4) under
+constant limits. An arm in gravity, with friction, does not have constant limits along a
+line: the torque left for acceleration after holding gravity and Coulomb friction, and the
+speed at which viscous friction takes the rest (the friction speed), change with q(s). One
+constant cap for the whole line (the least along it) makes ordinary goals crawl: on the
+paper's arm, from 0 to (2π/5, −π/4), the friction speed at the line's weakest point is
+0.039 rad/s on joint 1, and the plan took 32 s where the exact optimum takes 0.57 s.
+
+The nominal plan here is the time optimum of the nominal model on the line,
+
+    τ_i = m̂_i a_i s̈ + G_i(s),   G_i(s) = ĝ_i(q(s)) + f_Ci sgn(a_i),   τ_i ∈ [τ_i^min, τ_i^max],
+
+(ĝ the controller model's gravity, 0 for the ``diagonal`` model; f_C the Coulomb friction the
+arm needs moving forward), under the joint velocity caps |q̇_i| ≤ v_i(s) = min(v_max,i, v_f,i(s))
+(v_f,i(s) the friction speed at that point, :func:`timescale.experiment.friction_speed_along`)
+and the acceleration limits |q̈_i| ≤ α_i. In the canonical form (C) of
+:mod:`timescale.plan.phase_plane` a torque row is
+
+    A_i = m̂_i a_i,  B_i = D_i = 0,  G_i(s),  lo_i = τ_i^min,  hi_i = τ_i^max
+
+(so s̈ ∈ [(lo_i − G_i)/A_i, (hi_i − G_i)/A_i] for A_i > 0, swapped for A_i < 0, with no ṡ
+dependence: the nominal model has no Coriolis or viscous term), the acceleration row
+|s̈| ≤ min_i α_i/|a_i| and the velocity cap ṡ ≤ ṡ_cap(s) = min_i v_i(s)/|a_i| (moving joints).
+The same backward/forward passes as the exact-model optimum solve it. Along the plan the
+nominal torque m̂ a s̈ + G(s) stays within [τ^min, τ^max] at every node.
+
+Where the limits are constant along the line (no gravity in the model, or gravity constant,
+and no varying friction speed) the closed form of eqs. (12)–(20) is exact, and is the plan
+(:func:`plan_line` returns a :class:`~timescale.plan.bang_bang.BangBangPlan` then), so the
+paper's plan stays bit for bit.
+
+**The controllers' velocity bound.** The controllers bound the reference's path velocity by
+one constant σ̇_max = min_i v_max,i/|a_i| from their :class:`~timescale.plan.limits.Limits`
+(:attr:`LinePlan.limits`: the task's velocity limits, never the friction speed). The plan
+alone respects its cap that varies along s: at every time ṡ(t) ≤ ṡ_cap(s(t)) ≤ σ̇_max. The
+friction speed is not a limit the reference must obey (the arm cannot exceed it for lack of
+torque, whatever the reference); the URDF's limits are, and the controllers enforce them
+with their constant σ̇_max, which is at least the plan's cap everywhere, so the reference of a
+scheme that follows this plan stays within (1 + 1e-9) v_max.
+"""
+
+from __future__ import annotations
+
+import bisect
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from timescale.exceptions import InfeasibleError, SettingsError
+from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
+from timescale.plan.limits import Limits
+from timescale.plan.optimum import DEFAULT_GRID, Optimum, profile_to_optimum
+from timescale.plan.path import LinePath
+
+__all__ = ["LinePlan", "NominalPlan", "plan_line"]
+
+#: s [s-units] (m,) -> an array of shape (m, n) [N m or rad/s]
+AlongLine = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True, eq=False)
+class LinePlan(Optimum):
+    """The nominal plan of :func:`plan_line` where the limits vary along the line: a
+    phase-plane profile (an :class:`~timescale.plan.optimum.Optimum`, so a
+    :class:`~timescale.plan.base.Plan`) with what the controllers and the summary need.
+
+    Phases, for the summary: *accelerate* up to the end of the first run of segments with
+    s̈ > 0 (t_s), *brake* from the start of the last run with s̈ < 0 (t_b), and in between
+    whatever the varying limits ask (following the velocity cap, or the torque where gravity
+    changes along the line).
+    """
+
+    m_hat: np.ndarray  #: nominal inertias m̂ [kg m^2], shape (n,)
+    #: the limits the controllers work under: the task's torque and velocity limits and the
+    #: acceleration limits the plan obeyed (constant along the line)
+    limits: Limits
+    #: G(s) = ĝ(q(s)) + f_C sgn(a) at the nodes [N m], shape (N+1, n)
+    torque_offset: np.ndarray
+    #: the viscous friction b [N m s/rad] of the torque rows, shape (n,)
+    viscous: np.ndarray
+
+    @property
+    def t_final(self) -> float:
+        """t_f [s], the same as :attr:`duration`."""
+        return self.duration
+
+    @property
+    def sd_switch(self) -> float:
+        """The peak path velocity max ṡ [1/s] (as :attr:`BangBangPlan.sd_switch`)."""
+        return float(np.max(self.sd)) if self.sd.size else 0.0
+
+    @property
+    def _phase_nodes(self) -> tuple[int, int]:
+        """(k_s, k_b): the nodes that end the acceleration and start the braking phase."""
+        u = self.sdd_segment
+        if u.size == 0:
+            return 0, 0
+        not_up = np.flatnonzero(u <= 0.0)
+        k_s = int(not_up[0]) if not_up.size else u.size
+        not_down = np.flatnonzero(u >= 0.0)
+        k_b = int(not_down[-1]) + 1 if not_down.size else 0
+        return k_s, max(k_s, k_b)
+
+    @property
+    def t_switch(self) -> float:
+        """t_s [s]: the end of the acceleration phase."""
+        return float(self.t[self._phase_nodes[0]])
+
+    @property
+    def t_brake(self) -> float:
+        """t_b [s]: the start of the braking phase."""
+        return float(self.t[self._phase_nodes[1]])
+
+    @property
+    def s_switch(self) -> float:
+        """s(t_s), where the acceleration phase ends."""
+        return float(self.s[self._phase_nodes[0]])
+
+    @property
+    def s_brake(self) -> float:
+        """s(t_b), where the braking phase starts."""
+        return float(self.s[self._phase_nodes[1]])
+
+    @property
+    def sdd_max(self) -> float:
+        """The largest s̈ of the plan [1/s^2] (0 at rest)."""
+        return float(np.max(self.sdd_segment)) if self.n_segments else 0.0
+
+    @property
+    def sdd_min(self) -> float:
+        """The smallest s̈ of the plan [1/s^2] (0 at rest)."""
+        return float(np.min(self.sdd_segment)) if self.n_segments else 0.0
+
+    def profile_at(self, sigma: float) -> tuple[float, float]:
+        """(ṡ², s̈) of the plan at path point σ [s-units]: x is linear in s on each segment
+        (constant s̈), so this is exact; (0, 0) outside [s0, sf]. (Dahl–Nielsen's v_1², v_2
+        of eq. (42) on this plan.)"""
+        if self.n_segments == 0 or sigma < self.s0 or sigma > self.sf:
+            return 0.0, 0.0
+        _, s, sd, u = self._lists
+        k = min(bisect.bisect_right(s, sigma) - 1, len(u) - 1)
+        x = sd[k] * sd[k] + 2.0 * u[k] * (sigma - s[k])
+        return max(x, 0.0), u[k]
+
+    def joints_at_time(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_r, q̇_r, q̈_r) of eq. (21); shape (n,) for scalar t, else (len(t), n)."""
+        s, sd, sdd = self.at_time(np.asarray(t, dtype=float))
+        a = self.a
+        return self.path(s), np.multiply.outer(sd, a), np.multiply.outer(sdd, a)
+
+    def nominal_torque(self) -> np.ndarray:
+        """τ = m̂ a s̈ + b a ṡ + G(s) [N m] at the nodes, shape (N+1, n), with s̈ of the
+        segment that starts at each node (the last node: of the last segment)."""
+        u = np.append(self.sdd_segment, self.sdd_segment[-1:]) if self.n_segments else self.sdd
+        viscous = np.multiply.outer(self.sd, self.viscous * self.a)
+        return np.multiply.outer(u, self.m_hat * self.a) + viscous + self.torque_offset
+
+    def capped_by(self) -> list[str]:
+        """The joints whose velocity limit the plan rides somewhere (ṡ |a_i| within 1e-6 of
+        v_max,i at a node), in joint order."""
+        vmax = self.limits.velocity_max
+        speed = np.multiply.outer(self.sd, np.abs(self.a))
+        at_cap = (speed >= (1.0 - 1e-6) * vmax) & np.isfinite(vmax) & (self.a != 0.0)
+        return [self.limits.joint_names[i] for i in np.flatnonzero(np.any(at_cap, axis=0))]
+
+    def summary(self) -> dict[str, object]:
+        """The JSON "plan" block, with the keys of :meth:`BangBangPlan.summary` (their phase
+        meaning in the class docstring; ``sd_max`` the controllers' constant cap σ̇_max, None:
+        none) plus ``grid``: the number of segments."""
+        cap = self.limits.path_velocity_max(self.a)
+        by = self.capped_by()
+        return {
+            "s0": self.s0,
+            "sf": self.sf,
+            "a": self.a.tolist(),
+            "b": self.b.tolist(),
+            "sdd_max": self.sdd_max,
+            "sdd_min": self.sdd_min,
+            "t_switch": self.t_switch,
+            "t_final": self.duration,
+            "s_switch": self.s_switch,
+            "sd_switch": self.sd_switch,
+            "sd_max": cap if math.isfinite(cap) else None,
+            "t_coast": self.t_brake - self.t_switch,
+            "t_brake": self.t_brake,
+            "s_brake": self.s_brake,
+            "profile": "phase-plane",
+            "velocity_limited_by": ", ".join(by) if by else None,
+            "grid": self.n_segments,
+            "phases": {
+                "accelerate": [0.0, self.t_switch],
+                "coast": [self.t_switch, self.t_brake],
+                "brake": [self.t_brake, self.duration],
+            },
+        }
+
+
+#: the nominal plan: closed form where the limits are constant along the line, else phase plane
+NominalPlan = BangBangPlan | LinePlan
+
+
+def plan_line(
+    path: LinePath,
+    m_hat: np.ndarray,
+    limits: Limits,
+    *,
+    torque_offset: AlongLine | None = None,
+    viscous: np.ndarray | None = None,
+    grid: int = DEFAULT_GRID,
+) -> NominalPlan:
+    """The nominal model's time-optimal s(t) on ``path`` under limits that vary along it
+    (module docstring).
+
+    Args:
+        path: the straight path, eq. (5).
+        m_hat: nominal inertias m̂ [kg m^2 or kg], shape (n,), positive.
+        limits: the task's torque, velocity and acceleration limits (constant along the line);
+            the plan's :attr:`LinePlan.limits`, what the controllers work under.
+        torque_offset: s (m,) -> G(s) [N m], shape (m, n): the torque the nominal model spends
+            at rest-speed on each joint at q(s) (ĝ(q(s)) + f_C sgn(a)); None: 0.
+        viscous: b [N m s/rad], shape (n,): the viscous friction the torque must also meet,
+            b_i q̇_i = b_i a_i ṡ (the D term of the canonical form); None: none.
+        grid: number N of grid segments for the phase-plane plan.
+
+    Returns:
+        the closed-form :class:`~timescale.plan.bang_bang.BangBangPlan` (its ``limits`` the
+        given ones) where G is the same at every node and there is no viscous friction, else a
+        :class:`LinePlan`.
+
+    Raises:
+        SettingsError: a non-positive m̂, offsets or caps of the wrong shape.
+        InfeasibleError (naming the joint): a moving joint whose torque left at some point of
+            the line does not straddle 0 (it cannot hold the arm there, assumption (3)).
+    """
+    from timescale.plan import phase_plane
+    from timescale.plan.optimum import _check_grid
+
+    n = path.n
+    names = limits.joint_names
+    m_hat = np.asarray(m_hat, dtype=float).reshape(-1)
+    if m_hat.shape != (n,):
+        raise SettingsError("nominal_inertia", list(m_hat), f"expected {n} values")
+    for i in range(n):
+        if not (math.isfinite(m_hat[i]) and m_hat[i] > 0):
+            raise SettingsError(f"nominal_inertia of '{names[i]}'", m_hat[i], "must be positive")
+    _check_grid(grid)
+    if path.length <= 0:
+        return plan_bang_bang(path, m_hat, limits)
+    nodes, dsdxi = phase_plane.grid(path.s0, path.sf, grid)
+    G = _along(torque_offset, nodes, n, 0.0, "torque_offset")
+    b = np.zeros(n) if viscous is None else np.asarray(viscous, dtype=float).reshape(-1)
+    if b.shape != (n,) or not np.all(np.isfinite(b) & (b >= 0)):
+        raise SettingsError("viscous", list(b), f"expected {n} values ≥ 0")
+    moving = path.a != 0.0
+    for i in map(int, np.flatnonzero(moving)):  # the torque left must straddle 0 everywhere
+        lo, hi = limits.torque_min[i] - G[:, i], limits.torque_max[i] - G[:, i]
+        bad = np.flatnonzero(~((lo < 0.0) & (hi > 0.0)))
+        if bad.size:
+            j = int(bad[0])
+            raise InfeasibleError(
+                names[i],
+                float(G[j, i]),
+                f"gravity and Coulomb friction take {G[j, i]:.4g} N m at s = {nodes[j]:.6g}, "
+                f"beyond the torque limits [{limits.torque_min[i]:g}, {limits.torque_max[i]:g}] "
+                "N m: the arm cannot hold still there (assumption (3))",
+            )
+    D = b * path.a
+    if np.all(G == G[0]) and np.all(D == 0.0):  # constant limits: the closed form is exact
+        room = Limits(
+            limits.torque_min - G[0],
+            limits.torque_max - G[0],
+            limits.velocity_max,
+            limits.accel_max,
+            names,
+            limits.velocity_scale,
+            limits.velocity_unlimited,
+        )
+        # the controllers keep the task's limits; the plan obeyed the room
+        return dataclasses.replace(plan_bang_bang(path, m_hat, room), limits=limits)
+    shape = G.shape
+    rows = phase_plane.canonical_rows(
+        nodes,
+        np.broadcast_to(m_hat * path.a, shape),
+        np.zeros(shape),
+        np.broadcast_to(D, shape),
+        G,
+        limits.torque_min,
+        limits.torque_max,
+        names,
+        limits.path_velocity_max(path.a),
+        limits.path_accel_max(path.a),
+    )
+    opt = profile_to_optimum(phase_plane.solve(nodes, dsdxi, rows), path.a, path.b, "nominal")
+    keep = _node_rows(opt.s, nodes)
+    return LinePlan(
+        duration=opt.duration,
+        t=opt.t,
+        s=opt.s,
+        sd=opt.sd,
+        sdd=opt.sdd,
+        sdd_segment=opt.sdd_segment,
+        s0=opt.s0,
+        sf=opt.sf,
+        a=opt.a,
+        b=opt.b,
+        model="nominal",
+        mvc=opt.mvc,
+        m_hat=m_hat.copy(),
+        limits=limits,
+        torque_offset=_rows_at(G, nodes, opt.s, keep),
+        viscous=b,
+    )
+
+
+def _along(
+    fn: AlongLine | None, nodes: np.ndarray, n: int, default: float, what: str
+) -> np.ndarray:
+    """fn(nodes) as a float array of shape (J, n), or ``default`` everywhere for None."""
+    if fn is None:
+        return np.full((nodes.size, n), default)
+    out = np.asarray(fn(nodes), dtype=float)
+    if out.shape != (nodes.size, n):
+        raise SettingsError(what, list(out.shape), f"expected shape ({nodes.size}, {n})")
+    return out
+
+
+def _node_rows(s: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """For each of the plan's nodes ``s``: its index in the grid ``nodes``, or −1 for an
+    inserted switch node."""
+    idx = np.searchsorted(nodes, s)
+    idx = np.clip(idx, 0, nodes.size - 1)
+    return np.where(nodes[idx] == s, idx, -1)
+
+
+def _rows_at(values: np.ndarray, nodes: np.ndarray, s: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """``values`` (J, n) on the grid at the plan's nodes ``s``: the grid's own rows where a node
+    is a grid node, linear interpolation at inserted switch nodes."""
+    out = np.empty((s.size, values.shape[1]))
+    grid_node = keep >= 0
+    out[grid_node] = values[keep[grid_node]]
+    for j in np.flatnonzero(~grid_node):
+        for i in range(values.shape[1]):
+            out[j, i] = np.interp(s[j], nodes, values[:, i])
+    return out
