@@ -624,3 +624,177 @@ def test_velocity_limit_coasts_at_the_cap_in_closed_form() -> None:
     assert summary["velocity_limited_by"] == "joint2" and summary["sd_max"] == 3.0
     assert summary["phases"]["coast"] == [plan.t_switch, plan.t_brake]
     assert plan.sample(0.5 * (plan.t_switch + plan.t_brake))[1:] == (3.0, 0.0)
+
+
+# ---- the nominal plan under limits that follow the line (timescale.plan.line_plan) --------------
+def _line_task(robot: Robot, start: list[float], goal: list[float]) -> tuple:
+    """The defaults' nominal plan of ``robot`` on start → goal, with its path and task."""
+    from timescale.experiment import Task, prepare
+
+    task = Task(robot, np.array(start), np.array(goal))
+    plan, m_hat, _ = prepare(task)
+    return plan, m_hat, task
+
+
+def _line_plan_cases(arm: Callable[[str], Robot]) -> list[tuple]:
+    return [
+        _line_task(arm("two_link_direct_drive"), [0.0, 0.0], [2 * math.pi / 5, -math.pi / 4]),
+        _line_task(arm("ur5"), [0.0, -1.57, 1.57, 0.0, 0.0, 0.0], [1.0, -0.5, 0.5, 1.0, -1.0, 2.0]),
+        _line_task(
+            arm("panda"),
+            [0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.5],
+            [1.0, 0.3, -0.6, -1.2, 0.6, 2.2, -0.4],
+        ),
+    ]
+
+
+@pytest.mark.parametrize("offset", [None, [1.0, -0.3]])
+@pytest.mark.parametrize("vmax", [math.inf, 0.15])
+def test_line_plan_with_constant_limits_is_the_closed_form_bit_for_bit(offset, vmax) -> None:
+    """Where the limits are the same at every point of the line (a constant torque offset G,
+    no viscous friction) plan_line returns the closed form of eqs. (12)–(20) for the torque
+    left, τ − G, every number identical, with the controllers' limits the ones given; with
+    G = 0 that is the paper's plan under the task's limits, bit for bit."""
+    from timescale.plan.line_plan import plan_line
+
+    path = LinePath.between(ASYM_START, ASYM_GOAL)
+    lim = Limits(ASYM_TMIN, ASYM_TMAX, np.array([math.inf, vmax]), np.full(2, math.inf))
+    G0 = np.zeros(2) if offset is None else np.array(offset)
+    fn = None if offset is None else (lambda s: np.broadcast_to(G0, (s.size, 2)))
+    plan = plan_line(path, ASYM_M_HAT, lim, torque_offset=fn)
+    room = Limits(ASYM_TMIN - G0, ASYM_TMAX - G0, lim.velocity_max, lim.accel_max)
+    expected = plan_bang_bang(path, ASYM_M_HAT, room)
+    assert type(plan) is BangBangPlan and plan.limits is lim
+    for name in ("sdd_max", "sdd_min", "t_switch", "duration", "s_switch", "sd_switch", "t_coast"):
+        assert getattr(plan, name) == getattr(expected, name), name
+    assert (plan.t_coast > 0) == (vmax < 1)  # the cap binds in one case
+    if offset is None:
+        paper = plan_bang_bang(path, ASYM_M_HAT, lim)
+        assert plan.duration == paper.duration and plan.t_switch == paper.t_switch
+
+
+def test_phase_plane_on_constant_limits_is_the_closed_form() -> None:
+    """The one phase-plane algorithm (plan/phase_plane.py) on the canonical rows of constant
+    limits, torque offset included: the bang-bang plan of the closed form to 1e-12 in t_f, and
+    s(t), ṡ(t) to 1e-12 at a thousand times (the switch node is inserted where the chords
+    cross, exact for constant bounds)."""
+    from timescale.plan import phase_plane
+    from timescale.plan.optimum import profile_to_optimum
+
+    path = LinePath.between(ASYM_START, ASYM_GOAL)
+    G0 = np.array([1.0, -0.3])
+    closed = plan_bang_bang(path, ASYM_M_HAT, ASYM_TMIN - G0, ASYM_TMAX - G0)
+    nodes, dsdxi = phase_plane.grid(path.s0, path.sf, 1000)
+    G = np.broadcast_to(G0, (nodes.size, 2))
+    zero = np.zeros(G.shape)
+    A = np.broadcast_to(ASYM_M_HAT * path.a, G.shape)
+    rows = phase_plane.canonical_rows(nodes, A, zero, zero, G, ASYM_TMIN, ASYM_TMAX, ("j1", "j2"))
+    opt = profile_to_optimum(phase_plane.solve(nodes, dsdxi, rows), path.a, path.b, "nominal")
+    assert opt.duration == pytest.approx(closed.duration, rel=1e-12)
+    ts = np.linspace(0.0, 1.01 * closed.duration, 1001)
+    ours = np.array([opt.sample(t)[:2] for t in ts])
+    theirs = np.array([closed.sample(t)[:2] for t in ts])
+    np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-12)
+
+
+def test_line_plan_torque_stays_within_the_limits_and_rides_one(
+    arm: Callable[[str], Robot],
+) -> None:
+    """A physical invariant of the defaults' plan, on the paper's arm (the issue's goal), UR5
+    and the Panda: the nominal torque m̂ a s̈ + b a ṡ + ĝ(q(s)) + f_C sgn(a), computed here
+    from Pinocchio's gravity and the URDF's friction, stays within [τ^min, τ^max] at every
+    node (to 1e-3 of the range: a segment's s̈ is the chord of the RK4 curve, whose bound
+    moves along it), and, time-optimality, at every node of the moving part something binds:
+    a torque within 1e-3 of a limit, a joint at its velocity limit or the acceleration cap."""
+    for plan, m_hat, task in _line_plan_cases(arm):
+        robot, path = task.robot, plan.path
+        s = plan.s
+        g = np.array([robot.gravity_torque(path(x)) for x in s])
+        u = np.append(plan.sdd_segment, plan.sdd_segment[-1])
+        tau = (
+            np.outer(u, m_hat * path.a)
+            + np.outer(plan.sd, robot.viscous * path.a)
+            + g
+            + robot.coulomb * np.sign(path.a)
+        )
+        span = robot.torque_max - robot.torque_min
+        assert np.all(tau <= robot.torque_max + 1e-3 * span), robot.name
+        assert np.all(tau >= robot.torque_min - 1e-3 * span), robot.name
+        at_torque = np.any(
+            (tau >= robot.torque_max - 1e-3 * span) | (tau <= robot.torque_min + 1e-3 * span),
+            axis=1,
+        )
+        vmax = plan.limits.velocity_max
+        at_speed = np.any(np.abs(np.outer(plan.sd, path.a)) >= (1 - 1e-6) * vmax, axis=1)
+        cap = plan.limits.path_accel_max(path.a)
+        at_accel = np.abs(u) >= (1 - 1e-6) * cap
+        inner = slice(1, -1)
+        assert np.all((at_torque | at_speed | at_accel)[inner]), robot.name
+
+
+def test_line_plan_agrees_with_toppra_on_the_same_constraints(
+    arm: Callable[[str], Robot],
+) -> None:
+    """toppra (an independent implementation of the phase-plane optimum) on the same
+    constraints: τ = m̂ q̈ + g(q) + f_C sgn(q̇) within the torque limits (JointTorqueConstraint
+    with Pinocchio's gravity and fs_coef = f_C), the URDF's velocity limits; toppra cannot take
+    viscous friction, so the plan here has none. Durations within 0.5 %."""
+    pytest.importorskip("toppra")
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
+    import toppra.interpolator
+
+    from timescale.plan.line_plan import LinePlan, plan_line
+
+    for plan0, m_hat, task in _line_plan_cases(arm):
+        robot, path = task.robot, plan0.path
+        limits = Limits.from_robot(robot)
+        friction = robot.coulomb * np.sign(path.a)
+
+        def offset(s, robot=robot, path=path, friction=friction):
+            return np.array([robot.gravity_torque(path(x)) for x in s]) + friction
+
+        plan = plan_line(path, m_hat, limits, torque_offset=offset)
+        assert isinstance(plan, LinePlan)
+
+        def inv_dyn(q, qd, qdd, robot=robot, m_hat=m_hat):
+            return m_hat * qdd + robot.gravity_torque(q)
+
+        constraints = [
+            toppra.constraint.JointTorqueConstraint(
+                inv_dyn, np.column_stack([limits.torque_min, limits.torque_max]), robot.coulomb
+            ),
+            toppra.constraint.JointVelocityConstraint(
+                np.column_stack([-limits.velocity_max, limits.velocity_max])
+            ),
+        ]
+        tp_path = toppra.interpolator.PolynomialPath(
+            np.column_stack([path.b, path.a]), s_start=path.s0, s_end=path.sf
+        )
+        algo = toppra.algorithm.TOPPRA(
+            constraints, tp_path, gridpoints=np.linspace(path.s0, path.sf, 1001)
+        )
+        traj = algo.compute_trajectory(0, 0)
+        assert traj is not None, robot.name
+        assert plan.duration == pytest.approx(float(traj.duration), rel=5e-3), robot.name
+
+
+def test_line_plan_refuses_bad_offsets_and_a_line_it_cannot_hold() -> None:
+    """Offsets of the wrong shape: SettingsError naming them; a torque offset beyond a limit
+    somewhere on the line: InfeasibleError naming the joint and the point, before any pass."""
+    from timescale.plan.line_plan import plan_line
+
+    path = LinePath.between(ASYM_START, ASYM_GOAL)
+    lim = Limits.torque_only(ASYM_TMIN, ASYM_TMAX, ("j1", "j2"))
+    with pytest.raises(SettingsError, match="torque_offset"):
+        plan_line(path, ASYM_M_HAT, lim, torque_offset=lambda s: np.zeros((s.size, 3)))
+    with pytest.raises(SettingsError, match="viscous"):
+        plan_line(path, ASYM_M_HAT, lim, viscous=np.array([-1.0, 0.0]))
+
+    def steep(s: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.zeros(s.size), 3.0 * (s - path.s0) / path.length])
+
+    with pytest.raises(InfeasibleError, match="cannot hold still") as info:
+        plan_line(path, ASYM_M_HAT, lim, torque_offset=steep)
+    assert info.value.joint == "j2"
