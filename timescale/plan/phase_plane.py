@@ -53,9 +53,6 @@ from timescale.jit import _numba, njit
 #: row then bounds ṡ only.
 ZERO_INERTIA = 1e-9
 
-#: Nodes per block when computing the MVC (bounds the memory of the (nodes, K, K) pair arrays).
-_CHUNK = 4096
-
 __all__ = ["Canonical", "Profile", "canonical_rows", "grid", "solve"]
 
 
@@ -100,20 +97,62 @@ def grid(s0: float, sf: float, segments: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def first_exit(a2: np.ndarray, a1: np.ndarray, a0: np.ndarray) -> np.ndarray:
-    """Smallest y ≥ 0 where a2 y² + a1 y + a0 becomes > 0, given a0 ≤ 0 (inf: never)."""
-    finite = np.isfinite(a0)
-    a0 = np.where(finite, a0, 0.0)
-    disc = a1 * a1 - 4.0 * a2 * a0
-    out = np.full(np.broadcast(a2, a1, a0).shape, np.inf)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sq = np.sqrt(np.maximum(disc, 0.0))
-        # a1 > 0: the root near zero (stable form); covers a2 > 0, a2 = 0 and a2 < 0 (disc > 0)
-        near = -2.0 * a0 / (a1 + sq)
-        # a1 ≤ 0 and a2 > 0: the positive root
-        far = (-a1 + sq) / (2.0 * a2)
-    out = np.where((a1 > 0) & ((disc > 0) | (a2 >= 0)), near, out)
-    out = np.where((a1 <= 0) & (a2 > 0), far, out)
-    return np.where(finite, np.maximum(out, 0.0), np.inf)
+    """Smallest y ≥ 0 where a2 y² + a1 y + a0 becomes > 0, given a0 ≤ 0 (inf: never), for
+    arrays of one shape (the compiled :func:`_exits`, elementwise)."""
+    shape = np.broadcast(a2, a1, a0).shape
+    flat = [
+        np.ascontiguousarray(np.broadcast_to(x, shape), dtype=float).reshape(-1)
+        for x in (a2, a1, a0)
+    ]
+    out = np.empty(flat[0].size)
+    if _numba():
+        _exits(flat[0], flat[1], flat[2], out)
+    else:  # plain Python: lists are faster to index than arrays
+        _exits(flat[0].tolist(), flat[1].tolist(), flat[2].tolist(), out)
+    return out.reshape(shape)
+
+
+@njit
+def _exit(c2: float, c1: float, c0: float) -> float:
+    """The smallest y ≥ 0 where c2 y² + c1 y + c0 > 0 (c0 ≤ 0), inf where never."""
+    if not math.isfinite(c0):
+        return math.inf
+    disc = c1 * c1 - 4.0 * c2 * c0
+    sq = math.sqrt(disc if disc > 0.0 else 0.0)
+    y = math.inf
+    if c1 > 0.0 and (disc > 0.0 or c2 >= 0.0):
+        y = -2.0 * c0 / (c1 + sq)  # the root near zero (stable form)
+    elif c1 <= 0.0 and c2 > 0.0:
+        y = (-c1 + sq) / (2.0 * c2)  # the positive root
+    return y if y > 0.0 else 0.0
+
+
+@njit
+def _exits(a2: Any, a1: Any, a0: Any, out: Any) -> None:
+    """out[k] = :func:`_exit` of (a2[k], a1[k], a0[k])."""
+    for k in range(len(out)):
+        out[k] = _exit(a2[k], a1[k], a0[k])
+
+
+@njit
+def _pair_exits(P_lo: Any, P_hi: Any, Q: Any, R: Any, y: Any) -> tuple[int, int, int, int]:
+    """y[j] = the first ṡ at node j where a lower bound P_lo,k − Q_k x − R_k ṡ exceeds an upper
+    one P_hi,m − Q_m x − R_m ṡ, over all pairs (k, m); or (1, j, k, m) for the first pair that
+    conflicts already at rest (beyond a 1e-12 relative tolerance), else (0, 0, 0, 0)."""
+    for j in range(len(y)):
+        lo, hi, q, r = P_lo[j], P_hi[j], Q[j], R[j]
+        best = math.inf
+        for k in range(len(lo)):
+            for m in range(len(hi)):
+                a0 = lo[k] - hi[m]
+                tol = 1e-12 * (1.0 + abs(lo[k]) + abs(hi[m]))
+                if a0 > (tol if math.isfinite(tol) else 0.0):
+                    return 1, j, k, m
+                e = _exit(-(q[k] - q[m]), -(r[k] - r[m]), a0 if a0 < 0.0 else 0.0)
+                if e < best:
+                    best = e
+        y[j] = best
+    return 0, 0, 0, 0
 
 
 def canonical_rows(
@@ -160,23 +199,17 @@ def canonical_rows(
     # maximum-velocity curve: the first √x where some lo_k exceeds some hi_m, or where a
     # zero-inertia row's torque B x + D √x + G leaves its limits
     y_pair = np.empty(J)
-    for c in range(0, J, _CHUNK):  # pairs (lower bound of k, upper bound of m): (J, K, K)
-        sl = slice(c, c + _CHUNK)
-        a0 = P_lo[sl, :, None] - P_hi[sl, None, :]
-        a1 = -(R[sl, :, None] - R[sl, None, :])
-        a2 = -(Q[sl, :, None] - Q[sl, None, :])
-        tol = 1e-12 * (1.0 + np.abs(P_lo[sl, :, None]) + np.abs(P_hi[sl, None, :]))
-        conflict = a0 > np.where(np.isfinite(tol), tol, 0.0)
-        if np.any(conflict):
-            j, k, m = np.argwhere(conflict)[0]
-            j += c
-            raise InfeasibleError(
-                names[k],
-                float(nodes[j]),
-                f"no path acceleration keeps joints '{names[k]}' and '{names[m]}' within their "
-                f"torque limits at low speed at s = {nodes[j]:.6g}: the arm cannot pass there",
-            )
-        y_pair[sl] = first_exit(a2, a1, np.minimum(a0, 0.0)).reshape(a0.shape[0], -1).min(axis=1)
+    rows = (P_lo, P_hi, Q, R)
+    status, j, k, m = _pair_exits(
+        *(np.ascontiguousarray(x) if _numba() else x.tolist() for x in rows), y_pair
+    )
+    if status:
+        raise InfeasibleError(
+            names[k],
+            float(nodes[j]),
+            f"no path acceleration keeps joints '{names[k]}' and '{names[m]}' within their "
+            f"torque limits at low speed at s = {nodes[j]:.6g}: the arm cannot pass there",
+        )
     sing = ~regular[:, :n]  # the torque rows' own (not the acceleration-limit row)
     y_sing = np.full(J, np.inf)
     if np.any(sing):
