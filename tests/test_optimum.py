@@ -441,3 +441,33 @@ def test_agrees_with_toppra_under_velocity_and_acceleration_limits(ur5: Robot, a
     assert ours == pytest.approx(theirs, rel=5e-3)
     if accel is None:
         assert ours == pytest.approx(0.3236, abs=5e-4)
+
+
+def test_compiled_and_plain_python_passes_give_the_same_numbers() -> None:
+    """The phase-plane passes (plan/phase_plane.py) run compiled by Numba and, with
+    TIMESCALE_NUMBA=0, as plain Python on lists: the same operations in the same order, so the
+    exact optimum on UR5 (6 joints, velocity limits) and the defaults' nominal plan on the
+    paper's arm (varying gravity, viscous friction) agree to the last bit."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np, math\n"
+        "from timescale.model.robot import load_robot\n"
+        "from timescale.plan.optimum import time_optimal_line\n"
+        "from timescale.experiment import Task, prepare\n"
+        "u = load_robot('ur5', geometry=False)\n"
+        f"o = time_optimal_line(u, {UR5_CASES[0][0]}, {UR5_CASES[0][1]})\n"
+        "r = load_robot('two_link_direct_drive', geometry=False)\n"
+        "p = prepare(Task(r, np.zeros(2), np.array([2 * math.pi / 5, -math.pi / 4])))[0]\n"
+        "print(repr(o.sd.tolist()), repr(o.t.tolist()), repr(p.sd.tolist()), repr(p.t.tolist()))\n"
+    )
+    outs = []
+    for flag in ("1", "0"):
+        env = {**os.environ, "TIMESCALE_NUMBA": flag}
+        run = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
+        )
+        outs.append(run.stdout)
+    assert outs[0] == outs[1] and len(outs[0]) > 1000
