@@ -269,14 +269,18 @@ def test_json_parses_to_the_schema(run_all_outputs: Run) -> None:
     assert {"sd_max", "t_coast", "t_brake", "s_brake", "phases", "profile"} <= set(plan)
     assert {"velocity_max", "accel_max", "velocity_scale", "velocity_unlimited"} <= set(s)
     assert {"max_velocity_ratio", "max_reference_velocity_ratio", "peak_velocity"} <= set(block)
-    # symmetric limits: the braking phase mirrors the acceleration phase (eqs. 18-19), around
-    # the coast at ṡ_max if a velocity limit binds (the flat arm's 5 rad/s does)
+    assert math.isclose(plan["t_brake"], plan["t_switch"] + plan["t_coast"], rel_tol=1e-12)
+    assert 0 < plan["t_switch"] <= plan["t_brake"] < plan["t_final"]
+    assert block["max_reference_velocity_ratio"] <= 1 + 1e-9
+    if plan["profile"] == "phase-plane":  # the defaults' plan under gravity and friction
+        assert plan["sd_switch"] <= plan["sd_max"] * (1 + 1e-12)
+        return
+    # the closed form under symmetric, constant limits: the braking phase mirrors the
+    # acceleration phase (eqs. 18-19), around the coast at ṡ_max if a velocity limit binds
     braking = plan["t_final"] - plan["t_brake"]
     assert math.isclose(braking, plan["t_switch"], rel_tol=1e-9)
-    assert math.isclose(plan["t_brake"], plan["t_switch"] + plan["t_coast"], rel_tol=1e-12)
     if plan["t_coast"] > 0:
         assert plan["sd_switch"] == plan["sd_max"]
-        assert block["max_reference_velocity_ratio"] <= 1 + 1e-9
 
 
 def test_npz_has_the_arrays(run_all_outputs: Run) -> None:
