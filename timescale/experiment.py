@@ -416,17 +416,19 @@ def derived_limits(
     m_hat: np.ndarray,
     gains: Gains,
     model: str,
-    with_friction_speed: bool = True,
+    with_friction_speed: bool = False,
 ) -> Limits:
     """The defaults' limits: the task's, tightened where the arm or its loop cannot do more.
 
-    - **Friction speed**: a joint with viscous friction b_i cannot move faster than the speed
-      v_f,i at which b_i q̇_i takes all the torque left once gravity and Coulomb friction are
-      held (:func:`friction_speed`: the least along ``path``, in the direction the joint
-      moves); v_max,i ← min(v_max,i, v_f,i). The nominal model (4) knows no friction, so
-      without this its plan may ask a speed the arm never reaches (the hextilt flying arm:
-      b = 0.1 N m s/rad, τ^max = 0.3 N m, v_f ≈ 2 rad/s against no URDF limit) and time
-      scaling stretches it far past t_f.
+    - **Friction speed** (only with ``with_friction_speed``): v_max,i ← min(v_max,i, v_f,i),
+      v_f,i the least along ``path`` of the speed at which b_i q̇_i takes all the torque left
+      once gravity and Coulomb friction are held (:func:`friction_speed`). One cap for the whole
+      line: the defaults no longer take it (it made ordinary goals crawl: 57 × the optimum on
+      the paper's arm); their plan, :func:`nominal_plan`, has the viscous friction in its torque
+      rows, which makes the friction speed of each point a limit on speeding up there. Without
+      either, the nominal model (4) knows no friction and may plan a speed the arm never
+      reaches (the hextilt flying arm: b = 0.1 N m s/rad, τ^max = 0.3 N m, v_f ≈ 2 rad/s
+      against no URDF limit), and time scaling stretches it far past t_f.
     - **Following acceleration** (decoupled models, ``diagonal`` and ``diagonal+gravity``
       only): α_max,i ← min(α_max,i, v_max,i ω_i / κ), ω_i = sqrt(k_p,i / m̂_i), κ =
       :data:`FOLLOW_CONSTANTS`: the plan takes at least κ loop time constants to reach a
@@ -436,10 +438,10 @@ def derived_limits(
       its PD reacts: the arm overshot its velocity limit by up to 2.4× on the arm matrix.
       The ``full`` model feeds M̂ a σ̈ forward and needs no such bound.
 
-    Only finite velocity limits give an acceleration bound. ``with_friction_speed=False`` leaves
-    the first out: for the exact-model optimum (``--plan optimum``), whose dynamics hold the
-    friction and the gravity at each point of the line, so it needs no constant cap computed
-    with the worst gravity on the line (which can make a plan crawl along all of it).
+    Only finite velocity limits give an acceleration bound: the task's (URDF) ones, as the
+    defaults call it (``with_friction_speed=False``, for the nominal plan and for the
+    exact-model optimum of ``--plan optimum`` alike, whose dynamics hold the friction and the
+    gravity at each point of the line).
     """
     vmax = np.asarray(limits.velocity_max, dtype=float)
     if with_friction_speed:
@@ -463,10 +465,12 @@ def nominal_plan(task: Task, path: LinePath, m_hat: np.ndarray, limits: Limits) 
       ĝ the gravity of the controller's URDF model where the nominal model has it
       (``diagonal+gravity``, ``full``; 0 for ``diagonal``, whose controller does not feed
       gravity forward);
-    - the friction speed at each point (:func:`friction_speed_along`, of the plant's URDF as
-      :func:`friction_speed` was).
+    - the viscous friction b q̇ = b a ṡ in the same torque rows (the plant's URDF friction, the
+      one :func:`friction_speed` and the arrival stage use), so that the plan never speeds up
+      past the friction speed of the point it is at (:func:`friction_speed_along`).
 
-    Where all of these are constant along the line the result is the closed-form plan.
+    Where the limits are constant along the line (no gravity in the model, no viscous
+    friction) the result is the closed-form plan.
     """
     robot = task.robot
     believed = task.controller_robot or robot

@@ -9,37 +9,49 @@ constant cap for the whole line (the least along it) makes ordinary goals crawl:
 paper's arm, from 0 to (2π/5, −π/4), the friction speed at the line's weakest point is
 0.039 rad/s on joint 1, and the plan took 32 s where the exact optimum takes 0.57 s.
 
-The nominal plan here is the time optimum of the nominal model on the line,
+The nominal plan here is the time optimum of the nominal model on the line, with the
+friction the arm has (and the defaults' arrival stage feeds forward),
 
-    τ_i = m̂_i a_i s̈ + G_i(s),   G_i(s) = ĝ_i(q(s)) + f_Ci sgn(a_i),   τ_i ∈ [τ_i^min, τ_i^max],
+    τ_i = m̂_i a_i s̈ + b_i a_i ṡ + G_i(s),   G_i(s) = ĝ_i(q(s)) + f_Ci sgn(a_i),
+    τ_i ∈ [τ_i^min, τ_i^max],   |a_i ṡ| ≤ v_max,i,   |a_i s̈| ≤ α_i,
 
-(ĝ the controller model's gravity, 0 for the ``diagonal`` model; f_C the Coulomb friction the
-arm needs moving forward), under the joint velocity caps |q̇_i| ≤ v_i(s) = min(v_max,i, v_f,i(s))
-(v_f,i(s) the friction speed at that point, :func:`timescale.experiment.friction_speed_along`)
-and the acceleration limits |q̈_i| ≤ α_i. In the canonical form (C) of
+(ĝ the controller model's gravity, 0 for the ``diagonal`` model; f_C, b the Coulomb and viscous
+friction of the arm moving forward along the line). In the canonical form (C) of
 :mod:`timescale.plan.phase_plane` a torque row is
 
-    A_i = m̂_i a_i,  B_i = D_i = 0,  G_i(s),  lo_i = τ_i^min,  hi_i = τ_i^max
+    A_i = m̂_i a_i,  B_i = 0,  D_i = b_i a_i,  G_i(s),  lo_i = τ_i^min,  hi_i = τ_i^max,
 
-(so s̈ ∈ [(lo_i − G_i)/A_i, (hi_i − G_i)/A_i] for A_i > 0, swapped for A_i < 0, with no ṡ
-dependence: the nominal model has no Coriolis or viscous term), the acceleration row
-|s̈| ≤ min_i α_i/|a_i| and the velocity cap ṡ ≤ ṡ_cap(s) = min_i v_i(s)/|a_i| (moving joints).
-The same backward/forward passes as the exact-model optimum solve it. Along the plan the
-nominal torque m̂ a s̈ + G(s) stays within [τ^min, τ^max] at every node.
+so that, for A_i > 0 (lo and hi swap for A_i < 0),
 
-Where the limits are constant along the line (no gravity in the model, or gravity constant,
-and no varying friction speed) the closed form of eqs. (12)–(20) is exact, and is the plan
-(:func:`plan_line` returns a :class:`~timescale.plan.bang_bang.BangBangPlan` then), so the
-paper's plan stays bit for bit.
+    s̈ ∈ [(τ_i^min − G_i(s))/A_i − (b_i/m̂_i) ṡ,  (τ_i^max − G_i(s))/A_i − (b_i/m̂_i) ṡ];
+
+the acceleration row is |s̈| ≤ min_i α_i/|a_i| and the velocity cap ṡ ≤ min_i v_max,i/|a_i|
+(moving joints). The same backward/forward passes as the exact-model optimum solve it.
+
+**The friction speed at each point.** The upper bound reaches s̈ = 0 where b_i |a_i| ṡ equals
+the torque left after gravity and Coulomb friction, τ_i^max − G_i(s) for a joint moving up:
+at the friction speed v_f,i(s) of that point (:func:`timescale.experiment.friction_speed_along`).
+So the plan never speeds up past the friction speed of the point it is at, nor holds a speed
+above it; it may still pass a point faster than that point's friction speed while it brakes
+(s̈ < 0), as the arm can: friction and gravity help braking. A hard velocity cap at v_f(s)
+forbade that, and on the goal above still gave 1.84 × the optimum (the plan had to slow to
+the friction speed of the weak end before reaching it); with the viscous row the plan takes
+1.0001 × the exact optimum there. Along the plan the nominal torque
+m̂ a s̈ + b a ṡ + G(s) stays within [τ^min, τ^max] at every node (to the chord error of a
+segment, O(1/N)).
+
+Where the limits are constant along the line (G the same at every point, b = 0) the closed
+form of eqs. (12)–(20) for the torque left τ − G is exact, and is the plan (:func:`plan_line`
+returns a :class:`~timescale.plan.bang_bang.BangBangPlan` then); with G = 0 it is the paper's
+plan under the task's limits, bit for bit.
 
 **The controllers' velocity bound.** The controllers bound the reference's path velocity by
 one constant σ̇_max = min_i v_max,i/|a_i| from their :class:`~timescale.plan.limits.Limits`
-(:attr:`LinePlan.limits`: the task's velocity limits, never the friction speed). The plan
-alone respects its cap that varies along s: at every time ṡ(t) ≤ ṡ_cap(s(t)) ≤ σ̇_max. The
+(:attr:`LinePlan.limits`: the task's velocity limits). The plan respects the same cap, and its
+friction speed that varies along s through the torque rows: ṡ(t) ≤ σ̇_max at every time. The
 friction speed is not a limit the reference must obey (the arm cannot exceed it for lack of
-torque, whatever the reference); the URDF's limits are, and the controllers enforce them
-with their constant σ̇_max, which is at least the plan's cap everywhere, so the reference of a
-scheme that follows this plan stays within (1 + 1e-9) v_max.
+torque, whatever the reference); the URDF's limits are, and the controllers enforce them with
+σ̇_max, so the reference of a scheme that follows this plan stays within (1 + 1e-9) v_max.
 """
 
 from __future__ import annotations
