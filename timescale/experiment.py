@@ -87,21 +87,23 @@ class Task:
     ``plant`` the true arm's simulator: "pinocchio" (eq. (1) with stick–slip friction, the
     default) or "mujoco" (the extra ``timescale[mujoco]``; needs a ``rate``), see
     :mod:`timescale.sim.plant`.
-    ``plan`` "nominal" (the paper: the bang-bang s(t) of the nominal model) or "optimum": the
-    exact-model time optimum along the same line, computed on the controller's URDF model
-    (``controller_robot``, default the plant), as s(t) of ``tracking`` and ``time_scaling``
-    (:class:`timescale.plan.optimum.Optimum`, a :class:`~timescale.plan.base.Plan` itself); Dahl–Nielsen keeps the nominal plan, whose
-    bang-bang profile its velocity profile (42) is built from.
+    ``plan`` "nominal" (the nominal model's time optimum: with ``derived_limits`` under the
+    limits that follow the line, :func:`nominal_plan`; without, the paper's bang-bang s(t)) or
+    "optimum": the exact-model time optimum along the same line, computed on the controller's
+    URDF model (``controller_robot``, default the plant), as s(t) of ``tracking`` and
+    ``time_scaling`` (:class:`timescale.plan.optimum.Optimum`, a
+    :class:`~timescale.plan.base.Plan` itself); Dahl–Nielsen keeps the nominal plan, whose
+    profile its velocity profile (42) is built from.
     ``optimum_margin`` ∈ [0, 1): with ``plan="optimum"``, the share of each torque limit the
     followed optimum leaves to feedback (default :data:`OPTIMUM_MARGIN`); the controllers and the
     actuators keep the full limits, and the optimum the summary and the benchmark compare
     against is the one without a margin.
     ``stop_at_rest`` ends each simulation once the arm has stayed at rest inside the goal band
     for :data:`REST_HOLD` seconds after the plan's t_f (:func:`at_rest_stop`).
-    ``derived_limits`` tightens the plan's limits where the arm or its loop cannot do more
-    (:func:`derived_limits`: the friction speed, and the following acceleration of the
-    decoupled models); the velocity ratios of the summary stay measured against the task's
-    own limits.
+    ``derived_limits`` plans with what the arm and its loop can do (:func:`nominal_plan`:
+    gravity, Coulomb and viscous friction at each point of the line; :func:`derived_limits`:
+    the following acceleration of the decoupled models); the velocity ratios of the summary
+    stay measured against the task's own limits.
     """
 
     robot: Robot
