@@ -60,7 +60,10 @@ S_SCHEME, S_T0 = 27, 28
 S_FRIC, S_DAMP, S_DTF = 29, 30, 31
 S_BRAKE, S_BSF, S_BTF, S_BW0, S_BBETA, S_BFROM, S_BSTEP = 32, 33, 34, 35, 36, 37, 38
 S_HBRK, S_HLO, S_HHI = 39, 40, 41
-S_SIZE = 42
+# Dahl–Nielsen on a phase-plane plan (timescale.plan.line_plan.LinePlan): its M nodes; PS then
+# holds s at the nodes, ṡ at the nodes and s̈ per segment from S_SIZE on (0: a bang-bang plan)
+S_NPROF = 42
+S_SIZE = 43
 #: mode codes of ts_law (PS[S_KIND]): the linear flow of eq. (35), c̈ held, the braking law
 FREE, HELD, BRAKING = 0.0, 1.0, 2.0
 
@@ -242,8 +245,33 @@ def tracking_law(PJ: Any, PS: Any, t: float, q: Any, v: Any) -> bool:
 
 
 @njit
+def line_profile(PS: Any, sigma: float) -> tuple[float, float]:
+    """(ṡ², s̈) of a phase-plane plan at path point σ from its nodes in PS; LinePlan.profile_at."""
+    m = int(PS[S_NPROF])
+    base = S_SIZE
+    if m < 2 or sigma < PS[base] or sigma > PS[base + m - 1]:
+        return 0.0, 0.0
+    lo, hi = 0, m  # bisect.bisect_right over the node s
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if sigma < PS[base + mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    k = lo - 1
+    if k > m - 2:
+        k = m - 2
+    sdk = PS[base + m + k]
+    u = PS[base + 2 * m + k]
+    x = sdk * sdk + 2.0 * u * (sigma - PS[base + k])
+    return (0.0 if 0.0 > x else x), u  # max(x, 0.0) as Python takes it
+
+
+@njit
 def dn_profile(PS: Any, sigma: float) -> tuple[float, float]:
     """(v_1², v_2) of eq. (42); DahlNielsenController.profile."""
+    if PS[S_NPROF] > 0.0:
+        return line_profile(PS, sigma)
     s0 = PS[S_S0]
     sf = PS[S_SF]
     if PS[S_TF] <= 0.0 or sigma < s0 or sigma > sf:
@@ -899,6 +927,7 @@ class FastLaw:
     def __init__(self, controller: Controller, scheme: int) -> None:
         from timescale.model.nominal import Diagonal, DiagonalGravity
         from timescale.plan.bang_bang import BangBangPlan
+        from timescale.plan.line_plan import LinePlan
 
         n = controller.path.n
         self.scheme = scheme
@@ -926,10 +955,18 @@ class FastLaw:
             PJ[J_K] = model.k
             PJ[J_KO] = model.k
             self.gravity = partial(pin.computeGeneralizedGravity, model.model, model.data)
-        PS = np.zeros(S_SIZE)
+        plan = controller.plan
+        if scheme == DAHL_NIELSEN and isinstance(plan, LinePlan):  # the nodes of line_profile
+            m = plan.s.size
+            PS = np.zeros(S_SIZE + 3 * m - 1)
+            PS[S_NPROF] = m
+            PS[S_SIZE : S_SIZE + m] = plan.s
+            PS[S_SIZE + m : S_SIZE + 2 * m] = plan.sd
+            PS[S_SIZE + 2 * m :] = plan.sdd_segment
+        else:
+            PS = np.zeros(S_SIZE)
         g = controller.gains
         PS[S_KPC], PS[S_KVC], PS[S_ALPHA] = g.kpc, g.kvc, g.alpha
-        plan = controller.plan
         PS[S_S0], PS[S_SF] = controller.path.s0, controller.path.sf
         PS[S_TF] = plan.duration
         self.bang_bang = type(plan) is BangBangPlan
@@ -1046,7 +1083,8 @@ def fast_law(controller: Controller) -> FastLaw | None:
 
     None: Numba is not available or switched off, the controller is a subclass that may
     override the law (only the classes that declare ``kernel_scheme`` themselves qualify), it
-    is Dahl–Nielsen on a plan other than the bang-bang one its profile (42) is built from, or
+    is Dahl–Nielsen on a plan other than the bang-bang one or the phase-plane nominal plan
+    (:class:`~timescale.plan.line_plan.LinePlan`) its profile (42) is read from, or
     it has an arrival part the kernels lack (:func:`compiled_parts`): integral action, the
     online braking law on a plan other than the bang-bang one, a subclass or a repeated part. The
     defaults of ``timescale run`` (friction compensation, damping after t_f, the terminal
@@ -1054,13 +1092,14 @@ def fast_law(controller: Controller) -> FastLaw | None:
     """
     from timescale import jit
     from timescale.plan.bang_bang import BangBangPlan
+    from timescale.plan.line_plan import LinePlan
 
     if not jit.enabled():
         return None
     scheme = type(controller).__dict__.get("kernel_scheme")
     if scheme is None:
         return None
-    if scheme == DAHL_NIELSEN and not isinstance(controller.plan, BangBangPlan):
+    if scheme == DAHL_NIELSEN and not isinstance(controller.plan, BangBangPlan | LinePlan):
         return None
     if controller.parts and not compiled_parts(controller, scheme):
         return None

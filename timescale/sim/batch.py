@@ -287,7 +287,10 @@ class _Lockstep:
             fasts.append(ctrl.fast())
         W3 = np.zeros((B, K.W_ROWS, N))
         PJ3 = np.stack([f.PJ for f in fasts])
-        PS2 = np.stack([f.PS for f in fasts])
+        # (a Dahl–Nielsen law on a phase-plane plan carries its nodes after the scalars: pad)
+        PS2 = np.zeros((B, max(f.PS.size for f in fasts)))
+        for b, f in enumerate(fasts):
+            PS2[b, : f.PS.size] = f.PS
         for b, col in enumerate(cols):
             W3[b, K.W_FB, :n] = self.plants[b].b
             W3[b, K.W_FC, :n] = self.plants[b].fc
