@@ -23,9 +23,10 @@ from timescale.control.base import DEFAULT_OMEGA, PAPER_ALPHA, ArmBound
 from timescale.exceptions import InfeasibleError, SettingsError, TimescaleError
 from timescale.model.nominal import MODELS, make_model
 from timescale.model.robot import Robot
-from timescale.plan.bang_bang import BangBangPlan, estimate_nominal_inertia, plan_bang_bang
+from timescale.plan.bang_bang import estimate_nominal_inertia, plan_bang_bang
 from timescale.plan.base import Plan
 from timescale.plan.limits import Limits
+from timescale.plan.line_plan import NominalPlan, plan_line
 from timescale.plan.path import LinePath
 from timescale.sim.plant import Plant, make_plant
 from timescale.sim.result import REST_SPEED, REST_WINDOW, SimulationResult
@@ -86,11 +87,13 @@ class Task:
     ``plant`` the true arm's simulator: "pinocchio" (eq. (1) with stick–slip friction, the
     default) or "mujoco" (the extra ``timescale[mujoco]``; needs a ``rate``), see
     :mod:`timescale.sim.plant`.
-    ``plan`` "nominal" (the paper: the bang-bang s(t) of the nominal model) or "optimum": the
-    exact-model time optimum along the same line, computed on the controller's URDF model
-    (``controller_robot``, default the plant), as s(t) of ``tracking`` and ``time_scaling``
-    (:class:`timescale.plan.optimum.Optimum`, a :class:`~timescale.plan.base.Plan` itself); Dahl–Nielsen keeps the nominal plan, whose
-    bang-bang profile its velocity profile (42) is built from.
+    ``plan`` "nominal" (the nominal model's time optimum: with ``derived_limits`` under the
+    limits that follow the line, :func:`nominal_plan`; without, the paper's bang-bang s(t)) or
+    "optimum": the exact-model time optimum along the same line, computed on the controller's
+    URDF model (``controller_robot``, default the plant), as s(t) of ``tracking`` and
+    ``time_scaling`` (:class:`timescale.plan.optimum.Optimum`, a
+    :class:`~timescale.plan.base.Plan` itself); Dahl–Nielsen keeps the nominal plan, whose
+    profile its velocity profile (42) is built from.
     ``optimum_margin`` ∈ [0, 1): with ``plan="optimum"``, the share of each torque limit the
     followed optimum leaves to feedback (default :data:`OPTIMUM_MARGIN`); the controllers and the
     actuators keep the full limits, and the optimum the summary and the benchmark compare
@@ -100,10 +103,10 @@ class Task:
     :class:`~timescale.control.base.ArmBound`; the paper's configuration has none).
     ``stop_at_rest`` ends each simulation once the arm has stayed at rest inside the goal band
     for :data:`REST_HOLD` seconds after the plan's t_f (:func:`at_rest_stop`).
-    ``derived_limits`` tightens the plan's limits where the arm or its loop cannot do more
-    (:func:`derived_limits`: the friction speed, and the following acceleration of the
-    decoupled models); the velocity ratios of the summary stay measured against the task's
-    own limits.
+    ``derived_limits`` plans with what the arm and its loop can do (:func:`nominal_plan`:
+    gravity, Coulomb and viscous friction at each point of the line; :func:`derived_limits`:
+    the following acceleration of the decoupled models); the velocity ratios of the summary
+    stay measured against the task's own limits.
     """
 
     robot: Robot
@@ -164,7 +167,7 @@ class Report:
     """What :func:`run` returns: the plan, the series per scheme and the JSON summary."""
 
     task: Task
-    plan: BangBangPlan
+    plan: NominalPlan
     nominal_inertia: np.ndarray
     gains: Gains
     results: dict[str, SimulationResult] = field(default_factory=dict)
@@ -198,20 +201,38 @@ def friction_speed(robot: Robot, path: LinePath, samples: int = 21) -> np.ndarra
     moves: (τ_i^max − g_i(q) − f_Ci)/b_i for a_i > 0, (−τ_i^min + g_i(q) − f_Ci)/b_i for
     a_i < 0 (steady motion of joint i in eq. (1): τ_i = g_i + b_i q̇_i + f_Ci sgn q̇_i, its own
     velocity adding no Coriolis torque on a serial chain); inf where b_i = 0 or the joint does
-    not move.
+    not move. :func:`friction_speed_along` gives it at each point of the line.
 
     The direction matters: :func:`holding_torque` takes the worse of both sides, which is the
     right margin for feedback but not for a speed: talos' arm_left_5_joint, moving up, can
-    hold 1.5 rad/s where the two-sided margin said 1.16 (the matrix pair went from 1.58 × to
-    1.25 × the optimum). Not the median along the line either: with one speed cap for the
-    whole line, a plan faster than the arm where it is weak makes time scaling's c̈ interval
-    empty there (the torque for friction, gravity and feedback alone exceeds the limit,
-    whatever σ̈), the arm falls behind and then catches up beyond its velocity limit (talos:
-    1.41 × its URDF limit, measured).
+    hold 1.5 rad/s where the two-sided margin said 1.16.
     """
     g_lo, g_hi = _gravity_range(robot, path, samples)  # the least over the line, per side
-    up = robot.torque_max - g_hi - robot.coulomb
-    down = -robot.torque_min + g_lo - robot.coulomb
+    return _friction_speed(robot, path, g_hi, g_lo)
+
+
+def friction_speed_along(robot: Robot, path: LinePath, s: np.ndarray) -> np.ndarray:
+    """v_f,i(s) [rad/s or m/s], shape (m, n): the friction speed of :func:`friction_speed` at
+    each point q(s) of the line (s shape (m,)), not the least along it: the velocity cap of
+    the nominal plan (:func:`timescale.plan.line_plan.plan_line`), which follows the line.
+
+    A constant cap had to be the least along the line: a plan faster than the arm where it is
+    weak makes time scaling's c̈ interval empty there (the torque for friction, gravity and
+    feedback alone exceeds the limit, whatever σ̈), the arm falls behind and then catches up
+    beyond its velocity limit (talos, with the median: 1.41 × its URDF limit). A cap that
+    follows the line is nowhere faster than the arm and nowhere slower than it needs to be."""
+    g = np.array([robot.gravity_torque(path(x)) for x in np.asarray(s, dtype=float)])
+    return _friction_speed(robot, path, g.reshape(-1, robot.n), g.reshape(-1, robot.n))
+
+
+def _friction_speed(
+    robot: Robot, path: LinePath, g_up: np.ndarray, g_down: np.ndarray
+) -> np.ndarray:
+    """The friction speed law: max(torque left, 0)/b_i in the direction of motion, with the
+    gravity g_up [N m] a joint moving up holds against and g_down one moving down (shape (n,)
+    or (m, n)); inf where b_i = 0 or the joint does not move."""
+    up = robot.torque_max - g_up - robot.coulomb
+    down = -robot.torque_min + g_down - robot.coulomb
     left = np.where(path.a >= 0.0, up, down)
     b = np.asarray(robot.viscous, dtype=float)
     moves = (b > 0) & (path.a != 0.0)
@@ -313,7 +334,7 @@ def omega_max(dt: float, rate: float | None) -> float:
 DAHL_NIELSEN_RATE = 1e4
 
 
-def dahl_nielsen_alpha(plan: BangBangPlan) -> float:
+def dahl_nielsen_alpha(plan: NominalPlan) -> float:
     """The default α [1/rad] of eq. (41): the paper's 5000, lowered so that α ṡ_max ≤ 1e4 1/s.
 
     Linearised about the profile, (41) gives d(σ̇ − v_1)/dt ≈ −α σ̇ (σ̇ − v_1): a loop of rate
@@ -328,8 +349,12 @@ def dahl_nielsen_alpha(plan: BangBangPlan) -> float:
     return min(PAPER_ALPHA, DAHL_NIELSEN_RATE / peak)
 
 
-def prepare(task: Task) -> tuple[BangBangPlan, np.ndarray, Gains]:
-    """Validate the task and build the plan, m̂ and gains (Section 3; Steps 1–2 of Section 5)."""
+def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
+    """Validate the task and build the plan, m̂ and gains (Section 3; Steps 1–2 of Section 5).
+
+    The plan: with ``derived_limits`` (the defaults) :func:`nominal_plan`, the nominal model's
+    time optimum under limits that follow the line; without (the paper's configuration) the
+    closed-form bang-bang plan of eqs. (12)–(20) under the task's own limits."""
     robot = task.robot
     start = robot.check_configuration(task.start, "start")
     goal = robot.check_configuration(task.goal, "goal")
@@ -379,8 +404,10 @@ def prepare(task: Task) -> tuple[BangBangPlan, np.ndarray, Gains]:
             omega_max=omega_max(motion_dt(quickest) if task.dt is None else task.dt, task.rate),
         )
     if task.derived_limits:
-        limits = derived_limits(limits, robot, path, m_hat, gains, task.model)
-    plan = plan_bang_bang(path, m_hat, limits, joint_names=robot.joint_names)
+        limits = derived_limits(limits, robot, path, m_hat, gains, task.model, False)
+        plan: NominalPlan = nominal_plan(task, path, m_hat, limits)
+    else:  # the task's own limits, constant along the line: the closed form (the paper's plan)
+        plan = plan_bang_bang(path, m_hat, limits, joint_names=robot.joint_names)
     if task.gains is None and task.gain_rule == "arm":
         gains = dataclasses.replace(gains, alpha=dahl_nielsen_alpha(plan))
     return plan, m_hat, gains.broadcast(robot.n)
@@ -398,17 +425,19 @@ def derived_limits(
     m_hat: np.ndarray,
     gains: Gains,
     model: str,
-    with_friction_speed: bool = True,
+    with_friction_speed: bool = False,
 ) -> Limits:
     """The defaults' limits: the task's, tightened where the arm or its loop cannot do more.
 
-    - **Friction speed**: a joint with viscous friction b_i cannot move faster than the speed
-      v_f,i at which b_i q̇_i takes all the torque left once gravity and Coulomb friction are
-      held (:func:`friction_speed`: the least along ``path``, in the direction the joint
-      moves); v_max,i ← min(v_max,i, v_f,i). The nominal model (4) knows no friction, so
-      without this its plan may ask a speed the arm never reaches (the hextilt flying arm:
-      b = 0.1 N m s/rad, τ^max = 0.3 N m, v_f ≈ 2 rad/s against no URDF limit) and time
-      scaling stretches it far past t_f.
+    - **Friction speed** (only with ``with_friction_speed``): v_max,i ← min(v_max,i, v_f,i),
+      v_f,i the least along ``path`` of the speed at which b_i q̇_i takes all the torque left
+      once gravity and Coulomb friction are held (:func:`friction_speed`). One cap for the whole
+      line: the defaults no longer take it (it made ordinary goals crawl: 57 × the optimum on
+      the paper's arm); their plan, :func:`nominal_plan`, has the viscous friction in its torque
+      rows, which makes the friction speed of each point a limit on speeding up there. Without
+      either, the nominal model (4) knows no friction and may plan a speed the arm never
+      reaches (the hextilt flying arm: b = 0.1 N m s/rad, τ^max = 0.3 N m, v_f ≈ 2 rad/s
+      against no URDF limit), and time scaling stretches it far past t_f.
     - **Following acceleration** (decoupled models, ``diagonal`` and ``diagonal+gravity``
       only): α_max,i ← min(α_max,i, v_max,i ω_i / κ), ω_i = sqrt(k_p,i / m̂_i), κ =
       :data:`FOLLOW_CONSTANTS`: the plan takes at least κ loop time constants to reach a
@@ -422,10 +451,10 @@ def derived_limits(
       six arms (seed 1), but the arm ran at up to 1.39 × v_max (so101, Dahl–Nielsen) and 8 of
       36 runs above 1.01 × instead of 3: the bound cannot undo a bang that outruns the loop.
 
-    Only finite velocity limits give an acceleration bound. ``with_friction_speed=False`` leaves
-    the first out: for the exact-model optimum (``--plan optimum``), whose dynamics hold the
-    friction and the gravity at each point of the line, so it needs no constant cap computed
-    with the worst gravity on the line (which can make a plan crawl along all of it).
+    Only finite velocity limits give an acceleration bound: the task's (URDF) ones, as the
+    defaults call it (``with_friction_speed=False``, for the nominal plan and for the
+    exact-model optimum of ``--plan optimum`` alike, whose dynamics hold the friction and the
+    gravity at each point of the line).
     """
     vmax = np.asarray(limits.velocity_max, dtype=float)
     if with_friction_speed:
@@ -437,6 +466,35 @@ def derived_limits(
         follow = np.where(np.isfinite(vmax), vmax * omega / FOLLOW_CONSTANTS, np.inf)
         amax = np.minimum(amax, follow)
     return dataclasses.replace(limits, velocity_max=vmax, accel_max=amax)
+
+
+def nominal_plan(task: Task, path: LinePath, m_hat: np.ndarray, limits: Limits) -> NominalPlan:
+    """The defaults' nominal plan (:func:`timescale.plan.line_plan.plan_line`): the nominal
+    model's time optimum on ``path`` under ``limits`` (the task's, with the following
+    acceleration of :func:`derived_limits`) and the limits that vary along the line:
+
+    - the torque left after gravity and Coulomb friction at each point, τ^max − ĝ(q(s)) − f_C
+      and τ^min − ĝ(q(s)) − f_C for a joint moving up (f_C's sign flips for one moving down),
+      ĝ the gravity of the controller's URDF model where the nominal model has it
+      (``diagonal+gravity``, ``full``; 0 for ``diagonal``, whose controller does not feed
+      gravity forward);
+    - the viscous friction b q̇ = b a ṡ in the same torque rows (the plant's URDF friction, the
+      one :func:`friction_speed` and the arrival stage use), so that the plan never speeds up
+      past the friction speed of the point it is at (:func:`friction_speed_along`).
+
+    Where the limits are constant along the line (no gravity in the model, no viscous
+    friction) the result is the closed-form plan.
+    """
+    robot = task.robot
+    believed = task.controller_robot or robot
+    friction = robot.coulomb * np.sign(path.a)
+
+    def offset(s: np.ndarray) -> np.ndarray:
+        if task.model == "diagonal":
+            return np.broadcast_to(friction, (s.size, robot.n))
+        return np.array([believed.gravity_torque(path(x)) for x in s]) + friction
+
+    return plan_line(path, m_hat, limits, torque_offset=offset, viscous=robot.viscous)
 
 
 #: ω t_f of :func:`motion_omega`: the loop's time constant is at most t_f / this
@@ -513,7 +571,7 @@ DT_SAFETY = 0.5
 
 
 def auto_dt(
-    robot: Robot, plan: BangBangPlan, gains: Gains, schemes: Sequence[str], ceiling: float
+    robot: Robot, plan: NominalPlan, gains: Gains, schemes: Sequence[str], ceiling: float
 ) -> float:
     """The integration step [s] of a task without one: ``ceiling``, or less where the closed
     loop is faster: dt ≤ ``DT_SAFETY`` · 2.785 / ρ with ρ the PD loop's fastest mode
@@ -644,7 +702,7 @@ class Setup:
     """Everything a task's simulations need, built and checked before any of them runs
     (:func:`setup`): the one preparation :func:`run` and :func:`run_batch` share."""
 
-    plan: BangBangPlan  #: the nominal plan
+    plan: NominalPlan  #: the nominal plan
     m_hat: np.ndarray  #: m̂ [kg m^2], (n,)
     gains: Gains
     #: each scheme's controller, in the task's order
@@ -840,7 +898,7 @@ def run_batch(
 
 def make_summary(
     task: Task,
-    plan: BangBangPlan,
+    plan: NominalPlan,
     m_hat: np.ndarray,
     gains: Gains,
     results: dict[str, SimulationResult],
