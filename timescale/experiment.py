@@ -13,13 +13,16 @@ import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from timescale.control import SCHEMES, Controller, Gains
 from timescale.control.arrival import Arrival, ArrivalPart, hooks
 from timescale.control.base import DEFAULT_OMEGA, PAPER_ALPHA, ArmBound
+
+if TYPE_CHECKING:
+    from timescale.control.loop import LoopController
 from timescale.exceptions import InfeasibleError, SettingsError, TimescaleError
 from timescale.model.nominal import MODELS, make_model
 from timescale.model.robot import Robot
@@ -1049,3 +1052,25 @@ def parse_schemes(text: str | Sequence[str]) -> tuple[str, ...]:
             else:
                 raise SettingsError("scheme", part, "expected all or one of " + ", ".join(SCHEMES))
     return tuple(dict.fromkeys(names))
+
+
+def loop_controller(
+    task: Task, scheme: str = "time_scaling", path_tol: float = math.inf
+) -> LoopController:
+    """The controller of ``scheme`` for a loop the robot owns
+    (:class:`~timescale.control.loop.LoopController`, ros2_control's configure step): the plan,
+    model, gains and limits :func:`run` would use for ``task``, sampled at ``task.rate``
+    (1 kHz when the task has none), with its goal band and ``path_tol`` [rad]."""
+    from timescale.control.loop import LoopController
+
+    if scheme not in SCHEMES:
+        raise SettingsError("scheme", scheme, "expected one of " + ", ".join(SCHEMES))
+    changes: dict[str, Any] = {"schemes": (scheme,)}
+    if task.rate is None:
+        changes["rate"] = LOOP_RATE
+    prepared = setup(dataclasses.replace(task, **changes))
+    return LoopController(prepared.controllers[scheme], goal_tol=task.goal_tol, path_tol=path_tol)
+
+
+#: the control rate [Hz] :func:`loop_controller` assumes for a task without one
+LOOP_RATE = 1000.0
