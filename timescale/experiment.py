@@ -623,7 +623,21 @@ def at_rest_stop(
 ARM_BRAKING_SHARE = 0.5
 
 
-def arm_bound(task: Task, m_hat: np.ndarray, limits: Limits | None = None) -> ArmBound | None:
+def arm_coupling(robot: Robot, path: LinePath, m_hat: np.ndarray, samples: int = 5) -> np.ndarray:
+    """ρ_i = max(1, max along ``path`` of m̂_i (M(q)⁻¹)_ii), shape (n,): how much faster than on
+    the nominal joint a torque on joint i moves it, at ``samples`` points of the line (the
+    arm bound's rate is divided by it: :class:`~timescale.control.base.ArmBound`)."""
+    ss = np.linspace(path.s0, path.sf, samples) if path.length > 0 else [path.s0]
+    m = np.asarray(m_hat, dtype=float)
+    rho = np.ones(path.n)
+    for s in ss:
+        rho = np.maximum(rho, m * np.diag(np.linalg.inv(robot.mass_matrix(path(s)))))
+    return rho
+
+
+def arm_bound(
+    task: Task, m_hat: np.ndarray, path: LinePath, limits: Limits | None = None
+) -> ArmBound | None:
     """The defaults' viability bound on the true arm (:class:`~timescale.control.base.ArmBound`),
     or None where ``task.arm_bound`` is off: the task's own velocity limits (URDF or
     ``velocity_max``, with ``velocity_scale``; not the plan's derived ones; ``limits``: those,
@@ -632,7 +646,8 @@ def arm_bound(task: Task, m_hat: np.ndarray, limits: Limits | None = None) -> Ar
     half the torque, the other half left to gravity and friction, whose sum assumption (3)
     keeps below the limit. (Not the torque left after gravity along the line, τ^hold: on a
     joint that is nearly too weak at one point of the line, τ^hold ≈ 0 gave β ≈ 0, and
-    sqrt(2 β d) held the joint at 0.3 rad/s everywhere, far from any position limit.)"""
+    sqrt(2 β d) held the joint at 0.3 rad/s everywhere, far from any position limit.) The
+    coupling ρ of :func:`arm_coupling` along ``path``."""
     if not task.arm_bound:
         return None
     own = task_limits(task) if limits is None else limits
@@ -645,6 +660,7 @@ def arm_bound(task: Task, m_hat: np.ndarray, limits: Limits | None = None) -> Ar
         lower=task.robot.q_lower,
         upper=task.robot.q_upper,
         braking=np.where(np.isfinite(beta), beta, 0.0),
+        coupling=arm_coupling(task.robot, path, m),
     )
 
 
@@ -775,7 +791,7 @@ def setup(task: Task) -> Setup:
             f"dt = {task.dt:.3g} s is coarse for this plan: a joint's reference reaches its "
             f"velocity limit in {STEPS_PER_PHASE * wanted:.3g} s; dt ≤ {wanted:.3g} s resolves it",
         )
-    arm = arm_bound(task, m_hat, own)
+    arm = arm_bound(task, m_hat, plan.path, own)
     controllers = {
         scheme: make_controller(
             scheme,

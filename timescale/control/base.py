@@ -227,10 +227,16 @@ class ArmBound:
     near the limit, so the arm's excess is the model's error over m̂_i λ, not an integral of it
     (a wrist of m̂ = 4e-5 kg m² pushed by its neighbours ran at 1.09 × v_max with the PD's own
     k_v = m̂ · 80 1/s as the gain; λ is the reference bound's, ≥ 1000 1/s).
-    λ: continuous, the reference bound's rate (:func:`velocity_rate_for`: λ dt ≤ 0.1, well
-    inside RK4's stability for the loop m̂ λ / M_ii); sampled with period T, at most 0.5 / T
-    (:func:`timescale.control.kernels.arm_rate`), so the held correction m̂ λ T (v − q̇) takes
-    at most half the excess per period on the nominal joint.
+    λ: continuous, 5 × the reference bound's rate (:func:`velocity_rate_for`: λ dt ≤ 0.5);
+    sampled with period T, at most 0.5 / T (:func:`timescale.control.kernels.arm_rate`), so
+    the held correction m̂ λ T (v − q̇) takes at most half the excess per period on the nominal
+    joint. On the true arm the bound's rate on joint i is m̂_i λ (M⁻¹)_ii, which exceeds λ
+    where the joint's effective inertia 1/(M⁻¹)_ii is far below m̂_i: two joints whose axes
+    line up (the Panda's 1 and 3 near q_2 = 0, ρ = 62) move together through M_ij, and their
+    difference has almost no inertia. There the box chattered between the torque limits at
+    every step (λ dt ρ = 31, far past RK4's stability) and the joint ran at 1.08 × v_max. So
+    joint i's rate is λ / ρ_i, ρ_i = max(1, max along the line of m̂_i (M⁻¹)_ii) (``coupling``),
+    which keeps λ_i dt ρ_i ≤ 0.5 as on a nominal joint.
 
     The position limits enter as a cap on the velocity toward them, the braking curve of a
     deceleration β_i [rad/s^2] (``braking``), linear within the last κ = λ/2 of it:
@@ -254,7 +260,7 @@ class ArmBound:
     continuous and sampled mode alike (clip(clip(τ, box), [τ^min, τ^max]) is the clip into the
     box within the limits). Arrays of shape (n,): ``inertia`` m̂ [kg m^2] (> 0),
     ``velocity_max`` [rad/s] (inf: none), ``lower``, ``upper`` [rad] (±inf: none), ``braking``
-    β [rad/s^2] (≥ 0).
+    β [rad/s^2] (≥ 0), ``coupling`` ρ (≥ 1).
     """
 
     inertia: np.ndarray
@@ -262,10 +268,11 @@ class ArmBound:
     lower: np.ndarray
     upper: np.ndarray
     braking: np.ndarray
+    coupling: np.ndarray | float = 1.0
 
     def __post_init__(self) -> None:
         n = np.asarray(self.inertia).size
-        for name in ("inertia", "velocity_max", "lower", "upper", "braking"):
+        for name in ("inertia", "velocity_max", "lower", "upper", "braking", "coupling"):
             arr = np.ascontiguousarray(np.broadcast_to(getattr(self, name), (n,)), dtype=float)
             object.__setattr__(self, name, arr)
         if not np.all(np.isfinite(self.inertia) & (self.inertia > 0)):
@@ -282,6 +289,9 @@ class ArmBound:
             )
         if not np.all(np.isfinite(self.braking) & (self.braking >= 0)):
             raise SettingsError("arm_bound.braking", self.braking.tolist(), "must be ≥ 0")
+        rho = np.asarray(self.coupling)
+        if not np.all(np.isfinite(rho) & (rho >= 1.0)):
+            raise SettingsError("arm_bound.coupling", rho.tolist(), "must be ≥ 1")
 
     @property
     def n(self) -> int:
@@ -599,6 +609,7 @@ class Controller(ABC):
         box = self._box
         arm_limits(
             bound.inertia,
+            bound.coupling,
             bound.velocity_max,
             bound.braking,
             bound.lower,

@@ -50,7 +50,9 @@ J_FV, J_FC, J_FBAND, J_FREST, J_DX, J_HF = 17, 18, 19, 20, 21, 22
 # the arm's viability bound (base.ArmBound): m̂, v_max, β, q_lower, q_upper; work rows: the
 # torque box of the bound (VLO, VHI) and that box within the torque limits (ELO, EHI)
 J_VG, J_VMX, J_KQ, J_QLO, J_QHI, J_VLO, J_VHI, J_ELO, J_EHI = 23, 24, 25, 26, 27, 28, 29, 30, 31
-J_ROWS = 32
+# and its coupling ρ_i ≥ 1 (the bound's rate on joint i is λ / ρ_i)
+J_VRHO = 32
+J_ROWS = 33
 # slots of PS
 S_KPC, S_KVC, S_ALPHA = 0, 1, 2
 S_S0, S_SF, S_TS, S_TF, S_SDDMAX, S_SDDMIN, S_SS, S_SDS = 3, 4, 5, 6, 7, 8, 9, 10
@@ -166,6 +168,7 @@ def braking_cap(d: float, beta: float, kappa: float) -> float:
 @njit
 def arm_limits(
     m: Any,
+    rho: Any,
     vmax: Any,
     beta: Any,
     qlo: Any,
@@ -182,16 +185,17 @@ def arm_limits(
     ehi: Any,
 ) -> None:
     """The torque box of the arm's viability bound (:class:`timescale.control.base.ArmBound`,
-    where it is derived) at the measured (q, q̇), per joint i, λ = ``rate``, κ = λ/2:
+    where it is derived) at the measured (q, q̇), per joint i, λ_i = ``rate`` / ρ_i, κ_i = λ_i/2:
 
         v̄_i = min(v_i, braking_cap(q_i^upper − q_i)),  v̲_i = max(−v_i, −braking_cap(q_i − q_i^lower)),
-        [vlo_i, vhi_i] = [ĥ_i + m̂_i λ (v̲_i − q̇_i), ĥ_i + m̂_i λ (v̄_i − q̇_i)],
+        [vlo_i, vhi_i] = [ĥ_i + m̂_i λ_i (v̲_i − q̇_i), ĥ_i + m̂_i λ_i (v̄_i − q̇_i)],
 
     with ĥ = ``h`` the nominal model's h plus the arrival parts' feedforward, and that box
     clipped into the torque limits, [elo_i, ehi_i] (torque limits win where the two conflict).
     β_i = 0: no position term. Written into ``vlo``, ``vhi``, ``elo``, ``ehi``."""
-    kappa = 0.5 * rate
     for i in range(m.size):
+        lam = rate / rho[i]
+        kappa = 0.5 * lam
         up = vmax[i]
         dn = -up
         b = beta[i]
@@ -202,7 +206,7 @@ def arm_limits(
             x = -braking_cap(q[i] - qlo[i], b, kappa)
             if x > dn:
                 dn = x
-        g = m[i] * rate
+        g = m[i] * lam
         lo = h[i] + g * (dn - v[i])
         hi = h[i] + g * (up - v[i])
         vlo[i] = lo
@@ -216,6 +220,7 @@ def arm_rows(PJ: Any, PS: Any, q: Any, v: Any) -> None:
     """:func:`arm_limits` on the rows of PJ, ĥ from row J_HF."""
     arm_limits(
         PJ[J_VG],
+        PJ[J_VRHO],
         PJ[J_VMX],
         PJ[J_KQ],
         PJ[J_QLO],
@@ -1128,6 +1133,7 @@ class FastLaw:
         if bound is not None:
             PS[S_ARM] = 1.0
             PJ[J_VG] = bound.inertia
+            PJ[J_VRHO] = bound.coupling
             PJ[J_VMX] = bound.velocity_max
             PJ[J_KQ] = bound.braking
             PJ[J_QLO] = bound.lower
