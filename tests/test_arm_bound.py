@@ -26,8 +26,8 @@ V_ARM = 1.5
 
 
 def test_box_is_the_closed_form() -> None:
-    """Per joint: [ĥ + m̂ λ (v̲ − q̇), ĥ + m̂ λ (v̄ − q̇)] with v̄ = min(v, sqrt(2 β d), κ d),
-    κ = λ/2, then clipped into [τ^min, τ^max], written out by hand for three joints: one far
+    """Per joint: [ĥ + m̂ λ_i (v̲ − q̇), ĥ + m̂ λ_i (v̄ − q̇)] with v̄ = min(v, sqrt(2 β d), κ d),
+    λ_i = λ/ρ_i, κ = λ_i/2, then clipped into [τ^min, τ^max], written out by hand for three joints: one far
     from its limits, one near its upper position limit, one beyond its velocity limit."""
     m = np.array([2.0, 0.5, 1.0])
     vmax = np.array([3.0, 3.0, 1.0])
@@ -41,7 +41,8 @@ def test_box_is_the_closed_form() -> None:
     v = np.array([2.5, 1.0, 1.2])
     rate = 1000.0
     out = [np.zeros(3) for _ in range(4)]
-    arm_limits(m, vmax, beta, qlo, qhi, tmin, tmax, h, q, v, rate, *out)
+    rho = np.array([1.0, 1.0, 2.0])  # joint 2 moves twice as easily as its m̂ says
+    arm_limits(m, rho, vmax, beta, qlo, qhi, tmin, tmax, h, q, v, rate, *out)
     vlo, vhi, elo, ehi = out
     # joint 0: the velocity cap 3 (sqrt(2·10·1) = 4.47 and 500·1 are larger)
     assert vhi[0] == pytest.approx(1.0 + 2.0 * 1000.0 * (3.0 - 2.5))
@@ -50,9 +51,9 @@ def test_box_is_the_closed_form() -> None:
     # joint 1: 0.01 rad below its upper limit: v̄ = min(3, sqrt(0.2), 5) = 0.4472
     assert vhi[1] == pytest.approx(-2.0 + 0.5 * 1000.0 * (math.sqrt(0.2) - 1.0))
     assert ehi[1] == -45.0  # 1 rad/s toward it: brake as hard as the limit allows
-    # joint 2: no position term (β = 0), 0.2 rad/s beyond its limit: the box's top is below
-    # τ^min, and the torque limit wins
-    assert vhi[2] == pytest.approx(0.5 + 1000.0 * (1.0 - 1.2))
+    # joint 2: no position term (β = 0), ρ = 2 (λ/2), 0.2 rad/s beyond its limit: the box's
+    # top is below τ^min, and the torque limit wins
+    assert vhi[2] == pytest.approx(0.5 + 500.0 * (1.0 - 1.2))
     assert ehi[2] == -5.0 and elo[2] == -5.0
     assert braking_cap(-0.01, 10.0, 500.0) == pytest.approx(-5.0)  # beyond: back inside
     assert braking_cap(1e-6, 10.0, 500.0) == pytest.approx(5e-4)  # κ d near the limit
@@ -137,3 +138,30 @@ def test_compiled_law_with_the_bound_is_the_numpy_law(scheme: str, rate: float |
         slow = simulate(robot, ctrl, 0.25, dt=1e-4, rate=rate)
     np.testing.assert_array_equal(fast.q, slow.q)
     np.testing.assert_array_equal(fast.tau, slow.tau)
+
+
+def test_coupling_is_the_inverse_inertia_diagonal_against_m_hat(arm) -> None:  # type: ignore[no-untyped-def]
+    """ρ_i = max(1, max over the line of m̂_i (M⁻¹)_ii): on the Panda with joints 1 and 3 in
+    line (q_2 = 0) they move together, their difference has little inertia and ρ ≫ 1 on both;
+    on the paper's two-link arm, computed by hand from the Appendix's M(q) at the line's ends
+    and middle."""
+    from conftest import _paper_robot
+
+    from timescale.experiment import arm_coupling
+    from timescale.plan.path import LinePath
+
+    panda = arm("panda")
+    q = np.array([0.0, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0])
+    path = LinePath.between(q, q + np.array([0.5, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0]))
+    m = np.array([panda.mass_matrix(q)[i, i] for i in range(7)])
+    rho = arm_coupling(panda, path, m, samples=3)
+    assert rho[0] > 10 and rho[2] > 10 and np.all(rho >= 1.0)
+    robot = _paper_robot()
+    path = LinePath.between(np.zeros(2), np.full(2, math.pi / 4))
+    m_hat = PAPER_M_HAT
+    want = np.ones(2)
+    for s in np.linspace(path.s0, path.sf, 5):
+        M = robot.mass_matrix(path(s))
+        inv_diag = np.array([M[1, 1], M[0, 0]]) / (M[0, 0] * M[1, 1] - M[0, 1] ** 2)
+        want = np.maximum(want, m_hat * inv_diag)
+    np.testing.assert_allclose(arm_coupling(robot, path, m_hat), want, rtol=1e-12)
