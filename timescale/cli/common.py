@@ -307,6 +307,7 @@ def write_outputs(
                     model=report.task.model,
                     goal_tol=report.task.goal_tol,
                     note=_figure_note(report),
+                    accel_max=report.summary.get("accel_max"),
                 )
             )
         if "html" in paths:
