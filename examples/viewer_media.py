@@ -27,7 +27,6 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     out = Path(args[0] if args else Path(__file__).parent / "media")
     out.mkdir(parents=True, exist_ok=True)
-    hold = 0.5  # [s] the pause before the motion, in both pages
     with tempfile.TemporaryDirectory(prefix="timescale-media-") as tmp:
         robot = load_robot("ur5")
         q0 = np.array([-0.4, -1.75, 1.9, -1.7, -1.57, 0.0])
@@ -37,14 +36,14 @@ def main(argv: list[str] | None = None) -> int:
         page = record_html(
             robot, [(t, q0 + s[:, None] * (q1 - q0))], Path(tmp) / "ur5.html", goal=q1
         )
-        print(screenshot(page, out / "ur5_viewer.png", at=hold + 0.7))
+        print(screenshot(page, out / "ur5_viewer.png", at=0.7))
 
         paper = Path(tmp) / "paper"
         code = cli(["paper", "--out", str(paper), "--no-optimum", "--quiet"])
         if code != 0:
             return code
         shot = screenshot(
-            paper / "animation.html", out / "paper_animation.png", size=(1000, 700), at=hold + 0.35
+            paper / "animation.html", out / "paper_animation.png", size=(1000, 700), at=0.35
         )
         print(shot)
     return 0

@@ -165,6 +165,42 @@ def test_decimated_arm_keeps_its_shape(name) -> None:
             assert np.allclose(np.linalg.norm(p.normals, axis=1), 1.0, atol=1e-3)
 
 
+def test_decimated_parts_are_kept_between_runs(tmp_path, monkeypatch) -> None:
+    """With $TIMESCALE_MESH_CACHE set, the first arm_meshes writes one file per part; a later
+    one (the in-memory cache emptied, as in a new process) reads them: the same vertices,
+    faces and normals, bit for bit, in less time. A damaged file is decimated again, and
+    TIMESCALE_MESH_CACHE=0 writes nothing."""
+    import time
+
+    robot = load_robot("ur5")
+    monkeypatch.setenv(meshes.CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.setattr(meshes, "_CACHE", {})
+    t0 = time.perf_counter()
+    _, first = meshes.arm_meshes(robot)
+    cold = time.perf_counter() - t0
+    files = sorted((tmp_path / "cache").glob("*.npz"))
+    assert len(files) == sum(len(link.parts) for link in first if link.source == "file") > 0
+    monkeypatch.setattr(meshes, "_CACHE", {})
+    t0 = time.perf_counter()
+    _, again = meshes.arm_meshes(robot)
+    warm = time.perf_counter() - t0
+    print(f"\nur5 meshes: {cold:.2f} s decimated, {warm:.2f} s from the cache")
+    assert warm < cold
+    for a, b in zip(first, again, strict=True):
+        for pa, pb in zip(a.parts + a.ghost_parts, b.parts + b.ghost_parts, strict=True):
+            assert np.array_equal(pa.vertices, pb.vertices) and np.array_equal(pa.faces, pb.faces)
+            assert np.array_equal(pa.normals, pb.normals) and pa.rgba == pb.rgba
+    files[0].write_bytes(b"not an npz")
+    monkeypatch.setattr(meshes, "_CACHE", {})
+    _, mended = meshes.arm_meshes(robot)
+    assert meshes.triangle_count(mended) == meshes.triangle_count(first)
+    assert np.load(files[0])["part_v"].size > 0  # written again
+    monkeypatch.setenv(meshes.CACHE_ENV, "0")
+    monkeypatch.setattr(meshes, "_CACHE", {})
+    meshes.arm_meshes(robot)
+    assert sorted((tmp_path / "cache").glob("*.npz")) == files
+
+
 def _area(part: meshes.MeshPart) -> float:
     a, b, c = (part.vertices[part.faces[:, k]].astype(float) for k in range(3))
     return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
@@ -424,12 +460,81 @@ def test_screenshot_shows_the_arm(ur5_page, tmp_path) -> None:
 
 @needs_chromium
 def test_screenshot_follows_the_animation(ur5_page, tmp_path) -> None:
-    """The arm and the readout change between two instants of the clip."""
-    early = _pixels(viz.screenshot(ur5_page, tmp_path / "a.png", size=(640, 480), at=0.2))
-    late = _pixels(viz.screenshot(ur5_page, tmp_path / "b.png", size=(640, 480), at=1.87))
+    """The arm and the readout change between two instants of the motion."""
+    early = _pixels(viz.screenshot(ur5_page, tmp_path / "a.png", size=(640, 480), at=0.0))
+    late = _pixels(viz.screenshot(ur5_page, tmp_path / "b.png", size=(640, 480), at=1.37))
     changed = np.any(np.abs(early - late) > 0.1, axis=2)
     assert changed[100:].mean() > 0.02  # the arm moved between the two instants
     assert changed[:80, 200:440].sum() > 40  # and the readout at the top: 0.00 s, 1.37 s
+
+
+def _step(q0: np.ndarray, q1: np.ndarray, jump: float, end: float):
+    """The arm at q0 until ``jump`` [s], then at q1 until ``end`` [s] (a 10 ms switch)."""
+    t = np.array([0.0, jump, jump + 0.01, end])
+    return t, np.vstack([q0, q0, q1, q1])
+
+
+@needs_chromium
+def test_fragment_seeks_the_clock_of_the_readout(robots, tmp_path) -> None:
+    """``#t=X`` shows the motion at X on the readout's clock, not X into the clip (which
+    starts with a 0.5 s hold): the UR5 sits at q0 until 0.6 s, then at q1. Below the legend,
+    #t=0.5 looks like #t=0.3 (q0) and #t=0.7 like #t=1.1 (q1), and the two poses differ; at the
+    top, the readout of #t=0.7 is that of a page whose motion ends at 0.7 s, seen after its
+    end (the readout then holds the motion's duration)."""
+    robot = robots["ur5"]
+    q0, q1 = _goal(robot)
+    opts = {"fps": FPS, "background": BACKGROUND, "grid": False}
+    page = viz.record_html(robot, [_step(q0, q1, 0.6, 1.2)], tmp_path / "step.html", **opts)
+    shots = {
+        at: _pixels(viz.screenshot(page, tmp_path / f"{at}.png", size=(640, 480), at=at))
+        for at in (0.3, 0.5, 0.7, 1.1)
+    }
+
+    def differ(a: np.ndarray, b: np.ndarray) -> int:
+        return int(np.any(np.abs(a - b) > 0.1, axis=2).sum())
+
+    scene_rows = slice(110, None)
+    assert differ(shots[0.3][scene_rows], shots[1.1][scene_rows]) > 2000  # two poses
+    assert differ(shots[0.5][scene_rows], shots[0.3][scene_rows]) < 50
+    assert differ(shots[0.7][scene_rows], shots[1.1][scene_rows]) < 50
+    short = viz.record_html(robot, [_step(q0, q1, 0.6, 0.7)], tmp_path / "short.html", **opts)
+    ended = _pixels(viz.screenshot(short, tmp_path / "ended.png", size=(640, 480), at=5.0))
+    readout = (slice(15, 45), slice(160, 480))
+    assert differ(shots[0.7][readout], ended[readout]) < 10
+    assert differ(shots[0.5][readout], ended[readout]) > 20  # 0.50 s is not 0.70 s
+
+
+@needs_chromium
+@pytest.mark.parametrize("name", ["ur5", LARGEST])
+def test_ghost_reads_as_a_ghost_once_the_arm_has_arrived(tmp_path, name) -> None:
+    """The arm ends exactly at the goal: against the same page without a ghost, the ghost's
+    shell tints the arm's moving links evenly (the fixed base has no ghost): at least 60 % of
+    the arm's pixels, in patches with few tinted/untinted borders between neighbouring arm
+    pixels (fewer than 1 per 10 tinted pixels). A ghost on the arm's own surface, or a coarser
+    copy crossing it, showed as scattered magenta speckles on so101 and not at all on the UR5.
+    Off the arm it changes nearly nothing: the shell stands a few mm out of the arm."""
+    robot = load_robot(name)
+    q0, q1 = _goal(robot)
+    track = [_move(q0, q1, 0.5, 11)]
+    opts = {"fps": FPS, "background": BACKGROUND, "grid": False}
+    with_ghost = viz.record_html(robot, track, tmp_path / "ghost.html", goal=q1, **opts)
+    without = viz.record_html(robot, track, tmp_path / "plain.html", **opts)
+    a = _pixels(viz.screenshot(with_ghost, tmp_path / "a.png", size=(800, 600), at=5.0))[120:]
+    b = _pixels(viz.screenshot(without, tmp_path / "b.png", size=(800, 600), at=5.0))[120:]
+    arm = ~_near(b, BACKGROUND, 4.5 / 255)
+    tinted = np.any(np.abs(a - b) > 0.03, axis=2)
+    share = float(tinted[arm].mean())
+    borders = sum(
+        int(((x != y) & arm_x & arm_y).sum())
+        for x, y, arm_x, arm_y in (
+            (tinted[1:], tinted[:-1], arm[1:], arm[:-1]),
+            (tinted[:, 1:], tinted[:, :-1], arm[:, 1:], arm[:, :-1]),
+        )
+    )
+    per_tinted = borders / max(int((tinted & arm).sum()), 1)
+    print(f"\n{name}: {int(arm.sum())} arm pixels, {share:.1%} tinted, {per_tinted:.3f} borders")
+    assert arm.sum() > 2000 and share >= 0.6 and per_tinted < 0.1
+    assert tinted[~arm].mean() < 0.05  # the shell stands a few mm out of the arm, no more
 
 
 def test_screenshot_without_chromium(tmp_path, ur5_page) -> None:

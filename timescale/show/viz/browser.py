@@ -50,9 +50,10 @@ def screenshot(
         size: window ``(width, height)`` [px].
         wait_ms: virtual time [ms] the page runs before the capture. A playing animation keeps
             Chromium rendering frames in software, so this costs wall time too.
-        at: show the motion paused at this time [s] of the clip (through the ``#t=`` fragment
-            that exported pages understand), for a reproducible picture; ``None`` captures
-            whatever the page shows after ``wait_ms`` (the animation playing).
+        at: show the motion paused at this time [s] of the page's time readout, the motion's
+            own clock (through the ``#t=`` fragment that exported pages understand: the frame
+            whose readout is nearest), for a reproducible picture; ``None`` captures whatever
+            the page shows after ``wait_ms`` (the animation playing).
         chromium: the Chromium executable (default :data:`CHROMIUM`).
         timeout: wall-clock limit [s] for Chromium.
 

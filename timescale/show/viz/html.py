@@ -3,20 +3,27 @@
 The page is meshcat's own static export (its JavaScript inlined, every command replayed from a
 base64 ``data:`` URL), titled, with a small script that tells when the scene is complete
 (``<body data-timescale-loaded="1">``) and shows a fixed instant when the URL ends in
-``#t=<seconds>`` (for reproducible screenshots). The legend and the time readout are part of
-the scene (:mod:`timescale.show.viz.overlay`), so the live viewer shows them too.
+``#t=<seconds>`` (for reproducible screenshots): ``t`` on the clock of the time readout, the
+motion's own time (the clip begins with a hold of the start pose, so the clip's time, which
+Meshcat's "Animations" controls show, is the readout's plus that hold). The legend and the
+time readout are part of the scene (:mod:`timescale.show.viz.overlay`), so the live viewer
+shows them too.
 """
 
 from __future__ import annotations
 
 import html as html_lib
+import json
 import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from timescale.show.viz.scene import (
     Color,
+    Frames,
     build_scene,
     check_fps,
     check_goal,
@@ -116,7 +123,7 @@ def record_html(
     with meshcat_session() as vis:
         send(vis, scene.commands)
         page = static_html(vis)
-    page = decorate(page, heading)
+    page = decorate(page, heading, frames)
     return write_text(Path(path), page)
 
 
@@ -129,15 +136,25 @@ def write_text(path: Path, text: str) -> Path:
     return atomic_write(path, lambda fh: fh.write(data))
 
 
-def decorate(page: str, title: str) -> str:
-    """Title the page and add the load/seek script (plain HTML, no external resources)."""
+def decorate(page: str, title: str, frames: Frames) -> str:
+    """Title the page and add the load/seek script (plain HTML, no external resources); the
+    script seeks ``#t=`` on the readout's clock of ``frames`` (:func:`seek_frame`)."""
     safe_title = html_lib.escape(title)
     page = page.replace("<title>MeshCat</title>", f"<title>{safe_title} — timescale</title>", 1)
     page = _hook_loading(page)
+    clock = json.dumps({"clock": [float(x) for x in frames.clock], "fps": float(frames.fps)})
+    script = _SEEK_SCRIPT.replace("__CLOCK__", clock)
     idx = page.rfind("</body>")
     if idx < 0:
-        return page + _SEEK_SCRIPT
-    return page[:idx] + _SEEK_SCRIPT + "\n" + page[idx:]
+        return page + script
+    return page[:idx] + script + "\n" + page[idx:]
+
+
+def seek_frame(frames: Frames, t: float) -> int:
+    """The frame ``#t=t`` shows: the first one whose readout time (``frames.clock`` [s], what
+    the time readout spells) is nearest to ``t`` [s]. The page's script does the same."""
+    clock = np.asarray(frames.clock, dtype=float)
+    return int(np.argmin(np.abs(clock - float(t))))
 
 
 # meshcat 0.3.2's static HTML replays each command through an asynchronous fetch() of a data:
@@ -148,17 +165,24 @@ _VIEWER_LINE = 'var viewer = new MeshCat.Viewer(document.getElementById("meshcat
 _FETCH_OPEN = 'fetch("data:application/octet-binary;base64,'
 _FETCH_CLOSE = "viewer.handle_command_bytearray(new Uint8Array(buffer)));"
 
-#: After the whole scene is in: ``#t=1.5`` in the URL shows the motion paused at 1.5 s of the
-#: clip, and ``<body data-timescale-loaded="1">`` marks a complete load.
+#: After the whole scene is in: ``#t=1.5`` in the URL shows the motion paused at the frame whose
+#: readout is nearest to 1.5 s (the first such frame: the end of the first hold at 0), and
+#: ``<body data-timescale-loaded="1">`` marks a complete load. ``__CLOCK__`` is replaced by the
+#: readout's time of every frame and the frame rate.
 _SEEK_SCRIPT = """<script>
 (function () {
+  var timing = __CLOCK__;
   var done = window.__timescale_loading || Promise.resolve();
   done.then(function () {
     var m = /(?:^#|[#&])t=([-+0-9.eE]+)/.exec(window.location.hash);
     var animator = viewer.animator;
     if (m && animator && animator.actions.length) {
+      var want = parseFloat(m[1]), best = 0;
+      for (var k = 1; k < timing.clock.length; k++) {
+        if (Math.abs(timing.clock[k] - want) < Math.abs(timing.clock[best] - want)) best = k;
+      }
       animator.play();
-      animator.seek(parseFloat(m[1]));
+      animator.seek(best / timing.fps);
       animator.pause();
     }
     viewer.set_dirty();

@@ -17,8 +17,13 @@ smooth-shading normals that keep creases sharp.
   quadric edge collapse (``fast-simplification``), which keeps the silhouette. Where it
   stops early (it will not collapse an edge that folds a face, and so101's servo housings,
   full of screw holes, then keep a third of their faces), the part is clustered on a grid
-  instead (vertices in one cell merged; :func:`cluster`). The translucent goal ghosts get a
-  coarser copy (``ghost_triangles``): their details do not show through the tint.
+  instead (vertices in one cell merged; :func:`cluster`).
+* The goal ghost is the arm's own (decimated) surface pushed out along its normals by
+  :data:`GHOST_INFLATION` of the arm's size: a translucent shell just outside the arm. Where the
+  arm stands in its ghost (it has arrived, or a joint does not move) the shell is in front of
+  the arm's surface everywhere, so the arm shows through an even tint; a ghost on the arm's
+  very surface (or a coarser copy, whose faces cross the arm's) fought it for depth and showed
+  as magenta speckles.
 
 trimesh, pycollada and fast-simplification are imported inside these functions only.
 """
@@ -28,6 +33,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -40,8 +46,10 @@ if TYPE_CHECKING:
 #: Triangle budget of one arm (all its geometry): more is decimated to this. At 1024 x 768 a
 #: link of a side-by-side view covers a few thousand pixels, so this is well beyond what shows.
 DEFAULT_MAX_TRIANGLES = 60_000
-#: Triangle budget of one goal ghost.
-DEFAULT_GHOST_TRIANGLES = 20_000
+#: How far the goal ghost's shell stands out of the arm's surface, as a fraction of the largest
+#: link's size (its box diagonal) [–]: UR5 3.4 mm, so101 1 mm (at least :data:`_MIN_INFLATION`).
+GHOST_INFLATION = 0.006
+_MIN_INFLATION = 5e-4  # [m]
 #: Parts this small (triangles) are never decimated (bolts, caps: decimating them shows).
 _MIN_TRIANGLES = 400
 #: Faces meeting at more than this angle [deg] get a hard edge (separate normals).
@@ -70,7 +78,7 @@ class LinkMesh:
     index: int  #: its index in the geometry model (for its placement)
     moving: bool  #: attached to a joint (else to the fixed base)
     parts: tuple[MeshPart, ...]  #: one per colour
-    ghost_parts: tuple[MeshPart, ...]  #: the same, coarser, for the goal ghost
+    ghost_parts: tuple[MeshPart, ...]  #: the same, pushed out along the normals: the ghost
     source: str  #: where the triangles come from: "file", "coal" or "primitive"
     triangles_in: int  #: triangles before simplification
 
@@ -126,12 +134,10 @@ def _file_colour(mesh: Any) -> tuple[float, ...] | None:
 
 
 def arm_meshes(
-    robot: Robot,
-    max_triangles: int = DEFAULT_MAX_TRIANGLES,
-    ghost_triangles: int | None = None,
+    robot: Robot, max_triangles: int = DEFAULT_MAX_TRIANGLES
 ) -> tuple[Any, list[LinkMesh]]:
-    """The geometry model to place and the meshes to draw, simplified to ``max_triangles``
-    (the ghosts' to ``ghost_triangles``, default a third of it).
+    """The geometry model to place and the meshes to draw, simplified to ``max_triangles``,
+    each with its ghost's shell (:data:`GHOST_INFLATION`).
 
     Returns ``(geometry_model, links)``: the robot's visual model (or a stick figure of its
     joints if it has none) and one :class:`LinkMesh` per geometry object it can draw, in the
@@ -147,9 +153,12 @@ def arm_meshes(
         if got is not None:
             loaded.append((k, go, got[0], got[1]))
     total = sum(len(m.faces) for _, _, _, pieces in loaded for m, _ in pieces)
-    ghost_budget = max_triangles / 3.0 if ghost_triangles is None else float(ghost_triangles)
     factor = min(1.0, max_triangles / max(total, 1))
-    ghost_factor = min(factor, ghost_budget / max(total, 1))
+    sizes = [
+        float(np.linalg.norm(np.ptp(np.vstack([m.vertices for m, _ in pieces]), axis=0)))
+        for _, _, _, pieces in loaded
+    ]
+    inflation = max(_MIN_INFLATION, GHOST_INFLATION * max(sizes, default=0.0))
     links = []
     for k, go, source, pieces in loaded:
         by_colour: dict[tuple[float, ...], list[Any]] = {}
@@ -158,15 +167,19 @@ def arm_meshes(
         parts: list[MeshPart] = []
         ghost_parts: list[MeshPart] = []
         for rgba, meshes in by_colour.items():
-            key = _cache_key(go, source, rgba, factor, ghost_factor)
+            key = _cache_key(go, source, rgba, factor, inflation)
             pair = _CACHE.get(key) if key is not None else None
+            if pair is None and key is not None:
+                pair = _disk_get(key)
             if pair is None:
                 mesh = meshes[0] if len(meshes) == 1 else trimesh.util.concatenate(meshes)
-                pair = _part_and_ghost(mesh, rgba, factor, ghost_factor)
-                if key is not None:
-                    if len(_CACHE) > 512:
-                        _CACHE.clear()
-                    _CACHE[key] = pair
+                pair = _part_and_ghost(mesh, rgba, factor, inflation)
+                if key is not None and pair is not None:
+                    _disk_put(key, pair)
+            if key is not None:
+                if len(_CACHE) > 512:
+                    _CACHE.clear()
+                _CACHE[key] = pair
             if pair is not None:
                 parts.append(pair[0])
                 ghost_parts.append(pair[1])
@@ -269,13 +282,13 @@ def _primitive(geom: Any) -> Any:
     return None
 
 
-#: decimated parts of mesh files, by file (path, time, size), scale, colour and factors: a run
-#: that writes the page and then opens the viewer decimates once
+#: decimated parts of mesh files, by file (path, time, size), scale, colour, factor and the
+#: ghost's inflation: a run that writes the page and then opens the viewer decimates once
 _CACHE: dict[tuple[Any, ...], tuple[MeshPart, MeshPart] | None] = {}
 
 
 def _cache_key(
-    go: Any, source: str, rgba: tuple[float, ...], factor: float, ghost_factor: float
+    go: Any, source: str, rgba: tuple[float, ...], factor: float, inflation: float
 ) -> tuple[Any, ...] | None:
     if source != "file":
         return None
@@ -284,23 +297,116 @@ def _cache_key(
     except OSError:
         return None
     scale = tuple(float(x) for x in go.meshScale)
-    return (str(go.meshPath), st.st_mtime_ns, st.st_size, scale, rgba, factor, ghost_factor)
+    return (str(go.meshPath), st.st_mtime_ns, st.st_size, scale, rgba, factor, inflation)
+
+
+#: the folder of the decimated parts kept between runs (:func:`mesh_cache_dir`)
+CACHE_ENV = "TIMESCALE_MESH_CACHE"
+#: bump when the decimation, the shading or the ghost's shell change: old entries are ignored
+_DISK_VERSION = 1
+_HASHES: dict[tuple[str, int, int], str] = {}
+
+
+def mesh_cache_dir() -> Path | None:
+    """Where the decimated parts of mesh files are kept between runs: ``$TIMESCALE_MESH_CACHE``
+    (``0`` or ``off``: nowhere), else ``$XDG_CACHE_HOME/timescale/meshes``, else
+    ``~/.cache/timescale/meshes``. Decimating so101's 399k triangles takes about 4 s; a page of
+    an arm seen before reads the result instead (one .npz per part, keyed by the file's
+    content, scale, colour, budget factor and ghost inflation)."""
+    env = os.environ.get(CACHE_ENV)
+    if env is not None:
+        return None if env.strip().lower() in ("", "0", "off", "no") else Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "timescale" / "meshes"
+
+
+def _disk_name(key: tuple[Any, ...]) -> str | None:
+    """The cache file's name for an in-memory key: the file's content hash, not its path."""
+    import hashlib
+
+    path, mtime, size = str(key[0]), int(key[1]), int(key[2])
+    digest = _HASHES.get((path, mtime, size))
+    if digest is None:
+        try:
+            with open(path, "rb") as fh:
+                digest = hashlib.sha256(fh.read()).hexdigest()
+        except OSError:
+            return None
+        _HASHES[(path, mtime, size)] = digest
+    rest = repr((_DISK_VERSION, digest, *key[3:])).encode()
+    return hashlib.sha256(rest).hexdigest()[:40] + ".npz"
+
+
+def _disk_get(key: tuple[Any, ...]) -> tuple[MeshPart, MeshPart] | None:
+    """The part and ghost kept for ``key``, or None (no cache, no entry, an unreadable one)."""
+    folder = mesh_cache_dir()
+    name = None if folder is None else _disk_name(key)
+    if folder is None or name is None:
+        return None
+    try:
+        with np.load(folder / name) as z:
+            rgba = tuple(float(x) for x in z["rgba"])
+            pair = tuple(
+                MeshPart(
+                    vertices=z[f"{k}_v"].astype(np.float32),
+                    faces=z[f"{k}_f"].astype(np.uint32),
+                    normals=z[f"{k}_n"].astype(np.float32),
+                    rgba=(rgba[0], rgba[1], rgba[2], rgba[3]),
+                )
+                for k in ("part", "ghost")
+            )
+    except (OSError, KeyError, ValueError, IndexError):
+        return None
+    return pair[0], pair[1]
+
+
+def _disk_put(key: tuple[Any, ...], pair: tuple[MeshPart, MeshPart]) -> None:
+    """Keep ``pair`` for ``key`` (atomically); a cache that cannot be written is skipped."""
+    import tempfile
+
+    folder = mesh_cache_dir()
+    name = None if folder is None else _disk_name(key)
+    if folder is None or name is None:
+        return
+    arrays: dict[str, np.ndarray] = {"rgba": np.asarray(pair[0].rgba, dtype=float)}
+    for k, part in zip(("part", "ghost"), pair, strict=True):
+        arrays[f"{k}_v"], arrays[f"{k}_f"] = part.vertices, part.faces
+        arrays[f"{k}_n"] = (
+            part.normals if part.normals is not None else np.zeros_like(part.vertices)
+        )
+    tmp = None
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".part.", suffix=".npz", dir=folder)
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)  # type: ignore[arg-type]
+        os.replace(tmp, folder / name)
+        tmp = None
+    except OSError:
+        pass
+    finally:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
 
 
 def _part_and_ghost(
-    mesh: Any, rgba: tuple[float, ...], factor: float, ghost_factor: float
+    mesh: Any, rgba: tuple[float, ...], factor: float, inflation: float
 ) -> tuple[MeshPart, MeshPart] | None:
-    """One colour of a link: the arm's part and the ghost's (the same object if no coarser)."""
+    """One colour of a link: the arm's part and the ghost's, the same surface pushed out by
+    ``inflation`` [m] along the normals of the connected (welded) surface, so the shell has no
+    cracks at the creases the shading splits."""
+    import trimesh
+
     welded = _weld(mesh)
     if len(welded.faces) == 0:
         return None
-    fine, stuck = _decimate(welded, factor)
+    fine, _ = _decimate(welded, factor)
     part = _shade(fine, rgba)
-    if ghost_factor >= factor:
-        return part, part
-    # the ghost's copy is reduced from the arm's, the rest of the way
-    coarse, _ = _decimate(fine, ghost_factor / factor, stuck)
-    return part, (part if coarse is fine else _shade(coarse, rgba))
+    normals = np.asarray(fine.vertex_normals, dtype=float)
+    shell = trimesh.Trimesh(
+        np.asarray(fine.vertices, dtype=float) + inflation * normals, fine.faces, process=False
+    )
+    return part, _shade(shell, rgba)
 
 
 def _weld(mesh: Any) -> Any:

@@ -488,19 +488,12 @@ def build_scene(
         shared.append([(*js.mesh(p.vertices, p.faces, p.normals), p.rgba) for p in link.parts])
         if goal is None or not link.moving:
             ghostly.append([])
-        elif all(a is b for a, b in zip(link.ghost_parts, link.parts, strict=True)):
-            ghostly.append([(g, M) for g, M, _ in shared[-1]])
         else:
             ghostly.append([js.mesh(p.vertices, p.faces, p.normals) for p in link.ghost_parts])
-    # pushed back in depth: where the ghost coincides with its arm (a joint that does not move)
-    # the arm is drawn, not stripes of both
-    ghost_material = js.phong(
-        GHOST_RGBA,
-        side=FRONT_SIDE,
-        polygonOffset=True,
-        polygonOffsetFactor=1.0,
-        polygonOffsetUnits=4.0,
-    )
+    # the ghost is a shell just outside the arm's surface (meshes.GHOST_INFLATION): where the
+    # arm stands in it, the arm shows through an even tint. It writes no depth, so that it
+    # hides nothing behind it (the arm inside, its own far side) and is never cut by itself
+    ghost_material = js.phong(GHOST_RGBA, side=FRONT_SIDE, depthWrite=False)
     frame0 = [kin.placements(f[0]) for f in frames.q]
     goal_placements = None if goal is None else kin.placements(goal)
     triad = _triad(js, 0.12 * max(reach, 0.3)) if goal is not None else None
