@@ -5,7 +5,7 @@
 * ``ur5_viewer.png``: a smooth UR5 move to a goal, exported with
   :func:`timescale.show.viz.record_html` and captured 0.7 s into the motion (1024 x 768).
 * ``paper_animation.png``: ``timescale paper``'s ``animation.html`` (the three schemes on the
-  paper's arm), captured 0.35 s into the motion (1000 x 700).
+  paper's arm), captured at t = 0.33 s of its readout (1000 x 700).
 
 Needs Chromium (``bash .ci/browser.sh``).
 """
@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         if code != 0:
             return code
         shot = screenshot(
-            paper / "animation.html", out / "paper_animation.png", size=(1000, 700), at=0.35
+            paper / "animation.html", out / "paper_animation.png", size=(1000, 700), at=0.33
         )
         print(shot)
     return 0

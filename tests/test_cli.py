@@ -383,12 +383,13 @@ def test_scheme_all_page_has_three_arms(all_schemes_page: Path) -> None:
 def test_scheme_all_page_renders_three_arms_in_chromium(
     all_schemes_page: Path, tmp_path: Path
 ) -> None:
-    """Real headless Chromium, paused mid-motion (0.75 s into the clip, after the 0.5 s hold):
+    """Real headless Chromium, paused mid-motion (#t=0.25: 0.25 s into the motion, the clock
+    of the page's readout):
     the red, blue and green discs/labels of tracking, dahl_nielsen, time_scaling sit in the left,
     middle and right thirds of the picture, and each third shows an orange forearm link."""
     import matplotlib.image as mpimg
 
-    png = viz.screenshot(all_schemes_page, tmp_path / "all.png", size=(800, 600), at=0.75)
+    png = viz.screenshot(all_schemes_page, tmp_path / "all.png", size=(800, 600), at=0.25)
     scene = mpimg.imread(png)[130:, :, :3]  # below the legend
     thirds = np.array_split(np.arange(scene.shape[1]), 3)
     for k, scheme in enumerate(SCHEMES):
