@@ -68,8 +68,10 @@ def record_html(
         path: the ``.html`` file to write (atomically: a temporary file in the same folder,
             then :func:`os.replace`; parent folders are created).
         fps: frame rate [1/s] of the animation the tracks are resampled at (linear interpolation).
-        goal: goal configuration [rad or m], shape (n,): drawn as a translucent magenta ghost of
-            the arm with a small frame at its end effector, next to every arm. ``None``: no ghost.
+        goal: goal configuration [rad or m], shape (n,): drawn with every arm as a translucent
+            magenta ghost of it (a shell just outside its surface, so an arm that has arrived
+            shows through an even tint) with a small frame at its end effector. ``None``: no
+            ghost.
         labels: one name per track (default: none for one track, "1", "2", ... otherwise).
         offset: spacing [m] of the arms along the world y axis; ``None`` picks one from the
             swept volume so the arms never overlap; ``0`` overlays them (then tinted).

@@ -23,7 +23,8 @@ smooth-shading normals that keep creases sharp.
   arm stands in its ghost (it has arrived, or a joint does not move) the shell is in front of
   the arm's surface everywhere, so the arm shows through an even tint; a ghost on the arm's
   very surface (or a coarser copy, whose faces cross the arm's) fought it for depth and showed
-  as magenta speckles.
+  as magenta speckles. The shell has the arm's triangles (the coarser copy had a third): a
+  ``--scheme all`` page of so101 is 3.6 MB instead of 2.8 MB, of ur5 3.2 MB instead of 2.7 MB.
 
 trimesh, pycollada and fast-simplification are imported inside these functions only.
 """
@@ -303,7 +304,7 @@ def _cache_key(
 #: the folder of the decimated parts kept between runs (:func:`mesh_cache_dir`)
 CACHE_ENV = "TIMESCALE_MESH_CACHE"
 #: bump when the decimation, the shading or the ghost's shell change: old entries are ignored
-_DISK_VERSION = 1
+_DISK_VERSION = 2
 _HASHES: dict[tuple[str, int, int], str] = {}
 
 
@@ -392,21 +393,29 @@ def _disk_put(key: tuple[Any, ...], pair: tuple[MeshPart, MeshPart]) -> None:
 def _part_and_ghost(
     mesh: Any, rgba: tuple[float, ...], factor: float, inflation: float
 ) -> tuple[MeshPart, MeshPart] | None:
-    """One colour of a link: the arm's part and the ghost's, the same surface pushed out by
-    ``inflation`` [m] along the normals of the connected (welded) surface, so the shell has no
-    cracks at the creases the shading splits."""
-    import trimesh
-
+    """One colour of a link: the arm's part and the ghost's, the same triangles and shading
+    with every vertex pushed out by ``inflation`` [m] along the normal of the connected
+    (welded) surface at its position, so the shell has no cracks at the creases the shading
+    splits into separate vertices."""
     welded = _weld(mesh)
     if len(welded.faces) == 0:
         return None
     fine, _ = _decimate(welded, factor)
     part = _shade(fine, rgba)
-    normals = np.asarray(fine.vertex_normals, dtype=float)
-    shell = trimesh.Trimesh(
-        np.asarray(fine.vertices, dtype=float) + inflation * normals, fine.faces, process=False
+    # each shaded vertex is a copy of one welded vertex: find it by its (float32) position
+    where = {
+        row.tobytes(): k
+        for k, row in enumerate(np.ascontiguousarray(fine.vertices, dtype=np.float32))
+    }
+    source = np.array([where[row.tobytes()] for row in part.vertices], dtype=np.int64)
+    push = inflation * np.asarray(fine.vertex_normals, dtype=float)[source]
+    ghost = MeshPart(
+        vertices=(part.vertices + push).astype(np.float32),
+        faces=part.faces,
+        normals=part.normals,
+        rgba=part.rgba,
     )
-    return part, _shade(shell, rgba)
+    return part, ghost
 
 
 def _weld(mesh: Any) -> Any:

@@ -2,7 +2,8 @@
 
 The arms are drawn side by side along the world y axis (one per track, each on a colour-coded
 disc under a label of the same colour), all on one animation clock; a translucent ghost of the
-arm (with a small frame at its end effector) marks the goal next to each; a legend with a time
+arm (with a small frame at its end effector) marks the goal with each, a shell just outside the
+arm's surface (:data:`~timescale.show.viz.meshes.GHOST_INFLATION`); a legend with a time
 readout sits at the top of the window (:mod:`timescale.show.viz.overlay`).
 
 The whole scene is sent as a handful of commands, the same for the exported page and the live
@@ -491,9 +492,8 @@ def build_scene(
         else:
             ghostly.append([js.mesh(p.vertices, p.faces, p.normals) for p in link.ghost_parts])
     # the ghost is a shell just outside the arm's surface (meshes.GHOST_INFLATION): where the
-    # arm stands in it, the arm shows through an even tint. It writes no depth, so that it
-    # hides nothing behind it (the arm inside, its own far side) and is never cut by itself
-    ghost_material = js.phong(GHOST_RGBA, side=FRONT_SIDE, depthWrite=False)
+    # arm stands in it, the arm (opaque, drawn first) shows through an even tint
+    ghost_material = js.phong(GHOST_RGBA, side=FRONT_SIDE)
     frame0 = [kin.placements(f[0]) for f in frames.q]
     goal_placements = None if goal is None else kin.placements(goal)
     triad = _triad(js, 0.12 * max(reach, 0.3)) if goal is not None else None
