@@ -605,7 +605,13 @@ BAD = {
     "goal_too_many": (["{flat}", "--goal", "0.1,0.2,0.3"], "expected 2 values"),
     "goal_too_few": (["{flat}", "--goal", "0.1"], "expected 2 values"),
     "goal_not_a_number": (["{flat}", "--goal", "0.1,abc"], "--goal: not a number"),
-    "goal_empty_value": (["{flat}", "--goal", "0.1,,0.2"], "--goal: not a number"),
+    "goal_empty_value": (["{flat}", "--goal", "0.1,,0.2"], "--goal: empty value at position 2"),
+    "goal_trailing_comma": (["{flat}", "--goal", "pi/2,"], "--goal: empty value at position 2"),
+    "goal_missing_says_where_joints_are": (
+        ["{flat}"],
+        r"--goal: give the goal.*robots -v .*flat_arm\.urdf'[^(]*$",
+    ),
+    "html_not_html": (["{flat}", "--goal", "1,0", "--html", "{tmp}/x.txt"], r"x\.txt'.*\.html"),
     "goal_outside_limits": (["{flat}", "--goal", "3,0"], "'shoulder': outside the joint limits"),
     "start_outside_limits": (["{flat}", "--goal", "0,0", "--start", "0,-2.6"], "'elbow'"),
     "torque_zero": (["{flat}", "--goal", "1,0", "--torque-max", "20,0"], "'elbow'.*positive"),
@@ -697,11 +703,13 @@ def test_a_step_too_large_for_the_gains_is_refused_and_writes_no_file(tmp_path: 
 
 
 @pytest.mark.parametrize("failure", [viz.MeshcatServerError("no server"), KeyboardInterrupt()])
-def test_a_failed_html_export_removes_the_files_already_written(
+def test_a_failed_html_export_keeps_the_files_already_written(
     failure: BaseException, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The HTML page is written last; if it fails (the meshcat server does not start) or the user
-    presses Ctrl-C while it is exported, the JSON/NPZ/CSV/PNG written just before are removed."""
+    presses Ctrl-C while it is exported, the JSON/NPZ/CSV/PNG written just before are kept,
+    whole (the JSON parses), and named: 'wrote FILE' each, and the one error line (or the
+    interruption's note) lists them. No page and no temporary file is left."""
 
     def broken(*args: Any, **kwargs: Any) -> Path:
         raise failure
@@ -712,8 +720,101 @@ def test_a_failed_html_export_removes_the_files_already_written(
     out_dir.mkdir()
     outputs = [x for k in OUTPUTS for x in (f"--{k}", str(out_dir / _out_name(k)))]
     code, out, err = _call(["run", str(urdf), "--goal", "1,0", *DT, "--no-optimum", *outputs])
+    kept = [out_dir / _out_name(k) for k in OUTPUTS if k != "html"]
     if isinstance(failure, KeyboardInterrupt):
-        assert code == 130 and err == "timescale: interrupted\n"
+        assert code == 130
+        assert err.splitlines()[-1] == "timescale: interrupted"
+        assert all(str(p) in err.splitlines()[0] for p in kept), err
     else:
-        _check_one_line_error(code, out, err, "no server")
-    assert list(out_dir.iterdir()) == []
+        line = _check_one_line_error(code, out, err, r"cannot write '.*s\.html': no server")
+        assert all(str(p) in line.split("written and kept:")[1] for p in kept), line
+    assert sorted(out_dir.iterdir()) == sorted(kept)
+    for p in kept:
+        assert f"wrote {p}" in out
+    assert json.loads((out_dir / "s.json").read_text())["joints"] == ["shoulder", "elbow"]
+
+
+def test_an_output_that_cannot_be_created_fails_before_any_work(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """/proc takes no new file although os.access says its folder is writable (for root): the
+    run stops before it plans or simulates (experiment.run is never called), with one line
+    naming the file, and the other outputs asked for are not created either."""
+    if not Path("/proc/self").is_dir():
+        pytest.skip("needs Linux's /proc")
+    import timescale.experiment as experiment
+
+    def never(*args: Any, **kwargs: Any) -> Any:
+        raise AssertionError("the run started although an output cannot be written")
+
+    monkeypatch.setattr(experiment, "run", never)
+    urdf = _flat_arm(tmp_path)
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    argv = ["run", str(urdf), "--goal", "1,0", "--json", str(out_dir / "a.json")]
+    argv += ["--plot", str(out_dir / "a.png"), "--html", "/proc/x.html"]
+    code, out, err = _call(argv)
+    _check_one_line_error(code, out, err, r"cannot write '/proc/x\.html': cannot create it")
+    assert out == "" and list(out_dir.iterdir()) == []
+
+
+# ---- trajectories out (issue 22 item 5) and the step note ------------------------------------
+def test_trajectory_file_is_a_joint_trajectory_per_scheme(tmp_path: Path) -> None:
+    """--trajectory FILE.json: per scheme the planned and the executed joint trajectory in ROS
+    JointTrajectory shape, sampled at --trajectory-rate over the run, t_f of the plan inside;
+    the executed reference ends at the goal, its effort within the paper's ±45, ±4 N m."""
+    path = tmp_path / "traj.json"
+    code, out, err = _call(
+        ["run", "paper", "--scheme", "time_scaling", "--trajectory", str(path)]
+        + ["--trajectory-rate", "50"]
+    )
+    assert code == 0, err
+    doc = json.loads(path.read_text())
+    assert doc["rate"] == 50.0
+    planned = doc["planned"]["time_scaling"]
+    executed = doc["executed"]["time_scaling"]
+    assert planned["joint_names"] == ["joint1", "joint2"]
+    assert len(planned["points"]) == len(executed["points"]) == 51  # 1 s at 50 Hz, both ends
+    last = executed["points"][-1]
+    assert last["time_from_start"] == {"sec": 1, "nanosec": 0}
+    np.testing.assert_allclose(last["positions"], [math.pi / 4] * 2, atol=2e-3)
+    effort = np.array([p["effort"] for p in executed["points"]])
+    assert np.all(np.abs(effort) <= np.array(PAPER_EFFORT) + 1e-9)
+    assert set(planned["points"][0]) == {
+        "positions",
+        "velocities",
+        "accelerations",
+        "effort",
+        "time_from_start",
+    }
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--trajectory", "x.txt"], "expected a .json or .csv"),
+        (["--trajectory", "x.json", "--trajectory-rate", "0"], "--trajectory-rate"),
+    ],
+)
+def test_bad_trajectory_options_fail_before_any_work(
+    args: list[str], needle: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from timescale import experiment
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(experiment, "run", lambda *a, **k: pytest.fail("ran"))
+    code, out, err = _call(["run", "paper", *args])
+    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_coarse_step_gets_a_note(tmp_path: Path) -> None:
+    """The paper's arm capped at 0.2 rad/s: its reference reaches the cap in 0.2/22.5 = 8.9 ms,
+    so --dt 5e-4 s (18 steps) is noted as coarse (dt ≤ 4.4e-4 s resolves it)."""
+    code, out, err = _call(
+        ["run", "paper", "--scheme", "tracking", "--velocity-max", "0.2", "--dt", "5e-4"]
+        + ["--duration", "6"]
+    )
+    assert code == 0, err
+    notes = [line for line in out.splitlines() if line.startswith("note: dt = 0.0005 s")]
+    assert len(notes) == 1 and "dt ≤ 0.000444 s" in notes[0]

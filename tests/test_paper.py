@@ -131,3 +131,89 @@ def test_example_script_runs_into_the_given_folder(tmp_path: Path) -> None:
     for p in pngs:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not (tmp_path / "paper-out").exists()
+
+
+def test_reproduction_markdown_explains_every_row_it_marks(paper_report: Report) -> None:
+    """reproduction.md's table marks a row '(see below)' only where an explanation follows in the
+    same text: one bullet per marked row, naming the row and giving its documented reason."""
+    from timescale.studies.paper import format_markdown
+
+    rows = reproduction_rows(paper_report)
+    text = format_markdown(rows)
+    table, _, below = text.partition("\n\n")
+    marked = [
+        r
+        for r in rows
+        if "(see below)"
+        in next(x for x in table.splitlines() if r["label"].replace("|", "\\|") in x)
+    ]
+    assert [r["key"] for r in marked] == ["tracking_e2"]
+    bullets = [x for x in below.splitlines() if x.startswith("- ")]
+    assert len(bullets) == len(marked)
+    for r, bullet in zip(marked, bullets, strict=True):
+        assert r["label"] in bullet and EXPLANATIONS[r["key"]] in bullet
+
+
+def test_paper_command_prints_the_verdicts_and_what_the_optimum_is(tmp_path: Path) -> None:
+    """'timescale paper' prints, as 'run' does, one verdict line per scheme that did not arrive
+    (the paper's controller has no gravity term: all three stop short), saying why; and the
+    exact-model optimum's line says it is not the plan's t_f (0.5717 s against 0.3737 s for the
+    Section 6 task, eq. 36); the last line gives the time, the writing of the files counted."""
+    import json
+
+    from test_cli import _call
+
+    out = tmp_path / "p"
+    code, stdout, err = _call(["paper", "--out", str(out), "--no-html", "--dt", "2e-4"])
+    assert code == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    missed = [s for s, b in summary["schemes"].items() if not b["arrived"]]
+    assert missed == ["tracking", "dahl_nielsen", "time_scaling"]
+    for scheme in missed:
+        line = summary["schemes"][scheme]["verdict"]["line"]
+        assert line.startswith(f"{scheme} did not arrive: joint ") and line in stdout.splitlines()
+    opt = next(x for x in stdout.splitlines() if x.startswith("exact-model optimum"))
+    assert f"{summary['optimum']['duration']:.4f} s" in opt and "not the plan" in opt
+    assert f"t_f = {summary['plan']['t_final']:.4f} s" in opt
+    assert abs(summary["plan"]["t_final"] - 0.3736) < 1e-4
+    assert summary["optimum"]["duration"] > summary["plan"]["t_final"]
+    md = (out / "reproduction.md").read_text()
+    assert "(see below)" in md and EXPLANATIONS["tracking_e2"] in md
+    import re
+
+    last = stdout.splitlines()[-1]  # the time, writing counted: 9 files without the page
+    m = re.fullmatch(r"\((\S+) s simulating, (\S+) s writing 9 files; (\S+) s wall in all\)", last)
+    assert m, last
+    assert float(m.group(1)) + float(m.group(2)) <= float(m.group(3)) + 0.1
+
+
+def test_paper_keeps_the_files_written_when_one_fails(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """If one of paper's files cannot be written at the end (fig7 here, its writer refused), the
+    others are still written, whole, and kept; the one error line names the file that failed
+    and every file that was written."""
+    import json
+
+    from test_cli import _call, _check_one_line_error
+
+    from timescale.exceptions import OutputError
+    from timescale.show import plots
+
+    def refused(result: object, path: Path) -> Path:
+        raise OutputError(str(path), "no space left on device")
+
+    monkeypatch.setattr(plots, "scale_figure", refused)
+    out = tmp_path / "p"
+    argv = ["paper", "--out", str(out), "--no-html", "--no-optimum", "--dt", "2e-4"]
+    code, stdout, err = _call(argv)
+    line = _check_one_line_error(code, stdout, err, r"fig7_scale\.png': no space left on device")
+    kept = sorted(p.name for p in out.iterdir())
+    assert kept == sorted(
+        ["summary.json", "series.npz", "series.csv", "reproduction.md"]
+        + [f"fig{k}" for k in ("3_tracking.png", "4_dahl_nielsen.png", "5_time_scaling.png")]
+        + ["fig6_errors.png"]
+    )
+    for name in kept:
+        assert str(out / name) in line.split("written and kept:")[1]
+    assert json.loads((out / "summary.json").read_text())["robot"] == "two_link_direct_drive"

@@ -6,6 +6,9 @@ import argparse
 import math
 import os
 import sys
+import time
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +22,9 @@ from timescale.cli.common import (
     print_summary,
     progress,
     status,
+    verdict_lines,
     view,
+    write_all,
 )
 from timescale.exceptions import OutputError, SettingsError
 
@@ -42,11 +47,26 @@ def cmd_paper(args: argparse.Namespace) -> int:
     html_path = outputs(args, ("html",)).get("html")
     made = _make_folder(out)  # before the run: a folder that cannot be made fails now
     try:
+        names = [*DATA_FILES, *FIGURES.values(), *([] if args.no_html else [PAGE])]
+        for name in names:  # each file created and removed again: what the run will write
+            res.check_writable(out / name)
         return _paper(args, out, html_path)
     except BaseException:
         if made and not any(out.iterdir()):  # leave nothing behind, not even the folder
             out.rmdir()
         raise
+
+
+#: the files ``paper`` writes into its folder: data, figures per scheme (+ fig6, fig7), page
+DATA_FILES = ("summary.json", "series.npz", "series.csv", "reproduction.md")
+FIGURES = {
+    "tracking": "fig3_tracking.png",
+    "dahl_nielsen": "fig4_dahl_nielsen.png",
+    "time_scaling": "fig5_time_scaling.png",
+    "errors": "fig6_errors.png",
+    "scale": "fig7_scale.png",
+}
+PAGE = "animation.html"
 
 
 def _make_folder(out: Path) -> bool:
@@ -69,46 +89,65 @@ def _paper(args: argparse.Namespace, out: Path, html_path: Path | None) -> int:
 
     task = paper.paper_task(dt=args.dt or paper.DT, rate=args.rate, plant=args.plant)
     interactive = sys.stderr.isatty() and not args.quiet
+    t0 = time.perf_counter()
     report = run(task, progress=progress(interactive))
     if not args.no_optimum:
         add_optimum(report)
     rows = paper.reproduction_rows(report)
     report.summary["reproduction"] = rows
-    written = [
-        res.save_json(report.summary, out / "summary.json"),
-        res.save_npz(report.results, out / "series.npz"),
-        res.save_csv(report.results, out / "series.csv"),
-        res.atomic_write(
-            out / "reproduction.md",
-            lambda fh: fh.write((paper.format_markdown(rows) + "\n").encode()),
-        ),
+    summary, npz, csv, md = (out / name for name in DATA_FILES)
+    markdown = (paper.format_markdown(rows) + "\n").encode()
+    jobs: list[tuple[Path, Callable[[Path], Path]]] = [
+        (summary, lambda p: res.save_json(report.summary, p)),
+        (npz, lambda p: res.save_npz(report.results, p)),
+        (csv, lambda p: res.save_csv(report.results, p)),
+        (md, lambda p: res.atomic_write(p, lambda fh: fh.write(markdown))),
     ]
-    figs = {
-        "tracking": "fig3_tracking.png",
-        "dahl_nielsen": "fig4_dahl_nielsen.png",
-        "time_scaling": "fig5_time_scaling.png",
-    }
-    for scheme, fname in figs.items():
-        written.append(plots.scheme_figure(report.results[scheme], out / fname))
-    written.append(plots.error_figure(report.results, out / "fig6_errors.png"))
-    written.append(plots.scale_figure(report.results["time_scaling"], out / "fig7_scale.png"))
-    pages = ([] if args.no_html else [out / "animation.html"]) + ([html_path] if html_path else [])
-    if pages:
+    for scheme in ("tracking", "dahl_nielsen", "time_scaling"):
+        jobs.append((out / FIGURES[scheme], partial(plots.scheme_figure, report.results[scheme])))
+    jobs.append((out / FIGURES["errors"], partial(plots.error_figure, report.results)))
+    jobs.append(
+        (out / FIGURES["scale"], partial(plots.scale_figure, report.results["time_scaling"]))
+    )
+    pages = ([] if args.no_html else [out / PAGE]) + ([html_path] if html_path else [])
+
+    def first_page(path: Path) -> Path:
         status(interactive, "writing the Meshcat animation")
-        written.append(html_page(report, pages[0]))
-        if len(pages) > 1:  # the same page again: copy it rather than export twice
-            page = pages[0].read_bytes()
-            written.append(res.atomic_write(pages[1], lambda fh: fh.write(page)))
-        status(interactive, None)
+        try:
+            return html_page(report, path)
+        finally:
+            status(interactive, None)
+
+    def copy_page(path: Path) -> Path:  # the same page again: copied rather than exported twice
+        page = pages[0].read_bytes()
+        return res.atomic_write(path, lambda fh: fh.write(page))
+
+    jobs += list(zip(pages, (first_page, copy_page), strict=False))
+    t1 = time.perf_counter()
+    written = write_all(jobs)
+    writing = time.perf_counter() - t1
     if not args.quiet:
         print("Reproduction of Section 6 (paper vs. this simulation of the Appendix model)")
         print(paper.format_table(rows))
         print()
         print_summary(report.summary)
+        for line in verdict_lines(report.summary):
+            print(line)
+        if any(line for line in verdict_lines(report.summary)):
+            print(
+                "(the paper's controller as written: no gravity term and no arrival stage, so "
+                "the arm settles where the PD balances gravity and friction; 'timescale run "
+                "paper --scheme all --model diagonal+gravity --arrival' is the same task with "
+                "the options under which Dahl–Nielsen and time scaling arrive)"
+            )
         for p in written:
             print(f"wrote {p}")
         if pages:
             print(f"open {pages[-1].resolve().as_uri()} in a browser to watch")
+        print(
+            f"({t1 - t0:.1f} s simulating, {writing:.1f} s writing {len(written)} files; "
+            f"{time.perf_counter() - t0:.1f} s wall in all)"
+        )
     if args.view:
         view(report)
     return EXIT_OK

@@ -57,6 +57,7 @@ from timescale.studies.bench.common import (
     BenchArm,
     bench_arm,
     machine,
+    missing_parts,
 )
 from timescale.studies.bench.cost import BATCH, cost_row, format_cost
 from timescale.studies.bench.quality import _arrival_option, format_quality, quality_rows
@@ -103,7 +104,8 @@ def run_bench(
             section and those plus chain20, chain50 for the cost section (``quick``: paper and
             ur5, one motion each, fewer models and shorter runs). Chains are in the cost section
             only.
-        quick: the short version (under a minute).
+        quick: the short version (about 35 s of CPU time with Numba, 160 s without, on a
+            2-core AMD EPYC; ``wall_seconds`` says what it took).
         toppra: time toppra (if installed).
         sections: "quality" and/or "cost".
     """
@@ -157,8 +159,10 @@ def format_bench(doc: dict[str, Any]) -> str:
     lines = [
         f"timescale bench{' --quick' if doc['settings']['quick'] else ''}: {m['cpu']}, "
         f"{m['cores']} cores, {m['platform']}; Python {m['python']}, pinocchio {m['pinocchio']}, "
-        f"numpy {m['numpy']}, toppra {m['toppra'] or '(not installed)'}",
+        f"numpy {m['numpy']}, toppra {m['toppra'] or '(not installed)'}, "
+        f"numba {m.get('numba') or '(not installed)'}",
     ]
+    lines += [f"  missing: {part}" for part in missing_parts(m)]
     if doc["quality"]:
         lines += [
             "",
