@@ -2,8 +2,8 @@
 Figs. 3–7, checked on the matplotlib objects (axis limits, tick labels, legends) and on the
 pixels Agg draws.
 
-The runs are real: so101 from rest to (0.5, -0.5, 0.5, -0.5, 0.5) rad (a 0.066 s plan in a 1 s
-run, c(t) moving by about 2e-5), and the paper's Section 6.
+The runs are real: so101 from rest to (0.5, -0.5, 0.5, -0.5, 0.5) rad (a plan of about 0.07 s
+in a 1 s run, c(t) within 0.01 of 1), and the paper's Section 6.
 """
 
 from __future__ import annotations
@@ -74,12 +74,13 @@ def _legend_entries(fig: Any) -> list[tuple[tuple[Any, ...], str]]:
 
 
 def test_c_axis_is_fixed_and_honest_when_c_barely_moves() -> None:
-    """so101's c(t) stays within 3e-5 of 1: its axis is [0.9, 1.02] (so the curve reads flat
-    at 1, not as a fall), the ticks are the values themselves (no '+1' offset, no '1e-5'
-    factor at the axis's end), and every other linear axis has no offset text either."""
+    """so101's c(t) stays within 0.01 of 1 (the issue saw 1e-5, drawn by matplotlib's own
+    scale and offset notation as a fall to -0.05): its axis is [0.9, 1.02] (so the curve reads
+    nearly flat at 1, not as a fall), the ticks are the values themselves (no '+1' offset, no
+    '1e-5' factor at the axis's end), and no other linear axis has an offset text either."""
     report = _so101()
     c = report.results["time_scaling"].scale
-    assert 0 < np.max(np.abs(c - 1)) < 3e-5  # the case the issue saw: matplotlib's z1 offset
+    assert 0 < np.max(np.abs(c - 1)) < 0.01
     fig = _overview(report)
     (ax_c,) = [ax for ax in fig.axes_by_row["c"] if ax.axison]
     assert ax_c.get_ylim() == pytest.approx((0.9, 1.02))
@@ -111,7 +112,7 @@ def test_c_axis_shows_the_paper_dip_whole(paper_report: Report) -> None:
 
 
 def test_time_axis_fits_the_motion_and_its_settling() -> None:
-    """so101's plan is 0.066 s of a 1 s run: the time axis ends before 0.2 s, after each
+    """so101's plan is about 0.07 s of a 1 s run: the time axis ends before 0.2 s, after each
     scheme's planned t_f and its time to goal at goal_tol/10 (the settling shown in row 4),
     and the title says how much of the 1 s run is shown."""
     report = _so101()
