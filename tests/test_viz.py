@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from timescale.exceptions import OutputError
 from timescale.model.robot import load_robot, robot_names
 from timescale.show import viz
 from timescale.show.viz import meshes, scene, server, threejs
@@ -345,7 +346,8 @@ def test_time_readout_spells_the_motion_time(robots) -> None:
 
 
 def test_failed_write_leaves_no_file(tmp_path, robots, monkeypatch) -> None:
-    """A failing rename leaves the previous file as it was and no temporary file."""
+    """A failing rename: an OutputError naming the file and the reason, the previous file as
+    it was and no temporary file."""
     robot = robots[ROBOTS[-1]]
     q0, q1 = _goal(robot)
     target = tmp_path / "out.html"
@@ -355,7 +357,7 @@ def test_failed_write_leaves_no_file(tmp_path, robots, monkeypatch) -> None:
         raise OSError("disk full")
 
     monkeypatch.setattr(os, "replace", boom)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(OutputError, match=r"cannot write '.*out\.html': disk full"):
         viz.record_html(robot, [_move(q0, q1, 0.5, 11)], target, fps=10)
     assert target.read_text() == "previous"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.html"]
