@@ -5,7 +5,7 @@
 * ``ur5_viewer.png``: a smooth UR5 move to a goal, exported with
   :func:`timescale.show.viz.record_html` and captured 0.7 s into the motion (1024 x 768).
 * ``paper_animation.png``: ``timescale paper``'s ``animation.html`` (the three schemes on the
-  paper's arm), captured 0.35 s into the motion (1000 x 700).
+  paper's arm), captured at t = 0.33 s of its readout (1000 x 700).
 
 Needs Chromium (``bash .ci/browser.sh``).
 """
@@ -27,7 +27,6 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     out = Path(args[0] if args else Path(__file__).parent / "media")
     out.mkdir(parents=True, exist_ok=True)
-    hold = 0.5  # [s] the pause before the motion, in both pages
     with tempfile.TemporaryDirectory(prefix="timescale-media-") as tmp:
         robot = load_robot("ur5")
         q0 = np.array([-0.4, -1.75, 1.9, -1.7, -1.57, 0.0])
@@ -37,14 +36,14 @@ def main(argv: list[str] | None = None) -> int:
         page = record_html(
             robot, [(t, q0 + s[:, None] * (q1 - q0))], Path(tmp) / "ur5.html", goal=q1
         )
-        print(screenshot(page, out / "ur5_viewer.png", at=hold + 0.7))
+        print(screenshot(page, out / "ur5_viewer.png", at=0.7))
 
         paper = Path(tmp) / "paper"
         code = cli(["paper", "--out", str(paper), "--no-optimum", "--quiet"])
         if code != 0:
             return code
         shot = screenshot(
-            paper / "animation.html", out / "paper_animation.png", size=(1000, 700), at=hold + 0.35
+            paper / "animation.html", out / "paper_animation.png", size=(1000, 700), at=0.33
         )
         print(shot)
     return 0
