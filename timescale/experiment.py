@@ -619,7 +619,7 @@ def at_rest_stop(
     return stop
 
 
-#: :func:`arm_bound` brakes toward a position limit with this share of the torque limit
+#: :func:`arm_bound` brakes toward a position limit with at least this share of the torque limit
 ARM_BRAKING_SHARE = 0.5
 
 
@@ -641,19 +641,26 @@ def arm_bound(
     """The defaults' viability bound on the true arm (:class:`~timescale.control.base.ArmBound`),
     or None where ``task.arm_bound`` is off: the task's own velocity limits (URDF or
     ``velocity_max``, with ``velocity_scale``; not the plan's derived ones; ``limits``: those,
-    if already built), the URDF's position limits, m̂, and the braking deceleration toward a
-    position limit β_i = 0.5 min(τ_i^max, −τ_i^min) / m̂_i (capped by an acceleration limit):
-    half the torque, the other half left to gravity and friction, whose sum assumption (3)
-    keeps below the limit. (Not the torque left after gravity along the line, τ^hold: on a
-    joint that is nearly too weak at one point of the line, τ^hold ≈ 0 gave β ≈ 0, and
-    sqrt(2 β d) held the joint at 0.3 rad/s everywhere, far from any position limit.) The
-    coupling ρ of :func:`arm_coupling` along ``path``."""
+    if already built), the URDF's position limits, m̂, the coupling ρ of :func:`arm_coupling`
+    along ``path``, and the braking deceleration toward a position limit
+
+        β_i = max(τ_i^hold, 0.5 min(τ_i^max, −τ_i^min)) / m̂_i   (capped by an acceleration limit),
+
+    τ^hold the torque left after gravity and Coulomb friction along the line
+    (:func:`holding_torque`). The plan brakes toward its goal with up to the torque left; a
+    curve that stops at the position limit with the same deceleration lies above the plan's
+    wherever the goal is inside the range, so the bound only acts on an arm that overshoots.
+    (Half the torque limit throughout made finger_edu's matrix pair 2, whose goal is 0.19 rad
+    from a limit, brake early: 1.09 × the optimum instead of 1.004 ×.) Where gravity takes most
+    of a joint's torque, τ^hold ≈ 0, half the torque limit is the floor (with τ^hold alone a joint
+    nearly too weak at one point of the line crawled at 0.3 rad/s everywhere)."""
     if not task.arm_bound:
         return None
     own = task_limits(task) if limits is None else limits
     m = np.asarray(m_hat, dtype=float)
-    torque = np.minimum(own.torque_max, -own.torque_min)
-    beta = np.minimum(ARM_BRAKING_SHARE * np.maximum(torque, 0.0) / m, own.accel_max)
+    torque = np.maximum(np.minimum(own.torque_max, -own.torque_min), 0.0)
+    brake = np.maximum(holding_torque(task.robot, path), ARM_BRAKING_SHARE * torque)
+    beta = np.minimum(brake / m, own.accel_max)
     return ArmBound(
         inertia=m,
         velocity_max=own.velocity_max,

@@ -562,7 +562,7 @@ def add_output_options(p: argparse.ArgumentParser) -> None:
         help="write each scheme's planned and executed joint trajectory in the shape of a ROS "
         "JointTrajectory (joint_names; points with positions, velocities, accelerations, "
         "effort, time_from_start), .json or .csv; with time scaling the executed reference has "
-        "c applied: the one to replay on a position-controlled robot",
+        "c applied: the one to replay on a position-controlled robot (default: none)",
     )
     p.add_argument(
         "--trajectory-rate",
