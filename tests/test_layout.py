@@ -1,13 +1,16 @@
 """The package's import graph: no cycles, and every import points down the layers.
 
-Lazy imports inside functions count (they are still a dependency); imports under
-``if TYPE_CHECKING:`` do not (they never run). The layers, bottom to top, are those of the
-README's Design section.
+Lazy imports inside functions count (they are still a dependency). Imports under
+``if TYPE_CHECKING:`` never run, so they may not close a cycle at run time, but they still tie
+two modules together: a cycle through them is refused as well (only the known ones, listed in
+:data:`KNOWN_TYPE_CHECKING_CYCLES`, are tolerated until they are broken). The layers, bottom to
+top, are those of the README's Design section. The graph is parsed once per session.
 """
 
 from __future__ import annotations
 
 import ast
+from functools import cache
 from pathlib import Path
 
 import pytest
@@ -49,14 +52,15 @@ def _is_type_checking(node: ast.If) -> bool:
     )
 
 
-def _imports(path: Path, name: str) -> set[str]:
-    """The timescale modules ``path`` imports at run time (lazy ones included)."""
+def _imports(path: Path, name: str, type_checking: bool = False) -> set[str]:
+    """The timescale modules ``path`` imports at run time (lazy ones included), and with
+    ``type_checking`` those under ``if TYPE_CHECKING:`` too."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found: set[str] = set()
 
     def visit(node: ast.AST) -> None:
-        if isinstance(node, ast.If) and _is_type_checking(node):
+        if isinstance(node, ast.If) and _is_type_checking(node) and not type_checking:
             for child in node.orelse:
                 visit(child)
             return
@@ -84,13 +88,17 @@ def _imports(path: Path, name: str) -> set[str]:
     return found
 
 
-def _graph() -> dict[str, set[str]]:
+@cache
+def _graph(type_checking: bool = False) -> dict[str, frozenset[str]]:
+    """module -> the package modules it imports (``type_checking``: those under ``if
+    TYPE_CHECKING:`` included), parsed once and shared by every test (it was rebuilt for each
+    edge once, 216 s for one test)."""
     graph = {}
     for path in sorted(ROOT.rglob("*.py")):
         name = _module_name(path)
         if name == "timescale":  # the package face re-exports by name, lazily
             continue
-        graph[name] = {m for m in _imports(path, name) if m != "timescale"}
+        graph[name] = frozenset(m for m in _imports(path, name, type_checking) if m != "timescale")
     return graph
 
 
@@ -105,9 +113,9 @@ def test_every_module_has_a_layer() -> None:
         assert module.split(".")[1] in LAYERS, module
 
 
-def test_no_import_cycle() -> None:
-    """No cycle among the package's modules, lazy imports included (Tarjan's SCC)."""
-    graph = _graph()
+def _cycles(graph: dict[str, frozenset[str]]) -> list[list[str]]:
+    """The strongly connected components of ``graph`` with more than one module (Tarjan),
+    each sorted: every import cycle lies inside one of them."""
     index: dict[str, int] = {}
     low: dict[str, int] = {}
     stack: list[str] = []
@@ -120,7 +128,7 @@ def test_no_import_cycle() -> None:
         counter[0] += 1
         stack.append(v)
         on.add(v)
-        for w in graph.get(v, ()):
+        for w in sorted(graph.get(v, ())):
             if w not in graph:
                 continue
             if w not in index:
@@ -139,19 +147,63 @@ def test_no_import_cycle() -> None:
             if len(comp) > 1:
                 cycles.append(sorted(comp))
 
-    for v in graph:
+    for v in sorted(graph):
         if v not in index:
             strong(v)
-    assert cycles == []
+    return sorted(cycles)
+
+
+def test_cycle_finder_finds_cycles() -> None:
+    """The finder itself, on hand-made graphs: a 3-cycle and a 2-cycle beside a chain and a
+    self-contained leaf are found as exactly those two components; a DAG has none."""
+    graph = {
+        "a": frozenset({"b"}),
+        "b": frozenset({"c"}),
+        "c": frozenset({"a", "d"}),
+        "d": frozenset({"e"}),
+        "e": frozenset({"d"}),
+        "f": frozenset({"a", "outside"}),
+    }
+    assert _cycles(graph) == [["a", "b", "c"], ["d", "e"]]
+    assert _cycles({"a": frozenset({"b"}), "b": frozenset({"c"}), "c": frozenset()}) == []
+
+
+def test_no_import_cycle() -> None:
+    """No cycle among the package's modules, lazy imports included (Tarjan's SCC)."""
+    assert _cycles(_graph()) == []
+
+
+#: the cycles that only ``if TYPE_CHECKING:`` imports close, tolerated until they are broken
+#: (issue 19 item 2: the kernels a leaf). The test below fails on any other such cycle, and on
+#: one of these once it is gone, so that this list only shrinks.
+KNOWN_TYPE_CHECKING_CYCLES = [
+    # base imports arrival and kernels; arrival and kernels name base's Gains / Controller
+    ["timescale.control.arrival", "timescale.control.base", "timescale.control.kernels"],
+    # plant imports the MuJoCo plant lazily; the MuJoCo plant names plant's Inputs
+    ["timescale.sim.mujoco_plant", "timescale.sim.plant"],
+]
+
+
+def test_no_same_layer_cycle_through_type_checking_imports() -> None:
+    """With the ``if TYPE_CHECKING:`` imports counted as edges, the only cycles are the known
+    ones (each inside one layer: a cycle across layers needs an upward import, refused below).
+    A type-only import back into a module that imports you is still a cycle: the two cannot
+    be split, moved or read apart."""
+    cycles = _cycles(_graph(type_checking=True))
+    for comp in cycles:
+        layers = {_layer(m) for m in comp}
+        assert len(layers) == 1, f"a cycle across layers {sorted(layers)}: {comp}"
+    assert cycles == sorted(KNOWN_TYPE_CHECKING_CYCLES)
 
 
 def test_imports_point_down_the_layers() -> None:
     """model → plan → control → sim → experiment → studies/show → cli: nothing imports upward."""
+    graph = _graph()
     bad = [
         f"{m} (layer {_layer(m)}) imports {d} (layer {_layer(d)})"
-        for m, deps in _graph().items()
+        for m, deps in graph.items()
         for d in deps
-        if d in _graph() and _layer(d) > _layer(m)
+        if d in graph and _layer(d) > _layer(m)
     ]
     assert bad == []
 
