@@ -44,7 +44,7 @@ _CLK = os.sysconf("SC_CLK_TCK")
 
 def serial_arms() -> list[str]:
     """The names ``timescale robots`` lists (those that load as serial arms)."""
-    from timescale.cli import main
+    from timescale import main
 
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
@@ -111,14 +111,17 @@ class SessionCPU:
 
 def measure(name: str, folder: Path, timeout: float) -> dict[str, float | None]:
     """One arm: page size [MB], write, paused and playing render wall times [s], CPU [s]."""
-    from timescale.model.robot import load_robot
-    from timescale.show import viz
+    try:
+        from timescale import ScreenshotError, load_robot, record_html, screenshot
+    except ImportError:  # an older checkout (--before) whose public face lacks these names
+        from timescale.model.robot import load_robot
+        from timescale.show.viz import ScreenshotError, record_html, screenshot
 
     robot = load_robot(name)
     tr, goal = tracks(robot)
     page = folder / f"{name}.html"
     t0 = time.perf_counter()
-    viz.record_html(robot, tr, page, goal=goal, labels=["tracking", "dahl_nielsen", "time_scaling"])
+    record_html(robot, tr, page, goal=goal, labels=["tracking", "dahl_nielsen", "time_scaling"])
     row: dict[str, float | None] = {
         "mb": page.stat().st_size / 1e6,
         "write": time.perf_counter() - t0,
@@ -128,9 +131,9 @@ def measure(name: str, folder: Path, timeout: float) -> dict[str, float | None]:
         t0 = time.perf_counter()
         with SessionCPU(f"/.{png.stem}.") as cpu:
             try:
-                viz.screenshot(page, png, at=at, timeout=timeout)
+                screenshot(page, png, at=at, timeout=timeout)
                 row[key] = time.perf_counter() - t0
-            except viz.ScreenshotError:
+            except ScreenshotError:
                 row[key] = None
         row[f"{key}_cpu"] = cpu.total
     return row

@@ -20,20 +20,24 @@ from pathlib import Path
 
 import numpy as np
 
-from timescale.control import (
+from timescale import (
     DahlNielsenController,
+    Diagonal,
     Gains,
+    LinePath,
+    Report,
     TimeScalingController,
     TrackingController,
+    error_figure,
+    format_table,
+    load_robot,
+    make_summary,
+    paper_task,
+    plan_bang_bang,
+    reproduction_rows,
+    scale_figure,
+    simulate,
 )
-from timescale.experiment import Report, make_summary
-from timescale.model.nominal import Diagonal
-from timescale.model.robot import load_robot
-from timescale.plan.bang_bang import plan_bang_bang
-from timescale.plan.path import LinePath
-from timescale.show import plots
-from timescale.sim.simulator import simulate
-from timescale.studies import paper
 
 
 def main(out: Path) -> None:
@@ -73,21 +77,21 @@ def main(out: Path) -> None:
     #    paper; pass rate=1000.0 for a 1 kHz sampled controller instead).
     results = {c.scheme: simulate(robot, c, duration=1.0, dt=1e-4) for c in controllers}
 
-    # 6. Compare with the paper: pack everything into a Report (what timescale.experiment.run
-    #    returns) so that timescale.studies.paper's helpers can build the reproduction table.
-    task = paper.paper_task(robot)
+    # 6. Compare with the paper: pack everything into a Report (what timescale.run returns) so
+    #    that the paper helpers (reproduction_rows, format_table) can build the table.
+    task = paper_task(robot)
     summary = make_summary(task, plan, m_hat, gains, results)
     report = Report(task, plan, m_hat, gains, results, summary)
     print()
-    print(paper.format_table(paper.reproduction_rows(report)))
+    print(format_table(reproduction_rows(report)))
 
     # 7. The tracking errors (each against its scheme's own reference, Section 6.4) and the
     #    time-scaling factor c(t): it dips below 1 while the torques saturate, then returns to 1.
     ts = summary["schemes"]["time_scaling"]
     print(f"\ntime scaling: c_min = {ts['c_min']:.3f}, final c = {ts['c_final']:.6f}")
     figures = [
-        plots.error_figure(results, out / "errors.png"),
-        plots.scale_figure(results["time_scaling"], out / "scale.png"),
+        error_figure(results, out / "errors.png"),
+        scale_figure(results["time_scaling"], out / "scale.png"),
     ]
     for f in figures:
         print(f"wrote {f}")

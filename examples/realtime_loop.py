@@ -24,11 +24,15 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from timescale.control.arrival import Arrival
-from timescale.control.sampled import SampledController
-from timescale.experiment import Task, make_controller, prepare
-from timescale.model.robot import Robot
-from timescale.studies.arrival import standard_cases
+from timescale import (
+    Arrival,
+    Robot,
+    SampledController,
+    Task,
+    make_controller,
+    prepare,
+    standard_cases,
+)
 
 
 class SimulatedArm:

@@ -20,9 +20,8 @@ import numpy as np
 
 
 def main(argv: list[str] | None = None) -> int:
-    from timescale.cli import main as cli
-    from timescale.model.robot import load_robot
-    from timescale.show.viz import record_html, screenshot
+    from timescale import load_robot, record_html, screenshot
+    from timescale import main as cli
 
     args = sys.argv[1:] if argv is None else argv
     out = Path(args[0] if args else Path(__file__).parent / "media")

@@ -1,9 +1,25 @@
 """timescale: minimum-time point-to-point motion of serial arms under torque limits, tracked
 with the dynamic time-scaling of trajectories (Moreno-Valenzuela, ISA Transactions 2006).
 
-The public API is importable from here (``from timescale import load_robot, Task, run``).
-The names are resolved on first use, so ``import timescale`` stays light: Pinocchio, SciPy
-and the viewer load only when something that needs them is touched.
+The public API is importable from here (``from timescale import load_robot, Task, run``), and
+it is what the examples (``examples/*.py``) use, nothing deeper (tests/test_examples.py):
+
+* the arm: ``load_robot``, ``Robot``; what the controller believes of it: ``Diagonal`` (the
+  paper's m̂_i a_i s̈), ``DiagonalGravity``, ``Full``;
+* the plan: ``LinePath``, ``Limits``, ``Plan``, ``BangBangPlan``, ``plan_bang_bang``,
+  ``Optimum``, ``time_optimal_line``;
+* the controllers: ``Controller``, ``Gains``, ``TrackingController``,
+  ``DahlNielsenController``, ``TimeScalingController``, ``Arrival``, ``SampledController``;
+* simulation: ``simulate``, ``SimulationResult``;
+* a task end to end: ``Task``, ``run`` → ``Report``, and its steps ``prepare`` (plan, m̂,
+  gains), ``make_controller``, ``make_summary``;
+* the paper's Section 6: ``paper_task``, ``reproduction_rows``, ``format_table``; the
+  arrival measurement's arms: ``standard_cases``;
+* pictures: ``error_figure``, ``scale_figure`` (matplotlib), ``record_html``, ``screenshot``,
+  ``ScreenshotError`` (Meshcat page, headless Chromium); the command line: ``main(argv)``.
+
+The names are resolved on first use, so ``import timescale`` stays light: Pinocchio, SciPy,
+matplotlib and the viewer load only when something that needs them is touched.
 """
 
 from __future__ import annotations
@@ -23,6 +39,9 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 _PUBLIC = {
     "load_robot": "timescale.model.robot",
     "Robot": "timescale.model.robot",
+    "Diagonal": "timescale.model.nominal",
+    "DiagonalGravity": "timescale.model.nominal",
+    "Full": "timescale.model.nominal",
     "LinePath": "timescale.plan.path",
     "Limits": "timescale.plan.limits",
     "Plan": "timescale.plan.base",
@@ -42,6 +61,19 @@ _PUBLIC = {
     "Task": "timescale.experiment",
     "Report": "timescale.experiment",
     "run": "timescale.experiment",
+    "prepare": "timescale.experiment",
+    "make_controller": "timescale.experiment",
+    "make_summary": "timescale.experiment",
+    "paper_task": "timescale.studies.paper",
+    "reproduction_rows": "timescale.studies.paper",
+    "format_table": "timescale.studies.paper",
+    "standard_cases": "timescale.studies.arrival",
+    "error_figure": "timescale.show.plots",
+    "scale_figure": "timescale.show.plots",
+    "record_html": "timescale.show.viz",
+    "screenshot": "timescale.show.viz",
+    "ScreenshotError": "timescale.show.viz",
+    "main": "timescale.cli",
 }
 
 __all__ = [
@@ -49,6 +81,9 @@ __all__ = [
     "BangBangPlan",
     "Controller",
     "DahlNielsenController",
+    "Diagonal",
+    "DiagonalGravity",
+    "Full",
     "Gains",
     "Limits",
     "LinePath",
@@ -57,35 +92,54 @@ __all__ = [
     "Report",
     "Robot",
     "SampledController",
+    "ScreenshotError",
     "SimulationResult",
     "Task",
     "TimeScalingController",
     "TimescaleError",
     "TrackingController",
     "__version__",
+    "error_figure",
+    "format_table",
     "load_robot",
+    "main",
+    "make_controller",
+    "make_summary",
+    "paper_task",
     "plan_bang_bang",
+    "prepare",
+    "record_html",
+    "reproduction_rows",
     "run",
+    "scale_figure",
+    "screenshot",
     "simulate",
+    "standard_cases",
     "time_optimal_line",
 ]
 
 if TYPE_CHECKING:
+    from timescale.cli import main
     from timescale.control.arrival import Arrival
     from timescale.control.base import Controller, Gains
     from timescale.control.dahl_nielsen import DahlNielsenController
     from timescale.control.sampled import SampledController
     from timescale.control.time_scaling import TimeScalingController
     from timescale.control.tracking import TrackingController
-    from timescale.experiment import Report, Task, run
+    from timescale.experiment import Report, Task, make_controller, make_summary, prepare, run
+    from timescale.model.nominal import Diagonal, DiagonalGravity, Full
     from timescale.model.robot import Robot, load_robot
     from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
     from timescale.plan.base import Plan
     from timescale.plan.limits import Limits
     from timescale.plan.optimum import Optimum, time_optimal_line
     from timescale.plan.path import LinePath
+    from timescale.show.plots import error_figure, scale_figure
+    from timescale.show.viz import ScreenshotError, record_html, screenshot
     from timescale.sim.result import SimulationResult
     from timescale.sim.simulator import simulate
+    from timescale.studies.arrival import standard_cases
+    from timescale.studies.paper import format_table, paper_task, reproduction_rows
 
 
 def __getattr__(name: str) -> Any:

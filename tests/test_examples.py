@@ -1,0 +1,196 @@
+"""The examples (``examples/*.py``): each imports only the public face (``from timescale import
+…``, the names of ``timescale.__all__``) and each runs, here or in the test named in
+:data:`RUN_ELSEWHERE`, and prints or writes what its docstring says.
+
+- realtime_loop.py drives the sampled controller against its own stand-in arm (RK4 on
+  Pinocchio's ABA, not the library's plant): with the arrival option the arm ends within the
+  loop's goal tolerance of the goal, at rest;
+- viewer_media.py renders its two pictures in headless Chromium at the sizes it names, with
+  the schemes' colours and the goal ghost's magenta on them;
+- page_sizes.py prints, for one arm, the size of the page it wrote (checked against the file).
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+import runpy
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import timescale
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+TESTS = Path(__file__).resolve().parent
+
+#: examples run by another test file (which names the example's path)
+RUN_ELSEWHERE = {"paper_section6.py": "test_paper.py"}
+#: examples run by this file
+RUN_HERE = {"realtime_loop.py", "viewer_media.py", "page_sizes.py"}
+
+needs_chromium = pytest.mark.skipif(
+    shutil.which("chromium") is None and not Path("/usr/bin/chromium").exists(),
+    reason="Chromium is not installed (bash .ci/browser.sh)",
+)
+
+
+def _timescale_imports(tree: ast.Module) -> list[tuple[str, list[str], bool]]:
+    """(module, names, fallback) of every ``timescale`` import of a parsed file, at any depth;
+    ``fallback``: inside an ``except ImportError:`` handler (an older checkout's spelling)."""
+    found: list[tuple[str, list[str], bool]] = []
+
+    def visit(node: ast.AST, fallback: bool) -> None:
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("timescale"):
+            found.append((node.module or "", [a.name for a in node.names], fallback))
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.startswith("timescale"):
+                    found.append((a.name, [], fallback))
+        for child in ast.iter_child_nodes(node):
+            inside = fallback or (
+                isinstance(node, ast.ExceptHandler)
+                and isinstance(node.type, ast.Name)
+                and node.type.id == "ImportError"
+            )
+            visit(child, inside)
+
+    visit(tree, False)
+    return found
+
+
+def test_import_checker_sees_deep_imports() -> None:
+    """The checker itself: a deep ``from timescale.x import y`` and ``import timescale.x`` are
+    seen (with their names), at module level and inside functions; the ``except ImportError``
+    fallback is marked as one."""
+    tree = ast.parse(
+        "import timescale.cli\n"
+        "from timescale import run\n"
+        "def f():\n"
+        "    from timescale.model.robot import load_robot\n"
+        "    try:\n"
+        "        from timescale import screenshot\n"
+        "    except ImportError:\n"
+        "        from timescale.show.viz import screenshot\n"
+    )
+    assert _timescale_imports(tree) == [
+        ("timescale.cli", [], False),
+        ("timescale", ["run"], False),
+        ("timescale.model.robot", ["load_robot"], False),
+        ("timescale", ["screenshot"], False),
+        ("timescale.show.viz", ["screenshot"], True),
+    ]
+
+
+@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.py")), ids=lambda p: p.name)
+def test_example_imports_only_the_public_face(path: Path) -> None:
+    """Every timescale import of the example is ``from timescale import <names of __all__>``
+    (a fallback for an older checkout, inside ``except ImportError:``, aside)."""
+    imports = _timescale_imports(ast.parse(path.read_text(encoding="utf-8")))
+    assert imports, f"{path.name} does not use timescale"
+    deep = [m for m, _, fallback in imports if m != "timescale" and not fallback]
+    assert deep == [], f"{path.name} imports below the public face: {deep}"
+    names = {n for m, ns, fallback in imports if m == "timescale" for n in ns}
+    assert names <= set(timescale.__all__), names - set(timescale.__all__)
+
+
+def test_every_example_is_run_by_a_test() -> None:
+    """Each file of examples/ is run here or by the test file that names it."""
+    assert {p.name for p in EXAMPLES.glob("*.py")} == RUN_HERE | set(RUN_ELSEWHERE)
+    for example, test_file in RUN_ELSEWHERE.items():
+        assert example in (TESTS / test_file).read_text(encoding="utf-8"), (example, test_file)
+
+
+def _run_main(
+    name: str, argv: list[str], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> str:
+    """Run examples/``name`` as ``python examples/name argv…`` would, in this process; its
+    printed output."""
+    path = EXAMPLES / name
+    monkeypatch.setattr(sys, "argv", [str(path), *argv])
+    with pytest.raises(SystemExit) as done:
+        runpy.run_path(str(path), run_name="__main__")
+        raise SystemExit(0)  # a main() that returns instead of exiting
+    assert done.value.code in (0, None), capsys.readouterr().err
+    return capsys.readouterr().out
+
+
+def test_realtime_loop_brings_its_arm_to_the_goal(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """``realtime_loop.py --model full --arrival --no-pace`` on the paper's arm at 1 kHz: its
+    stand-in arm (its own RK4 on ABA) is within the 1e-4 rad goal tolerance and at rest after
+    the plan's t_f, and ends within that tolerance of the goal; no deadline is counted when the
+    loop is not paced."""
+    out = _run_main(
+        "realtime_loop.py", ["--model", "full", "--arrival", "--no-pace"], monkeypatch, capsys
+    )
+    t_f = float(re.search(r"plan t_f = ([0-9.]+) s", out).group(1))  # type: ignore[union-attr]
+    done = re.search(r"at rest\) at t = ([0-9.]+) s", out)
+    assert done is not None, out
+    assert float(done.group(1)) >= t_f
+    assert "deadline misses: 0" in out
+    final = float(re.search(r"final distance to the goal: (\S+) rad", out).group(1))  # type: ignore[union-attr]
+    assert final <= 1e-4
+
+
+def _pixels(png: Path) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(png).convert("RGB"), dtype=int)
+
+
+def _colour_share(png: Path, rgb: tuple[int, int, int], tol: int = 40) -> float:
+    """The share of the picture's pixels within ``tol`` (per channel) of ``rgb``."""
+    return float(np.mean(np.all(np.abs(_pixels(png) - np.array(rgb)) <= tol, axis=-1)))
+
+
+def _magenta_share(png: Path) -> float:
+    """The share of magenta pixels (red and blue both 40 above green), whatever their shade:
+    the goal ghost is translucent magenta over the scene."""
+    r, g, b = np.moveaxis(_pixels(png), -1, 0)
+    return float(np.mean((r > g + 40) & (b > g + 40)))
+
+
+@needs_chromium
+def test_viewer_media_renders_its_two_pictures(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """``viewer_media.py OUT``: ur5_viewer.png (1024 x 768) with the magenta goal ghost on it,
+    paper_animation.png (1000 x 700) with the three schemes' label colours (matplotlib's
+    tab:red, tab:blue, tab:green) on it."""
+    from PIL import Image
+
+    out = _run_main("viewer_media.py", [str(tmp_path)], monkeypatch, capsys)
+    ur5, paper = tmp_path / "ur5_viewer.png", tmp_path / "paper_animation.png"
+    assert str(ur5) in out and str(paper) in out
+    assert Image.open(ur5).size == (1024, 768)
+    assert Image.open(paper).size == (1000, 700)
+    assert _magenta_share(ur5) > 0.01  # the ghost
+    for rgb in ((214, 39, 40), (31, 119, 180), (44, 160, 44)):
+        assert _colour_share(paper, rgb) > 0.002, rgb
+
+
+@needs_chromium
+def test_page_sizes_prints_the_size_of_the_page_it_wrote(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """``page_sizes.py two_link_direct_drive --keep DIR``: one row for the arm whose MB column
+    is the written page's size (to its printed 0.1 MB), with both render times (no timeout)."""
+    out = _run_main(
+        "page_sizes.py",
+        ["two_link_direct_drive", "--timeout", "300", "--keep", str(tmp_path)],
+        monkeypatch,
+        capsys,
+    )
+    row = next(line for line in out.splitlines() if line.startswith("two_link_direct_drive"))
+    numbers = [float(x) for x in row.split("|")[1].split()]
+    assert len(numbers) == 5, row  # MB, write, paused, playing, cpu
+    page = tmp_path / "after" / "two_link_direct_drive.html"
+    assert numbers[0] == pytest.approx(page.stat().st_size / 1e6, abs=0.051)
+    assert all(x > 0 for x in numbers[1:])
+    for key in ("paused", "playing"):
+        assert (tmp_path / "after" / f"two_link_direct_drive_{key}.png").stat().st_size > 0
