@@ -6,7 +6,8 @@ fast regression cases; the full matrix is a benchmark, run by hand, never a time
   counted apart;
 - z1 and xarm7 pairs that the paper's configuration (the old defaults) left far from the goal
   arrive with the defaults, with the reference inside the velocity limits, no torque beyond a
-  limit and never before 0.95 × the exact-model optimum.
+  limit and never before 0.95 × the exact-model optimum; on the paper's arm the paper's
+  configuration stops short of the band, with its cause line in the row.
 """
 
 from __future__ import annotations
@@ -76,30 +77,36 @@ def test_pairs_are_seeded_inside_the_limits_and_refusals_counted_apart(tmp_path:
             assert "assumption (3)" in p.refused and "joint1" in p.refused
 
 
-def test_z1_and_xarm7_arrive_with_the_defaults(tmp_path: Path, arm: Callable[[str], Robot]) -> None:
-    """timescale bench --arms on one seeded pair of z1 and of xarm7, time scaling, the defaults
-    and the paper's configuration: with the paper's (the old defaults of run) neither arm
-    arrives, each with a cause line; with the defaults both do, the reference stays within the
-    velocity limits (≤ 1 + 1e-9), no torque passes a limit, the band is not reached before
-    0.95 × the exact-model optimum; the JSON holds rows and a summary with the targets."""
-    arm("z1"), arm("xarm7")  # skip without example-robot-data
+def _matrix(tmp_path: Path, robots: str, configs: str) -> tuple[dict[str, Any], str]:
+    """``timescale bench --arms --robots ROBOTS --pairs 1 --configs CONFIGS --scheme
+    time_scaling --workers 1 --json FILE``: (the JSON document, the printed text)."""
     out = tmp_path / "m.json"
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(io.StringIO()):
         code = main(
             [
-                "bench", "--arms", "--robots", "z1,xarm7", "--pairs", "1",
-                "--configs", "defaults,paper", "--scheme", "time_scaling",
+                "bench", "--arms", "--robots", robots, "--pairs", "1",
+                "--configs", configs, "--scheme", "time_scaling",
                 "--workers", "1", "--json", str(out),
             ]
         )  # fmt: skip
     assert code == 0
-    doc = json.loads(out.read_text())
+    return json.loads(out.read_text()), buf.getvalue()
+
+
+def test_z1_and_xarm7_arrive_with_the_defaults(tmp_path: Path, arm: Callable[[str], Robot]) -> None:
+    """timescale bench --arms on one seeded pair of z1 and of xarm7, time scaling, the defaults
+    (the paper's configuration, the old defaults of run, left both far from the goal: 97 and
+    158 s of simulation to show it, so that contrast is kept on the paper's arm below): both
+    arrive, the reference stays within the velocity limits (≤ 1 + 1e-9), no torque passes a
+    limit, the band is not reached before 0.95 × the exact-model optimum; the JSON holds rows
+    and a summary with the targets."""
+    arm("z1"), arm("xarm7")  # skip without example-robot-data
+    doc, text = _matrix(tmp_path, "z1,xarm7", "defaults")
     rows = {(r["robot"], r["config"]): r for r in doc["rows"]}
-    assert set(rows) == {(a, c) for a in ("z1", "xarm7") for c in ("defaults", "paper")}
+    assert set(rows) == {(a, "defaults") for a in ("z1", "xarm7")}
     for name in ("z1", "xarm7"):
-        before, after = rows[(name, "paper")], rows[(name, "defaults")]
-        assert before["arrived"] is False and "did not arrive" in before["verdict"]
+        after = rows[(name, "defaults")]
         assert after["arrived"] is True and after["verdict"] is None
         assert after["max_reference_velocity_ratio"] <= 1 + 1e-9
         assert after["torque_ratio"] <= 1 + 1e-9
@@ -107,7 +114,27 @@ def test_z1_and_xarm7_arrive_with_the_defaults(tmp_path: Path, arm: Callable[[st
     summary = doc["summary"]
     assert summary["by_scheme"]["defaults/time_scaling"]["arrived"] == 2
     assert summary["targets"]["defaults: time_scaling arrived share"]["met"] is True
-    assert "Targets" in buf.getvalue() and "z1" in buf.getvalue()
+    assert "Targets" in text and "z1" in text
+
+
+def test_the_paper_configuration_leaves_the_paper_arm_short_with_a_cause_line() -> None:
+    """A matrix pair of the paper's arm (the paper's own motion, (0, 0) → (π/4, π/4), g = 9.81)
+    under the defaults and the paper's configuration, time scaling: with the paper's (diagonal
+    model, no arrival parts) the arm stops short of the 1e-3 band (the gravity offset g/k_p
+    and the Coulomb dead band f_C/k_p of joint 1) and its row carries the cause line naming
+    the joint; with the defaults it arrives. Neither passes a velocity or torque limit."""
+    from timescale.studies.bench.arms import Pair, run_pair
+
+    pair = Pair("two_link_direct_drive", 0, (0.0, 0.0), (math.pi / 4, math.pi / 4))
+    rows = {r["config"]: r for r in run_pair(pair, ["defaults", "paper"], ["time_scaling"])}
+    assert set(rows) == {"defaults", "paper"}
+    before, after = rows["paper"], rows["defaults"]
+    assert before["arrived"] is False and before["time_to_band"] is None
+    assert "time_scaling did not arrive: joint joint1" in before["verdict"]
+    assert after["arrived"] is True and after["verdict"] is None
+    for row in (before, after):
+        assert row["max_reference_velocity_ratio"] <= 1 + 1e-9
+        assert row["torque_ratio"] <= 1 + 1e-9
 
 
 @pytest.mark.parametrize("bad", [["--configs", "fastest"], ["--pairs", "0"]])
