@@ -229,8 +229,12 @@ def test_cost_rows_have_every_measurement_for_each_joint_count(quick) -> None:
 
 def test_missing_toppra_is_reported_in_its_column(monkeypatch: pytest.MonkeyPatch) -> None:
     """Without toppra (an optional extra) the cost table says 'toppra not installed' in the
-    toppra column instead of failing."""
+    toppra column instead of failing. (The lockstep batch of the row is cut from 64 runs to 2:
+    it has nothing to do with toppra, and at 64 it made this the suite's slowest bench test.)"""
+    from timescale.studies.bench import cost
+
     monkeypatch.setitem(sys.modules, "toppra", None)  # import toppra -> ImportError
+    monkeypatch.setattr(cost, "BATCH", 2)
     code, text, _ = _run(["bench", "--quick", "--only", "cost", "--robots", "paper"])
     assert code == 0
     line = next(ln for ln in text.splitlines()[::-1] if ln.startswith("paper"))
