@@ -114,10 +114,13 @@ def test_pool_batch_equals_single_runs_to_rounding(arm: Callable[[str], Robot]) 
 
 def test_run_batch_equals_run(paper_robot: Robot) -> None:
     """experiment.run_batch: the reports of several tasks (models, rates, noise) equal run()'s,
-    summary included; a task with bad settings gets its error in its place."""
+    summary included; a task with bad settings gets its error in its place. (0.45 s of the
+    paper's task, t_f = 0.3736 s: the lockstep loop itself is compared bit for bit with single
+    runs over longer motions by the tests above and below; this one checks run_batch's setup
+    and reports.)"""
     from timescale.studies import paper
 
-    base = paper.paper_task(paper_robot)
+    base = dataclasses.replace(paper.paper_task(paper_robot), duration=0.45)
     tasks = [
         base,
         dataclasses.replace(base, model="diagonal+gravity", rate=1000.0),
