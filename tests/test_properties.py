@@ -59,7 +59,7 @@ from timescale.sim.simulator import simulate
 
 EXPLORE = bool(os.environ.get("TIMESCALE_EXPLORE"))
 N_PLAN = 150  #: examples of the plan properties (no simulation)
-N_SIM = 80  #: examples of the simulated time-scaling invariants
+N_SIM = 40  #: examples of the simulated time-scaling invariants (the N_GOAL runs check them too)
 N_GOAL = 24  #: examples of the c > 0 / goal-band property (long runs: t_f + SETTLE)
 SETTLE = 8.0  #: simulated time after t_f for the goal band [s]
 DT = 5e-4
@@ -320,8 +320,11 @@ def _check_scale_and_goal(arm: Arm, invariants: bool = False) -> None:
 @given(arm=arms())
 def test_time_scaling_scale_stays_positive_and_reaches_the_goal(arm: Arm) -> None:
     """With the diagonal+gravity model: 0 < c(t) ≤ 10 throughout and the arm inside the goal
-    band (static-friction dead band + 1e-3 rad) within t_f + 8 s."""
-    _check_scale_and_goal(arm)
+    band (static-friction dead band + 1e-3 rad) within t_f + 8 s; and the invariants of
+    :func:`test_time_scaling_respects_the_limits_and_stays_finite` over the whole run, through
+    the arrival (so that property is checked on N_SIM + N_GOAL arms; it had 80 short runs of
+    its own, a third of the suite's time, before)."""
+    _check_scale_and_goal(arm, invariants=True)
 
 
 # ---- the velocity limits -----------------------------------------------------------------------
