@@ -1,5 +1,12 @@
 """Shared fixtures: the paper's arm, path and plan (Section 6), cached paper simulations, and
-loaders for other arms that skip when example-robot-data does not provide them."""
+loaders for other arms that skip when example-robot-data does not provide them.
+
+Under pytest-xdist (``-n``, on by default in pyproject.toml) the controller process compiles
+the Numba kernels once before the workers start (:func:`warm_kernels`), so the workers load
+them from Numba's on-disk cache instead of each compiling them (about 25 s of CPU each in a
+fresh environment); and the tests that share an expensive module fixture are kept on one
+worker (:data:`SHARED_FIXTURES`), so that the fixture is built once.
+"""
 
 from __future__ import annotations
 
@@ -27,6 +34,74 @@ PAPER_START = np.array([0.0, 0.0])
 PAPER_GOAL = np.array([math.pi / 4, math.pi / 4])
 PAPER_DURATION = 1.0
 PAPER_GRAVITY = 9.8
+
+
+def warm_kernels() -> None:
+    """Run every compiled path once on the paper's arm (a few ms of motion): the continuous and
+    the sampled single run, with the paper's configuration and with the defaults (arrival
+    parts, diagonal+gravity), and the lockstep batch of all three schemes; Numba writes what
+    it compiles to its on-disk cache. Without Numba (or ``TIMESCALE_NUMBA=0``) nothing runs."""
+    import dataclasses
+
+    from timescale import jit
+    from timescale.experiment import Task, make_controller, prepare
+    from timescale.sim.batch import simulate_batch
+
+    if not jit.enabled():
+        return
+    robot = load_robot("two_link_direct_drive", geometry=False)
+    start, goal = np.zeros(2), np.array([0.3, 0.2])
+    for rate in (None, 1000.0):
+        for task in (
+            Task(robot, start, goal, rate=rate),
+            Task.paper_defaults(robot, start, goal, rate=rate),
+        ):
+            plan, m_hat, gains = prepare(task)
+            run(dataclasses.replace(task, duration=plan.duration + 0.05))
+            controllers = [
+                make_controller(s, plan, gains, m_hat, robot, task.model, arrival=task.arrival)
+                for s in SCHEMES
+            ]
+            simulate_batch(robot, controllers, 0.02, rate=rate, backend="loop")
+
+
+def _xdist_controller(config: pytest.Config) -> bool:
+    """True in the controller process of an xdist run with workers (not in a worker, not
+    with ``-n 0`` or ``-p no:xdist``)."""
+    if hasattr(config, "workerinput") or not config.pluginmanager.hasplugin("xdist"):
+        return False
+    return bool(getattr(config.option, "numprocesses", None))
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Compile the kernels in the controller before the xdist workers start, when the whole
+    suite runs (plain ``pytest``: the test paths of pyproject.toml); a run of chosen files
+    leaves it to the workers, which mostly find the kernels cached already."""
+    if _xdist_controller(config) and config.args_source == pytest.Config.ArgsSource.TESTPATHS:
+        warm_kernels()
+
+
+#: (test module, module-scoped fixture) pairs whose fixture is a long run shared by the
+#: module's tests: under ``--dist loadgroup`` every test that uses it goes to one worker
+SHARED_FIXTURES = {
+    ("test_bench.py", "quick"),
+    ("test_sweep.py", "small_rows"),
+    ("test_simulator.py", "arm_report"),
+    ("test_cli.py", "run_all_outputs"),
+    ("test_cli.py", "all_schemes_page"),
+}
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark the users of :data:`SHARED_FIXTURES` with one xdist group per fixture (and per
+    parameter of a parametrized one: each parameter is its own run)."""
+    for item in items:
+        module = item.path.name
+        callspec = getattr(item, "callspec", None)
+        for name in getattr(item, "fixturenames", ()):
+            if (module, name) in SHARED_FIXTURES:
+                param = callspec.params.get(name, "") if callspec is not None else ""
+                item.add_marker(pytest.mark.xdist_group(f"{module}:{name}[{param}]"))
 
 
 @cache
