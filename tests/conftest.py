@@ -101,7 +101,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         for name in getattr(item, "fixturenames", ()):
             if (module, name) in SHARED_FIXTURES:
                 param = callspec.params.get(name, "") if callspec is not None else ""
-                item.add_marker(pytest.mark.xdist_group(f"{module}:{name}[{param}]"))
+                # no "]" in the name: xdist ignores a group that a "]" follows (parameter ids)
+                group = f"{module}:{name}:{param}".replace("]", ")")
+                item.add_marker(pytest.mark.xdist_group(group))
 
 
 @cache
