@@ -157,7 +157,9 @@ def test_batch_settings_are_checked(
 
 def test_sweep_batches_equal_cells_run_one_by_one() -> None:
     """The sweep's batched cells (cells on one perturbed arm in one lockstep batch) give the
-    rows of the cells run one by one, but for the timing column."""
+    rows of the cells run one by one, but for the timing column: two arms (payloads), each a
+    batch of noisy and clean, continuous and 1 kHz cells. (One nominal model: batches that mix
+    the models are compared with single runs bit for bit above.)"""
     from timescale.studies.sweep import SweepSpec, cells, run_cells
 
     spec = SweepSpec(
@@ -165,7 +167,7 @@ def test_sweep_batches_equal_cells_run_one_by_one() -> None:
         payload=(0.0, 0.5),
         noise_q=(0.0, 1e-4),
         rate=(None, 1000.0),
-        models=("diagonal", "diagonal+gravity"),
+        models=("diagonal+gravity",),
         duration=0.45,
         optimum=False,
     )
