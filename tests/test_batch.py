@@ -114,10 +114,13 @@ def test_pool_batch_equals_single_runs_to_rounding(arm: Callable[[str], Robot]) 
 
 def test_run_batch_equals_run(paper_robot: Robot) -> None:
     """experiment.run_batch: the reports of several tasks (models, rates, noise) equal run()'s,
-    summary included; a task with bad settings gets its error in its place."""
+    summary included; a task with bad settings gets its error in its place. (0.45 s of the
+    paper's task, t_f = 0.3736 s: the lockstep loop itself is compared bit for bit with single
+    runs over longer motions by the tests above and below; this one checks run_batch's setup
+    and reports.)"""
     from timescale.studies import paper
 
-    base = paper.paper_task(paper_robot)
+    base = dataclasses.replace(paper.paper_task(paper_robot), duration=0.45)
     tasks = [
         base,
         dataclasses.replace(base, model="diagonal+gravity", rate=1000.0),
@@ -154,7 +157,9 @@ def test_batch_settings_are_checked(
 
 def test_sweep_batches_equal_cells_run_one_by_one() -> None:
     """The sweep's batched cells (cells on one perturbed arm in one lockstep batch) give the
-    rows of the cells run one by one, but for the timing column."""
+    rows of the cells run one by one, but for the timing column: two arms (payloads), each a
+    batch of noisy and clean, continuous and 1 kHz cells. (One nominal model: batches that mix
+    the models are compared with single runs bit for bit above.)"""
     from timescale.studies.sweep import SweepSpec, cells, run_cells
 
     spec = SweepSpec(
@@ -162,7 +167,7 @@ def test_sweep_batches_equal_cells_run_one_by_one() -> None:
         payload=(0.0, 0.5),
         noise_q=(0.0, 1e-4),
         rate=(None, 1000.0),
-        models=("diagonal", "diagonal+gravity"),
+        models=("diagonal+gravity",),
         duration=0.45,
         optimum=False,
     )
