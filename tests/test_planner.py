@@ -798,3 +798,16 @@ def test_line_plan_refuses_bad_offsets_and_a_line_it_cannot_hold() -> None:
     with pytest.raises(InfeasibleError, match="cannot hold still") as info:
         plan_line(path, ASYM_M_HAT, lim, torque_offset=steep)
     assert info.value.joint == "j2"
+
+
+def test_the_plan_cost_benchmark_prints_a_row_per_arm(capsys) -> None:  # type: ignore[no-untyped-def]
+    """``python -m timescale.studies.bench.plan_cost``: one row per arm with the four CPU times
+    (passes, rows, gravity, the whole plan_line), each a positive number."""
+    from timescale.studies.bench.plan_cost import main
+
+    main(["two_link_direct_drive", "--grid", "100", "--rounds", "2"])
+    lines = capsys.readouterr().out.splitlines()
+    assert "[target passes ≤ 2 ms]" in lines[0]
+    row = lines[-1].split()
+    assert row[0] == "two_link_direct_drive" and row[1] == "2"
+    assert all(float(x) > 0 for x in row[2:6])

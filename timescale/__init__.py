@@ -7,9 +7,12 @@ it is what the examples (``examples/*.py``) use, nothing deeper (tests/test_exam
 * the arm: ``load_robot``, ``Robot``; what the controller believes of it: ``Diagonal`` (the
   paper's m̂_i a_i s̈), ``DiagonalGravity``, ``Full``;
 * the plan: ``LinePath``, ``Limits``, ``Plan``, ``BangBangPlan``, ``plan_bang_bang``,
-  ``Optimum``, ``time_optimal_line``;
+  ``Optimum``, ``time_optimal_line``, ``LinePlan``, ``plan_line`` (the nominal plan under
+  limits that follow the line);
 * the controllers: ``Controller``, ``Gains``, ``TrackingController``,
-  ``DahlNielsenController``, ``TimeScalingController``, ``Arrival``, ``SampledController``;
+  ``DahlNielsenController``, ``TimeScalingController``, ``Arrival``, ``ArmBound`` (the true
+  arm kept inside its limits), ``SampledController``, ``LoopController`` (a robot's loop:
+  ``update(time, period, q, v)``) and ``loop_controller(task)``;
 * simulation: ``simulate``, ``SimulationResult``;
 * a task end to end: ``Task``, ``run`` → ``Report``, and its steps ``prepare`` (plan, m̂,
   gains), ``make_controller``, ``make_summary``;
@@ -49,6 +52,8 @@ _PUBLIC = {
     "plan_bang_bang": "timescale.plan.bang_bang",
     "Optimum": "timescale.plan.optimum",
     "time_optimal_line": "timescale.plan.optimum",
+    "LinePlan": "timescale.plan.line_plan",
+    "plan_line": "timescale.plan.line_plan",
     "Controller": "timescale.control.base",
     "Gains": "timescale.control.base",
     "TrackingController": "timescale.control.tracking",
@@ -56,6 +61,8 @@ _PUBLIC = {
     "TimeScalingController": "timescale.control.time_scaling",
     "Arrival": "timescale.control.arrival",
     "SampledController": "timescale.control.sampled",
+    "LoopController": "timescale.control.loop",
+    "ArmBound": "timescale.control.base",
     "simulate": "timescale.sim.simulator",
     "SimulationResult": "timescale.sim.result",
     "Task": "timescale.experiment",
@@ -64,6 +71,7 @@ _PUBLIC = {
     "prepare": "timescale.experiment",
     "make_controller": "timescale.experiment",
     "make_summary": "timescale.experiment",
+    "loop_controller": "timescale.experiment",
     "paper_task": "timescale.studies.paper",
     "reproduction_rows": "timescale.studies.paper",
     "format_table": "timescale.studies.paper",
@@ -77,6 +85,7 @@ _PUBLIC = {
 }
 
 __all__ = [
+    "ArmBound",
     "Arrival",
     "BangBangPlan",
     "Controller",
@@ -87,6 +96,8 @@ __all__ = [
     "Gains",
     "Limits",
     "LinePath",
+    "LinePlan",
+    "LoopController",
     "Optimum",
     "Plan",
     "Report",
@@ -102,11 +113,13 @@ __all__ = [
     "error_figure",
     "format_table",
     "load_robot",
+    "loop_controller",
     "main",
     "make_controller",
     "make_summary",
     "paper_task",
     "plan_bang_bang",
+    "plan_line",
     "prepare",
     "record_html",
     "reproduction_rows",
@@ -121,17 +134,27 @@ __all__ = [
 if TYPE_CHECKING:
     from timescale.cli import main
     from timescale.control.arrival import Arrival
-    from timescale.control.base import Controller, Gains
+    from timescale.control.base import ArmBound, Controller, Gains
     from timescale.control.dahl_nielsen import DahlNielsenController
+    from timescale.control.loop import LoopController
     from timescale.control.sampled import SampledController
     from timescale.control.time_scaling import TimeScalingController
     from timescale.control.tracking import TrackingController
-    from timescale.experiment import Report, Task, make_controller, make_summary, prepare, run
+    from timescale.experiment import (
+        Report,
+        Task,
+        loop_controller,
+        make_controller,
+        make_summary,
+        prepare,
+        run,
+    )
     from timescale.model.nominal import Diagonal, DiagonalGravity, Full
     from timescale.model.robot import Robot, load_robot
     from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
     from timescale.plan.base import Plan
     from timescale.plan.limits import Limits
+    from timescale.plan.line_plan import LinePlan, plan_line
     from timescale.plan.optimum import Optimum, time_optimal_line
     from timescale.plan.path import LinePath
     from timescale.show.plots import error_figure, scale_figure

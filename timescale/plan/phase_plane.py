@@ -36,7 +36,7 @@ dx/dξ = 2 s̈ ds/dξ:
 
 The passes are compiled (:func:`timescale.jit.njit`; plain Python on lists when Numba is off,
 the same numbers in the same order). On N = 1000 segments of UR5 the passes take 0.4–0.5 ms
-and the canonical rows with the MVC 1.3 ms of CPU (`python examples/line_plan_cost.py`).
+and the canonical rows with the MVC 1.3 ms of CPU (`python -m timescale.studies.bench.plan_cost`).
 """
 
 from __future__ import annotations

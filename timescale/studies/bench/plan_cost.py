@@ -1,7 +1,7 @@
 """What the defaults' nominal plan costs: the phase-plane optimum of the nominal model under
 limits that follow the line (timescale.plan.line_plan), on UR5 and the other arms named.
 
-    python examples/line_plan_cost.py [ROBOT ...] [--grid N] [--rounds R]
+    python -m timescale.studies.bench.plan_cost [ROBOT ...] [--grid N] [--rounds R]
 
 Prints, per arm, the median CPU time [ms] of each part over R rounds, for one matrix pair
 (`timescale bench --arms` seed 0, the first pair the arm can hold): the compiled backward/forward passes alone
@@ -38,12 +38,12 @@ def _median_ms(fn: Callable[[], object], rounds: int) -> float:
     return 1e3 * statistics.median(times)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("robots", nargs="*", default=["ur5", "panda", "two_link_direct_drive"])
     parser.add_argument("--grid", type=int, default=1000)
     parser.add_argument("--rounds", type=int, default=50)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     from timescale import jit
 
     print(
