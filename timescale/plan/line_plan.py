@@ -328,6 +328,8 @@ def plan_line(
         limits=limits,
         torque_offset=_rows_at(G, nodes, opt.s, keep),
         viscous=b,
+        q_start=path.start,
+        q_goal=path.goal,
     )
 
 

@@ -101,11 +101,17 @@ class Optimum:
     model: str  #: "true", "nominal" or "custom"
     #: the maximum-velocity curve ṡ_max(s) at the nodes [rad/s], shape (N+1,); inf: no bound
     mvc: np.ndarray = field(repr=False)
+    #: the start and goal exactly as given [rad], shape (n,) (None: a s0 + b, a sf + b)
+    q_start: np.ndarray | None = field(default=None, repr=False, kw_only=True)
+    q_goal: np.ndarray | None = field(default=None, repr=False, kw_only=True)
 
     @property
     def path(self) -> LinePath:
-        """The straight path q_d(s) = a s + b, s ∈ [s0, sf], eq. (5), this profile runs along."""
-        return LinePath(a=self.a, b=self.b, s0=self.s0, sf=self.sf)
+        """The straight path q_d(s) = a s + b, s ∈ [s0, sf], eq. (5), this profile runs along
+        (its start and goal the ones given, not a s0 + b rounded)."""
+        return LinePath(
+            a=self.a, b=self.b, s0=self.s0, sf=self.sf, q_start=self.q_start, q_goal=self.q_goal
+        )
 
     def sample(self, t: float) -> tuple[float, float, float]:
         """(s, ṡ, s̈) at one time t [s] as floats (the :class:`~timescale.plan.base.Plan` hot
