@@ -250,7 +250,7 @@ def project_robots_dir() -> Path:
     try:
         return Path(str(importlib.resources.files("timescale.robots")))
     except ModuleNotFoundError:
-        return Path(__file__).resolve().parents[1] / "robots"
+        return Path(__file__).resolve().parents[2] / "robots"  # timescale/model/robot.py
 
 
 def example_robot_data_dir() -> Path | None:
