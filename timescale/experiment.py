@@ -737,6 +737,7 @@ class Setup:
     duration: float  #: simulated [s]
     dt: float  #: the integration step [s]
     velocity_max: np.ndarray  #: the task's own velocity limits, (n,): the ratios' reference
+    plant_settings: dict[str, Any]  #: the plant's summary (checked before any run)
     notes: tuple[str, ...] = ()  #: one-line notes for the summary
 
 
@@ -752,7 +753,7 @@ def setup(task: Task) -> Setup:
     plan, m_hat, gains = prepare(task)
     if task.plan not in PLANS:
         raise SettingsError("plan", task.plan, "expected one of " + ", ".join(PLANS))
-    check_plant(task)
+    plant_settings = check_plant(task).summary()
     own = task_limits(task)
     followed: Plan = plan
     followed_limits = plan.limits
@@ -815,7 +816,18 @@ def setup(task: Task) -> Setup:
         )
         for scheme in task.schemes
     }
-    return Setup(plan, m_hat, gains, controllers, followed, duration, dt, own.velocity_max, notes)
+    return Setup(
+        plan,
+        m_hat,
+        gains,
+        controllers,
+        followed,
+        duration,
+        dt,
+        own.velocity_max,
+        plant_settings,
+        notes,
+    )
 
 
 def report(task: Task, prepared: Setup, results: dict[str, SimulationResult]) -> Report:
@@ -827,7 +839,7 @@ def report(task: Task, prepared: Setup, results: dict[str, SimulationResult]) ->
     summary = make_summary(task, plan, m_hat, gains, results, prepared.dt)
     if prepared.notes:
         summary["notes"] = list(prepared.notes)
-    summary["plant_settings"] = make_plant(task.robot, task.plant).summary()
+    summary["plant_settings"] = prepared.plant_settings
     summary["plan_followed_t_final"] = float(prepared.followed.duration)
     for scheme, block in summary["schemes"].items():
         block["verdict"] = verdict(task, gains, results[scheme], prepared.duration)
