@@ -1,6 +1,9 @@
-"""Tests of the straight joint path q_d(s) = a s + b of eq. (5) (timescale.plan.path): the NOTES.md
-normalisation (exact on the paper's example), the toppra-style ``path(s, order)`` call checked
-against toppra's own spline interpolator, zero-length motions and bad input."""
+"""Tests of the joint paths (timescale.plan.path). The straight path q_d(s) = a s + b of eq. (5):
+the NOTES.md normalisation (exact on the paper's example), the toppra-style ``path(s, order)``
+call checked against toppra's own spline interpolator, zero-length motions and bad input. The
+paths through waypoints: the Kunz–Stilman blend against its closed forms (radius, centre,
+deviation ℓ tan(α/4)), C¹ continuity and unit speed, rest points, reversals; the spline's
+interpolation and its joint-limit refusal against a dense scan; bad waypoints."""
 
 from __future__ import annotations
 
@@ -12,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from timescale.exceptions import ConfigurationError, SettingsError
-from timescale.plan.path import LinePath
+from timescale.plan.path import BlendedPath, JointPath, LinePath, SplinePath
 
 joint_values = st.floats(min_value=-3.0, max_value=3.0, allow_nan=False)
 
@@ -141,3 +144,216 @@ def test_bad_configurations_are_rejected(start: list[float], goal: list[float], 
     """Mismatched lengths and non-finite values raise ConfigurationError naming start/goal."""
     with pytest.raises(ConfigurationError, match=what):
         LinePath.between(np.array(start), np.array(goal))
+
+
+# ---- the interface -------------------------------------------------------------------------
+def test_every_path_is_a_joint_path_with_toppra_shapes() -> None:
+    """LinePath, BlendedPath and SplinePath implement JointPath: path(s, order) of shape (n,)
+    for a scalar and (m, n) for m values of s, path_interval [s0, sf], start and goal the
+    first and last waypoint."""
+    W = np.array([[0.0, 0.0, 0.0], [1.0, 0.5, 0.0], [1.5, 1.0, -0.5]])
+    paths = [
+        LinePath.between(W[0], W[-1]),
+        BlendedPath.through(W, 0.05),
+        SplinePath.through(W),
+    ]
+    for p in paths:
+        assert isinstance(p, JointPath)
+        for order in (0, 1, 2):
+            assert p(p.s0 + 0.1, order).shape == (3,)
+            assert p(np.linspace(p.s0, p.sf, 5), order).shape == (5, 3)
+        np.testing.assert_array_equal(p.path_interval, [p.s0, p.sf])
+        np.testing.assert_allclose(p(p.s0), W[0], atol=1e-14)
+        np.testing.assert_allclose(p(p.sf), W[-1], atol=1e-14)
+        np.testing.assert_array_equal(p.start, W[0])
+        np.testing.assert_array_equal(p.goal, W[-1])
+        with pytest.raises(ValueError, match="order"):
+            p(p.s0, 3)
+
+
+# ---- the blended path ----------------------------------------------------------------------
+def test_right_angle_blend_matches_its_closed_form() -> None:
+    """(0, 0) → (1, 0) → (1, 1) at δ = 0.1: α = π/2, ℓ = δ/tan(π/8) = δ(1 + √2), r = ℓ, the
+    centre at (1 − ℓ, ℓ), the arc's midpoint at distance δ from the corner, its length r π/2,
+    the whole path 2 (1 − ℓ) + r π/2 long."""
+    delta = 0.1
+    p = BlendedPath.through([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]], delta)
+    ell = delta * (1.0 + math.sqrt(2.0))
+    assert p.radius[1] == pytest.approx(ell, rel=1e-14)
+    np.testing.assert_allclose(p.origin[1], [1.0 - ell, ell], rtol=0, atol=1e-15)
+    assert p.corner_deviation[0] == pytest.approx(delta, rel=1e-14)
+    mid = p(p.corner_s[1])
+    assert np.linalg.norm(mid - [1.0, 0.0]) == pytest.approx(delta, rel=1e-12)
+    assert p.length == pytest.approx(2.0 * (1.0 - ell) + ell * math.pi / 2, rel=1e-14)
+    assert p.curvature_max == pytest.approx(1.0 / ell, rel=1e-14)
+    # on the arc q″ = −(q − c)/r²: the centripetal acceleration of unit speed
+    s = np.linspace(p.bounds[1], p.bounds[2], 7)[1:-1]
+    np.testing.assert_allclose(p(s, 2), -(p(s) - p.origin[1]) / ell**2, atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    points=st.lists(
+        st.lists(st.floats(-2.0, 2.0, allow_nan=False), min_size=3, max_size=3),
+        min_size=3,
+        max_size=6,
+    ),
+    delta=st.floats(1e-3, 0.5),
+)
+def test_blend_keeps_each_corner_within_max_deviation_and_is_c1(
+    points: list[list[float]], delta: float
+) -> None:
+    """For any waypoints: the path passes within δ of every corner (the closest of 20001 points
+    along it, and the analytic ℓ tan(α/4) ≤ δ); it is C¹ with unit speed |q′| = 1 (arc length)
+    except at a reversal, where it stops;
+    q′ and q″ are the finite-difference derivatives of q; it stays in the box of the waypoints
+    (so inside any joint limits the waypoints are)."""
+    W = np.array(points)
+    gaps = np.linalg.norm(np.diff(W, axis=0), axis=1)
+    if np.any(gaps < 1e-3):
+        return  # duplicates are refused (tested below)
+    p = BlendedPath.through(W, delta)
+    assert np.all(p.corner_deviation <= delta * (1 + 1e-12))
+    s = np.linspace(p.s0, p.sf, 20001)
+    q = p(s)
+    for k in range(1, W.shape[0] - 1):
+        closest = float(np.min(np.linalg.norm(q - W[k], axis=1)))
+        assert closest <= delta + 0.5 * (s[1] - s[0]) + 1e-12  # |q′| = 1: within half a step
+        assert np.linalg.norm(p(p.corner_s[k]) - W[k]) == pytest.approx(
+            p.corner_deviation[k - 1], abs=1e-9
+        )
+    np.testing.assert_allclose(np.linalg.norm(p(s, 1), axis=1), 1.0, atol=1e-12)
+    eps = 1e-7
+    for b in set(p.bounds[1:-1]) - set(p.rests):  # C¹ across segment ends but rest points
+        np.testing.assert_allclose(p(b - eps), p(b + eps), atol=3 * eps)
+        # q′ turns at rate |q″| ≤ 1/r: over 2 eps by at most 2 eps / r
+        np.testing.assert_allclose(
+            p(b - eps, 1), p(b + eps, 1), atol=2 * eps * p.curvature_max * (1 + 1e-6) + 1e-12
+        )
+    inner = s[1:-1:97]
+    h = 1e-6
+    fd1 = (p(inner + h) - p(inner - h)) / (2 * h)
+    fd2 = (p(inner + h, 1) - p(inner - h, 1)) / (2 * h)
+    near_break = np.any(np.abs(inner[:, None] - p.bounds[None, :]) < 2 * h, axis=1)
+    np.testing.assert_allclose(fd1[~near_break], p(inner, 1)[~near_break], atol=1e-6)
+    np.testing.assert_allclose(fd2[~near_break], p(inner, 2)[~near_break], atol=1e-4)
+    assert np.all(q >= W.min(axis=0) - 1e-12) and np.all(q <= W.max(axis=0) + 1e-12)
+
+
+def test_short_segments_cap_the_blend_at_half_their_length() -> None:
+    """ℓ ≤ half of each neighbouring segment: a 0.2-long leg at a right angle gives ℓ = 0.1,
+    a deviation ℓ tan(π/8) < δ, and the blends of neighbouring corners do not overlap."""
+    W = [[0.0, 0.0], [0.2, 0.0], [0.2, 0.2], [0.0, 0.2]]
+    p = BlendedPath.through(W, 1.0)
+    np.testing.assert_allclose(p.corner_deviation, 0.1 * math.tan(math.pi / 8), rtol=1e-14)
+    assert np.all(np.diff(p.bounds) > 0)
+
+
+def test_zero_deviation_stops_at_the_waypoint() -> None:
+    """max_deviation = 0 at a corner: the path goes through the waypoint, which is a rest point
+    between two C¹ pieces; each piece has its own one-sided direction there. A per-corner
+    deviation blends the others."""
+    W = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [2.0, 1.0]])
+    p = BlendedPath.through(W, [0.0, 0.1])
+    assert len(p.rests) == 1
+    np.testing.assert_allclose(p(p.rests[0]), W[1], atol=1e-15)
+    first, second = p.pieces()
+    assert first.sf == second.s0 == p.rests[0]
+    np.testing.assert_allclose(first(first.sf, 1), [1.0, 0.0])  # arriving along +x
+    np.testing.assert_allclose(second(second.s0, 1), [0.0, 1.0])  # leaving along +y
+    assert p.corner_deviation[0] == 0.0 and p.corner_deviation[1] == pytest.approx(0.1)
+    assert [c["stop"] for c in p.summary()["corners"]] == [True, False]
+
+
+def test_reversal_stops_there_with_a_note_and_a_straight_corner_needs_nothing() -> None:
+    """A 180° turn has no blend: the path stops at that waypoint and says so in ``notes``. A
+    straight corner (collinear waypoints) is neither blended nor a stop."""
+    p = BlendedPath.through([[0.0, 0.0], [1.0, 0.0], [0.5, 0.0]], 0.1)
+    assert p.rests == (2.0,)
+    assert len(p.notes) == 1 and "waypoint 2" in p.notes[0] and "180" in p.notes[0]
+    assert p.length == pytest.approx(1.5)
+    straight = BlendedPath.through([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]], 0.1)
+    assert straight.rests == () and np.all(np.isinf(straight.radius))
+    assert straight.length == pytest.approx(2.0 * math.sqrt(2.0))
+
+
+def test_two_waypoints_give_the_straight_line_by_arc_length() -> None:
+    """With no corner the blended path is the straight segment parameterised by its Euclidean
+    length: q(s) = q0 + (s − s0) (q1 − q0)/|q1 − q0|, the LinePath's q at the same point."""
+    q0, q1 = np.array([0.1, -0.3, 0.7]), np.array([1.2, 0.4, -0.2])
+    p = BlendedPath.through([q0, q1], 0.1)
+    line = LinePath.between(q0, q1)
+    L = float(np.linalg.norm(q1 - q0))
+    assert p.length == pytest.approx(L, rel=1e-15)
+    u = np.linspace(0.0, 1.0, 11)
+    np.testing.assert_allclose(p(p.s0 + u * L), line(line.s0 + u * line.length), atol=1e-14)
+
+
+# ---- the spline ----------------------------------------------------------------------------
+def test_spline_interpolates_its_waypoints_and_is_c2() -> None:
+    """q_d(s_k) = q_k at the chord-length knots; q_d′ and q_d″ are continuous across them; three
+    equally spaced collinear waypoints give the straight line at unit speed."""
+    W = np.array([[0.0, 0.0, 0.0], [0.5, 1.0, -0.3], [1.5, 0.8, 0.2], [2.0, -0.2, 0.4]])
+    p = SplinePath.through(W)
+    np.testing.assert_allclose(p(p.knots), W, atol=1e-14)
+    chords = np.linalg.norm(np.diff(W, axis=0), axis=1)
+    np.testing.assert_allclose(np.diff(p.knots), chords, rtol=1e-15)
+    eps = 1e-9
+    for k in p.knots[1:-1]:
+        np.testing.assert_allclose(p(k - eps, 1), p(k + eps, 1), atol=1e-7)
+        np.testing.assert_allclose(p(k - eps, 2), p(k + eps, 2), atol=1e-6)
+    line = SplinePath.through([[0.0, 0.0], [0.5, 0.5], [1.0, 1.0]])
+    s = np.linspace(line.s0, line.sf, 9)
+    np.testing.assert_allclose(line(s, 1), np.full((9, 2), 1 / math.sqrt(2)), atol=1e-12)
+    np.testing.assert_allclose(line(s, 2), 0.0, atol=1e-12)
+
+
+def test_spline_leaving_the_joint_limits_is_refused_with_joint_and_amount() -> None:
+    """A spline that overshoots its upper limit between waypoints is refused naming the joint,
+    the waypoints and the amount, which is the overshoot a dense scan of the spline finds."""
+    W = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [2.0, 1.5]])
+    free = SplinePath.through(W)
+    q = free(np.linspace(free.s0, free.sf, 200001))
+    overshoot = float(np.max(q[:, 1]) - 1.5)
+    assert overshoot > 0.01
+    with pytest.raises(ConfigurationError) as info:
+        SplinePath.through(W, lower=[-1.0, -1.0], upper=[2.0, 1.5], joint_names=("a", "b"))
+    assert info.value.joint == "b"
+    assert "between waypoints 3 and 4" in str(info.value)
+    assert info.value.value == pytest.approx(1.5 + overshoot, abs=1e-6)
+    amount = float(str(info.value).split("goes ")[1].split(" ")[0])
+    assert amount == pytest.approx(overshoot, rel=1e-3)
+    # inside wider limits it is accepted
+    SplinePath.through(W, lower=[-1.0, -1.0], upper=[2.0, 1.6])
+
+
+# ---- bad waypoints -------------------------------------------------------------------------
+@pytest.mark.parametrize("kind", ["blend", "spline"])
+def test_bad_waypoints_are_refused_with_one_line(kind: str) -> None:
+    """Fewer than two waypoints, consecutive duplicates (refused, not dropped), a value outside
+    the joint limits (the waypoint, 1 = the start, and the joint named), a non-finite value,
+    a wrong shape: ConfigurationError with a one-line message."""
+    make = BlendedPath.through if kind == "blend" else SplinePath.through
+    args = (0.1,) if kind == "blend" else ()
+    limits = {"lower": [-1.0, -1.0], "upper": [1.0, 1.0], "joint_names": ("shoulder", "elbow")}
+    cases = [
+        ([[0.0, 0.0]], "at least two"),
+        ([[0.0, 0.0], [0.5, 0.5], [0.5, 0.5], [1.0, 0.0]], "waypoints 2 and 3"),
+        ([[0.0, 0.0], [0.5, 1.5], [1.0, 0.0]], "waypoint 2 joint 'elbow'"),
+        ([[0.0, 0.0], [math.nan, 0.5], [1.0, 0.0]], "waypoint 2 joint 'shoulder'"),
+        ([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]], "expected 2 values"),
+        ([0.0, 1.0], "shape"),
+    ]
+    for W, match in cases:
+        with pytest.raises(ConfigurationError, match=match) as info:
+            make(W, *args, **limits)
+        assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("bad", [-0.1, math.nan, math.inf, [0.1, -1.0], [0.1, 0.1, 0.1]])
+def test_bad_max_deviation_is_refused(bad) -> None:
+    """A negative or non-finite deviation (naming the corner and its waypoint), or one value
+    per corner of the wrong count, is a SettingsError."""
+    W = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [2.0, 1.0]]
+    with pytest.raises(SettingsError, match="max_deviation"):
+        BlendedPath.through(W, bad)

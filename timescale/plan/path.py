@@ -1,27 +1,107 @@
-"""The straight joint path q_d(s) = a s + b of eq. (5).
+"""Joint paths q_d(s), s ∈ [s0, sf]: the straight line of eq. (5), and paths through waypoints.
 
-Callable as ``path(s, order)`` like a toppra path: ``order`` 0 gives q_d(s), 1 gives dq_d/ds = a,
-2 gives d²q_d/ds² = 0. ``s`` may be a scalar (result shape (n,)) or an array of shape (m,)
-(result shape (m, n)).
+Every path is callable as ``path(s, order)`` like a toppra path (toppra accepts any object with
+``__call__(s, order)`` and ``path_interval``): ``order`` 0 gives q_d(s), 1 gives q_d′(s) =
+dq_d/ds, 2 gives q_d″(s) = d²q_d/ds². ``s`` may be a scalar (result shape (n,)) or an array of
+shape (m,) (result shape (m, n)). The interface is :class:`JointPath`; the implementations:
+
+- :class:`LinePath`: q_d(s) = a s + b, eq. (5), with the normalisation of ``NOTES.md``
+  (q_d′ = a, q_d″ = 0);
+- :class:`BlendedPath`: the polyline through waypoints with circular corner blends as in
+  Kunz and Stilman (C¹, bounded curvature, each corner within ``max_deviation`` of its
+  waypoint; ``max_deviation = 0``: the path stops at the waypoint);
+- :class:`SplinePath`: the cubic spline through the waypoints on a chord-length parameter.
+
+Along a path the joint velocity and acceleration are q̇ = q_d′(s) ṡ and
+q̈ = q_d′(s) s̈ + q_d″(s) ṡ² (the curvature term q_d″ ṡ², zero on the line). A path may have
+*rest points* (:attr:`JointPath.rests`, interior s where ṡ must be 0: a corner passed at
+``max_deviation = 0``); between them it is C¹, and :meth:`JointPath.pieces` gives the C¹ pieces.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field, replace
+from typing import Any, ClassVar
 
 import numpy as np
 
 from timescale.exceptions import ConfigurationError, SettingsError
 
+__all__ = ["BlendedPath", "LinePath", "JointPath", "SplinePath", "check_waypoints"]
+
+
+class JointPath(ABC):
+    """A joint path q_d(s), s ∈ [s0, sf], s0 > 0, callable as ``path(s, order)`` (order 0, 1, 2).
+
+    Subclasses hold ``s0`` and ``sf`` [s-units] and implement :meth:`__call__`; q_d must be C¹
+    on each of :meth:`pieces`, with rest points (ṡ = 0) between pieces.
+    """
+
+    kind: ClassVar[str] = "path"  #: "line", "blend" or "spline" (summaries, messages)
+    s0: float  #: start of the path parameter [s-units], > 0 (the c̈ bounds divide by s)
+    sf: float  #: end of the path parameter [s-units], ≥ s0
+
+    @abstractmethod
+    def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
+        """q_d(s) [rad or m] (order 0), q_d′(s) (1) or q_d″(s) (2); shape (n,) or (len(s), n)."""
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        """[s0, sf], as toppra names it."""
+        return np.array([self.s0, self.sf])
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return int(np.asarray(self(self.s0)).size)
+
+    @property
+    def length(self) -> float:
+        """sf − s0 [s-units]."""
+        return self.sf - self.s0
+
+    @property
+    def start(self) -> np.ndarray:
+        """q_d(s0), shape (n,)."""
+        return np.asarray(self(self.s0), dtype=float)
+
+    @property
+    def goal(self) -> np.ndarray:
+        """q_d(sf), shape (n,)."""
+        return np.asarray(self(self.sf), dtype=float)
+
+    @property
+    def rests(self) -> tuple[float, ...]:
+        """Interior path points s0 < s < sf where the path stops (ṡ = 0); () for a C¹ path."""
+        return ()
+
+    @property
+    def breaks(self) -> np.ndarray:
+        """Interior s where q_d″ jumps (the path is C¹ but not C² there); empty if none."""
+        return np.zeros(0)
+
+    def pieces(self) -> tuple[JointPath, ...]:
+        """The C¹ pieces between the rest points, in order, each a :class:`JointPath` on its own
+        sub-interval (evaluated with the one-sided derivatives of that piece at its ends)."""
+        return (self,)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-serialisable: the kind and the interval of the path."""
+        return {"kind": self.kind, "s0": self.s0, "sf": self.sf, "length": self.length}
+
 
 @dataclass(frozen=True, eq=False)
-class LinePath:
+class LinePath(JointPath):
     """q_d(s) = a s + b, s ∈ [s0, sf], eq. (5), with 0 < s0 ≤ sf.
 
     Build it with :meth:`between`; the default normalisation (``NOTES.md``) keeps the paper's
     example exact: s0 = 1, sf = s0 + max_i |Δq_i|, a = Δq / max_i |Δq_i|, b = q_start − a s0,
     so the fastest-moving joint has |a_i| = 1 and s is measured in that joint's units [rad].
     """
+
+    kind: ClassVar[str] = "line"
 
     a: np.ndarray  #: shape (n,)
     b: np.ndarray  #: shape (n,)
@@ -91,3 +171,516 @@ class LinePath:
         if order == 2:
             return np.zeros(s_arr.shape + self.a.shape)
         raise ValueError(f"order must be 0, 1 or 2, not {order}")
+
+
+# ---- waypoints -----------------------------------------------------------------------------
+#: two consecutive waypoints closer than this (Euclidean, relative to 1 + |q|) are duplicates
+DUPLICATE_TOLERANCE = 1e-12
+#: a corner turning by more than π − this [rad] is a reversal: no blend exists, the path stops
+REVERSAL_TOLERANCE = 1e-9
+#: a corner turning by less than this [rad] is straight: no blend is needed, nor a stop
+STRAIGHT_TOLERANCE = 1e-12
+
+
+def check_waypoints(
+    waypoints: Any,
+    lower: Any = None,
+    upper: Any = None,
+    joint_names: tuple[str, ...] | None = None,
+) -> np.ndarray:
+    """``waypoints`` as a float array of shape (m, n), m ≥ 2, start and goal included.
+
+    Args:
+        waypoints: m configurations [rad or m] of n joints each.
+        lower, upper: the joint position limits [rad or m], shape (n,) (None: none).
+        joint_names: for messages (default "joint1", ...).
+
+    Raises:
+        ConfigurationError: not an (m, n) array of numbers, fewer than two waypoints, a value
+            that is not finite or outside the joint limits (naming the waypoint, 1 = the
+            start, and the joint), two consecutive waypoints that are the same configuration
+            (refused rather than dropped: a per-corner ``max_deviation`` would then refer to
+            the wrong corners).
+    """
+    try:
+        W = np.asarray(waypoints, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigurationError("waypoints", waypoints, "not a list of configurations") from None
+    if W.ndim != 2 or W.shape[1] == 0:
+        raise ConfigurationError(
+            "waypoints", list(W.shape), "expected shape (m, n): m configurations of n joints"
+        )
+    m, n = W.shape
+    names = joint_names or tuple(f"joint{i + 1}" for i in range(n))
+    if len(names) != n:
+        raise ConfigurationError(
+            "waypoints", n, f"expected {len(names)} values per waypoint ({', '.join(names)})"
+        )
+    if m < 2:
+        raise ConfigurationError("waypoints", m, "need at least two waypoints (start and goal)")
+    lo = np.full(n, -math.inf) if lower is None else np.asarray(lower, dtype=float).reshape(-1)
+    hi = np.full(n, math.inf) if upper is None else np.asarray(upper, dtype=float).reshape(-1)
+    tol = 1e-9
+    for k in range(m):
+        for i in range(n):
+            v = W[k, i]
+            if not math.isfinite(v):
+                raise ConfigurationError(f"waypoint {k + 1}", v, "value is not finite", names[i])
+            if v < lo[i] - tol or v > hi[i] + tol:
+                raise ConfigurationError(
+                    f"waypoint {k + 1}",
+                    v,
+                    f"outside the joint limits [{lo[i]:g}, {hi[i]:g}]",
+                    names[i],
+                )
+    for k in range(m - 1):
+        gap = float(np.linalg.norm(W[k + 1] - W[k]))
+        if gap <= DUPLICATE_TOLERANCE * (1.0 + float(np.linalg.norm(W[k]))):
+            raise ConfigurationError(
+                f"waypoints {k + 1} and {k + 2}",
+                W[k].tolist(),
+                "are the same configuration (a zero-length segment): remove one",
+            )
+    return W.copy()
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _deviations(value: Any, corners: int) -> np.ndarray:
+    """max_deviation as one value per corner [rad], each finite and ≥ 0."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise SettingsError("max_deviation", value, "expected a number") from None
+    if arr.ndim > 1 or (arr.ndim == 1 and arr.size not in (1, corners)):
+        raise SettingsError(
+            "max_deviation",
+            np.ravel(arr).tolist(),
+            f"expected one value or one per corner ({corners})",
+        )
+    dev = np.broadcast_to(arr.reshape(-1) if arr.ndim else arr, (corners,)).astype(float)
+    for k in range(corners):
+        if not (math.isfinite(dev[k]) and dev[k] >= 0.0):
+            raise SettingsError(
+                f"max_deviation at corner {k + 1} (waypoint {k + 2})",
+                float(dev[k]),
+                "must be finite and ≥ 0 [rad]",
+            )
+    return dev.copy()
+
+
+@dataclass(frozen=True, eq=False)
+class BlendedPath(JointPath):
+    """The polyline through waypoints, each corner blended by a circular arc (Kunz–Stilman).
+
+    Build it with :meth:`through`. s is the Euclidean arc length in joint space [rad, or m
+    for prismatic joints] from s0 (default 1, as the line's s0). The path is a sequence of
+    straight segments and arcs (the blend of T. Kunz and M. Stilman, "Time-optimal trajectory
+    generation for path following with bounded acceleration and velocity", RSS 2012, Sec.
+    IV; MoveIt's ``time_optimal_trajectory_generation.cpp``, ``CircularPathSegment``): at a
+    corner q_k with incoming and outgoing unit directions y_in, y_out turning by
+    α = ∠(y_in, y_out), the arc is tangent to both segments at distance ℓ from the corner,
+
+        ℓ = min(|q_k − q_{k−1}|/2, |q_{k+1} − q_k|/2, δ_k / tan(α/4)),
+        r = ℓ / tan(α/2),   centre c = q_k + r/cos(α/2) · (y_out − y_in)/|y_out − y_in|,
+
+    (Kunz–Stilman write ℓ ≤ δ sin(α/2)/(1 − cos(α/2)), the same number), so the path's closest
+    point to q_k (the arc's midpoint) lies at distance r/cos(α/2) − r = ℓ tan(α/4) ≤ δ_k
+    (:attr:`corner_deviation`), with equality unless half a neighbouring segment is shorter.
+    The arc q(σ) = c + r (x cos(σ/r) + y sin(σ/r)), σ ∈ [0, r α], x = (q_k − ℓ y_in − c)/r,
+    y = y_in, leaves and enters the segments with their directions: q′ is continuous (C¹)
+    and |q′| = 1, q″ = −(q − c)/r² on the arc (curvature 1/r) and 0 on the lines, so q″ jumps
+    at the arc's ends (:attr:`breaks`). The arcs stay in the box of the waypoints (each lies
+    in the triangle of its corner and tangent points), so the path is inside the joint limits
+    wherever the waypoints are.
+
+    **Rest points.** ``max_deviation = 0`` at a corner means stop there: the two segments meet
+    at the waypoint with no arc, the path is only C⁰ there, and the corner is a rest point
+    (:attr:`rests`, ṡ = 0; :meth:`pieces` are the stretches between them, each planned from rest
+    to rest). A corner that turns back on itself (α = π, a 180° reversal) has no blend: with
+    ``max_deviation > 0`` the path stops there too, and says so in :attr:`notes`. A straight
+    corner (α = 0) needs neither a blend nor a stop.
+    """
+
+    kind: ClassVar[str] = "blend"
+
+    waypoints: np.ndarray  #: the waypoints given [rad or m], shape (m, n)
+    max_deviation: np.ndarray  #: δ_k asked for at each corner [rad], shape (m − 2,)
+    s0: float
+    sf: float
+    #: segment k covers [bounds[k], bounds[k + 1]], shape (K + 1,)
+    bounds: np.ndarray = field(repr=False)
+    #: a line's start point, or an arc's centre c, shape (K, n)
+    origin: np.ndarray = field(repr=False)
+    ux: np.ndarray = field(repr=False)  #: an arc's x (zeros on a line), shape (K, n)
+    uy: np.ndarray = field(repr=False)  #: a line's direction, an arc's y, shape (K, n)
+    radius: np.ndarray = field(repr=False)  #: an arc's r [rad]; inf on a line, shape (K,)
+    corner_s: np.ndarray = field(repr=False)  #: s of the path's closest point to each waypoint
+    corner_deviation: np.ndarray = field(repr=False)  #: ℓ tan(α/4) per corner [rad], (m − 2,)
+    rest_points: tuple[float, ...] = ()  #: :attr:`rests`
+    notes: tuple[str, ...] = ()  #: what the construction decided for the user (reversals)
+    #: the segments this (piece of the) path evaluates: [first, last)
+    first: int = 0
+    last: int = -1
+
+    @classmethod
+    def through(
+        cls,
+        waypoints: Any,
+        max_deviation: Any,
+        *,
+        s0: float = 1.0,
+        lower: Any = None,
+        upper: Any = None,
+        joint_names: tuple[str, ...] | None = None,
+    ) -> BlendedPath:
+        """The blended polyline through ``waypoints`` (shape (m, n), start and goal included).
+
+        Args:
+            max_deviation: δ [rad], a scalar or one value per corner (m − 2), finite, ≥ 0;
+                0 stops at that waypoint.
+            s0: the path parameter at the start (> 0).
+            lower, upper, joint_names: the joint position limits and names, to check the
+                waypoints against (:func:`check_waypoints`).
+
+        Raises:
+            ConfigurationError: bad waypoints (:func:`check_waypoints`).
+            SettingsError: a negative, non-finite or wrongly sized ``max_deviation``, s0 ≤ 0.
+        """
+        if not (math.isfinite(s0) and s0 > 0):
+            raise SettingsError("s0", s0, "the path must start at s0 > 0 (eq. 5)")
+        W = check_waypoints(waypoints, lower, upper, joint_names)
+        m, n = W.shape
+        dev = _deviations(max_deviation, m - 2)
+        seg = np.diff(W, axis=0)
+        L = np.linalg.norm(seg, axis=1)
+        Y = seg / L[:, None]
+        origin: list[np.ndarray] = []
+        ux: list[np.ndarray] = []
+        uy: list[np.ndarray] = []
+        radius: list[float] = []
+        lengths: list[float] = []
+        rests: list[float] = []
+        notes: list[str] = []
+        corner_s = [float(s0)]
+        corner_dev = np.zeros(m - 2)
+        zero = np.zeros(n)
+        s = float(s0)
+        bounds = [s]  # accumulated as s is, so that rest points are bounds exactly
+        point = W[0]  # where the next line starts
+        done = 0.0  # how much of the current segment the previous blend took (its ℓ)
+
+        def line(to_go: float, k: int) -> None:
+            nonlocal s
+            if to_go > 1e-15 * (1.0 + L[k]):
+                origin.append(point.copy())
+                ux.append(zero)
+                uy.append(Y[k])
+                radius.append(math.inf)
+                lengths.append(to_go)
+                s += to_go
+                bounds.append(s)
+
+        for k in range(1, m - 1):
+            y_in, y_out = Y[k - 1], Y[k]
+            alpha = 2.0 * math.atan2(
+                float(np.linalg.norm(y_out - y_in)), float(np.linalg.norm(y_out + y_in))
+            )
+            reversal = alpha >= math.pi - REVERSAL_TOLERANCE
+            if alpha <= STRAIGHT_TOLERANCE or dev[k - 1] == 0.0 or reversal:
+                line(L[k - 1] - done, k - 1)  # to the waypoint itself
+                corner_s.append(s)
+                point, done = W[k], 0.0
+                if alpha > STRAIGHT_TOLERANCE:
+                    rests.append(s)
+                    if reversal and dev[k - 1] > 0.0:
+                        notes.append(
+                            f"waypoint {k + 1}: the path turns back on itself (180°), no blend "
+                            "exists: it stops there"
+                        )
+                continue
+            ell = min(0.5 * L[k - 1], 0.5 * L[k], dev[k - 1] / math.tan(0.25 * alpha))
+            r = ell / math.tan(0.5 * alpha)
+            line(L[k - 1] - done - ell, k - 1)
+            c = W[k] + _unit(y_out - y_in) * (r / math.cos(0.5 * alpha))
+            origin.append(c)
+            ux.append(_unit(W[k] - ell * y_in - c))
+            uy.append(y_in.copy())
+            radius.append(r)
+            lengths.append(r * alpha)
+            corner_s.append(s + 0.5 * r * alpha)
+            corner_dev[k - 1] = ell * math.tan(0.25 * alpha)
+            s += r * alpha
+            bounds.append(s)
+            point, done = W[k] + ell * y_out, ell
+        line(L[m - 2] - done, m - 2)
+        corner_s.append(s)
+        sf = bounds[-1]
+        return cls(
+            waypoints=W,
+            max_deviation=dev,
+            s0=float(s0),
+            sf=sf,
+            bounds=np.array(bounds),
+            origin=np.array(origin),
+            ux=np.array(ux),
+            uy=np.array(uy),
+            radius=np.array(radius),
+            corner_s=np.array(corner_s),
+            corner_deviation=corner_dev,
+            rest_points=tuple(rests),
+            notes=tuple(notes),
+            first=0,
+            last=len(lengths),
+        )
+
+    @property
+    def start(self) -> np.ndarray:
+        """q_d(s0): the first waypoint as given (of this piece: where it starts)."""
+        if self.first == 0:
+            return self.waypoints[0].copy()
+        return np.asarray(self(self.s0), dtype=float)
+
+    @property
+    def goal(self) -> np.ndarray:
+        """q_d(sf): the last waypoint as given (of this piece: where it ends)."""
+        if self.last == self.radius.size:
+            return self.waypoints[-1].copy()
+        return np.asarray(self(self.sf), dtype=float)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return int(self.waypoints.shape[1])
+
+    @property
+    def rests(self) -> tuple[float, ...]:
+        """The corners where the path stops (``max_deviation = 0`` or a reversal) [s-units]."""
+        return self.rest_points
+
+    @property
+    def breaks(self) -> np.ndarray:
+        """The segment ends inside [s0, sf] (q″ jumps where a line meets an arc)."""
+        b = self.bounds[self.first + 1 : self.last]
+        return b.copy()
+
+    @property
+    def curvature_max(self) -> float:
+        """The largest curvature |q″| = 1/r on the path [1/rad]; 0 without arcs."""
+        r = self.radius[self.first : self.last]
+        return float(np.max(1.0 / r)) if r.size else 0.0
+
+    def pieces(self) -> tuple[JointPath, ...]:
+        """The stretches between rest points, each a :class:`BlendedPath` on its segments."""
+        if not self.rest_points:
+            return (self,)
+        cuts = [self.first]
+        for r in self.rest_points:
+            cuts.append(int(np.searchsorted(self.bounds, r)))
+        cuts.append(self.last)
+        return tuple(
+            replace(
+                self,
+                s0=float(self.bounds[a]),
+                sf=float(self.bounds[b]),
+                rest_points=(),
+                first=a,
+                last=b,
+            )
+            for a, b in zip(cuts[:-1], cuts[1:], strict=True)
+        )
+
+    def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
+        """q_d(s) (order 0), q_d′(s) (1), q_d″(s) (2); shape (n,) or (len(s), n). At a segment
+        end the next segment's value (the same for orders 0 and 1: C¹), except at the end of
+        this path (or piece), which takes its last segment's."""
+        if order not in (0, 1, 2):
+            raise ValueError(f"order must be 0, 1 or 2, not {order}")
+        s_arr = np.asarray(s, dtype=float)
+        flat = s_arr.reshape(-1)
+        k = np.searchsorted(self.bounds, flat, side="right") - 1
+        k = np.clip(k, self.first, self.last - 1)
+        sig = (flat - self.bounds[k])[:, None]
+        r = self.radius[k][:, None]
+        arc = np.isfinite(r)
+        r_safe = np.where(arc, r, 1.0)
+        theta = np.where(arc, sig / r_safe, 0.0)
+        cos, sin = np.cos(theta), np.sin(theta)
+        X, Y, C = self.ux[k], self.uy[k], self.origin[k]
+        if order == 0:
+            out = np.where(arc, C + r_safe * (X * cos + Y * sin), C + Y * sig)
+        elif order == 1:
+            out = np.where(arc, -X * sin + Y * cos, Y)
+        else:
+            out = np.where(arc, -(X * cos + Y * sin) / r_safe, 0.0)
+        return out.reshape(s_arr.shape + (self.n,))
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-serialisable: the kind, length, and per corner the deviation asked for and
+        reached [rad], its path point and whether the path stops there."""
+        rests = set(self.rest_points)
+        return {
+            "kind": self.kind,
+            "s0": self.s0,
+            "sf": self.sf,
+            "length": self.length,
+            "waypoints": self.waypoints.tolist(),
+            "corners": [
+                {
+                    "waypoint": k + 2,
+                    "max_deviation": float(self.max_deviation[k]),
+                    "deviation": float(self.corner_deviation[k]),
+                    "s": float(self.corner_s[k + 1]),
+                    "stop": float(self.corner_s[k + 1]) in rests,
+                }
+                for k in range(self.max_deviation.size)
+            ],
+            "notes": list(self.notes),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class SplinePath(JointPath):
+    """The cubic spline through the waypoints, on a chord-length parameter (as toppra's
+    ``SplineInterpolator`` and its users build it).
+
+    Build it with :meth:`through`: knots s_k = s0 + Σ_{j<k} |q_{j+1} − q_j| (the Euclidean
+    chord lengths in joint space [rad]), q_d(s_k) = q_k exactly, C² between (scipy's
+    ``CubicSpline``, "not-a-knot" ends by default, or "natural"). A spline can overshoot
+    between waypoints: :meth:`through` refuses one that leaves the joint limits, naming the
+    joint and by how much (its extrema on each interval are the roots of the quadratic q_d′).
+    """
+
+    kind: ClassVar[str] = "spline"
+
+    waypoints: np.ndarray  #: the waypoints [rad or m], shape (m, n)
+    knots: np.ndarray  #: s at each waypoint, shape (m,); knots[0] = s0, knots[-1] = sf
+    s0: float
+    sf: float
+    spline: Any = field(repr=False)  #: the ``scipy.interpolate.CubicSpline``
+    bc_type: str = "not-a-knot"
+
+    @classmethod
+    def through(
+        cls,
+        waypoints: Any,
+        *,
+        s0: float = 1.0,
+        lower: Any = None,
+        upper: Any = None,
+        joint_names: tuple[str, ...] | None = None,
+        bc_type: str = "not-a-knot",
+    ) -> SplinePath:
+        """The cubic spline through ``waypoints`` (shape (m, n), start and goal included).
+
+        Args:
+            s0: the path parameter at the start (> 0).
+            lower, upper: the joint position limits [rad or m], shape (n,): the waypoints and
+                the whole spline must lie within them (None: unchecked).
+            joint_names: for messages.
+            bc_type: "not-a-knot" (toppra's default) or "natural" (q_d″ = 0 at both ends).
+
+        Raises:
+            ConfigurationError: bad waypoints (:func:`check_waypoints`), or the spline leaves
+                the joint limits between two waypoints (the joint, the waypoints, the amount).
+            SettingsError: s0 ≤ 0, an unknown ``bc_type``.
+        """
+        from scipy.interpolate import CubicSpline
+
+        if not (math.isfinite(s0) and s0 > 0):
+            raise SettingsError("s0", s0, "the path must start at s0 > 0 (eq. 5)")
+        if bc_type not in ("not-a-knot", "natural"):
+            raise SettingsError("bc_type", bc_type, "expected 'not-a-knot' or 'natural'")
+        W = check_waypoints(waypoints, lower, upper, joint_names)
+        m, n = W.shape
+        names = joint_names or tuple(f"joint{i + 1}" for i in range(n))
+        knots = float(s0) + np.concatenate(
+            [[0.0], np.cumsum(np.linalg.norm(np.diff(W, axis=0), axis=1))]
+        )
+        spline = CubicSpline(knots, W, axis=0, bc_type=bc_type)
+        path = cls(W, knots, float(s0), float(knots[-1]), spline, bc_type)
+        if lower is not None or upper is not None:
+            lo = np.full(n, -math.inf) if lower is None else np.asarray(lower, dtype=float)
+            hi = np.full(n, math.inf) if upper is None else np.asarray(upper, dtype=float)
+            path._check_inside(lo.reshape(-1), hi.reshape(-1), names)
+        return path
+
+    def extrema(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(q_min, s_min, q_max, s_max), each shape (m − 1, n): the least and largest value of
+        each joint on each interval between waypoints, and where [s-units] (the ends, or a
+        root of q_d′ inside)."""
+        c = self.spline.c  # (4, m − 1, n): q = c0 t³ + c1 t² + c2 t + c3, t = s − s_k
+        h = np.diff(self.knots)
+        m1, n = c.shape[1], c.shape[2]
+        qmin = np.empty((m1, n))
+        qmax = np.empty((m1, n))
+        smin = np.empty((m1, n))
+        smax = np.empty((m1, n))
+        for k in range(m1):
+            for i in range(n):
+                a3, a2, a1, a0 = c[:, k, i]
+                ts = [0.0, float(h[k])]
+                for t in np.roots([3.0 * a3, 2.0 * a2, a1]) if (a3 or a2) else []:
+                    if abs(t.imag) < 1e-12 and 0.0 < t.real < h[k]:
+                        ts.append(float(t.real))
+                tt = np.array(ts)
+                v = ((a3 * tt + a2) * tt + a1) * tt + a0
+                j_lo, j_hi = int(np.argmin(v)), int(np.argmax(v))
+                qmin[k, i], smin[k, i] = v[j_lo], self.knots[k] + tt[j_lo]
+                qmax[k, i], smax[k, i] = v[j_hi], self.knots[k] + tt[j_hi]
+        return qmin, smin, qmax, smax
+
+    def _check_inside(self, lo: np.ndarray, hi: np.ndarray, names: tuple[str, ...]) -> None:
+        """ConfigurationError at the spline's largest excursion beyond [lo, hi] (1e-9 slack)."""
+        qmin, smin, qmax, smax = self.extrema()
+        below = lo[None, :] - qmin
+        above = qmax - hi[None, :]
+        worst = np.maximum(below, above)
+        k, i = np.unravel_index(int(np.argmax(worst)), worst.shape)
+        if worst[k, i] > 1e-9:
+            if above[k, i] >= below[k, i]:
+                peak, s, side = qmax[k, i], smax[k, i], f"above its upper limit {hi[i]:g}"
+            else:
+                peak, s, side = qmin[k, i], smin[k, i], f"below its lower limit {lo[i]:g}"
+            raise ConfigurationError(
+                f"spline between waypoints {k + 1} and {k + 2}",
+                round(float(peak), 6),
+                f"goes {worst[k, i]:.4g} {side} at s = {s:.6g} (use the blended path, or add "
+                "a waypoint there)",
+                names[i],
+            )
+
+    @property
+    def start(self) -> np.ndarray:
+        """The first waypoint as given."""
+        return self.waypoints[0].copy()
+
+    @property
+    def goal(self) -> np.ndarray:
+        """The last waypoint as given."""
+        return self.waypoints[-1].copy()
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return int(self.waypoints.shape[1])
+
+    def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
+        """q_d(s) (order 0), q_d′(s) (1), q_d″(s) (2); shape (n,) or (len(s), n)."""
+        if order not in (0, 1, 2):
+            raise ValueError(f"order must be 0, 1 or 2, not {order}")
+        return np.asarray(self.spline(np.asarray(s, dtype=float), nu=order), dtype=float)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-serialisable: the kind, length, waypoints and their knots."""
+        return {
+            "kind": self.kind,
+            "s0": self.s0,
+            "sf": self.sf,
+            "length": self.length,
+            "waypoints": self.waypoints.tolist(),
+            "knots": self.knots.tolist(),
+            "bc_type": self.bc_type,
+        }
