@@ -14,6 +14,11 @@ so the joint limits become limits on the path parameter:
 
 over the joints that move (a_i ≠ 0; a joint that does not move is bound by neither).
 (:meth:`Limits.path_velocity_max`, :meth:`Limits.path_accel_max`.)
+
+On any path q_d(s) (:mod:`timescale.plan.path`) q̇ = q_d′(s) ṡ, so the velocity limits cap ṡ
+at ṡ_max(s) = min_i v_max,i / |q_d,i′(s)| point by point (:meth:`Limits.path_velocity_max_along`);
+the acceleration limits, with q̈ = q_d′ s̈ + q_d″ ṡ², are rows of the canonical form of
+:mod:`timescale.plan.phase_plane` with a ṡ² term (:func:`~timescale.plan.phase_plane.canonical_rows`).
 """
 
 from __future__ import annotations
@@ -171,6 +176,14 @@ class Limits:
     def path_velocity_max(self, a: np.ndarray) -> float:
         """ṡ_max = min over moving joints of v_max,i / |a_i| [1/s in s-units]; inf if none binds."""
         return _path_bound(self.velocity_max, a)
+
+    def path_velocity_max_along(self, dq: np.ndarray) -> np.ndarray:
+        """ṡ_max(s) = min over joints with q_d,i′(s) ≠ 0 of v_max,i / |q_d,i′(s)| [1/s], one value
+        per row of ``dq`` = q_d′ at the path's points (shape (m, n)); inf where none binds."""
+        d = np.abs(np.asarray(dq, dtype=float))
+        with np.errstate(divide="ignore"):
+            ratio = np.where(d > 0, self.velocity_max[None, :] / np.where(d > 0, d, 1.0), math.inf)
+        return np.min(ratio, axis=1) if ratio.shape[1] else np.full(ratio.shape[0], math.inf)
 
     def path_accel_max(self, a: np.ndarray) -> float:
         """s̈_acc = min over moving joints of α_max,i / |a_i| [1/s^2 in s-units]; inf if none."""

@@ -69,9 +69,9 @@ from timescale.exceptions import InfeasibleError, SettingsError
 from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
 from timescale.plan.limits import Limits
 from timescale.plan.optimum import DEFAULT_GRID, Optimum, profile_to_optimum
-from timescale.plan.path import LinePath
+from timescale.plan.path import JointPath, LinePath
 
-__all__ = ["LinePlan", "NominalPlan", "plan_line"]
+__all__ = ["LinePlan", "NominalPlan", "plan_line", "plan_path"]
 
 #: s [s-units] (m,) -> an array of shape (m, n) [N m or rad/s]
 AlongLine = Callable[[np.ndarray], np.ndarray]
@@ -162,22 +162,41 @@ class LinePlan(Optimum):
         return max(x, 0.0), u[k]
 
     def joints_at_time(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q_r, q̇_r, q̈_r) of eq. (21); shape (n,) for scalar t, else (len(t), n)."""
+        """(q_r, q̇_r, q̈_r) of eq. (21); shape (n,) for scalar t, else (len(t), n). Along a
+        path other than the line q̇_r = q′ ṡ, q̈_r = q′ s̈ + q″ ṡ²."""
         s, sd, sdd = self.at_time(np.asarray(t, dtype=float))
+        if self.along is not None:
+            p = self.along
+            d1 = p(s, 1)
+            return (
+                p(s),
+                d1 * np.expand_dims(sd, -1),
+                d1 * np.expand_dims(sdd, -1) + p(s, 2) * np.expand_dims(sd * sd, -1),
+            )
         a = self.a
         return self.path(s), np.multiply.outer(sd, a), np.multiply.outer(sdd, a)
 
     def nominal_torque(self) -> np.ndarray:
         """τ = m̂ a s̈ + b a ṡ + G(s) [N m] at the nodes, shape (N+1, n), with s̈ of the
-        segment that starts at each node (the last node: of the last segment)."""
+        segment that starts at each node (the last node: of the last segment); along another
+        path τ = m̂ (q′ s̈ + q″ ṡ²) + b q′ ṡ + G(s)."""
         u = np.append(self.sdd_segment, self.sdd_segment[-1:]) if self.n_segments else self.sdd
+        if self.along is not None:
+            d1, d2 = self.along(self.s, 1), self.along(self.s, 2)
+            acc = d1 * u[:, None] + d2 * (self.sd * self.sd)[:, None]
+            return self.m_hat * acc + self.viscous * d1 * self.sd[:, None] + self.torque_offset
         viscous = np.multiply.outer(self.sd, self.viscous * self.a)
         return np.multiply.outer(u, self.m_hat * self.a) + viscous + self.torque_offset
 
     def capped_by(self) -> list[str]:
         """The joints whose velocity limit the plan rides somewhere (ṡ |a_i| within 1e-6 of
-        v_max,i at a node), in joint order."""
+        v_max,i at a node; ṡ |q_i′(s)| along another path), in joint order."""
         vmax = self.limits.velocity_max
+        if self.along is not None:
+            d1 = np.abs(self.along(self.s, 1))
+            speed = d1 * self.sd[:, None]
+            at_cap = (speed >= (1.0 - 1e-6) * vmax) & np.isfinite(vmax) & (d1 > 0.0)
+            return [self.limits.joint_names[i] for i in np.flatnonzero(np.any(at_cap, axis=0))]
         speed = np.multiply.outer(self.sd, np.abs(self.a))
         at_cap = (speed >= (1.0 - 1e-6) * vmax) & np.isfinite(vmax) & (self.a != 0.0)
         return [self.limits.joint_names[i] for i in np.flatnonzero(np.any(at_cap, axis=0))]
@@ -186,13 +205,17 @@ class LinePlan(Optimum):
         """The JSON "plan" block, with the keys of :meth:`BangBangPlan.summary` (their phase
         meaning in the class docstring; ``sd_max`` the controllers' constant cap σ̇_max, None:
         none) plus ``grid``: the number of segments."""
-        cap = self.limits.path_velocity_max(self.a)
+        along = self.along
+        if along is None:
+            cap = self.limits.path_velocity_max(self.a)
+        else:
+            cap = float(np.min(self.limits.path_velocity_max_along(along(self.s, 1))))
         by = self.capped_by()
         return {
             "s0": self.s0,
             "sf": self.sf,
-            "a": self.a.tolist(),
-            "b": self.b.tolist(),
+            "a": self.a.tolist() if along is None else None,
+            "b": self.b.tolist() if along is None else None,
             "sdd_max": self.sdd_max,
             "sdd_min": self.sdd_min,
             "t_switch": self.t_switch,
@@ -206,6 +229,7 @@ class LinePlan(Optimum):
             "profile": "phase-plane",
             "velocity_limited_by": ", ".join(by) if by else None,
             "grid": self.n_segments,
+            **({} if along is None else {"path": along.summary()}),
             "phases": {
                 "accelerate": [0.0, self.t_switch],
                 "coast": [self.t_switch, self.t_brake],
@@ -256,12 +280,7 @@ def plan_line(
 
     n = path.n
     names = limits.joint_names
-    m_hat = np.asarray(m_hat, dtype=float).reshape(-1)
-    if m_hat.shape != (n,):
-        raise SettingsError("nominal_inertia", list(m_hat), f"expected {n} values")
-    for i in range(n):
-        if not (math.isfinite(m_hat[i]) and m_hat[i] > 0):
-            raise SettingsError(f"nominal_inertia of '{names[i]}'", m_hat[i], "must be positive")
+    m_hat = _check_m_hat(m_hat, n, names)
     _check_grid(grid)
     if path.length <= 0:
         return plan_bang_bang(path, m_hat, limits)
@@ -270,19 +289,7 @@ def plan_line(
     b = np.zeros(n) if viscous is None else np.asarray(viscous, dtype=float).reshape(-1)
     if b.shape != (n,) or not np.all(np.isfinite(b) & (b >= 0)):
         raise SettingsError("viscous", list(b), f"expected {n} values ≥ 0")
-    moving = path.a != 0.0
-    for i in map(int, np.flatnonzero(moving)):  # the torque left must straddle 0 everywhere
-        lo, hi = limits.torque_min[i] - G[:, i], limits.torque_max[i] - G[:, i]
-        bad = np.flatnonzero(~((lo < 0.0) & (hi > 0.0)))
-        if bad.size:
-            j = int(bad[0])
-            raise InfeasibleError(
-                names[i],
-                float(G[j, i]),
-                f"gravity and Coulomb friction take {G[j, i]:.4g} N m at s = {nodes[j]:.6g}, "
-                f"beyond the torque limits [{limits.torque_min[i]:g}, {limits.torque_max[i]:g}] "
-                "N m: the arm cannot hold still there (assumption (3))",
-            )
+    _check_straddle(G, path.a != 0.0, limits, nodes)  # the torque left must straddle 0
     D = b * path.a
     if np.all(G == G[0]) and np.all(D == 0.0):  # constant limits: the closed form is exact
         room = Limits(
@@ -331,6 +338,133 @@ def plan_line(
         q_start=path.start,
         q_goal=path.goal,
     )
+
+
+def plan_path(
+    path: JointPath,
+    m_hat: np.ndarray,
+    limits: Limits,
+    *,
+    gravity: Callable[[np.ndarray], np.ndarray] | None = None,
+    coulomb: np.ndarray | None = None,
+    viscous: np.ndarray | None = None,
+    grid: int = DEFAULT_GRID,
+) -> NominalPlan:
+    """The nominal model's time-optimal s(t) along any path (:func:`plan_line`, generalised).
+
+    On a path q_d(s) with q′ = dq_d/ds and q″ = d²q_d/ds², q̇ = q′ ṡ and q̈ = q′ s̈ + q″ ṡ², so
+    the nominal torque m̂_i q̈_i + b_i q̇_i + ĝ_i(q) + f_Ci sgn(q̇_i) is the canonical row (C) of
+    :mod:`timescale.plan.phase_plane` with the curvature term m̂ q″ ṡ²:
+
+        A_i = m̂_i q_i′(s),  B_i = m̂_i q_i″(s),  D_i = b_i q_i′(s),
+        G_i = ĝ_i(q_d(s)) + f_Ci sgn(q_i′(s)),  lo_i = τ_i^min,  hi_i = τ_i^max;
+
+    the velocity limits cap ṡ at min_i v_i/|q_i′(s)| (:meth:`Limits.path_velocity_max_along`)
+    and the acceleration limits are the rows −α_i ≤ q_i′ s̈ + q_i″ ṡ² ≤ α_i. On the line (q′ = a,
+    q″ = 0) these are :func:`plan_line`'s rows, and a :class:`~timescale.plan.path.LinePath` is
+    planned by :func:`plan_line` itself (its closed form where the limits are constant, its
+    numbers bit for bit). Other paths: the same passes on each C¹ piece between rest points
+    (:func:`~timescale.plan.optimum.solve_along`), a :class:`LinePlan` whose ``along`` is the
+    path.
+
+    Args:
+        path: any :class:`~timescale.plan.path.JointPath`.
+        m_hat: nominal inertias m̂ [kg m^2 or kg], shape (n,), positive.
+        limits: the task's torque, velocity and acceleration limits.
+        gravity: q (m, n) -> ĝ(q) [N m], shape (m, n): the nominal model's gravity (None: 0).
+        coulomb: f_C [N m], shape (n,): the Coulomb friction the torque also meets (None: 0).
+        viscous: b [N m s/rad], shape (n,) (None: 0).
+        grid: number N of grid segments per piece.
+
+    Raises:
+        SettingsError: a non-positive m̂, friction of the wrong shape.
+        InfeasibleError (naming the joint): a moving joint whose torque left at some point
+            does not straddle 0 (it cannot hold the arm there, assumption (3)).
+    """
+    from timescale.plan import phase_plane
+    from timescale.plan.optimum import _accel_rows, _along_optimum, _check_grid, solve_along
+
+    n = path.n
+    names = limits.joint_names
+    fc = np.zeros(n) if coulomb is None else np.asarray(coulomb, dtype=float).reshape(-1)
+    if fc.shape != (n,) or not np.all(np.isfinite(fc) & (fc >= 0)):
+        raise SettingsError("coulomb", list(fc), f"expected {n} values ≥ 0")
+
+    def offset(q: np.ndarray, d1: np.ndarray) -> np.ndarray:
+        g = np.zeros_like(q) if gravity is None else np.asarray(gravity(q), dtype=float)
+        if g.shape != q.shape:
+            raise SettingsError("gravity", list(g.shape), f"expected shape {q.shape}")
+        return g + fc * np.sign(d1)
+
+    if isinstance(path, LinePath):
+        line = path
+
+        def along_line(s: np.ndarray) -> np.ndarray:
+            q = line(s)
+            return offset(q, np.broadcast_to(line.a, q.shape))
+
+        return plan_line(path, m_hat, limits, torque_offset=along_line, viscous=viscous, grid=grid)
+    m_hat = _check_m_hat(m_hat, n, names)
+    _check_grid(grid)
+    b = np.zeros(n) if viscous is None else np.asarray(viscous, dtype=float).reshape(-1)
+    if b.shape != (n,) or not np.all(np.isfinite(b) & (b >= 0)):
+        raise SettingsError("viscous", list(b), f"expected {n} values ≥ 0")
+
+    def rows_of(piece: JointPath, nodes: np.ndarray) -> Any:
+        q, d1, d2 = piece(nodes), piece(nodes, 1), piece(nodes, 2)
+        G = offset(q, d1)
+        _check_straddle(G, d1 != 0.0, limits, nodes)
+        return phase_plane.canonical_rows(
+            nodes,
+            m_hat * d1,
+            m_hat * d2,
+            b * d1,
+            G,
+            limits.torque_min,
+            limits.torque_max,
+            names,
+            limits.path_velocity_max_along(d1),
+            math.inf,
+            _accel_rows(limits, d1, d2),
+        )
+
+    opt = _along_optimum(solve_along(path, rows_of, grid), path, "nominal")
+    return LinePlan(
+        **{f.name: getattr(opt, f.name) for f in dataclasses.fields(Optimum)},
+        m_hat=m_hat.copy(),
+        limits=limits,
+        torque_offset=offset(path(opt.s), path(opt.s, 1)),
+        viscous=b,
+    )
+
+
+def _check_m_hat(m_hat: Any, n: int, names: tuple[str, ...]) -> np.ndarray:
+    """m̂ as a float array of shape (n,), each finite and > 0."""
+    m_hat = np.asarray(m_hat, dtype=float).reshape(-1)
+    if m_hat.shape != (n,):
+        raise SettingsError("nominal_inertia", list(m_hat), f"expected {n} values")
+    for i in range(n):
+        if not (math.isfinite(m_hat[i]) and m_hat[i] > 0):
+            raise SettingsError(f"nominal_inertia of '{names[i]}'", m_hat[i], "must be positive")
+    return m_hat
+
+
+def _check_straddle(G: np.ndarray, moving: np.ndarray, limits: Limits, nodes: np.ndarray) -> None:
+    """InfeasibleError where a moving joint's torque left τ^min − G, τ^max − G does not
+    straddle 0 (``moving`` of G's shape (J, n), or (n,) for every node)."""
+    names = limits.joint_names
+    moving = np.broadcast_to(moving, G.shape)
+    bad = moving & ~((limits.torque_min - G < 0.0) & (limits.torque_max - G > 0.0))
+    if np.any(bad):
+        i = int(np.flatnonzero(np.any(bad, axis=0))[0])
+        j = int(np.flatnonzero(bad[:, i])[0])
+        raise InfeasibleError(
+            names[i],
+            float(G[j, i]),
+            f"gravity and Coulomb friction take {G[j, i]:.4g} N m at s = {nodes[j]:.6g}, "
+            f"beyond the torque limits [{limits.torque_min[i]:g}, {limits.torque_max[i]:g}] "
+            "N m: the arm cannot hold still there (assumption (3))",
+        )
 
 
 def _along(

@@ -48,6 +48,7 @@ point where the arm cannot pass slowly are not explored. The cross-check against
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import functools
 import math
 from collections.abc import Callable
@@ -60,7 +61,7 @@ import pinocchio as pin
 from timescale.exceptions import InfeasibleError, SettingsError
 from timescale.model.robot import Robot
 from timescale.plan.limits import Limits, joint_vector
-from timescale.plan.path import LinePath
+from timescale.plan.path import JointPath, LinePath
 
 #: Default number N of grid segments.
 DEFAULT_GRID = 1000
@@ -69,10 +70,14 @@ __all__ = [
     "DEFAULT_GRID",
     "Optimum",
     "line_dynamics",
+    "path_dynamics",
+    "solve_along",
     "time_optimal_line",
     "time_optimal_line_nominal",
+    "time_optimal_path",
     "time_optimal_profile",
     "toppra_duration",
+    "toppra_path_duration",
 ]
 
 
@@ -104,14 +109,34 @@ class Optimum:
     #: the start and goal exactly as given [rad], shape (n,) (None: a s0 + b, a sf + b)
     q_start: np.ndarray | None = field(default=None, repr=False, kw_only=True)
     q_goal: np.ndarray | None = field(default=None, repr=False, kw_only=True)
+    #: the path the profile runs along when it is not the straight line (then ``a`` and ``b``
+    #: are NaN: use :attr:`geometry`); None: the line q_d(s) = a s + b
+    along: JointPath | None = field(default=None, repr=False, kw_only=True)
 
     @property
     def path(self) -> LinePath:
         """The straight path q_d(s) = a s + b, s ∈ [s0, sf], eq. (5), this profile runs along
-        (its start and goal the ones given, not a s0 + b rounded)."""
+        (its start and goal the ones given, not a s0 + b rounded).
+
+        Raises:
+            SettingsError: the profile runs along another path (:attr:`geometry`): the
+                controllers follow straight lines only so far.
+        """
+        if self.along is not None:
+            raise SettingsError(
+                "path",
+                self.along.kind,
+                "this plan runs along a path through waypoints; the controllers and the "
+                "simulator follow straight lines only so far (use .geometry for the path)",
+            )
         return LinePath(
             a=self.a, b=self.b, s0=self.s0, sf=self.sf, q_start=self.q_start, q_goal=self.q_goal
         )
+
+    @property
+    def geometry(self) -> JointPath:
+        """The path q_d(s) the profile runs along, whatever its kind."""
+        return self.path if self.along is None else self.along
 
     def sample(self, t: float) -> tuple[float, float, float]:
         """(s, ṡ, s̈) at one time t [s] as floats (the :class:`~timescale.plan.base.Plan` hot
@@ -192,6 +217,10 @@ class Optimum:
     def joint_trajectory(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, q̇, q̈) [rad, rad/s, rad/s^2] at times ``t`` [s] (shape (m,)), each shape (m, n)."""
         s, sd, sdd = self.at_time(np.atleast_1d(np.asarray(t, dtype=float)))
+        if self.along is not None:  # q̇ = q′ ṡ, q̈ = q′ s̈ + q″ ṡ²
+            p = self.along
+            d1, d2 = p(s, 1), p(s, 2)
+            return p(s), d1 * sd[:, None], d1 * sdd[:, None] + d2 * (sd * sd)[:, None]
         return (
             np.outer(s, self.a) + self.b,
             np.outer(sd, self.a),
@@ -234,6 +263,85 @@ def line_dynamics(
     D = np.broadcast_to(robot.viscous * a, (m, n)).copy()
     G_c = G + robot.coulomb * np.sign(a)
     return A, B, D, G_c
+
+
+def path_dynamics(
+    robot: Robot, path: JointPath, s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Coefficients of τ = A s̈ + B ṡ² + D ṡ + G along any path q_d(s), for ṡ > 0 (★ with
+    curvature).
+
+    With q̇ = q′ ṡ and q̈ = q′ s̈ + q″ ṡ² (q′ = dq_d/ds, q″ = d²q_d/ds²), eq. (1) is
+
+        τ = M(q) q′ s̈ + (M(q) q″ + C(q, q′) q′) ṡ² + b∘q′ ṡ + g(q) + f_C∘sgn(q′),
+
+    since C(q, q′ ṡ) q′ ṡ = C(q, q′) q′ ṡ²: A = M q′, B = M q″ + C(q, q′) q′ (one RNEA,
+    rnea(q, q′, q″) − g), D = b∘q′, G = g + f_C∘sgn(q′). On a :class:`LinePath` (q″ = 0,
+    q′ = a) this is :func:`line_dynamics`, which it calls (the line's numbers bit for bit).
+
+    Args:
+        robot: the true arm, eq. (1).
+        path: any :class:`~timescale.plan.path.JointPath` (C¹ on the interval of ``s``).
+        s: path parameters [s-units], shape (m,).
+
+    Returns:
+        A, B, D, G, each shape (m, n) (units as :func:`line_dynamics`).
+    """
+    s = np.asarray(s, dtype=float).reshape(-1)
+    if isinstance(path, LinePath):
+        return line_dynamics(robot, path.a, path.b, s)
+    model = robot.model
+    data = model.createData()
+    m, n = s.size, robot.n
+    qs, d1, d2 = path(s), path(s, 1), path(s, 2)
+    A = np.empty((m, n))
+    B = np.empty((m, n))
+    G = np.empty((m, n))
+    zero = np.zeros(n)
+    for j in range(m):
+        q = qs[j]
+        G[j] = pin.computeGeneralizedGravity(model, data, q)
+        A[j] = pin.rnea(model, data, q, zero, d1[j])  # M q′ + g
+        B[j] = pin.rnea(model, data, q, d1[j], d2[j])  # M q″ + C(q, q′) q′ + g
+    A -= G
+    B -= G
+    D = robot.viscous * d1
+    G_c = G + robot.coulomb * np.sign(d1)
+    return A, B, D, G_c
+
+
+def solve_along(
+    path: JointPath,
+    rows_of: Callable[[JointPath, np.ndarray], Any],
+    grid: int = DEFAULT_GRID,
+) -> Any:
+    """The phase-plane passes (:func:`timescale.plan.phase_plane.solve`) along ``path``, piece
+    by piece: each C¹ piece between rest points (:meth:`~timescale.plan.path.JointPath.pieces`) on
+    its own graded grid of ``grid`` segments (a node at each of the piece's breaks, where the
+    rows are those of both sides), from rest to rest; the profiles joined at the rest points
+    (ṡ = 0 there on both sides). ``rows_of(piece, nodes)`` gives the
+    :class:`~timescale.plan.phase_plane.Canonical` rows of a piece at its 2N + 1 grid points.
+    Returns the joined :class:`~timescale.plan.phase_plane.Profile`."""
+    from timescale.plan import phase_plane
+
+    parts = []
+    for piece in path.pieces():
+        breaks = piece.breaks
+        nodes, dsdxi = phase_plane.grid(piece.s0, piece.sf, grid, breaks)
+        rows = rows_of(piece, nodes)
+        at_break = np.isin(nodes, breaks)
+        if np.any(at_break):
+            # a node where q″ jumps ends one segment and starts the next: it must keep the
+            # limits of both sides (the left one is the path just below the node, an ulp away)
+            left = np.where(at_break, np.nextafter(nodes, -np.inf), nodes)
+            rows = rows.join(rows_of(piece, left))
+        parts.append(phase_plane.solve(nodes, dsdxi, rows))
+    if len(parts) == 1:
+        return parts[0]
+    s = np.concatenate([parts[0].s, *(p.s[1:] for p in parts[1:])])
+    x = np.concatenate([parts[0].x, *(p.x[1:] for p in parts[1:])])
+    mvc = np.concatenate([parts[0].mvc, *(p.mvc[1:] for p in parts[1:])])
+    return phase_plane.Profile(s, x, mvc)
 
 
 # ---- the public planners -------------------------------------------------------------------
@@ -296,22 +404,112 @@ def time_optimal_line(
         )
     if model != "true":
         raise SettingsError("model", model, "expected 'true' or 'nominal'")
+    return _true_optimum(r, LinePath.between(qs, qg, s0=s0), lim, grid)
+
+
+def time_optimal_path(
+    robot: Robot,
+    path: JointPath,
+    *,
+    limits: Limits | None = None,
+    torque_min: Any = None,
+    torque_max: Any = None,
+    grid: int = DEFAULT_GRID,
+) -> Optimum:
+    """Minimum-time traversal of any path (:func:`time_optimal_line`, generalised) by the true
+    arm (1) under its torque, velocity and acceleration limits.
+
+    The torque rows are those of :func:`path_dynamics`, τ = M q′ s̈ + (M q″ + C(q, q′) q′) ṡ²
+    + b∘q′ ṡ + g + f_C∘sgn(q′); the velocity limits cap ṡ at min_i v_i/|q_i′(s)| point by
+    point; the acceleration limits are the rows −α_i ≤ q_i′ s̈ + q_i″ ṡ² ≤ α_i of the canonical
+    form (their own ṡ² term: the path's curvature). One phase-plane algorithm
+    (:mod:`timescale.plan.phase_plane`) solves it, on each C¹ piece between rest points from
+    rest to rest (:func:`solve_along`). On a :class:`~timescale.plan.path.LinePath` it is
+    :func:`time_optimal_line`'s computation, bit for bit.
+
+    Args:
+        robot: the arm; its torque limits and URDF velocity limits unless overridden.
+        path: any :class:`~timescale.plan.path.JointPath` inside the joint limits.
+        limits, torque_min, torque_max: as for :func:`time_optimal_line`.
+        grid: number N of grid segments per piece.
+
+    Returns:
+        the :class:`Optimum`; on a path other than the line ``along`` is the path and ``a``,
+        ``b`` are NaN (the profile's joints: :meth:`Optimum.joint_trajectory`).
+
+    Raises:
+        SettingsError: bad grid, limits of the wrong size; LimitError: bad torque limits;
+        InfeasibleError (naming the joint): as :func:`time_optimal_line`.
+    """
+    r = _with_limits(robot, torque_min, torque_max)
+    lim = _limits_for(r, limits, torque_min, torque_max)
+    if path.n != r.n:
+        raise SettingsError("path", path.n, f"expected a path of {r.n} joints")
+    return _true_optimum(r, path, lim, grid)
+
+
+def _true_optimum(r: Robot, path: JointPath, lim: Limits, grid: int) -> Optimum:
+    """The true arm's optimum along ``path`` (limits already resolved)."""
     _check_grid(grid)
-    a, b, sf = _line(qs, qg, s0)
     tmin, tmax = lim.torque_min, lim.torque_max
-    sd_cap, sdd_cap = lim.path_velocity_max(a), lim.path_accel_max(a)
-    if sf == s0:
-        _check_hold(
-            r.gravity_torque(qs)[None, :], np.array([s0]), qs[None, :], tmin, tmax, r.joint_names
+    s0 = path.s0
+    if isinstance(path, LinePath):
+        a, b, sf = path.a, path.b, path.sf
+        sd_cap, sdd_cap = lim.path_velocity_max(a), lim.path_accel_max(a)
+        if sf == s0:
+            qs = path.start
+            _check_hold(
+                r.gravity_torque(qs)[None, :],
+                np.array([s0]),
+                qs[None, :],
+                tmin,
+                tmax,
+                r.joint_names,
+            )
+            return _rest(s0, a, b, "true")
+        nodes, dsdxi = _grid(s0, sf, grid)
+        A, B, D, G = line_dynamics(r, a, b, nodes)
+        hold = G - r.coulomb * np.sign(a)
+        _check_hold(hold, nodes, np.outer(nodes, a) + b, tmin, tmax, r.joint_names)
+        return _profile(
+            nodes, dsdxi, A, B, D, G, tmin, tmax, r.joint_names, a, b, "true", sd_cap, sdd_cap
         )
-        return _rest(s0, a, b, "true")
-    nodes, dsdxi = _grid(s0, sf, grid)
-    A, B, D, G = line_dynamics(r, a, b, nodes)
-    hold = G - r.coulomb * np.sign(a)
-    _check_hold(hold, nodes, np.outer(nodes, a) + b, tmin, tmax, r.joint_names)
-    return _profile(
-        nodes, dsdxi, A, B, D, G, tmin, tmax, r.joint_names, a, b, "true", sd_cap, sdd_cap
-    )
+    from timescale.plan import phase_plane
+
+    def rows_of(piece: JointPath, nodes: np.ndarray) -> Any:
+        A, B, D, G = path_dynamics(r, piece, nodes)
+        d1 = piece(nodes, 1)
+        _check_hold(G - r.coulomb * np.sign(d1), nodes, piece(nodes), tmin, tmax, r.joint_names)
+        return phase_plane.canonical_rows(
+            nodes,
+            A,
+            B,
+            D,
+            G,
+            tmin,
+            tmax,
+            r.joint_names,
+            lim.path_velocity_max_along(d1),
+            math.inf,
+            _accel_rows(lim, d1, piece(nodes, 2)),
+        )
+
+    return _along_optimum(solve_along(path, rows_of, grid), path, "true")
+
+
+def _accel_rows(
+    lim: Limits, d1: np.ndarray, d2: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The acceleration-limit rows (q′, q″, α) of :func:`~timescale.plan.phase_plane.canonical_rows`
+    on a curved path; None without acceleration limits."""
+    return (d1, d2, lim.accel_max) if np.any(np.isfinite(lim.accel_max)) else None
+
+
+def _along_optimum(prof: Any, path: JointPath, model: str) -> Optimum:
+    """The :class:`Optimum` of a profile along a path other than the line."""
+    nan = np.full(path.n, math.nan)
+    opt = profile_to_optimum(prof, nan, nan.copy(), model)
+    return dataclasses.replace(opt, along=path, q_start=path.start, q_goal=path.goal)
 
 
 def time_optimal_line_nominal(
@@ -453,18 +651,55 @@ def toppra_duration(
     s0: float = 1.0,
     limits: Limits | None = None,
 ) -> float:
-    """Duration [s] of toppra's time-optimal parameterisation of the same straight path.
+    """Duration [s] of toppra's time-optimal parameterisation of the same straight path
+    (:func:`toppra_path_duration` on the :class:`~timescale.plan.path.LinePath` the planner
+    uses).
 
-    Uses ``toppra.constraint.JointTorqueConstraint`` with Pinocchio's RNEA as inverse dynamics
-    and the Coulomb coefficients as ``fs_coef``, plus ``JointVelocityConstraint`` and
+    Raises:
+        ImportError: toppra is not installed. InfeasibleError: toppra found no profile.
+    """
+    qs = robot.check_configuration(q_start, "start")
+    qg = robot.check_configuration(q_goal, "goal")
+    path = LinePath.between(qs, qg, s0=s0)
+    if path.sf == path.s0:
+        return 0.0
+    return toppra_path_duration(
+        robot,
+        path,
+        torque_min=torque_min,
+        torque_max=torque_max,
+        gridpoints=gridpoints,
+        limits=limits,
+    )
+
+
+def toppra_path_duration(
+    robot: Robot,
+    path: JointPath,
+    *,
+    torque_min: Any = None,
+    torque_max: Any = None,
+    gridpoints: int = 1001,
+    limits: Limits | None = None,
+) -> float:
+    """Duration [s] of toppra's time-optimal parameterisation of ``path`` itself.
+
+    toppra is given the project's own path object (behind toppra's ``AbstractGeometricPath``
+    interface, which calls ``path(s, order)`` and ``path_interval``), and
+    ``toppra.constraint.JointTorqueConstraint`` with Pinocchio's RNEA as inverse dynamics and
+    the Coulomb coefficients as ``fs_coef``, plus ``JointVelocityConstraint`` and
     ``JointAccelerationConstraint`` for the finite velocity and acceleration limits of
     ``limits`` (default ``Limits.from_robot(robot)``: the URDF's velocity limits); toppra cannot
     model viscous friction, so the arm's b_i are ignored (zero them in ``robot`` for a
-    like-for-like comparison).
-    toppra is an optional dependency (``pip install timescale[bench]``), imported here.
+    like-for-like comparison). A path with rest points is parameterised piece by piece, each
+    from rest to rest (the durations add up). toppra is an optional dependency
+    (``pip install timescale[bench]``), imported here.
 
     Args:
-        gridpoints: number of toppra grid points (uniform in s).
+        gridpoints: number of toppra grid points per piece (uniform in s, plus the points
+            where the path's curvature jumps, :attr:`~timescale.plan.path.JointPath.breaks`, and
+            :data:`~timescale.plan.phase_plane.MIN_STRETCH_SEGMENTS` segments between two of
+            them, as the phase-plane grid has).
 
     Raises:
         ImportError: toppra is not installed. InfeasibleError: toppra found no profile.
@@ -474,15 +709,14 @@ def toppra_duration(
     import toppra.constraint
     import toppra.interpolator
 
-    qs = robot.check_configuration(q_start, "start")
-    qg = robot.check_configuration(q_goal, "goal")
+    from timescale.plan.phase_plane import MIN_STRETCH_SEGMENTS
+
     r = _with_limits(robot, torque_min, torque_max)
     lim = _limits_for(r, limits, torque_min, torque_max)
-    a, b, sf = _line(qs, qg, s0)
-    if sf == s0:
-        return 0.0
     if gridpoints < 3:
         raise SettingsError("gridpoints", gridpoints, "need at least 3")
+    if path.sf == path.s0:
+        return 0.0
     model = r.model
     data = model.createData()
 
@@ -502,16 +736,43 @@ def toppra_duration(
         if np.any(np.isfinite(bound)):
             big = np.where(np.isfinite(bound), bound, _NO_BOUND)
             constraints.append(kind(np.column_stack([-big, big])))
-    path = toppra.interpolator.PolynomialPath(np.column_stack([b, a]), s_start=s0, s_end=sf)
-    instance = toppra.algorithm.TOPPRA(
-        constraints, path, gridpoints=np.linspace(s0, sf, int(gridpoints))
-    )
-    traj = instance.compute_trajectory(0, 0)
-    if traj is None:
-        raise InfeasibleError(
-            "(path)", instance.problem_data.return_code, "toppra found no profile"
-        )
-    return float(traj.duration)
+
+    class _Same(toppra.interpolator.AbstractGeometricPath):  # type: ignore[misc]
+        """toppra's view of one piece of the project's path: every call goes to it."""
+
+        def __init__(self, piece: JointPath) -> None:
+            self.piece = piece
+
+        def __call__(self, s: Any, order: int = 0) -> np.ndarray:
+            return self.piece(s, order)
+
+        @property
+        def dof(self) -> int:
+            return self.piece.n
+
+        @property
+        def path_interval(self) -> np.ndarray:
+            return self.piece.path_interval
+
+    total = 0.0
+    for piece in path.pieces():
+        grid = np.linspace(piece.s0, piece.sf, int(gridpoints))
+        if piece.breaks.size:  # each stretch between breaks resolved, as phase_plane.grid does
+            ends = np.concatenate([[piece.s0], piece.breaks, [piece.sf]])
+            fill = [
+                np.linspace(a, b, MIN_STRETCH_SEGMENTS + 1)
+                for a, b in zip(ends[:-1], ends[1:], strict=True)
+            ]
+            grid = np.unique(np.concatenate([grid, *fill]))
+            grid[0], grid[-1] = piece.s0, piece.sf
+        instance = toppra.algorithm.TOPPRA(constraints, _Same(piece), gridpoints=grid)
+        traj = instance.compute_trajectory(0, 0)
+        if traj is None:
+            raise InfeasibleError(
+                "(path)", instance.problem_data.return_code, "toppra found no profile"
+            )
+        total += float(traj.duration)
+    return total
 
 
 # ---- internals -----------------------------------------------------------------------------

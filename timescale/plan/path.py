@@ -79,7 +79,10 @@ class JointPath(ABC):
 
     @property
     def breaks(self) -> np.ndarray:
-        """Interior s where q_d″ jumps (the path is C¹ but not C² there); empty if none."""
+        """Interior s the planners' grids put a node at, sorted: where q_d″ jumps (the path is
+        C¹ but not C² there) and where a joint's q_d,i′ crosses 0 (its acceleration row
+        −α_i ≤ q_i′ s̈ + q_i″ ṡ² ≤ α_i is singular there, and the maximum-velocity curve dips
+        to √(α_i/|q_i″|)); empty if none."""
         return np.zeros(0)
 
     def pieces(self) -> tuple[JointPath, ...]:
@@ -462,9 +465,19 @@ class BlendedPath(JointPath):
 
     @property
     def breaks(self) -> np.ndarray:
-        """The segment ends inside [s0, sf] (q″ jumps where a line meets an arc)."""
-        b = self.bounds[self.first + 1 : self.last]
-        return b.copy()
+        """The segment ends inside [s0, sf] (q″ jumps where a line meets an arc), and the
+        points of the arcs where a joint's q_i′ = −x_i sin θ + y_i cos θ crosses 0
+        (θ = atan(y_i/x_i) mod π, inside (0, α))."""
+        out = [self.bounds[self.first + 1 : self.last]]
+        for k in range(self.first, self.last):
+            r = self.radius[k]
+            if not math.isfinite(r):
+                continue
+            span = (self.bounds[k + 1] - self.bounds[k]) / r  # α
+            theta = np.mod(np.arctan2(self.uy[k], self.ux[k]), math.pi)
+            inside = (theta > 1e-9 * span) & (theta < span * (1 - 1e-9))
+            out.append(self.bounds[k] + r * theta[inside])
+        return np.unique(np.concatenate(out))
 
     @property
     def curvature_max(self) -> float:
@@ -631,6 +644,21 @@ class SplinePath(JointPath):
                 qmin[k, i], smin[k, i] = v[j_lo], self.knots[k] + tt[j_lo]
                 qmax[k, i], smax[k, i] = v[j_hi], self.knots[k] + tt[j_hi]
         return qmin, smin, qmax, smax
+
+    @property
+    def breaks(self) -> np.ndarray:
+        """The points where a joint's q_i′ crosses 0 (the roots of the quadratic q_i′ on each
+        interval), sorted."""
+        c = self.spline.c
+        h = np.diff(self.knots)
+        out = []
+        for k in range(c.shape[1]):
+            for i in range(c.shape[2]):
+                a3, a2, a1 = c[0, k, i], c[1, k, i], c[2, k, i]
+                for t in np.roots([3.0 * a3, 2.0 * a2, a1]) if (a3 or a2) else []:
+                    if abs(t.imag) < 1e-12 and 1e-9 * h[k] < t.real < h[k] * (1 - 1e-9):
+                        out.append(self.knots[k] + float(t.real))
+        return np.unique(np.array(out, dtype=float))
 
     def _check_inside(self, lo: np.ndarray, hi: np.ndarray, names: tuple[str, ...]) -> None:
         """ConfigurationError at the spline's largest excursion beyond [lo, hi] (1e-9 slack)."""

@@ -53,6 +53,8 @@ from timescale.jit import _numba, njit
 #: |A_k| below this fraction of the largest |A| on the path counts as a zero-inertia point: the
 #: row then bounds ṡ only.
 ZERO_INERTIA = 1e-9
+#: the least number of grid segments between two breaks of a path's curvature (:func:`grid`)
+MIN_STRETCH_SEGMENTS = 16
 
 __all__ = ["Canonical", "Profile", "canonical_rows", "grid", "solve"]
 
@@ -73,6 +75,20 @@ class Canonical:
     x_mvc: np.ndarray  #: the MVC ṡ_max(s)² at the nodes, shape (J,); inf: no bound
     names: tuple[str, ...]  #: one per row, for messages
 
+    def join(self, other: Canonical) -> Canonical:
+        """Both sets of rows at once (on the same nodes): the intersection of the constraints,
+        the lower of the two MVCs. (A path's rows from both sides of the nodes where its
+        curvature jumps: :func:`timescale.plan.optimum.solve_along`.)"""
+        return Canonical(
+            np.hstack([self.P_lo, other.P_lo]),
+            np.hstack([self.P_hi, other.P_hi]),
+            np.hstack([self.Q, other.Q]),
+            np.hstack([self.R, other.R]),
+            np.hstack([self.regular, other.regular]),
+            np.minimum(self.x_mvc, other.x_mvc),
+            (*self.names, *other.names),
+        )
+
 
 @dataclass(frozen=True, eq=False)
 class Profile:
@@ -83,18 +99,49 @@ class Profile:
     mvc: np.ndarray  #: ṡ_max at the nodes, shape (M,); inf: no bound
 
 
-def grid(s0: float, sf: float, segments: int) -> tuple[np.ndarray, np.ndarray]:
+def grid(
+    s0: float, sf: float, segments: int, breaks: np.ndarray | tuple[float, ...] = ()
+) -> tuple[np.ndarray, np.ndarray]:
     """Nodes and midpoints s(ξ) [rad], shape (2N+1,), and ds/dξ, for ξ uniform in [0, 1].
 
     s = s0 + (sf − s0) w(ξ) with the smoothstep w = ξ²(3 − 2ξ): near both ends σ = |s − s_end|
     goes as ξ², which makes x = ṡ² ≈ c σ + e σ^{3/2} (the σ^{3/2} from viscous friction) and
     dt = ds/√x smooth in ξ, so the scheme keeps second order up to the rest points.
+
+    ``breaks``: interior points where the path's curvature q″ jumps (a blend's arc ends). Each
+    becomes a grid node, and each stretch between breaks gets at least
+    max(:data:`MIN_STRETCH_SEGMENTS`, N/64) segments (a short arc is resolved, not stepped
+    over, and refined as N grows): ξ is
+    first mapped by the monotone C¹ interpolant φ (PCHIP) of the node positions the breaks are
+    given to their smoothstep preimages, s = s0 + (sf − s0) w(φ(ξ)), so ds/dξ stays continuous
+    (N grows by what the minimum adds). Without breaks: the grid above, bit for bit.
     """
-    xi = np.linspace(0.0, 1.0, 2 * segments + 1)
+    inner = np.asarray(breaks, dtype=float).reshape(-1)
+    inner = inner[(inner > s0) & (inner < sf)]
+    if inner.size == 0:
+        xi = np.linspace(0.0, 1.0, 2 * segments + 1)
+        L = sf - s0
+        s = s0 + L * xi * xi * (3.0 - 2.0 * xi)
+        s[0], s[-1] = s0, sf
+        return s, 6.0 * L * xi * (1.0 - xi)
+    from scipy.interpolate import PchipInterpolator
+
     L = sf - s0
-    s = s0 + L * xi * xi * (3.0 - 2.0 * xi)
+    y = (np.unique(inner) - s0) / L
+    xb = 0.5 - np.sin(np.arcsin(1.0 - 2.0 * y) / 3.0)  # w⁻¹(y)
+    knots_xi = np.concatenate([[0.0], xb, [1.0]])
+    least = max(MIN_STRETCH_SEGMENTS, segments // 64)  # grows with N: the arcs refine too
+    counts = np.maximum(least, np.round(segments * np.diff(knots_xi))).astype(int)
+    total = int(counts.sum())
+    at = np.concatenate([[0], np.cumsum(counts)]) / total
+    phi = PchipInterpolator(at, knots_xi)
+    xi = np.linspace(0.0, 1.0, 2 * total + 1)
+    u = np.clip(phi(xi), 0.0, 1.0)
+    du = phi(xi, 1)
+    s = s0 + L * u * u * (3.0 - 2.0 * u)
     s[0], s[-1] = s0, sf
-    return s, 6.0 * L * xi * (1.0 - xi)
+    s[2 * np.cumsum(counts)[:-1]] = np.unique(inner)  # the breaks are nodes, exactly
+    return s, 6.0 * L * u * (1.0 - u) * du
 
 
 def first_exit(a2: np.ndarray, a1: np.ndarray, a0: np.ndarray) -> np.ndarray:
@@ -167,10 +214,17 @@ def canonical_rows(
     names: tuple[str, ...],
     sd_cap: float | np.ndarray = math.inf,
     sdd_cap: float = math.inf,
+    accel: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> Canonical:
     """The canonical form of the torque rows (C) (A, B, D, G of shape (J, n) on ``nodes``,
     limits lo < hi of shape (n,)), plus the acceleration row |s̈| ≤ ``sdd_cap`` [1/s^2] and the
     velocity cap ṡ ≤ ``sd_cap`` [1/s] (a scalar or one value per node), with the MVC.
+
+    ``accel`` = (q′, q″, α): the joint acceleration limits on a curved path, q′ and q″ of shape
+    (J, n) at the nodes, α [rad/s^2] of shape (n,): the rows −α_i ≤ q_i′ s̈ + q_i″ ṡ² ≤ α_i
+    (A = q′, B = q″, D = G = 0; only the joints with a finite α_i), their own zero-inertia
+    test (|q_i′| ≈ 0: the row bounds ṡ² ≤ α_i/|q_i″| through the MVC). On the line use
+    ``sdd_cap`` instead (q″ = 0 there, and the rows fold into one).
 
     Raises:
         InfeasibleError: two rows conflict at rest somewhere (no s̈ keeps both within their
@@ -196,6 +250,28 @@ def canonical_rows(
         R = np.hstack([R, np.zeros((J, 1))])
         regular = np.hstack([regular, np.ones((J, 1), dtype=bool)])
         names = (*names, "(acceleration limit)")
+    groups = [(B, D, G, lo, hi, regular[:, :n], slice(0, n))]
+    if accel is not None:
+        dq, ddq, alpha = (np.asarray(x, dtype=float) for x in accel)
+        cols = np.flatnonzero(np.isfinite(alpha))
+        if cols.size:
+            Aa, Ba, amax = dq[:, cols], ddq[:, cols], alpha[cols]
+            scale_a = float(np.max(np.abs(Aa)))
+            reg_a = np.abs(Aa) > ZERO_INERTIA * scale_a
+            inv_a = 1.0 / np.where(reg_a, Aa, 1.0)
+            lo_a = np.where(Aa > 0, -amax, amax)
+            hi_a = np.where(Aa > 0, amax, -amax)
+            first_col = P_lo.shape[1]
+            P_lo = np.hstack([P_lo, np.where(reg_a, lo_a * inv_a, -np.inf)])
+            P_hi = np.hstack([P_hi, np.where(reg_a, hi_a * inv_a, np.inf)])
+            Q = np.hstack([Q, np.where(reg_a, Ba * inv_a, 0.0)])
+            R = np.hstack([R, np.zeros_like(Aa)])
+            regular = np.hstack([regular, reg_a])
+            names = (*names, *(f"{names[i]} (acceleration limit)" for i in cols))
+            zero = np.zeros_like(Aa)
+            groups.append(
+                (Ba, zero, zero, -amax, amax, reg_a, slice(first_col, first_col + cols.size))
+            )
 
     # maximum-velocity curve: the first √x where some lo_k exceeds some hi_m, or where a
     # zero-inertia row's torque B x + D √x + G leaves its limits
@@ -211,17 +287,19 @@ def canonical_rows(
             f"no path acceleration keeps joints '{names[k]}' and '{names[m]}' within their "
             f"torque limits at low speed at s = {nodes[j]:.6g}: the arm cannot pass there",
         )
-    sing = ~regular[:, :n]  # the torque rows' own (not the acceleration-limit row)
     y_sing = np.full(J, np.inf)
-    if np.any(sing):
-        for c2, c1, c0 in ((B, D, G - hi), (-B, -D, lo - G)):
+    for gB, gD, gG, glo, ghi, greg, where in groups:
+        sing = ~greg  # the rows' own (not the scalar acceleration-limit row)
+        if not np.any(sing):
+            continue
+        for c2, c1, c0 in ((gB, gD, gG - ghi), (-gB, -gD, glo - gG)):
             c0s = np.where(sing, c0, -np.inf)
-            conflict_s = c0s > 1e-12 * (1.0 + np.abs(G) + np.abs(hi))
+            conflict_s = c0s > 1e-12 * (1.0 + np.abs(gG) + np.abs(ghi))
             if np.any(conflict_s):
                 j, i = np.argwhere(conflict_s)[0]
                 raise InfeasibleError(
-                    names[i],
-                    float(G[j, i]),
+                    names[where][i],
+                    float(gG[j, i]),
                     f"the torque at rest at s = {nodes[j]:.6g} is beyond the limits",
                 )
             ys = first_exit(np.where(sing, c2, 0.0), np.where(sing, c1, 0.0), np.minimum(c0s, 0.0))

@@ -1,0 +1,247 @@
+"""Tests of the plans along any path (timescale.plan.optimum.time_optimal_path, the nominal
+timescale.plan.line_plan.plan_path, the canonical rows with the curvature term in
+timescale.plan.phase_plane): on the line they are the line's planners bit for bit; a straight
+blended path (the line by arc length) gives the line's optimum (the optimum does not depend on
+the parameterisation); on every path family (line, blend, blend with stops, spline) of three
+arms the exact optimum and the nominal plan agree with toppra given the same path object
+within 0.5 %; the nominal plan keeps its torque, velocity and acceleration limits along the
+path, and comes to rest at the path's rest points."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+
+import numpy as np
+import pytest
+
+from timescale.exceptions import SettingsError
+from timescale.model.robot import Robot, load_robot
+from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
+from timescale.plan.limits import Limits
+from timescale.plan.line_plan import LinePlan, plan_line, plan_path
+from timescale.plan.optimum import (
+    time_optimal_line,
+    time_optimal_path,
+    toppra_path_duration,
+)
+from timescale.plan.path import BlendedPath, JointPath, LinePath, SplinePath
+
+HAS_TOPPRA = importlib.util.find_spec("toppra") is not None
+ARMS = {"ur5": {}, "panda": {}, "two_link_direct_drive": {"gravity": 9.8}}
+
+
+def _arm(name: str) -> Robot:
+    """The arm without viscous friction (toppra cannot model it)."""
+    robot = load_robot(name, geometry=False, **ARMS[name])
+    return dataclasses.replace(robot, viscous=np.zeros(robot.n), model=robot.model.copy())
+
+
+def _waypoints(robot: Robot, m: int = 5, seed: int = 0) -> np.ndarray:
+    """m waypoints drawn in the middle 40 % of each joint's range (±3 rad where unlimited)."""
+    lo = np.where(np.isfinite(robot.q_lower), robot.q_lower, -3.0)
+    hi = np.where(np.isfinite(robot.q_upper), robot.q_upper, 3.0)
+    return lo + (hi - lo) * (0.3 + 0.4 * np.random.default_rng(seed).random((m, robot.n)))
+
+
+def _families(robot: Robot) -> dict[str, JointPath]:
+    W = _waypoints(robot)
+    box = {"lower": robot.q_lower, "upper": robot.q_upper, "joint_names": robot.joint_names}
+    return {
+        "line": LinePath.between(W[0], W[-1]),
+        "blend": BlendedPath.through(W, 0.1, **box),
+        "stops": BlendedPath.through(W, 0.0, **box),
+        "spline": SplinePath.through(W, **box),
+    }
+
+
+def _gravity(robot: Robot):
+    return lambda q: np.array([robot.gravity_torque(x) for x in q])
+
+
+# ---- the line, bit for bit -----------------------------------------------------------------
+def test_line_through_the_path_interface_is_the_line_planners_bit_for_bit() -> None:
+    """time_optimal_path on a LinePath is time_optimal_line's profile, and plan_path on it is
+    plan_line's (the phase-plane plan under gravity and Coulomb friction, and the closed form
+    where the limits are constant), every array equal."""
+    robot = load_robot("two_link_direct_drive", gravity=9.8, geometry=False)
+    q0, q1 = np.array([0.0, 0.0]), np.array([1.0, -0.5])
+    line = LinePath.between(q0, q1)
+    a, b = time_optimal_path(robot, line), time_optimal_line(robot, q0, q1)
+    assert a.duration == b.duration
+    for f in ("t", "s", "sd", "sdd_segment", "mvc", "a", "b"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    limits = Limits.from_robot(robot)
+    m_hat = np.array([2.0, 0.1])
+    fc = robot.coulomb
+
+    def offset(s: np.ndarray) -> np.ndarray:
+        return np.array([robot.gravity_torque(x) for x in line(s)]) + fc * np.sign(line.a)
+
+    p = plan_path(line, m_hat, limits, gravity=_gravity(robot), coulomb=fc, viscous=robot.viscous)
+    q = plan_line(line, m_hat, limits, torque_offset=offset, viscous=robot.viscous)
+    assert isinstance(p, LinePlan) and isinstance(q, LinePlan)
+    for f in ("t", "s", "sd", "sdd_segment", "torque_offset"):
+        np.testing.assert_array_equal(getattr(p, f), getattr(q, f))
+    closed = plan_path(line, m_hat, limits)
+    assert isinstance(closed, BangBangPlan)
+    assert closed.t_final == plan_bang_bang(line, m_hat, limits).t_final
+
+
+def test_the_optimum_does_not_depend_on_the_parameterisation() -> None:
+    """The straight blended path (two waypoints, s the Euclidean arc length) and the LinePath
+    (s the largest joint's travel) are the same curve: the exact optimum along them takes the
+    same time (to 1e-9: the graded grids map onto each other), though s differs."""
+    robot = load_robot("ur5", geometry=False)
+    q0 = np.array([0.0, -1.57, 1.57, 0.0, 0.0, 0.0])
+    q1 = np.array([1.0, -0.5, 0.5, 1.0, -1.0, 2.0])
+    blend = BlendedPath.through([q0, q1], 0.1)
+    line = time_optimal_line(robot, q0, q1)
+    along = time_optimal_path(robot, blend)
+    assert blend.length != pytest.approx(line.sf - line.s0)
+    assert along.duration == pytest.approx(line.duration, rel=1e-9)
+
+
+# ---- against toppra, on the same path object -----------------------------------------------
+@pytest.mark.skipif(not HAS_TOPPRA, reason="toppra not installed (pip install timescale[bench])")
+@pytest.mark.parametrize("name", list(ARMS))
+def test_exact_optimum_agrees_with_toppra_on_every_path_family(name: str) -> None:
+    """On each arm, along a line, a blended polyline (δ = 0.1 rad), the same polyline with a stop
+    at every waypoint and a cubic spline through 5 waypoints, under the torque and URDF
+    velocity limits (and, on the blend, a joint acceleration limit of 3 rad/s²): the
+    phase-plane optimum of the true arm is within 0.5 % of toppra's duration on the same path
+    object."""
+    robot = _arm(name)
+    limits = Limits.from_robot(robot)
+    for kind, path in _families(robot).items():
+        ours = time_optimal_path(robot, path, limits=limits).duration
+        theirs = toppra_path_duration(robot, path, limits=limits)
+        print(f"{name} {kind}: ours {ours:.6f} s, toppra {theirs:.6f} s")
+        assert ours == pytest.approx(theirs, rel=5e-3), (name, kind)
+    accel = Limits.from_robot(robot, accel_max=3.0)
+    blend = _families(robot)["blend"]
+    ours = time_optimal_path(robot, blend, limits=accel).duration
+    # toppra's uniform grid converges slower at the acceleration rows' singular points (a
+    # joint's q′ = 0 on an arc; on UR5 ours 9.0309, 9.0300, 9.0292 s at N = 1e3, 2e3, 8e3,
+    # toppra 9.0591, 9.0466, 9.0327 s at 1e3, 2e3, 8e3 points): it gets 4001 points here
+    theirs = toppra_path_duration(robot, blend, limits=accel, gridpoints=4001)
+    assert ours > time_optimal_path(robot, blend, limits=limits).duration  # the limit binds
+    assert ours == pytest.approx(theirs, rel=5e-3)
+
+
+@pytest.mark.skipif(not HAS_TOPPRA, reason="toppra not installed (pip install timescale[bench])")
+@pytest.mark.parametrize("name", ["ur5", "two_link_direct_drive"])
+def test_nominal_plan_along_a_path_agrees_with_toppra_on_the_nominal_model(name: str) -> None:
+    """The nominal plan m̂ q̈ + ĝ(q) + f_C sgn(q̇) = τ along the blended and the spline path,
+    under the torque, velocity and acceleration limits (2 rad/s²), against toppra with the
+    same model as its inverse dynamics on the same path object: within 0.5 %."""
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
+    import toppra.interpolator
+
+    robot = _arm(name)
+    m_hat = np.diag(robot.mass_matrix(robot.neutral()))
+    limits = Limits.from_robot(robot, accel_max=2.0)
+    fams = _families(robot)
+
+    def inv_dyn(q: np.ndarray, v: np.ndarray, acc: np.ndarray) -> np.ndarray:
+        return m_hat * acc + robot.gravity_torque(q)
+
+    big = 1e9
+    cons = [
+        toppra.constraint.JointTorqueConstraint(
+            inv_dyn, np.column_stack([limits.torque_min, limits.torque_max]), robot.coulomb
+        ),
+        toppra.constraint.JointVelocityConstraint(
+            np.column_stack([-limits.velocity_max, limits.velocity_max])
+        ),
+        toppra.constraint.JointAccelerationConstraint(
+            np.column_stack([-limits.accel_max, limits.accel_max])
+        ),
+    ]
+    assert np.all(limits.velocity_max < big)
+
+    class Same(toppra.interpolator.AbstractGeometricPath):  # type: ignore[misc]
+        def __init__(self, p: JointPath) -> None:
+            self.p = p
+
+        def __call__(self, s, order=0):
+            return self.p(s, order)
+
+        @property
+        def dof(self) -> int:
+            return self.p.n
+
+        @property
+        def path_interval(self) -> np.ndarray:
+            return self.p.path_interval
+
+    for kind in ("blend", "spline"):
+        path = fams[kind]
+        plan = plan_path(path, m_hat, limits, gravity=_gravity(robot), coulomb=robot.coulomb)
+        grid = np.linspace(path.s0, path.sf, 1001)
+        if path.breaks.size:
+            ends = np.concatenate([[path.s0], path.breaks, [path.sf]])
+            fill = [np.linspace(a, b, 17) for a, b in zip(ends[:-1], ends[1:], strict=True)]
+            grid = np.unique(np.concatenate([grid, *fill]))
+        traj = toppra.algorithm.TOPPRA(cons, Same(path), gridpoints=grid).compute_trajectory(0, 0)
+        print(f"{name} {kind}: nominal plan {plan.duration:.6f} s, toppra {traj.duration:.6f} s")
+        assert plan.duration == pytest.approx(traj.duration, rel=5e-3), (name, kind)
+
+
+# ---- what the plan along a path keeps --------------------------------------------------------
+def test_nominal_plan_keeps_its_limits_along_the_path_and_stops_at_rest_points() -> None:
+    """Along the UR5's blended path with a stop at waypoint 3: the nominal torque
+    m̂ (q′ s̈ + q″ ṡ²) + ĝ + f_C sgn(q′) stays within the torque limits at the nodes (to 1 % of
+    the range), the joint speeds |q′ ṡ| within the velocity limits (1 + 1e-9), the
+    accelerations |q′ s̈ + q″ ṡ²| within α to the chord error of a segment, O(1/N): 3 % at
+    N = 1000 (next to a joint's q′ = 0 on an arc, where the plan rides the MVC), less than
+    0.6 × that at N = 2000; ṡ = 0 at the rest point, which is a node of the plan, and the
+    reference's q̇ is the time derivative of its q."""
+    robot = _arm("ur5")
+    W = _waypoints(robot)
+    path = BlendedPath.through(W, [0.1, 0.0, 0.1])
+    m_hat = np.diag(robot.mass_matrix(robot.neutral()))
+    limits = Limits.from_robot(robot, accel_max=2.0)
+    plan = plan_path(path, m_hat, limits, gravity=_gravity(robot), coulomb=robot.coulomb)
+    assert isinstance(plan, LinePlan) and plan.along is path
+    tau = plan.nominal_torque()[1:-1]
+    span = limits.torque_max - limits.torque_min
+    assert np.all(tau <= limits.torque_max + 0.01 * span)
+    assert np.all(tau >= limits.torque_min - 0.01 * span)
+    qd = path(plan.s, 1) * plan.sd[:, None]
+    assert np.all(np.abs(qd) <= limits.velocity_max * (1 + 1e-9))
+
+    def excess(p: LinePlan) -> float:
+        u = np.append(p.sdd_segment, 0.0)
+        acc = path(p.s, 1) * u[:, None] + path(p.s, 2) * (p.sd**2)[:, None]
+        return float(np.max(np.abs(acc[:-1]))) / 2.0 - 1.0
+
+    fine = plan_path(path, m_hat, limits, gravity=_gravity(robot), coulomb=robot.coulomb, grid=2000)
+    assert excess(plan) <= 0.03
+    assert excess(fine) <= 0.6 * max(excess(plan), 1e-9)
+    (rest,) = path.rests
+    k = int(np.flatnonzero(plan.s == rest)[0])
+    assert plan.sd[k] == 0.0 and 0 < k < plan.s.size - 1
+    t = np.linspace(0.01, plan.duration - 0.01, 400)
+    h = 1e-6
+    q_p, _, _ = plan.joints_at_time(t + h)
+    q_m, _, _ = plan.joints_at_time(t - h)
+    _, v, _ = plan.joints_at_time(t)
+    np.testing.assert_allclose((q_p - q_m) / (2 * h), v, atol=1e-5)
+    assert plan.summary()["path"]["corners"][1]["stop"] is True
+
+
+def test_a_plan_along_a_path_refuses_to_pose_as_a_line() -> None:
+    """The controllers follow straight lines only so far: a plan along another path says so
+    (SettingsError from .path) instead of handing out a, b; .geometry is the path itself."""
+    robot = _arm("two_link_direct_drive")
+    path = BlendedPath.through([[0.0, 0.0], [0.5, 0.2], [0.8, 0.8]], 0.05)
+    opt = time_optimal_path(robot, path)
+    assert opt.geometry is path
+    with pytest.raises(SettingsError, match="straight lines only"):
+        _ = opt.path
+    q, v, _ = opt.joint_trajectory(np.array([0.0, opt.duration]))
+    np.testing.assert_allclose(q, [[0.0, 0.0], [0.8, 0.8]], atol=1e-12)
+    np.testing.assert_allclose(v, 0.0, atol=1e-12)
