@@ -167,3 +167,23 @@ class SimulationError(TimescaleError):
         self.time = time
         self.reason = reason
         super().__init__(f"simulation of '{scheme}' failed at t = {time:.6g} s: {reason}")
+
+
+class WaypointFileError(TimescaleError):
+    """A waypoint file does not parse, or its joint names do not match the arm's.
+
+    ``line`` and ``column`` are 1-based (None where the problem has no place in the file, such
+    as a missing joint name).
+    """
+
+    def __init__(self, path: str, line: int | None, column: int | None, reason: str) -> None:
+        self.path = path
+        self.line = line
+        self.column = column
+        self.reason = reason
+        where = (
+            ""
+            if line is None
+            else f", line {line}" + ("" if column is None else f", column {column}")
+        )
+        super().__init__(f"waypoint file '{path}'{where}: {reason}")
