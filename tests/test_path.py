@@ -357,3 +357,23 @@ def test_bad_max_deviation_is_refused(bad) -> None:
     W = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [2.0, 1.0]]
     with pytest.raises(SettingsError, match="max_deviation"):
         BlendedPath.through(W, bad)
+
+
+def test_paths_come_from_the_public_face_without_heavy_imports() -> None:
+    """``from timescale import BlendedPath, SplinePath, JointPath``: a blended path is built and
+    evaluated without loading Pinocchio or SciPy (a fresh interpreter); the spline loads SciPy
+    only."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from timescale import BlendedPath, JointPath, SplinePath\n"
+        "p = BlendedPath.through([[0, 0], [1, 0], [1, 1]], 0.1)\n"
+        "assert isinstance(p, JointPath) and p(1.5).shape == (2,)\n"
+        "print('pinocchio' in sys.modules, 'scipy' in sys.modules)\n"
+        "SplinePath.through([[0, 0], [1, 0], [1, 1]])\n"
+        "print('pinocchio' in sys.modules, 'scipy' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False", "False", "True"]

@@ -8,7 +8,9 @@ it is what the examples (``examples/*.py``) use, nothing deeper (tests/test_exam
   paper's m̂_i a_i s̈), ``DiagonalGravity``, ``Full``;
 * the plan: ``LinePath``, ``Limits``, ``Plan``, ``BangBangPlan``, ``plan_bang_bang``,
   ``Optimum``, ``time_optimal_line``, ``LinePlan``, ``plan_line`` (the nominal plan under
-  limits that follow the line);
+  limits that follow the line); paths through waypoints: ``JointPath`` (the interface),
+  ``BlendedPath``, ``SplinePath``, ``load_waypoints``, and their plans ``plan_path`` (nominal)
+  and ``time_optimal_path`` (the exact model);
 * the controllers: ``Controller``, ``Gains``, ``TrackingController``,
   ``DahlNielsenController``, ``TimeScalingController``, ``Arrival``, ``ArmBound`` (the true
   arm kept inside its limits), ``SampledController``, ``LoopController`` (a robot's loop:
@@ -46,14 +48,20 @@ _PUBLIC = {
     "DiagonalGravity": "timescale.model.nominal",
     "Full": "timescale.model.nominal",
     "LinePath": "timescale.plan.path",
+    "JointPath": "timescale.plan.path",
+    "BlendedPath": "timescale.plan.path",
+    "SplinePath": "timescale.plan.path",
+    "load_waypoints": "timescale.plan.waypoints",
     "Limits": "timescale.plan.limits",
     "Plan": "timescale.plan.base",
     "BangBangPlan": "timescale.plan.bang_bang",
     "plan_bang_bang": "timescale.plan.bang_bang",
     "Optimum": "timescale.plan.optimum",
     "time_optimal_line": "timescale.plan.optimum",
+    "time_optimal_path": "timescale.plan.optimum",
     "LinePlan": "timescale.plan.line_plan",
     "plan_line": "timescale.plan.line_plan",
+    "plan_path": "timescale.plan.line_plan",
     "Controller": "timescale.control.base",
     "Gains": "timescale.control.base",
     "TrackingController": "timescale.control.tracking",
@@ -88,12 +96,14 @@ __all__ = [
     "ArmBound",
     "Arrival",
     "BangBangPlan",
+    "BlendedPath",
     "Controller",
     "DahlNielsenController",
     "Diagonal",
     "DiagonalGravity",
     "Full",
     "Gains",
+    "JointPath",
     "Limits",
     "LinePath",
     "LinePlan",
@@ -105,6 +115,7 @@ __all__ = [
     "SampledController",
     "ScreenshotError",
     "SimulationResult",
+    "SplinePath",
     "Task",
     "TimeScalingController",
     "TimescaleError",
@@ -113,6 +124,7 @@ __all__ = [
     "error_figure",
     "format_table",
     "load_robot",
+    "load_waypoints",
     "loop_controller",
     "main",
     "make_controller",
@@ -120,6 +132,7 @@ __all__ = [
     "paper_task",
     "plan_bang_bang",
     "plan_line",
+    "plan_path",
     "prepare",
     "record_html",
     "reproduction_rows",
@@ -129,6 +142,7 @@ __all__ = [
     "simulate",
     "standard_cases",
     "time_optimal_line",
+    "time_optimal_path",
 ]
 
 if TYPE_CHECKING:
@@ -154,9 +168,10 @@ if TYPE_CHECKING:
     from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
     from timescale.plan.base import Plan
     from timescale.plan.limits import Limits
-    from timescale.plan.line_plan import LinePlan, plan_line
-    from timescale.plan.optimum import Optimum, time_optimal_line
-    from timescale.plan.path import LinePath
+    from timescale.plan.line_plan import LinePlan, plan_line, plan_path
+    from timescale.plan.optimum import Optimum, time_optimal_line, time_optimal_path
+    from timescale.plan.path import BlendedPath, JointPath, LinePath, SplinePath
+    from timescale.plan.waypoints import load_waypoints
     from timescale.show.plots import error_figure, scale_figure
     from timescale.show.viz import ScreenshotError, record_html, screenshot
     from timescale.sim.result import SimulationResult
