@@ -245,3 +245,23 @@ def test_a_plan_along_a_path_refuses_to_pose_as_a_line() -> None:
     q, v, _ = opt.joint_trajectory(np.array([0.0, opt.duration]))
     np.testing.assert_allclose(q, [[0.0, 0.0], [0.8, 0.8]], atol=1e-12)
     np.testing.assert_allclose(v, 0.0, atol=1e-12)
+
+
+@pytest.mark.skipif(not HAS_TOPPRA, reason="toppra not installed (pip install timescale[bench])")
+def test_the_path_cost_study_prints_each_family_against_toppra(capsys) -> None:  # type: ignore[no-untyped-def]
+    """``python -m timescale.studies.bench.path_cost``: on the paper's arm one row per path
+    family (line, blend, stops, spline) with the three durations and CPU times, the optimum
+    within 0.5 % of toppra on each, and what the blend saves against the stops."""
+    from timescale.studies.bench.path_cost import main
+
+    main(["two_link_direct_drive"])
+    lines = capsys.readouterr().out.splitlines()
+    rows = {
+        r.split()[1]: r.split() for r in lines[2:] if r.startswith("two_link") and "saves" not in r
+    }
+    assert {"line", "blend", "stops", "spline"} <= set(rows)
+    for kind in ("line", "blend", "stops", "spline"):
+        cells = rows[kind]
+        assert all(float(x) > 0 for x in cells[2:9]), cells
+        assert abs(float(cells[9])) < 5e-3, cells
+    assert any(r.startswith("two_link_direct_drive  blend saves") for r in lines)

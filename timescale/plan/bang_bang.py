@@ -38,7 +38,7 @@ import numpy as np
 
 from timescale.exceptions import InfeasibleError, SettingsError
 from timescale.plan.limits import Limits
-from timescale.plan.path import LinePath
+from timescale.plan.path import JointPath, LinePath
 
 
 def acceleration_bounds(
@@ -291,9 +291,10 @@ def plan_bang_bang(
 
 
 def estimate_nominal_inertia(
-    mass_matrix: Callable[[np.ndarray], np.ndarray], path: LinePath, samples: int = 11
+    mass_matrix: Callable[[np.ndarray], np.ndarray], path: JointPath, samples: int = 11
 ) -> np.ndarray:
-    """m̂_i = max over ``samples`` points of the path of M_ii(q_d(s)) [kg m^2], shape (n,).
+    """m̂_i = max over ``samples`` points of the path of M_ii(q_d(s)) [kg m^2], shape (n,) (any
+    :class:`~timescale.plan.path.JointPath`; the defaults' rule samples the line).
 
     The rule for arms without a user-given m̂: the largest diagonal inertia each joint sees
     along the straight line, so the nominal plan asks no more acceleration than the heaviest
