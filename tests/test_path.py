@@ -235,8 +235,10 @@ def test_blend_keeps_each_corner_within_max_deviation_and_is_c1(
     fd1 = (p(inner + h) - p(inner - h)) / (2 * h)
     fd2 = (p(inner + h, 1) - p(inner - h, 1)) / (2 * h)
     near_break = np.any(np.abs(inner[:, None] - p.bounds[None, :]) < 2 * h, axis=1)
-    np.testing.assert_allclose(fd1[~near_break], p(inner, 1)[~near_break], atol=1e-6)
-    np.testing.assert_allclose(fd2[~near_break], p(inner, 2)[~near_break], atol=1e-4)
+    kappa = p.curvature_max  # the central differences' error is h²/6 |q‴| = h² κ²/6, h² κ³/6
+    ok = ~near_break
+    np.testing.assert_allclose(fd1[ok], p(inner, 1)[ok], atol=1e-6 + h * h * kappa**2)
+    np.testing.assert_allclose(fd2[ok], p(inner, 2)[ok], atol=1e-4 + h * h * kappa**3)
     assert np.all(q >= W.min(axis=0) - 1e-12) and np.all(q <= W.max(axis=0) + 1e-12)
 
 

@@ -12,7 +12,12 @@ On the path q̇ = a ṡ and q̈ = a s̈, so eq. (1) becomes, joint by joint,
     A = M(q) a,  B = C(q, a) a,  D_i = b_i a_i,  G = g(q) + f_C∘sgn(a),
 
 (b_i, f_Ci the viscous and Coulomb friction of eq. (1)), the friction sign being that of forward
-motion (ṡ > 0). For each (s, ṡ) the limits
+motion (ṡ > 0). Along any path q_d(s) (:func:`time_optimal_path`), q̇ = q′ ṡ and
+q̈ = q′ s̈ + q″ ṡ² give the same form with A = M q′, B = M q″ + C(q, q′) q′, D = b∘q′,
+G = g + f_C∘sgn(q′) (:func:`path_dynamics`), the velocity limits a cap min_i v_i/|q_i′(s)| that
+varies along the path and the acceleration limits the rows −α_i ≤ q_i′ s̈ + q_i″ ṡ² ≤ α_i; a path
+with rest points is solved piece by piece from rest to rest (:func:`solve_along`), and
+:func:`toppra_path_duration` gives toppra the same path object. For each (s, ṡ) the limits
 τ_i^min ≤ τ_i ≤ τ_i^max give an interval [s̈_lo, s̈_hi] of admissible path accelerations (a joint
 with A_i ≈ 0, a zero-inertia point, bounds ṡ only); where the interval is empty lies above the
 maximum-velocity curve (MVC).

@@ -183,6 +183,8 @@ DUPLICATE_TOLERANCE = 1e-12
 REVERSAL_TOLERANCE = 1e-9
 #: a corner turning by less than this [rad] is straight: no blend is needed, nor a stop
 STRAIGHT_TOLERANCE = 1e-12
+#: an arc's turn [rad] per stretch of the planners' grids (:attr:`BlendedPath.breaks`)
+ARC_TURN = 0.2
 
 
 def check_waypoints(
@@ -465,9 +467,11 @@ class BlendedPath(JointPath):
 
     @property
     def breaks(self) -> np.ndarray:
-        """The segment ends inside [s0, sf] (q″ jumps where a line meets an arc), and the
-        points of the arcs where a joint's q_i′ = −x_i sin θ + y_i cos θ crosses 0
-        (θ = atan(y_i/x_i) mod π, inside (0, α))."""
+        """The segment ends inside [s0, sf] (q″ jumps where a line meets an arc), the points
+        of the arcs where a joint's q_i′ = −x_i sin θ + y_i cos θ crosses 0 (θ = atan(y_i/x_i)
+        mod π, inside (0, α)), and points every :data:`ARC_TURN` of an arc's turn (on a tight
+        arc the torque rows' B = M q″ + C q′ turn with q′: the grid resolves the turn, not
+        only the arc's length)."""
         out = [self.bounds[self.first + 1 : self.last]]
         for k in range(self.first, self.last):
             r = self.radius[k]
@@ -477,6 +481,8 @@ class BlendedPath(JointPath):
             theta = np.mod(np.arctan2(self.uy[k], self.ux[k]), math.pi)
             inside = (theta > 1e-9 * span) & (theta < span * (1 - 1e-9))
             out.append(self.bounds[k] + r * theta[inside])
+            pieces = math.ceil(span / ARC_TURN)  # a grid stretch per ARC_TURN of the turn
+            out.append(self.bounds[k] + r * span * np.arange(1, pieces) / pieces)
         return np.unique(np.concatenate(out))
 
     @property

@@ -1,9 +1,10 @@
 """The one phase-plane algorithm: constraints → canonical form → backward/forward passes.
 
 Every time-optimal profile s(t) of this package along the straight path q(s) = a s + b of
-eq. (5) — the exact-model optimum of :mod:`timescale.plan.optimum` and the nominal plan under
-limits that vary along the line (:mod:`timescale.plan.line_plan`) — is computed here, in
-toppra's shape: each constraint is brought to the **canonical form**
+eq. (5), or along any path q_d(s) (:mod:`timescale.plan.path`) — the exact-model optimum of
+:mod:`timescale.plan.optimum` and the nominal plan under limits that vary along the path
+(:mod:`timescale.plan.line_plan`) — is computed here, in toppra's shape: each constraint is
+brought to the **canonical form**
 
     lo_k ≤ A_k(s) s̈ + B_k(s) ṡ² + D_k(s) ṡ + G_k(s) ≤ hi_k,       k = 1 … K,           (C)
 
@@ -23,6 +24,17 @@ zero-inertia point) bounds x only. Where the rows are
   s̈_acc = min_i α_i/|a_i| (A = 1, B = D = G = 0);
 - **velocity** limits: |a_i ṡ| ≤ v_i(s) caps the maximum-velocity curve (MVC) at
   ṡ_cap(s) = min_i v_i(s)/|a_i| (a flat stretch of the MVC, followed as a singular arc).
+
+**Along a curved path** q̇ = q′ ṡ and q̈ = q′ s̈ + q″ ṡ² (q′ = dq_d/ds, q″ = d²q_d/ds²), so the
+curvature adds a ṡ² term to every row: the true arm's torque row is A = M q′,
+B = M q″ + C(q, q′) q′, D = b∘q′, G = g + f_C∘sgn(q′); the nominal model's A = m̂∘q′,
+B = m̂∘q″, D = b∘q′, G = ĝ + f_C∘sgn(q′); the acceleration rows become one row per joint,
+−α_i ≤ q_i′ s̈ + q_i″ ṡ² ≤ α_i (``accel`` of :func:`canonical_rows`: A = q′, B = q″; where
+q_i′ = 0 the row is zero-inertia and bounds ṡ² ≤ α_i/|q_i″|); the velocity cap varies along the
+path, ṡ_cap(s) = min_i v_i/|q_i′(s)|. On the line q′ = a, q″ = 0: the rows above. Where q″
+jumps (a blend's arc meets a line) the grid has a node, whose rows are those of both sides
+(:meth:`Canonical.join`), and the grid resolves each stretch between such breaks
+(:func:`grid`).
 
 The MVC is the first √x where the interval empties (some lower bound exceeds some upper bound,
 or a zero-inertia row leaves its limits), capped by ṡ_cap. The passes, in x on a grid of N

@@ -10,7 +10,7 @@ at every waypoint), and along the four paths through
 them — the straight line start → goal, the blended polyline (``BlendedPath.through``,
 max_deviation R), the same polyline stopping at every waypoint (max_deviation 0) and the cubic
 spline (``SplinePath.through``; refused where it leaves the joint limits) — the duration [s]
-and CPU time [ms] of:
+and CPU time [ms, the least of two calls] of:
 
 - the nominal plan (``plan_path``: m̂ q̈ + ĝ(q) + f_C sgn(q̇) = τ, m̂ the largest diagonal
   inertia along the line, ĝ the URDF's gravity, under the torque and URDF velocity limits);
@@ -45,14 +45,19 @@ from timescale.plan.path import BlendedPath, JointPath, LinePath, SplinePath
 DEFAULT_ROBOTS = ("ur5", "panda", "two_link_direct_drive")
 
 
-def _timed(fn: Callable[[], Any]) -> tuple[Any, float]:
-    """(fn(), its CPU time [ms]); an error's one-line message instead of the result."""
-    t = time.process_time()
-    try:
-        out = fn()
-    except TimescaleError as exc:
-        out = exc
-    return out, 1e3 * (time.process_time() - t)
+def _timed(fn: Callable[[], Any], rounds: int = 2) -> tuple[Any, float]:
+    """(fn(), its least CPU time over ``rounds`` calls [ms]: the first may load compiled code);
+    the error instead of the result where it refuses."""
+    best = float("inf")
+    out: Any = None
+    for _ in range(rounds):
+        t = time.process_time()
+        try:
+            out = fn()
+        except TimescaleError as exc:
+            out = exc
+        best = min(best, 1e3 * (time.process_time() - t))
+    return out, best
 
 
 def draw_waypoints(robot: Robot, name: str, via: int, seed: int, margin: float) -> np.ndarray:
@@ -162,6 +167,7 @@ def main(argv: list[str] | None = None) -> None:
         f"{'robot':22s} {'path':6s} {'s range':>7s} {'nominal s':>9s} {'ms':>7s} "
         f"{'optimum s':>9s} {'ms':>7s} {'toppra s':>9s} {'ms':>7s} {'opt/toppra':>10s}"
     )
+    worst = 0.0
     for name in args.robots:
         n, rows = arm_rows(
             name, args.via, args.deviation, args.seed, args.grid, args.gridpoints, args.margin
@@ -175,6 +181,7 @@ def main(argv: list[str] | None = None) -> None:
             ratio = ""
             if not isinstance(optimum[0], Exception) and not isinstance(toppra[0], Exception):
                 ratio = f"{optimum[0] / toppra[0] - 1.0:+10.2e}"
+                worst = max(worst, abs(optimum[0] / toppra[0] - 1.0))
                 optima[kind] = optimum[0]
             print(
                 f"{name:22s} {kind:6s} {length:7.2f} {_cell(nominal)} {_cell(optimum)} "
@@ -185,6 +192,7 @@ def main(argv: list[str] | None = None) -> None:
         for err in _errors:
             print(f"{'':22s} * {err}")
         _errors.clear()
+    print(f"largest |optimum/toppra − 1|: {worst:.2e}")
 
 
 if __name__ == "__main__":
