@@ -122,8 +122,8 @@ def test_exact_optimum_agrees_with_toppra_on_every_path_family(name: str) -> Non
     blend = _families(robot)["blend"]
     ours = time_optimal_path(robot, blend, limits=accel).duration
     # toppra's uniform grid converges slower at the acceleration rows' singular points (a
-    # joint's q′ = 0 on an arc; on UR5 ours 9.0309, 9.0300, 9.0292 s at N = 1e3, 2e3, 8e3,
-    # toppra 9.0591, 9.0466, 9.0327 s at 1e3, 2e3, 8e3 points): it gets 4001 points here
+    # joint's q′ = 0 on an arc; on UR5 ours 9.0300, 9.0295 s at N = 1e3, 2e3, toppra 9.0611,
+    # 9.0487 s at 1e3, 2e3 points): it gets 4001 points here
     theirs = toppra_path_duration(robot, blend, limits=accel, gridpoints=4001)
     assert ours > time_optimal_path(robot, blend, limits=limits).duration  # the limit binds
     assert ours == pytest.approx(theirs, rel=5e-3)
