@@ -265,3 +265,34 @@ def test_the_path_cost_study_prints_each_family_against_toppra(capsys) -> None: 
         assert all(float(x) > 0 for x in cells[2:9]), cells
         assert abs(float(cells[9])) < 5e-3, cells
     assert any(r.startswith("two_link_direct_drive  blend saves") for r in lines)
+
+
+def test_bad_input_along_a_path_is_one_line() -> None:
+    """A path of the wrong size, a non-positive m̂, Coulomb friction of the wrong shape: a
+    SettingsError naming it; a path on which gravity exceeds a torque limit: InfeasibleError
+    naming the joint, for the exact optimum and for the nominal plan alike."""
+    from timescale.exceptions import InfeasibleError
+
+    robot = _arm("two_link_direct_drive")
+    path = BlendedPath.through([[0.0, 0.0], [1.2, 0.3], [1.5, 1.0]], 0.05)
+    limits = Limits.from_robot(robot)
+    with pytest.raises(SettingsError, match="path"):
+        time_optimal_path(robot, BlendedPath.through([[0.0] * 3, [1.0] * 3], 0.1))
+    with pytest.raises(SettingsError, match="nominal_inertia of 'joint2'"):
+        plan_path(path, np.array([1.0, 0.0]), limits)
+    with pytest.raises(SettingsError, match="coulomb"):
+        plan_path(path, np.ones(2), limits, coulomb=np.ones(3))
+    weak = Limits(
+        np.array([-45.0, -0.5]),
+        np.array([45.0, 0.5]),
+        limits.velocity_max,
+        limits.accel_max,
+        robot.joint_names,
+    )
+    for call in (
+        lambda: time_optimal_path(robot, path, limits=weak),
+        lambda: plan_path(path, np.ones(2), weak, gravity=_gravity(robot)),
+    ):
+        with pytest.raises(InfeasibleError) as info:
+            call()
+        assert info.value.joint == "joint2" and "\n" not in str(info.value)
