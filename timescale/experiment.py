@@ -161,6 +161,19 @@ class Task:
         settings.update(kw)
         return cls(robot, start, goal, **settings)
 
+    def controller(self, scheme: str = "time_scaling") -> Controller:
+        """The controller of ``scheme`` that :func:`run` would build for this task (its plan,
+        model, gains and limits, :func:`setup`), sampled at ``rate`` (:data:`LOOP_RATE` when
+        the task has none): what :meth:`LoopController.for_task
+        <timescale.control.loop.LoopController.for_task>` and :meth:`SampledController.for_task
+        <timescale.control.sampled.SampledController.for_task>` configure."""
+        if scheme not in SCHEMES:
+            raise SettingsError("scheme", scheme, "expected one of " + ", ".join(SCHEMES))
+        changes: dict[str, Any] = {"schemes": (scheme,)}
+        if self.rate is None:
+            changes["rate"] = LOOP_RATE
+        return setup(dataclasses.replace(self, **changes)).controllers[scheme]
+
 
 PLANS = ("nominal", "optimum")
 
@@ -1093,18 +1106,14 @@ def loop_controller(
     task: Task, scheme: str = "time_scaling", path_tol: float = math.inf
 ) -> LoopController:
     """The controller of ``scheme`` for a loop the robot owns
-    (:class:`~timescale.control.loop.LoopController`, ros2_control's configure step): the plan,
-    model, gains and limits :func:`run` would use for ``task``, sampled at ``task.rate``
-    (1 kHz when the task has none), with its goal band and ``path_tol`` [rad]."""
+    (:class:`~timescale.control.loop.LoopController`, ros2_control's configure step):
+    :meth:`LoopController.for_task <timescale.control.loop.LoopController.for_task>`, the plan,
+    model, gains and limits :func:`run` would use for ``task`` (:meth:`Task.controller`),
+    sampled at ``task.rate`` (1 kHz when the task has none), with its goal band and
+    ``path_tol`` [rad]."""
     from timescale.control.loop import LoopController
 
-    if scheme not in SCHEMES:
-        raise SettingsError("scheme", scheme, "expected one of " + ", ".join(SCHEMES))
-    changes: dict[str, Any] = {"schemes": (scheme,)}
-    if task.rate is None:
-        changes["rate"] = LOOP_RATE
-    prepared = setup(dataclasses.replace(task, **changes))
-    return LoopController(prepared.controllers[scheme], goal_tol=task.goal_tol, path_tol=path_tol)
+    return LoopController.for_task(task, scheme, path_tol)
 
 
 #: the control rate [Hz] :func:`loop_controller` assumes for a task without one

@@ -2,7 +2,7 @@
 
 ::
 
-    ctrl = timescale.loop_controller(task)                 # configure: plan, model, gains, limits
+    ctrl = LoopController.for_task(task)                   # configure: plan, model, gains, limits
     ctrl.activate(time=clock(), q=q0, v=v0)                # from the current state
     while ctrl.state in ("moving", "settling"):
         q, v = robot.read()                                # state interfaces: position, velocity
@@ -12,13 +12,15 @@
     ctrl.deactivate()
 
 The mapping onto ros2_control (a bridge that calls Python from a ``ControllerInterface``, or a
-simulator's loop, drives it without glue):
+simulator's loop, drives it without glue; the README's *Into a robot's loop* says the same):
 
 =========================  ================================================================
 ros2_control                ``LoopController``
 =========================  ================================================================
-``on_configure``            :func:`timescale.experiment.loop_controller` (URDF, joint names,
-                            the task's plan, model, gains and limits, as ``run`` uses them)
+``on_configure``            :meth:`LoopController.for_task` (or
+                            :func:`timescale.experiment.loop_controller`): the URDF, the joint
+                            names, the task's plan, model, gains and limits, as ``run`` uses
+                            them
 ``on_activate``             :meth:`activate` (time [s], the measured q, q̇)
 ``update(time, period)``    :meth:`update` (time, period [s], q [rad], q̇ [rad/s]) → τ [N m]
 ``on_deactivate``           :meth:`deactivate`
@@ -32,19 +34,88 @@ command interface           ``effort`` of each joint (the τ returned)
 from the previous update to ``time`` with the previous measurement held, whatever the interval
 (a jittered or a missed tick only changes the interval), exactly as in
 :class:`~timescale.control.sampled.SampledController`, and the reference's next-sample velocity
-bound looks ``period`` ahead. What this does not do yet (issue 22): start from a moving state,
-retarget the goal, an external speed factor, ``cancel``.
+bound looks ``period`` ahead.
+
+Allocation: in steady state :meth:`update` makes no allocation of its own (the measurement is
+checked and copied into buffers made at construction, the state decided with NumPy's ``out=``
+forms, the torque written into one buffer that every call returns; ``tests/test_loop.py``
+measures it with tracemalloc). What the scheme's law allocates inside
+:meth:`Controller.torque <timescale.control.base.Controller.torque>` is the law's (the compiled
+law's call and its output copies, a few hundred bytes per tick, freed at once;
+``timescale bench`` prints it). The reference, the error, c and ċ are computed when read, so a
+loop that does not read them pays nothing for them; with a finite ``path_tol`` every update
+evaluates the reference to decide ``aborted`` (a few small arrays).
+
+What this does not do yet (issue 22): start from a moving state, retarget the goal, an external
+speed factor, ``cancel``; those need changes of the laws.
 """
 
 from __future__ import annotations
 
 import math
-from typing import ClassVar
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, ClassVar, Protocol
 
 import numpy as np
 
 from timescale.control.base import Controller
 from timescale.exceptions import ConfigurationError, SettingsError
+
+if TYPE_CHECKING:
+    from timescale.model.robot import Robot
+
+
+class Configurable(Protocol):
+    """What :meth:`LoopController.for_task` needs of a task
+    (:class:`timescale.experiment.Task` is one): its robot, goal band, control rate, and the
+    controller ``run`` would build for one of its schemes."""
+
+    @property
+    def robot(self) -> Robot: ...
+
+    @property
+    def goal_tol(self) -> float: ...
+
+    @property
+    def rate(self) -> float | None: ...
+
+    def controller(self, scheme: str = ...) -> Controller: ...
+
+
+def joint_values(
+    x: object,
+    n: int,
+    what: str,
+    names: Sequence[str] = (),
+    out: np.ndarray | None = None,
+    scratch: np.ndarray | None = None,
+) -> np.ndarray:
+    """``x`` as a float array of shape (n,), checked: the wrong length or a value that is not
+    finite is a :class:`ConfigurationError` naming it (and the joint, where ``names`` are
+    given). With ``out`` (shape (n,), float64), the values are copied into it and it is
+    returned; with ``scratch`` too (a 0-d float64 array), nothing is allocated for a float64
+    array of the right shape."""
+    arr = x if type(x) is np.ndarray and x.dtype == np.float64 else np.asarray(x, dtype=float)
+    if arr.shape != (n,):
+        raise ConfigurationError(what, list(np.ravel(arr)), f"expected {n} values")
+    if out is None:
+        out = arr
+    else:
+        np.copyto(out, arr)
+    if scratch is None:
+        square = float(np.dot(out, out))
+    else:
+        np.dot(out, out, out=scratch)
+        square = scratch.item()
+    if not math.isfinite(square):  # NaN or ±inf (or a |value| beyond 1e154 rad)
+        bad = np.flatnonzero(~np.isfinite(out))
+        if bad.size:
+            i = int(bad[0])
+            joint = names[i] if i < len(names) else None
+            raise ConfigurationError(
+                what, float(out[i]), f"values must be finite (value {i})", joint=joint
+            )
+    return out
 
 
 class LoopController:
@@ -56,6 +127,7 @@ class LoopController:
         rest_tol: … and max_i |q̇_i| ≤ rest_tol [rad/s or m/s], after the plan's t_f.
         path_tol: "aborted" once max_i |e_p,i| (the arm against the scheme's reference) exceeds
             it [rad or m]; inf: never.
+        joint_names: the joints' names, for the messages (default: none).
 
     States: ``inactive`` (before :meth:`activate`, after :meth:`deactivate`), ``moving`` (the
     plan's clock before t_f), ``settling`` (after t_f, not yet at the goal), ``arrived`` (within
@@ -71,37 +143,66 @@ class LoopController:
         goal_tol: float = 1e-3,
         rest_tol: float = 1e-2,
         path_tol: float = math.inf,
+        joint_names: Sequence[str] = (),
     ) -> None:
         for name, val in (("goal_tol", goal_tol), ("rest_tol", rest_tol), ("path_tol", path_tol)):
             if not (isinstance(val, int | float) and val > 0 and not math.isnan(val)):
                 raise SettingsError(name, val, "must be positive")
         self.controller = controller
-        self.n = controller.path.n
+        n = self.n = controller.path.n
+        self.joint_names = tuple(joint_names)
         self.goal = controller.path.goal.copy()
         self.goal_tol = float(goal_tol)
         self.rest_tol = float(rest_tol)
         self.path_tol = float(path_tol)
         self.state = "inactive"
         self.t0 = 0.0
+        #: the clock of the last update [s], None before the first
         self.time: float | None = None
-        self.torque = np.zeros(self.n)
-        self.error = np.zeros(self.n)
+        self._t_final = float(controller.plan.duration)
+        self._deactivated = False
+        # the buffers update() works in (it allocates nothing of its own in steady state)
+        self._q = np.zeros(n)  # the last measurement
+        self._v = np.zeros(n)
+        self._tau = np.zeros(n)  # the torque every update returns, written in place
+        self._work = np.zeros(n)
+        self._goal_band = np.full(n, self.goal_tol)
+        self._rest_band = np.full(n, self.rest_tol)
+        self._zeros = np.zeros(n)
+        self._ones = np.ones(n)
+        self._excess = np.zeros(())
         controller.warm_up()
+
+    @classmethod
+    def for_task(
+        cls, task: Configurable, scheme: str = "time_scaling", path_tol: float = math.inf
+    ) -> LoopController:
+        """ros2_control's configure step: the controller of ``scheme`` with the plan, model,
+        gains and limits ``run`` would use for ``task``, sampled at ``task.rate`` (1 kHz when
+        the task has none), its goal band ``task.goal_tol`` and ``path_tol`` [rad]."""
+        return cls(
+            task.controller(scheme),
+            goal_tol=task.goal_tol,
+            path_tol=path_tol,
+            joint_names=task.robot.joint_names,
+        )
 
     # ---- lifecycle --------------------------------------------------------------------------
     def activate(self, time: float, q: np.ndarray, v: np.ndarray) -> None:
         """Start the plan's clock at ``time`` [s] from the measured state (q [rad], q̇ [rad/s])."""
-        if not math.isfinite(time):
-            raise ConfigurationError("time", time, "must be finite")
-        self._measure(q, v)
+        time = _finite_time(time)
+        joint_values(q, self.n, "q", self.joint_names, self._q)
+        joint_values(v, self.n, "v", self.joint_names, self._v)
         self.controller.reset()
-        self.t0 = float(time)
+        self.t0 = time
         self.time = None
+        self._deactivated = False
         self.state = "moving"
 
     def deactivate(self) -> None:
         """Stop: :meth:`update` refuses to run until :meth:`activate` is called again."""
         self.state = "inactive"
+        self._deactivated = True
 
     # ---- the loop ---------------------------------------------------------------------------
     def update(self, time: float, period: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -109,40 +210,71 @@ class LoopController:
         [s], the measured ``period`` since the last update [s] and the measured joint positions
         q [rad] and velocities q̇ [rad/s], shape (n,) each.
 
+        The array returned is the same at every call, overwritten by the next one (copy it to
+        keep it).
+
         Raises:
-            ConfigurationError: inactive or aborted, a period ≤ 0 or not finite, a time that
-                goes back, q or q̇ of the wrong shape or not finite.
+            ConfigurationError: not activated, deactivated or aborted; a period ≤ 0 or not
+                finite; a time that is not finite, before :meth:`activate` or that goes back;
+                q or q̇ of the wrong shape or not finite.
         """
-        if self.state in ("inactive", "aborted"):
-            raise ConfigurationError(
-                "update",
-                self.state,
-                "the controller is " + self.state + ": activate it before driving it",
-            )
-        if not (math.isfinite(period) and period > 0):
+        state = self.state
+        if state == "inactive" or state == "aborted":
+            self._refuse(state)
+        if not _positive(period):
             raise ConfigurationError("period", period, "must be positive and finite [s]")
-        if not math.isfinite(time) or (self.time is not None and time < self.time):
-            raise ConfigurationError("time", time, "must be finite and never go back [s]")
-        q, v = self._measure(q, v)
+        if not _number(time) or not math.isfinite(time) or time < self.t0:
+            raise ConfigurationError(
+                "time", time, f"must be finite and not before activate's {self.t0:g} s [s]"
+            )
+        last = self.time
+        if last is not None and time < last:
+            raise ConfigurationError("time", time, f"must never go back (last {last:g} s) [s]")
+        q = joint_values(q, self.n, "q", self.joint_names, self._q, self._excess)
+        v = joint_values(v, self.n, "v", self.joint_names, self._v, self._excess)
         ctrl = self.controller
-        ctrl.period = float(period)  # the next-sample velocity bound looks one period ahead
+        ctrl.period = period  # the next-sample velocity bound looks one period ahead
         t = time - self.t0
-        self.torque = ctrl.torque(t, q, v)
-        self.time = float(time)
-        q_d, _ = self.desired
-        self.error = q_d - q
-        if float(np.max(np.abs(self.error), initial=0.0)) > self.path_tol:
+        np.copyto(self._tau, ctrl.torque(t, q, v))
+        self.time = time
+        if self.path_tol < math.inf and self._path_error() > self.path_tol:
             self.state = "aborted"
-        elif t < ctrl.plan.duration:
+        elif t < self._t_final:
             self.state = "moving"
-        elif (
-            float(np.max(np.abs(self.goal - q), initial=0.0)) <= self.goal_tol
-            and float(np.max(np.abs(v), initial=0.0)) <= self.rest_tol
-        ):
+        elif self._within_bands(q, v):
             self.state = "arrived"
         else:
             self.state = "settling"
-        return self.torque
+        return self._tau
+
+    def _within_bands(self, q: np.ndarray, v: np.ndarray) -> bool:
+        """max_i |q_goal,i − q_i| ≤ goal_tol and max_i |q̇_i| ≤ rest_tol, without an allocation
+        (NumPy's reductions allocate; a dot product into a 0-d array does not)."""
+        return self._excess_over(q, self.goal, self._goal_band) == 0.0 and (
+            self._excess_over(v, self._zeros, self._rest_band) == 0.0
+        )
+
+    def _excess_over(self, x: np.ndarray, ref: np.ndarray, band: np.ndarray) -> float:
+        """Σ_i max(|ref_i − x_i| − band_i, 0): 0 exactly when every |ref_i − x_i| ≤ band_i."""
+        w = self._work
+        np.subtract(ref, x, out=w)
+        np.abs(w, out=w)
+        np.subtract(w, band, out=w)
+        np.maximum(w, self._zeros, out=w)
+        np.dot(w, self._ones, out=self._excess)
+        return self._excess.item()  # type: ignore[no-any-return]
+
+    def _refuse(self, state: str) -> None:
+        if state == "aborted":
+            why = (
+                f"the controller aborted: the arm left the path tolerance {self.path_tol:g} at "
+                f"t = {self.plan_time:g} s; activate it again before driving it"
+            )
+        elif self._deactivated:
+            why = "the controller was deactivated: activate it again before driving it"
+        else:
+            why = "the controller is inactive: activate(time, q, v) it before driving it"
+        raise ConfigurationError("update", state, why)
 
     # ---- what the loop can read -------------------------------------------------------------
     @property
@@ -151,32 +283,66 @@ class LoopController:
         return 0.0 if self.time is None else self.time - self.t0
 
     @property
+    def torque(self) -> np.ndarray:
+        """The torque of the last update [N m], shape (n,) (zeros before the first)."""
+        return self._tau.copy()
+
+    @property
+    def position(self) -> np.ndarray:
+        """The joint positions measured at the last update [rad], shape (n,)."""
+        return self._q.copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """The joint velocities measured at the last update [rad/s], shape (n,)."""
+        return self._v.copy()
+
+    @property
     def speed_scaling_factor(self) -> float:
         """c at the last update (eq. 25; 1 for the schemes without time scaling)."""
-        z = self.controller.state
-        return float(z[0]) if self.controller.scheme == "time_scaling" else 1.0
+        if self.controller.scheme != "time_scaling":
+            return 1.0
+        return float(self.controller.state[0])
 
     @property
     def speed_scaling_rate(self) -> float:
         """ċ at the last update [1/s] (0 for the schemes without time scaling)."""
-        z = self.controller.state
-        return float(z[1]) if self.controller.scheme == "time_scaling" else 0.0
+        if self.controller.scheme != "time_scaling":
+            return 0.0
+        return float(self.controller.state[1])
 
     @property
     def desired(self) -> tuple[np.ndarray, np.ndarray]:
-        """The scheme's reference (q_d [rad], q̇_d [rad/s]) at the last update, shape (n,) each."""
+        """The scheme's reference (q_d [rad], q̇_d [rad/s]) at the last update, shape (n,) each
+        (:meth:`Controller.reference <timescale.control.base.Controller.reference>`)."""
         q_d, v_d = self.controller.reference(
             np.array([self.plan_time]), self.controller.state[None, :]
         )
         return q_d[0], v_d[0]
 
-    def _measure(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        out = []
-        for x, what in ((q, "q"), (v, "v")):
-            arr = np.asarray(x, dtype=float)
-            if arr.shape != (self.n,):
-                raise ConfigurationError(what, list(np.ravel(arr)), f"expected {self.n} values")
-            if not np.all(np.isfinite(arr)):
-                raise ConfigurationError(what, list(arr), "values must be finite")
-            out.append(arr)
-        return out[0], out[1]
+    @property
+    def error(self) -> np.ndarray:
+        """e_p = q_d − q at the last update [rad], shape (n,), against the scheme's own
+        reference (:attr:`desired`)."""
+        return self.desired[0] - self._q
+
+    def _path_error(self) -> float:
+        return float(np.max(np.abs(self.error), initial=0.0))
+
+
+def _number(x: object) -> bool:
+    """A real number (bool aside), without an allocation for a float."""
+    return type(x) is float or (
+        isinstance(x, int | np.integer | np.floating) and type(x) is not bool
+    )
+
+
+def _positive(x: object) -> bool:
+    """A positive, finite number."""
+    return _number(x) and 0.0 < x < math.inf  # type: ignore[operator]  # NaN fails too
+
+
+def _finite_time(time: float) -> float:
+    if not _number(time) or not math.isfinite(time):
+        raise ConfigurationError("time", time, "must be a finite number [s]")
+    return float(time)

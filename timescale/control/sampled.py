@@ -53,7 +53,8 @@ import math
 import numpy as np
 
 from timescale.control.base import Controller
-from timescale.exceptions import ConfigurationError, SettingsError
+from timescale.control.loop import Configurable, joint_values
+from timescale.exceptions import SettingsError
 
 #: default control rate [Hz]
 DEFAULT_RATE = 1000.0
@@ -108,6 +109,16 @@ class SampledController:
             raise SettingsError("rate", rate, "the control rate must be positive [Hz]")
         return cls(controller, 1.0 / rate, **kw)
 
+    @classmethod
+    def for_task(cls, task: Configurable, scheme: str = "time_scaling") -> SampledController:
+        """The controller of ``scheme`` that ``run`` would build for ``task`` (plan, model,
+        gains, limits), sampled at ``task.rate`` (1 kHz when the task has none), with its goal
+        band ``task.goal_tol``: :meth:`step` then gives, bit for bit, the torques of
+        :meth:`LoopController.update <timescale.control.loop.LoopController.update>` at the
+        nominal period (``tests/test_loop.py``)."""
+        rate = DEFAULT_RATE if task.rate is None else task.rate
+        return cls.at_rate(task.controller(scheme), rate, goal_tol=task.goal_tol)
+
     @property
     def rate(self) -> float:
         """1 / period [Hz]."""
@@ -145,7 +156,9 @@ class SampledController:
 
     def step(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The torque τ [N m], shape (n,), to hold for the next period, from the measured joint
-        positions q [rad] and velocities q̇ [rad/s], shape (n,) each.
+        positions q [rad] and velocities q̇ [rad/s], shape (n,) each: the torque of
+        :meth:`LoopController.update <timescale.control.loop.LoopController.update>` at the
+        clock t_k = t_0 + k T with the nominal period T (a fresh array at every call).
 
         Raises:
             ConfigurationError: q or q̇ of the wrong shape or not finite.
@@ -168,9 +181,4 @@ class SampledController:
         return tau
 
     def _check(self, x: np.ndarray, what: str) -> np.ndarray:
-        arr = np.asarray(x, dtype=float)
-        if arr.shape != (self.n,):
-            raise ConfigurationError(what, list(np.ravel(arr)), f"expected {self.n} values")
-        if not np.all(np.isfinite(arr)):
-            raise ConfigurationError(what, list(arr), "values must be finite")
-        return arr
+        return joint_values(x, self.n, what)
