@@ -7,7 +7,11 @@
   loop's goal tolerance of the goal, at rest;
 - viewer_media.py renders its two pictures in headless Chromium at the sizes it names, with
   the schemes' colours and the goal ghost's magenta on them;
-- page_sizes.py prints, for one arm, the size of the page it wrote (checked against the file).
+- page_sizes.py prints, for one arm, the size of the page it wrote (checked against the file);
+- mujoco_loop.py drives the loop controller in MuJoCo's own loop and on the Pinocchio plant,
+  at the fixed and at a jittered period: on UR5 every run arrives, the jittered ones with the
+  peak error within 10 % of the fixed run's, MuJoCo's within 0.1 % of Pinocchio's, and the
+  fixed Pinocchio loop gives what ``timescale.run`` gives for the same task at 1 kHz.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ TESTS = Path(__file__).resolve().parent
 #: examples run by another test file (which names the example's path)
 RUN_ELSEWHERE = {"paper_section6.py": "test_paper.py"}
 #: examples run by this file
-RUN_HERE = {"realtime_loop.py", "viewer_media.py", "page_sizes.py"}
+RUN_HERE = {"realtime_loop.py", "viewer_media.py", "page_sizes.py", "mujoco_loop.py"}
 
 needs_chromium = pytest.mark.skipif(
     shutil.which("chromium") is None and not Path("/usr/bin/chromium").exists(),
@@ -135,6 +139,50 @@ def test_realtime_loop_brings_its_arm_to_the_goal(
     assert "deadline misses: 0" in out
     final = float(re.search(r"final distance to the goal: (\S+) rad", out).group(1))  # type: ignore[union-attr]
     assert final <= 1e-4
+
+
+def test_mujoco_loop_arrives_in_every_loop(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """``mujoco_loop.py`` (UR5, 1.2 s, headless): four rows — Pinocchio and MuJoCo, fixed and
+    ±20 % / 1 % missed — each "arrived" with the same verdict as its fixed-period run, the
+    jittered peak error within 10 % of it, the MuJoCo loop's within 0.1 % of the Pinocchio
+    loop's and its time to goal within 1 ms; the jittered loops saw a missed tick (a period
+    over 1.6 ms). The fixed Pinocchio loop's time to goal and peak error are those of
+    ``timescale.run`` on the same task at 1 kHz (the simulator driving SampledController), to
+    the printed digits."""
+    pytest.importorskip("mujoco")
+    from timescale import Task, run, standard_cases
+
+    out = _run_main("mujoco_loop.py", [], monkeypatch, capsys)
+    rows = {}
+    for line in out.splitlines():
+        m = re.match(
+            r"(\w+, \w+)\s+(\d+)\s+([0-9.]+)ms\s+(\w+)\s+(\S+)\s+(\S+)\s+(\S+)\s+(.*)$", line
+        )
+        if m:
+            rows[m.group(1)] = m.groups()
+    assert set(rows) == {
+        "pinocchio, fixed",
+        "pinocchio, jittered",
+        "mujoco, fixed",
+        "mujoco, jittered",
+    }, out
+    t_goal = {k: float(r[4]) for k, r in rows.items()}
+    peak = {k: float(r[5]) for k, r in rows.items()}
+    assert all(r[3] == "arrived" for r in rows.values()), out
+    for plant in ("pinocchio", "mujoco"):
+        assert float(rows[f"{plant}, fixed"][2]) == pytest.approx(1.0)
+        assert float(rows[f"{plant}, jittered"][2]) > 1.6  # a missed tick
+        assert abs(peak[f"{plant}, jittered"] / peak[f"{plant}, fixed"] - 1) <= 0.10
+        assert "same verdict" in rows[f"{plant}, jittered"][7]
+    assert abs(peak["mujoco, fixed"] / peak["pinocchio, fixed"] - 1) <= 1e-3
+    assert abs(t_goal["mujoco, fixed"] - t_goal["pinocchio, fixed"]) <= 1e-3
+    case = next(c for c in standard_cases() if c.name == "ur5")
+    task = Task(case.robot(), case.start, case.goal, rate=1000.0, duration=1.2)
+    ref = run(task).summary["schemes"]["time_scaling"]
+    assert t_goal["pinocchio, fixed"] == pytest.approx(ref["time_to_goal"], abs=1e-4)
+    assert peak["pinocchio, fixed"] == pytest.approx(max(ref["peak_error"]), rel=1e-3)
 
 
 def _pixels(png: Path) -> np.ndarray:

@@ -13,7 +13,9 @@ it is what the examples (``examples/*.py``) use, nothing deeper (tests/test_exam
   ``DahlNielsenController``, ``TimeScalingController``, ``Arrival``, ``ArmBound`` (the true
   arm kept inside its limits), ``SampledController``, ``LoopController`` (a robot's loop:
   ``update(time, period, q, v)``) and ``loop_controller(task)``;
-* simulation: ``simulate``, ``SimulationResult``;
+* simulation: ``simulate``, ``SimulationResult``, ``time_to_goal``; the true arm for a loop of
+  one's own: ``make_plant`` (``plant.step(q, v, tau, dt)``) and ``mjcf_model`` (the
+  ``mujoco.MjModel`` the MuJoCo plant compiles from the URDF);
 * a task end to end: ``Task``, ``run`` → ``Report``, and its steps ``prepare`` (plan, m̂,
   gains), ``make_controller``, ``make_summary``;
 * the paper's Section 6: ``paper_task``, ``reproduction_rows``, ``format_table``; the
@@ -64,6 +66,9 @@ _PUBLIC = {
     "LoopController": "timescale.control.loop",
     "ArmBound": "timescale.control.base",
     "simulate": "timescale.sim.simulator",
+    "make_plant": "timescale.sim.plant",
+    "mjcf_model": "timescale.sim.mujoco_plant",
+    "time_to_goal": "timescale.sim.result",
     "SimulationResult": "timescale.sim.result",
     "Task": "timescale.experiment",
     "Report": "timescale.experiment",
@@ -116,7 +121,9 @@ __all__ = [
     "loop_controller",
     "main",
     "make_controller",
+    "make_plant",
     "make_summary",
+    "mjcf_model",
     "paper_task",
     "plan_bang_bang",
     "plan_line",
@@ -129,6 +136,7 @@ __all__ = [
     "simulate",
     "standard_cases",
     "time_optimal_line",
+    "time_to_goal",
 ]
 
 if TYPE_CHECKING:
@@ -159,7 +167,9 @@ if TYPE_CHECKING:
     from timescale.plan.path import LinePath
     from timescale.show.plots import error_figure, scale_figure
     from timescale.show.viz import ScreenshotError, record_html, screenshot
-    from timescale.sim.result import SimulationResult
+    from timescale.sim.mujoco_plant import mjcf_model
+    from timescale.sim.plant import make_plant
+    from timescale.sim.result import SimulationResult, time_to_goal
     from timescale.sim.simulator import simulate
     from timescale.studies.arrival import standard_cases
     from timescale.studies.paper import format_table, paper_task, reproduction_rows

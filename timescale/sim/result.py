@@ -23,6 +23,20 @@ REST_SPEED = 1e-3
 REST_WINDOW = 0.1
 
 
+def time_to_goal(t: np.ndarray, q: np.ndarray, goal: np.ndarray, tol: float) -> float | None:
+    """The earliest sample time t_k [s] after which max_i |q_goal,i − q_i| ≤ ``tol`` [rad or m]
+    at every sample until the end, for samples t (m,) and q (m, n); None if never (the last
+    sample is outside the band)."""
+    dist = np.max(np.abs(np.asarray(goal) - np.asarray(q)), axis=1)
+    outside = np.flatnonzero(dist > tol)
+    if outside.size == 0:
+        return float(t[0])
+    last = int(outside[-1])
+    if last == len(t) - 1:
+        return None
+    return float(t[last + 1])
+
+
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
     """The time series of one simulated run; arrays have m rows (samples), n columns (joints).
@@ -105,15 +119,9 @@ class SimulationResult:
         return float(self.t[-1] - self.t[0])
 
     def time_to_goal(self, tol: float) -> float | None:
-        """Earliest t after which max_i |q_goal,i − q_i| ≤ tol until the end; None if never."""
-        dist = np.max(np.abs(self.goal - self.q), axis=1)
-        outside = np.flatnonzero(dist > tol)
-        if outside.size == 0:
-            return float(self.t[0])
-        last = int(outside[-1])
-        if last == self.t.size - 1:
-            return None
-        return float(self.t[last + 1])
+        """Earliest t after which max_i |q_goal,i − q_i| ≤ tol until the end; None if never
+        (:func:`time_to_goal`)."""
+        return time_to_goal(self.t, self.q, self.goal, tol)
 
     def rest_speed(self, window: float = REST_WINDOW) -> float:
         """max_i |q_i(T) − q_i(T − w)| / w [rad/s]: the speed at the end T of the run, as the
