@@ -376,3 +376,39 @@ def test_json_path_is_checked_before_any_work(tmp_path: Path) -> None:
     """A --json path in a missing folder fails at once with exit code 2."""
     code, _, err = _run(["bench", "--quick", "--json", str(tmp_path / "nope" / "b.json")])
     assert code == 2 and "nope" in err
+
+
+def test_loop_section_measures_update_and_the_jittered_loop(quick) -> None:
+    """The loop section of --quick: the cost of LoopController.update on UR5 beside one RNEA and
+    the law's tick (positive, present: no time is asserted), the peak bytes of one update; the
+    UR5 loop at the fixed period and, jittered (±20 %, 1 % missed), one seed: both arrive (the
+    controller's state at the end), the jittered run missed ticks and saw a period above
+    1.6 ms, and its peak error is within 10 % of the fixed run's (issue 22's criterion)."""
+    _, text, doc = quick
+    assert "Loop controller (LoopController.update" in text
+    assert "Jittered loops on the Pinocchio plant" in text
+    loop = doc["loop"]
+    cost = loop["cost"]
+    assert cost["robot"] == "ur5" and cost["n"] == 6
+    for key in ("rnea_us", "update_us", "tick_us", "update_over_rnea", "update_over_tick"):
+        assert cost[key] > 0, key
+    assert cost["update_peak_bytes"] >= 0
+    (row,) = loop["jitter_runs"]
+    assert row["robot"] == "ur5"
+    fixed, (jittered,) = row["fixed"], row["jittered"]
+    assert fixed["arrived"] and jittered["arrived"] and jittered["verdict_unchanged"]
+    assert fixed["missed_ticks"] == 0 and fixed["longest_period"] == pytest.approx(1e-3)
+    assert jittered["missed_ticks"] > 0 and jittered["longest_period"] > 1.6e-3
+    assert jittered["peak_ratio"] == pytest.approx(jittered["peak_error"] / fixed["peak_error"])
+    assert abs(jittered["peak_ratio"] - 1) <= 0.10 and jittered["peak_within"]
+    assert fixed["time_to_goal"] is not None and fixed["time_to_goal"] > fixed["t_final"]
+
+
+def test_drive_loop_refuses_a_jitter_outside_its_range() -> None:
+    """drive_loop's jitter and missed-tick probability must lie in [0, 1): one-line errors."""
+    from timescale.exceptions import SettingsError
+    from timescale.studies.bench.loop import drive_loop
+
+    for kw in ({"jitter": 1.0}, {"jitter": -0.1}, {"missed": 1.5}):
+        with pytest.raises(SettingsError, match="must be in \\[0, 1\\)"):
+            drive_loop(None, None, np.zeros(2), 1.0, **kw)  # type: ignore[arg-type]

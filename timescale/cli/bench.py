@@ -21,7 +21,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return _arms(args, robots, target)
     for r in robots or ():
         bench_arm(r)  # fail fast on a bad name
-    sections = ("quality", "cost") if args.only is None else (args.only,)
+    sections = ("quality", "cost", "loop") if args.only is None else (args.only,)
 
     def progress(msg: str) -> None:
         sys.stderr.write(f"\r  {msg[:70]:70s}")
@@ -114,7 +114,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--no-toppra", action="store_true", help="do not time toppra")
     p.add_argument(
-        "--only", choices=["quality", "cost"], help="run one section only (default both)"
+        "--only",
+        choices=["quality", "cost", "loop"],
+        help="run one section only (default all three; loop: the robot loop's controller, "
+        "its update cost and jittered periods)",
     )
     p.add_argument(
         "--arms",

@@ -250,19 +250,27 @@ class LoopController:
     def _within_bands(self, q: np.ndarray, v: np.ndarray) -> bool:
         """max_i |q_goal,i − q_i| ≤ goal_tol and max_i |q̇_i| ≤ rest_tol, without an allocation
         (NumPy's reductions allocate; a dot product into a 0-d array does not)."""
-        return self._excess_over(q, self.goal, self._goal_band) == 0.0 and (
-            self._excess_over(v, self._zeros, self._rest_band) == 0.0
+        return self._within(q, self.goal, self.goal_tol, self._goal_band) and self._within(
+            v, self._zeros, self.rest_tol, self._rest_band
         )
 
-    def _excess_over(self, x: np.ndarray, ref: np.ndarray, band: np.ndarray) -> float:
-        """Σ_i max(|ref_i − x_i| − band_i, 0): 0 exactly when every |ref_i − x_i| ≤ band_i."""
-        w = self._work
+    def _within(self, x: np.ndarray, ref: np.ndarray, tol: float, band: np.ndarray) -> bool:
+        """max_i |ref_i − x_i| ≤ tol (``band``: tol for every joint). The Euclidean norm of
+        the difference decides alone where it can (max_i |d_i| ≤ ‖d‖₂ ≤ sqrt(n) max_i |d_i|);
+        between the two, Σ_i max(|d_i| − tol, 0) = 0 does."""
+        w, excess = self._work, self._excess
         np.subtract(ref, x, out=w)
+        np.dot(w, w, out=excess)
+        square = excess.item()
+        if square <= tol * tol:
+            return True
+        if square > self.n * tol * tol:
+            return False
         np.abs(w, out=w)
         np.subtract(w, band, out=w)
         np.maximum(w, self._zeros, out=w)
-        np.dot(w, self._ones, out=self._excess)
-        return self._excess.item()  # type: ignore[no-any-return]
+        np.dot(w, self._ones, out=excess)
+        return excess.item() == 0.0  # type: ignore[no-any-return]
 
     def _refuse(self, state: str) -> None:
         if state == "aborted":

@@ -30,6 +30,12 @@ noisy machine:
   on the same task (target: toppra / planner ≥ 100), and the exact-model phase-plane optimum;
 - simulated seconds per wall second for 1 s of motion, per scheme.
 
+**Loop controller** — :mod:`timescale.studies.bench.loop`: the cost of
+:meth:`LoopController.update <timescale.control.loop.LoopController.update>` on UR5 (the defaults,
+time scaling, 1 kHz) against one bare ``pinocchio.rnea`` and the law's own tick, and the
+jittered loops (±20 % period jitter, 1 % missed ticks) against the fixed period on the paper's
+arm, UR5 and the Panda (``--quick``: UR5, one seed): arrival verdict and peak error.
+
 The targets are printed beside the measured values; nothing here asserts a time.
 toppra is optional (``pip install timescale[bench]``); without it its column says so.
 """
@@ -60,6 +66,7 @@ from timescale.studies.bench.common import (
     missing_parts,
 )
 from timescale.studies.bench.cost import BATCH, cost_row, format_cost
+from timescale.studies.bench.loop import format_loop, loop_section
 from timescale.studies.bench.quality import _arrival_option, format_quality, quality_rows
 
 __all__ = [
@@ -80,9 +87,11 @@ __all__ = [
     "BenchArm",
     "_arrival_option",
     "bench_arm",
+    "loop_section",
     "cost_row",
     "format_bench",
     "format_cost",
+    "format_loop",
     "format_quality",
     "machine",
     "quality_rows",
@@ -94,7 +103,7 @@ def run_bench(
     robots: Sequence[str] | None = None,
     quick: bool = False,
     toppra: bool = True,
-    sections: Sequence[str] = ("quality", "cost"),
+    sections: Sequence[str] = ("quality", "cost", "loop"),
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Run the benchmark and return its document (what ``--json`` writes).
@@ -107,7 +116,8 @@ def run_bench(
         quick: the short version (about 35 s of CPU time with Numba, 160 s without, on a
             2-core AMD EPYC; ``wall_seconds`` says what it took).
         toppra: time toppra (if installed).
-        sections: "quality" and/or "cost".
+        sections: "quality", "cost" and/or "loop" (the loop section runs on the arms of
+            :data:`~timescale.studies.bench.loop.LOOP_ROBOTS` among ``robots``).
     """
     t_start = time.perf_counter()
     arms = None if robots is None else [bench_arm(r) for r in robots]
@@ -149,6 +159,12 @@ def run_bench(
         )
         for arm in c_arms:
             doc["cost"].append(cost_row(arm, quick=quick, toppra=toppra, progress=progress))
+    if "loop" in sections:
+        from timescale.studies.bench.loop import LOOP_ROBOTS
+
+        names = None if arms is None else [a.name for a in arms if a.name in LOOP_ROBOTS]
+        if names != []:
+            doc["loop"] = loop_section(names, quick=quick, progress=progress)
     doc["wall_seconds"] = time.perf_counter() - t_start
     return doc
 
@@ -173,5 +189,7 @@ def format_bench(doc: dict[str, Any]) -> str:
         ]
     if doc["cost"]:
         lines += ["", format_cost(doc["cost"])]
+    if doc.get("loop"):
+        lines += ["", format_loop(doc["loop"])]
     lines += ["", f"({doc['wall_seconds']:.0f} s wall)"]
     return "\n".join(lines)

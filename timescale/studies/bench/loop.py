@@ -1,0 +1,326 @@
+"""The loop section of ``timescale bench``: the controller a robot's loop drives
+(:class:`~timescale.control.loop.LoopController`) on the true arm, with a jittered period.
+
+- **Cost of** ``update`` (time scaling, ``timescale run``'s defaults, at 1 kHz), against one bare
+  ``pinocchio.rnea`` on the same arm and against the law's own sampled tick
+  (:meth:`Controller.torque <timescale.control.base.Controller.torque>`), measured side by side
+  (:func:`timescale.studies.bench.cost._per_call`); with the bytes an update holds for an
+  instant (tracemalloc's peak: what the law's call allocates and frees, the loop's own code
+  allocating nothing).
+- **Jittered loops**: the arm driven by :func:`drive_loop` — the controller updated at periods
+  drawn uniformly in [(1 − j) T, (1 + j) T], a tick missed with probability p (the torque then
+  held over two periods and the next update seeing their sum), the plant integrating the held
+  torque in substeps of at most 1e-4 s — against the same arm at the fixed period: the arrival
+  verdict must not change and the peak tracking error stay within 10 % (issue 22's criterion,
+  printed beside the numbers, never asserted here).
+"""
+
+from __future__ import annotations
+
+import math
+import tracemalloc
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from timescale.exceptions import SettingsError
+
+if TYPE_CHECKING:
+    from timescale.control.loop import LoopController
+    from timescale.experiment import Task
+    from timescale.sim.plant import Plant
+
+#: the control period of the section [s] (1 kHz)
+PERIOD = 1e-3
+#: the largest integration step of the plant inside a period [s]
+SUBSTEP = 1e-4
+#: the issue's jitter: ±20 % of the period, 1 % of the ticks missed
+JITTER, MISSED = 0.2, 0.01
+#: the peak error of a jittered loop may differ from the fixed one's by this share
+PEAK_TOLERANCE = 0.10
+#: the arms of the section (:func:`timescale.studies.arrival.standard_cases`) and the seeds
+LOOP_ROBOTS = ("paper", "ur5", "panda")
+LOOP_SEEDS = (0, 1, 2)
+QUICK_LOOP_ROBOTS = ("ur5",)
+QUICK_LOOP_SEEDS = (0,)
+
+
+@dataclass(frozen=True)
+class LoopRun:
+    """One loop run on the true arm (:func:`drive_loop`)."""
+
+    jitter: float  #: the period's relative jitter j
+    missed: float  #: the probability of a missed tick p
+    seed: int  #: of the jitter's draws
+    updates: int  #: update calls made
+    missed_ticks: int  #: ticks missed
+    longest_period: float  #: the longest interval between two updates [s]
+    t_final: float  #: the plan's t_f [s]
+    seconds: float  #: simulated [s]
+    state: str  #: the controller's state at the end
+    arrived: bool  #: state "arrived" at the end (within the goal band, at rest)
+    time_to_goal: float | None  #: :func:`~timescale.sim.result.time_to_goal` at goal_tol [s]
+    peak_error: float  #: max over updates and joints of |e_p| [rad]
+    final_distance: float  #: max_i |q_goal,i − q_i| at the end [rad]
+
+
+def drive_loop(
+    ctrl: LoopController,
+    plant: Plant,
+    q0: np.ndarray,
+    seconds: float,
+    jitter: float = 0.0,
+    missed: float = 0.0,
+    seed: int = 0,
+) -> LoopRun:
+    """Drive ``ctrl`` (activated here, at time 0 from (q0, 0)) on ``plant`` for ``seconds`` [s].
+
+    Each interval between ticks is T (1 + j u), u uniform in [−1, 1] (T = :data:`PERIOD`, j =
+    ``jitter``); with probability ``missed`` a tick is missed: the torque is held over a second
+    such interval and the next update sees their sum. The plant integrates the held torque over
+    each interval in equal substeps of at most :data:`SUBSTEP`.
+    """
+    from timescale.sim.result import time_to_goal
+
+    if not (0.0 <= jitter < 1.0):
+        raise SettingsError("jitter", jitter, "must be in [0, 1)")
+    if not (0.0 <= missed < 1.0):
+        raise SettingsError("missed", missed, "must be in [0, 1)")
+    rng = np.random.default_rng(seed)
+    q, v = np.array(q0, dtype=float), np.zeros(ctrl.n)
+    ctrl.activate(0.0, q, v)
+    t, last = 0.0, 0.0
+    tau = ctrl.update(0.0, PERIOD, q, v)
+    times, qs = [0.0], [q.copy()]
+    peak, misses, longest, updates = float(np.max(np.abs(ctrl.error), initial=0.0)), 0, 0.0, 1
+    while t < seconds:
+        dt = PERIOD * (1.0 + jitter * rng.uniform(-1.0, 1.0))
+        if rng.uniform() < missed:
+            dt += PERIOD * (1.0 + jitter * rng.uniform(-1.0, 1.0))
+            misses += 1
+        steps = max(1, math.ceil(dt / SUBSTEP - 1e-9))
+        for _ in range(steps):
+            q, v = plant.step(q, v, tau, dt / steps)
+        t += dt
+        longest = max(longest, t - last)
+        tau = ctrl.update(t, t - last, q, v)
+        last = t
+        updates += 1
+        peak = max(peak, float(np.max(np.abs(ctrl.error), initial=0.0)))
+        times.append(t)
+        qs.append(q.copy())
+    return LoopRun(
+        jitter=jitter,
+        missed=missed,
+        seed=seed,
+        updates=updates,
+        missed_ticks=misses,
+        longest_period=longest,
+        t_final=float(ctrl.controller.plan.duration),
+        seconds=t,
+        state=ctrl.state,
+        arrived=ctrl.state == "arrived",
+        time_to_goal=time_to_goal(np.array(times), np.array(qs), ctrl.goal, ctrl.goal_tol),
+        peak_error=peak,
+        final_distance=float(np.max(np.abs(ctrl.goal - q), initial=0.0)),
+    )
+
+
+def _case_task(name: str) -> tuple[Task, np.ndarray]:
+    """``timescale run``'s defaults at 1 kHz on the arm ``name`` of
+    :func:`~timescale.studies.arrival.standard_cases`, and its start [rad]."""
+    from timescale.experiment import Task
+    from timescale.studies.arrival import standard_cases
+
+    cases = {c.name: c for c in standard_cases()}
+    if name not in cases:
+        raise SettingsError("--robots", name, "the loop section runs on " + ", ".join(cases))
+    case = cases[name]
+    return Task(case.robot(), case.start, case.goal, rate=1.0 / PERIOD), case.start
+
+
+def jitter_rows(
+    robots: Sequence[str] = LOOP_ROBOTS,
+    seeds: Sequence[int] = LOOP_SEEDS,
+    progress: Callable[[str], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Per arm: the fixed-period run and, per seed, the jittered one (:data:`JITTER`,
+    :data:`MISSED`) on the Pinocchio plant, with the verdict unchanged and the peak-error ratio;
+    simulated for max(1 s, 2.5 t_f)."""
+    from timescale.control.loop import LoopController
+    from timescale.sim.plant import make_plant
+
+    rows = []
+    for name in robots:
+        task, start = _case_task(name)
+        ctrl = LoopController.for_task(task)
+        plant = make_plant(task.robot, "pinocchio")
+        seconds = max(1.0, 2.5 * ctrl.controller.plan.duration)
+        if progress:
+            progress(f"loop: {name} fixed period")
+        fixed = drive_loop(ctrl, plant, start, seconds)
+        runs = []
+        for seed in seeds:
+            if progress:
+                progress(f"loop: {name} jittered, seed {seed}")
+            run = drive_loop(ctrl, plant, start, seconds, JITTER, MISSED, seed)
+            ratio = run.peak_error / fixed.peak_error if fixed.peak_error > 0 else math.nan
+            runs.append(
+                {
+                    **asdict(run),
+                    "peak_ratio": ratio,
+                    "verdict_unchanged": run.arrived == fixed.arrived,
+                    "peak_within": abs(ratio - 1.0) <= PEAK_TOLERANCE,
+                }
+            )
+        rows.append({"robot": name, "n": task.robot.n, "fixed": asdict(fixed), "jittered": runs})
+    return rows
+
+
+def update_cost(name: str = "ur5", ticks: int = 600) -> dict[str, Any]:
+    """The cost of one ``update`` at 1 kHz on arm ``name`` (the defaults, time scaling), along
+    the states of a fixed-period closed-loop run: µs and × one bare ``pinocchio.rnea``, the
+    law's own sampled tick (``Controller.torque``) beside it, and tracemalloc's peak of one
+    update [bytes] over the ticks (the largest)."""
+    import pinocchio as pin
+
+    from timescale.control.loop import LoopController
+    from timescale.sim.plant import make_plant
+    from timescale.studies.bench.cost import _per_call
+
+    task, start = _case_task(name)
+    ctrl = LoopController.for_task(task)
+    plant = make_plant(task.robot, "pinocchio")
+    q, v = start.copy(), np.zeros(ctrl.n)
+    ctrl.activate(0.0, q, v)
+    states = []
+    for k in range(ticks):  # the states of a real run, replayed below
+        states.append((k * PERIOD, q.copy(), v.copy()))
+        tau = ctrl.update(k * PERIOD, PERIOD, q, v)
+        for _ in range(round(PERIOD / SUBSTEP)):
+            q, v = plant.step(q, v, tau, SUBSTEP)
+    model, data = task.robot.model, task.robot.model.createData()
+    zero = np.zeros(ctrl.n)
+    chunk = 50
+    where = {"update": len(states), "tick": len(states)}  # (re)start at the first sample
+    law = task.controller()  # its own: the update batch's controller keeps its own state
+    law.period = PERIOD
+
+    def update_batch() -> None:
+        i = where["update"]
+        if i + chunk > len(states):
+            ctrl.activate(0.0, start, zero)
+            i = 0
+        update = ctrl.update
+        for t, qk, vk in states[i : i + chunk]:
+            update(t, PERIOD, qk, vk)
+        where["update"] = i + chunk
+
+    def tick_batch() -> None:
+        i = where["tick"]
+        if i + chunk > len(states):
+            law.reset()
+            i = 0
+        torque = law.torque
+        for t, qk, vk in states[i : i + chunk]:
+            torque(t, qk, vk)
+        where["tick"] = i + chunk
+
+    def rnea_batch() -> None:
+        for _, qk, vk in states[:chunk]:
+            pin.rnea(model, data, qk, vk, zero)
+
+    med = _per_call(
+        {"rnea": (rnea_batch, chunk), "update": (update_batch, chunk), "tick": (tick_batch, chunk)},
+        rounds=30,
+    )
+    ctrl.activate(0.0, start, zero)
+    peak = 0
+    for t, qk, vk in states:
+        tracemalloc.start()
+        before, _ = tracemalloc.get_traced_memory()
+        ctrl.update(t, PERIOD, qk, vk)
+        _, top = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        peak = max(peak, top - before)
+    return {
+        "robot": name,
+        "n": ctrl.n,
+        "rnea_us": 1e6 * med["rnea"],
+        "update_us": 1e6 * med["update"],
+        "tick_us": 1e6 * med["tick"],
+        "update_over_rnea": med["update"] / med["rnea"],
+        "update_over_tick": med["update"] / med["tick"],
+        "update_peak_bytes": peak,
+        "compiled": ctrl.controller.fast() is not None,
+    }
+
+
+def loop_section(
+    robots: Sequence[str] | None = None,
+    quick: bool = False,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """The loop section's document: ``cost`` (:func:`update_cost` on UR5) and ``jitter``
+    (:func:`jitter_rows` on ``robots``, default :data:`LOOP_ROBOTS`; ``quick``: UR5, one seed)."""
+    if robots is None:
+        robots = QUICK_LOOP_ROBOTS if quick else LOOP_ROBOTS
+    seeds = QUICK_LOOP_SEEDS if quick else LOOP_SEEDS
+    if progress:
+        progress("loop: the cost of update on ur5")
+    return {
+        "period": PERIOD,
+        "jitter": JITTER,
+        "missed": MISSED,
+        "peak_tolerance": PEAK_TOLERANCE,
+        "cost": update_cost("ur5"),
+        "jitter_runs": jitter_rows(robots, seeds, progress),
+    }
+
+
+def format_loop(doc: dict[str, Any]) -> str:
+    """The loop section as text: the cost line, then one row per arm and seed."""
+    c = doc["cost"]
+    out = [
+        f"Loop controller (LoopController.update, time scaling, the defaults, "
+        f"{1 / doc['period']:g} Hz): {c['robot']} (n = {c['n']}), one update "
+        f"{c['update_us']:.1f} µs = {c['update_over_rnea']:.1f} × one bare pinocchio.rnea "
+        f"({c['rnea_us']:.2f} µs), {c['update_over_tick']:.2f} × the law's own tick "
+        f"(Controller.torque, {c['tick_us']:.1f} µs, "
+        f"{'compiled' if c['compiled'] else 'NumPy'}); tracemalloc peak of one update "
+        f"{c['update_peak_bytes']} B (freed at once: the law's call; the loop's own code "
+        "allocates nothing)",
+        "",
+        f"Jittered loops on the Pinocchio plant: period ±{100 * doc['jitter']:g} %, "
+        f"{100 * doc['missed']:g} % of the ticks missed, against the fixed period [targets: "
+        f"arrival verdict unchanged, peak error within {100 * doc['peak_tolerance']:g} %]; "
+        "t_goal = time to the goal band (1e-3 rad) for good",
+        f"{'robot':8s} {'n':>2s} {'run':>9s} {'updates':>7s} {'missed':>6s} {'longest':>8s} "
+        f"{'state':>9s} {'t_goal s':>9s} {'peak e rad':>11s} {'× fixed':>8s} {'verdict':>8s}",
+    ]
+    for r in doc["jitter_runs"]:
+        f = r["fixed"]
+        runs = [("fixed", f, None)] + [(f"seed {j['seed']}", j, j) for j in r["jittered"]]
+        for label, run, j in runs:
+            t_goal = "never" if run["time_to_goal"] is None else f"{run['time_to_goal']:.4f}"
+            ratio = "" if j is None else f"{j['peak_ratio']:.3f}"
+            verdict = (
+                ""
+                if j is None
+                else ("same" if j["verdict_unchanged"] and j["peak_within"] else "CHANGED")
+            )
+            out.append(
+                f"{r['robot']:8s} {r['n']:2d} {label:>9s} {run['updates']:7d} "
+                f"{run['missed_ticks']:6d} {1e3 * run['longest_period']:6.2f}ms "
+                f"{run['state']:>9s} {t_goal:>9s} {run['peak_error']:11.3e} {ratio:>8s} "
+                f"{verdict:>8s}"
+            )
+        if not f["arrived"]:
+            out.append(
+                f"{'':11s}{r['robot']} does not arrive at the fixed period either within "
+                f"{f['seconds']:.2f} s (final distance {f['final_distance']:.1e} rad): the "
+                "verdict compared is 'not arrived'"
+            )
+    return "\n".join(out)
