@@ -13,8 +13,9 @@ the defaults, time scaling, at 1 kHz). Four runs of the same motion, each its ow
    (``timescale.mjcf_model``: the URDF's inertials, the robot's friction, RK4), one ``mj_step``
    of 1 ms per tick, ``update`` with the period measured on MuJoCo's clock (``data.time``),
    the torque written to ``data.qfrc_applied``; ``--view`` opens MuJoCo's passive viewer
-   (only where a display exists; the model has no geometry, the viewer shows the bodies'
-   inertia boxes) and paces the loop in real time;
+   where a display exists and paces that run in real time (the model has no geometry, so
+   the viewer is set to draw the bodies' inertia boxes; not tried on a machine without a
+   display, where ``--view`` says so and runs without it);
 4. **mujoco, jittered**: the same loop with ``model.opt.timestep`` redrawn at every tick as
    in 2.
 

@@ -412,3 +412,13 @@ def test_drive_loop_refuses_a_jitter_outside_its_range() -> None:
     for kw in ({"jitter": 1.0}, {"jitter": -0.1}, {"missed": 1.5}):
         with pytest.raises(SettingsError, match="must be in \\[0, 1\\)"):
             drive_loop(None, None, np.zeros(2), 1.0, **kw)  # type: ignore[arg-type]
+
+
+def test_loop_section_alone_refuses_arms_it_does_not_run() -> None:
+    """--only loop with arms none of which the loop section runs on (a generated chain): exit
+    2 and one line naming the arms it runs on, before any work."""
+    code, out, err = _run(["bench", "--only", "loop", "--robots", "chain20"])
+    assert code == 2 and out == ""
+    assert err.strip().splitlines() == [
+        "timescale: error: --robots: the loop section runs on paper, ur5, panda (got chain20)"
+    ]

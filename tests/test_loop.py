@@ -18,52 +18,48 @@ from timescale.control.sampled import SampledController
 from timescale.exceptions import ConfigurationError
 from timescale.experiment import Task, loop_controller
 from timescale.sim.plant import PinocchioPlant
+from timescale.studies.bench.loop import drive_loop
 
 GOAL = np.array([math.pi / 4, math.pi / 4])
 PERIOD = 1e-3  # 1 kHz
-SUBSTEP = 1e-4  # the arm's own integration inside a period [s]
-
-
-def _drive(paper_robot, jitter: float, missed: float, seed: int = 0):  # type: ignore[no-untyped-def]
-    """Run the defaults' time-scaling controller on the paper's arm for 1.2 s from rest,
-    periods drawn uniformly in [(1 − jitter) T, (1 + jitter) T], a tick missed (the torque held
-    over two periods, the next update seeing their sum) with probability ``missed``."""
-    rng = np.random.default_rng(seed)
-    task = Task(paper_robot, np.zeros(2), GOAL, goal_tol=1e-3)
-    ctrl = loop_controller(task)
-    plant = PinocchioPlant(paper_robot)
-    q, v = np.zeros(2), np.zeros(2)
-    ctrl.activate(0.0, q, v)
-    t, last, peak = 0.0, 0.0, 0.0
-    states, cs = [], []
-    tau = ctrl.update(0.0, PERIOD, q, v)
-    while t < 1.2:
-        dt = PERIOD * (1.0 + jitter * rng.uniform(-1.0, 1.0))
-        if rng.uniform() < missed:
-            dt += PERIOD * (1.0 + jitter * rng.uniform(-1.0, 1.0))
-        steps = max(1, math.ceil(dt / SUBSTEP - 1e-9))
-        for _ in range(steps):
-            q, v = plant.step(q, v, tau, dt / steps)
-        t += dt
-        tau = ctrl.update(t, t - last, q, v)
-        last = t
-        peak = max(peak, float(np.max(np.abs(ctrl.error))))
-        states.append(ctrl.state)
-        cs.append(ctrl.speed_scaling_factor)
-    return ctrl, q, v, peak, states, np.array(cs)
 
 
 def test_a_jittered_loop_arrives_as_the_fixed_one(paper_robot) -> None:  # type: ignore[no-untyped-def]
-    """±20 % period jitter and 1 % missed ticks: the arm arrives (within 1e-3 rad of the goal
-    and at rest, state "arrived") as with the fixed period, its peak tracking error within 10 %
-    of the fixed-period run's; the states go moving → settling/arrived, and c starts at 1."""
-    fixed, q_f, _, peak_f, states_f, cs_f = _drive(paper_robot, 0.0, 0.0)
-    jit, q_j, v_j, peak_j, states_j, _ = _drive(paper_robot, 0.2, 0.01)
+    """±20 % period jitter and 1 % missed ticks (timescale.studies.bench.loop.drive_loop, the
+    Pinocchio plant in substeps of ≤ 0.1 ms, 1.2 s from rest): the arm arrives (state
+    "arrived": within 1e-3 rad of the goal and at rest) as with the fixed period, its peak
+    tracking error within 10 % of the fixed-period run's; the jittered run did miss ticks."""
+    ctrl = loop_controller(Task(paper_robot, np.zeros(2), GOAL, goal_tol=1e-3))
+    plant = PinocchioPlant(paper_robot)
+    fixed = drive_loop(ctrl, plant, np.zeros(2), 1.2)
+    jit = drive_loop(ctrl, plant, np.zeros(2), 1.2, jitter=0.2, missed=0.01, seed=0)
     assert fixed.state == jit.state == "arrived"
-    assert np.max(np.abs(q_j - GOAL)) <= 1e-3 and np.max(np.abs(v_j)) <= 1e-2
-    assert abs(peak_j - peak_f) <= 0.1 * peak_f
-    assert states_f[0] == "moving" and "moving" not in states_f[-100:]
-    assert cs_f[0] == pytest.approx(1.0, abs=1e-3) and np.all(np.isfinite(cs_f))
+    assert jit.final_distance <= 1e-3 and fixed.missed_ticks == 0 < jit.missed_ticks
+    assert abs(jit.peak_error - fixed.peak_error) <= 0.1 * fixed.peak_error
+    assert fixed.time_to_goal is not None and fixed.time_to_goal > fixed.t_final
+
+
+def test_states_and_the_speed_scaling_factor(paper_robot) -> None:  # type: ignore[no-untyped-def]
+    """At 1 kHz on the true arm: "moving" until the plan's t_f, then "settling" or "arrived",
+    and "arrived" at the end; c starts at 1 (eq. 25: c(t_0) = 1), stays finite and in (0, 1.5);
+    the error is the scheme's reference minus the measured q."""
+    ctrl = loop_controller(Task(paper_robot, np.zeros(2), GOAL))
+    plant = PinocchioPlant(paper_robot)
+    q, v = np.zeros(2), np.zeros(2)
+    ctrl.activate(0.0, q, v)
+    t_f = ctrl.controller.plan.duration
+    states, cs = [], []
+    for k in range(1200):
+        tau = ctrl.update(k * PERIOD, PERIOD, q, v)
+        states.append((k * PERIOD, ctrl.state))
+        cs.append(ctrl.speed_scaling_factor)
+        assert np.array_equal(ctrl.error, ctrl.desired[0] - q)
+        for _ in range(10):
+            q, v = plant.step(q, v, tau, PERIOD / 10)
+    assert all(s == "moving" for t, s in states if t < t_f)
+    assert all(s in ("settling", "arrived") for t, s in states if t >= t_f)
+    assert states[-1][1] == "arrived"
+    assert cs[0] == pytest.approx(1.0, abs=1e-3) and all(0.0 < c < 1.5 for c in cs)
 
 
 def _traced_peak(call, args: list[tuple]) -> int:  # type: ignore[no-untyped-def, type-arg]

@@ -46,6 +46,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from timescale.exceptions import SettingsError
 from timescale.studies.bench.common import (
     ARMS,
     COST_ROBOTS,
@@ -119,8 +120,15 @@ def run_bench(
         sections: "quality", "cost" and/or "loop" (the loop section runs on the arms of
             :data:`~timescale.studies.bench.loop.LOOP_ROBOTS` among ``robots``).
     """
+    from timescale.studies.bench.loop import LOOP_ROBOTS
+
     t_start = time.perf_counter()
     arms = None if robots is None else [bench_arm(r) for r in robots]
+    loop_names = None if arms is None else [a.name for a in arms if a.name in LOOP_ROBOTS]
+    if tuple(sections) == ("loop",) and loop_names == []:
+        raise SettingsError(
+            "--robots", ",".join(robots or ()), "the loop section runs on " + ", ".join(LOOP_ROBOTS)
+        )
     doc: dict[str, Any] = {
         "machine": machine(),
         "settings": {
@@ -159,12 +167,8 @@ def run_bench(
         )
         for arm in c_arms:
             doc["cost"].append(cost_row(arm, quick=quick, toppra=toppra, progress=progress))
-    if "loop" in sections:
-        from timescale.studies.bench.loop import LOOP_ROBOTS
-
-        names = None if arms is None else [a.name for a in arms if a.name in LOOP_ROBOTS]
-        if names != []:
-            doc["loop"] = loop_section(names, quick=quick, progress=progress)
+    if "loop" in sections and loop_names != []:
+        doc["loop"] = loop_section(loop_names, quick=quick, progress=progress)
     doc["wall_seconds"] = time.perf_counter() - t_start
     return doc
 
