@@ -65,6 +65,9 @@ if TYPE_CHECKING:
     from timescale.model.robot import Robot
 
 
+_F64 = np.dtype(np.float64)
+
+
 class Configurable(Protocol):
     """What :meth:`LoopController.for_task` needs of a task
     (:class:`timescale.experiment.Task` is one): its robot, goal band, control rate, and the
@@ -162,8 +165,10 @@ class LoopController:
         self._t_final = float(controller.plan.duration)
         self._deactivated = False
         # the buffers update() works in (it allocates nothing of its own in steady state)
-        self._q = np.zeros(n)  # the last measurement
-        self._v = np.zeros(n)
+        self._shape = (n,)
+        self._qv = np.zeros(2 * n)  # the last measurement (q, q̇), one buffer
+        self._q = self._qv[:n]
+        self._v = self._qv[n:]
         self._tau = np.zeros(n)  # the torque every update returns, written in place
         self._work = np.zeros(n)
         self._goal_band = np.full(n, self.goal_tol)
@@ -230,8 +235,25 @@ class LoopController:
         last = self.time
         if last is not None and time < last:
             raise ConfigurationError("time", time, f"must never go back (last {last:g} s) [s]")
-        q = joint_values(q, self.n, "q", self.joint_names, self._q, self._excess)
-        v = joint_values(v, self.n, "v", self.joint_names, self._v, self._excess)
+        shape = self._shape
+        if (
+            type(q) is np.ndarray
+            and type(v) is np.ndarray
+            and q.dtype == _F64
+            and v.dtype == _F64
+            and q.shape == shape
+            and v.shape == shape
+        ):  # the loop's usual case: one copy each and one finiteness test for both
+            np.copyto(self._q, q)
+            np.copyto(self._v, v)
+            np.dot(self._qv, self._qv, out=self._excess)
+            if not math.isfinite(self._excess.item()):  # which one: the check says it
+                joint_values(q, self.n, "q", self.joint_names)
+                joint_values(v, self.n, "v", self.joint_names)
+        else:
+            joint_values(q, self.n, "q", self.joint_names, self._q, self._excess)
+            joint_values(v, self.n, "v", self.joint_names, self._v, self._excess)
+        q, v = self._q, self._v
         ctrl = self.controller
         ctrl.period = period  # the next-sample velocity bound looks one period ahead
         t = time - self.t0
