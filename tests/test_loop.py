@@ -158,7 +158,8 @@ def test_step_is_update_at_the_nominal_period(paper_robot) -> None:  # type: ign
 def test_lifecycle_and_bad_input_are_refused(paper_robot) -> None:  # type: ignore[no-untyped-def]
     """One-line errors from timescale.exceptions: update before activate and after deactivate
     say which; a period ≤ 0, NaN, inf or not a number; q or q̇ of the wrong length or not
-    finite (naming the joint); a time that goes back or comes before the activation."""
+    finite (naming the joint), which leaves the last good measurement as it was; a time that
+    goes back or comes before the activation."""
     task = Task(paper_robot, np.zeros(2), GOAL)
     ctrl = loop_controller(task)
     q = np.zeros(2)
@@ -177,6 +178,11 @@ def test_lifecycle_and_bad_input_are_refused(paper_robot) -> None:  # type: igno
         ctrl.update(1.0, PERIOD, q, np.array([0.0, math.nan]))
     with pytest.raises(ConfigurationError, match=f"q joint '{joint}'.*finite.*inf"):
         ctrl.update(1.0, PERIOD, np.array([0.0, math.inf]), q)
+    good = np.array([0.1, 0.2])
+    ctrl.update(1.0, PERIOD, good, q)
+    with pytest.raises(ConfigurationError, match="finite"):
+        ctrl.update(1.0, PERIOD, np.array([0.3, math.nan]), q)
+    assert np.array_equal(ctrl.position, good)  # a refused measurement left the last one
     with pytest.raises(ConfigurationError, match="not before activate's 1 s"):
         ctrl.update(0.5, PERIOD, q, q)
     ctrl.update(1.01, PERIOD, q, q)

@@ -166,9 +166,11 @@ class LoopController:
         self._deactivated = False
         # the buffers update() works in (it allocates nothing of its own in steady state)
         self._shape = (n,)
-        self._qv = np.zeros(2 * n)  # the last measurement (q, q̇), one buffer
-        self._q = self._qv[:n]
-        self._v = self._qv[n:]
+        # two measurement buffers (q, q̇ in one array, and views of its halves): a new
+        # measurement is written into the spare one and becomes the current one only once
+        # it passed its checks, so a refused one leaves the last good measurement as it was
+        self._buffers = tuple((b, b[:n], b[n:]) for b in (np.zeros(2 * n), np.zeros(2 * n)))
+        self._current = 0
         self._tau = np.zeros(n)  # the torque every update returns, written in place
         self._work = np.zeros(n)
         self._goal_band = np.full(n, self.goal_tol)
@@ -196,8 +198,10 @@ class LoopController:
     def activate(self, time: float, q: np.ndarray, v: np.ndarray) -> None:
         """Start the plan's clock at ``time`` [s] from the measured state (q [rad], q̇ [rad/s])."""
         time = _finite_time(time)
-        joint_values(q, self.n, "q", self.joint_names, self._q)
-        joint_values(v, self.n, "v", self.joint_names, self._v)
+        _, q_new, v_new = self._buffers[1 - self._current]
+        joint_values(q, self.n, "q", self.joint_names, q_new)
+        joint_values(v, self.n, "v", self.joint_names, v_new)
+        self._current = 1 - self._current
         self.controller.reset()
         self.t0 = time
         self.time = None
@@ -236,6 +240,7 @@ class LoopController:
         if last is not None and time < last:
             raise ConfigurationError("time", time, f"must never go back (last {last:g} s) [s]")
         shape = self._shape
+        qv_new, q_new, v_new = self._buffers[1 - self._current]
         if (
             type(q) is np.ndarray
             and type(v) is np.ndarray
@@ -244,16 +249,17 @@ class LoopController:
             and q.shape == shape
             and v.shape == shape
         ):  # the loop's usual case: one copy each and one finiteness test for both
-            np.copyto(self._q, q)
-            np.copyto(self._v, v)
-            np.dot(self._qv, self._qv, out=self._excess)
+            np.copyto(q_new, q)
+            np.copyto(v_new, v)
+            np.dot(qv_new, qv_new, out=self._excess)
             if not math.isfinite(self._excess.item()):  # which one: the check says it
                 joint_values(q, self.n, "q", self.joint_names)
                 joint_values(v, self.n, "v", self.joint_names)
         else:
-            joint_values(q, self.n, "q", self.joint_names, self._q, self._excess)
-            joint_values(v, self.n, "v", self.joint_names, self._v, self._excess)
-        q, v = self._q, self._v
+            joint_values(q, self.n, "q", self.joint_names, q_new, self._excess)
+            joint_values(v, self.n, "v", self.joint_names, v_new, self._excess)
+        self._current = 1 - self._current  # the new measurement passed: it is the current one
+        q, v = q_new, v_new
         ctrl = self.controller
         ctrl.period = period  # the next-sample velocity bound looks one period ahead
         t = time - self.t0
@@ -320,12 +326,12 @@ class LoopController:
     @property
     def position(self) -> np.ndarray:
         """The joint positions measured at the last update [rad], shape (n,)."""
-        return self._q.copy()
+        return self._buffers[self._current][1].copy()
 
     @property
     def velocity(self) -> np.ndarray:
         """The joint velocities measured at the last update [rad/s], shape (n,)."""
-        return self._v.copy()
+        return self._buffers[self._current][2].copy()
 
     @property
     def speed_scaling_factor(self) -> float:
@@ -354,7 +360,7 @@ class LoopController:
     def error(self) -> np.ndarray:
         """e_p = q_d − q at the last update [rad], shape (n,), against the scheme's own
         reference (:attr:`desired`)."""
-        return self.desired[0] - self._q
+        return self.desired[0] - self._buffers[self._current][1]
 
     def _path_error(self) -> float:
         return float(np.max(np.abs(self.error), initial=0.0))
