@@ -101,8 +101,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--quick",
         action="store_true",
         help="the short version: the paper's arm and UR5, one motion each, fewer models, "
-        "shorter runs (about 35 s of CPU time with Numba, 160 s without; the wall time is "
-        "printed at the end)",
+        "shorter runs (about 35 s of CPU time with Numba, 160 s without, and 4 s more for "
+        "the loop section on UR5; the wall time is printed at the end)",
     )
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     p.add_argument(

@@ -115,7 +115,8 @@ def run_bench(
             ur5, one motion each, fewer models and shorter runs). Chains are in the cost section
             only.
         quick: the short version (about 35 s of CPU time with Numba, 160 s without, on a
-            2-core AMD EPYC; ``wall_seconds`` says what it took).
+            2-core AMD EPYC, and about 4 s more for the loop section, UR5 and one seed;
+            ``wall_seconds`` says what it took).
         toppra: time toppra (if installed).
         sections: "quality", "cost" and/or "loop" (the loop section runs on the arms of
             :data:`~timescale.studies.bench.loop.LOOP_ROBOTS` among ``robots``).
