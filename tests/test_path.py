@@ -362,9 +362,10 @@ def test_bad_max_deviation_is_refused(bad) -> None:
 
 
 def test_paths_come_from_the_public_face_without_heavy_imports() -> None:
-    """``from timescale import BlendedPath, SplinePath, JointPath``: a blended path is built and
-    evaluated without loading Pinocchio or SciPy (a fresh interpreter); the spline loads SciPy
-    only."""
+    """``from timescale import BlendedPath, SplinePath, JointPath``: a blended path is built
+    without loading Pinocchio, SciPy or Numba (a fresh interpreter); evaluating it loads the
+    compiled path kernel (Numba, which itself imports SciPy) but never Pinocchio; the spline
+    needs SciPy to be built."""
     import subprocess
     import sys
 
@@ -372,10 +373,11 @@ def test_paths_come_from_the_public_face_without_heavy_imports() -> None:
         "import sys\n"
         "from timescale import BlendedPath, JointPath, SplinePath\n"
         "p = BlendedPath.through([[0, 0], [1, 0], [1, 1]], 0.1)\n"
+        "print('pinocchio' in sys.modules, 'scipy' in sys.modules, 'numba' in sys.modules)\n"
         "assert isinstance(p, JointPath) and p(1.5).shape == (2,)\n"
-        "print('pinocchio' in sys.modules, 'scipy' in sys.modules)\n"
+        "print('pinocchio' in sys.modules)\n"
         "SplinePath.through([[0, 0], [1, 0], [1, 1]])\n"
         "print('pinocchio' in sys.modules, 'scipy' in sys.modules)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["False", "False", "False", "True"]
+    assert out.stdout.split() == ["False"] * 4 + ["False", "True"]

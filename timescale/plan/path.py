@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
@@ -84,6 +85,12 @@ class JointPath(ABC):
         −α_i ≤ q_i′ s̈ + q_i″ ṡ² ≤ α_i is singular there, and the maximum-velocity curve dips
         to √(α_i/|q_i″|)); empty if none."""
         return np.zeros(0)
+
+    @abstractmethod
+    def packed(self) -> np.ndarray:
+        """The path as the flat float64 array ``P`` of :mod:`timescale.plan.path_kernel`, which
+        :func:`~timescale.plan.path_kernel.path_point` evaluates in compiled code (the
+        controllers' kernels); the same array for every call (do not write into it)."""
 
     def pieces(self) -> tuple[JointPath, ...]:
         """The C¹ pieces between the rest points, in order, each a :class:`JointPath` on its own
@@ -165,7 +172,9 @@ class LinePath(JointPath):
         return self.a * self.sf + self.b if self.q_goal is None else self.q_goal.copy()
 
     def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
-        """q_d(s) (order 0), a (order 1) or 0 (order 2); shape (n,) or (len(s), n)."""
+        """q_d(s) (order 0), a (order 1) or 0 (order 2); shape (n,) or (len(s), n). (NumPy here:
+        the line's arithmetic s a + b of every plan and of ``timescale paper``, which the
+        kernel's line, :func:`~timescale.plan.path_kernel.path_point`, repeats bit for bit.)"""
         s_arr = np.asarray(s, dtype=float)
         if order == 0:
             return np.multiply.outer(s_arr, self.a) + self.b
@@ -174,6 +183,16 @@ class LinePath(JointPath):
         if order == 2:
             return np.zeros(s_arr.shape + self.a.shape)
         raise ValueError(f"order must be 0, 1 or 2, not {order}")
+
+    def packed(self) -> np.ndarray:
+        """``P`` of :mod:`timescale.plan.path_kernel`: one LINE segment [s0, sf] holding a, b."""
+        return self._packed
+
+    @cached_property
+    def _packed(self) -> np.ndarray:
+        from timescale.plan import path_kernel as pk
+
+        return pk.pack(pk.LINE, [self.s0, self.sf], np.concatenate([self.a, self.b])[None, :])
 
 
 # ---- waypoints -----------------------------------------------------------------------------
@@ -514,27 +533,23 @@ class BlendedPath(JointPath):
     def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
         """q_d(s) (order 0), q_d′(s) (1), q_d″(s) (2); shape (n,) or (len(s), n). At a segment
         end the next segment's value (the same for orders 0 and 1: C¹), except at the end of
-        this path (or piece), which takes its last segment's."""
-        if order not in (0, 1, 2):
-            raise ValueError(f"order must be 0, 1 or 2, not {order}")
-        s_arr = np.asarray(s, dtype=float)
-        flat = s_arr.reshape(-1)
-        k = np.searchsorted(self.bounds, flat, side="right") - 1
-        k = np.clip(k, self.first, self.last - 1)
-        sig = (flat - self.bounds[k])[:, None]
-        r = self.radius[k][:, None]
-        arc = np.isfinite(r)
-        r_safe = np.where(arc, r, 1.0)
-        theta = np.where(arc, sig / r_safe, 0.0)
-        cos, sin = np.cos(theta), np.sin(theta)
-        X, Y, C = self.ux[k], self.uy[k], self.origin[k]
-        if order == 0:
-            out = np.where(arc, C + r_safe * (X * cos + Y * sin), C + Y * sig)
-        elif order == 1:
-            out = np.where(arc, -X * sin + Y * cos, Y)
-        else:
-            out = np.where(arc, -(X * cos + Y * sin) / r_safe, 0.0)
-        return out.reshape(s_arr.shape + (self.n,))
+        this path (or piece), which takes its last segment's. Evaluated by the compiled kernel
+        (:func:`timescale.plan.path_kernel.path_point`) on :meth:`packed`."""
+        from timescale.plan.path_kernel import evaluate
+
+        return evaluate(self._packed, s, order)
+
+    def packed(self) -> np.ndarray:
+        """``P`` of :mod:`timescale.plan.path_kernel` (kind ARCS): the bounds, and per segment
+        r (inf on a line), the origin C, x and y; the piece's segments first ≤ k < last."""
+        return self._packed
+
+    @cached_property
+    def _packed(self) -> np.ndarray:
+        from timescale.plan import path_kernel as pk
+
+        blocks = np.concatenate([self.radius[:, None], self.origin, self.ux, self.uy], axis=1)
+        return pk.pack(pk.ARCS, self.bounds, blocks, self.first, self.last)
 
     def summary(self) -> dict[str, Any]:
         """JSON-serialisable: the kind, length, and per corner the deviation asked for and
@@ -702,10 +717,26 @@ class SplinePath(JointPath):
         return int(self.waypoints.shape[1])
 
     def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
-        """q_d(s) (order 0), q_d′(s) (1), q_d″(s) (2); shape (n,) or (len(s), n)."""
-        if order not in (0, 1, 2):
-            raise ValueError(f"order must be 0, 1 or 2, not {order}")
-        return np.asarray(self.spline(np.asarray(s, dtype=float), nu=order), dtype=float)
+        """q_d(s) (order 0), q_d′(s) (1), q_d″(s) (2); shape (n,) or (len(s), n), by the
+        compiled kernel (:func:`timescale.plan.path_kernel.path_point`) on :meth:`packed`."""
+        from timescale.plan.path_kernel import evaluate
+
+        return evaluate(self._packed, s, order)
+
+    def packed(self) -> np.ndarray:
+        """``P`` of :mod:`timescale.plan.path_kernel` (kind CUBIC): the knots, and per interval
+        the coefficients of scipy's ``CubicSpline.c`` (highest power first), evaluated by
+        Horner's rule in σ = s − s_k (the same polynomial as ``spline(s, nu=order)``, within
+        rounding: tests/test_path_kernel.py holds them to 1e-12)."""
+        return self._packed
+
+    @cached_property
+    def _packed(self) -> np.ndarray:
+        from timescale.plan import path_kernel as pk
+
+        c = np.asarray(self.spline.c, dtype=float)  # (4, m − 1, n)
+        blocks = np.concatenate([c[0], c[1], c[2], c[3]], axis=1)
+        return pk.pack(pk.CUBIC, self.knots, blocks)
 
     def summary(self) -> dict[str, Any]:
         """JSON-serialisable: the kind, length, waypoints and their knots."""
