@@ -32,6 +32,7 @@ from timescale.exceptions import (
     SettingsError,
     TimescaleError,
     UnsupportedJointError,
+    WaypointFileError,
 )
 from timescale.experiment import Task, prepare, run
 from timescale.model.robot import load_robot
@@ -124,6 +125,24 @@ def _limits(**limits: Any) -> Callable[[Path], Any]:
     def call(tmp: Path) -> Any:
         robot = load_robot(PAPER_URDF, geometry=False, **limits)
         return prepare(Task(robot, np.zeros(2), np.array([0.5, 0.5])))
+
+    return call
+
+
+DATA = Path(__file__).resolve().parent / "data"
+
+
+def _file_task(name: str) -> Callable[[Path], Any]:
+    """The paper's arm along the waypoints of tests/data/``name`` (API)."""
+
+    def call(tmp: Path) -> Any:
+        from timescale.plan.waypoints import load_waypoints
+
+        robot = load_robot(PAPER_URDF, gravity=9.8, geometry=False)
+        W = load_waypoints(DATA / name, tuple(robot.joint_names))
+        if W.shape[0] < 2:
+            raise SettingsError("--waypoints", str(DATA / name), "at least two waypoints")
+        return prepare(Task(robot, W[0], W[-1], via=list(W[1:-1])))
 
     return call
 
@@ -384,6 +403,85 @@ CASES = [
         "rate",
         _paper(rate=0.0, duration=1.0),
         _cli_paper("--goal", GOAL, "--rate", "0"),
+    ),
+    # ---- paths through waypoints (issue 21, item 6) ------------------------------------------
+    Case(
+        "via_outside_limits",
+        ConfigurationError,
+        "via point 1 \\(waypoint 2\\) joint 'joint1': outside the joint limits",
+        _paper(via=[[4.0, 0.1]]),
+        _cli_paper("--goal", GOAL, "--via", "4,0.1"),
+    ),
+    Case(
+        "via_duplicate",
+        ConfigurationError,
+        "waypoints 2 and 3: are the same configuration",
+        _paper(via=[[0.2, 0.1], [0.2, 0.1]]),
+        _cli_paper("--goal", GOAL, "--via", "0.2,0.1;0.2,0.1"),
+    ),
+    Case(
+        "via_wrong_length",
+        ConfigurationError,
+        "via point 2 \\(waypoint 3\\): expected 2 values",
+        _paper(via=[[0.2, 0.1], [0.3]]),
+        _cli_paper("--goal", GOAL, "--via", "0.2,0.1;0.3"),
+    ),
+    Case(
+        "max_deviation_negative",
+        SettingsError,
+        "max_deviation at corner 1 \\(waypoint 2\\): must be finite and ≥ 0",
+        _paper(via=[[0.2, 0.1]], max_deviation=-0.01),
+        _cli_paper("--goal", GOAL, "--via", "0.2,0.1", "--max-deviation=-0.01"),
+    ),
+    Case(
+        "max_deviation_nan",
+        SettingsError,
+        "max_deviation at corner 2 \\(waypoint 3\\): must be finite",
+        _paper(via=[[0.2, 0.1], [0.3, 0.4]], max_deviation=[0.1, math.nan]),
+        _cli_paper("--goal", GOAL, "--via", "0.2,0.1;0.3,0.4", "--max-deviation", "0.1,nan"),
+    ),
+    Case(
+        "max_deviation_per_corner_count",
+        SettingsError,
+        "max.deviation: expected one value or one per corner \\(1\\)",
+        _paper(via=[[0.2, 0.1]], max_deviation=[0.1, 0.1]),
+        _cli_paper("--goal", GOAL, "--via", "0.2,0.1", "--max-deviation", "0.1,0.1"),
+    ),
+    Case(
+        "path_unknown",
+        SettingsError,
+        "path: expected one of line, blend, spline",
+        _paper(via=[[0.2, 0.1]], path="polyline"),
+        None,  # argparse's choices refuse it on the command line
+    ),
+    Case(
+        "path_not_followed_yet",
+        SettingsError,
+        "path: the controllers follow only the straight line so far",
+        _paper(via=[[0.2, 0.1]]),
+        _cli_paper("--goal", GOAL, "--via", "0.2,0.1"),
+        cli_match="--path: the controllers follow only the straight line so far",
+    ),
+    Case(
+        "waypoint_file_bad_number",
+        WaypointFileError,
+        "waypoints_bad_number.csv', line 3, column 5: 'abc' is not a number",
+        _file_task("waypoints_bad_number.csv"),
+        _cli_paper("--waypoints", str(DATA / "waypoints_bad_number.csv")),
+    ),
+    Case(
+        "waypoint_file_bad_names",
+        WaypointFileError,
+        "joint names do not match the arm's \\(joint1, joint2\\): not joints of the arm: 'elbow'",
+        _file_task("waypoints_bad_names.json"),
+        _cli_paper("--waypoints", str(DATA / "waypoints_bad_names.json")),
+    ),
+    Case(
+        "waypoint_file_one_point",
+        SettingsError,
+        "--waypoints.*at least two waypoints",
+        _file_task("waypoints_one_point.csv"),
+        _cli_paper("--waypoints", str(DATA / "waypoints_one_point.csv")),
     ),
     Case(
         "gravity_nan",

@@ -30,7 +30,7 @@ from timescale.plan.bang_bang import estimate_nominal_inertia, plan_bang_bang
 from timescale.plan.base import Plan
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import NominalPlan, plan_line
-from timescale.plan.path import LinePath
+from timescale.plan.path import JointPath, LinePath
 from timescale.sim.plant import Plant, make_plant
 from timescale.sim.result import REST_SPEED, REST_WINDOW, SimulationResult
 from timescale.sim.simulator import simulate
@@ -60,6 +60,14 @@ DEFAULT_DT = 1e-4
 #: pair), 2.4 % on the paper arm's Section 6 line, where gravity and Coulomb friction take up to
 #: 36.5 of joint 1's 45 N m.
 OPTIMUM_MARGIN = 0.02
+
+#: the path kinds of :attr:`Task.path` (``--path``)
+PATHS = ("line", "blend", "spline")
+#: the default ``max_deviation`` [rad] of a blended corner (:attr:`Task.max_deviation`,
+#: ``--max-deviation``): MoveIt's default ``path_tolerance`` of the same Kunz–Stilman blend, and
+#: the δ the plan layer's measurements used (README, "Paths through waypoints"); a corner's arc is
+#: also capped at half of each neighbouring segment, so short segments get less
+DEFAULT_MAX_DEVIATION = 0.1
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,6 +118,12 @@ class Task:
     gravity, Coulomb and viscous friction at each point of the line; :func:`derived_limits`:
     the following acceleration of the decoupled models); the velocity ratios of the summary
     stay measured against the task's own limits.
+    ``via`` (shape (k, n), default none), ``path`` and ``max_deviation`` [rad]: the path through
+    the waypoints start, via…, goal (:func:`task_path`): ``path`` "blend" (the default with via
+    points; :class:`~timescale.plan.path.BlendedPath`, each corner within ``max_deviation`` of
+    its waypoint, a scalar or one value per corner, default :data:`DEFAULT_MAX_DEVIATION`),
+    "spline" (:class:`~timescale.plan.path.SplinePath`) or "line" (the default without via
+    points: eq. (5); with via points the straight segments, stopping at each waypoint).
     """
 
     robot: Robot
@@ -140,6 +154,9 @@ class Task:
     derived_limits: bool = True
     optimum_margin: float = OPTIMUM_MARGIN
     arm_bound: bool = True
+    via: Any = ()
+    path: str | None = None
+    max_deviation: Any = DEFAULT_MAX_DEVIATION
 
     @classmethod
     def paper_defaults(cls, robot: Robot, start: np.ndarray, goal: np.ndarray, **kw: Any) -> Task:
@@ -190,6 +207,60 @@ class Report:
     summary: dict[str, Any] = field(default_factory=dict)
     #: the plan each scheme followed (``plan`` itself, or the optimum under ``plan="optimum"``)
     plans: dict[str, Plan] = field(default_factory=dict)
+
+
+def task_waypoints(task: Task) -> np.ndarray:
+    """The task's waypoints start, via…, goal [rad or m], shape (k + 2, n), each checked
+    against the arm (its length, finite values, the joint limits: one line naming the waypoint,
+    1 = the start, and the joint), as :func:`~timescale.plan.path.check_waypoints` does."""
+    from timescale.plan.path import check_waypoints
+
+    robot = task.robot
+    start = robot.check_configuration(task.start, "start")
+    goal = robot.check_configuration(task.goal, "goal")
+    via = [] if task.via is None else list(task.via)
+    points = [start]
+    for k, q in enumerate(via):
+        points.append(robot.check_configuration(q, f"via point {k + 1} (waypoint {k + 2})"))
+    points.append(goal)
+    return check_waypoints(np.array(points), robot.q_lower, robot.q_upper, tuple(robot.joint_names))
+
+
+def task_path(task: Task) -> JointPath:
+    """The geometric path of the task (:attr:`Task.via`, :attr:`Task.path`,
+    :attr:`Task.max_deviation`), built from :func:`task_waypoints` with the path objects' own
+    checks (bad waypoints, deviations, a spline beyond the joint limits: one line each):
+
+    - no via points: the straight line of eq. (5), :meth:`LinePath.between` (whatever ``path``
+      says: through two points the blend and the spline are this line too);
+    - "blend" (the default with via points): :meth:`BlendedPath.through` with ``max_deviation``;
+    - "line" with via points: the straight segments, stopping at each waypoint
+      (``max_deviation = 0`` at every corner);
+    - "spline": :meth:`SplinePath.through`, refused where it leaves the joint limits.
+
+    The same waypoints and deviation give the same path, bit for bit, as the public face's
+    ``BlendedPath.through(waypoints, max_deviation=…)`` and ``SplinePath.through(waypoints)``
+    with the arm's limits.
+
+    Raises:
+        SettingsError: an unknown ``path``.
+        ConfigurationError: bad waypoints (naming the waypoint and the joint).
+    """
+    from timescale.plan.path import BlendedPath, SplinePath
+
+    kind = task.path
+    if kind is not None and kind not in PATHS:
+        raise SettingsError("path", kind, "expected one of " + ", ".join(PATHS))
+    W = task_waypoints(task)
+    robot = task.robot
+    if W.shape[0] == 2:
+        return LinePath.between(W[0], W[1], s0=task.s0)
+    names = tuple(robot.joint_names)
+    limits = {"lower": robot.q_lower, "upper": robot.q_upper, "joint_names": names}
+    if kind == "spline":
+        return SplinePath.through(W, s0=task.s0, **limits)
+    deviation = 0.0 if kind == "line" else task.max_deviation
+    return BlendedPath.through(W, deviation, s0=task.s0, **limits)
 
 
 def _gravity_range(
@@ -372,8 +443,8 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
     time optimum under limits that follow the line; without (the paper's configuration) the
     closed-form bang-bang plan of eqs. (12)–(20) under the task's own limits."""
     robot = task.robot
-    start = robot.check_configuration(task.start, "start")
-    goal = robot.check_configuration(task.goal, "goal")
+    robot.check_configuration(task.start, "start")
+    robot.check_configuration(task.goal, "goal")
     for s in task.schemes:
         if s not in SCHEMES:
             raise SettingsError("scheme", s, "expected one of " + ", ".join(SCHEMES))
@@ -385,7 +456,15 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
         raise SettingsError("goal_tol", task.goal_tol, "the goal tolerance must be positive")
     if task.dt is not None and not (math.isfinite(task.dt) and task.dt > 0):
         raise SettingsError("dt", task.dt, "the integration step must be positive")
-    path = LinePath.between(start, goal, s0=task.s0)
+    geometric = task_path(task)
+    if not isinstance(geometric, LinePath):
+        raise SettingsError(
+            "path",
+            geometric.kind,
+            "the controllers follow only the straight line so far (issue 21, item 4); plan "
+            "along the path with timescale.plan_path or time_optimal_path",
+        )
+    path = geometric
     if task.check_gravity:
         check_gravity_margin(robot, path)
     if task.nominal_inertia is None:

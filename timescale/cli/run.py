@@ -62,6 +62,21 @@ def _task_from_args(args: argparse.Namespace) -> Any:
     )
     goal = floats("--goal", args.goal)
     parsed_start = floats("--start", args.start)
+    via = _via_points(args.via)
+    if args.waypoints is not None:
+        from timescale.plan.waypoints import load_waypoints
+
+        for option, value in (("--start", args.start), ("--goal", args.goal), ("--via", args.via)):
+            if value is not None:
+                raise SettingsError(
+                    option, value, "give the waypoints either in --waypoints FILE or as options"
+                )
+        points = load_waypoints(args.waypoints, tuple(robot.joint_names))
+        if points.shape[0] < 2:
+            raise SettingsError(
+                "--waypoints", args.waypoints, "the file needs at least two waypoints"
+            )
+        parsed_start, goal, via = points[0], points[-1], list(points[1:-1])
     m_hat = floats("--nominal-inertia", args.nominal_inertia)
     if is_paper:
         goal = np.array(paper.GOAL) if goal is None else goal
@@ -102,7 +117,12 @@ def _task_from_args(args: argparse.Namespace) -> Any:
         "accel_max": _limit_values("--accel-max", args.accel_max, robot.n),
         "velocity_scale": 1.0 if velocity_scale is None else velocity_scale,
         "plant": args.plant,
+        "via": via,
+        "path": args.path,
     }
+    deviation = floats("--max-deviation", args.max_deviation)
+    if deviation is not None:
+        settings["max_deviation"] = deviation if deviation.size > 1 else float(deviation[0])
     if margin is not None:
         settings["optimum_margin"] = margin
     if kp is not None or kv is not None or internal:
@@ -128,6 +148,20 @@ def _task_from_args(args: argparse.Namespace) -> Any:
     )
 
 
+def _via_points(text: str | None) -> list[np.ndarray]:
+    """``--via "Q1;Q2;…"``: the via points, each comma-separated like ``--goal``."""
+    if text is None:
+        return []
+    out = []
+    for k, item in enumerate(text.split(";")):
+        if not item.strip():
+            raise SettingsError("--via", text, f"via point {k + 1} is empty")
+        q = floats(f"--via (point {k + 1})", item.strip())
+        assert q is not None
+        out.append(q)
+    return out
+
+
 def _limit_values(option: str, text: str | None, n: int) -> Any:
     """A per-joint limit option: one value or n values, each positive or inf; else SettingsError
     naming the option (the values are checked again, per joint, by the task's Limits)."""
@@ -148,7 +182,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from timescale.experiment import run
 
     started = time.perf_counter()
-    if args.goal is None and not _is_paper(args.robot):
+    if args.goal is None and args.waypoints is None and not _is_paper(args.robot):
         raise SettingsError(
             "--goal",
             None,
@@ -287,6 +321,33 @@ def add_parser(sub: Any) -> None:
         metavar="Q",
         help="goal configuration [rad or m], one value per joint, e.g. 'pi/4,0.5' (required, "
         "except for 'paper': its goal)",
+    )
+    run.add_argument(
+        "--via",
+        metavar="Q1;Q2",
+        help="via points between --start and --goal, ';'-separated, each comma-separated like "
+        "--goal, e.g. '0.5,0;pi/4,0.2' (the path through them: --path)",
+    )
+    run.add_argument(
+        "--waypoints",
+        metavar="FILE",
+        help="all waypoints, start and goal included, from a file instead of --start/--via/"
+        "--goal: CSV (one configuration per line, optional header of joint names) or JSON (a "
+        'list of lists, or {"joint_names": [...], "points": [[...], ...]})',
+    )
+    run.add_argument(
+        "--path",
+        choices=("blend", "spline", "line"),
+        help="the path through the waypoints: 'blend' (default with via points: straight "
+        "segments, each corner blended by a circular arc within --max-deviation of its "
+        "waypoint), 'spline' (a cubic spline through them), 'line' (straight segments, "
+        "stopping at each waypoint; without via points the straight line of eq. (5))",
+    )
+    run.add_argument(
+        "--max-deviation",
+        metavar="R",
+        help="how far a blended corner may pass from its waypoint [rad]: one value, or one per "
+        "corner (0: stop there); default 0.1",
     )
     run.add_argument(
         "--start",
