@@ -9,7 +9,6 @@ not move (a_3 = 0) and asymmetric torque limits, driven by the paper's diagonal 
 
 from __future__ import annotations
 
-import contextlib
 import math
 from collections.abc import Callable
 from typing import Any
@@ -28,11 +27,10 @@ from timescale.control import (
     TimeScalingController,
     TrackingController,
 )
-from timescale.control import dahl_nielsen as dn_module
-from timescale.control import time_scaling as ts_module
 from timescale.control.base import PAPER_KPC as PAPER_KPC_
 from timescale.control.base import PAPER_KVC as PAPER_KVC_
-from timescale.control.base import affine_interval, saturate_in
+from timescale.control.kernels import interval as affine_interval
+from timescale.control.kernels import saturate_in
 from timescale.exceptions import SettingsError
 from timescale.model.nominal import Diagonal
 from timescale.model.robot import Robot
@@ -126,19 +124,6 @@ def _profile_by_hand(plan: BangBangPlan, sigma: float) -> tuple[float, float]:
     return 2 * plan.sdd_min * (sigma - sf), plan.sdd_min
 
 
-class _Spy:
-    """Records the (u, lo, hi) each saturate_in call receives."""
-
-    def __init__(self) -> None:
-        self.calls: list[tuple[float, float, float]] = []
-
-    def __call__(
-        self, u: float, lo: float, hi: float, midpoint: bool = False
-    ) -> tuple[float, bool]:
-        self.calls.append((u, lo, hi))
-        return saturate_in(u, lo, hi, midpoint)
-
-
 def _random_ts_state(
     plan: BangBangPlan, rng: np.random.Generator
 ) -> tuple[float, np.ndarray, np.ndarray, float, float]:
@@ -199,14 +184,12 @@ def test_tracking_law_equals_eq22_by_hand(
 
 
 # ---- time scaling: the c̈ interval (31)–(32) ---------------------------------------------------------
-def test_time_scaling_cdd_bounds_equal_brute_force_scan(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_time_scaling_cdd_bounds_equal_brute_force_scan() -> None:
     """At random states, the controller's [c̈^min, c̈^max] equals the set of c̈ whose eq.-(28)
     torque (written by hand) is inside the limits for every joint — found by scanning c̈
     finely — with a_2 < 0 (τ^min/τ^max swap) and a_3 = 0 (bounds nothing; its torque is
     feedback only and kept inside here). The returned c̈ is sat(u) with u = −k_vc ċ + k_pc (1 − c)
     (35), and the commanded torque at it is that torque, inside the limits."""
-    spy = _Spy()
-    monkeypatch.setattr(ts_module, "saturate_in", spy)
     ctrl = _ctrl("time_scaling")
     plan = ctrl.plan
     rng = _rng(3)
@@ -218,12 +201,11 @@ def test_time_scaling_cdd_bounds_equal_brute_force_scan(monkeypatch: pytest.Monk
         lo_bf, hi_bf = _scan_interval(torque)
         if math.isnan(lo_bf):
             continue
-        spy.calls.clear()
+        lo, hi = ctrl.cdd_interval(t, q, v, np.array([c, cd]))  # type: ignore[attr-defined]
         tau, zdot = ctrl.law(t, q, v, np.array([c, cd]))
-        (u, lo, hi) = spy.calls[-1]
         assert lo == pytest.approx(lo_bf, abs=1e-9)
         assert hi == pytest.approx(hi_bf, abs=1e-9)
-        assert u == pytest.approx(-100.0 * cd + 2500.0 * (1 - c), rel=1e-12)
+        u = -100.0 * cd + 2500.0 * (1 - c)  # eq. (35)
         cdd = float(np.clip(u, lo_bf, hi_bf))
         assert zdot[0] == pytest.approx(cd, rel=1e-15)
         assert zdot[1] == pytest.approx(cdd, abs=1e-9)
@@ -233,11 +215,9 @@ def test_time_scaling_cdd_bounds_equal_brute_force_scan(monkeypatch: pytest.Monk
         checked += 1
 
 
-def test_dahl_nielsen_sdd_bounds_equal_brute_force_scan(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_dahl_nielsen_sdd_bounds_equal_brute_force_scan() -> None:
     """The σ̈ interval of eq. (40) equals the brute-force set of σ̈ whose eq.-(38) torque is
     inside the limits; σ̈ = sat(u) with u = v_2 + (α/2)(v_1² − σ̇²) (41), σ̇ > 0."""
-    spy = _Spy()
-    monkeypatch.setattr(dn_module, "saturate_in", spy)
     ctrl = _ctrl("dahl_nielsen")
     plan = ctrl.plan
     rng = _rng(4)
@@ -252,11 +232,10 @@ def test_dahl_nielsen_sdd_bounds_equal_brute_force_scan(monkeypatch: pytest.Monk
         lo_bf, hi_bf = _scan_interval(torque)
         if math.isnan(lo_bf):
             continue
-        spy.calls.clear()
+        lo, hi = ctrl.sdd_interval(0.0, q, v, np.array([sigma, sigma_d]))  # type: ignore[attr-defined]
         tau, zdot = ctrl.law(0.0, q, v, np.array([sigma, sigma_d]))
-        (u, lo, hi) = spy.calls[-1]
         assert (lo, hi) == pytest.approx((lo_bf, hi_bf), abs=1e-9)
-        assert u == pytest.approx(v2 + 2500.0 * (v1_sq - sigma_d**2), rel=1e-9, abs=1e-9)
+        u = v2 + 2500.0 * (v1_sq - sigma_d**2)  # eq. (41)
         sdd = float(np.clip(u, lo_bf, hi_bf))
         assert zdot == pytest.approx([sigma_d, sdd], abs=1e-9)
         np.testing.assert_allclose(tau, torque(np.array([sdd]))[0], atol=1e-8)
@@ -549,13 +528,13 @@ def test_affine_interval_matches_scan(A: list[float], data: st.DataObject) -> No
 def test_saturate_in_rules() -> None:
     """sat(u; lo, hi) of eqs. (34), (40): clip into [lo, hi]; an empty interval (lo > hi) gives
     u itself and the empty flag."""
-    assert saturate_in(0.5, -1.0, 2.0) == (0.5, False)
-    assert saturate_in(-3.0, -1.0, 2.0) == (-1.0, False)
-    assert saturate_in(3.0, -1.0, 2.0) == (2.0, False)
-    assert saturate_in(3.0, -math.inf, math.inf) == (3.0, False)
-    assert saturate_in(0.0, 4.0, 2.0) == (0.0, True)
-    assert saturate_in(7.0, 4.0, 2.0) == (7.0, True)
-    assert saturate_in(7.0, 4.0, 2.0, midpoint=True) == (3.0, True)
+    assert saturate_in(0.5, -1.0, 2.0, False) == (0.5, False)
+    assert saturate_in(-3.0, -1.0, 2.0, False) == (-1.0, False)
+    assert saturate_in(3.0, -1.0, 2.0, False) == (2.0, False)
+    assert saturate_in(3.0, -math.inf, math.inf, False) == (3.0, False)
+    assert saturate_in(0.0, 4.0, 2.0, False) == (0.0, True)
+    assert saturate_in(7.0, 4.0, 2.0, False) == (7.0, True)
+    assert saturate_in(7.0, 4.0, 2.0, True) == (3.0, True)
 
 
 def test_gains_from_bandwidth_and_validation() -> None:
@@ -680,13 +659,13 @@ def _ride_the_most_allowed(
 
 
 def test_behind_the_plan_the_velocity_bound_lets_c_hold() -> None:
-    """base.scale_velocity_interval: in the last 1/λ before the plan meets its velocity cap at
+    """kernels.scale_velocity_interval: in the last 1/λ before the plan meets its velocity cap at
     full acceleration (the start of the coast), the barrier λ (σ̇_max − σ̇) alone asks c̈ < 0
     on the plan itself (c = 1, ċ = 0); behind the plan (c ≤ 1, ċ ≤ 0) the bound allows c̈ = 0,
     and ahead of it, or far from the cap, it is the barrier. So following the plan (c̈ = 0)
     stays allowed across the corner, where the barrier alone forbids it; and riding the most
     either bound allows (RK4), from the plan or from states behind it, σ̇ never exceeds σ̇_max."""
-    from timescale.control.base import scale_velocity_interval, velocity_interval
+    from timescale.control.kernels import scale_velocity_interval, velocity_interval
 
     def barrier(c, cd, s, sd, gamma, sd_max, rate):  # type: ignore[no-untyped-def]
         v_lo, v_hi = velocity_interval(cd * s + c * sd, sd_max, rate)
@@ -742,21 +721,14 @@ def test_velocity_bound_wins_over_the_torque_interval() -> None:
     assert free.law(t, q, v, z)[1][1] == pytest.approx(lo)
 
 
-@pytest.mark.parametrize("compiled", [False, True], ids=["numpy", "compiled"])
-def test_next_sample_interval_puts_the_next_samples_velocity_on_the_limit(compiled: bool) -> None:
+def test_next_sample_interval_puts_the_next_samples_velocity_on_the_limit() -> None:
     """In sampled mode the c̈ held over a period comes from |σ̇(t+T)| ≤ σ̇_max, exactly: from a
     state where the free flow of eq. (35) would end above the limit, the held c̈ lands σ̇ of the
-    next sample on σ̇_max (to rounding), and the period runs in the held mode (checked on the
-    NumPy law's recorded mode; the compiled tick, where Numba is installed, must land the same)."""
-    from timescale import jit
-    from timescale.control.base import next_sample_interval
+    next sample on σ̇_max (to rounding), and the period runs in the held mode at the interval's
+    upper end (the kernel's recorded mode)."""
+    from timescale.control import kernels as K
     from timescale.control.sampled import SampledController
 
-    with contextlib.nullcontext() if compiled else jit.disabled():
-        _next_sample_case(compiled, next_sample_interval, SampledController)
-
-
-def _next_sample_case(compiled: bool, next_sample_interval: Any, SampledController: Any) -> None:
     robot, plan, ctrl = _coasting_paper(True)
     loop = SampledController(ctrl, period=1e-3)
     assert ctrl.period == 1e-3
@@ -769,13 +741,13 @@ def _next_sample_case(compiled: bool, next_sample_interval: Any, SampledControll
     lo_t, hi_t = ctrl.cdd_interval(t, q, v, np.array([c0, 0.0]))
     u = PAPER_KPC_ * (1 - c0)
     assert lo_t < u < hi_t
-    x1, cd1 = ts_module.linear_flow(PAPER_KPC_, PAPER_KVC_, c0 - 1, 0.0, 1e-3)
+    x1, cd1 = K.linear_flow(PAPER_KPC_, PAPER_KVC_, c0 - 1, 0.0, 1e-3)
     s1, sd1, _ = plan.sample(t + 1e-3)
     assert cd1 * s1 + (1 + x1) * sd1 > V_LIMIT  # the free flow would overshoot
     loop.step(q, v)
-    lo, hi = next_sample_interval(c0, 0.0, s1, sd1, 1e-3, V_LIMIT)
-    if not compiled:
-        assert ctrl._mode[5] == "held" and ctrl._mode[4] == hi
+    lo, hi = K.next_sample_interval(c0, 0.0, s1, sd1, 1e-3, V_LIMIT)
+    PS = ctrl.fast().PS
+    assert PS[K.S_KIND] == K.HELD and PS[K.S_CDD] == hi
     loop.step(q, v)
     c, cd = ctrl.state[:2]
     assert cd * s1 + c * sd1 == pytest.approx(V_LIMIT, rel=1e-12)

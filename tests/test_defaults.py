@@ -27,7 +27,12 @@ import reference_two_link as ref
 
 from timescale.cli import main
 from timescale.control import Gains
-from timescale.control.arrival import Arrival, ArrivalPart, IntegralAction
+from timescale.control.arrival import (
+    Arrival,
+    ArrivalPart,
+    FrictionCompensation,
+    IntegralAction,
+)
 from timescale.control.tracking import TrackingController
 from timescale.exceptions import SettingsError
 from timescale.experiment import Task, prepare, run
@@ -205,32 +210,31 @@ def test_friction_speed_is_where_the_joint_runs_out_of_torque(
 
 
 # ---- parts ------------------------------------------------------------------------------------
-class _Push(ArrivalPart):
-    """A constant feedforward torque: what a part adds must reach τ exactly."""
+class _Unknown(ArrivalPart):
+    """A part with no term in the compiled laws (no ``pack``)."""
 
-    name = "push"
-
-    def __init__(self, tau: np.ndarray) -> None:
-        self.tau = tau
-
-    def feedforward(self, t: float, q: np.ndarray, v: np.ndarray, e: np.ndarray) -> np.ndarray:
-        return self.tau
+    name = "unknown"
 
 
 def test_a_part_is_a_term_of_the_law(paper_plan: BangBangPlan, paper_robot: Robot) -> None:
-    """A part's feedforward term is added to the tracking law (22) unchanged: τ(with part) −
-    τ(without) = the part's torque, at several states; a stateful part (integral action) is
-    refused by a scheme that cannot integrate it, naming the part."""
+    """A part's feedforward term is added to the tracking law (22) unchanged: with viscous
+    friction compensation alone (f̂_C = 0), τ(with part) − τ(without) = b̂ ∘ q̇ at several
+    states; a part the kernels have no term for is refused, naming it; a stateful part
+    (integral action) is refused by a scheme that cannot integrate it, naming the part."""
     model = Diagonal(paper_plan.m_hat, paper_plan.path.a)
-    push = np.array([0.3, -0.2])
+    b_hat = np.array([0.3, -0.2])
     args = (paper_plan, Gains.paper(2), model, paper_robot.torque_min, paper_robot.torque_max)
     bare = TrackingController(*args)
-    pushed = TrackingController(*args, parts=(_Push(push),))
+    pushed = TrackingController(
+        *args, parts=(FrictionCompensation(b_hat, np.zeros(2), 1e-5, 1e-2),)
+    )
     rng = np.random.default_rng(1)
     for t in (0.0, 0.1, 0.3, 0.5):
         q, v = rng.normal(size=2), rng.normal(size=2)
         diff = pushed.law(t, q, v, np.zeros(0))[0] - bare.law(t, q, v, np.zeros(0))[0]
-        np.testing.assert_allclose(diff, push, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(diff, b_hat * v, rtol=0, atol=1e-12)
+    with pytest.raises(SettingsError, match="unknown"):
+        TrackingController(*args, parts=(_Unknown(),))
     integral = IntegralAction(
         Arrival(integral=True),
         paper_plan,

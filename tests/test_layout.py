@@ -177,8 +177,8 @@ def test_no_import_cycle() -> None:
 #: (issue 19 item 2: the kernels a leaf). The test below fails on any other such cycle, and on
 #: one of these once it is gone, so that this list only shrinks.
 KNOWN_TYPE_CHECKING_CYCLES = [
-    # base imports arrival and kernels; arrival and kernels name base's Gains / Controller
-    ["timescale.control.arrival", "timescale.control.base", "timescale.control.kernels"],
+    # base imports arrival; arrival names base's Gains (kernels, a leaf, is out of it)
+    ["timescale.control.arrival", "timescale.control.base"],
     # plant imports the MuJoCo plant lazily; the MuJoCo plant names plant's Inputs
     ["timescale.sim.mujoco_plant", "timescale.sim.plant"],
 ]

@@ -1,9 +1,11 @@
 """Tests of the lean simulation path (timescale.jit, timescale.control.kernels, timescale.sim.lean).
 
-The lean path must compute what the NumPy code computes: the references are (1) trajectories
-of the code at commit 00479ec, before any of this existed (tests/data/reference_00479ec.npz,
-made by tests/data/make_reference.py from an export of that commit), and (2) the NumPy path of
-today's code, run in the same test with the compiled kernels switched off. Speed itself is
+The lean path must compute what the simulator's NumPy loop computes: the references are (1)
+trajectories of the code at commit 00479ec, before the kernels existed
+(tests/data/reference_00479ec.npz, made by tests/data/make_reference.py from an export of that
+commit), and (2) the NumPy loop of today's code around the same kernels, run in the same test
+with the compiled stages switched off (jit.disabled); and a tick of the sampled interface is the
+advance then the law (_ticks_agree). Speed itself is
 measured by ``timescale bench --only cost``, never asserted here.
 """
 
@@ -248,39 +250,48 @@ def _three_joint(scheme: str, velocity: float = math.inf) -> Controller:
 def _ticks_agree(
     fast: Controller, ref: Controller, period: float, ticks: int, rng: np.random.Generator
 ) -> None:
-    """``ticks`` sampled ticks of ``fast`` (compiled) and ``ref`` (NumPy) on the same noisy
-    measurements around the reference, a reset, and the same ticks again: torques, commands,
-    empty flags and internal states equal bit for bit."""
+    """``ticks`` sampled ticks of ``fast`` (one kernel call per tick) against the definition
+    of the sampled interface on ``ref``: z advanced from the previous tick with its measurement
+    held (:meth:`Controller.advance`), then the law at the new measurement
+    (:meth:`Controller.law`) and the saturation (2); on the same noisy measurements around the
+    reference, a reset, and the same ticks again: torques, commands, empty flags and internal
+    states equal bit for bit."""
     from timescale.control.sampled import SampledController
 
-    loops = SampledController(fast, period), SampledController(ref, period)
+    loop = SampledController(fast, period)
+    ref.period = period
     plan = fast.plan
+    z = ref.initial_state()
+    prev: tuple[float, np.ndarray, np.ndarray] | None = None
+    empties = 0
     for k in range(2 * ticks):
         if k == ticks:
-            for loop in loops:
-                loop.reset()
+            loop.reset()
+            z, prev = ref.initial_state(), None
         t = (k % ticks) * period
         s, sd, _ = (float(x) for x in plan.at_time(t))
         q = plan.path(s) + rng.normal(0.0, 0.02, 3)
         v = plan.path.a * sd + rng.normal(0.0, 0.3, 3)
-        tau_fast = loops[0].step(q, v)
-        with jit.disabled():
-            tau_ref = loops[1].step(q, v)
-        np.testing.assert_array_equal(tau_fast, tau_ref)
-        np.testing.assert_array_equal(fast.last_command, ref.last_command)
-        np.testing.assert_array_equal(fast.state, ref.state)
+        tau_fast = loop.step(q, v)
+        if prev is not None:
+            z = ref.advance(prev[0], t, prev[1], prev[2], z)
+        tc, _ = ref.law(t, q, v, z)
+        empties += ref.last_empty and k >= ticks
+        np.testing.assert_array_equal(tau_fast, ref.saturate(tc))
+        np.testing.assert_array_equal(fast.last_command, tc)
+        np.testing.assert_array_equal(fast.state, z)
         assert fast.last_empty == ref.last_empty
-    assert fast.empty_count == ref.empty_count
+        prev = (t, q, v)
+    assert fast.empty_count == empties
 
 
 @pytest.mark.parametrize("scheme", list(SCHEMES))
 @pytest.mark.parametrize("velocity", [math.inf, 0.9], ids=["torque only", "velocity limits"])
 @pytest.mark.parametrize("period", [1e-3, 2.5e-4])
-def test_compiled_tick_equals_the_numpy_tick(scheme: str, velocity: float, period: float) -> None:
-    """Controller.torque through the compiled kernel (advance over the period, law,
-    saturation) returns the same torques, commands, empty flags and internal states as the
-    NumPy code, bit for bit, over 400 ticks of noisy measurements around the reference, with a
-    reset in the middle."""
+def test_tick_is_the_advance_then_the_law(scheme: str, velocity: float, period: float) -> None:
+    """Controller.torque (one kernel tick: advance over the period, law, saturation) is
+    advance-then-law-then-saturate of the sampled interface, bit for bit, over 400 ticks of
+    noisy measurements around the reference, with a reset in the middle (_ticks_agree)."""
 
     rng = np.random.default_rng(7)
     fast, ref = _three_joint(scheme, velocity), _three_joint(scheme, velocity)
@@ -362,13 +373,13 @@ def _three_joint_parts(scheme: str, velocity: float, online: bool) -> Controller
 )
 @pytest.mark.parametrize("velocity", [math.inf, 0.9], ids=["torque only", "velocity limits"])
 @pytest.mark.parametrize("period", [1e-3, 2.5e-4])
-def test_compiled_tick_with_arrival_parts_equals_the_numpy_tick(
+def test_tick_with_arrival_parts_is_the_advance_then_the_law(
     scheme: str, online: bool, velocity: float, period: float
 ) -> None:
     """Controller.torque with friction compensation (moving and standstill), damping after t_f
-    and the braking law (terminal, or online from t_0) through the compiled kernel returns the
-    NumPy code's torques, commands, empty flags and internal states bit for bit, over 1.6 t_f of
-    noisy measurements around the reference, with a reset in the middle."""
+    and the braking law (terminal, or online from t_0) is advance-then-law-then-saturate, bit
+    for bit, over 1.6 t_f of noisy measurements around the reference, with a reset in the
+    middle (_ticks_agree)."""
 
     rng = np.random.default_rng(11)
     fast = _three_joint_parts(scheme, velocity, online)
@@ -377,12 +388,13 @@ def test_compiled_tick_with_arrival_parts_equals_the_numpy_tick(
     _ticks_agree(fast, ref, period, math.ceil(1.6 * fast.plan.duration / period), rng)
 
 
-def test_integral_action_keeps_the_numpy_law(paper_robot: Robot) -> None:
-    """Integral action (a state of its own) has no compiled form: a run whose parts include it
-    takes the NumPy law (fast_law is None) and, with Numba on, gives the series of the NumPy
-    path bit for bit, continuous and sampled, its ξ moving after t_f."""
-    from timescale.control import kernels
+def test_integral_action_runs_on_the_kernels(paper_robot: Robot) -> None:
+    """Integral action (a state ξ of its own, in z after (c, ċ)) is in the kernels: the lean
+    loop's compiled stages give the series of the simulator's NumPy loop around the same law
+    bit for bit, continuous and sampled; sampled, ξ moved after t_f, and each tick's update is
+    ξ += T ξ̇ with ξ̇ = e_p = q_d(c s_f) − q of the settled arm (the kernels' integral_rate)."""
     from timescale.control.arrival import Arrival
+    from timescale.control.sampled import SampledController
 
     task = _default_task("paper", paper_robot, arrival=Arrival(integral=True))
     plan, m_hat, gains = prepare(task)
@@ -393,7 +405,7 @@ def test_integral_action_keeps_the_numpy_law(paper_robot: Robot) -> None:
         )
 
     assert "integral" in {p.name for p in make().parts}
-    assert kernels.fast_law(make()) is None
+    assert make().fast() is not None
     for rate in (None, 1000.0):
         ctrls: list[Controller] = []
 
@@ -406,11 +418,14 @@ def test_integral_action_keeps_the_numpy_law(paper_robot: Robot) -> None:
         if rate is not None:  # the run reached the integrating phase: ξ moved
             assert np.any(ctrls[0].state[2:] != 0.0)
             np.testing.assert_array_equal(ctrls[0].state, ctrls[1].state)
-
-
-def test_the_kernels_braking_clamp_is_the_arrival_modules() -> None:
-    """The braking acceleration's clamp in the kernels (literals, for Numba's cache) is the one
-    of timescale.control.arrival."""
-    from timescale.control import arrival, kernels
-
-    assert (kernels.A_MIN, kernels.A_MAX) == (arrival._A_MIN, arrival._A_MAX)
+    # one tick of a settled arm near the goal after t_f: ξ̇ = e_p exactly
+    ctrl = make()
+    loop = SampledController(ctrl, 1e-3, t0=plan.duration + 0.1)
+    sf, goal = plan.path.sf, plan.path.goal
+    q = goal + np.array([2e-3, -1e-3])
+    v = np.zeros(2)
+    loop.step(q, v)
+    c = ctrl.state[0]
+    loop.step(q, v)
+    e = plan.path(c * sf) - q  # eq. (29) at the first tick's c, the mode of its period
+    np.testing.assert_allclose(ctrl.state[2:], 1e-3 * e, rtol=1e-12, atol=0)

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from timescale.control import SCHEMES, Controller, Gains
-from timescale.control.arrival import Arrival, ArrivalPart, hooks
+from timescale.control.arrival import Arrival, ArrivalPart
 from timescale.control.base import DEFAULT_OMEGA, PAPER_ALPHA, ArmBound
 
 if TYPE_CHECKING:
@@ -700,7 +700,7 @@ def make_controller(
         friction = model_friction and not arrival.friction
         parts = arrival.build(plan, m_hat, gains, believed, limits.torque_min, limits.torque_max)
         if not SCHEMES[scheme].stateful_parts:  # tracking, Dahl–Nielsen: the terms of their laws
-            parts = tuple(p for p in parts if not hooks(p) & {"rate", "steers"})
+            parts = tuple(p for p in parts if not (p.n_states or p.steers))
     nominal = make_model(model, m_hat, plan.path.a, believed, friction)
     return SCHEMES[scheme](plan, gains, nominal, limits, parts=parts, arm_bound=arm)
 

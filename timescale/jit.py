@@ -1,13 +1,12 @@
-"""Optional compilation of the inner loops with Numba (the ``fast`` extra).
+"""Compilation of the inner loops with Numba (a dependency of the package).
 
-The control laws and the simulator's integrator have two implementations that compute the same
-numbers in the same order: the readable NumPy code of :mod:`timescale.control` and
-:mod:`timescale.sim.simulator`, and scalar loops (:mod:`timescale.control.kernels`,
-:mod:`timescale.sim.fast`) that Numba compiles. Without Numba, or with the environment variable
-``TIMESCALE_NUMBA=0``, only the NumPy code runs; the results are the same to the last bit
-(tests/test_speed.py), only slower.
+The control laws and the simulator's compiled stages are scalar loops
+(:mod:`timescale.control.kernels`, the phase-plane passes of :mod:`timescale.plan.phase_plane`)
+written once; Numba compiles them. With the environment variable ``TIMESCALE_NUMBA=0`` (or
+Numba missing) the same functions run as plain Python, slower; the simulator then takes its
+NumPy loop around the same laws.
 
-Nothing here imports Numba until :func:`enabled` or :func:`njit` is first called, so
+Nothing here imports Numba until a kernel is first called or :func:`enabled` is asked, so
 ``import timescale`` stays light.
 """
 
@@ -41,14 +40,11 @@ def enabled() -> bool:
     return not _state["off"] and bool(_numba())
 
 
-def off() -> bool:
-    """True inside :func:`disabled` (cheap: no import)."""
-    return bool(_state["off"])
-
-
 @contextmanager
 def disabled() -> Iterator[None]:
-    """Within this block, run the NumPy code only (for tests that compare the two)."""
+    """Within this block :func:`enabled` is False: the simulator takes its NumPy loop (the same
+    kernels, called through ``Controller.law`` and ``torque``) instead of the compiled stages
+    (for tests that compare the two loops)."""
     old = _state["off"]
     _state["off"] = True
     try:
@@ -57,18 +53,62 @@ def disabled() -> Iterator[None]:
         _state["off"] = old
 
 
+class _Lazy:
+    """A kernel not compiled yet: its module's kernels are compiled (or, without Numba, left as
+    Python functions) together at the first call of any of them, and put in place of these
+    stand-ins in the module, so that a kernel that calls another finds the compiled one."""
+
+    def __init__(self, fn: Callable[..., Any]) -> None:
+        self.py_func = fn
+        self.__name__ = fn.__name__
+        self.__qualname__ = fn.__qualname__
+        self.__doc__ = fn.__doc__
+        self.__module__ = fn.__module__
+        self.__wrapped__ = fn
+
+    def resolve(self) -> Callable[..., Any]:
+        """The compiled kernel (or the Python function without Numba)."""
+        _materialize(self.__module__)
+        return _done[(self.__module__, self.__name__)]
+
+    def __call__(self, *args: Any) -> Any:
+        return self.resolve()(*args)
+
+
+_pending: dict[str, list[_Lazy]] = {}
+_done: dict[tuple[str, str], Callable[..., Any]] = {}
+
+
+def _materialize(module: str) -> None:
+    """Compile every pending kernel of ``module`` and replace its stand-in there."""
+    import sys
+
+    lazies = _pending.pop(module, None)
+    if lazies is None:
+        return
+    nb = _numba()
+    mod = sys.modules[module]
+    for lazy in lazies:
+        fn = lazy.py_func
+        real = nb.njit(cache=True, nogil=True, error_model="numpy")(fn) if nb else fn
+        _done[(module, lazy.__name__)] = real
+        if getattr(mod, lazy.__name__, None) is lazy:
+            setattr(mod, lazy.__name__, real)
+
+
 def njit(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """``numba.njit`` with the settings every kernel needs, compiled on first call.
+    """``numba.njit`` with the settings every kernel needs, applied at the first call.
 
     IEEE arithmetic as NumPy's (no fastmath: no reassociation, no fused multiply-add), NumPy's
-    error model (x/0 gives inf or nan, as in the NumPy code, instead of raising), and the
-    compiled code cached on disk so later processes load it instead of compiling. Without Numba
-    the function is returned as it is (it is then never called on the fast path).
+    error model (x/0 gives inf or nan instead of raising), and the compiled code cached on
+    disk so later processes load it instead of compiling. Without Numba (or with
+    ``TIMESCALE_NUMBA=0``) the function runs as plain Python, the same code. Nothing is
+    imported or compiled when the module is imported (``import timescale`` stays light): the
+    module's kernels are compiled together at the first call of any of them (:class:`_Lazy`).
     """
-    nb = _numba()
-    if not nb:
-        return fn
-    return nb.njit(cache=True, nogil=True, error_model="numpy")(fn)  # type: ignore[no-any-return]
+    lazy = _Lazy(fn)
+    _pending.setdefault(fn.__module__, []).append(lazy)
+    return lazy
 
 
 def entry(fn: Callable[..., Any], *example: Any) -> Callable[..., Any]:
@@ -78,6 +118,8 @@ def entry(fn: Callable[..., Any], *example: Any) -> Callable[..., Any]:
     a small kernel's cost). The caller must pass arguments of exactly those types (float64
     C-contiguous arrays, floats, ints). Without Numba: ``fn`` itself.
     """
+    if isinstance(fn, _Lazy):
+        fn = fn.resolve()
     nb = _numba()
     if not nb:
         return fn

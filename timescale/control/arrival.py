@@ -86,10 +86,9 @@ slower than the arm (UR5, the Panda).
 The measurement the benchmark reports (the paper's law and this option side by side on the
 paper's arm, UR5 and the Panda) is :mod:`timescale.studies.arrival`.
 
-Compiled form: friction compensation, damping and the braking law (terminal or online, on the
-bang-bang plan) are in :mod:`timescale.control.kernels`, bit for bit the NumPy terms here, so
-the defaults run on the fast path; integral action runs on the NumPy law only
-(:func:`timescale.control.kernels.fast_law` returns None for it).
+Where the terms are: every part's term is written once, in :mod:`timescale.control.kernels`
+(compiled with Numba, plain Python without it); a part here holds its settings and packs them
+into the kernel's arrays (:meth:`ArrivalPart.pack`).
 """
 
 from __future__ import annotations
@@ -112,10 +111,6 @@ PARTS = ("friction", "damping", "integral", "terminal", "online")
 
 #: the parts :class:`Arrival` enables by default (``--arrival`` without a value)
 DEFAULT_PARTS = ("friction", "damping", "terminal")
-
-#: a braking acceleration is clamped into this range [1/s^2] before use
-_A_MIN = 1e-9
-_A_MAX = 1e9
 
 #: a sampled controller integrates the braking law's free mode with RK4 substeps of at most
 #: this [s] ...
@@ -304,27 +299,29 @@ def parse_arrival(text: str | None) -> Arrival | None:
 
 
 class ArrivalPart:
-    """One concern of the arrival stage, called by a controller through a small interface.
+    """One concern of the arrival stage: a term of the compiled law, with its own numbers.
 
-    A controller holds its parts as a tuple and calls, for each part, only the hooks the part
-    overrides (:func:`hooks`); every hook is a term of the law, not a switch inside it:
+    A controller holds its parts as a tuple; each part writes its parameters into the kernel's
+    arrays (:meth:`pack`, the rows and slots of :mod:`timescale.control.kernels`), where the
+    law adds its term (the kernels' ``with_parts``, ``integral_rate``, ``braking_u``):
 
-    - :meth:`feedforward` — a torque added to h of the nominal model (τ = k p̈ + h), so it
-      also enters the c̈ (σ̈) bounds (31)–(32), like the model's own gravity and friction;
-    - :meth:`feedback` — a torque added to the PD feedback k_v ė_p + k_p e_p;
-    - :attr:`n_states`, :meth:`rate`, :meth:`clamp` — an internal state x of the part (a
-      slice of the controller's z), its rate ẋ and a clamp after a sampled update;
-    - :meth:`steers`, :meth:`u` — replaces u of eq. (35) by the part's own c̈ law at time t
-      (time scaling only; at most one such part).
+    - a feedforward term of h (friction compensation), so it also enters the c̈ (σ̈) bounds
+      (31)–(32), like the model's own gravity and friction;
+    - a feedback term added to k_v ė_p + k_p e_p (damping after t_f, integral action);
+    - an internal state of the part (:attr:`n_states`: integral action's ξ, a slice of the
+      controller's z after the scheme's own);
+    - a replacement of u of eq. (35) (:attr:`steers`: the braking law; at most one part).
 
-    The stateless parts (feedforward, feedback) apply to every scheme; the others to the
-    time-scaling scheme only.
+    The stateless parts apply to every scheme; a part with a state or one that steers, to the
+    time-scaling scheme only. Each kind of part may appear once in a controller.
     """
 
     #: the name of the part (one of :data:`PARTS`, "braking" for terminal/online)
     name: str = ""
     #: size of the part's internal state
     n_states: int = 0
+    #: whether the part replaces u of eq. (35) by its own c̈ law (time scaling only)
+    steers: bool = False
     #: the fastest rate [1/s] of the c̈ law it steers with (0: it does not steer); a sampled
     #: controller's substeps resolve it
     steer_rate: float = 0.0
@@ -336,56 +333,22 @@ class ArrivalPart:
         rate = self.steer_rate
         return min(BRAKING_STEP, BRAKING_STEP_RATE / rate) if rate > 0 else BRAKING_STEP
 
-    def feedforward(self, t: float, q: np.ndarray, v: np.ndarray, e: np.ndarray) -> np.ndarray:
-        """Torque [N m], shape (n,), added to h at time t [s], state (q, q̇), error e_p."""
-        raise NotImplementedError
+    def pack(self, PJ: np.ndarray, PS: np.ndarray) -> None:
+        """Write the part's numbers into the kernel's per-joint rows ``PJ`` and scalar slots
+        ``PS`` (:class:`timescale.control.kernels.FastLaw`)."""
+        from timescale.exceptions import SettingsError
 
-    def feedback(self, t: float, e: np.ndarray, ed: np.ndarray, x: np.ndarray) -> np.ndarray | None:
-        """Torque [N m], shape (n,), added to the feedback (None: nothing at this t)."""
-        raise NotImplementedError
-
-    def rate(
-        self,
-        t: float,
-        q: np.ndarray,
-        v: np.ndarray,
-        e: np.ndarray,
-        tau_cmd: np.ndarray,
-        x: np.ndarray,
-    ) -> np.ndarray:
-        """ẋ, shape (n_states,), given the commanded torque τ_cmd [N m] (before saturation)."""
-        raise NotImplementedError
-
-    def clamp(self, x: np.ndarray) -> np.ndarray:
-        """x kept inside its bounds after a sampled update x += T ẋ."""
-        return x
-
-    def steers(self, t: float) -> bool:
-        """Whether :meth:`u` replaces u of eq. (35) at time t [s]."""
-        raise NotImplementedError
-
-    def braking(self, sigma: float, s: float, gamma: float, lo: float, hi: float) -> float:
-        """The part's own acceleration parameter of :meth:`u`, from the c̈ bounds (held over a
-        sampled period)."""
-        raise NotImplementedError
-
-    def u(self, c: float, cd: float, s: float, sd: float, sdd: float, brake: float) -> float:
-        """u [1/s^2] at (c, ċ), plan sample (s, ṡ, s̈) and :meth:`braking`'s value."""
-        raise NotImplementedError
+        raise SettingsError("arrival", self.name, "has no term in the compiled laws (no pack)")
 
 
-def hooks(part: ArrivalPart) -> frozenset[str]:
-    """The hooks ``part`` implements: a subset of feedforward, feedback, rate, steers."""
-    return frozenset(
-        name
-        for name in ("feedforward", "feedback", "rate", "steers")
-        if getattr(type(part), name) is not getattr(ArrivalPart, name)
-    )
+def _row(x: float | np.ndarray, n: int) -> np.ndarray:
+    return np.broadcast_to(np.asarray(x, dtype=float), (n,))
 
 
 class FrictionCompensation(ArrivalPart):
     """The URDF's viscous and Coulomb friction as feedforward, with standstill handling:
-    f̂ = b̂ q̇ + f̂_C φ, φ = sgn(q̇) moving, sat(e_p/ε_f; −1, 1) at standstill (module docstring).
+    f̂ = b̂ q̇ + f̂_C φ, φ = sgn(q̇) moving, sat(e_p/ε_f; −1, 1) at standstill (module docstring;
+    the term is the kernels' ``friction_term``).
 
     Args:
         viscous, coulomb: b̂ [N m s/rad], f̂_C [N m] of the controller's model, shape (n,).
@@ -406,10 +369,15 @@ class FrictionCompensation(ArrivalPart):
         self.band = band
         self.rest_velocity = rest_velocity
 
-    def feedforward(self, t: float, q: np.ndarray, v: np.ndarray, e: np.ndarray) -> np.ndarray:
-        moving = np.abs(v) > self.rest_velocity
-        phi = np.where(moving, np.sign(v), np.clip(e / self.band, -1.0, 1.0))
-        return self.viscous * v + self.coulomb * phi
+    def pack(self, PJ: np.ndarray, PS: np.ndarray) -> None:
+        import timescale.control.kernels as K
+
+        n = PJ.shape[1]
+        PS[K.S_FRIC] = 1.0
+        PJ[K.J_FV] = self.viscous
+        PJ[K.J_FC] = self.coulomb
+        PJ[K.J_FBAND] = _row(self.band, n)
+        PJ[K.J_FREST] = _row(self.rest_velocity, n)
 
 
 class ExtraDamping(ArrivalPart):
@@ -425,13 +393,18 @@ class ExtraDamping(ArrivalPart):
         self.extra = np.asarray(extra, dtype=float).copy()
         self.t_final = t_final
 
-    def feedback(self, t: float, e: np.ndarray, ed: np.ndarray, x: np.ndarray) -> np.ndarray | None:
-        return self.extra * ed if t >= self.t_final else None
+    def pack(self, PJ: np.ndarray, PS: np.ndarray) -> None:
+        import timescale.control.kernels as K
+
+        PS[K.S_DAMP] = 1.0
+        PS[K.S_DTF] = self.t_final
+        PJ[K.J_DX] = self.extra
 
 
 class IntegralAction(ArrivalPart):
     """Integral action near the goal with anti-windup: τ_I = k_I ∘ ξ, ξ̇ = e_p once settled near
-    the goal after t_f (module docstring); its state is ξ, shape (n,).
+    the goal after t_f (module docstring; the kernels' ``integral_rate``); its state is ξ,
+    shape (n,). The torque limits of its conditional integration are the controller's.
 
     Args:
         option: the band, speed, ratio and limit settings.
@@ -459,53 +432,32 @@ class IntegralAction(ArrivalPart):
         self.speed = option.integral_speed
         #: k_I = ρ k_v,a k_p / m̂ [N m/(rad s)], shape (n,)
         self.ki = option.integral_ratio * kv_after * kp / m_hat
-        self.torque_min = torque_min
-        self.torque_max = torque_max
         #: |ξ_i| ≤ xi_max_i [rad s] so that |k_I ξ| ≤ integral_limit · min(τ^max, −τ^min)
         self.xi_max = option.integral_limit * np.minimum(torque_max, -torque_min) / self.ki
 
-    def feedback(self, t: float, e: np.ndarray, ed: np.ndarray, x: np.ndarray) -> np.ndarray:
-        return self.ki * x
+    def pack(self, PJ: np.ndarray, PS: np.ndarray) -> None:
+        import timescale.control.kernels as K
 
-    def rate(
-        self,
-        t: float,
-        q: np.ndarray,
-        v: np.ndarray,
-        e: np.ndarray,
-        tau_cmd: np.ndarray,
-        x: np.ndarray,
-    ) -> np.ndarray:
-        """ξ̇ [rad], shape (n,): e_p once settled near the goal after t_f, else 0 (anti-windup)."""
-        if (
-            t < self.t_final
-            or np.max(np.abs(self.goal - q)) > self.band
-            or np.max(np.abs(v)) > self.speed
-        ):
-            return np.zeros_like(e)
-        push_up = e > 0
-        blocked = (
-            (push_up & (tau_cmd >= self.torque_max))
-            | (~push_up & (tau_cmd <= self.torque_min))
-            | (push_up & (x >= self.xi_max))
-            | (~push_up & (x <= -self.xi_max))
-        )
-        return np.where(blocked, 0.0, e)
-
-    def clamp(self, x: np.ndarray) -> np.ndarray:
-        """ξ clipped into [−ξ_max, ξ_max] (after a sampled update)."""
-        return np.clip(x, -self.xi_max, self.xi_max)
+        PS[K.S_INT] = 1.0
+        PS[K.S_ITF] = self.t_final
+        PS[K.S_IBAND] = self.band
+        PS[K.S_ISPEED] = self.speed
+        PJ[K.J_KI] = self.ki
+        PJ[K.J_XIMAX] = self.xi_max
+        PJ[K.J_GOAL] = self.goal
 
 
 class BrakingLaw(ArrivalPart):
     """The braking-curve law for c (module docstring, **terminal** and **online**): after t_f,
-    or from t_0 on with ``from_start``, it replaces u of eq. (35).
+    or from t_0 on with ``from_start``, it replaces u of eq. (35) (the kernels'
+    ``braking_accel``, ``braking_u``, ``braking_flow``).
 
     Args:
         sf: s_f of the path; t_final: t_f [s]; omega: ω_0 [1/s]; margin: β in (0, 1].
     """
 
     name = "braking"
+    steers = True
 
     def __init__(
         self, sf: float, t_final: float, omega: float, margin: float, from_start: bool = False
@@ -517,28 +469,32 @@ class BrakingLaw(ArrivalPart):
         self.from_start = from_start
         self.steer_rate = 2.0 * omega  # the linear zone's u ≈ ω_0² (1 − c) − 2 ω_0 ċ
 
-    def steers(self, t: float) -> bool:
-        return self.from_start or t >= self.t_final
+    def pack(self, PJ: np.ndarray, PS: np.ndarray) -> None:
+        import timescale.control.kernels as K
 
-    def braking(self, sigma: float, s: float, gamma: float, lo: float, hi: float) -> float:
-        """A [1/s^2 in s-units]: the braking σ̈ available now, from c̈ ∈ [lo, hi] (31)–(32)."""
-        a = -(lo * s + gamma) if sigma <= self.sf else hi * s + gamma
-        if not math.isfinite(a):
-            return _A_MAX
-        return min(max(a, _A_MIN), _A_MAX)
+        PS[K.S_BRAKE] = 1.0
+        PS[K.S_BSF], PS[K.S_BTF] = self.sf, self.t_final
+        PS[K.S_BW0], PS[K.S_BBETA] = self.omega, self.margin
+        PS[K.S_BFROM] = 1.0 if self.from_start else 0.0
+        PS[K.S_BSTEP] = self.substep
+
+    def _slots(self) -> np.ndarray:
+        import timescale.control.kernels as K
+
+        PS = np.zeros(K.S_SIZE)
+        self.pack(np.zeros((K.J_ROWS, 0)), PS)
+        return PS
 
     def path_accel(self, sigma: float, sigma_d: float, brake: float) -> float:
-        """σ̈* of the braking law at (σ, σ̇) with braking acceleration ``brake`` = A."""
-        w0 = self.omega
-        ba = self.margin * brake
-        left = self.sf - sigma  # D
-        d = ba / w0
-        root = math.sqrt(2.0 * ba * abs(left) + d * d)
-        target = math.copysign(root - d, left)  # σ̇*(D)
-        slope = ba / root  # g(D) = dσ̇*/dD
-        return -slope * target + 2.0 * w0 * (target - sigma_d)
+        """σ̈* [1/s^2 in s-units] of the braking law at (σ, σ̇) with braking acceleration
+        ``brake`` = A (the kernels' ``braking_path_accel``)."""
+        import timescale.control.kernels as K
+
+        return float(K.braking_path_accel(self._slots(), sigma, sigma_d, brake))
 
     def u(self, c: float, cd: float, s: float, sd: float, sdd: float, brake: float) -> float:
-        """u = (σ̈* − γ)/s [1/s^2] of the braking law at (c, ċ) and plan sample (s, ṡ, s̈)."""
-        gamma = 2.0 * cd * sd + c * sdd
-        return (self.path_accel(c * s, cd * s + c * sd, brake) - gamma) / s
+        """u = (σ̈* − γ)/s [1/s^2] of the braking law at (c, ċ), plan sample (s, ṡ, s̈) and
+        braking acceleration A = ``brake`` (the kernels' ``braking_u``)."""
+        import timescale.control.kernels as K
+
+        return float(K.braking_u(self._slots(), c, cd, s, sd, sdd, brake))

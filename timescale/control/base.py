@@ -19,20 +19,18 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
-from timescale import jit
-from timescale.control.arrival import ArrivalPart, hooks
+from timescale.control.arrival import ArrivalPart
+from timescale.control.kernels import DAHL_NIELSEN, FastLaw
 from timescale.exceptions import SettingsError
 from timescale.model.nominal import NominalModel
 from timescale.plan.base import Plan
 from timescale.plan.limits import Limits
 
-_NO_STATE = slice(0, 0)
 _F64 = np.dtype(np.float64)
 
 #: The paper's gains, eq. (37) and Sections 6.2–6.3.
@@ -298,173 +296,26 @@ class ArmBound:
         return int(self.inertia.size)
 
 
-def affine_interval(
-    A: np.ndarray, B: np.ndarray, torque_min: np.ndarray, torque_max: np.ndarray
-) -> tuple[float, float]:
-    """The interval of x for which τ = A x + B lies inside [τ^min, τ^max] for every joint.
-
-    Generalises the bounds before eqs. (31)–(32) and of eq. (40): for A_i > 0,
-    (τ_i^min − B_i)/A_i ≤ x ≤ (τ_i^max − B_i)/A_i; for A_i < 0 the roles of τ^min and τ^max
-    swap; a joint with A_i = 0 cannot be helped by x and bounds nothing. Returns (lo, hi),
-    possibly with lo > hi (empty) or infinite ends.
-    """
-    lo = -math.inf
-    hi = math.inf
-    # on Python floats: the same IEEE arithmetic, without a numpy scalar per element
-    try:
-        rows = zip(A.tolist(), B.tolist(), torque_min.tolist(), torque_max.tolist(), strict=True)
-    except AttributeError:  # sequences rather than arrays
-        rows = zip(list(A), list(B), list(torque_min), list(torque_max), strict=True)
-    for ai, bi, t_lo, t_hi in rows:  # "if x > lo: lo = x" is max(lo, x), NaN included
-        if ai > 0.0:
-            x = (t_lo - bi) / ai
-            if x > lo:
-                lo = x
-            x = (t_hi - bi) / ai
-            if x < hi:
-                hi = x
-        elif ai < 0.0:
-            x = (t_hi - bi) / ai
-            if x > lo:
-                lo = x
-            x = (t_lo - bi) / ai
-            if x < hi:
-                hi = x
-    return lo, hi
-
-
-def saturate_in(u: float, lo: float, hi: float, midpoint: bool = False) -> tuple[float, bool]:
-    """sat(u; lo, hi) of eq. (34)/(40), and whether the interval was empty.
-
-    The rule for an empty interval (lo > hi: feedback alone already saturates a joint, a case
-    the paper leaves open) — no value keeps every torque inside its limits; the actuator
-    saturation clips the torque sent in any case:
-
-    - time scaling (default): c̈ = u of eq. (35): the internal feedback does not chase the
-      crossed bounds. We first took the midpoint; on random arms (tests/test_properties.py) it
-      kept driving c̈ down while the interval stayed empty during braking, and c(t) went
-      through zero (the reference ran backwards) on about half of them; u does not.
-    - Dahl–Nielsen (``midpoint=True``): σ̈ = (lo + hi)/2, the value that minimises the larger
-      violation. Its u of eq. (41) is a stiff velocity-profile tracker (α = 5000): falling back
-      to it made the sampled scheme run away (1 kHz paper example: peak error 0.2 rad against
-      0.0125 rad with the midpoint).
-    """
-    if lo > hi:
-        return (0.5 * (lo + hi) if midpoint else u), True
-    if u < lo:
-        return lo, False
-    if u > hi:
-        return hi, False
-    return u, False
-
-
-def velocity_interval(sigma_d: float, sd_max: float, rate: float) -> tuple[float, float]:
-    """The path accelerations σ̈ that keep |σ̇| ≤ σ̇_max viable in continuous time [1/s^2].
-
-    The reference velocity of joint i is q̇_d,i = a_i σ̇, so |q̇_d,i| ≤ v_i for every joint is
-    |σ̇| ≤ σ̇_max = min_i v_i/|a_i| (``sd_max``; the plan's ṡ_max). σ̇ is driven by σ̈ alone,
-    so the velocity bound is a state constraint of a single integrator. A bound that acts only
-    on the boundary (σ̈ ≤ 0 once σ̇ = σ̇_max) is discontinuous and an integrator steps over it;
-    the viability (control-barrier) condition
-
-        σ̈ ≤ λ (σ̇_max − σ̇),     σ̈ ≥ −λ (σ̇_max + σ̇),     λ = ``rate`` > 0,
-
-    is Lipschitz in the state, holds at every point of the set, and along any solution gives
-    d/dt (σ̇_max − σ̇) ≥ −λ (σ̇_max − σ̇), hence σ̇_max − σ̇(t) ≥ (σ̇_max − σ̇(t_0)) e^{−λ(t−t_0)}
-    ≥ 0 (and alike for −σ̇_max): a reference that starts within the bound never leaves it. It is
-    the one-step braking condition σ̇ + h σ̈ ≤ σ̇_max with horizon h = 1/λ. On a RK4 step h
-    where the bound holds with equality at every stage, the margin y = σ̇_max − σ̇ is multiplied
-    by R(−λh) = Σ_{k≤4} (−λh)^k/k!, which is positive for every h (the degree-4 Taylor
-    polynomial of e^x has no real root), so the step keeps y ≥ 0 too. The interval is never
-    empty when |σ̇| ≤ σ̇_max (its width is 2 λ σ̇_max). Returns (lo, hi); (−inf, inf) without a
-    velocity limit. Where the bound is active the reference approaches its cap exponentially
-    (over about 1/λ) instead of hitting it. The R(−λh) argument holds for a state the bound
-    acts on directly (Dahl–Nielsen's σ̇); for time scaling σ̇ = ċ s + c ṡ is not a state and RK4
-    adds an error that grows as (λ h)^4, which is why the simulator uses
-    λ = :func:`velocity_rate_for` (dt), and a step across a jump of the plan's s̈ is only
-    first-order accurate, which is why the simulator splits such steps while the bound acts.
-    """
-    if not math.isfinite(sd_max):
-        return -math.inf, math.inf
-    return -rate * (sd_max + sigma_d), rate * (sd_max - sigma_d)
-
-
-def scale_velocity_interval(
-    c: float, cd: float, s: float, sd: float, gamma: float, sd_max: float, rate: float
-) -> tuple[float, float]:
-    """The c̈ [1/s^2] of time scaling that keep |σ̇| ≤ σ̇_max viable in continuous time.
-
-    σ̈ = c̈ s + γ (27) in :func:`velocity_interval`, c = ``c``, ċ = ``cd``, s, ṡ = ``s``,
-    ``sd`` of the plan (s > 0), γ = 2 ċ ṡ + c s̈; and one relaxation the barrier does not need:
-    behind the plan (c ≤ 1, ċ ≤ 0, ṡ ≥ 0), σ̇ = ċ s + c ṡ ≤ ṡ ≤ σ̇_max, and c̈ ≤ 0 keeps
-    ċ ≤ 0 and c ≤ 1, so that set is invariant under any c̈ ≤ 0: there c̈^max is raised to 0
-    where the barrier asks less (if that leaves the interval non-empty). The bound there is the
-    plan's own ṡ ≤ σ̇_max at each instant, not a rate the integrator must resolve; with it the
-    arm matrix measured |σ̇| ≤ (1 + 4.9e-11) σ̇_max, and tests/test_properties.py holds random
-    arms to 1 + 1e-9.
-
-    Why: a plan that reaches σ̇_max at full acceleration (the exact-model optimum, where its
-    profile meets the velocity-limit curve) closes the margin σ̇_max − ṡ at the rate s̈, faster
-    than λ (σ̇_max − ṡ) in its last 1/λ. On the plan itself (c = 1, ċ = 0) the barrier then
-    forced c̈ < 0, and the velocity it took, about s̈/λ, was given back only at the pace of
-    c's loop (35): on finger_edu's 1.4 ms optimum c fell to 0.991 by t_f and the arm reached
-    the goal band at 1.14 × the optimum; with the relaxation, at 0.98 ×.
-    Returns (lo, hi); (−inf, inf) without a velocity limit.
-    """
-    if not math.isfinite(sd_max):
-        return -math.inf, math.inf
-    v_lo, v_hi = velocity_interval(cd * s + c * sd, sd_max, rate)
-    lo = (v_lo - gamma) / s
-    hi = (v_hi - gamma) / s
-    if hi < 0.0 and lo <= 0.0 and c <= 1.0 and cd <= 0.0 and sd >= 0.0:
-        hi = 0.0
-    return lo, hi
-
-
-def next_sample_interval(
-    c: float, cd: float, s1: float, sd1: float, period: float, sd_max: float
-) -> tuple[float, float]:
-    """The held time-scaling accelerations c̈ [1/s^2] that put σ̇ of the next sample within ±σ̇_max.
-
-    Sampled mode (zero-order hold, period T): over [t, t + T] a held c̈ = C gives
-    ċ(t+T) = ċ + C T and c(t+T) = c + ċ T + C T²/2, so with the plan's (s_1, ṡ_1) at t + T,
-
-        σ̇(t+T) = ċ(t+T) s_1 + c(t+T) ṡ_1 = P + C Q,
-        P = ċ s_1 + (c + ċ T) ṡ_1,   Q = T s_1 + T² ṡ_1 / 2 > 0   (s_1 ≥ s_0 > 0, ṡ_1 ≥ 0),
-
-    and |σ̇(t+T)| ≤ σ̇_max is (−σ̇_max − P)/Q ≤ C ≤ (σ̇_max − P)/Q: the exact condition of the next
-    instant the loop sees (never empty: its width is 2 σ̇_max / Q). Returns (lo, hi).
-    """
-    if not math.isfinite(sd_max):
-        return -math.inf, math.inf
-    p = cd * s1 + (c + cd * period) * sd1
-    q = period * s1 + 0.5 * period * period * sd1
-    return (-sd_max - p) / q, (sd_max - p) / q
-
-
-def clip_into(x: float, lo: float, hi: float) -> float:
-    """x clipped into [lo, hi] (a non-empty interval)."""
-    if x < lo:
-        return lo
-    if x > hi:
-        return hi
-    return x
-
-
 class Controller(ABC):
-    """Base of the three schemes: a continuous law with internal state, and saturation.
+    """Base of the three schemes: the law, its internal state, and saturation.
 
-    Subclasses implement :meth:`law`, :meth:`reference` and, if they have internal state,
-    :meth:`initial_state`.
+    The law of each scheme is written once, in :mod:`timescale.control.kernels` (compiled with
+    Numba when it is installed, plain Python otherwise); :meth:`law`, :meth:`advance` and
+    :meth:`torque` are thin wrappers that write the nominal model's k, h at the measurement
+    into the kernel's arrays and call it. A scheme declares its kernel (``kernel_scheme``), its
+    reference and its initial state; a subclass may give a :meth:`law` of its own (then
+    :meth:`torque` evaluates it, and it keeps no internal state of its own).
 
-    ``parts`` (:class:`~timescale.control.arrival.ArrivalPart`) are the arrival stage's terms:
-    a law adds :meth:`part_feedforward` to h and :meth:`part_feedback` to its PD feedback.
-    A part with a state of its own (integral action) or one that replaces the internal
-    feedback (the braking law) needs a scheme that integrates it (``stateful_parts``: time
-    scaling); its state follows the scheme's own in z.
+    ``parts`` (:class:`~timescale.control.arrival.ArrivalPart`) are the arrival stage's terms,
+    each packed into the kernel's arrays by the part itself. A part with a state of its own
+    (integral action) or one that replaces the internal feedback (the braking law) needs a
+    scheme that integrates it (``stateful_parts``: time scaling); its state follows the
+    scheme's own in z.
     """
 
     scheme: ClassVar[str] = ""
+    #: the scheme's code in :mod:`timescale.control.kernels` (None: a law of the class's own)
+    kernel_scheme: ClassVar[int | None] = None
     #: internal state size (the scheme's own; an instance adds its parts' states)
     n_states: ClassVar[int] = 0
     #: whether the scheme integrates parts' states and lets a part steer its internal feedback
@@ -481,27 +332,18 @@ class Controller(ABC):
         arm_bound: ArmBound | None = None,
     ) -> None:
         self.parts = tuple(parts)
-        own = type(self).n_states
-        offset = own
-        stateful: list[tuple[ArrivalPart, slice]] = []
+        names = [p.name for p in self.parts]
+        if len(set(names)) != len(names):
+            raise SettingsError("arrival", names, "each part at most once")
+        offset = type(self).n_states
         for p in self.parts:
-            needs = hooks(p) & {"rate", "steers"}
-            if needs and not self.stateful_parts:
+            if (p.n_states or p.steers) and not self.stateful_parts:
                 raise SettingsError(
                     "arrival", p.name, f"applies to time scaling only, not to {self.scheme}"
                 )
-            if "rate" in needs:
-                stateful.append((p, slice(offset, offset + p.n_states)))
-                offset += p.n_states
-        if offset != own:
+            offset += p.n_states
+        if offset != type(self).n_states:
             self.n_states = offset  # type: ignore[misc]
-        #: the stateful parts and their slices of z
-        self._stateful = tuple(stateful)
-        own_slice = {id(p): sl for p, sl in stateful}
-        self._ff_parts = tuple(p for p in self.parts if "feedforward" in hooks(p))
-        self._fb_parts = tuple(
-            (p, own_slice.get(id(p), _NO_STATE)) for p in self.parts if "feedback" in hooks(p)
-        )
         self.plan = plan
         self.path = plan.path
         n = plan.path.n
@@ -523,8 +365,6 @@ class Controller(ABC):
             raise SettingsError("arm_bound", arm_bound.n, f"expected a bound for {n} joints")
         #: the viability bound on the true arm's velocities and positions (None: none)
         self.arm_bound = arm_bound
-        # its torque box at the last law evaluation: (vlo, vhi, elo, ehi), see arm_limits
-        self._box = np.zeros((4, n))
         self.torque_min = limits.torque_min.copy()
         self.torque_max = limits.torque_max.copy()
         self.a = plan.path.a
@@ -533,13 +373,11 @@ class Controller(ABC):
         self.sd_max = limits.path_velocity_max(self.a)
         #: σ̈ cap min_i α_i/|a_i| [1/s^2] from the acceleration limits (inf: none)
         self.sdd_cap = limits.path_accel_max(self.a)
-        #: λ of :func:`velocity_interval` [1/s]
+        #: λ of the velocity viability bound [1/s] (:func:`velocity_rate_for`)
         self.velocity_rate = VELOCITY_RATE
         #: the control period T [s] when driven by a sampled loop
         #: (:class:`~timescale.control.sampled.SampledController` sets it), None: continuous
         self.period: float | None = None
-        #: how many law evaluations had their path acceleration clipped by the velocity bound
-        self.velocity_clips = 0
         self.empty_count = 0
         #: set by every :meth:`law` call: the path-acceleration interval was empty
         self.last_empty = False
@@ -547,44 +385,50 @@ class Controller(ABC):
         self.last_command = np.zeros(n)
         self._t: float | None = None
         self._z = self.initial_state()
-        self._q_held: np.ndarray | None = None
-        self._v_held: np.ndarray | None = None
-        #: the compiled law (timescale.control.kernels.FastLaw), built at the first torque()
+        #: the kernel of :meth:`law` and :meth:`advance` (None: the class's own law)
+        self._kernel: Any = None
+        #: that of :meth:`torque` and the simulator's compiled stages, built at the first use
         self._fast: Any = None
+        code = self._own_kernel()
+        if code is not None:
+            self._kernel = FastLaw(self, code)
+
+    def _own_kernel(self) -> int | None:
+        """The kernel code of this scheme, None where the class has a law of its own."""
+        if type(self).law is not Controller.law:
+            return None
+        return type(self).kernel_scheme
+
+    def _synced(self, f: FastLaw) -> FastLaw:
+        """``f`` with this controller's period and velocity rate (the simulator sets them)."""
+        if f.period != self.period:
+            f.set_period(self.period)
+        if f.velocity_rate != self.velocity_rate:
+            f.set_velocity_rate(self.velocity_rate)
+        return f
+
+    @property
+    def velocity_clips(self) -> int:
+        """How many law evaluations had their path acceleration clipped by the velocity bound."""
+        return sum(f.velocity_clips for f in (self._kernel, self._fast) if f)
 
     # ---- the continuous law ---------------------------------------------------------------
     def initial_state(self) -> np.ndarray:
         """z(t_0), shape (n_states,)."""
         return np.zeros(self.n_states)
 
-    @abstractmethod
     def law(
         self, t: float, q: np.ndarray, v: np.ndarray, z: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(τ_cmd before saturation [N m], shape (n,); ż, shape (n_states,)) at time t [s]."""
+        """(τ_cmd before saturation [N m], shape (n,); ż, shape (n_states,)) at time t [s],
+        measured q [rad], q̇ [rad/s], internal state z: the scheme's kernel."""
+        f = self._synced(self._kernel)
+        self.last_empty = f.evaluate(t, _f64(q), _f64(v), _f64(z))
+        return f.tc.copy(), f.zd.copy()
 
     @abstractmethod
     def reference(self, t: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The scheme's own reference (q_d, q̇_d), shape (m, n), for times t (m,), states z (m, k)."""
-
-    def part_feedforward(
-        self, t: float, q: np.ndarray, v: np.ndarray, e: np.ndarray, h: np.ndarray
-    ) -> np.ndarray:
-        """h [N m] plus every part's feedforward term at time t [s], state (q, q̇), error e_p."""
-        for p in self._ff_parts:
-            h = h + p.feedforward(t, q, v, e)
-        return h
-
-    def part_feedback(
-        self, t: float, e: np.ndarray, ed: np.ndarray, z: np.ndarray, fb: np.ndarray
-    ) -> np.ndarray:
-        """The PD feedback ``fb`` [N m] plus every part's feedback term (a stateful part sees
-        its slice of z)."""
-        for p, sl in self._fb_parts:
-            term = p.feedback(t, e, ed, z[sl])
-            if term is not None:
-                fb = fb + term
-        return fb
 
     def path_parameter(self, t: np.ndarray, z: np.ndarray) -> np.ndarray:
         """The path parameter the reference is evaluated at (s, σ or c s), shape (m,)."""
@@ -593,50 +437,6 @@ class Controller(ABC):
     def scale(self, t: np.ndarray, z: np.ndarray) -> np.ndarray | None:
         """c(t) for time scaling; ``None`` for the schemes that have no c."""
         return None
-
-    def arm_limits(
-        self, h: np.ndarray, q: np.ndarray, v: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-        """The torque box of :class:`ArmBound` at the measured (q, q̇) [rad, rad/s], with ĥ = ``h``
-        [N m] (the model's h plus the parts' feedforward): (lo, hi) and (lo, hi) within the
-        torque limits, each of shape (n,); None without a bound. The arithmetic is the kernels'
-        :func:`~timescale.control.kernels.arm_limits` itself."""
-        bound = self.arm_bound
-        if bound is None:
-            return None
-        from timescale.control.kernels import arm_limits, arm_rate
-
-        box = self._box
-        arm_limits(
-            bound.inertia,
-            bound.coupling,
-            bound.velocity_max,
-            bound.braking,
-            bound.lower,
-            bound.upper,
-            self.torque_min,
-            self.torque_max,
-            np.ascontiguousarray(h, dtype=float),
-            np.ascontiguousarray(q, dtype=float),
-            np.ascontiguousarray(v, dtype=float),
-            arm_rate(self.velocity_rate, 0.0 if self.period is None else self.period),
-            box[0],
-            box[1],
-            box[2],
-            box[3],
-        )
-        return box[0].copy(), box[1].copy(), box[2].copy(), box[3].copy()
-
-    @staticmethod
-    def clip_command(tau: np.ndarray, box: tuple[np.ndarray, ...] | None) -> np.ndarray:
-        """τ clipped into the arm bound's box (:meth:`arm_limits`; ``None``: τ as it is)."""
-        if box is None:
-            return tau
-        from timescale.control.kernels import clip_rows
-
-        out = np.array(tau, dtype=float)
-        clip_rows(out, box[0], box[1])
-        return out
 
     def saturate(self, tau: np.ndarray) -> np.ndarray:
         """The actuator saturation of eq. (2): clip each τ_i into [τ_i^min, τ_i^max]."""
@@ -647,10 +447,8 @@ class Controller(ABC):
         """Forget the internal state and the clock: back to z(t_0)."""
         self._t = None
         self._z = self.initial_state()
-        self._q_held = None
-        self._v_held = None
         self.empty_count = 0
-        if getattr(self, "_fast", None):
+        if self._fast:
             self._fast.restart()
 
     @property
@@ -659,23 +457,14 @@ class Controller(ABC):
         return self._z.copy()
 
     def fast(self) -> Any:
-        """The compiled law (:class:`timescale.control.kernels.FastLaw`) this controller's
-        :meth:`torque` runs, or None where only the NumPy code applies (no Numba, a subclass
-        with a law of its own, an option the kernels lack). Compiles on the first call."""
-        f = self._fast
-        if f is None:
-            if not jit.enabled():
-                return None
-            from timescale.control.kernels import fast_law
-
-            f = self._fast = fast_law(self) or False
-        if not f or jit.off():
+        """The kernel (:class:`timescale.control.kernels.FastLaw`) this controller's
+        :meth:`torque` ticks and the simulator's compiled stages run, or None for a class with
+        a law of its own. Built on the first call (compiled with Numba at its first tick)."""
+        if self._kernel is None:
             return None
-        if f.period != self.period:
-            f.set_period(self.period)
-        if f.velocity_rate != self.velocity_rate:  # the simulator may set λ for its step
-            f.set_velocity_rate(self.velocity_rate)
-        return f
+        if self._fast is None:
+            self._fast = FastLaw(self, self._kernel.scheme)
+        return self._synced(self._fast)
 
     def warm_up(self) -> None:
         """Compile (or load from Numba's cache) what :meth:`torque` runs, so that the first
@@ -683,9 +472,7 @@ class Controller(ABC):
         fast = self.fast()
         if fast is None:
             return
-        from timescale.control.kernels import FastLaw
-
-        scratch = FastLaw(self, fast.scheme)
+        scratch = self._synced(FastLaw(self, fast.scheme))
         z = self.initial_state()
         start = self.path.start
         scratch.tick(z, 0.0, start, start * 0)
@@ -695,45 +482,23 @@ class Controller(ABC):
         """The saturated torque [N m] to apply from time t [s] on, for a sampled loop.
 
         The internal state is first advanced from the previous call to t with the previous
-        measurement held (zero-order hold), then the law is evaluated at (t, q, v).
+        measurement held (zero-order hold, :meth:`advance`), then the law is evaluated at
+        (t, q, v): one call of the kernels' ``tick``.
         """
+        q = _f64(q)
+        v = _f64(v)
         fast = self.fast()
-        if fast is not None:
-            if type(q) is not np.ndarray or q.dtype != _F64 or not q.flags.c_contiguous:
-                q = np.ascontiguousarray(q, dtype=float)
-            if type(v) is not np.ndarray or v.dtype != _F64 or not v.flags.c_contiguous:
-                v = np.ascontiguousarray(v, dtype=float)
-            if q.shape == v.shape == (fast.n,):
-                return self._fast_torque(fast, t, q, v)
-        if self._t is not None and t > self._t and self.n_states:
-            assert self._q_held is not None and self._v_held is not None
-            self._z = self.advance(self._t, t, self._q_held, self._v_held, self._z)
-        self._t = t
-        self._q_held = np.array(q, dtype=float)
-        self._v_held = np.array(v, dtype=float)
-        tau, _ = self.law(t, self._q_held, self._v_held, self._z)
-        self.last_command = tau
-        if self.last_empty:
-            self.empty_count += 1
-        return self.saturate(tau)
-
-    def _fast_torque(self, fast: Any, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """:meth:`torque` by the compiled law: the same numbers in one call (q, q̇ float64,
-        contiguous, shape (n,))."""
-        if not fast.constant_model:  # k, h at the new measurement; those of the held one kept
-            import timescale.control.kernels as K
-
-            PJ = fast.PJ
-            PJ[K.J_HO] = PJ[K.J_H]
-            if fast.gravity is not None:  # diagonal+gravity: k constant, h = ĝ(q)
-                PJ[K.J_H] = fast.gravity(q)
-            else:
-                PJ[K.J_KO] = PJ[K.J_K]
-                k, h = self.model.coefficients(q, v)
-                PJ[K.J_K] = k
-                PJ[K.J_H] = h
-        if not fast.bang_bang:
-            fast.put_sample(t)
+        if fast is None:  # a law of the class's own, no internal state
+            self._t = t
+            tau, _ = self.law(t, q, v, self._z)
+            self.last_command = tau
+            if self.last_empty:
+                self.empty_count += 1
+            return self.saturate(tau)
+        if q.shape != (fast.n,) or v.shape != (fast.n,):
+            raise SettingsError("q/v", [q.shape, v.shape], f"expected {fast.n} values each")
+        fast.refresh(q, v, hold=True)  # k, h at the new measurement; the held one's kept
+        fast.put_sample(t)
         empty = fast.tick(self._z, t, q, v)
         self._t = t
         self.last_empty = empty
@@ -751,29 +516,24 @@ class Controller(ABC):
         z: np.ndarray,
         max_step: float = 1e-4,
     ) -> np.ndarray:
-        """z(t1) from z(t0) with the measurement (q, v) held: RK4 substeps of ż from :meth:`law`."""
-        return rk4_substeps(lambda t, z: self.law(t, q, v, z)[1], t0, t1, z, max_step)
+        """z(t1) from z(t0) with the measurement (q, q̇) of t0 held (the scheme's update over a
+        sampled period; Dahl–Nielsen's RK4 substeps are at most ``max_step`` [s])."""
+        if self._kernel is None:
+            if self.n_states:
+                raise NotImplementedError(f"{type(self).__name__} has a state and no advance")
+            return np.array(z, dtype=float)
+        f = self._synced(self._kernel)
+        out, empty = f.advance(t0, t1, _f64(q), _f64(v), _f64(z), max_step)
+        if f.scheme == DAHL_NIELSEN:
+            self.last_empty = empty
+        return out  # type: ignore[no-any-return]
 
 
-def rk4_substeps(
-    rate: Callable[[float, np.ndarray], np.ndarray],
-    t0: float,
-    t1: float,
-    z: np.ndarray,
-    max_step: float,
-) -> np.ndarray:
-    """z(t1) from z(t0) under ż = rate(t, z): equal RK4 substeps [s] of at most ``max_step``."""
-    steps = max(1, math.ceil((t1 - t0) / max_step - 1e-9))
-    h = (t1 - t0) / steps
-    t = t0
-    for _ in range(steps):
-        k1 = rate(t, z)
-        k2 = rate(t + h / 2, z + h / 2 * k1)
-        k3 = rate(t + h / 2, z + h / 2 * k2)
-        k4 = rate(t + h, z + h * k3)
-        z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        t += h
-    return z
+def _f64(x: np.ndarray) -> np.ndarray:
+    """x as a float64 C-contiguous array (itself where it is one already)."""
+    if type(x) is not np.ndarray or x.dtype != _F64 or not x.flags.c_contiguous:
+        return np.ascontiguousarray(x, dtype=float)
+    return x
 
 
 def describe(controller: Controller) -> dict[str, Any]:

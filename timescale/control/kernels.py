@@ -1,24 +1,27 @@
-"""The three control laws as scalar loops for Numba: the fast path of :mod:`timescale.control`.
+"""The control laws, written once: scalar loops that Numba compiles (plain Python without it).
 
-Each function here computes what the NumPy code of its scheme computes, element by element in
-the same order of operations, so the two agree to the last bit (no fastmath, no fused
-multiply-add; tests/test_speed.py compares them). The NumPy code stays the readable
-statement of the equations; this module is what runs when Numba is installed
-(:mod:`timescale.jit`).
+Every law of :mod:`timescale.control` is here and only here: plain tracking (22), Dahl and
+Nielsen's scheme (38)–(42), the time scaling (25)–(35), their torque and velocity bounds, the
+arrival parts' terms (friction compensation, damping after t_f, integral action, the braking
+law) and the arm's viability bound; the controller classes are thin wrappers that pack their
+numbers into two arrays and call :func:`law`, :func:`advance` or :func:`tick`. Compiled with
+:func:`timescale.jit.njit` (no fastmath, no fused multiply-add, NumPy's error model), and run
+as the same Python code with ``TIMESCALE_NUMBA=0``. The module imports nothing of
+:mod:`timescale.control` (a leaf).
 
 A controller's numbers live in two arrays (built by :class:`FastLaw`):
 
 - ``PJ`` (rows × n): per-joint rows, see the ``J_*`` indices: a, b of eq. (5), k_p, k_v,
   τ^min, τ^max, the nominal model's k and h (constant for ``diagonal``; written before each
-  evaluation for the other models), and work rows (τ_cmd, τ, A, B, the held measurement …);
+  evaluation for the other models), the parts' and the arm bound's numbers, and work rows
+  (τ_cmd, τ, A, B, the held measurement …);
 - ``PS``: scalars, see the ``S_*`` indices: k_pc, k_vc, α, the bang-bang plan (s_0, s_f, t_s,
-  t_f, s̈^max, s̈^min, s_s, ṡ_s), a sample (s, ṡ, s̈) of any other plan, the time-scaling mode.
+  t_f, s̈^max, s̈^min, s_s, ṡ_s), a sample (s, ṡ, s̈) of any other plan, the time-scaling mode,
+  the parts' settings.
 
-The arrival parts the kernels have (:mod:`timescale.control.arrival`; the defaults of
-``timescale run``): friction compensation with its standstill handling and the extra damping
-after t_f, in every scheme's law, and the braking law (terminal, or online from t_0) of time
-scaling, continuous and sampled. Integral action stays NumPy-only (:func:`fast_law` returns
-None for it). The parts' terms are added where the NumPy laws add them, in the same order.
+Each arrival part writes its own rows and slots (:meth:`ArrivalPart.pack
+<timescale.control.arrival.ArrivalPart.pack>`); the laws add the parts' terms in the order
+friction (h), damping, integral action (feedback), braking law (u of eq. 35).
 
 One call of :func:`tick` is one :meth:`Controller.torque
 <timescale.control.base.Controller.torque>`: advance the internal state over the period, then
@@ -28,15 +31,11 @@ evaluate the law and saturate.
 from __future__ import annotations
 
 import math
-from functools import partial
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from timescale.jit import njit
-
-if TYPE_CHECKING:
-    from timescale.control.base import Controller
 
 #: scheme codes
 TRACKING, DAHL_NIELSEN, TIME_SCALING = 0, 1, 2
@@ -52,7 +51,9 @@ J_FV, J_FC, J_FBAND, J_FREST, J_DX, J_HF = 17, 18, 19, 20, 21, 22
 J_VG, J_VMX, J_KQ, J_QLO, J_QHI, J_VLO, J_VHI, J_ELO, J_EHI = 23, 24, 25, 26, 27, 28, 29, 30, 31
 # and its coupling ρ_i ≥ 1 (the bound's rate on joint i is λ / ρ_i)
 J_VRHO = 32
-J_ROWS = 33
+# integral action: k_I, ξ_max, the goal
+J_KI, J_XIMAX, J_GOAL = 33, 34, 35
+J_ROWS = 36
 # slots of PS
 S_KPC, S_KVC, S_ALPHA = 0, 1, 2
 S_S0, S_SF, S_TS, S_TF, S_SDDMAX, S_SDDMIN, S_SS, S_SDS = 3, 4, 5, 6, 7, 8, 9, 10
@@ -70,14 +71,20 @@ S_HBRK, S_HLO, S_HHI = 39, 40, 41
 S_NPROF = 42
 # the arm's viability bound: 1.0 when the controller has one
 S_ARM = 43
-S_SIZE = 44
+# the law evaluations whose path acceleration the velocity bound clipped (a counter)
+S_VCLIPS = 44
+# integral action (arrival.IntegralAction): flag, its t_f, band and speed; its state ξ is
+# z[2 : 2 + n] and its rows J_KI (k_I), J_XIMAX (ξ_max), J_GOAL (q_goal)
+S_INT, S_ITF, S_IBAND, S_ISPEED = 45, 46, 47, 48
+S_SIZE = 49
 #: mode codes of ts_law (PS[S_KIND]): the linear flow of eq. (35), c̈ held, the braking law
 FREE, HELD, BRAKING = 0.0, 1.0, 2.0
 
-#: |A_i| below this fraction of max_j |A_j| counts as A_i = 0 (time_scaling._NEGLIGIBLE)
+#: |A_i| below this fraction of max_j |A_j| counts as A_i = 0 in the c̈ bounds: a joint whose
+#: A_i is a rounding error next to the others' (a_i ~ 1e-250) cannot be moved by c̈ either, it
+#: bounds nothing (else its ±1e250 bound empties the interval)
 NEGLIGIBLE = 1e-12
-#: the braking acceleration's clamp [1/s^2] (arrival._A_MIN, arrival._A_MAX; literals here
-#: because Numba's cache only sees this file's source)
+#: the braking law's acceleration A is clamped into this range [1/s^2] before use
 A_MIN = 1e-9
 A_MAX = 1e9
 
@@ -117,7 +124,7 @@ def sample_ahead(PS: Any, t: float) -> tuple[float, float]:
 
 @njit
 def clip_into(x: float, lo: float, hi: float) -> float:
-    """base.clip_into."""
+    """x clipped into [lo, hi] (a non-empty interval)."""
     if x < lo:
         return lo
     if x > hi:
@@ -240,7 +247,31 @@ def arm_rows(PJ: Any, PS: Any, q: Any, v: Any) -> None:
 
 @njit
 def velocity_interval(sigma_d: float, sd_max: float, rate: float) -> tuple[float, float]:
-    """base.velocity_interval."""
+    """The path accelerations σ̈ that keep |σ̇| ≤ σ̇_max viable in continuous time [1/s^2].
+
+    The reference velocity of joint i is q̇_d,i = a_i σ̇, so |q̇_d,i| ≤ v_i for every joint is
+    |σ̇| ≤ σ̇_max = min_i v_i/|a_i| (``sd_max``; the plan's ṡ_max). σ̇ is driven by σ̈ alone,
+    so the velocity bound is a state constraint of a single integrator. A bound that acts only
+    on the boundary (σ̈ ≤ 0 once σ̇ = σ̇_max) is discontinuous and an integrator steps over it;
+    the viability (control-barrier) condition
+
+        σ̈ ≤ λ (σ̇_max − σ̇),     σ̈ ≥ −λ (σ̇_max + σ̇),     λ = ``rate`` > 0,
+
+    is Lipschitz in the state, holds at every point of the set, and along any solution gives
+    d/dt (σ̇_max − σ̇) ≥ −λ (σ̇_max − σ̇), hence σ̇_max − σ̇(t) ≥ (σ̇_max − σ̇(t_0)) e^{−λ(t−t_0)}
+    ≥ 0 (and alike for −σ̇_max): a reference that starts within the bound never leaves it. It is
+    the one-step braking condition σ̇ + h σ̈ ≤ σ̇_max with horizon h = 1/λ. On a RK4 step h
+    where the bound holds with equality at every stage, the margin y = σ̇_max − σ̇ is multiplied
+    by R(−λh) = Σ_{k≤4} (−λh)^k/k!, which is positive for every h (the degree-4 Taylor
+    polynomial of e^x has no real root), so the step keeps y ≥ 0 too. The interval is never
+    empty when |σ̇| ≤ σ̇_max (its width is 2 λ σ̇_max). Returns (lo, hi); (−inf, inf) without a
+    velocity limit. Where the bound is active the reference approaches its cap exponentially
+    (over about 1/λ) instead of hitting it. The R(−λh) argument holds for a state the bound
+    acts on directly (Dahl–Nielsen's σ̇); for time scaling σ̇ = ċ s + c ṡ is not a state and RK4
+    adds an error that grows as (λ h)^4, which is why the simulator uses
+    λ = :func:`~timescale.control.base.velocity_rate_for` (dt), and a step across a jump of the plan's s̈ is only
+    first-order accurate, which is why the simulator splits such steps while the bound acts.
+    """
     if not math.isfinite(sd_max):
         return -math.inf, math.inf
     return -rate * (sd_max + sigma_d), rate * (sd_max - sigma_d)
@@ -250,8 +281,25 @@ def velocity_interval(sigma_d: float, sd_max: float, rate: float) -> tuple[float
 def scale_velocity_interval(
     c: float, cd: float, s: float, sd: float, gamma: float, sd_max: float, rate: float
 ) -> tuple[float, float]:
-    """base.scale_velocity_interval (a copy: kernels imports nothing of timescale.control,
-    which imports it lazily)."""
+    """The c̈ [1/s^2] of time scaling that keep |σ̇| ≤ σ̇_max viable in continuous time.
+
+    σ̈ = c̈ s + γ (27) in :func:`velocity_interval`, c = ``c``, ċ = ``cd``, s, ṡ = ``s``,
+    ``sd`` of the plan (s > 0), γ = 2 ċ ṡ + c s̈; and one relaxation the barrier does not need:
+    behind the plan (c ≤ 1, ċ ≤ 0, ṡ ≥ 0), σ̇ = ċ s + c ṡ ≤ ṡ ≤ σ̇_max, and c̈ ≤ 0 keeps
+    ċ ≤ 0 and c ≤ 1, so that set is invariant under any c̈ ≤ 0: there c̈^max is raised to 0
+    where the barrier asks less (if that leaves the interval non-empty). The bound there is the
+    plan's own ṡ ≤ σ̇_max at each instant, not a rate the integrator must resolve; with it the
+    arm matrix measured |σ̇| ≤ (1 + 4.9e-11) σ̇_max, and tests/test_properties.py holds random
+    arms to 1 + 1e-9.
+
+    Why: a plan that reaches σ̇_max at full acceleration (the exact-model optimum, where its
+    profile meets the velocity-limit curve) closes the margin σ̇_max − ṡ at the rate s̈, faster
+    than λ (σ̇_max − ṡ) in its last 1/λ. On the plan itself (c = 1, ċ = 0) the barrier then
+    forced c̈ < 0, and the velocity it took, about s̈/λ, was given back only at the pace of
+    c's loop (35): on finger_edu's 1.4 ms optimum c fell to 0.991 by t_f and the arm reached
+    the goal band at 1.14 × the optimum; with the relaxation, at 0.98 ×.
+    Returns (lo, hi); (−inf, inf) without a velocity limit.
+    """
     lo, hi = velocity_interval(cd * s + c * sd, sd_max, rate)
     if not math.isfinite(sd_max):
         return lo, hi
@@ -264,7 +312,13 @@ def scale_velocity_interval(
 
 @njit
 def interval(A: Any, B: Any, tmin: Any, tmax: Any) -> tuple[float, float]:
-    """base.affine_interval: the x with τ^min ≤ A x + B ≤ τ^max for every joint."""
+    """The interval of x for which τ = A x + B lies inside [τ^min, τ^max] for every joint.
+
+    Generalises the bounds before eqs. (31)–(32) and of eq. (40): for A_i > 0,
+    (τ_i^min − B_i)/A_i ≤ x ≤ (τ_i^max − B_i)/A_i; for A_i < 0 the roles of τ^min and τ^max
+    swap; a joint with A_i = 0 cannot be helped by x and bounds nothing. Returns (lo, hi),
+    possibly with lo > hi (empty) or infinite ends.
+    """
     lo = -math.inf
     hi = math.inf
     for i in range(A.size):
@@ -289,7 +343,21 @@ def interval(A: Any, B: Any, tmin: Any, tmax: Any) -> tuple[float, float]:
 
 @njit
 def saturate_in(u: float, lo: float, hi: float, midpoint: bool) -> tuple[float, bool]:
-    """base.saturate_in."""
+    """sat(u; lo, hi) of eq. (34)/(40), and whether the interval was empty.
+
+    The rule for an empty interval (lo > hi: feedback alone already saturates a joint, a case
+    the paper leaves open) — no value keeps every torque inside its limits; the actuator
+    saturation clips the torque sent in any case:
+
+    - time scaling (default): c̈ = u of eq. (35): the internal feedback does not chase the
+      crossed bounds. We first took the midpoint; on random arms (tests/test_properties.py) it
+      kept driving c̈ down while the interval stayed empty during braking, and c(t) went
+      through zero (the reference ran backwards) on about half of them; u does not.
+    - Dahl–Nielsen (``midpoint=True``): σ̈ = (lo + hi)/2, the value that minimises the larger
+      violation. Its u of eq. (41) is a stiff velocity-profile tracker (α = 5000): falling back
+      to it made the sampled scheme run away (1 kHz paper example: peak error 0.2 rad against
+      0.0125 rad with the midpoint).
+    """
     if lo > hi:
         return (0.5 * (lo + hi) if midpoint else u), True
     if u < lo:
@@ -446,6 +514,8 @@ def dn_acceleration(
         lo, hi = interval(k, B, PJ[J_ELO], PJ[J_EHI])
     else:
         lo, hi = interval(k, B, PJ[J_TMIN], PJ[J_TMAX])  # eq. (40)
+    PS[S_HLO] = lo
+    PS[S_HHI] = hi
     v1_sq, v2 = dn_profile(PS, sigma)
     u = v2 + 0.5 * PS[S_ALPHA] * (v1_sq - sigma_d * sigma_d)  # eq. (41)
     sdd, empty = saturate_in(u, lo, hi, True)
@@ -455,7 +525,10 @@ def dn_acceleration(
         torque_dd = sdd
         sdd = clip_into(sdd, -cap, cap)
         v_lo, v_hi = velocity_interval(sigma_d, sd_max, PS[S_VRATE])
+        before = sdd
         sdd = clip_into(sdd, v_lo, v_hi)
+        if sdd != before:
+            PS[S_VCLIPS] += 1.0
         if sdd != torque_dd and not lo <= sdd <= hi:
             empty = True  # the combined interval (40) ∩ acceleration ∩ velocity is empty
     if sigma_d <= 0.0 and sdd < 0.0:  # forward only
@@ -555,12 +628,15 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
     nan = False
     fric = PS[S_FRIC] != 0.0
     damp = damping_on(PS, t)
+    integ = PS[S_INT] != 0.0
     for i in range(n):
         a = PJ[J_A, i]
         e = a * sigma + PJ[J_B, i] - q[i]  # eq. (29)
         ed = a * sigma_d - v[i]  # eq. (30)
         fb = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
         fb, hh = with_parts(PJ, i, fb, PJ[J_H, i], ed, v[i], e, damp, fric)
+        if integ:  # integral action's τ_I = k_I ξ (arrival.IntegralAction)
+            fb = fb + PJ[J_KI, i] * z[2 + i]
         PJ[J_HF, i] = hh
         k = PJ[J_K, i]
         B[i] = k * gamma + hh + fb
@@ -612,9 +688,62 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
         clip_rows(PJ[J_TC], PJ[J_VLO], PJ[J_VHI])
     zd[0] = cd  # eq. (33)
     zd[1] = cdd
+    if integ:
+        integral_rate(PJ, PS, t, q, v, sigma, z, zd)
     PS[S_CDD] = cdd
     PS[S_KIND] = kind
     return empty
+
+
+@njit
+def integral_rate(
+    PJ: Any, PS: Any, t: float, q: Any, v: Any, sigma: float, z: Any, zd: Any
+) -> None:
+    """ξ̇ of integral action (arrival.IntegralAction) into zd[2:]: e_p once settled near the
+    goal after t_f (t ≥ t_f, every |q_goal,i − q_i| ≤ band and |q̇_i| ≤ speed), else 0; a joint
+    stops integrating while its command τ_cmd (row J_TC) is at the torque limit in the direction
+    e_p pushes, or its ξ at ±ξ_max in that direction (anti-windup)."""
+    n = PJ.shape[1]
+    settled = t >= PS[S_ITF]
+    if settled:
+        for i in range(n):
+            if abs(PJ[J_GOAL, i] - q[i]) > PS[S_IBAND] or abs(v[i]) > PS[S_ISPEED]:
+                settled = False
+                break
+    for i in range(n):
+        if not settled:
+            zd[2 + i] = 0.0
+            continue
+        e = PJ[J_A, i] * sigma + PJ[J_B, i] - q[i]  # eq. (29)
+        x = z[2 + i]
+        tc = PJ[J_TC, i]
+        if e > 0.0:
+            blocked = tc >= PJ[J_TMAX, i] or x >= PJ[J_XIMAX, i]
+        else:
+            blocked = tc <= PJ[J_TMIN, i] or x <= -PJ[J_XIMAX, i]
+        zd[2 + i] = 0.0 if blocked else e
+
+
+@njit
+def next_sample_interval(
+    c: float, cd: float, s1: float, sd1: float, period: float, sd_max: float
+) -> tuple[float, float]:
+    """The held time-scaling accelerations c̈ [1/s^2] that put σ̇ of the next sample within ±σ̇_max.
+
+    Sampled mode (zero-order hold, period T): over [t, t + T] a held c̈ = C gives
+    ċ(t+T) = ċ + C T and c(t+T) = c + ċ T + C T²/2, so with the plan's (s_1, ṡ_1) at t + T,
+
+        σ̇(t+T) = ċ(t+T) s_1 + c(t+T) ṡ_1 = P + C Q,
+        P = ċ s_1 + (c + ċ T) ṡ_1,   Q = T s_1 + T² ṡ_1 / 2 > 0   (s_1 ≥ s_0 > 0, ṡ_1 ≥ 0),
+
+    and |σ̇(t+T)| ≤ σ̇_max is (−σ̇_max − P)/Q ≤ C ≤ (σ̇_max − P)/Q: the exact condition of the next
+    instant the loop sees (never empty: its width is 2 σ̇_max / Q). Returns (lo, hi).
+    """
+    if not math.isfinite(sd_max):
+        return -math.inf, math.inf
+    p = cd * s1 + (c + cd * period) * sd1
+    q = period * s1 + 0.5 * period * period * sd1
+    return (-sd_max - p) / q, (sd_max - p) / q
 
 
 @njit
@@ -633,13 +762,13 @@ def ts_kinematic(
         period = PS[S_PERIOD]
         if period == 0.0:  # continuous: the viability bound
             v_lo, v_hi = scale_velocity_interval(c, cd, s, sd, gamma, sd_max, PS[S_VRATE])
+            before = x
             x = clip_into(x, v_lo, v_hi)
+            if x != before:
+                PS[S_VCLIPS] += 1.0
         else:  # sampled: σ̇ at the next sample (base.next_sample_interval)
             s1, sd1 = sample_ahead(PS, t)
-            p = cd * s1 + (c + cd * period) * sd1
-            qq = period * s1 + 0.5 * period * period * sd1
-            n_lo = (-sd_max - p) / qq
-            n_hi = (sd_max - p) / qq
+            n_lo, n_hi = next_sample_interval(c, cd, s1, sd1, period, sd_max)
             if x != cdd or kind == HELD:
                 x = clip_into(x, n_lo, n_hi)
             else:  # free or braking: where would its flow put σ̇ at t + T?
@@ -694,12 +823,9 @@ def braking_accel(PS: Any, sigma: float, s: float, gamma: float, lo: float, hi: 
 
 
 @njit
-def braking_u(PS: Any, c: float, cd: float, s: float, sd: float, sdd: float, brake: float) -> float:
-    """BrakingLaw.u: u = (σ̈* − γ)/s [1/s^2] at (c, ċ), plan sample (s, ṡ, s̈), A = ``brake``
-    (BrakingLaw.path_accel inline, operation for operation)."""
-    gamma = 2.0 * cd * sd + c * sdd
-    sigma = c * s
-    sigma_d = cd * s + c * sd
+def braking_path_accel(PS: Any, sigma: float, sigma_d: float, brake: float) -> float:
+    """σ̈* of the braking law (arrival, **terminal**) at (σ, σ̇) with braking acceleration
+    A = ``brake``: −g(D) σ̇*(D) + 2 ω_0 (σ̇*(D) − σ̇), D = s_f − σ."""
     w0 = PS[S_BW0]
     ba = PS[S_BBETA] * brake
     left = PS[S_BSF] - sigma  # D
@@ -707,7 +833,14 @@ def braking_u(PS: Any, c: float, cd: float, s: float, sd: float, sdd: float, bra
     root = math.sqrt(2.0 * ba * abs(left) + d * d)
     target = math.copysign(root - d, left)  # σ̇*(D)
     slope = ba / root  # g(D)
-    return (-slope * target + 2.0 * w0 * (target - sigma_d) - gamma) / s
+    return -slope * target + 2.0 * w0 * (target - sigma_d)
+
+
+@njit
+def braking_u(PS: Any, c: float, cd: float, s: float, sd: float, sdd: float, brake: float) -> float:
+    """u = (σ̈* − γ)/s [1/s^2] of the braking law at (c, ċ), plan sample (s, ṡ, s̈), A = ``brake``."""
+    gamma = 2.0 * cd * sd + c * sdd
+    return (braking_path_accel(PS, c * s, cd * s + c * sd, brake) - gamma) / s
 
 
 @njit
@@ -746,10 +879,21 @@ def braking_flow(PS: Any, t: float, c: float, cd: float, dt: float) -> tuple[flo
 
 
 @njit
-def ts_advance(PS: Any, t0: float, dt: float, z: Any) -> None:
-    """TimeScalingController.advance over dt from t0 in place, in the mode of the last ts_law."""
+def ts_advance(PJ: Any, PS: Any, t0: float, dt: float, z: Any, zd: Any) -> None:
+    """z over dt [s] from t0 in place with the measurement held, in the mode of the last ts_law
+    (the exact zero-order-hold update of :mod:`timescale.control.time_scaling`): the linear flow
+    of eq. (35), the braking law's RK4 substeps, or c̈ held; integral action's ξ += dt ξ̇ (ξ̇ of
+    that ts_law, in ``zd``), clipped into [−ξ_max, ξ_max]."""
     if not dt > 0:
         return
+    for i in range(z.size - 2):
+        x = z[2 + i] + dt * zd[2 + i]
+        lim = PJ[J_XIMAX, i]
+        if x < -lim:
+            x = -lim
+        if x > lim:
+            x = lim
+        z[2 + i] = x
     c = z[0]
     cd = z[1]
     kind = PS[S_KIND]
@@ -780,6 +924,21 @@ def law(scheme: int, PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any
 
 
 @njit
+def advance(
+    scheme: int, PJ: Any, PS: Any, t0: float, t1: float, q: Any, v: Any, z: Any, zd: Any
+) -> bool:
+    """z(t1) from z(t0) in place with the measurement (q, q̇) of t0 held: Dahl–Nielsen's RK4
+    substeps (k, h of the measurement in rows J_KO, J_HO), time scaling's exact update in the
+    mode of the last ts_law at t0 (ξ̇ in ``zd``); nothing for tracking. Returns the empty flag
+    of the last evaluation (Dahl–Nielsen)."""
+    if scheme == DAHL_NIELSEN:
+        return dn_advance(PJ, PS, t0, t1, q, v, z)
+    if scheme == TIME_SCALING:
+        ts_advance(PJ, PS, t0, t1 - t0, z, zd)
+    return False
+
+
+@njit
 def tick(PJ: Any, PS: Any, z: Any, zd: Any, t: float, q: Any, v: Any) -> bool:
     """Controller.torque: advance z from the previous call's time PS[S_T0] (NaN: none) to t
     with the held measurement, hold (q, q̇), evaluate the law; τ_cmd in J_TC, τ in J_TA;
@@ -788,10 +947,7 @@ def tick(PJ: Any, PS: Any, z: Any, zd: Any, t: float, q: Any, v: Any) -> bool:
     scheme = int(PS[S_SCHEME])
     t0 = PS[S_T0]
     if t0 == t0 and t > t0 and z.size > 0:
-        if scheme == DAHL_NIELSEN:
-            dn_advance(PJ, PS, t0, t, PJ[J_QH], PJ[J_VH], z)
-        elif scheme == TIME_SCALING:
-            ts_advance(PS, t0, t - t0, z)
+        advance(scheme, PJ, PS, t0, t, PJ[J_QH], PJ[J_VH], z, zd)
     PS[S_T0] = t
     for i in range(n):
         PJ[J_QH, i] = q[i]
@@ -1060,18 +1216,21 @@ def batch_held(
 
 
 class FastLaw:
-    """The compiled law of one controller: its PJ, PS arrays and the scheme code.
+    """One controller's law as the kernels run it: its PJ, PS arrays and the scheme code.
 
-    Built by :func:`fast_law`; ``constant_model`` says that k, h of the nominal model are
-    constants (``diagonal``) already in PJ; otherwise the caller writes them (rows J_K, J_H)
-    before each evaluation, from ``controller.model.coefficients`` at the measured state.
-    ``gravity`` (``diagonal+gravity`` without the model's friction, the default model): k is
-    constant and already in PJ (rows J_K, J_KO), and h is ``gravity()`` at q, the very
-    Pinocchio call of DiagonalGravity.coefficients without the method and its tuple.
+    Built by :class:`~timescale.control.base.Controller` (one for its :meth:`law
+    <timescale.control.base.Controller.law>` and :meth:`advance`, one for the ticks of
+    :meth:`~timescale.control.base.Controller.torque` and the simulator's compiled stages).
+    The nominal model, the arrival parts and the arm bound pack their own numbers
+    (``model.coefficients`` once, :meth:`ArrivalPart.pack
+    <timescale.control.arrival.ArrivalPart.pack>`); ``constant_model`` says that k, h are
+    constants already in PJ (``diagonal``); otherwise :meth:`refresh` writes them (rows J_K,
+    J_H) before each evaluation: ``gravity`` (``model.gravity_only()``, the default model) is
+    the one Pinocchio call of h = ĝ(q) with k constant, else ``model.coefficients``.
     """
 
-    def __init__(self, controller: Controller, scheme: int) -> None:
-        from timescale.model.nominal import Diagonal, DiagonalGravity
+    def __init__(self, controller: Any, scheme: int) -> None:
+        from timescale.exceptions import SettingsError
         from timescale.plan.bang_bang import BangBangPlan
         from timescale.plan.line_plan import LinePlan
 
@@ -1086,22 +1245,23 @@ class FastLaw:
         PJ[J_KV] = controller.kv
         PJ[J_TMIN] = controller.torque_min
         PJ[J_TMAX] = controller.torque_max
-        self.constant_model = type(controller.model) is Diagonal
-        if self.constant_model:
-            k, h = controller.model.coefficients(PJ[J_QH], PJ[J_VH])
-            PJ[J_K] = k
-            PJ[J_H] = h
-            PJ[J_KO] = k
-            PJ[J_HO] = h
         model = controller.model
-        self.gravity: Any = None
-        if type(model) is DiagonalGravity and not model.friction:
-            import pinocchio as pin
-
-            PJ[J_K] = model.k
-            PJ[J_KO] = model.k
-            self.gravity = partial(pin.computeGeneralizedGravity, model.model, model.data)
+        self.coefficients = model.coefficients
+        k, h = model.coefficients(PJ[J_QH], PJ[J_VH])  # at rest at q = 0
+        PJ[J_K] = k
+        PJ[J_H] = h
+        PJ[J_KO] = k
+        PJ[J_HO] = h
+        self.constant_model = model.constant
+        self.gravity: Any = model.gravity_only()
         plan = controller.plan
+        self.bang_bang = type(plan) is BangBangPlan
+        if scheme == DAHL_NIELSEN and not self.bang_bang and not isinstance(plan, LinePlan):
+            raise SettingsError(
+                "plan",
+                type(plan).__name__,
+                "Dahl–Nielsen reads its profile (42) off a bang-bang or phase-plane (LinePlan) plan",
+            )
         if scheme == DAHL_NIELSEN and isinstance(plan, LinePlan):  # the nodes of line_profile
             m = plan.s.size
             PS = np.zeros(S_SIZE + 3 * m - 1)
@@ -1115,20 +1275,19 @@ class FastLaw:
         PS[S_KPC], PS[S_KVC], PS[S_ALPHA] = g.kpc, g.kvc, g.alpha
         PS[S_S0], PS[S_SF] = controller.path.s0, controller.path.sf
         PS[S_TF] = plan.duration
-        self.bang_bang = type(plan) is BangBangPlan
         if isinstance(plan, BangBangPlan):
             PS[S_TS], PS[S_SDDMAX], PS[S_SDDMIN] = plan.t_switch, plan.sdd_max, plan.sdd_min
             PS[S_SS], PS[S_SDS] = plan.s_switch, plan.sd_switch
+            PS[S_TB], PS[S_SB] = plan.t_brake, plan.s_brake
         PS[S_BB] = 1.0 if self.bang_bang else 0.0
         PS[S_MAXSTEP] = 1e-4
-        if isinstance(plan, BangBangPlan):
-            PS[S_TB], PS[S_SB] = plan.t_brake, plan.s_brake
         PS[S_SDMAX] = controller.sd_max
         PS[S_SDDCAP] = controller.sdd_cap
         PS[S_VRATE] = controller.velocity_rate
         PS[S_SCHEME] = scheme
         PS[S_T0] = math.nan
-        _put_parts(controller, PJ, PS)
+        for part in controller.parts:
+            part.pack(PJ, PS)
         bound = controller.arm_bound
         if bound is not None:
             PS[S_ARM] = 1.0
@@ -1147,20 +1306,59 @@ class FastLaw:
         self.period: float | None = None
         self.velocity_rate = controller.velocity_rate
         self._tick: Any = None
+        self._law: Any = None
+        self._advance: Any = None
+
+    @property
+    def velocity_clips(self) -> int:
+        """How many evaluations had their path acceleration clipped by the velocity bound."""
+        return int(self.PS[S_VCLIPS])
+
+    def _check_flow(self) -> None:
+        """The online braking law's sampled flow samples the plan between ticks: the kernels
+        compute that for a bang-bang plan only."""
+        PS = self.PS
+        if PS[S_BRAKE] != 0.0 and PS[S_BFROM] != 0.0 and not self.bang_bang:
+            from timescale.exceptions import SettingsError
+
+            raise SettingsError(
+                "arrival",
+                "online",
+                "runs sampled (a control rate, advance) on a bang-bang plan only",
+            )
 
     def set_velocity_rate(self, rate: float) -> None:
-        """λ [1/s] of the velocity viability bound (base.velocity_interval)."""
+        """λ [1/s] of the velocity viability bound (:func:`velocity_interval`)."""
         self.velocity_rate = rate
         self.PS[S_VRATE] = rate
 
     def set_period(self, period: float | None) -> None:
         """The control period T [s] of the sampled loop (None: continuous)."""
+        if period is not None:
+            self._check_flow()
         self.period = period
         self.PS[S_PERIOD] = 0.0 if period is None else period
 
     def restart(self) -> None:
         """Forget the previous call's time (the controller was reset)."""
         self.PS[S_T0] = math.nan
+
+    def refresh(self, q: np.ndarray, v: np.ndarray, hold: bool = False) -> None:
+        """The nominal model's k, h at the measurement (q, q̇) into rows J_K, J_H; with ``hold``
+        the previous ones first into J_KO, J_HO (the held measurement a tick advances over)."""
+        if self.constant_model:
+            return
+        PJ = self.PJ
+        if hold:
+            PJ[J_HO] = PJ[J_H]
+        if self.gravity is not None:  # k constant, h = ĝ(q)
+            PJ[J_H] = self.gravity(q)
+        else:
+            if hold:
+                PJ[J_KO] = PJ[J_K]
+            k, h = self.coefficients(q, v)
+            PJ[J_K] = k
+            PJ[J_H] = h
 
     def tick(self, z: np.ndarray, t: float, q: np.ndarray, v: np.ndarray) -> bool:
         """One Controller.torque (see :func:`tick`) through the kernel's entry point."""
@@ -1170,6 +1368,45 @@ class FastLaw:
             scratch = np.zeros(self.n)
             self._tick = jit.entry(tick, self.PJ, self.PS, z, self.zd, 0.0, scratch, scratch)
         return bool(self._tick(self.PJ, self.PS, z, self.zd, t, q, v))
+
+    def evaluate(self, t: float, q: np.ndarray, v: np.ndarray, z: np.ndarray) -> bool:
+        """The law at (t, q, q̇, z) (float64 C-contiguous arrays): k, h and the plan's sample
+        written, then :func:`law`; τ_cmd in ``tc``, τ in ``ta``, ż in ``zd``. Returns the
+        empty flag."""
+        if self._law is None:
+            from timescale import jit
+
+            self._law = jit.entry(law, self.scheme, self.PJ, self.PS, 0.0, q, v, z, self.zd)
+        self.refresh(q, v)
+        self.put_sample(t)
+        return bool(self._law(self.scheme, self.PJ, self.PS, t, q, v, z, self.zd))
+
+    def advance(
+        self, t0: float, t1: float, q: np.ndarray, v: np.ndarray, z: np.ndarray, max_step: float
+    ) -> tuple[np.ndarray, bool]:
+        """(z(t1), the empty flag) from z(t0) with (q, q̇) held (:func:`advance`): the law at
+        t0 sets time scaling's mode; Dahl–Nielsen's substeps are at most ``max_step`` [s]."""
+        out = z.copy()
+        if self.scheme == TRACKING or not t1 - t0 > 0 and self.scheme == TIME_SCALING:
+            return out, False
+        self._check_flow()
+        PJ, PS = self.PJ, self.PS
+        if self.scheme == TIME_SCALING:
+            self.evaluate(t0, q, v, z)
+        else:
+            self.refresh(q, v)
+            PJ[J_KO] = PJ[J_K]
+            PJ[J_HO] = PJ[J_H]
+        if self._advance is None:
+            from timescale import jit
+
+            self._advance = jit.entry(advance, self.scheme, PJ, PS, 0.0, 0.0, q, v, out, self.zd)
+        PS[S_MAXSTEP] = max_step
+        try:
+            empty = bool(self._advance(self.scheme, PJ, PS, t0, t1, q, v, out, self.zd))
+        finally:
+            PS[S_MAXSTEP] = 1e-4
+        return out, empty
 
     def put_sample(self, t: float) -> None:
         """Write (s, ṡ, s̈) at t (and (s, ṡ) at t + T when sampled) of a plan that is not a
@@ -1181,81 +1418,3 @@ class FastLaw:
             if PS[S_PERIOD] > 0.0:
                 s1, sd1, _ = self.sample(t + PS[S_PERIOD])
                 PS[S_S1], PS[S_SD1] = s1, sd1
-
-
-def _put_parts(controller: Controller, PJ: np.ndarray, PS: np.ndarray) -> None:
-    """The arrival parts' numbers into PJ, PS (parts :func:`compiled_parts` accepted)."""
-    from timescale.control.arrival import BrakingLaw, ExtraDamping, FrictionCompensation
-
-    shape = (PJ.shape[1],)
-    for p in controller.parts:
-        if isinstance(p, FrictionCompensation):
-            PS[S_FRIC] = 1.0
-            PJ[J_FV] = p.viscous
-            PJ[J_FC] = p.coulomb
-            PJ[J_FBAND] = np.broadcast_to(np.asarray(p.band, dtype=float), shape)
-            PJ[J_FREST] = np.broadcast_to(np.asarray(p.rest_velocity, dtype=float), shape)
-        elif isinstance(p, ExtraDamping):
-            PS[S_DAMP] = 1.0
-            PS[S_DTF] = p.t_final
-            PJ[J_DX] = p.extra
-        elif isinstance(p, BrakingLaw):
-            PS[S_BRAKE] = 1.0
-            PS[S_BSF], PS[S_BTF] = p.sf, p.t_final
-            PS[S_BW0], PS[S_BBETA] = p.omega, p.margin
-            PS[S_BFROM] = 1.0 if p.from_start else 0.0
-            PS[S_BSTEP] = p.substep  # that of TimeScalingController._braking_flow
-
-
-def compiled_parts(controller: Controller, scheme: int) -> bool:
-    """Whether the kernels have every arrival part of ``controller``: at most one each of
-    FrictionCompensation, ExtraDamping and (time scaling) BrakingLaw, of exactly those classes
-    (a subclass may override its term). The sampled braking flow takes the plan's sample at
-    every substep: a bang-bang plan's is computed in the kernel, any other plan's is the one
-    written at the tick, which is exact for the terminal law alone (it steers from t_f on,
-    where every plan rests at s_f), not for the online one on such a plan. IntegralAction (a
-    state of its own, anti-windup on the commanded torque) and anything else: False."""
-    from timescale.control.arrival import BrakingLaw, ExtraDamping, FrictionCompensation
-    from timescale.plan.bang_bang import BangBangPlan
-
-    allowed: set[type] = {FrictionCompensation, ExtraDamping}
-    bang_bang = type(controller.plan) is BangBangPlan
-    if scheme == TIME_SCALING:
-        allowed.add(BrakingLaw)
-    seen: set[type] = set()
-    for p in controller.parts:
-        kind = type(p)
-        if kind not in allowed or kind in seen:
-            return False
-        if kind is BrakingLaw and not bang_bang and p.from_start:  # type: ignore[attr-defined]
-            return False
-        seen.add(kind)
-    return True
-
-
-def fast_law(controller: Controller) -> FastLaw | None:
-    """The compiled law of ``controller``, or None where only the NumPy code applies.
-
-    None: Numba is not available or switched off, the controller is a subclass that may
-    override the law (only the classes that declare ``kernel_scheme`` themselves qualify), it
-    is Dahl–Nielsen on a plan other than the bang-bang one or the phase-plane nominal plan
-    (:class:`~timescale.plan.line_plan.LinePlan`) its profile (42) is read from, or
-    it has an arrival part the kernels lack (:func:`compiled_parts`): integral action, the
-    online braking law on a plan other than the bang-bang one, a subclass or a repeated part. The
-    defaults of ``timescale run`` (friction compensation, damping after t_f, the terminal
-    braking law) and the online braking law are compiled.
-    """
-    from timescale import jit
-    from timescale.plan.bang_bang import BangBangPlan
-    from timescale.plan.line_plan import LinePlan
-
-    if not jit.enabled():
-        return None
-    scheme = type(controller).__dict__.get("kernel_scheme")
-    if scheme is None:
-        return None
-    if scheme == DAHL_NIELSEN and not isinstance(controller.plan, BangBangPlan | LinePlan):
-        return None
-    if controller.parts and not compiled_parts(controller, scheme):
-        return None
-    return FastLaw(controller, scheme)

@@ -6,6 +6,7 @@ from typing import ClassVar
 
 import numpy as np
 
+import timescale.control.kernels as K
 from timescale.control.base import Controller
 
 
@@ -14,30 +15,15 @@ class TrackingController(Controller):
 
     With a general nominal model the feedforward is k s̈ + h (``timescale.model.nominal``); for the
     paper's ``diagonal`` model that is m̂ ∘ a s̈ = m̂ q̈_r exactly. The arrival stage's
-    stateless parts (``parts``: friction compensation, damping after t_f) add their terms.
+    stateless parts (``parts``: friction compensation, damping after t_f) add their terms, and
+    the command is clipped into the arm bound's box (:class:`~timescale.control.base.ArmBound`)
+    if there is one.
     """
 
     scheme: ClassVar[str] = "tracking"
-    #: the compiled form of this law (timescale.control.kernels), not inherited by subclasses
-    kernel_scheme: ClassVar[int] = 0
+    #: the law: :func:`timescale.control.kernels.tracking_law`
+    kernel_scheme: ClassVar[int | None] = K.TRACKING
     n_states: ClassVar[int] = 0
-
-    def law(
-        self, t: float, q: np.ndarray, v: np.ndarray, z: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        s, sd, sdd = self.plan.sample(t)
-        e = self.a * s + self.b - q  # e_p = q_r − q
-        ed = self.a * sd - v  # ė_p = q̇_r − q̇
-        k, h = self.model.coefficients(q, v)
-        self.last_empty = False
-        tau = k * sdd + h + self.kv * ed + self.kp * e
-        # the arrival parts' terms (friction compensation, damping after t_f), if any
-        tau = self.part_feedforward(t, q, v, e, self.part_feedback(t, e, ed, z, tau))
-        if self.arm_bound is not None:  # the arm's viability bound (base.ArmBound)
-            tau = self.clip_command(
-                tau, self.arm_limits(self.part_feedforward(t, q, v, e, h), q, v)
-            )
-        return tau, z
 
     def reference(self, t: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         s, sd, _ = self.plan.at_time(t)

@@ -36,7 +36,7 @@ left for acceleration once gravity (and friction) are held. For ``full`` A_i = (
 which couples the joints: a joint that does not move (a_i = 0) still gets A_i ≠ 0 through
 M̂_ij a_j and is bounded, and A_i may have either sign along the path. The same algebra gives
 the s̈ interval of eq. (22) (s = 1, γ = 0 replaced by p̈ = s̈) and the σ̈ interval of eq. (40);
-:func:`timescale.control.base.affine_interval` computes all of them.
+:func:`timescale.control.kernels.interval` computes all of them.
 
 The controller's URDF model may differ from the plant (e.g. a wrong payload,
 :func:`with_payload`): pass it as ``robot``.
@@ -46,7 +46,9 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from functools import partial
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 import pinocchio as pin
@@ -60,9 +62,20 @@ MODELS = ("diagonal", "diagonal+gravity", "full")
 
 
 class NominalModel(ABC):
-    """τ_ff = k p̈ + h; :meth:`coefficients` returns (k, h), each of shape (n,)."""
+    """τ_ff = k p̈ + h; :meth:`coefficients` returns (k, h), each of shape (n,).
+
+    The compiled laws (:class:`timescale.control.kernels.FastLaw`) take k, h once when
+    ``constant``, else before each evaluation: h alone from :meth:`gravity_only` where the
+    model gives that (k constant), else from :meth:`coefficients`.
+    """
 
     name: str = ""
+    #: k and h do not depend on the state (written once)
+    constant: ClassVar[bool] = False
+
+    def gravity_only(self) -> Callable[[np.ndarray], np.ndarray] | None:
+        """h(q) [N m] as one call where k is constant and h is ĝ(q) alone, else None."""
+        return None
 
     @abstractmethod
     def coefficients(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -73,6 +86,7 @@ class Diagonal(NominalModel):
     """The paper's nominal model (4): k = m̂ ∘ a, h = 0."""
 
     name = "diagonal"
+    constant = True
 
     def __init__(self, m_hat: np.ndarray, a: np.ndarray) -> None:
         self.k = np.asarray(m_hat, dtype=float) * np.asarray(a, dtype=float)
@@ -95,6 +109,12 @@ class DiagonalGravity(NominalModel):
         self.friction = friction
         self.viscous = robot.viscous.copy()
         self.coulomb = robot.coulomb.copy()
+
+    def gravity_only(self) -> Callable[[np.ndarray], np.ndarray] | None:
+        """ĝ(q), the very Pinocchio call of :meth:`coefficients` (without the friction)."""
+        if self.friction:
+            return None
+        return partial(pin.computeGeneralizedGravity, self.model, self.data)
 
     def coefficients(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         h = pin.computeGeneralizedGravity(self.model, self.data, q)

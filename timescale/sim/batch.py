@@ -271,7 +271,7 @@ class _Lockstep:
 
     # ---- continuous mode ------------------------------------------------------------------------
     def _continuous(self) -> list[tuple[np.ndarray, ...]]:
-        from timescale.control import kernels as K
+        import timescale.control.kernels as K
         from timescale.sim import lean
 
         n, B, h, steps = self.n, self.B, self.h, self.steps
@@ -473,7 +473,7 @@ class _Lockstep:
 
     # ---- sampled mode ---------------------------------------------------------------------------
     def _sampled(self) -> list[tuple[np.ndarray, ...]]:
-        from timescale.control import kernels as K
+        import timescale.control.kernels as K
         from timescale.sim import lean
 
         n, B, h, steps = self.n, self.B, self.h, self.steps
@@ -582,7 +582,7 @@ class _Lockstep:
     def _held_by_plant(
         self, b: int, W3: np.ndarray, t: float, held: tuple[np.ndarray, np.ndarray]
     ) -> None:
-        from timescale.control import kernels as K
+        import timescale.control.kernels as K
 
         x0 = W3[b, K.W_X0].copy()
         hold = HeldTorque(held[0])

@@ -75,7 +75,7 @@ def continuous(
     stop: Callable[[float, np.ndarray, np.ndarray], bool] | None,
 ) -> tuple[np.ndarray, ...]:
     """The continuous mode: (T, X, τ_cmd, τ, Z, E) as the NumPy loop logs them."""
-    from timescale.control import kernels as K
+    import timescale.control.kernels as K
 
     n = plant.n
     n2 = 2 * n
