@@ -1,7 +1,8 @@
 """Tests of the arm's viability bound (timescale.control.base.ArmBound): its torque box against
 the closed form, and on the paper's arm driven far past its limits, the true arm kept inside
 its velocity and position limits in every scheme, continuous and sampled, where the same runs
-without the bound leave them; the compiled and the NumPy law agree bit for bit with it."""
+without the bound leave them; the lean loop's compiled stages and the simulator's NumPy loop
+(the same kernels) agree bit for bit with it."""
 
 from __future__ import annotations
 
@@ -128,9 +129,9 @@ def test_the_arm_stays_within_its_position_limits(rate: float | None) -> None:
     ("scheme", "rate"),
     [("tracking", 1000.0), ("dahl_nielsen", None), ("time_scaling", None), ("time_scaling", 1e3)],
 )
-def test_compiled_law_with_the_bound_is_the_numpy_law(scheme: str, rate: float | None) -> None:
-    """The compiled single run and the NumPy law give the same series to the last bit with the
-    bound active (it clips from t ≈ 0.1 s on)."""
+def test_lean_loop_with_the_bound_is_the_numpy_loop(scheme: str, rate: float | None) -> None:
+    """The lean loop's compiled stages and the simulator's NumPy loop around Controller.law
+    give the same series to the last bit with the bound active (it clips from t ≈ 0.1 s on)."""
     robot, ctrl = _paper(scheme, _bound())
     fast = simulate(robot, ctrl, 0.25, dt=1e-4, rate=rate)
     robot, ctrl = _paper(scheme, _bound())

@@ -186,7 +186,7 @@ def test_short_motions_reach_the_band_with_the_optimum(
     velocity bound's 1 ms bend, the braking law's 200 1/s) so101 and finger_edu's draw 1 took
     1.055 × and 13.3 ×. finger_edu's draw 0 took 1.14 × while the velocity barrier held the
     reference back where the optimum meets its velocity cap at full acceleration (see
-    base.scale_velocity_interval), draw 2 1.20 × while the full model's loop was capped at
+    kernels.scale_velocity_interval), draw 2 1.20 × while the full model's loop was capped at
     1000 rad/s (experiment.motion_omega)."""
     _, ratio = _time_scaling_on_pair(
         arm(name), name, draw, schemes=("time_scaling",), model="full", plan="optimum"

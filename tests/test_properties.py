@@ -16,7 +16,7 @@ and goal configurations.
   (the goal band: the PD loop's static-friction dead band + 1e-3 rad). It took two fixes in
   the library and one in these tests to hold: the empty-interval midpoint rule drove c(t)
   through zero on about half of the arms (now c̈ = u,
-  :func:`timescale.control.base.saturate_in`); a step of 5e-4 s that RK4 could not
+  :func:`timescale.control.kernels.saturate_in`); a step of 5e-4 s that RK4 could not
   integrate on arms with light distal links (the library now refuses such a step, and the step
   here is the largest safe one); and gains chosen on the effective inertia 1/max (M⁻¹)_ii,
   which on a vertical first joint is tiny (k_p = 0.39 N m/rad on a two-link arm): those arms

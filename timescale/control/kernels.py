@@ -383,7 +383,7 @@ def saturate(PJ: Any) -> None:
 
 @njit
 def friction_term(PJ: Any, i: int, vi: float, e: float) -> float:
-    """FrictionCompensation.feedforward of joint i at velocity q̇_i, error e_pi: b̂ q̇ + f̂_C φ,
+    """Friction compensation (arrival, **friction**) of joint i at velocity q̇_i, error e_pi: b̂ q̇ + f̂_C φ,
     φ = sgn(q̇) moving (|q̇| > v_ε), sat(e_p/ε_f; −1, 1) at standstill (NaN stays NaN)."""
     if abs(vi) > PJ[J_FREST, i]:
         phi = 1.0 if vi > 0.0 else (-1.0 if vi < 0.0 else 0.0)
@@ -395,7 +395,7 @@ def friction_term(PJ: Any, i: int, vi: float, e: float) -> float:
 
 @njit
 def damping_on(PS: Any, t: float) -> bool:
-    """ExtraDamping.feedback is a term at t (the part is there and t ≥ t_f)."""
+    """The extra damping (arrival, **damping**) acts at t (the part is there and t ≥ t_f)."""
     return PS[S_DAMP] != 0.0 and t >= PS[S_DTF]
 
 
@@ -403,8 +403,8 @@ def damping_on(PS: Any, t: float) -> bool:
 def with_parts(
     PJ: Any, i: int, fb: float, h: float, ed: float, vi: float, e: float, damp: bool, fric: bool
 ) -> tuple[float, float]:
-    """(feedback, h) of joint i with the parts' terms, as part_feedback/part_feedforward add
-    them: + (k_v,a − k_v) ė_p while damping acts, + the friction term with compensation."""
+    """(feedback, h) of joint i with the parts' terms: + (k_v,a − k_v) ė_p while damping acts,
+    + the friction term with compensation."""
     if damp:
         fb = fb + PJ[J_DX, i] * ed
     if fric:
@@ -415,7 +415,7 @@ def with_parts(
 @njit
 def tracking_law(PJ: Any, PS: Any, t: float, q: Any, v: Any) -> bool:
     """Eq. (22): τ_cmd into row J_TC; TrackingController.law, with the arrival parts' damping
-    (feedback) and then friction (feedforward) added as its part_feedback/part_feedforward."""
+    (feedback) and then friction (feedforward) added."""
     s, sd, sdd = sample(PS, t)
     fric = PS[S_FRIC] != 0.0
     damp = damping_on(PS, t)
@@ -465,7 +465,8 @@ def line_profile(PS: Any, sigma: float) -> tuple[float, float]:
 
 @njit
 def dn_profile(PS: Any, sigma: float) -> tuple[float, float]:
-    """(v_1², v_2) of eq. (42); DahlNielsenController.profile."""
+    """(v_1², v_2) of eq. (42) (the plan's coast at ṡ_max included; module docstring of
+    :mod:`timescale.control.dahl_nielsen`)."""
     if PS[S_NPROF] > 0.0:
         return line_profile(PS, sigma)
     s0 = PS[S_S0]
@@ -493,7 +494,7 @@ def dn_acceleration(
     fb: Any,
 ) -> tuple[float, bool]:
     """σ̈ of eqs. (39)–(41) for σ < s_f, the feedback into ``fb`` and h with the friction term
-    into row J_HF; its ``_acceleration`` at time t."""
+    into row J_HF, at time t; the interval (40) into PS[S_HLO], PS[S_HHI]."""
     n = PJ.shape[1]
     fric = PS[S_FRIC] != 0.0
     # damping_on written out: this runs 40 × per sampled tick, and the call measured 7.5 → 11.6
@@ -538,7 +539,7 @@ def dn_acceleration(
 
 @njit
 def dn_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
-    """Eqs. (38)–(42): τ_cmd into row J_TC, ż into ``zd``; DahlNielsenController.law."""
+    """Eqs. (38)–(42): τ_cmd into row J_TC, ż into ``zd``; the goal held once σ ≥ s_f."""
     sigma = z[0]
     sigma_d = z[1]
     sf = PS[S_SF]
@@ -590,7 +591,8 @@ def dn_rate(
 
 @njit
 def dn_advance(PJ: Any, PS: Any, t0: float, t1: float, q: Any, v: Any, z: Any) -> bool:
-    """z(t1) from z(t0) in place: the RK4 substeps of DahlNielsenController.advance."""
+    """z(t1) from z(t0) in place: RK4 substeps of at most PS[S_MAXSTEP] of eqs. (39)–(41)
+    with the measurement carried forward (DahlNielsenController.advance says why)."""
     max_step = PS[S_MAXSTEP]
     steps = max(1, math.ceil((t1 - t0) / max_step - 1e-9))
     h = (t1 - t0) / steps
@@ -614,7 +616,8 @@ def dn_advance(PJ: Any, PS: Any, t0: float, t1: float, q: Any, v: Any, z: Any) -
 @njit
 def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
     """Eqs. (25)–(35): τ_cmd into row J_TC, ż into ``zd``, the mode into PS;
-    TimeScalingController.law, with the arrival parts' friction, damping and braking law."""
+    with the arrival parts' friction, damping, integral action and braking law; the kinematic
+    bounds of :func:`ts_kinematic`."""
     c = z[0]
     cd = z[1]
     s, sd, sdd = sample(PS, t)
@@ -751,7 +754,9 @@ def ts_kinematic(
     PS: Any, t: float, c: float, cd: float, s: float, sd: float, sdd: float, cdd: float, kind: float
 ) -> float:
     """c̈ after the acceleration and velocity bounds on the reference:
-    TimeScalingController._kinematic_bounds (the braking law's held A, c̈^min, c̈^max in PS)."""
+    clipped into the σ̈ cap, then into the velocity bound (continuous: the viability bound;
+    sampled: σ̇ at the next sample under the mode the period will run in), which wins over
+    both the torque interval and the σ̈ cap (the braking law's held A, c̈^min, c̈^max in PS)."""
     gamma = 2.0 * cd * sd + c * sdd  # eq. (27)
     x = cdd
     cap = PS[S_SDDCAP]
@@ -766,7 +771,7 @@ def ts_kinematic(
             x = clip_into(x, v_lo, v_hi)
             if x != before:
                 PS[S_VCLIPS] += 1.0
-        else:  # sampled: σ̇ at the next sample (base.next_sample_interval)
+        else:  # sampled: σ̇ at the next sample (next_sample_interval)
             s1, sd1 = sample_ahead(PS, t)
             n_lo, n_hi = next_sample_interval(c, cd, s1, sd1, period, sd_max)
             if x != cdd or kind == HELD:
@@ -787,7 +792,9 @@ def ts_kinematic(
 
 @njit
 def linear_flow(kpc: float, kvc: float, x: float, y: float, dt: float) -> tuple[float, float]:
-    """time_scaling.linear_flow."""
+    """Exact solution of ẍ = −k_pc x − k_vc ẋ over dt [s] from (x, ẋ) = (x, y): with x = c − 1,
+    y = ċ the free mode of eqs. (34)–(35) (closed form in :mod:`timescale.control.time_scaling`;
+    a series in δ² dt² near 0)."""
     mu = -0.5 * kvc
     delta2 = 0.25 * kvc * kvc - kpc
     w = delta2 * dt * dt
@@ -810,7 +817,7 @@ def linear_flow(kpc: float, kvc: float, x: float, y: float, dt: float) -> tuple[
 
 @njit
 def braking_accel(PS: Any, sigma: float, s: float, gamma: float, lo: float, hi: float) -> float:
-    """BrakingLaw.braking: A, the braking σ̈ available now from c̈ ∈ [lo, hi] (31)–(32),
+    """The braking law's A, the braking σ̈ available now from c̈ ∈ [lo, hi] (31)–(32),
     clamped into [A_MIN, A_MAX] (as Python's min(max(a, A_MIN), A_MAX))."""
     if sigma <= PS[S_BSF]:
         a = -(lo * s + gamma)
@@ -846,7 +853,7 @@ def braking_u(PS: Any, c: float, cd: float, s: float, sd: float, sdd: float, bra
 @njit
 def braking_rate(PS: Any, t: float, c: float, cd: float) -> float:
     """c̈ = sat(u; c̈^min, c̈^max) of the braking law at time t, with the A and the bounds held
-    in PS (u itself if the interval is empty); the f of TimeScalingController._braking_flow."""
+    in PS (u itself if the interval is empty)."""
     s, sd, sdd = sample(PS, t)
     u = braking_u(PS, c, cd, s, sd, sdd, PS[S_HBRK])
     lo = PS[S_HLO]
@@ -859,7 +866,8 @@ def braking_rate(PS: Any, t: float, c: float, cd: float) -> float:
 
 @njit
 def braking_flow(PS: Any, t: float, c: float, cd: float, dt: float) -> tuple[float, float]:
-    """(c, ċ) after dt [s] from time t: TimeScalingController._braking_flow, RK4 substeps of
+    """(c, ċ) after dt [s] from time t under the braking law (the bounds and A of the period's
+    start held), RK4 substeps of
     at most PS[S_BSTEP] (a bang-bang plan: its sample at every substep)."""
     steps = max(1, math.ceil(dt / PS[S_BSTEP] - 1e-9))
     h = dt / steps

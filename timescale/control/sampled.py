@@ -18,7 +18,7 @@ saturated torque of eq. (2), to be held until the next call.
 What is exact in the advance (:meth:`TimeScalingController.advance
 <timescale.control.time_scaling.TimeScalingController.advance>`): for the time-scaling
 internal feedback (33)–(35) the mode of the period's start — free (c̈ = u of eq. 35 inside
-[c̈^min, c̈^max]), saturated (c̈ at a bound) or empty (c̈ = u, saturate_in's rule) — is kept for the
+[c̈^min, c̈^max]), saturated (c̈ at a bound) or empty (c̈ = u, the empty-interval rule of :func:`~timescale.control.kernels.saturate_in`) — is kept for the
 period, and within that mode the ODE is solved exactly: the free mode is the linear system
 c̈ = −k_vc ċ + k_pc (1 − c), solved in closed form (critically damped, under- or over-damped
 alike, via e^{MT}); a saturated or empty period has a constant c̈ and is integrated as such.
@@ -33,14 +33,14 @@ measured position carried forward at the measured velocity, q̂ = q + q̇ (t −
 <timescale.control.dahl_nielsen.DahlNielsenController.advance>`; holding q made σ lag and the
 sampled peak error miss the continuous one at every rate).
 
-Where Numba is installed, one tick (advance, law, saturation) is one compiled call
-(:mod:`timescale.control.kernels`, the same numbers as the NumPy code; with the arrival
-option's friction, damping and braking law too, not with its integral action); the constructor compiles
-it, or loads it from Numba's cache, so that the first tick of a loop is not the slow one.
+One tick (advance, law, saturation) is one call of the kernels (:func:`timescale.control.kernels.tick`,
+compiled with Numba, plain Python with ``TIMESCALE_NUMBA=0``), arrival parts included; the
+constructor compiles it, or loads it from Numba's cache, so that the first tick of a loop is not
+the slow one.
 
 The period is also handed to the controller (``controller.period``): time scaling bounds the
 c̈ it holds over a period so that the reference's velocity at the next sample stays within the
-joint velocity limits (:func:`~timescale.control.base.next_sample_interval`).
+joint velocity limits (:func:`~timescale.control.kernels.next_sample_interval`).
 
 The simulator's sampled mode (:func:`timescale.sim.simulator.simulate` with ``rate``) drives this
 same object, so what is simulated is what runs on the robot.

@@ -17,9 +17,9 @@ stick–slip; a column whose step needs the plant's own event handling takes tha
 :meth:`~timescale.sim.plant.PinocchioPlant.advance`, alone), the controller's sampled loop
 (:class:`~timescale.control.sampled.SampledController`), the noise drawn per column from its
 own seed in the same order. Columns run in lockstep groups of the same mode and step; a
-controller without a compiled law (integral action, a subclass:
-:func:`timescale.control.kernels.fast_law`) runs by :func:`~timescale.sim.simulator.simulate`
-on its own.
+controller without a kernel (a subclass with a law of its own:
+:meth:`Controller.fast <timescale.control.base.Controller.fast>` is None) runs by
+:func:`~timescale.sim.simulator.simulate` on its own.
 """
 
 from __future__ import annotations
@@ -368,7 +368,7 @@ class _Lockstep:
                 TF[:, b] = W3[b, K.W_TF, :n]
 
         def column_flow(b: int) -> Any:
-            """Column b's input for a step the plant takes itself: its NumPy law (simulate's)."""
+            """Column b's input for a step the plant takes itself: its Controller.law (simulate's)."""
             nzb = cols[b].controller.n_states
 
             def flow(t: float, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

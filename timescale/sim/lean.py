@@ -1,13 +1,13 @@
 """The lean loop of :func:`timescale.sim.simulator.simulate`: the same run, compiled stages.
 
 :func:`simulate <timescale.sim.simulator.simulate>` takes this path when the controller's law
-has a compiled form (:func:`timescale.control.kernels.fast_law`: Numba installed, a scheme and
-options the kernels cover) and the plant is :class:`~timescale.sim.plant.PinocchioPlant`. Per
+is one of the three schemes (:meth:`Controller.fast <timescale.control.base.Controller.fast>`),
+Numba is on, and the plant is :class:`~timescale.sim.plant.PinocchioPlant`. Per
 RK4 stage: one call of :mod:`timescale.control.kernels` and one bare ``pinocchio.aba``. A step the
 compiled stages cannot take (stick–slip: a joint at rest, or a velocity reaching zero inside
 the step) is taken by the plant's own :meth:`~timescale.sim.plant.PinocchioPlant.advance`
-from the saved start of the step, with the controller's NumPy law as its input; both laws give
-the same numbers, so the run is the NumPy loop's, bit for bit (tests/test_speed.py).
+from the saved start of the step, with the controller's :meth:`law` (the same kernel) as its
+input, so the run is the NumPy loop's, bit for bit (tests/test_speed.py).
 """
 
 from __future__ import annotations
@@ -125,7 +125,7 @@ def continuous(
         return status | int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, law_only))
 
     def flow(t: float, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The plant's input in a step it takes itself: the NumPy law (simulate's flow)."""
+        """The plant's input in a step it takes itself: Controller.law (simulate's flow)."""
         q, v, z = xs[:n], xs[n:n2], xs[n2:]
         tc, zd = law(t, q + nq, v + nv, z) if noisy else law(t, q, v, z)
         return saturate(tc), zd
@@ -135,7 +135,7 @@ def continuous(
         x[:] = plant.advance(t, W[F.W_X0].copy(), h, flow, first)
 
     # the plan's s̈ jumps, where the velocity bound may act: a step across one is the plant's
-    # step with the NumPy law, redone in pieces if the bound acted (as in simulate's loop)
+    # step with Controller.law, redone in pieces if the bound acted (as in simulate's loop)
     jumps = plan_jumps(controller)
     for k in range(steps + 1):
         t = k * h

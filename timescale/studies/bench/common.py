@@ -239,7 +239,7 @@ def machine() -> dict[str, Any]:
 
 #: the optional parts the benchmark measures or uses, and the extra that installs each
 OPTIONAL_PARTS = {
-    "numba": ("fast", "the compiled control laws and simulator loop"),
+    "numba": ("fast", "a dependency: the compiled control laws and simulator loop"),
     "toppra": ("bench", "the planner's comparison with toppra"),
 }
 
@@ -252,5 +252,7 @@ def missing_parts(m: dict[str, Any]) -> list[str]:
         if m.get(dist) is None:
             out.append(f"{dist} not installed ({what}: pip install 'timescale[{extra}]')")
         elif dist == "numba" and m.get("numba_used") is False:
-            out.append("numba switched off by TIMESCALE_NUMBA=0 (the NumPy code runs, slower)")
+            out.append(
+                "numba switched off by TIMESCALE_NUMBA=0 (the same laws run as plain Python, slower)"
+            )
     return out

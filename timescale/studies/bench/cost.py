@@ -492,8 +492,9 @@ def format_cost(rows: Sequence[dict[str, Any]]) -> str:
     out.append(
         "Controller cost: µs and × one bare pinocchio.rnea [tick targets: tracking ≤ "
         f"{t['tick_over_rnea_tracking']:g}×, Dahl–Nielsen ≤ {t['tick_over_rnea_dahl_nielsen']:g}×, "
-        f"time scaling ≤ {t['tick_over_rnea']:g}×]; law = one evaluation + saturation (the NumPy "
-        f"code), tick = Controller.torque at {TICK_RATE:g} Hz (compiled where Numba is installed)"
+        f"time scaling ≤ {t['tick_over_rnea']:g}×]; law = one Controller.law + saturation, "
+        f"tick = Controller.torque at {TICK_RATE:g} Hz (both the kernels: compiled with Numba, "
+        "plain Python with TIMESCALE_NUMBA=0)"
     )
     out.append(head)
     for r in rows:
@@ -507,7 +508,7 @@ def format_cost(rows: Sequence[dict[str, Any]]) -> str:
             + " ".join(f"{c:>18s}" for c in cells)
         )
         d = r.get("defaults") or {}
-        if d.get("schemes"):  # the defaults' ticks (their law is the NumPy code's, not timed)
+        if d.get("schemes"):  # the defaults' ticks (their law is not timed alone)
             cells = []
             for s in SCHEMES:
                 c = d["schemes"][s]
