@@ -12,9 +12,11 @@ Nothing here imports Numba until a kernel is first called or :func:`enabled` is 
 
 from __future__ import annotations
 
+import hashlib
 import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 _state: dict[str, Any] = {"numba": None, "off": False}
@@ -88,12 +90,48 @@ def _materialize(module: str) -> None:
         return
     nb = _numba()
     mod = sys.modules[module]
-    for lazy in lazies:
-        fn = lazy.py_func
-        real = nb.njit(cache=True, nogil=True, error_model="numpy")(fn) if nb else fn
-        _done[(module, lazy.__name__)] = real
-        if getattr(mod, lazy.__name__, None) is lazy:
-            setattr(mod, lazy.__name__, real)
+    if nb:  # Numba picks a function's cache directory when it is decorated
+        old = nb.config.CACHE_DIR
+        nb.config.CACHE_DIR = cache_dir(old)
+    try:
+        for lazy in lazies:
+            fn = lazy.py_func
+            real = nb.njit(cache=True, nogil=True, error_model="numpy")(fn) if nb else fn
+            _done[(module, lazy.__name__)] = real
+            if getattr(mod, lazy.__name__, None) is lazy:
+                setattr(mod, lazy.__name__, real)
+    finally:
+        if nb:
+            nb.config.CACHE_DIR = old
+
+
+def kernel_digest(root: Path) -> str:
+    """SHA-256 (hex) of the sources of every module under ``root`` that defines a kernel
+    (``@njit``), with their paths relative to ``root``, in sorted order."""
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        text = path.read_bytes()
+        if b"@njit" in text:
+            h.update(path.relative_to(root).as_posix().encode())
+            h.update(b"\0")
+            h.update(text)
+            h.update(b"\0")
+    return h.hexdigest()
+
+
+def cache_dir(base: str | None = None) -> str:
+    """Where Numba caches the kernels: ``base`` (Numba's ``NUMBA_CACHE_DIR``; by default the
+    package's own ``__pycache__/numba``) / ``timescale-<digest>``, the digest of every kernel
+    source of the package (:func:`kernel_digest`, also of this file: the compile settings).
+    Numba keys its cache on the source file of each function alone, so a kernel that calls one
+    in another file kept running the old callee after that file changed; keyed by the digest,
+    a change in any kernel source starts a fresh cache. Where the directory is not writable
+    Numba falls back to its own locations."""
+    root = Path(__file__).parent
+    if "digest" not in _state:
+        _state["digest"] = kernel_digest(root)[:16]
+    top = base or str(root / "__pycache__" / "numba")
+    return os.path.join(top, "timescale-" + _state["digest"])
 
 
 def njit(fn: Callable[..., Any]) -> Callable[..., Any]:

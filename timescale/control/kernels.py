@@ -964,9 +964,8 @@ def tick(PJ: Any, PS: Any, z: Any, zd: Any, t: float, q: Any, v: Any) -> bool:
 
 
 # ---- the simulator's RK4 stages (driven by timescale.sim.lean) ---------------------------------
-# They live in this module, with the laws they call, because Numba's on-disk cache is keyed on
-# the source file of each compiled function: a stage in another file would keep running the
-# code of an older law after this file changed.
+# They live in this module, with the laws they call (Numba's on-disk cache is keyed by a digest
+# of every kernel source, timescale.jit.cache_dir, so they could live in a file of their own).
 #
 # The stages of :class:`timescale.sim.plant.PinocchioPlant` with the control law, the friction
 # and the logging in one call per stage; the arithmetic is the plant's, operation for operation
