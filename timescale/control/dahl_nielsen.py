@@ -28,6 +28,26 @@ conflict counts as an empty interval). σ̇ is the
 scheme's own state, so the bound acts on it directly, in continuous and sampled use alike (the
 sampled advance integrates the same law in RK4 substeps).
 
+Sampled use (:meth:`Controller.advance <timescale.control.base.Controller.advance>`, the
+kernels' ``dn_advance``): z(t1) from z(t0) over a period that starts with the measurement (q, q̇).
+
+RK4 substeps (≤ ``max_step``) of eqs. (39)–(41), with the measured position carried
+forward at the measured velocity, q̂(t) = q + q̇ (t − t0), and q̇ held. Holding q as well
+(zero-order hold) biases σ̈: in a saturated period σ̈ = (τ_j^lim − h_j − k_vj ė_pj −
+k_pj e_pj)/k_j ties σ to the arm with the stiffness k_pj/k_j (40 000 1/s² on the
+paper's joint 2), so a position that lags by q̇ (t − t0) holds σ back by about
+(k_p/k) q̇ T/2 in acceleration, of the order of σ̈ itself at 1 kHz. The sampled run then
+tracked a slower reference and its peak error was not the continuous one at any rate:
+1.254e-2, 1.090e-2, 6.39e-3, 7.99e-3, 9.05e-3 rad at 1, 2, 5, 10, 20 kHz against
+1.014e-2 continuous (joint 1, Section 6); carried forward the error is O(T²) and the
+table converges monotonically (tests/test_realtime.py).
+The nominal model's k(q, q̇), h(q, q̇) are those of the measurement (evaluated once).
+Eq. (41) is stiff (|∂σ̈/∂σ̇| = α σ̇ ≈ 2e4 1/s): RK4 steps of 1e-4 s resolve it (1e-5 s
+changes the table above by less than 1e-7 rad). The free mode σ̈ = v_2 + (α/2)(v_1(σ)²
+− σ̇²) has no closed form in t (with w = e^{ασ/2} it becomes ẅ = (α/2) v_2 w (1 + 2 ln w)
+on a branch of eq. (42)), so the update stays numerical; compiled it costs a few µs
+per period.
+
 The scheme's own reference is q_d(σ(t)), Section 6.4. The law is written once, in
 :mod:`timescale.control.kernels` (``dn_law``, ``dn_acceleration``, ``dn_advance``).
 """
@@ -80,37 +100,6 @@ class DahlNielsenController(Controller):
         self.law(t, q, v, z)
         PS = self._kernel.PS
         return float(PS[K.S_HLO]), float(PS[K.S_HHI])
-
-    def advance(
-        self,
-        t0: float,
-        t1: float,
-        q: np.ndarray,
-        v: np.ndarray,
-        z: np.ndarray,
-        max_step: float = 1e-4,
-    ) -> np.ndarray:
-        """z(t1) from z(t0) over a period that starts with the measurement (q, q̇) (the
-        kernels' ``dn_advance``).
-
-        RK4 substeps (≤ ``max_step``) of eqs. (39)–(41), with the measured position carried
-        forward at the measured velocity, q̂(t) = q + q̇ (t − t0), and q̇ held. Holding q as well
-        (zero-order hold) biases σ̈: in a saturated period σ̈ = (τ_j^lim − h_j − k_vj ė_pj −
-        k_pj e_pj)/k_j ties σ to the arm with the stiffness k_pj/k_j (40 000 1/s² on the
-        paper's joint 2), so a position that lags by q̇ (t − t0) holds σ back by about
-        (k_p/k) q̇ T/2 in acceleration, of the order of σ̈ itself at 1 kHz. The sampled run then
-        tracked a slower reference and its peak error was not the continuous one at any rate:
-        1.254e-2, 1.090e-2, 6.39e-3, 7.99e-3, 9.05e-3 rad at 1, 2, 5, 10, 20 kHz against
-        1.014e-2 continuous (joint 1, Section 6); carried forward the error is O(T²) and the
-        table converges monotonically (tests/test_realtime.py).
-        The nominal model's k(q, q̇), h(q, q̇) are those of the measurement (evaluated once).
-        Eq. (41) is stiff (|∂σ̈/∂σ̇| = α σ̇ ≈ 2e4 1/s): RK4 steps of 1e-4 s resolve it (1e-5 s
-        changes the table above by less than 1e-7 rad). The free mode σ̈ = v_2 + (α/2)(v_1(σ)²
-        − σ̇²) has no closed form in t (with w = e^{ασ/2} it becomes ẅ = (α/2) v_2 w (1 + 2 ln w)
-        on a branch of eq. (42)), so the update stays numerical; compiled it costs a few µs
-        per period.
-        """
-        return super().advance(t0, t1, q, v, z, max_step)
 
     def reference(self, t: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         z = np.atleast_2d(z)

@@ -148,23 +148,6 @@ class TimeScalingController(Controller):
         PS = self._kernel.PS
         return float(PS[K.S_HLO]), float(PS[K.S_HHI])
 
-    def advance(
-        self,
-        t0: float,
-        t1: float,
-        q: np.ndarray,
-        v: np.ndarray,
-        z: np.ndarray,
-        max_step: float = 1e-4,
-    ) -> np.ndarray:
-        """z(t1) from z(t0) with (q, v) held: the exact zero-order-hold update (module docstring,
-        the kernels' ``ts_advance``).
-
-        The mode (free under eq. (35) or the terminal law, saturated, empty) is the one of
-        t0 and is kept for the whole interval.
-        """
-        return super().advance(t0, t1, q, v, z, max_step)
-
     def reference(self, t: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         z = np.atleast_2d(z)
         s, sd, _ = self.plan.at_time(t)
