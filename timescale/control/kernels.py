@@ -1350,12 +1350,16 @@ class FastLaw:
         """Forget the previous call's time (the controller was reset)."""
         self.PS[S_T0] = math.nan
 
-    def refresh(self, q: np.ndarray, v: np.ndarray, hold: bool = False) -> None:
-        """The nominal model's k, h at the measurement (q, q̇) into rows J_K, J_H; with ``hold``
-        the previous ones first into J_KO, J_HO (the held measurement a tick advances over)."""
+    def refresh(
+        self, q: np.ndarray, v: np.ndarray, hold: bool = False, PJ: np.ndarray | None = None
+    ) -> None:
+        """The nominal model's k, h at the measurement (q, q̇) into rows J_K, J_H of ``PJ``
+        (default this law's own; a lockstep batch passes its copy); with ``hold`` the previous
+        ones first into J_KO, J_HO (the held measurement a tick advances over)."""
         if self.constant_model:
             return
-        PJ = self.PJ
+        if PJ is None:
+            PJ = self.PJ
         if hold:
             PJ[J_HO] = PJ[J_H]
         if self.gravity is not None:  # k constant, h = ĝ(q)

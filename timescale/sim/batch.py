@@ -340,12 +340,7 @@ class _Lockstep:
                         if noisy[b]
                         else (W3[b, K.W_XS, :n], W3[b, K.W_XS, n:n2])
                     )
-                    if f.gravity is not None:  # diagonal+gravity: k constant, h = ĝ(q)
-                        PJb[K.J_H] = f.gravity(qm)
-                    else:
-                        k, hv = cols[b].controller.model.coefficients(qm, vm)
-                        PJb[K.J_K] = k
-                        PJb[K.J_H] = hv
+                    f.refresh(qm, vm, PJ=PJb)  # k, h at the stage's measurement
                 if not f.bang_bang:
                     s, sd, sdd = f.sample(t)
                     PS2[b, K.S_S], PS2[b, K.S_SD], PS2[b, K.S_SDD] = s, sd, sdd

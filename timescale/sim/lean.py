@@ -75,7 +75,6 @@ def continuous(
     stop: Callable[[float, np.ndarray, np.ndarray], bool] | None,
 ) -> tuple[np.ndarray, ...]:
     """The continuous mode: (T, X, τ_cmd, τ, Z, E) as the NumPy loop logs them."""
-    import timescale.control.kernels as K
 
     n = plant.n
     n2 = 2 * n
@@ -94,7 +93,6 @@ def continuous(
     base = (F.NOISY if noisy else 0) | (friction_code(plant) << F.FR_SHIFT)
     put, constant, bang_bang = fast.put_sample, fast.constant_model, fast.bang_bang
     both, prep, bad = base | F.PREP | F.LAW, base | F.PREP, F.NONFINITE | F.BAD_TORQUE
-    coefficients = controller.model.coefficients
     law, saturate = controller.law, controller.saturate
     hh = 0.5 * h
     report_every = max(1, steps // 100)
@@ -103,10 +101,7 @@ def continuous(
     nv = np.zeros(n)
     offsets = (0.0, hh, hh, h)
 
-    # diagonal+gravity without friction (the default model): k = m̂ ∘ a is constant (in PJ),
-    # h = ĝ(q) the model's own Pinocchio call (FastLaw.gravity)
-    gravity = fast.gravity
-    H = PJ[K.J_H]
+    refresh = fast.refresh  # the nominal model's k, h at the stage's measurement
     law_only = base | F.LAW
 
     def at(t: float, j: int) -> int:
@@ -114,12 +109,7 @@ def continuous(
             put(t)
             return int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, both))
         status = int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, prep))
-        if gravity is not None:
-            H[:] = gravity(qm)
-        else:
-            k, hv = coefficients(qm, vm)
-            PJ[K.J_K] = k
-            PJ[K.J_H] = hv
+        refresh(qm, vm)
         if not bang_bang:
             put(t)
         return status | int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, law_only))
