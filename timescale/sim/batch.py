@@ -17,9 +17,9 @@ stick–slip; a column whose step needs the plant's own event handling takes tha
 :meth:`~timescale.sim.plant.PinocchioPlant.advance`, alone), the controller's sampled loop
 (:class:`~timescale.control.sampled.SampledController`), the noise drawn per column from its
 own seed in the same order. Columns run in lockstep groups of the same mode and step; a
-controller without a compiled law (integral action, a subclass:
-:func:`timescale.control.kernels.fast_law`) runs by :func:`~timescale.sim.simulator.simulate`
-on its own.
+controller without a kernel (a subclass with a law of its own:
+:meth:`Controller.fast <timescale.control.base.Controller.fast>` is None) runs by
+:func:`~timescale.sim.simulator.simulate` on its own.
 """
 
 from __future__ import annotations
@@ -271,7 +271,7 @@ class _Lockstep:
 
     # ---- continuous mode ------------------------------------------------------------------------
     def _continuous(self) -> list[tuple[np.ndarray, ...]]:
-        from timescale.control import kernels as K
+        import timescale.control.kernels as K
         from timescale.sim import lean
 
         n, B, h, steps = self.n, self.B, self.h, self.steps
@@ -340,12 +340,7 @@ class _Lockstep:
                         if noisy[b]
                         else (W3[b, K.W_XS, :n], W3[b, K.W_XS, n:n2])
                     )
-                    if f.gravity is not None:  # diagonal+gravity: k constant, h = ĝ(q)
-                        PJb[K.J_H] = f.gravity(qm)
-                    else:
-                        k, hv = cols[b].controller.model.coefficients(qm, vm)
-                        PJb[K.J_K] = k
-                        PJb[K.J_H] = hv
+                    f.refresh(qm, vm, PJ=PJb)  # k, h at the stage's measurement
                 if not f.bang_bang:
                     s, sd, sdd = f.sample(t)
                     PS2[b, K.S_S], PS2[b, K.S_SD], PS2[b, K.S_SDD] = s, sd, sdd
@@ -368,7 +363,7 @@ class _Lockstep:
                 TF[:, b] = W3[b, K.W_TF, :n]
 
         def column_flow(b: int) -> Any:
-            """Column b's input for a step the plant takes itself: its NumPy law (simulate's)."""
+            """Column b's input for a step the plant takes itself: its Controller.law (simulate's)."""
             nzb = cols[b].controller.n_states
 
             def flow(t: float, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -473,7 +468,7 @@ class _Lockstep:
 
     # ---- sampled mode ---------------------------------------------------------------------------
     def _sampled(self) -> list[tuple[np.ndarray, ...]]:
-        from timescale.control import kernels as K
+        import timescale.control.kernels as K
         from timescale.sim import lean
 
         n, B, h, steps = self.n, self.B, self.h, self.steps
@@ -582,7 +577,7 @@ class _Lockstep:
     def _held_by_plant(
         self, b: int, W3: np.ndarray, t: float, held: tuple[np.ndarray, np.ndarray]
     ) -> None:
-        from timescale.control import kernels as K
+        import timescale.control.kernels as K
 
         x0 = W3[b, K.W_X0].copy()
         hold = HeldTorque(held[0])
