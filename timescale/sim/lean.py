@@ -1,13 +1,13 @@
 """The lean loop of :func:`timescale.sim.simulator.simulate`: the same run, compiled stages.
 
 :func:`simulate <timescale.sim.simulator.simulate>` takes this path when the controller's law
-has a compiled form (:func:`timescale.control.kernels.fast_law`: Numba installed, a scheme and
-options the kernels cover) and the plant is :class:`~timescale.sim.plant.PinocchioPlant`. Per
+is one of the three schemes (:meth:`Controller.fast <timescale.control.base.Controller.fast>`),
+Numba is on, and the plant is :class:`~timescale.sim.plant.PinocchioPlant`. Per
 RK4 stage: one call of :mod:`timescale.control.kernels` and one bare ``pinocchio.aba``. A step the
 compiled stages cannot take (stick–slip: a joint at rest, or a velocity reaching zero inside
 the step) is taken by the plant's own :meth:`~timescale.sim.plant.PinocchioPlant.advance`
-from the saved start of the step, with the controller's NumPy law as its input; both laws give
-the same numbers, so the run is the NumPy loop's, bit for bit (tests/test_speed.py).
+from the saved start of the step, with the controller's :meth:`law` (the same kernel) as its
+input, so the run is the NumPy loop's, bit for bit (tests/test_speed.py).
 """
 
 from __future__ import annotations
@@ -75,7 +75,6 @@ def continuous(
     stop: Callable[[float, np.ndarray, np.ndarray], bool] | None,
 ) -> tuple[np.ndarray, ...]:
     """The continuous mode: (T, X, τ_cmd, τ, Z, E) as the NumPy loop logs them."""
-    from timescale.control import kernels as K
 
     n = plant.n
     n2 = 2 * n
@@ -94,7 +93,6 @@ def continuous(
     base = (F.NOISY if noisy else 0) | (friction_code(plant) << F.FR_SHIFT)
     put, constant, bang_bang = fast.put_sample, fast.constant_model, fast.bang_bang
     both, prep, bad = base | F.PREP | F.LAW, base | F.PREP, F.NONFINITE | F.BAD_TORQUE
-    coefficients = controller.model.coefficients
     law, saturate = controller.law, controller.saturate
     hh = 0.5 * h
     report_every = max(1, steps // 100)
@@ -103,10 +101,7 @@ def continuous(
     nv = np.zeros(n)
     offsets = (0.0, hh, hh, h)
 
-    # diagonal+gravity without friction (the default model): k = m̂ ∘ a is constant (in PJ),
-    # h = ĝ(q) the model's own Pinocchio call (FastLaw.gravity)
-    gravity = fast.gravity
-    H = PJ[K.J_H]
+    refresh = fast.refresh  # the nominal model's k, h at the stage's measurement
     law_only = base | F.LAW
 
     def at(t: float, j: int) -> int:
@@ -114,18 +109,13 @@ def continuous(
             put(t)
             return int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, both))
         status = int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, prep))
-        if gravity is not None:
-            H[:] = gravity(qm)
-        else:
-            k, hv = coefficients(qm, vm)
-            PJ[K.J_K] = k
-            PJ[K.J_H] = hv
+        refresh(qm, vm)
         if not bang_bang:
             put(t)
         return status | int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, law_only))
 
     def flow(t: float, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The plant's input in a step it takes itself: the NumPy law (simulate's flow)."""
+        """The plant's input in a step it takes itself: Controller.law (simulate's flow)."""
         q, v, z = xs[:n], xs[n:n2], xs[n2:]
         tc, zd = law(t, q + nq, v + nv, z) if noisy else law(t, q, v, z)
         return saturate(tc), zd
@@ -135,7 +125,7 @@ def continuous(
         x[:] = plant.advance(t, W[F.W_X0].copy(), h, flow, first)
 
     # the plan's s̈ jumps, where the velocity bound may act: a step across one is the plant's
-    # step with the NumPy law, redone in pieces if the bound acted (as in simulate's loop)
+    # step with Controller.law, redone in pieces if the bound acted (as in simulate's loop)
     jumps = plan_jumps(controller)
     for k in range(steps + 1):
         t = k * h
