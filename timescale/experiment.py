@@ -256,11 +256,11 @@ def task_path(task: Task) -> JointPath:
     if W.shape[0] == 2:
         return LinePath.between(W[0], W[1], s0=task.s0)
     names = tuple(robot.joint_names)
-    limits = {"lower": robot.q_lower, "upper": robot.q_upper, "joint_names": names}
+    lo, hi = robot.q_lower, robot.q_upper
     if kind == "spline":
-        return SplinePath.through(W, s0=task.s0, **limits)
+        return SplinePath.through(W, s0=task.s0, lower=lo, upper=hi, joint_names=names)
     deviation = 0.0 if kind == "line" else task.max_deviation
-    return BlendedPath.through(W, deviation, s0=task.s0, **limits)
+    return BlendedPath.through(W, deviation, s0=task.s0, lower=lo, upper=hi, joint_names=names)
 
 
 def _gravity_range(
