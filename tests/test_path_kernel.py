@@ -147,3 +147,56 @@ def test_pack_refuses_a_block_of_the_wrong_size() -> None:
         pk.pack(pk.ARCS, [1.0, 2.0, 3.0], np.zeros((1, 7)))
     with pytest.raises(ValueError, match="does not fit"):
         pk.pack(pk.ARCS, [1.0, 2.0], np.zeros((1, 6)))
+
+
+def test_closest_point_is_the_geometric_distance() -> None:
+    """JointPath.closest (the summary's max_path_deviation): a point moved by d along a
+    normal of the path, off a straight segment or radially off an arc (d < r), is at distance
+    d from the path with s* its foot; a point beyond the end is at its distance from the
+    end; on the line the distance to the segment in closed form; on the spline never above the
+    least over 200001 path points (brute force) and below it by no more than that sampling's
+    own error, h²/(2 d) for spacing h |q′|."""
+    rng = np.random.default_rng(3)
+    blend = BlendedPath.through(WAYPOINTS, max_deviation=0.2)
+    feet, points, want = [], [], []
+    for k in range(blend.radius.size):
+        a, b = blend.bounds[k], blend.bounds[k + 1]
+        s = a + (b - a) * rng.uniform(0.1, 0.9)
+        q, d1, d2 = blend(s), blend(s, 1), blend(s, 2)
+        r = blend.radius[k]
+        if np.isfinite(r):
+            normal = -d2 / np.linalg.norm(d2)  # outward, away from the centre
+            d = 0.3 * r
+        else:
+            normal = rng.normal(size=3)
+            normal -= normal.dot(d1) * d1
+            normal /= np.linalg.norm(normal)
+            d = 0.01
+        feet.append(s)
+        points.append(q + d * normal)
+        want.append(d)
+    s_star, dist = blend.closest(np.array(points))
+    assert np.max(np.abs(dist - np.array(want))) < 1e-12
+    assert np.max(np.abs(s_star - np.array(feet))) < 1e-9
+    beyond = WAYPOINTS[-1] + 0.3 * (WAYPOINTS[-1] - WAYPOINTS[-2]) / np.linalg.norm(
+        WAYPOINTS[-1] - WAYPOINTS[-2]
+    )
+    s_end, d_end = blend.closest(beyond)
+    assert s_end[0] == blend.sf and abs(d_end[0] - 0.3) < 1e-12
+
+    line = LinePath.between(WAYPOINTS[0], WAYPOINTS[1])
+    Q = rng.normal(scale=0.5, size=(50, 3)) + 0.5 * (WAYPOINTS[0] + WAYPOINTS[1])
+    u = WAYPOINTS[1] - WAYPOINTS[0]
+    lam = np.clip((Q - WAYPOINTS[0]) @ u / u.dot(u), 0.0, 1.0)
+    exact = np.linalg.norm(Q - (WAYPOINTS[0] + lam[:, None] * u), axis=1)
+    assert np.max(np.abs(line.closest(Q)[1] - exact)) < 1e-12
+
+    spline = SplinePath.through(WAYPOINTS)
+    Q = spline(np.linspace(spline.s0, spline.sf, 40)) + rng.normal(scale=0.02, size=(40, 3))
+    ss = np.linspace(spline.s0, spline.sf, 200001)
+    dense = spline(ss)
+    brute = np.min(np.linalg.norm(Q[:, None, :] - dense[None, :, :], axis=2), axis=1)
+    h = (ss[1] - ss[0]) * np.max(np.linalg.norm(spline(ss, 1), axis=1))
+    got = spline.closest(Q)[1]
+    assert np.all(got <= brute + 1e-12)
+    assert np.all(brute - got <= h * h / (2.0 * brute))

@@ -101,6 +101,47 @@ class JointPath(ABC):
         """JSON-serialisable: the kind and the interval of the path."""
         return {"kind": self.kind, "s0": self.s0, "sf": self.sf, "length": self.length}
 
+    def closest(self, q: Any, nodes: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+        """(s*, d): for each configuration q_j (shape (m, n), or (n,)) the path point s* of the
+        geometric path closest to it and the joint-space distance d_j = |q_j − q_d(s*)| [rad]
+        (the ``max_path_deviation`` of a run is max_j d_j over the arm's states).
+
+        The nearest of ``nodes`` points spread evenly over [s0, sf] (plus the path's
+        :attr:`breaks` and rest points) starts Newton's iteration on
+        g(s) = (q_d(s) − q)·q_d′(s) = 0 (g′ = |q_d′|² + (q_d − q)·q_d″), kept inside the two
+        node intervals around it; the ends are candidates too, and the least distance wins."""
+        Q = np.atleast_2d(np.asarray(q, dtype=float))
+        grid = np.unique(
+            np.concatenate(
+                [np.linspace(self.s0, self.sf, max(2, nodes)), self.breaks, self.rests]
+            )
+        )
+        P = self(grid)
+        d2 = np.einsum("jn,jn->j", Q, Q)[:, None] - 2.0 * Q @ P.T + np.einsum("kn,kn->k", P, P)
+        k = np.argmin(d2, axis=1)
+        lo = grid[np.maximum(k - 1, 0)]
+        hi = grid[np.minimum(k + 1, grid.size - 1)]
+        s = grid[k].copy()
+        for _ in range(30):
+            r = self(s) - Q
+            d1 = self(s, 1)
+            g = np.einsum("jn,jn->j", r, d1)
+            dg = np.einsum("jn,jn->j", d1, d1) + np.einsum("jn,jn->j", r, self(s, 2))
+            step = np.where(dg > 0.0, g / np.where(dg > 0.0, dg, 1.0), 0.0)
+            s_new = np.clip(s - step, lo, hi)
+            if np.all(np.abs(s_new - s) <= 1e-15 * (1.0 + np.abs(s))):
+                s = s_new
+                break
+            s = s_new
+        cands = np.stack([s, grid[k], lo, hi], axis=1)
+        dist = np.linalg.norm(self(cands) - Q[:, None, :], axis=2)
+        best = np.argmin(dist, axis=1)
+        rows = np.arange(Q.shape[0])
+        s_best, d_best = cands[rows, best], dist[rows, best]
+        if np.ndim(q) == 1:
+            return s_best[:1], d_best[:1]
+        return s_best, d_best
+
 
 @dataclass(frozen=True, eq=False)
 class LinePath(JointPath):
