@@ -112,9 +112,7 @@ class JointPath(ABC):
         node intervals around it; the ends are candidates too, and the least distance wins."""
         Q = np.atleast_2d(np.asarray(q, dtype=float))
         grid = np.unique(
-            np.concatenate(
-                [np.linspace(self.s0, self.sf, max(2, nodes)), self.breaks, self.rests]
-            )
+            np.concatenate([np.linspace(self.s0, self.sf, max(2, nodes)), self.breaks, self.rests])
         )
         P = self(grid)
         d2 = np.einsum("jn,jn->j", Q, Q)[:, None] - 2.0 * Q @ P.T + np.einsum("kn,kn->k", P, P)
