@@ -340,3 +340,18 @@ def test_task_path_is_the_public_faces_path_bit_for_bit() -> None:
     cli = task_path(_task_from_args(args))
     ref = BlendedPath.through(W, [0.05, 0.0], **lim)
     assert np.array_equal(cli.packed(), ref.packed()) and len(cli.rests) == 1
+
+
+def test_task_path_without_via_points_allows_a_zero_length_motion() -> None:
+    """goal = start without via points is the zero-length line (NOTES.md: it must work), while
+    a via point equal to its neighbour is refused as a zero-length segment."""
+    from timescale.exceptions import ConfigurationError
+    from timescale.experiment import task_path
+    from timescale.model.robot import load_robot
+
+    robot = load_robot("ur5", geometry=False)
+    q = _ur5_waypoints()[0]
+    line = task_path(Task(robot, q, q))
+    assert line.length == 0.0 and np.array_equal(line.start, q)
+    with pytest.raises(ConfigurationError, match="waypoints 2 and 3: are the same"):
+        task_path(Task(robot, q, q + 0.1, via=[q + 0.05, q + 0.05]))

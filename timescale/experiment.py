@@ -251,10 +251,11 @@ def task_path(task: Task) -> JointPath:
     kind = task.path
     if kind is not None and kind not in PATHS:
         raise SettingsError("path", kind, "expected one of " + ", ".join(PATHS))
-    W = task_waypoints(task)
     robot = task.robot
-    if W.shape[0] == 2:
-        return LinePath.between(W[0], W[1], s0=task.s0)
+    if task.via is None or len(task.via) == 0:  # a zero-length motion (goal = start) too
+        start = robot.check_configuration(task.start, "start")
+        return LinePath.between(start, robot.check_configuration(task.goal, "goal"), s0=task.s0)
+    W = task_waypoints(task)
     names = tuple(robot.joint_names)
     lo, hi = robot.q_lower, robot.q_upper
     if kind == "spline":

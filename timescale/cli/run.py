@@ -325,15 +325,16 @@ def add_parser(sub: Any) -> None:
     run.add_argument(
         "--via",
         metavar="Q1;Q2",
-        help="via points between --start and --goal, ';'-separated, each comma-separated like "
-        "--goal, e.g. '0.5,0;pi/4,0.2' (the path through them: --path)",
+        help="via points [rad or m] between --start and --goal, ';'-separated, each "
+        "comma-separated like --goal, e.g. '0.5,0;pi/4,0.2' (the path through them: --path; "
+        "default: none, the straight line)",
     )
     run.add_argument(
         "--waypoints",
         metavar="FILE",
         help="all waypoints, start and goal included, from a file instead of --start/--via/"
         "--goal: CSV (one configuration per line, optional header of joint names) or JSON (a "
-        'list of lists, or {"joint_names": [...], "points": [[...], ...]})',
+        'list of lists, or {"joint_names": [...], "points": [[...], ...]}); default: none',
     )
     run.add_argument(
         "--path",
