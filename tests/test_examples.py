@@ -11,7 +11,9 @@
 - mujoco_loop.py drives the loop controller in MuJoCo's own loop and on the Pinocchio plant,
   at the fixed and at a jittered period: on UR5 every run arrives, the jittered ones with the
   peak error within 10 % of the fixed run's, MuJoCo's within 0.1 % of Pinocchio's, and the
-  fixed Pinocchio loop gives what ``timescale.run`` gives for the same task at 1 kHz.
+  fixed Pinocchio loop gives what ``timescale.run`` gives for the same task at 1 kHz;
+- pick_and_place.py plans the Panda through five waypoints: each path's time optimum agrees
+  with toppra on the same path within 0.5 %, each blended corner within its max_deviation.
 """
 
 from __future__ import annotations
@@ -34,7 +36,13 @@ TESTS = Path(__file__).resolve().parent
 #: examples run by another test file (which names the example's path)
 RUN_ELSEWHERE = {"paper_section6.py": "test_paper.py"}
 #: examples run by this file
-RUN_HERE = {"realtime_loop.py", "viewer_media.py", "page_sizes.py", "mujoco_loop.py"}
+RUN_HERE = {
+    "realtime_loop.py",
+    "viewer_media.py",
+    "page_sizes.py",
+    "mujoco_loop.py",
+    "pick_and_place.py",
+}
 
 needs_chromium = pytest.mark.skipif(
     shutil.which("chromium") is None and not Path("/usr/bin/chromium").exists(),
@@ -242,3 +250,31 @@ def test_page_sizes_prints_the_size_of_the_page_it_wrote(
     assert all(x > 0 for x in numbers[1:])
     for key in ("paused", "playing"):
         assert (tmp_path / "after" / f"two_link_direct_drive_{key}.png").stat().st_size > 0
+
+
+def test_pick_and_place_plans_through_five_waypoints(capsys: pytest.CaptureFixture) -> None:
+    """``pick_and_place.py``: the time optimum along the blend, the stops and the spline agree
+    with toppra on the same path objects (an independent solver) within 0.5 %; the blend's
+    corners pass within 0.05 rad of their waypoints and it stops at the 180° reversal (with the
+    note); the printed durations are those it returns."""
+    from timescale.plan.optimum import toppra_path_duration
+
+    module = runpy.run_path(str(EXAMPLES / "pick_and_place.py"))
+    durations = module["main"]()
+    out = capsys.readouterr().out
+    robot = timescale.load_robot("panda", geometry=False)
+    W = module["WAYPOINTS"]
+    lim = {"lower": robot.q_lower, "upper": robot.q_upper, "joint_names": robot.joint_names}
+    paths = {
+        "blend": timescale.BlendedPath.through(W, module["MAX_DEVIATION"], **lim),
+        "stops": timescale.BlendedPath.through(W, 0.0, **lim),
+        "spline": timescale.SplinePath.through(W, **lim),
+    }
+    for name, path in paths.items():
+        assert f"time optimum {durations[name]:.4f} s" in out
+        toppra = toppra_path_duration(robot, path)
+        assert abs(durations[name] / toppra - 1.0) < 5e-3, (name, durations[name], toppra)
+    blend = paths["blend"]
+    assert np.all(blend.corner_deviation <= module["MAX_DEVIATION"] + 1e-12)
+    assert len(blend.rests) == 1 and "turns back on itself" in out
+    assert durations["blend"] < durations["stops"]
