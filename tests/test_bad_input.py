@@ -607,3 +607,17 @@ def test_sweep_refuses_a_file_of_another_sweep(tmp_path: Path) -> None:
     with pytest.raises(OutputError, match="other fixed settings"):
         run_sweep(spec, out, workers=1, progress=False)
     assert out.read_text() == text
+
+
+@pytest.mark.parametrize(
+    "extra", [[], ["--via", "0.2,0.1", "--path", "spline"]], ids=["no_via", "spline"]
+)
+def test_max_deviation_without_corners_is_refused(
+    extra: list[str], capfd: pytest.CaptureFixture[str]
+) -> None:
+    """``run --max-deviation`` where the path has no blended corner (no via points, or a
+    spline) is refused with one line and exit 2 rather than ignored."""
+    code = main(["run", str(PAPER_URDF), "--goal", GOAL, "--max-deviation", "0.1", *extra])
+    lines = [ln for ln in capfd.readouterr().err.splitlines() if ln.strip()]
+    assert code == 2 and len(lines) == 1
+    assert lines[0].startswith("timescale: error: --max-deviation: only a blended path has")

@@ -121,6 +121,13 @@ def _task_from_args(args: argparse.Namespace) -> Any:
         "path": args.path,
     }
     deviation = floats("--max-deviation", args.max_deviation)
+    if deviation is not None and (not via or args.path == "spline"):
+        raise SettingsError(
+            "--max-deviation",
+            args.max_deviation,
+            "only a blended path has corners: give via points (--via or --waypoints) and "
+            "--path blend",
+        )
     if deviation is not None:
         settings["max_deviation"] = deviation if deviation.size > 1 else float(deviation[0])
     if margin is not None:
