@@ -11,8 +11,10 @@ panda --waypoints FILE`` does, from the public face only:
 - ``SplinePath.through``: the cubic spline through them (refused if it left a joint limit);
 
 and prints, for each path, its parameter range (the blend's arc length in joint space), how
-close it passes each corner's waypoint, and the exact-model time optimum along it (``time_optimal_path``: the Panda's URDF dynamics
-under its torque and velocity limits). It also prints what the blend saves against stopping.
+close it passes each corner's waypoint, the exact-model time optimum along it
+(``time_optimal_path``: the Panda's URDF dynamics under its torque and velocity limits) and
+when the optimum passes each waypoint (its closest path point: ``Optimum.time_at``). It also
+prints what the blend saves against stopping.
 
 The controllers do not follow a path through waypoints yet (issue 21, item 4): ``Task(...,
 via=...)`` says so. This script plans; it does not simulate.
@@ -59,9 +61,11 @@ def main() -> dict[str, float]:
             )
         else:  # the spline passes through its waypoints: their distance to it at the knots
             corners = ", ".join(f"{d:.1e}" for d in path.closest(WAYPOINTS[1:-1])[1])
+        at = path.corner_s if isinstance(path, BlendedPath) else path.knots
         print(
             f"{name:6s}: s range {path.length:.3f} rad, corners 2-4 within {corners} rad of "
-            f"their waypoints; time optimum {optimum.duration:.4f} s"
+            f"their waypoints; time optimum {optimum.duration:.4f} s, passing the waypoints "
+            f"at t = {', '.join(f'{x:.3f}' for x in optimum.time_at(at))} s"
         )
         for note in getattr(path, "notes", ()):
             print(f"        note: {note}")

@@ -254,7 +254,8 @@ def test_page_sizes_prints_the_size_of_the_page_it_wrote(
 
 def test_pick_and_place_plans_through_five_waypoints(capsys: pytest.CaptureFixture) -> None:
     """``pick_and_place.py``: the time optimum along the blend, the stops and the spline agree
-    with toppra on the same path objects (an independent solver) within 0.5 %; the blend's
+    with toppra on the same path objects (an independent solver) within 0.5 %, and it passes
+    the waypoints in order, from t = 0 to its duration; the blend's
     corners pass within 0.05 rad of their waypoints and it stops at the 180° reversal (with the
     note); the printed durations are those it returns."""
     from timescale.plan.optimum import toppra_path_duration
@@ -274,6 +275,10 @@ def test_pick_and_place_plans_through_five_waypoints(capsys: pytest.CaptureFixtu
         assert f"time optimum {durations[name]:.4f} s" in out
         toppra = toppra_path_duration(robot, path)
         assert abs(durations[name] / toppra - 1.0) < 5e-3, (name, durations[name], toppra)
+        line = next(ln for ln in out.splitlines() if ln.startswith(f"{name:6s}:"))
+        passing = [float(x) for x in line.split("at t = ")[1].rstrip(" s").split(", ")]
+        assert passing[0] == 0.0 and passing[-1] == pytest.approx(durations[name], abs=1e-3)
+        assert all(b > a for a, b in zip(passing, passing[1:], strict=False))
     blend = paths["blend"]
     assert np.all(blend.corner_deviation <= module["MAX_DEVIATION"] + 1e-12)
     assert len(blend.rests) == 1 and "turns back on itself" in out

@@ -471,3 +471,27 @@ def test_compiled_and_plain_python_passes_give_the_same_numbers() -> None:
         )
         outs.append(run.stdout)
     assert outs[0] == outs[1] and len(outs[0]) > 1000
+
+
+def test_time_at_inverts_the_profile() -> None:
+    """Optimum.time_at: on the paper's nominal optimum (bang-bang, s̈ = ±22.5 1/s²) the time at
+    s is the closed form √(2 (s − s0)/22.5) before the midpoint, t_f − √(2 (sf − s)/22.5)
+    after it (so t_f/2 at the midpoint); on the UR5's true optimum it inverts at_time
+    (time_at(s(t)) = t) wherever ṡ > 0; s outside [s0, sf] is clipped to the ends."""
+    lim = np.array(PAPER_LIMITS)
+    opt = time_optimal_line_nominal(PAPER_M_HAT, -lim, lim, [0.0, 0.0], list(PAPER_DQ))
+    s = np.linspace(opt.s0, opt.sf, 41)
+    mid = 0.5 * (opt.s0 + opt.sf)
+    closed = np.where(
+        s <= mid,
+        np.sqrt(2.0 * (s - opt.s0) / 22.5),
+        opt.duration - np.sqrt(np.maximum(2.0 * (opt.sf - s) / 22.5, 0.0)),
+    )
+    np.testing.assert_allclose(opt.time_at(s), closed, atol=1e-9)
+    assert opt.time_at(opt.s0 - 1.0) == 0.0 and opt.time_at(opt.sf + 1.0) == opt.duration
+    ur5 = load_robot("ur5", geometry=False)
+    true = time_optimal_line(ur5, *UR5_CASES[0])
+    t = np.linspace(0.0, true.duration, 201)[1:-1]
+    s_t, sd_t, _ = true.at_time(t)
+    np.testing.assert_allclose(true.time_at(s_t), t, rtol=0, atol=1e-9 * true.duration)
+    assert np.all(sd_t > 0)

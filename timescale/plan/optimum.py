@@ -219,6 +219,27 @@ class Optimum:
         shape = np.shape(t)
         return s.reshape(shape), sd.reshape(shape), sdd.reshape(shape)
 
+    def time_at(self, s: Any) -> np.ndarray:
+        """The first time [s] the profile reaches path point(s) ``s`` (clipped into [s0, sf]),
+        shape of ``s``: the inverse of :meth:`at_time`'s s(t), exact on the constant-s̈
+        segments. On the segment (s_k, s_k+1] with ṡ_k and s̈ = u, Δ = s − s_k is reached after
+        τ = 2Δ / (ṡ_k + √(ṡ_k² + 2 u Δ)) (the root of u τ²/2 + ṡ_k τ = Δ in the form without
+        cancellation, also for u = 0). The time the reference passes a waypoint is this at the
+        path's closest point to it (``BlendedPath.corner_s``, ``SplinePath.knots``)."""
+        ss = np.clip(np.asarray(s, dtype=float), self.s0, self.sf)
+        flat = ss.reshape(-1)
+        if self.n_segments == 0:
+            return np.zeros(ss.shape)
+        k = np.clip(np.searchsorted(self.s, flat, side="left") - 1, 0, self.n_segments - 1)
+        delta = np.maximum(flat - self.s[k], 0.0)
+        v0 = self.sd[k]
+        root = np.sqrt(np.maximum(v0 * v0 + 2.0 * self.sdd_segment[k] * delta, 0.0))
+        den = v0 + root
+        tau = np.where(den > 0.0, 2.0 * delta / np.where(den > 0.0, den, 1.0), 0.0)
+        seg = self.t[k + 1] - self.t[k]
+        out = self.t[k] + np.minimum(tau, seg)
+        return out.reshape(ss.shape)
+
     def joint_trajectory(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, q̇, q̈) [rad, rad/s, rad/s^2] at times ``t`` [s] (shape (m,)), each shape (m, n)."""
         s, sd, sdd = self.at_time(np.atleast_1d(np.asarray(t, dtype=float)))
