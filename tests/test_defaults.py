@@ -97,6 +97,68 @@ def test_default_bandwidth_is_capped_for_the_decoupled_models_only() -> None:
     assert motion_omega(2e-3, "full") == pytest.approx(1e4)
 
 
+def _panda_case() -> tuple[Robot, np.ndarray, np.ndarray]:
+    from timescale.studies.arrival import standard_cases
+
+    case = next(c for c in standard_cases() if c.name == "panda")
+    return case.robot(), case.start, case.goal
+
+
+def _zoh_radius(
+    robot: Robot, q: np.ndarray, kp: np.ndarray, kv: np.ndarray, period: float
+) -> float:
+    """The spectral radius of the PD loop M(q) ë = −K_p e − K_v ė with the torque held over
+    each period (exact zero-order-hold discretisation, scipy's expm of the augmented matrix)."""
+    from scipy.linalg import expm
+
+    n = robot.n
+    m_inv = np.linalg.inv(robot.mass_matrix(q))
+    aug = np.zeros((3 * n, 3 * n))
+    aug[:n, n : 2 * n] = np.eye(n)
+    aug[n : 2 * n, 2 * n :] = m_inv
+    big = expm(aug * period)
+    phi, gam = big[: 2 * n, : 2 * n], big[: 2 * n, 2 * n :]
+    k = np.hstack([np.diag(kp), np.diag(kv)])
+    return float(np.max(np.abs(np.linalg.eigvals(phi - gam @ k))))
+
+
+def test_sampled_default_gains_keep_the_held_loop_stable_on_the_coupled_arm() -> None:
+    """At 1 kHz the default gains keep the coupled arm's zero-order-hold PD loop stable along
+    the Panda's standard line (spectral radius < 1 at 9 points, with M(q) of the URDF, not m̂),
+    where the continuous defaults' gains are unstable at the goal (joints 1 and 3 nearly
+    aligned: the velocity feedback's pole k_v (M⁻¹)_ii T ≈ 2.1). Per joint ω_i ρ_i T ≤ 0.5."""
+    from timescale.experiment import arm_coupling
+
+    robot, start, goal = _panda_case()
+    _, m_hat, sampled = prepare(Task(robot, start, goal, rate=1000.0))
+    plan, _, continuous = prepare(Task(robot, start, goal))
+    period = 1e-3
+    assert _zoh_radius(robot, goal, continuous.kp, continuous.kv, period) > 1.05
+    for s in np.linspace(plan.path.s0, plan.path.sf, 9):
+        assert _zoh_radius(robot, plan.path(s), sampled.kp, sampled.kv, period) < 1.0
+    omega = np.sqrt(sampled.kp / m_hat)
+    rho = arm_coupling(robot, plan.path, m_hat)
+    assert np.all(omega * rho * period <= 0.5 * (1 + 1e-12))
+    # only the light directions are slowed: the others keep the continuous bandwidth
+    slowed = omega < np.sqrt(continuous.kp / m_hat) * (1 - 1e-12)
+    assert np.array_equal(slowed, rho * np.sqrt(continuous.kp / m_hat) * period > 0.5)
+    assert slowed[0] and slowed[2] and not slowed[1]
+
+
+def test_panda_standard_case_arrives_at_1khz_and_rests() -> None:
+    """The Panda's standard case (studies.arrival) under the defaults at --rate 1000: the
+    plant's true state ends inside the 1e-3 rad band and at rest; before the sampled bound it
+    ended 2.1e-3 rad away on joint 3, in a limit cycle of ±0.47 rad/s at the Nyquist rate."""
+    robot, start, goal = _panda_case()
+    res = run(Task(robot, start, goal, rate=1000.0, duration=1.0)).results["time_scaling"]
+    assert res.arrived(1e-3)
+    assert np.max(np.abs(goal - res.q[-1])) < 1e-4
+    last = res.t >= res.t[-1] - 0.2
+    assert np.max(np.abs(res.v[last])) < 1e-3  # the sampled true velocity, not a mean
+    t3 = res.time_to_goal(1e-3)
+    assert t3 is not None and t3 < 0.45
+
+
 def test_default_gains_keep_the_coulomb_dead_band_inside_the_band(
     arm: Callable[[str], Robot],
 ) -> None:

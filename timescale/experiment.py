@@ -346,6 +346,29 @@ def omega_max(dt: float, rate: float | None) -> float:
     return bound
 
 
+def sampled_omega(
+    robot: Robot, path: LinePath, m_hat: np.ndarray, omega: float, rate: float | None
+) -> Any:
+    """The bandwidth ω_i [rad/s] of :meth:`Gains.for_arm` for a loop sampled at ``rate`` [Hz]:
+    ``omega``, lowered per joint to ω_i ≤ 0.5 / (ρ_i T) with T = 1/rate and ρ_i the coupling of
+    :func:`arm_coupling` along ``path``; ``omega`` itself (a float) when continuous (no rate).
+
+    Why: the gains are set on the nominal joint, k_v,i = 2 m̂_i ω_i, but a torque on joint i
+    meets the inertia 1/(M⁻¹)_ii = m̂_i / ρ_i of the true arm, and the velocity feedback alone
+    is a real pole at λ_i = k_v,i (M⁻¹)_ii = 2 ω_i ρ_i. Held over a period (zero-order hold)
+    that pole maps to z = 1 − λ_i T, unstable past λ_i T = 2; the bound keeps λ_i T ≤ 1, the
+    nominal rule ω T ≤ :data:`SAMPLED_OMEGA_PERIOD` (ρ = 1) applied to the light direction.
+    The Panda's standard case (:func:`timescale.studies.arrival.standard_cases`) ends near
+    q_2 = −0.4, where joints 1 and 3 are nearly aligned: ρ = (7.9, 2.4, 7.2, …), λ T ≈ 2.1 at
+    1 kHz with ω = 73 rad/s, and joints 1 and 3 counter-rotated at the Nyquist rate (a limit
+    cycle of ±0.47 rad/s, the torque saturating every other period) 2.1e-3 rad from the goal.
+    """
+    if rate is None or not (math.isfinite(rate) and rate > 0):
+        return omega
+    rho = arm_coupling(robot, path, m_hat)
+    return np.minimum(omega, SAMPLED_OMEGA_PERIOD * rate / rho)
+
+
 #: the rate α σ̇ [1/s] of Dahl–Nielsen's internal loop (41) the default α keeps to
 DAHL_NIELSEN_RATE = 1e4
 
@@ -416,7 +439,7 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
             robot.coulomb,
             hold,
             task.goal_tol,
-            omega=motion_omega(quickest, task.model),
+            omega=sampled_omega(robot, path, m_hat, motion_omega(quickest, task.model), task.rate),
             omega_max=omega_max(motion_dt(quickest) if task.dt is None else task.dt, task.rate),
         )
     if task.derived_limits:
