@@ -122,27 +122,30 @@ def _zoh_radius(
     return float(np.max(np.abs(np.linalg.eigvals(phi - gam @ k))))
 
 
-def test_sampled_default_gains_keep_the_held_loop_stable_on_the_coupled_arm() -> None:
-    """At 1 kHz the default gains keep the coupled arm's zero-order-hold PD loop stable along
-    the Panda's standard line (spectral radius < 1 at 9 points, with M(q) of the URDF, not m̂),
-    where the continuous defaults' gains are unstable at the goal (joints 1 and 3 nearly
-    aligned: the velocity feedback's pole k_v (M⁻¹)_ii T ≈ 2.1). Per joint ω_i ρ_i T ≤ 0.5."""
-    from timescale.experiment import arm_coupling
-
+def test_sampled_default_gains_keep_the_held_loop_stable_at_the_goal() -> None:
+    """At 1 kHz the default gains keep the coupled arm's zero-order-hold PD loop stable at the
+    Panda's standard goal (spectral radius < 1, exact discretisation by scipy's expm, M(q) of
+    the URDF, not m̂), where the continuous defaults' gains are unstable (joints 1 and 3 nearly
+    aligned). Only the light joints are slowed, to ω_i m̂_i (M⁻¹)_ii T ≤ 0.5; an arm whose held
+    loop is stable at its goal (UR5's standard case) keeps the continuous gains."""
     robot, start, goal = _panda_case()
     _, m_hat, sampled = prepare(Task(robot, start, goal, rate=1000.0))
-    plan, _, continuous = prepare(Task(robot, start, goal))
+    _, _, continuous = prepare(Task(robot, start, goal))
     period = 1e-3
     assert _zoh_radius(robot, goal, continuous.kp, continuous.kv, period) > 1.05
-    for s in np.linspace(plan.path.s0, plan.path.sf, 9):
-        assert _zoh_radius(robot, plan.path(s), sampled.kp, sampled.kv, period) < 1.0
+    assert _zoh_radius(robot, goal, sampled.kp, sampled.kv, period) < 1.0
     omega = np.sqrt(sampled.kp / m_hat)
-    rho = arm_coupling(robot, plan.path, m_hat)
+    rho = np.maximum(1.0, m_hat * np.diag(np.linalg.inv(robot.mass_matrix(goal))))
     assert np.all(omega * rho * period <= 0.5 * (1 + 1e-12))
-    # only the light directions are slowed: the others keep the continuous bandwidth
-    slowed = omega < np.sqrt(continuous.kp / m_hat) * (1 - 1e-12)
-    assert np.array_equal(slowed, rho * np.sqrt(continuous.kp / m_hat) * period > 0.5)
-    assert slowed[0] and slowed[2] and not slowed[1]
+    slowed = sampled.kp < continuous.kp * (1 - 1e-12)
+    assert slowed[0] and slowed[2] and not np.any(slowed[[1, 3, 4, 5, 6]])
+    from timescale.studies.arrival import standard_cases
+
+    ur5 = next(c for c in standard_cases() if c.name == "ur5")
+    arm = ur5.robot()
+    a = prepare(Task(arm, ur5.start, ur5.goal, rate=1000.0))[2]
+    b = prepare(Task(arm, ur5.start, ur5.goal))[2]
+    assert np.array_equal(a.kp, b.kp) and np.array_equal(a.kv, b.kv)
 
 
 def test_panda_standard_case_arrives_at_1khz_and_rests() -> None:

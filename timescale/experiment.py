@@ -346,27 +346,56 @@ def omega_max(dt: float, rate: float | None) -> float:
     return bound
 
 
+def held_loop_radius(
+    mass_matrix: np.ndarray, kp: np.ndarray, kv: np.ndarray, period: float
+) -> float:
+    """The spectral radius of the PD loop M ë = −K_p e − K_v ė with the torque held over each
+    period T [s] (zero-order hold; M [kg m²] (n, n), k_p, k_v (n,)): x_{k+1} = (Φ − Γ K) x_k with
+    the exact double-integrator Φ = [[I, T I], [0, I]], Γ = [[T²/2 M⁻¹], [T M⁻¹]]; < 1: stable."""
+    n = len(kp)
+    m_inv = np.linalg.inv(mass_matrix)
+    step = np.eye(2 * n)
+    step[:n, n:] = period * np.eye(n)
+    gain = np.vstack([0.5 * period**2 * m_inv, period * m_inv]) @ np.hstack(
+        [np.diag(kp), np.diag(kv)]
+    )
+    return float(np.max(np.abs(np.linalg.eigvals(step - gain))))
+
+
 def sampled_omega(
     robot: Robot, path: LinePath, m_hat: np.ndarray, omega: float, rate: float | None
 ) -> Any:
     """The bandwidth ω_i [rad/s] of :meth:`Gains.for_arm` for a loop sampled at ``rate`` [Hz]:
-    ``omega``, lowered per joint to ω_i ≤ 0.5 / (ρ_i T) with T = 1/rate and ρ_i the coupling of
-    :func:`arm_coupling` along ``path``; ``omega`` itself (a float) when continuous (no rate).
+    ``omega`` (a float) when continuous or where the held loop (:func:`held_loop_radius`, with
+    k_p = m̂ ω², k_v = 2 m̂ ω and M of the URDF at the goal) is stable; else lowered per joint to
+    ω_i ≤ 0.5 / (r_i T), T = 1/rate, with r_i = max(1, m̂_i (M⁻¹)_ii) and, if that is not yet
+    stable, Gershgorin's r_i = max(1, m̂_i Σ_j |(M⁻¹)_ij|) (then stable: λ T ≤ 1 below).
 
-    Why: the gains are set on the nominal joint, k_v,i = 2 m̂_i ω_i, but a torque on joint i
-    meets the inertia 1/(M⁻¹)_ii = m̂_i / ρ_i of the true arm, and the velocity feedback alone
-    is a real pole at λ_i = k_v,i (M⁻¹)_ii = 2 ω_i ρ_i. Held over a period (zero-order hold)
-    that pole maps to z = 1 − λ_i T, unstable past λ_i T = 2; the bound keeps λ_i T ≤ 1, the
-    nominal rule ω T ≤ :data:`SAMPLED_OMEGA_PERIOD` (ρ = 1) applied to the light direction.
-    The Panda's standard case (:func:`timescale.studies.arrival.standard_cases`) ends near
-    q_2 = −0.4, where joints 1 and 3 are nearly aligned: ρ = (7.9, 2.4, 7.2, …), λ T ≈ 2.1 at
-    1 kHz with ω = 73 rad/s, and joints 1 and 3 counter-rotated at the Nyquist rate (a limit
-    cycle of ±0.47 rad/s, the torque saturating every other period) 2.1e-3 rad from the goal.
+    Why: the gains are set on the nominal joint, k_v,i = 2 m̂_i ω_i, but the velocity feedback
+    on the true arm is q̈ = −M⁻¹ K_v q̇ + …, whose rates λ are the eigenvalues of K_v M⁻¹ (real,
+    ≥ 0). Held over a period a rate λ maps to z ≈ 1 − λ T, unstable past λ T = 2; the bound is
+    the nominal rule ω T ≤ :data:`SAMPLED_OMEGA_PERIOD` (r = 1) on the light coupled
+    directions. At the goal only, where the arm must come to rest (a loop unstable there
+    cannot settle), and only where needed: bounding by the worst point of the line, or always,
+    starved the gains of Panda pairs that pass near q_2 = 0 and arrived without it.
+    The Panda's standard case (:func:`timescale.studies.arrival.standard_cases`) ends at
+    q_2 = −0.4, where joints 1 and 3 are nearly aligned (m̂_i (M⁻¹)_ii = 7.9 and 7.2): radius
+    1.16 at 1 kHz with ω = 73 rad/s, and joints 1 and 3 counter-rotated at the Nyquist rate
+    (±0.47 rad/s, the torque saturating every other period) 2.1e-3 rad from the goal.
     """
     if rate is None or not (math.isfinite(rate) and rate > 0):
         return omega
-    rho = arm_coupling(robot, path, m_hat)
-    return np.minimum(omega, SAMPLED_OMEGA_PERIOD * rate / rho)
+    mass = robot.mass_matrix(path.goal)
+    m = np.asarray(m_hat, dtype=float)
+    period = 1.0 / rate
+    m_inv = np.linalg.inv(mass)
+    bounded: float | np.ndarray = omega
+    for coupling in (np.diag(m_inv), np.sum(np.abs(m_inv), axis=1)):
+        w = np.broadcast_to(bounded, m.shape)
+        if held_loop_radius(mass, m * w**2, 2.0 * m * w, period) < 1.0:
+            return bounded
+        bounded = np.minimum(omega, SAMPLED_OMEGA_PERIOD * rate / np.maximum(1.0, m * coupling))
+    return bounded
 
 
 #: the rate α σ̇ [1/s] of Dahl–Nielsen's internal loop (41) the default α keeps to
