@@ -346,6 +346,12 @@ def omega_max(dt: float, rate: float | None) -> float:
     return bound
 
 
+#: :func:`sampled_omega` lowers the light joints' bound by this factor per try ...
+SAMPLED_SHRINK = 0.8
+#: ... for at most this many tries (0.8^10 ≈ 0.11)
+SAMPLED_TRIES = 12
+
+
 def held_loop_radius(
     mass_matrix: np.ndarray, kp: np.ndarray, kv: np.ndarray, period: float
 ) -> float:
@@ -368,16 +374,21 @@ def sampled_omega(
     """The bandwidth ω_i [rad/s] of :meth:`Gains.for_arm` for a loop sampled at ``rate`` [Hz]:
     ``omega`` (a float) when continuous or where the held loop (:func:`held_loop_radius`, with
     k_p = m̂ ω², k_v = 2 m̂ ω and M of the URDF at the goal) is stable; else lowered per joint to
-    ω_i ≤ 0.5 / (r_i T), T = 1/rate, with r_i = max(1, m̂_i (M⁻¹)_ii) and, if that is not yet
-    stable, Gershgorin's r_i = max(1, m̂_i Σ_j |(M⁻¹)_ij|) (then stable: λ T ≤ 1 below).
+    ω_i ≤ κ 0.5 / (r_i T), T = 1/rate, r_i = max(1, m̂_i (M⁻¹)_ii), with the largest κ of
+    1, 0.8, 0.8², … (:data:`SAMPLED_SHRINK`, :data:`SAMPLED_TRIES`) that makes it stable (the
+    last tried if none does). Joints with r_i·ω T ≤ 0.5 keep ``omega`` at κ = 1.
 
     Why: the gains are set on the nominal joint, k_v,i = 2 m̂_i ω_i, but the velocity feedback
     on the true arm is q̈ = −M⁻¹ K_v q̇ + …, whose rates λ are the eigenvalues of K_v M⁻¹ (real,
     ≥ 0). Held over a period a rate λ maps to z ≈ 1 − λ T, unstable past λ T = 2; the bound is
-    the nominal rule ω T ≤ :data:`SAMPLED_OMEGA_PERIOD` (r = 1) on the light coupled
-    directions. At the goal only, where the arm must come to rest (a loop unstable there
-    cannot settle), and only where needed: bounding by the worst point of the line, or always,
-    starved the gains of Panda pairs that pass near q_2 = 0 and arrived without it.
+    the nominal rule ω T ≤ :data:`SAMPLED_OMEGA_PERIOD` (r = 1) on the light direction of
+    each joint (1/(M⁻¹)_ii is the inertia a torque on joint i meets), and κ < 1 where two
+    light joints share one direction (their rates add). At the goal only, where the arm must
+    come to rest (a loop unstable there cannot settle), and only where needed: bounding by the
+    worst point of the line starved the gains of Panda pairs that pass near q_2 = 0 and
+    arrived without it, and Gershgorin's row sums Σ_j |(M⁻¹)_ij| in place of the search left
+    ω = 2.7 rad/s on a joint (a 500 Hz pair ending near q_4 = 0 that then stopped 0.43 rad
+    short).
     The Panda's standard case (:func:`timescale.studies.arrival.standard_cases`) ends at
     q_2 = −0.4, where joints 1 and 3 are nearly aligned (m̂_i (M⁻¹)_ii = 7.9 and 7.2): radius
     1.16 at 1 kHz with ω = 73 rad/s, and joints 1 and 3 counter-rotated at the Nyquist rate
@@ -388,13 +399,13 @@ def sampled_omega(
     mass = robot.mass_matrix(path.goal)
     m = np.asarray(m_hat, dtype=float)
     period = 1.0 / rate
-    m_inv = np.linalg.inv(mass)
+    light = SAMPLED_OMEGA_PERIOD * rate / np.maximum(1.0, m * np.diag(np.linalg.inv(mass)))
     bounded: float | np.ndarray = omega
-    for coupling in (np.diag(m_inv), np.sum(np.abs(m_inv), axis=1)):
+    for k in range(SAMPLED_TRIES):
         w = np.broadcast_to(bounded, m.shape)
         if held_loop_radius(mass, m * w**2, 2.0 * m * w, period) < 1.0:
-            return bounded
-        bounded = np.minimum(omega, SAMPLED_OMEGA_PERIOD * rate / np.maximum(1.0, m * coupling))
+            break
+        bounded = np.minimum(omega, SAMPLED_SHRINK**k * light)
     return bounded
 
 
