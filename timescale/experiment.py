@@ -346,7 +346,7 @@ def omega_max(dt: float, rate: float | None) -> float:
     return bound
 
 
-#: :func:`sampled_omega` lowers the light joints' bound by this factor per try ...
+#: :func:`sampled_gains` lowers the light joints' bound by this factor per try ...
 SAMPLED_SHRINK = 0.8
 #: ... for at most this many tries (0.8^10 ≈ 0.11)
 SAMPLED_TRIES = 12
@@ -368,15 +368,21 @@ def held_loop_radius(
     return float(np.max(np.abs(np.linalg.eigvals(step - gain))))
 
 
-def sampled_omega(
-    robot: Robot, path: LinePath, m_hat: np.ndarray, omega: float, rate: float | None
-) -> Any:
-    """The bandwidth ω_i [rad/s] of :meth:`Gains.for_arm` for a loop sampled at ``rate`` [Hz]:
-    ``omega`` (a float) when continuous or where the held loop (:func:`held_loop_radius`, with
-    k_p = m̂ ω², k_v = 2 m̂ ω and M of the URDF at the goal) is stable; else lowered per joint to
-    ω_i ≤ κ 0.5 / (r_i T), T = 1/rate, r_i = max(1, m̂_i (M⁻¹)_ii), with the largest κ of
-    1, 0.8, 0.8², … (:data:`SAMPLED_SHRINK`, :data:`SAMPLED_TRIES`) that makes it stable (the
-    last tried if none does). Joints with r_i·ω T ≤ 0.5 keep ``omega`` at κ = 1.
+def sampled_gains(
+    robot: Robot,
+    path: LinePath,
+    m_hat: np.ndarray,
+    rate: float | None,
+    gains: Callable[[float | np.ndarray], Gains],
+) -> Gains:
+    """The default gains for a loop sampled at ``rate`` [Hz]: ``gains(ceiling)`` builds them
+    with every joint's ω_i (and the cap of its friction floor, ω_max) at most ``ceiling``
+    [rad/s], a float or shape (n,) (:meth:`Gains.for_arm`). Continuous (no rate), or where
+    the held loop at the goal is stable with ``gains(inf)`` (:func:`held_loop_radius`, M of the
+    URDF at the goal), those; else the ceiling ω_i ≤ κ 0.5 / (r_i T), T = 1/rate,
+    r_i = max(1, m̂_i (M⁻¹)_ii), with the largest κ of 1, 0.8, 0.8², … (:data:`SAMPLED_SHRINK`,
+    :data:`SAMPLED_TRIES`) that makes the loop stable (the last tried if none does). Joints with
+    r_i ω T ≤ 0.5 keep their gains at κ = 1.
 
     Why: the gains are set on the nominal joint, k_v,i = 2 m̂_i ω_i, but the velocity feedback
     on the true arm is q̈ = −M⁻¹ K_v q̇ + …, whose rates λ are the eigenvalues of K_v M⁻¹ (real,
@@ -394,19 +400,22 @@ def sampled_omega(
     1.16 at 1 kHz with ω = 73 rad/s, and joints 1 and 3 counter-rotated at the Nyquist rate
     (±0.47 rad/s, the torque saturating every other period) 2.1e-3 rad from the goal.
     """
+    first = gains(math.inf)
     if rate is None or not (math.isfinite(rate) and rate > 0):
-        return omega
+        return first
     mass = robot.mass_matrix(path.goal)
-    m = np.asarray(m_hat, dtype=float)
     period = 1.0 / rate
-    light = SAMPLED_OMEGA_PERIOD * rate / np.maximum(1.0, m * np.diag(np.linalg.inv(mass)))
-    bounded: float | np.ndarray = omega
+    light = (
+        SAMPLED_OMEGA_PERIOD
+        * rate
+        / np.maximum(1.0, np.asarray(m_hat, dtype=float) * np.diag(np.linalg.inv(mass)))
+    )
+    chosen = first
     for k in range(SAMPLED_TRIES):
-        w = np.broadcast_to(bounded, m.shape)
-        if held_loop_radius(mass, m * w**2, 2.0 * m * w, period) < 1.0:
+        if held_loop_radius(mass, chosen.kp, chosen.kv, period) < 1.0:
             break
-        bounded = np.minimum(omega, SAMPLED_SHRINK**k * light)
-    return bounded
+        chosen = gains(SAMPLED_SHRINK**k * light)
+    return chosen
 
 
 #: the rate α σ̇ [1/s] of Dahl–Nielsen's internal loop (41) the default α keeps to
@@ -474,14 +483,20 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
         gains = Gains.from_bandwidth(m_hat)
     else:
         quickest = plan_bang_bang(path, m_hat, limits, joint_names=robot.joint_names).duration
-        gains = Gains.for_arm(
-            m_hat,
-            robot.coulomb,
-            hold,
-            task.goal_tol,
-            omega=sampled_omega(robot, path, m_hat, motion_omega(quickest, task.model), task.rate),
-            omega_max=omega_max(motion_dt(quickest) if task.dt is None else task.dt, task.rate),
-        )
+        omega = motion_omega(quickest, task.model)
+        cap = omega_max(motion_dt(quickest) if task.dt is None else task.dt, task.rate)
+
+        def arm_gains(ceiling: float | np.ndarray) -> Gains:
+            return Gains.for_arm(
+                m_hat,
+                robot.coulomb,
+                hold,
+                task.goal_tol,
+                omega=np.minimum(omega, ceiling),
+                omega_max=np.minimum(cap, ceiling),
+            )
+
+        gains = sampled_gains(robot, path, m_hat, task.rate, arm_gains)
     if task.derived_limits:
         limits = derived_limits(limits, robot, path, m_hat, gains, task.model, False)
         plan: NominalPlan = nominal_plan(task, path, m_hat, limits)

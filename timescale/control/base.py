@@ -137,8 +137,8 @@ class Gains:
         coulomb: np.ndarray,
         holding: np.ndarray,
         goal_tol: float,
-        omega: float = DEFAULT_OMEGA,
-        omega_max: float = math.inf,
+        omega: float | np.ndarray = DEFAULT_OMEGA,
+        omega_max: float | np.ndarray = math.inf,
         band_share: float = FRICTION_BAND_SHARE,
         zeta: float = 1.0,
         **internal: float,
@@ -156,7 +156,8 @@ class Gains:
           (``holding``) the torque left after gravity and Coulomb friction (assumption (3)): a
           goal-band error alone must not saturate the joint, or the loop near the goal would be
           bang–bang; and by the integration, m̂_i ω_i² ≤ m̂_i ω_max² (ω_max [rad/s] from the
-          RK4 step or the sampling rate, see :func:`timescale.experiment.prepare`);
+          RK4 step or the sampling rate, see :func:`timescale.experiment.prepare`); ω and ω_max
+          may be per joint, shape (n,) (:func:`timescale.experiment.sampled_gains`);
         - k_v,i = 2 ζ sqrt(k_p,i m̂_i): every joint's nominal loop critically damped (ζ = 1) at
           its own ω_i = sqrt(k_p,i / m̂_i).
 
