@@ -346,6 +346,78 @@ def omega_max(dt: float, rate: float | None) -> float:
     return bound
 
 
+#: :func:`sampled_gains` lowers the light joints' bound by this factor per try ...
+SAMPLED_SHRINK = 0.8
+#: ... for at most this many tries (0.8^10 ≈ 0.11)
+SAMPLED_TRIES = 12
+
+
+def held_loop_radius(
+    mass_matrix: np.ndarray, kp: np.ndarray, kv: np.ndarray, period: float
+) -> float:
+    """The spectral radius of the PD loop M ë = −K_p e − K_v ė with the torque held over each
+    period T [s] (zero-order hold; M [kg m²] (n, n), k_p, k_v (n,)): x_{k+1} = (Φ − Γ K) x_k with
+    the exact double-integrator Φ = [[I, T I], [0, I]], Γ = [[T²/2 M⁻¹], [T M⁻¹]]; < 1: stable."""
+    n = len(kp)
+    m_inv = np.linalg.inv(mass_matrix)
+    step = np.eye(2 * n)
+    step[:n, n:] = period * np.eye(n)
+    gain = np.vstack([0.5 * period**2 * m_inv, period * m_inv]) @ np.hstack(
+        [np.diag(kp), np.diag(kv)]
+    )
+    return float(np.max(np.abs(np.linalg.eigvals(step - gain))))
+
+
+def sampled_gains(
+    robot: Robot,
+    path: LinePath,
+    m_hat: np.ndarray,
+    rate: float | None,
+    gains: Callable[[float | np.ndarray], Gains],
+) -> Gains:
+    """The default gains for a loop sampled at ``rate`` [Hz]: ``gains(ceiling)`` builds them
+    with every joint's ω_i (and the cap of its friction floor, ω_max) at most ``ceiling``
+    [rad/s], a float or shape (n,) (:meth:`Gains.for_arm`). Continuous (no rate), or where
+    the held loop at the goal is stable with ``gains(inf)`` (:func:`held_loop_radius`, M of the
+    URDF at the goal), those; else the ceiling ω_i ≤ κ 0.5 / (r_i T), T = 1/rate,
+    r_i = max(1, m̂_i (M⁻¹)_ii), with the largest κ of 1, 0.8, 0.8², … (:data:`SAMPLED_SHRINK`,
+    :data:`SAMPLED_TRIES`) that makes the loop stable (the last tried if none does). Joints with
+    r_i ω T ≤ 0.5 keep their gains at κ = 1.
+
+    Why: the gains are set on the nominal joint, k_v,i = 2 m̂_i ω_i, but the velocity feedback
+    on the true arm is q̈ = −M⁻¹ K_v q̇ + …, whose rates λ are the eigenvalues of K_v M⁻¹ (real,
+    ≥ 0). Held over a period a rate λ maps to z ≈ 1 − λ T, unstable past λ T = 2; the bound is
+    the nominal rule ω T ≤ :data:`SAMPLED_OMEGA_PERIOD` (r = 1) on the light direction of
+    each joint (1/(M⁻¹)_ii is the inertia a torque on joint i meets), and κ < 1 where two
+    light joints share one direction (their rates add). At the goal only, where the arm must
+    come to rest (a loop unstable there cannot settle), and only where needed: bounding by the
+    worst point of the line starved the gains of Panda pairs that pass near q_2 = 0 and
+    arrived without it, and Gershgorin's row sums Σ_j |(M⁻¹)_ij| in place of the search left
+    ω = 2.7 rad/s on a joint (a 500 Hz pair ending near q_4 = 0 that then stopped 0.43 rad
+    short).
+    The Panda's standard case (:func:`timescale.studies.arrival.standard_cases`) ends at
+    q_2 = −0.4, where joints 1 and 3 are nearly aligned (m̂_i (M⁻¹)_ii = 7.9 and 7.2): radius
+    1.16 at 1 kHz with ω = 73 rad/s, and joints 1 and 3 counter-rotated at the Nyquist rate
+    (±0.47 rad/s, the torque saturating every other period) 2.1e-3 rad from the goal.
+    """
+    first = gains(math.inf)
+    if rate is None or not (math.isfinite(rate) and rate > 0):
+        return first
+    mass = robot.mass_matrix(path.goal)
+    period = 1.0 / rate
+    light = (
+        SAMPLED_OMEGA_PERIOD
+        * rate
+        / np.maximum(1.0, np.asarray(m_hat, dtype=float) * np.diag(np.linalg.inv(mass)))
+    )
+    chosen = first
+    for k in range(SAMPLED_TRIES):
+        if held_loop_radius(mass, chosen.kp, chosen.kv, period) < 1.0:
+            break
+        chosen = gains(SAMPLED_SHRINK**k * light)
+    return chosen
+
+
 #: the rate α σ̇ [1/s] of Dahl–Nielsen's internal loop (41) the default α keeps to
 DAHL_NIELSEN_RATE = 1e4
 
@@ -411,14 +483,20 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
         gains = Gains.from_bandwidth(m_hat)
     else:
         quickest = plan_bang_bang(path, m_hat, limits, joint_names=robot.joint_names).duration
-        gains = Gains.for_arm(
-            m_hat,
-            robot.coulomb,
-            hold,
-            task.goal_tol,
-            omega=motion_omega(quickest, task.model),
-            omega_max=omega_max(motion_dt(quickest) if task.dt is None else task.dt, task.rate),
-        )
+        omega = motion_omega(quickest, task.model)
+        cap = omega_max(motion_dt(quickest) if task.dt is None else task.dt, task.rate)
+
+        def arm_gains(ceiling: float | np.ndarray) -> Gains:
+            return Gains.for_arm(
+                m_hat,
+                robot.coulomb,
+                hold,
+                task.goal_tol,
+                omega=np.minimum(omega, ceiling),
+                omega_max=np.minimum(cap, ceiling),
+            )
+
+        gains = sampled_gains(robot, path, m_hat, task.rate, arm_gains)
     if task.derived_limits:
         limits = derived_limits(limits, robot, path, m_hat, gains, task.model, False)
         plan: NominalPlan = nominal_plan(task, path, m_hat, limits)
