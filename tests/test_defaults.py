@@ -102,6 +102,71 @@ def test_default_bandwidth_is_capped_for_the_decoupled_models_only() -> None:
     assert motion_omega(2e-3, "full") == pytest.approx(1e4)
 
 
+def _panda_case() -> tuple[Robot, np.ndarray, np.ndarray]:
+    from timescale.studies.arrival import standard_cases
+
+    case = next(c for c in standard_cases() if c.name == "panda")
+    return case.robot(), case.start, case.goal
+
+
+def _zoh_radius(
+    robot: Robot, q: np.ndarray, kp: np.ndarray, kv: np.ndarray, period: float
+) -> float:
+    """The spectral radius of the PD loop M(q) ë = −K_p e − K_v ė with the torque held over
+    each period (exact zero-order-hold discretisation, scipy's expm of the augmented matrix)."""
+    from scipy.linalg import expm
+
+    n = robot.n
+    m_inv = np.linalg.inv(robot.mass_matrix(q))
+    aug = np.zeros((3 * n, 3 * n))
+    aug[:n, n : 2 * n] = np.eye(n)
+    aug[n : 2 * n, 2 * n :] = m_inv
+    big = expm(aug * period)
+    phi, gam = big[: 2 * n, : 2 * n], big[: 2 * n, 2 * n :]
+    k = np.hstack([np.diag(kp), np.diag(kv)])
+    return float(np.max(np.abs(np.linalg.eigvals(phi - gam @ k))))
+
+
+def test_sampled_default_gains_keep_the_held_loop_stable_at_the_goal() -> None:
+    """At 1 kHz the default gains keep the coupled arm's zero-order-hold PD loop stable at the
+    Panda's standard goal (spectral radius < 1, exact discretisation by scipy's expm, M(q) of
+    the URDF, not m̂), where the continuous defaults' gains are unstable (joints 1 and 3 nearly
+    aligned). Only the light joints are slowed, to ω_i m̂_i (M⁻¹)_ii T ≤ 0.5; an arm whose held
+    loop is stable at its goal (UR5's standard case) keeps the continuous gains."""
+    robot, start, goal = _panda_case()
+    _, m_hat, sampled = prepare(Task(robot, start, goal, rate=1000.0))
+    _, _, continuous = prepare(Task(robot, start, goal))
+    period = 1e-3
+    assert _zoh_radius(robot, goal, continuous.kp, continuous.kv, period) > 1.05
+    assert _zoh_radius(robot, goal, sampled.kp, sampled.kv, period) < 1.0
+    omega = np.sqrt(sampled.kp / m_hat)
+    rho = np.maximum(1.0, m_hat * np.diag(np.linalg.inv(robot.mass_matrix(goal))))
+    assert np.all(omega * rho * period <= 0.5 * (1 + 1e-12))
+    slowed = sampled.kp < continuous.kp * (1 - 1e-12)
+    assert slowed[0] and slowed[2] and not np.any(slowed[[1, 3, 4, 5, 6]])
+    from timescale.studies.arrival import standard_cases
+
+    ur5 = next(c for c in standard_cases() if c.name == "ur5")
+    arm = ur5.robot()
+    a = prepare(Task(arm, ur5.start, ur5.goal, rate=1000.0))[2]
+    b = prepare(Task(arm, ur5.start, ur5.goal))[2]
+    assert np.array_equal(a.kp, b.kp) and np.array_equal(a.kv, b.kv)
+
+
+def test_panda_standard_case_arrives_at_1khz_and_rests() -> None:
+    """The Panda's standard case (studies.arrival) under the defaults at --rate 1000: the
+    plant's true state ends inside the 1e-3 rad band and at rest; before the sampled bound it
+    ended 2.1e-3 rad away on joint 3, in a limit cycle of ±0.47 rad/s at the Nyquist rate."""
+    robot, start, goal = _panda_case()
+    res = run(Task(robot, start, goal, rate=1000.0, duration=1.0)).results["time_scaling"]
+    assert res.arrived(1e-3)
+    assert np.max(np.abs(goal - res.q[-1])) < 1e-4
+    last = res.t >= res.t[-1] - 0.2
+    assert np.max(np.abs(res.v[last])) < 1e-3  # the sampled true velocity, not a mean
+    t3 = res.time_to_goal(1e-3)
+    assert t3 is not None and t3 < 0.45
+
+
 def test_default_gains_keep_the_coulomb_dead_band_inside_the_band(
     arm: Callable[[str], Robot],
 ) -> None:
