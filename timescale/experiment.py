@@ -273,11 +273,21 @@ def check_gravity_margin(robot: Robot, path: LinePath, samples: int = 21) -> Non
 RK4_STABILITY = 2.785
 
 
-def loop_rate(robot: Robot, path: LinePath, gains: Gains, samples: int = 5) -> float:
+#: :func:`loop_rate` checks the path at this many points
+LOOP_RATE_SAMPLES = 65
+
+
+def loop_rate(
+    robot: Robot, path: LinePath, gains: Gains, samples: int = LOOP_RATE_SAMPLES
+) -> float:
     """The fastest rate ρ [1/s] of the PD loop M(q) ë + K_v ė + K_p e = 0 along the path.
 
     ρ is the largest eigenvalue modulus of the state matrix [[0, I], [−M⁻¹K_p, −M⁻¹K_v]],
-    checked at ``samples`` points of the path.
+    checked at ``samples`` points of the path. A joint's inertia can collapse over a short
+    stretch of the line (a base axis while the arm folds onto it: gearbox_chain_5_seed2's
+    M_00 falls to 0.016 kg m² from 4.2 within a tenth of its line); 5 points missed it there
+    (ρ 3.9e3 against 1.2e5 1/s), the default step was 12 × beyond RK4's stability and joint 0
+    chattered between its torque limits, throwing joint 2 to 1.32 × its velocity limit.
     """
     ss = np.linspace(path.s0, path.sf, samples) if path.length > 0 else [path.s0]
     n = path.n
