@@ -1,7 +1,9 @@
 """Tests of the arm's viability bound (timescale.control.base.ArmBound): its torque box against
 the closed form, and on the paper's arm driven far past its limits, the true arm kept inside
 its velocity and position limits in every scheme, continuous and sampled, where the same runs
-without the bound leave them; the compiled and the NumPy law agree bit for bit with it."""
+without the bound leave them; the compiled and the NumPy law agree bit for bit with it. The
+coupling-aware part (``ArmBound.mass``): its projection against a general QP solver, and matrix
+runs that left the velocity limits through the coupling M_ij kept inside them."""
 
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ from conftest import PAPER_M_HAT, _paper_robot
 from timescale import jit
 from timescale.control import SCHEMES
 from timescale.control.base import ArmBound, Gains
-from timescale.control.kernels import arm_limits, arm_rate, braking_cap
+from timescale.control.kernels import arm_limits, arm_project, arm_rate, braking_cap, mass_at
 from timescale.exceptions import SettingsError
 from timescale.model.nominal import Diagonal
 from timescale.plan.bang_bang import plan_bang_bang
@@ -80,14 +82,23 @@ def _paper(scheme: str, bound: ArmBound | None):
     return robot, ctrl
 
 
-def _bound(upper: np.ndarray | None = None) -> ArmBound:
+def _bound(upper: np.ndarray | None = None, coupled: bool = False) -> ArmBound:
+    """The bound on the paper's arm; ``coupled``: with the URDF's M along its line (9 nodes)."""
     robot = _paper_robot()
+    mass = ends = None
+    if coupled:
+        path = LinePath.between(np.zeros(2), np.full(2, math.pi / 4))
+        mass = np.stack([robot.mass_matrix(path(s)) for s in np.linspace(path.s0, path.sf, 9)])
+        ends = (path(path.s0), path(path.sf))
     return ArmBound(
         PAPER_M_HAT,
         np.full(2, V_ARM),
         robot.q_lower,
         robot.q_upper if upper is None else upper,
         np.array([10.0, 10.0]),
+        mass=mass,
+        mass_from=None if ends is None else ends[0],
+        mass_to=None if ends is None else ends[1],
     )
 
 
@@ -125,15 +136,25 @@ def test_the_arm_stays_within_its_position_limits(rate: float | None) -> None:
 
 @pytest.mark.skipif(not jit.enabled(), reason="Numba is not installed")
 @pytest.mark.parametrize(
-    ("scheme", "rate"),
-    [("tracking", 1000.0), ("dahl_nielsen", None), ("time_scaling", None), ("time_scaling", 1e3)],
+    ("scheme", "rate", "coupled"),
+    [
+        ("tracking", 1000.0, False),
+        ("dahl_nielsen", None, False),
+        ("time_scaling", None, False),
+        ("time_scaling", 1e3, False),
+        ("tracking", None, True),
+        ("dahl_nielsen", 1e3, True),
+        ("time_scaling", None, True),
+    ],
 )
-def test_compiled_law_with_the_bound_is_the_numpy_law(scheme: str, rate: float | None) -> None:
+def test_compiled_law_with_the_bound_is_the_numpy_law(
+    scheme: str, rate: float | None, coupled: bool
+) -> None:
     """The compiled single run and the NumPy law give the same series to the last bit with the
-    bound active (it clips from t ≈ 0.1 s on)."""
-    robot, ctrl = _paper(scheme, _bound())
+    bound active (it acts from t ≈ 0.1 s on), with and without its mass table."""
+    robot, ctrl = _paper(scheme, _bound(coupled=coupled))
     fast = simulate(robot, ctrl, 0.25, dt=1e-4, rate=rate)
-    robot, ctrl = _paper(scheme, _bound())
+    robot, ctrl = _paper(scheme, _bound(coupled=coupled))
     with jit.disabled():
         slow = simulate(robot, ctrl, 0.25, dt=1e-4, rate=rate)
     np.testing.assert_array_equal(fast.q, slow.q)
@@ -165,3 +186,112 @@ def test_coupling_is_the_inverse_inertia_diagonal_against_m_hat(arm) -> None:  #
         inv_diag = np.array([M[1, 1], M[0, 0]]) / (M[0, 0] * M[1, 1] - M[0, 1] ** 2)
         want = np.maximum(want, m_hat * inv_diag)
     np.testing.assert_allclose(arm_coupling(robot, path, m_hat), want, rtol=1e-12)
+
+
+def _nearest(
+    M: np.ndarray,
+    h: np.ndarray,
+    tmin: np.ndarray,
+    tmax: np.ndarray,
+    alo: np.ndarray,
+    ahi: np.ndarray,
+    x0: np.ndarray,
+) -> np.ndarray | None:
+    """The reference: argmin ‖x − x0‖ with alo ≤ x ≤ ahi, τ^min ≤ M x + h ≤ τ^max, by SciPy's
+    SLSQP; None where it finds no feasible point (the two sets do not meet)."""
+    from scipy.optimize import minimize
+
+    def rows(x: np.ndarray) -> np.ndarray:
+        tau = M @ x + h
+        return np.concatenate([x - alo, ahi - x, tmax - tau, tau - tmin])
+
+    ref = minimize(
+        lambda x: float((x - x0) @ (x - x0)),
+        np.clip(x0, alo, ahi),
+        jac=lambda x: 2 * (x - x0),
+        constraints=[{"type": "ineq", "fun": rows}],
+        method="SLSQP",
+        options={"ftol": 1e-14, "maxiter": 500},
+    )
+    if not ref.success or np.min(rows(ref.x)) < -1e-8:
+        return None
+    return np.asarray(ref.x)
+
+
+def test_projection_is_the_nearest_feasible_acceleration() -> None:
+    """arm_project: a command whose acceleration M̂⁻¹(sat(τ) − ĥ) lies in the box is left as it
+    is; otherwise the result's acceleration is the one nearest to the saturated command's within
+    the box and the torque limits: SciPy's SLSQP on that quadratic programme gives the same to
+    2e-3 of the box's width (Hildreth's sweeps converge slowly on the worst-conditioned of these
+    random coupled 4-joint mass matrices; most agree to 1e-9)."""
+    rng = np.random.default_rng(3)
+    compared = 0
+    for _ in range(100):
+        L = rng.normal(size=(4, 4))
+        M = L @ L.T + 0.2 * np.eye(4)
+        h = rng.normal(size=4)
+        tmax = rng.uniform(5.0, 20.0, 4)
+        tmin = -tmax
+        alo = -rng.uniform(0.5, 30.0, 4)
+        ahi = rng.uniform(0.5, 30.0, 4)
+        tau = rng.normal(scale=15.0, size=4)
+        out = tau.copy()
+        moved = arm_project(M, h, tmin, tmax, alo, ahi, out)
+        x0 = np.linalg.solve(M, np.clip(tau, tmin, tmax) - h)
+        if np.all((alo <= x0) & (x0 <= ahi)):
+            assert not moved and np.array_equal(out, tau)
+            continue
+        assert moved
+        want = _nearest(M, h, tmin, tmax, alo, ahi, x0)
+        if want is None:
+            continue  # the box and the torque limits do not meet: nothing to compare
+        compared += 1
+        x = np.linalg.solve(M, out - h)
+        np.testing.assert_allclose(x, want, atol=2e-3 * float(np.max(ahi - alo)))
+    assert compared >= 10  # the comparison did happen
+
+
+def test_mass_table_is_interpolated_along_the_line() -> None:
+    """mass_at: at a node of the line M̂ is that node's matrix; half way between two nodes their
+    mean; off the line, the matrix of q's orthogonal projection onto it; beyond its ends, the
+    end's."""
+    a = np.array([[2.0, 0.5], [0.5, 1.0]])
+    b = np.array([[4.0, -0.5], [-0.5, 3.0]])
+    c = np.array([[1.0, 0.0], [0.0, 1.0]])
+    table = np.concatenate([a, b, c])  # nodes at u = 0, 0.5, 1 of the line (0, 0) → (2, 0)
+    start, end = np.zeros(2), np.array([2.0, 0.0])
+    out = np.zeros((2, 2))
+    for q, want in [
+        ((1.0, 0.0), b),
+        ((0.5, 0.7), (a + b) / 2),
+        ((3.0, -1.0), c),
+        ((-1.0, 0.0), a),
+    ]:
+        mass_at(table, start, end, np.array(q), out)
+        np.testing.assert_allclose(out, want, rtol=1e-15)
+
+
+#: matrix runs (seed, pair, scheme) whose true arm left its velocity limits through the
+#: coupling with the per-joint box alone (before the mass table: twodofs 1.027 ×)
+COUPLED_CASES = [("twodofs", 0, 1, "time_scaling")]
+
+
+@pytest.mark.parametrize(("name", "seed", "draw", "scheme"), COUPLED_CASES)
+def test_a_coupled_matrix_run_stays_within_its_velocity_limits(
+    name: str, seed: int, draw: int, scheme: str
+) -> None:
+    """On a matrix pair of the defaults where joint 1 was pushed past its limit by joint 0's
+    braking through M_10 (1.027 × v_max with the per-joint box alone, measured on the plant's
+    true velocity), the bound with the URDF's M along the line keeps the arm within 1.01 ×
+    v_max, and the arm still arrives."""
+    import dataclasses
+
+    from timescale.experiment import Task, run
+    from timescale.studies.bench.arms import _robot, draw_pairs
+
+    pair = next(p for p in draw_pairs(name, 3, seed, "loguniform") if p.draw == draw)
+    task = Task(_robot(name), np.array(pair.start), np.array(pair.goal), schemes=(scheme,))
+    task = dataclasses.replace(task, goal_tol=1e-3, stop_at_rest=True)
+    block = run(task).summary["schemes"][scheme]
+    assert block["max_velocity_ratio"] <= 1.01
+    assert block["arrived"]

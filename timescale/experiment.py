@@ -671,6 +671,10 @@ def arm_bound(
     torque = np.maximum(np.minimum(own.torque_max, -own.torque_min), 0.0)
     brake = np.maximum(holding_torque(task.robot, path), ARM_BRAKING_SHARE * torque)
     beta = np.minimum(brake / m, own.accel_max)
+    from timescale.control.kernels import ARM_NODES
+
+    believed = task.controller_robot or task.robot
+    ss = np.linspace(path.s0, path.sf, ARM_NODES)
     return ArmBound(
         inertia=m,
         velocity_max=own.velocity_max,
@@ -678,6 +682,9 @@ def arm_bound(
         upper=task.robot.q_upper,
         braking=np.where(np.isfinite(beta), beta, 0.0),
         coupling=arm_coupling(task.robot, path, m),
+        mass=np.stack([believed.mass_matrix(path(s)) for s in ss]),
+        mass_from=path(path.s0),
+        mass_to=path(path.sf),
     )
 
 

@@ -261,6 +261,30 @@ class ArmBound:
     box within the limits). Arrays of shape (n,): ``inertia`` m̂ [kg m^2] (> 0),
     ``velocity_max`` [rad/s] (inf: none), ``lower``, ``upper`` [rad] (±inf: none), ``braking``
     β [rad/s^2] (≥ 0), ``coupling`` ρ (≥ 1).
+
+    **The coupling** (``mass``). The box above is per joint: the true arm's q̈_i also holds
+    Σ_j≠i (M⁻¹)_ij (τ_j − h_j), the neighbours' torque through the inertia coupling, which the
+    diagonal model cannot see. On the matrix that pushed joints past their limits with their own
+    torque near zero (twodofs 1.027 ×, xarm7's aligned joints 0 and 2 1.13 ×, z1's wrist 1.05 ×)
+    or at their own torque limit while a stronger neighbour braked (a 28 N m wrist thrown to
+    2.46 × v_max by a 100 N m elbow, gearbox_chain_7_seed4). With ``mass``, the URDF's mass
+    matrix M̂ at ``ARM_NODES`` points evenly spaced on the line from ``mass_from`` to
+    ``mass_to`` [rad] (shape (K, n, n) or (K n, n) [kg m^2]), the bound is taken on the
+    accelerations themselves, q̈ = M̂⁻¹ (τ − ĥ), M̂ interpolated at the measured q's projection
+    onto the line (:func:`~timescale.control.kernels.mass_at`):
+
+        q̈_i ∈ [λ (v̲_i − q̇_i), λ (v̄_i − q̇_i)]  for every i  (κ = λ/2; no ρ: M̂ has the coupling)
+
+    and the command is left as it is when its saturated torque's q̈ is inside; else τ = M̂ x + ĥ
+    with x the acceleration nearest to it inside that box and inside the torque limits
+    τ^min ≤ M̂ x + ĥ ≤ τ^max, a quadratic programme of n unknowns and 4 n rows
+    (:func:`~timescale.control.kernels.arm_project`, Hildreth's row-action method). This can
+    hold a joint at its torque limit inside its velocity limit by taking torque from its
+    neighbours. Torque limits still win where the two sets do not meet. Which model: the
+    controller's own URDF (``controller_robot``, else the robot), which the defaults' controller
+    already evaluates for ĝ(q) at every tick, at fixed points of the planned line (the measured
+    state picks the point, not the true arm's M(q)); the box of the c̈ and σ̈ intervals stays the
+    per-joint one above. ``mass`` None: the per-joint box alone (the clip into it).
     """
 
     inertia: np.ndarray
@@ -269,12 +293,39 @@ class ArmBound:
     upper: np.ndarray
     braking: np.ndarray
     coupling: np.ndarray | float = 1.0
+    mass: np.ndarray | None = None
+    mass_from: np.ndarray | None = None
+    mass_to: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = np.asarray(self.inertia).size
         for name in ("inertia", "velocity_max", "lower", "upper", "braking", "coupling"):
             arr = np.ascontiguousarray(np.broadcast_to(getattr(self, name), (n,)), dtype=float)
             object.__setattr__(self, name, arr)
+        if self.mass is not None:
+            table = np.ascontiguousarray(self.mass, dtype=float)
+            if table.ndim == 3:  # (K, n, n): node k's M̂ in rows k n … k n + n − 1
+                table = table.reshape(-1, table.shape[-1])
+            if (
+                table.ndim != 2
+                or table.shape[1] != n
+                or table.shape[0] % max(n, 1)
+                or (table.shape[0] < n)
+            ):
+                raise SettingsError(
+                    "arm_bound.mass", list(table.shape), f"expected (K, {n}, {n}) mass matrices"
+                )
+            if not np.all(np.isfinite(table)):
+                raise SettingsError("arm_bound.mass", "non-finite", "must be finite")
+            object.__setattr__(self, "mass", table)
+            for name in ("mass_from", "mass_to"):
+                value = getattr(self, name)
+                if value is None:
+                    raise SettingsError(f"arm_bound.{name}", None, "give it with mass")
+                arr = np.ascontiguousarray(np.broadcast_to(value, (n,)), dtype=float)
+                if not np.all(np.isfinite(arr)):
+                    raise SettingsError(f"arm_bound.{name}", arr.tolist(), "must be finite")
+                object.__setattr__(self, name, arr)
         if not np.all(np.isfinite(self.inertia) & (self.inertia > 0)):
             raise SettingsError("arm_bound.inertia", self.inertia.tolist(), "must be positive")
         if np.any(np.isnan(self.velocity_max)) or np.any(self.velocity_max <= 0):
@@ -524,7 +575,8 @@ class Controller(ABC):
         #: the viability bound on the true arm's velocities and positions (None: none)
         self.arm_bound = arm_bound
         # its torque box at the last law evaluation: (vlo, vhi, elo, ehi), see arm_limits
-        self._box = np.zeros((4, n))
+        self._box = np.zeros((6, n))  # and (alo, ahi): the acceleration box
+        self._mass = np.zeros((n, n))  # M̂ at the last law evaluation's q (ArmBound.mass)
         self.torque_min = limits.torque_min.copy()
         self.torque_max = limits.torque_max.copy()
         self.a = plan.path.a
@@ -596,17 +648,25 @@ class Controller(ABC):
 
     def arm_limits(
         self, h: np.ndarray, q: np.ndarray, v: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    ) -> tuple[np.ndarray, ...] | None:
         """The torque box of :class:`ArmBound` at the measured (q, q̇) [rad, rad/s], with ĥ = ``h``
         [N m] (the model's h plus the parts' feedforward): (lo, hi) and (lo, hi) within the
-        torque limits, each of shape (n,); None without a bound. The arithmetic is the kernels'
-        :func:`~timescale.control.kernels.arm_limits` itself."""
+        torque limits, each of shape (n,); with the bound's mass table (``ArmBound.mass``)
+        followed by what :meth:`clip_command` projects with: the acceleration box (lo, hi)
+        [rad/s^2], M̂ at q [kg m^2], ĥ and the torque limits. None without a bound. The
+        arithmetic is the kernels' (:func:`~timescale.control.kernels.arm_limits`,
+        :func:`~timescale.control.kernels.arm_accelerations`,
+        :func:`~timescale.control.kernels.mass_at`) itself."""
         bound = self.arm_bound
         if bound is None:
             return None
         from timescale.control.kernels import arm_limits, arm_rate
 
         box = self._box
+        hh = np.ascontiguousarray(h, dtype=float)
+        qq = np.ascontiguousarray(q, dtype=float)
+        vv = np.ascontiguousarray(v, dtype=float)
+        rate = arm_rate(self.velocity_rate, 0.0 if self.period is None else self.period)
         arm_limits(
             bound.inertia,
             bound.coupling,
@@ -616,25 +676,51 @@ class Controller(ABC):
             bound.upper,
             self.torque_min,
             self.torque_max,
-            np.ascontiguousarray(h, dtype=float),
-            np.ascontiguousarray(q, dtype=float),
-            np.ascontiguousarray(v, dtype=float),
-            arm_rate(self.velocity_rate, 0.0 if self.period is None else self.period),
+            hh,
+            qq,
+            vv,
+            rate,
             box[0],
             box[1],
             box[2],
             box[3],
         )
-        return box[0].copy(), box[1].copy(), box[2].copy(), box[3].copy()
+        out = (box[0].copy(), box[1].copy(), box[2].copy(), box[3].copy())
+        if bound.mass is None:
+            return out
+        from timescale.control.kernels import arm_accelerations, mass_at
+
+        arm_accelerations(
+            bound.velocity_max,
+            bound.braking,
+            bound.lower,
+            bound.upper,
+            qq,
+            vv,
+            rate,
+            box[4],
+            box[5],
+        )
+        mass_at(bound.mass, bound.mass_from, bound.mass_to, qq, self._mass)
+        extra = (box[4].copy(), box[5].copy(), self._mass.copy(), hh.copy())
+        return out + extra + (self.torque_min, self.torque_max)
 
     @staticmethod
     def clip_command(tau: np.ndarray, box: tuple[np.ndarray, ...] | None) -> np.ndarray:
-        """τ clipped into the arm bound's box (:meth:`arm_limits`; ``None``: τ as it is)."""
+        """τ within the arm bound (:meth:`arm_limits`; ``None``: τ as it is): clipped into the
+        torque box, or, with the bound's mass table, projected by
+        :func:`~timescale.control.kernels.arm_project` (the kernels' own arithmetic)."""
         if box is None:
             return tau
+        out = np.array(tau, dtype=float)
+        if len(box) > 4:
+            from timescale.control.kernels import arm_project
+
+            alo, ahi, mass, h, tmin, tmax = box[4:10]
+            arm_project(mass, h, tmin, tmax, alo, ahi, out)
+            return out
         from timescale.control.kernels import clip_rows
 
-        out = np.array(tau, dtype=float)
         clip_rows(out, box[0], box[1])
         return out
 

@@ -52,7 +52,12 @@ J_FV, J_FC, J_FBAND, J_FREST, J_DX, J_HF = 17, 18, 19, 20, 21, 22
 J_VG, J_VMX, J_KQ, J_QLO, J_QHI, J_VLO, J_VHI, J_ELO, J_EHI = 23, 24, 25, 26, 27, 28, 29, 30, 31
 # and its coupling ρ_i ≥ 1 (the bound's rate on joint i is λ / ρ_i)
 J_VRHO = 32
-J_ROWS = 33
+# the coupling-aware part of the bound (base.ArmBound.mass): the acceleration box (ALO, AHI)
+# [rad/s^2], the line's ends (MFROM, MTO) the mass table's nodes lie on, and MON (1.0: the
+# table is there). Rows J_ROWS … J_ROWS + ARM_NODES n − 1 hold the table, M̂ at node k in rows
+# J_ROWS + k n + r; the n rows after it, M̂ interpolated at the last measured q (work rows).
+J_ALO, J_AHI, J_MFROM, J_MTO, J_MON = 33, 34, 35, 36, 37
+J_ROWS = 38
 # slots of PS
 S_KPC, S_KVC, S_ALPHA = 0, 1, 2
 S_S0, S_SF, S_TS, S_TF, S_SDDMAX, S_SDDMIN, S_SS, S_SDS = 3, 4, 5, 6, 7, 8, 9, 10
@@ -166,6 +171,24 @@ def braking_cap(d: float, beta: float, kappa: float) -> float:
 
 
 @njit
+def viable_speeds(
+    vmax: float, beta: float, qlo: float, qhi: float, q: float, kappa: float
+) -> tuple[float, float]:
+    """(v̲, v̄) [rad/s] of one joint at position q [rad] (base.ArmBound):
+    v̄ = min(v, braking_cap(q^upper − q)), v̲ = max(−v, −braking_cap(q − q^lower)); β = 0: ±v."""
+    up = vmax
+    dn = -up
+    if beta > 0.0:
+        x = braking_cap(qhi - q, beta, kappa)
+        if x < up:
+            up = x
+        x = -braking_cap(q - qlo, beta, kappa)
+        if x > dn:
+            dn = x
+    return dn, up
+
+
+@njit
 def arm_limits(
     m: Any,
     rho: Any,
@@ -187,7 +210,7 @@ def arm_limits(
     """The torque box of the arm's viability bound (:class:`timescale.control.base.ArmBound`,
     where it is derived) at the measured (q, q̇), per joint i, λ_i = ``rate`` / ρ_i, κ_i = λ_i/2:
 
-        v̄_i = min(v_i, braking_cap(q_i^upper − q_i)),  v̲_i = max(−v_i, −braking_cap(q_i − q_i^lower)),
+        (v̲_i, v̄_i) = viable_speeds(…, κ_i),
         [vlo_i, vhi_i] = [ĥ_i + m̂_i λ_i (v̲_i − q̇_i), ĥ_i + m̂_i λ_i (v̄_i − q̇_i)],
 
     with ĥ = ``h`` the nominal model's h plus the arrival parts' feedforward, and that box
@@ -195,17 +218,7 @@ def arm_limits(
     β_i = 0: no position term. Written into ``vlo``, ``vhi``, ``elo``, ``ehi``."""
     for i in range(m.size):
         lam = rate / rho[i]
-        kappa = 0.5 * lam
-        up = vmax[i]
-        dn = -up
-        b = beta[i]
-        if b > 0.0:
-            x = braking_cap(qhi[i] - q[i], b, kappa)
-            if x < up:
-                up = x
-            x = -braking_cap(q[i] - qlo[i], b, kappa)
-            if x > dn:
-                dn = x
+        dn, up = viable_speeds(vmax[i], beta[i], qlo[i], qhi[i], q[i], 0.5 * lam)
         g = m[i] * lam
         lo = h[i] + g * (dn - v[i])
         hi = h[i] + g * (up - v[i])
@@ -216,8 +229,189 @@ def arm_limits(
 
 
 @njit
+def arm_accelerations(
+    vmax: Any, beta: Any, qlo: Any, qhi: Any, q: Any, v: Any, rate: float, alo: Any, ahi: Any
+) -> None:
+    """The acceleration box [rad/s^2] of the coupling-aware bound (base.ArmBound.mass), per
+    joint: q̈_i ∈ [λ (v̲_i − q̇_i), λ (v̄_i − q̇_i)], (v̲, v̄) = viable_speeds(…, λ/2), λ = ``rate``
+    (no ρ: the mass matrix carries the coupling). Written into ``alo``, ``ahi``."""
+    for i in range(vmax.size):
+        dn, up = viable_speeds(vmax[i], beta[i], qlo[i], qhi[i], q[i], 0.5 * rate)
+        alo[i] = rate * (dn - v[i])
+        ahi[i] = rate * (up - v[i])
+
+
+#: nodes of the bound's mass table along the line (base.ArmBound.mass)
+ARM_NODES = 9
+
+
+@njit
+def mass_at(table: Any, qfrom: Any, qto: Any, q: Any, out: Any) -> None:
+    """M̂ [kg m^2] at the measured q: the table's (rows k n … k n + n − 1: node k, nodes evenly
+    spaced from ``qfrom`` to ``qto`` on the line) interpolated linearly at q's orthogonal
+    projection onto the line, clipped to its ends. Written into ``out`` (n × n)."""
+    n = q.size
+    nodes = table.shape[0] // n
+    num = 0.0
+    den = 0.0
+    for i in range(n):
+        d = qto[i] - qfrom[i]
+        num += d * (q[i] - qfrom[i])
+        den += d * d
+    u = num / den if den > 0.0 else 0.0
+    if not u > 0.0:
+        u = 0.0
+    if u > 1.0:
+        u = 1.0
+    x = u * (nodes - 1)
+    k = int(math.floor(x))
+    if k > nodes - 2:
+        k = nodes - 2
+    if k < 0:
+        k = 0
+    w = x - k
+    if nodes < 2:
+        w = 0.0
+    k1 = k + 1 if nodes > 1 else k
+    for r in range(n):
+        for c in range(n):
+            out[r, c] = (1.0 - w) * table[k * n + r, c] + w * table[k1 * n + r, c]
+
+
+@njit
+def solve_small(M: Any, b: Any, x: Any) -> None:
+    """x = M⁻¹ b for a small dense M (n × n): Gaussian elimination with partial pivoting on
+    copies (M and b are left as they are)."""
+    n = b.size
+    A = np.empty((n, n + 1))
+    for r in range(n):
+        for c in range(n):
+            A[r, c] = M[r, c]
+        A[r, n] = b[r]
+    for c in range(n):
+        p = c
+        big = abs(A[c, c])
+        for r in range(c + 1, n):
+            if abs(A[r, c]) > big:
+                big = abs(A[r, c])
+                p = r
+        if p != c:
+            for k in range(c, n + 1):
+                tmp = A[c, k]
+                A[c, k] = A[p, k]
+                A[p, k] = tmp
+        piv = A[c, c]
+        for r in range(c + 1, n):
+            f = A[r, c] / piv
+            if f != 0.0:
+                for k in range(c, n + 1):
+                    A[r, k] -= f * A[c, k]
+    for r in range(n - 1, -1, -1):
+        acc = A[r, n]
+        for k in range(r + 1, n):
+            acc -= A[r, k] * x[k]
+        x[r] = acc / A[r, r]
+
+
+#: the projection's sweeps at most (Hildreth's method; :func:`arm_project`)
+ARM_SWEEPS = 300
+#: it stops once no constraint is violated by more than this share of its row's scale
+ARM_TOL = 1e-9
+
+
+@njit
+def arm_project(M: Any, h: Any, tmin: Any, tmax: Any, alo: Any, ahi: Any, tau: Any) -> bool:
+    """The coupling-aware bound on a command τ [N m] (in place; base.ArmBound.mass).
+
+    With the model q̈ = M̂⁻¹ (τ − ĥ): if the saturated command's q̈ lies in the acceleration
+    box [alo, ahi] (:func:`arm_accelerations`), τ is left as it is (False). Otherwise τ becomes
+    M̂ x + ĥ with x the acceleration nearest (Euclidean) to the saturated command's within
+    the box and within the torque limits, τ^min ≤ M̂ x + ĥ ≤ τ^max: the quadratic programme
+    solved by Hildreth's dual coordinate ascent, one row at a time (≤ ``ARM_SWEEPS`` sweeps).
+    Where the two sets do not meet, the sweeps end at a compromise, and the actuator's clip
+    (2) that follows makes the torque limits win. NaN in τ: left as it is. Returns True when τ
+    was changed."""
+    n = tau.size
+    r = np.empty(n)
+    for i in range(n):
+        x = tau[i]
+        if x != x:
+            return False
+        r[i] = clip_into(x, tmin[i], tmax[i]) - h[i]
+    x = np.empty(n)
+    solve_small(M, r, x)
+    inside = True
+    for i in range(n):
+        if not (alo[i] <= x[i] <= ahi[i]):
+            inside = False
+    if inside:
+        return False
+    nrm = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for k in range(n):
+            acc += M[i, k] * M[i, k]
+        nrm[i] = acc
+    mu = np.zeros(4 * n)
+    for _ in range(ARM_SWEEPS):
+        worst = 0.0
+        for i in range(n):  # the acceleration box: x_i ≤ ahi_i, −x_i ≤ −alo_i
+            scale = abs(ahi[i] - alo[i]) + 1.0
+            d = x[i] - ahi[i]
+            if d / scale > worst:
+                worst = d / scale
+            m1 = mu[i] + d
+            if m1 < 0.0:
+                m1 = 0.0
+            x[i] -= m1 - mu[i]
+            mu[i] = m1
+            d = alo[i] - x[i]
+            if d / scale > worst:
+                worst = d / scale
+            m1 = mu[n + i] + d
+            if m1 < 0.0:
+                m1 = 0.0
+            x[i] += m1 - mu[n + i]
+            mu[n + i] = m1
+        for i in range(n):  # the torque limits: M̂_i x + ĥ_i ≤ τ^max_i, −(…) ≤ −τ^min_i
+            if not nrm[i] > 0.0:
+                continue
+            scale = abs(tmax[i] - tmin[i]) + 1.0
+            for side in range(2):
+                y = h[i]
+                for k in range(n):
+                    y += M[i, k] * x[k]
+                d = y - tmax[i] if side == 0 else tmin[i] - y
+                if d != d or abs(d) == math.inf:  # an unlimited side
+                    continue
+                if d / scale > worst:
+                    worst = d / scale
+                j = (2 + side) * n + i
+                m1 = mu[j] + d / nrm[i]
+                if m1 < 0.0:
+                    m1 = 0.0
+                f = m1 - mu[j]
+                mu[j] = m1
+                if f != 0.0:
+                    sg = 1.0 if side == 0 else -1.0
+                    for k in range(n):
+                        x[k] -= sg * f * M[i, k]
+        if worst <= ARM_TOL:
+            break
+    for i in range(n):
+        y = h[i]
+        for k in range(n):
+            y += M[i, k] * x[k]
+        tau[i] = y
+    return True
+
+
+@njit
 def arm_rows(PJ: Any, PS: Any, q: Any, v: Any) -> None:
-    """:func:`arm_limits` on the rows of PJ, ĥ from row J_HF."""
+    """:func:`arm_limits` on the rows of PJ, ĥ from row J_HF; with the mass table (row J_MON),
+    also the acceleration box (:func:`arm_accelerations`) and M̂ at q (:func:`mass_at`)."""
+    n = PJ.shape[1]
+    rate = arm_rate(PS[S_VRATE], PS[S_PERIOD])
     arm_limits(
         PJ[J_VG],
         PJ[J_VRHO],
@@ -230,12 +424,30 @@ def arm_rows(PJ: Any, PS: Any, q: Any, v: Any) -> None:
         PJ[J_HF],
         q,
         v,
-        arm_rate(PS[S_VRATE], PS[S_PERIOD]),
+        rate,
         PJ[J_VLO],
         PJ[J_VHI],
         PJ[J_ELO],
         PJ[J_EHI],
     )
+    if n > 0 and PJ[J_MON, 0] != 0.0:
+        arm_accelerations(
+            PJ[J_VMX], PJ[J_KQ], PJ[J_QLO], PJ[J_QHI], q, v, rate, PJ[J_ALO], PJ[J_AHI]
+        )
+        top = PJ.shape[0] - n
+        mass_at(PJ[J_ROWS:top], PJ[J_MFROM], PJ[J_MTO], q, PJ[top:])
+
+
+@njit
+def arm_command(PJ: Any) -> None:
+    """The arm bound on the command τ_cmd (row J_TC), after :func:`arm_rows` at this state:
+    :func:`arm_project` with the mass table, else the clip into the torque box (VLO, VHI)."""
+    n = PJ.shape[1]
+    if n > 0 and PJ[J_MON, 0] != 0.0:
+        top = PJ.shape[0] - n
+        arm_project(PJ[top:], PJ[J_HF], PJ[J_TMIN], PJ[J_TMAX], PJ[J_ALO], PJ[J_AHI], PJ[J_TC])
+    else:
+        clip_rows(PJ[J_TC], PJ[J_VLO], PJ[J_VHI])
 
 
 @njit
@@ -368,7 +580,7 @@ def tracking_law(PJ: Any, PS: Any, t: float, q: Any, v: Any) -> bool:
         PJ[J_HF, i] = hh
     if arm:  # the arm's viability bound (base.ArmBound)
         arm_rows(PJ, PS, q, v)
-        clip_rows(PJ[J_TC], PJ[J_VLO], PJ[J_VHI])
+        arm_command(PJ)
     return False
 
 
@@ -482,7 +694,7 @@ def dn_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
             PJ[J_HF, i] = hh
         if PS[S_ARM] != 0.0:
             arm_rows(PJ, PS, q, v)
-            clip_rows(PJ[J_TC], PJ[J_VLO], PJ[J_VHI])
+            arm_command(PJ)
         zd[0] = 0.0
         zd[1] = 0.0
         return False
@@ -491,7 +703,7 @@ def dn_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
     for i in range(n):
         PJ[J_TC, i] = PJ[J_K, i] * sdd + PJ[J_HF, i] + fb[i]  # eq. (38)
     if PS[S_ARM] != 0.0:  # the box of this (q, q̇), written by dn_acceleration
-        clip_rows(PJ[J_TC], PJ[J_VLO], PJ[J_VHI])
+        arm_command(PJ)
     zd[0] = sigma_d
     zd[1] = sdd
     return empty
@@ -609,7 +821,7 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
     for i in range(n):
         PJ[J_TC, i] = A[i] * cdd + B[i]  # eq. (28)
     if arm:
-        clip_rows(PJ[J_TC], PJ[J_VLO], PJ[J_VHI])
+        arm_command(PJ)
     zd[0] = cd  # eq. (33)
     zd[1] = cdd
     PS[S_CDD] = cdd
@@ -1079,7 +1291,10 @@ class FastLaw:
         self.scheme = scheme
         self.n = n
         self.n_states = controller.n_states
-        PJ = np.zeros((J_ROWS, n))
+        bound = controller.arm_bound
+        table = None if bound is None else bound.mass
+        nodes = ARM_NODES if table is None else table.shape[0] // max(n, 1)
+        PJ = np.zeros((J_ROWS + (nodes + 1) * n, n))  # the mass table and its work rows
         PJ[J_A] = controller.a
         PJ[J_B] = controller.b
         PJ[J_KP] = controller.kp
@@ -1129,7 +1344,6 @@ class FastLaw:
         PS[S_SCHEME] = scheme
         PS[S_T0] = math.nan
         _put_parts(controller, PJ, PS)
-        bound = controller.arm_bound
         if bound is not None:
             PS[S_ARM] = 1.0
             PJ[J_VG] = bound.inertia
@@ -1138,6 +1352,11 @@ class FastLaw:
             PJ[J_KQ] = bound.braking
             PJ[J_QLO] = bound.lower
             PJ[J_QHI] = bound.upper
+            if table is not None:
+                PJ[J_MON] = 1.0
+                PJ[J_MFROM] = bound.mass_from
+                PJ[J_MTO] = bound.mass_to
+                PJ[J_ROWS : J_ROWS + nodes * n] = table
         self.PJ = PJ
         self.PS = PS
         self.zd = np.zeros(controller.n_states)
