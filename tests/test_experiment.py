@@ -284,3 +284,22 @@ def test_unknown_plan_is_refused() -> None:
 
     with pytest.raises(SettingsError, match="plan"):
         run(dataclasses.replace(paper_task(), plan="fastest"))
+
+
+def test_default_step_is_stable_where_an_inertia_collapses_on_the_line() -> None:
+    """The default dt keeps RK4 stable for the closed loop's fastest mode along the whole line,
+    checked against a dense reference (513 points): on gearbox_chain_5_seed2's matrix pair 0
+    (seed 0) the base joint's inertia falls from 4.2 to 0.016 kg m^2 over a tenth of the line,
+    which 5 points missed (the loop rate seen was 3.9e3 of 1.2e5 1/s: dt 12 × too coarse)."""
+    from timescale.experiment import RK4_STABILITY, Task, loop_rate, setup
+    from timescale.studies.bench.arms import _robot, draw_pairs
+
+    name = "gearbox_chain_5_seed2"
+    pair = next(p for p in draw_pairs(name, 3, 0, "loguniform") if p.draw == 0)
+    robot = _robot(name)
+    prepared = setup(Task(robot, np.array(pair.start), np.array(pair.goal)))
+    g = prepared.gains
+    viscous = Gains(g.kp, g.kv + np.maximum(robot.viscous, 0.0), g.kpc, g.kvc, g.alpha)
+    dense = loop_rate(robot, prepared.plan.path, viscous, samples=513)
+    assert loop_rate(robot, prepared.plan.path, viscous, samples=5) < 0.1 * dense  # the trap
+    assert dense * prepared.dt <= RK4_STABILITY
