@@ -197,8 +197,8 @@ def _nearest(
     ahi: np.ndarray,
     x0: np.ndarray,
 ) -> np.ndarray | None:
-    """The reference: argmin ‖x − x0‖ with alo ≤ x ≤ ahi, τ^min ≤ M x + h ≤ τ^max, by SciPy's
-    SLSQP; None where it finds no feasible point (the two sets do not meet)."""
+    """The reference: argmin (x − x0)ᵀ M (x − x0) with alo ≤ x ≤ ahi, τ^min ≤ M x + h ≤ τ^max,
+    by SciPy's SLSQP; None where it finds no feasible point (the two sets do not meet)."""
     from scipy.optimize import minimize
 
     def rows(x: np.ndarray) -> np.ndarray:
@@ -206,9 +206,9 @@ def _nearest(
         return np.concatenate([x - alo, ahi - x, tmax - tau, tau - tmin])
 
     ref = minimize(
-        lambda x: float((x - x0) @ (x - x0)),
+        lambda x: float((x - x0) @ M @ (x - x0)),
         np.clip(x0, alo, ahi),
-        jac=lambda x: 2 * (x - x0),
+        jac=lambda x: 2 * M @ (x - x0),
         constraints=[{"type": "ineq", "fun": rows}],
         method="SLSQP",
         options={"ftol": 1e-14, "maxiter": 500},
@@ -220,10 +220,9 @@ def _nearest(
 
 def test_projection_is_the_nearest_feasible_acceleration() -> None:
     """arm_project: a command whose acceleration M̂⁻¹(sat(τ) − ĥ) lies in the box is left as it
-    is; otherwise the result's acceleration is the one nearest to the saturated command's within
-    the box and the torque limits: SciPy's SLSQP on that quadratic programme gives the same to
-    2e-3 of the box's width (Hildreth's sweeps converge slowly on the worst-conditioned of these
-    random coupled 4-joint mass matrices; most agree to 1e-9)."""
+    is; otherwise the result's acceleration is the one nearest to the saturated command's (in
+    the metric of M) within the box and the torque limits: SciPy's SLSQP on that programme gives
+    the same to 1e-6 of the box's width, on random coupled 4-joint mass matrices."""
     rng = np.random.default_rng(3)
     compared = 0
     for _ in range(100):
@@ -247,7 +246,7 @@ def test_projection_is_the_nearest_feasible_acceleration() -> None:
             continue  # the box and the torque limits do not meet: nothing to compare
         compared += 1
         x = np.linalg.solve(M, out - h)
-        np.testing.assert_allclose(x, want, atol=2e-3 * float(np.max(ahi - alo)))
+        np.testing.assert_allclose(x, want, atol=1e-6 * float(np.max(ahi - alo)))
     assert compared >= 10  # the comparison did happen
 
 

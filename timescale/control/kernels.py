@@ -323,14 +323,17 @@ ARM_TOL = 1e-9
 def arm_project(M: Any, h: Any, tmin: Any, tmax: Any, alo: Any, ahi: Any, tau: Any) -> bool:
     """The coupling-aware bound on a command τ [N m] (in place; base.ArmBound.mass).
 
-    With the model q̈ = M̂⁻¹ (τ − ĥ): if the saturated command's q̈ lies in the acceleration
-    box [alo, ahi] (:func:`arm_accelerations`), τ is left as it is (False). Otherwise τ becomes
-    M̂ x + ĥ with x the acceleration nearest (Euclidean) to the saturated command's within
-    the box and within the torque limits, τ^min ≤ M̂ x + ĥ ≤ τ^max: the quadratic programme
-    solved by Hildreth's dual coordinate ascent, one row at a time (≤ ``ARM_SWEEPS`` sweeps).
-    Where the two sets do not meet, the sweeps end at a compromise, and the actuator's clip
-    (2) that follows makes the torque limits win. NaN in τ: left as it is. Returns True when τ
-    was changed."""
+    With the model q̈ = M̂⁻¹ (τ − ĥ): if the saturated command's q̈ = x₀ lies in the
+    acceleration box [alo, ahi] (:func:`arm_accelerations`), τ is left as it is (False).
+    Otherwise τ becomes M̂ x + ĥ with x the acceleration nearest to x₀ in the kinetic-energy
+    metric, min (x − x₀)ᵀ M̂ (x − x₀) (Gauss's least constraint: a low-inertia mode, two aligned
+    joints' difference, is cheap to change, the arm's heavy common motion is not; the Euclidean
+    metric clipped both and stalled xarm7 at 0.68 × v_max), within the box and the torque limits
+    τ^min ≤ M̂ x + ĥ ≤ τ^max: a quadratic programme solved by Hildreth's dual coordinate ascent,
+    one row at a time (≤ ``ARM_SWEEPS`` sweeps; in this metric a torque row moves x_i alone and
+    an acceleration row moves x along (M̂⁻¹)_{:,i}). Where the two sets do not meet, the sweeps
+    end at a compromise, and the actuator's clip (2) that follows makes the torque limits win.
+    NaN in τ: left as it is. Returns True when τ was changed."""
     n = tau.size
     r = np.empty(n)
     for i in range(n):
@@ -346,35 +349,40 @@ def arm_project(M: Any, h: Any, tmin: Any, tmax: Any, alo: Any, ahi: Any, tau: A
             inside = False
     if inside:
         return False
-    nrm = np.empty(n)
-    for i in range(n):
-        acc = 0.0
+    W = np.empty((n, n))  # M̂⁻¹, column by column
+    e = np.zeros(n)
+    col = np.empty(n)
+    for c in range(n):
+        e[c] = 1.0
+        solve_small(M, e, col)
+        e[c] = 0.0
         for k in range(n):
-            acc += M[i, k] * M[i, k]
-        nrm[i] = acc
+            W[k, c] = col[k]
     mu = np.zeros(4 * n)
     for _ in range(ARM_SWEEPS):
         worst = 0.0
         for i in range(n):  # the acceleration box: x_i ≤ ahi_i, −x_i ≤ −alo_i
+            wii = W[i, i]
+            if not wii > 0.0:
+                continue
             scale = abs(ahi[i] - alo[i]) + 1.0
-            d = x[i] - ahi[i]
-            if d / scale > worst:
-                worst = d / scale
-            m1 = mu[i] + d
-            if m1 < 0.0:
-                m1 = 0.0
-            x[i] -= m1 - mu[i]
-            mu[i] = m1
-            d = alo[i] - x[i]
-            if d / scale > worst:
-                worst = d / scale
-            m1 = mu[n + i] + d
-            if m1 < 0.0:
-                m1 = 0.0
-            x[i] += m1 - mu[n + i]
-            mu[n + i] = m1
+            for side in range(2):
+                d = x[i] - ahi[i] if side == 0 else alo[i] - x[i]
+                if d / scale > worst:
+                    worst = d / scale
+                j = side * n + i
+                m1 = mu[j] + d / wii
+                if m1 < 0.0:
+                    m1 = 0.0
+                f = m1 - mu[j]
+                mu[j] = m1
+                if f != 0.0:
+                    sg = 1.0 if side == 0 else -1.0
+                    for k in range(n):
+                        x[k] -= sg * f * W[k, i]
         for i in range(n):  # the torque limits: M̂_i x + ĥ_i ≤ τ^max_i, −(…) ≤ −τ^min_i
-            if not nrm[i] > 0.0:
+            mii = M[i, i]
+            if not mii > 0.0:
                 continue
             scale = abs(tmax[i] - tmin[i]) + 1.0
             for side in range(2):
@@ -387,15 +395,12 @@ def arm_project(M: Any, h: Any, tmin: Any, tmax: Any, alo: Any, ahi: Any, tau: A
                 if d / scale > worst:
                     worst = d / scale
                 j = (2 + side) * n + i
-                m1 = mu[j] + d / nrm[i]
+                m1 = mu[j] + d / mii
                 if m1 < 0.0:
                     m1 = 0.0
                 f = m1 - mu[j]
                 mu[j] = m1
-                if f != 0.0:
-                    sg = 1.0 if side == 0 else -1.0
-                    for k in range(n):
-                        x[k] -= sg * f * M[i, k]
+                x[i] -= (1.0 if side == 0 else -1.0) * f
         if worst <= ARM_TOL:
             break
     for i in range(n):
