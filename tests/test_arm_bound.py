@@ -270,27 +270,35 @@ def test_mass_table_is_interpolated_along_the_line() -> None:
         np.testing.assert_allclose(out, want, rtol=1e-15)
 
 
-#: matrix runs (seed, pair, scheme) whose true arm left its velocity limits through the
-#: coupling with the per-joint box alone (before the mass table: twodofs 1.027 ×)
-COUPLED_CASES = [("twodofs", 0, 1, "time_scaling")]
+#: matrix runs (arm, seed, pair, scheme, a bound on t@1e-3 / the exact optimum's t_f) of the
+#: defaults whose true arm left its velocity limits through the coupling with the per-joint box
+#: alone: twodofs 1.027 × (t 1.40 ×), xarm7 1.021 × (t 1.19 ×; 1.69 × while c̈ was still taken
+#: within the per-joint box, the arm held at 0.69 × v_max)
+COUPLED_CASES = [("twodofs", 0, 1, "time_scaling", 1.45), ("xarm7", 0, 1, "time_scaling", 1.25)]
 
 
-@pytest.mark.parametrize(("name", "seed", "draw", "scheme"), COUPLED_CASES)
+@pytest.mark.parametrize(("name", "seed", "draw", "scheme", "slowest"), COUPLED_CASES)
 def test_a_coupled_matrix_run_stays_within_its_velocity_limits(
-    name: str, seed: int, draw: int, scheme: str
+    name: str, seed: int, draw: int, scheme: str, slowest: float
 ) -> None:
-    """On a matrix pair of the defaults where joint 1 was pushed past its limit by joint 0's
-    braking through M_10 (1.027 × v_max with the per-joint box alone, measured on the plant's
-    true velocity), the bound with the URDF's M along the line keeps the arm within 1.01 ×
-    v_max, and the arm still arrives."""
+    """On matrix pairs of the defaults where a joint was pushed past its limit by a neighbour's
+    torque through M_ij (measured on the plant's true velocity), the bound with the URDF's M
+    along the line keeps the arm within 1.01 × v_max, and the arm arrives within ``slowest`` ×
+    the exact optimum's t_f (toppra-checked phase plane, the task's own limits)."""
     import dataclasses
 
-    from timescale.experiment import Task, run
+    from timescale.experiment import Task, run, task_limits
+    from timescale.plan.optimum import time_optimal_line
     from timescale.studies.bench.arms import _robot, draw_pairs
 
     pair = next(p for p in draw_pairs(name, 3, seed, "loguniform") if p.draw == draw)
-    task = Task(_robot(name), np.array(pair.start), np.array(pair.goal), schemes=(scheme,))
+    robot = _robot(name)
+    task = Task(robot, np.array(pair.start), np.array(pair.goal), schemes=(scheme,))
     task = dataclasses.replace(task, goal_tol=1e-3, stop_at_rest=True)
-    block = run(task).summary["schemes"][scheme]
+    report = run(task)
+    block = report.summary["schemes"][scheme]
     assert block["max_velocity_ratio"] <= 1.01
     assert block["arrived"]
+    path = report.plan.path
+    optimum = time_optimal_line(robot, path.start, path.goal, limits=task_limits(task))
+    assert block["time_to_goal_at"]["0.001"] <= slowest * optimum.duration

@@ -702,6 +702,8 @@ class Controller(ABC):
             box[5],
         )
         mass_at(bound.mass, bound.mass_from, bound.mass_to, qq, self._mass)
+        # the projection guards the arm: c̈, σ̈ are taken within the torque limits only
+        out = (out[0], out[1], self.torque_min.copy(), self.torque_max.copy())
         extra = (box[4].copy(), box[5].copy(), self._mass.copy(), hh.copy())
         return out + extra + (self.torque_min, self.torque_max)
 

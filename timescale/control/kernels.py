@@ -441,6 +441,9 @@ def arm_rows(PJ: Any, PS: Any, q: Any, v: Any) -> None:
         )
         top = PJ.shape[0] - n
         mass_at(PJ[J_ROWS:top], PJ[J_MFROM], PJ[J_MTO], q, PJ[top:])
+        for i in range(n):  # the projection guards the arm: c̈, σ̈ only within the torque limits
+            PJ[J_ELO, i] = PJ[J_TMIN, i]
+            PJ[J_EHI, i] = PJ[J_TMAX, i]
 
 
 @njit
