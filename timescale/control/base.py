@@ -283,8 +283,9 @@ class ArmBound:
     neighbours. Torque limits still win where the two sets do not meet. Which model: the
     controller's own URDF (``controller_robot``, else the robot), which the defaults' controller
     already evaluates for ĝ(q) at every tick, at fixed points of the planned line (the measured
-    state picks the point, not the true arm's M(q)); the box of the c̈ and σ̈ intervals stays the
-    per-joint one above. ``mass`` None: the per-joint box alone (the clip into it).
+    state picks the point, not the true arm's M(q)). With the table, c̈'s and σ̈'s intervals are
+    taken within the torque limits alone: the per-joint box there held xarm7's reference at 0.63 ×
+    v_max (c down to 0.79), and the projection now guards the arm. ``mass`` None: the per-joint box alone (the clip into it).
     """
 
     inertia: np.ndarray

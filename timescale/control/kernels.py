@@ -328,7 +328,7 @@ def arm_project(M: Any, h: Any, tmin: Any, tmax: Any, alo: Any, ahi: Any, tau: A
     Otherwise τ becomes M̂ x + ĥ with x the acceleration nearest to x₀ in the kinetic-energy
     metric, min (x − x₀)ᵀ M̂ (x − x₀) (Gauss's least constraint: a low-inertia mode, two aligned
     joints' difference, is cheap to change, the arm's heavy common motion is not; the Euclidean
-    metric clipped both and stalled xarm7 at 0.68 × v_max), within the box and the torque limits
+    metric clipped both and slowed xarm7's tracking runs from 1.10 to 1.36 × the optimum), within the box and the torque limits
     τ^min ≤ M̂ x + ĥ ≤ τ^max: a quadratic programme solved by Hildreth's dual coordinate ascent,
     one row at a time (≤ ``ARM_SWEEPS`` sweeps; in this metric a torque row moves x_i alone and
     an acceleration row moves x along (M̂⁻¹)_{:,i}). Where the two sets do not meet, the sweeps
