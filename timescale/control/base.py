@@ -260,6 +260,31 @@ class ArmBound:
     box within the limits). Arrays of shape (n,): ``inertia`` m̂ [kg m^2] (> 0),
     ``velocity_max`` [rad/s] (inf: none), ``lower``, ``upper`` [rad] (±inf: none), ``braking``
     β [rad/s^2] (≥ 0), ``coupling`` ρ (≥ 1).
+
+    **The coupling** (``mass``). The box above is per joint: the true arm's q̈_i also holds
+    Σ_j≠i (M⁻¹)_ij (τ_j − h_j), the neighbours' torque through the inertia coupling, which the
+    diagonal model cannot see. On the matrix that pushed joints past their limits with their own
+    torque near zero (twodofs 1.027 ×, xarm7's aligned joints 0 and 2 1.13 ×, z1's wrist 1.05 ×)
+    or at their own torque limit while a stronger neighbour braked (a 28 N m wrist thrown to
+    2.46 × v_max by a 100 N m elbow, gearbox_chain_7_seed4). With ``mass``, the URDF's mass
+    matrix M̂ at ``ARM_NODES`` points evenly spaced on the line from ``mass_from`` to
+    ``mass_to`` [rad] (shape (K, n, n) or (K n, n) [kg m^2]), the bound is taken on the
+    accelerations themselves, q̈ = M̂⁻¹ (τ − ĥ), M̂ interpolated at the measured q's projection
+    onto the line (:func:`~timescale.control.kernels.mass_at`):
+
+        q̈_i ∈ [λ (v̲_i − q̇_i), λ (v̄_i − q̇_i)]  for every i  (κ = λ/2; no ρ: M̂ has the coupling)
+
+    and the command is left as it is when its saturated torque's q̈ is inside; else τ = M̂ x + ĥ
+    with x the acceleration nearest to it inside that box and inside the torque limits
+    τ^min ≤ M̂ x + ĥ ≤ τ^max, a quadratic programme of n unknowns and 4 n rows
+    (:func:`~timescale.control.kernels.arm_project`, Hildreth's row-action method). This can
+    hold a joint at its torque limit inside its velocity limit by taking torque from its
+    neighbours. Torque limits still win where the two sets do not meet. Which model: the
+    controller's own URDF (``controller_robot``, else the robot), which the defaults' controller
+    already evaluates for ĝ(q) at every tick, at fixed points of the planned line (the measured
+    state picks the point, not the true arm's M(q)). With the table, c̈'s and σ̈'s intervals are
+    taken within the torque limits alone: the per-joint box there held xarm7's reference at 0.63 ×
+    v_max (c down to 0.79), and the projection now guards the arm. ``mass`` None: the per-joint box alone (the clip into it).
     """
 
     inertia: np.ndarray
@@ -268,12 +293,39 @@ class ArmBound:
     upper: np.ndarray
     braking: np.ndarray
     coupling: np.ndarray | float = 1.0
+    mass: np.ndarray | None = None
+    mass_from: np.ndarray | None = None
+    mass_to: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = np.asarray(self.inertia).size
         for name in ("inertia", "velocity_max", "lower", "upper", "braking", "coupling"):
             arr = np.ascontiguousarray(np.broadcast_to(getattr(self, name), (n,)), dtype=float)
             object.__setattr__(self, name, arr)
+        if self.mass is not None:
+            table = np.ascontiguousarray(self.mass, dtype=float)
+            if table.ndim == 3:  # (K, n, n): node k's M̂ in rows k n … k n + n − 1
+                table = table.reshape(-1, table.shape[-1])
+            if (
+                table.ndim != 2
+                or table.shape[1] != n
+                or table.shape[0] % max(n, 1)
+                or (table.shape[0] < n)
+            ):
+                raise SettingsError(
+                    "arm_bound.mass", list(table.shape), f"expected (K, {n}, {n}) mass matrices"
+                )
+            if not np.all(np.isfinite(table)):
+                raise SettingsError("arm_bound.mass", "non-finite", "must be finite")
+            object.__setattr__(self, "mass", table)
+            for name in ("mass_from", "mass_to"):
+                value = getattr(self, name)
+                if value is None:
+                    raise SettingsError(f"arm_bound.{name}", None, "give it with mass")
+                arr = np.ascontiguousarray(np.broadcast_to(value, (n,)), dtype=float)
+                if not np.all(np.isfinite(arr)):
+                    raise SettingsError(f"arm_bound.{name}", arr.tolist(), "must be finite")
+                object.__setattr__(self, name, arr)
         if not np.all(np.isfinite(self.inertia) & (self.inertia > 0)):
             raise SettingsError("arm_bound.inertia", self.inertia.tolist(), "must be positive")
         if np.any(np.isnan(self.velocity_max)) or np.any(self.velocity_max <= 0):
