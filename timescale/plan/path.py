@@ -595,10 +595,7 @@ class BlendedPath(JointPath):
         reached [rad], its path point and whether the path stops there."""
         rests = set(self.rest_points)
         return {
-            "kind": self.kind,
-            "s0": self.s0,
-            "sf": self.sf,
-            "length": self.length,
+            **super().summary(),
             "waypoints": self.waypoints.tolist(),
             "corners": [
                 {
@@ -780,10 +777,7 @@ class SplinePath(JointPath):
     def summary(self) -> dict[str, Any]:
         """JSON-serialisable: the kind, length, waypoints and their knots."""
         return {
-            "kind": self.kind,
-            "s0": self.s0,
-            "sf": self.sf,
-            "length": self.length,
+            **super().summary(),
             "waypoints": self.waypoints.tolist(),
             "knots": self.knots.tolist(),
             "bc_type": self.bc_type,
