@@ -304,3 +304,35 @@ def test_a_coupled_matrix_run_stays_within_its_velocity_limits(
     path = report.plan.path
     optimum = time_optimal_line(robot, path.start, path.goal, limits=task_limits(task))
     assert block["time_to_goal_at"]["0.001"] <= slowest * optimum.duration
+
+
+def test_projection_says_when_the_box_and_the_torque_limits_do_not_meet() -> None:
+    """arm_project's status: 0 for a command already inside, 1 for a projection onto a point of
+    both sets, 2 where no torque within the limits gives an acceleration in the box (one joint,
+    M = 1, ĥ = 0: |τ| ≤ 1 gives |q̈| ≤ 1, and the box asks for q̈ ∈ [5, 6]); arm_command then
+    falls back on the per-joint box."""
+    M, h = np.eye(1), np.zeros(1)
+    tmin, tmax = np.array([-1.0]), np.array([1.0])
+    tau = np.array([0.5])
+    assert arm_project(M, h, tmin, tmax, np.array([-2.0]), np.array([2.0]), tau) == 0
+    tau = np.array([0.9])
+    assert arm_project(M, h, tmin, tmax, np.array([-2.0]), np.array([0.25]), tau) == 1
+    np.testing.assert_allclose(tau, [0.25], atol=1e-9)
+    tau = np.array([0.9])
+    assert arm_project(M, h, tmin, tmax, np.array([5.0]), np.array([6.0]), tau) == 2
+
+
+def test_finger_edu_pair_that_diverged_stays_near_its_velocity_limits() -> None:
+    """finger_edu (seed 3, pair 2 of the arm matrix), Dahl–Nielsen with the defaults: joint 1
+    saturates at −1000 N m and drives joint 0 through the coupling, where the projection found no
+    command inside both sets; its compromise pushed joint 0 on to 14 × v_max (1.2e4 rad off after
+    1 s). With the per-joint box deciding there, the true arm stays within 1.01 × v_max over the
+    motion (t_f = 7.0 ms)."""
+    from timescale import Task, load_robot, run
+
+    robot = load_robot("finger_edu", geometry=False)
+    start = [-1.4062104414868075, -0.6890036555235364, -2.676585226617659]
+    goal = [0.6178428968187026, 1.3350496827819738, 1.371521450006246]
+    rep = run(Task(robot, start=start, goal=goal, schemes=("dahl_nielsen",), duration=0.03))
+    res = rep.results["dahl_nielsen"]
+    assert np.max(np.abs(res.v) / robot.velocity_max) <= 1.01

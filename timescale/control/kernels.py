@@ -327,7 +327,7 @@ ARM_TOL = 1e-9
 
 
 @njit
-def arm_project(M: Any, h: Any, tmin: Any, tmax: Any, alo: Any, ahi: Any, tau: Any) -> bool:
+def arm_project(M: Any, h: Any, tmin: Any, tmax: Any, alo: Any, ahi: Any, tau: Any) -> int:
     """The coupling-aware bound on a command τ [N m] (in place; base.ArmBound.mass).
 
     With the model q̈ = M̂⁻¹ (τ − ĥ): if the saturated command's q̈ = x₀ lies in the
@@ -339,14 +339,15 @@ def arm_project(M: Any, h: Any, tmin: Any, tmax: Any, alo: Any, ahi: Any, tau: A
     τ^min ≤ M̂ x + ĥ ≤ τ^max: a quadratic programme solved by Hildreth's dual coordinate ascent,
     one row at a time (≤ ``ARM_SWEEPS`` sweeps; in this metric a torque row moves x_i alone and
     an acceleration row moves x along (M̂⁻¹)_{:,i}). Where the two sets do not meet, the sweeps
-    end at a compromise, and the actuator's clip (2) that follows makes the torque limits win.
-    NaN in τ: left as it is. Returns True when τ was changed."""
+    end at a compromise (:func:`arm_command` then falls back on the per-joint box).
+    NaN in τ: left as it is. Returns 0 when τ was left as it is, 1 when it was projected, 2 when
+    the sweeps ended above ``ARM_TOL`` (the box and the torque limits do not meet)."""
     n = tau.size
     r = np.empty(n)
     for i in range(n):
         x = tau[i]
         if x != x:
-            return False
+            return 0
         r[i] = clip_into(x, tmin[i], tmax[i]) - h[i]
     x = np.empty(n)
     solve_small(M, r, x)
@@ -355,7 +356,7 @@ def arm_project(M: Any, h: Any, tmin: Any, tmax: Any, alo: Any, ahi: Any, tau: A
         if not (alo[i] <= x[i] <= ahi[i]):
             inside = False
     if inside:
-        return False
+        return 0
     W = np.empty((n, n))  # M̂⁻¹, column by column
     e = np.zeros(n)
     col = np.empty(n)
@@ -366,6 +367,7 @@ def arm_project(M: Any, h: Any, tmin: Any, tmax: Any, alo: Any, ahi: Any, tau: A
         for k in range(n):
             W[k, c] = col[k]
     mu = np.zeros(4 * n)
+    worst = 0.0
     for _ in range(ARM_SWEEPS):
         worst = 0.0
         for i in range(n):  # the acceleration box: x_i ≤ ahi_i, −x_i ≤ −alo_i
@@ -415,7 +417,7 @@ def arm_project(M: Any, h: Any, tmin: Any, tmax: Any, alo: Any, ahi: Any, tau: A
         for k in range(n):
             y += M[i, k] * x[k]
         tau[i] = y
-    return True
+    return 1 if worst <= ARM_TOL else 2
 
 
 @njit
@@ -456,11 +458,20 @@ def arm_rows(PJ: Any, PS: Any, q: Any, v: Any) -> None:
 @njit
 def arm_command(PJ: Any) -> None:
     """The arm bound on the command τ_cmd (row J_TC), after :func:`arm_rows` at this state:
-    :func:`arm_project` with the mass table, else the clip into the torque box (VLO, VHI)."""
+    :func:`arm_project` with the mass table, else the clip into the torque box (VLO, VHI).
+    Where the projection finds no command inside both the acceleration box and the torque limits
+    (its sweeps end above ``ARM_TOL``), the per-joint box decides: its compromise can push a joint
+    on past its velocity limit through the coupling (finger_edu, seed 3, pair 2, Dahl–Nielsen:
+    14 × v_max), while the box brakes each joint with its own torque."""
     n = PJ.shape[1]
     if n > 0 and PJ[J_MON, 0] != 0.0:
         top = PJ.shape[0] - n
-        arm_project(PJ[top:], PJ[J_HF], PJ[J_TMIN], PJ[J_TMAX], PJ[J_ALO], PJ[J_AHI], PJ[J_TC])
+        tc = PJ[J_TC]
+        before = tc.copy()
+        met = arm_project(PJ[top:], PJ[J_HF], PJ[J_TMIN], PJ[J_TMAX], PJ[J_ALO], PJ[J_AHI], tc)
+        if met == 2:
+            tc[:] = before
+            clip_rows(tc, PJ[J_VLO], PJ[J_VHI])
     else:
         clip_rows(PJ[J_TC], PJ[J_VLO], PJ[J_VHI])
 
