@@ -184,7 +184,8 @@ def test_paper_command_prints_the_verdicts_and_what_the_optimum_is(tmp_path: Pat
     last = stdout.splitlines()[-1]  # the time, writing counted: 9 files without the page
     m = re.fullmatch(r"\((\S+) s simulating, (\S+) s writing 9 files; (\S+) s wall in all\)", last)
     assert m, last
-    assert float(m.group(1)) + float(m.group(2)) <= float(m.group(3)) + 0.1
+    # each time is printed to 0.1 s: their rounding errors add up to at most 0.15 s
+    assert float(m.group(1)) + float(m.group(2)) <= float(m.group(3)) + 0.15
 
 
 def test_paper_keeps_the_files_written_when_one_fails(

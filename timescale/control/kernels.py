@@ -58,7 +58,9 @@ J_KI, J_XIMAX, J_GOAL = 33, 34, 35
 # table is there). Rows J_ROWS … J_ROWS + ARM_NODES n − 1 hold the table, M̂ at node k in rows
 # J_ROWS + k n + r; the n rows after it, M̂ interpolated at the last measured q (work rows).
 J_ALO, J_AHI, J_MFROM, J_MTO, J_MON = 36, 37, 38, 39, 40
-J_ROWS = 41
+# the command before the projection (work row of arm_command)
+J_TKEEP = 41
+J_ROWS = 42
 # slots of PS
 S_KPC, S_KVC, S_ALPHA = 0, 1, 2
 S_S0, S_SF, S_TS, S_TF, S_SDDMAX, S_SDDMIN, S_SS, S_SDS = 3, 4, 5, 6, 7, 8, 9, 10
@@ -466,11 +468,13 @@ def arm_command(PJ: Any) -> None:
     n = PJ.shape[1]
     if n > 0 and PJ[J_MON, 0] != 0.0:
         top = PJ.shape[0] - n
+        for i in range(n):
+            PJ[J_TKEEP, i] = PJ[J_TC, i]
         tc = PJ[J_TC]
-        before = tc.copy()
         met = arm_project(PJ[top:], PJ[J_HF], PJ[J_TMIN], PJ[J_TMAX], PJ[J_ALO], PJ[J_AHI], tc)
         if met == 2:
-            tc[:] = before
+            for i in range(n):
+                tc[i] = PJ[J_TKEEP, i]
             clip_rows(tc, PJ[J_VLO], PJ[J_VHI])
     else:
         clip_rows(PJ[J_TC], PJ[J_VLO], PJ[J_VHI])
