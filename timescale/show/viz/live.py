@@ -104,10 +104,10 @@ def view_live(
     with meshcat_session() as vis:
         send(vis, scene.commands)  # before the URL is out: every browser gets the whole scene
         url = vis.url()
-        print(f"Meshcat viewer: {url}  (Ctrl-C to stop)", flush=True)
-        if open_browser:
-            webbrowser.open(url, new=2)
-        try:
+        try:  # the URL inside: a Ctrl-C or kill right after it is printed still stops cleanly
+            print(f"Meshcat viewer: {url}  (Ctrl-C to stop)", flush=True)
+            if open_browser:
+                webbrowser.open(url, new=2)
             if loop:
                 while True:
                     _sleep(3600.0)
