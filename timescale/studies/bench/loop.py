@@ -188,7 +188,7 @@ def update_cost(name: str = "ur5", ticks: int = 600) -> dict[str, Any]:
 
     from timescale.control.loop import LoopController
     from timescale.sim.plant import make_plant
-    from timescale.studies.bench.cost import _per_call
+    from timescale.studies.bench.cost import _per_call, _tick_batch
 
     task, start = _case_task(name)
     ctrl = LoopController.for_task(task)
@@ -204,7 +204,7 @@ def update_cost(name: str = "ur5", ticks: int = 600) -> dict[str, Any]:
     model, data = task.robot.model, task.robot.model.createData()
     zero = np.zeros(ctrl.n)
     chunk = 50
-    where = {"update": len(states), "tick": len(states)}  # (re)start at the first sample
+    where = {"update": len(states)}  # (re)start at the first sample
     law = task.controller()  # its own: the update batch's controller keeps its own state
     law.period = PERIOD
 
@@ -218,22 +218,16 @@ def update_cost(name: str = "ur5", ticks: int = 600) -> dict[str, Any]:
             update(t, PERIOD, qk, vk)
         where["update"] = i + chunk
 
-    def tick_batch() -> None:
-        i = where["tick"]
-        if i + chunk > len(states):
-            law.reset()
-            i = 0
-        torque = law.torque
-        for t, qk, vk in states[i : i + chunk]:
-            torque(t, qk, vk)
-        where["tick"] = i + chunk
-
     def rnea_batch() -> None:
         for _, qk, vk in states[:chunk]:
             pin.rnea(model, data, qk, vk, zero)
 
     med = _per_call(
-        {"rnea": (rnea_batch, chunk), "update": (update_batch, chunk), "tick": (tick_batch, chunk)},
+        {
+            "rnea": (rnea_batch, chunk),
+            "update": (update_batch, chunk),
+            "tick": (_tick_batch(law, states, chunk), chunk),
+        },
         rounds=30,
     )
     ctrl.activate(0.0, start, zero)
