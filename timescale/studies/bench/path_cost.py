@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import time
 import zlib
 from collections.abc import Callable
@@ -60,24 +61,100 @@ def _timed(fn: Callable[[], Any], rounds: int = 2) -> tuple[Any, float]:
     return out, best
 
 
-def draw_waypoints(robot: Robot, name: str, via: int, seed: int, margin: float) -> np.ndarray:
-    """start, ``via`` points and goal [rad], shape (via + 2, n): uniform in the joint box (±π
-    where a joint has no limit) less ``margin`` of its range at each end, each redrawn (up to
-    50 times) until gravity and Coulomb friction take less than 80 % of every torque limit
-    there; seeded by (seed, name)."""
+def draw_points(robot: Robot, rng: np.random.Generator, count: int, margin: float) -> np.ndarray:
+    """``count`` configurations [rad], shape (count, n): uniform in the joint box (±π where a
+    joint has no limit) less ``margin`` of its range at each end, each redrawn (up to 50 times)
+    until gravity and Coulomb friction take less than 80 % of every torque limit there (the
+    last draw is kept otherwise). The waypoints of this study and the via points of
+    ``timescale bench --arms --via`` (:mod:`timescale.studies.bench.arms_via`)."""
     lo = np.where(np.isfinite(robot.q_lower), robot.q_lower, -np.pi)
     hi = np.where(np.isfinite(robot.q_upper), robot.q_upper, np.pi)
     lo, hi = lo + margin * (hi - lo), hi - margin * (hi - lo)
-    rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
     out = []
-    for _ in range(via + 2):
+    for _ in range(count):
         for _ in range(50):
             q = lo + (hi - lo) * rng.random(robot.n)
             g = np.abs(robot.gravity_torque(q)) + robot.coulomb
             if np.all(g < 0.8 * np.minimum(-robot.torque_min, robot.torque_max)):
                 break
         out.append(q)
-    return np.array(out)
+    return np.array(out).reshape(count, robot.n)
+
+
+def draw_waypoints(robot: Robot, name: str, via: int, seed: int, margin: float) -> np.ndarray:
+    """start, ``via`` points and goal [rad], shape (via + 2, n): :func:`draw_points`, seeded by
+    (seed, name)."""
+    rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
+    return draw_points(robot, rng, via + 2, margin)
+
+
+def without_viscous(robot: Robot) -> Robot:
+    """``robot`` with no viscous friction (toppra cannot model it: with b = 0 the optimum and
+    toppra solve the same problem)."""
+    return dataclasses.replace(robot, viscous=np.zeros(robot.n), model=robot.model.copy())
+
+
+def nominal_gravity(robot: Robot) -> Callable[[np.ndarray], np.ndarray]:
+    """ĝ(q) for q of shape (m, n) [N m]: the URDF's gravity, the nominal plan's."""
+
+    def gravity(q: np.ndarray) -> np.ndarray:
+        return np.array([robot.gravity_torque(x) for x in q]).reshape(np.shape(q))
+
+    return gravity
+
+
+#: the planners :func:`planner_costs` runs, in order
+PLANNERS = ("nominal", "optimum", "toppra")
+
+
+def planner_costs(
+    robot: Robot,
+    path: JointPath,
+    limits: Limits,
+    m_hat: np.ndarray,
+    *,
+    grid: int = 1000,
+    gridpoints: int = 1001,
+    planners: tuple[str, ...] = PLANNERS,
+    rounds: int = 2,
+) -> dict[str, tuple[Any, float]]:
+    """Per planner of ``planners``: (its duration along ``path`` [s], or its error, its least
+    CPU time over ``rounds`` calls [ms]):
+
+    - ``nominal``: :func:`plan_path` with m̂ = ``m_hat``, the URDF's gravity ĝ, the arm's
+      Coulomb and viscous friction;
+    - ``optimum``: :func:`time_optimal_path`, the true arm (the yardstick);
+    - ``toppra``: :func:`toppra_path_duration` on the same path object (ignores viscous
+      friction: compare on :func:`without_viscous`); an ImportError when toppra is missing.
+    """
+    gravity = nominal_gravity(robot)
+
+    def nominal() -> float:
+        plan = plan_path(
+            path,
+            m_hat,
+            limits,
+            gravity=gravity,
+            coulomb=robot.coulomb,
+            viscous=robot.viscous,
+            grid=grid,
+        )
+        return plan.duration
+
+    def optimum() -> float:
+        return time_optimal_path(robot, path, limits=limits, grid=grid).duration
+
+    def toppra() -> float:
+        return toppra_path_duration(robot, path, limits=limits, gridpoints=gridpoints)
+
+    makers = {"nominal": nominal, "optimum": optimum, "toppra": toppra}
+    out: dict[str, tuple[Any, float]] = {}
+    for name in planners:
+        try:
+            out[name] = _timed(makers[name], rounds)
+        except ImportError as exc:
+            out[name] = (exc, math.nan)
+    return out
 
 
 def families(robot: Robot, W: np.ndarray, deviation: float) -> dict[str, JointPath | str]:
@@ -102,15 +179,10 @@ def arm_rows(
 ) -> tuple[int, list[tuple[str, float | None, Any]]]:
     """The table rows of arm ``name``: (path kind, length, (duration, ms) of nominal, optimum,
     toppra, or the error)."""
-    robot = load_robot(name, geometry=False)
-    robot = dataclasses.replace(robot, viscous=np.zeros(robot.n), model=robot.model.copy())
+    robot = without_viscous(load_robot(name, geometry=False))
     W = draw_waypoints(robot, name, via, seed, margin)
     limits = Limits.from_robot(robot)
     m_hat = estimate_nominal_inertia(robot.mass_matrix, LinePath.between(W[0], W[-1]))
-
-    def gravity(q: np.ndarray) -> np.ndarray:
-        return np.array([robot.gravity_torque(x) for x in q])
-
     # compile (or load) the passes before timing
     time_optimal_path(robot, LinePath.between(W[0], W[-1]), limits=limits, grid=grid)
     rows: list[tuple[str, float | None, Any]] = []
@@ -118,18 +190,8 @@ def arm_rows(
         if isinstance(path, str):
             rows.append((kind, None, path))
             continue
-
-        def nominal(p: JointPath = path) -> float:
-            plan = plan_path(p, m_hat, limits, gravity=gravity, coulomb=robot.coulomb, grid=grid)
-            return plan.duration
-
-        def optimum(p: JointPath = path) -> float:
-            return time_optimal_path(robot, p, limits=limits, grid=grid).duration
-
-        def toppra(p: JointPath = path) -> float:
-            return toppra_path_duration(robot, p, limits=limits, gridpoints=gridpoints)
-
-        rows.append((kind, path.length, (_timed(nominal), _timed(optimum), _timed(toppra))))
+        costs = planner_costs(robot, path, limits, m_hat, grid=grid, gridpoints=gridpoints)
+        rows.append((kind, path.length, tuple(costs[p] for p in PLANNERS)))
     return robot.n, rows
 
 
