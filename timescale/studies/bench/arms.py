@@ -45,6 +45,7 @@ limits (:func:`timescale.plan.optimum.time_optimal_line`). The summary checks th
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import re
@@ -70,8 +71,10 @@ from timescale.exceptions import (
 from timescale.studies.bench.common import _f
 
 if TYPE_CHECKING:
+    from timescale.experiment import Task
     from timescale.model.robot import Robot
     from timescale.plan.optimum import Optimum
+    from timescale.plan.path import JointPath
 
 #: the configurations the matrix can run (module docstring)
 CONFIGS = ("defaults", "best", "paper")
@@ -176,7 +179,9 @@ def _box(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
 class Pair:
     """One drawn start/goal pair [rad], shape (n,) each; ``refused``: the one-line error of a
     pair the arm's own limits cannot do (assumption (3)), else None; ``size``: the drawn motion
-    size s (a fraction of each joint's range) of the log-uniform draw, None for ``uniform``."""
+    size s (a fraction of each joint's range) of the log-uniform draw, None for ``uniform``;
+    ``via``: the waypoints between them (the task's path through them is blended with the
+    defaults' ``max_deviation``), none for the straight line."""
 
     arm: str
     draw: int
@@ -185,6 +190,9 @@ class Pair:
     refused: str | None = None
     seed: int = 0
     size: float | None = None
+    #: the via points between start and goal [rad], shape (k, n) (``--via``,
+    #: :mod:`timescale.studies.bench.arms_via`); () for the straight line
+    via: tuple[tuple[float, ...], ...] = ()
 
 
 def _draw_one(
@@ -242,27 +250,103 @@ def _torque_ratio(tau: np.ndarray, tmin: np.ndarray, tmax: np.ndarray) -> float:
 
 
 def optimum_at_band(opt: Optimum, band: float) -> float:
-    """When the exact optimum ``opt`` enters the goal band [s]: the first t with
-    max_i |q_goal,i − q_i(t)| = max_i |a_i| (s_f − s(t)) ≤ ``band`` [rad] (s rises
-    monotonically; bisection on :meth:`Optimum.at_time` to 1e-12 of t_f).
+    """When the exact optimum ``opt`` enters the goal band for good [s]: the first t after
+    which max_i |q_goal,i − q_i(t)| ≤ ``band`` [rad].
+
+    On the line it is the first t with max_i |a_i| (s_f − s(t)) ≤ ``band`` (s rises
+    monotonically; bisection on :meth:`Optimum.at_time` to 1e-12 of t_f). Along another path
+    (:attr:`Optimum.along`) the distance is not monotone in s: the last node of the profile
+    outside the band is found on the path itself, and the crossing is bisected on the segment
+    after it.
 
     The row's ``ratio_at_band`` divides the arm's time to the band by this, not by t_f: on a
     short motion the band is a fair share of the way (on a 0.1 rad motion braking at full
     torque, the last 1e-3 rad take ~10 % of the braking), and t@band / t_f can fall below 1
     for an arm that follows the optimum exactly.
     """
-    reach = float(np.max(np.abs(opt.a), initial=0.0))
-    if opt.duration <= 0 or reach * (opt.sf - opt.s0) <= band:
+    if opt.duration <= 0:
         return 0.0
-    target = opt.sf - band / reach
-    lo, hi = 0.0, float(opt.duration)
+    path = opt.along
+    if path is None:
+        reach = float(np.max(np.abs(opt.a), initial=0.0))
+        if reach * (opt.sf - opt.s0) <= band:
+            return 0.0
+        target = opt.sf - band / reach
+
+        def inside(t: float) -> bool:
+            return float(opt.at_time(t)[0]) >= target
+
+        lo, hi = 0.0, float(opt.duration)
+    else:
+        goal = path.goal
+
+        def far(s: Any) -> np.ndarray:
+            return np.asarray(np.max(np.abs(np.atleast_2d(path(s)) - goal), axis=1))
+
+        outside = np.flatnonzero(far(opt.s) > band)
+        if outside.size == 0:
+            return 0.0
+        k = int(outside[-1])
+
+        def inside(t: float) -> bool:
+            return bool(far(opt.at_time(t)[0])[0] <= band)
+
+        lo, hi = float(opt.t[k]), float(opt.t[min(k + 1, opt.t.size - 1)])
     while hi - lo > 1e-12 * opt.duration:
         mid = 0.5 * (lo + hi)
-        if float(opt.at_time(mid)[0]) >= target:
+        if inside(mid):
             hi = mid
         else:
             lo = mid
     return hi
+
+
+#: the logged states :func:`max_path_deviation` measures at once (their distances to this many
+#: path nodes are one array)
+DEVIATION_CHUNK = 1000
+
+
+def max_path_deviation(path: JointPath, q: np.ndarray) -> float:
+    """The true arm's largest joint-space distance from the geometric path [rad]:
+    max_j min_s |q_j − q_d(s)| over the logged states q (shape (m, n)), by
+    :meth:`JointPath.closest <timescale.plan.path.JointPath.closest>`, in chunks of
+    :data:`DEVIATION_CHUNK` states."""
+    Q = np.atleast_2d(np.asarray(q, dtype=float))
+    worst = 0.0
+    for k in range(0, Q.shape[0], DEVIATION_CHUNK):
+        _, d = path.closest(Q[k : k + DEVIATION_CHUNK])
+        worst = max(worst, float(np.max(d, initial=0.0)))
+    return worst
+
+
+def pair_task(pair: Pair, config: str, schemes: Sequence[str]) -> Task:
+    """The task the matrix runs for ``pair`` under ``config`` (module docstring), into the
+    1e-3 band and stopped at rest there; through ``pair.via`` on the defaults' blended path."""
+    from timescale.experiment import Task
+
+    robot = _robot(pair.arm)
+    start, goal = np.array(pair.start), np.array(pair.goal)
+    along: dict[str, Any] = {"via": np.array(pair.via)} if pair.via else {}
+    if config == "paper":
+        task = Task.paper_defaults(robot, start, goal, schemes=tuple(schemes), **along)
+    else:
+        task = Task(robot, start, goal, schemes=tuple(schemes), **CONFIG_SETTINGS[config], **along)
+    return _with(task, goal_tol=BAND, stop_at_rest=True)
+
+
+def exact_optimum(task: Task) -> Optimum:
+    """The yardstick of a task's rows: the exact-model optimum along the task's own path
+    (:func:`~timescale.experiment.task_path`) under the task's own limits, not the derived
+    ones: :func:`~timescale.plan.optimum.time_optimal_line` on the line,
+    :func:`~timescale.plan.optimum.time_optimal_path` along a path through via points."""
+    from timescale.experiment import task_limits, task_path
+    from timescale.plan.optimum import time_optimal_line, time_optimal_path
+    from timescale.plan.path import LinePath
+
+    path = task_path(task)
+    if isinstance(path, LinePath):
+        return time_optimal_line(task.robot, path.start, path.goal, limits=task_limits(task))
+    return time_optimal_path(task.robot, path, limits=task_limits(task))
 
 
 def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list[dict[str, Any]]:
@@ -270,11 +354,9 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
 
     Runs in a worker process: everything it needs is in its arguments.
     """
-    from timescale.experiment import Task, run, task_limits
-    from timescale.plan.optimum import time_optimal_line
+    from timescale.experiment import run, task_path
 
     robot = _robot(pair.arm)
-    start, goal = np.array(pair.start), np.array(pair.goal)
     base = {
         "robot": pair.arm,
         "group": group_of(pair.arm),
@@ -285,16 +367,14 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
         "start": list(pair.start),
         "goal": list(pair.goal),
     }
+    if pair.via:
+        base["via"] = [list(v) for v in pair.via]
     rows: list[dict[str, Any]] = []
     optimum: float | None = None
     at_band: float | None = None
     optimum_note = None
     for config in configs:
-        if config == "paper":
-            task = Task.paper_defaults(robot, start, goal, schemes=tuple(schemes))
-        else:
-            task = Task(robot, start, goal, schemes=tuple(schemes), **CONFIG_SETTINGS[config])
-        task = _with(task, goal_tol=BAND, stop_at_rest=True)
+        task = pair_task(pair, config, schemes)
         t0 = time.perf_counter()
         try:
             report = run(task)
@@ -305,9 +385,7 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
         wall = time.perf_counter() - t0
         if optimum is None and optimum_note is None:
             try:
-                exact = time_optimal_line(  # the task's own limits, not the derived ones
-                    robot, report.plan.path.start, report.plan.path.goal, limits=task_limits(task)
-                )
+                exact = exact_optimum(task)
                 optimum, at_band = exact.duration, optimum_at_band(exact, BAND)
             except TimescaleError as exc:
                 optimum_note = str(exc)
@@ -338,6 +416,11 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
                     "seconds": wall / len(schemes),
                 }
             )
+            if pair.via:  # the summary's own value where it has one
+                dev = m.get("max_path_deviation")
+                rows[-1]["max_path_deviation"] = (
+                    max_path_deviation(task_path(task), res.q) if dev is None else dev
+                )
     return rows
 
 
@@ -348,12 +431,15 @@ def _with(task: Any, **changes: Any) -> Any:
 
 
 def _jobs(
-    pairs: Sequence[Pair], configs: Sequence[str], schemes: Sequence[str], workers: int
-) -> Iterator[list[dict[str, Any]]]:
+    pairs: Sequence[Pair], work: Callable[[Pair], Any], workers: int
+) -> Iterator[tuple[Pair, Any]]:
+    """(pair, ``work(pair)``) for every pair that is not refused, as they finish: in this
+    process for one worker, else in a process pool (``work`` must pickle: a module-level
+    function, or a :func:`functools.partial` of one)."""
     todo = [p for p in pairs if p.refused is None]
     if workers <= 1 or len(todo) <= 1:
         for p in todo:
-            yield run_pair(p, configs, schemes)
+            yield p, work(p)
         return
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -361,13 +447,131 @@ def _jobs(
     ctx = multiprocessing.get_context("spawn" if sys.platform == "darwin" else "forkserver")
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
     try:
-        pending = {pool.submit(run_pair, p, configs, schemes) for p in todo}
+        owner = {pool.submit(work, p): p for p in todo}
+        pending = set(owner)
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in done:
-                yield f.result()
+                yield owner[f], f.result()
     finally:
         pool.shutdown(wait=False, cancel_futures=True)
+
+
+def check_options(
+    arms: Sequence[str] | None,
+    pairs: int,
+    seed: int | Sequence[int],
+    configs: Sequence[str],
+    draw: str,
+    chains: int | None,
+    chain_seed: int,
+) -> tuple[list[int], int]:
+    """The options of :func:`run_matrix` checked (one-line errors naming the option): (the
+    seeds as a list, the number of generated arms)."""
+    for c in configs:
+        if c not in CONFIGS:
+            raise SettingsError("--configs", c, "expected " + ", ".join(CONFIGS))
+    if pairs < 1:
+        raise SettingsError("--pairs", pairs, "must be at least 1")
+    if draw not in DRAWS:
+        raise SettingsError("--draw", draw, "expected " + " or ".join(DRAWS))
+    seeds = [seed] if isinstance(seed, int) else list(seed)
+    if not seeds or any(k < 0 for k in seeds):
+        raise SettingsError("--seed", seeds, "expected one or more seeds, each 0 or more")
+    n_chains = (DEFAULT_CHAINS if arms is None else 0) if chains is None else chains
+    if n_chains < 0:
+        raise SettingsError("--chains", n_chains, "must be 0 or more")
+    if chain_seed < 0:
+        raise SettingsError("--chain-seed", chain_seed, "must be 0 or more")
+    return seeds, n_chains
+
+
+def matrix_arms(arms: Sequence[str] | None, n_chains: int, chain_seed: int) -> list[str]:
+    """The matrix's arm names (``arms``, default :func:`serial_arm_names`, then the generated
+    ones), each loaded, or a one-line error naming it, before any run."""
+    names = serial_arm_names() if arms is None else list(arms)
+    names += [c for c in chain_names(n_chains, chain_seed) if c not in names]
+    for name in names:
+        try:
+            _robot(name)
+        except (RobotLoadError, UnknownRobotError):
+            raise
+        except TimescaleError as exc:
+            raise RobotLoadError(name, str(exc)) from None
+    return names
+
+
+def run_pairs(
+    drawn: Sequence[Pair],
+    work: Callable[[Pair], Any],
+    workers: int,
+    progress: Callable[[str], None] | None,
+) -> list[tuple[Pair, Any]]:
+    """:func:`_jobs` of every feasible pair, with a progress line per finished pair."""
+    out: list[tuple[Pair, Any]] = []
+    todo = sum(p.refused is None for p in drawn)
+    for k, done in enumerate(_jobs(drawn, work, workers), 1):
+        out.append(done)
+        if progress is not None:
+            progress(f"{k}/{todo} pairs ({label(done[0].arm)})")
+    return out
+
+
+def sort_rows(
+    rows: list[dict[str, Any]],
+    names: Sequence[str],
+    seeds: Sequence[int],
+    configs: Sequence[str],
+    schemes: Sequence[str],
+) -> None:
+    """Sort ``rows`` in place: by arm (in ``names`` order), seed, draw, config, scheme."""
+    order = {n: i for i, n in enumerate(names)}
+    rows.sort(
+        key=lambda r: (
+            order[r["robot"]],
+            seeds.index(r["seed"]),
+            r["draw"],
+            list(configs).index(r["config"]),
+            list(schemes).index(r["scheme"]),
+        )
+    )
+
+
+def refused_records(drawn: Sequence[Pair]) -> list[dict[str, Any]]:
+    """The refused pairs of ``drawn``, as the document lists them."""
+    return [
+        {
+            "robot": p.arm,
+            "group": group_of(p.arm),
+            "seed": p.seed,
+            "draw": p.draw,
+            "start": p.start,
+            "goal": p.goal,
+            **({"via": [list(v) for v in p.via]} if p.via else {}),
+            "error": p.refused,
+        }
+        for p in drawn
+        if p.refused is not None
+    ]
+
+
+def summarize_groups(
+    doc: dict[str, Any],
+    names: Sequence[str],
+    summarize_rows: Callable[[Sequence[dict[str, Any]], Sequence[dict[str, Any]]], dict[str, Any]],
+) -> None:
+    """``doc["summary"]``: ``summarize_rows(rows, refused)`` of all rows, and of each row group
+    apart (``groups``) when the arms fall in more than one."""
+    rows, refused = doc["rows"], doc["refused"]
+    doc["summary"] = summarize_rows(rows, refused)
+    groups = [g for g in GROUPS if any(group_of(n) == g for n in names)]
+    if len(groups) > 1:
+        doc["summary"]["groups"] = {
+            g: summarize_rows(
+                [r for r in rows if r["group"] == g], [r for r in refused if r["group"] == g]
+            )
+            for g in groups
+        }
 
 
 def run_matrix(
@@ -396,65 +600,17 @@ def run_matrix(
             :data:`DEFAULT_CHAINS` when ``arms`` is None, else none.
         chain_seed: the seed of the first generated arm.
     """
-    for c in configs:
-        if c not in CONFIGS:
-            raise SettingsError("--configs", c, "expected " + ", ".join(CONFIGS))
-    if pairs < 1:
-        raise SettingsError("--pairs", pairs, "must be at least 1")
-    if draw not in DRAWS:
-        raise SettingsError("--draw", draw, "expected " + " or ".join(DRAWS))
-    seeds = [seed] if isinstance(seed, int) else list(seed)
-    if not seeds or any(k < 0 for k in seeds):
-        raise SettingsError("--seed", seeds, "expected one or more seeds, each 0 or more")
-    n_chains = (DEFAULT_CHAINS if arms is None else 0) if chains is None else chains
-    if n_chains < 0:
-        raise SettingsError("--chains", n_chains, "must be 0 or more")
-    if chain_seed < 0:
-        raise SettingsError("--chain-seed", chain_seed, "must be 0 or more")
+    seeds, n_chains = check_options(arms, pairs, seed, configs, draw, chains, chain_seed)
     t_start = time.perf_counter()
-    names = serial_arm_names() if arms is None else list(arms)
-    names += [c for c in chain_names(n_chains, chain_seed) if c not in names]
-    for name in names:  # every arm loads, or a one-line error naming it, before any run
-        try:
-            _robot(name)
-        except (RobotLoadError, UnknownRobotError):
-            raise
-        except TimescaleError as exc:
-            raise RobotLoadError(name, str(exc)) from None
+    names = matrix_arms(arms, n_chains, chain_seed)
     drawn: list[Pair] = []
     for k in seeds:
         for name in names:
             drawn += draw_pairs(name, pairs, k, draw)
     n_workers = workers or max(1, min(2, os.cpu_count() or 1))
-    rows: list[dict[str, Any]] = []
-    todo = sum(p.refused is None for p in drawn)
-    for k, chunk in enumerate(_jobs(drawn, configs, schemes, n_workers), 1):
-        rows += chunk
-        if progress is not None:
-            progress(f"{k}/{todo} pairs ({label(chunk[0]['robot'])})")
-    order = {n: i for i, n in enumerate(names)}
-    rows.sort(
-        key=lambda r: (
-            order[r["robot"]],
-            seeds.index(r["seed"]),
-            r["draw"],
-            list(configs).index(r["config"]),
-            list(schemes).index(r["scheme"]),
-        )
-    )
-    refused = [
-        {
-            "robot": p.arm,
-            "group": group_of(p.arm),
-            "seed": p.seed,
-            "draw": p.draw,
-            "start": p.start,
-            "goal": p.goal,
-            "error": p.refused,
-        }
-        for p in drawn
-        if p.refused is not None
-    ]
+    work = functools.partial(run_pair, configs=configs, schemes=schemes)
+    rows = [r for _, chunk in run_pairs(drawn, work, n_workers, progress) for r in chunk]
+    sort_rows(rows, names, seeds, configs, schemes)
     doc: dict[str, Any] = {
         "settings": {
             "arms": names,
@@ -470,21 +626,10 @@ def run_matrix(
             "workers": n_workers,
         },
         "targets": dict(TARGETS),
-        "refused": refused,
+        "refused": refused_records(drawn),
         "rows": rows,
     }
-    doc["summary"] = summarize(rows, refused, configs, schemes)
-    groups = [g for g in GROUPS if any(group_of(n) == g for n in names)]
-    if len(groups) > 1:
-        doc["summary"]["groups"] = {
-            g: summarize(
-                [r for r in rows if r["group"] == g],
-                [r for r in refused if r["group"] == g],
-                configs,
-                schemes,
-            )
-            for g in groups
-        }
+    summarize_groups(doc, names, lambda r, x: summarize(r, x, configs, schemes))
     doc["wall_seconds"] = time.perf_counter() - t_start
     return doc
 
@@ -510,11 +655,15 @@ def summarize(
     refused: Sequence[dict[str, Any]],
     configs: Sequence[str],
     schemes: Sequence[str],
+    targets: dict[str, float] | None = None,
 ) -> dict[str, Any]:
     """Per (config, scheme): runs, arrived share, shares within the velocity and torque
     targets, the largest position violation, median and max ratio; per (config, arm) for time
     scaling: arrived count, median and max ratio; and each target of :data:`TARGETS` with its
-    measured value and whether it is met. The ``paper`` configuration is judged by none."""
+    measured value and whether it is met (``targets``, default :data:`TARGETS`; the matrix
+    along paths has its own values, :data:`~timescale.studies.bench.arms_via.VIA_TARGETS`). The
+    ``paper`` configuration is judged by none."""
+    bounds = TARGETS if targets is None else targets
     ok = [r for r in rows if "error" not in r]
     out: dict[str, Any] = {
         "refused": len(refused),
@@ -534,12 +683,12 @@ def summarize(
                 "runs": len(sel),
                 "arrived": sum(r["arrived"] for r in sel),
                 "arrived_share": _share([r["arrived"] for r in sel]),
-                "reference_within": _within(ref, TARGETS["reference_velocity_ratio"]),
+                "reference_within": _within(ref, bounds["reference_velocity_ratio"]),
                 "max_reference_velocity_ratio": max(
                     (x for x in ref if x is not None), default=None
                 ),
-                "arm_within_tight": _within(arm, TARGETS["arm_velocity_ratio_tight"]),
-                "arm_within": _within(arm, TARGETS["arm_velocity_ratio"]),
+                "arm_within_tight": _within(arm, bounds["arm_velocity_ratio_tight"]),
+                "arm_within": _within(arm, bounds["arm_velocity_ratio"]),
                 "max_velocity_ratio": max((x for x in arm if x is not None), default=None),
                 "max_position_violation": max(r["max_position_violation"] for r in sel),
                 "max_reference_position_violation": max(
@@ -585,23 +734,23 @@ def summarize(
         target(
             f"{main}: {PRODUCT} arrived share",
             product["arrived_share"],
-            TARGETS["time_scaling_arrived_share"],
+            bounds["time_scaling_arrived_share"],
             below=False,
         )
         target(
             f"{main}: {PRODUCT} median t@1e-3 / optimum",
             product["median_ratio"],
-            TARGETS["median_ratio_defaults"],
+            bounds["median_ratio_defaults"],
         )
         target(
             f"{main}: {PRODUCT} worst per-arm median t@1e-3 / optimum",
             worst_arm_median(main),
-            TARGETS["median_ratio_defaults_per_arm"],
+            bounds["median_ratio_defaults_per_arm"],
         )
         target(
             f"{main}: {PRODUCT} worst run t@1e-3 / optimum",
             product["max_ratio"],
-            TARGETS["max_ratio_defaults"],
+            bounds["max_ratio_defaults"],
         )
     if main is not None:
         for scheme in schemes:
@@ -611,13 +760,13 @@ def summarize(
             target(
                 f"{main}/{scheme}: arm ≤ 1.01 v_max (share of runs)",
                 b["arm_within_tight"],
-                TARGETS["arm_velocity_share_tight"],
+                bounds["arm_velocity_share_tight"],
                 below=False,
             )
             target(
                 f"{main}/{scheme}: arm ≤ 1.05 v_max (share of runs)",
                 b["arm_within"],
-                TARGETS["arm_velocity_share"],
+                bounds["arm_velocity_share"],
                 below=False,
             )
     judged_rows = [r for r in ok if r["config"] != "paper"]
@@ -626,7 +775,7 @@ def summarize(
             "every run and scheme: reference velocity ratio ≤ 1 + 1e-9 (share)",
             _within(
                 [r["max_reference_velocity_ratio"] for r in judged_rows],
-                TARGETS["reference_velocity_ratio"],
+                bounds["reference_velocity_ratio"],
             ),
             1.0,
             below=False,
@@ -634,24 +783,24 @@ def summarize(
         target(
             "every run and scheme: max position violation [rad or m]",
             max(r["max_position_violation"] for r in judged_rows),
-            TARGETS["position_violation"],
+            bounds["position_violation"],
         )
         target(
             "every run and scheme: max |τ|/τ_limit",
             max(r["torque_ratio"] for r in judged_rows),
-            TARGETS["torque_ratio"],
+            bounds["torque_ratio"],
         )
     if "best" in configs and out["by_arm"].get("best"):
         target(
             f"best: {PRODUCT} worst per-arm median t@1e-3 / optimum",
             worst_arm_median("best"),
-            TARGETS["median_ratio_best_per_arm"],
+            bounds["median_ratio_best_per_arm"],
         )
         best = block("best", PRODUCT)
         target(
             f"best: {PRODUCT} worst run t@1e-3 / optimum",
             None if best is None else best["max_ratio"],
-            TARGETS["max_ratio_best"],
+            bounds["max_ratio_best"],
         )
         for scheme in schemes:
             b = block("best", scheme)
@@ -659,7 +808,7 @@ def summarize(
                 target(
                     f"best/{scheme}: arm ≤ 1.01 v_max (share of runs)",
                     b["arm_within_tight"],
-                    TARGETS["arm_velocity_share_best_tight"],
+                    bounds["arm_velocity_share_best_tight"],
                     below=False,
                 )
     return out
@@ -712,6 +861,44 @@ def _summary_lines(s: dict[str, Any], title: str) -> list[str]:
     return lines
 
 
+ROW_HEADER = (
+    f"{'robot':22s} {'seed':>4s} {'#':>2s} {'size':>5s} {'config':8s} {'scheme':13s} "
+    f"{'arrived':>7s} {'v arm':>6s} {'v ref':>6s} {'pos':>7s} {'τ':>5s} {'t@band':>7s} "
+    f"{'t_opt':>6s} {'ratio':>6s}"
+)
+
+
+def row_lines(r: dict[str, Any], extra: str = "") -> list[str]:
+    """One run's line of the table (:data:`ROW_HEADER`), ``extra`` appended, and its verdict's
+    cause line when it did not arrive."""
+    head = (
+        f"{label(r['robot']):22s} {r['seed']:4d} {r['draw']:2d} {_f(r['size'], '5.3f'):>5s} "
+        f"{r['config']:8s} {r['scheme']:13s} "
+    )
+    if "error" in r:
+        return [head + f"failed: {r['error']}"]
+    lines = [
+        head + f"{'yes' if r['arrived'] else 'NO':>7s} {_f(r['max_velocity_ratio'], '6.3f'):>6s} "
+        f"{_f(r['max_reference_velocity_ratio'], '6.3f'):>6s} "
+        f"{r['max_position_violation']:7.2g} {r['torque_ratio']:5.3f} "
+        f"{_f(r['time_to_band'], '7.4f', 'never'):>7s} {_f(r['optimum'], '6.4f'):>6s} "
+        f"{_f(r['ratio'], '6.3f'):>6s}" + extra
+    ]
+    if r["verdict"]:
+        lines.append("    " + r["verdict"])
+    return lines
+
+
+def refused_lines(refused: Sequence[dict[str, Any]]) -> list[str]:
+    """The refused pairs, one line each (none: no lines)."""
+    if not refused:
+        return []
+    lines = ["", f"Refused pairs ({len(refused)}, assumption (3), counted apart):"]
+    for p in refused:
+        lines.append(f"  {label(p['robot'])} seed {p['seed']} draw {p['draw']}: {p['error']}")
+    return lines
+
+
 def format_matrix(doc: dict[str, Any]) -> str:
     """The matrix as text: one row per run and scheme, the refused pairs, the summaries."""
     st = doc["settings"]
@@ -727,33 +914,11 @@ def format_matrix(doc: dict[str, Any]) -> str:
         f"pairs per seed (seeds {seeds}; {size}), configs {', '.join(st['configs'])}; band "
         f"{st['band']:g} rad; v/v_max of the arm and the reference, the arm's largest excursion "
         "outside its position limits, |τ|/τ_limit, t@band / optimum (torque + velocity limits)",
-        f"{'robot':22s} {'seed':>4s} {'#':>2s} {'size':>5s} {'config':8s} {'scheme':13s} "
-        f"{'arrived':>7s} {'v arm':>6s} {'v ref':>6s} {'pos':>7s} {'τ':>5s} {'t@band':>7s} "
-        f"{'t_opt':>6s} {'ratio':>6s}",
+        ROW_HEADER,
     ]
     for r in doc["rows"]:
-        head = (
-            f"{label(r['robot']):22s} {r['seed']:4d} {r['draw']:2d} {_f(r['size'], '5.3f'):>5s} "
-            f"{r['config']:8s} {r['scheme']:13s} "
-        )
-        if "error" in r:
-            lines.append(head + f"failed: {r['error']}")
-            continue
-        lines.append(
-            head
-            + f"{'yes' if r['arrived'] else 'NO':>7s} {_f(r['max_velocity_ratio'], '6.3f'):>6s} "
-            f"{_f(r['max_reference_velocity_ratio'], '6.3f'):>6s} "
-            f"{r['max_position_violation']:7.2g} {r['torque_ratio']:5.3f} "
-            f"{_f(r['time_to_band'], '7.4f', 'never'):>7s} {_f(r['optimum'], '6.4f'):>6s} "
-            f"{_f(r['ratio'], '6.3f'):>6s}"
-        )
-        if r["verdict"]:
-            lines.append("    " + r["verdict"])
-    if doc["refused"]:
-        lines.append("")
-        lines.append(f"Refused pairs ({len(doc['refused'])}, assumption (3), counted apart):")
-        for p in doc["refused"]:
-            lines.append(f"  {label(p['robot'])} seed {p['seed']} draw {p['draw']}: {p['error']}")
+        lines += row_lines(r)
+    lines += refused_lines(doc["refused"])
     s = doc["summary"]
     lines += _summary_lines(s, "All arms")
     for group, g in s.get("groups", {}).items():
