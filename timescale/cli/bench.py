@@ -13,6 +13,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
     """``timescale bench``: run, print the tables, write --json."""
     from timescale.sim.result import check_writable, save_json
 
+    if args.via is not None and not args.arms:
+        from timescale.exceptions import SettingsError
+
+        raise SettingsError("--via", args.via, "only with --arms (the arm matrix along paths)")
     target = check_writable(args.json) if args.json else None
     robots = None
     if args.robots:
@@ -46,6 +50,7 @@ def _arms(args: argparse.Namespace, robots: list[str] | None, target: Any) -> in
     from timescale.model.robot import resolve
     from timescale.sim.result import save_json
     from timescale.studies.bench.arms import format_matrix, run_matrix
+    from timescale.studies.bench.arms_via import format_via_matrix, run_via_matrix
 
     for r in robots or ():
         resolve(r)  # fail fast on a bad name
@@ -66,22 +71,25 @@ def _arms(args: argparse.Namespace, robots: list[str] | None, target: Any) -> in
         sys.stderr.flush()
 
     show = progress if sys.stderr.isatty() else None
+    options: dict[str, Any] = dict(
+        pairs=args.pairs,
+        seed=seeds,
+        configs=configs,
+        schemes=schemes,
+        workers=args.workers,
+        progress=show,
+        draw=args.draw,
+        chains=args.chains,
+        chain_seed=args.chain_seed,
+    )
     with quiet_stderr():  # urdfdom's own complaints while the arms load
-        doc = run_matrix(
-            robots,
-            pairs=args.pairs,
-            seed=seeds,
-            configs=configs,
-            schemes=schemes,
-            workers=args.workers,
-            progress=show,
-            draw=args.draw,
-            chains=args.chains,
-            chain_seed=args.chain_seed,
-        )
+        if args.via is None:
+            doc = run_matrix(robots, **options)
+        else:
+            doc = run_via_matrix(robots, via=args.via, **options)
     if show is not None:
         sys.stderr.write("\r" + " " * 74 + "\r")
-    print(format_matrix(doc))
+    print(format_matrix(doc) if args.via is None else format_via_matrix(doc))
     if target is not None:
         save_json(doc, target)
         print(f"wrote {target}")
@@ -90,6 +98,8 @@ def _arms(args: argparse.Namespace, robots: list[str] | None, target: Any) -> in
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``bench``."""
+    from timescale.studies.bench.arms_via import DEFAULT_VIA
+
     p: argparse.ArgumentParser = subparsers.add_parser(
         "bench",
         help="benchmark: time to goal vs the exact-model optimum, and compute cost",
@@ -126,6 +136,17 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--robots) and generated gear-box arms (--chains) with seeded random start/goal pairs, "
         "every scheme, the defaults of 'timescale run' and the best options; one row per run "
         "and a summary with the targets",
+    )
+    p.add_argument(
+        "--via",
+        type=int,
+        nargs="?",
+        const=DEFAULT_VIA,
+        metavar="K",
+        help="with --arms: the matrix along paths, K random via points per task inside each "
+        "arm's limits (K = %(const)s when the value is left out), blended with the defaults' "
+        "max_deviation; also the corners, what the blend saves against stopping at every "
+        "waypoint and the planners' cost against toppra on the same paths",
     )
     p.add_argument(
         "--pairs", type=int, default=3, help="with --arms: feasible pairs per arm (default: 3)"
