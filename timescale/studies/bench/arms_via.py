@@ -10,7 +10,7 @@ so a pair's via points do not depend on the other arms or pairs. The task's path
 start, via points and goal is the defaults' blended path
 (:class:`~timescale.plan.path.BlendedPath`, ``max_deviation`` =
 :data:`~timescale.experiment.DEFAULT_MAX_DEVIATION`), built by the task itself
-(:func:`~timescale.experiment.task_path`). A path that breaks assumption (3) at one of 21 points
+(:func:`~timescale.experiment.task_path`). A path that breaks assumption (3) at one of :data:`VIA_SAMPLES` points
 (:func:`~timescale.experiment.check_gravity_margin`) gets new via points, up to
 :data:`VIA_ATTEMPTS` times, and is refused after that (counted apart, not replaced). K = 0 is
 the line matrix itself, row for row.
@@ -89,6 +89,9 @@ DEFAULT_VIA = 3
 VIA_MARGIN = 0.2
 #: draws of a pair's via points before a path that breaks assumption (3) is refused
 VIA_ATTEMPTS = 4
+#: the points of a pair's blended path where the draw checks assumption (3): a path through
+#: three via points is 5–10 × the line's length, which the line's check samples at 21
+VIA_SAMPLES = 201
 #: the last word of a pair's via-point seed (its stream is apart from the pairs' own)
 VIA_STREAM = 21
 #: the line matrix's targets with issue 21's values where it sets its own: time scaling
@@ -143,7 +146,7 @@ def draw_via_pairs(
             drawn = dataclasses.replace(p, via=tuple(tuple(v) for v in points.tolist()))
             try:  # it samples path(s) only: any path (typed for the line)
                 path: Any = task_path(pair_task(drawn, "defaults", (PRODUCT,)))
-                check_gravity_margin(robot, path)
+                check_gravity_margin(robot, path, samples=VIA_SAMPLES)
             except TimescaleError as exc:
                 refused = str(exc)
                 continue
