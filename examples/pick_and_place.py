@@ -16,8 +16,11 @@ close it passes each corner's waypoint, the exact-model time optimum along it
 when the optimum passes each waypoint (its closest path point: ``Optimum.time_at``). It also
 prints what the blend saves against stopping.
 
-The controllers do not follow a path through waypoints yet (issue 21, item 4): ``Task(...,
-via=...)`` says so. This script plans; it does not simulate.
+Then it runs the blended motion: ``Task(robot, start, goal, via=..., max_deviation=...)``
+with the defaults' time-scaling controller on the simulated arm (Pinocchio, the URDF's
+dynamics), and prints whether it arrived, its time to the goal against the optimum along the
+same path, its peak tracking error, the true arm's largest distance from the geometric path
+(``path.closest``) and its largest velocity against the limits.
 
 Run: ``python examples/pick_and_place.py``.
 """
@@ -26,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from timescale import BlendedPath, SplinePath, load_robot, time_optimal_path
+from timescale import BlendedPath, SplinePath, Task, load_robot, run, time_optimal_path
 
 #: above the pick point, at it, lifted, above the place point, at it [rad]
 WAYPOINTS = np.array(
@@ -71,6 +74,36 @@ def main() -> dict[str, float]:
             print(f"        note: {note}")
     saved = 1.0 - durations["blend"] / durations["stops"]
     print(f"the blend saves {100 * saved:.1f} % of the time of stopping at every waypoint")
+    # the blended motion, tracked by time scaling on the simulated arm
+    task = Task(
+        robot,
+        WAYPOINTS[0],
+        WAYPOINTS[-1],
+        via=list(WAYPOINTS[1:-1]),
+        max_deviation=MAX_DEVIATION,
+        schemes=("time_scaling",),
+    )
+    report = run(task)
+    result = report.results["time_scaling"]
+    metrics = report.summary["schemes"]["time_scaling"]
+    path = report.plan.path
+    deviation = float(np.max(path.closest(result.q[::10])[1]))
+    speed = float(np.max(np.abs(result.v) / robot.velocity_max))
+    reference = float(np.max(np.abs(result.v_ref) / robot.velocity_max))
+    ttg = metrics["time_to_goal"]
+    print(
+        f"time scaling along the blend: arrived {metrics['arrived']}, at the goal's 1e-3 band "
+        f"after {ttg:.4f} s = {ttg / durations['blend']:.3f} × the optimum; peak error "
+        f"{max(metrics['peak_error']):.4f} rad; the arm at most {deviation:.4f} rad from the "
+        f"path; max |q̇|/v_max {speed:.3f} (reference {reference:.6f})"
+    )
+    durations.update(
+        time_to_goal=ttg,
+        path_deviation=deviation,
+        speed_ratio=speed,
+        reference_ratio=reference,
+        arrived=float(metrics["arrived"]),
+    )
     return durations
 
 

@@ -455,14 +455,6 @@ CASES = [
         None,  # argparse's choices refuse it on the command line
     ),
     Case(
-        "path_not_followed_yet",
-        SettingsError,
-        "path: the controllers follow only the straight line so far",
-        _paper(via=[[0.2, 0.1]]),
-        _cli_paper("--goal", GOAL, "--via", "0.2,0.1"),
-        cli_match="--path: the controllers follow only the straight line so far",
-    ),
-    Case(
         "waypoint_file_bad_number",
         WaypointFileError,
         "waypoints_bad_number.csv', line 3, column 5: 'abc' is not a number",

@@ -252,7 +252,9 @@ def test_page_sizes_prints_the_size_of_the_page_it_wrote(
         assert (tmp_path / "after" / f"two_link_direct_drive_{key}.png").stat().st_size > 0
 
 
-def test_pick_and_place_plans_through_five_waypoints(capsys: pytest.CaptureFixture) -> None:
+def test_pick_and_place_plans_and_runs_through_five_waypoints(
+    capsys: pytest.CaptureFixture,
+) -> None:
     """``pick_and_place.py``: the time optimum along the blend, the stops and the spline agree
     with toppra on the same path objects (an independent solver) within 0.5 %, and it passes
     the waypoints in order, from t = 0 to its duration; the blend's
@@ -283,3 +285,10 @@ def test_pick_and_place_plans_through_five_waypoints(capsys: pytest.CaptureFixtu
     assert np.all(blend.corner_deviation <= module["MAX_DEVIATION"] + 1e-12)
     assert len(blend.rests) == 1 and "turns back on itself" in out
     assert durations["blend"] < durations["stops"]
+    # the simulated motion along the blend: it arrives, no sooner than the exact optimum's
+    # own time to reach the goal band allows (the optimum ends at rest on the goal), with the
+    # reference inside the velocity limits (tests/test_path_control.py says why 1e-4)
+    assert durations["arrived"] == 1.0 and "arrived True" in out
+    assert durations["time_to_goal"] > 0.9 * durations["blend"]
+    assert durations["reference_ratio"] <= 1.0 + 1e-4
+    assert durations["path_deviation"] < 0.05

@@ -233,15 +233,14 @@ def test_nominal_plan_keeps_its_limits_along_the_path_and_stops_at_rest_points()
     assert plan.summary()["path"]["corners"][1]["stop"] is True
 
 
-def test_a_plan_along_a_path_refuses_to_pose_as_a_line() -> None:
-    """The controllers follow straight lines only so far: a plan along another path says so
-    (SettingsError from .path) instead of handing out a, b; .geometry is the path itself."""
+def test_a_plan_along_a_path_gives_that_path() -> None:
+    """A plan along another path hands out that path (``.path``, the Plan protocol's, which
+    the controllers follow; ``.geometry`` the same), not a line's a, b."""
     robot = _arm("two_link_direct_drive")
     path = BlendedPath.through([[0.0, 0.0], [0.5, 0.2], [0.8, 0.8]], 0.05)
     opt = time_optimal_path(robot, path)
     assert opt.geometry is path
-    with pytest.raises(SettingsError, match="straight lines only"):
-        _ = opt.path
+    assert opt.path is path
     q, v, _ = opt.joint_trajectory(np.array([0.0, opt.duration]))
     np.testing.assert_allclose(q, [[0.0, 0.0], [0.8, 0.8]], atol=1e-12)
     np.testing.assert_allclose(v, 0.0, atol=1e-12)

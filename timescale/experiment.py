@@ -29,7 +29,7 @@ from timescale.model.robot import Robot
 from timescale.plan.bang_bang import estimate_nominal_inertia, plan_bang_bang
 from timescale.plan.base import Plan
 from timescale.plan.limits import Limits
-from timescale.plan.line_plan import NominalPlan, plan_line
+from timescale.plan.line_plan import NominalPlan, plan_line, plan_path
 from timescale.plan.path import JointPath, LinePath
 from timescale.sim.plant import Plant, make_plant
 from timescale.sim.result import REST_SPEED, REST_WINDOW, SimulationResult
@@ -265,7 +265,7 @@ def task_path(task: Task) -> JointPath:
 
 
 def _gravity_range(
-    robot: Robot, path: LinePath, samples: int = 21
+    robot: Robot, path: JointPath, samples: int = 21
 ) -> tuple[np.ndarray, np.ndarray]:
     """(min, max) over ``samples`` points of the path of g(q) [N m], shape (n,) each."""
     ss = np.linspace(path.s0, path.sf, samples) if path.length > 0 else [path.s0]
@@ -273,7 +273,7 @@ def _gravity_range(
     return g.min(axis=0), g.max(axis=0)
 
 
-def holding_torque(robot: Robot, path: LinePath) -> np.ndarray:
+def holding_torque(robot: Robot, path: JointPath) -> np.ndarray:
     """τ^hold [N m], shape (n,): what is left of each joint's torque range for acceleration and
     feedback once gravity and Coulomb friction are held anywhere on the path,
     min(τ^max − max g − f_C, −τ^min + min g − f_C); positive iff assumption (3) holds."""
@@ -328,7 +328,7 @@ def _friction_speed(
         return np.where(moves, np.maximum(left, 0.0) / np.where(moves, b, 1.0), np.inf)
 
 
-def check_gravity_margin(robot: Robot, path: LinePath, samples: int = 21) -> None:
+def check_gravity_margin(robot: Robot, path: JointPath, samples: int = 21) -> None:
     """The paper's assumption (3), f_Ci + |g_i(q)| < τ_i^max, checked along the path.
 
     Raises :class:`InfeasibleError` naming the joint that cannot hold the arm (and move it
@@ -363,7 +363,7 @@ LOOP_RATE_SAMPLES = 65
 
 
 def loop_rate(
-    robot: Robot, path: LinePath, gains: Gains, samples: int = LOOP_RATE_SAMPLES
+    robot: Robot, path: JointPath, gains: Gains, samples: int = LOOP_RATE_SAMPLES
 ) -> float:
     """The fastest rate ρ [1/s] of the PD loop M(q) ë + K_v ė + K_p e = 0 along the path.
 
@@ -387,7 +387,7 @@ def loop_rate(
     return rho
 
 
-def check_step(robot: Robot, path: LinePath, gains: Gains, dt: float) -> None:
+def check_step(robot: Robot, path: JointPath, gains: Gains, dt: float) -> None:
     """Refuse a step dt [s] that RK4 cannot integrate stably for this arm and these gains.
 
     If ρ dt (:func:`loop_rate`) exceeds RK4's stability limit, the simulated motion would be
@@ -452,7 +452,7 @@ def held_loop_radius(
 
 def sampled_gains(
     robot: Robot,
-    path: LinePath,
+    path: JointPath,
     m_hat: np.ndarray,
     rate: float | None,
     gains: Callable[[float | np.ndarray], Gains],
@@ -539,15 +539,7 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
         raise SettingsError("goal_tol", task.goal_tol, "the goal tolerance must be positive")
     if task.dt is not None and not (math.isfinite(task.dt) and task.dt > 0):
         raise SettingsError("dt", task.dt, "the integration step must be positive")
-    geometric = task_path(task)
-    if not isinstance(geometric, LinePath):
-        raise SettingsError(
-            "path",
-            geometric.kind,
-            "the controllers follow only the straight line so far (issue 21, item 4); plan "
-            "along the path with timescale.plan_path or time_optimal_path",
-        )
-    path = geometric
+    path = task_path(task)
     if task.check_gravity:
         check_gravity_margin(robot, path)
     if task.nominal_inertia is None:
@@ -572,7 +564,7 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
     elif task.gain_rule == "bandwidth":
         gains = Gains.from_bandwidth(m_hat)
     else:
-        quickest = plan_bang_bang(path, m_hat, limits, joint_names=robot.joint_names).duration
+        quickest = quickest_plan(path, m_hat, limits, robot.joint_names).duration
         omega = motion_omega(quickest, task.model)
         cap = omega_max(motion_dt(quickest) if task.dt is None else task.dt, task.rate)
 
@@ -591,10 +583,21 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
         limits = derived_limits(limits, robot, path, m_hat, gains, task.model, False)
         plan: NominalPlan = nominal_plan(task, path, m_hat, limits)
     else:  # the task's own limits, constant along the line: the closed form (the paper's plan)
-        plan = plan_bang_bang(path, m_hat, limits, joint_names=robot.joint_names)
+        plan = quickest_plan(path, m_hat, limits, robot.joint_names)
     if task.gains is None and task.gain_rule == "arm":
         gains = dataclasses.replace(gains, alpha=dahl_nielsen_alpha(plan))
     return plan, m_hat, gains.broadcast(robot.n)
+
+
+def quickest_plan(
+    path: JointPath, m_hat: np.ndarray, limits: Limits, joint_names: Sequence[str]
+) -> NominalPlan:
+    """The nominal model's (4) time optimum under ``limits`` alone (no gravity, no friction):
+    the closed-form bang-bang plan of eqs. (12)–(20) on the line, :func:`plan_path` (its
+    phase-plane generalisation, with the curvature term) along any other path."""
+    if isinstance(path, LinePath):
+        return plan_bang_bang(path, m_hat, limits, joint_names=tuple(joint_names))
+    return plan_path(path, m_hat, limits)
 
 
 #: κ of :func:`derived_limits`: a decoupled model's plan reaches a joint's velocity limit in
@@ -605,7 +608,7 @@ FOLLOW_CONSTANTS = 3.0
 def derived_limits(
     limits: Limits,
     robot: Robot,
-    path: LinePath,
+    path: JointPath,
     m_hat: np.ndarray,
     gains: Gains,
     model: str,
@@ -641,7 +644,7 @@ def derived_limits(
     gravity at each point of the line).
     """
     vmax = np.asarray(limits.velocity_max, dtype=float)
-    if with_friction_speed:
+    if with_friction_speed and isinstance(path, LinePath):  # a cap for the line's direction
         v_f = friction_speed(robot, path)
         vmax = np.minimum(vmax, np.where(v_f > 0, v_f, np.inf))
     amax = np.asarray(limits.accel_max, dtype=float)
@@ -652,7 +655,7 @@ def derived_limits(
     return dataclasses.replace(limits, velocity_max=vmax, accel_max=amax)
 
 
-def nominal_plan(task: Task, path: LinePath, m_hat: np.ndarray, limits: Limits) -> NominalPlan:
+def nominal_plan(task: Task, path: JointPath, m_hat: np.ndarray, limits: Limits) -> NominalPlan:
     """The defaults' nominal plan (:func:`timescale.plan.line_plan.plan_line`): the nominal
     model's time optimum on ``path`` under ``limits`` (the task's, with the following
     acceleration of :func:`derived_limits`) and the limits that vary along the line:
@@ -671,6 +674,19 @@ def nominal_plan(task: Task, path: LinePath, m_hat: np.ndarray, limits: Limits) 
     """
     robot = task.robot
     believed = task.controller_robot or robot
+    if not isinstance(path, LinePath):  # the same rows along any path (plan_path)
+
+        def gravity(Q: np.ndarray) -> np.ndarray:
+            return np.array([believed.gravity_torque(x) for x in Q]).reshape(Q.shape)
+
+        return plan_path(
+            path,
+            m_hat,
+            limits,
+            gravity=None if task.model == "diagonal" else gravity,
+            coulomb=robot.coulomb,
+            viscous=robot.viscous,
+        )
     friction = robot.coulomb * np.sign(path.a)
 
     def offset(s: np.ndarray) -> np.ndarray:
@@ -739,7 +755,8 @@ def phase_time(plan: Plan, velocity_max: np.ndarray) -> float:
         return math.inf
     t = np.linspace(0.0, plan.duration, 2001)
     peak = float(np.max(np.abs(np.asarray(plan.at_time(t)[2], dtype=float))))
-    acc = np.abs(plan.path.a) * peak
+    path = plan.path  # the largest |q_d,i′| along it (a_i on the line)
+    acc = np.max(np.abs(path(np.linspace(path.s0, path.sf, 201), 1)), axis=0) * peak
     with np.errstate(divide="ignore", invalid="ignore"):
         times = np.where(acc > 0, np.asarray(velocity_max, dtype=float) / acc, math.inf)
     return float(np.min(times, initial=math.inf))
@@ -804,7 +821,7 @@ def at_rest_stop(
 ARM_BRAKING_SHARE = 0.5
 
 
-def arm_coupling(robot: Robot, path: LinePath, m_hat: np.ndarray, samples: int = 5) -> np.ndarray:
+def arm_coupling(robot: Robot, path: JointPath, m_hat: np.ndarray, samples: int = 5) -> np.ndarray:
     """ρ_i = max(1, max along ``path`` of m̂_i (M(q)⁻¹)_ii), shape (n,): how much faster than on
     the nominal joint a torque on joint i moves it, at ``samples`` points of the line (the
     arm bound's rate is divided by it: :class:`~timescale.control.base.ArmBound`)."""
@@ -817,7 +834,7 @@ def arm_coupling(robot: Robot, path: LinePath, m_hat: np.ndarray, samples: int =
 
 
 def arm_bound(
-    task: Task, m_hat: np.ndarray, path: LinePath, limits: Limits | None = None
+    task: Task, m_hat: np.ndarray, path: JointPath, limits: Limits | None = None
 ) -> ArmBound | None:
     """The defaults' viability bound on the true arm (:class:`~timescale.control.base.ArmBound`),
     or None where ``task.arm_bound`` is off: the task's own velocity limits (URDF or
@@ -845,14 +862,19 @@ def arm_bound(
     from timescale.control.kernels import ARM_NODES
 
     believed = task.controller_robot or task.robot
-    ss = np.linspace(path.s0, path.sf, ARM_NODES)
-    return ArmBound(
+    common: dict[str, Any] = dict(
         inertia=m,
         velocity_max=own.velocity_max,
         lower=task.robot.q_lower,
         upper=task.robot.q_upper,
         braking=np.where(np.isfinite(beta), beta, 0.0),
         coupling=arm_coupling(task.robot, path, m),
+    )
+    if not isinstance(path, LinePath):  # no line to interpolate along: M̂ at the measured q
+        return ArmBound(**common, mass_of=believed.mass_matrix)
+    ss = np.linspace(path.s0, path.sf, ARM_NODES)
+    return ArmBound(
+        **common,
         mass=np.stack([believed.mass_matrix(path(s)) for s in ss]),
         mass_from=path(path.s0),
         mass_to=path(path.sf),
@@ -889,7 +911,9 @@ def make_controller(
         parts = arrival.build(plan, m_hat, gains, believed, limits.torque_min, limits.torque_max)
         if not SCHEMES[scheme].stateful_parts:  # tracking, Dahl–Nielsen: the terms of their laws
             parts = tuple(p for p in parts if not (p.n_states or p.steers))
-    nominal = make_model(model, m_hat, plan.path.a, believed, friction)
+    path = plan.path  # a of eq. (5) on the line; along a path the kernels use M̂ q_d′(σ)
+    a = path.a if isinstance(path, LinePath) else path(path.s0, 1)
+    nominal = make_model(model, m_hat, a, believed, friction)
     return SCHEMES[scheme](plan, gains, nominal, limits, parts=parts, arm_bound=arm)
 
 
@@ -946,7 +970,7 @@ def setup(task: Task) -> Setup:
     followed: Plan = plan
     followed_limits = plan.limits
     if task.plan == "optimum":
-        from timescale.plan.optimum import time_optimal_line
+        from timescale.plan.optimum import time_optimal_line, time_optimal_path
 
         believed = task.controller_robot or task.robot
         limits = own
@@ -955,17 +979,17 @@ def setup(task: Task) -> Setup:
         margin = task.optimum_margin
         if not (math.isfinite(margin) and 0.0 <= margin < 1.0):
             raise SettingsError("optimum_margin", margin, "must be in [0, 1)")
-        followed = time_optimal_line(  # with feedback's share of the torque left out
-            believed,
-            plan.path.start,
-            plan.path.goal,
-            s0=plan.path.s0,
-            limits=dataclasses.replace(
-                limits,
-                torque_min=limits.torque_min * (1 - margin),
-                torque_max=limits.torque_max * (1 - margin),
-            ),
+        kept = dataclasses.replace(  # with feedback's share of the torque left out
+            limits,
+            torque_min=limits.torque_min * (1 - margin),
+            torque_max=limits.torque_max * (1 - margin),
         )
+        if isinstance(plan.path, LinePath):
+            followed = time_optimal_line(
+                believed, plan.path.start, plan.path.goal, s0=plan.path.s0, limits=kept
+            )
+        else:
+            followed = time_optimal_path(believed, plan.path, limits=kept)
         followed_limits = limits
     used = [plan if scheme == "dahl_nielsen" else followed for scheme in task.schemes]
     longest = max(used, key=lambda p: p.duration)

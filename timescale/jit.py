@@ -90,6 +90,12 @@ def _materialize(module: str) -> None:
         return
     nb = _numba()
     mod = sys.modules[module]
+    # a kernel of another module imported by name (the laws call the compiled path evaluation
+    # of timescale.plan.path_kernel): compile that module first and bind the compiled function,
+    # since Numba can call a dispatcher, not a stand-in
+    for name, value in list(vars(mod).items()):
+        if isinstance(value, _Lazy) and value.__module__ != module:
+            setattr(mod, name, value.resolve())
     if nb:  # Numba picks a function's cache directory when it is decorated
         old = nb.config.CACHE_DIR
         nb.config.CACHE_DIR = cache_dir(old)

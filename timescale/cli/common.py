@@ -215,7 +215,11 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
         )
     opt = summary.get("optimum")
     if opt and opt.get("duration") is None:
-        print(f"exact-model optimum along the line: none ({opt.get('note', '')})", file=out)
+        print(
+            f"exact-model optimum along the {opt.get('along', 'line')}: none "
+            f"({opt.get('note', '')})",
+            file=out,
+        )
     elif opt:
         followed = summary.get("plan_followed_t_final")
         what = (
@@ -226,7 +230,8 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
             "of the nominal model m̂, which is not the arm"
         )
         print(
-            f"exact-model optimum along the line: {opt['duration']:.4f} s (the true arm's "
+            f"exact-model optimum along the {opt.get('along', 'line')}: {opt['duration']:.4f} s "
+            "(the true arm's "
             f"minimum time, the yardstick of 'ratio'; {what})",
             file=out,
         )
@@ -511,27 +516,30 @@ def view(report: Any) -> None:
 
 def add_optimum(report: Any) -> None:
     """Add the exact-model optimum and each scheme's time_to_goal_ratio to the summary."""
-    try:
-        from timescale.plan.optimum import time_optimal_line
-    except ImportError:  # the optimum module is optional while it is developed
-        return
     from timescale.exceptions import InfeasibleError
     from timescale.experiment import task_limits
+    from timescale.plan.optimum import time_optimal_line, time_optimal_path
+    from timescale.plan.path import LinePath
 
     task = report.task
+    path = report.plan.path
+    along = "line" if isinstance(path, LinePath) else "path"
     try:
-        opt = time_optimal_line(
-            task.robot,
-            report.plan.path.start,
-            report.plan.path.goal,
-            limits=task_limits(task),  # the task's own, not the plan's derived ones
-        )
+        limits = task_limits(task)  # the task's own, not the plan's derived ones
+        if isinstance(path, LinePath):
+            opt = time_optimal_line(task.robot, path.start, path.goal, limits=limits)
+        else:  # along the same path through the waypoints
+            opt = time_optimal_path(task.robot, path, limits=limits)
     except InfeasibleError as exc:  # the run stands; only the benchmark number is missing
         report.summary["optimum"] = {"duration": None, "note": f"no exact-model optimum: {exc}"}
+        if along == "path":
+            report.summary["optimum"]["along"] = along
         for block in report.summary["schemes"].values():
             block["time_to_goal_ratio"] = None
         return
     report.summary["optimum"] = {"duration": opt.duration}
+    if along == "path":  # (a line's summary keeps its keys)
+        report.summary["optimum"]["along"] = along
     for block in report.summary["schemes"].values():
         ttg = block["time_to_goal"]
         block["time_to_goal_ratio"] = (

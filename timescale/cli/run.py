@@ -241,11 +241,11 @@ def plan_preview(task: Any) -> list[str]:
     joints whose limits cap it (so that a slow motion explains itself before the wait)."""
     from timescale.experiment import default_duration, prepare, task_limits
     from timescale.plan.bang_bang import acceleration_bounds
+    from timescale.plan.path import LinePath
 
     plan, m_hat, _ = prepare(task)
     names = task.robot.joint_names
     lim = plan.limits
-    a = np.asarray(plan.path.a, dtype=float)
     duration = default_duration(plan) if task.duration is None else task.duration
     info = plan.summary()
     followed = (
@@ -258,6 +258,15 @@ def plan_preview(task: Any) -> list[str]:
         f"plan: t_f = {plan.duration:.4f} s ({info.get('profile', 'plan')} for the nominal "
         f"model m̂){followed}"
     ]
+    if not isinstance(plan.path, LinePath):  # the waypoints and the path's corners
+        path = plan.path
+        corners = path.summary().get("corners", [])
+        lines.append(
+            f"  along a {path.kind} path through {len(corners) + 2} waypoints, "
+            f"{path.length:.4g} rad long"
+        )
+        return lines
+    a = np.asarray(plan.path.a, dtype=float)
     if lim is None or not np.any(a != 0):
         return lines
     unit = ["rad" if k == "revolute" else "m" for k in task.robot.joint_kinds]

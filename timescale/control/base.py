@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -30,6 +31,7 @@ from timescale.exceptions import SettingsError
 from timescale.model.nominal import NominalModel
 from timescale.plan.base import Plan
 from timescale.plan.limits import Limits
+from timescale.plan.path import LinePath
 
 _F64 = np.dtype(np.float64)
 
@@ -285,6 +287,9 @@ class ArmBound:
     state picks the point, not the true arm's M(q)). With the table, c̈'s and σ̈'s intervals are
     taken within the torque limits alone: the per-joint box there held xarm7's reference at 0.63 ×
     v_max (c down to 0.79), and the projection now guards the arm. ``mass`` None: the per-joint box alone (the clip into it).
+    Along a path that is not a line (no table, nowhere to interpolate along), ``mass_of``
+    (q -> M̂(q) [kg m^2], shape (n, n), the controller's URDF) gives M̂ at the measured q itself,
+    one CRBA per evaluation (``FastLaw.refresh``); with neither, the per-joint box.
     """
 
     inertia: np.ndarray
@@ -296,6 +301,7 @@ class ArmBound:
     mass: np.ndarray | None = None
     mass_from: np.ndarray | None = None
     mass_to: np.ndarray | None = None
+    mass_of: Callable[[np.ndarray], np.ndarray] | None = None
 
     def __post_init__(self) -> None:
         n = np.asarray(self.inertia).size
@@ -420,12 +426,23 @@ class Controller(ABC):
         self.arm_bound = arm_bound
         self.torque_min = limits.torque_min.copy()
         self.torque_max = limits.torque_max.copy()
-        self.a = plan.path.a
-        self.b = plan.path.b
-        #: σ̇_max = min_i v_i/|a_i| [1/s]: the reference's path-velocity cap (inf: none)
-        self.sd_max = limits.path_velocity_max(self.a)
-        #: σ̈ cap min_i α_i/|a_i| [1/s^2] from the acceleration limits (inf: none)
-        self.sdd_cap = limits.path_accel_max(self.a)
+        path = plan.path
+        if isinstance(path, LinePath):
+            #: a, b of the line q_d = a σ + b, eq. (5) (None along any other path)
+            self.a: np.ndarray | None = path.a
+            self.b: np.ndarray | None = path.b
+            #: σ̇_max = min_i v_i/|a_i| [1/s]: the reference's path-velocity cap (inf: none)
+            self.sd_max = limits.path_velocity_max(path.a)
+            #: σ̈ cap min_i α_i/|a_i| [1/s^2] from the acceleration limits (inf: none)
+            self.sdd_cap = limits.path_accel_max(path.a)
+        else:  # the kernels bound each joint at the path point (kernels.path_bounds); these
+            # two are the least along the path, finite where some joint has a limit
+            self.a = self.b = None
+            dq = path(np.linspace(path.s0, path.sf, 201), 1)
+            self.sd_max = float(np.min(limits.path_velocity_max_along(dq)))
+            with np.errstate(divide="ignore"):
+                acc = np.where(np.abs(dq) > 0, limits.accel_max / np.abs(dq), math.inf)
+            self.sdd_cap = float(np.min(acc)) if acc.size else math.inf
         #: λ of the velocity viability bound [1/s] (:func:`velocity_rate_for`)
         self.velocity_rate = VELOCITY_RATE
         #: the control period T [s] when driven by a sampled loop
@@ -482,6 +499,14 @@ class Controller(ABC):
     @abstractmethod
     def reference(self, t: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The scheme's own reference (q_d, q̇_d), shape (m, n), for times t (m,), states z (m, k)."""
+
+    def path_velocity(self, sigma: np.ndarray, sigma_d: np.ndarray) -> np.ndarray:
+        """q̇_d = q_d′(σ) σ̇ [rad/s], shape (m, n), at path points σ with path velocities σ̇,
+        shape (m,) each (a σ̇ on the line)."""
+        if self.a is not None:
+            return np.multiply.outer(sigma_d, self.a)
+        sigma = np.atleast_1d(np.asarray(sigma, dtype=float))
+        return self.path(sigma, 1) * np.asarray(sigma_d, dtype=float).reshape(-1, 1)
 
     def path_parameter(self, t: np.ndarray, z: np.ndarray) -> np.ndarray:
         """The path parameter the reference is evaluated at (s, σ or c s), shape (m,)."""

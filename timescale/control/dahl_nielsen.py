@@ -105,7 +105,8 @@ class DahlNielsenController(Controller):
         z = np.atleast_2d(z)
         sf = self.plan.path.sf
         sigma_d = np.where(z[:, 0] >= sf, 0.0, z[:, 1])
-        return self.path(np.minimum(z[:, 0], sf)), np.multiply.outer(sigma_d, self.a)
+        sigma = np.minimum(z[:, 0], sf)
+        return self.path(sigma), self.path_velocity(sigma, sigma_d)
 
     def path_parameter(self, t: np.ndarray, z: np.ndarray) -> np.ndarray:
         return np.minimum(np.atleast_2d(z)[:, 0], self.plan.path.sf)

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from timescale.jit import njit
+from timescale.plan.path_kernel import path_point
 
 #: scheme codes
 TRACKING, DAHL_NIELSEN, TIME_SCALING = 0, 1, 2
@@ -60,7 +61,25 @@ J_KI, J_XIMAX, J_GOAL = 33, 34, 35
 J_ALO, J_AHI, J_MFROM, J_MTO, J_MON = 36, 37, 38, 39, 40
 # the command before the projection (work row of arm_command)
 J_TKEEP = 41
-J_ROWS = 42
+# along a path (PS[S_PATH] = 1.0, timescale.plan.path_kernel): work rows q_d(σ), q_d′(σ), q_d″(σ)
+# at the reference's path point, the nominal model's K = M̂ q_d′ and K_c = M̂ q_d″, the joints'
+# velocity and acceleration limits (inf: none), and q_d, q_d′, q_d″ one period ahead (sampled)
+J_QD, J_Q1, J_Q2, J_PK, J_PC, J_VLIM, J_ALIM, J_QDA, J_Q1A, J_Q2A = (
+    42,
+    43,
+    44,
+    45,
+    46,
+    47,
+    48,
+    49,
+    50,
+    51,
+)
+# rows J_ROWS … J_ROWS + n − 1: M̂ of the nominal model at the measurement (along a path; the
+# diagonal of m̂ for the decoupled models), the n rows after it: that of the held measurement;
+# from J_ROWS + 2 n on the arm bound's mass table (see J_MON) and its n work rows last
+J_ROWS = 52
 # slots of PS
 S_KPC, S_KVC, S_ALPHA = 0, 1, 2
 S_S0, S_SF, S_TS, S_TF, S_SDDMAX, S_SDDMIN, S_SS, S_SDS = 3, 4, 5, 6, 7, 8, 9, 10
@@ -83,7 +102,10 @@ S_VCLIPS = 44
 # integral action (arrival.IntegralAction): flag, its t_f, band and speed; its state ξ is
 # z[2 : 2 + n] and its rows J_KI (k_I), J_XIMAX (ξ_max), J_GOAL (q_goal)
 S_INT, S_ITF, S_IBAND, S_ISPEED = 45, 46, 47, 48
-S_SIZE = 49
+# along a path: 1.0 when the reference follows a packed path (q_d(σ) of
+# timescale.plan.path_kernel) instead of the line q_d = a σ + b, and where P starts in PS
+S_PATH, S_POFF = 49, 50
+S_SIZE = 51
 #: mode codes of ts_law (PS[S_KIND]): the linear flow of eq. (35), c̈ held, the braking law
 FREE, HELD, BRAKING = 0.0, 1.0, 2.0
 
@@ -144,6 +166,122 @@ def clip_rows(x: Any, lo: Any, hi: Any) -> None:
     """x_i clipped into [lo_i, hi_i] in place, as :func:`clip_into` (NaN stays NaN)."""
     for i in range(x.size):
         x[i] = clip_into(x[i], lo[i], hi[i])
+
+
+# ---- along a path (PS[S_PATH] = 1.0) --------------------------------------------------------
+# With q_d(σ) any path (timescale.plan.path), q̇_d = q_d′ σ̇ and q̈_d = q_d′ σ̈ + q_d″ σ̇²; the laws
+# take the nominal model's feedforward M̂ q̈_d = K σ̈ + K_c σ̇² with K = M̂ q_d′(σ) and
+# K_c = M̂ q_d″(σ) (on the line K_c = 0 and K is the k of eq. (5)'s a, so A_i and B_i of
+# eqs. (31)–(32) gain the curvature term K_c,i σ̇² in B_i alone; README, "The laws along a path").
+
+
+@njit
+def path_at(PJ: Any, PS: Any, sigma: float, held: bool) -> None:
+    """q_d(σ), q_d′(σ), q_d″(σ) into rows J_QD, J_Q1, J_Q2 (the path packed in PS from
+    PS[S_POFF] on) and K = M̂ q_d′, K_c = M̂ q_d″ into rows J_PK, J_PC, with M̂ of the
+    measurement (rows J_ROWS …) or, ``held``, of the held one (the n rows after it)."""
+    n = PJ.shape[1]
+    path_point(PS[int(PS[S_POFF]) :], sigma, PJ[J_QD], PJ[J_Q1], PJ[J_Q2])
+    r0 = J_ROWS + n if held else J_ROWS
+    for i in range(n):
+        k = 0.0
+        kc = 0.0
+        for j in range(n):
+            m = PJ[r0 + i, j]
+            k += m * PJ[J_Q1, j]
+            kc += m * PJ[J_Q2, j]
+        PJ[J_PK, i] = k
+        PJ[J_PC, i] = kc
+
+
+@njit
+def path_speed_cap(PJ: Any, row: int) -> float:
+    """σ̇_max(σ) = min_i v_i / |q_d,i′(σ)| [1/s] with q_d′ in row ``row`` (J_Q1, or J_Q1A one
+    period ahead) and v in row J_VLIM; joints with |q_d,i′| ≤ NEGLIGIBLE max_j |q_d,j′| bound
+    nothing (as in the c̈ bounds); inf where no joint binds."""
+    n = PJ.shape[1]
+    big = 0.0
+    for i in range(n):
+        x = abs(PJ[row, i])
+        if x > big:
+            big = x
+    cap = math.inf
+    thr = NEGLIGIBLE * big
+    for i in range(n):
+        d = abs(PJ[row, i])
+        if d > thr and d > 0.0:
+            x = PJ[J_VLIM, i] / d
+            if x < cap:
+                cap = x
+    return cap
+
+
+@njit
+def path_bounds(PJ: Any, sigma_d: float, rate: float) -> tuple[float, float, float, float]:
+    """The path accelerations σ̈ [1/s^2] the joints' acceleration and velocity limits allow at
+    (σ, σ̇), q_d′, q_d″ of σ in rows J_Q1, J_Q2: (a_lo, a_hi, v_lo, v_hi).
+
+    Joint i's reference velocity is w_i = q_d,i′ σ̇ and its acceleration ẇ_i = q_d,i′ σ̈ +
+    q_d,i″ σ̇². The acceleration limit |ẇ_i| ≤ α_i and the viability condition of
+    :func:`velocity_interval` written for w_i instead of σ̇ (the velocity limit is a state
+    constraint of each joint, not of σ̇, once q_d′ varies),
+
+        −λ (v_i + w_i) ≤ ẇ_i ≤ λ (v_i − w_i),
+
+    are each one linear inequality in σ̈ with coefficient q_d,i′, moved across by q_d,i″ σ̇²:
+    for q_d,i′ > 0, (−α_i − q_d,i″ σ̇²)/q_d,i′ ≤ σ̈ ≤ (α_i − q_d,i″ σ̇²)/q_d,i′ and
+    (−λ (v_i + w_i) − q_d,i″ σ̇²)/q_d,i′ ≤ σ̈ ≤ (λ (v_i − w_i) − q_d,i″ σ̇²)/q_d,i′; for
+    q_d,i′ < 0 the ends swap; a joint with q_d,i′ ≈ 0 (NEGLIGIBLE, as the c̈ bounds) cannot be
+    helped by σ̈ and bounds nothing (its ẇ_i = q_d,i″ σ̇² is the plan's: the plan's
+    maximum-velocity curve keeps it). Intersected over the joints. On the line (q_d″ = 0,
+    q_d′ = a) these are ±min_i α_i/|a_i| and :func:`velocity_interval` with σ̇_max =
+    min_i v_i/|a_i| joint by joint. By the argument of :func:`velocity_interval` each w_i that
+    starts within ±v_i stays there while σ̈ is in the interval. Where the joints' velocity
+    intervals do not meet (the curvature asks opposite σ̈ of two joints at their limits) the
+    midpoint of the two crossed ends is both ends (the least violation of the two)."""
+    n = PJ.shape[1]
+    big = 0.0
+    for i in range(n):
+        x = abs(PJ[J_Q1, i])
+        if x > big:
+            big = x
+    thr = NEGLIGIBLE * big
+    sd2 = sigma_d * sigma_d
+    a_lo = -math.inf
+    a_hi = math.inf
+    v_lo = -math.inf
+    v_hi = math.inf
+    for i in range(n):
+        d1 = PJ[J_Q1, i]
+        if not abs(d1) > thr or d1 == 0.0:
+            continue
+        curv = PJ[J_Q2, i] * sd2
+        am = PJ[J_ALIM, i]
+        if am < math.inf:
+            lo = (-am - curv) / d1
+            hi = (am - curv) / d1
+            if d1 < 0.0:
+                lo, hi = hi, lo
+            a_lo = lo if lo > a_lo else a_lo
+            a_hi = hi if hi < a_hi else a_hi
+        vm = PJ[J_VLIM, i]
+        if vm < math.inf:
+            w = d1 * sigma_d
+            lo = (-rate * (vm + w) - curv) / d1
+            hi = (rate * (vm - w) - curv) / d1
+            if d1 < 0.0:
+                lo, hi = hi, lo
+            v_lo = lo if lo > v_lo else v_lo
+            v_hi = hi if hi < v_hi else v_hi
+    if a_lo > a_hi:
+        mid = 0.5 * (a_lo + a_hi)
+        a_lo = mid
+        a_hi = mid
+    if v_lo > v_hi:
+        mid = 0.5 * (v_lo + v_hi)
+        v_lo = mid
+        v_hi = mid
+    return a_lo, a_hi, v_lo, v_hi
 
 
 #: the sampled loop's bound keeps λ T ≤ this (base.ArmBound; T the control period)
@@ -451,7 +589,8 @@ def arm_rows(PJ: Any, PS: Any, q: Any, v: Any) -> None:
             PJ[J_VMX], PJ[J_KQ], PJ[J_QLO], PJ[J_QHI], q, v, rate, PJ[J_ALO], PJ[J_AHI]
         )
         top = PJ.shape[0] - n
-        mass_at(PJ[J_ROWS:top], PJ[J_MFROM], PJ[J_MTO], q, PJ[top:])
+        if PS[S_PATH] == 0.0:  # along a path, FastLaw.refresh wrote M̂(q) itself
+            mass_at(PJ[J_ROWS + 2 * n : top], PJ[J_MFROM], PJ[J_MTO], q, PJ[top:])
         for i in range(n):  # the projection guards the arm: c̈, σ̈ only within the torque limits
             PJ[J_ELO, i] = PJ[J_TMIN, i]
             PJ[J_EHI, i] = PJ[J_TMAX, i]
@@ -655,11 +794,20 @@ def tracking_law(PJ: Any, PS: Any, t: float, q: Any, v: Any) -> bool:
     fric = PS[S_FRIC] != 0.0
     damp = damping_on(PS, t)
     arm = PS[S_ARM] != 0.0
+    along = PS[S_PATH] != 0.0
+    if along:  # q_d(s), q_d′ ṡ, and M̂ q̈_d = K s̈ + K_c ṡ²
+        path_at(PJ, PS, s, False)
     for i in range(PJ.shape[1]):
-        a = PJ[J_A, i]
-        e = a * s + PJ[J_B, i] - q[i]
-        ed = a * sd - v[i]
-        tc = PJ[J_K, i] * sdd + PJ[J_H, i] + PJ[J_KV, i] * ed + PJ[J_KP, i] * e
+        if along:
+            e = PJ[J_QD, i] - q[i]
+            ed = PJ[J_Q1, i] * sd - v[i]
+            ff = PJ[J_PK, i] * sdd + PJ[J_PC, i] * (sd * sd)
+            tc = ff + PJ[J_H, i] + PJ[J_KV, i] * ed + PJ[J_KP, i] * e
+        else:
+            a = PJ[J_A, i]
+            e = a * s + PJ[J_B, i] - q[i]
+            ed = a * sd - v[i]
+            tc = PJ[J_K, i] * sdd + PJ[J_H, i] + PJ[J_KV, i] * ed + PJ[J_KP, i] * e
         if damp:
             tc = tc + PJ[J_DX, i] * ed
         hh = PJ[J_H, i]
@@ -727,23 +875,37 @@ def dn_acceleration(
     k: Any,
     h: Any,
     fb: Any,
+    held: bool,
 ) -> tuple[float, bool]:
     """σ̈ of eqs. (39)–(41) for σ < s_f, the feedback into ``fb`` and h with the friction term
-    into row J_HF, at time t; the interval (40) into PS[S_HLO], PS[S_HHI]."""
+    into row J_HF, at time t; the interval (40) into PS[S_HLO], PS[S_HHI]. Along a path, K and
+    K_c of :func:`path_at` (M̂ of the held measurement with ``held``) replace k, and B_i gains
+    K_c,i σ̇²: τ = K σ̈ + K_c σ̇² + h + feedback."""
     n = PJ.shape[1]
     fric = PS[S_FRIC] != 0.0
     # damping_on written out: this runs 40 × per sampled tick, and the call measured 7.5 → 11.6
     # µs a tick on UR5
     damp = PS[S_DAMP] != 0.0 and t >= PS[S_DTF]
+    along = PS[S_PATH] != 0.0
+    if along:
+        path_at(PJ, PS, sigma, held)
+        k = PJ[J_PK]
     for i in range(n):
-        a = PJ[J_A, i]
-        e = a * sigma + PJ[J_B, i] - q[i]
-        ed = a * sigma_d - v[i]
+        if along:
+            e = PJ[J_QD, i] - q[i]
+            ed = PJ[J_Q1, i] * sigma_d - v[i]
+        else:
+            a = PJ[J_A, i]
+            e = a * sigma + PJ[J_B, i] - q[i]
+            ed = a * sigma_d - v[i]
         f = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
         f, hh = with_parts(PJ, i, f, h[i], ed, v[i], e, damp, fric)
         fb[i] = f
         PJ[J_HF, i] = hh
-        PJ[J_BB, i] = hh + f
+        if along:
+            PJ[J_BB, i] = PJ[J_PC, i] * (sigma_d * sigma_d) + hh + f
+        else:
+            PJ[J_BB, i] = hh + f
     B = PJ[J_BB]
     if PS[S_ARM] != 0.0:  # eq. (40) within the arm's viability bound (base.ArmBound)
         arm_rows(PJ, PS, q, v)
@@ -759,8 +921,12 @@ def dn_acceleration(
     cap = PS[S_SDDCAP]
     if sd_max < math.inf or cap < math.inf:  # the acceleration cap, then the velocity bound
         torque_dd = sdd
-        sdd = clip_into(sdd, -cap, cap)
-        v_lo, v_hi = velocity_interval(sigma_d, sd_max, PS[S_VRATE])
+        if along:  # the joints' own rows (path_bounds)
+            a_lo, a_hi, v_lo, v_hi = path_bounds(PJ, sigma_d, PS[S_VRATE])
+            sdd = clip_into(sdd, a_lo, a_hi)
+        else:
+            sdd = clip_into(sdd, -cap, cap)
+            v_lo, v_hi = velocity_interval(sigma_d, sd_max, PS[S_VRATE])
         before = sdd
         sdd = clip_into(sdd, v_lo, v_hi)
         if sdd != before:
@@ -782,8 +948,14 @@ def dn_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
     if sigma >= sf:  # the end of the path: hold the goal
         fric = PS[S_FRIC] != 0.0
         damp = damping_on(PS, t)
+        along = PS[S_PATH] != 0.0
+        if along:
+            path_at(PJ, PS, sf, False)
         for i in range(n):
-            e = PJ[J_A, i] * sf + PJ[J_B, i] - q[i]
+            if along:
+                e = PJ[J_QD, i] - q[i]
+            else:
+                e = PJ[J_A, i] * sf + PJ[J_B, i] - q[i]
             ed = -v[i]
             fb = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
             fb, hh = with_parts(PJ, i, fb, PJ[J_H, i], ed, v[i], e, damp, fric)
@@ -796,9 +968,13 @@ def dn_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
         zd[1] = 0.0
         return False
     fb = PJ[J_AA]
-    sdd, empty = dn_acceleration(PJ, PS, t, q, v, sigma, sigma_d, PJ[J_K], PJ[J_H], fb)
-    for i in range(n):
-        PJ[J_TC, i] = PJ[J_K, i] * sdd + PJ[J_HF, i] + fb[i]  # eq. (38)
+    sdd, empty = dn_acceleration(PJ, PS, t, q, v, sigma, sigma_d, PJ[J_K], PJ[J_H], fb, False)
+    if PS[S_PATH] != 0.0:  # τ = K σ̈ + (K_c σ̇² + h + feedback), B of dn_acceleration
+        for i in range(n):
+            PJ[J_TC, i] = PJ[J_PK, i] * sdd + PJ[J_BB, i]
+    else:
+        for i in range(n):
+            PJ[J_TC, i] = PJ[J_K, i] * sdd + PJ[J_HF, i] + fb[i]  # eq. (38)
     if PS[S_ARM] != 0.0:  # the box of this (q, q̇), written by dn_acceleration
         arm_command(PJ)
     zd[0] = sigma_d
@@ -819,7 +995,7 @@ def dn_rate(
     for i in range(q.size):
         qx[i] = q[i] + v[i] * dt
     sdd, empty = dn_acceleration(
-        PJ, PS, t0 + dt, qx, v, sigma, sigma_d, PJ[J_KO], PJ[J_HO], PJ[J_AA]
+        PJ, PS, t0 + dt, qx, v, sigma, sigma_d, PJ[J_KO], PJ[J_HO], PJ[J_AA], True
     )
     return sigma_d, sdd, empty
 
@@ -867,17 +1043,28 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
     fric = PS[S_FRIC] != 0.0
     damp = damping_on(PS, t)
     integ = PS[S_INT] != 0.0
+    along = PS[S_PATH] != 0.0
+    if along:  # q_d(σ), and τ = K σ̈ + K_c σ̇² + …: A_i = K_i s, B_i = K_i γ + K_c,i σ̇² + …
+        path_at(PJ, PS, sigma, False)
     for i in range(n):
-        a = PJ[J_A, i]
-        e = a * sigma + PJ[J_B, i] - q[i]  # eq. (29)
-        ed = a * sigma_d - v[i]  # eq. (30)
+        if along:
+            e = PJ[J_QD, i] - q[i]  # eq. (29) along the path
+            ed = PJ[J_Q1, i] * sigma_d - v[i]  # eq. (30)
+        else:
+            a = PJ[J_A, i]
+            e = a * sigma + PJ[J_B, i] - q[i]  # eq. (29)
+            ed = a * sigma_d - v[i]  # eq. (30)
         fb = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
         fb, hh = with_parts(PJ, i, fb, PJ[J_H, i], ed, v[i], e, damp, fric)
         if integ:  # integral action's τ_I = k_I ξ (arrival.IntegralAction)
             fb = fb + PJ[J_KI, i] * z[2 + i]
         PJ[J_HF, i] = hh
-        k = PJ[J_K, i]
-        B[i] = k * gamma + hh + fb
+        if along:
+            k = PJ[J_PK, i]
+            B[i] = k * gamma + PJ[J_PC, i] * (sigma_d * sigma_d) + hh + fb
+        else:
+            k = PJ[J_K, i]
+            B[i] = k * gamma + hh + fb
         x = k * s
         A[i] = x
         ax = abs(x)
@@ -912,7 +1099,7 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
     PS[S_HLO] = lo
     PS[S_HHI] = hi
     if PS[S_SDMAX] < math.inf or PS[S_SDDCAP] < math.inf:
-        x = ts_kinematic(PS, t, c, cd, s, sd, sdd, cdd, kind)
+        x = ts_kinematic(PJ, PS, t, c, cd, s, sd, sdd, cdd, kind)
         if x != cdd:
             # the kinematic bounds took c̈ out of the torque interval: the combined interval
             # was empty (TimeScalingController.law)
@@ -952,7 +1139,10 @@ def integral_rate(
         if not settled:
             zd[2 + i] = 0.0
             continue
-        e = PJ[J_A, i] * sigma + PJ[J_B, i] - q[i]  # eq. (29)
+        if PS[S_PATH] != 0.0:  # q_d(σ) of this ts_law's path_at
+            e = PJ[J_QD, i] - q[i]
+        else:
+            e = PJ[J_A, i] * sigma + PJ[J_B, i] - q[i]  # eq. (29)
         x = z[2 + i]
         tc = PJ[J_TC, i]
         if e > 0.0:
@@ -986,20 +1176,49 @@ def next_sample_interval(
 
 @njit
 def ts_kinematic(
-    PS: Any, t: float, c: float, cd: float, s: float, sd: float, sdd: float, cdd: float, kind: float
+    PJ: Any,
+    PS: Any,
+    t: float,
+    c: float,
+    cd: float,
+    s: float,
+    sd: float,
+    sdd: float,
+    cdd: float,
+    kind: float,
 ) -> float:
     """c̈ after the acceleration and velocity bounds on the reference:
     clipped into the σ̈ cap, then into the velocity bound (continuous: the viability bound;
     sampled: σ̇ at the next sample under the mode the period will run in), which wins over
-    both the torque interval and the σ̈ cap (the braking law's held A, c̈^min, c̈^max in PS)."""
+    both the torque interval and the σ̈ cap (the braking law's held A, c̈^min, c̈^max in PS).
+    Along a path the σ̈ bounds are the joints' own (:func:`path_bounds`, q_d′ and q_d″ of this
+    ts_law's :func:`path_at`), mapped to c̈ = (σ̈ − γ)/s, and the sampled bound takes σ̇_max at
+    the path point the reference is at and at the one it will be at a period on
+    (:func:`path_speed_cap`)."""
     gamma = 2.0 * cd * sd + c * sdd  # eq. (27)
     x = cdd
     cap = PS[S_SDDCAP]
     sd_max = PS[S_SDMAX]
-    if cap < math.inf:
+    along = PS[S_PATH] != 0.0
+    period = PS[S_PERIOD]
+    if along:
+        sigma_d = cd * s + c * sd
+        a_lo, a_hi, v_lo, v_hi = path_bounds(PJ, sigma_d, PS[S_VRATE])
+        x = clip_into(x, (a_lo - gamma) / s, (a_hi - gamma) / s)
+        if sd_max < math.inf and period == 0.0:
+            before = x
+            x = clip_into(x, (v_lo - gamma) / s, (v_hi - gamma) / s)
+            if x != before:
+                PS[S_VCLIPS] += 1.0
+            return x
+        if sd_max < math.inf:  # sampled: σ̇_max here and a period on
+            s1, sd1 = sample_ahead(PS, t)
+            ahead = (c + cd * period) * s1
+            path_point(PS[int(PS[S_POFF]) :], ahead, PJ[J_QDA], PJ[J_Q1A], PJ[J_Q2A])
+            sd_max = min(path_speed_cap(PJ, J_Q1), path_speed_cap(PJ, J_Q1A))
+    elif cap < math.inf:
         x = clip_into(x, (-cap - gamma) / s, (cap - gamma) / s)
     if sd_max < math.inf:
-        period = PS[S_PERIOD]
         if period == 0.0:  # continuous: the viability bound
             v_lo, v_hi = scale_velocity_interval(c, cd, s, sd, gamma, sd_max, PS[S_VRATE])
             before = x
@@ -1475,17 +1694,26 @@ class FastLaw:
         from timescale.exceptions import SettingsError
         from timescale.plan.bang_bang import BangBangPlan
         from timescale.plan.line_plan import LinePlan
+        from timescale.plan.path import LinePath
 
-        n = controller.path.n
+        path = controller.path
+        n = path.n
         self.scheme = scheme
         self.n = n
         self.n_states = controller.n_states
+        #: the reference follows a packed path (q_d(σ) of timescale.plan.path_kernel), not
+        #: the line's a σ + b
+        self.along = not isinstance(path, LinePath)
         bound = controller.arm_bound
         table = None if bound is None else bound.mass
         nodes = ARM_NODES if table is None else table.shape[0] // max(n, 1)
-        PJ = np.zeros((J_ROWS + (nodes + 1) * n, n))  # the mass table and its work rows
-        PJ[J_A] = controller.a
-        PJ[J_B] = controller.b
+        if self.along and table is None:
+            nodes = 0  # the arm's M̂(q) comes from the bound's mass_of (refresh)
+        # M̂ and the held M̂ (along a path), the mass table and its work rows
+        PJ = np.zeros((J_ROWS + (nodes + 3) * n, n))
+        if not self.along:
+            PJ[J_A] = controller.a
+            PJ[J_B] = controller.b
         PJ[J_KP] = controller.kp
         PJ[J_KV] = controller.kv
         PJ[J_TMIN] = controller.torque_min
@@ -1516,6 +1744,26 @@ class FastLaw:
             PS[S_SIZE + 2 * m :] = plan.sdd_segment
         else:
             PS = np.zeros(S_SIZE)
+        #: q -> M̂(q) of the nominal model along a path where it is coupled (full), else None
+        self.mass: Any = None
+        #: q -> M̂(q) of the arm bound's projection along a path, else None
+        self.arm_mass: Any = None
+        if self.along:  # the path after everything else in PS, its M̂ rows, the joints' limits
+            PS = np.concatenate([PS, path.packed()])
+            PS[S_PATH] = 1.0
+            PS[S_POFF] = PS.size - path.packed().size
+            PJ[J_VLIM] = controller.limits.velocity_max
+            PJ[J_ALIM] = controller.limits.accel_max
+            inertia = model.inertia()
+            if inertia is None:
+                self.mass = model.mass
+                M = self.mass(path.start)
+            else:
+                M = np.diag(np.asarray(inertia, dtype=float))
+            PJ[J_ROWS : J_ROWS + n] = M
+            PJ[J_ROWS + n : J_ROWS + 2 * n] = M
+            if bound is not None and table is None and bound.mass_of is not None:
+                self.arm_mass = bound.mass_of
         g = controller.gains
         PS[S_KPC], PS[S_KVC], PS[S_ALPHA] = g.kpc, g.kvc, g.alpha
         PS[S_S0], PS[S_SF] = controller.path.s0, controller.path.sf
@@ -1545,7 +1793,10 @@ class FastLaw:
                 PJ[J_MON] = 1.0
                 PJ[J_MFROM] = bound.mass_from
                 PJ[J_MTO] = bound.mass_to
-                PJ[J_ROWS : J_ROWS + nodes * n] = table
+                PJ[J_ROWS + 2 * n : J_ROWS + (2 + nodes) * n] = table
+            elif self.arm_mass is not None:  # M̂(q) itself, written by refresh
+                PJ[J_MON] = 1.0
+                PJ[PJ.shape[0] - n :] = self.arm_mass(path.start)
         self.PJ = PJ
         self.PS = PS
         self.zd = np.zeros(controller.n_states)
@@ -1598,10 +1849,13 @@ class FastLaw:
         """The nominal model's k, h at the measurement (q, q̇) into rows J_K, J_H of ``PJ``
         (default this law's own; a lockstep batch passes its copy); with ``hold`` the previous
         ones first into J_KO, J_HO (the held measurement a tick advances over)."""
-        if self.constant_model:
-            return
         if PJ is None:
             PJ = self.PJ
+        if self.along:
+            self._refresh_along(q, v, hold, PJ)
+            return
+        if self.constant_model:
+            return
         if hold:
             PJ[J_HO] = PJ[J_H]
         if self.gravity is not None:  # k constant, h = ĝ(q)
@@ -1612,6 +1866,24 @@ class FastLaw:
             k, h = self.coefficients(q, v)
             PJ[J_K] = k
             PJ[J_H] = h
+
+    def _refresh_along(self, q: np.ndarray, v: np.ndarray, hold: bool, PJ: np.ndarray) -> None:
+        """refresh along a path: h (row J_H), M̂(q) of a coupled model (rows J_ROWS …) and
+        the arm bound's M̂(q) (the last n rows), the held ones first where ``hold``."""
+        n = self.n
+        if not self.constant_model:
+            if hold:
+                PJ[J_HO] = PJ[J_H]
+            if self.gravity is not None:
+                PJ[J_H] = self.gravity(q)
+            else:
+                PJ[J_H] = self.coefficients(q, v)[1]
+        if self.mass is not None:
+            if hold:
+                PJ[J_ROWS + n : J_ROWS + 2 * n] = PJ[J_ROWS : J_ROWS + n]
+            PJ[J_ROWS : J_ROWS + n] = self.mass(q)
+        if self.arm_mass is not None:
+            PJ[PJ.shape[0] - n :] = self.arm_mass(q)
 
     def tick(self, z: np.ndarray, t: float, q: np.ndarray, v: np.ndarray) -> bool:
         """One Controller.torque (see :func:`tick`) through the kernel's entry point."""
@@ -1650,6 +1922,8 @@ class FastLaw:
             self.refresh(q, v)
             PJ[J_KO] = PJ[J_K]
             PJ[J_HO] = PJ[J_H]
+            n = self.n
+            PJ[J_ROWS + n : J_ROWS + 2 * n] = PJ[J_ROWS : J_ROWS + n]
         if self._advance is None:
             from timescale import jit
 

@@ -153,7 +153,7 @@ class TimeScalingController(Controller):
         s, sd, _ = self.plan.at_time(t)
         sigma = z[:, 0] * s
         sigma_d = z[:, 1] * s + z[:, 0] * sd
-        return self.path(sigma), np.multiply.outer(sigma_d, self.a)
+        return self.path(sigma), self.path_velocity(sigma, sigma_d)
 
     def path_parameter(self, t: np.ndarray, z: np.ndarray) -> np.ndarray:
         return np.atleast_2d(z)[:, 0] * np.asarray(self.plan.at_time(t)[0])

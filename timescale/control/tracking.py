@@ -27,4 +27,4 @@ class TrackingController(Controller):
 
     def reference(self, t: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         s, sd, _ = self.plan.at_time(t)
-        return self.path(s), np.multiply.outer(sd, self.a)
+        return self.path(s), self.path_velocity(s, sd)

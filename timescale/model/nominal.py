@@ -77,6 +77,16 @@ class NominalModel(ABC):
         """h(q) [N m] as one call where k is constant and h is ĝ(q) alone, else None."""
         return None
 
+    def inertia(self) -> np.ndarray | None:
+        """m̂ [kg m^2], shape (n,), of a decoupled model (M̂ = diag m̂ along any path), None
+        for a coupled one (:meth:`mass`)."""
+        return None
+
+    def mass(self, q: np.ndarray) -> np.ndarray:
+        """M̂(q) [kg m^2], shape (n, n), of a coupled model at q [rad]: along a path the
+        feedforward is M̂ q̈_d = (M̂ q_d′) σ̈ + (M̂ q_d″) σ̇² (:mod:`timescale.control.kernels`)."""
+        raise NotImplementedError(f"the {self.name} model is decoupled: see inertia()")
+
     @abstractmethod
     def coefficients(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(k, h) [N m per unit p̈, N m] at the measured state q [rad], q̇ [rad/s]."""
@@ -89,8 +99,12 @@ class Diagonal(NominalModel):
     constant = True
 
     def __init__(self, m_hat: np.ndarray, a: np.ndarray) -> None:
-        self.k = np.asarray(m_hat, dtype=float) * np.asarray(a, dtype=float)
+        self.m_hat = np.asarray(m_hat, dtype=float)
+        self.k = self.m_hat * np.asarray(a, dtype=float)
         self.h = np.zeros_like(self.k)
+
+    def inertia(self) -> np.ndarray | None:
+        return self.m_hat
 
     def coefficients(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.k, self.h
@@ -102,13 +116,17 @@ class DiagonalGravity(NominalModel):
     name = "diagonal+gravity"
 
     def __init__(self, m_hat: np.ndarray, a: np.ndarray, robot: Robot, friction: bool = False):
-        self.k = np.asarray(m_hat, dtype=float) * np.asarray(a, dtype=float)
+        self.m_hat = np.asarray(m_hat, dtype=float)
+        self.k = self.m_hat * np.asarray(a, dtype=float)
         self.model = robot.model.copy()
         self.model.gravity.linear = np.array([0.0, 0.0, -robot.gravity])
         self.data = self.model.createData()
         self.friction = friction
         self.viscous = robot.viscous.copy()
         self.coulomb = robot.coulomb.copy()
+
+    def inertia(self) -> np.ndarray | None:
+        return self.m_hat
 
     def gravity_only(self) -> Callable[[np.ndarray], np.ndarray] | None:
         """ĝ(q), the very Pinocchio call of :meth:`coefficients` (without the friction)."""
@@ -130,6 +148,7 @@ class Full(NominalModel):
 
     def __init__(self, a: np.ndarray, robot: Robot, friction: bool = False) -> None:
         self.a = np.asarray(a, dtype=float)
+        self.robot = robot
         self.model = robot.model.copy()
         self.model.gravity.linear = np.array([0.0, 0.0, -robot.gravity])
         self.data = self.model.createData()
@@ -137,6 +156,9 @@ class Full(NominalModel):
         self.friction = friction
         self.viscous = robot.viscous.copy()
         self.coulomb = robot.coulomb.copy()
+
+    def mass(self, q: np.ndarray) -> np.ndarray:
+        return self.robot.mass_matrix(q)
 
     def coefficients(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         h = pin.rnea(self.model, self.data, q, v, self.zero).copy()  # C q̇ + g

@@ -1,4 +1,4 @@
-"""The plan interface: a path parameter s(t) along a straight joint path.
+"""The plan interface: a path parameter s(t) along a joint path (the straight line of eq. (5) or any other).
 
 Every plan the controllers and the simulator accept — the paper's bang-bang plan
 (:class:`~timescale.plan.bang_bang.BangBangPlan`) and the exact-model optimum
@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 if TYPE_CHECKING:
-    from timescale.plan.path import LinePath
+    from timescale.plan.path import JointPath
 
 
 @runtime_checkable
@@ -23,8 +23,9 @@ class Plan(Protocol):
     """
 
     @property
-    def path(self) -> LinePath:
-        """The straight path q_d(s) = a s + b of eq. (5)."""
+    def path(self) -> JointPath:
+        """The path q_d(s) the plan runs along (the straight line q_d(s) = a s + b of eq. (5),
+        or any :class:`~timescale.plan.path.JointPath`)."""
         ...
 
     @property

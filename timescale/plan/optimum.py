@@ -119,29 +119,20 @@ class Optimum:
     along: JointPath | None = field(default=None, repr=False, kw_only=True)
 
     @property
-    def path(self) -> LinePath:
-        """The straight path q_d(s) = a s + b, s ∈ [s0, sf], eq. (5), this profile runs along
-        (its start and goal the ones given, not a s0 + b rounded).
-
-        Raises:
-            SettingsError: the profile runs along another path (:attr:`geometry`): the
-                controllers follow straight lines only so far.
-        """
+    def path(self) -> JointPath:
+        """The path q_d(s), s ∈ [s0, sf], this profile runs along: the straight path
+        q_d(s) = a s + b of eq. (5) (its start and goal the ones given, not a s0 + b rounded),
+        or the path through waypoints it was planned on (``along``)."""
         if self.along is not None:
-            raise SettingsError(
-                "path",
-                self.along.kind,
-                "this plan runs along a path through waypoints; the controllers and the "
-                "simulator follow straight lines only so far (use .geometry for the path)",
-            )
+            return self.along
         return LinePath(
             a=self.a, b=self.b, s0=self.s0, sf=self.sf, q_start=self.q_start, q_goal=self.q_goal
         )
 
     @property
     def geometry(self) -> JointPath:
-        """The path q_d(s) the profile runs along, whatever its kind."""
-        return self.path if self.along is None else self.along
+        """The path q_d(s) the profile runs along, whatever its kind (:attr:`path`)."""
+        return self.path
 
     def sample(self, t: float) -> tuple[float, float, float]:
         """(s, ṡ, s̈) at one time t [s] as floats (the :class:`~timescale.plan.base.Plan` hot

@@ -87,11 +87,19 @@ def joint_trajectory(
 
 
 def planned(plan: Plan, joint_names: tuple[str, ...], t: np.ndarray) -> dict[str, Any]:
-    """The plan's joint trajectory at times t [s]: q_d(s), a ṡ, a s̈ (eq. 5)."""
+    """The plan's joint trajectory at times t [s]: q_d(s), q_d′ ṡ, q_d′ s̈ + q_d″ ṡ² (a ṡ, a s̈
+    on the line, eq. 5)."""
     s, sd, sdd = (np.atleast_1d(np.asarray(x, dtype=float)) for x in plan.at_time(t))
-    a = plan.path.a
-    q = np.asarray(plan.path(s), dtype=float).reshape(len(t), -1)
-    return joint_trajectory(joint_names, t, q, np.outer(sd, a), np.outer(sdd, a))
+    path = plan.path
+    q = np.asarray(path(s), dtype=float).reshape(len(t), -1)
+    a = getattr(path, "a", None)
+    if a is not None:
+        return joint_trajectory(joint_names, t, q, np.outer(sd, a), np.outer(sdd, a))
+    d1 = np.asarray(path(s, 1), dtype=float).reshape(len(t), -1)
+    d2 = np.asarray(path(s, 2), dtype=float).reshape(len(t), -1)
+    return joint_trajectory(
+        joint_names, t, q, d1 * sd[:, None], d1 * sdd[:, None] + d2 * (sd * sd)[:, None]
+    )
 
 
 def executed(result: SimulationResult, t: np.ndarray) -> dict[str, Any]:

@@ -231,7 +231,10 @@ def cost_row(
 
     batches["aba"] = (aba_batch, count)
     batches["dynamics"] = (dyn_batch, count)
+    from timescale.plan.path import LinePath
+
     path, names = plan.path, robot.joint_names
+    assert isinstance(path, LinePath)  # the cost study's tasks are lines
     tmin, tmax = robot.torque_min, robot.torque_max
     limits = plan.limits or tmin  # the task's limits (toppra gets the same: torque and velocity)
 

@@ -1,0 +1,146 @@
+"""The three controllers along any path (issue 21, item 4): the laws of
+:mod:`timescale.control.kernels` with q_d(σ) of a packed path (``PS[S_PATH]``), against
+independent references: the line's own laws where the path is a straight line, the exact
+inverse dynamics (zero tracking error with a perfect model: the curvature term K_c σ̇² is
+right), the joints' velocity limits on the reference, and the simulator's two loops."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from timescale import jit
+from timescale.control.base import Gains
+from timescale.experiment import Task, make_controller, run
+from timescale.model.robot import load_robot
+from timescale.plan.limits import Limits
+from timescale.plan.line_plan import plan_path
+from timescale.plan.path import BlendedPath, LinePath
+
+SCHEMES = ("tracking", "dahl_nielsen", "time_scaling")
+START = np.array([0.0, -1.2, 1.0, -1.0, -1.5, 0.0])
+VIA = np.array([0.4, -1.0, 0.6, -0.8, -1.2, 0.2])
+GOAL = np.array([0.8, -1.7, 1.0, -0.4, -1.1, -0.3])
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    return load_robot("ur5")
+
+
+def _line_and_segment(q0: np.ndarray, q1: np.ndarray) -> tuple[LinePath, BlendedPath]:
+    """The same straight line twice: as eq. (5)'s LinePath on the arc length (a = unit
+    direction) and as a BlendedPath through its two ends (one straight segment of the packed
+    path, evaluated by the path kernel)."""
+    seg = BlendedPath.through(np.array([q0, q1]), 0.0)
+    d = q1 - q0
+    u = d / np.linalg.norm(d)
+    line = LinePath(a=u, b=q0 - u * seg.s0, s0=seg.s0, sf=seg.sf)
+    return line, seg
+
+
+@pytest.mark.parametrize("model", ["diagonal", "diagonal+gravity", "full"])
+@pytest.mark.parametrize("period", [None, 1e-3])
+def test_a_straight_path_gives_the_lines_laws(ur5, model: str, period: float | None) -> None:
+    """Along a straight segment of a packed path every scheme's torque, ż and interval equal
+    those of the line's laws (the a σ + b arithmetic of eq. (5)) to rounding, with velocity and
+    acceleration limits active, continuous and sampled: the path-mode kernels (K = M̂ q_d′,
+    the joints' own velocity and acceleration rows) reduce to the line's."""
+    line, seg = _line_and_segment(START, GOAL)
+    m_hat = np.array([3.0, 3.0, 1.0, 0.2, 0.2, 0.1])
+    limits = Limits.from_robot(ur5, accel_max=8.0, velocity_scale=0.5)
+    plan_seg = plan_path(seg, m_hat, limits)  # the same profile on the line itself
+    plan = dataclasses.replace(plan_seg, along=None, a=line.a, b=line.b)
+    gains = Gains.from_bandwidth(m_hat, omega=30.0)
+    rng = np.random.default_rng(4)
+    for scheme in SCHEMES:
+        a = make_controller(scheme, plan, gains, m_hat, ur5, model, limits=limits)
+        b = make_controller(scheme, plan_seg, gains, m_hat, ur5, model, limits=limits)
+        a.period = b.period = period
+        for _ in range(20):
+            t = float(rng.uniform(0.0, plan.duration))
+            s = plan.sample(t)[0]
+            q = line(s) + rng.normal(0.0, 0.02, 6)
+            v = rng.normal(0.0, 0.5, 6)
+            if scheme == "time_scaling":  # ahead of the plan: the line's relaxation is off
+                z = np.array([rng.uniform(1.0, 1.1), rng.uniform(0.0, 0.5)])
+            elif scheme == "dahl_nielsen":
+                z = np.array([min(s, line.sf - 1e-3), rng.uniform(0.0, 1.5)])
+            else:
+                z = np.zeros(0)
+            ta, za = a.law(t, q, v, z)
+            tb, zb = b.law(t, q, v, z)
+            scale = 1.0 + np.max(np.abs(ta))
+            assert np.max(np.abs(ta - tb)) <= 1e-9 * scale, (scheme, t)
+            assert np.allclose(za, zb, rtol=1e-9, atol=1e-9), (scheme, t)
+
+
+def test_a_perfect_model_tracks_a_curved_path_exactly(ur5) -> None:
+    """With the full model of the very arm (UR5: no friction) and no arm bound, τ = M̂ q̈_d +
+    Ĉ q̇ + ĝ + feedback makes the error dynamics ë + K_v ė + K_p e = 0 from e(0) = 0: every
+    scheme's peak error along a blended path stays at the integrator's error (first order in
+    dt across the plan's s̈ jumps and the arcs' q_d″ jumps: 1.1e-5 rad at the default 1e-4 s,
+    2.5e-6 rad at 2e-5 s), a hundred times below the ~1e-2 rad that leaving out the curvature
+    term M̂ q_d″ σ̇² costs here (M̂ q_d″ σ̇² / k_p with σ̇ ≈ 3 rad/s on arcs of ~0.5 rad)."""
+    task = Task(ur5, START, GOAL, via=[VIA], model="full", schemes=SCHEMES, arm_bound=False)
+    rep = run(task)
+    assert rep.plan.path.kind == "blend"
+    for name, res in rep.results.items():
+        err = np.max(np.abs(res.q - res.q_ref))
+        assert err < 1e-4, (name, err)
+        assert res.arrived(task.goal_tol), name
+
+
+@pytest.mark.parametrize("rate", [None, 500.0])
+def test_references_along_a_path_stay_within_the_joint_velocity_limits(ur5, rate) -> None:
+    """At a lowered velocity scale the references of Dahl–Nielsen and time scaling along a
+    blended path keep |q̇_d,i| ≤ (1 + 1e-4) v_i on every joint (the per-joint viability rows of
+    kernels.path_bounds; sampled: σ̇_max at the path point a period on), and time scaling
+    arrives. Not 1 + 1e-9 as on the line: the nominal plan's velocity cap is taken at its grid
+    nodes (the plan itself runs at 1 + 4.3e-5 between two nodes on an arc here) and an RK4 step
+    across a break of the path (q_d″ jumps where an arc meets a segment) is first-order
+    accurate: time scaling's reference reached 1 + 4.1e-5 at the end of the arc."""
+    task = Task(
+        ur5,
+        START,
+        GOAL,
+        via=[VIA],
+        schemes=("dahl_nielsen", "time_scaling"),
+        velocity_scale=0.4,
+        rate=rate,
+    )
+    rep = run(task)
+    vmax = 0.4 * ur5.velocity_max
+    for name, res in rep.results.items():
+        ratio = float(np.max(np.abs(res.v_ref) / vmax))
+        assert ratio <= 1.0 + 1e-4, (name, ratio)
+    assert rep.results["time_scaling"].arrived(task.goal_tol)
+
+
+def test_the_compiled_loop_and_the_numpy_loop_agree_along_a_path(ur5) -> None:
+    """The simulator's compiled stages and its NumPy loop around the same kernels give the
+    same run along a blended path (time scaling, the defaults' arm bound with M̂(q) itself)."""
+    task = Task(ur5, START, GOAL, via=[VIA], schemes=("time_scaling",), duration=0.6)
+    fast = run(task).results["time_scaling"]
+    with jit.disabled():
+        slow = run(task).results["time_scaling"]
+    assert fast.q.shape == slow.q.shape
+    assert np.max(np.abs(fast.q - slow.q)) <= 1e-9
+    assert np.max(np.abs(fast.tau - slow.tau)) <= 1e-6 * (1 + np.max(np.abs(slow.tau)))
+
+
+def test_a_stop_at_a_waypoint_passes_it_at_rest(ur5) -> None:
+    """max_deviation = 0 stops the path at the waypoint (a rest point between two lines): the
+    time-scaling reference passes through the waypoint itself, at rest there."""
+    task = Task(ur5, START, GOAL, via=[VIA], max_deviation=0.0, schemes=("time_scaling",))
+    rep = run(task)
+    res = rep.results["time_scaling"]
+    d = np.linalg.norm(res.q_ref - VIA, axis=1)
+    k = int(np.argmin(d))
+    assert d[k] < 1e-3
+    assert float(np.max(np.abs(res.v_ref[k]))) < 0.05 * float(np.max(np.abs(res.v_ref)))
+    assert res.arrived(task.goal_tol)
+    assert math.isfinite(rep.plan.duration)
