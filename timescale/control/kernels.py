@@ -83,7 +83,11 @@ S_VCLIPS = 44
 # integral action (arrival.IntegralAction): flag, its t_f, band and speed; its state ξ is
 # z[2 : 2 + n] and its rows J_KI (k_I), J_XIMAX (ξ_max), J_GOAL (q_goal)
 S_INT, S_ITF, S_IBAND, S_ISPEED = 45, 46, 47, 48
-S_SIZE = 49
+# the plan clock of an external speed factor f (loop.LoopController.set_speed_factor;
+# plan_clock): 1.0 when the plan is sampled on it (0: at t itself, as without the factor), the
+# ramp's start t_w [s] with τ(t_w) [s] and f(t_w), the set point f*, the rate limit r [1/s]
+S_WARP, S_WT, S_WTAU, S_WF, S_WFT, S_WRATE = 49, 50, 51, 52, 53, 54
+S_SIZE = 55
 #: mode codes of ts_law (PS[S_KIND]): the linear flow of eq. (35), c̈ held, the braking law
 FREE, HELD, BRAKING = 0.0, 1.0, 2.0
 
@@ -98,26 +102,18 @@ A_MAX = 1e9
 
 @njit
 def sample(PS: Any, t: float) -> tuple[float, float, float]:
-    """(s, ṡ, s̈) at t: BangBangPlan.sample, or the sample written into PS by the caller."""
+    """(s, ṡ, s̈) at t: BangBangPlan.sample (:func:`bang_bang_sample`), or the sample written
+    into PS by the caller. On the plan clock of an external speed factor (PS[S_WARP] ≠ 0) a
+    bang-bang plan is sampled at τ(t) of :func:`plan_clock` and composed by
+    :func:`warp_sample` (another plan's sample is written so by the caller,
+    ``FastLaw.put_sample`` through the plan's warped ``sample``)."""
     if PS[S_BB] == 0.0:
         return PS[S_S], PS[S_SD], PS[S_SDD]
-    ts = PS[S_TS]
-    tf = PS[S_TF]
-    if t <= 0.0 or tf <= 0.0:
-        return PS[S_S0], 0.0, (PS[S_SDDMAX] if t == 0.0 and tf > 0.0 else 0.0)
-    if t <= ts:
-        return PS[S_S0] + 0.5 * PS[S_SDDMAX] * t * t, PS[S_SDDMAX] * t, PS[S_SDDMAX]
-    if t <= tf:
-        tb = PS[S_TB]
-        if t <= tb:  # coast (never for a bang–bang plan: t_b = t_s)
-            return PS[S_SS] + PS[S_SDS] * (t - ts), PS[S_SDS], 0.0
-        d = t - tb
-        return (
-            PS[S_SB] + PS[S_SDS] * d + 0.5 * PS[S_SDDMIN] * d * d,
-            PS[S_SDS] + PS[S_SDDMIN] * d,
-            PS[S_SDDMIN],
-        )
-    return PS[S_SF], 0.0, 0.0
+    if PS[S_WARP] != 0.0:
+        tau, f, fd = plan_clock(PS, t)
+        s, sd, sdd = bang_bang_sample(PS, tau)
+        return warp_sample(s, sd, sdd, f, fd)
+    return bang_bang_sample(PS, t)
 
 
 @njit
@@ -1671,3 +1667,63 @@ class FastLaw:
             if PS[S_PERIOD] > 0.0:
                 s1, sd1, _ = self.sample(t + PS[S_PERIOD])
                 PS[S_S1], PS[S_SD1] = s1, sd1
+
+
+# ---- the plan clock of an external speed factor (control.loop.LoopController) -----------------
+
+
+@njit
+def bang_bang_sample(PS: Any, t: float) -> tuple[float, float, float]:
+    """(s, ṡ, s̈) of the bang-bang plan packed in PS at its own time t [s]: BangBangPlan.sample,
+    eqs. (12)–(20) (bang–coast–bang under velocity limits)."""
+    ts = PS[S_TS]
+    tf = PS[S_TF]
+    if t <= 0.0 or tf <= 0.0:
+        return PS[S_S0], 0.0, (PS[S_SDDMAX] if t == 0.0 and tf > 0.0 else 0.0)
+    if t <= ts:
+        return PS[S_S0] + 0.5 * PS[S_SDDMAX] * t * t, PS[S_SDDMAX] * t, PS[S_SDDMAX]
+    if t <= tf:
+        tb = PS[S_TB]
+        if t <= tb:  # coast (never for a bang–bang plan: t_b = t_s)
+            return PS[S_SS] + PS[S_SDS] * (t - ts), PS[S_SDS], 0.0
+        d = t - tb
+        return (
+            PS[S_SB] + PS[S_SDS] * d + 0.5 * PS[S_SDDMIN] * d * d,
+            PS[S_SDS] + PS[S_SDDMIN] * d,
+            PS[S_SDDMIN],
+        )
+    return PS[S_SF], 0.0, 0.0
+
+
+@njit
+def plan_clock(PS: Any, t: float) -> tuple[float, float, float]:
+    """(τ [s], f, ḟ [1/s]) at t [s]: the plan clock τ̇ = f of an external speed factor f
+    (:class:`timescale.control.loop.LoopController`), f rate-limited toward its set point.
+
+    From the ramp's start t_w (PS[S_WT]) with τ(t_w) = τ_w, f(t_w) = f_w, f moves toward the set
+    point f* at the rate ±r [1/s] until it meets it, then stays there (r > 0, f_w, f* in [0, 1]):
+
+        f(t) = f_w ± r d for d = t − t_w < D = |f* − f_w| / r,   f* after,
+        τ(t) = τ_w + ∫_{t_w}^{t} f = τ_w + (f_w ± r d / 2) d,   τ_w + (f_w + f*) D / 2 + f* (d − D),
+
+    so τ and f are continuous (the reference's velocity f ṡ(τ) does not jump) and ḟ is ±r or 0.
+    Before t_w (d < 0: the one period a kernel advances over before the update that set a new
+    set point) f is held at f_w."""
+    d = t - PS[S_WT]
+    f0 = PS[S_WF]
+    ft = PS[S_WFT]
+    if d < 0.0 or ft == f0:
+        return PS[S_WTAU] + f0 * d, f0, 0.0
+    r = PS[S_WRATE]
+    dur = abs(ft - f0) / r
+    rate = r if ft > f0 else -r
+    if d < dur:
+        return PS[S_WTAU] + (f0 + 0.5 * rate * d) * d, f0 + rate * d, rate
+    return PS[S_WTAU] + 0.5 * (f0 + ft) * dur + ft * (d - dur), ft, 0.0
+
+
+@njit
+def warp_sample(s: float, sd: float, sdd: float, f: float, fd: float) -> tuple[float, float, float]:
+    """The plan's sample (s, ṡ, s̈) at τ seen on the clock τ̇ = f, τ̈ = ḟ: (s, f ṡ, f² s̈ + ḟ ṡ)
+    (ros2_controllers #1906: s₂(t) = s₁(τ), v₂ = v₁ τ̇, a₂ = a₁ τ̇² + v₁ τ̈)."""
+    return s, f * sd, f * f * sdd + fd * sd
