@@ -27,7 +27,8 @@ ros2_control                ``LoopController``
 state interfaces            ``position``, ``velocity`` of each joint (the q, q̇ passed in)
 command interface           ``effort`` of each joint (the τ returned)
 ``speed_scaling_factor``    :attr:`speed_scaling_factor`: c of eqs. (25)–(35), computed from
-                            the torque limits, not read from outside
+                            the torque limits, not read from outside; an operator's factor
+                            read from outside is :meth:`set_speed_factor` (f, composed with c)
 =========================  ================================================================
 
 :meth:`update` uses the *measured* period: the internal state (c, ċ for time scaling) is advanced
@@ -46,8 +47,24 @@ law's call and its output copies, a few hundred bytes per tick, freed at once;
 loop that does not read them pays nothing for them; with a finite ``path_tol`` every update
 evaluates the reference to decide ``aborted`` (a few small arrays).
 
-What this does not do yet (issue 22): start from a moving state, retarget the goal, an external
-speed factor, ``cancel``; those need changes of the laws.
+**The external speed factor** f ∈ [0, 1] (:meth:`set_speed_factor`: an operator's override,
+ros2_control's speed scaling read from outside) warps the plan's clock: the plan is sampled at
+τ(t) with τ̇ = f (:func:`~timescale.control.kernels.plan_clock`), so the sample the law sees is
+(s(τ), f ṡ(τ), f² s̈(τ) + ḟ ṡ(τ)) (:func:`~timescale.control.kernels.warp_sample`;
+ros2_controllers #1906's s₂(t) = s₁(τ), v₂ = v₁ τ̇, a₂ = a₁ τ̇² + v₁ τ̈), and time scaling's c
+acts on top of it (σ = c s(τ), eq. 25). f follows the set point f* at a bounded rate
+|ḟ| ≤ r (``speed_factor_rate``), see :class:`LoopController`. The plan's times (the states
+``moving``/``settling``, the arrival parts' t_f: damping, integral action, the braking law) are
+on the plan clock τ (:attr:`plan_time`): a paused arm is ``moving``, not ``settling``.
+:meth:`cancel` brakes along the path (f* = 0) and holds. With f = 1 throughout nothing of this
+runs: the torques are those without the factor, bit for bit.
+
+What this does not do yet (issue 22): start from a moving state, retarget the goal. A
+``retarget(goal)`` will need, from this module, the reference's state on the plan clock at the
+retarget (τ, f, ḟ and c, ċ: the new plan must start at σ = c s(τ) with the path velocity
+σ̇ = ċ s + c f ṡ(τ)), a new kernel PS for the new plan (the clock's slots carried over, f kept,
+τ restarted at 0 on the new plan), and the state machine's ``cancelled`` left for ``moving``
+(a retarget after :meth:`cancel` starts from the held point at rest).
 """
 
 from __future__ import annotations
@@ -58,11 +75,14 @@ from typing import TYPE_CHECKING, ClassVar, Protocol
 
 import numpy as np
 
+import timescale.control.kernels as K
 from timescale.control.base import Controller
 from timescale.exceptions import ConfigurationError, SettingsError
 
 if TYPE_CHECKING:
     from timescale.model.robot import Robot
+    from timescale.plan.base import Plan
+    from timescale.plan.path import LinePath
 
 
 _F64 = np.dtype(np.float64)
@@ -121,6 +141,59 @@ def joint_values(
     return out
 
 
+def stop_rate(plan: Plan) -> float:
+    """The default rate limit r [1/s] of the external speed factor: 1 / (t_f − t_peak), t_peak
+    the last time the plan's ṡ is at its peak (on 1001 samples of [0, t_f]; the switch time t_s
+    of a bang-bang plan, the end of the coast of a plan that coasts at its velocity cap). A
+    pause from the peak speed then decelerates the path at r ṡ_peak, the plan's own mean
+    deceleration from its peak to the goal, and takes as long as that braking.
+    Shorter or longer is a choice (``speed_factor_rate``): time scaling holds the torque limits
+    whatever r is (:class:`LoopController`)."""
+    t_f = float(plan.duration)
+    if not (math.isfinite(t_f) and t_f > 0.0):
+        return 1.0
+    times = np.linspace(0.0, t_f, 1001)
+    _, sd, _ = plan.at_time(times)
+    last = int(np.flatnonzero(sd >= (1.0 - 1e-9) * np.max(sd))[-1])
+    stop = t_f - float(times[last])
+    return 1.0 / max(stop, 1e-3 * t_f)
+
+
+class WarpedPlan:
+    """``plan`` seen on the plan clock τ̇ = f of an external speed factor: ``sample(t)`` is the
+    plan's sample at τ(t) composed with f(t), ḟ(t) (:func:`~timescale.control.kernels.warp_sample`),
+    the clock read from the kernel's ``PS`` (:func:`~timescale.control.kernels.plan_clock`).
+    A :class:`~timescale.plan.base.Plan` (``duration`` is the plan's t_f on its own clock):
+    ``FastLaw.put_sample`` samples it for a plan the kernels do not evaluate themselves, and
+    the scheme's ``reference`` reads it (:attr:`LoopController.desired`)."""
+
+    def __init__(self, plan: Plan, PS: np.ndarray) -> None:
+        self.plan = plan
+        self.PS = PS
+
+    @property
+    def path(self) -> LinePath:
+        return self.plan.path
+
+    @property
+    def duration(self) -> float:
+        return self.plan.duration
+
+    def sample(self, t: float) -> tuple[float, float, float]:
+        """(s, ṡ, s̈) at time t [s] on the warped clock [1, 1/s, 1/s^2]."""
+        tau, f, fd = K.plan_clock(self.PS, t)
+        s, sd, sdd = self.plan.sample(tau)
+        return K.warp_sample(s, sd, sdd, f, fd)  # type: ignore[no-any-return]
+
+    def at_time(self, t: object) -> tuple[object, object, object]:
+        """(s, ṡ, s̈) at the time(s) t [s]: floats for a float, arrays of t's shape else."""
+        arr = np.asarray(t, dtype=float)
+        if arr.ndim == 0:
+            return self.sample(float(arr))
+        out = np.array([self.sample(float(x)) for x in arr.ravel()]).reshape(arr.shape + (3,))
+        return out[..., 0], out[..., 1], out[..., 2]
+
+
 class LoopController:
     """One scheme's controller, driven by a loop with its own clock (ros2_control's shape).
 
@@ -131,14 +204,61 @@ class LoopController:
         path_tol: "aborted" once max_i |e_p,i| (the arm against the scheme's reference) exceeds
             it [rad or m]; inf: never.
         joint_names: the joints' names, for the messages (default: none).
+        speed_factor_rate: r [1/s], the rate limit of the external speed factor (|ḟ| ≤ r);
+            None: :func:`stop_rate` of the plan.
 
     States: ``inactive`` (before :meth:`activate`, after :meth:`deactivate`), ``moving`` (the
-    plan's clock before t_f), ``settling`` (after t_f, not yet at the goal), ``arrived`` (within
-    ``goal_tol`` and at rest, not latched: a push away returns to ``settling``), ``aborted``
-    (the arm left the path tolerance; :meth:`update` then refuses to move it).
+    plan's clock τ before t_f, paused or not), ``settling`` (τ ≥ t_f, not yet at the goal),
+    ``arrived`` (within ``goal_tol`` and at rest, not latched: a push away returns to
+    ``settling``), ``aborted`` (the arm left the path tolerance; :meth:`update` then refuses to
+    move it), ``stopping`` (after :meth:`cancel`, until f = 0 and the arm is within
+    ``goal_tol`` of the held point and at rest within ``rest_tol``), ``cancelled`` (there:
+    holding, not latched; :meth:`update` keeps holding, :meth:`set_speed_factor` is refused
+    until :meth:`activate`).
+
+    **The external speed factor** f (:meth:`set_speed_factor`). The plan is sampled on the
+    clock τ̇ = f (module docstring). f follows its set point f* with a rate limit, |ḟ| ≤ r,
+    reaching it in |f* − f| / r (:func:`~timescale.control.kernels.plan_clock`). Why a rate
+    limit: the reference's velocity is q̇_d = a σ̇, σ̇ = ċ s + c f ṡ(τ) (eqs. 25–26 on the warped
+    sample), continuous where f is; a step of f would step it by a c ṡ Δf. Its acceleration
+    σ̈ = c̈ s + γ, γ = 2 ċ f ṡ + c (f² s̈ + ḟ ṡ) (27), takes bounded jumps (±r c ṡ at the ramp's
+    ends), as the bang-bang plan's own s̈ does at its switch; a smooth filter would remove those
+    too but reaches f* = 0 only asymptotically (a pause that never quite stops). The torque:
+    with time scaling the c̈ interval (31)–(32) is computed from this sample, so the command
+    τ = A c̈ + B stays inside the torque limits whatever f does, wherever the interval is not
+    empty (the laws' rule, as without the factor); where the ramp asks more deceleration than
+    the torque leaves (a pause during the plan's own full-torque braking) c takes the
+    difference: c̈ held at its bound, c rises above 1 and the reference σ = c s(τ) brakes at the
+    torque limit past s(τ_pause), then c's loop (35) brings it back to s(τ_pause) along the
+    path; where the ramp up after a pause asks more acceleration than the torque leaves (a
+    pause in the plan's own full-torque acceleration) c falls below 1 instead, and the arm
+    arrives later than by the pause alone (``README``: +0.16 s on the paper's arm, none on
+    UR5). And while c < 1 (the reference behind the plan, eq. 25), f = 0 freezes the plan
+    point s(τ_p) but not c: the reference goes on to s(τ_p) at the pace of c's loop (35), so a
+    pause takes 1/r and c's return to take hold. Plain tracking (22) reads the same sample, its feedforward k (f² s̈ + ḟ ṡ) + h: it
+    knows no torque limit (the actuator's saturation (2) clips it, as without the factor), and
+    the extra path acceleration is at most r ṡ. Dahl–Nielsen's reference runs on its own
+    velocity profile (42) over the path, not on the plan's clock: the factor is refused for it.
+
+    **cancel** (:meth:`cancel`). ``decelerate=True`` sets f* = 0 at the rate r: the reference
+    decelerates along the path, σ̇ = c f ṡ(τ) + ċ s going to 0 as f does, the torque within the
+    limits as for a pause (time scaling's c̈ interval), and the plan clock stops at τ_c, where
+    f reaches 0; the arm then holds s(τ_c) (c → 1, eq. 35) — the point the reference stopped at
+    (or, where the braking asked more than the torque allows, the point c brings it back to).
+    ``decelerate=False``: f = 0 at once, the reference's path point held where it is (its
+    velocity steps to ċ s: the arm brakes with what its torque leaves and is pulled back to that
+    point).
     """
 
-    STATES: ClassVar[tuple[str, ...]] = ("inactive", "moving", "settling", "arrived", "aborted")
+    STATES: ClassVar[tuple[str, ...]] = (
+        "inactive",
+        "moving",
+        "settling",
+        "arrived",
+        "aborted",
+        "stopping",
+        "cancelled",
+    )
 
     def __init__(
         self,
@@ -147,10 +267,17 @@ class LoopController:
         rest_tol: float = 1e-2,
         path_tol: float = math.inf,
         joint_names: Sequence[str] = (),
+        speed_factor_rate: float | None = None,
     ) -> None:
         for name, val in (("goal_tol", goal_tol), ("rest_tol", rest_tol), ("path_tol", path_tol)):
             if not (isinstance(val, int | float) and val > 0 and not math.isnan(val)):
                 raise SettingsError(name, val, "must be positive")
+        if speed_factor_rate is None:
+            speed_factor_rate = stop_rate(controller.plan)
+        if not _positive(speed_factor_rate):
+            raise SettingsError(
+                "speed_factor_rate", speed_factor_rate, "must be positive and finite [1/s]"
+            )
         self.controller = controller
         n = self.n = controller.path.n
         self.joint_names = tuple(joint_names)
@@ -179,6 +306,28 @@ class LoopController:
         self._ones = np.ones(n)
         self._excess = np.zeros(())
         controller.warm_up()
+        # the external speed factor: the plan clock lives in the slots of the kernel that
+        # Controller.torque ticks (kernels.plan_clock); None for a law of the class's own
+        self.speed_factor_rate = float(speed_factor_rate)
+        self._fast = controller.fast()
+        self._view: WarpedPlan | None = None
+        self._deadlines = (0.0, 0.0, 0.0)
+        if self._fast is not None:
+            PS = self._fast.PS
+            self._view = WarpedPlan(controller.plan, PS)
+            self._plan_sample = self._fast.sample
+            # the arrival parts' t_f (damping, braking law, integral action), on the plan clock
+            self._deadlines = (float(PS[K.S_DTF]), float(PS[K.S_BTF]), float(PS[K.S_ITF]))
+        self._target = 1.0  # f*
+        self._f = 1.0  # f at the last update
+        self._pending = False  # a new set point, seen at the next update
+        self._jump = False  # cancel(decelerate=False): f = 0 at the next update
+        self._warped = False  # the plan is on the clock τ (kernels.S_WARP)
+        self._cancelled = False
+        self._t = 0.0  # the last update's time − t0 [s]
+        self._plan_t = 0.0  # τ at the last update [s]
+        self._hold = np.zeros(n)  # the path point a cancel holds, q_d(s(τ_c)) [rad]
+        self._held = False  # f reached 0 after cancel: _hold is set
 
     @classmethod
     def for_task(
@@ -203,6 +352,7 @@ class LoopController:
         joint_values(v, self.n, "v", self.joint_names, v_new)
         self._current = 1 - self._current
         self.controller.reset()
+        self._unwarp()
         self.t0 = time
         self.time = None
         self._deactivated = False
@@ -212,6 +362,99 @@ class LoopController:
         """Stop: :meth:`update` refuses to run until :meth:`activate` is called again."""
         self.state = "inactive"
         self._deactivated = True
+
+    def set_speed_factor(self, factor: float) -> None:
+        """The operator's speed factor f* ∈ [0, 1] (0: pause along the path, 1: the plan's
+        speed), followed by f from the next :meth:`update` on at the rate limit
+        ``speed_factor_rate`` (:class:`LoopController`). :meth:`activate` sets it back to 1.
+
+        Raises:
+            ConfigurationError: not a finite number in [0, 1]; the controller is cancelled,
+                inactive or aborted; the scheme cannot take it (Dahl–Nielsen, a law of its
+                own).
+        """
+        if not (_number(factor) and 0.0 <= factor <= 1.0):  # NaN fails too
+            raise ConfigurationError(
+                "speed_factor", factor, "must be a finite number in [0, 1] (0 pauses, 1: the plan)"
+            )
+        self._may_warp("speed_factor", factor)
+        if self._cancelled:
+            raise ConfigurationError(
+                "speed_factor",
+                factor,
+                "the controller was cancelled (it holds): activate it again before moving it",
+            )
+        self._target = float(factor)
+        self._pending = True
+
+    def cancel(self, decelerate: bool = True) -> None:
+        """Stop the motion and hold (:class:`LoopController`): ``decelerate`` brakes along the
+        path (f* = 0 at the rate limit), else the reference's path point is held at once
+        (f = 0 at the next :meth:`update`). The state is ``stopping``, then ``cancelled``;
+        :meth:`update` keeps holding until :meth:`activate` or :meth:`deactivate`.
+
+        Raises:
+            ConfigurationError: the controller is inactive or aborted; the scheme cannot take
+                the factor (Dahl–Nielsen, a law of its own).
+        """
+        self._may_warp("cancel", decelerate)
+        self._cancelled = True
+        self._target = 0.0
+        self._pending = True
+        if not decelerate:
+            self._jump = True
+
+    def _may_warp(self, what: str, value: object) -> None:
+        """Refuse a speed factor where it cannot act (one line)."""
+        state = self.state
+        if state == "inactive" or state == "aborted":
+            self._refuse(state)
+        if self._fast is None or self.controller.scheme == "dahl_nielsen":
+            raise ConfigurationError(
+                what,
+                value,
+                f"{self.controller.scheme or type(self.controller).__name__} does not run on "
+                "the plan's clock (Dahl–Nielsen follows its own profile (42)): no speed factor",
+            )
+
+    def _rebase(self, t: float) -> None:
+        """Start f's ramp toward the set point at t [s] (kernels.plan_clock), from τ(t), f(t)."""
+        self._pending = False
+        fast = self._fast
+        if fast is None:
+            return
+        PS = fast.PS
+        if self._warped:
+            tau, f, _ = K.plan_clock(PS, t)
+        elif self._target == 1.0 and not self._jump:
+            return  # f = 1 throughout: the plan's own clock, bit for bit
+        else:
+            tau, f = t, 1.0
+        if self._jump:
+            f = 0.0
+            self._jump = False
+        PS[K.S_WT] = t
+        PS[K.S_WTAU] = tau
+        PS[K.S_WF] = f
+        PS[K.S_WFT] = self._target
+        PS[K.S_WRATE] = self.speed_factor_rate
+        PS[K.S_WARP] = 1.0
+        if not fast.bang_bang:  # FastLaw.put_sample samples the plan on the clock
+            fast.sample = self._view.sample  # type: ignore[union-attr]
+        self._warped = True
+
+    def _unwarp(self) -> None:
+        """Back to the plan's own clock, f = f* = 1, not cancelled (activate)."""
+        self._target = 1.0
+        self._f = 1.0
+        self._pending = self._jump = self._cancelled = self._held = False
+        self._t = self._plan_t = 0.0
+        if self._warped and self._fast is not None:
+            PS = self._fast.PS
+            PS[K.S_WARP] = 0.0
+            PS[K.S_DTF], PS[K.S_BTF], PS[K.S_ITF] = self._deadlines
+            self._fast.sample = self._plan_sample
+        self._warped = False
 
     # ---- the loop ---------------------------------------------------------------------------
     def update(self, time: float, period: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -263,11 +506,26 @@ class LoopController:
         ctrl = self.controller
         ctrl.period = period  # the next-sample velocity bound looks one period ahead
         t = time - self.t0
+        if self._pending:
+            self._rebase(t)
+        plan_t = t
+        if self._warped:  # the plan's times on its clock τ: the parts' t_f shifted by t − τ
+            PS = self._fast.PS  # type: ignore[union-attr]
+            plan_t, self._f, _ = K.plan_clock(PS, t)
+            lag = t - plan_t
+            damping, braking, integral = self._deadlines
+            PS[K.S_DTF] = damping + lag
+            PS[K.S_BTF] = braking + lag
+            PS[K.S_ITF] = integral + lag
+        self._t = t
+        self._plan_t = plan_t
         np.copyto(self._tau, ctrl.torque(t, q, v))
         self.time = time
         if self.path_tol < math.inf and self._path_error() > self.path_tol:
             self.state = "aborted"
-        elif t < self._t_final:
+        elif self._cancelled:
+            self.state = "cancelled" if self._holding(q, v) else "stopping"
+        elif plan_t < self._t_final:
             self.state = "moving"
         elif self._within_bands(q, v):
             self.state = "arrived"
@@ -279,6 +537,19 @@ class LoopController:
         """max_i |q_goal,i − q_i| ≤ goal_tol and max_i |q̇_i| ≤ rest_tol, without an allocation
         (NumPy's reductions allocate; a dot product into a 0-d array does not)."""
         return self._within(q, self.goal, self.goal_tol, self._goal_band) and self._within(
+            v, self._zeros, self.rest_tol, self._rest_band
+        )
+
+    def _holding(self, q: np.ndarray, v: np.ndarray) -> bool:
+        """After a cancel: f = 0, and the arm within the bands of the held point q_d(s(τ_c))
+        (where c returns to, eq. 35) and at rest."""
+        if self._f != 0.0:
+            return False
+        if not self._held:  # the plan clock just stopped at τ_c
+            s = self.controller.plan.sample(self._plan_t)[0]
+            np.copyto(self._hold, self.controller.path(np.array([s]))[0])
+            self._held = True
+        return self._within(q, self._hold, self.goal_tol, self._goal_band) and self._within(
             v, self._zeros, self.rest_tol, self._rest_band
         )
 
@@ -315,8 +586,19 @@ class LoopController:
     # ---- what the loop can read -------------------------------------------------------------
     @property
     def plan_time(self) -> float:
-        """The plan's clock at the last update [s] (0 before the first)."""
-        return 0.0 if self.time is None else self.time - self.t0
+        """The plan's clock τ at the last update [s] (0 before the first): the time since
+        :meth:`activate` while the speed factor stayed 1, less where it was lower."""
+        return 0.0 if self.time is None else self._plan_t
+
+    @property
+    def speed_factor(self) -> float:
+        """The external speed factor f at the last update (1 unless set, :meth:`set_speed_factor`)."""
+        return self._f
+
+    @property
+    def speed_factor_target(self) -> float:
+        """Its set point f* (0 after :meth:`cancel`)."""
+        return self._target
 
     @property
     def torque(self) -> np.ndarray:
@@ -351,9 +633,17 @@ class LoopController:
     def desired(self) -> tuple[np.ndarray, np.ndarray]:
         """The scheme's reference (q_d [rad], q̇_d [rad/s]) at the last update, shape (n,) each
         (:meth:`Controller.reference <timescale.control.base.Controller.reference>`)."""
-        q_d, v_d = self.controller.reference(
-            np.array([self.plan_time]), self.controller.state[None, :]
-        )
+        ctrl = self.controller
+        t = np.array([0.0 if self.time is None else self._t])
+        if not self._warped:
+            q_d, v_d = ctrl.reference(t, ctrl.state[None, :])
+            return q_d[0], v_d[0]
+        plan = ctrl.plan
+        ctrl.plan = self._view  # type: ignore[assignment]  # the scheme's reference on the clock
+        try:
+            q_d, v_d = ctrl.reference(t, ctrl.state[None, :])
+        finally:
+            ctrl.plan = plan
         return q_d[0], v_d[0]
 
     @property
