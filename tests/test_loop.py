@@ -15,7 +15,7 @@ import pytest
 
 from timescale.control.loop import LoopController
 from timescale.control.sampled import SampledController
-from timescale.exceptions import ConfigurationError
+from timescale.exceptions import ConfigurationError, SettingsError
 from timescale.experiment import Task, loop_controller
 from timescale.sim.plant import PinocchioPlant
 from timescale.studies.bench.loop import drive_loop
@@ -212,3 +212,205 @@ def ctrl_errors(ctrl: LoopController) -> list[str]:
             out.append(str(exc))
     assert out
     return out
+
+
+# ---- the external speed factor and cancel (issue 22, item 3) -------------------------------
+
+
+def _drive(ctrl: LoopController, robot, seconds: float, events=()) -> dict:  # type: ignore[no-untyped-def, type-arg]
+    """``ctrl`` on the Pinocchio plant at 1 kHz from rest at 0 (substeps of 0.1 ms) for
+    ``seconds`` [s]; ``events``: (t, call(ctrl)) made before the update at t. Per update: the
+    time, q, q̇, the command before saturation, the reference (q_d, q̇_d), f and the state."""
+    plant = PinocchioPlant(robot)
+    q, v = np.zeros(robot.n), np.zeros(robot.n)
+    ctrl.activate(0.0, q, v)
+    at = {round(t / PERIOD): call for t, call in events}
+    rec: dict[str, list] = {k: [] for k in ("t", "q", "v", "cmd", "qd", "vd", "f", "state")}  # type: ignore[type-arg]
+    for k in range(round(seconds / PERIOD)):
+        if k in at:
+            at[k](ctrl)
+        tau = ctrl.update(k * PERIOD, PERIOD, q, v)
+        q_d, v_d = ctrl.desired
+        for key, x in (("t", k * PERIOD), ("q", q), ("v", v), ("qd", q_d), ("vd", v_d)):
+            rec[key].append(np.copy(x))
+        rec["cmd"].append(ctrl.controller.last_command.copy())
+        rec["f"].append(ctrl.speed_factor)
+        rec["state"].append(ctrl.state)
+        for _ in range(10):
+            q, v = plant.step(q, v, tau, PERIOD / 10)
+    return {k: (x if k == "state" else np.array(x)) for k, x in rec.items()}
+
+
+def _beyond(ctrl: LoopController, cmd: np.ndarray) -> float:
+    """How far [N m] the commands (before the actuator's saturation) went past the limits."""
+    c = ctrl.controller
+    return float(max(np.max(cmd - c.torque_max), np.max(c.torque_min - cmd)))
+
+
+def test_speed_factor_one_is_bit_identical(paper_robot) -> None:  # type: ignore[no-untyped-def]
+    """An operator who keeps f* = 1 (set before the motion and at two ticks of it) changes
+    nothing: the torques of the whole closed-loop run equal those of the run without the
+    factor, bit for bit; f* = 0.999 does change them (the factor acts)."""
+    ctrl = loop_controller(Task(paper_robot, np.zeros(2), GOAL))
+    ones = [(t, lambda c: c.set_speed_factor(1.0)) for t in (0.0, 0.1, 0.3)]
+    plain = _drive(ctrl, paper_robot, 0.6)
+    kept = _drive(ctrl, paper_robot, 0.6, ones)
+    assert np.array_equal(plain["cmd"], kept["cmd"]) and np.array_equal(plain["q"], kept["q"])
+    assert kept["f"].min() == kept["f"].max() == 1.0
+    slower = _drive(ctrl, paper_robot, 0.6, [(0.1, lambda c: c.set_speed_factor(0.999))])
+    assert not np.array_equal(plain["cmd"], slower["cmd"])
+
+
+@pytest.mark.parametrize("plan", ["line_plan", "bang_bang"])
+def test_a_pause_holds_the_arm_on_its_path_and_resumes(paper_robot, plan: str) -> None:  # type: ignore[no-untyped-def]
+    """f* = 0 at t1 = 0.4 t_f, f* = 1 at t2 = t1 + 0.5 s, on the true arm (1 kHz): the defaults'
+    phase-plane plan (sampled in Python) and the paper's bang-bang plan (sampled in the kernel).
+    f follows at its rate limit; the reference's velocity never jumps (between two ticks it
+    changes by no more than the run without the pause's largest change, × 1.1); the commands
+    stay inside the torque limits (1e-9 N m); the arm is at rest (< 0.02 rad/s) and the
+    reference moves by less than 1e-3 rad (c's last return to 1) in the last 0.15 s of the
+    pause, the state "moving" all along (a paused arm is not settling); the plan's clock τ
+    ends behind the wall clock by exactly the pause (∫ (1 − f) dt = t2 − t1 for two full
+    ramps); with the defaults the arm then arrives, its
+    time to goal longer by the pause to within [−10, +200] ms."""
+    from timescale.sim.result import time_to_goal
+
+    make = Task if plan == "line_plan" else Task.paper_defaults
+    ctrl = loop_controller(make(paper_robot, np.zeros(2), GOAL))
+    t_f = ctrl.controller.plan.duration
+    t1 = round(0.4 * t_f, 3)
+    t2 = t1 + 0.5
+    events = [(t1, lambda c: c.set_speed_factor(0.0)), (t2, lambda c: c.set_speed_factor(1.0))]
+    plain = _drive(ctrl, paper_robot, 1.5)
+    paused = _drive(ctrl, paper_robot, 2.0, events)
+    r = ctrl.speed_factor_rate
+    f, t = paused["f"], paused["t"]
+    assert np.all(np.abs(np.diff(f)) <= r * PERIOD * (1 + 1e-9))  # the rate limit
+    assert f[t < t1].min() == 1.0 and np.all(f[(t >= t1 + 1 / r) & (t < t2)] == 0.0)
+    assert np.all(f[t >= t2 + 1 / r] == 1.0)
+    jump = np.max(np.abs(np.diff(paused["vd"], axis=0)))
+    assert jump <= 1.1 * np.max(np.abs(np.diff(plain["vd"], axis=0)))
+    assert _beyond(ctrl, paused["cmd"]) <= 1e-9
+    hold = (t >= t2 - 0.15) & (t < t2)
+    assert np.max(np.abs(paused["v"][hold])) < 0.02
+    assert np.ptp(paused["qd"][hold], axis=0).max() < 1e-3
+    assert all(s == "moving" for s, x in zip(paused["state"], t, strict=True) if x < t2)
+    assert t[-1] - ctrl.plan_time == pytest.approx(t2 - t1, abs=1e-9)
+    if plan == "line_plan":
+        assert paused["state"][-1] == "arrived"
+        before = time_to_goal(plain["t"], plain["q"], ctrl.goal, ctrl.goal_tol)
+        after = time_to_goal(t, paused["q"], ctrl.goal, ctrl.goal_tol)
+        assert before is not None and after is not None
+        assert -0.01 <= after - before - (t2 - t1) <= 0.2
+
+
+def test_cancel_brakes_along_the_path_and_holds(paper_robot) -> None:  # type: ignore[no-untyped-def]
+    """``cancel()`` at 0.4 t_f (the defaults, 1 kHz, the true arm): "moving", then "stopping",
+    then "cancelled" for good; the commands inside the torque limits; the arm stays on the
+    line to the goal and never moves back along it by more than the run's peak tracking error,
+    the reference not at all; it holds, at rest, a point of the path short of the goal, and
+    ``update`` keeps holding it; ``set_speed_factor`` is then refused. ``cancel(decelerate=
+    False)`` holds the reference's point at once: stopped sooner, held likewise."""
+    ctrl = loop_controller(Task(paper_robot, np.zeros(2), GOAL))
+    t_c = round(0.4 * ctrl.controller.plan.duration, 3)
+    run = _drive(ctrl, paper_robot, 1.2, [(t_c, lambda c: c.cancel())])
+    states = [s for i, s in enumerate(run["state"]) if i == 0 or s != run["state"][i - 1]]
+    assert states == ["moving", "stopping", "cancelled"]
+    assert _beyond(ctrl, run["cmd"]) <= 1e-9
+    u = GOAL / np.linalg.norm(GOAL)
+    along = run["q"] @ u
+    off = np.max(np.abs(run["q"] - np.outer(along, u)))
+    assert off <= np.max(np.abs(run["qd"] - run["q"]))
+    ref = run["qd"] @ u
+    assert np.max(np.maximum.accumulate(ref) - ref) <= 1e-9  # the reference never goes back
+    assert np.max(np.maximum.accumulate(along) - along) <= np.max(np.abs(run["qd"] - run["q"]))
+    held = run["q"][-1].copy()
+    assert np.max(np.abs(run["v"][-1])) < 1e-2 and 0.1 < held @ u < 0.9 * GOAL @ u
+    q, v = held.copy(), np.zeros(2)
+    for k in range(200):  # update after cancel holds
+        tau = ctrl.update(1.2 + k * PERIOD, PERIOD, q, v)
+        assert ctrl.state == "cancelled" and np.all(np.isfinite(tau))
+    assert np.max(np.abs(ctrl.desired[0] - held)) <= ctrl.goal_tol
+    with pytest.raises(ConfigurationError, match="cancelled .* activate it again"):
+        ctrl.set_speed_factor(1.0)
+    hard = _drive(ctrl, paper_robot, 1.2, [(t_c, lambda c: c.cancel(decelerate=False))])
+    assert hard["state"][-1] == "cancelled" and np.max(np.abs(hard["v"][-1])) < 1e-2
+    assert hard["q"][-1] @ u < held @ u  # f = 0 at once: stopped sooner
+
+
+def test_speed_factor_bad_input_is_refused(paper_robot) -> None:  # type: ignore[no-untyped-def]
+    """One-line ConfigurationErrors naming the value: a factor outside [0, 1], NaN, inf or not
+    a number; a factor or a cancel before activate or after deactivate (and ``update`` after
+    deactivate refuses); a factor for Dahl–Nielsen, whose reference does not run on the plan's
+    clock; a rate limit ≤ 0 is a SettingsError."""
+    task = Task(paper_robot, np.zeros(2), GOAL)
+    ctrl = loop_controller(task)
+    q = np.zeros(2)
+    with pytest.raises(ConfigurationError, match="inactive"):
+        ctrl.set_speed_factor(0.5)
+    ctrl.activate(0.0, q, q)
+    for bad in (1.5, -0.1, math.nan, math.inf, -math.inf, "0.5", None, True):
+        with pytest.raises(
+            ConfigurationError, match=r"speed_factor: must be a finite number in \[0, 1\]"
+        ) as err:
+            ctrl.set_speed_factor(bad)  # type: ignore[arg-type]
+        assert "\n" not in str(err.value) and f"got {bad}" in str(err.value)
+    ctrl.set_speed_factor(0)  # the ends are fine, ints too
+    ctrl.set_speed_factor(np.float64(1.0))
+    ctrl.deactivate()
+    for call in (lambda: ctrl.set_speed_factor(0.5), lambda: ctrl.cancel()):
+        with pytest.raises(ConfigurationError, match="deactivated: activate it again"):
+            call()
+    with pytest.raises(ConfigurationError, match="deactivated: activate it again"):
+        ctrl.update(0.1, PERIOD, q, q)
+    dn = LoopController(task.controller("dahl_nielsen"))
+    dn.activate(0.0, q, q)
+    with pytest.raises(ConfigurationError, match="dahl_nielsen does not run on the plan's clock"):
+        dn.set_speed_factor(0.5)
+    for rate in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(SettingsError, match="speed_factor_rate: must be positive"):
+            LoopController(ctrl.controller, speed_factor_rate=rate)
+
+
+def test_update_with_a_speed_factor_allocates_nothing_of_its_own(paper_robot) -> None:  # type: ignore[no-untyped-def]
+    """With f = 0.5 (the plan on the warped clock), 900 steady-state updates: with the law
+    replaced by one that allocates nothing, no more memory held, even for an instant, than by
+    as many calls of the compiled plan clock alone (kernels.clock_update, the one call the
+    factor adds: its argument tuple, freed at once); with the real law (the plan sampled on the clock in
+    Python), no block left behind by the updates under the loop's code (to a few floats)."""
+    ctrl, args = _settled(paper_robot)
+    ctrl.set_speed_factor(0.5)
+    for a in args[:100]:  # f reaches 0.5 within 0.5 / r = 45 ms
+        ctrl.update(*a)
+    assert ctrl.speed_factor == 0.5 and ctrl.plan_time < args[99][0]
+    tracemalloc.start(25)
+    try:
+        for a in args[100:110]:  # what the updates replace is then traced too
+            ctrl.update(*a)
+        before = tracemalloc.take_snapshot()
+        for a in args[110:]:
+            ctrl.update(*a)
+        after = tracemalloc.take_snapshot()
+    finally:
+        tracemalloc.stop()
+    mine = [tracemalloc.Filter(True, LoopController.update.__code__.co_filename, all_frames=True)]
+    grown = after.filter_traces(mine).compare_to(before.filter_traces(mine), "traceback")
+    # a few floats the controller keeps (f, τ) come from CPython's free list or from malloc,
+    # so tracemalloc may see ±a few of them; a block left by every update would be 790
+    assert abs(sum(d.count_diff for d in grown)) <= 4, [
+        "\n".join(d.traceback.format()) for d in grown if d.count_diff
+    ]
+    held = np.array([1.0, -1.0])
+    ctrl.controller.torque = lambda t, q, v: held  # type: ignore[method-assign]
+
+    clock, PS = ctrl._clock_update, ctrl.controller.fast().PS
+
+    def clock_alone(time: float, period: float, q: np.ndarray, v: np.ndarray) -> None:
+        clock(PS, time)  # the compiled clock's call: its argument tuple, as the law's call
+
+    later = [(t + 2.0, p, q, v) for t, p, q, v in args[100:]]
+    for a in later[:10]:
+        ctrl.update(*a)
+    assert ctrl.speed_factor == 0.5
+    idle = _traced_peak(clock_alone, later[10:])
+    assert _traced_peak(ctrl.update, later[10:]) <= idle

@@ -87,7 +87,10 @@ S_INT, S_ITF, S_IBAND, S_ISPEED = 45, 46, 47, 48
 # plan_clock): 1.0 when the plan is sampled on it (0: at t itself, as without the factor), the
 # ramp's start t_w [s] with τ(t_w) [s] and f(t_w), the set point f*, the rate limit r [1/s]
 S_WARP, S_WT, S_WTAU, S_WF, S_WFT, S_WRATE = 49, 50, 51, 52, 53, 54
-S_SIZE = 55
+# … and (clock_update) τ and f at the last update, the parts' t_f as packed (damping, braking
+# law, integral action: S_DTF, S_BTF, S_ITF then hold them shifted onto the wall clock)
+S_WNOW, S_WFNOW, S_WDTF, S_WBTF, S_WITF = 55, 56, 57, 58, 59
+S_SIZE = 60
 #: mode codes of ts_law (PS[S_KIND]): the linear flow of eq. (35), c̈ held, the braking law
 FREE, HELD, BRAKING = 0.0, 1.0, 2.0
 
@@ -1727,3 +1730,24 @@ def warp_sample(s: float, sd: float, sdd: float, f: float, fd: float) -> tuple[f
     """The plan's sample (s, ṡ, s̈) at τ seen on the clock τ̇ = f, τ̈ = ḟ: (s, f ṡ, f² s̈ + ḟ ṡ)
     (ros2_controllers #1906: s₂(t) = s₁(τ), v₂ = v₁ τ̇, a₂ = a₁ τ̇² + v₁ τ̈)."""
     return s, f * sd, f * f * sdd + fd * sd
+
+
+@njit
+def clock_update(PS: Any, t: float) -> int:
+    """The plan clock at an update at t [s] (:func:`plan_clock`): τ and f into PS[S_WNOW],
+    PS[S_WFNOW], and the arrival parts' t_f put on the plan clock — the law compares its own
+    t with them, so each becomes its packed value (S_WDTF, S_WBTF, S_WITF) + t − τ, and
+    t ≥ t_f + t − τ is τ ≥ t_f at this update (damping and integral action after t_f, the
+    braking law's switch). Returns 1 if τ ≥ t_f of the plan (PS[S_TF]), + 2 if f = 0 (an int:
+    the caller decides its state without a new object)."""
+    tau, f, _ = plan_clock(PS, t)
+    PS[S_WNOW] = tau
+    PS[S_WFNOW] = f
+    lag = t - tau
+    PS[S_DTF] = PS[S_WDTF] + lag
+    PS[S_BTF] = PS[S_WBTF] + lag
+    PS[S_ITF] = PS[S_WITF] + lag
+    code = 1 if tau >= PS[S_TF] else 0
+    if f == 0.0:
+        code += 2
+    return code

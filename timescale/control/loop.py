@@ -76,6 +76,7 @@ from typing import TYPE_CHECKING, ClassVar, Protocol
 import numpy as np
 
 import timescale.control.kernels as K
+from timescale import jit
 from timescale.control.base import Controller
 from timescale.exceptions import ConfigurationError, SettingsError
 
@@ -311,21 +312,20 @@ class LoopController:
         self.speed_factor_rate = float(speed_factor_rate)
         self._fast = controller.fast()
         self._view: WarpedPlan | None = None
-        self._deadlines = (0.0, 0.0, 0.0)
         if self._fast is not None:
             PS = self._fast.PS
             self._view = WarpedPlan(controller.plan, PS)
             self._plan_sample = self._fast.sample
-            # the arrival parts' t_f (damping, braking law, integral action), on the plan clock
-            self._deadlines = (float(PS[K.S_DTF]), float(PS[K.S_BTF]), float(PS[K.S_ITF]))
+            # the arrival parts' t_f (damping, braking law, integral action) as packed: on the
+            # plan clock, kernels.clock_update shifts them by t − τ at every update
+            PS[K.S_WDTF], PS[K.S_WBTF], PS[K.S_WITF] = PS[K.S_DTF], PS[K.S_BTF], PS[K.S_ITF]
+            # the compiled entry point: Numba's dispatcher allocates as it types the arguments
+            self._clock_update = jit.entry(K.clock_update, PS, 0.0)
         self._target = 1.0  # f*
-        self._f = 1.0  # f at the last update
         self._pending = False  # a new set point, seen at the next update
         self._jump = False  # cancel(decelerate=False): f = 0 at the next update
         self._warped = False  # the plan is on the clock τ (kernels.S_WARP)
         self._cancelled = False
-        self._t = 0.0  # the last update's time − t0 [s]
-        self._plan_t = 0.0  # τ at the last update [s]
         self._hold = np.zeros(n)  # the path point a cancel holds, q_d(s(τ_c)) [rad]
         self._held = False  # f reached 0 after cancel: _hold is set
 
@@ -446,13 +446,11 @@ class LoopController:
     def _unwarp(self) -> None:
         """Back to the plan's own clock, f = f* = 1, not cancelled (activate)."""
         self._target = 1.0
-        self._f = 1.0
         self._pending = self._jump = self._cancelled = self._held = False
-        self._t = self._plan_t = 0.0
         if self._warped and self._fast is not None:
             PS = self._fast.PS
             PS[K.S_WARP] = 0.0
-            PS[K.S_DTF], PS[K.S_BTF], PS[K.S_ITF] = self._deadlines
+            PS[K.S_DTF], PS[K.S_BTF], PS[K.S_ITF] = PS[K.S_WDTF], PS[K.S_WBTF], PS[K.S_WITF]
             self._fast.sample = self._plan_sample
         self._warped = False
 
@@ -508,24 +506,17 @@ class LoopController:
         t = time - self.t0
         if self._pending:
             self._rebase(t)
-        plan_t = t
-        if self._warped:  # the plan's times on its clock τ: the parts' t_f shifted by t − τ
-            PS = self._fast.PS  # type: ignore[union-attr]
-            plan_t, self._f, _ = K.plan_clock(PS, t)
-            lag = t - plan_t
-            damping, braking, integral = self._deadlines
-            PS[K.S_DTF] = damping + lag
-            PS[K.S_BTF] = braking + lag
-            PS[K.S_ITF] = integral + lag
-        self._t = t
-        self._plan_t = plan_t
+        if self._warped:  # the plan's times on its clock τ (1: τ ≥ t_f, + 2: f = 0)
+            phase = self._clock_update(self._fast.PS, t)  # type: ignore[union-attr]
+        else:
+            phase = 0 if t < self._t_final else 1
         np.copyto(self._tau, ctrl.torque(t, q, v))
         self.time = time
         if self.path_tol < math.inf and self._path_error() > self.path_tol:
             self.state = "aborted"
         elif self._cancelled:
-            self.state = "cancelled" if self._holding(q, v) else "stopping"
-        elif plan_t < self._t_final:
+            self.state = "cancelled" if phase >= 2 and self._holding(q, v) else "stopping"
+        elif phase & 1 == 0:
             self.state = "moving"
         elif self._within_bands(q, v):
             self.state = "arrived"
@@ -541,12 +532,10 @@ class LoopController:
         )
 
     def _holding(self, q: np.ndarray, v: np.ndarray) -> bool:
-        """After a cancel: f = 0, and the arm within the bands of the held point q_d(s(τ_c))
+        """After a cancel, with f = 0: the arm within the bands of the held point q_d(s(τ_c))
         (where c returns to, eq. 35) and at rest."""
-        if self._f != 0.0:
-            return False
         if not self._held:  # the plan clock just stopped at τ_c
-            s = self.controller.plan.sample(self._plan_t)[0]
+            s = self.controller.plan.sample(self.plan_time)[0]
             np.copyto(self._hold, self.controller.path(np.array([s]))[0])
             self._held = True
         return self._within(q, self._hold, self.goal_tol, self._goal_band) and self._within(
@@ -588,12 +577,18 @@ class LoopController:
     def plan_time(self) -> float:
         """The plan's clock τ at the last update [s] (0 before the first): the time since
         :meth:`activate` while the speed factor stayed 1, less where it was lower."""
-        return 0.0 if self.time is None else self._plan_t
+        if self.time is None:
+            return 0.0
+        if self._warped:
+            return float(self._fast.PS[K.S_WNOW])  # type: ignore[union-attr]
+        return self.time - self.t0
 
     @property
     def speed_factor(self) -> float:
         """The external speed factor f at the last update (1 unless set, :meth:`set_speed_factor`)."""
-        return self._f
+        if self.time is None or not self._warped:
+            return 1.0
+        return float(self._fast.PS[K.S_WFNOW])  # type: ignore[union-attr]
 
     @property
     def speed_factor_target(self) -> float:
@@ -634,7 +629,7 @@ class LoopController:
         """The scheme's reference (q_d [rad], q̇_d [rad/s]) at the last update, shape (n,) each
         (:meth:`Controller.reference <timescale.control.base.Controller.reference>`)."""
         ctrl = self.controller
-        t = np.array([0.0 if self.time is None else self._t])
+        t = np.array([0.0 if self.time is None else self.time - self.t0])
         if not self._warped:
             q_d, v_d = ctrl.reference(t, ctrl.state[None, :])
             return q_d[0], v_d[0]
