@@ -17,19 +17,23 @@ the defaults, time scaling, at 1 kHz). Four runs of the same motion, each its ow
    the viewer is set to draw the bodies' inertia boxes; not tried on a machine without a
    display, where ``--view`` says so and runs without it);
 4. **mujoco, jittered**: the same loop with ``model.opt.timestep`` redrawn at every tick as
-   in 2.
+   in 2;
+5. **pinocchio, paused** and 6. **mujoco, paused**: the fixed-period loops with an operator's
+   pause in the middle: ``ctrl.set_speed_factor(0.0)`` at 0.2 s, ``ctrl.set_speed_factor(1.0)``
+   at 0.6 s (the external speed factor f: the plan's clock slows to a stop along the path at
+   a bounded rate, then resumes; each run 0.4 s longer).
 
 Each is compared against the fixed-period run on its own plant (the MuJoCo fixed run against
 the Pinocchio one): arrival (the controller's state "arrived": in the goal band and at rest),
-time to goal (``timescale.time_to_goal``: in the goal band for good), peak tracking error::
+time to goal (``timescale.time_to_goal``: in the goal band for good; a paused run's against
+the fixed run's plus the pause), peak tracking error; for the paused runs also the arm's
+largest speed over the last 0.1 s of the pause::
 
     python examples/mujoco_loop.py                     # UR5, 1.2 s
     python examples/mujoco_loop.py --robot panda --seconds 1.5
     python examples/mujoco_loop.py --view              # with MuJoCo's viewer (needs a display)
 
-Not in scope here: retargeting the goal mid-motion and pausing/resuming through an external
-speed factor (issue 22, items 2 and 3): both need changes of the control laws that come later;
-this example runs one point-to-point motion per loop.
+Not in scope here: retargeting the goal mid-motion (issue 22, item 2), which comes later.
 """
 
 from __future__ import annotations
@@ -55,6 +59,21 @@ from timescale import (
 PERIOD = 1e-3  # [s], 1 kHz
 SUBSTEP = 1e-4  # the Pinocchio plant's largest integration step inside a period [s]
 JITTER, MISSED = 0.2, 0.01  # ±20 % of the period, 1 % of the ticks missed
+PAUSE = (0.2, 0.6)  # the operator's f* = 0 at 0.2 s and f* = 1 at 0.6 s [s]
+
+
+class Operator:
+    """The operator's speed factor: f* = 0 at ``pause[0]``, 1 at ``pause[1]`` [s] (None: never)."""
+
+    def __init__(self, pause: tuple[float, float] | None) -> None:
+        self.pause = pause
+        self.done = 0  # set points given so far
+
+    def __call__(self, ctrl: LoopController, t: float) -> None:
+        """Before the update at time t [s]: the set point due by then, if any."""
+        if self.pause is not None and self.done < 2 and t >= self.pause[self.done] - 1e-9:
+            ctrl.set_speed_factor(0.0 if self.done == 0 else 1.0)
+            self.done += 1
 
 
 def periods(jitter: float, missed: float, seed: int) -> Callable[[], float]:
@@ -77,16 +96,25 @@ class Record:
     def __init__(self) -> None:
         self.t: list[float] = []
         self.q: list[np.ndarray] = []
+        self.v: list[np.ndarray] = []
         self.peak = 0.0
         self.longest = 0.0
         self.state = "inactive"  # the controller's state at the last update
 
-    def add(self, ctrl: LoopController, t: float, period: float, q: np.ndarray) -> None:
+    def add(
+        self, ctrl: LoopController, t: float, period: float, q: np.ndarray, v: np.ndarray
+    ) -> None:
         self.t.append(t)
         self.q.append(np.array(q))
+        self.v.append(np.array(v))
         self.peak = max(self.peak, float(np.max(np.abs(ctrl.error))))
         self.longest = max(self.longest, period)
         self.state = ctrl.state
+
+    def speed_between(self, t0: float, t1: float) -> float:
+        """The arm's largest joint speed max |q̇_i| over the updates in [t0, t1) [rad/s]."""
+        t = np.array(self.t)
+        return float(np.max(np.abs(np.array(self.v)[(t >= t0) & (t < t1)])))
 
     def row(self, ctrl: LoopController, label: str) -> dict[str, object]:
         t_goal = time_to_goal(np.array(self.t), np.array(self.q), ctrl.goal, ctrl.goal_tol)
@@ -103,24 +131,31 @@ class Record:
 
 
 def pinocchio_loop(
-    ctrl: LoopController, task: Task, seconds: float, next_period: Callable[[], float]
+    ctrl: LoopController,
+    task: Task,
+    seconds: float,
+    next_period: Callable[[], float],
+    operator: Operator | None = None,
 ) -> Record:
-    """The arm on the Pinocchio plant, the controller updated at the times ``next_period`` draws."""
+    """The arm on the Pinocchio plant, the controller updated at the times ``next_period`` draws
+    (and given the ``operator``'s speed factor)."""
+    operator = operator or Operator(None)
     plant = make_plant(task.robot, "pinocchio")
     q, v = np.array(task.start, dtype=float), np.zeros(task.robot.n)
     ctrl.activate(0.0, q, v)
     rec = Record()
     t = 0.0
     tau = ctrl.update(t, PERIOD, q, v)
-    rec.add(ctrl, t, PERIOD, q)
+    rec.add(ctrl, t, PERIOD, q, v)
     while t < seconds:
         dt = next_period()
         steps = max(1, math.ceil(dt / SUBSTEP - 1e-9))
         for _ in range(steps):  # the robot moves under the held torque until the next tick
             q, v = plant.step(q, v, tau, dt / steps)
         t += dt
+        operator(ctrl, t)
         tau = ctrl.update(t, dt, q, v)
-        rec.add(ctrl, t, dt, q)
+        rec.add(ctrl, t, dt, q, v)
     ctrl.deactivate()
     return rec
 
@@ -131,10 +166,14 @@ def mujoco_loop(
     seconds: float,
     next_period: Callable[[], float],
     view: bool = False,
+    operator: Operator | None = None,
 ) -> Record:
     """The arm in MuJoCo's own loop: one ``mj_step`` of the drawn period per tick, ``update``
-    with the period measured on MuJoCo's clock, the torque into ``qfrc_applied``."""
+    with the period measured on MuJoCo's clock, the torque into ``qfrc_applied`` (and the
+    ``operator``'s speed factor given before each update)."""
     import mujoco
+
+    operator = operator or Operator(None)
 
     model, _ = mjcf_model(task.robot, dt=PERIOD)
     data = mujoco.MjData(model)
@@ -154,8 +193,9 @@ def mujoco_loop(
     try:
         while data.time < seconds:
             period = data.time - last if rec.t else PERIOD
+            operator(ctrl, data.time)
             tau = ctrl.update(data.time, period, data.qpos, data.qvel)
-            rec.add(ctrl, data.time, period, data.qpos)
+            rec.add(ctrl, data.time, period, data.qpos, data.qvel)
             last = data.time
             data.qfrc_applied[:] = np.clip(tau, lo, hi)  # the actuators' limits
             model.opt.timestep = next_period()
@@ -174,15 +214,17 @@ def mujoco_loop(
     return rec
 
 
-def compare(row: dict[str, object], ref: dict[str, object]) -> str:
-    """Against the fixed-period run ``ref``: the verdict, Δ time to goal [ms], peak ratio."""
+def compare(row: dict[str, object], ref: dict[str, object], pause: float = 0.0) -> str:
+    """Against the fixed-period run ``ref``: the verdict, Δ time to goal [ms] (less ``pause``
+    [s], a paused run's), peak ratio."""
     if row is ref:
         return "(reference)"
     same = "same verdict" if row["arrived"] == ref["arrived"] else "VERDICT CHANGED"
     t, t_ref = row["t_goal"], ref["t_goal"]
-    dt = "-" if t is None or t_ref is None else f"{1e3 * (t - t_ref):+.1f} ms"  # type: ignore[operator]
+    dt = "-" if t is None or t_ref is None else f"{1e3 * (t - t_ref - pause):+.1f} ms"  # type: ignore[operator]
+    less = f" beyond the {1e3 * pause:.0f} ms pause" if pause else ""
     ratio = row["peak"] / ref["peak"]  # type: ignore[operator]
-    return f"{same}, t_goal {dt}, peak × {ratio:.3f}"
+    return f"{same}, t_goal {dt}{less}, peak × {ratio:.3f}"
 
 
 def main() -> None:
@@ -217,22 +259,36 @@ def main() -> None:
     mj_fixed_row = mj_fixed.row(ctrl, "mujoco, fixed")
     mj_jit = mujoco_loop(ctrl, task, args.seconds, periods(JITTER, MISSED, args.seed))
     mj_jit_row = mj_jit.row(ctrl, "mujoco, jittered")
+    pause = PAUSE[1] - PAUSE[0]
+    longer = args.seconds + pause
+    pin_paused = pinocchio_loop(ctrl, task, longer, fixed, Operator(PAUSE))
+    mj_paused = mujoco_loop(
+        ctrl, task, longer, periods(0.0, 0.0, args.seed), False, Operator(PAUSE)
+    )
     rows = [
-        (pin_fixed, pin_fixed),
-        (pin_jit, pin_fixed),
-        (mj_fixed_row, pin_fixed),
-        (mj_jit_row, mj_fixed_row),
+        (pin_fixed, pin_fixed, 0.0),
+        (pin_jit, pin_fixed, 0.0),
+        (mj_fixed_row, pin_fixed, 0.0),
+        (mj_jit_row, mj_fixed_row, 0.0),
+        (pin_paused.row(ctrl, "pinocchio, paused"), pin_fixed, pause),
+        (mj_paused.row(ctrl, "mujoco, paused"), mj_fixed_row, pause),
     ]
     print(
         f"{'run':20s} {'updates':>7s} {'longest':>8s} {'state':>8s} {'t_goal s':>9s} "
         f"{'peak e rad':>10s} {'final rad':>9s}  against the fixed period"
     )
-    for row, ref in rows:
+    for row, ref, paused in rows:
         t_goal = "never" if row["t_goal"] is None else f"{row['t_goal']:.4f}"
         print(
             f"{row['run']:20s} {row['updates']:7d} {1e3 * row['longest']:6.2f}ms "  # type: ignore[operator]
             f"{row['state']:>8s} {t_goal:>9s} {row['peak']:10.3e} {row['final']:9.1e}  "
-            f"{compare(row, ref)}"
+            f"{compare(row, ref, paused)}"
+        )
+    for rec, label in ((pin_paused, "pinocchio"), (mj_paused, "mujoco")):
+        print(
+            f"{label}, paused: f* = 0 at {PAUSE[0]:g} s, 1 at {PAUSE[1]:g} s (rate limit "
+            f"{ctrl.speed_factor_rate:.3g} 1/s); the arm's largest speed over the pause's last "
+            f"0.1 s {rec.speed_between(PAUSE[1] - 0.1, PAUSE[1]):.1e} rad/s"
         )
 
 

@@ -9,9 +9,11 @@
   the schemes' colours and the goal ghost's magenta on them;
 - page_sizes.py prints, for one arm, the size of the page it wrote (checked against the file);
 - mujoco_loop.py drives the loop controller in MuJoCo's own loop and on the Pinocchio plant,
-  at the fixed and at a jittered period: on UR5 every run arrives, the jittered ones with the
-  peak error within 10 % of the fixed run's, MuJoCo's within 0.1 % of Pinocchio's, and the
-  fixed Pinocchio loop gives what ``timescale.run`` gives for the same task at 1 kHz;
+  at the fixed and at a jittered period, and with a pause in the middle: on UR5 every run
+  arrives, the jittered ones with the peak error within 10 % of the fixed run's, MuJoCo's
+  within 0.1 % of Pinocchio's, the paused ones later by the pause (within 30 ms) and at rest
+  at its end, and the fixed Pinocchio loop gives what ``timescale.run`` gives for the same
+  task at 1 kHz;
 - pick_and_place.py plans the Panda through five waypoints: each path's time optimum agrees
   with toppra on the same path within 0.5 %, each blended corner within its max_deviation.
 """
@@ -152,11 +154,13 @@ def test_realtime_loop_brings_its_arm_to_the_goal(
 def test_mujoco_loop_arrives_in_every_loop(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
 ) -> None:
-    """``mujoco_loop.py`` (UR5, 1.2 s, headless): four rows — Pinocchio and MuJoCo, fixed and
-    ±20 % / 1 % missed — each "arrived" with the same verdict as its fixed-period run, the
-    jittered peak error within 10 % of it, the MuJoCo loop's within 0.1 % of the Pinocchio
-    loop's and its time to goal within 1 ms; the jittered loops saw a missed tick (a period
-    over 1.6 ms). The fixed Pinocchio loop's time to goal and peak error are those of
+    """``mujoco_loop.py`` (UR5, 1.2 s, headless): six rows — Pinocchio and MuJoCo, fixed,
+    ±20 % / 1 % missed, and paused (f* = 0 from 0.2 to 0.6 s) — each "arrived" with the same
+    verdict as its fixed-period run, the jittered peak error within 10 % of it, the MuJoCo
+    loop's within 0.1 % of the Pinocchio loop's and its time to goal within 1 ms; the jittered
+    loops saw a missed tick (a period over 1.6 ms); a paused loop arrives later than its fixed
+    run by the 400 ms pause to within 30 ms, the arm at rest (< 0.02 rad/s) at the pause's end,
+    MuJoCo's and Pinocchio's paused runs within 1 ms of each other. The fixed Pinocchio loop's time to goal and peak error are those of
     ``timescale.run`` on the same task at 1 kHz (the simulator driving SampledController), to
     the printed digits."""
     pytest.importorskip("mujoco")
@@ -175,6 +179,8 @@ def test_mujoco_loop_arrives_in_every_loop(
         "pinocchio, jittered",
         "mujoco, fixed",
         "mujoco, jittered",
+        "pinocchio, paused",
+        "mujoco, paused",
     }, out
     t_goal = {k: float(r[4]) for k, r in rows.items()}
     peak = {k: float(r[5]) for k, r in rows.items()}
@@ -185,6 +191,12 @@ def test_mujoco_loop_arrives_in_every_loop(
         assert abs(peak[f"{plant}, jittered"] / peak[f"{plant}, fixed"] - 1) <= 0.10
         assert "same verdict" in rows[f"{plant}, jittered"][7]
     assert abs(peak["mujoco, fixed"] / peak["pinocchio, fixed"] - 1) <= 1e-3
+    for plant in ("pinocchio", "mujoco"):
+        late = t_goal[f"{plant}, paused"] - t_goal[f"{plant}, fixed"]
+        assert abs(late - 0.4) <= 0.03 and "same verdict" in rows[f"{plant}, paused"][7]
+        m = re.search(rf"^{plant}, paused: .* pause's last 0.1 s (\S+) rad/s$", out, re.M)
+        assert m and float(m.group(1)) < 0.02, out
+    assert abs(t_goal["mujoco, paused"] - t_goal["pinocchio, paused"]) <= 1e-3
     assert abs(t_goal["mujoco, fixed"] - t_goal["pinocchio, fixed"]) <= 1e-3
     case = next(c for c in standard_cases() if c.name == "ur5")
     task = Task(case.robot(), case.start, case.goal, rate=1000.0, duration=1.2)
