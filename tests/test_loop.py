@@ -414,3 +414,18 @@ def test_update_with_a_speed_factor_allocates_nothing_of_its_own(paper_robot) ->
     assert ctrl.speed_factor == 0.5
     idle = _traced_peak(clock_alone, later[10:])
     assert _traced_peak(ctrl.update, later[10:]) <= idle
+
+
+def test_drive_loop_with_a_pause(paper_robot) -> None:  # type: ignore[no-untyped-def]
+    """The bench's loop driver with an operator's pause (f* = 0 at 0.17 s, 1 at 0.57 s; the
+    defaults on the paper's arm, fixed period): the arm arrives as without it, later by the
+    pause to within [−10, +200] ms, at rest (< 0.02 rad/s) over the pause's last 0.1 s."""
+    ctrl = loop_controller(Task(paper_robot, np.zeros(2), GOAL))
+    plant = PinocchioPlant(paper_robot)
+    fixed = drive_loop(ctrl, plant, np.zeros(2), 1.2)
+    held = drive_loop(ctrl, plant, np.zeros(2), 1.6, pause=(0.17, 0.57))
+    assert fixed.state == held.state == "arrived" and held.pause == (0.17, 0.57)
+    assert fixed.time_to_goal is not None and held.time_to_goal is not None
+    assert -0.01 <= held.time_to_goal - fixed.time_to_goal - 0.4 <= 0.2
+    assert held.pause_speed is not None and 0.0 < held.pause_speed < 0.02
+    assert fixed.pause is None and fixed.pause_speed is None

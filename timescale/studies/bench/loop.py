@@ -13,6 +13,11 @@
   torque in substeps of at most 1e-4 s — against the same arm at the fixed period: the arrival
   verdict must not change and the peak tracking error stay within 10 % (issue 22's criterion,
   printed beside the numbers, never asserted here).
+- **A pause** (the external speed factor, :meth:`LoopController.set_speed_factor
+  <timescale.control.loop.LoopController.set_speed_factor>`): f* = 0 at 0.4 t_f, f* = 1
+  :data:`PAUSE` later, at the fixed period: the arrival verdict, the time to goal beyond the
+  fixed run's plus the pause, the peak error against the fixed run's, the arm's speed at the
+  pause's end; and the cost of an update with f = 0.5 (the plan sampled on the warped clock).
 """
 
 from __future__ import annotations
@@ -45,6 +50,10 @@ LOOP_ROBOTS = ("paper", "ur5", "panda")
 LOOP_SEEDS = (0, 1, 2)
 QUICK_LOOP_ROBOTS = ("ur5",)
 QUICK_LOOP_SEEDS = (0,)
+#: the operator's pause [s]: f* = 0 at 0.4 t_f, f* = 1 this much later
+PAUSE = 0.4
+#: the arm's speed at the pause's end is its largest over this last part of the pause [s]
+PAUSE_END = 0.1
 
 
 @dataclass(frozen=True)
@@ -64,6 +73,10 @@ class LoopRun:
     time_to_goal: float | None  #: :func:`~timescale.sim.result.time_to_goal` at goal_tol [s]
     peak_error: float  #: max over updates and joints of |e_p| [rad]
     final_distance: float  #: max_i |q_goal,i − q_i| at the end [rad]
+    #: the operator's (f* = 0 from, f* = 1 from) [s], None: no pause
+    pause: tuple[float, float] | None = None
+    #: max_i |q̇_i| over the updates of the pause's last :data:`PAUSE_END` [rad/s]
+    pause_speed: float | None = None
 
 
 def drive_loop(
@@ -74,13 +87,16 @@ def drive_loop(
     jitter: float = 0.0,
     missed: float = 0.0,
     seed: int = 0,
+    pause: tuple[float, float] | None = None,
 ) -> LoopRun:
     """Drive ``ctrl`` (activated here, at time 0 from (q0, 0)) on ``plant`` for ``seconds`` [s].
 
     Each interval between ticks is T (1 + j u), u uniform in [−1, 1] (T = :data:`PERIOD`, j =
     ``jitter``); with probability ``missed`` a tick is missed: the torque is held over a second
     such interval and the next update sees their sum. The plant integrates the held torque over
-    each interval in equal substeps of at most :data:`SUBSTEP`.
+    each interval in equal substeps of at most :data:`SUBSTEP`. With ``pause`` (t1, t2) [s]
+    the operator sets the speed factor f* = 0 before the first update at or after t1 and
+    f* = 1 before the first at or after t2.
     """
     from timescale.sim.result import time_to_goal
 
@@ -95,6 +111,8 @@ def drive_loop(
     tau = ctrl.update(0.0, PERIOD, q, v)
     times, qs = [0.0], [q.copy()]
     peak, misses, longest, updates = float(np.max(np.abs(ctrl.error), initial=0.0)), 0, 0.0, 1
+    given = 0  # the pause's set points given so far
+    pause_speed = None if pause is None else 0.0
     while t < seconds:
         dt = PERIOD * (1.0 + jitter * rng.uniform(-1.0, 1.0))
         if rng.uniform() < missed:
@@ -105,6 +123,12 @@ def drive_loop(
             q, v = plant.step(q, v, tau, dt / steps)
         t += dt
         longest = max(longest, t - last)
+        if pause is not None:
+            if given < 2 and t >= pause[given] - 1e-9:
+                ctrl.set_speed_factor(1.0 if given else 0.0)
+                given += 1
+            if given == 1 and t >= pause[1] - PAUSE_END:
+                pause_speed = max(pause_speed or 0.0, float(np.max(np.abs(v), initial=0.0)))
         tau = ctrl.update(t, t - last, q, v)
         last = t
         updates += 1
@@ -125,6 +149,8 @@ def drive_loop(
         time_to_goal=time_to_goal(np.array(times), np.array(qs), ctrl.goal, ctrl.goal_tol),
         peak_error=peak,
         final_distance=float(np.max(np.abs(ctrl.goal - q), initial=0.0)),
+        pause=pause,
+        pause_speed=pause_speed,
     )
 
 
@@ -148,7 +174,9 @@ def jitter_rows(
 ) -> list[dict[str, Any]]:
     """Per arm: the fixed-period run and, per seed, the jittered one (:data:`JITTER`,
     :data:`MISSED`) on the Pinocchio plant, with the verdict unchanged and the peak-error ratio;
-    simulated for max(1 s, 2.5 t_f)."""
+    simulated for max(1 s, 2.5 t_f); and the fixed-period run with a pause (f* = 0 at 0.4 t_f
+    for :data:`PAUSE`), simulated :data:`PAUSE` longer: ``late``, its time to goal beyond the
+    fixed run's plus the pause [s]."""
     from timescale.control.loop import LoopController
     from timescale.sim.plant import make_plant
 
@@ -175,7 +203,30 @@ def jitter_rows(
                     "peak_within": abs(ratio - 1.0) <= PEAK_TOLERANCE,
                 }
             )
-        rows.append({"robot": name, "n": task.robot.n, "fixed": asdict(fixed), "jittered": runs})
+        if progress:
+            progress(f"loop: {name} paused")
+        t1 = round(0.4 * ctrl.controller.plan.duration, 3)
+        held = drive_loop(ctrl, plant, start, seconds + PAUSE, pause=(t1, t1 + PAUSE))
+        late = (
+            None
+            if held.time_to_goal is None or fixed.time_to_goal is None
+            else held.time_to_goal - fixed.time_to_goal - PAUSE
+        )
+        paused = {
+            **asdict(held),
+            "late": late,
+            "peak_ratio": held.peak_error / fixed.peak_error if fixed.peak_error > 0 else math.nan,
+            "verdict_unchanged": held.arrived == fixed.arrived,
+        }
+        rows.append(
+            {
+                "robot": name,
+                "n": task.robot.n,
+                "fixed": asdict(fixed),
+                "jittered": runs,
+                "paused": paused,
+            }
+        )
     return rows
 
 
@@ -207,6 +258,8 @@ def update_cost(name: str = "ur5", ticks: int = 600) -> dict[str, Any]:
     where = {"update": len(states)}  # (re)start at the first sample
     law = task.controller()  # its own: the update batch's controller keeps its own state
     law.period = PERIOD
+    slow = LoopController.for_task(task)  # the same with the speed factor at 0.5
+    where["slow"] = len(states)
 
     def update_batch() -> None:
         i = where["update"]
@@ -218,6 +271,18 @@ def update_cost(name: str = "ur5", ticks: int = 600) -> dict[str, Any]:
             update(t, PERIOD, qk, vk)
         where["update"] = i + chunk
 
+    def slow_batch() -> None:
+        i = where["slow"]
+        if i + chunk > len(states):
+            slow.activate(0.0, start, zero)
+            slow.update(0.0, PERIOD, start, zero)
+            slow.set_speed_factor(0.5)
+            i = 1
+        update = slow.update
+        for t, qk, vk in states[i : i + chunk]:
+            update(t, PERIOD, qk, vk)
+        where["slow"] = i + chunk
+
     def rnea_batch() -> None:
         for _, qk, vk in states[:chunk]:
             pin.rnea(model, data, qk, vk, zero)
@@ -226,6 +291,7 @@ def update_cost(name: str = "ur5", ticks: int = 600) -> dict[str, Any]:
         {
             "rnea": (rnea_batch, chunk),
             "update": (update_batch, chunk),
+            "update_slow": (slow_batch, chunk),
             "tick": (_tick_batch(law, states, chunk), chunk),
         },
         rounds=30,
@@ -244,6 +310,7 @@ def update_cost(name: str = "ur5", ticks: int = 600) -> dict[str, Any]:
         "n": ctrl.n,
         "rnea_us": 1e6 * med["rnea"],
         "update_us": 1e6 * med["update"],
+        "update_slow_us": 1e6 * med["update_slow"],
         "tick_us": 1e6 * med["tick"],
         "update_over_rnea": med["update"] / med["rnea"],
         "update_over_tick": med["update"] / med["tick"],
@@ -269,6 +336,7 @@ def loop_section(
         "jitter": JITTER,
         "missed": MISSED,
         "peak_tolerance": PEAK_TOLERANCE,
+        "pause": PAUSE,
         "cost": update_cost("ur5"),
         "jitter_runs": jitter_rows(robots, seeds, progress),
     }
@@ -286,6 +354,8 @@ def format_loop(doc: dict[str, Any]) -> str:
         f"{'compiled' if c['compiled'] else 'NumPy'}); tracemalloc peak of one update "
         f"{c['update_peak_bytes']} B (freed at once: the law's call; the loop's own code "
         "allocates nothing)",
+        f"With the external speed factor at f = 0.5 (the plan sampled on its warped clock): one "
+        f"update {c['update_slow_us']:.1f} µs",
         "",
         f"Jittered loops on the Pinocchio plant: period ±{100 * doc['jitter']:g} %, "
         f"{100 * doc['missed']:g} % of the ticks missed, against the fixed period [targets: "
@@ -317,4 +387,21 @@ def format_loop(doc: dict[str, Any]) -> str:
                 f"{f['seconds']:.2f} s (final distance {f['final_distance']:.1e} rad): the "
                 "verdict compared is 'not arrived'"
             )
+    out += [
+        "",
+        f"A pause on the Pinocchio plant at the fixed period: f* = 0 at 0.4 t_f, f* = 1 "
+        f"{doc.get('pause', PAUSE):g} s later; late = time to goal − the fixed run's − the pause; "
+        f"v_end = the arm's largest speed over the pause's last {PAUSE_END:g} s",
+        f"{'robot':8s} {'pause s':>13s} {'state':>9s} {'t_goal s':>9s} {'late ms':>8s} "
+        f"{'peak e rad':>11s} {'× fixed':>8s} {'v_end rad/s':>11s}",
+    ]
+    for r in doc["jitter_runs"]:
+        p = r["paused"]
+        t_goal = "never" if p["time_to_goal"] is None else f"{p['time_to_goal']:.4f}"
+        late = "-" if p["late"] is None else f"{1e3 * p['late']:+.1f}"
+        out.append(
+            f"{r['robot']:8s} {p['pause'][0]:6.3f}–{p['pause'][1]:6.3f} {p['state']:>9s} "
+            f"{t_goal:>9s} {late:>8s} {p['peak_error']:11.3e} {p['peak_ratio']:8.3f} "
+            f"{p['pause_speed']:11.1e}"
+        )
     return "\n".join(out)
