@@ -236,9 +236,9 @@ class LoopController:
     arrives later than by the pause alone (``README``: +0.16 s on the paper's arm, none on
     UR5). And while c < 1 (the reference behind the plan, eq. 25), f = 0 freezes the plan
     point s(τ_p) but not c: the reference goes on to s(τ_p) at the pace of c's loop (35), so a
-    pause takes 1/r and c's return to take hold. Plain tracking (22) reads the same sample, its feedforward k (f² s̈ + ḟ ṡ) + h: it
-    knows no torque limit (the actuator's saturation (2) clips it, as without the factor), and
-    the extra path acceleration is at most r ṡ. Dahl–Nielsen's reference runs on its own
+    pause takes 1/r and c's return to take hold. Plain tracking (22) reads the same sample,
+    its feedforward k (f² s̈ + ḟ ṡ) + h: it knows no torque limit (the actuator's saturation (2)
+    clips it, as without the factor), and the extra path acceleration is at most r ṡ. Dahl–Nielsen's reference runs on its own
     velocity profile (42) over the path, not on the plan's clock: the factor is refused for it.
 
     **cancel** (:meth:`cancel`). ``decelerate=True`` sets f* = 0 at the rate r: the reference
