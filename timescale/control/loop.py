@@ -171,6 +171,9 @@ class WarpedPlan:
     def __init__(self, plan: Plan, PS: np.ndarray) -> None:
         self.plan = plan
         self.PS = PS
+        # the compiled entry points (Numba's dispatcher types every argument of every call)
+        self._clock = jit.entry(K.plan_clock, PS, 0.0)
+        self._warp = jit.entry(K.warp_sample, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     @property
     def path(self) -> LinePath:
@@ -182,9 +185,9 @@ class WarpedPlan:
 
     def sample(self, t: float) -> tuple[float, float, float]:
         """(s, ṡ, s̈) at time t [s] on the warped clock [1, 1/s, 1/s^2]."""
-        tau, f, fd = K.plan_clock(self.PS, t)
+        tau, f, fd = self._clock(self.PS, float(t))
         s, sd, sdd = self.plan.sample(tau)
-        return K.warp_sample(s, sd, sdd, f, fd)  # type: ignore[no-any-return]
+        return self._warp(float(s), float(sd), float(sdd), f, fd)  # type: ignore[no-any-return]
 
     def at_time(self, t: object) -> tuple[object, object, object]:
         """(s, ṡ, s̈) at the time(s) t [s]: floats for a float, arrays of t's shape else."""
