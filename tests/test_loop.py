@@ -269,7 +269,9 @@ def test_a_pause_holds_the_arm_on_its_path_and_resumes(paper_robot, plan: str) -
     changes by no more than the run without the pause's largest change, × 1.1); the commands
     stay inside the torque limits (1e-9 N m); the arm is at rest (< 0.02 rad/s) and the
     reference moves by less than 1e-3 rad (c's last return to 1) in the last 0.15 s of the
-    pause, the state "moving" all along (a paused arm is not settling); the plan's clock τ
+    pause — the wall clock passes t_f during it, and with the arrival parts' t_f on the wall
+    clock the braking law moved the defaults' reference by 0.10 rad there — the state "moving"
+    all along (a paused arm is not settling); the plan's clock τ
     ends behind the wall clock by exactly the pause (∫ (1 − f) dt = t2 − t1 for two full
     ramps); with the defaults the arm then arrives, its
     time to goal longer by the pause to within [−10, +200] ms."""
