@@ -261,13 +261,18 @@ def test_speed_factor_one_is_bit_identical(paper_robot) -> None:  # type: ignore
     assert not np.array_equal(plain["cmd"], slower["cmd"])
 
 
-@pytest.mark.parametrize("plan", ["line_plan", "bang_bang"])
-def test_a_pause_holds_the_arm_on_its_path_and_resumes(paper_robot, plan: str) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize(
+    ("plan", "scheme"),
+    [("line_plan", "time_scaling"), ("bang_bang", "time_scaling"), ("line_plan", "tracking")],
+)
+def test_a_pause_holds_the_arm_on_its_path_and_resumes(paper_robot, plan: str, scheme: str) -> None:  # type: ignore[no-untyped-def]
     """f* = 0 at t1 = 0.4 t_f, f* = 1 at t2 = t1 + 0.5 s, on the true arm (1 kHz): the defaults'
-    phase-plane plan (sampled in Python) and the paper's bang-bang plan (sampled in the kernel).
+    phase-plane plan (sampled in Python) and the paper's bang-bang plan (sampled in the kernel)
+    with time scaling, and the defaults with plain tracking.
     f follows at its rate limit; the reference's velocity never jumps (between two ticks it
-    changes by no more than the run without the pause's largest change, × 1.1); the commands
-    stay inside the torque limits (1e-9 N m); the arm is at rest (< 0.02 rad/s) and the
+    changes by no more than the run without the pause's largest change, × 1.1); with time
+    scaling the commands stay inside the torque limits (1e-9 N m; tracking has no such bound:
+    the actuator clips); the arm is at rest (< 0.02 rad/s) and the
     reference moves by less than 1e-3 rad (c's last return to 1) in the last 0.15 s of the
     pause — the wall clock passes t_f during it, and with the arrival parts' t_f on the wall
     clock the braking law moved the defaults' reference by 0.10 rad there — the state "moving"
@@ -278,7 +283,7 @@ def test_a_pause_holds_the_arm_on_its_path_and_resumes(paper_robot, plan: str) -
     from timescale.sim.result import time_to_goal
 
     make = Task if plan == "line_plan" else Task.paper_defaults
-    ctrl = loop_controller(make(paper_robot, np.zeros(2), GOAL))
+    ctrl = loop_controller(make(paper_robot, np.zeros(2), GOAL), scheme)
     t_f = ctrl.controller.plan.duration
     t1 = round(0.4 * t_f, 3)
     t2 = t1 + 0.5
@@ -292,7 +297,8 @@ def test_a_pause_holds_the_arm_on_its_path_and_resumes(paper_robot, plan: str) -
     assert np.all(f[t >= t2 + 1 / r] == 1.0)
     jump = np.max(np.abs(np.diff(paused["vd"], axis=0)))
     assert jump <= 1.1 * np.max(np.abs(np.diff(plain["vd"], axis=0)))
-    assert _beyond(ctrl, paused["cmd"]) <= 1e-9
+    if scheme == "time_scaling":
+        assert _beyond(ctrl, paused["cmd"]) <= 1e-9
     hold = (t >= t2 - 0.15) & (t < t2)
     assert np.max(np.abs(paused["v"][hold])) < 0.02
     assert np.ptp(paused["qd"][hold], axis=0).max() < 1e-3
