@@ -455,6 +455,37 @@ CASES = [
         None,  # argparse's choices refuse it on the command line
     ),
     Case(
+        "start_velocity_wrong_length",
+        ConfigurationError,
+        "start_velocity: expected 2 values",
+        _paper(start_velocity=[1.0, 2.0, 3.0]),
+        _cli_paper("--goal", GOAL, "--start-velocity", "1,2,3"),
+    ),
+    Case(
+        "start_velocity_not_finite",
+        ConfigurationError,
+        "start_velocity joint 'joint2': value is not finite",
+        _paper(start_velocity=[0.1, math.inf]),
+        _cli_paper("--goal", GOAL, "--start-velocity", "0.1,inf"),
+    ),
+    Case(
+        "start_velocity_above_limit",
+        ConfigurationError,
+        "start_velocity joint 'joint1': above the velocity limit 10",
+        _paper(start_velocity=[12.0, 0.0]),
+        _cli_paper("--goal", GOAL, "--start-velocity", "12,0"),
+    ),
+    Case(
+        "start_velocity_with_spline",
+        SettingsError,
+        "path: a start while moving takes the blended lead-in",
+        _paper(start_velocity=[1.0, 0.0], via=[[0.2, 0.1]], path="spline"),
+        _cli_paper(
+            "--goal", GOAL, "--via", "0.2,0.1", "--path", "spline", "--start-velocity", "1,0"
+        ),
+        cli_match="--path: a start while moving takes the blended lead-in",
+    ),
+    Case(
         "waypoint_file_bad_number",
         WaypointFileError,
         "waypoints_bad_number.csv', line 3, column 5: 'abc' is not a number",

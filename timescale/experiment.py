@@ -23,7 +23,12 @@ from timescale.control.base import DEFAULT_OMEGA, PAPER_ALPHA, ArmBound
 
 if TYPE_CHECKING:
     from timescale.control.loop import LoopController
-from timescale.exceptions import InfeasibleError, SettingsError, TimescaleError
+from timescale.exceptions import (
+    ConfigurationError,
+    InfeasibleError,
+    SettingsError,
+    TimescaleError,
+)
 from timescale.model.nominal import MODELS, make_model
 from timescale.model.robot import Robot
 from timescale.plan.bang_bang import estimate_nominal_inertia, plan_bang_bang
@@ -124,6 +129,9 @@ class Task:
     its waypoint, a scalar or one value per corner, default :data:`DEFAULT_MAX_DEVIATION`),
     "spline" (:class:`~timescale.plan.path.SplinePath`) or "line" (the default without via
     points: eq. (5); with via points the straight segments, stopping at each waypoint).
+    ``start_velocity`` [rad/s or m/s] (shape (n,), default at rest): a start while moving. The
+    path then leaves the start along q̇₀ (a blended lead-in, :func:`moving_start`) and the plan
+    starts at ṡ(0) = |q̇₀|, so the reference's velocity at t = 0 is q̇₀ itself.
     """
 
     robot: Robot
@@ -157,6 +165,7 @@ class Task:
     via: Any = ()
     path: str | None = None
     max_deviation: Any = DEFAULT_MAX_DEVIATION
+    start_velocity: Any = None
 
     @classmethod
     def paper_defaults(cls, robot: Robot, start: np.ndarray, goal: np.ndarray, **kw: Any) -> Task:
@@ -252,6 +261,8 @@ def task_path(task: Task) -> JointPath:
     if kind is not None and kind not in PATHS:
         raise SettingsError("path", kind, "expected one of " + ", ".join(PATHS))
     robot = task.robot
+    if start_speed(task) > 0.0:
+        return moving_start(task)
     if task.via is None or len(task.via) == 0:  # a zero-length motion (goal = start) too
         start = robot.check_configuration(task.start, "start")
         return LinePath.between(start, robot.check_configuration(task.goal, "goal"), s0=task.s0)
@@ -262,6 +273,109 @@ def task_path(task: Task) -> JointPath:
         return SplinePath.through(W, s0=task.s0, lower=lo, upper=hi, joint_names=names)
     deviation = 0.0 if kind == "line" else task.max_deviation
     return BlendedPath.through(W, deviation, s0=task.s0, lower=lo, upper=hi, joint_names=names)
+
+
+def start_velocity(task: Task) -> np.ndarray:
+    """q̇₀ [rad/s or m/s], shape (n,): the task's ``start_velocity`` checked (its length,
+    finite values: one line naming the joint), zeros at rest."""
+    robot = task.robot
+    if task.start_velocity is None:
+        return np.zeros(robot.n)
+    try:
+        v = np.asarray(task.start_velocity, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise ConfigurationError("start_velocity", task.start_velocity, "not numbers") from exc
+    if v.shape != (robot.n,):
+        raise ConfigurationError(
+            "start_velocity",
+            v.tolist(),
+            f"expected {robot.n} values for joints {', '.join(robot.joint_names)}",
+        )
+    for i, name in enumerate(robot.joint_names):
+        if not math.isfinite(v[i]):
+            raise ConfigurationError("start_velocity", v[i], "value is not finite", joint=name)
+    return v
+
+
+def start_speed(task: Task) -> float:
+    """|q̇₀| [rad/s]: the path speed ṡ(0) of a start while moving (0 at rest); the paths
+    through waypoints are parameterised by their arc length, |q_d′| = 1."""
+    return float(np.linalg.norm(start_velocity(task)))
+
+
+#: :func:`moving_start` takes the lead-in this many times the braking distance at the start
+LEAD_IN_FACTOR = 2.0
+
+
+def moving_start(task: Task) -> JointPath:
+    """The path of a start while moving: a straight lead-in from q₀ along u = q̇₀/|q̇₀| to
+    q₀ + ℓ u, then the task's waypoints (via…, goal), the corner at q₀ + ℓ u blended like the
+    others (``max_deviation``; a :class:`~timescale.plan.path.BlendedPath`, whatever ``path``
+    says). Its tangent at the start is u and its parameter the arc length, so a plan that starts
+    at ṡ = |q̇₀| has the reference's q̇_d(0) = q̇₀ exactly.
+
+    ℓ = :data:`LEAD_IN_FACTOR` × |q̇₀|² / (2 β), with β = min_i β_i / |u_i| the deceleration
+    along u that the joints' torque left at q₀ gives, β_i = τ_i^hold / M_ii(q₀) (the torque
+    left after gravity and Coulomb friction, :func:`holding_torque` at q₀; capped by an
+    acceleration limit): the lead-in is long enough to brake to rest on it, so the blended
+    corner (or, where q̇₀ points back, a stop at q₀ + ℓ u: a 180° reversal, the braking phase)
+    can always be planned. ℓ is shortened to stay inside the joint limits (the plan then says
+    where the arm cannot stop in time).
+
+    Raises:
+        SettingsError: ``path="spline"`` or ``"line"`` with a start velocity (the lead-in is a
+            blend); ConfigurationError: bad waypoints.
+    """
+    from timescale.plan.path import BlendedPath
+
+    if task.path in ("spline", "line"):
+        raise SettingsError(
+            "path", task.path, "a start while moving takes the blended lead-in (path 'blend')"
+        )
+    robot = task.robot
+    W = task_waypoints(task)
+    v = start_velocity(task)
+    own = task_limits(task)
+    for i, name in enumerate(robot.joint_names):  # the plan starts inside the limits
+        if abs(v[i]) > own.velocity_max[i]:
+            raise ConfigurationError(
+                "start_velocity",
+                float(v[i]),
+                f"above the velocity limit {own.velocity_max[i]:.4g} (bringing the arm inside "
+                "its limits first is not built: start within them)",
+                joint=name,
+            )
+    w = float(np.linalg.norm(v))
+    u = v / w
+    q0 = W[0]
+    g = robot.gravity_torque(q0)
+    hold = np.minimum(robot.torque_max - g - robot.coulomb, -robot.torque_min + g - robot.coulomb)
+    beta_i = np.maximum(hold, 0.0) / np.diag(robot.mass_matrix(q0))
+    beta_i = np.minimum(beta_i, own.accel_max)
+    moving = np.abs(u) > 1e-12
+    beta = float(np.min(beta_i[moving] / np.abs(u[moving])))
+    lead = LEAD_IN_FACTOR * w * w / (2.0 * beta) if beta > 0 else math.inf
+    with np.errstate(divide="ignore", invalid="ignore"):  # the room left to each limit along u
+        room = np.where(
+            u > 0, (robot.q_upper - q0) / u, np.where(u < 0, (robot.q_lower - q0) / u, np.inf)
+        )
+    lead = min(lead, float(np.min(room[moving])) * (1.0 - 1e-9))
+    point = q0 + lead * u
+    rest = [p for p in W[1:] if np.linalg.norm(p - point) > 1e-9 * (1.0 + lead)]
+    points = np.array([q0, point, *rest])
+    deviation = task.max_deviation
+    if np.ndim(deviation) > 0:  # one per corner of the task: the lead-in's corner takes the first
+        dev = np.asarray(deviation, dtype=float).reshape(-1)
+        deviation = np.concatenate([dev[:1], dev])[: points.shape[0] - 2]
+    names = tuple(robot.joint_names)
+    return BlendedPath.through(
+        points,
+        deviation,
+        s0=task.s0,
+        lower=robot.q_lower,
+        upper=robot.q_upper,
+        joint_names=names,
+    )
 
 
 def _gravity_range(
@@ -540,6 +654,7 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
     if task.dt is not None and not (math.isfinite(task.dt) and task.dt > 0):
         raise SettingsError("dt", task.dt, "the integration step must be positive")
     path = task_path(task)
+    speed = start_speed(task)  # ṡ(0) of a start while moving (0: from rest)
     if task.check_gravity:
         check_gravity_margin(robot, path)
     if task.nominal_inertia is None:
@@ -564,7 +679,7 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
     elif task.gain_rule == "bandwidth":
         gains = Gains.from_bandwidth(m_hat)
     else:
-        quickest = quickest_plan(path, m_hat, limits, robot.joint_names).duration
+        quickest = quickest_plan(path, m_hat, limits, robot.joint_names, speed).duration
         omega = motion_omega(quickest, task.model)
         cap = omega_max(motion_dt(quickest) if task.dt is None else task.dt, task.rate)
 
@@ -583,21 +698,26 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
         limits = derived_limits(limits, robot, path, m_hat, gains, task.model, False)
         plan: NominalPlan = nominal_plan(task, path, m_hat, limits)
     else:  # the task's own limits, constant along the line: the closed form (the paper's plan)
-        plan = quickest_plan(path, m_hat, limits, robot.joint_names)
+        plan = quickest_plan(path, m_hat, limits, robot.joint_names, speed)
     if task.gains is None and task.gain_rule == "arm":
         gains = dataclasses.replace(gains, alpha=dahl_nielsen_alpha(plan))
     return plan, m_hat, gains.broadcast(robot.n)
 
 
 def quickest_plan(
-    path: JointPath, m_hat: np.ndarray, limits: Limits, joint_names: Sequence[str]
+    path: JointPath,
+    m_hat: np.ndarray,
+    limits: Limits,
+    joint_names: Sequence[str],
+    start_speed: float = 0.0,
 ) -> NominalPlan:
     """The nominal model's (4) time optimum under ``limits`` alone (no gravity, no friction):
     the closed-form bang-bang plan of eqs. (12)–(20) on the line, :func:`plan_path` (its
-    phase-plane generalisation, with the curvature term) along any other path."""
-    if isinstance(path, LinePath):
+    phase-plane generalisation, with the curvature term) along any other path or from
+    ṡ(0) = ``start_speed`` > 0."""
+    if isinstance(path, LinePath) and start_speed == 0.0:
         return plan_bang_bang(path, m_hat, limits, joint_names=tuple(joint_names))
-    return plan_path(path, m_hat, limits)
+    return plan_path(path, m_hat, limits, start_speed=start_speed)
 
 
 #: κ of :func:`derived_limits`: a decoupled model's plan reaches a joint's velocity limit in
@@ -686,6 +806,7 @@ def nominal_plan(task: Task, path: JointPath, m_hat: np.ndarray, limits: Limits)
             gravity=None if task.model == "diagonal" else gravity,
             coulomb=robot.coulomb,
             viscous=robot.viscous,
+            start_speed=start_speed(task),
         )
     friction = robot.coulomb * np.sign(path.a)
 
@@ -989,7 +1110,9 @@ def setup(task: Task) -> Setup:
                 believed, plan.path.start, plan.path.goal, s0=plan.path.s0, limits=kept
             )
         else:
-            followed = time_optimal_path(believed, plan.path, limits=kept)
+            followed = time_optimal_path(
+                believed, plan.path, limits=kept, start_speed=start_speed(task)
+            )
         followed_limits = limits
     used = [plan if scheme == "dahl_nielsen" else followed for scheme in task.schemes]
     longest = max(used, key=lambda p: p.duration)
@@ -1082,6 +1205,7 @@ def run(
             prepared.duration,
             dt=prepared.dt,
             rate=task.rate,
+            v0=start_velocity(task),
             measurement_noise=task.measurement_noise,
             seed=task.seed,
             progress=cb,
@@ -1108,7 +1232,12 @@ def run_batch(
     groups: dict[tuple[int, float, float], list[tuple[int, Setup]]] = {}
     for i, task in enumerate(tasks):
         try:
-            if task.stop_at_rest or task.plan != "nominal" or task.plant != "pinocchio":
+            if (
+                task.stop_at_rest
+                or task.plan != "nominal"
+                or task.plant != "pinocchio"
+                or task.start_velocity is not None
+            ):
                 out[i] = run(task)
                 continue
             prepared = setup(task)

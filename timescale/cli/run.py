@@ -119,6 +119,7 @@ def _task_from_args(args: argparse.Namespace) -> Any:
         "plant": args.plant,
         "via": via,
         "path": args.path,
+        "start_velocity": floats("--start-velocity", args.start_velocity),
     }
     deviation = floats("--max-deviation", args.max_deviation)
     if deviation is not None and (not via or args.path == "spline"):
@@ -371,6 +372,12 @@ def add_parser(sub: Any) -> None:
         metavar="Q",
         help="start configuration [rad or m], one value per joint (default: zero, clipped "
         "into the joint limits)",
+    )
+    run.add_argument(
+        "--start-velocity",
+        metavar="V",
+        help="start while moving: the joint velocities at the start [rad/s or m/s], one value "
+        "per joint (the path leaves the start along them; default: at rest)",
     )
     run.add_argument(
         "--joints",

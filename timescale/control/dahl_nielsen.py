@@ -75,7 +75,8 @@ class DahlNielsenController(Controller):
     plan: NominalPlan
 
     def initial_state(self) -> np.ndarray:
-        return np.array([self.plan.path.s0, 0.0])
+        # (σ, σ̇) = (s0, ṡ(0)): the plan's own start (ṡ(0) > 0 for a start while moving)
+        return np.array([self.plan.path.s0, float(self.plan.sample(0.0)[1])])
 
     def profile(self, sigma: float) -> tuple[float, float]:
         """(v_1(σ)², v_2(σ)) of eq. (42) [1/s^2 in s-units], with the plan's coast (the kernels'

@@ -83,7 +83,7 @@ from timescale.exceptions import ConfigurationError, SettingsError
 if TYPE_CHECKING:
     from timescale.model.robot import Robot
     from timescale.plan.base import Plan
-    from timescale.plan.path import LinePath
+    from timescale.plan.path import JointPath
 
 
 _F64 = np.dtype(np.float64)
@@ -176,7 +176,7 @@ class WarpedPlan:
         self._warp = jit.entry(K.warp_sample, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     @property
-    def path(self) -> LinePath:
+    def path(self) -> JointPath:
         return self.plan.path
 
     @property

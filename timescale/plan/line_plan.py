@@ -349,6 +349,7 @@ def plan_path(
     coulomb: np.ndarray | None = None,
     viscous: np.ndarray | None = None,
     grid: int = DEFAULT_GRID,
+    start_speed: float = 0.0,
 ) -> NominalPlan:
     """The nominal model's time-optimal s(t) along any path (:func:`plan_line`, generalised).
 
@@ -375,14 +376,24 @@ def plan_path(
         coulomb: f_C [N m], shape (n,): the Coulomb friction the torque also meets (None: 0).
         viscous: b [N m s/rad], shape (n,) (None: 0).
         grid: number N of grid segments per piece.
+        start_speed: ṡ at the start [1/s in s-units] (0: from rest; a start while moving,
+            :func:`timescale.plan.path.lead_in`); it ends at rest. A line from rest is
+            :func:`plan_line`'s; at speed it takes the general rows.
 
     Raises:
-        SettingsError: a non-positive m̂, friction of the wrong shape.
+        SettingsError: a non-positive m̂, friction of the wrong shape, a bad start speed;
+            InfeasibleError: too fast at the start to come to rest on the path.
         InfeasibleError (naming the joint): a moving joint whose torque left at some point
             does not straddle 0 (it cannot hold the arm there, assumption (3)).
     """
     from timescale.plan import phase_plane
-    from timescale.plan.optimum import _accel_rows, _along_optimum, _check_grid, solve_along
+    from timescale.plan.optimum import (
+        _accel_rows,
+        _along_optimum,
+        _check_grid,
+        _start_speed,
+        solve_along,
+    )
 
     n = path.n
     names = limits.joint_names
@@ -396,7 +407,8 @@ def plan_path(
             raise SettingsError("gravity", list(g.shape), f"expected shape {q.shape}")
         return g + fc * np.sign(d1)
 
-    if isinstance(path, LinePath):
+    start_speed = _start_speed(start_speed)
+    if isinstance(path, LinePath) and start_speed == 0.0:
         line = path
 
         def along_line(s: np.ndarray) -> np.ndarray:
@@ -428,7 +440,7 @@ def plan_path(
             _accel_rows(limits, d1, d2),
         )
 
-    opt = _along_optimum(solve_along(path, rows_of, grid), path, "nominal")
+    opt = _along_optimum(solve_along(path, rows_of, grid, start_speed), path, "nominal")
     return LinePlan(
         **{f.name: getattr(opt, f.name) for f in dataclasses.fields(Optimum)},
         m_hat=m_hat.copy(),

@@ -331,6 +331,7 @@ def solve_along(
     path: JointPath,
     rows_of: Callable[[JointPath, np.ndarray], Any],
     grid: int = DEFAULT_GRID,
+    start_speed: float = 0.0,
 ) -> Any:
     """The phase-plane passes (:func:`timescale.plan.phase_plane.solve`) along ``path``, piece
     by piece: each C¹ piece between rest points (:meth:`~timescale.plan.path.JointPath.pieces`) on
@@ -338,11 +339,12 @@ def solve_along(
     rows are those of both sides), from rest to rest; the profiles joined at the rest points
     (ṡ = 0 there on both sides). ``rows_of(piece, nodes)`` gives the
     :class:`~timescale.plan.phase_plane.Canonical` rows of a piece at its 2N + 1 grid points.
+    The first piece starts at ṡ = ``start_speed`` [1/s in s-units] (a start while moving).
     Returns the joined :class:`~timescale.plan.phase_plane.Profile`."""
     from timescale.plan import phase_plane
 
     parts = []
-    for piece in path.pieces():
+    for k, piece in enumerate(path.pieces()):
         breaks = piece.breaks
         nodes, dsdxi = phase_plane.grid(piece.s0, piece.sf, grid, breaks)
         rows = rows_of(piece, nodes)
@@ -352,7 +354,7 @@ def solve_along(
             # limits of both sides (the left one is the path just below the node, an ulp away)
             left = np.where(at_break, np.nextafter(nodes, -np.inf), nodes)
             rows = rows.join(rows_of(piece, left))
-        parts.append(phase_plane.solve(nodes, dsdxi, rows))
+        parts.append(phase_plane.solve(nodes, dsdxi, rows, start_speed if k == 0 else 0.0))
     if len(parts) == 1:
         return parts[0]
     s = np.concatenate([parts[0].s, *(p.s[1:] for p in parts[1:])])
@@ -432,6 +434,7 @@ def time_optimal_path(
     torque_min: Any = None,
     torque_max: Any = None,
     grid: int = DEFAULT_GRID,
+    start_speed: float = 0.0,
 ) -> Optimum:
     """Minimum-time traversal of any path (:func:`time_optimal_line`, generalised) by the true
     arm (1) under its torque, velocity and acceleration limits.
@@ -449,6 +452,8 @@ def time_optimal_path(
         path: any :class:`~timescale.plan.path.JointPath` inside the joint limits.
         limits, torque_min, torque_max: as for :func:`time_optimal_line`.
         grid: number N of grid segments per piece.
+        start_speed: ṡ at the start [1/s in s-units] (0: from rest; a start while moving:
+            the arm's q̇ = q_d′(s0) ṡ there); it ends at rest.
 
     Returns:
         the :class:`Optimum`; on a path other than the line ``along`` is the path and ``a``,
@@ -462,15 +467,24 @@ def time_optimal_path(
     lim = _limits_for(r, limits, torque_min, torque_max)
     if path.n != r.n:
         raise SettingsError("path", path.n, f"expected a path of {r.n} joints")
-    return _true_optimum(r, path, lim, grid)
+    return _true_optimum(r, path, lim, grid, _start_speed(start_speed))
 
 
-def _true_optimum(r: Robot, path: JointPath, lim: Limits, grid: int) -> Optimum:
-    """The true arm's optimum along ``path`` (limits already resolved)."""
+def _start_speed(x: Any) -> float:
+    """A start speed ṡ_0 ≥ 0 [1/s] checked (one line naming it)."""
+    if not (isinstance(x, int | float) and math.isfinite(x) and x >= 0):
+        raise SettingsError("start_speed", x, "the path speed at the start must be finite, ≥ 0")
+    return float(x)
+
+
+def _true_optimum(
+    r: Robot, path: JointPath, lim: Limits, grid: int, start_speed: float = 0.0
+) -> Optimum:
+    """The true arm's optimum along ``path`` (limits already resolved), from ṡ = start_speed."""
     _check_grid(grid)
     tmin, tmax = lim.torque_min, lim.torque_max
     s0 = path.s0
-    if isinstance(path, LinePath):
+    if isinstance(path, LinePath) and start_speed == 0.0:
         a, b, sf = path.a, path.b, path.sf
         sd_cap, sdd_cap = lim.path_velocity_max(a), lim.path_accel_max(a)
         if sf == s0:
@@ -511,7 +525,7 @@ def _true_optimum(r: Robot, path: JointPath, lim: Limits, grid: int) -> Optimum:
             _accel_rows(lim, d1, piece(nodes, 2)),
         )
 
-    return _along_optimum(solve_along(path, rows_of, grid), path, "true")
+    return _along_optimum(solve_along(path, rows_of, grid, start_speed), path, "true")
 
 
 def _accel_rows(
@@ -698,8 +712,10 @@ def toppra_path_duration(
     torque_max: Any = None,
     gridpoints: int = 1001,
     limits: Limits | None = None,
+    start_speed: float = 0.0,
 ) -> float:
-    """Duration [s] of toppra's time-optimal parameterisation of ``path`` itself.
+    """Duration [s] of toppra's time-optimal parameterisation of ``path`` itself (from ṡ =
+    ``start_speed`` at its start, toppra's ``sd_start``, to rest).
 
     toppra is given the project's own path object (behind toppra's ``AbstractGeometricPath``
     interface, which calls ``path(s, order)`` and ``path_interval``), and
@@ -772,7 +788,7 @@ def toppra_path_duration(
             return self.piece.path_interval
 
     total = 0.0
-    for piece in path.pieces():
+    for k, piece in enumerate(path.pieces()):
         grid = np.linspace(piece.s0, piece.sf, int(gridpoints))
         if piece.breaks.size:  # each stretch between breaks resolved, as phase_plane.grid does
             ends = np.concatenate([[piece.s0], piece.breaks, [piece.sf]])
@@ -783,7 +799,7 @@ def toppra_path_duration(
             grid = np.unique(np.concatenate([grid, *fill]))
             grid[0], grid[-1] = piece.s0, piece.sf
         instance = toppra.algorithm.TOPPRA(constraints, _Same(piece), gridpoints=grid)
-        traj = instance.compute_trajectory(0, 0)
+        traj = instance.compute_trajectory(float(start_speed) if k == 0 else 0.0, 0)
         if traj is None:
             raise InfeasibleError(
                 "(path)", instance.problem_data.return_code, "toppra found no profile"

@@ -59,7 +59,7 @@ from typing import Any
 
 import numpy as np
 
-from timescale.exceptions import InfeasibleError
+from timescale.exceptions import InfeasibleError, SettingsError
 from timescale.jit import _numba, njit
 
 #: |A_k| below this fraction of the largest |A| on the path counts as a zero-inertia point: the
@@ -367,10 +367,13 @@ def _passes(
     K: Any,
     X: Any,
     SW: Any,
+    x0: float,
 ) -> tuple[int, int, int]:
-    """The backward pass into K (N + 1,), the forward pass into X (N + 1,), the switch points
-    into SW (N, 3) rows (segment, θ, x). Returns (status, node, switches): status 0 done,
-    1 cannot keep the arm at rest at ``node``, 2 cannot drive it forward at ``node``."""
+    """The backward pass into K (N + 1,), the forward pass into X (N + 1,) from x = ṡ² = ``x0``
+    at the first node (0: from rest), the switch points into SW (N, 3) rows (segment, θ, x).
+    Returns (status, node, switches): status 0 done, 1 cannot keep the arm at rest at ``node``,
+    2 cannot drive it forward at ``node``, 3 ``x0`` above the backward pass's K_0 (the arm
+    cannot stop in time from that speed)."""
     h = 1.0 / N  # step in ξ
     K[N] = 0.0
     for i in range(N - 1, -1, -1):
@@ -414,7 +417,9 @@ def _passes(
             y = 0.0
         K[i] = y
 
-    X[0] = 0.0
+    if x0 > K[0] * (1.0 + 1e-9) + 1e-12:
+        return 3, 0, 0
+    X[0] = min(x0, K[0])
     count = 0
     for i in range(N):
         j = 2 * i
@@ -439,14 +444,22 @@ def _passes(
     return 0, 0, count
 
 
-def solve(nodes: np.ndarray, dsdxi: np.ndarray, rows: Canonical) -> Profile:
+def solve(
+    nodes: np.ndarray, dsdxi: np.ndarray, rows: Canonical, start_speed: float = 0.0
+) -> Profile:
     """The time-optimal x = ṡ² for the constraints ``rows`` on ``nodes`` (2N+1 points from
     :func:`grid`, ``dsdxi`` = ds/dξ there): the backward and forward passes, switch nodes
-    inserted.
+    inserted; from ṡ = ``start_speed`` [1/s in s-units] at the first node (0: from rest) to
+    rest at the last.
+
+    A start at speed is the forward pass from x_0 = ṡ_0² instead of 0: the backward pass K
+    is the largest x from which the arm can still come to rest at the end, so x_0 ≤ K_0 is
+    the condition that it can (x_0 above the maximum-velocity curve there, e.g. a joint
+    already beyond its velocity limit, is above K_0 too).
 
     Raises:
         InfeasibleError (naming the row): the arm cannot stay at rest or cannot be driven
-            forward somewhere on the path.
+            forward somewhere on the path, or cannot stop in time from ``start_speed``.
     """
     J = nodes.size
     N = (J - 1) // 2
@@ -459,8 +472,16 @@ def solve(nodes: np.ndarray, dsdxi: np.ndarray, rows: Canonical) -> Profile:
         args = tuple(np.ascontiguousarray(a) for a in arrays)
     else:  # plain Python: lists are faster to index than arrays
         args = tuple(a.tolist() for a in arrays)
-    status, j, count = _passes(*args, N, K, X, SW)
+    x0 = float(start_speed) ** 2
+    status, j, count = _passes(*args, N, K, X, SW, x0)
     names = rows.names
+    if status == 3:
+        raise SettingsError(
+            "start_speed",
+            float(start_speed),
+            f"too fast to stop on the path: the arm can come to rest at its end only from "
+            f"ṡ ≤ {math.sqrt(max(K[0], 0.0)):.6g} at its start",
+        )
     if status == 1:
         k = int(np.argmax(rows.P_lo[j]))
         raise InfeasibleError(
