@@ -437,3 +437,56 @@ def test_drive_loop_with_a_pause(paper_robot) -> None:  # type: ignore[no-untype
     assert -0.01 <= held.time_to_goal - fixed.time_to_goal - 0.4 <= 0.2
     assert held.pause_speed is not None and 0.0 < held.pause_speed < 0.02
     assert fixed.pause is None and fixed.pause_speed is None
+
+
+def test_retarget_mid_motion_continues_the_reference_and_arrives(paper_robot) -> None:  # type: ignore[no-untyped-def]
+    """retarget(goal) at any update: the new plan starts from the reference's state, so the
+    reference's position and velocity do not jump (≤ 1e-9: the moving start's path leaves q_d
+    along q̇_d, its plan starts at ṡ = |q̇_d|), the reference stays within the velocity limits,
+    the arm arrives at the new goal, and the retarget is recorded; every scheme."""
+    new_goal = np.array([-0.3, 0.6])
+    for scheme in ("time_scaling", "tracking", "dahl_nielsen"):
+        task = Task(paper_robot, np.zeros(2), GOAL, rate=1000.0)
+        ctrl = LoopController.for_task(task, scheme)
+        jumps: list[float] = []
+
+        def retarget(c: LoopController, jumps: list[float] = jumps) -> None:
+            q_a, v_a = c.desired
+            assert np.any(v_a != 0.0)  # mid-motion
+            c.retarget(new_goal)
+            q_b, v_b = c.desired
+            jumps.extend([float(np.max(np.abs(q_b - q_a))), float(np.max(np.abs(v_b - v_a)))])
+
+        rec = _drive(ctrl, paper_robot, 2.0, events=[(0.15, retarget)])
+        assert max(jumps) <= 1e-9, (scheme, jumps)
+        assert rec["state"][-1] == "arrived", scheme
+        assert float(np.max(np.abs(rec["q"][-1] - new_goal))) <= task.goal_tol
+        vmax = paper_robot.velocity_max
+        assert float(np.max(np.abs(rec["vd"]) / vmax)) <= 1.0 + 1e-4, scheme
+        (record,) = ctrl.retargets
+        assert record["time"] == pytest.approx(0.149, abs=1e-12)
+        assert record["goal"] == new_goal.tolist() and record["t_final"] > 0
+
+
+def test_retarget_bad_input_is_refused(paper_robot) -> None:  # type: ignore[no-untyped-def]
+    """One line each: before the first update, a goal outside the joint limits (naming the
+    joint), while a speed factor acts, after cancel, a controller not built from a task."""
+    task = Task(paper_robot, np.zeros(2), GOAL, rate=1000.0)
+    ctrl = LoopController.for_task(task)
+    ctrl.activate(0.0, np.zeros(2), np.zeros(2))
+    with pytest.raises(ConfigurationError, match="update at least once"):
+        ctrl.retarget(np.zeros(2))
+    ctrl.update(0.0, PERIOD, np.zeros(2), np.zeros(2))
+    with pytest.raises(ConfigurationError, match="joint 'joint1'.*outside the joint limits"):
+        ctrl.retarget(np.array([4.0, 0.0]))
+    ctrl.set_speed_factor(0.5)
+    with pytest.raises(ConfigurationError, match="while an external speed factor acts"):
+        ctrl.retarget(np.zeros(2))
+    ctrl.cancel()
+    with pytest.raises(ConfigurationError, match="cancelled"):
+        ctrl.retarget(np.zeros(2))
+    bare = LoopController(task.controller())
+    bare.activate(0.0, np.zeros(2), np.zeros(2))
+    bare.update(0.0, PERIOD, np.zeros(2), np.zeros(2))
+    with pytest.raises(ConfigurationError, match="built by for_task"):
+        bare.retarget(np.zeros(2))

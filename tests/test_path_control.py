@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from timescale import jit
+from timescale.control import kernels as K
 from timescale.control.base import Gains
 from timescale.experiment import Task, make_controller, run
 from timescale.model.robot import load_robot
@@ -48,7 +49,8 @@ def test_a_straight_path_gives_the_lines_laws(ur5, model: str, period: float | N
     """Along a straight segment of a packed path every scheme's torque, ż and interval equal
     those of the line's laws (the a σ + b arithmetic of eq. (5)) to rounding, with velocity and
     acceleration limits active, continuous and sampled: the path-mode kernels (K = M̂ q_d′,
-    the joints' own velocity and acceleration rows) reduce to the line's."""
+    the joints' own velocity and acceleration rows) reduce to the line's (time scaling without
+    its profile bound, which the line does not take: test below)."""
     line, seg = _line_and_segment(START, GOAL)
     m_hat = np.array([3.0, 3.0, 1.0, 0.2, 0.2, 0.1])
     limits = Limits.from_robot(ur5, accel_max=8.0, velocity_scale=0.5)
@@ -60,6 +62,8 @@ def test_a_straight_path_gives_the_lines_laws(ur5, model: str, period: float | N
         a = make_controller(scheme, plan, gains, m_hat, ur5, model, limits=limits)
         b = make_controller(scheme, plan_seg, gains, m_hat, ur5, model, limits=limits)
         a.period = b.period = period
+        if scheme == "time_scaling":  # the line has no profile bound: compare without it
+            b._kernel.PS[K.S_NPROF] = 0.0
         for _ in range(20):
             t = float(rng.uniform(0.0, plan.duration))
             s = plan.sample(t)[0]
@@ -144,3 +148,32 @@ def test_a_stop_at_a_waypoint_passes_it_at_rest(ur5) -> None:
     assert float(np.max(np.abs(res.v_ref[k]))) < 0.05 * float(np.max(np.abs(res.v_ref)))
     assert res.arrived(task.goal_tol)
     assert math.isfinite(rep.plan.duration)
+
+
+def test_time_scaling_along_a_path_keeps_the_plans_speed_where_it_is(ur5) -> None:
+    """Ahead of the plan (c > 1, ċ > 0) on a blended path, time scaling's c̈ never exceeds the
+    profile bound σ̈ ≤ λ (v(σ) − σ̇) + s̈_p(σ) min(σ̇/v, 1) (kernels.profile_bound), v(σ) the
+    plan's own speed at the reference's path point, computed here from the plan's nodes."""
+    task = Task(ur5, START, GOAL, via=[VIA], schemes=("time_scaling",))
+    ctrl = task.controller("time_scaling")
+    plan = ctrl.plan
+    rate = ctrl.velocity_rate
+    rng = np.random.default_rng(7)
+    bound_hit = 0
+    for _ in range(40):
+        t = float(rng.uniform(0.05, 0.9 * plan.duration))
+        s, sd, sdd = plan.sample(t)
+        c, cd = float(rng.uniform(1.0, 1.05)), float(rng.uniform(0.0, 1.0))
+        sigma, sigma_d = c * s, cd * s + c * sd
+        q = ctrl.path(sigma)
+        v = ctrl.path(sigma, 1) * sigma_d
+        _, zd = ctrl.law(t, q, v, np.array([c, cd]))
+        k = int(np.searchsorted(plan.s, sigma, side="right")) - 1
+        k = min(max(k, 0), plan.s.size - 2)
+        u = plan.sdd_segment[k]
+        vp = math.sqrt(max(plan.sd[k] ** 2 + 2.0 * u * (sigma - plan.s[k]), 0.0))
+        term = u * min(sigma_d / vp, 1.0) if vp > 0 else u
+        hi = (rate * (vp - sigma_d) + term - (2.0 * cd * sd + c * sdd)) / s
+        assert zd[1] <= hi + 1e-9 * (1.0 + abs(hi))
+        bound_hit += abs(zd[1] - hi) <= 1e-9 * (1.0 + abs(hi))
+    assert bound_hit > 10  # the bound acts ahead of the plan

@@ -194,6 +194,37 @@ def path_at(PJ: Any, PS: Any, sigma: float, held: bool) -> None:
 
 
 @njit
+def profile_bound(PS: Any, sigma: float, sigma_d: float, rate: float) -> float:
+    """The largest σ̈ [1/s^2] that keeps the reference no faster than the plan's own speed at
+    the path point it is at: σ̇ ≤ v(σ), v(σ) = ṡ of the plan's profile at s = σ (its nodes in PS,
+    :func:`line_profile`; time scaling along a path).
+
+    Why: σ = c s puts the reference at σ with the plan's speed at s = σ/c, another point. On
+    the line that is harmless (the limits vary slowly along it); along a path the speed a
+    corner allows falls within a few hundredths of a radian (the curvature term K_c σ̇² of the
+    torque, which c̈ cannot change: a state constraint), and a reference that lags the plan
+    (c < 1) carries the plan's speed past the corner into it: on the paper's arm through one
+    via point the c̈ interval was empty for 0.14 s and the command 340 N m past a 45 N m limit.
+    The viability condition of :func:`velocity_interval` on y = v(σ) − σ̇ ≥ 0,
+    ẏ = v′(σ) σ̇ − σ̈ ≥ −λ y, is
+
+        σ̈ ≤ λ (v(σ) − σ̇) + v′(σ) σ̇,   v′ σ̇ = s̈_p(σ) σ̇ / v(σ)   (d(ṡ²)/ds = 2 s̈),
+
+    with s̈_p the plan's s̈ at σ; σ̇/v ≤ 1 inside the bound, and where v = 0 (the start, a rest
+    point) its limit along the plan, s̈_p, is taken. On the plan itself (c = 1, ċ = 0) it is
+    σ̈ ≤ s̈, i.e. c̈ ≤ 0: c may fall but never carries the reference beyond the plan's speed at
+    its own point; a lagging reference follows the plan's speed profile shifted in time."""
+    x, u = line_profile(PS, sigma)
+    v = math.sqrt(x)
+    if v > 0.0:
+        ratio = sigma_d / v
+        if ratio > 1.0:
+            ratio = 1.0
+        return rate * (v - sigma_d) + u * ratio
+    return rate * (v - sigma_d) + u
+
+
+@njit
 def path_speed_cap(PJ: Any, row: int) -> float:
     """σ̇_max(σ) = min_i v_i / |q_d,i′(σ)| [1/s] with q_d′ in row ``row`` (J_Q1, or J_Q1A one
     period ahead) and v in row J_VLIM; joints with |q_d,i′| ≤ NEGLIGIBLE max_j |q_d,j′| bound
@@ -1204,6 +1235,11 @@ def ts_kinematic(
         sigma_d = cd * s + c * sd
         a_lo, a_hi, v_lo, v_hi = path_bounds(PJ, sigma_d, PS[S_VRATE])
         x = clip_into(x, (a_lo - gamma) / s, (a_hi - gamma) / s)
+        if PS[S_NPROF] > 0.0:  # never faster than the plan's own speed where the reference is
+            hi = (profile_bound(PS, c * s, sigma_d, PS[S_VRATE]) - gamma) / s
+            if x > hi:
+                x = hi
+                PS[S_VCLIPS] += 1.0
         if sd_max < math.inf and period == 0.0:
             before = x
             x = clip_into(x, (v_lo - gamma) / s, (v_hi - gamma) / s)
@@ -1693,6 +1729,7 @@ class FastLaw:
         from timescale.exceptions import SettingsError
         from timescale.plan.bang_bang import BangBangPlan
         from timescale.plan.line_plan import LinePlan
+        from timescale.plan.optimum import Optimum
         from timescale.plan.path import LinePath
 
         path = controller.path
@@ -1734,7 +1771,11 @@ class FastLaw:
                 type(plan).__name__,
                 "Dahl–Nielsen reads its profile (42) off a bang-bang or phase-plane (LinePlan) plan",
             )
-        if scheme == DAHL_NIELSEN and isinstance(plan, LinePlan):  # the nodes of line_profile
+        # the nodes of line_profile: Dahl–Nielsen's profile (42); time scaling's profile_bound
+        # along a path (any phase-plane plan, the optimum of --plan optimum too)
+        if (scheme == DAHL_NIELSEN and isinstance(plan, LinePlan)) or (
+            scheme == TIME_SCALING and self.along and isinstance(plan, Optimum)
+        ):
             m = plan.s.size
             PS = np.zeros(S_SIZE + 3 * m - 1)
             PS[S_NPROF] = m

@@ -59,19 +59,18 @@ on the plan clock τ (:attr:`plan_time`): a paused arm is ``moving``, not ``sett
 :meth:`cancel` brakes along the path (f* = 0) and holds. With f = 1 throughout nothing of this
 runs: the torques are those without the factor, bit for bit.
 
-What this does not do yet (issue 22): start from a moving state, retarget the goal. A
-``retarget(goal)`` will need, from this module, the reference's state on the plan clock at the
-retarget (τ, f, ḟ and c, ċ: the new plan must start at σ = c s(τ) with the path velocity
-σ̇ = ċ s + c f ṡ(τ)), a new kernel PS for the new plan (the clock's slots carried over, f kept,
-τ restarted at 0 on the new plan), and the state machine's ``cancelled`` left for ``moving``
-(a retarget after :meth:`cancel` starts from the held point at rest).
+**A new goal mid-motion** (:meth:`retarget`): a new plan from the reference's state (q_d,
+q̇_d), a path that leaves q_d along q̇_d (the moving start of
+:func:`timescale.experiment.moving_start`), a new controller whose clock starts at the
+retarget; the reference's position and velocity go on without a jump. Not while a speed
+factor acts, nor after :meth:`cancel`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, ClassVar, Protocol
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -282,10 +281,8 @@ class LoopController:
             raise SettingsError(
                 "speed_factor_rate", speed_factor_rate, "must be positive and finite [1/s]"
             )
-        self.controller = controller
         n = self.n = controller.path.n
         self.joint_names = tuple(joint_names)
-        self.goal = controller.path.goal.copy()
         self.goal_tol = float(goal_tol)
         self.rest_tol = float(rest_tol)
         self.path_tol = float(path_tol)
@@ -293,7 +290,6 @@ class LoopController:
         self.t0 = 0.0
         #: the clock of the last update [s], None before the first
         self.time: float | None = None
-        self._t_final = float(controller.plan.duration)
         self._deactivated = False
         # the buffers update() works in (it allocates nothing of its own in steady state)
         self._shape = (n,)
@@ -309,12 +305,33 @@ class LoopController:
         self._zeros = np.zeros(n)
         self._ones = np.ones(n)
         self._excess = np.zeros(())
+        self.speed_factor_rate = float(speed_factor_rate)
+        self._warped = False  # the plan is on the clock τ (kernels.S_WARP)
+        self._install(controller)
+        #: the task and scheme :meth:`retarget` rebuilds the plan from (:meth:`for_task`)
+        self._task: Any = None
+        self._scheme = controller.scheme
+        #: one record per :meth:`retarget`: time [s], goal, via points, the new plan's t_f [s]
+        self.retargets: list[dict[str, Any]] = []
+        self._target = 1.0  # f*
+        self._pending = False  # a new set point, seen at the next update
+        self._jump = False  # cancel(decelerate=False): f = 0 at the next update
+        self._cancelled = False
+        self._hold = np.zeros(n)  # the path point a cancel holds, q_d(s(τ_c)) [rad]
+        self._held = False  # f reached 0 after cancel: _hold is set
+
+    def _install(self, controller: Controller) -> None:
+        """Make ``controller`` the one :meth:`update` drives (construction, :meth:`retarget`):
+        its goal and t_f, its compiled tick warmed up, the plan clock's slots of its kernel."""
+        self.controller = controller
+        self.goal = controller.path.goal.copy()
+        self._t_final = float(controller.plan.duration)
         controller.warm_up()
         # the external speed factor: the plan clock lives in the slots of the kernel that
         # Controller.torque ticks (kernels.plan_clock); None for a law of the class's own
-        self.speed_factor_rate = float(speed_factor_rate)
         self._fast = controller.fast()
         self._view: WarpedPlan | None = None
+        self._warped = False
         if self._fast is not None:
             PS = self._fast.PS
             self._view = WarpedPlan(controller.plan, PS)
@@ -324,13 +341,6 @@ class LoopController:
             PS[K.S_WDTF], PS[K.S_WBTF], PS[K.S_WITF] = PS[K.S_DTF], PS[K.S_BTF], PS[K.S_ITF]
             # the compiled entry point: Numba's dispatcher allocates as it types the arguments
             self._clock_update = jit.entry(K.clock_update, PS, 0.0)
-        self._target = 1.0  # f*
-        self._pending = False  # a new set point, seen at the next update
-        self._jump = False  # cancel(decelerate=False): f = 0 at the next update
-        self._warped = False  # the plan is on the clock τ (kernels.S_WARP)
-        self._cancelled = False
-        self._hold = np.zeros(n)  # the path point a cancel holds, q_d(s(τ_c)) [rad]
-        self._held = False  # f reached 0 after cancel: _hold is set
 
     @classmethod
     def for_task(
@@ -338,13 +348,82 @@ class LoopController:
     ) -> LoopController:
         """ros2_control's configure step: the controller of ``scheme`` with the plan, model,
         gains and limits ``run`` would use for ``task``, sampled at ``task.rate`` (1 kHz when
-        the task has none), its goal band ``task.goal_tol`` and ``path_tol`` [rad]."""
-        return cls(
+        the task has none), its goal band ``task.goal_tol`` and ``path_tol`` [rad]. The task
+        is kept: :meth:`retarget` plans from it."""
+        loop = cls(
             task.controller(scheme),
             goal_tol=task.goal_tol,
             path_tol=path_tol,
             joint_names=task.robot.joint_names,
         )
+        loop._task = task
+        loop._scheme = scheme
+        return loop
+
+    def retarget(self, goal: np.ndarray, via: Sequence[np.ndarray] | None = None) -> float:
+        """A new goal (and via points) from now on: the new plan starts from the reference's
+        state at the last update, so the reference's position and velocity go on without a
+        jump. Returns the new plan's t_f [s].
+
+        The reference (q_d, q̇_d) of the last update (:attr:`desired`) becomes the start and
+        the start velocity of the task (``Task(start=q_d, start_velocity=q̇_d, goal=goal,
+        via=via)``, the rest of the task as given to :meth:`for_task`): a path that leaves q_d
+        along q̇_d (:func:`timescale.experiment.moving_start`) and a plan that starts at
+        ṡ(0) = |q̇_d|, so q_d,new(0) = q_d and q̇_d,new(0) = q̇_d. The scheme's controller is
+        built anew for it (plan, gains, arm bound: the cost of a plan, milliseconds, not of a
+        tick) and its clock starts at the last update; time scaling's c starts again at 1 with
+        ċ = 0, which keeps σ̇ = ṡ(0) = |q̇_d| (c itself is a ratio to the plan it scales, not a
+        state of the arm). Recorded in :attr:`retargets`.
+
+        Raises:
+            ConfigurationError: before the first update, not active, aborted or cancelled, a
+                controller not built by :meth:`for_task`, while the speed factor is not 1 (the
+                reference's velocity is on the warped clock: resume first), a goal or via point
+                outside the joint limits (the task's own checks, one line naming the joint).
+        """
+        import dataclasses
+
+        state = self.state
+        if state in ("inactive", "aborted"):
+            self._refuse(state)
+        if self._task is None:
+            raise ConfigurationError(
+                "retarget", None, "needs a controller built by for_task (it plans from the task)"
+            )
+        if self.time is None:
+            raise ConfigurationError("retarget", None, "update at least once before retargeting")
+        if self._cancelled:
+            raise ConfigurationError("retarget", state, "the motion was cancelled")
+        if self._pending or self._target != 1.0 or self.speed_factor != 1.0:
+            raise ConfigurationError(
+                "retarget",
+                self.speed_factor,
+                "while an external speed factor acts: set it back to 1 first",
+            )
+        q_d, v_d = self.desired
+        moving = bool(np.any(v_d != 0.0))
+        task = dataclasses.replace(
+            self._task,
+            start=q_d.copy(),
+            start_velocity=v_d.copy() if moving else None,
+            goal=np.asarray(goal, dtype=float).copy(),
+            via=() if via is None else list(via),
+        )
+        controller = task.controller(self._scheme)
+        controller.reset()
+        self._install(controller)
+        self._task = task
+        self.t0 = self.time
+        self.state = "moving"
+        self.retargets.append(
+            {
+                "time": float(self.time),
+                "goal": self.goal.tolist(),
+                "via": [np.asarray(x, dtype=float).tolist() for x in (via or ())],
+                "t_final": self._t_final,
+            }
+        )
+        return self._t_final
 
     # ---- lifecycle --------------------------------------------------------------------------
     def activate(self, time: float, q: np.ndarray, v: np.ndarray) -> None:
