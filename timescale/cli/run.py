@@ -119,6 +119,7 @@ def _task_from_args(args: argparse.Namespace) -> Any:
         "plant": args.plant,
         "via": via,
         "path": args.path,
+        "start_velocity": floats("--start-velocity", args.start_velocity),
     }
     deviation = floats("--max-deviation", args.max_deviation)
     if deviation is not None and (not via or args.path == "spline"):
@@ -241,11 +242,11 @@ def plan_preview(task: Any) -> list[str]:
     joints whose limits cap it (so that a slow motion explains itself before the wait)."""
     from timescale.experiment import default_duration, prepare, task_limits
     from timescale.plan.bang_bang import acceleration_bounds
+    from timescale.plan.path import LinePath
 
     plan, m_hat, _ = prepare(task)
     names = task.robot.joint_names
     lim = plan.limits
-    a = np.asarray(plan.path.a, dtype=float)
     duration = default_duration(plan) if task.duration is None else task.duration
     info = plan.summary()
     followed = (
@@ -258,6 +259,15 @@ def plan_preview(task: Any) -> list[str]:
         f"plan: t_f = {plan.duration:.4f} s ({info.get('profile', 'plan')} for the nominal "
         f"model m̂){followed}"
     ]
+    if not isinstance(plan.path, LinePath):  # the waypoints and the path's corners
+        path = plan.path
+        corners = path.summary().get("corners", [])
+        lines.append(
+            f"  along a {path.kind} path through {len(corners) + 2} waypoints, "
+            f"{path.length:.4g} rad long"
+        )
+        return lines
+    a = np.asarray(plan.path.a, dtype=float)
     if lim is None or not np.any(a != 0):
         return lines
     unit = ["rad" if k == "revolute" else "m" for k in task.robot.joint_kinds]
@@ -362,6 +372,12 @@ def add_parser(sub: Any) -> None:
         metavar="Q",
         help="start configuration [rad or m], one value per joint (default: zero, clipped "
         "into the joint limits)",
+    )
+    run.add_argument(
+        "--start-velocity",
+        metavar="V",
+        help="start while moving: the joint velocities at the start [rad/s or m/s], one value "
+        "per joint (the path leaves the start along them; default: at rest)",
     )
     run.add_argument(
         "--joints",
