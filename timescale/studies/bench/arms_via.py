@@ -144,8 +144,8 @@ def draw_via_pairs(
         for _ in range(VIA_ATTEMPTS):
             points = draw_points(robot, rng, via, margin)
             drawn = dataclasses.replace(p, via=tuple(tuple(v) for v in points.tolist()))
-            try:  # it samples path(s) only: any path (typed for the line)
-                path: Any = task_path(pair_task(drawn, "defaults", (PRODUCT,)))
+            try:
+                path = task_path(pair_task(drawn, "defaults", (PRODUCT,)))
                 check_gravity_margin(robot, path, samples=VIA_SAMPLES)
             except TimescaleError as exc:
                 refused = str(exc)
