@@ -206,6 +206,23 @@ def test_no_via_points_is_the_line_matrix_row_for_row() -> None:
     assert "Arm matrix along paths" in arms_via.format_via_matrix(via)
 
 
+def test_no_configuration_runs_the_plan_layer_alone_and_counts_every_pair() -> None:
+    """run_via_matrix with no configuration (``--configs ''``): no rows, one plan record per
+    feasible pair, and each summary (all arms, and each group) counts the plans of its own
+    arms: as many savings as pairs, three corners per pair."""
+    doc = arms_via.run_via_matrix(["two_link_direct_drive"], via=3, pairs=2, configs=(), chains=1)
+    assert doc["rows"] == []
+    plans = doc["plans"]
+    feasible = len(plans)
+    assert feasible == sum(1 for p in plans if p["via"] == 3) >= 2
+    summary = doc["summary"]
+    assert summary["saving"]["optimum"]["n"] == feasible
+    assert summary["corners"]["count"] == 3 * feasible
+    for group, block in summary["groups"].items():
+        mine = [p for p in plans if p["group"] == group]
+        assert mine and block["corners"]["count"] == 3 * len(mine), group
+
+
 def test_via_alone_means_three_and_bad_values_are_one_line_errors() -> None:
     """``--via`` with no value is K = 3, ``--via 5`` is 5, no ``--via`` is the line matrix
     (None); a negative K, or --via without --arms: exit 2 with one line naming --via, before

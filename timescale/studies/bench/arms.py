@@ -558,17 +558,22 @@ def refused_records(drawn: Sequence[Pair]) -> list[dict[str, Any]]:
 def summarize_groups(
     doc: dict[str, Any],
     names: Sequence[str],
-    summarize_rows: Callable[[Sequence[dict[str, Any]], Sequence[dict[str, Any]]], dict[str, Any]],
+    summarize_rows: Callable[
+        [Sequence[dict[str, Any]], Sequence[dict[str, Any]], str | None], dict[str, Any]
+    ],
 ) -> None:
-    """``doc["summary"]``: ``summarize_rows(rows, refused)`` of all rows, and of each row group
-    apart (``groups``) when the arms fall in more than one."""
+    """``doc["summary"]``: ``summarize_rows(rows, refused, None)`` of all rows, and
+    ``summarize_rows(its rows, its refused pairs, group)`` of each row group apart (``groups``)
+    when the arms fall in more than one."""
     rows, refused = doc["rows"], doc["refused"]
-    doc["summary"] = summarize_rows(rows, refused)
+    doc["summary"] = summarize_rows(rows, refused, None)
     groups = [g for g in GROUPS if any(group_of(n) == g for n in names)]
     if len(groups) > 1:
         doc["summary"]["groups"] = {
             g: summarize_rows(
-                [r for r in rows if r["group"] == g], [r for r in refused if r["group"] == g]
+                [r for r in rows if r["group"] == g],
+                [r for r in refused if r["group"] == g],
+                g,
             )
             for g in groups
         }
@@ -629,7 +634,7 @@ def run_matrix(
         "refused": refused_records(drawn),
         "rows": rows,
     }
-    summarize_groups(doc, names, lambda r, x: summarize(r, x, configs, schemes))
+    summarize_groups(doc, names, lambda r, x, _: summarize(r, x, configs, schemes))
     doc["wall_seconds"] = time.perf_counter() - t_start
     return doc
 

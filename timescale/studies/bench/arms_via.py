@@ -412,10 +412,11 @@ def run_via_matrix(
     }
 
     def summary(
-        group_rows: Sequence[dict[str, Any]], group_refused: Sequence[dict[str, Any]]
+        group_rows: Sequence[dict[str, Any]],
+        group_refused: Sequence[dict[str, Any]],
+        group: str | None,
     ) -> dict[str, Any]:
-        arms_in = {r["robot"] for r in (*group_rows, *group_refused)}
-        mine = [p for p in plans if p["robot"] in arms_in]
+        mine = [p for p in plans if group is None or p["group"] == group]
         return summarize_via(group_rows, group_refused, mine, configs, schemes)
 
     summarize_groups(doc, names, summary)
