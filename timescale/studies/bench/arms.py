@@ -350,7 +350,10 @@ def exact_optimum(task: Task) -> Optimum:
 
 
 def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list[dict[str, Any]]:
-    """Run ``pair`` under each configuration with every scheme: one row per (config, scheme).
+    """Run ``pair`` under each configuration with every scheme: one row per (config, scheme),
+    against :func:`exact_optimum` of the task; a pair with via points (the matrix along paths,
+    :mod:`~timescale.studies.bench.arms_via`) adds ``via`` and the true arm's
+    ``max_path_deviation`` [rad] (the summary's, or :func:`max_path_deviation` of the logged q).
 
     Runs in a worker process: everything it needs is in its arguments.
     """
