@@ -225,18 +225,24 @@ def profile_bound(PS: Any, sigma: float, sigma_d: float, rate: float) -> float:
 
 
 @njit
+def row_max_abs(PJ: Any, row: int) -> float:
+    """max_i |PJ[row, i]| (0 for no joints)."""
+    big = 0.0
+    for i in range(PJ.shape[1]):
+        x = abs(PJ[row, i])
+        if x > big:
+            big = x
+    return big
+
+
+@njit
 def path_speed_cap(PJ: Any, row: int) -> float:
     """σ̇_max(σ) = min_i v_i / |q_d,i′(σ)| [1/s] with q_d′ in row ``row`` (J_Q1, or J_Q1A one
     period ahead) and v in row J_VLIM; joints with |q_d,i′| ≤ NEGLIGIBLE max_j |q_d,j′| bound
     nothing (as in the c̈ bounds); inf where no joint binds."""
     n = PJ.shape[1]
-    big = 0.0
-    for i in range(n):
-        x = abs(PJ[row, i])
-        if x > big:
-            big = x
     cap = math.inf
-    thr = NEGLIGIBLE * big
+    thr = NEGLIGIBLE * row_max_abs(PJ, row)
     for i in range(n):
         d = abs(PJ[row, i])
         if d > thr and d > 0.0:
@@ -270,12 +276,7 @@ def path_bounds(PJ: Any, sigma_d: float, rate: float) -> tuple[float, float, flo
     intervals do not meet (the curvature asks opposite σ̈ of two joints at their limits) the
     midpoint of the two crossed ends is both ends (the least violation of the two)."""
     n = PJ.shape[1]
-    big = 0.0
-    for i in range(n):
-        x = abs(PJ[J_Q1, i])
-        if x > big:
-            big = x
-    thr = NEGLIGIBLE * big
+    thr = NEGLIGIBLE * row_max_abs(PJ, J_Q1)
     sd2 = sigma_d * sigma_d
     a_lo = -math.inf
     a_hi = math.inf
