@@ -22,6 +22,7 @@ import pytest
 from timescale.cli import main
 from timescale.cli.common import add_optimum, print_summary
 from timescale.exceptions import InfeasibleError
+from timescale.plan.path import LinePath
 from timescale.studies import bench
 
 QUALITY_KEYS = {
@@ -314,13 +315,15 @@ def test_optimum_and_ratio_join_the_summary(monkeypatch: pytest.MonkeyPatch) -> 
     duration per scheme; print_summary shows both."""
     import timescale.plan.optimum
 
-    monkeypatch.setattr(
-        timescale.plan.optimum, "time_optimal_line", lambda *a, **k: SimpleNamespace(duration=0.5)
+    line = LinePath.between(np.zeros(2), np.ones(2))
+    optimum = SimpleNamespace(
+        duration=0.5, geometry=line, time_at=lambda s: np.where(np.asarray(s) > 1.0, 0.5, 0.0)
     )
+    monkeypatch.setattr(timescale.plan.optimum, "time_optimal_line", lambda *a, **k: optimum)
     _no_limits(monkeypatch)
     report = _fake_report()
     add_optimum(report)
-    assert report.summary["optimum"] == {"duration": 0.5}
+    assert report.summary["optimum"] == {"duration": 0.5, "waypoint_times": [0.0, 0.5]}
     assert report.summary["schemes"]["time_scaling"]["time_to_goal_ratio"] == pytest.approx(1.2)
     out = io.StringIO()
     print_summary(report.summary, file=out)

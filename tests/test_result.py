@@ -9,7 +9,7 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 import pytest
@@ -306,3 +306,161 @@ def test_velocity_ratios_against_the_limits_by_hand() -> None:
     np.testing.assert_array_equal(unlimited.velocity_max, [np.inf, np.inf])
     assert unlimited.metrics()["max_velocity_ratio"] is None
     assert unlimited.metrics()["max_reference_velocity_ratio"] is None
+
+
+# ---- along the geometric path: max_path_deviation, waypoint times ----------------------------
+#: a 3-joint path through four waypoints, two blended corners (δ = 0.1, 0.05 rad) and one stop
+WAYPOINTS = np.array([[0.0, 0.0, 0.0], [1.0, 0.2, -0.3], [1.2, 1.0, 0.1], [0.4, 1.3, 0.9]])
+
+
+def _blend(deviation: Any = (0.1, 0.05)) -> Any:
+    from timescale.plan.path import BlendedPath
+
+    return BlendedPath.through(WAYPOINTS, deviation)
+
+
+def _brute_distance(path: Any, q: np.ndarray, nodes: int = 400_001) -> np.ndarray:
+    """min over a dense grid of s of |q_j − q_d(s)|: the reference distance (its error is the
+    grid's, ≤ h |q′| / 2 with h = length / nodes)."""
+    grid = path(np.linspace(path.s0, path.sf, nodes))
+    return np.array([np.min(np.linalg.norm(grid - x, axis=1)) for x in q])
+
+
+def _along(path: Any, s: np.ndarray, q: np.ndarray | None = None) -> SimulationResult:
+    """A result whose reference runs along ``path`` at path parameters ``s`` (shape (m,)) over
+    t = 0, 1e-3, … [s], the arm at ``q`` (default: on the path, at the reference)."""
+    m = s.size
+    q_ref = path(s)
+    arm = q_ref.copy() if q is None else q
+    n = q_ref.shape[1]
+    return SimulationResult(
+        scheme="tracking",
+        joint_names=tuple(f"j{i + 1}" for i in range(n)),
+        t=np.arange(m) * 1e-3,
+        q=arm,
+        v=np.zeros((m, n)),
+        tau_cmd=np.zeros((m, n)),
+        tau=np.zeros((m, n)),
+        q_ref=q_ref,
+        v_ref=np.zeros((m, n)),
+        path_parameter=s,
+        scale=np.full(m, np.nan),
+        empty=np.zeros(m, bool),
+        start=path.start,
+        goal=path.goal,
+        torque_min=np.full(n, -1.0),
+        torque_max=np.full(n, 1.0),
+        t_final=(m - 1) * 1e-3,
+        dt=1e-3,
+        rate=None,
+    )
+
+
+def test_max_path_deviation_matches_a_brute_force_distance() -> None:
+    """max_path_deviation of states near a blended path (random offsets of 0.01–0.2 rad, near
+    the arcs, the corners and the ends) is the largest distance to a dense grid of the path,
+    within the grid's resolution; each state's distance too."""
+    from timescale.sim.result import max_path_deviation
+
+    path = _blend()
+    rng = np.random.default_rng(3)
+    s = np.r_[path.s0, path.corner_s[1:-1], rng.uniform(path.s0, path.sf, 9), path.sf]
+    q = path(s) + rng.normal(size=(s.size, 3)) * rng.uniform(0.01, 0.2, (s.size, 1))
+    brute = _brute_distance(path, q)
+    h = path.length / 400_000
+    assert np.allclose(path.closest(q)[1], brute, atol=h)
+    assert max_path_deviation(q, path) == pytest.approx(float(brute.max()), abs=h)
+
+
+def test_max_path_deviation_of_states_on_the_path_is_zero() -> None:
+    """States exactly on the path (at its corners' arcs, its rest point, its ends) are at
+    distance 0 (to rounding), on a blend with a stop and on the straight line."""
+    from timescale.plan.path import LinePath
+    from timescale.sim.result import max_path_deviation
+
+    for path in (_blend((0.1, 0.0)), LinePath.between(WAYPOINTS[0], WAYPOINTS[-1])):
+        s = np.linspace(path.s0, path.sf, 2001)
+        assert max_path_deviation(path(s), path) <= 1e-12
+
+
+def test_max_path_deviation_is_a_known_offset() -> None:
+    """A state pushed by δ off the path along a normal is δ away: off the line by δ n (n ⊥ the
+    line), and off a blend's arc by δ radially outwards, (r + δ)/r (q − c) + c (the arc's
+    closest point to it is on the same radius, the segments are farther)."""
+    from timescale.plan.path import LinePath
+    from timescale.sim.result import max_path_deviation
+
+    line = LinePath.between(WAYPOINTS[0], WAYPOINTS[-1])
+    a = line.a / np.linalg.norm(line.a)
+    normal = np.cross(a, [0.0, 0.0, 1.0])
+    normal /= np.linalg.norm(normal)
+    s = np.linspace(line.s0 + 0.1, line.sf - 0.1, 50)
+    for delta in (1e-4, 0.03):
+        assert max_path_deviation(line(s) + delta * normal, line) == pytest.approx(delta, rel=1e-9)
+    path = _blend()
+    k = int(np.flatnonzero(np.isfinite(path.radius))[0])  # the first arc
+    r, c = path.radius[k], path.origin[k]
+    on = path(np.linspace(path.bounds[k], path.bounds[k + 1], 21))
+    delta = 0.2 * r
+    off = c + (on - c) * (r + delta) / r
+    assert max_path_deviation(off, path) == pytest.approx(delta, rel=1e-9)
+
+
+def test_max_path_deviation_prunes_without_changing_the_answer() -> None:
+    """The Lipschitz pruning of max_path_deviation gives the largest of every state's own
+    closest() distance, on a run-like trace of 5000 states wobbling about the blend."""
+    from timescale.sim.result import max_path_deviation
+
+    path = _blend()
+    s = np.linspace(path.s0, path.sf, 5000)
+    wobble = 0.02 * np.sin(np.linspace(0.0, 40.0, s.size))[:, None] * np.array([1.0, -0.5, 0.3])
+    q = path(s) + wobble
+    every = np.concatenate([path.closest(q[j : j + 500])[1] for j in range(0, s.size, 500)])
+    assert max_path_deviation(q, path) == pytest.approx(float(every.max()), rel=1e-12)
+    assert max_path_deviation(q[:1], path) == pytest.approx(float(every[0]), rel=1e-12)
+
+
+def test_waypoint_times_on_the_line_are_the_start_and_t_f() -> None:
+    """Along the line a reference s(t) of the bang-bang plan passes the start at t = 0 and the
+    goal at t_f (within one 1e-3 s sample: the goal is reached at the sample at or after t_f);
+    the metrics hold them with max_path_deviation 0 for an arm on the reference."""
+    from timescale.plan.bang_bang import plan_bang_bang
+    from timescale.plan.limits import Limits
+    from timescale.plan.path import LinePath
+
+    line = LinePath.between(WAYPOINTS[0], WAYPOINTS[-1])
+    plan = plan_bang_bang(line, np.ones(3), Limits.torque_only(-np.full(3, 5.0), np.full(3, 5.0)))
+    t = np.arange(0.0, plan.duration + 0.2, 1e-3)
+    r = _along(line, plan.at_time(t)[0])
+    start, goal = r.waypoint_times(line)
+    assert start == 0.0
+    assert goal is not None and plan.duration <= goal <= plan.duration + 1e-3
+    block = r.metrics(1e-3, line)
+    assert block["waypoint_times"] == [start, goal]
+    assert block["max_path_deviation"] <= 1e-12
+    assert "max_path_deviation" not in r.metrics(1e-3)  # no path given: the line's keys only
+
+
+def test_waypoint_times_along_a_blend_are_the_plans_own() -> None:
+    """Along a blend built by hand, a reference that follows the nominal plan's s(t) passes
+    each waypoint's path point (the arc's midpoint at a blended corner) when the plan's exact
+    inverse time_at says, to well within a 1e-3 s sample (the goal, reached at rest, at the
+    sample at or after it); a reference that stops short never
+    passes the last ones (None)."""
+    from timescale.plan.limits import Limits
+    from timescale.plan.line_plan import plan_path
+    from timescale.sim.result import waypoint_parameters
+
+    path = _blend()
+    plan = plan_path(path, np.ones(3), Limits.torque_only(-np.full(3, 5.0), np.full(3, 5.0)))
+    t = np.arange(0.0, plan.duration + 0.2, 1e-3)
+    s = plan.at_time(t)[0]
+    r = _along(path, s)
+    s_k = waypoint_parameters(path)
+    assert np.array_equal(s_k, path.corner_s)
+    expected = plan.time_at(s_k)
+    got = np.array(r.waypoint_times(path), dtype=float)
+    assert np.allclose(got[:-1], expected[:-1], atol=1e-5)
+    assert expected[-1] <= got[-1] <= expected[-1] + 1e-3  # at rest at s_f: ≤ a sample late
+    short = _along(path, np.minimum(s, 0.5 * (s_k[1] + s_k[2])))
+    assert short.waypoint_times(path)[2:] == [None, None]

@@ -1134,6 +1134,7 @@ def make_summary(
     robot = task.robot
     limits = task_limits(task)  # the task's own: what the velocity ratios are measured against
     planned = plan.limits or limits  # with derived_limits, the tighter ones the plan obeyed
+    geometric = task_path(task)  # the path the arm should stay on (the line: eq. (5))
     return {
         "robot": robot.name,
         "source": robot.source,
@@ -1160,7 +1161,8 @@ def make_summary(
         "dt": task.dt if dt is None else dt,
         "rate": task.rate,
         "plan": plan.summary(),
-        "schemes": {name: r.metrics(task.goal_tol) for name, r in results.items()},
+        "path": geometric.summary(),
+        "schemes": {name: r.metrics(task.goal_tol, geometric) for name, r in results.items()},
     }
 
 

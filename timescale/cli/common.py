@@ -510,28 +510,37 @@ def view(report: Any) -> None:
 
 
 def add_optimum(report: Any) -> None:
-    """Add the exact-model optimum and each scheme's time_to_goal_ratio to the summary."""
+    """Add the exact-model optimum along the task's path (its duration and the times it
+    passes the waypoints) and each scheme's time_to_goal_ratio to the summary."""
     try:
-        from timescale.plan.optimum import time_optimal_line
+        from timescale.plan.optimum import time_optimal_line, time_optimal_path
     except ImportError:  # the optimum module is optional while it is developed
         return
     from timescale.exceptions import InfeasibleError
-    from timescale.experiment import task_limits
+    from timescale.experiment import task_limits, task_path
+    from timescale.sim.result import waypoint_parameters
 
     task = report.task
+    via = getattr(task, "via", None)
     try:
-        opt = time_optimal_line(
-            task.robot,
-            report.plan.path.start,
-            report.plan.path.goal,
-            limits=task_limits(task),  # the task's own, not the plan's derived ones
-        )
+        if via is None or len(via) == 0:  # the line, as task_path has it
+            opt = time_optimal_line(
+                task.robot,
+                report.plan.path.start,
+                report.plan.path.goal,
+                limits=task_limits(task),  # the task's own, not the plan's derived ones
+            )
+        else:
+            opt = time_optimal_path(task.robot, task_path(task), limits=task_limits(task))
     except InfeasibleError as exc:  # the run stands; only the benchmark number is missing
         report.summary["optimum"] = {"duration": None, "note": f"no exact-model optimum: {exc}"}
         for block in report.summary["schemes"].values():
             block["time_to_goal_ratio"] = None
         return
-    report.summary["optimum"] = {"duration": opt.duration}
+    report.summary["optimum"] = {
+        "duration": opt.duration,
+        "waypoint_times": opt.time_at(waypoint_parameters(opt.geometry)).tolist(),
+    }
     for block in report.summary["schemes"].values():
         ttg = block["time_to_goal"]
         block["time_to_goal_ratio"] = (

@@ -9,11 +9,14 @@ import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
 from timescale.exceptions import OutputError
+
+if TYPE_CHECKING:
+    from timescale.plan.path import JointPath
 
 #: tolerances [rad or m] at which time_to_goal is always reported
 GOAL_TOLERANCES = (1e-2, 1e-3, 1e-4)
@@ -35,6 +38,107 @@ def time_to_goal(t: np.ndarray, q: np.ndarray, goal: np.ndarray, tol: float) -> 
     if last == len(t) - 1:
         return None
     return float(t[last + 1])
+
+
+# ---- along the geometric path --------------------------------------------------------------
+#: the states :func:`max_path_deviation` gives to one :meth:`JointPath.closest` call: its
+#: distance table is (rows × ~2000 nodes) float64, 16 MB at 1000 rows
+DEVIATION_CHUNK = 1000
+#: :func:`max_path_deviation` measures every this-many-th state first (see there)
+DEVIATION_STRIDE = 16
+#: σ has reached a waypoint's s_k when σ ≥ s_k − this × (1 + |s_k|): c s ends within rounding
+#: of s_f (c → 1 leaves c s = s_f − 2e-15 on the UR5), never on it
+PASSING_TOLERANCE = 1e-9
+
+
+def path_waypoints(path: JointPath) -> np.ndarray:
+    """The waypoints [rad or m] of ``path``, shape (m, n), start and goal included: a path
+    through waypoints (``BlendedPath``, ``SplinePath``) holds them; any other path (the line)
+    has two, its start and its goal."""
+    held = getattr(path, "waypoints", None)
+    if held is not None:
+        return np.asarray(held, dtype=float).copy()
+    return np.stack([path.start, path.goal])
+
+
+def waypoint_parameters(path: JointPath) -> np.ndarray:
+    """s_k [s-units] of each of :func:`path_waypoints`, shape (m,): the path point that stands
+    for waypoint k. The path's own record where it has one: a blend's ``corner_s`` (a blended
+    corner's arc midpoint, which is the path's closest point to the waypoint; the waypoint
+    itself where the path stops there), a spline's ``knots`` (it passes through them); s0 and
+    sf on the line; else each waypoint's closest point (:meth:`JointPath.closest`)."""
+    for name in ("corner_s", "knots"):
+        held = getattr(path, name, None)
+        if held is not None:
+            return np.asarray(held, dtype=float).copy()
+    W = path_waypoints(path)
+    if W.shape[0] == 2:
+        return np.array([path.s0, path.sf], dtype=float)
+    return path.closest(W)[0]
+
+
+def passing_times(t: np.ndarray, sigma: np.ndarray, s_points: np.ndarray) -> list[float | None]:
+    """The first time [s] the path parameter σ(t) (samples ``t``, ``sigma``, shape (m,))
+    reaches each of ``s_points`` [s-units]: linear between the two samples that bracket it
+    (σ is smooth at the step), the first sample if σ starts there; None if it never does.
+
+    "Reaches" allows :data:`PASSING_TOLERANCE`: with time scaling σ = c s, and c returns to
+    1 only to rounding, so c s stops a few ulps short of s_f."""
+    t = np.asarray(t, dtype=float)
+    sigma = np.asarray(sigma, dtype=float)
+    out: list[float | None] = []
+    for sk in np.asarray(s_points, dtype=float).reshape(-1):
+        reached = np.flatnonzero(sigma >= sk - PASSING_TOLERANCE * (1.0 + abs(sk)))
+        if reached.size == 0:
+            out.append(None)
+            continue
+        j = int(reached[0])
+        if j == 0:
+            out.append(float(t[0]))
+            continue
+        rise = sigma[j] - sigma[j - 1]
+        share = min(max((sk - sigma[j - 1]) / rise, 0.0), 1.0) if rise > 0 else 1.0
+        out.append(float(t[j - 1] + share * (t[j] - t[j - 1])))
+    return out
+
+
+def max_path_deviation(q: np.ndarray, path: JointPath) -> float:
+    """max_j |q_j − q_d(s*_j)| [rad]: the largest joint-space distance of the states ``q``
+    (shape (m, n)) from the geometric path, each by :meth:`JointPath.closest`; 0 for no states.
+
+    Exact, and cheaper than every state through ``closest`` (1.9 s for 10⁵ states on the
+    UR5): the distance d(q) to a set is 1-Lipschitz, d(q_j) ≤ d(q_i) + |q_j − q_i|. So every
+    :data:`DEVIATION_STRIDE`-th state (and the last) is measured first; each other state gets
+    the bound from the measured states on either side of it, and only those whose bound
+    exceeds the largest distance measured are measured too. The states of a run move little
+    from one sample to the next, so few are left."""
+    Q = np.atleast_2d(np.asarray(q, dtype=float))
+    m = Q.shape[0]
+    if m == 0:
+        return 0.0
+
+    def measure(rows: np.ndarray) -> np.ndarray:
+        parts = [
+            path.closest(Q[rows[k : k + DEVIATION_CHUNK]])[1]
+            for k in range(0, rows.size, DEVIATION_CHUNK)
+        ]
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    picked = np.unique(np.r_[np.arange(0, m, DEVIATION_STRIDE), m - 1])
+    d_picked = measure(picked)
+    best = float(d_picked.max())
+    rows = np.arange(m)
+    right = np.minimum(np.searchsorted(picked, rows), picked.size - 1)  # picked[right] ≥ row
+    left = np.where(picked[right] == rows, right, np.maximum(right - 1, 0))
+    bound = np.minimum(
+        d_picked[left] + np.linalg.norm(Q - Q[picked[left]], axis=1),
+        d_picked[right] + np.linalg.norm(Q - Q[picked[right]], axis=1),
+    )
+    bound[picked] = -np.inf  # measured already
+    rest = np.flatnonzero(bound > best)
+    if rest.size:
+        best = max(best, float(measure(rest).max()))
+    return best
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,8 +254,21 @@ class SimulationResult:
             and np.max(np.abs(self.goal - self.q[-1]), initial=0.0) <= goal_tol
         )
 
-    def metrics(self, goal_tol: float = 1e-3) -> dict[str, Any]:
-        """The per-scheme block of the summary (see the README's schema)."""
+    def max_path_deviation(self, path: JointPath) -> float:
+        """The true arm's largest joint-space distance from the geometric ``path`` over the
+        logged states [rad] (:func:`max_path_deviation`)."""
+        return max_path_deviation(self.q, path)
+
+    def waypoint_times(self, path: JointPath) -> list[float | None]:
+        """When the scheme's reference passes each waypoint of ``path`` [s]
+        (:func:`passing_times` of :attr:`path_parameter`, which is s, σ or c s: the reference
+        is q_d of it, at the waypoints' path points :func:`waypoint_parameters`); None for one
+        it never reaches. On the line: the start at t = 0, the goal when σ reaches s_f."""
+        return passing_times(self.t, self.path_parameter, waypoint_parameters(path))
+
+    def metrics(self, goal_tol: float = 1e-3, path: JointPath | None = None) -> dict[str, Any]:
+        """The per-scheme block of the summary (see the README's schema); with the geometric
+        ``path`` also ``max_path_deviation`` [rad] and ``waypoint_times`` [s]."""
         err = np.abs(self.error)
         planned = self.t <= self.t_final + 1e-12
         clipped = np.abs(self.tau_cmd - self.tau) > 1e-12
@@ -183,6 +300,9 @@ class SimulationResult:
         arm_out, ref_out = self.position_violations()
         out["max_position_violation"] = arm_out
         out["max_reference_position_violation"] = ref_out
+        if path is not None:
+            out["max_path_deviation"] = self.max_path_deviation(path)
+            out["waypoint_times"] = self.waypoint_times(path)
         if self.scheme == "time_scaling":
             out["c_min"] = float(np.nanmin(self.scale))
             out["c_final"] = float(self.scale[-1])
