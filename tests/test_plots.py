@@ -235,3 +235,99 @@ def test_paper_figures_explain_every_line_and_keep_the_data_clear(
     with Image.open(png) as im:
         assert round(im.info["dpi"][0]) == plots.PAPER_DPI  # PNG stores dots per metre
         assert plots.PAPER_DPI >= 150 and im.size[0] >= 9 * 150 - 1
+
+
+# ---- a run along a path through waypoints ----------------------------------------------------
+#: three joints through four waypoints: two corners blended (δ = 0.1 and 0.05 rad)
+WAYPOINTS = np.array([[0.0, 0.0, 0.0], [1.0, 0.2, -0.3], [1.2, 1.0, 0.1], [0.4, 1.3, 0.9]])
+
+
+def _along_blend(lag: float = 0.0) -> tuple[Any, dict[str, Any]]:
+    """(the blended path, results of tracking and time scaling built by hand along it: the
+    reference follows the nominal plan's s(t) along the path, ``lag`` [s] behind for time
+    scaling; the arm 0.02 s behind the plan). No controller runs."""
+    from timescale.plan.limits import Limits
+    from timescale.plan.line_plan import plan_path
+    from timescale.plan.path import BlendedPath
+    from timescale.sim.result import SimulationResult
+
+    path = BlendedPath.through(WAYPOINTS, (0.1, 0.05))
+    plan = plan_path(path, np.ones(3), Limits.torque_only(-np.full(3, 5.0), np.full(3, 5.0)))
+    t = np.arange(0.0, plan.duration + 0.5, 1e-3)
+    m = t.size
+    results = {}
+    for scheme, late in (("tracking", 0.0), ("time_scaling", lag)):
+        s = plan.at_time(np.maximum(t - late, 0.0))[0]
+        q = path(plan.at_time(np.maximum(t - late - 0.02, 0.0))[0])
+        results[scheme] = SimulationResult(
+            scheme=scheme,
+            joint_names=("a", "b", "c"),
+            t=t,
+            q=q,
+            v=np.gradient(q, t, axis=0),
+            tau_cmd=np.zeros((m, 3)),
+            tau=np.zeros((m, 3)),
+            q_ref=path(s),
+            v_ref=np.zeros((m, 3)),
+            path_parameter=s,
+            scale=np.ones(m) if scheme == "time_scaling" else np.full(m, np.nan),
+            empty=np.zeros(m, bool),
+            start=path.start,
+            goal=path.goal,
+            torque_min=-np.full(3, 5.0),
+            torque_max=np.full(3, 5.0),
+            t_final=plan.duration,
+            dt=1e-3,
+            rate=None,
+        )
+    return path, results
+
+
+def _diamonds(ax: Any) -> list[tuple[float, float, Any]]:
+    """(t, value, colour) of every diamond marker drawn on ``ax``."""
+    return [
+        (float(line.get_xdata()[0]), float(line.get_ydata()[0]), line.get_markerfacecolor())
+        for line in ax.get_lines()
+        if line.get_marker() == "D"
+    ]
+
+
+def test_overview_marks_each_via_waypoint_when_the_reference_passes_it(tmp_path: Path) -> None:
+    """Along a blend, each scheme's position panel has, for each via waypoint k (not the start
+    nor the goal), a vertical line at the time its reference passes the waypoint's path point
+    (waypoint_times: later for the scheme that lags by 0.1 s) and one diamond per joint at
+    (that time, q_k,i) in the joint's colour; the legend names the mark, the title the path;
+    overview_figure writes the PNG. Without a path (or on the line) nothing is marked."""
+    from matplotlib.colors import to_rgba
+
+    path, results = _along_blend(lag=0.1)
+    fig = plots.overview(results, goal_tol=GOAL_TOL, along=path)
+    for ax, (scheme, r) in zip(fig.axes_by_row["q"], results.items(), strict=True):
+        times = r.waypoint_times(path)[1:-1]
+        expected = {
+            (round(t, 9), round(float(WAYPOINTS[k + 1, i]), 9), to_rgba(f"C{i}"))
+            for k, t in enumerate(times)
+            for i in range(3)
+        }
+        got = {(round(t, 9), round(v, 9), to_rgba(c)) for t, v, c in _diamonds(ax)}
+        assert got == expected, scheme
+        verticals = [
+            float(line.get_xdata()[0])
+            for line in ax.get_lines()
+            if line.get_color() == "0.55" and line.get_linestyle() == "-"
+        ]
+        assert verticals == pytest.approx(times)
+    lagged = results["time_scaling"].waypoint_times(path)[1]
+    assert lagged == pytest.approx(results["tracking"].waypoint_times(path)[1] + 0.1, abs=2e-3)
+    labels = [lab for _, lab in _legend_entries(fig)]
+    assert "waypoint k: the reference passes it, its values q_k" in labels
+    assert "via 2 waypoints (blend)" in fig._suptitle.get_text()
+    plt.close(fig)
+    out = plots.overview_figure(results, tmp_path / "blend.png", along=path)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from timescale.plan.path import LinePath
+
+    for along in (None, LinePath.between(WAYPOINTS[0], WAYPOINTS[-1])):
+        fig = plots.overview(results, goal_tol=GOAL_TOL, along=along)
+        assert not any(_diamonds(ax) for ax in fig.axes_by_row["q"])
+        plt.close(fig)

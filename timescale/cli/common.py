@@ -379,6 +379,7 @@ def write_outputs(
     from timescale.sim import result as res
 
     def plot(path: Path) -> Path:
+        from timescale.experiment import task_path
         from timescale.show.plots import overview_figure
 
         return overview_figure(
@@ -389,6 +390,7 @@ def write_outputs(
             goal_tol=report.task.goal_tol,
             note=_figure_note(report),
             accel_max=report.summary.get("accel_max"),
+            along=task_path(report.task),
         )
 
     def page(path: Path) -> Path:

@@ -12,11 +12,14 @@ import io
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from timescale.sim.result import SimulationResult, atomic_write, figure_format
+from timescale.sim.result import SimulationResult, atomic_write, figure_format, path_waypoints
+
+if TYPE_CHECKING:
+    from timescale.plan.path import JointPath
 
 _TITLES = {
     "tracking": "Trajectory tracking control, eq. (22)",
@@ -290,12 +293,19 @@ def overview_figure(
     goal_tol: float = 1e-3,
     note: str = "",
     accel_max: Any = None,
+    along: JointPath | None = None,
 ) -> Path:
     """Write :func:`overview` (``timescale run --plot``) to ``path``, in the format of its
     extension (.png, .svg, .pdf, .jpg; another is refused before anything is drawn)."""
     figure_format(path)
     fig = overview(
-        results, robot=robot, model=model, goal_tol=goal_tol, note=note, accel_max=accel_max
+        results,
+        robot=robot,
+        model=model,
+        goal_tol=goal_tol,
+        note=note,
+        accel_max=accel_max,
+        along=along,
     )
     return save_figure(fig, path)
 
@@ -345,13 +355,19 @@ def overview(
     goal_tol: float = 1e-3,
     note: str = "",
     accel_max: Any = None,
+    along: JointPath | None = None,
 ) -> Any:
     """The matplotlib Figure of ``timescale run --plot``: one column per scheme (small
     multiples), rows
 
     1. joint positions q_i [rad] (solid), the scheme's reference q_d (dashed, a darker shade
        of the joint's colour drawn on top, so it shows where tracking is tight), the goal
-       (dotted);
+       (dotted); along a path through waypoints (``along``, a
+       :class:`~timescale.plan.path.JointPath` with more than its start and goal), each via
+       waypoint k at the time the scheme's reference passes it
+       (:meth:`~timescale.sim.result.SimulationResult.waypoint_times`): a grey vertical line
+       numbered k at the top, and the waypoint's values q_k,i as diamonds in the joints'
+       colours (where a corner is blended the reference passes within the deviation of them);
     2. joint velocities q̇_i as a fraction of their limit (±1 drawn), or in [rad/s] when no
        limit is known (:func:`velocity_limits`);
     3. applied torques as a fraction of their limit (:func:`torque_fraction`, ±1 drawn);
@@ -387,6 +403,7 @@ def overview(
     # joint 1 widest, the last narrowest: where two joints' curves coincide both stay visible
     widths = np.linspace(2.4, 1.0, n) if n > 1 else np.array([1.4])
     rows = ["q", "v", "tau", "goal"] + (["c"] if "time_scaling" in results else [])
+    vias = 0 if along is None else path_waypoints(along).shape[0] - 2  # waypoints between
     ncol = len(names)
     fig = plt.figure(
         figsize=(max(8.0, 4.8 * ncol), 2.1 * len(rows) + 1.6 + 0.22 * n / max(1, min(n, 3))),
@@ -405,6 +422,8 @@ def overview(
             ax.axhline(r.goal[i], color=colors[i], lw=0.9, ls=":")
         for i in range(n):  # on top of every measured curve
             ax.plot(r.t, r.q_ref[:, i], color=ref_colors[i], lw=0.9, ls="--", zorder=2.5)
+        if vias and along is not None:
+            _mark_waypoints(ax, r, along, colors)
         ax = axs[row["v"], j]
         for i in range(n):
             v = r.v[:, i] if vmax is None else r.v[:, i] / vmax[i]
@@ -503,6 +522,14 @@ def overview(
         f"goal band {goal_tol:g} {u_q}",
         "time to goal (in the band for good)",
     ]
+    if vias:
+        keys.append(
+            (
+                Line2D([], [], **_WAYPOINT_LINE),
+                Line2D([], [], color="0.55", mfc="0.55", **_WAYPOINT_MARK),
+            )
+        )
+        key_labels.append("waypoint k: the reference passes it, its values q_k")
     legend = {
         "fontsize": 8,
         "frameon": False,
@@ -541,7 +568,46 @@ def overview(
         leg.set_in_layout(False)
     who = getattr(robot, "name", None) or "run"
     line1 = f"{who}: {', '.join(names)}" + (f", nominal model '{model}'" if model else "") + note
-    line2 = f"start {_fmt_q(first.start)} → goal {_fmt_q(first.goal)} [{u_q}]" + shown
+    via = f" via {vias} waypoint{'s' if vias > 1 else ''} ({getattr(along, 'kind', 'path')})"
+    line2 = (
+        f"start {_fmt_q(first.start)} → goal {_fmt_q(first.goal)} [{u_q}]"
+        + (via if vias else "")
+        + shown
+    )
     fig.suptitle(line1 + "\n" + line2, fontsize=11)
     fig.axes_by_row = {name: list(axs[k, :]) for name, k in row.items()}
     return fig
+
+
+#: how the passing of a via waypoint is drawn on the position panels (:func:`overview`)
+_WAYPOINT_LINE: dict[str, Any] = {"color": "0.55", "lw": 0.9, "ls": "-", "zorder": 1.5}
+_WAYPOINT_MARK: dict[str, Any] = {
+    "marker": "D",
+    "ms": 5.0,
+    "ls": "none",
+    "mec": "k",
+    "mew": 0.6,
+    "zorder": 3.0,
+}
+
+
+def _mark_waypoints(ax: Any, result: SimulationResult, along: JointPath, colors: list[Any]) -> int:
+    """Draw the via waypoints of ``along`` on the position panel ``ax`` at the times the
+    scheme's reference passes them (:data:`_WAYPOINT_LINE`, :data:`_WAYPOINT_MARK`); the
+    number of waypoints marked (one it never passes is left out)."""
+    from matplotlib.transforms import blended_transform_factory
+
+    W = path_waypoints(along)
+    times = result.waypoint_times(along)
+    top = blended_transform_factory(ax.transData, ax.transAxes)
+    marked = 0
+    for k in range(1, W.shape[0] - 1):
+        t_k = times[k]
+        if t_k is None:
+            continue
+        ax.axvline(t_k, **_WAYPOINT_LINE)
+        ax.text(t_k, 0.985, f" {k + 1}", transform=top, fontsize=7, color="0.35", va="top")
+        for i, value in enumerate(W[k]):
+            ax.plot([t_k], [value], color=colors[i], mfc=colors[i], **_WAYPOINT_MARK)
+        marked += 1
+    return marked
