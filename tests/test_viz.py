@@ -670,3 +670,150 @@ def test_live_viewer_in_chromium_shows_the_exported_scene(tmp_path) -> None:
     assert proc.returncode == 0, err
     assert "stopped." in out and "Traceback" not in err
     assert not _serving(url)
+
+
+# ---- along a path through waypoints -------------------------------------------------------
+#: the UR5 through two via waypoints (blended corners, δ = 0.1 rad)
+UR5_WAYPOINTS = np.array(
+    [
+        [0.0, -1.2, 1.0, -1.0, -1.5, 0.0],
+        [0.5, -1.6, 1.4, -1.2, -1.5, 0.2],
+        [1.2, -1.3, 0.9, -0.8, -1.3, 0.1],
+        [0.8, -1.7, 1.0, -0.4, -1.1, -0.3],
+    ]
+)
+
+
+def _ur5_blend():
+    """(the blended path, two 2 s tracks along it: one on it, one 0.04 rad off it mid-way)."""
+    from timescale.plan.path import BlendedPath
+
+    path = BlendedPath.through(UR5_WAYPOINTS, 0.1)
+    t = np.linspace(0.0, 2.5, 151)
+    u = np.clip(t / 2.0, 0.0, 1.0)
+    q = path(path.s0 + (1.0 - np.cos(np.pi * u)) / 2.0 * path.length)
+    off = 0.04 * np.sin(np.pi * u)[:, None] * np.array([1.0, 0.5, -0.5, 0.0, 0.0, 0.0])
+    return path, [(t, q), (t, q + off)]
+
+
+def _floats(attribute: dict) -> np.ndarray:
+    return np.frombuffer(attribute["array"].data, np.float32).reshape(-1, attribute["itemSize"])
+
+
+def _tool(robot, qs: np.ndarray) -> np.ndarray:
+    """The UR5's tool0 frame position [m] at each configuration, by Pinocchio directly."""
+    import pinocchio as pin
+
+    model, data = robot.model, robot.model.createData()
+    fid = model.getFrameId("tool0")
+    out = []
+    for q in qs:
+        pin.framesForwardKinematics(model, data, q)
+        out.append(np.array(data.oMf[fid].translation))
+    return np.array(out)
+
+
+def test_path_scene_has_a_ghost_per_waypoint_and_the_tool_path(robots) -> None:
+    """With ``along`` (a blend through four waypoints), every arm has one ghost per via waypoint
+    (every moving link, placed where Pinocchio puts it at that waypoint; the goal ghost at the
+    goal), the tool's path as a dashed line through the tool positions of the path's points
+    (tool0 by Pinocchio's forward kinematics: the start, the goal and the blended corners'
+    closest points among them), a dot at each waypoint's tool position, and its executed trace
+    from its first to its last tool position. Without ``along`` none of them."""
+    import pinocchio as pin
+
+    robot = robots["ur5"]
+    path, tracks = _ur5_blend()
+    frames = scene.resample(scene.check_tracks(robot, tracks), FPS, 0.5)
+    rgbs = scene.pick_colors(None, SCHEMES[:2], 2)
+    goal = UR5_WAYPOINTS[-1]
+    built = scene.build_scene(robot, frames, goal, SCHEMES[:2], rgbs, along=path)
+    payload = _object(built.commands, scene.ARMS_PATH)
+    geometry = {g["uuid"]: g for g in payload["geometries"]}
+    material = {m["uuid"]: m for m in payload["materials"]}
+    gmodel, links = meshes.arm_meshes(robot)
+    gdata = gmodel.createData()
+    data = robot.model.createData()
+
+    def placed_at(q: np.ndarray) -> dict[str, np.ndarray]:
+        pin.forwardKinematics(robot.model, data, q)
+        pin.updateGeometryPlacements(robot.model, data, gmodel, gdata)
+        return {
+            scene._slug(link.name): np.array(gdata.oMg[link.index].homogeneous)
+            for link in links
+            if link.moving
+        }
+
+    configurations = scene.path_configurations(path)
+    assert configurations.shape[0] >= scene.PATH_SAMPLES
+    for s_k in path.corner_s:  # every waypoint's path point is among them
+        assert np.min(np.linalg.norm(configurations - path(s_k), axis=1)) < 1e-12
+    tool_path = _tool(robot, configurations)
+    arms = payload["object"]["children"]
+    assert [a["name"] for a in arms] == built.arm_names
+    for arm, (_, q) in zip(arms, tracks, strict=True):
+        parts = {c["name"].split("__", 1)[1]: c for c in arm["children"]}
+        assert {"via2", "via3", "goal", "path", "waypoints", "trace"} <= set(parts)
+        assert not any(p.startswith("via") for p in parts if p not in ("via2", "via3"))
+        for tag, q_k in (("via2", UR5_WAYPOINTS[1]), ("via3", UR5_WAYPOINTS[2]), ("goal", goal)):
+            want = placed_at(q_k)
+            ghost_links = [c for c in parts[tag]["children"] if c["type"] == "Group"]
+            assert len(ghost_links) == len(want)
+            for node in ghost_links:
+                got = np.array(node["matrix"]).reshape(4, 4).T
+                assert np.allclose(got, want[node["name"].split("__")[-1]], atol=1e-9), tag
+        line = parts["path"]
+        assert line["type"] == "Line"
+        assert material[line["material"]]["type"] == "LineDashedMaterial"
+        attrs = geometry[line["geometry"]]["data"]["attributes"]
+        assert np.allclose(_floats(attrs["position"]), tool_path, atol=2e-6)
+        along = _floats(attrs["lineDistance"])[:, 0]
+        assert along[0] == 0 and np.all(np.diff(along) >= 0)
+        dots = parts["waypoints"]
+        assert dots["type"] == "Points"
+        dot_xyz = _floats(geometry[dots["geometry"]]["data"]["attributes"]["position"])
+        assert np.allclose(dot_xyz, _tool(robot, UR5_WAYPOINTS), atol=2e-6)
+        trace = _floats(geometry[parts["trace"]["geometry"]]["data"]["attributes"]["position"])
+        assert np.allclose(trace[[0, -1]], _tool(robot, q[[0, -1]]), atol=2e-6)
+        assert trace.shape[0] == (frames.times.size - 1) * scene.TRACE_REFINE + 1
+    numbers = _object(built.commands, scene.LABELS_PATH)["object"]["children"]
+    assert sorted(n["name"] for n in numbers if "__number" in n["name"]) == sorted(
+        f"{arm}__number{k}" for arm in built.arm_names for k in (2, 3)
+    )
+    plain = scene.build_scene(robot, frames, goal, SCHEMES[:2], rgbs)
+    for arm in _object(plain.commands, scene.ARMS_PATH)["object"]["children"]:
+        parts = {c["name"].split("__", 1)[1] for c in arm["children"]}
+        assert not parts & {"via2", "via3", "path", "waypoints", "trace"}
+
+
+def test_bad_path_for_the_page_is_refused(tmp_path, robots) -> None:
+    """A path of another number of joints, or something that is not a path, is a VizError
+    before any page is written."""
+    from timescale.plan.path import LinePath
+
+    robot = robots["ur5"]
+    path, tracks = _ur5_blend()
+    with pytest.raises(viz.VizError, match="a path of 2 joints, but the robot has 6"):
+        viz.record_html(robot, tracks, tmp_path / "x.html", along=LinePath.between([0, 0], [1, 1]))
+    with pytest.raises(viz.VizError, match="along must be a JointPath"):
+        viz.record_html(robot, tracks, tmp_path / "x.html", along=UR5_WAYPOINTS)
+    assert not (tmp_path / "x.html").exists()
+
+
+@needs_chromium
+def test_screenshot_shows_the_tool_path_and_the_waypoint_ghosts(tmp_path, robots) -> None:
+    """In Chromium, the page along the blend shows the tool's dashed path (pixels of
+    PATH_RGB) and the waypoints' ghosts (magenta-ish) where the same page without the path
+    shows the background; both at the end of the motion, the arm in its goal ghost."""
+    robot = robots["ur5"]
+    path, tracks = _ur5_blend()
+    opts = {"fps": FPS, "background": BACKGROUND, "grid": False, "goal": UR5_WAYPOINTS[-1]}
+    with_path = viz.record_html(robot, tracks[:1], tmp_path / "path.html", along=path, **opts)
+    without = viz.record_html(robot, tracks[:1], tmp_path / "plain.html", **opts)
+    a = _pixels(viz.screenshot(with_path, tmp_path / "a.png", size=(800, 600), at=5.0))[120:]
+    b = _pixels(viz.screenshot(without, tmp_path / "b.png", size=(800, 600), at=5.0))[120:]
+    free = _near(b, BACKGROUND, 4.5 / 255)  # nothing drawn there without the path
+    line = int((_near(a, scene.PATH_RGB, 0.1) & free).sum())
+    ghosts = int((_ghostly(a) & free).sum())
+    print(f"\non the plain page's background: {line} path pixels, {ghosts} ghost pixels")
+    assert line > 150 and ghosts > 2000  # measured: 609 and 4915

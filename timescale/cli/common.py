@@ -480,10 +480,18 @@ def _tracks(report: Any) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]
 
 def html_page(report: Any, path: Path) -> Path:
     """Write the run's Meshcat animation (every scheme side by side, the goal ghost)."""
+    from timescale.experiment import task_path
     from timescale.show.viz import record_html
 
     tracks, labels = _tracks(report)
-    return record_html(report.task.robot, tracks, path, goal=report.plan.path.goal, labels=labels)
+    return record_html(
+        report.task.robot,
+        tracks,
+        path,
+        goal=report.plan.path.goal,
+        labels=labels,
+        along=task_path(report.task),
+    )
 
 
 def view(report: Any) -> None:
@@ -491,6 +499,7 @@ def view(report: Any) -> None:
     terminal) stop it like Ctrl-C, so that the meshcat server is shut down, not orphaned."""
     import signal
 
+    from timescale.experiment import task_path
     from timescale.show.viz import view_live
 
     def stop(signum: int, frame: Any) -> None:
@@ -505,7 +514,13 @@ def view(report: Any) -> None:
                 pass
     try:
         tracks, labels = _tracks(report)
-        view_live(report.task.robot, tracks, goal=report.plan.path.goal, labels=labels)
+        view_live(
+            report.task.robot,
+            tracks,
+            goal=report.plan.path.goal,
+            labels=labels,
+            along=task_path(report.task),
+        )
     finally:
         for sig, handler in saved.items():
             signal.signal(sig, handler)

@@ -25,6 +25,7 @@ from timescale.show.viz.scene import (
     Color,
     Frames,
     build_scene,
+    check_along,
     check_fps,
     check_goal,
     check_tracks,
@@ -37,6 +38,7 @@ if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
     from timescale.model.robot import Robot
+    from timescale.plan.path import JointPath
 
 
 def record_html(
@@ -57,6 +59,7 @@ def record_html(
     grid: bool = True,
     title: str | None = None,
     max_triangles: int | None = None,
+    along: JointPath | None = None,
 ) -> Path:
     """Export the motion(s) as one self-contained HTML file that plays offline in a browser.
 
@@ -90,12 +93,17 @@ def record_html(
         title: HTML page title and legend heading (default: the robot's name).
         max_triangles: triangle budget of one arm; more is decimated (default
             :data:`~timescale.show.viz.meshes.DEFAULT_MAX_TRIANGLES`).
+        along: the geometric path the arms were to follow (a
+            :class:`~timescale.plan.path.JointPath` of the robot's joints, e.g. a
+            ``BlendedPath``): a fainter ghost at each via waypoint, the end effector's path
+            along it (dashed, a dot at each waypoint) and each arm's executed end-effector
+            trace (solid, in its colour). ``None``: none of them.
 
     Returns:
         The path written.
 
     Raises:
-        VizError: on malformed tracks, goal, labels, colours or fps.
+        VizError: on malformed tracks, goal, labels, colours, fps or path.
         MeshcatServerError: if the meshcat server subprocess fails.
     """
     from timescale.show.viz.server import meshcat_session, send, static_html
@@ -103,6 +111,7 @@ def record_html(
     fps = check_fps(fps)
     checked = check_tracks(robot, tracks)
     q_goal = None if goal is None else check_goal(robot, goal)
+    geometric = check_along(robot, along)
     names = pick_labels(labels, len(checked))
     rgbs = pick_colors(colors, names, len(checked))
     frames = resample(checked, fps, hold)
@@ -121,6 +130,7 @@ def record_html(
         title=heading,
         loop=loop,
         max_triangles=max_triangles,
+        along=geometric,
     )
     with meshcat_session() as vis:
         send(vis, scene.commands)

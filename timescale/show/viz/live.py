@@ -20,6 +20,7 @@ from timescale.show.viz.scene import (
     Color,
     VizError,
     build_scene,
+    check_along,
     check_fps,
     check_goal,
     check_tracks,
@@ -32,6 +33,7 @@ if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
     from timescale.model.robot import Robot
+    from timescale.plan.path import JointPath
 
 #: how the viewer waits (a name of its own, so that a test can interrupt it)
 _sleep = time.sleep
@@ -53,6 +55,7 @@ def view_live(
     wait_for_browser: bool | None = None,
     view: tuple[float, float] | None = None,
     max_triangles: int | None = None,
+    along: JointPath | None = None,
 ) -> None:
     """Play the motion(s) in a live Meshcat viewer in real time, looping until Ctrl-C.
 
@@ -70,7 +73,7 @@ def view_live(
         rate: playback speed (1.0 = real time; 0.5 = slow motion). The readout shows the time
             of the motion.
         open_browser: also open the URL in the default web browser.
-        labels, offset, colors, view, max_triangles: as in
+        labels, offset, colors, view, max_triangles, along: as in
             :func:`~timescale.show.viz.record_html`.
         fps: frame rate [1/s] of the animation.
         hold: pause [s] at each end of every loop.
@@ -85,6 +88,7 @@ def view_live(
         raise VizError(f"rate must be a positive number, got {rate!r}")
     checked = check_tracks(robot, tracks)
     q_goal = None if goal is None else check_goal(robot, goal)
+    geometric = check_along(robot, along)
     names = pick_labels(labels, len(checked))
     rgbs = pick_colors(colors, names, len(checked))
     frames = resample(checked, fps, hold)
@@ -100,6 +104,7 @@ def view_live(
         loop=loop,
         rate=rate,
         max_triangles=max_triangles,
+        along=geometric,
     )
     with meshcat_session() as vis:
         send(vis, scene.commands)  # before the URL is out: every browser gets the whole scene

@@ -112,6 +112,7 @@ def hud(
     ghost_rgb: Any | None,
     clock: np.ndarray,
     hint: str,
+    more: Sequence[tuple[str, Any]] = (),
 ) -> Hud:
     """The legend panel (title, time readout, one entry per named arm, the ghost, a hint).
 
@@ -121,6 +122,7 @@ def hud(
         ghost_rgb: colour of the goal ghost's entry, or None (no ghost).
         clock: the time [s] to show at each animation frame, shape (K,).
         hint: a small line of help under the entries.
+        more: further (name, RGB) entries after the ghost's (the waypoints' ghosts, the path).
     """
     from PIL import Image, ImageDraw
 
@@ -144,6 +146,7 @@ def hud(
     entries = [(name, rgb) for name, rgb in zip(labels, rgbs, strict=True) if name]
     if ghost_rgb is not None:
         entries.append(("goal (ghost)", ghost_rgb))
+    entries += list(more)
     w_entries = sum(swatch + gap + f_entry.getlength(n) for n, _ in entries) + 3 * gap * max(
         len(entries) - 1, 0
     )

@@ -25,12 +25,19 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from timescale.exceptions import TimescaleError
-from timescale.show.viz.threejs import FRONT_SIDE, ThreeJson, column_major, typed_array
+from timescale.show.viz.threejs import (
+    FRONT_SIDE,
+    ThreeJson,
+    column_major,
+    hex_colour,
+    typed_array,
+)
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
     from timescale.model.robot import Robot
+    from timescale.plan.path import JointPath
 
 #: A colour: ``"#rrggbb"``, a matplotlib name (``"tab:red"``) or 3/4 floats in [0, 1].
 Color = str | Sequence[float]
@@ -58,6 +65,19 @@ _CYCLE = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:brown", "tab:pi
 #: The ghost marking the goal configuration: RGBA. Magenta, apart from the schemes' red, blue
 #: and green and from the arms' own greys, whites, blacks, golds and beiges.
 GHOST_RGBA = (0.86, 0.18, 0.86, 0.42)
+#: The ghosts at the via waypoints of a path: the goal's magenta, fainter, so that the goal
+#: stays the one that stands out where several overlap.
+VIA_GHOST_RGBA = (0.86, 0.18, 0.86, 0.2)
+#: The end effector's path along the geometric path (dashed) and the dots at the waypoints:
+#: a dark magenta, of the ghosts' family (what was asked for), apart from the schemes' colours
+#: (what each arm did: its executed trace, solid, in its colour).
+PATH_RGB = (0.55, 0.05, 0.55)
+#: points of the geometric path whose end-effector positions make its line (plus the
+#: waypoints and the path's breaks, where an arc meets a segment)
+PATH_SAMPLES = 600
+#: the executed trace: this many points between two frames (the joints interpolated linearly,
+#: so that the tool's curve is smooth at 30 frames/s)
+TRACE_REFINE = 4
 #: Default background gradient (top, bottom), RGB in [0, 1].
 DEFAULT_BACKGROUND = ((0.97, 0.98, 1.0), (0.70, 0.74, 0.80))
 #: The help line of the legend.
@@ -132,6 +152,37 @@ def check_goal(robot: Robot, goal: ArrayLike) -> np.ndarray:
     if q.shape != (robot.n,) or not np.all(np.isfinite(q)):
         raise VizError(f"goal must be {robot.n} finite numbers, got {np.asarray(goal).tolist()}")
     return q
+
+
+def check_along(robot: Robot, along: JointPath | None) -> JointPath | None:
+    """``along`` if it is a path of the robot's n joints (or None), else :class:`VizError`."""
+    if along is None:
+        return None
+    if not (callable(along) and hasattr(along, "path_interval")):
+        raise VizError(f"along must be a JointPath (path(s, order), path_interval), got {along!r}")
+    n = int(np.asarray(along(along.s0)).size)
+    if n != robot.n:
+        raise VizError(f"along: a path of {n} joints, but the robot has {robot.n}")
+    return along
+
+
+def path_configurations(along: JointPath) -> np.ndarray:
+    """Configurations along the geometric path [rad or m], shape (K, n): :data:`PATH_SAMPLES`
+    points evenly in s, the waypoints' path points and the path's breaks and rest points, in
+    order of s (:func:`~timescale.sim.result.waypoint_parameters`)."""
+    from timescale.sim.result import waypoint_parameters
+
+    s = np.unique(
+        np.concatenate(
+            [
+                np.linspace(along.s0, along.sf, PATH_SAMPLES),
+                waypoint_parameters(along),
+                np.asarray(along.breaks, dtype=float),
+                np.asarray(along.rests, dtype=float),
+            ]
+        ).clip(along.s0, along.sf)
+    )
+    return np.asarray(along(s), dtype=float)
 
 
 def pick_labels(labels: Sequence[str] | None, count: int) -> list[str]:
@@ -336,7 +387,7 @@ class _Kinematics:
 
         pin.forwardKinematics(self.model, self.data, q)
         pin.updateGeometryPlacements(self.model, self.data, self.gmodel, self.gdata)
-        return list(self.gdata.oMg)
+        return [M.copy() for M in self.gdata.oMg]  # copies: the next call overwrites gdata
 
     def tip(self, q: np.ndarray) -> np.ndarray:
         """4x4 placement of the last joint's frame (the end effector) at ``q``."""
@@ -351,6 +402,11 @@ class _Kinematics:
             return np.asarray(self.data.oMi[last].homogeneous)
         pin.updateFramePlacements(self.model, self.data)
         return np.asarray(self.data.oMf[fid].homogeneous)
+
+    def tips(self, qs: np.ndarray) -> np.ndarray:
+        """Positions [m] of the end effector (:meth:`tip`) at configurations ``qs`` (m, n):
+        shape (m, 3), by Pinocchio's forward kinematics on the robot's model."""
+        return np.array([self.tip(q)[:3, 3] for q in qs]).reshape(-1, 3)
 
     def swept_points(self, qs: np.ndarray) -> np.ndarray:
         """Corners [m] of every geometry's box over configurations ``qs`` (m, n): (M, 3)."""
@@ -390,12 +446,20 @@ def build_scene(
     loop: bool = True,
     rate: float = 1.0,
     max_triangles: int | None = None,
+    along: JointPath | None = None,
 ) -> Scene:
     """The meshcat commands of the scene (see the module's docstring).
 
     Args:
         robot: the arm; frames: the tracks on one clock (:func:`resample`).
         goal: goal configuration (n,) for the ghosts, or None.
+        along: the geometric path the arms were to follow (a
+            :class:`~timescale.plan.path.JointPath`), or None. With it, each arm gets a
+            fainter ghost (:data:`VIA_GHOST_RGBA`) at each via waypoint (those between the
+            start and the goal), the end effector's path along it as a dashed line with a dot
+            at each waypoint (:data:`PATH_RGB`; forward kinematics of
+            :func:`path_configurations`), and its own executed end-effector trace, solid, in
+            its colour.
         labels, rgbs: name and RGB colour (3,) of each arm.
         offset: spacing [m] of the arms along y (None: from the swept volume; 0: overlaid).
         tint: paint each arm in its colour (default: when overlaid).
@@ -415,10 +479,27 @@ def build_scene(
     kin = _Kinematics(robot, gmodel)
     count = len(frames.q)
 
+    # along a path: the via waypoints' ghosts, the tool's path and each arm's executed trace
+    if along is not None:
+        from timescale.sim.result import path_waypoints
+
+        waypoints = path_waypoints(along)
+        vias = waypoints[1:-1]
+        tool_path = kin.tips(path_configurations(along))
+        tool_waypoints = kin.tips(waypoints)
+        traces = [kin.tips(_refine(f, TRACE_REFINE)) for f in frames.q]
+    else:
+        vias = np.zeros((0, robot.n))
+        tool_path = tool_waypoints = np.zeros((0, 3))
+        traces = []
+
     # points swept by one arm's geometry (robot frame): the spacing along y, the framing
     clouds = [kin.swept_points(f) for f in frames.q]
     if goal is not None:
         clouds.append(kin.swept_points(goal[None, :]))
+    if vias.size:
+        clouds.append(kin.swept_points(vias))
+    clouds.append(tool_path)
     cloud = np.vstack(clouds)
     lo, hi = cloud.min(axis=0), cloud.max(axis=0)
     size = float(np.max(hi - lo))
@@ -487,15 +568,47 @@ def build_scene(
     ghostly: list[list[tuple[str, np.ndarray]]] = []  # per link: the ghost's (geometry, matrix)
     for link in links:
         shared.append([(*js.mesh(p.vertices, p.faces, p.normals), p.rgba) for p in link.parts])
-        if goal is None or not link.moving:
+        if (goal is None and not vias.size) or not link.moving:
             ghostly.append([])
         else:
             ghostly.append([js.mesh(p.vertices, p.faces, p.normals) for p in link.ghost_parts])
     # the ghost is a shell just outside the arm's surface (meshes.GHOST_INFLATION): where the
     # arm stands in it, the arm (opaque, drawn first) shows through an even tint
     ghost_material = js.phong(GHOST_RGBA, side=FRONT_SIDE)
+    via_material = js.phong(VIA_GHOST_RGBA, side=FRONT_SIDE)
     frame0 = [kin.placements(f[0]) for f in frames.q]
     goal_placements = None if goal is None else kin.placements(goal)
+    via_placements = [kin.placements(q) for q in vias]
+    if tool_path.size:
+        dash = 0.015 * max(size, 0.3)
+        path_line = js.polyline(tool_path, dashed=True)
+        path_material = js.material(
+            "LineDashedMaterial",
+            color=hex_colour(PATH_RGB),
+            dashSize=dash,
+            gapSize=0.6 * dash,
+            scale=1.0,
+        )
+        dots = js.polyline(tool_waypoints)
+        dot_material = js.material(
+            "PointsMaterial", color=hex_colour(PATH_RGB), size=9, sizeAttenuation=False
+        )
+
+    def ghost(tag: str, placements: list[Any], material: str) -> list[dict[str, Any]]:
+        """The ghost's links (moving ones: no second copy of the fixed base) at ``placements``."""
+        nodes = []
+        for link, ghost_parts in zip(links, ghostly, strict=True):
+            if not link.moving:
+                continue
+            name = f"{tag}__{_slug(link.name)}"
+            meshes_ = [
+                js.node("Mesh", f"{name}__part{j}", M, geometry=geometry, material=material)
+                for j, (geometry, M) in enumerate(ghost_parts)
+            ]
+            placement = np.asarray(placements[link.index].homogeneous)
+            nodes.append(js.node("Group", name, placement, children=meshes_))
+        return nodes
+
     triad = _triad(js, 0.12 * max(reach, 0.3)) if goal is not None else None
     disc = js.cylinder(disc_radius, 0.004) if (count > 1 or any(labels)) else None
 
@@ -524,20 +637,27 @@ def build_scene(
             if link.moving:
                 moving.append((i, name, link.index))
         children = [js.node("Group", f"{arm}__robot", children=robot_links)]
+        for k, placements in enumerate(via_placements):  # waypoint k + 2 (1 = the start)
+            tag = f"{arm}__via{k + 2}"
+            children.append(js.node("Group", tag, children=ghost(tag, placements, via_material)))
+        if tool_path.size:
+            children.append(
+                js.node("Line", f"{arm}__path", geometry=path_line, material=path_material)
+            )
+            children.append(
+                js.node("Points", f"{arm}__waypoints", geometry=dots, material=dot_material)
+            )
+            trace_material = js.material("LineBasicMaterial", color=hex_colour(rgbs[i]))
+            children.append(
+                js.node(
+                    "Line",
+                    f"{arm}__trace",
+                    geometry=js.polyline(traces[i]),
+                    material=trace_material,
+                )
+            )
         if goal_placements is not None:
-            ghost_links = []
-            for link, ghost_parts in zip(links, ghostly, strict=True):
-                if not link.moving:
-                    continue  # the ghost: no second copy of the fixed base
-                name = f"{arm}__goal__{_slug(link.name)}"
-                meshes_ = [
-                    js.node(
-                        "Mesh", f"{name}__part{j}", M, geometry=geometry, material=ghost_material
-                    )
-                    for j, (geometry, M) in enumerate(ghost_parts)
-                ]
-                placement = np.asarray(goal_placements[link.index].homogeneous)
-                ghost_links.append(js.node("Group", name, placement, children=meshes_))
+            ghost_links = ghost(f"{arm}__goal", goal_placements, ghost_material)
             assert triad is not None and goal is not None
             ghost_links.append(
                 js.node(
@@ -565,17 +685,40 @@ def build_scene(
         arm_nodes.append(js.node("Group", arm, _translation(shifts[i]), children=children))
     root = js.node("Group", "arms", children=arm_nodes)
     commands.append({"type": "set_object", "path": ARMS_PATH, "object": js.payload(root)})
-    if any(labels):
+    numbers = len(vias) > 0  # each via waypoint's number (1 = the start) by its dot
+    if any(labels) or numbers:
         lj = ThreeJson("timescale-labels")
         nodes = [
             _label(lj, f"{arm}__label", labels[i], rgbs[i], label_z, label_w, azimuth, shifts[i])
             for i, arm in enumerate(arm_names)
             if labels[i]
         ]
+        number_w = 0.4 * max(size, 0.3)  # its digit is about a tenth of that tall
+        for i, arm in enumerate(arm_names):
+            for k in range(1, len(vias) + 1) if numbers else ():
+                x, y, z = tool_waypoints[k]
+                nodes.append(
+                    _label(
+                        lj,
+                        f"{arm}__number{k + 1}",
+                        str(k + 1),
+                        np.asarray(PATH_RGB),
+                        float(z) + 0.01 * size,
+                        number_w,
+                        azimuth,
+                        shifts[i] + np.array([x, y, 0.0]),
+                    )
+                )
         root = lj.node("Group", "labels", children=nodes)
         commands.append({"type": "set_object", "path": LABELS_PATH, "object": lj.payload(root)})
 
     # ---- the legend with the time readout
+    more: list[tuple[str, Any]] = []
+    if vias.size:
+        faint = np.asarray(GHOST_RGBA[:3]) * VIA_GHOST_RGBA[3] + (1 - VIA_GHOST_RGBA[3])
+        more.append(("waypoints (ghosts)", faint))  # as it looks over a white background
+    if tool_path.size:
+        more.append(("tool path (dashed)", PATH_RGB))
     hud = overlay.hud(
         title,
         labels,
@@ -583,6 +726,7 @@ def build_scene(
         None if goal is None else GHOST_RGBA[:3],
         frames.clock,
         HINT,
+        more,
     )
     commands.append({"type": "set_object", "path": LEGEND_PATH, "object": hud.legend})
     commands.append({"type": "set_object", "path": CLOCK_PATH, "object": hud.clock})
@@ -653,6 +797,14 @@ def _animation(
         "animations": clips,
         "options": {"play": True, "repetitions": 1_000_000_000 if loop else 1},
     }
+
+
+def _refine(qs: np.ndarray, factor: int) -> np.ndarray:
+    """``qs`` (K, n) with ``factor`` − 1 configurations linearly between each two, (F, n)."""
+    if qs.shape[0] < 2 or factor <= 1:
+        return qs
+    u = np.linspace(0.0, qs.shape[0] - 1.0, (qs.shape[0] - 1) * factor + 1)
+    return np.stack([np.interp(u, np.arange(qs.shape[0]), qs[:, j]) for j in range(qs.shape[1])], 1)
 
 
 def _ground_grid(points: np.ndarray) -> dict[str, Any]:

@@ -133,6 +133,21 @@ class ThreeJson:
         )
         return uid
 
+    def polyline(self, points: np.ndarray, dashed: bool = False) -> str:
+        """Add a line through ``points`` (shape (m, 3) [m], in order) for a ``Line`` node;
+        ``dashed``: with the ``lineDistance`` attribute (the length along the line [m]) that
+        a ``LineDashedMaterial`` reads (three.js computes it only when asked in JavaScript)."""
+        pts = np.asarray(points, dtype=np.float32)
+        attrs = {"position": attribute(pts, 3)}
+        if dashed:
+            along = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]
+            attrs["lineDistance"] = attribute(along.astype(np.float32), 1)
+        uid = self.uuid("geometry")
+        self.geometries.append(
+            {"uuid": uid, "type": "BufferGeometry", "data": {"attributes": attrs}}
+        )
+        return uid
+
     def plane(self, width: float, height: float) -> str:
         """A width x height [m] rectangle in the local x-y plane, facing +z."""
         uid = self.uuid("geometry")
