@@ -214,8 +214,10 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
             file=out,
         )
     opt = summary.get("optimum")
+    kind = (summary.get("path") or {}).get("kind", "line")
+    along = "the line" if kind == "line" else f"the {kind} path"
     if opt and opt.get("duration") is None:
-        print(f"exact-model optimum along the line: none ({opt.get('note', '')})", file=out)
+        print(f"exact-model optimum along {along}: none ({opt.get('note', '')})", file=out)
     elif opt:
         followed = summary.get("plan_followed_t_final")
         what = (
@@ -226,7 +228,7 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
             "of the nominal model m̂, which is not the arm"
         )
         print(
-            f"exact-model optimum along the line: {opt['duration']:.4f} s (the true arm's "
+            f"exact-model optimum along {along}: {opt['duration']:.4f} s (the true arm's "
             f"minimum time, the yardstick of 'ratio'; {what})",
             file=out,
         )
@@ -252,6 +254,8 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
             f"{('yes' if s['arrived'] else 'NO') if 'arrived' in s else '-':>7s}",
             file=out,
         )
+    if kind != "line":  # along waypoints: how close each arm kept to the path, and when
+        print(_path_lines(summary), file=out)
     for note in summary.get("notes", []):
         print(f"note: {note}", file=out)
     ratios = [
@@ -272,6 +276,25 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
     if plan["t_final"] == 0:
         for line in zero_length_verdicts(summary):
             print(line, file=out)
+
+
+def _path_lines(summary: dict[str, Any]) -> str:
+    """Per scheme its max_path_deviation and when its reference passed the waypoints (and the
+    optimum's times), for a run along a path through waypoints."""
+
+    def times(ts: Sequence[float | None]) -> str:
+        return ", ".join("never" if t is None else f"{t:.3f}" for t in ts)
+
+    lines = [
+        f"{name:14s} max |q − path| {s['max_path_deviation']:.3g} rad; reference at the "
+        f"waypoints: {times(s['waypoint_times'])} s"
+        for name, s in summary["schemes"].items()
+        if "max_path_deviation" in s
+    ]
+    opt = summary.get("optimum") or {}
+    if opt.get("waypoint_times"):
+        lines.append(f"{'optimum':14s} at the waypoints: {times(opt['waypoint_times'])} s")
+    return "\n".join(lines)
 
 
 def verdict_lines(summary: dict[str, Any]) -> list[str]:
