@@ -11,6 +11,7 @@ import importlib.util
 import io
 import json
 import math
+import re
 import sys
 from pathlib import Path
 from types import SimpleNamespace
@@ -328,6 +329,36 @@ def test_optimum_and_ratio_join_the_summary(monkeypatch: pytest.MonkeyPatch) -> 
     out = io.StringIO()
     print_summary(report.summary, file=out)
     assert "0.5000 s" in out.getvalue() and "1.200" in out.getvalue()
+
+
+def test_summary_along_a_path_prints_the_deviation_and_the_waypoint_times(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Along a blend, print_summary names the path where it gives the optimum, and prints per
+    scheme its max_path_deviation and when its reference passed each waypoint ("never" for
+    None), then the optimum's times; along the line it prints neither line."""
+    report = _fake_report()
+    block = report.summary["schemes"]["time_scaling"]
+    block.update(max_path_deviation=0.0123, waypoint_times=[0.0, 0.41, None])
+    report.summary.update(
+        path={"kind": "blend"}, optimum={"duration": 0.5, "waypoint_times": [0.0, 0.3, 0.5]}
+    )
+    block["time_to_goal_ratio"] = 1.2
+    out = io.StringIO()
+    print_summary(report.summary, file=out)
+    text = out.getvalue()
+    assert "exact-model optimum along the blend path: 0.5000 s" in text
+    assert re.search(
+        r"^time_scaling +max \|q − path\| 0.0123 rad; reference at the waypoints: "
+        r"0.000, 0.410, never s$",
+        text,
+        re.M,
+    )
+    assert re.search(r"^optimum +at the waypoints: 0.000, 0.300, 0.500 s$", text, re.M)
+    report.summary["path"] = {"kind": "line"}
+    out = io.StringIO()
+    print_summary(report.summary, file=out)
+    assert "along the line" in out.getvalue() and "max |q − path|" not in out.getvalue()
 
 
 def test_infeasible_optimum_is_recorded_as_null_with_a_note(
