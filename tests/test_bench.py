@@ -284,7 +284,7 @@ def _no_limits(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def _fake_report() -> SimpleNamespace:
-    path = SimpleNamespace(start=np.zeros(2), goal=np.ones(2))
+    path = LinePath.between(np.zeros(2), np.ones(2))  # add_optimum takes the line's branch
     block = {
         "time_to_goal": 0.6,
         "time_to_goal_at": {"0.01": 0.5, "0.001": 0.6, "0.0001": None},

@@ -402,7 +402,6 @@ def write_outputs(
     from timescale.sim import result as res
 
     def plot(path: Path) -> Path:
-        from timescale.experiment import task_path
         from timescale.show.plots import overview_figure
 
         return overview_figure(
@@ -413,7 +412,7 @@ def write_outputs(
             goal_tol=report.task.goal_tol,
             note=_figure_note(report),
             accel_max=report.summary.get("accel_max"),
-            along=task_path(report.task),
+            along=report.plan.path,
         )
 
     def page(path: Path) -> Path:
@@ -503,7 +502,6 @@ def _tracks(report: Any) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]
 
 def html_page(report: Any, path: Path) -> Path:
     """Write the run's Meshcat animation (every scheme side by side, the goal ghost)."""
-    from timescale.experiment import task_path
     from timescale.show.viz import record_html
 
     tracks, labels = _tracks(report)
@@ -513,7 +511,7 @@ def html_page(report: Any, path: Path) -> Path:
         path,
         goal=report.plan.path.goal,
         labels=labels,
-        along=task_path(report.task),
+        along=report.plan.path,
     )
 
 
@@ -522,7 +520,6 @@ def view(report: Any) -> None:
     terminal) stop it like Ctrl-C, so that the meshcat server is shut down, not orphaned."""
     import signal
 
-    from timescale.experiment import task_path
     from timescale.show.viz import view_live
 
     def stop(signum: int, frame: Any) -> None:
@@ -542,7 +539,7 @@ def view(report: Any) -> None:
             tracks,
             goal=report.plan.path.goal,
             labels=labels,
-            along=task_path(report.task),
+            along=report.plan.path,
         )
     finally:
         for sig, handler in saved.items():
@@ -552,28 +549,25 @@ def view(report: Any) -> None:
 def add_optimum(report: Any) -> None:
     """Add the exact-model optimum along the task's path (its duration and the times it
     passes the waypoints) and each scheme's time_to_goal_ratio to the summary."""
-    try:
-        from timescale.plan.optimum import time_optimal_line, time_optimal_path
-    except ImportError:  # the optimum module is optional while it is developed
-        return
     from timescale.exceptions import InfeasibleError
-    from timescale.experiment import task_limits, task_path
+    from timescale.experiment import task_limits
+    from timescale.plan.optimum import time_optimal_line, time_optimal_path
+    from timescale.plan.path import LinePath
     from timescale.sim.result import waypoint_parameters
 
     task = report.task
-    via = getattr(task, "via", None)
+    path = report.plan.path
+    along = "line" if isinstance(path, LinePath) else "path"
     try:
-        if via is None or len(via) == 0:  # the line, as task_path has it
-            opt = time_optimal_line(
-                task.robot,
-                report.plan.path.start,
-                report.plan.path.goal,
-                limits=task_limits(task),  # the task's own, not the plan's derived ones
-            )
-        else:
-            opt = time_optimal_path(task.robot, task_path(task), limits=task_limits(task))
+        limits = task_limits(task)  # the task's own, not the plan's derived ones
+        if isinstance(path, LinePath):
+            opt = time_optimal_line(task.robot, path.start, path.goal, limits=limits)
+        else:  # along the same path through the waypoints
+            opt = time_optimal_path(task.robot, path, limits=limits)
     except InfeasibleError as exc:  # the run stands; only the benchmark number is missing
         report.summary["optimum"] = {"duration": None, "note": f"no exact-model optimum: {exc}"}
+        if along == "path":
+            report.summary["optimum"]["along"] = along
         for block in report.summary["schemes"].values():
             block["time_to_goal_ratio"] = None
         return
@@ -581,6 +575,8 @@ def add_optimum(report: Any) -> None:
         "duration": opt.duration,
         "waypoint_times": opt.time_at(waypoint_parameters(opt.geometry)).tolist(),
     }
+    if along == "path":  # (a line's summary keeps its keys)
+        report.summary["optimum"]["along"] = along
     for block in report.summary["schemes"].values():
         ttg = block["time_to_goal"]
         block["time_to_goal_ratio"] = (
