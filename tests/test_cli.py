@@ -822,3 +822,97 @@ def test_a_coarse_step_gets_a_note(tmp_path: Path) -> None:
     assert code == 0, err
     notes = [line for line in out.splitlines() if line.startswith("note: dt = 0.0005 s")]
     assert len(notes) == 1 and "dt ≤ 0.000444 s" in notes[0]
+
+
+# ---- a run along a blended path through waypoints -------------------------------------------
+#: the UR5 from a start through two via points to a goal, each corner blended (δ = 0.1 rad)
+UR5_WAYPOINTS = np.array(
+    [
+        [0.0, -1.2, 1.0, -1.0, -1.5, 0.0],
+        [0.2, -1.35, 1.15, -1.1, -1.5, 0.1],
+        [0.4, -1.25, 1.0, -0.9, -1.4, 0.05],
+        [0.5, -1.4, 1.05, -0.8, -1.3, -0.1],
+    ]
+)
+
+
+def _q(q: np.ndarray) -> str:
+    return ",".join(f"{x:g}" for x in q)
+
+
+@pytest.fixture(scope="module")
+def via_run(tmp_path_factory: pytest.TempPathFactory) -> Run:
+    """'timescale run ur5 --start Q0 --via "Q1;Q2" --goal Q3 --scheme tracking,time_scaling'
+    with --json, --npz, --plot and --html."""
+    folder = tmp_path_factory.mktemp("via")
+    files = {k: folder / f"out.{k}" for k in ("json", "npz", "html")}
+    files["plot"] = folder / "out.png"
+    outputs = [x for k, p in files.items() for x in (f"--{k}", str(p))]
+    via = ";".join(_q(q) for q in UR5_WAYPOINTS[1:-1])
+    argv = ["run", "ur5", "--start", _q(UR5_WAYPOINTS[0]), "--via", via]
+    argv += ["--goal", _q(UR5_WAYPOINTS[-1]), "--scheme", "tracking,time_scaling"]
+    code, out, err = _call([*argv, *outputs])
+    return Run(code, out, err, files, UR5_WAYPOINTS[-1], np.zeros(6))
+
+
+def test_run_along_a_blend_summarises_the_path(via_run: Run) -> None:
+    """The summary of a UR5 run with --via: the path's kind and its two corners within 0.1
+    rad; per scheme max_path_deviation equal to the largest distance of the saved states from
+    the same blend built from the public face (every state through closest, and a dense grid at
+    the farthest state); tracking's reference passes the waypoints when the nominal plan's
+    exact inverse time_at says (to a sample; the goal at t_f); the optimum's waypoint times
+    run from 0 to its duration, which time_to_goal_ratio divides by; the printout has a path
+    line per scheme."""
+    from timescale import BlendedPath
+    from timescale.experiment import Task, setup
+    from timescale.model.robot import load_robot
+
+    r = via_run
+    assert r.code == 0, r.err
+    doc = json.loads(r.files["json"].read_text())
+    assert doc["path"]["kind"] == "blend"
+    corners = doc["path"]["corners"]
+    assert [c["waypoint"] for c in corners] == [2, 3]
+    assert all(0 < c["deviation"] <= 0.1 + 1e-12 and not c["stop"] for c in corners)
+    path = BlendedPath.through(UR5_WAYPOINTS, 0.1)
+    series = np.load(r.files["npz"])
+    grid = path(np.linspace(path.s0, path.sf, 200_001))
+    for scheme in ("tracking", "time_scaling"):
+        block = doc["schemes"][scheme]
+        q = series[f"{scheme}/q"]
+        d = np.concatenate([path.closest(q[j : j + 2000])[1] for j in range(0, len(q), 2000)])
+        assert block["max_path_deviation"] == pytest.approx(float(d.max()), rel=1e-12)
+        far = q[int(np.argmax(d))]
+        brute = float(np.min(np.linalg.norm(grid - far, axis=1)))
+        assert block["max_path_deviation"] == pytest.approx(brute, abs=path.length / 2e5)
+        assert 1e-4 < block["max_path_deviation"] < 0.1  # it does stray, and not far
+        assert re.search(rf"^{scheme} +max \|q − path\| ", r.out, re.M)
+    robot = load_robot("ur5", geometry=False)
+    task = Task(robot, UR5_WAYPOINTS[0], UR5_WAYPOINTS[-1], via=UR5_WAYPOINTS[1:-1])
+    plan = setup(task).plan
+    dt = float(np.diff(series["tracking/t"][:2])[0])
+    planned = plan.time_at(path.corner_s)
+    got = np.array(doc["schemes"]["tracking"]["waypoint_times"], dtype=float)
+    assert got[0] == 0.0 and np.allclose(got[1:-1], planned[1:-1], atol=dt)
+    assert planned[-1] <= got[-1] <= planned[-1] + dt and planned[-1] == pytest.approx(
+        doc["plan"]["t_final"]
+    )
+    opt = doc["optimum"]
+    times = np.array(opt["waypoint_times"])
+    assert times[0] == 0.0 and times[-1] == pytest.approx(opt["duration"], rel=1e-12)
+    assert np.all(np.diff(times) > 0)
+    for block in doc["schemes"].values():
+        assert block["time_to_goal_ratio"] == pytest.approx(block["time_to_goal"] / opt["duration"])
+
+
+def test_run_along_a_blend_draws_the_waypoints(via_run: Run) -> None:
+    """--plot and --html of the --via run: the figure is written, and each arm of the page has
+    a ghost at each of the two via waypoints, the tool's path, the waypoint dots and its
+    executed trace."""
+    r = via_run
+    assert r.code == 0, r.err
+    assert r.files["plot"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    groups = _arm_groups(r.files["html"].read_text(encoding="utf-8"))
+    assert list(groups) == ["arm0_tracking", "arm1_time_scaling"]
+    for parts in groups.values():
+        assert {"robot", "goal", "via2", "via3", "path", "waypoints", "trace"} <= parts

@@ -568,12 +568,11 @@ def overview(
         leg.set_in_layout(False)
     who = getattr(robot, "name", None) or "run"
     line1 = f"{who}: {', '.join(names)}" + (f", nominal model '{model}'" if model else "") + note
-    via = f" via {vias} waypoint{'s' if vias > 1 else ''} ({getattr(along, 'kind', 'path')})"
-    line2 = (
-        f"start {_fmt_q(first.start)} → goal {_fmt_q(first.goal)} [{u_q}]"
-        + (via if vias else "")
-        + shown
-    )
+    line2 = f"start {_fmt_q(first.start)} → goal {_fmt_q(first.goal)} [{u_q}]"
+    if vias:  # a line of its own: with 6 or 7 joints the start → goal line is full already
+        plural = "s" if vias > 1 else ""
+        line2 += f"\nvia {vias} waypoint{plural} ({getattr(along, 'kind', 'path')})"
+    line2 += shown
     fig.suptitle(line1 + "\n" + line2, fontsize=11)
     fig.axes_by_row = {name: list(axs[k, :]) for name, k in row.items()}
     return fig
