@@ -214,12 +214,10 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
             file=out,
         )
     opt = summary.get("optimum")
+    kind = (summary.get("path") or {}).get("kind", "line")
+    along = "the line" if kind == "line" else f"the {kind} path"
     if opt and opt.get("duration") is None:
-        print(
-            f"exact-model optimum along the {opt.get('along', 'line')}: none "
-            f"({opt.get('note', '')})",
-            file=out,
-        )
+        print(f"exact-model optimum along {along}: none ({opt.get('note', '')})", file=out)
     elif opt:
         followed = summary.get("plan_followed_t_final")
         what = (
@@ -230,8 +228,7 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
             "of the nominal model m̂, which is not the arm"
         )
         print(
-            f"exact-model optimum along the {opt.get('along', 'line')}: {opt['duration']:.4f} s "
-            "(the true arm's "
+            f"exact-model optimum along {along}: {opt['duration']:.4f} s (the true arm's "
             f"minimum time, the yardstick of 'ratio'; {what})",
             file=out,
         )
@@ -257,6 +254,8 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
             f"{('yes' if s['arrived'] else 'NO') if 'arrived' in s else '-':>7s}",
             file=out,
         )
+    if kind != "line":  # along waypoints: how close each arm kept to the path, and when
+        print(_path_lines(summary), file=out)
     for note in summary.get("notes", []):
         print(f"note: {note}", file=out)
     ratios = [
@@ -277,6 +276,25 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
     if plan["t_final"] == 0:
         for line in zero_length_verdicts(summary):
             print(line, file=out)
+
+
+def _path_lines(summary: dict[str, Any]) -> str:
+    """Per scheme its max_path_deviation and when its reference passed the waypoints (and the
+    optimum's times), for a run along a path through waypoints."""
+
+    def times(ts: Sequence[float | None]) -> str:
+        return ", ".join("never" if t is None else f"{t:.3f}" for t in ts)
+
+    lines = [
+        f"{name:14s} max |q − path| {s['max_path_deviation']:.3g} rad; reference at the "
+        f"waypoints: {times(s['waypoint_times'])} s"
+        for name, s in summary["schemes"].items()
+        if "max_path_deviation" in s
+    ]
+    opt = summary.get("optimum") or {}
+    if opt.get("waypoint_times"):
+        lines.append(f"{'optimum':14s} at the waypoints: {times(opt['waypoint_times'])} s")
+    return "\n".join(lines)
 
 
 def verdict_lines(summary: dict[str, Any]) -> list[str]:
@@ -394,6 +412,7 @@ def write_outputs(
             goal_tol=report.task.goal_tol,
             note=_figure_note(report),
             accel_max=report.summary.get("accel_max"),
+            along=report.plan.path,
         )
 
     def page(path: Path) -> Path:
@@ -486,7 +505,14 @@ def html_page(report: Any, path: Path) -> Path:
     from timescale.show.viz import record_html
 
     tracks, labels = _tracks(report)
-    return record_html(report.task.robot, tracks, path, goal=report.plan.path.goal, labels=labels)
+    return record_html(
+        report.task.robot,
+        tracks,
+        path,
+        goal=report.plan.path.goal,
+        labels=labels,
+        along=report.plan.path,
+    )
 
 
 def view(report: Any) -> None:
@@ -508,18 +534,26 @@ def view(report: Any) -> None:
                 pass
     try:
         tracks, labels = _tracks(report)
-        view_live(report.task.robot, tracks, goal=report.plan.path.goal, labels=labels)
+        view_live(
+            report.task.robot,
+            tracks,
+            goal=report.plan.path.goal,
+            labels=labels,
+            along=report.plan.path,
+        )
     finally:
         for sig, handler in saved.items():
             signal.signal(sig, handler)
 
 
 def add_optimum(report: Any) -> None:
-    """Add the exact-model optimum and each scheme's time_to_goal_ratio to the summary."""
+    """Add the exact-model optimum along the task's path (its duration and the times it
+    passes the waypoints) and each scheme's time_to_goal_ratio to the summary."""
     from timescale.exceptions import InfeasibleError
     from timescale.experiment import task_limits
     from timescale.plan.optimum import time_optimal_line, time_optimal_path
     from timescale.plan.path import LinePath
+    from timescale.sim.result import waypoint_parameters
 
     task = report.task
     path = report.plan.path
@@ -537,7 +571,10 @@ def add_optimum(report: Any) -> None:
         for block in report.summary["schemes"].values():
             block["time_to_goal_ratio"] = None
         return
-    report.summary["optimum"] = {"duration": opt.duration}
+    report.summary["optimum"] = {
+        "duration": opt.duration,
+        "waypoint_times": opt.time_at(waypoint_parameters(opt.geometry)).tolist(),
+    }
     if along == "path":  # (a line's summary keeps its keys)
         report.summary["optimum"]["along"] = along
     for block in report.summary["schemes"].values():
