@@ -1293,6 +1293,9 @@ def make_summary(
         "source": robot.source,
         "joints": list(robot.joint_names),
         "start": plan.path.start.tolist(),
+        **(
+            {} if task.start_velocity is None else {"start_velocity": start_velocity(task).tolist()}
+        ),
         "goal": plan.path.goal.tolist(),
         "torque_min": robot.torque_min.tolist(),
         "torque_max": robot.torque_max.tolist(),
