@@ -13,6 +13,7 @@ import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -992,7 +993,10 @@ def arm_bound(
         coupling=arm_coupling(task.robot, path, m),
     )
     if not isinstance(path, LinePath):  # no line to interpolate along: M̂ at the measured q
-        return ArmBound(**common, mass_of=believed.mass_matrix)
+        import pinocchio as pin  # CRBA's upper triangle, on data of the bound's own
+
+        model = believed.model
+        return ArmBound(**common, mass_of=partial(pin.crba, model, model.createData()))
     ss = np.linspace(path.s0, path.sf, ARM_NODES)
     return ArmBound(
         **common,

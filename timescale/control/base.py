@@ -288,8 +288,9 @@ class ArmBound:
     taken within the torque limits alone: the per-joint box there held xarm7's reference at 0.63 ×
     v_max (c down to 0.79), and the projection now guards the arm. ``mass`` None: the per-joint box alone (the clip into it).
     Along a path that is not a line (no table, nowhere to interpolate along), ``mass_of``
-    (q -> M̂(q) [kg m^2], shape (n, n), the controller's URDF) gives M̂ at the measured q itself,
-    one CRBA per evaluation (``FastLaw.refresh``); with neither, the per-joint box.
+    (q -> M̂(q) [kg m^2], shape (n, n), the controller's URDF; its upper triangle is read, what
+    CRBA fills) gives M̂ at the measured q itself, one CRBA per evaluation
+    (``FastLaw.refresh``); with neither, the per-joint box.
     """
 
     inertia: np.ndarray

@@ -178,7 +178,8 @@ def clip_rows(x: Any, lo: Any, hi: Any) -> None:
 def path_at(PJ: Any, PS: Any, sigma: float, held: bool) -> None:
     """q_d(σ), q_d′(σ), q_d″(σ) into rows J_QD, J_Q1, J_Q2 (the path packed in PS from
     PS[S_POFF] on) and K = M̂ q_d′, K_c = M̂ q_d″ into rows J_PK, J_PC, with M̂ of the
-    measurement (rows J_ROWS …) or, ``held``, of the held one (the n rows after it)."""
+    measurement (rows J_ROWS …) or, ``held``, of the held one (the n rows after it); of M̂
+    only the upper triangle is read (CRBA fills that one)."""
     n = PJ.shape[1]
     path_point(PS[int(PS[S_POFF]) :], sigma, PJ[J_QD], PJ[J_Q1], PJ[J_Q2])
     r0 = J_ROWS + n if held else J_ROWS
@@ -186,7 +187,7 @@ def path_at(PJ: Any, PS: Any, sigma: float, held: bool) -> None:
         k = 0.0
         kc = 0.0
         for j in range(n):
-            m = PJ[r0 + i, j]
+            m = PJ[r0 + i, j] if i <= j else PJ[r0 + j, i]  # M̂'s upper triangle (CRBA's)
             k += m * PJ[J_Q1, j]
             kc += m * PJ[J_Q2, j]
         PJ[J_PK, i] = k
@@ -620,8 +621,12 @@ def arm_rows(PJ: Any, PS: Any, q: Any, v: Any) -> None:
             PJ[J_VMX], PJ[J_KQ], PJ[J_QLO], PJ[J_QHI], q, v, rate, PJ[J_ALO], PJ[J_AHI]
         )
         top = PJ.shape[0] - n
-        if PS[S_PATH] == 0.0:  # along a path, FastLaw.refresh wrote M̂(q) itself
+        if PS[S_PATH] == 0.0:
             mass_at(PJ[J_ROWS + 2 * n : top], PJ[J_MFROM], PJ[J_MTO], q, PJ[top:])
+        else:  # along a path FastLaw.refresh wrote M̂(q)'s upper triangle (CRBA's): mirror it
+            for r in range(n):
+                for c in range(r):
+                    PJ[top + r, c] = PJ[top + c, r]
         for i in range(n):  # the projection guards the arm: c̈, σ̈ only within the torque limits
             PJ[J_ELO, i] = PJ[J_TMIN, i]
             PJ[J_EHI, i] = PJ[J_TMAX, i]

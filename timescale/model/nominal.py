@@ -83,8 +83,9 @@ class NominalModel(ABC):
         return None
 
     def mass(self, q: np.ndarray) -> np.ndarray:
-        """M̂(q) [kg m^2], shape (n, n), of a coupled model at q [rad]: along a path the
-        feedforward is M̂ q̈_d = (M̂ q_d′) σ̈ + (M̂ q_d″) σ̇² (:mod:`timescale.control.kernels`)."""
+        """M̂(q) [kg m^2], shape (n, n), of a coupled model at q [rad], its upper triangle
+        (what CRBA fills; the kernels read only that): along a path the feedforward is
+        M̂ q̈_d = (M̂ q_d′) σ̈ + (M̂ q_d″) σ̇² (:mod:`timescale.control.kernels`)."""
         raise NotImplementedError(f"the {self.name} model is decoupled: see inertia()")
 
     @abstractmethod
@@ -148,7 +149,6 @@ class Full(NominalModel):
 
     def __init__(self, a: np.ndarray, robot: Robot, friction: bool = False) -> None:
         self.a = np.asarray(a, dtype=float)
-        self.robot = robot
         self.model = robot.model.copy()
         self.model.gravity.linear = np.array([0.0, 0.0, -robot.gravity])
         self.data = self.model.createData()
@@ -158,7 +158,7 @@ class Full(NominalModel):
         self.coulomb = robot.coulomb.copy()
 
     def mass(self, q: np.ndarray) -> np.ndarray:
-        return self.robot.mass_matrix(q)
+        return pin.crba(self.model, self.data, q)  # type: ignore[no-any-return]
 
     def coefficients(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         h = pin.rnea(self.model, self.data, q, v, self.zero).copy()  # C q̇ + g
