@@ -414,7 +414,8 @@ def test_json_echoes_start_and_goal_as_typed(tmp_path: Path) -> None:
     assert _call([*argv, "--no-optimum", "-q", "--json", str(out), "--npz", str(npz)])[0] == 0
     summary = json.loads(out.read_text())
     assert summary["goal"] == [0.1, 0.3] and summary["start"] == [0.0, 0.0]
-    assert "0.3000000" not in out.read_text() and "0.2999999" not in out.read_text()
+    text = json.dumps({k: v for k, v in summary.items() if k != "path"})  # (its length: sf − s0)
+    assert "0.3000000" not in text and "0.2999999" not in text
     assert np.load(npz)["time_scaling/goal"].tolist() == [0.1, 0.3]
 
 

@@ -111,17 +111,20 @@ def test_update_allocates_nothing_of_its_own(paper_robot) -> None:  # type: igno
 
 
 def test_update_keeps_no_memory_and_returns_one_buffer(paper_robot) -> None:  # type: ignore[no-untyped-def]
-    """With the real law (the defaults, compiled where Numba is installed), 1000 steady-state
-    updates leave no block allocated under the loop's code, its call of the law included (tracemalloc snapshots, every frame of
+    """With the real law (the defaults, compiled where Numba is installed), 500 steady-state
+    updates (after 500 others) leave no block allocated under the loop's code, its call of the law included (tracemalloc snapshots, every frame of
     the allocation's traceback looked at), and every update returns the same array."""
     ctrl, args = _settled(paper_robot)
     first = ctrl.update(*args[0])
     tracemalloc.start(25)
     try:
-        for a in args[1:10]:  # what the updates replace is then traced too
+        # what the updates replace is then traced too; and a first window of 500 updates
+        # untested: NumPy fills a cache of its own once (a block at a ufunc call, seen once in
+        # the full suite after other tests' calls), where a leak grows in every window
+        for a in args[1:510]:
             ctrl.update(*a)
         before = tracemalloc.take_snapshot()
-        for a in args[10:]:
+        for a in args[510:]:
             out = ctrl.update(*a)
         after = tracemalloc.take_snapshot()
     finally:
