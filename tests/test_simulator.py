@@ -232,14 +232,24 @@ def test_zero_length_motion_holds_the_start(paper_robot: Robot) -> None:
         ({"duration": 1e-5, "dt": 1e-4}, "dt"),
         ({"duration": 1.0, "dt": 1e-4, "rate": 0.0}, "rate"),
         ({"duration": 1.0, "dt": 1e-4, "rate": -100.0}, "rate"),
+        ({"duration": math.inf, "dt": 1e-4}, "duration"),
+        ({"duration": 1.0, "dt": 1e-4, "q0": np.zeros(3)}, "q0"),
+        ({"duration": 1.0, "dt": 1e-4, "q0": np.array([0.0, math.nan])}, "q0"),
+        ({"duration": 1.0, "dt": 1e-4, "v0": np.zeros((2, 1))}, "v0"),
+        ({"duration": 1.0, "dt": 1e-4, "v0": np.array([math.inf, 0.0])}, "v0"),
     ],
 )
 def test_bad_settings_raise_settings_error(
     paper_robot: Robot, paper_controller: CtrlFn, kwargs: dict[str, Any], name: str
 ) -> None:
-    """Non-positive step, duration or rate, or a step longer than the run: SettingsError."""
+    """Non-positive or non-finite step, duration or rate, a step longer than the run, or an
+    initial state that is not one finite value per joint: SettingsError naming it, before the
+    controller is touched (its state is as it was)."""
+    ctrl = paper_controller("tracking")
+    ctrl.velocity_rate = -1.0  # a mark: the set-up of a run would overwrite it
     with pytest.raises(SettingsError, match=name):
-        simulate(paper_robot, paper_controller("tracking"), **kwargs)
+        simulate(paper_robot, ctrl, **kwargs)
+    assert ctrl.velocity_rate == -1.0
 
 
 def test_non_finite_state_raises_simulation_error(paper_robot: Robot) -> None:

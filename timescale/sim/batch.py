@@ -24,7 +24,6 @@ controller without a kernel (a subclass with a law of its own:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -33,17 +32,30 @@ import numpy as np
 import pinocchio as pin
 
 from timescale import jit
-from timescale.control.base import Controller, velocity_rate_for
+from timescale.control import kernels as K
+from timescale.control.base import Controller
 from timescale.control.sampled import SampledController
 from timescale.exceptions import SettingsError, SimulationError, TimescaleError
 from timescale.model.robot import Robot
-from timescale.sim.plant import (
-    HeldTorque,
-    PinocchioPlant,
-    advance_across,
-    jumps_in,
-    plan_jumps,
+from timescale.sim.common import (
+    LawFlow,
+    Noise,
+    Schedule,
+    empty_series,
+    friction_code,
+    held_step,
+    nonfinite,
+    plant_step,
+    ready,
+    result,
+    schedule,
+    start_state,
+    status_error,
+    tick,
+    unpack_log,
+    work,
 )
+from timescale.sim.plant import HeldTorque, PinocchioPlant, jumps_in, plan_jumps
 from timescale.sim.result import SimulationResult
 
 BACKENDS = ("auto", "loop", "pool")
@@ -55,15 +67,17 @@ class _Column:
 
     index: int
     controller: Controller
-    rate: float | None
+    grid: Schedule
     noise: tuple[float, float]
     seed: int
     q0: np.ndarray
     v0: np.ndarray
-    dt: float = 0.0
-    steps: int = 0
-    every: int = 1
     result: SimulationResult | TimescaleError | None = None
+    sampled: SampledController | None = None  #: its sampled loop (:func:`ready`)
+
+    @property
+    def rate(self) -> float | None:
+        return self.grid.rate
 
 
 def _per_column(value: Any, B: int, name: str, pair: bool = False) -> list[Any]:
@@ -122,7 +136,7 @@ def simulate_batch(
             settings errors of :func:`~timescale.sim.simulator.simulate`.
         SimulationError: a run became non-finite (``errors="raise"``).
     """
-    from timescale.sim.simulator import _check_settings, simulate
+    from timescale.sim.simulator import simulate
 
     if backend not in BACKENDS:
         raise SettingsError("backend", backend, "expected one of " + ", ".join(BACKENDS))
@@ -144,17 +158,9 @@ def simulate_batch(
         speeds = [v0] * B
     cols: list[_Column] = []
     for b, ctrl in enumerate(controllers):
-        r = rates[b]
-        h = dt
-        if r is not None and math.isfinite(r) and r > 0 and dt > 0:
-            period = 1.0 / r
-            h = period / max(1, math.ceil(period / dt - 1e-9))
-        steps, per_sample = _check_settings(duration, h, r)
-        q = np.array(ctrl.path.start if starts[b] is None else starts[b], dtype=float)
-        v = np.zeros(robot.n) if speeds[b] is None else np.array(speeds[b], dtype=float)
-        col = _Column(b, ctrl, r, tuple(noises[b]), int(seeds[b]), q, v, h, steps)
-        col.every = per_sample if r is not None else 1
-        cols.append(col)
+        grid = schedule(duration, dt, rates[b])
+        q, v = start_state(ctrl, robot.n, starts[b], speeds[b])
+        cols.append(_Column(b, ctrl, grid, tuple(noises[b]), int(seeds[b]), q, v))
 
     groups: dict[tuple[bool, float, int], list[_Column]] = {}
     for col in cols:
@@ -162,7 +168,7 @@ def simulate_batch(
         if fast is None or B == 1:
             col.result = _single(simulate, robot, col, duration, dt, friction, errors)
             continue
-        groups.setdefault((col.rate is None, col.dt, col.steps), []).append(col)
+        groups.setdefault((col.rate is None, col.grid.dt, col.grid.steps), []).append(col)
     for (continuous, h, steps), group in groups.items():
         use_pool = backend == "pool" or (backend == "auto" and len(group) >= 16)
         runner = _Lockstep(robot, group, h, steps, friction, use_pool, threads)
@@ -241,71 +247,51 @@ class _Lockstep:
             if live[b]:
                 A[:, b] = aba(model, data, Q[:, b], V[:, b], TF[:, b])
 
+    def _stuck(self, status: np.ndarray, any_status: int) -> list[int]:
+        """The live columns whose step the stages flagged STUCK (the plant takes it)."""
+        if not any_status & K.STUCK:
+            return []
+        return [int(b) for b in np.flatnonzero(status & K.STUCK) if self.live[b]]
+
     def _fail(self, b: int, exc: TimescaleError) -> None:
         self.live[b] = False
         self.cols[b].result = exc
 
     def run(self, continuous: bool) -> None:
-        from timescale.sim.simulator import _result
-
-        if continuous:
-            series = self._continuous()
-        else:
-            series = self._sampled()
+        for col in self.cols:  # as simulate() sets its controller up
+            col.sampled = ready(col.controller, col.grid)
+        series = self._continuous() if continuous else self._sampled()
         for b, col in enumerate(self.cols):
             if col.result is None:
-                T, X, TC, TA, Z, E = series[b]
-                col.result = _result(
-                    self.robot,
-                    col.controller,
-                    T,
-                    X,
-                    TC,
-                    TA,
-                    Z,
-                    E,
-                    self.h,
-                    col.rate,
-                    self.plants[b].name,
+                col.result = result(
+                    self.robot, col.controller, series[b], self.h, col.rate, self.plants[b].name
                 )
 
     # ---- continuous mode ------------------------------------------------------------------------
     def _continuous(self) -> list[tuple[np.ndarray, ...]]:
-        import timescale.control.kernels as K
-        from timescale.sim import lean
-
         n, B, h, steps = self.n, self.B, self.h, self.steps
         n2 = 2 * n
         N = n2 + 2
         cols = self.cols
-        fasts = []
-        for col in cols:
-            ctrl = col.controller
-            ctrl.reset()
-            ctrl.period = None
-            ctrl.velocity_rate = velocity_rate_for(h, ctrl.plan.duration)  # as simulate()
-            fasts.append(ctrl.fast())
-        W3 = np.zeros((B, K.W_ROWS, N))
+        fasts = [col.controller.fast() for col in cols]
         PJ3 = np.stack([f.PJ for f in fasts])
         # (a Dahl–Nielsen law on a phase-plane plan carries its nodes after the scalars: pad)
         PS2 = np.zeros((B, max(f.PS.size for f in fasts)))
         for b, f in enumerate(fasts):
             PS2[b, : f.PS.size] = f.PS
-        for b, col in enumerate(cols):
-            W3[b, K.W_FB, :n] = self.plants[b].b
-            W3[b, K.W_FC, :n] = self.plants[b].fc
-            W3[b, K.W_X, :n] = col.q0
-            W3[b, K.W_X, n:n2] = col.v0
-            nz = col.controller.n_states
-            W3[b, K.W_X, n2 : n2 + nz] = col.controller.initial_state()
+        W3 = np.stack(
+            [
+                work(self.plants[b], N, col.q0, col.v0, col.controller.initial_state())
+                for b, col in enumerate(cols)
+            ]
+        )
         log3 = np.empty((B, steps + 1, 2 + N + n2))
         Q, V, TF, A = (np.zeros((n, B), order="F") for _ in range(4))
         status = np.zeros(B, dtype=np.int64)
-        rngs = [np.random.default_rng(col.seed) for col in cols]
-        noisy = [col.noise[0] > 0 or col.noise[1] > 0 for col in cols]
+        noises = [Noise(col.noise, col.seed, n) for col in cols]
         flags = np.array(
             [
-                (K.NOISY if noisy[b] else 0) | (lean.friction_code(self.plants[b]) << K.FR_SHIFT)
+                (K.NOISY if noises[b].on else 0) | (friction_code(self.plants[b]) << K.FR_SHIFT)
                 for b in range(B)
             ],
             dtype=np.int64,
@@ -321,11 +307,9 @@ class _Lockstep:
         )
         hh = 0.5 * h
         live = self.live
-        nq = [np.zeros(n) for _ in range(B)]
-        nv = [np.zeros(n) for _ in range(B)]
-        laws = [col.controller.law for col in cols]
-        sats = [col.controller.saturate for col in cols]
         law_only = flags | K.LAW
+        # each column's input for a step the plant takes itself: its Controller.law (simulate's)
+        flows = [LawFlow(col.controller, noises[b], n) for b, col in enumerate(cols)]
 
         def finish_special(t: float, j: int, row: int) -> None:
             """The Python half of a stage for the columns that need it (nominal models with
@@ -337,7 +321,7 @@ class _Lockstep:
                 if not f.constant_model:
                     qm, vm = (
                         (W3[b, K.W_QM, :n], W3[b, K.W_VM, :n])
-                        if noisy[b]
+                        if noises[b].on
                         else (W3[b, K.W_XS, :n], W3[b, K.W_XS, n:n2])
                     )
                     f.refresh(qm, vm, PJ=PJb)  # k, h at the stage's measurement
@@ -362,35 +346,10 @@ class _Lockstep:
                 V[:, b] = W3[b, K.W_XS, n:n2]
                 TF[:, b] = W3[b, K.W_TF, :n]
 
-        def column_flow(b: int) -> Any:
-            """Column b's input for a step the plant takes itself: its Controller.law (simulate's)."""
-            nzb = cols[b].controller.n_states
-
-            def flow(t: float, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-                q, v, z = xs[:n], xs[n:n2], xs[n2 : n2 + nzb]
-                if noisy[b]:
-                    tc, zd = laws[b](t, q + nq[b], v + nv[b], z)
-                else:
-                    tc, zd = laws[b](t, q, v, z)
-                return sats[b](tc), zd
-
-            return flow
-
-        def by_plant(b: int, t: float) -> None:
-            W = W3[b]
-            nzb = cols[b].controller.n_states
-            x0 = W[K.W_X0, : n2 + nzb].copy()
-            first = (W[K.W_TA0, :n].copy(), W[K.W_ZD0, :nzb].copy())
-            W[K.W_X, : n2 + nzb] = self.plants[b].advance(t, x0, h, column_flow(b), first)
-
-        def across(b: int, t: float, inside: list[float]) -> None:
-            """A step across the plan's s̈ jumps, as simulate() takes it (advance_across)."""
-            W = W3[b]
-            ctrl = cols[b].controller
-            x0 = W[K.W_X0, : n2 + ctrl.n_states].copy()
-            W[K.W_X, : n2 + ctrl.n_states] = advance_across(
-                self.plants[b], ctrl, column_flow(b), t, x0, h, None, inside, ctrl.velocity_clips
-            )
+        def by_plant(b: int, t: float, inside: list[float] | None = None) -> None:
+            """Column b's step by the plant, as simulate() takes it (across the plan's s̈ jumps
+            ``inside``: advance_across)."""
+            plant_step(self.plants[b], cols[b].controller, W3[b], flows[b], t, h, inside)
 
         # each column's plan jumps where its velocity bound may act (as in simulate())
         jumps = [plan_jumps(col.controller) for col in cols]
@@ -398,12 +357,11 @@ class _Lockstep:
         for k in range(steps + 1):
             t = k * h
             for b in range(B):
-                if noisy[b] and live[b]:
-                    sq, sv = cols[b].noise
-                    nq[b] = rngs[b].normal(0.0, sq, n) if sq > 0 else nq[b]
-                    nv[b] = rngs[b].normal(0.0, sv, n) if sv > 0 else nv[b]
-                    W3[b, K.W_NQ, :n] = nq[b]
-                    W3[b, K.W_NV, :n] = nv[b]
+                noise = noises[b]
+                if noise.on and live[b]:
+                    noise.draw()
+                    W3[b, K.W_NQ, :n] = noise.q
+                    W3[b, K.W_NV, :n] = noise.v
             any_st = stage(W3, PJ3, PS2, Q, V, TF, A, log3, live, status, t, 0, h, k, both)
             if special:
                 finish_special(t, 0, k)
@@ -412,20 +370,12 @@ class _Lockstep:
             if any_st & (K.NONFINITE | K.BAD_TORQUE):
                 for bb in np.flatnonzero(status & (K.NONFINITE | K.BAD_TORQUE)):
                     b = int(bb)
-                    what = "state" if status[b] & K.NONFINITE else "torque"
-                    self._fail(
-                        b,
-                        SimulationError(
-                            cols[b].controller.scheme, t, f"the {what} became non-finite"
-                        ),
-                    )
+                    error = status_error(int(status[b]), cols[b].controller.scheme, t)
+                    assert error is not None
+                    self._fail(b, error)
             if k == steps or not live.any():
                 break
-            stuck = (
-                [int(bb) for bb in np.flatnonzero(status & K.STUCK) if live[bb]]
-                if any_st & K.STUCK
-                else []
-            )
+            stuck = self._stuck(status, any_st)
             crossing = []
             for b in range(B):
                 if jumps[b] and live[b]:
@@ -454,102 +404,57 @@ class _Lockstep:
                 by_plant(b, t)
             for b, inside in crossing:
                 live[b] = True
-                across(b, t, inside)
-        out: list[tuple[np.ndarray, ...]] = []
-        for b, col in enumerate(cols):
-            lg = log3[b, :rows]
-            nzb = col.controller.n_states
-            X = lg[:, 1 : 1 + n2 + nzb]
-            TC = np.ascontiguousarray(lg[:, 1 + N : 1 + N + n])
-            TAr = np.ascontiguousarray(lg[:, 1 + N + n : 1 + N + n2])
-            col.controller.last_empty = bool(lg[-1, -1]) if rows else False
-            out.append((lg[:, 0].copy(), X, TC, TAr, np.empty((rows, 0)), lg[:, -1] != 0.0))
-        return out
+                by_plant(b, t, inside)
+        return [
+            unpack_log(log3[b, :rows], n, col.controller.n_states, N, col.controller)
+            for b, col in enumerate(cols)
+        ]
 
     # ---- sampled mode ---------------------------------------------------------------------------
     def _sampled(self) -> list[tuple[np.ndarray, ...]]:
-        import timescale.control.kernels as K
-        from timescale.sim import lean
-
         n, B, h, steps = self.n, self.B, self.h, self.steps
         n2 = 2 * n
         cols = self.cols
-        loops = []
-        for col in cols:
-            ctrl = col.controller
-            ctrl.reset()
-            ctrl.period = None
-            ctrl.velocity_rate = velocity_rate_for(None)  # as simulate(), sampled
-            loops.append(SampledController(ctrl, period=col.every * h))
-            ctrl.warm_up()
-        W3 = np.zeros((B, K.W_ROWS, n2))
-        for b, col in enumerate(cols):
-            W3[b, K.W_FB, :n] = self.plants[b].b
-            W3[b, K.W_FC, :n] = self.plants[b].fc
-            W3[b, K.W_X, :n] = col.q0
-            W3[b, K.W_X, n:n2] = col.v0
-        m = [steps // col.every + 1 for col in cols]
-        T = [np.empty(m[b]) for b in range(B)]
-        X = [np.empty((m[b], n2)) for b in range(B)]
-        TC = [np.empty((m[b], n)) for b in range(B)]
-        TA = [np.empty((m[b], n)) for b in range(B)]
-        Z = [np.empty((m[b], cols[b].controller.n_states)) for b in range(B)]
-        E = [np.zeros(m[b], dtype=bool) for b in range(B)]
+        loops = [col.sampled for col in cols]
+        W3 = np.stack([work(self.plants[b], n2, col.q0, col.v0) for b, col in enumerate(cols)])
+        logs = [empty_series(col.grid.rows, n2, n, col.controller.n_states) for col in cols]
         rows = [0] * B
         Q, V, TF, A = (np.zeros((n, B), order="F") for _ in range(4))
         status = np.zeros(B, dtype=np.int64)
-        fr = np.array([lean.friction_code(p) for p in self.plants], dtype=np.int64)
-        rngs = [np.random.default_rng(col.seed) for col in cols]
+        fr = np.array([friction_code(p) for p in self.plants], dtype=np.int64)
+        noises = [Noise(col.noise, col.seed, n) for col in cols]
         live = self.live
         stage = jit.entry(K.batch_held, W3, Q, V, TF, A, live, status, 0, h, fr)
-        nq = [np.zeros(n) for _ in range(B)]
-        nv = [np.zeros(n) for _ in range(B)]
-        nothing = np.zeros(0)
-        held = [(np.zeros(n), nothing) for _ in range(B)]
+        holds = [HeldTorque(np.zeros(n)) for _ in range(B)]
         for k in range(steps + 1):
             t = k * h
             for b in range(B):
-                col = cols[b]
-                if not live[b] or k % col.every:
+                col, loop = cols[b], loops[b]
+                if not live[b] or k % col.grid.every:
                     continue
+                assert loop is not None
                 x = W3[b, K.W_X]
-                q, v = x[:n], x[n:n2]
-                sq, sv = col.noise
                 try:
-                    if sq > 0 or sv > 0:
-                        nq[b] = rngs[b].normal(0.0, sq, n) if sq > 0 else nq[b]
-                        nv[b] = rngs[b].normal(0.0, sv, n) if sv > 0 else nv[b]
-                        tau = loops[b].step(q + nq[b], v + nv[b])
-                    else:
-                        tau = loops[b].step(q.copy(), v.copy())
+                    tau = tick(loop, noises[b], x[:n], x[n:n2])
                 except TimescaleError as exc:
                     self._fail(b, exc)
                     continue
                 r = rows[b]
-                Z[b][r] = col.controller.state
-                T[b][r], X[b][r], TC[b][r], TA[b][r] = t, x, loops[b].last_command, tau
-                E[b][r] = col.controller.last_empty
+                T, X, TC, TA, Z, E = logs[b]
+                Z[r] = col.controller.state
+                T[r], X[r], TC[r], TA[r] = t, x, loop.last_command, tau
+                E[r] = col.controller.last_empty
                 rows[b] = r + 1
-                if not np.all(np.isfinite(x)) or not np.all(np.isfinite(Z[b][r])):
-                    self._fail(
-                        b, SimulationError(col.controller.scheme, t, "the state became non-finite")
-                    )
-                    continue
-                if not np.all(np.isfinite(tau)):
-                    self._fail(
-                        b, SimulationError(col.controller.scheme, t, "the torque became non-finite")
-                    )
+                error = nonfinite(col.controller.scheme, t, x, tau, Z[r])
+                if error is not None:
+                    self._fail(b, error)
                     continue
                 W3[b, K.W_TA, :n] = tau
-                held[b] = (tau, nothing)
+                holds[b] = HeldTorque(tau)
             if k == steps or not live.any():
                 break
             any_st = stage(W3, Q, V, TF, A, live, status, 0, h, fr)
-            stuck = (
-                [int(bb) for bb in np.flatnonzero(status & K.STUCK) if live[bb]]
-                if any_st & K.STUCK
-                else []
-            )
+            stuck = self._stuck(status, any_st)
             for b in stuck:
                 live[b] = False
             self._aba(Q, V, TF, A)
@@ -558,27 +463,8 @@ class _Lockstep:
                 self._aba(Q, V, TF, A)
             if stage(W3, Q, V, TF, A, live, status, 4, h, fr) & K.GUARD:
                 for bb in np.flatnonzero(status & K.GUARD):
-                    self._held_by_plant(int(bb), W3, t, held[int(bb)])
+                    held_step(self.plants[int(bb)], W3[int(bb)], t, h, holds[int(bb)])
             for b in stuck:
                 live[b] = True
-                self._held_by_plant(b, W3, t, held[b])
-        return [
-            (
-                T[b][: rows[b]],
-                X[b][: rows[b]],
-                TC[b][: rows[b]],
-                TA[b][: rows[b]],
-                Z[b][: rows[b]],
-                E[b][: rows[b]],
-            )
-            for b in range(B)
-        ]
-
-    def _held_by_plant(
-        self, b: int, W3: np.ndarray, t: float, held: tuple[np.ndarray, np.ndarray]
-    ) -> None:
-        import timescale.control.kernels as K
-
-        x0 = W3[b, K.W_X0].copy()
-        hold = HeldTorque(held[0])
-        W3[b, K.W_X] = self.plants[b].advance(t, x0, self.h, hold, hold.value)
+                held_step(self.plants[b], W3[b], t, h, holds[b])
+        return [tuple(a[: rows[b]] for a in logs[b]) for b in range(B)]

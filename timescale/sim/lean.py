@@ -22,22 +22,21 @@ from timescale import jit
 from timescale.control import kernels as F
 from timescale.control.base import Controller
 from timescale.control.sampled import SampledController
-from timescale.exceptions import SimulationError
-from timescale.sim.plant import (
-    HeldTorque,
-    PinocchioPlant,
-    Plant,
-    advance_across,
-    jumps_in,
-    plan_jumps,
+from timescale.sim.common import (
+    LawFlow,
+    Noise,
+    Schedule,
+    empty_series,
+    friction_code,
+    held_step,
+    nonfinite,
+    plant_step,
+    status_error,
+    tick,
+    unpack_log,
+    work,
 )
-
-
-def friction_code(plant: PinocchioPlant) -> int:
-    """The friction code of :mod:`timescale.control.kernels` for ``plant``."""
-    if plant.friction == "stick_slip" and bool(np.any(plant.fc > 0.0)):
-        return F.STICK_SLIP
-    return int(bool(np.any(plant.b != 0))) + 2 * int(bool(np.any(plant.fc != 0)))
+from timescale.sim.plant import HeldTorque, PinocchioPlant, Plant, jumps_in, plan_jumps
 
 
 def fast_path(plant: Plant, controller: Controller) -> Any:
@@ -47,30 +46,14 @@ def fast_path(plant: Plant, controller: Controller) -> Any:
     return controller.fast()
 
 
-def _work(plant: PinocchioPlant, size: int) -> np.ndarray:
-    W = np.zeros((F.W_ROWS, size))
-    W[F.W_FB, : plant.n] = plant.b
-    W[F.W_FC, : plant.n] = plant.fc
-    return W
-
-
-def _raise(status: int, scheme: str, t: float) -> None:
-    if status & F.NONFINITE:
-        raise SimulationError(scheme, t, "the state became non-finite")
-    if status & F.BAD_TORQUE:
-        raise SimulationError(scheme, t, "the torque became non-finite")
-
-
 def continuous(
     plant: PinocchioPlant,
     controller: Controller,
     fast: Any,
     sampled: SampledController | None,
     x0: tuple[np.ndarray, np.ndarray, np.ndarray],
-    steps: int,
-    every: int,
-    h: float,
-    noise: tuple[float, float, np.random.Generator],
+    grid: Schedule,
+    noise: Noise,
     progress: Callable[[float], None] | None,
     stop: Callable[[float, np.ndarray, np.ndarray], bool] | None,
 ) -> tuple[np.ndarray, ...]:
@@ -79,26 +62,21 @@ def continuous(
     n = plant.n
     n2 = 2 * n
     N = n2 + controller.n_states
-    W = _work(plant, N)
-    W[F.W_X, :n], W[F.W_X, n:n2], W[F.W_X, n2:] = x0
-    sq, sv, rng = noise
-    noisy = sq > 0 or sv > 0
+    steps, h = grid.steps, grid.dt
+    W = work(plant, N, *x0)
     log = np.empty((steps + 1, 2 + N + n2))
     model, data, aba = plant.model, plant.model.createData(), pin.aba
     scheme, PJ, PS = fast.scheme, fast.PJ, fast.PS
     a = np.zeros(n)
     stage = jit.entry(F.cont_stage, scheme, W, PJ, PS, a, log, 0.0, 0, h, 0, 0)
     x, qs, vs, tf = W[F.W_X], W[F.W_XS, :n], W[F.W_XS, n:n2], W[F.W_TF, :n]
-    qm, vm = (W[F.W_QM, :n], W[F.W_VM, :n]) if noisy else (qs, vs)
-    base = (F.NOISY if noisy else 0) | (friction_code(plant) << F.FR_SHIFT)
+    qm, vm = (W[F.W_QM, :n], W[F.W_VM, :n]) if noise.on else (qs, vs)
+    base = (F.NOISY if noise.on else 0) | (friction_code(plant) << F.FR_SHIFT)
     put, constant, bang_bang = fast.put_sample, fast.constant_model, fast.bang_bang
     both, prep, bad = base | F.PREP | F.LAW, base | F.PREP, F.NONFINITE | F.BAD_TORQUE
-    law, saturate = controller.law, controller.saturate
     hh = 0.5 * h
     report_every = max(1, steps // 100)
     row = 0
-    nq = np.zeros(n)
-    nv = np.zeros(n)
     offsets = (0.0, hh, hh, h)
 
     refresh = fast.refresh  # the nominal model's k, h at the stage's measurement
@@ -114,45 +92,34 @@ def continuous(
             put(t)
         return status | int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, law_only))
 
-    def flow(t: float, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The plant's input in a step it takes itself: Controller.law (simulate's flow)."""
-        q, v, z = xs[:n], xs[n:n2], xs[n2:]
-        tc, zd = law(t, q + nq, v + nv, z) if noisy else law(t, q, v, z)
-        return saturate(tc), zd
-
-    def by_plant(t: float) -> None:
-        first = (W[F.W_TA0, :n].copy(), W[F.W_ZD0, : N - n2].copy())
-        x[:] = plant.advance(t, W[F.W_X0].copy(), h, flow, first)
-
+    # the plant's input in a step it takes itself: Controller.law (simulate's flow)
+    flow = LawFlow(controller, noise, n)
     # the plan's s̈ jumps, where the velocity bound may act: a step across one is the plant's
     # step with Controller.law, redone in pieces if the bound acted (as in simulate's loop)
     jumps = plan_jumps(controller)
     for k in range(steps + 1):
         t = k * h
-        if noisy:
-            nq = rng.normal(0.0, sq, n) if sq > 0 else nq
-            nv = rng.normal(0.0, sv, n) if sv > 0 else nv
-            W[F.W_NQ, :n] = nq
-            W[F.W_NV, :n] = nv
+        if noise.on:
+            noise.draw()
+            W[F.W_NQ, :n] = noise.q
+            W[F.W_NV, :n] = noise.v
         if constant and bang_bang:  # the common case, inline: one call per stage
             status = stage(scheme, W, PJ, PS, a, log, t, 0, h, row, both)
         else:
             status = at(t, 0)
         row += 1
-        if status & bad:
-            _raise(status, controller.scheme, t)
+        error = status_error(status, controller.scheme, t) if status & bad else None
+        if error is not None:
+            raise error
         if stop is not None and stop(t, x[:n].copy(), x[n:n2].copy()):
             break
         if k == steps:
             break
         inside = jumps_in(jumps, t, h)
         if inside:
-            clips = controller.velocity_clips
-            x[:] = advance_across(
-                plant, controller, flow, t, W[F.W_X0].copy(), h, None, inside, clips
-            )
+            plant_step(plant, controller, W, flow, t, h, inside)
         elif status & F.STUCK:
-            by_plant(t)
+            plant_step(plant, controller, W, flow, t, h)
         else:
             a = aba(model, data, qs, vs, tf)
             if constant and bang_bang:
@@ -167,17 +134,12 @@ def continuous(
                     at(t + offsets[j], j)
             a = aba(model, data, qs, vs, tf)
             if stage(scheme, W, PJ, PS, a, log, t, 4, h, row, prep) & F.GUARD:
-                by_plant(t)
+                plant_step(plant, controller, W, flow, t, h)
         if progress is not None and k % report_every == 0:
             progress(k / steps)
     if progress is not None:
         progress(1.0)
-    log = log[:row]
-    controller.last_empty = bool(log[-1, -1]) if row else False
-    X = log[:, 1 : 1 + N]
-    TC = np.ascontiguousarray(log[:, 1 + N : 1 + N + n])
-    TA = np.ascontiguousarray(log[:, 1 + N + n : 1 + N + n2])
-    return log[:, 0].copy(), X, TC, TA, np.empty((row, 0)), log[:, -1] != 0.0
+    return unpack_log(log[:row], n, controller.n_states, N, controller)
 
 
 def sampled_mode(
@@ -186,10 +148,8 @@ def sampled_mode(
     fast: Any,
     sampled: SampledController | None,
     x0: tuple[np.ndarray, np.ndarray, np.ndarray],
-    steps: int,
-    every: int,
-    h: float,
-    noise: tuple[float, float, np.random.Generator],
+    grid: Schedule,
+    noise: Noise,
     progress: Callable[[float], None] | None,
     stop: Callable[[float, np.ndarray, np.ndarray], bool] | None,
 ) -> tuple[np.ndarray, ...]:
@@ -198,17 +158,10 @@ def sampled_mode(
     assert sampled is not None
     n = plant.n
     n2 = 2 * n
-    W = _work(plant, n2)
-    W[F.W_X, :n], W[F.W_X, n:n2] = x0[0], x0[1]
-    sq, sv, rng = noise
-    noisy = sq > 0 or sv > 0
-    m = steps // every + 1
-    T = np.empty(m)
-    X = np.empty((m, n2))
-    TC = np.empty((m, n))
-    TA = np.empty((m, n))
-    Z = np.empty((m, controller.n_states))
-    E = np.zeros(m, dtype=bool)
+    steps, every, h = grid.steps, grid.every, grid.dt
+    W = work(plant, n2, x0[0], x0[1])
+    m = grid.rows
+    T, X, TC, TA, Z, E = empty_series(m, n2, n, controller.n_states)
     model, data, aba = plant.model, plant.model.createData(), pin.aba
     fr = friction_code(plant)
     a = np.zeros(n)
@@ -216,29 +169,20 @@ def sampled_mode(
     x, qs, vs, tf = W[F.W_X], W[F.W_XS, :n], W[F.W_XS, n:n2], W[F.W_TF, :n]
     q, v = x[:n], x[n:n2]
     held_row = W[F.W_TA, :n]
-    step = sampled.step
     report_every = max(1, steps // 100)
     row = 0
-    nq = np.zeros(n)
-    nv = np.zeros(n)
     hold = HeldTorque(held_row.copy())
     for k in range(steps + 1):
         t = k * h
         if k % every == 0:
-            if noisy:
-                nq = rng.normal(0.0, sq, n) if sq > 0 else nq
-                nv = rng.normal(0.0, sv, n) if sv > 0 else nv
-                tau = step(q + nq, v + nv)
-            else:
-                tau = step(q.copy(), v.copy())
+            tau = tick(sampled, noise, q, v)
             Z[row] = controller.state
             T[row], X[row], TC[row], TA[row] = t, x, sampled.last_command, tau
             E[row] = controller.last_empty
             row += 1
-            if not np.all(np.isfinite(x)) or not np.all(np.isfinite(Z[row - 1])):
-                raise SimulationError(controller.scheme, t, "the state became non-finite")
-            if not np.all(np.isfinite(tau)):
-                raise SimulationError(controller.scheme, t, "the torque became non-finite")
+            error = nonfinite(controller.scheme, t, x, tau, Z[row - 1])
+            if error is not None:
+                raise error
             if stop is not None and stop(t, q.copy(), v.copy()):
                 break
             held_row[:] = tau
@@ -246,14 +190,14 @@ def sampled_mode(
         if k == steps:
             break
         if stage(W, a, 0, h, fr) & F.STUCK:
-            x[:] = plant.advance(t, W[F.W_X0].copy(), h, hold, hold.value)
+            held_step(plant, W, t, h, hold)
         else:
             a = aba(model, data, qs, vs, tf)
             for j in (1, 2, 3):
                 stage(W, a, j, h, fr)
                 a = aba(model, data, qs, vs, tf)
             if stage(W, a, 4, h, fr) & F.GUARD:
-                x[:] = plant.advance(t, W[F.W_X0].copy(), h, hold, hold.value)
+                held_step(plant, W, t, h, hold)
         if progress is not None and k % report_every == 0:
             progress(k / steps)
     if progress is not None:
