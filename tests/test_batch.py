@@ -112,36 +112,44 @@ def test_pool_batch_equals_single_runs_to_rounding(arm: Callable[[str], Robot]) 
         assert np.max(np.abs(b.tau - alone.tau)) <= 1e-9 * scale
 
 
-def test_run_batch_equals_run(paper_robot: Robot) -> None:
-    """experiment.run_batch: the reports of several tasks (models, rates, noise) equal run()'s,
-    summary included; a task with bad settings gets its error in its place. (0.45 s of the
-    paper's task, t_f = 0.3736 s: the lockstep loop itself is compared bit for bit with single
-    runs over longer motions by the tests above and below; this one checks run_batch's setup
-    and reports.)"""
-    from timescale.studies import paper
+def test_run_batch_equals_run_with_the_default_step(arm: Callable[[str], Robot]) -> None:
+    """experiment.run_batch: each report is the one run() gives, summary included, on tasks
+    whose step the defaults choose: finger_edu's placeholder limits give a motion of 2.4 ms,
+    for which the step rule picks dt = t_f / 500 ≈ 4.8e-6 s where run_batch once picked its
+    own 1e-4 s. Continuous, 1 kHz (the step shrunk to whole periods, the one the summary
+    reports), noisy and diagonal+gravity tasks; a task with bad settings gets its error in its
+    place. (4 ms runs: the lockstep loop itself is compared bit for bit with single runs
+    over longer motions by the tests above and below; this one checks run_batch's setup and
+    reports.)"""
+    from timescale.experiment import DEFAULT_DT
 
-    base = dataclasses.replace(paper.paper_task(paper_robot), duration=0.45)
+    robot = arm("finger_edu")
+    base = Task(robot, np.zeros(3), np.array([0.3, 0.2, 0.1]), schemes=tuple(SCHEMES))
+    base = dataclasses.replace(base, duration=0.004)
     tasks = [
         base,
-        dataclasses.replace(base, model="diagonal+gravity", rate=1000.0),
-        dataclasses.replace(base, measurement_noise=(1e-4, 1e-3), seed=4),
-        dataclasses.replace(base, duration=0.1),  # shorter than t_f: refused
+        dataclasses.replace(base, rate=1000.0),
+        dataclasses.replace(base, measurement_noise=(1e-5, 1e-4), seed=4),
+        dataclasses.replace(base, model="diagonal", rate=20000.0),
+        dataclasses.replace(base, duration=0.001),  # shorter than t_f: refused
     ]
     reports = run_batch(tasks, backend="loop")
-    assert isinstance(reports[3], SettingsError)
-    for task, rep in zip(tasks[:3], reports[:3], strict=True):
+    assert isinstance(reports[-1], SettingsError)
+    for task, rep in zip(tasks[:-1], reports[:-1], strict=True):
         alone = run(task)
         assert not isinstance(rep, Exception)
         assert rep.summary == alone.summary
         for scheme, res in alone.results.items():
             _same(rep.results[scheme], res)
+            assert res.dt == rep.summary["dt"] < DEFAULT_DT / 10  # the step each run took
+    assert reports[0].summary["dt"] == pytest.approx(2.38e-3 / 500, rel=0.01)  # type: ignore[union-attr]
 
 
 def test_batch_settings_are_checked(
     paper_controller: Callable[[str], Controller], paper_robot: Robot
 ) -> None:
     """A bad backend, thread count or per-run list length raises SettingsError naming it; the
-    same controller twice is refused."""
+    same controller twice is refused; so is a bad start, rate or step of any one run."""
     a, b = paper_controller("tracking"), paper_controller("time_scaling")
     for kw, name in (
         ({"backend": "gpu"}, "backend"),
@@ -153,6 +161,15 @@ def test_batch_settings_are_checked(
             simulate_batch(paper_robot, [a, b], 0.1, **kw)  # type: ignore[arg-type]
     with pytest.raises(SettingsError, match="controllers"):
         simulate_batch(paper_robot, [a, a], 0.1)
+    # a run's own settings, checked for every column before any runs (simulate()'s checks)
+    for kw, name in (
+        ({"q0": [np.zeros(3), np.zeros(3)]}, "q0"),
+        ({"v0": np.array([0.0, np.nan])}, "v0"),
+        ({"rate": [1000.0, -1.0]}, "rate"),
+        ({"dt": 0.0}, "dt"),
+    ):
+        with pytest.raises(SettingsError, match=name):
+            simulate_batch(paper_robot, [a, b], 0.1, **kw)  # type: ignore[arg-type]
 
 
 def test_sweep_batches_equal_cells_run_one_by_one() -> None:

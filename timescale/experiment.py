@@ -31,6 +31,7 @@ from timescale.plan.base import Plan
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import NominalPlan, plan_line, plan_path
 from timescale.plan.path import JointPath, LinePath
+from timescale.sim.common import control_step
 from timescale.sim.plant import Plant, make_plant
 from timescale.sim.result import REST_SPEED, REST_WINDOW, SimulationResult
 from timescale.sim.simulator import simulate
@@ -1004,6 +1005,7 @@ def setup(task: Task) -> Setup:
     wanted = phase_dt(used, own.velocity_max)
     ceiling = min(motion_dt(min(p.duration for p in used)), wanted)
     dt = auto_dt(task.robot, plan, gains, task.schemes, ceiling) if task.dt is None else task.dt
+    dt = control_step(dt, task.rate)  # the step the runs take: a control period in whole steps
     check_step(task.robot, plan.path, gains, dt)
     notes: tuple[str, ...] = ()
     if task.dt is not None and task.dt > wanted:
