@@ -66,19 +66,25 @@ def _same(a: SimulationResult, b: SimulationResult, tol: float = 0.0) -> None:
             assert np.nanmax(np.abs(x - y)) <= tol * scale, field
 
 
+#: the rates of the ten mixed runs: column i at RATES[(i + i // 3) % 3], so that with scheme
+#: i % 3 every scheme runs at every rate (and each lockstep group holds all three schemes)
+RATES = (None, 1000.0, 500.0)
+
+
 @pytest.mark.parametrize("name", ["paper", "ur5"])
-@pytest.mark.parametrize("rate", [None, 1000.0, "mixed"])
-def test_loop_batch_equals_single_runs_bit_for_bit(
-    name: str, rate: float | str | None, arm: Callable[[str], Robot]
-) -> None:
+def test_loop_batch_equals_single_runs_bit_for_bit(name: str, arm: Callable[[str], Robot]) -> None:
     """Ten runs in lockstep (every scheme and nominal model, different goals, noise on some,
-    seeds, continuous or sampled or a mix of 500 Hz / 1 kHz / continuous) with the loop backend:
-    each equals simulate() of the same controller alone, bit for bit — on the paper's arm with
-    its stick–slip friction events too."""
+    seeds; every scheme continuous, at 1 kHz and at 500 Hz, three lockstep groups of three or
+    four) with the loop backend: each equals simulate() of the same controller alone, bit for
+    bit — on the paper's arm with its stick–slip friction events too. (One mixed batch covers
+    what an all-continuous and an all-1 kHz batch did: the groups run apart.)"""
     robot = bench.bench_arm(name).load() if name == "paper" else arm(name)
     makers = _mixed(robot, name, 10)
-    rates = [None, 1000.0, 500.0] * 4 if rate == "mixed" else [rate] * 10
-    rates = rates[:10]
+    rates = [RATES[(i + i // 3) % 3] for i in range(10)]
+    schemes = [list(SCHEMES)[i % 3] for i in range(10)]
+    assert {(r, s) for r, s in zip(rates, schemes, strict=True)} == {
+        (r, s) for r in RATES for s in SCHEMES
+    }
     noise = [(1e-4, 1e-3) if i % 4 == 0 else (0.0, 0.0) for i in range(10)]
     batch = simulate_batch(
         robot,
@@ -92,6 +98,7 @@ def test_loop_batch_equals_single_runs_bit_for_bit(
     for i, mk in enumerate(makers):
         alone = simulate(robot, mk(), 0.25, rate=rates[i], measurement_noise=noise[i], seed=i)
         assert isinstance(batch[i], SimulationResult)
+        assert batch[i].scheme == schemes[i]  # type: ignore[union-attr]
         _same(batch[i], alone)  # type: ignore[arg-type]
 
 

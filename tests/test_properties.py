@@ -59,7 +59,7 @@ from timescale.sim.simulator import simulate
 
 EXPLORE = bool(os.environ.get("TIMESCALE_EXPLORE"))
 N_PLAN = 150  #: examples of the plan properties (no simulation)
-N_SIM = 40  #: examples of the simulated time-scaling invariants (the N_GOAL runs check them too)
+N_SIM = 16  #: examples of the simulated time-scaling invariants (the N_GOAL runs check them too)
 N_GOAL = 24  #: examples of the c > 0 / goal-band property (long runs: t_f + SETTLE)
 SETTLE = 8.0  #: simulated time after t_f for the goal band [s]
 DT = 5e-4
@@ -265,7 +265,13 @@ def test_time_scaling_respects_the_limits_and_stays_finite(arm: Arm) -> None:
     interval, that counts as empty); q, q̇, τ and c(t)
     finite. A joint that does not move along the path (A_i = m̂_i a_i s = 0, or below 1e-12
     max_j |A_j| as the controller rounds it) bounds no c̈ (NOTES.md): its torque is feedback
-    only and may be clipped with the interval non-empty."""
+    only and may be clipped with the interval non-empty.
+
+    On N_SIM = 16 arms (t_f + 0.5 s each; 40 before, most of their time the plant's own
+    steps where a joint is stuck): the same invariants are asserted on N_GOAL = 24 other
+    arms over their whole run, the motion and up to 8 s of arrival
+    (:func:`test_time_scaling_scale_stays_positive_and_reaches_the_goal`), and on the four
+    regressions, so the property is checked on 44 arms with every assertion it had."""
     _check_invariants(arm, _simulate(arm))
 
 
