@@ -11,6 +11,7 @@ import importlib.util
 import io
 import json
 import math
+import re
 import sys
 from pathlib import Path
 from types import SimpleNamespace
@@ -22,6 +23,7 @@ import pytest
 from timescale.cli import main
 from timescale.cli.common import add_optimum, print_summary
 from timescale.exceptions import InfeasibleError
+from timescale.plan.path import LinePath
 from timescale.studies import bench
 
 QUALITY_KEYS = {
@@ -282,7 +284,7 @@ def _no_limits(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def _fake_report() -> SimpleNamespace:
-    path = SimpleNamespace(start=np.zeros(2), goal=np.ones(2))
+    path = LinePath.between(np.zeros(2), np.ones(2))  # add_optimum takes the line's branch
     block = {
         "time_to_goal": 0.6,
         "time_to_goal_at": {"0.01": 0.5, "0.001": 0.6, "0.0001": None},
@@ -314,17 +316,49 @@ def test_optimum_and_ratio_join_the_summary(monkeypatch: pytest.MonkeyPatch) -> 
     duration per scheme; print_summary shows both."""
     import timescale.plan.optimum
 
-    monkeypatch.setattr(
-        timescale.plan.optimum, "time_optimal_line", lambda *a, **k: SimpleNamespace(duration=0.5)
+    line = LinePath.between(np.zeros(2), np.ones(2))
+    optimum = SimpleNamespace(
+        duration=0.5, geometry=line, time_at=lambda s: np.where(np.asarray(s) > 1.0, 0.5, 0.0)
     )
+    monkeypatch.setattr(timescale.plan.optimum, "time_optimal_line", lambda *a, **k: optimum)
     _no_limits(monkeypatch)
     report = _fake_report()
     add_optimum(report)
-    assert report.summary["optimum"] == {"duration": 0.5}
+    assert report.summary["optimum"] == {"duration": 0.5, "waypoint_times": [0.0, 0.5]}
     assert report.summary["schemes"]["time_scaling"]["time_to_goal_ratio"] == pytest.approx(1.2)
     out = io.StringIO()
     print_summary(report.summary, file=out)
     assert "0.5000 s" in out.getvalue() and "1.200" in out.getvalue()
+
+
+def test_summary_along_a_path_prints_the_deviation_and_the_waypoint_times(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Along a blend, print_summary names the path where it gives the optimum, and prints per
+    scheme its max_path_deviation and when its reference passed each waypoint ("never" for
+    None), then the optimum's times; along the line it prints neither line."""
+    report = _fake_report()
+    block = report.summary["schemes"]["time_scaling"]
+    block.update(max_path_deviation=0.0123, waypoint_times=[0.0, 0.41, None])
+    report.summary.update(
+        path={"kind": "blend"}, optimum={"duration": 0.5, "waypoint_times": [0.0, 0.3, 0.5]}
+    )
+    block["time_to_goal_ratio"] = 1.2
+    out = io.StringIO()
+    print_summary(report.summary, file=out)
+    text = out.getvalue()
+    assert "exact-model optimum along the blend path: 0.5000 s" in text
+    assert re.search(
+        r"^time_scaling +max \|q − path\| 0.0123 rad; reference at the waypoints: "
+        r"0.000, 0.410, never s$",
+        text,
+        re.M,
+    )
+    assert re.search(r"^optimum +at the waypoints: 0.000, 0.300, 0.500 s$", text, re.M)
+    report.summary["path"] = {"kind": "line"}
+    out = io.StringIO()
+    print_summary(report.summary, file=out)
+    assert "along the line" in out.getvalue() and "max |q − path|" not in out.getvalue()
 
 
 def test_infeasible_optimum_is_recorded_as_null_with_a_note(

@@ -13,6 +13,7 @@ import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -36,6 +37,7 @@ from timescale.plan.base import Plan
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import NominalPlan, plan_line, plan_path
 from timescale.plan.path import JointPath, LinePath
+from timescale.sim.common import control_step
 from timescale.sim.plant import Plant, make_plant
 from timescale.sim.result import REST_SPEED, REST_WINDOW, SimulationResult
 from timescale.sim.simulator import simulate
@@ -992,7 +994,10 @@ def arm_bound(
         coupling=arm_coupling(task.robot, path, m),
     )
     if not isinstance(path, LinePath):  # no line to interpolate along: M̂ at the measured q
-        return ArmBound(**common, mass_of=believed.mass_matrix)
+        import pinocchio as pin  # CRBA's upper triangle, on data of the bound's own
+
+        model = believed.model
+        return ArmBound(**common, mass_of=partial(pin.crba, model, model.createData()))
     ss = np.linspace(path.s0, path.sf, ARM_NODES)
     return ArmBound(
         **common,
@@ -1127,6 +1132,7 @@ def setup(task: Task) -> Setup:
     wanted = phase_dt(used, own.velocity_max)
     ceiling = min(motion_dt(min(p.duration for p in used)), wanted)
     dt = auto_dt(task.robot, plan, gains, task.schemes, ceiling) if task.dt is None else task.dt
+    dt = control_step(dt, task.rate)  # the step the runs take: a control period in whole steps
     check_step(task.robot, plan.path, gains, dt)
     notes: tuple[str, ...] = ()
     if task.dt is not None and task.dt > wanted:
@@ -1287,11 +1293,15 @@ def make_summary(
     robot = task.robot
     limits = task_limits(task)  # the task's own: what the velocity ratios are measured against
     planned = plan.limits or limits  # with derived_limits, the tighter ones the plan obeyed
+    geometric = plan.path  # the path the arm should stay on (the line: eq. (5))
     return {
         "robot": robot.name,
         "source": robot.source,
         "joints": list(robot.joint_names),
         "start": plan.path.start.tolist(),
+        **(
+            {} if task.start_velocity is None else {"start_velocity": start_velocity(task).tolist()}
+        ),
         "goal": plan.path.goal.tolist(),
         "torque_min": robot.torque_min.tolist(),
         "torque_max": robot.torque_max.tolist(),
@@ -1313,7 +1323,8 @@ def make_summary(
         "dt": task.dt if dt is None else dt,
         "rate": task.rate,
         "plan": plan.summary(),
-        "schemes": {name: r.metrics(task.goal_tol) for name, r in results.items()},
+        "path": geometric.summary(),
+        "schemes": {name: r.metrics(task.goal_tol, geometric) for name, r in results.items()},
     }
 
 
