@@ -8,7 +8,6 @@ timescale.studies.bench.arms_via), as fast cases; the full matrix is a benchmark
 - the plan layer's durations: the optimum along the stops is the sum of the straight
   segments' optima (each rest to rest), and the optimum agrees with toppra on the same path;
 - the time the optimum enters the goal band along a path, against the bang-bang closed form;
-- max_path_deviation of a hand-made series, against its closed-form distance;
 - K = 0 is the line matrix, row for row;
 - the command line: ``--via`` alone means 3, bad values are one-line errors;
 - a small arm along a path through two via points arrives within the path and the limits.
@@ -164,23 +163,6 @@ def test_the_optimum_enters_the_band_along_a_path_as_the_bang_bang_closed_form()
         expected = t_f - math.sqrt(2.0 * band * math.sqrt(2.0) / accel)
         assert optimum_at_band(plan, band) == pytest.approx(expected, rel=1e-4), band
     assert optimum_at_band(plan, 1.0) == 0.0
-
-
-def test_max_path_deviation_of_a_hand_made_series() -> None:
-    """max_path_deviation over 2500 states (three chunks): points on the path are at 0; a
-    point pushed 0.03 rad off the first segment, perpendicular to it, is at 0.03; the
-    waypoint of a corner blended within δ is at δ; the largest wins, wherever its chunk."""
-    from timescale.studies.bench.arms import max_path_deviation
-
-    W = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
-    path = BlendedPath.through(W, 0.05)
-    on = path(np.linspace(path.s0, path.sf, 2500))
-    assert max_path_deviation(path, on) == pytest.approx(0.0, abs=1e-12)
-    off = on.copy()
-    off[2400] = [0.4, 0.03]
-    assert max_path_deviation(path, off) == pytest.approx(0.03, abs=1e-12)
-    off[10] = W[1]
-    assert max_path_deviation(path, off) == pytest.approx(0.05, abs=1e-9)
 
 
 def _without_times(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

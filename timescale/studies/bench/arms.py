@@ -74,7 +74,6 @@ if TYPE_CHECKING:
     from timescale.experiment import Task
     from timescale.model.robot import Robot
     from timescale.plan.optimum import Optimum
-    from timescale.plan.path import JointPath
 
 #: the configurations the matrix can run (module docstring)
 CONFIGS = ("defaults", "best", "paper")
@@ -301,24 +300,6 @@ def optimum_at_band(opt: Optimum, band: float) -> float:
     return hi
 
 
-#: the logged states :func:`max_path_deviation` measures at once (their distances to this many
-#: path nodes are one array)
-DEVIATION_CHUNK = 1000
-
-
-def max_path_deviation(path: JointPath, q: np.ndarray) -> float:
-    """The true arm's largest joint-space distance from the geometric path [rad]:
-    max_j min_s |q_j − q_d(s)| over the logged states q (shape (m, n)), by
-    :meth:`JointPath.closest <timescale.plan.path.JointPath.closest>`, in chunks of
-    :data:`DEVIATION_CHUNK` states."""
-    Q = np.atleast_2d(np.asarray(q, dtype=float))
-    worst = 0.0
-    for k in range(0, Q.shape[0], DEVIATION_CHUNK):
-        _, d = path.closest(Q[k : k + DEVIATION_CHUNK])
-        worst = max(worst, float(np.max(d, initial=0.0)))
-    return worst
-
-
 def pair_task(pair: Pair, config: str, schemes: Sequence[str]) -> Task:
     """The task the matrix runs for ``pair`` under ``config`` (module docstring), into the
     1e-3 band and stopped at rest there; through ``pair.via`` on the defaults' blended path."""
@@ -353,11 +334,12 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
     """Run ``pair`` under each configuration with every scheme: one row per (config, scheme),
     against :func:`exact_optimum` of the task; a pair with via points (the matrix along paths,
     :mod:`~timescale.studies.bench.arms_via`) adds ``via`` and the true arm's
-    ``max_path_deviation`` [rad] (the summary's, or :func:`max_path_deviation` of the logged q).
+    ``max_path_deviation`` [rad] (the summary's:
+    :meth:`~timescale.sim.result.SimulationResult.max_path_deviation`).
 
     Runs in a worker process: everything it needs is in its arguments.
     """
-    from timescale.experiment import run, task_path
+    from timescale.experiment import run
 
     robot = _robot(pair.arm)
     base = {
@@ -419,11 +401,8 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
                     "seconds": wall / len(schemes),
                 }
             )
-            if pair.via:  # the summary's own value where it has one
-                dev = m.get("max_path_deviation")
-                rows[-1]["max_path_deviation"] = (
-                    max_path_deviation(task_path(task), res.q) if dev is None else dev
-                )
+            if pair.via:
+                rows[-1]["max_path_deviation"] = m["max_path_deviation"]
     return rows
 
 

@@ -19,8 +19,8 @@ Every pair runs with every scheme under the configurations, as in the line matri
 same code (:func:`~timescale.studies.bench.arms.run_pair`: ``run`` of the task, the exact
 optimum along the task's own path as the yardstick, one row per run and scheme). Each row
 adds ``max_path_deviation`` [rad]: the true arm's largest joint-space distance from the
-geometric path over the run (the summary's value where it has one, else
-:func:`~timescale.studies.bench.arms.max_path_deviation` of the logged q).
+geometric path over the run (the summary's,
+:meth:`~timescale.sim.result.SimulationResult.max_path_deviation`).
 
 Per pair, and computable without a run (the plan layer), :func:`plan_pair` records:
 
