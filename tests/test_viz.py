@@ -648,8 +648,10 @@ def test_live_viewer_in_chromium_shows_the_exported_scene(tmp_path) -> None:
         # about 1 s into the clip (0.5 s into the motion), the ghosts stand apart from the arms.
         # The live page gets its scene over the websocket in real time while Chromium runs on
         # virtual time: on a loaded machine the camera framing may not have arrived after 1 s,
-        # so a second, longer look is allowed before the checks fail.
-        for attempt, wait in enumerate((1000, 4000)):
+        # so longer looks are allowed before the checks fail (the framing missing after 4 s:
+        # once in five full-suite runs, the arms 150 px apart where they stand 240+ apart).
+        waits = (1000, 4000, 10000)
+        for attempt, wait in enumerate(waits):
             png = viz.screenshot(url, tmp_path / "live.png", size=(800, 600), wait_ms=wait)
             img = _pixels(png)
             try:
@@ -658,7 +660,7 @@ def test_live_viewer_in_chromium_shows_the_exported_scene(tmp_path) -> None:
                 assert _legend_shown(img)
                 break
             except AssertionError:
-                if attempt == 1:
+                if attempt == len(waits) - 1:
                     raise
         assert proc.poll() is None  # still serving
         proc.send_signal(signal.SIGINT)
