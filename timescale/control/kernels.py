@@ -226,6 +226,19 @@ def profile_bound(PS: Any, sigma: float, sigma_d: float, rate: float) -> float:
 
 
 @njit
+def tracking_errors(
+    PJ: Any, i: int, along: bool, sigma: float, sigma_d: float, q: Any, v: Any
+) -> tuple[float, float]:
+    """(e_p,i, ė_p,i) of eqs. (29)–(30) at path point σ with path velocity σ̇ [rad, rad/s]:
+    q_d(σ) − q_i and q_d′(σ) σ̇ − q̇_i from this evaluation's :func:`path_at` along a path,
+    a_i σ + b_i − q_i and a_i σ̇ − q̇_i on the line (eq. 5)."""
+    if along:
+        return PJ[J_QD, i] - q[i], PJ[J_Q1, i] * sigma_d - v[i]
+    a = PJ[J_A, i]
+    return a * sigma + PJ[J_B, i] - q[i], a * sigma_d - v[i]
+
+
+@njit
 def row_max_abs(PJ: Any, row: int) -> float:
     """max_i |PJ[row, i]| (0 for no joints)."""
     big = 0.0
@@ -834,15 +847,11 @@ def tracking_law(PJ: Any, PS: Any, t: float, q: Any, v: Any) -> bool:
     if along:  # q_d(s), q_d′ ṡ, and M̂ q̈_d = K s̈ + K_c ṡ²
         path_at(PJ, PS, s, False)
     for i in range(PJ.shape[1]):
+        e, ed = tracking_errors(PJ, i, along, s, sd, q, v)
         if along:
-            e = PJ[J_QD, i] - q[i]
-            ed = PJ[J_Q1, i] * sd - v[i]
             ff = PJ[J_PK, i] * sdd + PJ[J_PC, i] * (sd * sd)
             tc = ff + PJ[J_H, i] + PJ[J_KV, i] * ed + PJ[J_KP, i] * e
         else:
-            a = PJ[J_A, i]
-            e = a * s + PJ[J_B, i] - q[i]
-            ed = a * sd - v[i]
             tc = PJ[J_K, i] * sdd + PJ[J_H, i] + PJ[J_KV, i] * ed + PJ[J_KP, i] * e
         if damp:
             tc = tc + PJ[J_DX, i] * ed
@@ -927,13 +936,7 @@ def dn_acceleration(
         path_at(PJ, PS, sigma, held)
         k = PJ[J_PK]
     for i in range(n):
-        if along:
-            e = PJ[J_QD, i] - q[i]
-            ed = PJ[J_Q1, i] * sigma_d - v[i]
-        else:
-            a = PJ[J_A, i]
-            e = a * sigma + PJ[J_B, i] - q[i]
-            ed = a * sigma_d - v[i]
+        e, ed = tracking_errors(PJ, i, along, sigma, sigma_d, q, v)
         f = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
         f, hh = with_parts(PJ, i, f, h[i], ed, v[i], e, damp, fric)
         fb[i] = f
@@ -988,11 +991,8 @@ def dn_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
         if along:
             path_at(PJ, PS, sf, False)
         for i in range(n):
-            if along:
-                e = PJ[J_QD, i] - q[i]
-            else:
-                e = PJ[J_A, i] * sf + PJ[J_B, i] - q[i]
-            ed = -v[i]
+            e, _ = tracking_errors(PJ, i, along, sf, 0.0, q, v)
+            ed = -v[i]  # the goal held at rest
             fb = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
             fb, hh = with_parts(PJ, i, fb, PJ[J_H, i], ed, v[i], e, damp, fric)
             PJ[J_TC, i] = hh + fb
@@ -1083,13 +1083,7 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
     if along:  # q_d(σ), and τ = K σ̈ + K_c σ̇² + …: A_i = K_i s, B_i = K_i γ + K_c,i σ̇² + …
         path_at(PJ, PS, sigma, False)
     for i in range(n):
-        if along:
-            e = PJ[J_QD, i] - q[i]  # eq. (29) along the path
-            ed = PJ[J_Q1, i] * sigma_d - v[i]  # eq. (30)
-        else:
-            a = PJ[J_A, i]
-            e = a * sigma + PJ[J_B, i] - q[i]  # eq. (29)
-            ed = a * sigma_d - v[i]  # eq. (30)
+        e, ed = tracking_errors(PJ, i, along, sigma, sigma_d, q, v)  # eqs. (29)–(30)
         fb = PJ[J_KV, i] * ed + PJ[J_KP, i] * e
         fb, hh = with_parts(PJ, i, fb, PJ[J_H, i], ed, v[i], e, damp, fric)
         if integ:  # integral action's τ_I = k_I ξ (arrival.IntegralAction)
@@ -1165,6 +1159,7 @@ def integral_rate(
     stops integrating while its command τ_cmd (row J_TC) is at the torque limit in the direction
     e_p pushes, or its ξ at ±ξ_max in that direction (anti-windup)."""
     n = PJ.shape[1]
+    along = PS[S_PATH] != 0.0
     settled = t >= PS[S_ITF]
     if settled:
         for i in range(n):
@@ -1175,10 +1170,7 @@ def integral_rate(
         if not settled:
             zd[2 + i] = 0.0
             continue
-        if PS[S_PATH] != 0.0:  # q_d(σ) of this ts_law's path_at
-            e = PJ[J_QD, i] - q[i]
-        else:
-            e = PJ[J_A, i] * sigma + PJ[J_B, i] - q[i]  # eq. (29)
+        e, _ = tracking_errors(PJ, i, along, sigma, 0.0, q, v)  # eq. (29), this ts_law's path_at
         x = z[2 + i]
         tc = PJ[J_TC, i]
         if e > 0.0:
