@@ -599,19 +599,9 @@ def run_matrix(
     rows = [r for _, chunk in run_pairs(drawn, work, n_workers, progress) for r in chunk]
     sort_rows(rows, names, seeds, configs, schemes)
     doc: dict[str, Any] = {
-        "settings": {
-            "arms": names,
-            "pairs": pairs,
-            "seeds": seeds,
-            "draw": draw,
-            "size_range": list(SIZE_RANGE) if draw == "loguniform" else None,
-            "chains": n_chains,
-            "chain_seed": chain_seed,
-            "configs": list(configs),
-            "schemes": list(schemes),
-            "band": BAND,
-            "workers": n_workers,
-        },
+        "settings": matrix_settings(
+            names, pairs, seeds, draw, n_chains, chain_seed, configs, schemes, n_workers
+        ),
         "targets": dict(TARGETS),
         "refused": refused_records(drawn),
         "rows": rows,
@@ -619,6 +609,34 @@ def run_matrix(
     summarize_groups(doc, names, lambda r, x, _: summarize(r, x, configs, schemes))
     doc["wall_seconds"] = time.perf_counter() - t_start
     return doc
+
+
+def matrix_settings(
+    names: Sequence[str],
+    pairs: int,
+    seeds: Sequence[int],
+    draw: str,
+    n_chains: int,
+    chain_seed: int,
+    configs: Sequence[str],
+    schemes: Sequence[str],
+    n_workers: int,
+) -> dict[str, Any]:
+    """The ``settings`` of a matrix document (:func:`run_matrix`, and the matrix along paths
+    which adds its own)."""
+    return {
+        "arms": list(names),
+        "pairs": pairs,
+        "seeds": list(seeds),
+        "draw": draw,
+        "size_range": list(SIZE_RANGE) if draw == "loguniform" else None,
+        "chains": n_chains,
+        "chain_seed": chain_seed,
+        "configs": list(configs),
+        "schemes": list(schemes),
+        "band": BAND,
+        "workers": n_workers,
+    }
 
 
 def _share(flags: Sequence[bool]) -> float | None:

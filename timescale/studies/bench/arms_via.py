@@ -56,10 +56,8 @@ import numpy as np
 
 from timescale.exceptions import SettingsError, TimescaleError
 from timescale.studies.bench.arms import (
-    BAND,
     PRODUCT,
     ROW_HEADER,
-    SIZE_RANGE,
     TARGETS,
     Pair,
     _robot,
@@ -70,6 +68,7 @@ from timescale.studies.bench.arms import (
     group_of,
     label,
     matrix_arms,
+    matrix_settings,
     pair_task,
     refused_lines,
     refused_records,
@@ -390,20 +389,12 @@ def run_via_matrix(
     )
     doc: dict[str, Any] = {
         "settings": {
-            "arms": names,
+            **matrix_settings(
+                names, pairs, seeds, draw, n_chains, chain_seed, configs, schemes, n_workers
+            ),
             "via": via,
             "via_margin": VIA_MARGIN,
             "max_deviation": _default_deviation(),
-            "pairs": pairs,
-            "seeds": seeds,
-            "draw": draw,
-            "size_range": list(SIZE_RANGE) if draw == "loguniform" else None,
-            "chains": n_chains,
-            "chain_seed": chain_seed,
-            "configs": list(configs),
-            "schemes": list(schemes),
-            "band": BAND,
-            "workers": n_workers,
         },
         "targets": {**VIA_TARGETS, **PATH_TARGETS},
         "refused": refused_records(drawn),
