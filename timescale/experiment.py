@@ -350,8 +350,7 @@ def moving_start(task: Task) -> JointPath:
     w = float(np.linalg.norm(v))
     u = v / w
     q0 = W[0]
-    g = robot.gravity_torque(q0)
-    hold = np.minimum(robot.torque_max - g - robot.coulomb, -robot.torque_min + g - robot.coulomb)
+    hold = holding_torque(robot, LinePath.between(q0, q0))  # at q₀ alone
     beta_i = np.maximum(hold, 0.0) / np.diag(robot.mass_matrix(q0))
     beta_i = np.minimum(beta_i, own.accel_max)
     moving = np.abs(u) > 1e-12
