@@ -1886,42 +1886,29 @@ class FastLaw:
     ) -> None:
         """The nominal model's k, h at the measurement (q, q̇) into rows J_K, J_H of ``PJ``
         (default this law's own; a lockstep batch passes its copy); with ``hold`` the previous
-        ones first into J_KO, J_HO (the held measurement a tick advances over)."""
+        ones first into J_KO, J_HO (the held measurement a tick advances over). Along a path
+        also M̂(q) of a coupled model and of the arm bound (held likewise)."""
         if PJ is None:
             PJ = self.PJ
-        if self.along:
-            self._refresh_along(q, v, hold, PJ)
-            return
-        if self.constant_model:
-            return
-        if hold:
-            PJ[J_HO] = PJ[J_H]
-        if self.gravity is not None:  # k constant, h = ĝ(q)
-            PJ[J_H] = self.gravity(q)
-        else:
-            if hold:
-                PJ[J_KO] = PJ[J_K]
-            k, h = self.coefficients(q, v)
-            PJ[J_K] = k
-            PJ[J_H] = h
-
-    def _refresh_along(self, q: np.ndarray, v: np.ndarray, hold: bool, PJ: np.ndarray) -> None:
-        """refresh along a path: h (row J_H), M̂(q) of a coupled model (rows J_ROWS …) and
-        the arm bound's M̂(q) (the last n rows), the held ones first where ``hold``."""
-        n = self.n
         if not self.constant_model:
             if hold:
                 PJ[J_HO] = PJ[J_H]
-            if self.gravity is not None:
+            if self.gravity is not None:  # k constant, h = ĝ(q)
                 PJ[J_H] = self.gravity(q)
-            else:
-                PJ[J_H] = self.coefficients(q, v)[1]
-        if self.mass is not None:
-            if hold:
-                PJ[J_ROWS + n : J_ROWS + 2 * n] = PJ[J_ROWS : J_ROWS + n]
-            PJ[J_ROWS : J_ROWS + n] = self.mass(q)
-        if self.arm_mass is not None:
-            PJ[PJ.shape[0] - n :] = self.arm_mass(q)
+            else:  # (along a path k is not read: K = M̂ q_d′ comes from the M̂ rows below)
+                if hold:
+                    PJ[J_KO] = PJ[J_K]
+                k, h = self.coefficients(q, v)
+                PJ[J_K] = k
+                PJ[J_H] = h
+        if self.along:  # M̂(q) of a coupled model (rows J_ROWS …), the arm bound's (last n rows)
+            n = self.n
+            if self.mass is not None:
+                if hold:
+                    PJ[J_ROWS + n : J_ROWS + 2 * n] = PJ[J_ROWS : J_ROWS + n]
+                PJ[J_ROWS : J_ROWS + n] = self.mass(q)
+            if self.arm_mass is not None:
+                PJ[PJ.shape[0] - n :] = self.arm_mass(q)
 
     def tick(self, z: np.ndarray, t: float, q: np.ndarray, v: np.ndarray) -> bool:
         """One Controller.torque (see :func:`tick`) through the kernel's entry point."""
