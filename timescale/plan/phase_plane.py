@@ -67,6 +67,10 @@ from timescale.jit import _numba, njit
 ZERO_INERTIA = 1e-9
 #: the least number of grid segments between two breaks of a path's curvature (:func:`grid`)
 MIN_STRETCH_SEGMENTS = 16
+#: below this N, :func:`grid`'s floor per stretch is N/8 (at least 2) instead: a grid asked to
+#: be coarse (a retarget's plan, N = 64) stays coarse on a path with many breaks (a blend
+#: turning by π has 16 stretches: 256 segments at the floor of 16)
+COARSE_SEGMENTS = 8 * MIN_STRETCH_SEGMENTS
 
 __all__ = ["Canonical", "Profile", "canonical_rows", "grid", "solve"]
 
@@ -123,7 +127,7 @@ def grid(
     ``breaks``: interior points where the path's curvature q″ jumps (a blend's arc ends). Each
     becomes a grid node, and each stretch between breaks gets at least
     max(:data:`MIN_STRETCH_SEGMENTS`, N/64) segments (a short arc is resolved, not stepped
-    over, and refined as N grows): ξ is
+    over, and refined as N grows; max(2, N/8) for N < :data:`COARSE_SEGMENTS`): ξ is
     first mapped by the monotone C¹ interpolant φ (PCHIP) of the node positions the breaks are
     given to their smoothstep preimages, s = s0 + (sf − s0) w(φ(ξ)), so ds/dξ stays continuous
     (N grows by what the minimum adds). Without breaks: the grid above, bit for bit.
@@ -143,6 +147,8 @@ def grid(
     xb = 0.5 - np.sin(np.arcsin(1.0 - 2.0 * y) / 3.0)  # w⁻¹(y)
     knots_xi = np.concatenate([[0.0], xb, [1.0]])
     least = max(MIN_STRETCH_SEGMENTS, segments // 64)  # grows with N: the arcs refine too
+    if segments < COARSE_SEGMENTS:  # a coarse grid asked for (a retarget's): a coarse floor
+        least = max(2, segments // 8)
     counts = np.maximum(least, np.round(segments * np.diff(knots_xi))).astype(int)
     total = int(counts.sum())
     at = np.concatenate([[0], np.cumsum(counts)]) / total
