@@ -36,6 +36,7 @@ from timescale.plan.bang_bang import estimate_nominal_inertia, plan_bang_bang
 from timescale.plan.base import Plan
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import NominalPlan, plan_line, plan_path
+from timescale.plan.optimum import DEFAULT_GRID
 from timescale.plan.path import JointPath, LinePath
 from timescale.sim.common import control_step
 from timescale.sim.plant import Plant, make_plant
@@ -639,7 +640,15 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
 
     The plan: with ``derived_limits`` (the defaults) :func:`nominal_plan`, the nominal model's
     time optimum under limits that follow the line; without (the paper's configuration) the
-    closed-form bang-bang plan of eqs. (12)–(20) under the task's own limits."""
+    closed-form bang-bang plan of eqs. (12)–(20) under the task's own limits. The per-arm part
+    (:func:`arm_part`) and the per-goal part (:func:`goal_path`, :func:`goal_plan`) are the
+    ones a retarget reuses and repeats."""
+    _, arm, plan = _prepared(task)
+    return plan, arm.m_hat, arm.gains_for(plan)
+
+
+def _prepared(task: Task) -> tuple[JointPath, ArmPart, NominalPlan]:
+    """:func:`prepare`'s parts: the settings checked, the path, the per-arm part, the plan."""
     robot = task.robot
     robot.check_configuration(task.start, "start")
     robot.check_configuration(task.goal, "goal")
@@ -654,10 +663,44 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
         raise SettingsError("goal_tol", task.goal_tol, "the goal tolerance must be positive")
     if task.dt is not None and not (math.isfinite(task.dt) and task.dt > 0):
         raise SettingsError("dt", task.dt, "the integration step must be positive")
-    path = task_path(task)
+    path = goal_path(task)
+    arm = arm_part(task, path)
+    return path, arm, goal_plan(task, path, arm)
+
+
+@dataclass(frozen=True, eq=False)
+class ArmPart:
+    """The per-arm part of a task's setup: what depends on the arm, its nominal model, its loop
+    and the task's limits, not on where the arm goes (:func:`arm_part`). A running loop keeps
+    it across retargets: its stiffness and its model must not jump."""
+
+    m_hat: np.ndarray  #: m̂ [kg m^2], shape (n,)
+    gains: Gains  #: the loop's gains (α: see ``tune_alpha``)
+    own: Limits  #: the task's own limits (:func:`task_limits`)
+    #: the plan's limits: ``own`` with the following acceleration of :func:`derived_limits`
+    #: (which needs the gains, not the path), or ``own`` without ``derived_limits``
+    limits: Limits
+    #: the default gains' Dahl–Nielsen α follows each plan (:func:`dahl_nielsen_alpha`);
+    #: False: ``gains`` as they are (given ones, or a running loop's)
+    tune_alpha: bool = False
+
+    def gains_for(self, plan: NominalPlan) -> Gains:
+        """The gains a controller of ``plan`` uses: ``gains`` with α of the plan where
+        ``tune_alpha``, broadcast to the n joints."""
+        gains = self.gains
+        if self.tune_alpha:
+            gains = dataclasses.replace(gains, alpha=dahl_nielsen_alpha(plan))
+        return gains.broadcast(self.m_hat.size)
+
+
+def arm_part(task: Task, path: JointPath) -> ArmPart:
+    """m̂ (given, or estimated along ``path``: :func:`estimate_nominal_inertia`), the gains
+    (given, or the ``gain_rule``'s, sampled at ``rate``: :func:`sampled_gains`), the task's
+    limits and the plan's (:func:`derived_limits`): :func:`setup`'s part that a retarget keeps.
+    m̂ and the default gains are chosen on the task's own path (its inertia, its torque left
+    for feedback, its quickest motion's bandwidth) and then held by the loop."""
+    robot = task.robot
     speed = start_speed(task)  # ṡ(0) of a start while moving (0: from rest)
-    if task.check_gravity:
-        check_gravity_margin(robot, path)
     if task.nominal_inertia is None:
         m_hat = estimate_nominal_inertia(robot.mass_matrix, path)
     else:
@@ -673,7 +716,7 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
     for i, name in enumerate(robot.joint_names):  # before any rule divides by it
         if not (math.isfinite(m_hat[i]) and m_hat[i] > 0):
             raise SettingsError(f"nominal_inertia of '{name}'", m_hat[i], "must be positive")
-    limits = task_limits(task)
+    own = limits = task_limits(task)
     hold = holding_torque(robot, path)
     if task.gains is not None:
         gains = task.gains.broadcast(robot.n)
@@ -695,14 +738,32 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
             )
 
         gains = sampled_gains(robot, path, m_hat, task.rate, arm_gains)
-    if task.derived_limits:
+    if task.derived_limits:  # the following acceleration only: no path in it
         limits = derived_limits(limits, robot, path, m_hat, gains, task.model, False)
-        plan: NominalPlan = nominal_plan(task, path, m_hat, limits)
-    else:  # the task's own limits, constant along the line: the closed form (the paper's plan)
-        plan = quickest_plan(path, m_hat, limits, robot.joint_names, speed)
-    if task.gains is None and task.gain_rule == "arm":
-        gains = dataclasses.replace(gains, alpha=dahl_nielsen_alpha(plan))
-    return plan, m_hat, gains.broadcast(robot.n)
+    tune = task.gains is None and task.gain_rule == "arm"
+    return ArmPart(m_hat, gains, own, limits, tune)
+
+
+def goal_path(task: Task) -> JointPath:
+    """The task's path (:func:`task_path`: its waypoints checked against the joint limits, a
+    start while moving led in along q̇₀) and, with ``check_gravity``, the paper's assumption
+    (3) along it (:func:`check_gravity_margin`): the first of the per-goal part."""
+    path = task_path(task)
+    if task.check_gravity:
+        check_gravity_margin(task.robot, path)
+    return path
+
+
+def goal_plan(task: Task, path: JointPath, arm: ArmPart, grid: int = DEFAULT_GRID) -> NominalPlan:
+    """The nominal plan along ``path`` under the per-arm part's limits: with
+    ``derived_limits`` :func:`nominal_plan` (the limits that follow the path), without it the
+    closed form (:func:`quickest_plan`). ``grid``: the phase-plane segments, N (the plan's t_f
+    converges as N⁻²)."""
+    speed = start_speed(task)
+    if task.derived_limits:
+        return nominal_plan(task, path, arm.m_hat, arm.limits, grid)
+    # the task's own limits, constant along the line: the closed form (the paper's plan)
+    return quickest_plan(path, arm.m_hat, arm.limits, task.robot.joint_names, speed, grid)
 
 
 def quickest_plan(
@@ -711,6 +772,7 @@ def quickest_plan(
     limits: Limits,
     joint_names: Sequence[str],
     start_speed: float = 0.0,
+    grid: int = DEFAULT_GRID,
 ) -> NominalPlan:
     """The nominal model's (4) time optimum under ``limits`` alone (no gravity, no friction):
     the closed-form bang-bang plan of eqs. (12)–(20) on the line, :func:`plan_path` (its
@@ -718,7 +780,7 @@ def quickest_plan(
     ṡ(0) = ``start_speed`` > 0."""
     if isinstance(path, LinePath) and start_speed == 0.0:
         return plan_bang_bang(path, m_hat, limits, joint_names=tuple(joint_names))
-    return plan_path(path, m_hat, limits, start_speed=start_speed)
+    return plan_path(path, m_hat, limits, start_speed=start_speed, grid=grid)
 
 
 #: κ of :func:`derived_limits`: a decoupled model's plan reaches a joint's velocity limit in
@@ -776,7 +838,9 @@ def derived_limits(
     return dataclasses.replace(limits, velocity_max=vmax, accel_max=amax)
 
 
-def nominal_plan(task: Task, path: JointPath, m_hat: np.ndarray, limits: Limits) -> NominalPlan:
+def nominal_plan(
+    task: Task, path: JointPath, m_hat: np.ndarray, limits: Limits, grid: int = DEFAULT_GRID
+) -> NominalPlan:
     """The defaults' nominal plan (:func:`timescale.plan.line_plan.plan_line`): the nominal
     model's time optimum on ``path`` under ``limits`` (the task's, with the following
     acceleration of :func:`derived_limits`) and the limits that vary along the line:
@@ -791,14 +855,28 @@ def nominal_plan(task: Task, path: JointPath, m_hat: np.ndarray, limits: Limits)
       past the friction speed of the point it is at (:func:`friction_speed_along`).
 
     Where the limits are constant along the line (no gravity in the model, no viscous
-    friction) the result is the closed-form plan.
+    friction) the result is the closed-form plan. ``grid``: the phase-plane segments N.
+
+    Along a path ĝ is computed once per configuration: the passes ask for it at the nodes,
+    again an ulp below the nodes where the curvature jumps (the same q but there) and at the
+    plan's nodes (grid nodes again); the values asked twice are the first ones, bit for bit,
+    and the second asks cost a dictionary look-up instead of a ``computeGeneralizedGravity``
+    (UR5, a 5-waypoint path: 3964 calls → 1584).
     """
     robot = task.robot
     believed = task.controller_robot or robot
     if not isinstance(path, LinePath):  # the same rows along any path (plan_path)
+        known: dict[bytes, np.ndarray] = {}
 
         def gravity(Q: np.ndarray) -> np.ndarray:
-            return np.array([believed.gravity_torque(x) for x in Q]).reshape(Q.shape)
+            out = np.empty(Q.shape)
+            for j, x in enumerate(Q):
+                key = x.tobytes()
+                g = known.get(key)
+                if g is None:
+                    g = known[key] = believed.gravity_torque(x)
+                out[j] = g
+            return out
 
         return plan_path(
             path,
@@ -808,6 +886,7 @@ def nominal_plan(task: Task, path: JointPath, m_hat: np.ndarray, limits: Limits)
             coulomb=robot.coulomb,
             viscous=robot.viscous,
             start_speed=start_speed(task),
+            grid=grid,
         )
     friction = robot.coulomb * np.sign(path.a)
 
@@ -816,7 +895,7 @@ def nominal_plan(task: Task, path: JointPath, m_hat: np.ndarray, limits: Limits)
             return np.broadcast_to(friction, (s.size, robot.n))
         return np.array([believed.gravity_torque(path(x)) for x in s]) + friction
 
-    return plan_line(path, m_hat, limits, torque_offset=offset, viscous=robot.viscous)
+    return plan_line(path, m_hat, limits, torque_offset=offset, viscous=robot.viscous, grid=grid)
 
 
 #: ω t_f of :func:`motion_omega`: the loop's time constant is at most t_f / this
@@ -1075,6 +1154,8 @@ class Setup:
     dt: float  #: the integration step [s]
     velocity_max: np.ndarray  #: the task's own velocity limits, (n,): the ratios' reference
     plant_settings: dict[str, Any]  #: the plant's summary (checked before any run)
+    #: the per-arm part, its gains those of the controllers (what a retarget keeps)
+    arm: ArmPart
     notes: tuple[str, ...] = ()  #: one-line notes for the summary
 
 
@@ -1087,37 +1168,12 @@ def setup(task: Task) -> Setup:
     default step resolves each followed plan (:func:`motion_dt`, :func:`phase_dt`) and the
     closed loop (:func:`auto_dt`).
     """
-    plan, m_hat, gains = prepare(task)
+    _, part, plan = _prepared(task)
     if task.plan not in PLANS:
         raise SettingsError("plan", task.plan, "expected one of " + ", ".join(PLANS))
     plant_settings = check_plant(task).summary()
-    own = task_limits(task)
-    followed: Plan = plan
-    followed_limits = plan.limits
-    if task.plan == "optimum":
-        from timescale.plan.optimum import time_optimal_line, time_optimal_path
-
-        believed = task.controller_robot or task.robot
-        limits = own
-        if task.derived_limits:  # the following acceleration only: the optimum knows friction
-            limits = derived_limits(own, task.robot, plan.path, m_hat, gains, task.model, False)
-        margin = task.optimum_margin
-        if not (math.isfinite(margin) and 0.0 <= margin < 1.0):
-            raise SettingsError("optimum_margin", margin, "must be in [0, 1)")
-        kept = dataclasses.replace(  # with feedback's share of the torque left out
-            limits,
-            torque_min=limits.torque_min * (1 - margin),
-            torque_max=limits.torque_max * (1 - margin),
-        )
-        if isinstance(plan.path, LinePath):
-            followed = time_optimal_line(
-                believed, plan.path.start, plan.path.goal, s0=plan.path.s0, limits=kept
-            )
-        else:
-            followed = time_optimal_path(
-                believed, plan.path, limits=kept, start_speed=start_speed(task)
-            )
-        followed_limits = limits
+    goal = goal_controllers(task, plan, part)
+    m_hat, gains, followed, own = part.m_hat, goal.gains, goal.followed, part.own
     used = [plan if scheme == "dahl_nielsen" else followed for scheme in task.schemes]
     longest = max(used, key=lambda p: p.duration)
     duration = default_duration(longest) if task.duration is None else task.duration
@@ -1139,7 +1195,63 @@ def setup(task: Task) -> Setup:
             f"dt = {task.dt:.3g} s is coarse for this plan: a joint's reference reaches its "
             f"velocity limit in {STEPS_PER_PHASE * wanted:.3g} s; dt ≤ {wanted:.3g} s resolves it",
         )
-    arm = arm_bound(task, m_hat, plan.path, own)
+    return Setup(
+        plan=plan,
+        m_hat=m_hat,
+        gains=gains,
+        controllers=goal.controllers,
+        followed=followed,
+        duration=duration,
+        dt=dt,
+        velocity_max=own.velocity_max,
+        plant_settings=plant_settings,
+        arm=dataclasses.replace(part, gains=gains, tune_alpha=False),
+        notes=notes,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class GoalPart:
+    """The per-goal part of a task's setup past its nominal plan (:func:`goal_controllers`)."""
+
+    gains: Gains  #: the per-arm part's gains for this plan (:meth:`ArmPart.gains_for`)
+    followed: Plan  #: the plan tracking and time scaling follow
+    controllers: dict[str, Controller]  #: each scheme's, in the task's order
+
+
+def goal_controllers(task: Task, plan: NominalPlan, arm: ArmPart) -> GoalPart:
+    """The controllers of ``task``'s schemes for the nominal ``plan`` (:func:`goal_plan`) with
+    the per-arm part ``arm``: the followed plan (the plan itself, or under ``plan="optimum"``
+    the exact model's optimum along its path, with :attr:`Task.optimum_margin` of the torque
+    left to feedback), the arm bound along the path (:func:`arm_bound`) and each scheme's
+    controller (:func:`make_controller`)."""
+    m_hat, own = arm.m_hat, arm.own
+    gains = arm.gains_for(plan)
+    followed: Plan = plan
+    followed_limits = plan.limits
+    if task.plan == "optimum":
+        from timescale.plan.optimum import time_optimal_line, time_optimal_path
+
+        believed = task.controller_robot or task.robot
+        limits = arm.limits  # the following acceleration only: the optimum knows friction
+        margin = task.optimum_margin
+        if not (math.isfinite(margin) and 0.0 <= margin < 1.0):
+            raise SettingsError("optimum_margin", margin, "must be in [0, 1)")
+        kept = dataclasses.replace(  # with feedback's share of the torque left out
+            limits,
+            torque_min=limits.torque_min * (1 - margin),
+            torque_max=limits.torque_max * (1 - margin),
+        )
+        if isinstance(plan.path, LinePath):
+            followed = time_optimal_line(
+                believed, plan.path.start, plan.path.goal, s0=plan.path.s0, limits=kept
+            )
+        else:
+            followed = time_optimal_path(
+                believed, plan.path, limits=kept, start_speed=start_speed(task)
+            )
+        followed_limits = limits
+    bound = arm_bound(task, m_hat, plan.path, own)
     controllers = {
         scheme: make_controller(
             scheme,
@@ -1152,22 +1264,11 @@ def setup(task: Task) -> Setup:
             task.controller_robot,
             task.arrival,
             plan.limits if scheme == "dahl_nielsen" else followed_limits,
-            arm,
+            bound,
         )
         for scheme in task.schemes
     }
-    return Setup(
-        plan,
-        m_hat,
-        gains,
-        controllers,
-        followed,
-        duration,
-        dt,
-        own.velocity_max,
-        plant_settings,
-        notes,
-    )
+    return GoalPart(gains, followed, controllers)
 
 
 def report(task: Task, prepared: Setup, results: dict[str, SimulationResult]) -> Report:
