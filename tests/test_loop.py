@@ -497,3 +497,48 @@ def test_retarget_bad_input_is_refused(paper_robot) -> None:  # type: ignore[no-
     bare.update(0.0, PERIOD, np.zeros(2), np.zeros(2))
     with pytest.raises(ConfigurationError, match="built by for_task"):
         bare.retarget(np.zeros(2))
+
+
+def _midway(ctrl: LoopController, ticks: int) -> tuple[np.ndarray, np.ndarray]:
+    """``ctrl`` activated at rest at 0 and updated ``ticks`` times with its own reference as
+    the measurement (an arm that tracks exactly); the reference (q_d, q̇_d) then."""
+    n = ctrl.n
+    ctrl.activate(0.0, np.zeros(n), np.zeros(n))
+    q, v = np.zeros(n), np.zeros(n)
+    for k in range(ticks):
+        ctrl.update(k * PERIOD, PERIOD, q, v)
+        q, v = ctrl.desired
+    return ctrl.desired
+
+
+def test_retarget_replans_the_goal_part_and_keeps_the_loop(paper_robot) -> None:  # type: ignore[no-untyped-def]
+    """A retarget re-plans with setup's own per-goal functions and keeps the per-arm part: on
+    the task's grid (N = 2000) the new plan is the one ``Task(start=q_d, start_velocity=q̇_d,
+    goal=…)`` with the loop's m̂ and gains plans, bit for bit; on RETARGET_GRID its t_f is at
+    most 1e-3 longer (phase-plane convergence, N⁻²; the README's measurement); the gains (α
+    too) and m̂ stay the loop's, though a fresh task from that state would choose others."""
+    from timescale.experiment import RETARGET_GRID, Replanner
+    from timescale.plan.optimum import DEFAULT_GRID
+
+    new_goal = np.array([-0.3, 0.6])
+    task = Task(paper_robot, np.zeros(2), GOAL, rate=1000.0)
+    ctrl = LoopController.for_task(task)
+    q_d, v_d = _midway(ctrl, 150)
+    before = ctrl.controller
+    ctrl.retarget(new_goal)
+    after = ctrl.controller
+    for name in ("kp", "kv", "kpc", "kvc", "alpha"):
+        assert np.array_equal(getattr(after.gains, name), getattr(before.gains, name)), name
+    assert np.array_equal(after.plan.m_hat, before.plan.m_hat)
+    fresh = Task(paper_robot, q_d, new_goal, start_velocity=v_d, rate=1000.0).controller()
+    assert not np.array_equal(fresh.gains.kp, before.gains.kp)  # the check above has teeth
+    kept = dict(nominal_inertia=before.plan.m_hat, gains=before.gains)
+    ref = Task(paper_robot, q_d, new_goal, start_velocity=v_d, rate=1000.0, **kept).controller()
+    replan = ctrl._replan
+    assert isinstance(replan, Replanner) and replan.grid == RETARGET_GRID < DEFAULT_GRID
+    fine = Replanner(replan.task, replan.arm, replan.controller, DEFAULT_GRID)(q_d, v_d, new_goal)
+    for name in ("t", "s", "sd", "sdd"):
+        assert np.array_equal(getattr(fine.plan, name), getattr(ref.plan, name)), name
+    ratio = after.plan.duration / ref.plan.duration
+    assert 1.0 <= ratio <= 1.0 + 1e-3, ratio
+    assert np.array_equal(after.plan.path(after.plan.path.s0), q_d)

@@ -196,12 +196,21 @@ class Task:
         the task has none): what :meth:`LoopController.for_task
         <timescale.control.loop.LoopController.for_task>` and :meth:`SampledController.for_task
         <timescale.control.sampled.SampledController.for_task>` configure."""
+        return self.replanner(scheme).controller
+
+    def replanner(self, scheme: str = "time_scaling", grid: int | None = None) -> Replanner:
+        """:meth:`controller`'s controller with what re-plans it for a new goal
+        (:class:`Replanner`; ``grid``: its plans' phase-plane segments, default
+        :data:`RETARGET_GRID`)."""
         if scheme not in SCHEMES:
             raise SettingsError("scheme", scheme, "expected one of " + ", ".join(SCHEMES))
         changes: dict[str, Any] = {"schemes": (scheme,)}
         if self.rate is None:
             changes["rate"] = LOOP_RATE
-        return setup(dataclasses.replace(self, **changes)).controllers[scheme]
+        task = dataclasses.replace(self, **changes)
+        prepared = setup(task)
+        grid = RETARGET_GRID if grid is None else grid
+        return Replanner(task, prepared.arm, prepared.controllers[scheme], grid)
 
 
 PLANS = ("nominal", "optimum")
@@ -642,7 +651,7 @@ def prepare(task: Task) -> tuple[NominalPlan, np.ndarray, Gains]:
     time optimum under limits that follow the line; without (the paper's configuration) the
     closed-form bang-bang plan of eqs. (12)–(20) under the task's own limits. The per-arm part
     (:func:`arm_part`) and the per-goal part (:func:`goal_path`, :func:`goal_plan`) are the
-    ones a retarget reuses and repeats."""
+    ones a retarget reuses and repeats (:class:`Replanner`)."""
     _, arm, plan = _prepared(task)
     return plan, arm.m_hat, arm.gains_for(plan)
 
@@ -672,7 +681,7 @@ def _prepared(task: Task) -> tuple[JointPath, ArmPart, NominalPlan]:
 class ArmPart:
     """The per-arm part of a task's setup: what depends on the arm, its nominal model, its loop
     and the task's limits, not on where the arm goes (:func:`arm_part`). A running loop keeps
-    it across retargets: its stiffness and its model must not jump."""
+    it across retargets (:class:`Replanner`): its stiffness and its model must not jump."""
 
     m_hat: np.ndarray  #: m̂ [kg m^2], shape (n,)
     gains: Gains  #: the loop's gains (α: see ``tune_alpha``)
@@ -758,7 +767,7 @@ def goal_plan(task: Task, path: JointPath, arm: ArmPart, grid: int = DEFAULT_GRI
     """The nominal plan along ``path`` under the per-arm part's limits: with
     ``derived_limits`` :func:`nominal_plan` (the limits that follow the path), without it the
     closed form (:func:`quickest_plan`). ``grid``: the phase-plane segments, N (the plan's t_f
-    converges as N⁻²)."""
+    converges as N⁻², :data:`RETARGET_GRID`)."""
     speed = start_speed(task)
     if task.derived_limits:
         return nominal_plan(task, path, arm.m_hat, arm.limits, grid)
@@ -1224,7 +1233,8 @@ def goal_controllers(task: Task, plan: NominalPlan, arm: ArmPart) -> GoalPart:
     the per-arm part ``arm``: the followed plan (the plan itself, or under ``plan="optimum"``
     the exact model's optimum along its path, with :attr:`Task.optimum_margin` of the torque
     left to feedback), the arm bound along the path (:func:`arm_bound`) and each scheme's
-    controller (:func:`make_controller`)."""
+    controller (:func:`make_controller`). :func:`setup` and a retarget (:class:`Replanner`)
+    both build their controllers here."""
     m_hat, own = arm.m_hat, arm.own
     gains = arm.gains_for(plan)
     followed: Plan = plan
@@ -1557,3 +1567,78 @@ def loop_controller(
 
 #: the control rate [Hz] :func:`loop_controller` assumes for a task without one
 LOOP_RATE = 1000.0
+
+
+#: a retarget's start velocity may exceed a limit by this share of it, from rounding
+#: (:meth:`Replanner.__call__`)
+CAP_ROUNDING = 1e-12
+
+#: the phase-plane segments N of a retarget's plan (:class:`Replanner`), against
+#: :data:`~timescale.plan.optimum.DEFAULT_GRID` for a task's own
+RETARGET_GRID = 64
+
+
+@dataclass(frozen=True, eq=False)
+class Replanner:
+    """A task's controller for one scheme, and the new controllers of a retarget
+    (:meth:`LoopController.retarget <timescale.control.loop.LoopController.retarget>`):
+    ``replanner(start, start_velocity, goal, via)`` re-plans only what a new goal changes.
+
+    What a new goal changes, repeated here by the functions :func:`setup` calls: the path
+    (:func:`goal_path`: a moving start's lead-in along q̇₀ blended into the waypoints, the
+    waypoints' checks, the gravity margin (3) along it), the nominal plan along it
+    (:func:`goal_plan`: the torque left after gravity and friction at each node, the velocity
+    caps along the path), the arm bound's samples along the path (its torque left for braking,
+    its coupling) and the controllers (:func:`goal_controllers`).
+
+    What it keeps (:attr:`arm`, the task's :class:`ArmPart` from :func:`setup`): m̂ and the
+    nominal model, the gains (a running loop's stiffness must not jump at a retarget, and its
+    Dahl–Nielsen α stays the one it started with), the plan's limits (the following
+    acceleration needs only the gains) and the rate. Nor does it repeat the checks of the step
+    against the loop's rate (:func:`check_step`, :func:`auto_dt`): in a loop the robot owns the
+    period, and those checks only size a simulation's integration step.
+
+    The plan is computed on ``grid`` phase-plane segments (:data:`RETARGET_GRID`) instead of
+    :data:`~timescale.plan.optimum.DEFAULT_GRID`: the passes' cost goes as N (and so do the
+    gravity evaluations at the nodes), the t_f's error as N⁻²; the README's *Into a robot's
+    loop* gives the difference measured on UR5 and on the paper's arm.
+    """
+
+    task: Task  #: the task the loop was configured from (one scheme, a rate)
+    arm: ArmPart  #: the per-arm part kept across retargets
+    controller: Controller  #: the task's own controller (its plan on the task's grid)
+    grid: int = RETARGET_GRID  #: the phase-plane segments of a retarget's plan
+
+    @property
+    def scheme(self) -> str:
+        return self.task.schemes[0]
+
+    def __call__(
+        self,
+        start: np.ndarray,
+        start_velocity: np.ndarray | None,
+        goal: np.ndarray,
+        via: Sequence[np.ndarray] = (),
+    ) -> Controller:
+        """The controller of a new goal (and via points) from ``start`` [rad] moving at
+        ``start_velocity`` [rad/s] (None: at rest), shapes (n,): the task's, with these, built
+        by the per-goal part only. Bad waypoints or a start velocity above a limit: one line
+        (:func:`goal_path`), before anything is planned.
+
+        A start velocity above a velocity limit by at most :data:`CAP_ROUNDING` of it is
+        scaled into the limits (to 1 − CAP_ROUNDING of the nearest): a reference coasting at a
+        joint's cap is there to rounding (UR5's elbow at 3.1500000000000004 rad/s against its
+        3.15), and the plan's start ṡ(0)² must not exceed the cap's at its first node; the
+        velocity then moves by ≤ 2 CAP_ROUNDING v_max (≤ 1e-11 rad/s on UR5)."""
+        if start_velocity is not None:  # a reference coasting at a cap is there to rounding
+            vmax = self.arm.own.velocity_max
+            with np.errstate(divide="ignore"):
+                excess = float(np.max(np.abs(start_velocity) / vmax))
+            if 1.0 < excess <= 1.0 + CAP_ROUNDING:
+                start_velocity = start_velocity * ((1.0 - CAP_ROUNDING) / excess)
+        task = dataclasses.replace(
+            self.task, start=start, start_velocity=start_velocity, goal=goal, via=list(via)
+        )
+        path = goal_path(task)
+        plan = goal_plan(task, path, self.arm, self.grid)
+        return goal_controllers(task, plan, self.arm).controllers[self.scheme]

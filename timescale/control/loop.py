@@ -88,10 +88,28 @@ if TYPE_CHECKING:
 _F64 = np.dtype(np.float64)
 
 
+class Replanning(Protocol):
+    """A task's controller and its re-planning for a new goal
+    (:class:`timescale.experiment.Replanner` is one): :meth:`LoopController.retarget` calls it
+    with the reference's state as the new start."""
+
+    @property
+    def controller(self) -> Controller: ...
+
+    def __call__(
+        self,
+        start: np.ndarray,
+        start_velocity: np.ndarray | None,
+        goal: np.ndarray,
+        via: Sequence[np.ndarray] = ...,
+    ) -> Controller: ...
+
+
 class Configurable(Protocol):
     """What :meth:`LoopController.for_task` needs of a task
-    (:class:`timescale.experiment.Task` is one): its robot, goal band, control rate, and the
-    controller ``run`` would build for one of its schemes."""
+    (:class:`timescale.experiment.Task` is one): its robot, goal band, control rate, the
+    controller ``run`` would build for one of its schemes, and that controller with its
+    re-planning (:class:`Replanning`)."""
 
     @property
     def robot(self) -> Robot: ...
@@ -103,6 +121,8 @@ class Configurable(Protocol):
     def rate(self) -> float | None: ...
 
     def controller(self, scheme: str = ...) -> Controller: ...
+
+    def replanner(self, scheme: str = ...) -> Replanning: ...
 
 
 def joint_values(
@@ -308,9 +328,8 @@ class LoopController:
         self.speed_factor_rate = float(speed_factor_rate)
         self._warped = False  # the plan is on the clock τ (kernels.S_WARP)
         self._install(controller)
-        #: the task and scheme :meth:`retarget` rebuilds the plan from (:meth:`for_task`)
-        self._task: Any = None
-        self._scheme = controller.scheme
+        #: what :meth:`retarget` re-plans with (:meth:`for_task`)
+        self._replan: Replanning | None = None
         #: one record per :meth:`retarget`: time [s], goal, via points, the new plan's t_f [s]
         self.retargets: list[dict[str, Any]] = []
         self._target = 1.0  # f*
@@ -349,15 +368,26 @@ class LoopController:
         """ros2_control's configure step: the controller of ``scheme`` with the plan, model,
         gains and limits ``run`` would use for ``task``, sampled at ``task.rate`` (1 kHz when
         the task has none), its goal band ``task.goal_tol`` and ``path_tol`` [rad]. The task
-        is kept: :meth:`retarget` plans from it."""
-        loop = cls(
-            task.controller(scheme),
-            goal_tol=task.goal_tol,
-            path_tol=path_tol,
-            joint_names=task.robot.joint_names,
+        is kept, with the parts of its setup that do not depend on the goal: :meth:`retarget`
+        re-plans from them (:class:`Replanning`)."""
+        return cls.from_replanner(
+            task.replanner(scheme), task.goal_tol, path_tol, task.robot.joint_names
         )
-        loop._task = task
-        loop._scheme = scheme
+
+    @classmethod
+    def from_replanner(
+        cls,
+        replan: Replanning,
+        goal_tol: float = 1e-3,
+        path_tol: float = math.inf,
+        joint_names: Sequence[str] = (),
+    ) -> LoopController:
+        """A loop on ``replan``'s controller that :meth:`retarget` re-plans with (``replan``:
+        :meth:`Task.replanner <timescale.experiment.Task.replanner>`, built once; the
+        controller is reset at :meth:`activate`, so loops made from one replanner may run one
+        after another, not at once)."""
+        loop = cls(replan.controller, goal_tol=goal_tol, path_tol=path_tol, joint_names=joint_names)
+        loop._replan = replan
         return loop
 
     def retarget(self, goal: np.ndarray, via: Sequence[np.ndarray] | None = None) -> float:
@@ -369,11 +399,14 @@ class LoopController:
         the start velocity of the task (``Task(start=q_d, start_velocity=q̇_d, goal=goal,
         via=via)``, the rest of the task as given to :meth:`for_task`): a path that leaves q_d
         along q̇_d (:func:`timescale.experiment.moving_start`) and a plan that starts at
-        ṡ(0) = |q̇_d|, so q_d,new(0) = q_d and q̇_d,new(0) = q̇_d. The scheme's controller is
-        built anew for it (plan, gains, arm bound: the cost of a plan, milliseconds, not of a
-        tick) and its clock starts at the last update; time scaling's c starts again at 1 with
-        ċ = 0, which keeps σ̇ = ṡ(0) = |q̇_d| (c itself is a ratio to the plan it scales, not a
-        state of the arm). Recorded in :attr:`retargets`.
+        ṡ(0) = |q̇_d|, so q_d,new(0) = q_d and q̇_d,new(0) = q̇_d. Only what the goal changes is
+        built anew (:class:`timescale.experiment.Replanner`: the path, the plan on
+        :data:`~timescale.experiment.RETARGET_GRID` segments, the arm bound along the path, the
+        scheme's controller); the loop's gains, nominal model and rate are kept: its stiffness
+        does not jump. The new controller's clock starts at the last update; time scaling's c
+        starts again at 1 with ċ = 0, which keeps σ̇ = ṡ(0) = |q̇_d| (c itself is a ratio to the
+        plan it scales, not a state of the arm). Recorded in :attr:`retargets`. Its cost on UR5
+        is in the README's *Into a robot's loop* (``timescale bench --only loop``).
 
         Raises:
             ConfigurationError: before the first update, not active, aborted or cancelled, a
@@ -381,12 +414,10 @@ class LoopController:
                 reference's velocity is on the warped clock: resume first), a goal or via point
                 outside the joint limits (the task's own checks, one line naming the joint).
         """
-        import dataclasses
-
         state = self.state
         if state in ("inactive", "aborted"):
             self._refuse(state)
-        if self._task is None:
+        if self._replan is None:
             raise ConfigurationError(
                 "retarget", None, "needs a controller built by for_task (it plans from the task)"
             )
@@ -402,24 +433,22 @@ class LoopController:
             )
         q_d, v_d = self.desired
         moving = bool(np.any(v_d != 0.0))
-        task = dataclasses.replace(
-            self._task,
-            start=q_d.copy(),
-            start_velocity=v_d.copy() if moving else None,
-            goal=np.asarray(goal, dtype=float).copy(),
-            via=() if via is None else list(via),
+        via_points = [] if via is None else list(via)
+        controller = self._replan(
+            q_d.copy(),
+            v_d.copy() if moving else None,
+            np.asarray(goal, dtype=float).copy(),
+            via_points,
         )
-        controller = task.controller(self._scheme)
         controller.reset()
         self._install(controller)
-        self._task = task
         self.t0 = self.time
         self.state = "moving"
         self.retargets.append(
             {
                 "time": float(self.time),
                 "goal": self.goal.tolist(),
-                "via": [np.asarray(x, dtype=float).tolist() for x in (via or ())],
+                "via": [np.asarray(x, dtype=float).tolist() for x in via_points],
                 "t_final": self._t_final,
             }
         )
