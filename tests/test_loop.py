@@ -513,7 +513,7 @@ def _midway(ctrl: LoopController, ticks: int) -> tuple[np.ndarray, np.ndarray]:
 
 def test_retarget_replans_the_goal_part_and_keeps_the_loop(paper_robot) -> None:  # type: ignore[no-untyped-def]
     """A retarget re-plans with setup's own per-goal functions and keeps the per-arm part: on
-    the task's grid (N = 2000) the new plan is the one ``Task(start=q_d, start_velocity=q̇_d,
+    the task's grid (N = 1000) the new plan is the one ``Task(start=q_d, start_velocity=q̇_d,
     goal=…)`` with the loop's m̂ and gains plans, bit for bit; on RETARGET_GRID its t_f is at
     most 1e-3 longer (phase-plane convergence, N⁻²; the README's measurement); the gains (α
     too) and m̂ stay the loop's, though a fresh task from that state would choose others."""
@@ -542,3 +542,53 @@ def test_retarget_replans_the_goal_part_and_keeps_the_loop(paper_robot) -> None:
     ratio = after.plan.duration / ref.plan.duration
     assert 1.0 <= ratio <= 1.0 + 1e-3, ratio
     assert np.array_equal(after.plan.path(after.plan.path.s0), q_d)
+
+
+def test_retarget_along_waypoints_continues_the_reference() -> None:
+    """On UR5 mid-motion, a retarget through 3 via points to a goal (the benchmark's
+    5-waypoint case): the reference's position and velocity do not jump (≤ 1e-9), the new
+    path passes within max_deviation of each via point and ends at the goal, and its t_f on
+    RETARGET_GRID is within 1e-2 of the fine grid's (a blend's many stretches, 8 segments each)."""
+    from timescale.experiment import Replanner
+    from timescale.plan.optimum import DEFAULT_GRID
+    from timescale.studies.bench.loop import RETARGET_GOAL, RETARGET_VIA, _case_task
+
+    task, _ = _case_task("ur5")
+    ctrl = LoopController.for_task(task)
+    q_a, v_a = _midway(ctrl, 300)
+    ctrl.retarget(RETARGET_GOAL, via=RETARGET_VIA)
+    q_b, v_b = ctrl.desired
+    assert max(float(np.max(np.abs(q_b - q_a))), float(np.max(np.abs(v_b - v_a)))) <= 1e-9
+    path = ctrl.controller.plan.path
+    s = np.linspace(path.s0, path.sf, 4001)
+    points = path(s)
+    assert float(np.max(np.abs(points[-1] - RETARGET_GOAL))) <= 1e-12
+    for via in RETARGET_VIA:  # within 1e-5 of the closest of 4001 samples
+        closest = float(np.min(np.linalg.norm(points - via, axis=1)))
+        assert closest <= task.max_deviation + 1e-5
+    replan = ctrl._replan
+    assert isinstance(replan, Replanner)
+    fine = Replanner(replan.task, replan.arm, replan.controller, DEFAULT_GRID)
+    ref = fine(q_a, v_a, RETARGET_GOAL, RETARGET_VIA)
+    ratio = ctrl.controller.plan.duration / ref.plan.duration
+    assert 1.0 <= ratio <= 1.0 + 1e-2, ratio
+
+
+def test_retarget_cost_reports_both_cases() -> None:
+    """The benchmark's retarget cost (``timescale bench --only loop``) on UR5 with one timed
+    retarget per case: a line (2 waypoints) and a 5-waypoint path, each with a positive median
+    (no time is asserted), a new t_f per retarget, the coarse grid's t_f within 1 % of the
+    fine one's and the reference's jump ≤ 1e-9; the text names both cases beside one RNEA."""
+    from timescale.studies.bench.loop import _format_retarget, retarget_cost
+
+    doc = retarget_cost("ur5", repeats=1)
+    assert doc["robot"] == "ur5" and len(doc["times"]) == 2
+    for case, waypoints in (("line", 2), ("path", 5)):
+        c = doc[case]
+        assert c["waypoints"] == waypoints and c["median_ms"] > 0 and c["max_ms"] >= c["median_ms"]
+        assert c["cpu_ms"] > 0 and c["fine_grid"] > c["grid"] and abs(c["grid_cost"]) <= 1e-2
+        assert len(c["t_final"]) == 1 and c["t_final"][0] > 0
+        assert c["jump"] <= 1e-9
+        c["over_rnea"] = 1.0
+    text = "\n".join(_format_retarget(doc))
+    assert "a line" in text and "a 5-waypoint path" in text and "× one RNEA" in text

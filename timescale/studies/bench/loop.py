@@ -13,6 +13,11 @@
   torque in substeps of at most 1e-4 s — against the same arm at the fixed period: the arrival
   verdict must not change and the peak tracking error stay within 10 % (issue 22's criterion,
   printed beside the numbers, never asserted here).
+- **Cost of a retarget** (:meth:`LoopController.retarget
+  <timescale.control.loop.LoopController.retarget>`: a new plan from the reference's moving
+  state) on UR5: to a new goal along a line (the lead-in blended into it) and through 3 via
+  points to it (a 5-waypoint path), at :data:`RETARGETS` + 1 times of the motion, the first a
+  warm-up; the median in ms and × one bare ``pinocchio.rnea`` (:func:`retarget_cost`).
 - **A pause** (the external speed factor, :meth:`LoopController.set_speed_factor
   <timescale.control.loop.LoopController.set_speed_factor>`): f* = 0 at 0.4 t_f, f* = 1
   :data:`PAUSE` later, at the fixed period: the arrival verdict, the time to goal beyond the
@@ -54,6 +59,17 @@ QUICK_LOOP_SEEDS = (0,)
 PAUSE = 0.4
 #: the arm's speed at the pause's end is its largest over this last part of the pause [s]
 PAUSE_END = 0.1
+#: the retargets timed per case (after one warm-up), at times spread over this share of t_f
+RETARGETS = 7
+RETARGET_SPAN = (0.2, 0.7)
+#: the UR5 retarget's new goal [rad] (the standard case moves (0, …) → (1, −1, 1.2, −0.8, 1, 1))
+RETARGET_GOAL = np.array([0.4, -1.5, 0.6, -1.2, 0.2, 1.5])
+#: … and its 3 via points [rad] for the 5-waypoint path (the reference's state, via…, goal)
+RETARGET_VIA = (
+    np.array([0.9, -1.2, 1.3, -1.0, 0.9, 1.2]),
+    np.array([0.6, -1.6, 1.0, -1.4, 0.5, 0.8]),
+    np.array([0.3, -1.2, 0.4, -0.9, 0.0, 1.2]),
+)
 
 
 @dataclass(frozen=True)
@@ -319,6 +335,72 @@ def update_cost(name: str = "ur5", ticks: int = 600) -> dict[str, Any]:
     }
 
 
+def retarget_cost(name: str = "ur5", repeats: int = RETARGETS) -> dict[str, Any]:
+    """The cost of :meth:`LoopController.retarget
+    <timescale.control.loop.LoopController.retarget>` on arm ``name`` (the defaults, time
+    scaling, 1 kHz) mid-motion: the controller is driven with its own reference as the
+    measurement (an arm that tracks exactly) to ``repeats`` + 1 times spread over
+    :data:`RETARGET_SPAN` of t_f, then retargeted to :data:`RETARGET_GOAL` (``line``) or through
+    :data:`RETARGET_VIA` to it (``path``); the first retarget of each case is a warm-up. Per case:
+    the median [ms] and the largest of the timed retargets (wall clock; ``cpu_ms``: the median
+    of the thread's CPU time, what a retarget costs where the machine is shared and a 10 ms
+    call spans several of the scheduler's slices), the new plans' t_f [s], the
+    reference's largest jump at a retarget (position and velocity, [rad], [rad/s]) and
+    ``grid_cost``, the largest t_f on the retarget's grid over t_f on the task's (the same
+    retarget re-planned on :data:`~timescale.plan.optimum.DEFAULT_GRID` segments, untimed),
+    minus 1."""
+    import time
+
+    from timescale.control.loop import LoopController
+    from timescale.experiment import Replanner
+    from timescale.plan.optimum import DEFAULT_GRID
+
+    task, start = _case_task(name)
+    replan = task.replanner()  # one setup: each retarget below starts from the task's plan
+    fine = Replanner(replan.task, replan.arm, replan.controller, DEFAULT_GRID)
+    n, t_f = task.robot.n, float(replan.controller.plan.duration)
+    lo, hi = RETARGET_SPAN
+    ticks = [round(t_f * x / PERIOD) for x in np.linspace(lo, hi, repeats + 1)]
+    out: dict[str, Any] = {
+        "robot": name,
+        "n": n,
+        "t_final": t_f,
+        "times": [k * PERIOD for k in ticks],
+    }
+    for case, via in (("line", None), ("path", RETARGET_VIA)):
+        seconds, cpus, plans, finer, jump = [], [], [], [], 0.0
+        for k in ticks:
+            ctrl = LoopController.from_replanner(replan, task.goal_tol)
+            ctrl.activate(0.0, start, np.zeros(n))
+            q, v = start.copy(), np.zeros(n)
+            for j in range(k + 1):
+                ctrl.update(j * PERIOD, PERIOD, q, v)
+                q, v = ctrl.desired
+            began, cpu = time.perf_counter(), time.thread_time()
+            plans.append(ctrl.retarget(RETARGET_GOAL, via=via))
+            seconds.append(time.perf_counter() - began)
+            cpus.append(time.thread_time() - cpu)
+            q_b, v_b = ctrl.desired
+            jump = max(jump, float(np.max(np.abs(q_b - q))), float(np.max(np.abs(v_b - v))))
+            moving = v if np.any(v != 0.0) else None
+            finer.append(float(fine(q, moving, RETARGET_GOAL, via or ()).plan.duration))
+        timed = seconds[1:]
+        out[case] = {
+            "waypoints": 2 + (0 if via is None else len(via)),
+            "median_ms": 1e3 * float(np.median(timed)),
+            "max_ms": 1e3 * max(timed),
+            "warm_up_ms": 1e3 * seconds[0],
+            "cpu_ms": 1e3 * float(np.median(cpus[1:])),
+            "t_final": plans[1:],
+            "jump": jump,
+            "grid": replan.grid,
+            "fine_grid": DEFAULT_GRID,
+            # the largest t_f(grid) / t_f(fine_grid) − 1 over the retargets (the coarse grid's cost)
+            "grid_cost": max(p / f - 1.0 for p, f in zip(plans, finer, strict=True)),
+        }
+    return out
+
+
 def loop_section(
     robots: Sequence[str] | None = None,
     quick: bool = False,
@@ -331,13 +413,20 @@ def loop_section(
     seeds = QUICK_LOOP_SEEDS if quick else LOOP_SEEDS
     if progress:
         progress("loop: the cost of update on ur5")
+    cost = update_cost("ur5")
+    if progress:
+        progress("loop: the cost of a retarget on ur5")
+    retarget = retarget_cost("ur5")
+    for case in ("line", "path"):
+        retarget[case]["over_rnea"] = 1e3 * retarget[case]["median_ms"] / cost["rnea_us"]
     return {
         "period": PERIOD,
         "jitter": JITTER,
         "missed": MISSED,
         "peak_tolerance": PEAK_TOLERANCE,
         "pause": PAUSE,
-        "cost": update_cost("ur5"),
+        "cost": cost,
+        "retarget": retarget,
         "jitter_runs": jitter_rows(robots, seeds, progress),
     }
 
@@ -356,6 +445,7 @@ def format_loop(doc: dict[str, Any]) -> str:
         "allocates nothing)",
         f"With the external speed factor at f = 0.5 (the plan sampled on its warped clock): one "
         f"update {c['update_slow_us']:.1f} µs",
+        *_format_retarget(doc.get("retarget")),
         "",
         f"Jittered loops on the Pinocchio plant: period ±{100 * doc['jitter']:g} %, "
         f"{100 * doc['missed']:g} % of the ticks missed, against the fixed period [targets: "
@@ -405,3 +495,23 @@ def format_loop(doc: dict[str, Any]) -> str:
             f"{p['pause_speed']:11.1e}"
         )
     return "\n".join(out)
+
+
+def _format_retarget(r: dict[str, Any] | None) -> list[str]:
+    """The retarget's cost lines (none in a document without them)."""
+    if not r:
+        return []
+    out = [
+        f"Retarget (LoopController.retarget mid-motion, a new plan from the moving reference, "
+        f"{len(r['times'])} times over {RETARGET_SPAN[0]:g}–{RETARGET_SPAN[1]:g} t_f, the first "
+        f"a warm-up) on {r['robot']} [targets: line ≤ 1 ms, 5-waypoint path ≤ 10 ms]:"
+    ]
+    for case, label in (("line", "a line"), ("path", f"a {r['path']['waypoints']}-waypoint path")):
+        c = r[case]
+        out.append(
+            f"  {label:18s} median {c['median_ms']:6.2f} ms (max {c['max_ms']:.2f}; CPU "
+            f"{c.get('cpu_ms', math.nan):.2f}) = {c.get('over_rnea', math.nan):.0f} × one RNEA; new t_f "
+            f"{min(c['t_final']):.3f}–{max(c['t_final']):.3f} s (N = {c['grid']}: ≤ "
+            f"{c['grid_cost']:+.1e} × N = {c['fine_grid']}'s); reference jump {c['jump']:.1e}"
+        )
+    return out
