@@ -20,8 +20,9 @@ import pytest
 from timescale.control import SCHEMES, Controller, Gains
 from timescale.exceptions import RobotLoadError, UnknownRobotError
 from timescale.experiment import Report, run
+from timescale.model.catalogue import load_robot
 from timescale.model.nominal import Diagonal
-from timescale.model.robot import Robot, load_robot
+from timescale.model.robot import Robot
 from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
 from timescale.plan.path import LinePath
 from timescale.sim.result import SimulationResult

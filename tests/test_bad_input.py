@@ -35,7 +35,7 @@ from timescale.exceptions import (
     WaypointFileError,
 )
 from timescale.experiment import Task, prepare, run
-from timescale.model.robot import load_robot
+from timescale.model.catalogue import load_robot
 
 PAPER_URDF = Path(__file__).resolve().parents[1] / "robots" / "two_link_direct_drive.urdf"
 TEXT = PAPER_URDF.read_text(encoding="utf-8")

@@ -865,7 +865,7 @@ def test_run_along_a_blend_summarises_the_path(via_run: Run) -> None:
     line per scheme."""
     from timescale import BlendedPath
     from timescale.experiment import Task, setup
-    from timescale.model.robot import load_robot
+    from timescale.model.catalogue import load_robot
 
     r = via_run
     assert r.code == 0, r.err

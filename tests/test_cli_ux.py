@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from test_cli import DT, FLAT_EFFORT, _call, _check_one_line_error, _flat_arm
 
-from timescale.model.robot import robot_names
+from timescale.model.catalogue import robot_names
 
 TWO_LINK = "two_link_direct_drive"
 TWO_LINK_URDF = Path(__file__).resolve().parents[1] / "robots" / f"{TWO_LINK}.urdf"
@@ -90,7 +90,7 @@ def test_run_plot_title_legend_and_units_name_everything(tmp_path: Path) -> None
 
 def _report(robot_name: str, goal: list[float], start: list[float], schemes: str) -> Any:
     from timescale.experiment import Task, parse_schemes, run
-    from timescale.model.robot import load_robot
+    from timescale.model.catalogue import load_robot
 
     robot = load_robot(robot_name, geometry=False)
     task = Task(robot, np.array(start), np.array(goal), schemes=parse_schemes(schemes), dt=2e-4)

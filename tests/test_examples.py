@@ -84,7 +84,7 @@ def test_import_checker_sees_deep_imports() -> None:
         "import timescale.cli\n"
         "from timescale import run\n"
         "def f():\n"
-        "    from timescale.model.robot import load_robot\n"
+        "    from timescale.model.catalogue import load_robot\n"
         "    try:\n"
         "        from timescale import screenshot\n"
         "    except ImportError:\n"
@@ -93,7 +93,7 @@ def test_import_checker_sees_deep_imports() -> None:
     assert _timescale_imports(tree) == [
         ("timescale.cli", [], False),
         ("timescale", ["run"], False),
-        ("timescale.model.robot", ["load_robot"], False),
+        ("timescale.model.catalogue", ["load_robot"], False),
         ("timescale", ["screenshot"], False),
         ("timescale.show.viz", ["screenshot"], True),
     ]

@@ -308,7 +308,7 @@ def test_task_path_is_the_public_faces_path_bit_for_bit() -> None:
     from timescale.cli import build_parser
     from timescale.cli.run import _task_from_args
     from timescale.experiment import DEFAULT_MAX_DEVIATION, task_path
-    from timescale.model.robot import load_robot
+    from timescale.model.catalogue import load_robot
     from timescale.plan.path import LinePath
 
     robot = load_robot("ur5", geometry=False)
@@ -347,7 +347,7 @@ def test_task_path_without_via_points_allows_a_zero_length_motion() -> None:
     a via point equal to its neighbour is refused as a zero-length segment."""
     from timescale.exceptions import ConfigurationError
     from timescale.experiment import task_path
-    from timescale.model.robot import load_robot
+    from timescale.model.catalogue import load_robot
 
     robot = load_robot("ur5", geometry=False)
     q = _ur5_waypoints()[0]

@@ -25,7 +25,8 @@ import pytest
 import reference_two_link as ref
 
 from timescale.cli import main
-from timescale.model.robot import Robot, project_robots_dir
+from timescale.model.catalogue import project_robots_dir
+from timescale.model.robot import Robot
 from timescale.sim.result import SimulationResult
 from timescale.studies.bench.arms import draw_pairs
 

@@ -12,7 +12,7 @@ import pytest
 
 from timescale.exceptions import SettingsError
 from timescale.experiment import Task, moving_start, prepare, run
-from timescale.model.robot import load_robot
+from timescale.model.catalogue import load_robot
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import plan_path
 from timescale.plan.optimum import time_optimal_path, toppra_path_duration

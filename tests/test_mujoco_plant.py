@@ -23,7 +23,8 @@ import pytest
 from timescale.cli import main
 from timescale.exceptions import SettingsError
 from timescale.experiment import Task, make_controller, prepare, run
-from timescale.model.robot import Robot, load_robot
+from timescale.model.catalogue import load_robot
+from timescale.model.robot import Robot
 from timescale.sim.plant import make_plant
 from timescale.sim.result import SimulationResult
 from timescale.sim.simulator import simulate

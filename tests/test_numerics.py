@@ -22,8 +22,9 @@ import pytest
 from timescale.control.tracking import TrackingController
 from timescale.exceptions import UnknownRobotError
 from timescale.experiment import Report, Task, make_controller, prepare, run
+from timescale.model.catalogue import load_robot
 from timescale.model.chain import serial_chain
-from timescale.model.robot import Robot, load_robot
+from timescale.model.robot import Robot
 from timescale.sim.simulator import simulate
 from timescale.studies.paper import paper_task
 

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from timescale.exceptions import InfeasibleError, SettingsError, UnknownRobotError
-from timescale.model.robot import Robot, load_robot
+from timescale.model.catalogue import load_robot
+from timescale.model.robot import Robot
 from timescale.plan.optimum import (
     Optimum,
     line_dynamics,
@@ -454,7 +455,7 @@ def test_compiled_and_plain_python_passes_give_the_same_numbers() -> None:
 
     code = (
         "import numpy as np, math\n"
-        "from timescale.model.robot import load_robot\n"
+        "from timescale.model.catalogue import load_robot\n"
         "from timescale.plan.optimum import time_optimal_line\n"
         "from timescale.experiment import Task, prepare\n"
         "u = load_robot('ur5', geometry=False)\n"

@@ -16,7 +16,7 @@ from timescale import jit
 from timescale.control import kernels as K
 from timescale.control.base import Gains
 from timescale.experiment import Task, make_controller, run
-from timescale.model.robot import load_robot
+from timescale.model.catalogue import load_robot
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import plan_path
 from timescale.plan.path import BlendedPath, LinePath

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from timescale.exceptions import SettingsError
-from timescale.model.robot import Robot, load_robot
+from timescale.model.catalogue import load_robot
+from timescale.model.robot import Robot
 from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import LinePlan, plan_line, plan_path

@@ -24,8 +24,9 @@ import pytest
 
 from timescale.control import Controller, Gains
 from timescale.experiment import Task, run
+from timescale.model.catalogue import load_robot
 from timescale.model.nominal import Diagonal
-from timescale.model.robot import Robot, load_robot
+from timescale.model.robot import Robot
 from timescale.plan.bang_bang import plan_bang_bang
 from timescale.plan.path import LinePath
 from timescale.sim.plant import PinocchioPlant, make_plant

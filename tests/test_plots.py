@@ -31,7 +31,7 @@ GOAL_TOL = 1e-3
 def _so101(accel_max: float | None = None) -> Report:
     from timescale.exceptions import RobotLoadError, UnknownRobotError
     from timescale.experiment import Task, parse_schemes, run
-    from timescale.model.robot import load_robot
+    from timescale.model.catalogue import load_robot
 
     try:
         robot = load_robot("so101", geometry=False)

@@ -149,7 +149,7 @@ _URDF_DIR = tempfile.TemporaryDirectory(prefix="timescale-properties-")
 
 @lru_cache(maxsize=64)
 def _robot_of(text: str, n: int) -> Robot:
-    from timescale.model.robot import load_robot
+    from timescale.model.catalogue import load_robot
 
     digest = hashlib.sha1(text.encode()).hexdigest()[:16]
     path = Path(_URDF_DIR.name) / digest / f"prop_chain_{n}.urdf"

@@ -1,5 +1,6 @@
-"""Tests of the robot model layer (timescale.model.robot): the paper's arm against its closed form,
-physical sanity of every arm that loads, name resolution, joint selection, limits and bad input.
+"""Tests of the robot model layer (timescale.model.robot, .urdf, .catalogue): the paper's arm
+against its closed form, physical sanity of every arm that loads, name resolution, joint
+selection, limits and bad input.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ from timescale.exceptions import (
     UnknownRobotError,
     UnsupportedJointError,
 )
-from timescale.model.robot import STANDARD_GRAVITY, Robot, load_robot, robot_names
+from timescale.model.catalogue import load_robot, robot_names
+from timescale.model.robot import STANDARD_GRAVITY, Robot
 
 TWO_LINK = "two_link_direct_drive"
 TWO_LINK_URDF = Path(__file__).resolve().parents[1] / "robots" / f"{TWO_LINK}.urdf"

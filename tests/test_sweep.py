@@ -22,8 +22,9 @@ import pinocchio as pin
 import pytest
 
 from timescale.cli import main
+from timescale.model.catalogue import load_robot
 from timescale.model.perturb import Perturbation, perturb
-from timescale.model.robot import Robot, load_robot
+from timescale.model.robot import Robot
 from timescale.studies.sweep import (
     COLUMNS,
     Cell,

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 from timescale.exceptions import OutputError
-from timescale.model.robot import load_robot, robot_names
+from timescale.model.catalogue import load_robot, robot_names
 from timescale.show import viz
 from timescale.show.viz import meshes, scene, server, threejs
 
@@ -601,7 +601,7 @@ _LIVE = """
 import signal, sys
 signal.signal(signal.SIGINT, signal.default_int_handler)
 import numpy as np
-from timescale.model.robot import load_robot
+from timescale.model.catalogue import load_robot
 from timescale.show.viz import view_live
 robot = load_robot("ur5")
 q0 = np.array([0.0, -1.2, 1.0, -1.0, -1.5, 0.0])

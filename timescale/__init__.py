@@ -44,7 +44,7 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 
 #: public name -> the module that defines it
 _PUBLIC = {
-    "load_robot": "timescale.model.robot",
+    "load_robot": "timescale.model.catalogue",
     "Robot": "timescale.model.robot",
     "Diagonal": "timescale.model.nominal",
     "DiagonalGravity": "timescale.model.nominal",
@@ -171,8 +171,9 @@ if TYPE_CHECKING:
         prepare,
         run,
     )
+    from timescale.model.catalogue import load_robot
     from timescale.model.nominal import Diagonal, DiagonalGravity, Full
-    from timescale.model.robot import Robot, load_robot
+    from timescale.model.robot import Robot
     from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
     from timescale.plan.base import Plan
     from timescale.plan.limits import Limits

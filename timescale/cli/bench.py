@@ -47,7 +47,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def _arms(args: argparse.Namespace, robots: list[str] | None, target: Any) -> int:
     """``timescale bench --arms``: the acceptance matrix (timescale.studies.bench.arms)."""
     from timescale.cli.common import quiet_stderr
-    from timescale.model.robot import resolve
+    from timescale.model.catalogue import resolve
     from timescale.sim.result import save_json
     from timescale.studies.bench.arms import format_matrix, run_matrix
     from timescale.studies.bench.arms_via import format_via_matrix, run_via_matrix

@@ -17,7 +17,7 @@ from timescale.exceptions import LimitError, TimescaleError
 def cmd_robots(args: argparse.Namespace) -> int:
     """List the robot names that load as serial arms, with their joint count (or, with -v, a
     table of each arm's joints and limits)."""
-    from timescale.model.robot import load_robot, resolve, robot_names
+    from timescale.model.catalogue import load_robot, resolve, robot_names
 
     known = robot_names()
     chosen = list(getattr(args, "names", None) or [])
@@ -94,7 +94,7 @@ def _without_efforts(source: str) -> Any:
     of a file whose efforts are all 0 can still be listed, in the order --torque-max takes."""
     import dataclasses
 
-    from timescale.model.robot import load_robot
+    from timescale.model.catalogue import load_robot
 
     try:
         robot = load_robot(source, geometry=False, torque_max=1.0)

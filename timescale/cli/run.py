@@ -33,7 +33,8 @@ def _task_from_args(args: argparse.Namespace) -> Any:
     from timescale.control import Gains
     from timescale.control.arrival import parse_arrival
     from timescale.experiment import DEFAULT_DT, DEFAULT_MODEL, Task, parse_schemes
-    from timescale.model.robot import STANDARD_GRAVITY, load_robot
+    from timescale.model.catalogue import load_robot
+    from timescale.model.robot import STANDARD_GRAVITY
 
     joints = [j.strip() for j in args.joints.split(",")] if args.joints else None
     locked: dict[str, float] = {}

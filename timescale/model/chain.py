@@ -362,7 +362,7 @@ def chain_robot(
     geometry: bool = False,
 ) -> Robot:
     """The :class:`~timescale.model.robot.Robot` of these chain parameters (written, then loaded)."""
-    from timescale.model.robot import load_robot
+    from timescale.model.catalogue import load_robot
 
     path = write_chain_urdf(chain_urdf(params, name), name)
     return load_robot(path, gravity=gravity, geometry=geometry)

@@ -46,7 +46,7 @@ def standard_cases() -> list[ArmCase]:
     the arrival option measured.
     """
     from timescale.control.base import Gains
-    from timescale.model.robot import load_robot
+    from timescale.model.catalogue import load_robot
     from timescale.studies import paper
 
     return [

@@ -15,7 +15,8 @@ import numpy as np
 
 from timescale.control import Gains
 from timescale.experiment import ALL_SCHEMES, Report, Task
-from timescale.model.robot import Robot, load_robot
+from timescale.model.catalogue import load_robot
+from timescale.model.robot import Robot
 
 ROBOT = "two_link_direct_drive"
 GRAVITY = 9.8

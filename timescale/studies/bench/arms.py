@@ -117,7 +117,7 @@ PRODUCT = "time_scaling"
 
 def serial_arm_names() -> list[str]:
     """The names ``timescale robots`` lists: every known robot that loads as a serial arm."""
-    from timescale.model.robot import load_robot, robot_names
+    from timescale.model.catalogue import load_robot, robot_names
 
     names = []
     for name in robot_names():
@@ -143,7 +143,7 @@ def group_of(name: str) -> str:
 
 @lru_cache(maxsize=32)
 def _robot(name: str) -> Robot:
-    from timescale.model.robot import load_robot
+    from timescale.model.catalogue import load_robot
 
     match = CHAIN_NAME.match(name)
     if match:

@@ -104,7 +104,7 @@ def _paper_gains(robot: Robot, start: np.ndarray, goal: np.ndarray) -> Gains:
 
 def _load(name: str) -> Callable[[], Robot]:
     def load() -> Robot:
-        from timescale.model.robot import load_robot
+        from timescale.model.catalogue import load_robot
 
         return load_robot(name, geometry=False)
 

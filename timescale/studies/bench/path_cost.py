@@ -36,7 +36,8 @@ from typing import Any
 import numpy as np
 
 from timescale.exceptions import TimescaleError
-from timescale.model.robot import Robot, load_robot
+from timescale.model.catalogue import load_robot
+from timescale.model.robot import Robot
 from timescale.plan.bang_bang import estimate_nominal_inertia
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import plan_path

@@ -22,7 +22,7 @@ import numpy as np
 
 from timescale.exceptions import TimescaleError
 from timescale.experiment import Task, derived_limits, prepare, task_limits
-from timescale.model.robot import load_robot
+from timescale.model.catalogue import load_robot
 from timescale.plan import phase_plane
 from timescale.plan.line_plan import plan_line
 from timescale.plan.path import LinePath

@@ -215,7 +215,7 @@ def validate(spec: SweepSpec) -> None:
 
 @lru_cache(maxsize=8)
 def _load(robot: str, gravity: float) -> Any:
-    from timescale.model.robot import load_robot
+    from timescale.model.catalogue import load_robot
 
     return load_robot(robot, gravity=gravity, geometry=False)
 
