@@ -272,7 +272,7 @@ def test_pick_and_place_plans_and_runs_through_five_waypoints(
     the waypoints in order, from t = 0 to its duration; the blend's
     corners pass within 0.05 rad of their waypoints and it stops at the 180° reversal (with the
     note); the printed durations are those it returns."""
-    from timescale.plan.optimum import toppra_path_duration
+    from timescale.studies.bench.toppra import toppra_path_duration
 
     module = runpy.run_path(str(EXAMPLES / "pick_and_place.py"))
     durations = module["main"]()

@@ -15,7 +15,8 @@ from timescale.experiment import Task, moving_start, prepare, run
 from timescale.model.catalogue import load_robot
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import plan_path
-from timescale.plan.optimum import time_optimal_path, toppra_path_duration
+from timescale.plan.optimum import time_optimal_path
+from timescale.studies.bench.toppra import toppra_path_duration
 
 HAS_TOPPRA = importlib.util.find_spec("toppra") is not None
 START = np.array([0.0, -1.2, 1.0, -1.0, -1.5, 0.0])

@@ -18,8 +18,8 @@ from timescale.plan.optimum import (
     time_optimal_line,
     time_optimal_line_nominal,
     time_optimal_profile,
-    toppra_duration,
 )
+from timescale.studies.bench.toppra import toppra_duration
 
 PAPER_DQ = (math.pi / 4, math.pi / 4)
 PAPER_M_HAT = (2.0, 0.1)

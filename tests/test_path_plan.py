@@ -21,12 +21,9 @@ from timescale.model.robot import Robot
 from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import LinePlan, plan_line, plan_path
-from timescale.plan.optimum import (
-    time_optimal_line,
-    time_optimal_path,
-    toppra_path_duration,
-)
+from timescale.plan.optimum import time_optimal_line, time_optimal_path
 from timescale.plan.path import BlendedPath, JointPath, LinePath, SplinePath
+from timescale.studies.bench.toppra import toppra_path_duration
 
 HAS_TOPPRA = importlib.util.find_spec("toppra") is not None
 ARMS = {"ur5": {}, "panda": {}, "two_link_direct_drive": {"gravity": 9.8}}

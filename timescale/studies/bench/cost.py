@@ -310,7 +310,7 @@ def cost_row(
         row["toppra_note"] = "skipped (--no-toppra)"
     else:
         try:
-            from timescale.plan.optimum import toppra_duration
+            from timescale.studies.bench.toppra import toppra_duration
 
             toppra_duration(robot, start, goal)  # warm-up (imports, first-call setup)
             wall, cpu = _timed(lambda: toppra_duration(robot, start, goal), 1 if quick else 3)

@@ -41,8 +41,9 @@ from timescale.model.robot import Robot
 from timescale.plan.bang_bang import estimate_nominal_inertia
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import plan_path
-from timescale.plan.optimum import time_optimal_path, toppra_path_duration
+from timescale.plan.optimum import time_optimal_path
 from timescale.plan.path import BlendedPath, JointPath, LinePath, SplinePath
+from timescale.studies.bench.toppra import toppra_path_duration
 
 DEFAULT_ROBOTS = ("ur5", "panda", "two_link_direct_drive")
 
