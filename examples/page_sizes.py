@@ -114,7 +114,7 @@ def measure(name: str, folder: Path, timeout: float) -> dict[str, float | None]:
     try:
         from timescale import ScreenshotError, load_robot, record_html, screenshot
     except ImportError:  # an older checkout (--before) whose public face lacks these names
-        from timescale.model.catalogue import load_robot
+        from timescale.model.robot import load_robot
         from timescale.show.viz import ScreenshotError, record_html, screenshot
 
     robot = load_robot(name)
