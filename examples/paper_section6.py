@@ -24,6 +24,7 @@ from timescale import (
     DahlNielsenController,
     Diagonal,
     Gains,
+    Limits,
     LinePath,
     Report,
     TimeScalingController,
@@ -66,11 +67,11 @@ def main(out: Path) -> None:
     #    saturate what they send at the torque limits (eq. 2).
     gains = Gains.paper(2)
     nominal = Diagonal(m_hat, path.a)
-    limits = (robot.torque_min, robot.torque_max)
+    limits = Limits.torque_only(robot.torque_min, robot.torque_max)
     controllers = [
-        TrackingController(plan, gains, nominal, *limits),
-        DahlNielsenController(plan, gains, nominal, *limits),
-        TimeScalingController(plan, gains, nominal, *limits),
+        TrackingController(plan, gains, nominal, limits),
+        DahlNielsenController(plan, gains, nominal, limits),
+        TimeScalingController(plan, gains, nominal, limits),
     ]
 
     # 5. Simulate each on the true arm for 1 s (RK4, dt = 1e-4 s, continuous control as in the

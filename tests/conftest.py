@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from functools import cache
+from typing import Any
 
 import numpy as np
 import pytest
@@ -24,6 +25,7 @@ from timescale.model.catalogue import load_robot
 from timescale.model.nominal import Diagonal
 from timescale.model.robot import Robot
 from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
+from timescale.plan.limits import Limits
 from timescale.plan.path import LinePath
 from timescale.sim.result import SimulationResult
 from timescale.sim.simulator import simulate
@@ -125,7 +127,45 @@ def make_paper_controller(scheme: str, plan: BangBangPlan | None = None) -> Cont
     robot = _paper_robot()
     plan = _paper_plan() if plan is None else plan
     model = Diagonal(PAPER_M_HAT, plan.path.a)
-    return SCHEMES[scheme](plan, Gains.paper(2), model, robot.torque_min, robot.torque_max)
+    limits = Limits.torque_only(robot.torque_min, robot.torque_max)
+    return SCHEMES[scheme](plan, Gains.paper(2), model, limits)
+
+
+def controller_snapshot(ctrl: Controller) -> dict[str, Any]:
+    """Every attribute of ``ctrl`` as it is now, to compare after a run: arrays copied, numbers
+    and strings as they are, its kernels' (``FastLaw``) attributes one level down the same way,
+    any other object by identity."""
+
+    def one(value: Any, deep: bool) -> Any:
+        if isinstance(value, np.ndarray):
+            return ("array", value.copy())
+        if value is None or isinstance(value, bool | int | float | str):
+            return ("value", value)
+        if deep and hasattr(value, "__dict__") and type(value).__name__ == "FastLaw":
+            return ("kernel", id(value), {k: one(v, False) for k, v in vars(value).items()})
+        return ("object", id(value))
+
+    return {k: one(v, True) for k, v in vars(ctrl).items()}
+
+
+def assert_same_snapshot(before: dict[str, Any], after: dict[str, Any], where: str = "") -> None:
+    """``after`` is ``before`` attribute by attribute (arrays bit for bit, NaN equal to NaN)."""
+
+    def same(a: Any, b: Any, name: str) -> None:
+        assert a[0] == b[0], name
+        if a[0] == "array":
+            np.testing.assert_array_equal(a[1], b[1], err_msg=name)
+        elif a[0] == "kernel":
+            assert a[1] == b[1], name
+            assert a[2].keys() == b[2].keys(), name
+            for k in a[2]:
+                same(a[2][k], b[2][k], f"{name}.{k}")
+        else:
+            assert a[1] == b[1] or (a[1] != a[1] and b[1] != b[1]), name
+
+    assert before.keys() == after.keys(), where
+    for name in before:
+        same(before[name], after[name], f"{where}{name}")
 
 
 @cache

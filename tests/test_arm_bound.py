@@ -21,6 +21,7 @@ from timescale.control.kernels import arm_limits, arm_project, arm_rate, braking
 from timescale.exceptions import SettingsError
 from timescale.model.nominal import Diagonal
 from timescale.plan.bang_bang import plan_bang_bang
+from timescale.plan.limits import Limits
 from timescale.plan.path import LinePath
 from timescale.sim.simulator import simulate
 
@@ -77,9 +78,8 @@ def _paper(scheme: str, bound: ArmBound | None):
     path = LinePath.between(np.zeros(2), np.full(2, math.pi / 4))
     plan = plan_bang_bang(path, PAPER_M_HAT, robot.torque_min, robot.torque_max)
     model = Diagonal(PAPER_M_HAT, path.a)
-    ctrl = SCHEMES[scheme](
-        plan, Gains.paper(2), model, robot.torque_min, robot.torque_max, arm_bound=bound
-    )
+    limits = Limits.torque_only(robot.torque_min, robot.torque_max)
+    ctrl = SCHEMES[scheme](plan, Gains.paper(2), model, limits, arm_bound=bound)
     return robot, ctrl
 
 

@@ -35,6 +35,7 @@ from timescale.exceptions import SettingsError
 from timescale.model.nominal import Diagonal
 from timescale.model.robot import Robot
 from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
+from timescale.plan.limits import Limits
 from timescale.plan.path import LinePath
 from timescale.sim.result import SimulationResult
 from timescale.sim.simulator import simulate
@@ -55,7 +56,23 @@ def _plan() -> BangBangPlan:
 
 def _ctrl(scheme: str, plan: BangBangPlan | None = None) -> Controller:
     plan = _plan() if plan is None else plan
-    return SCHEMES[scheme](plan, GAINS, Diagonal(M_HAT, plan.path.a), TMIN, TMAX)
+    return SCHEMES[scheme](
+        plan, GAINS, Diagonal(M_HAT, plan.path.a), Limits.torque_only(TMIN, TMAX)
+    )
+
+
+@pytest.mark.parametrize("scheme", sorted(SCHEMES))
+def test_constructors_take_limits_and_refuse_the_old_torque_arrays(scheme: str) -> None:
+    """Every scheme's constructor takes ``limits: Limits`` (saturating at its torque limits,
+    eq. (2)), and the old ``(torque_min, torque_max)`` arrays are refused with a SettingsError
+    naming ``limits`` and the way to write them, before the second array is read as parts."""
+    ctrl = _ctrl(scheme)
+    np.testing.assert_array_equal(ctrl.saturate(np.array([-99.0, 99.0, 0.5])), [-30.0, 10.0, 0.5])
+    plan = _plan()
+    with pytest.raises(SettingsError, match=r"limits.*Limits\.torque_only") as err:
+        SCHEMES[scheme](plan, GAINS, Diagonal(M_HAT, plan.path.a), TMIN, TMAX)
+    assert err.value.value == TMIN.tolist()
+    assert len(str(err.value).splitlines()) == 1
 
 
 def _rng(seed: int) -> np.random.Generator:
@@ -321,7 +338,7 @@ def test_time_scaling_with_inactive_limits_keeps_c_at_one(paper_robot: Robot) ->
     big = np.full(2, 1e5)
     runs = {}
     for cls in (TimeScalingController, TrackingController):
-        ctrl = cls(slow, Gains.paper(2), Diagonal(m_hat, path.a), -big, big)
+        ctrl = cls(slow, Gains.paper(2), Diagonal(m_hat, path.a), Limits.torque_only(-big, big))
         runs[cls.scheme] = simulate(paper_robot, ctrl, 1.5, dt=2e-4)
     ts = runs["time_scaling"]
     assert slow.duration > 1.0
@@ -356,8 +373,7 @@ def test_dahl_nielsen_profile_is_the_plans_velocity_squared(paper_plan: BangBang
         paper_plan,
         Gains.paper(2),
         Diagonal(np.array([2.0, 0.1]), paper_plan.path.a),
-        -np.array([45.0, 4.0]),
-        np.array([45.0, 4.0]),
+        Limits.torque_only(-np.array([45.0, 4.0]), np.array([45.0, 4.0])),
     )
     ts = math.sqrt((math.pi / 4) / 22.5)
     sds = 22.5 * ts
@@ -570,8 +586,6 @@ V_LIMIT = 2.0
 def _coasting_paper(limits_in_controller: bool, scheme: str = "time_scaling", **kw: Any):
     from conftest import PAPER_M_HAT, _paper_robot
 
-    from timescale.plan.limits import Limits
-
     robot = _paper_robot()
     path = LinePath.between(np.zeros(2), np.full(2, math.pi / 4))
     limits = Limits(robot.torque_min, robot.torque_max, np.full(2, V_LIMIT), np.full(2, math.inf))
@@ -731,6 +745,7 @@ def test_next_sample_interval_puts_the_next_samples_velocity_on_the_limit() -> N
 
     robot, plan, ctrl = _coasting_paper(True)
     loop = SampledController(ctrl, period=1e-3)
+    ctrl = loop.controller  # the copy the loop drives
     assert ctrl.period == 1e-3
     t = 0.5 * (plan.t_switch + plan.t_brake)
     loop.t0 = t
@@ -758,8 +773,6 @@ def test_acceleration_limits_cap_the_reference_acceleration() -> None:
     accelerates at 15 and the time-scaling reference's σ̈ = c̈ s + γ stays within ±15 at every
     law evaluation (continuous mode), though the torque interval would allow more."""
     from conftest import PAPER_M_HAT, _paper_robot
-
-    from timescale.plan.limits import Limits
 
     robot = _paper_robot()
     path = LinePath.between(np.zeros(2), np.full(2, math.pi / 4))

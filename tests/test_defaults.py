@@ -39,6 +39,7 @@ from timescale.experiment import Task, prepare, run
 from timescale.model.nominal import Diagonal
 from timescale.model.robot import Robot
 from timescale.plan.bang_bang import BangBangPlan
+from timescale.plan.limits import Limits
 from timescale.plan.path import LinePath
 from timescale.sim.result import SimulationResult
 
@@ -288,7 +289,8 @@ def test_a_part_is_a_term_of_the_law(paper_plan: BangBangPlan, paper_robot: Robo
     (integral action) is refused by a scheme that cannot integrate it, naming the part."""
     model = Diagonal(paper_plan.m_hat, paper_plan.path.a)
     b_hat = np.array([0.3, -0.2])
-    args = (paper_plan, Gains.paper(2), model, paper_robot.torque_min, paper_robot.torque_max)
+    limits = Limits.torque_only(paper_robot.torque_min, paper_robot.torque_max)
+    args = (paper_plan, Gains.paper(2), model, limits)
     bare = TrackingController(*args)
     pushed = TrackingController(
         *args, parts=(FrictionCompensation(b_hat, np.zeros(2), 1e-5, 1e-2),)

@@ -21,6 +21,7 @@ from timescale.exceptions import JointNameError, SettingsError
 from timescale.model.nominal import MODELS, Full, make_model, with_payload
 from timescale.model.robot import Robot
 from timescale.plan.bang_bang import BangBangPlan, estimate_nominal_inertia, plan_bang_bang
+from timescale.plan.limits import Limits
 from timescale.plan.path import LinePath
 
 #: (arm, start, goal): the paper's task, a UR5 move with joints moving backwards (a_i < 0) and
@@ -127,7 +128,8 @@ def test_cdd_interval_equals_brute_force_set(
     plan, m_hat, gains = _setup(name, robot)
     a, b = plan.path.a, plan.path.b
     nominal = make_model(model, m_hat, a, robot, friction)
-    ctrl = TimeScalingController(plan, gains, nominal, robot.torque_min, robot.torque_max)
+    limits = Limits.torque_only(robot.torque_min, robot.torque_max)
+    ctrl = TimeScalingController(plan, gains, nominal, limits)
     terms = _model_terms(name, model, friction, robot, m_hat, a)
     rng = np.random.default_rng(abs(hash((name, model, friction))) % 2**32)
     noise = 0.2 * np.min(robot.torque_max) / np.max(gains.kp)  # feedback of ~20 % of a limit
@@ -179,9 +181,8 @@ def test_paper_interval_at_t0_is_the_papers_closed_form(paper_robot: Robot) -> N
     plan, m_hat, gains = _setup("paper", paper_robot)
     for model in ("diagonal", "diagonal+gravity"):
         nominal = make_model(model, m_hat, plan.path.a, paper_robot)
-        ctrl = TimeScalingController(
-            plan, gains, nominal, paper_robot.torque_min, paper_robot.torque_max
-        )
+        limits = Limits.torque_only(paper_robot.torque_min, paper_robot.torque_max)
+        ctrl = TimeScalingController(plan, gains, nominal, limits)
         lo, hi = ctrl.cdd_interval(0.0, np.zeros(2), np.zeros(2), np.array([1.0, 0.0]))
         assert lo == pytest.approx(-45.0, abs=1e-9)
         assert hi == pytest.approx(0.0, abs=1e-9)
@@ -215,9 +216,8 @@ def test_gravity_model_holds_the_arm_at_rest(paper_robot: Robot) -> None:
         ("diagonal", np.zeros(2)),
     ):
         nominal = make_model(model, m_hat, plan.path.a, paper_robot)
-        ctrl = TimeScalingController(
-            plan, gains, nominal, paper_robot.torque_min, paper_robot.torque_max
-        )
+        limits = Limits.torque_only(paper_robot.torque_min, paper_robot.torque_max)
+        ctrl = TimeScalingController(plan, gains, nominal, limits)
         tau, _ = ctrl.law(t, goal, np.zeros(2), np.array([1.0, 0.0]))
         np.testing.assert_allclose(tau, expected, atol=1e-9)
 

@@ -25,6 +25,7 @@ from timescale.experiment import Report, Task, make_controller, prepare, run
 from timescale.model.catalogue import load_robot
 from timescale.model.chain import serial_chain
 from timescale.model.robot import Robot
+from timescale.plan.limits import Limits
 from timescale.sim.simulator import simulate
 from timescale.studies.paper import paper_task
 
@@ -135,8 +136,7 @@ def test_unactuated_frictionless_arm_conserves_energy(name: str) -> None:
         plan,
         gains,
         make_controller("tracking", plan, gains, m_hat, robot).model,
-        robot.torque_min,
-        robot.torque_max,
+        Limits.torque_only(robot.torque_min, robot.torque_max),
     )
     r = simulate(robot, free, 1.0, dt=1e-4, q0=q0, v0=np.zeros(robot.n))
     assert np.all(r.tau == 0.0)

@@ -28,6 +28,7 @@ from timescale.model.catalogue import load_robot
 from timescale.model.nominal import Diagonal
 from timescale.model.robot import Robot
 from timescale.plan.bang_bang import plan_bang_bang
+from timescale.plan.limits import Limits
 from timescale.plan.path import LinePath
 from timescale.sim.plant import PinocchioPlant, make_plant
 from timescale.sim.result import SimulationResult
@@ -64,8 +65,7 @@ def open_loop(robot: Robot, q0: np.ndarray, tau: Callable[[float], np.ndarray]) 
         plan,
         Gains(np.ones(robot.n), np.ones(robot.n)),
         Diagonal(np.ones(robot.n), path.a),
-        robot.torque_min,
-        robot.torque_max,
+        Limits.torque_only(robot.torque_min, robot.torque_max),
     )
     ctrl.torque_of_time = tau
     return ctrl

@@ -22,6 +22,7 @@ from timescale.exceptions import ConfigurationError, SettingsError
 from timescale.model.nominal import Diagonal
 from timescale.model.robot import Robot
 from timescale.plan.bang_bang import BangBangPlan
+from timescale.plan.limits import Limits
 from timescale.sim.result import SimulationResult
 from timescale.sim.simulator import simulate
 
@@ -32,7 +33,8 @@ PAPER_PEAK = (0.01, 0.001)
 def _ts(plan: BangBangPlan, robot: Robot, kpc: float = 2500.0, kvc: float = 100.0) -> Controller:
     gains = Gains(np.full(2, 4000.0), np.full(2, 10.0), kpc=kpc, kvc=kvc)
     model = Diagonal(np.array([2.0, 0.1]), plan.path.a)
-    return TimeScalingController(plan, gains, model, robot.torque_min, robot.torque_max)
+    limits = Limits.torque_only(robot.torque_min, robot.torque_max)
+    return TimeScalingController(plan, gains, model, limits)
 
 
 @pytest.mark.parametrize("rate", [1000.0, 5000.0])

@@ -20,6 +20,7 @@ from timescale.experiment import Report, Task, run
 from timescale.model.nominal import Diagonal
 from timescale.model.robot import Robot
 from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
+from timescale.plan.limits import Limits
 from timescale.plan.path import LinePath
 from timescale.sim.result import SimulationResult
 from timescale.sim.simulator import simulate
@@ -68,8 +69,7 @@ def _zero_ctrl(robot: Robot, cls: type[ZeroTorque] = ZeroTorque) -> ZeroTorque:
         plan,
         Gains(np.ones(robot.n), np.ones(robot.n)),
         Diagonal(np.ones(robot.n), path.a),
-        robot.torque_min,
-        robot.torque_max,
+        Limits.torque_only(robot.torque_min, robot.torque_max),
     )
 
 
@@ -212,8 +212,7 @@ def test_zero_length_motion_holds_the_start(paper_robot: Robot) -> None:
             plan,
             Gains.paper(2),
             Diagonal(np.array([2.0, 0.1]), path.a),
-            paper_robot.torque_min,
-            paper_robot.torque_max,
+            Limits.torque_only(paper_robot.torque_min, paper_robot.torque_max),
         )
         r = simulate(paper_robot, ctrl, 0.1, dt=2e-4)
         np.testing.assert_array_equal(r.q, 0.0, err_msg=scheme)

@@ -356,6 +356,20 @@ class ArmBound:
         return int(self.inertia.size)
 
 
+def check_limits_argument(limits: Any) -> None:
+    """Refuse a constructor's ``limits`` that is not a :class:`~timescale.plan.limits.Limits`,
+    before anything reads it or the ``parts`` after it: the constructors took
+    ``(torque_min, torque_max)`` there once, and that form would land the second array in
+    ``parts``."""
+    if not isinstance(limits, Limits):
+        shown = np.asarray(limits).tolist() if isinstance(limits, np.ndarray | list) else limits
+        raise SettingsError(
+            "limits",
+            shown,
+            "expected a Limits (torque limits alone: Limits.torque_only(torque_min, torque_max))",
+        )
+
+
 class Controller(ABC):
     """Base of the three schemes: the law, its internal state, and saturation.
 
@@ -365,6 +379,11 @@ class Controller(ABC):
     into the kernel's arrays and call it. A scheme declares its kernel (``kernel_scheme``), its
     reference and its initial state; a subclass may give a :meth:`law` of its own (then
     :meth:`torque` evaluates it, and it keeps no internal state of its own).
+
+    ``limits`` (:class:`~timescale.plan.limits.Limits`) are the torque limits of eq. (2) the
+    command saturates at, and the velocity and acceleration limits the reference keeps to;
+    torque limits alone are ``Limits.torque_only(torque_min, torque_max)`` (the constructors
+    took the two arrays once: they now refuse them with a one-line error saying this).
 
     ``parts`` (:class:`~timescale.control.arrival.ArrivalPart`) are the arrival stage's terms,
     each packed into the kernel's arrays by the part itself. A part with a state of its own
@@ -386,11 +405,11 @@ class Controller(ABC):
         plan: Plan,
         gains: Gains,
         model: NominalModel,
-        torque_min: np.ndarray | Limits,
-        torque_max: np.ndarray | None = None,
+        limits: Limits,
         parts: tuple[ArrivalPart, ...] = (),
         arm_bound: ArmBound | None = None,
     ) -> None:
+        check_limits_argument(limits)
         self.parts = tuple(parts)
         names = [p.name for p in self.parts]
         if len(set(names)) != len(names):
@@ -411,12 +430,6 @@ class Controller(ABC):
         self.kp = self.gains.kp
         self.kv = self.gains.kv
         self.model = model
-        if isinstance(torque_min, Limits):
-            limits = torque_min
-        else:
-            if torque_max is None:
-                raise SettingsError("torque_max", None, "give torque_max with torque_min")
-            limits = Limits.torque_only(torque_min, torque_max)
         if limits.n != n:
             raise SettingsError("limits", limits.n, f"expected limits for {n} joints")
         #: the torque, velocity and acceleration limits (inf: none)

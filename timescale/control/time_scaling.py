@@ -88,7 +88,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 import timescale.control.kernels as K
-from timescale.control.base import Controller
+from timescale.control.base import Controller, check_limits_argument
 from timescale.exceptions import SettingsError
 
 if TYPE_CHECKING:
@@ -116,20 +116,18 @@ class TimeScalingController(Controller):
         plan: Plan,
         gains: Gains,
         model: NominalModel,
-        torque_min: np.ndarray | Limits,
-        torque_max: np.ndarray | None = None,
+        limits: Limits,
         parts: Sequence[ArrivalPart] = (),
         arm_bound: ArmBound | None = None,
     ) -> None:
+        check_limits_argument(limits)  # before the parts are read
         parts = tuple(parts)
         steering = [p for p in parts if p.steers]
         if len(steering) > 1:
             raise SettingsError(
                 "arrival", [p.name for p in steering], "at most one part may replace eq. (35)"
             )
-        super().__init__(
-            plan, gains, model, torque_min, torque_max, parts=parts, arm_bound=arm_bound
-        )
+        super().__init__(plan, gains, model, limits, parts=parts, arm_bound=arm_bound)
 
     def initial_state(self) -> np.ndarray:
         z = np.zeros(self.n_states)

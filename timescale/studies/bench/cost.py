@@ -38,6 +38,7 @@ def _hold_controller(
     Used to measure what the simulator itself costs per dynamics evaluation.
     """
     from timescale.control.tracking import TrackingController
+    from timescale.plan.limits import Limits
 
     held = np.clip(tau, tmin, tmax)
 
@@ -50,7 +51,7 @@ def _hold_controller(
         def saturate(self, tau: np.ndarray) -> np.ndarray:
             return tau
 
-    return Hold(plan, gains, model, tmin, tmax)
+    return Hold(plan, gains, model, Limits.torque_only(tmin, tmax))
 
 
 def _per_call(
