@@ -82,7 +82,7 @@ def main(out: Path) -> None:
     #    that the paper helpers (reproduction_rows, format_table) can build the table.
     task = paper_task(robot)
     summary = make_summary(task, plan, m_hat, gains, results)
-    report = Report(task, plan, m_hat, gains, results, summary)
+    report = Report(task, plan, m_hat, gains, results, summary, nominal_plan=plan)
     print()
     print(format_table(reproduction_rows(report)))
 

@@ -234,7 +234,7 @@ def _simulate(arm: Arm, extra: float = 0.5, settle: bool = False) -> Report:
     ctrl = make_controller("time_scaling", plan, gains, m_hat, robot, task.model)
     stop = _settled(plan.path.goal, _goal_band(robot, gains))
     result = simulate(robot, ctrl, plan.duration + extra, dt=dt, stop=stop)
-    return Report(task, plan, m_hat, gains, {"time_scaling": result})
+    return Report(task, plan, m_hat, gains, {"time_scaling": result}, nominal_plan=plan)
 
 
 #: how long the arm stays in the goal band before a settling run ends [s]

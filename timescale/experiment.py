@@ -208,16 +208,22 @@ PLANS = ("nominal", "optimum")
 
 @dataclass(frozen=True, eq=False)
 class Report:
-    """What :func:`run` returns: the plan, the series per scheme and the JSON summary."""
+    """What :func:`run` returns: the plan the controllers followed, the series per scheme and
+    the JSON summary."""
 
     task: Task
-    plan: NominalPlan
+    #: the plan tracking and time scaling followed: the nominal plan, or the exact-model
+    #: optimum under ``plan="optimum"`` (Dahl–Nielsen follows the nominal plan always: ``plans``)
+    plan: Plan
     nominal_inertia: np.ndarray
     gains: Gains
     results: dict[str, SimulationResult] = field(default_factory=dict)
     summary: dict[str, Any] = field(default_factory=dict)
-    #: the plan each scheme followed (``plan`` itself, or the optimum under ``plan="optimum"``)
+    #: the plan each scheme followed
     plans: dict[str, Plan] = field(default_factory=dict)
+    #: the nominal plan (m̂'s time optimum, the summary's ``plan``): ``plan`` itself unless
+    #: ``plan="optimum"``
+    nominal_plan: NominalPlan = field(kw_only=True)
 
 
 def task_waypoints(task: Task) -> np.ndarray:
@@ -1184,7 +1190,7 @@ def report(task: Task, prepared: Setup, results: dict[str, SimulationResult]) ->
     for scheme, block in summary["schemes"].items():
         block["verdict"] = verdict(task, gains, results[scheme], prepared.duration)
     plans = {scheme: c.plan for scheme, c in prepared.controllers.items()}
-    return Report(task, plan, m_hat, gains, results, summary, plans)
+    return Report(task, prepared.followed, m_hat, gains, results, summary, plans, nominal_plan=plan)
 
 
 def run(

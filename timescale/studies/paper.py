@@ -96,7 +96,7 @@ def paper_task(
 
 def our_numbers(report: Report) -> dict[str, float]:
     """Our values of :data:`PAPER_NUMBERS`, from a run of :func:`paper_task`."""
-    plan = report.plan
+    plan = report.nominal_plan
     ours: dict[str, float] = {
         "t_switch": plan.t_switch,
         "t_final": plan.duration,

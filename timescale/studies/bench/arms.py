@@ -395,7 +395,7 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
                     "ratio": None if ttg is None or not optimum else ttg / optimum,
                     "optimum_at_band": at_band,
                     "ratio_at_band": None if ttg is None or not at_band else ttg / at_band,
-                    "t_final": report.plan.duration,
+                    "t_final": report.nominal_plan.duration,
                     "dt": report.summary["dt"],
                     "simulated": float(res.t[-1]),
                     "seconds": wall / len(schemes),
