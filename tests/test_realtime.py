@@ -114,6 +114,7 @@ def test_step_runs_the_law_on_its_own_clock(paper_robot: Robot, paper_plan: Bang
     updates by advance; reset() starts over."""
     ctrl = _ts(paper_plan, paper_robot)
     loop = SampledController(ctrl, period=2e-3)
+    ctrl = loop.controller  # the copy the loop drives
     q, v = paper_plan.path.start.copy(), np.zeros(2)
     first = loop.step(q, v)
     np.testing.assert_array_equal(first, ctrl.saturate(ctrl.law(0.0, q, v, np.array([1, 0.0]))[0]))
@@ -131,6 +132,30 @@ def test_step_runs_the_law_on_its_own_clock(paper_robot: Robot, paper_plan: Bang
     loop.reset()
     assert loop.samples == 0 and loop.t is None
     np.testing.assert_array_equal(loop.step(q, v), first)
+
+
+def test_sampled_controller_leaves_the_controller_it_is_given_as_it_was(
+    paper_robot: Robot, paper_plan: BangBangPlan
+) -> None:
+    """SampledController drives a copy: after construction and ticks, every attribute of the
+    controller given (state, clock, period, last command, its kernel's arrays) is as before;
+    the copy's torques are those the given controller gives when driven itself at the same
+    period (``copy=False``) on the same measurements, bit for bit."""
+    from conftest import assert_same_snapshot, controller_snapshot
+
+    ctrl = _ts(paper_plan, paper_robot)
+    before = controller_snapshot(ctrl)
+    loop = SampledController(ctrl, period=1e-3)
+    assert loop.controller is not ctrl and loop.controller.period == 1e-3
+    q, v = paper_plan.path.start.copy(), np.zeros(2)
+    meas = [(q + 2e-3 * k, v + 0.05 * k) for k in range(8)]
+    taus = [loop.step(qk, vk) for qk, vk in meas]
+    assert_same_snapshot(before, controller_snapshot(ctrl))
+    assert ctrl.period is None
+    itself = SampledController(ctrl, period=1e-3, copy=False)
+    assert itself.controller is ctrl and ctrl.period == 1e-3
+    for (qk, vk), tau in zip(meas, taus, strict=True):
+        np.testing.assert_array_equal(itself.step(qk, vk), tau)
 
 
 def test_done_needs_the_goal_rest_and_the_end_of_the_plan(

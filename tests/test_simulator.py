@@ -406,3 +406,27 @@ def test_plan_uses_the_arm_limits(arm_report: ArmReport) -> None:
     assert np.all(accel <= plan.limits.accel_max * (1 + 1e-12))
     accel_gap = np.abs(accel - plan.limits.accel_max) / plan.limits.accel_max
     assert min(gap.min(), accel_gap.min()) < 1e-9, (gap, accel_gap)
+
+
+# ---- the controller given is left as it was -----------------------------------------------------
+@pytest.mark.parametrize("rate", [None, 1000.0], ids=["continuous", "sampled"])
+@pytest.mark.parametrize("scheme", sorted(SCHEMES))
+def test_simulate_leaves_the_controller_it_is_given_as_it_was(
+    paper_robot: Robot, scheme: str, rate: float | None
+) -> None:
+    """simulate drives a copy of the controller: every attribute of the one given (its state and
+    clock, last command, period, velocity-bound rate, counters, its kernel's arrays) is the same
+    after a run as before, even with a state of its own from ticks before the run; and the run
+    starts from z(t_0) regardless: the same series, bit for bit, as a fresh controller's."""
+    from conftest import assert_same_snapshot, controller_snapshot, make_paper_controller
+
+    ctrl = make_paper_controller(scheme)
+    q0 = ctrl.path.start
+    for k in range(3):  # a state and a clock of its own
+        ctrl.torque(1e-3 * k, q0 + 1e-3 * k, np.full(2, 0.1))
+    before = controller_snapshot(ctrl)
+    ran = simulate(paper_robot, ctrl, 0.05, dt=2e-4, rate=rate)
+    assert_same_snapshot(before, controller_snapshot(ctrl), f"{scheme}: ")
+    fresh = simulate(paper_robot, make_paper_controller(scheme), 0.05, dt=2e-4, rate=rate)
+    for name in ("q", "v", "tau", "tau_cmd", "path_parameter"):
+        np.testing.assert_array_equal(getattr(ran, name), getattr(fresh, name), err_msg=name)

@@ -259,6 +259,7 @@ def _ticks_agree(
     from timescale.control.sampled import SampledController
 
     loop = SampledController(fast, period)
+    fast = loop.controller  # the copy the loop drives
     ref.period = period
     plan = fast.plan
     z = ref.initial_state()
@@ -415,12 +416,19 @@ def test_integral_action_runs_on_the_kernels(paper_robot: Robot) -> None:
 
         lean, numpy = _pair(run)
         _assert_same(lean, numpy)
-        if rate is not None:  # the run reached the integrating phase: ξ moved
-            assert np.any(ctrls[0].state[2:] != 0.0)
-            np.testing.assert_array_equal(ctrls[0].state, ctrls[1].state)
+        if rate is not None:  # the run reached the integrating phase: ξ moved, so the command
+            # differs from that of the same run without integral action (simulate drives a copy
+            # of the controller: its state is not read back here)
+            plain = make_controller(
+                "time_scaling", plan, gains, m_hat, paper_robot, task.model, arrival=Arrival()
+            )
+            assert "integral" not in {p.name for p in plain.parts}
+            without = simulate(paper_robot, plain, 0.8, rate=rate)
+            assert np.any(lean.tau_cmd != without.tau_cmd)
     # one tick of a settled arm near the goal after t_f: ξ̇ = e_p exactly
     ctrl = make()
     loop = SampledController(ctrl, 1e-3, t0=plan.duration + 0.1)
+    ctrl = loop.controller  # the copy the loop drives
     sf, goal = plan.path.sf, plan.path.goal
     q = goal + np.array([2e-3, -1e-3])
     v = np.zeros(2)

@@ -17,6 +17,7 @@ reference the schemes generate online (:func:`velocity_interval`, :func:`next_sa
 
 from __future__ import annotations
 
+import copy
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -535,6 +536,20 @@ class Controller(ABC):
         return np.minimum(np.maximum(tau, self.torque_min), self.torque_max)
 
     # ---- the stateful, sampled use ----------------------------------------------------------
+    def copy(self) -> Controller:
+        """An independent controller of the same settings (plan, gains, model, limits, parts,
+        arm bound, period, velocity rate), at z(t_0): what :func:`~timescale.sim.simulator.simulate`
+        and :class:`~timescale.control.sampled.SampledController` drive, so that the controller
+        they are given is left as it was. The settings are shared (none is changed by a run);
+        the state, the last command and the kernel's arrays are its own."""
+        new = copy.copy(self)
+        new.last_command = self.last_command.copy()
+        new._fast = None
+        if self._kernel is not None:
+            new._kernel = FastLaw(new, self._kernel.scheme)
+        new.reset()
+        return new
+
     def reset(self) -> None:
         """Forget the internal state and the clock: back to z(t_0)."""
         self._t = None

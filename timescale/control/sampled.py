@@ -49,6 +49,7 @@ same object, so what is simulated is what runs on the robot.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -64,11 +65,15 @@ class SampledController:
     """A controller sampled every ``period`` seconds, with its clock and internal state inside.
 
     Args:
-        controller: any scheme; this object owns it (``reset`` resets it).
+        controller: any scheme; this object drives a copy of it (:meth:`Controller.copy
+            <timescale.control.base.Controller.copy>`, :attr:`controller`), so the one given is
+            left as it was.
         period: control period T [s] (default 1 ms, i.e. 1 kHz).
         goal_tol: :attr:`done` needs max_i |q_goal,i − q_i| ≤ goal_tol [rad or m].
         rest_tol: and max_i |q̇_i| ≤ rest_tol [rad/s or m/s].
         t0: the clock at the first :meth:`step` [s], the plan's t_0 = 0 by default.
+        copy: False drives ``controller`` itself (the simulator's loops, which drive a copy of
+            their own already).
 
     Raises:
         SettingsError: a non-positive or non-finite period or tolerance.
@@ -81,12 +86,16 @@ class SampledController:
         goal_tol: float = 1e-3,
         rest_tol: float = 1e-2,
         t0: float = 0.0,
+        copy: bool = True,
     ) -> None:
         for name, val in (("period", period), ("goal_tol", goal_tol), ("rest_tol", rest_tol)):
             if not (isinstance(val, int | float) and math.isfinite(val) and val > 0):
                 raise SettingsError(name, val, "must be positive and finite")
         if not math.isfinite(t0):
             raise SettingsError("t0", t0, "must be finite")
+        if copy:
+            controller = controller.copy()
+        #: the controller this loop drives (its state, last command, counters)
         self.controller = controller
         self.period = float(period)
         # the controller's bounds on the reference look one period ahead (velocity limits)
@@ -102,7 +111,7 @@ class SampledController:
 
     @classmethod
     def at_rate(
-        cls, controller: Controller, rate: float = DEFAULT_RATE, **kw: float
+        cls, controller: Controller, rate: float = DEFAULT_RATE, **kw: Any
     ) -> SampledController:
         """The same, given the rate [Hz] instead of the period."""
         if not (math.isfinite(rate) and rate > 0):

@@ -122,7 +122,7 @@ def ready(controller: Controller, grid: Schedule) -> SampledController | None:
     controller.velocity_rate = velocity_rate_for(
         grid.dt if continuous else None, controller.plan.duration
     )
-    return None if continuous else SampledController(controller, period=grid.period)
+    return None if continuous else SampledController(controller, grid.period, copy=False)
 
 
 class Noise:

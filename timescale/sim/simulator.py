@@ -84,7 +84,8 @@ def simulate(
 
     Args:
         robot: the plant: its Pinocchio model, friction and torque limits.
-        controller: any scheme; it is reset first.
+        controller: any scheme; the run drives a copy of it (:meth:`Controller.copy
+            <timescale.control.base.Controller.copy>`), so the one given is left as it was.
         duration: simulated time [s], rounded up to whole steps (and control periods).
         dt: RK4 step [s]. In sampled mode it is shrunk so a control period is whole steps.
         rate: control rate [Hz]; None evaluates the law continuously.
@@ -112,6 +113,7 @@ def simulate(
     grid = schedule(duration, dt, rate)
     n = robot.n
     q, v = start_state(controller, n, q0, v0)
+    controller = controller.copy()  # the run's own: the one given is left as it was
     sim_plant = make_plant(robot, plant)
     if rate is None and not sim_plant.continuous:
         raise SettingsError(
