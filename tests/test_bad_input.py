@@ -351,6 +351,14 @@ CASES = [
         for label, value in (("negative", -0.1), ("one", 1.0), ("nan", math.nan))
     ],
     # ---- settings --------------------------------------------------------------------------
+    Case(  # the arrival's friction part would drop it without a word
+        "model_friction_with_arrival_friction",
+        SettingsError,
+        "model_friction: the arrival's friction part .* ask for one of them",
+        _paper(model_friction=True),
+        _cli_paper("--goal", GOAL, "--model", "full", "--model-friction"),
+        cli_match="--model-friction: the arrival's friction part",
+    ),
     Case("s0_zero", SettingsError, "s0", _paper(s0=0.0), None),  # s0 is not a CLI option
     Case("s0_negative", SettingsError, "s0", _paper(s0=-1.0), None),
     Case(

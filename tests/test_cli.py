@@ -6,7 +6,8 @@ Two arms are used:
 
 * ``two_link_direct_drive`` by name (the paper's arm, vertical: its ±45/±4 N m limits are the
   paper's); the paper's controller has no gravity term and stops 0.009 rad short under gravity
-  (README), so the goal-band runs add ``--model diagonal+gravity --model-friction``;
+  (README), so the goal-band runs add ``--model diagonal+gravity`` (the default arrival's
+  friction part compensates the URDF friction);
 * ``flat_arm``, a URDF written by the test, whose two revolute joints turn about the vertical
   axis, with ``<dynamics>`` damping and Coulomb friction: gravity does no work, so the paper's
   plain controller brings it to rest inside the friction dead band |k_p,i e_i| <= f_C,i.
@@ -151,8 +152,7 @@ def test_robots_lists_the_project_and_example_robot_data_arms() -> None:
 # ---- run: one run per robot, every output file ------------------------------------------------
 RUNS = {
     "name": (
-        ["two_link_direct_drive", "--goal", "pi/4,pi/4"]
-        + ["--model", "diagonal+gravity", "--model-friction"],
+        ["two_link_direct_drive", "--goal", "pi/4,pi/4"] + ["--model", "diagonal+gravity"],
         (math.pi / 4, math.pi / 4),
         PAPER_EFFORT,
     ),

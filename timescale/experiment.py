@@ -134,6 +134,15 @@ class Task:
     ``start_velocity`` [rad/s or m/s] (shape (n,), default at rest): a start while moving. The
     path then leaves the start along q̇₀ (a blended lead-in, :func:`moving_start`) and the plan
     starts at ṡ(0) = |q̇₀|, so the reference's velocity at t = 0 is q̇₀ itself.
+
+    Developer switches (for measurements and the paper's configuration; a user's run leaves
+    them as they are): ``check_gravity`` False skips the check that the arm can hold still
+    along the path (the paper's assumption (3), :func:`check_gravity_margin`); ``derived_limits``
+    False plans under the task's own limits only (the paper's bang-bang s(t)); ``gain_rule``
+    picks the gains' rule when ``gains`` is None; ``s0`` is the start of the path parameter
+    (eq. (5)'s normalisation, NOTES.md; > 0); ``model_friction`` adds the URDF's friction to
+    the ``diagonal+gravity`` and ``full`` models' feedforward, which the arrival's friction part
+    replaces: asking for both is refused (:class:`~timescale.exceptions.SettingsError`).
     """
 
     robot: Robot
@@ -189,6 +198,9 @@ class Task:
         settings.update(kw)
         return cls(robot, start, goal, **settings)
 
+    def __post_init__(self) -> None:
+        check_model_friction(self.model_friction, self.arrival)
+
     def controller(self, scheme: str = "time_scaling") -> Controller:
         """The controller of ``scheme`` that :func:`run` would build for this task (its plan,
         model, gains and limits, :func:`setup`), sampled at ``rate`` (:data:`LOOP_RATE` when
@@ -204,6 +216,19 @@ class Task:
 
 
 PLANS = ("nominal", "optimum")
+
+
+def check_model_friction(model_friction: bool, arrival: Arrival | None) -> None:
+    """Refuse ``model_friction`` with an arrival whose friction part is on: that part
+    compensates the URDF's friction itself and replaces the nominal model's friction term
+    (:func:`make_controller`), so ``model_friction`` would be dropped without a word."""
+    if model_friction and arrival is not None and arrival.friction:
+        raise SettingsError(
+            "model_friction",
+            True,
+            "the arrival's friction part compensates the URDF friction and replaces this "
+            "term: ask for one of them (an arrival without 'friction', or no model friction)",
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -1029,16 +1054,17 @@ def make_controller(
 
     ``limits`` default: the plan's (a :class:`BangBangPlan` carries them), else the robot's
     torque and URDF velocity limits. ``arrival``: its friction and damping parts join every
-    scheme, the others ``time_scaling`` only; its friction part replaces ``model_friction``.
+    scheme, the others ``time_scaling`` only; its friction part replaces ``model_friction``
+    (both at once: SettingsError, :func:`check_model_friction`).
     ``arm``: the viability bound on the true arm (:func:`arm_bound`), None: none.
     """
+    check_model_friction(model_friction, arrival)
     believed = controller_robot or robot
     if limits is None:
         limits = getattr(plan, "limits", None) or Limits.from_robot(robot)
     parts: tuple[ArrivalPart, ...] = ()
     friction = model_friction
     if arrival is not None:
-        friction = model_friction and not arrival.friction
         parts = arrival.build(plan, m_hat, gains, believed, limits.torque_min, limits.torque_max)
         if not SCHEMES[scheme].stateful_parts:  # tracking, Dahl–Nielsen: the terms of their laws
             parts = tuple(p for p in parts if not (p.n_states or p.steers))
