@@ -24,6 +24,7 @@ from timescale import (
     DahlNielsenController,
     Diagonal,
     Gains,
+    Limits,
     LinePath,
     Report,
     TimeScalingController,
@@ -66,11 +67,11 @@ def main(out: Path) -> None:
     #    saturate what they send at the torque limits (eq. 2).
     gains = Gains.paper(2)
     nominal = Diagonal(m_hat, path.a)
-    limits = (robot.torque_min, robot.torque_max)
+    limits = Limits.torque_only(robot.torque_min, robot.torque_max)
     controllers = [
-        TrackingController(plan, gains, nominal, *limits),
-        DahlNielsenController(plan, gains, nominal, *limits),
-        TimeScalingController(plan, gains, nominal, *limits),
+        TrackingController(plan, gains, nominal, limits),
+        DahlNielsenController(plan, gains, nominal, limits),
+        TimeScalingController(plan, gains, nominal, limits),
     ]
 
     # 5. Simulate each on the true arm for 1 s (RK4, dt = 1e-4 s, continuous control as in the
@@ -81,7 +82,7 @@ def main(out: Path) -> None:
     #    that the paper helpers (reproduction_rows, format_table) can build the table.
     task = paper_task(robot)
     summary = make_summary(task, plan, m_hat, gains, results)
-    report = Report(task, plan, m_hat, gains, results, summary)
+    report = Report(task, plan, m_hat, gains, results, summary, nominal_plan=plan)
     print()
     print(format_table(reproduction_rows(report)))
 

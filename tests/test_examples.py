@@ -84,7 +84,7 @@ def test_import_checker_sees_deep_imports() -> None:
         "import timescale.cli\n"
         "from timescale import run\n"
         "def f():\n"
-        "    from timescale.model.robot import load_robot\n"
+        "    from timescale.model.catalogue import load_robot\n"
         "    try:\n"
         "        from timescale import screenshot\n"
         "    except ImportError:\n"
@@ -93,7 +93,7 @@ def test_import_checker_sees_deep_imports() -> None:
     assert _timescale_imports(tree) == [
         ("timescale.cli", [], False),
         ("timescale", ["run"], False),
-        ("timescale.model.robot", ["load_robot"], False),
+        ("timescale.model.catalogue", ["load_robot"], False),
         ("timescale", ["screenshot"], False),
         ("timescale.show.viz", ["screenshot"], True),
     ]
@@ -272,7 +272,7 @@ def test_pick_and_place_plans_and_runs_through_five_waypoints(
     the waypoints in order, from t = 0 to its duration; the blend's
     corners pass within 0.05 rad of their waypoints and it stops at the 180° reversal (with the
     note); the printed durations are those it returns."""
-    from timescale.plan.optimum import toppra_path_duration
+    from timescale.studies.bench.toppra import toppra_path_duration
 
     module = runpy.run_path(str(EXAMPLES / "pick_and_place.py"))
     durations = module["main"]()

@@ -15,7 +15,8 @@ import numpy as np
 
 from timescale.control import Gains
 from timescale.experiment import ALL_SCHEMES, Report, Task
-from timescale.model.robot import Robot, load_robot
+from timescale.model.catalogue import load_robot
+from timescale.model.robot import Robot
 
 ROBOT = "two_link_direct_drive"
 GRAVITY = 9.8
@@ -95,7 +96,7 @@ def paper_task(
 
 def our_numbers(report: Report) -> dict[str, float]:
     """Our values of :data:`PAPER_NUMBERS`, from a run of :func:`paper_task`."""
-    plan = report.plan
+    plan = report.nominal_plan
     ours: dict[str, float] = {
         "t_switch": plan.t_switch,
         "t_final": plan.duration,
