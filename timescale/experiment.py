@@ -1220,6 +1220,221 @@ def run(
     return report(task, prepared, results)
 
 
+@dataclass(frozen=True, eq=False)
+class Retarget:
+    """A new goal mid-run (``timescale run --retarget T:GOAL``): from ``time`` [s] on the run's
+    clock, the goal is ``goal`` [rad or m], shape (n,)."""
+
+    time: float
+    goal: np.ndarray
+
+
+def check_retargets(
+    task: Task, retargets: Sequence[Retarget], what: str = "retarget"
+) -> tuple[Retarget, ...]:
+    """``retargets`` checked against ``task`` before anything is simulated, as a tuple (the
+    messages name ``what`` and the retarget's number, 1 the first).
+
+    Raises:
+        SettingsError: a time that is not finite, ≤ 0, or not before the task's ``duration``
+            (when given); times not in increasing order (refused, not sorted: a list typed out
+            of order is more likely a typo than a wish); a task whose ``stop_at_rest`` would
+            end the run before a retarget.
+        ConfigurationError: a goal of the wrong length, not finite or outside the joint limits
+            (naming the retarget, the joint and the value).
+    """
+    out: list[Retarget] = []
+    last = 0.0
+    for k, item in enumerate(retargets, start=1):
+        t = item.time
+        if not (isinstance(t, int | float) and math.isfinite(t) and t > 0):
+            raise SettingsError(f"{what} {k} time", t, "must be a positive, finite time [s]")
+        if task.duration is not None and t >= task.duration:
+            raise SettingsError(
+                f"{what} {k} time", t, f"not within the run's duration {task.duration:g} s"
+            )
+        if t <= last:
+            raise SettingsError(
+                f"{what} {k} time", t, f"retargets must come in increasing time (after {last:g} s)"
+            )
+        goal = task.robot.check_configuration(item.goal, f"{what} {k} goal")
+        out.append(Retarget(float(t), goal))
+        last = t
+    if out and task.stop_at_rest:
+        raise SettingsError(
+            "stop_at_rest", True, "a run with retargets runs to its end (it may rest before one)"
+        )
+    return tuple(out)
+
+
+def retarget_task(task: Task, q_d: np.ndarray, v_d: np.ndarray, goal: np.ndarray) -> Task:
+    """The task of a retarget: from the reference's state (q_d [rad], q̇_d [rad/s], shape (n,))
+    to ``goal``, the rest of ``task`` as given: a moving start (the lead-in along q̇_d,
+    :func:`moving_start`; at rest where q̇_d = 0), no via points, the path's kind and the
+    duration left to the default (the lead-in is a blend; the run decides how long it goes on).
+    :meth:`LoopController.retarget <timescale.control.loop.LoopController.retarget>` builds the
+    same start from its reference."""
+    moving = bool(np.any(v_d != 0.0))
+    return dataclasses.replace(
+        task,
+        start=np.array(q_d, dtype=float),
+        start_velocity=np.array(v_d, dtype=float) if moving else None,
+        goal=np.array(goal, dtype=float),
+        via=(),
+        path=None,
+        duration=None,
+    )
+
+
+def retarget_optimum(task: Task, path: JointPath) -> float | None:
+    """The exact-model time optimum [s] along ``path`` (a retarget's, from ``task`` =
+    :func:`retarget_task`) under the task's own limits, starting at the path speed
+    ṡ(0) = |q̇_d| (:func:`timescale.plan.optimum.time_optimal_path`, as the summary's
+    ``optimum`` of a start while moving); None where there is none (an InfeasibleError)."""
+    from timescale.plan.optimum import time_optimal_path
+
+    try:
+        opt = time_optimal_path(
+            task.robot, path, limits=task_limits(task), start_speed=start_speed(task)
+        )
+    except InfeasibleError:
+        return None
+    return float(opt.duration)
+
+
+def _segment_progress(
+    progress: Callable[[str, float], None], scheme: str, k: int, segments: int, f: float
+) -> None:
+    """A segment's share ``f`` of its simulation as the share of the whole run (segment k of
+    ``segments``)."""
+    progress(scheme, (k + f) / segments)
+
+
+def run_retargeted(
+    task: Task,
+    retargets: Sequence[Retarget],
+    progress: Callable[[str, float], None] | None = None,
+) -> Report:
+    """:func:`run` with the goal changed mid-motion: at each retarget's time the controller
+    re-plans from its reference's state, as :meth:`LoopController.retarget
+    <timescale.control.loop.LoopController.retarget>` does, and the arm goes on to the new goal.
+
+    Simulated in segments, each scheme on its own: the plant runs with the first plan's
+    controller up to the first retarget (on the run's grid: the first sample at or after its
+    time), then, from the same arm state (q, q̇), with the controller of the plan from the
+    reference's (q_d, q̇_d) at that sample (:func:`retarget_task`, :func:`setup`: the plan,
+    gains, step and limits ``run`` would build for that task), and so on. The same simulator
+    as :func:`run` (continuous or sampled, either plant), so every scheme and mode takes it.
+    The segments are joined into one series per scheme (:func:`timescale.sim.retarget.join`),
+    which the summary and the verdict judge against the last goal. The run lasts to the last
+    retarget plus :func:`default_duration` of its plan (the rule of a run without retargets),
+    or to the task's ``duration`` when given.
+
+    Each scheme's summary block gets ``retargets``: per retarget its ``time`` [s] (the sample
+    it took effect at), ``requested_time`` [s], ``goal``, the new plan's ``t_final`` [s],
+    ``jump`` (the reference's largest position [rad] and velocity [rad/s] jump there, read from
+    the series: :func:`timescale.sim.retarget.jumps`), ``time_to_goal`` (from the retarget to
+    the new goal's ``goal_tol`` band for good, within its segment; None: not there by the next
+    retarget or the end), ``optimum`` (:func:`retarget_optimum`: the exact optimum from the
+    reference's state along the new path) and ``time_to_goal_over_optimum``. The optimum is
+    taken from the reference's state, not the arm's: it is the state the new plan starts from
+    (the arm is a tracking error away, and a minimum time from its own state would be along
+    another path), so the ratio measures the plan and its following, as the run's
+    ``time_to_goal_ratio`` does from the start. ``max_path_deviation`` is the largest over the
+    segments, each against the path it followed, and ``waypoint_times`` the first segment's.
+
+    Raises what :func:`run` and :func:`check_retargets` raise.
+    """
+    from timescale.sim.retarget import join, jumps
+
+    checked = check_retargets(task, retargets)
+    first = setup(dataclasses.replace(task, duration=None))  # the segments set their lengths
+    results: dict[str, SimulationResult] = {}
+    extra: dict[str, dict[str, Any]] = {}
+    K = len(checked) + 1
+    for scheme, ctrl in first.controllers.items():
+        prepared, offset = first, 0.0
+        q0, v0 = None, start_velocity(task)
+        parts: list[tuple[float, SimulationResult]] = []
+        paths = [ctrl.path]
+        moves: list[tuple[Task, Setup]] = []
+        for k in range(K):
+            if k < len(checked):
+                length = checked[k].time - offset
+            elif task.duration is not None:
+                length = task.duration - offset
+            else:
+                length = prepared.duration  # default_duration of the last plan (setup's rule)
+            cb = None if progress is None else partial(_segment_progress, progress, scheme, k, K)
+            res = simulate(
+                task.robot,
+                ctrl,
+                max(length, prepared.dt),
+                dt=prepared.dt,
+                rate=task.rate,
+                q0=q0,
+                v0=v0,
+                measurement_noise=task.measurement_noise,
+                seed=task.seed + k,
+                progress=cb,
+                plant=task.plant,
+            )
+            parts.append((offset, res))
+            if k == len(checked):
+                break
+            offset += float(res.t[-1])  # the retarget's sample, on the run's clock
+            q0, v0 = res.q[-1], res.v[-1]
+            moved = retarget_task(
+                dataclasses.replace(task, schemes=(scheme,)),
+                res.q_ref[-1],
+                res.v_ref[-1],
+                checked[k].goal,
+            )
+            prepared = setup(moved)
+            ctrl = prepared.controllers[scheme]
+            paths.append(ctrl.path)
+            moves.append((moved, prepared))
+        whole = join(parts)
+        results[scheme] = whole
+        records = []
+        for k, (moved, prep) in enumerate(moves):
+            at, seg = parts[k + 1]
+            dq, dv = jumps(whole, at)
+            ttg = seg.time_to_goal(task.goal_tol)  # on the segment's clock: from the retarget
+            opt = retarget_optimum(moved, paths[k + 1])
+            records.append(
+                {
+                    "time": at,
+                    "requested_time": checked[k].time,
+                    "goal": checked[k].goal.tolist(),
+                    "t_final": float(prep.controllers[scheme].plan.duration),
+                    "jump": {"position": dq, "velocity": dv},
+                    "time_to_goal": ttg,
+                    "optimum": opt,
+                    "time_to_goal_over_optimum": None if ttg is None or not opt else ttg / opt,
+                }
+            )
+        extra[scheme] = {
+            "retargets": records,
+            "max_path_deviation": max(
+                r.max_path_deviation(path) for (_, r), path in zip(parts, paths, strict=True)
+            ),
+            "waypoint_times": parts[0][1].waypoint_times(paths[0]),
+            "gains": prepared.gains,
+        }
+    longest = float(max(r.t[-1] for r in results.values()))
+    done = report(task, dataclasses.replace(first, duration=longest), results)
+    for scheme, block in done.summary["schemes"].items():
+        mine = extra[scheme]
+        block["retargets"] = mine["retargets"]
+        if "max_path_deviation" in block:
+            block["max_path_deviation"] = mine["max_path_deviation"]
+            block["waypoint_times"] = mine["waypoint_times"]
+        # the verdict's cause names the gains of the plan the arm ended on
+        block["verdict"] = verdict(task, mine["gains"], results[scheme], longest)
+    return done
+
+
 def run_batch(
     tasks: Sequence[Task], backend: str = "auto", threads: int = 1
 ) -> list[Report | TimescaleError]:
