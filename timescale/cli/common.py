@@ -256,6 +256,8 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
         )
     if kind != "line":  # along waypoints: how close each arm kept to the path, and when
         print(_path_lines(summary), file=out)
+    for line in retarget_lines(summary):
+        print(line, file=out)
     for note in summary.get("notes", []):
         print(f"note: {note}", file=out)
     ratios = [
@@ -295,6 +297,29 @@ def _path_lines(summary: dict[str, Any]) -> str:
     if opt.get("waypoint_times"):
         lines.append(f"{'optimum':14s} at the waypoints: {times(opt['waypoint_times'])} s")
     return "\n".join(lines)
+
+
+def retarget_lines(summary: dict[str, Any]) -> list[str]:
+    """One line per scheme and retarget (the blocks' ``retargets``, ``run --retarget``): when,
+    the new plan's t_f, the reference's jump, the time to the new goal's band over the exact
+    optimum from the reference's state there."""
+    lines = []
+    for name, s in summary["schemes"].items():
+        for r in s.get("retargets", []):
+            ttg, opt = r["time_to_goal"], r["optimum"]
+            ratio = r["time_to_goal_over_optimum"]
+            reached = (
+                f"at the new goal {ttg:.4f} s later"
+                + ("" if ratio is None else f" = {ratio:.3f} × the optimum {opt:.4f} s")
+                if ttg is not None
+                else "never at the new goal before the next retarget or the end"
+            )
+            lines.append(
+                f"{name:14s} retarget at {r['time']:.4f} s to {_vector(r['goal'])}: plan t_f = "
+                f"{r['t_final']:.4f} s, reference jump {r['jump']['position']:.1e} rad, "
+                f"{r['jump']['velocity']:.1e} rad/s; {reached}"
+            )
+    return lines
 
 
 def verdict_lines(summary: dict[str, Any]) -> list[str]:
@@ -580,8 +605,10 @@ def add_optimum(report: Any) -> None:
     for block in report.summary["schemes"].values():
         ttg = block["time_to_goal"]
         block["time_to_goal_ratio"] = (
-            None if ttg is None or opt.duration <= 0 else ttg / opt.duration
-        )
+            None
+            if ttg is None or opt.duration <= 0 or block.get("retargets")
+            else ttg / opt.duration
+        )  # with retargets the goal is another: each retarget has its own ratio
 
 
 def add_output_options(p: argparse.ArgumentParser) -> None:

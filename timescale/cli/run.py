@@ -170,6 +170,28 @@ def _via_points(text: str | None) -> list[np.ndarray]:
     return out
 
 
+def _retargets(items: list[str] | None) -> list[Any]:
+    """``--retarget T:GOAL`` (repeatable): the retargets as typed, T [s] and GOAL
+    comma-separated like ``--goal``; checked against the task by
+    :func:`timescale.experiment.check_retargets`."""
+    from timescale.experiment import Retarget
+
+    out = []
+    for k, item in enumerate(items or [], start=1):
+        when, sep, goal = item.partition(":")
+        if not sep or not when.strip() or not goal.strip():
+            raise SettingsError(
+                f"--retarget {k}",
+                item,
+                "expected T:GOAL, e.g. '0.2:pi/4,0' (T in s, GOAL like --goal)",
+            )
+        t = scalar(f"--retarget {k} time", when.strip())
+        q = floats(f"--retarget {k} goal", goal.strip())
+        assert t is not None and q is not None
+        out.append(Retarget(t, q))
+    return out
+
+
 def _limit_values(option: str, text: str | None, n: int) -> Any:
     """A per-joint limit option: one value or n values, each positive or inf; else SettingsError
     naming the option (the values are checked again, per joint, by the task's Limits)."""
@@ -187,7 +209,7 @@ def _limit_values(option: str, text: str | None, n: int) -> Any:
 def cmd_run(args: argparse.Namespace) -> int:
     """Plan and simulate one motion: the plan first (before the wait), then the summary, the
     verdicts, the files, the two times and one closing line."""
-    from timescale.experiment import run
+    from timescale.experiment import check_retargets, run, run_retargeted
 
     started = time.perf_counter()
     if args.goal is None and args.waypoints is None and not _is_paper(args.robot):
@@ -202,13 +224,21 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise SettingsError("--trajectory-rate", rate, "the sampling rate [Hz] must be positive")
     paths = outputs(args, ("trajectory", "json", "npz", "csv", "plot", "html"))
     task = _task_from_args(args)
+    retargets = check_retargets(task, _retargets(args.retarget), "--retarget")
+    if retargets and "trajectory" in paths:
+        raise SettingsError(
+            "--trajectory",
+            args.trajectory,
+            "not with --retarget: the planned trajectory changes at each retarget (not built)",
+        )
     if not args.quiet:
-        for line in plan_preview(task):
+        for line in plan_preview(task, retargets):
             print(line)
         sys.stdout.flush()  # seen before the wait, also through a pipe
     interactive = sys.stderr.isatty() and not args.quiet
     t0 = time.perf_counter()
-    report = run(task, progress=progress(interactive))
+    shown = progress(interactive)
+    report = run_retargeted(task, retargets, shown) if retargets else run(task, progress=shown)
     if not args.no_optimum:
         add_optimum(report)
     simulated = time.perf_counter() - t0
@@ -237,9 +267,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def plan_preview(task: Any) -> list[str]:
+def plan_preview(task: Any, retargets: Any = ()) -> list[str]:
     """What ``run`` prints before it simulates: the plan's t_f, the limits it obeys and the
-    joints whose limits cap it (so that a slow motion explains itself before the wait)."""
+    joints whose limits cap it (so that a slow motion explains itself before the wait); with
+    ``retargets`` (:class:`timescale.experiment.Retarget`), when the goal changes."""
     from timescale.experiment import default_duration, prepare, task_limits
     from timescale.plan.bang_bang import acceleration_bounds
     from timescale.plan.path import LinePath
@@ -254,11 +285,18 @@ def plan_preview(task: Any) -> list[str]:
         "(--plan optimum, computed next)"
         if task.plan == "optimum"
         else f"; simulating {duration:.4g} s"
+        if not retargets
+        else ""
     )
     lines = [
         f"plan: t_f = {plan.duration:.4f} s ({info.get('profile', 'plan')} for the nominal "
         f"model m̂){followed}"
     ]
+    for r in retargets:  # each new plan is made when its time comes, from the reference there
+        lines.append(
+            f"  retarget at {r.time:g} s to {np.array2string(r.goal, precision=4, separator=', ')}"
+            " (re-planned from the reference's state then)"
+        )
     if not isinstance(plan.path, LinePath):  # the waypoints and the path's corners
         path = plan.path
         corners = path.summary().get("corners", [])
@@ -525,6 +563,16 @@ def add_parser(sub: Any) -> None:
         metavar="TOL",
         help="goal band [rad or m]: time to goal is when every joint stays within it "
         "(default: 1e-3)",
+    )
+    run.add_argument(
+        "--retarget",
+        metavar="T:GOAL",
+        action="append",
+        help="at time T [s] of the run the goal becomes GOAL (comma-separated like --goal, "
+        "e.g. '0.2:pi/4,0'); the controller re-plans from its reference's position and "
+        "velocity there, which go on without a jump (repeatable, in increasing T; the run "
+        "lasts to the last T plus max(1, 2.5 t_f) of its plan unless --duration; not with "
+        "--trajectory)",
     )
     add_plant_option(run)
     add_output_options(run)
