@@ -626,6 +626,42 @@ BAD = {
     "scheme_unknown": (["{flat}", "--goal", "1,0", "--scheme", "pid"], "scheme: expected"),
     "joint_unknown": (["{flat}", "--goal", "1", "--joints", "wrist"], "no joint named 'wrist'"),
     "kp_wrong_length": (["{flat}", "--goal", "1,0", "--kp", "1,2,3"], "expected 2 values"),
+    "retarget_time_zero": (
+        ["{flat}", "--goal", "1,0", "--retarget", "0:0.5,0"],
+        "--retarget 1 time: must be a positive, finite time",
+    ),
+    "retarget_time_nan": (
+        ["{flat}", "--goal", "1,0", "--retarget", "nan:0.5,0"],
+        "--retarget 1 time: must be a positive, finite time",
+    ),
+    "retarget_time_negative": (
+        ["{flat}", "--goal", "1,0", "--retarget", "-0.2:0.5,0"],
+        "--retarget 1 time: must be a positive, finite time",
+    ),
+    "retarget_beyond_duration": (
+        ["{flat}", "--goal", "1,0", "--duration", "1", "--retarget", "1.5:0.5,0"],
+        "--retarget 1 time: not within the run's duration 1 s",
+    ),
+    "retarget_out_of_order": (
+        ["{flat}", "--goal", "1,0", "--retarget", "0.4:0.5,0", "--retarget", "0.2:0,0"],
+        "--retarget 2 time: retargets must come in increasing time",
+    ),
+    "retarget_goal_wrong_length": (
+        ["{flat}", "--goal", "1,0", "--retarget", "0.2:0.5,0,0"],
+        "--retarget 1 goal: expected 2 values",
+    ),
+    "retarget_goal_outside_limits": (
+        ["{flat}", "--goal", "1,0", "--retarget", "0.2:3,0"],
+        "--retarget 1 goal joint 'shoulder': outside the joint limits",
+    ),
+    "retarget_not_time_and_goal": (
+        ["{flat}", "--goal", "1,0", "--retarget", "0.2"],
+        "--retarget 1: expected T:GOAL",
+    ),
+    "retarget_with_trajectory": (
+        ["{flat}", "--goal", "1,0", "--retarget", "0.2:0.5,0", "--trajectory", "{tmp}/t.json"],
+        "--trajectory: not with --retarget",
+    ),
 }
 OUTPUTS = ("json", "npz", "csv", "plot", "html")
 

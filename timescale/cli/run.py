@@ -572,7 +572,7 @@ def add_parser(sub: Any) -> None:
         "e.g. '0.2:pi/4,0'); the controller re-plans from its reference's position and "
         "velocity there, which go on without a jump (repeatable, in increasing T; the run "
         "lasts to the last T plus max(1, 2.5 t_f) of its plan unless --duration; not with "
-        "--trajectory)",
+        "--trajectory; default: none)",
     )
     add_plant_option(run)
     add_output_options(run)

@@ -1,0 +1,147 @@
+"""``timescale run --retarget T:GOAL``, called as ``main([...])`` on the paper's arm
+(``two_link_direct_drive``, the defaults, (0, 0) → (π/4, π/4), at 0.15 s → (0.3, −0.4)):
+
+- the saved series (``--npz``) hold the retarget's instant twice, and there the reference's
+  position and velocity agree within 1e-9 (read from the file, not from the summary);
+- every scheme ends within the goal band of the new goal, the applied torque inside the
+  limits the URDF gives;
+- ``--json`` carries each scheme's ``retargets`` (the README's keys) with t_f > 0 and the time
+  to the new goal no shorter than the exact optimum from the reference's state; the run's own
+  ``time_to_goal_ratio`` (against the first goal's optimum) is null;
+- the text summary prints one line per scheme and retarget;
+- a run without ``--retarget`` is the library's :func:`timescale.experiment.run` of the same
+  task, its JSON byte for byte.
+
+(The bad ``--retarget`` values are in ``tests/test_cli.py``'s bad-input table.)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from timescale.cli import main
+from timescale.model.robot import load_robot
+
+ARGV = ["run", "two_link_direct_drive", "--goal", "pi/4,pi/4"]
+RETARGET = "0.15:0.3,-0.4"
+NEW_GOAL = np.array([0.3, -0.4])
+KEYS = {
+    "time",
+    "requested_time",
+    "goal",
+    "t_final",
+    "jump",
+    "time_to_goal",
+    "optimum",
+    "time_to_goal_over_optimum",
+}
+
+
+def _call(argv: list[str]) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def retargeted(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """Every scheme, continuous control, one retarget: the exit code, stdout, the JSON and the
+    series."""
+    folder = tmp_path_factory.mktemp("retarget")
+    argv = [*ARGV, "--scheme", "all", "--retarget", RETARGET]
+    argv += ["--json", str(folder / "s.json"), "--npz", str(folder / "s.npz")]
+    code, out, err = _call(argv)
+    assert code == 0, err
+    with np.load(folder / "s.npz") as npz:
+        series = {k: npz[k] for k in npz.files}
+    return {
+        "out": out,
+        "summary": json.loads((folder / "s.json").read_text()),
+        "series": series,
+    }
+
+
+def test_the_saved_reference_goes_on_without_a_jump(retargeted: dict[str, Any]) -> None:
+    """In the .npz of every scheme exactly one instant is logged twice, at the retarget's time
+    (0.15 s to a step), and the reference's q_d and q̇_d there agree within 1e-9 while moving."""
+    series = retargeted["series"]
+    for scheme in ("tracking", "dahl_nielsen", "time_scaling"):
+        t = series[f"{scheme}/t"]
+        (k,) = np.flatnonzero(t[1:] == t[:-1])
+        assert 0.15 <= t[k] < 0.15 + 1e-3
+        q_ref, v_ref = series[f"{scheme}/q_ref"], series[f"{scheme}/v_ref"]
+        assert np.max(np.abs(q_ref[k + 1] - q_ref[k])) <= 1e-9
+        assert np.max(np.abs(v_ref[k + 1] - v_ref[k])) <= 1e-9
+        assert np.max(np.abs(v_ref[k])) > 0.1
+
+
+def test_every_scheme_ends_at_the_new_goal_within_the_torque_limits(
+    retargeted: dict[str, Any],
+) -> None:
+    """The last sample of each scheme is within the default 1e-3 band of the new goal, and the
+    applied torque never leaves the URDF's limits (±45, ±4 N m)."""
+    robot = load_robot("two_link_direct_drive", geometry=False)
+    series = retargeted["series"]
+    for scheme, block in retargeted["summary"]["schemes"].items():
+        q = series[f"{scheme}/q"]
+        tau = series[f"{scheme}/tau"]
+        assert np.max(np.abs(q[-1] - NEW_GOAL)) <= 1e-3, scheme
+        assert np.all(tau <= robot.torque_max + 1e-9) and np.all(tau >= robot.torque_min - 1e-9)
+        assert block["arrived"], block["verdict"]
+
+
+def test_the_json_carries_each_retarget(retargeted: dict[str, Any]) -> None:
+    """Each scheme's block has ``retargets`` with one record of the README's keys: the goal as
+    typed, t_f > 0, the jump ≤ 1e-9, the time to the new goal over the exact optimum ≥ 1 − 1e-6;
+    the run's time_to_goal_ratio is null (its optimum is the first goal's)."""
+    summary = retargeted["summary"]
+    assert summary["optimum"]["duration"] > 0
+    for scheme, block in summary["schemes"].items():
+        (rec,) = block["retargets"]
+        assert set(rec) == KEYS
+        assert rec["goal"] == NEW_GOAL.tolist() and rec["requested_time"] == 0.15
+        assert rec["t_final"] > 0
+        assert max(rec["jump"].values()) <= 1e-9
+        assert rec["time_to_goal_over_optimum"] >= 1 - 1e-6, (scheme, rec)
+        assert block["time_to_goal_ratio"] is None
+        assert block["time_to_goal"] > rec["time"] + rec["time_to_goal"] - 1e-12
+
+
+def test_the_text_summary_has_one_line_per_retarget(retargeted: dict[str, Any]) -> None:
+    """The plan preview names the retarget; one summary line per scheme gives its time, t_f,
+    the jump and the ratio to the optimum."""
+    out = retargeted["out"]
+    assert "retarget at 0.15 s to [ 0.3, -0.4]" in out
+    lines = [line for line in out.splitlines() if " retarget at 0.1500 s " in line]
+    assert [line.split()[0] for line in lines] == ["tracking", "dahl_nielsen", "time_scaling"]
+    for line in lines:
+        assert "plan t_f = " in line and "reference jump" in line and "× the optimum" in line
+
+
+def test_without_retarget_the_summary_is_the_librarys_run(tmp_path: Path) -> None:
+    """``run`` without ``--retarget`` writes the JSON that experiment.run of the same task,
+    with the optimum added and saved by the same writer, gives: byte for byte."""
+    from timescale.cli.common import add_optimum
+    from timescale.experiment import Task, run
+    from timescale.sim.result import save_json
+
+    code, _, err = _call([*ARGV, "-q", "--json", str(tmp_path / "cli.json")])
+    assert code == 0, err
+    robot = load_robot("two_link_direct_drive", geometry=False)
+    report = run(Task(robot, np.zeros(2), np.array([math.pi / 4, math.pi / 4])))
+    add_optimum(report)
+    save_json(report.summary, tmp_path / "lib.json")
+    assert (tmp_path / "cli.json").read_bytes() == (tmp_path / "lib.json").read_bytes()
+    assert (
+        "retargets"
+        not in json.loads((tmp_path / "cli.json").read_text())["schemes"]["time_scaling"]
+    )
