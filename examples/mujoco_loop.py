@@ -21,19 +21,24 @@ the defaults, time scaling, at 1 kHz). Four runs of the same motion, each its ow
 5. **pinocchio, paused** and 6. **mujoco, paused**: the fixed-period loops with an operator's
    pause in the middle: ``ctrl.set_speed_factor(0.0)`` at 0.2 s, ``ctrl.set_speed_factor(1.0)``
    at 0.6 s (the external speed factor f: the plan's clock slows to a stop along the path at
-   a bounded rate, then resumes; each run 0.4 s longer).
+   a bounded rate, then resumes; each run 0.4 s longer);
+7. **pinocchio, retargeted** and 8. **mujoco, retargeted**: the fixed-period loops with a new
+   goal in the middle: ``ctrl.retarget(goal)`` at 0.25 s (a new plan from the reference's
+   state at the last update: its position and velocity go on without a jump), each run 0.4 s
+   longer.
 
 Each is compared against the fixed-period run on its own plant (the MuJoCo fixed run against
-the Pinocchio one): arrival (the controller's state "arrived": in the goal band and at rest),
-time to goal (``timescale.time_to_goal``: in the goal band for good; a paused run's against
-the fixed run's plus the pause), peak tracking error; for the paused runs also the arm's
-largest speed over the last 0.1 s of the pause::
+the Pinocchio one): arrival (the controller's state "arrived": in the goal band and at rest;
+a retargeted run's at its new goal), time to goal (``timescale.time_to_goal``: in the goal
+band for good; a paused run's against the fixed run's plus the pause; a retargeted run's from
+the retarget), peak tracking error; for the paused runs also the arm's largest speed over the
+last 0.1 s of the pause, for the retargeted ones the reference's jump at the retarget and the
+new plan's t_f::
 
     python examples/mujoco_loop.py                     # UR5, 1.2 s
     python examples/mujoco_loop.py --robot panda --seconds 1.5
     python examples/mujoco_loop.py --view              # with MuJoCo's viewer (needs a display)
 
-Not in scope here: retargeting the goal mid-motion (issue 22, item 2), which comes later.
 """
 
 from __future__ import annotations
@@ -60,20 +65,45 @@ PERIOD = 1e-3  # [s], 1 kHz
 SUBSTEP = 1e-4  # the Pinocchio plant's largest integration step inside a period [s]
 JITTER, MISSED = 0.2, 0.01  # ±20 % of the period, 1 % of the ticks missed
 PAUSE = (0.2, 0.6)  # the operator's f* = 0 at 0.2 s and f* = 1 at 0.6 s [s]
+RETARGET_AT = 0.25  # the new goal comes at this time [s] ...
+#: ... and is this one, per arm [rad]: elsewhere than the first goal, inside the joint limits
+NEW_GOALS = {
+    "ur5": (0.5, -0.6, 1.0, -0.2, 0.4, 1.4),
+    "panda": (0.3, 0.2, -0.4, -1.2, 0.5, 1.2, 0.2),
+}
 
 
 class Operator:
-    """The operator's speed factor: f* = 0 at ``pause[0]``, 1 at ``pause[1]`` [s] (None: never)."""
+    """The operator's speed factor: f* = 0 at ``pause[0]``, 1 at ``pause[1]`` [s] (None: never);
+    and a new goal ``retarget`` = (time [s], goal [rad]) (None: none)."""
 
-    def __init__(self, pause: tuple[float, float] | None) -> None:
+    def __init__(
+        self,
+        pause: tuple[float, float] | None,
+        retarget: tuple[float, np.ndarray] | None = None,
+    ) -> None:
         self.pause = pause
         self.done = 0  # set points given so far
+        self.retarget = retarget
+        #: when the new plan started (the last update before the retarget) [s], its t_f [s]
+        #: and the reference's jump there (max |Δq_d| [rad], max |Δq̇_d| [rad/s]); None: not yet
+        self.retargeted: tuple[float, float, float, float] | None = None
 
     def __call__(self, ctrl: LoopController, t: float) -> None:
-        """Before the update at time t [s]: the set point due by then, if any."""
+        """Before the update at time t [s]: the set point or the new goal due by then, if any."""
         if self.pause is not None and self.done < 2 and t >= self.pause[self.done] - 1e-9:
             ctrl.set_speed_factor(0.0 if self.done == 0 else 1.0)
             self.done += 1
+        if self.retarget is not None and self.retargeted is None and t >= self.retarget[0] - 1e-9:
+            q_d, v_d = ctrl.desired  # the reference at the last update ...
+            t_final = ctrl.retarget(self.retarget[1])
+            q_new, v_new = ctrl.desired  # ... and the new plan's at the same instant
+            self.retargeted = (
+                float(ctrl.t0),
+                t_final,
+                float(np.max(np.abs(q_new - q_d))),
+                float(np.max(np.abs(v_new - v_d))),
+            )
 
 
 def periods(jitter: float, missed: float, seed: int) -> Callable[[], float]:
@@ -214,16 +244,25 @@ def mujoco_loop(
     return rec
 
 
-def compare(row: dict[str, object], ref: dict[str, object], pause: float = 0.0) -> str:
+def compare(
+    row: dict[str, object],
+    ref: dict[str, object],
+    pause: float = 0.0,
+    retarget: float | None = None,
+) -> str:
     """Against the fixed-period run ``ref``: the verdict, Δ time to goal [ms] (less ``pause``
-    [s], a paused run's), peak ratio."""
+    [s], a paused run's; a retargeted run's time to its new goal from the ``retarget`` [s]
+    instead), peak ratio."""
     if row is ref:
         return "(reference)"
     same = "same verdict" if row["arrived"] == ref["arrived"] else "VERDICT CHANGED"
     t, t_ref = row["t_goal"], ref["t_goal"]
+    ratio = row["peak"] / ref["peak"]  # type: ignore[operator]
+    if retarget is not None:
+        after = "never" if t is None else f"{1e3 * (t - retarget):.1f} ms after the retarget"  # type: ignore[operator]
+        return f"{same}, at the new goal {after}, peak × {ratio:.3f}"
     dt = "-" if t is None or t_ref is None else f"{1e3 * (t - t_ref - pause):+.1f} ms"  # type: ignore[operator]
     less = f" beyond the {1e3 * pause:.0f} ms pause" if pause else ""
-    ratio = row["peak"] / ref["peak"]  # type: ignore[operator]
     return f"{same}, t_goal {dt}{less}, peak × {ratio:.3f}"
 
 
@@ -265,30 +304,51 @@ def main() -> None:
     mj_paused = mujoco_loop(
         ctrl, task, longer, periods(0.0, 0.0, args.seed), False, Operator(PAUSE)
     )
-    rows = [
-        (pin_fixed, pin_fixed, 0.0),
-        (pin_jit, pin_fixed, 0.0),
-        (mj_fixed_row, pin_fixed, 0.0),
-        (mj_jit_row, mj_fixed_row, 0.0),
-        (pin_paused.row(ctrl, "pinocchio, paused"), pin_fixed, pause),
-        (mj_paused.row(ctrl, "mujoco, paused"), mj_fixed_row, pause),
+    new_goal = np.array(NEW_GOALS[args.robot])
+    # a retarget replaces the controller's plan: each retargeted run configures its own
+    retargets, retargeted = [], []
+    for label, loop in (("pinocchio", pinocchio_loop), ("mujoco", mujoco_loop)):
+        mine = loop_controller(task)
+        operator = Operator(None, (RETARGET_AT, new_goal))
+        rec = loop(mine, task, longer, periods(0.0, 0.0, args.seed), operator=operator)  # type: ignore[operator]
+        retargets.append((label, operator))
+        retargeted.append(rec.row(mine, f"{label}, retargeted"))
+    rows: list[tuple[dict[str, object], dict[str, object], float, float | None]] = [
+        (pin_fixed, pin_fixed, 0.0, None),
+        (pin_jit, pin_fixed, 0.0, None),
+        (mj_fixed_row, pin_fixed, 0.0, None),
+        (mj_jit_row, mj_fixed_row, 0.0, None),
+        (pin_paused.row(ctrl, "pinocchio, paused"), pin_fixed, pause, None),
+        (mj_paused.row(ctrl, "mujoco, paused"), mj_fixed_row, pause, None),
     ]
+    for row, ref, (_, operator) in zip(
+        retargeted, (pin_fixed, mj_fixed_row), retargets, strict=True
+    ):
+        assert operator.retargeted is not None
+        rows.append((row, ref, 0.0, operator.retargeted[0]))
     print(
         f"{'run':20s} {'updates':>7s} {'longest':>8s} {'state':>8s} {'t_goal s':>9s} "
         f"{'peak e rad':>10s} {'final rad':>9s}  against the fixed period"
     )
-    for row, ref, paused in rows:
+    for row, ref, paused, at in rows:
         t_goal = "never" if row["t_goal"] is None else f"{row['t_goal']:.4f}"
         print(
             f"{row['run']:20s} {row['updates']:7d} {1e3 * row['longest']:6.2f}ms "  # type: ignore[operator]
             f"{row['state']:>8s} {t_goal:>9s} {row['peak']:10.3e} {row['final']:9.1e}  "
-            f"{compare(row, ref, paused)}"
+            f"{compare(row, ref, paused, at)}"
         )
     for rec, label in ((pin_paused, "pinocchio"), (mj_paused, "mujoco")):
         print(
             f"{label}, paused: f* = 0 at {PAUSE[0]:g} s, 1 at {PAUSE[1]:g} s (rate limit "
             f"{ctrl.speed_factor_rate:.3g} 1/s); the arm's largest speed over the pause's last "
             f"0.1 s {rec.speed_between(PAUSE[1] - 0.1, PAUSE[1]):.1e} rad/s"
+        )
+    for label, operator in retargets:
+        at, t_final, dq, dv = operator.retargeted  # type: ignore[misc]
+        print(
+            f"{label}, retargeted: at {at:.3f} s to {np.array2string(new_goal, separator=', ')}; "
+            f"new plan t_f = {t_final:.4f} s; the reference's jump there {dq:.1e} rad, "
+            f"{dv:.1e} rad/s"
         )
 
 

@@ -21,6 +21,7 @@
 from __future__ import annotations
 
 import ast
+import dataclasses
 import re
 import runpy
 import shutil
@@ -154,15 +155,21 @@ def test_realtime_loop_brings_its_arm_to_the_goal(
 def test_mujoco_loop_arrives_in_every_loop(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
 ) -> None:
-    """``mujoco_loop.py`` (UR5, 1.2 s, headless): six rows — Pinocchio and MuJoCo, fixed,
-    ±20 % / 1 % missed, and paused (f* = 0 from 0.2 to 0.6 s) — each "arrived" with the same
+    """``mujoco_loop.py`` (UR5, 1.2 s, headless): eight rows — Pinocchio and MuJoCo, fixed,
+    ±20 % / 1 % missed, paused (f* = 0 from 0.2 to 0.6 s) and retargeted (a new goal at
+    0.25 s) — each "arrived" with the same
     verdict as its fixed-period run, the jittered peak error within 10 % of it, the MuJoCo
     loop's within 0.1 % of the Pinocchio loop's and its time to goal within 1 ms; the jittered
     loops saw a missed tick (a period over 1.6 ms); a paused loop arrives later than its fixed
     run by the 400 ms pause to within 30 ms, the arm at rest (< 0.02 rad/s) at the pause's end,
     MuJoCo's and Pinocchio's paused runs within 1 ms of each other. The fixed Pinocchio loop's time to goal and peak error are those of
     ``timescale.run`` on the same task at 1 kHz (the simulator driving SampledController), to
-    the printed digits."""
+    the printed digits. A retargeted loop's reference goes on without a jump (≤ 1e-9), its arm
+    ends at the new goal (within the band, the final distance printed), MuJoCo's and
+    Pinocchio's within 1 ms of each other, and both within 2 ms (peak error within 1 %) of
+    ``timescale run --retarget 0.25:GOAL`` at 1 kHz (experiment.run_retargeted: the simulator
+    in segments, the plan from the reference at the 0.25 s sample, where the loop's starts at
+    its last update, 0.249 s)."""
     pytest.importorskip("mujoco")
     from timescale import Task, run, standard_cases
 
@@ -181,6 +188,8 @@ def test_mujoco_loop_arrives_in_every_loop(
         "mujoco, jittered",
         "pinocchio, paused",
         "mujoco, paused",
+        "pinocchio, retargeted",
+        "mujoco, retargeted",
     }, out
     t_goal = {k: float(r[4]) for k, r in rows.items()}
     peak = {k: float(r[5]) for k, r in rows.items()}
@@ -203,6 +212,24 @@ def test_mujoco_loop_arrives_in_every_loop(
     ref = run(task).summary["schemes"]["time_scaling"]
     assert t_goal["pinocchio, fixed"] == pytest.approx(ref["time_to_goal"], abs=1e-4)
     assert peak["pinocchio, fixed"] == pytest.approx(max(ref["peak_error"]), rel=1e-3)
+    from timescale.experiment import Retarget, run_retargeted
+
+    from_at = {}
+    for plant in ("pinocchio", "mujoco"):
+        row = rows[f"{plant}, retargeted"]
+        assert "same verdict" in row[7] and float(row[6]) <= task.goal_tol
+        m = re.search(
+            rf"^{plant}, retargeted: at (\S+) s to .* jump there (\S+) rad, (\S+) rad/s$", out, re.M
+        )
+        assert m and float(m.group(2)) <= 1e-9 and float(m.group(3)) <= 1e-9, out
+        from_at[plant] = float(m.group(1))
+    new_goal = np.array(runpy.run_path(str(EXAMPLES / "mujoco_loop.py"))["NEW_GOALS"]["ur5"])
+    longer = dataclasses.replace(task, duration=1.6)
+    cli = run_retargeted(longer, [Retarget(0.25, new_goal)]).summary["schemes"]["time_scaling"]
+    assert abs(t_goal["mujoco, retargeted"] - t_goal["pinocchio, retargeted"]) <= 1e-3
+    assert t_goal["pinocchio, retargeted"] == pytest.approx(cli["time_to_goal"], abs=2e-3)
+    assert peak["pinocchio, retargeted"] == pytest.approx(max(cli["peak_error"]), rel=1e-2)
+    assert from_at["pinocchio"] == pytest.approx(0.249, abs=1e-6)
 
 
 def _pixels(png: Path) -> np.ndarray:
