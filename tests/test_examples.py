@@ -9,11 +9,12 @@
   the schemes' colours and the goal ghost's magenta on them;
 - page_sizes.py prints, for one arm, the size of the page it wrote (checked against the file);
 - mujoco_loop.py drives the loop controller in MuJoCo's own loop and on the Pinocchio plant,
-  at the fixed and at a jittered period, and with a pause in the middle: on UR5 every run
-  arrives, the jittered ones with the peak error within 10 % of the fixed run's, MuJoCo's
-  within 0.1 % of Pinocchio's, the paused ones later by the pause (within 30 ms) and at rest
-  at its end, and the fixed Pinocchio loop gives what ``timescale.run`` gives for the same
-  task at 1 kHz;
+  at the fixed and at a jittered period, with a pause and with a retarget in the middle: on
+  UR5 every run arrives, the jittered ones with the peak error within 10 % of the fixed run's,
+  MuJoCo's within 0.1 % of Pinocchio's, the paused ones later by the pause (within 30 ms) and
+  at rest at its end, the retargeted ones at the new goal without a jump in the reference and
+  as ``run --retarget`` does, and the fixed Pinocchio loop gives what ``timescale.run`` gives
+  for the same task at 1 kHz;
 - pick_and_place.py plans the Panda through five waypoints: each path's time optimum agrees
   with toppra on the same path within 0.5 %, each blended corner within its max_deviation.
 """
