@@ -341,19 +341,7 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
     """
     from timescale.experiment import run
 
-    robot = _robot(pair.arm)
-    base = {
-        "robot": pair.arm,
-        "group": group_of(pair.arm),
-        "n": robot.n,
-        "seed": pair.seed,
-        "draw": pair.draw,
-        "size": pair.size,
-        "start": list(pair.start),
-        "goal": list(pair.goal),
-    }
-    if pair.via:
-        base["via"] = [list(v) for v in pair.via]
+    base = pair_record(pair)
     rows: list[dict[str, Any]] = []
     optimum: float | None = None
     at_band: float | None = None
@@ -382,13 +370,7 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
                     **base,
                     "config": config,
                     "scheme": scheme,
-                    "arrived": bool(m["arrived"]),
-                    "verdict": m["verdict"]["line"],
-                    "max_velocity_ratio": m["max_velocity_ratio"],
-                    "max_reference_velocity_ratio": m["max_reference_velocity_ratio"],
-                    "max_position_violation": m["max_position_violation"],
-                    "max_reference_position_violation": m["max_reference_position_violation"],
-                    "torque_ratio": _torque_ratio(res.tau, res.torque_min, res.torque_max),
+                    **run_fields(m, res),
                     "time_to_band": ttg,
                     "optimum": optimum,
                     "optimum_note": optimum_note,
@@ -404,6 +386,39 @@ def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list
             if pair.via:
                 rows[-1]["max_path_deviation"] = m["max_path_deviation"]
     return rows
+
+
+def pair_record(pair: Pair) -> dict[str, Any]:
+    """What every row of ``pair`` starts with: the arm, its group and joints, the draw, start,
+    goal (and via points)."""
+    base: dict[str, Any] = {
+        "robot": pair.arm,
+        "group": group_of(pair.arm),
+        "n": _robot(pair.arm).n,
+        "seed": pair.seed,
+        "draw": pair.draw,
+        "size": pair.size,
+        "start": list(pair.start),
+        "goal": list(pair.goal),
+    }
+    if pair.via:
+        base["via"] = [list(v) for v in pair.via]
+    return base
+
+
+def run_fields(block: dict[str, Any], result: Any) -> dict[str, Any]:
+    """A row's verdict and limit fields, from a scheme's summary ``block`` and its
+    :class:`~timescale.sim.result.SimulationResult`: arrived, the verdict's line, the arm's and
+    the reference's velocity ratios and position violations, max |τ|/τ_limit."""
+    return {
+        "arrived": bool(block["arrived"]),
+        "verdict": block["verdict"]["line"],
+        "max_velocity_ratio": block["max_velocity_ratio"],
+        "max_reference_velocity_ratio": block["max_reference_velocity_ratio"],
+        "max_position_violation": block["max_position_violation"],
+        "max_reference_position_violation": block["max_reference_position_violation"],
+        "torque_ratio": _torque_ratio(result.tau, result.torque_min, result.torque_max),
+    }
 
 
 def _with(task: Any, **changes: Any) -> Any:
