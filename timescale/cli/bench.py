@@ -11,12 +11,17 @@ from timescale.studies.bench import bench_arm, format_bench, run_bench
 
 def cmd_bench(args: argparse.Namespace) -> int:
     """``timescale bench``: run, print the tables, write --json."""
+    from timescale.exceptions import SettingsError
     from timescale.sim.result import check_writable, save_json
 
     if args.via is not None and not args.arms:
-        from timescale.exceptions import SettingsError
-
         raise SettingsError("--via", args.via, "only with --arms (the arm matrix along paths)")
+    if args.retarget and not args.arms:
+        raise SettingsError("--retarget", True, "only with --arms (the retarget matrix)")
+    if args.retarget and args.via is not None:
+        raise SettingsError(
+            "--retarget", True, "not with --via: the retarget matrix runs the line matrix's pairs"
+        )
     target = check_writable(args.json) if args.json else None
     robots = None
     if args.robots:
@@ -50,6 +55,7 @@ def _arms(args: argparse.Namespace, robots: list[str] | None, target: Any) -> in
     from timescale.model.robot import resolve
     from timescale.sim.result import save_json
     from timescale.studies.bench.arms import format_matrix, run_matrix
+    from timescale.studies.bench.arms_retarget import format_retarget_matrix, run_retarget_matrix
     from timescale.studies.bench.arms_via import format_via_matrix, run_via_matrix
 
     for r in robots or ():
@@ -57,8 +63,10 @@ def _arms(args: argparse.Namespace, robots: list[str] | None, target: Any) -> in
     from timescale.exceptions import SettingsError
     from timescale.experiment import parse_schemes
 
-    configs = [c.strip() for c in args.configs.split(",") if c.strip()]
-    schemes = parse_schemes(args.scheme)
+    # the retarget matrix judges time scaling with the defaults (issue 22) unless told more
+    configs_text = args.configs or ("defaults" if args.retarget else "defaults,best")
+    configs = [c.strip() for c in configs_text.split(",") if c.strip()]
+    schemes = parse_schemes(args.scheme or ("time_scaling" if args.retarget else "all"))
     try:
         seeds = [int(k) for k in str(args.seed).split(",") if k.strip()]
     except ValueError:
@@ -72,7 +80,7 @@ def _arms(args: argparse.Namespace, robots: list[str] | None, target: Any) -> in
 
     show = progress if sys.stderr.isatty() else None
     options: dict[str, Any] = dict(
-        pairs=args.pairs,
+        pairs=args.pairs or (1 if args.retarget else 3),
         seed=seeds,
         configs=configs,
         schemes=schemes,
@@ -83,13 +91,18 @@ def _arms(args: argparse.Namespace, robots: list[str] | None, target: Any) -> in
         chain_seed=args.chain_seed,
     )
     with quiet_stderr():  # urdfdom's own complaints while the arms load
-        if args.via is None:
+        if args.retarget:
+            doc = run_retarget_matrix(robots, **options)
+        elif args.via is None:
             doc = run_matrix(robots, **options)
         else:
             doc = run_via_matrix(robots, via=args.via, **options)
     if show is not None:
         sys.stderr.write("\r" + " " * 74 + "\r")
-    print(format_matrix(doc) if args.via is None else format_via_matrix(doc))
+    if args.retarget:
+        print(format_retarget_matrix(doc))
+    else:
+        print(format_matrix(doc) if args.via is None else format_via_matrix(doc))
     if target is not None:
         save_json(doc, target)
         print(f"wrote {target}")
@@ -149,7 +162,17 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "waypoint and the planners' cost against toppra on the same paths",
     )
     p.add_argument(
-        "--pairs", type=int, default=3, help="with --arms: feasible pairs per arm (default: 3)"
+        "--retarget",
+        action="store_true",
+        help="with --arms: the retarget matrix, each pair's goal changed at U(0.2, 0.8) × its "
+        "plan's t_f to a random goal inside the limits (timescale run --retarget): arrival at "
+        "the new goal, the reference's jump, the limits, the time to the new goal over the "
+        "exact optimum from that state (default: off)",
+    )
+    p.add_argument(
+        "--pairs",
+        type=int,
+        help="with --arms: feasible pairs per arm (default: 3; 1 with --retarget)",
     )
     p.add_argument(
         "--seed",
@@ -177,14 +200,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--configs",
-        default="defaults,best",
         help="with --arms: comma list of defaults, best (--model full --plan optimum), paper "
-        "(--paper-defaults) (default: defaults,best)",
+        "(--paper-defaults) (default: defaults,best; defaults with --retarget)",
     )
     p.add_argument(
         "--scheme",
-        default="all",
-        help="with --arms: all, one scheme or a comma list (default: all)",
+        help="with --arms: all, one scheme or a comma list (default: all; time_scaling with "
+        "--retarget)",
     )
     p.add_argument(
         "--workers", type=int, help="with --arms: processes (default: min(2, CPUs); 1: none)"
