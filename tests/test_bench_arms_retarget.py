@@ -75,11 +75,14 @@ def test_a_small_arm_arrives_at_its_new_goal_without_a_jump(small_doc: dict[str,
     targets = small_doc["summary"]["targets"]
     jump = targets["every run and scheme: the reference's jump at the retarget"]
     assert jump["met"] and jump["limit"] == 1e-9
-    assert targets["defaults: time_scaling arrived share"]["limit"] == 0.95
+    arrived = targets["defaults: time_scaling arrived share"]
+    assert arrived["limit"] == 0.95
+    assert arrived["value"] == 0.5  # of every drawn retarget: the refused one did not arrive
+    assert small_doc["summary"]["by_scheme"]["defaults/time_scaling"]["arrived_share"] == 1.0
     assert targets["defaults: time_scaling median t@1e-3 / optimum"]["limit"] == 1.3
     text = arms_retarget.format_retarget_matrix(small_doc)
     assert "Retarget matrix: 1 arms" in text and "the reference's largest jump" in text
-    assert "defaults: time_scaling arrived share: 1 (target ≥ 0.95) met" in text
+    assert "defaults: time_scaling arrived share: 0.5 (target ≥ 0.95) NOT MET" in text
 
 
 @pytest.mark.parametrize(

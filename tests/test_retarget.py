@@ -11,7 +11,9 @@ the defaults, from (0, 0) towards (π/4, π/4) and, from 0.15 s on, to (0.3, −
 - each retarget's record is sane: t_f > 0, its time the first sample at or after the one asked
   for, the time to the new goal no shorter than the exact optimum from the reference's state;
 - the run lasts to the last retarget plus ``default_duration`` of its plan (the rule of a run
-  without retargets).
+  without retargets);
+- a reference at a velocity limit to rounding starts the new plan at the limit, one beyond it
+  stays beyond (and is refused by the moving start).
 """
 
 from __future__ import annotations
@@ -30,8 +32,11 @@ from timescale.experiment import (
     Task,
     check_retargets,
     default_duration,
+    retarget_task,
     run,
     run_retargeted,
+    task_limits,
+    task_path,
 )
 from timescale.model.robot import Robot
 from timescale.sim.retarget import join, jumps
@@ -206,3 +211,22 @@ def test_join_shifts_and_concatenates_and_jumps_reads_the_doubled_instant(
     assert jumps(whole, whole.t[k]) == (0.0, 0.0)
     assert all(math.isnan(x) for x in jumps(whole, float(whole.t[3])))
     assert whole.t_final == t0 + res.t_final and whole.goal is res.goal
+
+
+def test_a_reference_at_a_velocity_limit_to_rounding_starts_at_the_limit(
+    paper_robot: Robot,
+) -> None:
+    """retarget_task: a q̇_d,i beyond v_max,i by 3e-14 (a reference riding the limit, to
+    rounding) becomes v_max,i exactly, the other joints' untouched, and the moving start is then
+    planned; one beyond it by 1e-6 stays as it was and the moving start refuses it, naming the
+    joint."""
+    task = _task(paper_robot)
+    vmax = task_limits(task).velocity_max
+    q_d = np.array([0.3, 0.2])
+    rounded = retarget_task(task, q_d, np.array([-vmax[0] * (1 + 3e-14), 0.5]), NEW_GOAL)
+    assert rounded.start_velocity.tolist() == [-vmax[0], 0.5]
+    assert task_path(rounded).start.tolist() == q_d.tolist()
+    beyond = retarget_task(task, q_d, np.array([vmax[0] * (1 + 1e-6), 0.5]), NEW_GOAL)
+    assert beyond.start_velocity[0] == vmax[0] * (1 + 1e-6)
+    with pytest.raises(ConfigurationError, match="joint1.*above the velocity limit"):
+        task_path(beyond)

@@ -1267,18 +1267,32 @@ def check_retargets(
     return tuple(out)
 
 
+#: :func:`retarget_task` takes a reference velocity beyond a limit by at most this share as at it
+RETARGET_ROUNDING = 1e-12
+
+
 def retarget_task(task: Task, q_d: np.ndarray, v_d: np.ndarray, goal: np.ndarray) -> Task:
     """The task of a retarget: from the reference's state (q_d [rad], q̇_d [rad/s], shape (n,))
     to ``goal``, the rest of ``task`` as given: a moving start (the lead-in along q̇_d,
     :func:`moving_start`; at rest where q̇_d = 0), no via points, the path's kind and the
     duration left to the default (the lead-in is a blend; the run decides how long it goes on).
     :meth:`LoopController.retarget <timescale.control.loop.LoopController.retarget>` builds the
-    same start from its reference."""
-    moving = bool(np.any(v_d != 0.0))
+    same start from its reference.
+
+    A reference that rides a velocity limit is there to rounding (|q̇_d,i| = 2.17500000000007
+    against Panda's 2.175 rad/s at a matrix pair's retarget), which :func:`moving_start` would
+    refuse as a start above the limit: such a q̇_d,i, beyond v_max,i by at most
+    :data:`RETARGET_ROUNDING` relative, is taken at v_max,i (a change of at most that share of
+    v_max,i, 1e-12 × 2.175 rad/s there, in the reference's velocity)."""
+    v = np.array(v_d, dtype=float)
+    vmax = task_limits(task).velocity_max
+    rounding = (np.abs(v) > vmax) & (np.abs(v) <= vmax * (1.0 + RETARGET_ROUNDING))
+    v = np.where(rounding, np.sign(v) * vmax, v)
+    moving = bool(np.any(v != 0.0))
     return dataclasses.replace(
         task,
         start=np.array(q_d, dtype=float),
-        start_velocity=np.array(v_d, dtype=float) if moving else None,
+        start_velocity=v if moving else None,
         goal=np.array(goal, dtype=float),
         via=(),
         path=None,

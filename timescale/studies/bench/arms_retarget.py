@@ -162,13 +162,31 @@ def summarize_retargets(
     configs: Sequence[str],
     schemes: Sequence[str],
 ) -> dict[str, Any]:
-    """:func:`~timescale.studies.bench.arms.summarize` with :data:`RETARGET_TARGETS`, plus
-    ``jump``: the reference's largest position and velocity jump over every run, and its
+    """:func:`~timescale.studies.bench.arms.summarize` with :data:`RETARGET_TARGETS`, the
+    arrival target judged on every drawn retarget (a run that failed did not arrive; the
+    by-scheme block's ``arrived_share`` is of the runs that ran, ``arrived_of_drawn`` of all),
+    plus ``jump``: the reference's largest position and velocity jump over every run, and its
     target (:data:`JUMP_TARGET`)."""
     out = summarize(rows, refused, configs, schemes, targets=RETARGET_TARGETS)
     for block in out["by_scheme"].values():  # the optimum's own time into the band: not here
         block["median_ratio_at_band"] = None
     ok = [r for r in rows if "error" not in r]
+    # a retarget the run refused (a new plan that cannot be made from the reference's state)
+    # did not arrive: the issue's arrival share counts every drawn retarget, errors included
+    judged = [c for c in configs if c != "paper"]
+    main = "defaults" if "defaults" in configs else (judged[0] if judged else None)
+    mine = [r for r in rows if r["config"] == main and r["scheme"] == PRODUCT]
+    if mine:
+        share = sum(bool(r.get("arrived")) for r in mine) / len(mine)
+        limit = RETARGET_TARGETS["time_scaling_arrived_share"]
+        out["targets"][f"{main}: {PRODUCT} arrived share"] = {
+            "value": share,
+            "limit": limit,
+            "below": False,
+            "met": share >= limit,
+        }
+        if f"{main}/{PRODUCT}" in out["by_scheme"]:
+            out["by_scheme"][f"{main}/{PRODUCT}"]["arrived_of_drawn"] = share
     jump = max((max(r["jump_position"], r["jump_velocity"]) for r in ok), default=None)
     out["jump"] = {
         "position": max((r["jump_position"] for r in ok), default=None),
