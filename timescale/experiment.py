@@ -24,6 +24,7 @@ from timescale.control.base import DEFAULT_OMEGA, PAPER_ALPHA, ArmBound
 
 if TYPE_CHECKING:
     from timescale.control.loop import LoopController
+    from timescale.plan.optimum import Optimum
 from timescale.exceptions import (
     ConfigurationError,
     InfeasibleError,
@@ -1300,20 +1301,35 @@ def retarget_task(task: Task, q_d: np.ndarray, v_d: np.ndarray, goal: np.ndarray
     )
 
 
-def retarget_optimum(task: Task, path: JointPath) -> float | None:
-    """The exact-model time optimum [s] along ``path`` (a retarget's, from ``task`` =
-    :func:`retarget_task`) under the task's own limits, starting at the path speed
-    ṡ(0) = |q̇_d| (:func:`timescale.plan.optimum.time_optimal_path`, as the summary's
-    ``optimum`` of a start while moving); None where there is none (an InfeasibleError)."""
-    from timescale.plan.optimum import time_optimal_path
+def task_optimum(task: Task, path: JointPath | None = None) -> Optimum:
+    """The exact-model time optimum along ``path`` (default the task's own,
+    :func:`task_path`) under the task's own limits (not the plan's derived ones), from the
+    task's start speed ṡ(0) = |q̇₀|: :func:`~timescale.plan.optimum.time_optimal_line` on the
+    line from rest, :func:`~timescale.plan.optimum.time_optimal_path` along any other path or
+    from a moving start. The yardstick of the summary's ``optimum``, of a retarget's and of the
+    arm matrix's rows.
 
+    Raises:
+        InfeasibleError: there is none (naming the joint).
+    """
+    from timescale.plan.optimum import time_optimal_line, time_optimal_path
+
+    path = task_path(task) if path is None else path
+    limits = task_limits(task)
+    speed = start_speed(task)
+    if isinstance(path, LinePath) and speed == 0.0:
+        return time_optimal_line(task.robot, path.start, path.goal, limits=limits)
+    return time_optimal_path(task.robot, path, limits=limits, start_speed=speed)
+
+
+def retarget_optimum(task: Task, path: JointPath) -> float | None:
+    """The exact-model time optimum [s] along a retarget's ``path`` from ``task`` =
+    :func:`retarget_task` (:func:`task_optimum`: from the reference's path speed
+    ṡ(0) = |q̇_d|); None where there is none (an InfeasibleError)."""
     try:
-        opt = time_optimal_path(
-            task.robot, path, limits=task_limits(task), start_speed=start_speed(task)
-        )
+        return float(task_optimum(task, path).duration)
     except InfeasibleError:
         return None
-    return float(opt.duration)
 
 
 def _segment_progress(

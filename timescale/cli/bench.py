@@ -80,7 +80,7 @@ def _arms(args: argparse.Namespace, robots: list[str] | None, target: Any) -> in
 
     show = progress if sys.stderr.isatty() else None
     options: dict[str, Any] = dict(
-        pairs=args.pairs or (1 if args.retarget else 3),
+        pairs=(1 if args.retarget else 3) if args.pairs is None else args.pairs,
         seed=seeds,
         configs=configs,
         schemes=schemes,

@@ -575,20 +575,15 @@ def add_optimum(report: Any) -> None:
     """Add the exact-model optimum along the task's path (its duration and the times it
     passes the waypoints) and each scheme's time_to_goal_ratio to the summary."""
     from timescale.exceptions import InfeasibleError
-    from timescale.experiment import start_speed, task_limits
-    from timescale.plan.optimum import time_optimal_line, time_optimal_path
+    from timescale.experiment import task_optimum
     from timescale.plan.path import LinePath
     from timescale.sim.result import waypoint_parameters
 
     task = report.task
     path = report.plan.path
     along = "line" if isinstance(path, LinePath) else "path"
-    try:
-        limits = task_limits(task)  # the task's own, not the plan's derived ones
-        if isinstance(path, LinePath):
-            opt = time_optimal_line(task.robot, path.start, path.goal, limits=limits)
-        else:  # along the same path through the waypoints, from the same start speed
-            opt = time_optimal_path(task.robot, path, limits=limits, start_speed=start_speed(task))
+    try:  # along the plan's own path, from the same start speed, under the task's own limits
+        opt = task_optimum(task, path)
     except InfeasibleError as exc:  # the run stands; only the benchmark number is missing
         report.summary["optimum"] = {"duration": None, "note": f"no exact-model optimum: {exc}"}
         if along == "path":

@@ -320,14 +320,9 @@ def exact_optimum(task: Task) -> Optimum:
     (:func:`~timescale.experiment.task_path`) under the task's own limits, not the derived
     ones: :func:`~timescale.plan.optimum.time_optimal_line` on the line,
     :func:`~timescale.plan.optimum.time_optimal_path` along a path through via points."""
-    from timescale.experiment import task_limits, task_path
-    from timescale.plan.optimum import time_optimal_line, time_optimal_path
-    from timescale.plan.path import LinePath
+    from timescale.experiment import task_optimum
 
-    path = task_path(task)
-    if isinstance(path, LinePath):
-        return time_optimal_line(task.robot, path.start, path.goal, limits=task_limits(task))
-    return time_optimal_path(task.robot, path, limits=task_limits(task))
+    return task_optimum(task)
 
 
 def run_pair(pair: Pair, configs: Sequence[str], schemes: Sequence[str]) -> list[dict[str, Any]]:
