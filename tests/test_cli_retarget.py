@@ -8,7 +8,8 @@
 - ``--json`` carries each scheme's ``retargets`` (the README's keys) with t_f > 0 and the time
   to the new goal no shorter than the exact optimum from the reference's state; the run's own
   ``time_to_goal_ratio`` (against the first goal's optimum) is null;
-- the text summary prints one line per scheme and retarget;
+- the text summary prints one line per scheme and retarget; the animation (``--html``) is
+  written, the retarget's doubled instant shown once;
 - a run without ``--retarget`` is the library's :func:`timescale.experiment.run` of the same
   task, its JSON byte for byte.
 
@@ -59,11 +60,13 @@ def retargeted(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     folder = tmp_path_factory.mktemp("retarget")
     argv = [*ARGV, "--scheme", "all", "--retarget", RETARGET]
     argv += ["--json", str(folder / "s.json"), "--npz", str(folder / "s.npz")]
+    argv += ["--html", str(folder / "s.html")]
     code, out, err = _call(argv)
     assert code == 0, err
     with np.load(folder / "s.npz") as npz:
         series = {k: npz[k] for k in npz.files}
     return {
+        "html": folder / "s.html",
         "out": out,
         "summary": json.loads((folder / "s.json").read_text()),
         "series": series,
@@ -145,3 +148,11 @@ def test_without_retarget_the_summary_is_the_librarys_run(tmp_path: Path) -> Non
         "retargets"
         not in json.loads((tmp_path / "cli.json").read_text())["schemes"]["time_scaling"]
     )
+
+
+def test_the_animation_is_written(retargeted: dict[str, Any]) -> None:
+    """--html with --retarget writes the page (its player needs strictly increasing times: the
+    retarget's instant, logged twice, is animated once) and names it."""
+    page = retargeted["html"]
+    assert page.stat().st_size > 100_000 and f"wrote {page}" in retargeted["out"]
+    assert "<html" in page.read_text()[:2000].lower()

@@ -521,8 +521,22 @@ def _figure_note(report: Any) -> str:
 
 
 def _tracks(report: Any) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]]:
+    """Each scheme's (t, q) for an animation, in time order: a retarget's instant, which the
+    series log twice (the same arm state: :mod:`timescale.sim.retarget`), once."""
     names = list(report.results)
-    return [(report.results[n].t, report.results[n].q) for n in names], names
+    tracks = []
+    for n in names:
+        t, q = report.results[n].t, report.results[n].q
+        once = np.r_[t[1:] != t[:-1], True]
+        tracks.append((t, q) if once.all() else (t[once], q[once]))
+    return tracks, names
+
+
+def _goal(report: Any) -> np.ndarray:
+    """The goal an animation shows: the last retarget's (``run --retarget``), else the plan's."""
+    blocks = report.summary.get("schemes", {}).values()
+    last = [b["retargets"][-1]["goal"] for b in blocks if b.get("retargets")]
+    return np.array(last[0]) if last else report.plan.path.goal
 
 
 def html_page(report: Any, path: Path) -> Path:
@@ -534,7 +548,7 @@ def html_page(report: Any, path: Path) -> Path:
         report.task.robot,
         tracks,
         path,
-        goal=report.plan.path.goal,
+        goal=_goal(report),
         labels=labels,
         along=report.plan.path,
     )
@@ -562,7 +576,7 @@ def view(report: Any) -> None:
         view_live(
             report.task.robot,
             tracks,
-            goal=report.plan.path.goal,
+            goal=_goal(report),
             labels=labels,
             along=report.plan.path,
         )
