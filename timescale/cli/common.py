@@ -256,6 +256,8 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
         )
     if kind != "line":  # along waypoints: how close each arm kept to the path, and when
         print(_path_lines(summary), file=out)
+    for line in retarget_lines(summary):
+        print(line, file=out)
     for note in summary.get("notes", []):
         print(f"note: {note}", file=out)
     ratios = [
@@ -295,6 +297,29 @@ def _path_lines(summary: dict[str, Any]) -> str:
     if opt.get("waypoint_times"):
         lines.append(f"{'optimum':14s} at the waypoints: {times(opt['waypoint_times'])} s")
     return "\n".join(lines)
+
+
+def retarget_lines(summary: dict[str, Any]) -> list[str]:
+    """One line per scheme and retarget (the blocks' ``retargets``, ``run --retarget``): when,
+    the new plan's t_f, the reference's jump, the time to the new goal's band over the exact
+    optimum from the reference's state there."""
+    lines = []
+    for name, s in summary["schemes"].items():
+        for r in s.get("retargets", []):
+            ttg, opt = r["time_to_goal"], r["optimum"]
+            ratio = r["time_to_goal_over_optimum"]
+            reached = (
+                f"at the new goal {ttg:.4f} s later"
+                + ("" if ratio is None else f" = {ratio:.3f} × the optimum {opt:.4f} s")
+                if ttg is not None
+                else "never at the new goal before the next retarget or the end"
+            )
+            lines.append(
+                f"{name:14s} retarget at {r['time']:.4f} s to {_vector(r['goal'])}: plan t_f = "
+                f"{r['t_final']:.4f} s, reference jump {r['jump']['position']:.1e} rad, "
+                f"{r['jump']['velocity']:.1e} rad/s; {reached}"
+            )
+    return lines
 
 
 def verdict_lines(summary: dict[str, Any]) -> list[str]:
@@ -496,8 +521,22 @@ def _figure_note(report: Any) -> str:
 
 
 def _tracks(report: Any) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]]:
+    """Each scheme's (t, q) for an animation, in time order: a retarget's instant, which the
+    series log twice (the same arm state: :mod:`timescale.sim.retarget`), once."""
     names = list(report.results)
-    return [(report.results[n].t, report.results[n].q) for n in names], names
+    tracks = []
+    for n in names:
+        t, q = report.results[n].t, report.results[n].q
+        once = np.r_[t[1:] != t[:-1], True]
+        tracks.append((t, q) if once.all() else (t[once], q[once]))
+    return tracks, names
+
+
+def _goal(report: Any) -> np.ndarray:
+    """The goal an animation shows: the last retarget's (``run --retarget``), else the plan's."""
+    blocks = report.summary.get("schemes", {}).values()
+    last = [b["retargets"][-1]["goal"] for b in blocks if b.get("retargets")]
+    return np.array(last[0]) if last else report.plan.path.goal
 
 
 def html_page(report: Any, path: Path) -> Path:
@@ -509,7 +548,7 @@ def html_page(report: Any, path: Path) -> Path:
         report.task.robot,
         tracks,
         path,
-        goal=report.plan.path.goal,
+        goal=_goal(report),
         labels=labels,
         along=report.plan.path,
     )
@@ -537,7 +576,7 @@ def view(report: Any) -> None:
         view_live(
             report.task.robot,
             tracks,
-            goal=report.plan.path.goal,
+            goal=_goal(report),
             labels=labels,
             along=report.plan.path,
         )
@@ -550,20 +589,15 @@ def add_optimum(report: Any) -> None:
     """Add the exact-model optimum along the task's path (its duration and the times it
     passes the waypoints) and each scheme's time_to_goal_ratio to the summary."""
     from timescale.exceptions import InfeasibleError
-    from timescale.experiment import start_speed, task_limits
-    from timescale.plan.optimum import time_optimal_line, time_optimal_path
+    from timescale.experiment import task_optimum
     from timescale.plan.path import LinePath
     from timescale.sim.result import waypoint_parameters
 
     task = report.task
     path = report.plan.path
     along = "line" if isinstance(path, LinePath) else "path"
-    try:
-        limits = task_limits(task)  # the task's own, not the plan's derived ones
-        if isinstance(path, LinePath):
-            opt = time_optimal_line(task.robot, path.start, path.goal, limits=limits)
-        else:  # along the same path through the waypoints, from the same start speed
-            opt = time_optimal_path(task.robot, path, limits=limits, start_speed=start_speed(task))
+    try:  # along the plan's own path, from the same start speed, under the task's own limits
+        opt = task_optimum(task, path)
     except InfeasibleError as exc:  # the run stands; only the benchmark number is missing
         report.summary["optimum"] = {"duration": None, "note": f"no exact-model optimum: {exc}"}
         if along == "path":
@@ -580,8 +614,10 @@ def add_optimum(report: Any) -> None:
     for block in report.summary["schemes"].values():
         ttg = block["time_to_goal"]
         block["time_to_goal_ratio"] = (
-            None if ttg is None or opt.duration <= 0 else ttg / opt.duration
-        )
+            None
+            if ttg is None or opt.duration <= 0 or block.get("retargets")
+            else ttg / opt.duration
+        )  # with retargets the goal is another: each retarget has its own ratio
 
 
 def add_output_options(p: argparse.ArgumentParser) -> None:
