@@ -58,7 +58,7 @@ def small_doc() -> dict[str, Any]:
 
 def test_a_small_arm_arrives_at_its_new_goal_without_a_jump(small_doc: dict[str, Any]) -> None:
     """The row that ran (defaults, time scaling): arrived, jump ≤ 1e-9, t@band from the
-    retarget ≥ the exact optimum from the reference's state (ratio ≥ 1 − 1e-6), the retarget
+    retarget ≥ the exact optimum's own time into the band from the reference's state, the retarget
     at the drawn fraction of the first plan's t_f (to a step), the torque within its limits;
     the other one's error is one line, counted; the summary's targets include the jump's and
     the issue's 95 % and 1.3, and the text shows them."""
@@ -68,7 +68,8 @@ def test_a_small_arm_arrives_at_its_new_goal_without_a_jump(small_doc: dict[str,
     assert (row["config"], row["scheme"]) == ("defaults", "time_scaling")
     assert row["arrived"], row["verdict"]
     assert max(row["jump_position"], row["jump_velocity"]) <= 1e-9
-    assert row["ratio"] >= 1 - 1e-6 and row["ratio"] == row["time_to_band"] / row["optimum"]
+    assert row["ratio"] == row["time_to_band"] / row["optimum"]
+    assert row["time_to_band"] >= row["optimum_at_band"] - row["dt"]  # nothing beats it
     at = row["retarget_fraction"] * row["t_final"]
     assert at <= row["retarget_time"] < at + row["dt"] + 1e-12
     assert row["torque_ratio"] <= 1 + 1e-9

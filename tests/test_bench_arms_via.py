@@ -143,7 +143,7 @@ def test_the_optimum_enters_the_band_along_a_path_as_the_bang_bang_closed_form()
     t_f − √(2 δ √2 / A)."""
     from timescale.plan.limits import Limits
     from timescale.plan.line_plan import plan_path
-    from timescale.studies.bench.arms import optimum_at_band
+    from timescale.plan.optimum import optimum_at_band
 
     goal = np.full(2, math.pi / 4)
     path = BlendedPath.through(np.array([np.zeros(2), goal]), 0.1)

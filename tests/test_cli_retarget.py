@@ -29,7 +29,7 @@ import numpy as np
 import pytest
 
 from timescale.cli import main
-from timescale.model.robot import load_robot
+from timescale.model.catalogue import load_robot
 
 ARGV = ["run", "two_link_direct_drive", "--goal", "pi/4,pi/4"]
 RETARGET = "0.15:0.3,-0.4"
@@ -43,6 +43,8 @@ KEYS = {
     "time_to_goal",
     "optimum",
     "time_to_goal_over_optimum",
+    "optimum_at_band",
+    "time_to_goal_over_optimum_at_band",
 }
 
 
@@ -104,7 +106,8 @@ def test_every_scheme_ends_at_the_new_goal_within_the_torque_limits(
 
 def test_the_json_carries_each_retarget(retargeted: dict[str, Any]) -> None:
     """Each scheme's block has ``retargets`` with one record of the README's keys: the goal as
-    typed, t_f > 0, the jump ≤ 1e-9, the time to the new goal over the exact optimum ≥ 1 − 1e-6;
+    typed, t_f > 0, the jump ≤ 1e-9, the time to the new goal no shorter than the exact
+    optimum's own time into the band (to a step);
     the run's time_to_goal_ratio is null (its optimum is the first goal's)."""
     summary = retargeted["summary"]
     assert summary["optimum"]["duration"] > 0
@@ -114,7 +117,7 @@ def test_the_json_carries_each_retarget(retargeted: dict[str, Any]) -> None:
         assert rec["goal"] == NEW_GOAL.tolist() and rec["requested_time"] == 0.15
         assert rec["t_final"] > 0
         assert max(rec["jump"].values()) <= 1e-9
-        assert rec["time_to_goal_over_optimum"] >= 1 - 1e-6, (scheme, rec)
+        assert rec["time_to_goal"] >= rec["optimum_at_band"] - summary["dt"], (scheme, rec)
         assert block["time_to_goal_ratio"] is None
         assert block["time_to_goal"] > rec["time"] + rec["time_to_goal"] - 1e-12
 

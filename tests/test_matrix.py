@@ -447,8 +447,7 @@ def test_the_optimum_enters_the_band_when_the_closed_form_bang_bang_does() -> No
     the bang-bang profile brakes at s̈ = −A, A = min(45/2, 4/0.1) = 22.5 rad/s², so it is
     within δ of the goal from t_f − sqrt(2 δ / A), t_f = 2 sqrt((π/4) / A) = 0.37366 s
     (eq. (36)); δ = 1e-3 rad gives 0.36423 s. A band wider than the motion is entered at 0."""
-    from timescale.plan.optimum import time_optimal_line_nominal
-    from timescale.studies.bench.arms import optimum_at_band
+    from timescale.plan.optimum import optimum_at_band, time_optimal_line_nominal
 
     start, goal = np.zeros(2), np.full(2, math.pi / 4)
     opt = time_optimal_line_nominal([2.0, 0.1], [-45.0, -4.0], [45.0, 4.0], start, goal)

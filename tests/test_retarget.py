@@ -127,11 +127,13 @@ def test_every_scheme_arrives_at_the_new_goal_within_the_limits(
 def test_each_retarget_record_is_sane(which: str, request: pytest.FixtureRequest) -> None:
     """Per retarget: the goal as given, its time the first sample at or after the one asked
     for, t_f > 0, and nothing beats the exact optimum from the reference's state
-    (time_to_goal_over_optimum ≥ 1 − 1e-6), which is the time to the band over the optimum;
+    into the goal band (time_to_goal ≥ optimum_at_band, to a step of the series; the ratios
+    are the times over the optimum's t_f and over its own time into the band);
     None only for a retarget whose goal the next one replaced before the arm got there."""
     rep: Report = request.getfixturevalue(which)
     for scheme, block in rep.summary["schemes"].items():
         step = rep.results[scheme].dt if rep.task.rate is None else 1.0 / rep.task.rate
+        dt = rep.results[scheme].dt
         for j, rec in enumerate(block["retargets"], start=1):
             assert rec["requested_time"] <= rec["time"] < rec["requested_time"] + step + 1e-12
             assert rec["t_final"] > 0
@@ -140,8 +142,11 @@ def test_each_retarget_record_is_sane(which: str, request: pytest.FixtureRequest
             if ratio is None:  # not in the band for good before the next retarget came
                 assert j < len(block["retargets"]) and rec["time_to_goal"] is None
                 continue
-            assert ratio >= 1 - 1e-6, (scheme, rec)
+            assert 0 < rec["optimum_at_band"] <= rec["optimum"]
+            assert rec["time_to_goal"] >= rec["optimum_at_band"] - dt, (scheme, rec)
             assert ratio == pytest.approx(rec["time_to_goal"] / rec["optimum"], rel=1e-12)
+            at_band = rec["time_to_goal_over_optimum_at_band"]
+            assert at_band == pytest.approx(rec["time_to_goal"] / rec["optimum_at_band"])
             assert ratio < 3.0  # and the arm does get there, not only eventually
     assert rep.summary["schemes"]["time_scaling"]["retargets"][0]["goal"] == NEW_GOAL.tolist()
 
@@ -216,15 +221,19 @@ def test_join_shifts_and_concatenates_and_jumps_reads_the_doubled_instant(
 def test_a_reference_at_a_velocity_limit_to_rounding_starts_at_the_limit(
     paper_robot: Robot,
 ) -> None:
-    """retarget_task: a q̇_d,i beyond v_max,i by 3e-14 (a reference riding the limit, to
-    rounding) becomes v_max,i exactly, the other joints' untouched, and the moving start is then
-    planned; one beyond it by 1e-6 stays as it was and the moving start refuses it, naming the
-    joint."""
+    """retarget_task: a q̇_d beyond v_max,i by 3e-14 (a reference riding the limit, to
+    rounding) is scaled into the limits, its direction kept (the lead-in along it unchanged) and
+    its size moved by ≤ 2e-12 relative, and the moving start is then planned; one beyond it by
+    1e-6 stays as it was and the moving start refuses it, naming the joint."""
     task = _task(paper_robot)
     vmax = task_limits(task).velocity_max
     q_d = np.array([0.3, 0.2])
-    rounded = retarget_task(task, q_d, np.array([-vmax[0] * (1 + 3e-14), 0.5]), NEW_GOAL)
-    assert rounded.start_velocity.tolist() == [-vmax[0], 0.5]
+    riding = np.array([-vmax[0] * (1 + 3e-14), 0.5])
+    rounded = retarget_task(task, q_d, riding, NEW_GOAL)
+    v = rounded.start_velocity
+    assert np.all(np.abs(v) <= vmax)
+    assert np.max(np.abs(v / np.linalg.norm(v) - riding / np.linalg.norm(riding))) <= 1e-15
+    assert abs(np.linalg.norm(v) / np.linalg.norm(riding) - 1.0) <= 2e-12
     assert task_path(rounded).start.tolist() == q_d.tolist()
     beyond = retarget_task(task, q_d, np.array([vmax[0] * (1 + 1e-6), 0.5]), NEW_GOAL)
     assert beyond.start_velocity[0] == vmax[0] * (1 + 1e-6)

@@ -37,7 +37,7 @@ from timescale.plan.bang_bang import estimate_nominal_inertia, plan_bang_bang
 from timescale.plan.base import Plan
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import NominalPlan, plan_line, plan_path
-from timescale.plan.optimum import DEFAULT_GRID
+from timescale.plan.optimum import DEFAULT_GRID, optimum_at_band
 from timescale.plan.path import JointPath, LinePath
 from timescale.sim.common import control_step
 from timescale.sim.plant import Plant, make_plant
@@ -1411,8 +1411,26 @@ def check_retargets(
     return tuple(out)
 
 
-#: :func:`retarget_task` takes a reference velocity beyond a limit by at most this share as at it
-RETARGET_ROUNDING = 1e-12
+#: a retarget's start velocity may exceed a limit by this share of it, from rounding
+#: (:func:`into_velocity_caps`)
+CAP_ROUNDING = 1e-12
+
+
+def into_velocity_caps(velocity: np.ndarray, velocity_max: np.ndarray) -> np.ndarray:
+    """A reference velocity q̇_d [rad/s], shape (n,), that rides a velocity limit to rounding,
+    scaled into the limits ``velocity_max`` [rad/s]: where max_i |q̇_d,i| / v_max,i exceeds 1
+    by at most :data:`CAP_ROUNDING`, q̇_d × (1 − CAP_ROUNDING) / that ratio (its direction kept,
+    the lead-in of the moving start along it unchanged; its size moved by ≤ 2 CAP_ROUNDING
+    v_max, ≤ 1e-11 rad/s on UR5); otherwise q̇_d as it is. A reference coasting at a joint's cap
+    is there to rounding (UR5's elbow at 3.1500000000000004 rad/s against its 3.15; Panda's
+    2.17500000000007 against 2.175 at a matrix pair's retarget), and the plan's start ṡ(0)²
+    must not exceed the cap's at its first node. The one rule of both retargets: the loop's
+    (:class:`Replanner`) and the simulated run's (:func:`retarget_task`)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        excess = float(np.max(np.abs(velocity) / velocity_max))
+    if 1.0 < excess <= 1.0 + CAP_ROUNDING:
+        return velocity * ((1.0 - CAP_ROUNDING) / excess)
+    return velocity
 
 
 def retarget_task(task: Task, q_d: np.ndarray, v_d: np.ndarray, goal: np.ndarray) -> Task:
@@ -1423,15 +1441,9 @@ def retarget_task(task: Task, q_d: np.ndarray, v_d: np.ndarray, goal: np.ndarray
     :meth:`LoopController.retarget <timescale.control.loop.LoopController.retarget>` builds the
     same start from its reference.
 
-    A reference that rides a velocity limit is there to rounding (|q̇_d,i| = 2.17500000000007
-    against Panda's 2.175 rad/s at a matrix pair's retarget), which :func:`moving_start` would
-    refuse as a start above the limit: such a q̇_d,i, beyond v_max,i by at most
-    :data:`RETARGET_ROUNDING` relative, is taken at v_max,i (a change of at most that share of
-    v_max,i, 1e-12 × 2.175 rad/s there, in the reference's velocity)."""
-    v = np.array(v_d, dtype=float)
-    vmax = task_limits(task).velocity_max
-    rounding = (np.abs(v) > vmax) & (np.abs(v) <= vmax * (1.0 + RETARGET_ROUNDING))
-    v = np.where(rounding, np.sign(v) * vmax, v)
+    A reference that rides a velocity limit is there to rounding: :func:`into_velocity_caps`
+    takes it into the limits, as the loop's retarget does."""
+    v = into_velocity_caps(np.array(v_d, dtype=float), task_limits(task).velocity_max)
     moving = bool(np.any(v != 0.0))
     return dataclasses.replace(
         task,
@@ -1465,12 +1477,12 @@ def task_optimum(task: Task, path: JointPath | None = None) -> Optimum:
     return time_optimal_path(task.robot, path, limits=limits, start_speed=speed)
 
 
-def retarget_optimum(task: Task, path: JointPath) -> float | None:
-    """The exact-model time optimum [s] along a retarget's ``path`` from ``task`` =
+def retarget_optimum(task: Task, path: JointPath) -> Optimum | None:
+    """The exact-model time optimum along a retarget's ``path`` from ``task`` =
     :func:`retarget_task` (:func:`task_optimum`: from the reference's path speed
     ṡ(0) = |q̇_d|); None where there is none (an InfeasibleError)."""
     try:
-        return float(task_optimum(task, path).duration)
+        return task_optimum(task, path)
     except InfeasibleError:
         return None
 
@@ -1495,8 +1507,11 @@ def run_retargeted(
     Simulated in segments, each scheme on its own: the plant runs with the first plan's
     controller up to the first retarget (on the run's grid: the first sample at or after its
     time), then, from the same arm state (q, q̇), with the controller of the plan from the
-    reference's (q_d, q̇_d) at that sample (:func:`retarget_task`, :func:`setup`: the plan,
-    gains, step and limits ``run`` would build for that task), and so on. The same simulator
+    reference's (q_d, q̇_d) at that sample (:func:`retarget_task`), made by the loop's own
+    :class:`Replanner`: the path, plan and arm bound of the new goal, on
+    :data:`RETARGET_GRID`, with the first plan's gains, model, limits and step kept (a loop's
+    stiffness and period do not change at a retarget), and so on: what the robot's loop would
+    do with :meth:`LoopController.retarget`, simulated. The same simulator
     as :func:`run` (continuous or sampled, either plant), so every scheme and mode takes it.
     The segments are joined into one series per scheme (:func:`timescale.sim.retarget.join`),
     which the summary and the verdict judge against the last goal. The run lasts to the last
@@ -1509,7 +1524,11 @@ def run_retargeted(
     the series: :func:`timescale.sim.retarget.jumps`), ``time_to_goal`` (from the retarget to
     the new goal's ``goal_tol`` band for good, within its segment; None: not there by the next
     retarget or the end), ``optimum`` (:func:`retarget_optimum`: the exact optimum from the
-    reference's state along the new path) and ``time_to_goal_over_optimum``. The optimum is
+    reference's state along the new path: its t_f [s]), ``time_to_goal_over_optimum``,
+    ``optimum_at_band`` (when that optimum enters the same band for good [s],
+    :func:`~timescale.plan.optimum.optimum_at_band`: nothing reaches the band sooner, so
+    ``time_to_goal`` ≥ it, whereas ``time_to_goal`` < ``optimum`` can be, by the band's share of
+    the way) and ``time_to_goal_over_optimum_at_band``. The optimum is
     taken from the reference's state, not the arm's: it is the state the new plan starts from
     (the arm is a tracking error away, and a minimum time from its own state would be along
     another path), so the ratio measures the plan and its following, as the run's
@@ -1526,24 +1545,26 @@ def run_retargeted(
     extra: dict[str, dict[str, Any]] = {}
     K = len(checked) + 1
     for scheme, ctrl in first.controllers.items():
-        prepared, offset = first, 0.0
+        one = dataclasses.replace(task, schemes=(scheme,))
+        replan = Replanner(one, first.arm, ctrl)
+        offset = 0.0
         q0, v0 = None, start_velocity(task)
         parts: list[tuple[float, SimulationResult]] = []
         paths = [ctrl.path]
-        moves: list[tuple[Task, Setup]] = []
+        moves: list[tuple[Task, Controller]] = []
         for k in range(K):
             if k < len(checked):
                 length = checked[k].time - offset
             elif task.duration is not None:
                 length = task.duration - offset
             else:
-                length = prepared.duration  # default_duration of the last plan (setup's rule)
+                length = first.duration if k == 0 else default_duration(ctrl.plan)  # setup's rule
             cb = None if progress is None else partial(_segment_progress, progress, scheme, k, K)
             res = simulate(
                 task.robot,
                 ctrl,
-                max(length, prepared.dt),
-                dt=prepared.dt,
+                max(length, first.dt),
+                dt=first.dt,
                 rate=task.rate,
                 q0=q0,
                 v0=v0,
@@ -1557,34 +1578,34 @@ def run_retargeted(
                 break
             offset += float(res.t[-1])  # the retarget's sample, on the run's clock
             q0, v0 = res.q[-1], res.v[-1]
-            moved = retarget_task(
-                dataclasses.replace(task, schemes=(scheme,)),
-                res.q_ref[-1],
-                res.v_ref[-1],
-                checked[k].goal,
-            )
-            prepared = setup(moved)
-            ctrl = prepared.controllers[scheme]
+            moved = retarget_task(one, res.q_ref[-1], res.v_ref[-1], checked[k].goal)
+            ctrl = replan(moved.start, moved.start_velocity, moved.goal)
             paths.append(ctrl.path)
-            moves.append((moved, prepared))
+            moves.append((moved, ctrl))
         whole = join(parts)
         results[scheme] = whole
         records = []
-        for k, (moved, prep) in enumerate(moves):
+        for k, (moved, moved_ctrl) in enumerate(moves):
             at, seg = parts[k + 1]
             dq, dv = jumps(whole, at)
             ttg = seg.time_to_goal(task.goal_tol)  # on the segment's clock: from the retarget
-            opt = retarget_optimum(moved, paths[k + 1])
+            exact = retarget_optimum(moved, paths[k + 1])
+            opt = None if exact is None else float(exact.duration)
+            band = None if exact is None else optimum_at_band(exact, task.goal_tol)
             records.append(
                 {
                     "time": at,
                     "requested_time": checked[k].time,
                     "goal": checked[k].goal.tolist(),
-                    "t_final": float(prep.controllers[scheme].plan.duration),
+                    "t_final": float(moved_ctrl.plan.duration),
                     "jump": {"position": dq, "velocity": dv},
                     "time_to_goal": ttg,
                     "optimum": opt,
                     "time_to_goal_over_optimum": None if ttg is None or not opt else ttg / opt,
+                    "optimum_at_band": band,
+                    "time_to_goal_over_optimum_at_band": (
+                        None if ttg is None or not band else ttg / band
+                    ),
                 }
             )
         extra[scheme] = {
@@ -1593,7 +1614,6 @@ def run_retargeted(
                 r.max_path_deviation(path) for (_, r), path in zip(parts, paths, strict=True)
             ),
             "waypoint_times": parts[0][1].waypoint_times(paths[0]),
-            "gains": prepared.gains,
         }
     longest = float(max(r.t[-1] for r in results.values()))
     done = report(task, dataclasses.replace(first, duration=longest), results)
@@ -1603,8 +1623,7 @@ def run_retargeted(
         if "max_path_deviation" in block:
             block["max_path_deviation"] = mine["max_path_deviation"]
             block["waypoint_times"] = mine["waypoint_times"]
-        # the verdict's cause names the gains of the plan the arm ended on
-        block["verdict"] = verdict(task, mine["gains"], results[scheme], longest)
+        block["verdict"] = verdict(task, first.gains, results[scheme], longest)
     return done
 
 
@@ -1846,10 +1865,6 @@ def loop_controller(
 LOOP_RATE = 1000.0
 
 
-#: a retarget's start velocity may exceed a limit by this share of it, from rounding
-#: (:meth:`Replanner.__call__`)
-CAP_ROUNDING = 1e-12
-
 #: the phase-plane segments N of a retarget's plan (:class:`Replanner`), against
 #: :data:`~timescale.plan.optimum.DEFAULT_GRID` for a task's own
 RETARGET_GRID = 64
@@ -1902,19 +1917,18 @@ class Replanner:
         by the per-goal part only. Bad waypoints or a start velocity above a limit: one line
         (:func:`goal_path`), before anything is planned.
 
-        A start velocity above a velocity limit by at most :data:`CAP_ROUNDING` of it is
-        scaled into the limits (to 1 − CAP_ROUNDING of the nearest): a reference coasting at a
-        joint's cap is there to rounding (UR5's elbow at 3.1500000000000004 rad/s against its
-        3.15), and the plan's start ṡ(0)² must not exceed the cap's at its first node; the
-        velocity then moves by ≤ 2 CAP_ROUNDING v_max (≤ 1e-11 rad/s on UR5)."""
-        if start_velocity is not None:  # a reference coasting at a cap is there to rounding
-            vmax = self.arm.own.velocity_max
-            with np.errstate(divide="ignore"):
-                excess = float(np.max(np.abs(start_velocity) / vmax))
-            if 1.0 < excess <= 1.0 + CAP_ROUNDING:
-                start_velocity = start_velocity * ((1.0 - CAP_ROUNDING) / excess)
+        A start velocity above a velocity limit to rounding (a reference coasting at a cap)
+        is taken into the limits by :func:`into_velocity_caps`."""
+        if start_velocity is not None:
+            start_velocity = into_velocity_caps(start_velocity, self.arm.own.velocity_max)
         task = dataclasses.replace(
-            self.task, start=start, start_velocity=start_velocity, goal=goal, via=list(via)
+            self.task,
+            start=start,
+            start_velocity=start_velocity,
+            goal=goal,
+            via=list(via),
+            # a moving start's lead-in is a blend, whatever path the task took (moving_start)
+            path=self.task.path if start_velocity is None else None,
         )
         path = goal_path(task)
         plan = goal_plan(task, path, self.arm, self.grid)

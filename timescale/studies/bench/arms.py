@@ -68,6 +68,7 @@ from timescale.exceptions import (
     TimescaleError,
     UnknownRobotError,
 )
+from timescale.plan.optimum import optimum_at_band
 from timescale.studies.bench.common import _f
 
 if TYPE_CHECKING:
@@ -246,58 +247,6 @@ def _torque_ratio(tau: np.ndarray, tmin: np.ndarray, tmax: np.ndarray) -> float:
     up = np.max(tau / tmax[None, :], initial=0.0)
     down = np.max(tau / tmin[None, :], initial=0.0)
     return float(max(up, down))
-
-
-def optimum_at_band(opt: Optimum, band: float) -> float:
-    """When the exact optimum ``opt`` enters the goal band for good [s]: the first t after
-    which max_i |q_goal,i − q_i(t)| ≤ ``band`` [rad].
-
-    On the line it is the first t with max_i |a_i| (s_f − s(t)) ≤ ``band`` (s rises
-    monotonically; bisection on :meth:`Optimum.at_time` to 1e-12 of t_f). Along another path
-    (:attr:`Optimum.along`) the distance is not monotone in s: the last node of the profile
-    outside the band is found on the path itself, and the crossing is bisected on the segment
-    after it.
-
-    The row's ``ratio_at_band`` divides the arm's time to the band by this, not by t_f: on a
-    short motion the band is a fair share of the way (on a 0.1 rad motion braking at full
-    torque, the last 1e-3 rad take ~10 % of the braking), and t@band / t_f can fall below 1
-    for an arm that follows the optimum exactly.
-    """
-    if opt.duration <= 0:
-        return 0.0
-    path = opt.along
-    if path is None:
-        reach = float(np.max(np.abs(opt.a), initial=0.0))
-        if reach * (opt.sf - opt.s0) <= band:
-            return 0.0
-        target = opt.sf - band / reach
-
-        def inside(t: float) -> bool:
-            return float(opt.at_time(t)[0]) >= target
-
-        lo, hi = 0.0, float(opt.duration)
-    else:
-        goal = path.goal
-
-        def far(s: Any) -> np.ndarray:
-            return np.asarray(np.max(np.abs(np.atleast_2d(path(s)) - goal), axis=1))
-
-        outside = np.flatnonzero(far(opt.s) > band)
-        if outside.size == 0:
-            return 0.0
-        k = int(outside[-1])
-
-        def inside(t: float) -> bool:
-            return bool(far(opt.at_time(t)[0])[0] <= band)
-
-        lo, hi = float(opt.t[k]), float(opt.t[min(k + 1, opt.t.size - 1)])
-    while hi - lo > 1e-12 * opt.duration:
-        mid = 0.5 * (lo + hi)
-        if inside(mid):
-            hi = mid
-        else:
-            lo = mid
-    return hi
 
 
 def pair_task(pair: Pair, config: str, schemes: Sequence[str]) -> Task:

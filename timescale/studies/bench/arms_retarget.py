@@ -141,6 +141,8 @@ def run_retarget_pair(
                     "time_to_band": rec["time_to_goal"],
                     "optimum": rec["optimum"],
                     "ratio": rec["time_to_goal_over_optimum"],
+                    "optimum_at_band": rec["optimum_at_band"],
+                    "ratio_at_band": rec["time_to_goal_over_optimum_at_band"],
                     "retarget_time": rec["time"],
                     "retarget_fraction": pair.fraction,
                     "new_goal": list(pair.new_goal),
@@ -168,8 +170,6 @@ def summarize_retargets(
     plus ``jump``: the reference's largest position and velocity jump over every run, and its
     target (:data:`JUMP_TARGET`)."""
     out = summarize(rows, refused, configs, schemes, targets=RETARGET_TARGETS)
-    for block in out["by_scheme"].values():  # the optimum's own time into the band: not here
-        block["median_ratio_at_band"] = None
     ok = [r for r in rows if "error" not in r]
     # a retarget the run refused (a new plan that cannot be made from the reference's state)
     # did not arrive: the issue's arrival share counts every drawn retarget, errors included
