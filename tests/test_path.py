@@ -381,3 +381,42 @@ def test_paths_come_from_the_public_face_without_heavy_imports() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False"] * 4 + ["False", "True"]
+
+
+def test_speed_bound_is_the_largest_joint_speed_between_two_points() -> None:
+    """``speed_bound(lo, hi)`` is max |q_i′| over [lo, hi] for every path family, checked
+    against a dense scan of q′ (20001 points per interval): never below it (to rounding) and,
+    being exact, not above it by more than the scan can miss between two of its points (κ Δs
+    where an arc meets a segment or another arc and |q_i′| peaks there, κ the curvature, Δs
+    the scan's step; 1e-6 on the spline), where the end values alone are up to 1e-1 low; on
+    the line it is |a|. ``derivative_bounds`` gives no more than the least |q_i′| and no less
+    than the largest |q_i″| of a scan. The intervals are random, some inside one arc or spline
+    piece, some across several."""
+    rng = np.random.default_rng(3)
+    W = np.array([[0.0, 0.0, 0.0], [0.5, 1.0, -0.3], [1.5, 0.8, 0.2], [2.0, -0.2, 0.4]])
+    paths = {
+        "line": LinePath.between(W[0], W[-1]),
+        "blend": BlendedPath.through(W, 0.3),
+        "spline": SplinePath.through(W),
+    }
+    for name, p in paths.items():
+        a = p.s0 + p.length * rng.random(40)
+        width = p.length * np.where(rng.random(40) < 0.5, 0.02, 0.5) * rng.random(40)
+        lo, hi = a, np.minimum(a + width, p.sf)
+        bound = p.speed_bound(lo, hi)
+        assert bound.shape == (40, 3)
+        for j in range(40):
+            scan = np.abs(p(np.linspace(lo[j], hi[j], 20001), 1)).max(axis=0)
+            kappa = p.curvature_max if isinstance(p, BlendedPath) else 0.0
+            miss = kappa * (hi[j] - lo[j]) / 20000 + 1e-6
+            assert np.all(bound[j] >= scan - 1e-15), (name, j)
+            assert np.all(bound[j] <= scan + miss), (name, j)
+            low, d2, _ = p.derivative_bounds(lo[j : j + 1], hi[j : j + 1])
+            fine = np.linspace(lo[j], hi[j], 2001)
+            assert np.all(low[0] <= np.abs(p(fine, 1)).min(axis=0) + 1e-15), (name, j)
+            assert np.all(d2[0] >= np.abs(p(fine, 2)).max(axis=0) - 1e-12), (name, j)
+        ends = np.maximum(np.abs(p(lo, 1)), np.abs(p(hi, 1)))
+        gap = float(np.max(bound - ends))
+        assert gap > 1e-2 if name != "line" else gap == 0.0, (name, gap)
+    line = paths["line"]
+    assert np.array_equal(line.speed_bound(lo, hi), np.abs(np.broadcast_to(line.a, (40, 3))))

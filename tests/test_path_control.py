@@ -101,18 +101,18 @@ def test_a_perfect_model_tracks_a_curved_path_exactly(ur5) -> None:
 @pytest.mark.parametrize("rate", [None, 500.0])
 def test_references_along_a_path_stay_within_the_joint_velocity_limits(ur5, rate) -> None:
     """At a lowered velocity scale the references of Dahl–Nielsen and time scaling along a
-    blended path keep |q̇_d,i| ≤ (1 + 1e-4) v_i on every joint (the per-joint viability rows of
-    kernels.path_bounds; sampled: σ̇_max at the path point a period on), and time scaling
-    arrives. Not 1 + 1e-9 as on the line: the nominal plan's velocity cap is taken at its grid
-    nodes (the plan itself runs at 1 + 4.3e-5 between two nodes on an arc here) and an RK4 step
-    across a break of the path (q_d″ jumps where an arc meets a segment) is first-order
-    accurate: time scaling's reference reached 1 + 4.1e-5 at the end of the arc."""
+    blended path, and tracking's (the plan's own s(t)), keep |q̇_d,i| ≤ (1 + 1e-9) v_i on every
+    joint, as on the line (the per-joint viability rows of kernels.path_bounds; sampled:
+    σ̇_max at the path point a period on), and time scaling arrives. The plan's velocity cap
+    holds between its grid nodes (optimum.velocity_cap): with the cap taken at the nodes only
+    the plan ran at 1 + 4.3e-5 between two nodes of the arc here, and tracking's reference
+    with it."""
     task = Task(
         ur5,
         START,
         GOAL,
         via=[VIA],
-        schemes=("dahl_nielsen", "time_scaling"),
+        schemes=SCHEMES,
         velocity_scale=0.4,
         rate=rate,
     )
@@ -120,7 +120,7 @@ def test_references_along_a_path_stay_within_the_joint_velocity_limits(ur5, rate
     vmax = 0.4 * ur5.velocity_max
     for name, res in rep.results.items():
         ratio = float(np.max(np.abs(res.v_ref) / vmax))
-        assert ratio <= 1.0 + 1e-4, (name, ratio)
+        assert ratio <= 1.0 + 1e-9, (name, ratio)
     assert rep.results["time_scaling"].arrived(task.goal_tol)
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+from typing import Any
 
 import numpy as np
 import pytest
@@ -231,6 +232,44 @@ def test_nominal_plan_keeps_its_limits_along_the_path_and_stops_at_rest_points()
     _, v, _ = plan.joints_at_time(t)
     np.testing.assert_allclose((q_p - q_m) / (2 * h), v, atol=1e-5)
     assert plan.summary()["path"]["corners"][1]["stop"] is True
+
+
+@pytest.mark.parametrize("kind", ["blend", "spline"])
+def test_plans_keep_the_velocity_limits_between_their_nodes(kind: str, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Along the UR5's blend and the Panda's spline at a lowered velocity scale (0.3, so the
+    plans ride the limits on the curved stretches), the nominal plan and the exact optimum keep
+    |q_i′(s(t)) ṡ(t)| ≤ (1 + 1e-9) v_i at 20001 times, between the grid nodes too: the cap of
+    :func:`optimum.velocity_cap` bounds |q′| over each segment. The pointwise cap at the nodes
+    alone lets the same plans exceed the limit between nodes by more than 1e-6 (checked here
+    too, so the test can tell). The cap costs O(1/N²) in time, like the passes' own error:
+    0.0002 % on this blend and 0.003 % on this spline at N = 1000; the bound here is 0.05 %."""
+    from timescale.plan import optimum
+
+    name = "ur5" if kind == "blend" else "panda"
+    robot = _arm(name)
+    path = _families(robot)[kind]
+    limits = Limits.from_robot(robot, velocity_scale=0.3)
+    m_hat = np.diag(robot.mass_matrix(robot.neutral()))
+
+    def worst(plan: Any) -> float:
+        _, v, _ = plan.joint_trajectory(np.linspace(0.0, plan.duration, 20001))
+        return float(np.max(np.abs(v) / limits.velocity_max)) - 1.0
+
+    plans = {
+        "nominal": lambda: plan_path(path, m_hat, limits, gravity=_gravity(robot)),
+        "optimum": lambda: time_optimal_path(robot, path, limits=limits),
+    }
+    segment_cap = {what: make() for what, make in plans.items()}
+    monkeypatch.setattr(  # the cap at the nodes only, as before
+        optimum,
+        "velocity_cap",
+        lambda lim, piece, nodes: lim.path_velocity_max_along(piece(nodes, 1)),
+    )
+    for what, make in plans.items():
+        plan, at_nodes = segment_cap[what], make()
+        assert worst(plan) <= 1e-9, (what, worst(plan))
+        assert worst(at_nodes) > 1e-6, (what, worst(at_nodes))
+        assert at_nodes.duration < plan.duration <= 1.0005 * at_nodes.duration
 
 
 def test_a_plan_along_a_path_gives_that_path() -> None:

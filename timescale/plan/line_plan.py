@@ -393,6 +393,7 @@ def plan_path(
         _check_grid,
         _start_speed,
         solve_along,
+        velocity_cap,
     )
 
     n = path.n
@@ -435,7 +436,7 @@ def plan_path(
             limits.torque_min,
             limits.torque_max,
             names,
-            limits.path_velocity_max_along(d1),
+            velocity_cap(limits, piece, nodes),
             math.inf,
             _accel_rows(limits, d1, d2),
         )

@@ -83,6 +83,7 @@ __all__ = [
     "time_optimal_profile",
     "toppra_duration",
     "toppra_path_duration",
+    "velocity_cap",
 ]
 
 
@@ -520,12 +521,85 @@ def _true_optimum(
             tmin,
             tmax,
             r.joint_names,
-            lim.path_velocity_max_along(d1),
+            velocity_cap(lim, piece, nodes),
             math.inf,
             _accel_rows(lim, d1, piece(nodes, 2)),
         )
 
     return _along_optimum(solve_along(path, rows_of, grid, start_speed), path, "true")
+
+
+def velocity_cap(lim: Limits, piece: JointPath, nodes: np.ndarray) -> np.ndarray:
+    """The velocity limits' cap ṡ ≤ ṡ_cap [1/s] at the 2N + 1 points ``nodes`` of a grid
+    (:func:`timescale.plan.phase_plane.grid`) along ``piece``, such that the profile keeps
+    |q_i′(s) ṡ| ≤ v_i at every s between the grid nodes too, not only at them.
+
+    Between two grid nodes s_k, s_{k+1} (even points, h = s_{k+1} − s_k) the passes' profile
+    has constant s̈, so x = ṡ² is *linear* in s. Joint i's limit is x(s) ≤ C_i(s) =
+    v_i²/q_i′(s)². A linear x stays below C_i on the segment if it is below, at both ends,
+    one linear function ℓ that is itself below C_i on the segment. Two such ℓ:
+
+    - the constant v_i²/Q_i², Q_i = max |q_i′| over the segment
+      (:meth:`~timescale.plan.path.JointPath.speed_bound`, exact by the arcs' geometry and the
+      spline's quadratic q′); first order: it lies O(h/r) below C_i;
+    - the chord of C_i less its convexity, C_i(s_e) − h² M_i/8 at each end s_e, with
+      M_i ≥ C_i″ on the segment (C(s) ≥ chord(s) − M (s − s_k)(s_{k+1} − s)/2). With
+      w = |q_i′|, C_i″ = v_i² (6 w′²/w⁴ − 2 w″/w³) ≤ v_i² (6 D2²/m⁴ + 2 D3/m³), from
+      m = min |q_i′|, D2 = max |q_i″|, D3 = max |q_i‴| on the segment
+      (:meth:`~timescale.plan.path.JointPath.derivative_bounds`); none where m = 0.
+      Second order: O(h²), like the passes themselves.
+
+    Per segment and joint the one with the larger mean of its end values is taken; the cap at node
+    k is the least over the joints and the two segments that meet there, √ of it, and the
+    midpoint of a segment takes the smaller of its ends' caps. A switch node that the forward
+    pass inserts inside a segment lies on the chord of two values below ℓ, so below ℓ too.
+    Where q′ is constant on a segment (the line, a straight stretch of a blend) M = 0 and the
+    cap is the pointwise min_i v_i/|q_i′| of :meth:`Limits.path_velocity_max_along`, the same
+    numbers. What it costs in time, against the cap at the nodes alone (which let the profile
+    run up to 4.3e-5 over between nodes), where a plan rides a velocity limit on a curve
+    (velocity scale 0.3): 0.0002 % on the UR5's blend and 0.003 % on the Panda's spline at
+    N = 1000, 0.001 % at N = 2000 (tests/test_path_plan.py; with the constant bound alone it
+    was 0.61 % and 0.31 %, first order).
+    """
+    d1 = piece(nodes, 1)
+    pointwise = lim.path_velocity_max_along(d1)
+    if not lim.has_velocity_limits:
+        return pointwise  # inf everywhere
+    even = nodes[::2]
+    lo, hi = even[:-1], even[1:]
+    v = lim.velocity_max[None, :]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        Q = piece.speed_bound(lo, hi)
+        flat = np.where(Q > 0.0, (v / np.where(Q > 0.0, Q, 1.0)) ** 2, math.inf)  # (N, n)
+        w = np.abs(d1[::2])
+        C = np.where(w > 0.0, (v / np.where(w > 0.0, w, 1.0)) ** 2, math.inf)  # (N+1, n)
+        bounds = piece.derivative_bounds(lo, hi)
+        if bounds is None:
+            left, right = flat, flat
+        else:
+            m, D2, D3 = bounds
+            mm = np.where(m > 0.0, m, 1.0)
+            M = np.where(m > 0.0, v * v * (6.0 * D2 * D2 / mm**4 + 2.0 * D3 / mm**3), math.inf)
+            M = np.where((D2 == 0.0) & (D3 == 0.0) & (m > 0.0), 0.0, M)
+            drop = (hi - lo)[:, None] ** 2 * M / 8.0
+            cl, cr = C[:-1] - drop, C[1:] - drop
+            chord = cl + cr > 2.0 * flat
+            left, right = np.where(chord, cl, flat), np.where(chord, cr, flat)
+            straight = M == 0.0  # the pointwise cap, the same numbers (and no √ of a square)
+    ratio_l = np.sqrt(np.maximum(left, 0.0))
+    ratio_r = np.sqrt(np.maximum(right, 0.0))
+    if bounds is not None:
+        with np.errstate(divide="ignore"):
+            exact = np.where(w > 0.0, v / np.where(w > 0.0, w, 1.0), math.inf)
+        ratio_l = np.where(straight & chord, exact[:-1], ratio_l)
+        ratio_r = np.where(straight & chord, exact[1:], ratio_r)
+    start = ratio_l.min(axis=1)  # the cap each segment puts on its first node
+    stop = ratio_r.min(axis=1)  # and on its last
+    cap = np.empty(nodes.size)
+    cap[2:-1:2] = np.minimum(stop[:-1], start[1:])
+    cap[0], cap[-1] = start[0], stop[-1]
+    cap[1::2] = np.minimum(cap[0:-1:2], cap[2::2])
+    return np.minimum(cap, pointwise)
 
 
 def _accel_rows(

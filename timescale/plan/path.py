@@ -101,6 +101,31 @@ class JointPath(ABC):
         """JSON-serialisable: the kind and the interval of the path."""
         return {"kind": self.kind, "s0": self.s0, "sf": self.sf, "length": self.length}
 
+    def speed_bound(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """max |q_d,i′(s)| over each interval s ∈ [lo_j, hi_j] (lo ≤ hi, shape (m,)), shape
+        (m, n): what a velocity cap ṡ ≤ v_i / |q_i′| needs to hold *between* the grid nodes
+        of a plan, not only at them (:func:`timescale.plan.optimum.velocity_cap`).
+
+        Exact for the line, the blend and the spline (their methods). For any other path
+        this default is a first-order bound: the larger end value plus half the interval times
+        the larger |q_i″| at its ends, |q_i′(s)| ≤ |q_i′(end)| + |s − end| max|q_i″| from the
+        nearer end, exact where q″ is constant on the interval and conservative by O(h²)
+        otherwise."""
+        lo = np.asarray(lo, dtype=float).reshape(-1)
+        hi = np.asarray(hi, dtype=float).reshape(-1)
+        ends = np.maximum(np.abs(self(lo, 1)), np.abs(self(hi, 1)))
+        curv = np.maximum(np.abs(self(lo, 2)), np.abs(self(hi, 2)))
+        return ends + 0.5 * (hi - lo)[:, None] * curv
+
+    def derivative_bounds(
+        self, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(min |q_i′|, max |q_i″|, max |q_i‴|) over each interval [lo_j, hi_j], each shape
+        (m, n), for the velocity cap's second-order term
+        (:func:`timescale.plan.optimum.velocity_cap`); None where the path gives none (then
+        the cap takes :meth:`speed_bound` alone)."""
+        return None
+
     def closest(self, q: Any, nodes: int = 2000) -> tuple[np.ndarray, np.ndarray]:
         """(s*, d): for each configuration q_j (shape (m, n), or (n,)) the path point s* of the
         geometric path closest to it and the joint-space distance d_j = |q_j − q_d(s*)| [rad]
@@ -223,6 +248,19 @@ class LinePath(JointPath):
             return np.zeros(s_arr.shape + self.a.shape)
         raise ValueError(f"order must be 0, 1 or 2, not {order}")
 
+    def speed_bound(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """|a|, shape (m, n): q_d′ = a is constant, so its value at the nodes is its bound
+        between them (a plan's velocity cap on the line is unchanged, bit for bit)."""
+        m = np.asarray(lo, dtype=float).reshape(-1).size
+        return np.broadcast_to(np.abs(self.a), (m, self.a.size)).copy()
+
+    def derivative_bounds(
+        self, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(|a|, 0, 0): q′ is constant, q″ = q‴ = 0."""
+        d = self.speed_bound(lo, hi)
+        return d, np.zeros_like(d), np.zeros_like(d)
+
     def packed(self) -> np.ndarray:
         """``P`` of :mod:`timescale.plan.path_kernel`: one LINE segment [s0, sf] holding a, b."""
         return self._packed
@@ -305,6 +343,18 @@ def check_waypoints(
                 "are the same configuration (a zero-length segment): remove one",
             )
     return W.copy()
+
+
+def _arc_d1(x: np.ndarray, y: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """An arc's q′ = −x sin θ + y cos θ at θ (the kernel's formula, :mod:`path_kernel`, on
+    arrays: the bounds of :meth:`BlendedPath.speed_bound`)."""
+    return -x * np.sin(theta) + y * np.cos(theta)
+
+
+def _cubic_d1(c: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """A cubic piece's q′ = (3 c3 σ + 2 c2) σ + c1 at σ, c = (c3, c2, c1, c0) of one interval
+    (the kernel's Horner form, on arrays: the bounds of :meth:`SplinePath.speed_bound`)."""
+    return (3.0 * c[0] * sigma + 2.0 * c[1]) * sigma + c[2]
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -543,6 +593,75 @@ class BlendedPath(JointPath):
             out.append(self.bounds[k] + r * span * np.arange(1, pieces) / pieces)
         return np.unique(np.concatenate(out))
 
+    def speed_bound(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """max |q_i′(s)| over each [lo_j, hi_j], shape (m, n), exact by the arcs' geometry.
+
+        On a straight segment q′ = y is constant. On an arc, with θ = (s − s_k)/r,
+        q_i′(θ) = −x_i sin θ + y_i cos θ = ρ_i cos(θ − θ_i*) with ρ_i = √(x_i² + y_i²) and
+        θ_i* = atan2(−x_i, y_i): |q_i′| peaks at ρ_i where θ − θ_i* is a multiple of π, and is
+        monotone between two such points. So over [θ_a, θ_b] the largest |q_i′| is ρ_i if
+        some θ_i* + mπ lies in it, else the larger of |q_i′(θ_a)|, |q_i′(θ_b)|. The interval
+        is cut at the segment bounds it crosses, and the kernel's own values at lo and hi are
+        included (the bound is never below what the planners evaluate at the nodes)."""
+        lo = np.asarray(lo, dtype=float).reshape(-1)
+        hi = np.asarray(hi, dtype=float).reshape(-1)
+        out = np.maximum(np.abs(self(lo, 1)), np.abs(self(hi, 1)))
+        for k in range(self.first, self.last):
+            a = np.maximum(lo, self.bounds[k])
+            b = np.minimum(hi, self.bounds[k + 1])
+            over = a <= b
+            if not np.any(over):
+                continue
+            r = self.radius[k]
+            y = self.uy[k]
+            if not math.isfinite(r):
+                out[over] = np.maximum(out[over], np.abs(y))
+                continue
+            x = self.ux[k]
+            ta = ((a[over] - self.bounds[k]) / r)[:, None]
+            tb = ((b[over] - self.bounds[k]) / r)[:, None]
+            ends = np.maximum(np.abs(_arc_d1(x, y, ta)), np.abs(_arc_d1(x, y, tb)))
+            star = np.arctan2(-x, y)
+            first_peak = star + np.ceil((ta - star) / math.pi) * math.pi  # the first ≥ θ_a
+            peak = np.where(first_peak <= tb, np.hypot(x, y), 0.0)
+            out[over] = np.maximum(out[over], np.maximum(ends, peak))
+        return out
+
+    def derivative_bounds(
+        self, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(min |q_i′|, max |q_i″|, max |q_i‴|) over each [lo_j, hi_j], shape (m, n) each: on a
+        straight segment (|y_i|, 0, 0); on an arc q_i′ = ρ_i cos(θ − θ_i*) (:meth:`speed_bound`)
+        so |q_i″| ≤ ρ_i/r and |q_i‴| ≤ ρ_i/r², and min |q_i′| is 0 where some
+        θ_i* + π/2 + mπ lies in [θ_a, θ_b] (q_i′ crosses 0), else the smaller end value."""
+        lo = np.asarray(lo, dtype=float).reshape(-1)
+        hi = np.asarray(hi, dtype=float).reshape(-1)
+        low = np.minimum(np.abs(self(lo, 1)), np.abs(self(hi, 1)))
+        d2 = np.zeros_like(low)
+        d3 = np.zeros_like(low)
+        for k in range(self.first, self.last):
+            a = np.maximum(lo, self.bounds[k])
+            b = np.minimum(hi, self.bounds[k + 1])
+            over = a <= b
+            if not np.any(over):
+                continue
+            r = self.radius[k]
+            y = self.uy[k]
+            if not math.isfinite(r):
+                low[over] = np.minimum(low[over], np.abs(y))
+                continue
+            x = self.ux[k]
+            rho = np.hypot(x, y)
+            ta = ((a[over] - self.bounds[k]) / r)[:, None]
+            tb = ((b[over] - self.bounds[k]) / r)[:, None]
+            ends = np.minimum(np.abs(_arc_d1(x, y, ta)), np.abs(_arc_d1(x, y, tb)))
+            zero = np.arctan2(-x, y) + 0.5 * math.pi
+            first_zero = zero + np.ceil((ta - zero) / math.pi) * math.pi
+            low[over] = np.minimum(low[over], np.where(first_zero <= tb, 0.0, ends))
+            d2[over] = np.maximum(d2[over], rho / r)
+            d3[over] = np.maximum(d3[over], rho / (r * r))
+        return low, d2, d3
+
     @property
     def curvature_max(self) -> float:
         """The largest curvature |q″| = 1/r on the path [1/rad]; 0 without arcs."""
@@ -716,6 +835,75 @@ class SplinePath(JointPath):
                     if abs(t.imag) < 1e-12 and 1e-9 * h[k] < t.real < h[k] * (1 - 1e-9):
                         out.append(self.knots[k] + float(t.real))
         return np.unique(np.array(out, dtype=float))
+
+    def speed_bound(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """max |q_i′(s)| over each [lo_j, hi_j], shape (m, n), exact: on each knot interval
+        q_i′ = 3 c3 σ² + 2 c2 σ + c1 (σ = s − s_k) is a quadratic, whose largest |value| over
+        [σ_a, σ_b] is at an end or at its vertex σ* = −c2/(3 c3) when that lies inside."""
+        lo = np.asarray(lo, dtype=float).reshape(-1)
+        hi = np.asarray(hi, dtype=float).reshape(-1)
+        out = np.maximum(np.abs(self(lo, 1)), np.abs(self(hi, 1)))
+        c = np.asarray(self.spline.c, dtype=float)
+        K = c.shape[1]
+        for k in range(K):
+            a = np.maximum(lo, self.knots[k]) if k > 0 else lo
+            b = np.minimum(hi, self.knots[k + 1]) if k < K - 1 else hi
+            over = a <= b
+            if not np.any(over):
+                continue
+            c3, c2 = c[0, k], c[1, k]
+            sa = (a[over] - self.knots[k])[:, None]
+            sb = (b[over] - self.knots[k])[:, None]
+
+            best = np.maximum(np.abs(_cubic_d1(c[:, k], sa)), np.abs(_cubic_d1(c[:, k], sb)))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                star = np.where(c3 != 0.0, -c2 / (3.0 * np.where(c3 != 0.0, c3, 1.0)), np.nan)
+            inside = (star > sa) & (star < sb)
+            vertex = np.abs(_cubic_d1(c[:, k], np.where(inside, star, sa)))
+            out[over] = np.maximum(out[over], np.where(inside, np.maximum(best, vertex), best))
+        return out
+
+    def derivative_bounds(
+        self, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(min |q_i′|, max |q_i″|, max |q_i‴|) over each [lo_j, hi_j], shape (m, n) each: on a
+        knot interval q_i′ is the quadratic of :meth:`speed_bound` (its least |value|: 0 where
+        it has a root inside, else at an end or the vertex), q_i″ = 6 c3 σ + 2 c2 is linear (its
+        largest |value| at an end) and q_i‴ = 6 c3 constant."""
+        lo = np.asarray(lo, dtype=float).reshape(-1)
+        hi = np.asarray(hi, dtype=float).reshape(-1)
+        low = np.minimum(np.abs(self(lo, 1)), np.abs(self(hi, 1)))
+        d2 = np.maximum(np.abs(self(lo, 2)), np.abs(self(hi, 2)))
+        d3 = np.zeros_like(low)
+        c = np.asarray(self.spline.c, dtype=float)
+        K = c.shape[1]
+        for k in range(K):
+            a = np.maximum(lo, self.knots[k]) if k > 0 else lo
+            b = np.minimum(hi, self.knots[k + 1]) if k < K - 1 else hi
+            over = a <= b
+            if not np.any(over):
+                continue
+            c3, c2 = c[0, k], c[1, k]
+            sa = (a[over] - self.knots[k])[:, None]
+            sb = (b[over] - self.knots[k])[:, None]
+            fa, fb = _cubic_d1(c[:, k], sa), _cubic_d1(c[:, k], sb)
+            best = np.minimum(np.abs(fa), np.abs(fb))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                star = np.where(c3 != 0.0, -c2 / (3.0 * np.where(c3 != 0.0, c3, 1.0)), np.nan)
+            inside = (star > sa) & (star < sb)
+            t = np.where(inside, star, sa)
+            fv = _cubic_d1(c[:, k], t)
+            best = np.where(inside, np.minimum(best, np.abs(fv)), best)
+            root = (fa * fb <= 0.0) | (inside & (fa * fv <= 0.0))  # q_i′ crosses 0 inside
+            best = np.where(root, 0.0, best)
+            low[over] = np.minimum(low[over], best)
+            ea = np.abs(6.0 * c3 * sa + 2.0 * c2)
+            eb = np.abs(6.0 * c3 * sb + 2.0 * c2)
+            d2[over] = np.maximum(d2[over], np.maximum(ea, eb))
+            d3[over] = np.maximum(
+                d3[over], np.broadcast_to(np.abs(6.0 * c3), sa.shape[:1] + c3.shape)
+            )
+        return low, d2, d3
 
     def _check_inside(self, lo: np.ndarray, hi: np.ndarray, names: tuple[str, ...]) -> None:
         """ConfigurationError at the spline's largest excursion beyond [lo, hi] (1e-9 slack)."""
