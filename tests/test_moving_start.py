@@ -1,6 +1,8 @@
 """A start while moving (issue 22, item 1): the lead-in path of :func:`experiment.moving_start`,
 the phase-plane passes from ṡ(0) > 0 (toppra's ``sd_start`` as the independent reference),
-and runs whose reference starts at the arm's own velocity and arrive within the limits."""
+and runs whose reference starts at the arm's own velocity and arrive within the limits; a
+start above a (lowered) velocity limit, braked at the torque-limited rate (the closed form
+ṡ² = ṡ₀² − 2 β s on the straight lead-in) until inside, then planned as usual."""
 
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ import numpy as np
 import pytest
 
 from timescale.exceptions import SettingsError
-from timescale.experiment import Task, moving_start, prepare, run
+from timescale.experiment import Task, moving_start, prepare, run, start_above_limits
 from timescale.model.robot import load_robot
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import plan_path
@@ -74,9 +76,9 @@ def test_a_start_too_fast_to_stop_is_refused_with_one_line(ur5) -> None:
 @pytest.mark.parametrize("rate", [None, 1000.0])
 def test_runs_start_at_the_arms_velocity_and_arrive_within_the_limits(ur5, rate) -> None:
     """Every scheme's reference starts at q̇_d(0) = q̇₀ (jump ≤ 1e-9: the arm and the reference
-    move together from the first instant), stays within the velocity limits (1 + 1e-4, as
+    move together from the first instant), stays within the velocity limits (1 + 1e-9, as
     along any path: tests/test_path_control.py), and the arm arrives; the summary's start is
-    the start given."""
+    the start given, and its verdict has no block for a start above the limits."""
     for v0 in VELOCITIES[1:]:
         task = Task(
             ur5,
@@ -91,8 +93,9 @@ def test_runs_start_at_the_arms_velocity_and_arrive_within_the_limits(ur5, rate)
             assert float(np.max(np.abs(res.v_ref[0] - v0))) <= 1e-9, name
             np.testing.assert_allclose(res.v[0], v0, atol=0.0)
             ratio = float(np.max(np.abs(res.v_ref) / ur5.velocity_max))
-            assert ratio <= 1.0 + 1e-4, (name, ratio)
+            assert ratio <= 1.0 + 1e-9, (name, ratio)
             assert res.arrived(task.goal_tol), (name, v0)
+            assert "start_above_limits" not in rep.summary["schemes"][name]["verdict"]
         np.testing.assert_allclose(rep.summary["start"], START, atol=1e-12)
 
 
@@ -105,3 +108,136 @@ def test_at_rest_the_start_velocity_changes_nothing(ur5) -> None:
         x, y = getattr(a, f.name), getattr(b, f.name)
         if isinstance(x, np.ndarray):
             assert np.array_equal(x, y), f.name
+
+
+#: a start above the limits: the velocity scale, and the start at 1.5 × the lowered cap along U
+SCALE = 0.5
+U = np.array([0.6, -0.5, 0.0, 0.4, 0.3, -0.2]) / np.linalg.norm([0.6, -0.5, 0.0, 0.4, 0.3, -0.2])
+
+
+def _above(ur5) -> tuple[np.ndarray, float, float]:  # type: ignore[no-untyped-def]
+    """(q̇₀, ṡ₀, ṡ_cap): q̇₀ = ṡ₀ U at 1.5 × the lowered limit's cap ṡ_cap along U."""
+    vmax = SCALE * ur5.velocity_max
+    moving = U != 0.0
+    cap = float(np.min(vmax[moving] / np.abs(U[moving])))
+    return 1.5 * cap * U, 1.5 * cap, cap
+
+
+def test_a_start_above_the_limits_brakes_at_the_torque_rate_then_stays_inside(ur5) -> None:
+    """From 1.5 × a lowered velocity limit (the paper's nominal plan: m̂ q̈ = τ, no gravity
+    or friction) the plan's ṡ falls monotonically along the straight lead-in as the closed
+    form ṡ² = ṡ₀² − 2 β (s − s0), β = min_i τ_i^max/(m̂_i |u_i|) the deceleration the torque
+    gives (UR5's limits are symmetric), to 1e-9, until it is inside the cap; from then on
+    |q_d,i′ ṡ| ≤ (1 + 1e-9) v_i at 20001 times, between the plan's nodes too."""
+    v0, w, cap = _above(ur5)
+    task = Task(ur5, START, GOAL, start_velocity=v0, velocity_scale=SCALE, derived_limits=False)
+    plan, m_hat, _ = prepare(task)
+    path = plan.path
+    assert plan.sd[0] == pytest.approx(w, rel=1e-12)
+    moving = U != 0.0
+    beta = float(np.min(ur5.torque_max[moving] / (m_hat[moving] * np.abs(U[moving]))))
+    k = int(np.flatnonzero(plan.sd <= cap)[0])  # the first node inside
+    s_in = plan.s[k]
+    assert 0 < k and s_in < path.bounds[1]  # braked on the straight lead-in
+    braking = plan.sd[: k + 1]
+    assert np.all(np.diff(braking) < 0.0)
+    closed = w * w - 2.0 * beta * (plan.s[: k + 1] - path.s0)
+    np.testing.assert_allclose(braking**2, closed, rtol=1e-9)
+    t_in = float(plan.t[k])
+    t = np.linspace(t_in, plan.duration, 20001)
+    _, v, _ = plan.joint_trajectory(t)
+    assert float(np.max(np.abs(v) / (SCALE * ur5.velocity_max))) <= 1.0 + 1e-9
+
+
+def test_runs_from_above_the_limits_arrive_and_the_verdict_says_when_they_got_inside(ur5) -> None:
+    """The defaults from 1.5 × a lowered velocity limit: every scheme arrives with no torque
+    beyond a limit; the verdict's ``start_above_limits`` gives the start's ratio (1.5) and
+    when the reference and the arm got inside, consistent with the series; tracking's
+    reference (the plan's own s(t)) stays inside to 1e-9 from then on and its verdict has no
+    line (a copy of its run with the reference at 1.01 v_max later on gets one). Dahl–Nielsen's and time scaling's references approach the cap from above at the
+    velocity barrier's rate and stay within 1 + 1e-5: at the default step an RK4 step across
+    the plan's s̈ jump, where its braking meets the cap, leaves them 6.2e-6 over (1e-9 at
+    dt = 2.5e-5); their verdict says so in one line, as it must for a motion beyond a limit
+    after it got inside."""
+    v0, _, _ = _above(ur5)
+    task = Task(
+        ur5,
+        START,
+        GOAL,
+        start_velocity=v0,
+        velocity_scale=SCALE,
+        schemes=("tracking", "dahl_nielsen", "time_scaling"),
+    )
+    rep = run(task)
+    vmax = SCALE * ur5.velocity_max
+    for name, res in rep.results.items():
+        block = rep.summary["schemes"][name]
+        assert res.arrived(task.goal_tol), name
+        assert not block["torque_violation"], name
+        np.testing.assert_allclose(res.v_ref[0], v0, atol=1e-9)
+        above = block["verdict"]["start_above_limits"]
+        assert above == start_above_limits(task, res)
+        assert above["start_velocity_ratio"] == pytest.approx(1.5, rel=1e-12)
+        ref = np.max(np.abs(res.v_ref) / vmax, axis=1)
+        k = int(np.flatnonzero(ref <= 1.0 + 1e-9)[0])
+        assert above["reference_inside_at"] == res.t[k] > 0.0
+        assert above["max_reference_velocity_ratio_inside"] == float(ref[k:].max())
+        assert above["arm_inside_at"] is not None
+        assert above["max_velocity_ratio_inside"] <= 1.01, name
+        if name == "tracking":
+            assert ref[k:].max() <= 1.0 + 1e-9
+            assert above["line"] is None
+            late = res.v_ref.copy()  # the same run, beyond a limit again after it got inside
+            j = (k + res.t.size) // 2
+            late[j] = 1.01 * vmax
+            wrong = start_above_limits(task, dataclasses.replace(res, v_ref=late))
+            assert wrong is not None and wrong["line"] is not None
+            assert "reference went back beyond a velocity limit" in wrong["line"]
+        else:
+            assert ref[k:].max() <= 1.0 + 1e-5, (name, ref[k:].max())
+            assert (above["line"] is None) == (ref[k:].max() <= 1.0 + 1e-9), name
+
+
+@pytest.mark.skipif(not HAS_TOPPRA, reason="toppra not installed (pip install timescale[bench])")
+def test_the_optimum_from_above_the_limits_brakes_then_agrees_with_toppra(ur5) -> None:
+    """The exact-model optimum from 1.5 × a lowered velocity limit: toppra refuses a start
+    above its velocity constraint ("not controllable"), so it is compared from the state
+    where the optimum got inside the cap: the rest of the optimum from (s_in, ṡ_in) agrees
+    with toppra's from ``sd_start`` = ṡ_in on the same path from s_in within 0.5 % (4e-6
+    here); before it, ṡ falls monotonically, under the rows' hardest braking (some torque at
+    its limit at every node of the braking, to 1e-3 of the range: the segment's chord s̈
+    against the node's own, 1.6e-4 here)."""
+    robot = dataclasses.replace(ur5, viscous=np.zeros(ur5.n), model=ur5.model.copy())
+    v0, w, cap = _above(robot)
+    limits = Limits.from_robot(robot, velocity_scale=SCALE)
+    path = moving_start(Task(robot, START, GOAL, start_velocity=v0, velocity_scale=SCALE))
+    opt = time_optimal_path(robot, path, limits=limits, start_speed=w)
+    with pytest.raises(Exception, match="toppra found no profile"):
+        toppra_path_duration(robot, path, limits=limits, start_speed=w)
+    k = int(np.flatnonzero(opt.sd <= cap)[0])
+    assert k > 0 and np.all(np.diff(opt.sd[: k + 1]) < 0.0)
+    rest = dataclasses.replace(path, s0=float(opt.s[k]))
+    ref = toppra_path_duration(robot, rest, limits=limits, start_speed=float(opt.sd[k]))
+    assert abs((opt.duration - opt.t[k]) / ref - 1.0) < 5e-3
+    # the braking: the torque τ = A s̈ + B ṡ² + D ṡ + G of some joint at a limit
+    from timescale.plan.optimum import path_dynamics
+
+    s = opt.s[:k]
+    A, B, D, G = path_dynamics(robot, path, s)
+    u = opt.sdd_segment[:k, None]
+    tau = A * u + B * (opt.sd[:k, None] ** 2) + D * opt.sd[:k, None] + G
+    span = robot.torque_max - robot.torque_min
+    gap = np.minimum(robot.torque_max - tau, tau - robot.torque_min) / span
+    assert np.all(gap.min(axis=1) <= 1e-3)
+
+
+def test_bad_start_velocity_is_still_one_line(ur5) -> None:
+    """A start velocity that is not finite or of the wrong length is refused with one line,
+    above the limits or not."""
+    from timescale.exceptions import ConfigurationError
+
+    bad = np.array([np.nan, 0, 0, 0, 0, 0])
+    with pytest.raises(ConfigurationError, match="start_velocity.*not finite"):
+        prepare(Task(ur5, START, GOAL, start_velocity=bad, velocity_scale=SCALE))
+    with pytest.raises(ConfigurationError, match="start_velocity.*expected 6 values"):
+        prepare(Task(ur5, START, GOAL, start_velocity=np.ones(5) * 10, velocity_scale=SCALE))

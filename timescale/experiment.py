@@ -324,6 +324,14 @@ def moving_start(task: Task) -> JointPath:
     can always be planned. ℓ is shortened to stay inside the joint limits (the plan then says
     where the arm cannot stop in time).
 
+    **A start above a velocity limit** (|q̇₀,i| > v_i, e.g. under a lowered velocity scale):
+    the lead-in is the same, and the plans along it start at ṡ₀ = |q̇₀| above their velocity
+    cap and brake as hard as the torque (and acceleration) rows allow until they are inside
+    it, then follow the usual optimum (:func:`timescale.plan.phase_plane.solve`; Ruckig
+    documents the same behaviour). The braking distance at the rate β above is
+    (ṡ₀² − ṡ_cap²)/(2 β), less than the lead-in's ṡ₀²/β. The verdict reports the start's
+    excess and when the reference and the arm got inside (:func:`start_above_limits`).
+
     Raises:
         SettingsError: ``path="spline"`` or ``"line"`` with a start velocity (the lead-in is a
             blend); ConfigurationError: bad waypoints.
@@ -338,15 +346,6 @@ def moving_start(task: Task) -> JointPath:
     W = task_waypoints(task)
     v = start_velocity(task)
     own = task_limits(task)
-    for i, name in enumerate(robot.joint_names):  # the plan starts inside the limits
-        if abs(v[i]) > own.velocity_max[i]:
-            raise ConfigurationError(
-                "start_velocity",
-                float(v[i]),
-                f"above the velocity limit {own.velocity_max[i]:.4g} (bringing the arm inside "
-                "its limits first is not built: start within them)",
-                joint=name,
-            )
     w = float(np.linalg.norm(v))
     u = v / w
     q0 = W[0]
@@ -1361,6 +1360,11 @@ def verdict(task: Task, gains: Gains, result: SimulationResult, duration: float)
         "help": None,
         "line": None,
     }
+    above = start_above_limits(task, result)
+    if above is not None:
+        out["start_above_limits"] = above
+        if above["line"]:
+            out["line"] = above["line"]
     if arrived or not n:
         return out
     unit = "m" if robot.joint_kinds[i] == "prismatic" else "rad"
@@ -1420,6 +1424,63 @@ def verdict(task: Task, gains: Gains, result: SimulationResult, duration: float)
     out["line"] = (
         f"{result.scheme} did not arrive: joint {robot.joint_names[i]} ends {err[i]:.3g} {unit} "
         f"from the goal ({cause}); try {hint}"
+    ) + ("" if above is None or not above["line"] else "; " + above["line"])
+    return out
+
+
+#: a start above the limits: the reference is inside once |q̇_d,i| ≤ (1 + this) v_i on every
+#: joint, and must stay so (the plan layer's bound on every reference)
+INSIDE_TOLERANCE = 1e-9
+#: ... and the arm, once inside, must stay within this × v_i (the arm matrix's bound on the
+#: arm itself, which lags its reference)
+ARM_INSIDE_RATIO = 1.05
+
+
+def start_above_limits(task: Task, result: SimulationResult) -> dict[str, Any] | None:
+    """The verdict's block for a start above a velocity limit (None for a start within them).
+
+    The run necessarily begins beyond the limits (``max_velocity_ratio`` of the summary
+    starts at the start's ratio), so it is judged from the moment it is back inside: the
+    reference once max_i |q̇_d,i|/v_i ≤ 1 + :data:`INSIDE_TOLERANCE`, the arm once its own
+    ratio is ≤ 1 + :data:`INSIDE_TOLERANCE`. Returns ``start_velocity_ratio`` (the start's
+    max_i |q̇₀,i|/v_i), ``reference_inside_at`` and ``arm_inside_at`` [s] (None: never),
+    ``max_reference_velocity_ratio_inside`` and ``max_velocity_ratio_inside`` (from then on),
+    and ``line``: None, or the one line that says the motion left the limits again after it
+    got inside (the reference beyond 1 + :data:`INSIDE_TOLERANCE`, or the arm beyond
+    :data:`ARM_INSIDE_RATIO`)."""
+    limits = task_limits(task)
+    v0 = start_velocity(task)
+    start = float(np.max(limits.velocity_ratio(v0), initial=0.0))
+    if start <= 1.0:
+        return None
+    ref = np.max(limits.velocity_ratio(result.v_ref), axis=1, initial=0.0)
+    arm = np.max(limits.velocity_ratio(result.v), axis=1, initial=0.0)
+    out: dict[str, Any] = {"start_velocity_ratio": start}
+    problems = []
+    for key, series, bound, what in (
+        ("reference", ref, 1.0 + INSIDE_TOLERANCE, "its reference"),
+        ("arm", arm, ARM_INSIDE_RATIO, "the arm"),
+    ):
+        inside = np.flatnonzero(series <= 1.0 + INSIDE_TOLERANCE)
+        at = float(result.t[inside[0]]) if inside.size else None
+        worst = float(np.max(series[inside[0] :])) if inside.size else None
+        out[f"{key}_inside_at"] = at
+        ratio_key = (
+            "max_reference_velocity_ratio_inside"
+            if key == "reference"
+            else "max_velocity_ratio_inside"
+        )
+        out[ratio_key] = worst
+        if worst is not None and worst > bound:
+            k = inside[0] + int(np.argmax(series[inside[0] :]))
+            problems.append(
+                f"{what} went back beyond a velocity limit after it got inside at "
+                f"t = {at:.4g} s ({worst:.6g} × v_max at t = {result.t[k]:.4g} s)"
+            )
+    out["line"] = (
+        None
+        if not problems
+        else f"{result.scheme} started at {start:.4g} × v_max: " + "; ".join(problems)
     )
     return out
 

@@ -86,6 +86,14 @@ class Canonical:
     regular: np.ndarray  #: bool, A_k not ≈ 0
     x_mvc: np.ndarray  #: the MVC ṡ_max(s)² at the nodes, shape (J,); inf: no bound
     names: tuple[str, ...]  #: one per row, for messages
+    #: the rows' own MVC², without the velocity cap, shape (J,) (None: :attr:`x_mvc`): where a
+    #: start above the velocity limits may brake (:func:`solve`)
+    x_rows: np.ndarray | None = None
+
+    @property
+    def x_torque(self) -> np.ndarray:
+        """The rows' own MVC² (:attr:`x_rows`, or :attr:`x_mvc` where none was given)."""
+        return self.x_mvc if self.x_rows is None else self.x_rows
 
     def join(self, other: Canonical) -> Canonical:
         """Both sets of rows at once (on the same nodes): the intersection of the constraints,
@@ -99,6 +107,7 @@ class Canonical:
             np.hstack([self.regular, other.regular]),
             np.minimum(self.x_mvc, other.x_mvc),
             (*self.names, *other.names),
+            np.minimum(self.x_torque, other.x_torque),
         )
 
 
@@ -316,8 +325,9 @@ def canonical_rows(
                 )
             ys = first_exit(np.where(sing, c2, 0.0), np.where(sing, c1, 0.0), np.minimum(c0s, 0.0))
             y_sing = np.minimum(y_sing, ys.min(axis=1))
-    y_mvc = np.minimum(np.minimum(y_pair, y_sing), sd_cap)  # the velocity limits cap it
-    return Canonical(P_lo, P_hi, Q, R, regular, y_mvc**2, names)
+    y_rows = np.minimum(y_pair, y_sing)
+    y_mvc = np.minimum(y_rows, sd_cap)  # the velocity limits cap it
+    return Canonical(P_lo, P_hi, Q, R, regular, y_mvc**2, names, y_rows**2)
 
 
 # ---- the compiled passes -----------------------------------------------------------------
@@ -363,6 +373,7 @@ def _passes(
     REG: Any,
     two_w: Any,
     x_cap: Any,
+    x_rows: Any,
     N: int,
     K: Any,
     X: Any,
@@ -371,9 +382,11 @@ def _passes(
 ) -> tuple[int, int, int]:
     """The backward pass into K (N + 1,), the forward pass into X (N + 1,) from x = ṡ² = ``x0``
     at the first node (0: from rest), the switch points into SW (N, 3) rows (segment, θ, x).
+    Above K_0 (a start beyond the velocity cap) the forward pass first brakes hardest under
+    the rows alone (their own MVC ``x_rows``, no velocity cap) until it is at or below K.
     Returns (status, node, switches): status 0 done, 1 cannot keep the arm at rest at ``node``,
-    2 cannot drive it forward at ``node``, 3 ``x0`` above the backward pass's K_0 (the arm
-    cannot stop in time from that speed)."""
+    2 cannot drive it forward at ``node``, 3 ``x0`` above K_0 and braking hardest does not
+    bring it down to K (the arm cannot stop in time from that speed), or beyond the rows' MVC."""
     h = 1.0 / N  # step in ξ
     K[N] = 0.0
     for i in range(N - 1, -1, -1):
@@ -417,11 +430,29 @@ def _passes(
             y = 0.0
         K[i] = y
 
+    first = 0
     if x0 > K[0] * (1.0 + 1e-9) + 1e-12:
-        return 3, 0, 0
-    X[0] = min(x0, K[0])
+        # above the controllable set (beyond the velocity cap): the hardest braking the rows
+        # allow, dx/dξ = 2 s̈_lo(s, x) ds/dξ, until x meets K (from there the usual pass)
+        x = x0
+        while x > K[first]:
+            j = 2 * first
+            if first == N or x > x_rows[j] * (1.0 + 1e-9) + 1e-12:
+                return 3, j, 0
+            X[first] = x
+            k1 = _rate(PL, Q, R, two_w, x_rows, j, x, False)
+            k2 = _rate(PL, Q, R, two_w, x_rows, j + 1, x + 0.5 * h * k1, False)
+            k3 = _rate(PL, Q, R, two_w, x_rows, j + 1, x + 0.5 * h * k2, False)
+            k4 = _rate(PL, Q, R, two_w, x_rows, j + 2, x + h * k3, False)
+            x = x + h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+            first += 1
+            if x <= 0.0:
+                return 3, j, 0
+        X[first] = x
+    else:
+        X[0] = min(x0, K[0])
     count = 0
-    for i in range(N):
+    for i in range(first, N):
         j = 2 * i
         x = X[i]
         k1 = _rate(PH, Q, R, two_w, x_cap, j, x, True)
@@ -453,20 +484,42 @@ def solve(
     rest at the last.
 
     A start at speed is the forward pass from x_0 = ṡ_0² instead of 0: the backward pass K
-    is the largest x from which the arm can still come to rest at the end, so x_0 ≤ K_0 is
-    the condition that it can (x_0 above the maximum-velocity curve there, e.g. a joint
-    already beyond its velocity limit, is above K_0 too).
+    is the largest x from which the arm can still come to rest at the end within every limit,
+    so from x_0 ≤ K_0 the pass is the usual one.
+
+    **A start above the velocity limits** (x_0 > K_0 because ṡ_0 is beyond the velocity cap,
+    a lowered velocity scale; issue 22): the arm is first brought inside the limits as fast as
+    its torque (and acceleration) rows allow, then planned. The forward pass brakes hardest,
+    dx/dξ = 2 s̈_lo(s, x) ds/dξ with s̈_lo = max_k (P_lo,k − Q_k x − R_k √x) of the rows
+    alone (their own MVC, :attr:`Canonical.x_rows`; the velocity cap is what it is above),
+    from (s0, x_0) until it meets K at a node, and the usual forward pass runs from there.
+    Braking hardest is the fastest way down to the cap (any other admissible s̈ leaves x
+    higher at every s, by comparison of the two ODEs), and once x ≤ K the profile stays
+    within the cap, between the nodes too (:func:`timescale.plan.optimum.velocity_cap`). On
+    a straight stretch with constant rows (the nominal model without gravity or friction,
+    s̈_lo = −β) it is the closed form x(s) = ṡ_0² − 2 β (s − s0) (tests/test_moving_start.py).
 
     Raises:
         InfeasibleError (naming the row): the arm cannot stay at rest or cannot be driven
-            forward somewhere on the path, or cannot stop in time from ``start_speed``.
+            forward somewhere on the path. SettingsError: it cannot stop in time from
+            ``start_speed`` (braking hardest does not reach K before the end, or the start is
+            beyond the rows' own MVC).
     """
     J = nodes.size
     N = (J - 1) // 2
     K = np.empty(N + 1)
     X = np.empty(N + 1)
     SW = np.empty((N, 3))
-    arrays = (rows.P_lo, rows.P_hi, rows.Q, rows.R, rows.regular, 2.0 * dsdxi, rows.x_mvc)
+    arrays = (
+        rows.P_lo,
+        rows.P_hi,
+        rows.Q,
+        rows.R,
+        rows.regular,
+        2.0 * dsdxi,
+        rows.x_mvc,
+        rows.x_torque,
+    )
     args: tuple[Any, ...]
     if _numba():
         args = tuple(np.ascontiguousarray(a) for a in arrays)
@@ -479,8 +532,9 @@ def solve(
         raise SettingsError(
             "start_speed",
             float(start_speed),
-            f"too fast to stop on the path: the arm can come to rest at its end only from "
-            f"ṡ ≤ {math.sqrt(max(K[0], 0.0)):.6g} at its start",
+            f"too fast to stop on the path: braking as hard as the limits allow from there does "
+            f"not bring the arm within them in time (it can come to rest at the path's end from "
+            f"ṡ ≤ {math.sqrt(max(K[0], 0.0)):.6g} at its start, within the velocity limits)",
         )
     if status == 1:
         k = int(np.argmax(rows.P_lo[j]))
