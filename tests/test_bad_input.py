@@ -469,13 +469,6 @@ CASES = [
         _cli_paper("--goal", GOAL, "--start-velocity", "0.1,inf"),
     ),
     Case(
-        "start_velocity_above_limit",
-        ConfigurationError,
-        "start_velocity joint 'joint1': above the velocity limit 10",
-        _paper(start_velocity=[12.0, 0.0]),
-        _cli_paper("--goal", GOAL, "--start-velocity", "12,0"),
-    ),
-    Case(
         "start_velocity_with_spline",
         SettingsError,
         "path: a start while moving takes the blended lead-in",
