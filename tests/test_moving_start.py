@@ -151,8 +151,9 @@ def test_a_start_above_the_limits_brakes_at_the_torque_rate_then_stays_inside(ur
 
 def test_runs_from_above_the_limits_arrive_and_the_verdict_says_when_they_got_inside(ur5) -> None:
     """The defaults from 1.5 × a lowered velocity limit: every scheme arrives with no torque
-    beyond a limit; the verdict's ``start_above_limits`` gives the start's ratio (1.5) and
-    when the reference and the arm got inside, consistent with the series; tracking's
+    beyond a limit; the verdict's ``start_above_limits`` gives the start's ratio (1.5), when
+    the reference and the arm got inside and their largest ratios from the reference's time
+    on (the arm's within 1.01), consistent with the series; tracking's
     reference (the plan's own s(t)) stays inside to 1e-9 from then on and its verdict has no
     line (a copy of its run with the reference at 1.01 v_max later on gets one). Dahl–Nielsen's and time scaling's references approach the cap from above at the
     velocity barrier's rate and stay within 1 + 1e-5: at the default step an RK4 step across
@@ -183,7 +184,8 @@ def test_runs_from_above_the_limits_arrive_and_the_verdict_says_when_they_got_in
         assert above["reference_inside_at"] == res.t[k] > 0.0
         assert above["max_reference_velocity_ratio_inside"] == float(ref[k:].max())
         assert above["arm_inside_at"] is not None
-        assert above["max_velocity_ratio_inside"] <= 1.01, name
+        arm = np.max(np.abs(res.v) / vmax, axis=1)
+        assert above["max_velocity_ratio_inside"] == float(arm[k:].max()) <= 1.01, name
         if name == "tracking":
             assert ref[k:].max() <= 1.0 + 1e-9
             assert above["line"] is None
@@ -192,7 +194,7 @@ def test_runs_from_above_the_limits_arrive_and_the_verdict_says_when_they_got_in
             late[j] = 1.01 * vmax
             wrong = start_above_limits(task, dataclasses.replace(res, v_ref=late))
             assert wrong is not None and wrong["line"] is not None
-            assert "reference went back beyond a velocity limit" in wrong["line"]
+            assert "its reference went beyond a velocity limit after it got" in wrong["line"]
         else:
             assert ref[k:].max() <= 1.0 + 1e-5, (name, ref[k:].max())
             assert (above["line"] is None) == (ref[k:].max() <= 1.0 + 1e-9), name

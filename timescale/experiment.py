@@ -1440,14 +1440,15 @@ def start_above_limits(task: Task, result: SimulationResult) -> dict[str, Any] |
     """The verdict's block for a start above a velocity limit (None for a start within them).
 
     The run necessarily begins beyond the limits (``max_velocity_ratio`` of the summary
-    starts at the start's ratio), so it is judged from the moment it is back inside: the
-    reference once max_i |q̇_d,i|/v_i ≤ 1 + :data:`INSIDE_TOLERANCE`, the arm once its own
-    ratio is ≤ 1 + :data:`INSIDE_TOLERANCE`. Returns ``start_velocity_ratio`` (the start's
-    max_i |q̇₀,i|/v_i), ``reference_inside_at`` and ``arm_inside_at`` [s] (None: never),
-    ``max_reference_velocity_ratio_inside`` and ``max_velocity_ratio_inside`` (from then on),
-    and ``line``: None, or the one line that says the motion left the limits again after it
-    got inside (the reference beyond 1 + :data:`INSIDE_TOLERANCE`, or the arm beyond
-    :data:`ARM_INSIDE_RATIO`)."""
+    starts at the start's ratio), so it is judged from the moment the reference is back
+    inside, max_i |q̇_d,i|/v_i ≤ 1 + :data:`INSIDE_TOLERANCE`: from then on the reference must
+    stay within 1 + :data:`INSIDE_TOLERANCE` and the arm, which lags it, within
+    :data:`ARM_INSIDE_RATIO`. Returns ``start_velocity_ratio`` (the start's max_i |q̇₀,i|/v_i),
+    ``reference_inside_at`` [s] (None: never), ``max_reference_velocity_ratio_inside`` and
+    ``max_velocity_ratio_inside`` (the reference's and the arm's largest ratio from then on),
+    ``arm_inside_at`` [s] (the first time the arm itself is within 1 + :data:`INSIDE_TOLERANCE`;
+    None: never), and ``line``: None, or the one line that says the motion left the limits
+    again after it got inside."""
     limits = task_limits(task)
     v0 = start_velocity(task)
     start = float(np.max(limits.velocity_ratio(v0), initial=0.0))
@@ -1455,33 +1456,35 @@ def start_above_limits(task: Task, result: SimulationResult) -> dict[str, Any] |
         return None
     ref = np.max(limits.velocity_ratio(result.v_ref), axis=1, initial=0.0)
     arm = np.max(limits.velocity_ratio(result.v), axis=1, initial=0.0)
-    out: dict[str, Any] = {"start_velocity_ratio": start}
+    ref_in = np.flatnonzero(ref <= 1.0 + INSIDE_TOLERANCE)
+    arm_in = np.flatnonzero(arm <= 1.0 + INSIDE_TOLERANCE)
+    out: dict[str, Any] = {
+        "start_velocity_ratio": start,
+        "reference_inside_at": float(result.t[ref_in[0]]) if ref_in.size else None,
+        "arm_inside_at": float(result.t[arm_in[0]]) if arm_in.size else None,
+        "max_reference_velocity_ratio_inside": None,
+        "max_velocity_ratio_inside": None,
+        "line": None,
+    }
+    if not ref_in.size:
+        return out
+    k0 = int(ref_in[0])
+    at = out["reference_inside_at"]
     problems = []
     for key, series, bound, what in (
-        ("reference", ref, 1.0 + INSIDE_TOLERANCE, "its reference"),
-        ("arm", arm, ARM_INSIDE_RATIO, "the arm"),
+        ("max_reference_velocity_ratio_inside", ref, 1.0 + INSIDE_TOLERANCE, "its reference"),
+        ("max_velocity_ratio_inside", arm, ARM_INSIDE_RATIO, "the arm"),
     ):
-        inside = np.flatnonzero(series <= 1.0 + INSIDE_TOLERANCE)
-        at = float(result.t[inside[0]]) if inside.size else None
-        worst = float(np.max(series[inside[0] :])) if inside.size else None
-        out[f"{key}_inside_at"] = at
-        ratio_key = (
-            "max_reference_velocity_ratio_inside"
-            if key == "reference"
-            else "max_velocity_ratio_inside"
-        )
-        out[ratio_key] = worst
-        if worst is not None and worst > bound:
-            k = inside[0] + int(np.argmax(series[inside[0] :]))
+        k = k0 + int(np.argmax(series[k0:]))
+        out[key] = float(series[k])
+        if series[k] > bound:
+            who = "it" if key.startswith("max_reference") else "the reference"
             problems.append(
-                f"{what} went back beyond a velocity limit after it got inside at "
-                f"t = {at:.4g} s ({worst:.6g} × v_max at t = {result.t[k]:.4g} s)"
+                f"{what} went beyond a velocity limit after {who} got inside at "
+                f"t = {at:.4g} s ((1 + {series[k] - 1.0:.2g}) × v_max at t = {result.t[k]:.4g} s)"
             )
-    out["line"] = (
-        None
-        if not problems
-        else f"{result.scheme} started at {start:.4g} × v_max: " + "; ".join(problems)
-    )
+    if problems:
+        out["line"] = f"{result.scheme} started at {start:.4g} × v_max: " + "; ".join(problems)
     return out
 
 
