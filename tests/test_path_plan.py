@@ -272,6 +272,34 @@ def test_plans_keep_the_velocity_limits_between_their_nodes(kind: str, monkeypat
         assert at_nodes.duration < plan.duration <= 1.0005 * at_nodes.duration
 
 
+def test_the_velocity_cap_is_the_pointwise_one_where_q_prime_is_constant() -> None:
+    """``optimum.velocity_cap`` on the line, and on a blend's straight stretches (nodes and
+    midpoints), is min_i v_i/|q_i′| of ``Limits.path_velocity_max_along`` bit for bit (q′ is
+    constant there: no margin is needed); on the arc it is lower, by less than 1e-3 at the
+    grid's nodes (a second-order margin)."""
+    from timescale.plan import phase_plane
+    from timescale.plan.optimum import velocity_cap
+
+    robot = _arm("ur5")
+    lim = Limits.from_robot(robot, velocity_scale=0.3)
+    line = LinePath.between(np.zeros(6), np.array([0.5, -0.4, 0.3, 0.2, 0.1, 0.0]))
+    nodes, _ = phase_plane.grid(line.s0, line.sf, 1000)
+    assert np.array_equal(
+        velocity_cap(lim, line, nodes), lim.path_velocity_max_along(line(nodes, 1))
+    )
+    W = np.array([np.zeros(6), [0.5, -0.4, 0.3, 0.2, 0.1, 0.0], [0.9, 0.1, 0.3, -0.2, 0.1, 0.3]])
+    blend = BlendedPath.through(W, 0.1)
+    nodes, _ = phase_plane.grid(blend.s0, blend.sf, 1000, blend.breaks)
+    cap = velocity_cap(lim, blend, nodes)
+    pointwise = lim.path_velocity_max_along(blend(nodes, 1))
+    straight = (nodes < blend.bounds[1]) | (nodes > blend.bounds[2])
+    assert np.array_equal(cap[straight], pointwise[straight])
+    arc = ~straight
+    arc[1::2] = False  # the grid's nodes (a midpoint takes its segment's ends' values)
+    assert np.all(cap[arc] <= pointwise[arc]) and np.all(cap[arc] > (1 - 1e-3) * pointwise[arc])
+    assert np.any(cap[arc] < pointwise[arc])
+
+
 def test_a_plan_along_a_path_gives_that_path() -> None:
     """A plan along another path hands out that path (``.path``, the Plan protocol's, which
     the controllers follow; ``.geometry`` the same), not a line's a, b."""

@@ -549,9 +549,12 @@ def velocity_cap(lim: Limits, piece: JointPath, nodes: np.ndarray) -> np.ndarray
       (:meth:`~timescale.plan.path.JointPath.derivative_bounds`); none where m = 0.
       Second order: O(h²), like the passes themselves.
 
-    Per segment and joint the one with the larger mean of its end values is taken; the cap at node
-    k is the least over the joints and the two segments that meet there, √ of it, and the
-    midpoint of a segment takes the smaller of its ends' caps. A switch node that the forward
+    Per segment and joint the one whose worse end loses less, relative to C_i there, is taken:
+    the chord loses h² M_i/8 at both ends, the constant loses max C_i − v_i²/Q_i² at the end
+    where C_i is larger (so a joint whose |q_i′| grows fast across a tight segment keeps the
+    constant, exact where it binds). The cap at node k is the least over the joints and the
+    two segments that meet there, √ of it; the midpoint of a segment takes the smaller of the
+    segment's own two end values. A switch node that the forward
     pass inserts inside a segment lies on the chord of two values below ℓ, so below ℓ too.
     Where q′ is constant on a segment (the line, a straight stretch of a blend) M = 0 and the
     cap is the pointwise min_i v_i/|q_i′| of :meth:`Limits.path_velocity_max_along`, the same
@@ -591,14 +594,14 @@ def velocity_cap(lim: Limits, piece: JointPath, nodes: np.ndarray) -> np.ndarray
     if bounds is not None:
         with np.errstate(divide="ignore"):
             exact = np.where(w > 0.0, v / np.where(w > 0.0, w, 1.0), math.inf)
-        ratio_l = np.where(straight & chord, exact[:-1], ratio_l)
-        ratio_r = np.where(straight & chord, exact[1:], ratio_r)
+        ratio_l = np.where(straight, exact[:-1], ratio_l)
+        ratio_r = np.where(straight, exact[1:], ratio_r)
     start = ratio_l.min(axis=1)  # the cap each segment puts on its first node
     stop = ratio_r.min(axis=1)  # and on its last
     cap = np.empty(nodes.size)
     cap[2:-1:2] = np.minimum(stop[:-1], start[1:])
     cap[0], cap[-1] = start[0], stop[-1]
-    cap[1::2] = np.minimum(cap[0:-1:2], cap[2::2])
+    cap[1::2] = np.minimum(start, stop)
     return np.minimum(cap, pointwise)
 
 
