@@ -16,7 +16,9 @@ over the joints that move (a_i ≠ 0; a joint that does not move is bound by nei
 (:meth:`Limits.path_velocity_max`, :meth:`Limits.path_accel_max`.)
 
 On any path q_d(s) (:mod:`timescale.plan.path`) q̇ = q_d′(s) ṡ, so the velocity limits cap ṡ
-at ṡ_max(s) = min_i v_max,i / |q_d,i′(s)| point by point (:meth:`Limits.path_velocity_max_along`);
+at ṡ_max(s) = min_i v_max,i / |q_d,i′(s)| point by point (:meth:`Limits.path_velocity_max_along`;
+the planners take the cap that also holds between their grid nodes,
+:func:`timescale.plan.optimum.velocity_cap`);
 the acceleration limits, with q̈ = q_d′ s̈ + q_d″ ṡ², are rows of the canonical form of
 :mod:`timescale.plan.phase_plane` with a ṡ² term (:func:`~timescale.plan.phase_plane.canonical_rows`).
 """

@@ -360,7 +360,8 @@ def plan_path(
         A_i = m̂_i q_i′(s),  B_i = m̂_i q_i″(s),  D_i = b_i q_i′(s),
         G_i = ĝ_i(q_d(s)) + f_Ci sgn(q_i′(s)),  lo_i = τ_i^min,  hi_i = τ_i^max;
 
-    the velocity limits cap ṡ at min_i v_i/|q_i′(s)| (:meth:`Limits.path_velocity_max_along`)
+    the velocity limits cap ṡ at min_i v_i/|q_i′(s)|, held between the grid nodes too
+    (:func:`~timescale.plan.optimum.velocity_cap`)
     and the acceleration limits are the rows −α_i ≤ q_i′ s̈ + q_i″ ṡ² ≤ α_i. On the line (q′ = a,
     q″ = 0) these are :func:`plan_line`'s rows, and a :class:`~timescale.plan.path.LinePath` is
     planned by :func:`plan_line` itself (its closed form where the limits are constant, its
@@ -377,7 +378,9 @@ def plan_path(
         viscous: b [N m s/rad], shape (n,) (None: 0).
         grid: number N of grid segments per piece.
         start_speed: ṡ at the start [1/s in s-units] (0: from rest; a start while moving,
-            :func:`timescale.plan.path.lead_in`); it ends at rest. A line from rest is
+            :func:`timescale.experiment.moving_start`; above the velocity cap it first brakes
+            as hard as the torque allows, :func:`timescale.plan.phase_plane.solve`); it ends
+            at rest. A line from rest is
             :func:`plan_line`'s; at speed it takes the general rows.
 
     Raises:

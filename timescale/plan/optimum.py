@@ -441,8 +441,8 @@ def time_optimal_path(
     arm (1) under its torque, velocity and acceleration limits.
 
     The torque rows are those of :func:`path_dynamics`, τ = M q′ s̈ + (M q″ + C(q, q′) q′) ṡ²
-    + b∘q′ ṡ + g + f_C∘sgn(q′); the velocity limits cap ṡ at min_i v_i/|q_i′(s)| point by
-    point; the acceleration limits are the rows −α_i ≤ q_i′ s̈ + q_i″ ṡ² ≤ α_i of the canonical
+    + b∘q′ ṡ + g + f_C∘sgn(q′); the velocity limits cap ṡ at min_i v_i/|q_i′(s)|, held
+    between the grid nodes too (:func:`velocity_cap`); the acceleration limits are the rows −α_i ≤ q_i′ s̈ + q_i″ ṡ² ≤ α_i of the canonical
     form (their own ṡ² term: the path's curvature). One phase-plane algorithm
     (:mod:`timescale.plan.phase_plane`) solves it, on each C¹ piece between rest points from
     rest to rest (:func:`solve_along`). On a :class:`~timescale.plan.path.LinePath` it is
@@ -454,7 +454,8 @@ def time_optimal_path(
         limits, torque_min, torque_max: as for :func:`time_optimal_line`.
         grid: number N of grid segments per piece.
         start_speed: ṡ at the start [1/s in s-units] (0: from rest; a start while moving:
-            the arm's q̇ = q_d′(s0) ṡ there); it ends at rest.
+            the arm's q̇ = q_d′(s0) ṡ there; above the velocity cap it first brakes as hard
+            as the torque allows, :func:`timescale.plan.phase_plane.solve`); it ends at rest.
 
     Returns:
         the :class:`Optimum`; on a path other than the line ``along`` is the path and ``a``,

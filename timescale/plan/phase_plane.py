@@ -31,7 +31,8 @@ B = M q″ + C(q, q′) q′, D = b∘q′, G = g + f_C∘sgn(q′); the nominal
 B = m̂∘q″, D = b∘q′, G = ĝ + f_C∘sgn(q′); the acceleration rows become one row per joint,
 −α_i ≤ q_i′ s̈ + q_i″ ṡ² ≤ α_i (``accel`` of :func:`canonical_rows`: A = q′, B = q″; where
 q_i′ = 0 the row is zero-inertia and bounds ṡ² ≤ α_i/|q_i″|); the velocity cap varies along the
-path, ṡ_cap(s) = min_i v_i/|q_i′(s)|. On the line q′ = a, q″ = 0: the rows above. Where q″
+path, ṡ_cap(s) = min_i v_i/|q_i′(s)| (taken so that it holds between the grid nodes too:
+:func:`timescale.plan.optimum.velocity_cap`). On the line q′ = a, q″ = 0: the rows above. Where q″
 jumps (a blend's arc meets a line) the grid has a node, whose rows are those of both sides
 (:meth:`Canonical.join`), and the grid resolves each stretch between such breaks
 (:func:`grid`).
