@@ -366,6 +366,14 @@ def moving_start(task: Task) -> JointPath:
     can always be planned. ℓ is shortened to stay inside the joint limits (the plan then says
     where the arm cannot stop in time).
 
+    **A start above a velocity limit** (|q̇₀,i| > v_i, e.g. under a lowered velocity scale):
+    the lead-in is the same, and the plans along it start at ṡ₀ = |q̇₀| above their velocity
+    cap and brake as hard as the torque (and acceleration) rows allow until they are inside
+    it, then follow the usual optimum (:func:`timescale.plan.phase_plane.solve`; Ruckig
+    documents the same behaviour). The braking distance at the rate β above is
+    (ṡ₀² − ṡ_cap²)/(2 β), less than the lead-in's ṡ₀²/β. The verdict reports the start's
+    excess and when the reference and the arm got inside (:func:`start_above_limits`).
+
     Raises:
         SettingsError: ``path="spline"`` or ``"line"`` with a start velocity (the lead-in is a
             blend); ConfigurationError: bad waypoints.
@@ -380,15 +388,6 @@ def moving_start(task: Task) -> JointPath:
     W = task_waypoints(task)
     v = start_velocity(task)
     own = task_limits(task)
-    for i, name in enumerate(robot.joint_names):  # the plan starts inside the limits
-        if abs(v[i]) > own.velocity_max[i]:
-            raise ConfigurationError(
-                "start_velocity",
-                float(v[i]),
-                f"above the velocity limit {own.velocity_max[i]:.4g} (bringing the arm inside "
-                "its limits first is not built: start within them)",
-                joint=name,
-            )
     w = float(np.linalg.norm(v))
     u = v / w
     q0 = W[0]
@@ -1768,6 +1767,11 @@ def verdict(task: Task, gains: Gains, result: SimulationResult, duration: float)
         "help": None,
         "line": None,
     }
+    above = start_above_limits(task, result)
+    if above is not None:
+        out["start_above_limits"] = above
+        if above["line"]:
+            out["line"] = above["line"]
     if arrived or not n:
         return out
     unit = "m" if robot.joint_kinds[i] == "prismatic" else "rad"
@@ -1827,7 +1831,67 @@ def verdict(task: Task, gains: Gains, result: SimulationResult, duration: float)
     out["line"] = (
         f"{result.scheme} did not arrive: joint {robot.joint_names[i]} ends {err[i]:.3g} {unit} "
         f"from the goal ({cause}); try {hint}"
-    )
+    ) + ("" if above is None or not above["line"] else "; " + above["line"])
+    return out
+
+
+#: a start above the limits: the reference is inside once |q̇_d,i| ≤ (1 + this) v_i on every
+#: joint, and must stay so (the plan layer's bound on every reference)
+INSIDE_TOLERANCE = 1e-9
+#: ... and the arm, once inside, must stay within this × v_i (the arm matrix's bound on the
+#: arm itself, which lags its reference)
+ARM_INSIDE_RATIO = 1.05
+
+
+def start_above_limits(task: Task, result: SimulationResult) -> dict[str, Any] | None:
+    """The verdict's block for a start above a velocity limit (None for a start within them).
+
+    The run necessarily begins beyond the limits (``max_velocity_ratio`` of the summary
+    starts at the start's ratio), so it is judged from the moment the reference is back
+    inside, max_i |q̇_d,i|/v_i ≤ 1 + :data:`INSIDE_TOLERANCE`: from then on the reference must
+    stay within 1 + :data:`INSIDE_TOLERANCE` and the arm, which lags it, within
+    :data:`ARM_INSIDE_RATIO`. Returns ``start_velocity_ratio`` (the start's max_i |q̇₀,i|/v_i),
+    ``reference_inside_at`` [s] (None: never), ``max_reference_velocity_ratio_inside`` and
+    ``max_velocity_ratio_inside`` (the reference's and the arm's largest ratio from then on),
+    ``arm_inside_at`` [s] (the first time the arm itself is within 1 + :data:`INSIDE_TOLERANCE`;
+    None: never), and ``line``: None, or the one line that says the motion left the limits
+    again after it got inside."""
+    limits = task_limits(task)
+    v0 = start_velocity(task)
+    start = float(np.max(limits.velocity_ratio(v0), initial=0.0))
+    if start <= 1.0:
+        return None
+    ref = np.max(limits.velocity_ratio(result.v_ref), axis=1, initial=0.0)
+    arm = np.max(limits.velocity_ratio(result.v), axis=1, initial=0.0)
+    ref_in = np.flatnonzero(ref <= 1.0 + INSIDE_TOLERANCE)
+    arm_in = np.flatnonzero(arm <= 1.0 + INSIDE_TOLERANCE)
+    out: dict[str, Any] = {
+        "start_velocity_ratio": start,
+        "reference_inside_at": float(result.t[ref_in[0]]) if ref_in.size else None,
+        "arm_inside_at": float(result.t[arm_in[0]]) if arm_in.size else None,
+        "max_reference_velocity_ratio_inside": None,
+        "max_velocity_ratio_inside": None,
+        "line": None,
+    }
+    if not ref_in.size:
+        return out
+    k0 = int(ref_in[0])
+    at = out["reference_inside_at"]
+    problems = []
+    for key, series, bound, what in (
+        ("max_reference_velocity_ratio_inside", ref, 1.0 + INSIDE_TOLERANCE, "its reference"),
+        ("max_velocity_ratio_inside", arm, ARM_INSIDE_RATIO, "the arm"),
+    ):
+        k = k0 + int(np.argmax(series[k0:]))
+        out[key] = float(series[k])
+        if series[k] > bound:
+            who = "it" if key.startswith("max_reference") else "the reference"
+            problems.append(
+                f"{what} went beyond a velocity limit after {who} got inside at "
+                f"t = {at:.4g} s ((1 + {series[k] - 1.0:.2g}) × v_max at t = {result.t[k]:.4g} s)"
+            )
+    if problems:
+        out["line"] = f"{result.scheme} started at {start:.4g} × v_max: " + "; ".join(problems)
     return out
 
 
