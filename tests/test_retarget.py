@@ -13,7 +13,7 @@ the defaults, from (0, 0) towards (π/4, π/4) and, from 0.15 s on, to (0.3, −
 - the run lasts to the last retarget plus ``default_duration`` of its plan (the rule of a run
   without retargets);
 - a reference at a velocity limit to rounding starts the new plan at the limit, one beyond it
-  stays beyond (and is refused by the moving start).
+  stays beyond (a start above the limits, which the plan brakes from).
 """
 
 from __future__ import annotations
@@ -224,7 +224,8 @@ def test_a_reference_at_a_velocity_limit_to_rounding_starts_at_the_limit(
     """retarget_task: a q̇_d beyond v_max,i by 3e-14 (a reference riding the limit, to
     rounding) is scaled into the limits, its direction kept (the lead-in along it unchanged) and
     its size moved by ≤ 2e-12 relative, and the moving start is then planned; one beyond it by
-    1e-6 stays as it was and the moving start refuses it, naming the joint."""
+    1e-6 stays as it was: a start above the limits, which the moving start's plan brakes from
+    (tests/test_moving_start.py) instead of refusing it."""
     task = _task(paper_robot)
     vmax = task_limits(task).velocity_max
     q_d = np.array([0.3, 0.2])
@@ -237,5 +238,4 @@ def test_a_reference_at_a_velocity_limit_to_rounding_starts_at_the_limit(
     assert task_path(rounded).start.tolist() == q_d.tolist()
     beyond = retarget_task(task, q_d, np.array([vmax[0] * (1 + 1e-6), 0.5]), NEW_GOAL)
     assert beyond.start_velocity[0] == vmax[0] * (1 + 1e-6)
-    with pytest.raises(ConfigurationError, match="joint1.*above the velocity limit"):
-        task_path(beyond)
+    assert task_path(beyond).start.tolist() == q_d.tolist()  # braked from, not refused
