@@ -86,6 +86,14 @@ class JointPath(ABC):
         to √(α_i/|q_i″|)); empty if none."""
         return np.zeros(0)
 
+    @property
+    def jumps(self) -> np.ndarray:
+        """Interior s where q_d′ or q_d″ jumps, sorted (a subset of :attr:`breaks`): where a
+        fixed integration step across is first-order accurate only, so the simulator splits a
+        step where the reference's σ crosses one (:class:`~timescale.sim.common.PathBreaks`);
+        empty for a C² path."""
+        return np.zeros(0)
+
     @abstractmethod
     def packed(self) -> np.ndarray:
         """The path as the flat float64 array ``P`` of :mod:`timescale.plan.path_kernel`, which
@@ -592,6 +600,12 @@ class BlendedPath(JointPath):
             pieces = math.ceil(span / ARC_TURN)  # a grid stretch per ARC_TURN of the turn
             out.append(self.bounds[k] + r * span * np.arange(1, pieces) / pieces)
         return np.unique(np.concatenate(out))
+
+    @property
+    def jumps(self) -> np.ndarray:
+        """The segment ends inside the (piece of the) path: q″ jumps where a line meets an arc
+        (0 ↔ −(q − c)/r²), q′ at a rest point."""
+        return self.bounds[self.first + 1 : self.last].copy()
 
     def speed_bound(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """max |q_i′(s)| over each [lo_j, hi_j], shape (m, n), exact by the arcs' geometry.

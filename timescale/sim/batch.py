@@ -40,7 +40,9 @@ from timescale.model.robot import Robot
 from timescale.sim.common import (
     LawFlow,
     Noise,
+    PathBreaks,
     Schedule,
+    break_step,
     empty_series,
     friction_code,
     held_step,
@@ -353,6 +355,9 @@ class _Lockstep:
 
         # each column's plan jumps where its velocity bound may act (as in simulate())
         jumps = [plan_jumps(col.controller) for col in cols]
+        # each column's steps across which σ crosses a break of its path, redone in pieces
+        breaks = [PathBreaks(col.controller, col.grid, n) for col in cols]
+        s0 = [br.sigma(0, W3[b, K.W_X]) if br.on else 0.0 for b, br in enumerate(breaks)]
         rows = 0
         for k in range(steps + 1):
             t = k * h
@@ -405,6 +410,12 @@ class _Lockstep:
             for b, inside in crossing:
                 live[b] = True
                 by_plant(b, t, inside)
+            for b, br in enumerate(breaks):
+                if br.on and live[b]:
+                    controller = cols[b].controller
+                    s0[b] = break_step(
+                        br, self.plants[b], controller, W3[b], flows[b], t, h, k, s0[b]
+                    )
         return [
             unpack_log(log3[b, :rows], n, col.controller.n_states, N, col.controller)
             for b, col in enumerate(cols)

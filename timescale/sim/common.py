@@ -13,11 +13,14 @@ the same steps before and around their loops, all from here:
   input (:class:`LawFlow`), the logged rows (:func:`empty_series`), the sampled tick (:func:`tick`), the checks of a logged row
   (:func:`nonfinite`, :func:`status_error`), the compiled stages' work rows
   (:func:`work`, :func:`friction_code`) and log (:func:`unpack_log`), the steps the plant
-  takes itself (:func:`plant_step`, :func:`held_step`), and the result (:func:`result`).
+  takes itself (:func:`plant_step`, :func:`held_step`), the steps split where the
+  reference crosses a path break (:class:`PathBreaks`, :func:`break_step`), and the result
+  (:func:`result`).
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -30,7 +33,16 @@ from timescale.control.base import Controller, velocity_rate_for
 from timescale.control.sampled import SampledController
 from timescale.exceptions import SettingsError, SimulationError
 from timescale.model.robot import Robot
-from timescale.sim.plant import HeldTorque, PinocchioPlant, Plant, advance_across
+from timescale.sim.plant import (
+    PLANT_COUNTERS,
+    HeldTorque,
+    PinocchioPlant,
+    Plant,
+    advance_across,
+    jumps_in,
+    plan_jumps,
+    split_advance,
+)
 from timescale.sim.result import SimulationResult
 
 Flow = Callable[[float, np.ndarray], tuple[np.ndarray, np.ndarray]]
@@ -268,6 +280,176 @@ def plant_step(
         first = (W[F.W_TA0, : plant.n].copy(), W[F.W_ZD0, : controller.n_states].copy())
         x = plant.advance(t, x0, h, flow, first)
     W[F.W_X, :size] = x
+
+
+#: a crossing of a path break is located to this many seconds: the one piece that straddles
+#: it carries an error ≤ BREAK_TOL · |Δż| (the jump of the state's rate there)
+BREAK_TOL = 1e-14
+#: halvings of a step's remainder when a crossing is located (2^-60 h is below any BREAK_TOL)
+MAX_HALVINGS = 60
+#: crossings handled inside one step; past them the rest of the step is one plain piece
+MAX_CROSSINGS = 8
+
+
+class PathBreaks:
+    """The continuous run's steps across a break of the path (:attr:`JointPath.jumps
+    <timescale.plan.path.JointPath.jumps>`: q_d″ jumps where a line meets an arc, q_d′ at a
+    rest point), split where the reference's σ crosses it.
+
+    Why: the controllers' state equations (time scaling's c̈, Dahl–Nielsen's σ̈) take q_d′(σ)
+    and q_d″(σ) of the stage's σ, so they jump where σ crosses a break, and a RK4 step across
+    a jump is first-order accurate: its stages see a mix of both sides weighted 1/6, 1/3, 1/3,
+    1/6 whatever the fraction of the step spent on each, an error O(h |Δż|) in the state. With
+    the velocity bound active there (the reference at v_max as it enters an arc), that error is
+    the reference's overshoot: 1 + 1.3e-4 × v_max on the small via run's best options.
+
+    The step from t is redone in pieces (:meth:`advance`) when σ at its ends (:meth:`sigma`)
+    lies on the two sides of a break b (a stage at σ ≥ b sees the segment after it, as
+    :func:`~timescale.plan.path_kernel.segment` does). The crossing is located by halving: a
+    piece [t, τ] is *clean* if every one of its stages (and its end) has σ on the start's side
+    of b; τ_lo (clean) and τ_hi (not) close in to ``BREAK_TOL``; the step is then [t, τ_lo]
+    (smooth: fourth order), the straddling sliver [τ_lo, τ_hi] (error ≤ BREAK_TOL |Δż|), and
+    the rest from τ_hi, located again if it crosses another break. Each piece is split at the
+    plan's s̈ jumps inside it (:func:`~timescale.sim.plant.split_advance`). A step that crosses
+    nothing is left as it is, so a run on a line (no breaks) or that never reaches a break is bit
+    for bit what it was; steps that cross are a few per break, each ≈ 2 log2(h / BREAK_TOL)
+    pieces. Off (``on`` False) in sampled mode (the controller integrates its own state between
+    samples), for a controller without a path state (tracking: its σ = s(t) is the plan's) and
+    for a path without jumps.
+    """
+
+    def __init__(self, controller: Controller, grid: Schedule, n: int) -> None:
+        jumps = np.asarray(getattr(controller.path, "jumps", ()), dtype=float)
+        self.on = (
+            grid.rate is None
+            and controller.scheme in ("time_scaling", "dahl_nielsen")
+            and controller.n_states > 0
+            and jumps.size > 0
+        )
+        self.jumps = sorted(jumps.tolist())
+        self.controller = controller
+        self.n2 = 2 * n
+        self.nz = controller.n_states
+        self.plan_jumps = plan_jumps(controller)
+        self.crossings = 0  #: steps redone in pieces (diagnostics)
+        # σ = c s(t) for time scaling (TimeScaling.path_parameter), σ = z_0 for Dahl–Nielsen:
+        # the plan's s on the grid once, so the test per step is a product and a bisection
+        self.s: np.ndarray | None = None
+        if self.on and controller.scheme == "time_scaling":
+            times = np.arange(grid.steps + 1) * grid.dt
+            self.s = np.asarray(controller.plan.at_time(times)[0], dtype=float)
+
+    def sigma(self, k: int, x: np.ndarray) -> float:
+        """σ at grid row k of state x = (q, q̇, z) (the per-step test's, from the grid's s)."""
+        z0 = float(x[self.n2])
+        return z0 * float(self.s[k]) if self.s is not None else z0
+
+    def crossed(self, s0: float, s1: float) -> bool:
+        """Whether a break b lies between σ = s0 and s1 (min < b ≤ max: the sides of b)."""
+        lo, hi = (s0, s1) if s0 <= s1 else (s1, s0)
+        return bisect.bisect_right(self.jumps, hi) > bisect.bisect_right(self.jumps, lo)
+
+    def exact_sigma(self, t: float, x: np.ndarray) -> float:
+        """σ at (t [s], x): the controller's own path_parameter."""
+        z = x[self.n2 : self.n2 + self.nz]
+        return float(self.controller.path_parameter(np.array([t]), z[None])[0])
+
+    def _piece(
+        self,
+        plant: Plant,
+        flow: Flow,
+        a: float,
+        x: np.ndarray,
+        b: float,
+        first: tuple[np.ndarray, np.ndarray] | None,
+    ) -> tuple[np.ndarray, list[float]]:
+        """(x(b), σ of every stage the piece [a, b] evaluated and of its end)."""
+        seen: list[float] = [self.exact_sigma(a, x)]
+
+        def watched(t: float, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            seen.append(self.exact_sigma(t, y))
+            return flow(t, y)
+
+        x_b = split_advance(plant, watched, a, x, first, b, jumps_in(self.plan_jumps, a, b - a))
+        seen.append(self.exact_sigma(b, x_b))
+        return x_b, seen
+
+    def _first_break(self, seen: list[float]) -> float | None:
+        """The break nearest the piece's start σ that its stages' σ straddle, or None."""
+        s0 = seen[0]
+        lo, hi = min(seen), max(seen)
+        inside = self.jumps[
+            bisect.bisect_right(self.jumps, lo) : bisect.bisect_right(self.jumps, hi)
+        ]
+        if not inside:
+            return None
+        ahead = [b for b in inside if b > s0]
+        return min(ahead) if ahead else max(inside)
+
+    def advance(
+        self,
+        plant: Plant,
+        flow: Flow,
+        t: float,
+        x: np.ndarray,
+        h: float,
+        first: tuple[np.ndarray, np.ndarray] | None,
+    ) -> np.ndarray:
+        """x(t + h) [the state (q, q̇, z)] by pieces that end where σ crosses a break (class
+        docstring); ``first`` = ``flow(t, x)`` if already evaluated."""
+        self.crossings += 1
+        end = t + h
+        a = t
+        for _ in range(MAX_CROSSINGS):
+            x_end, seen = self._piece(plant, flow, a, x, end, first)
+            b = self._first_break(seen)
+            if b is None:
+                return x_end
+            side = seen[0] >= b
+            counts = {c: getattr(plant, c) for c in PLANT_COUNTERS if hasattr(plant, c)}
+            lo, hi = a, end
+            for _ in range(MAX_HALVINGS):
+                mid = 0.5 * (lo + hi)
+                if hi - lo <= BREAK_TOL or not lo < mid < hi:
+                    break
+                _, sm = self._piece(plant, flow, a, x, mid, first)
+                if all((s >= b) == side for s in sm):
+                    lo = mid
+                else:
+                    hi = mid
+            for c, value in counts.items():  # the trials leave the plant's counters as they were
+                setattr(plant, c, value)
+            if lo > a:
+                x, _ = self._piece(plant, flow, a, x, lo, first)
+                first = None
+            x, _ = self._piece(plant, flow, lo, x, hi, first)  # the sliver that straddles b
+            a, first = hi, None
+        return split_advance(plant, flow, a, x, None, end, jumps_in(self.plan_jumps, a, end - a))
+
+
+def break_step(
+    breaks: PathBreaks,
+    plant: Plant,
+    controller: Controller,
+    W: np.ndarray,
+    flow: Flow,
+    t: float,
+    h: float,
+    k: int,
+    s0: float,
+) -> float:
+    """After a compiled step from row k at t [s]: if σ crossed a path break on it (σ = ``s0``
+    at its start), redo it by :meth:`PathBreaks.advance` from the step's saved start (the
+    state row of ``W`` becomes x(t + h)). Returns σ at the step's end."""
+    n, nz = plant.n, controller.n_states
+    size = 2 * n + nz
+    s1 = breaks.sigma(k + 1, W[F.W_X])
+    if not breaks.crossed(s0, s1):
+        return s1
+    first = (W[F.W_TA0, :n].copy(), W[F.W_ZD0, :nz].copy())
+    x = breaks.advance(plant, flow, t, W[F.W_X0, :size].copy(), h, first)
+    W[F.W_X, :size] = x
+    return breaks.sigma(k + 1, W[F.W_X])
 
 
 def held_step(plant: Plant, W: np.ndarray, t: float, h: float, hold: HeldTorque) -> None:

@@ -25,7 +25,9 @@ from timescale.control.sampled import SampledController
 from timescale.sim.common import (
     LawFlow,
     Noise,
+    PathBreaks,
     Schedule,
+    break_step,
     empty_series,
     friction_code,
     held_step,
@@ -97,6 +99,9 @@ def continuous(
     # the plan's s̈ jumps, where the velocity bound may act: a step across one is the plant's
     # step with Controller.law, redone in pieces if the bound acted (as in simulate's loop)
     jumps = plan_jumps(controller)
+    # a step across which σ crosses a break of the path is redone in pieces (PathBreaks)
+    breaks = PathBreaks(controller, grid, n)
+    s0 = breaks.sigma(0, x) if breaks.on else 0.0
     for k in range(steps + 1):
         t = k * h
         if noise.on:
@@ -135,6 +140,8 @@ def continuous(
             a = aba(model, data, qs, vs, tf)
             if stage(scheme, W, PJ, PS, a, log, t, 4, h, row, prep) & F.GUARD:
                 plant_step(plant, controller, W, flow, t, h)
+        if breaks.on:
+            s0 = break_step(breaks, plant, controller, W, flow, t, h, k, s0)
         if progress is not None and k % report_every == 0:
             progress(k / steps)
     if progress is not None:

@@ -33,6 +33,7 @@ from timescale.model.robot import Robot
 from timescale.sim.common import (
     LawFlow,
     Noise,
+    PathBreaks,
     empty_series,
     nonfinite,
     ready,
@@ -163,6 +164,9 @@ def simulate(
     # step, the step is redone in pieces that end on the jump (module docstring)
     jumps = plan_jumps(controller)
     clips = controller.velocity_clips
+    # a step across which σ crosses a break of the path is redone in pieces (PathBreaks)
+    breaks = PathBreaks(controller, grid, n)
+    s0 = breaks.sigma(0, x) if breaks.on else 0.0
     for k in range(steps + 1):
         t = k * h
         if rate is None and jumps:
@@ -194,9 +198,16 @@ def simulate(
         if rate is None:
             inside = jumps_in(jumps, t, h)
             if inside:
-                x = advance_across(sim_plant, controller, flow, t, x, h, first, inside, clips)
+                x1 = advance_across(sim_plant, controller, flow, t, x, h, first, inside, clips)
             else:
-                x = advance(t, x, h, flow, first)
+                x1 = advance(t, x, h, flow, first)
+            if breaks.on:
+                s1 = breaks.sigma(k + 1, x1)
+                if breaks.crossed(s0, s1):
+                    x1 = breaks.advance(sim_plant, flow, t, x, h, first)
+                    s1 = breaks.sigma(k + 1, x1)
+                s0 = s1
+            x = x1
         else:
             x = advance(t, x, h, HeldTorque(tau_hold), (tau_hold, empty))
         first = None
