@@ -278,3 +278,23 @@ def test_batch_with_the_default_arrival_parts_equals_single_runs(
         alone = simulate(robot, mk(), duration, rate=rates[i], measurement_noise=noise[i], seed=i)
         assert isinstance(batch[i], SimulationResult)
         _same(batch[i], alone)  # type: ignore[arg-type]
+
+
+def test_batch_along_a_path_across_its_breaks_equals_single_runs() -> None:
+    """Time scaling, Dahl–Nielsen and tracking along the UR5's blended path at a lowered
+    velocity limit, in lockstep, past both of the path's breaks (where the steps σ crosses one
+    are redone in pieces, sim.common.PathBreaks): each run equals simulate() alone, bit for
+    bit."""
+    from timescale.model.catalogue import load_robot
+
+    ur5 = load_robot("ur5")
+    start = np.array([0.0, -1.2, 1.0, -1.0, -1.5, 0.0])
+    via = np.array([0.4, -1.0, 0.6, -0.8, -1.2, 0.2])
+    goal = np.array([0.8, -1.7, 1.0, -0.4, -1.1, -0.3])
+    task = Task(ur5, start, goal, via=[via], velocity_scale=0.4)
+    ctrls = [task.controller(s) for s in SCHEMES]
+    batch = simulate_batch(ur5, ctrls, 0.6, dt=1e-4, backend="loop")
+    for ctrl, got in zip(ctrls, batch, strict=True):
+        alone = simulate(ur5, ctrl, 0.6, dt=1e-4)
+        assert alone.path_parameter[-1] > ctrl.path.jumps[-1]  # both breaks crossed
+        _same(got, alone)  # type: ignore[arg-type]

@@ -258,17 +258,12 @@ def test_a_small_arm_follows_its_path_through_two_via_points(small_run: dict[str
         assert key in text
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known (reported): with --model full --plan optimum, time scaling's reference "
-    "reaches 1 + 1.3e-4 × v_max one step after σ crosses the path's break at s = 7.0211 "
-    "(a segment meets an arc, q_d″ jumps): the RK4 step across it is first-order accurate "
-    "(issue 21's target is 1 + 1e-9); the plan itself keeps 1 + 1e-9 between its nodes",
-)
 def test_the_best_options_reference_stays_within_the_velocity_limits(
     small_run: dict[str, Any],
 ) -> None:
     """The small run with the best options (``--model full --plan optimum``): time scaling's
-    reference within the velocity limits (1 + 1e-9), issue 21's target on every run."""
+    reference within the velocity limits (1 + 1e-9), issue 21's target on every run. (A RK4
+    step across the path's break at s = 7.0211, where a segment meets an arc, took it to
+    1 + 1.3e-4 before the simulator split such steps where σ crosses: sim.common.PathBreaks.)"""
     (best,) = [r for r in small_run["rows"] if r["config"] == "best"]
     assert best["max_reference_velocity_ratio"] <= 1 + 1e-9

@@ -157,9 +157,9 @@ def test_runs_from_above_the_limits_arrive_and_the_verdict_says_when_they_got_in
     on (the arm's within 1.01), consistent with the series; tracking's
     reference (the plan's own s(t)) stays inside to 1e-9 from then on and its verdict has no
     line (a copy of its run with the reference at 1.01 v_max later on gets one). Dahl–Nielsen's and time scaling's references approach the cap from above at the
-    velocity barrier's rate and stay within 1 + 1e-5: at the default step an RK4 step across
-    the plan's s̈ jump, where its braking meets the cap, leaves them 6.2e-6 over (1e-9 at
-    dt = 2.5e-5); their verdict says so in one line, as it must for a motion beyond a limit
+    velocity barrier's rate and stay within 1 + 1e-9 (a RK4 step across the path's break
+    where the lead-in meets the arc left them 6.2e-6 over before the simulator split such
+    steps: sim.common.PathBreaks); their verdict has a line only for a motion beyond a limit
     after it got inside."""
     v0, _, _ = _above(ur5)
     task = Task(
@@ -197,7 +197,7 @@ def test_runs_from_above_the_limits_arrive_and_the_verdict_says_when_they_got_in
             assert wrong is not None and wrong["line"] is not None
             assert "its reference went beyond a velocity limit after it got" in wrong["line"]
         else:
-            assert ref[k:].max() <= 1.0 + 1e-5, (name, ref[k:].max())
+            assert ref[k:].max() <= 1.0 + 1e-9, (name, ref[k:].max())
             assert (above["line"] is None) == (ref[k:].max() <= 1.0 + 1e-9), name
 
 

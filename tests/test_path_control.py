@@ -107,7 +107,11 @@ def test_references_along_a_path_stay_within_the_joint_velocity_limits(ur5, rate
     holds between its grid nodes (optimum.velocity_cap): with the cap taken at the nodes only
     the plan ran at 1 + 4.3e-5 between two nodes of the arc here, and tracking's reference
     with it. Sampled at 500 Hz, time scaling's reference reaches 1 + 3.7e-6 (held to 1e-5
-    here; the cause is not isolated: the plan itself is within 1e-9)."""
+    here): at σ = 1.812, the sample after the next-sample bound (kernels.ts_kinematic) first
+    acted, 0.018 short of the arc's end, so not a step across a path break (those are split
+    in continuous mode: sim.common.PathBreaks); σ̇ there is 3.7e-6 above σ̇_max at its σ and
+    4e-6 above it at the σ the bound predicted a period on (which is 1.4e-7 off), so the
+    excess is the sampled bound's, not its σ prediction's; the plan itself is within 1e-9."""
     task = Task(
         ur5,
         START,

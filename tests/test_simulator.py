@@ -430,3 +430,47 @@ def test_simulate_leaves_the_controller_it_is_given_as_it_was(
     fresh = simulate(paper_robot, make_paper_controller(scheme), 0.05, dt=2e-4, rate=rate)
     for name in ("q", "v", "tau", "tau_cmd", "path_parameter"):
         np.testing.assert_array_equal(getattr(ran, name), getattr(fresh, name), err_msg=name)
+
+
+def test_a_step_across_a_path_break_is_as_accurate_as_ten_smaller_ones() -> None:
+    """A continuous RK4 step during which σ crosses a path break (the UR5's blended path, where
+    its first segment meets the arc: q_d″ jumps, and so do the laws' ż and the arm's q̈) is
+    split there (sim.common.PathBreaks): the state (q, q̇, z) after one step of h = 1e-4 s
+    equals ten such steps of h/10 to 1e-7 (measured ≤ 2e-8), for time scaling and
+    Dahl–Nielsen, the break 0.3 and 0.7 of the way through the step. The plain RK4 step is
+    first-order accurate there: ≥ 1e-4 off (measured 7.6e-4 to 1.9e-3 in q̇ or σ̇)."""
+    from timescale.model.catalogue import load_robot
+    from timescale.sim.common import LawFlow, Noise, PathBreaks, ready, schedule
+    from timescale.sim.plant import PinocchioPlant
+
+    ur5 = load_robot("ur5")
+    start = np.array([0.0, -1.2, 1.0, -1.0, -1.5, 0.0])
+    via = np.array([0.4, -1.0, 0.6, -0.8, -1.2, 0.2])
+    goal = np.array([0.8, -1.7, 1.0, -0.4, -1.1, -0.3])
+    task = Task(ur5, start, goal, via=[via], schemes=("dahl_nielsen", "time_scaling"))
+    h = 1e-4
+    for name in ("time_scaling", "dahl_nielsen"):
+        ctrl = task.controller(name)
+        plan, path = ctrl.plan, ctrl.path
+        grid = schedule(plan.duration, h, None)
+        ready(ctrl, grid)
+        breaks = PathBreaks(ctrl, grid, ur5.n)
+        assert breaks.on
+        plant = PinocchioPlant(ur5)
+        flow = LawFlow(ctrl, Noise((0.0, 0.0), 0, ur5.n), ur5.n)
+        b = float(path.jumps[0])
+        times = np.linspace(0.0, plan.duration, 200001)
+        t_cross = float(np.interp(b, plan.at_time(times)[0], times))
+        for frac in (0.3, 0.7):
+            t0 = t_cross - frac * h
+            s, sd = (float(v[0]) for v in plan.at_time(np.array([t0]))[:2])
+            z = np.array([1.0, 0.0]) if name == "time_scaling" else np.array([s, sd])
+            x0 = np.concatenate([path(s), path(s, 1) * sd, z])  # on the plan, before b
+            split = breaks.advance(plant, flow, t0, x0, h, None)
+            assert breaks.exact_sigma(t0, x0) < b < breaks.exact_sigma(t0 + h, split)
+            fine = x0
+            for j in range(10):
+                fine = breaks.advance(plant, flow, t0 + j * h / 10, fine, h / 10, None)
+            plain = plant.advance(t0, x0, h, flow)
+            assert np.max(np.abs(split - fine)) <= 1e-7, (name, frac)
+            assert np.max(np.abs(plain - fine)) >= 1e-4, (name, frac)
