@@ -401,12 +401,12 @@ class PathBreaks:
         end = t + h
         a = t
         for _ in range(MAX_CROSSINGS):
+            counts = {c: getattr(plant, c) for c in PLANT_COUNTERS if hasattr(plant, c)}
             x_end, seen = self._piece(plant, flow, a, x, end, first)
             b = self._first_break(seen)
             if b is None:
                 return x_end
             side = seen[0] >= b
-            counts = {c: getattr(plant, c) for c in PLANT_COUNTERS if hasattr(plant, c)}
             lo, hi = a, end
             for _ in range(MAX_HALVINGS):
                 mid = 0.5 * (lo + hi)

@@ -18,6 +18,13 @@ only first-order accurate. That matters for the velocity bound on the time-scali
 arm): a step across a jump during which the bound acted is redone in pieces that end on the
 jump (:func:`timescale.sim.plant.advance_across`, in the NumPy and the compiled loop alike). Steps where it did not act are left alone, so runs that never touch
 a velocity limit (the paper's) are bit for bit what they were. The logged time grid is the same.
+
+Continuous mode and the path's breaks: along a blended path q_d″ jumps where a line meets an
+arc, so the laws' state equations jump where the reference's σ crosses one (a state event, not
+a time). A step whose σ ends on the other side of a break is redone in pieces that end on the
+crossing, located by halving (:class:`timescale.sim.common.PathBreaks`, in the NumPy, compiled
+and batch loops alike): it took the time-scaling reference 1.3e-4 above v_max on a small arm's
+via run. A step that crosses no break is left alone (a line has none).
 """
 
 from __future__ import annotations
