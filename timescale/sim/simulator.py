@@ -18,6 +18,13 @@ only first-order accurate. That matters for the velocity bound on the time-scali
 arm): a step across a jump during which the bound acted is redone in pieces that end on the
 jump (:func:`timescale.sim.plant.advance_across`, in the NumPy and the compiled loop alike). Steps where it did not act are left alone, so runs that never touch
 a velocity limit (the paper's) are bit for bit what they were. The logged time grid is the same.
+
+Continuous mode and the path's breaks: along a blended path q_d″ jumps where a line meets an
+arc, so the laws' state equations jump where the reference's σ crosses one (a state event, not
+a time). A step whose σ ends on the other side of a break is redone in pieces that end on the
+crossing, located by halving (:class:`timescale.sim.common.PathBreaks`, in the NumPy, compiled
+and batch loops alike): it took the time-scaling reference 1.3e-4 above v_max on a small arm's
+via run. A step that crosses no break is left alone (a line has none).
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ from timescale.model.robot import Robot
 from timescale.sim.common import (
     LawFlow,
     Noise,
+    PathBreaks,
     empty_series,
     nonfinite,
     ready,
@@ -163,6 +171,9 @@ def simulate(
     # step, the step is redone in pieces that end on the jump (module docstring)
     jumps = plan_jumps(controller)
     clips = controller.velocity_clips
+    # a step across which σ crosses a break of the path is redone in pieces (PathBreaks)
+    breaks = PathBreaks(controller, grid, n)
+    s0 = breaks.sigma(0, x) if breaks.on else 0.0
     for k in range(steps + 1):
         t = k * h
         if rate is None and jumps:
@@ -194,9 +205,16 @@ def simulate(
         if rate is None:
             inside = jumps_in(jumps, t, h)
             if inside:
-                x = advance_across(sim_plant, controller, flow, t, x, h, first, inside, clips)
+                x1 = advance_across(sim_plant, controller, flow, t, x, h, first, inside, clips)
             else:
-                x = advance(t, x, h, flow, first)
+                x1 = advance(t, x, h, flow, first)
+            if breaks.on:
+                s1 = breaks.sigma(k + 1, x1)
+                if breaks.crossed(s0, s1):
+                    x1 = breaks.advance(sim_plant, flow, t, x, h, first)
+                    s1 = breaks.sigma(k + 1, x1)
+                s0 = s1
+            x = x1
         else:
             x = advance(t, x, h, HeldTorque(tau_hold), (tau_hold, empty))
         first = None
