@@ -244,3 +244,60 @@ def test_bad_start_velocity_is_still_one_line(ur5) -> None:
         prepare(Task(ur5, START, GOAL, start_velocity=bad, velocity_scale=SCALE))
     with pytest.raises(ConfigurationError, match="start_velocity.*expected 6 values"):
         prepare(Task(ur5, START, GOAL, start_velocity=np.ones(5) * 10, velocity_scale=SCALE))
+
+
+#: the arms of the plan-exists property: a light one (UR3, whose plan brakes at the following
+#: acceleration, 30 × below what its torque gives), UR5 and Panda
+PROPERTY_ARMS = ("ur3", "ur5", "panda")
+
+
+@pytest.mark.parametrize("name", PROPERTY_ARMS)
+def test_a_moving_start_can_always_be_planned_where_no_joint_limit_cuts_it(name: str) -> None:
+    """Property, over 6 random moving starts per arm (q₀ and the goal uniform in the middle
+    80 % of each joint's range, q̇₀ a random direction at up to every joint's velocity limit):
+    the loop's re-plan (:class:`~timescale.experiment.Replanner`, the plan's own following
+    acceleration) and a first plan from that state (:func:`prepare`) both exist, start at
+    ṡ(0) = |q̇₀| with q̇_d(0) = q̇₀, and their lead-in is at least twice the distance to rest
+    at the plan's deceleration along it; the only refusal allowed is a joint limit nearer along
+    q̇₀ than that distance, and it names the joint."""
+    from timescale.exceptions import InfeasibleError
+    from timescale.experiment import (
+        LEAD_IN_FACTOR,
+        Replanner,
+        lead_in_deceleration,
+        setup,
+        task_limits,
+    )
+
+    robot = load_robot(name, geometry=False)
+    lo, hi = robot.q_lower, robot.q_upper
+    lo, hi = np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
+    mid, half = (lo + hi) / 2, 0.4 * (hi - lo)
+    rng = np.random.default_rng([22, robot.n])
+    base = Task(robot, mid - 0.3 * half, mid + 0.3 * half)
+    first = setup(base)
+    replan = Replanner(base, first.arm, first.controllers["time_scaling"])
+    vmax = task_limits(base).velocity_max
+    planned = 0
+    for _ in range(6):
+        q0 = mid + half * rng.uniform(-1, 1, robot.n)
+        goal = mid + half * rng.uniform(-1, 1, robot.n)
+        u = rng.normal(size=robot.n)
+        v0 = u / np.max(np.abs(u) / vmax) * rng.uniform(0.3, 1.0)  # inside every limit
+        w = float(np.linalg.norm(v0))
+        try:
+            ctrl = replan(q0, v0, goal)
+        except InfeasibleError as exc:  # cut by a joint limit: one line naming it
+            assert "cannot stop in time" in str(exc) and exc.joint in robot.joint_names
+            continue
+        path = ctrl.path
+        np.testing.assert_allclose(path(path.s0, 1) * w, v0, rtol=0, atol=1e-12)
+        assert ctrl.plan.sd[0] == pytest.approx(w, rel=1e-12)
+        arm = first.arm
+        beta = lead_in_deceleration(base, q0, v0 / w, 0.0, arm.m_hat, arm.limits.accel_max)
+        lead = float(np.linalg.norm(path.waypoints[1] - q0))  # the lead-in's corner
+        assert lead >= LEAD_IN_FACTOR * w * w / (2 * beta) * (1 - 1e-9)
+        plan = prepare(dataclasses.replace(base, start=q0, start_velocity=v0, goal=goal))[0]
+        assert plan.sd[0] == pytest.approx(w, rel=1e-12)
+        planned += 1
+    assert planned >= 4  # the box's middle leaves room to stop, most of the time

@@ -13,7 +13,9 @@ the defaults, from (0, 0) towards (π/4, π/4) and, from 0.15 s on, to (0.3, −
 - the run lasts to the last retarget plus ``default_duration`` of its plan (the rule of a run
   without retargets);
 - a reference at a velocity limit to rounding starts the new plan at the limit, one beyond it
-  stays beyond (and is refused by the moving start).
+  stays beyond (and is refused by the moving start);
+- the retarget matrix's UR3 retarget, once refused (a lead-in too short for the plan to brake
+  on), plans and arrives within the limits.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import numpy as np
 import pytest
 
 from timescale.control import SCHEMES
-from timescale.exceptions import ConfigurationError, SettingsError
+from timescale.exceptions import ConfigurationError, InfeasibleError, SettingsError
 from timescale.experiment import (
     Report,
     Retarget,
@@ -224,8 +226,10 @@ def test_a_reference_at_a_velocity_limit_to_rounding_starts_at_the_limit(
     """retarget_task: a q̇_d beyond v_max,i by 3e-14 (a reference riding the limit, to
     rounding) is scaled into the limits, its direction kept (the lead-in along it unchanged) and
     its size moved by ≤ 2e-12 relative, and the moving start is then planned; one beyond it by
-    1e-6 stays as it was and the moving start refuses it, naming the joint."""
-    task = _task(paper_robot)
+    1e-6 stays as it was (a start above the limits, which the plan brakes), its lead-in from
+    q_d too. Under a velocity scale of 0.1 (1 rad/s): at the full 10 rad/s the arm has no room
+    to stop before joint1's limit (the moving start's other refusal)."""
+    task = _task(paper_robot, velocity_scale=0.1)
     vmax = task_limits(task).velocity_max
     q_d = np.array([0.3, 0.2])
     riding = np.array([-vmax[0] * (1 + 3e-14), 0.5])
@@ -237,5 +241,27 @@ def test_a_reference_at_a_velocity_limit_to_rounding_starts_at_the_limit(
     assert task_path(rounded).start.tolist() == q_d.tolist()
     beyond = retarget_task(task, q_d, np.array([vmax[0] * (1 + 1e-6), 0.5]), NEW_GOAL)
     assert beyond.start_velocity[0] == vmax[0] * (1 + 1e-6)
-    with pytest.raises(ConfigurationError, match="joint1.*above the velocity limit"):
-        task_path(beyond)
+    assert task_path(beyond).start.tolist() == q_d.tolist()
+    with pytest.raises(InfeasibleError, match="joint1.*cannot stop in time"):
+        task_path(retarget_task(task, q_d, np.array([-10.0, 0.5]), NEW_GOAL))
+
+
+def test_the_matrix_retarget_once_refused_on_ur3_now_plans_and_arrives() -> None:
+    """The retarget matrix's UR3 pair (seed 0: 4.95 rad/s at the retarget), refused before
+    ("too fast to stop on the path": a lead-in of 0.012 rad sized by the torque at q₀, 2087
+    rad/s², where the plan brakes at its following acceleration, 66 rad/s², over 0.19 rad),
+    now plans (the lead-in sized by the plan's own deceleration) and arrives at the new goal:
+    the reference within the velocity limits, no position violation, |τ| within the limits, the
+    reference's jump at the retarget ≤ 1e-9 and its time to the goal no shorter than the
+    exact optimum's time into the band."""
+    from timescale.studies.bench.arms_retarget import draw_retarget_pairs, run_retarget_pair
+
+    (pair,) = draw_retarget_pairs("ur3", 1, 0)
+    (row,) = run_retarget_pair(pair, ("defaults",), ("time_scaling",))
+    assert "error" not in row, row.get("error")
+    assert row["arrived"]
+    assert row["max_reference_velocity_ratio"] <= 1.0 + 1e-9
+    assert row["max_position_violation"] == 0.0
+    assert row["torque_ratio"] <= 1.0 + 1e-12
+    assert max(row["jump_position"], row["jump_velocity"]) <= 1e-9
+    assert row["time_to_band"] >= row["optimum_at_band"]
