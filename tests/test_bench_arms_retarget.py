@@ -5,7 +5,8 @@ hand.
 - the retargets are seeded (by the seed, the arm and the pair's draw alone): the time's
   fraction inside U(0.2, 0.8), the new goal inside each joint's range less the margin, on the
   line matrix's own pairs;
-- a small arm's row: arrived at the new goal, the reference's jump ≤ 1e-9, the time from the
+- a small arm's rows (both run: the first was refused before the lead-in was sized by the
+  plan's deceleration): arrived at the new goal, the reference's jump ≤ 1e-9, the time from the
   retarget no shorter than the exact optimum, the retarget at the fraction of the first plan;
   the summary judges the issue's targets and the jump, the text has the row and the targets;
 - the command line: ``--retarget`` only with ``--arms`` and not with ``--via``, one line each.
@@ -51,39 +52,41 @@ def test_retargets_are_seeded_inside_the_window_and_the_limits() -> None:
 
 @pytest.fixture(scope="module")
 def small_doc() -> dict[str, Any]:
-    """The matrix on the small arm, two pairs, in this process (the first one's retarget is
-    refused: README, the retarget matrix)."""
+    """The matrix on the small arm, two pairs, in this process (the first one's retarget was
+    refused while the lead-in was sized by the torque at q₀ alone: README, the retarget
+    matrix)."""
     return arms_retarget.run_retarget_matrix([SMALL], pairs=2, workers=1)
 
 
 def test_a_small_arm_arrives_at_its_new_goal_without_a_jump(small_doc: dict[str, Any]) -> None:
-    """The row that ran (defaults, time scaling): arrived, jump ≤ 1e-9, t@band from the
-    retarget ≥ the exact optimum's own time into the band from the reference's state, the retarget
-    at the drawn fraction of the first plan's t_f (to a step), the torque within its limits;
-    the other one's error is one line, counted; the summary's targets include the jump's and
-    the issue's 95 % and 1.3, and the text shows them."""
-    failed, row = small_doc["rows"]
-    assert "\n" not in failed["error"] and small_doc["summary"]["errors"] == 1
-    assert "error" not in row, row
-    assert (row["config"], row["scheme"]) == ("defaults", "time_scaling")
-    assert row["arrived"], row["verdict"]
-    assert max(row["jump_position"], row["jump_velocity"]) <= 1e-9
-    assert row["ratio"] == row["time_to_band"] / row["optimum"]
-    assert row["time_to_band"] >= row["optimum_at_band"] - row["dt"]  # nothing beats it
-    at = row["retarget_fraction"] * row["t_final"]
-    assert at <= row["retarget_time"] < at + row["dt"] + 1e-12
-    assert row["torque_ratio"] <= 1 + 1e-9
+    """Both rows (defaults, time scaling; the first one's retarget refused before the moving
+    start's lead-in was sized by the plan's own deceleration): arrived, jump ≤ 1e-9, t@band
+    from the retarget ≥ the exact optimum's own time into the band from the reference's state,
+    the retarget at the drawn fraction of the first plan's t_f (to a step), the torque within
+    its limits; no error; the summary's targets include the jump's and the issue's 95 % and
+    1.3, and the text shows them."""
+    assert small_doc["summary"]["errors"] == 0
+    for row in small_doc["rows"]:
+        assert "error" not in row, row
+        assert (row["config"], row["scheme"]) == ("defaults", "time_scaling")
+        assert row["arrived"], row["verdict"]
+        assert max(row["jump_position"], row["jump_velocity"]) <= 1e-9
+        assert row["ratio"] == row["time_to_band"] / row["optimum"]
+        assert row["time_to_band"] >= row["optimum_at_band"] - row["dt"]  # nothing beats it
+        at = row["retarget_fraction"] * row["t_final"]
+        assert at <= row["retarget_time"] < at + row["dt"] + 1e-12
+        assert row["torque_ratio"] <= 1 + 1e-9
     targets = small_doc["summary"]["targets"]
     jump = targets["every run and scheme: the reference's jump at the retarget"]
     assert jump["met"] and jump["limit"] == 1e-9
     arrived = targets["defaults: time_scaling arrived share"]
     assert arrived["limit"] == 0.95
-    assert arrived["value"] == 0.5  # of every drawn retarget: the refused one did not arrive
+    assert arrived["value"] == 1.0 and arrived["met"]  # of every drawn retarget
     assert small_doc["summary"]["by_scheme"]["defaults/time_scaling"]["arrived_share"] == 1.0
     assert targets["defaults: time_scaling median t@1e-3 / optimum"]["limit"] == 1.3
     text = arms_retarget.format_retarget_matrix(small_doc)
     assert "Retarget matrix: 1 arms" in text and "the reference's largest jump" in text
-    assert "defaults: time_scaling arrived share: 0.5 (target ≥ 0.95) NOT MET" in text
+    assert "defaults: time_scaling arrived share: 1 (target ≥ 0.95) met" in text
 
 
 @pytest.mark.parametrize(
