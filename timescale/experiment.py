@@ -420,8 +420,8 @@ def exact_deceleration(
         coupled = np.abs(a) > 1e-12
         for sd in (0.0, 0.5 * speed, speed):
             e = c * sd * sd + g + robot.viscous * u * sd  # the row's torque at s̈ = 0
-            room = np.where(a > 0, e - robot.torque_min, robot.torque_max - e) / np.abs(a)
-            exact = min(exact, float(np.min(room[coupled])))
+            room = np.where(a > 0, e - robot.torque_min, robot.torque_max - e)
+            exact = min(exact, float(np.min(room[coupled] / np.abs(a[coupled]))))
     return exact
 
 
