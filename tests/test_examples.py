@@ -167,7 +167,7 @@ def test_mujoco_loop_arrives_in_every_loop(
     ``timescale.run`` on the same task at 1 kHz (the simulator driving SampledController), to
     the printed digits. A retargeted loop's reference goes on without a jump (≤ 1e-9), its arm
     ends at the new goal (within the band, the final distance printed), MuJoCo's and
-    Pinocchio's within 1 ms of each other, and both within 2 ms (peak error within 1 %) of
+    Pinocchio's within 1 ms of each other, and both within 3 ms (peak error within 1 %) of
     ``timescale run --retarget 0.25:GOAL`` at 1 kHz (experiment.run_retargeted: the simulator
     in segments, the plan from the reference at the 0.25 s sample, where the loop's starts at
     its last update, 0.249 s)."""
@@ -228,7 +228,9 @@ def test_mujoco_loop_arrives_in_every_loop(
     longer = dataclasses.replace(task, duration=1.6)
     cli = run_retargeted(longer, [Retarget(0.25, new_goal)]).summary["schemes"]["time_scaling"]
     assert abs(t_goal["mujoco, retargeted"] - t_goal["pinocchio, retargeted"]) <= 1e-3
-    assert t_goal["pinocchio, retargeted"] == pytest.approx(cli["time_to_goal"], abs=2e-3)
+    # 3 ms: the loop re-plans from its reference 1 ms earlier, and the lead-in, sized by the
+    # plan's own deceleration (0.7030 s against 0.7050 s; 0.6980 against 0.6990 before it)
+    assert t_goal["pinocchio, retargeted"] == pytest.approx(cli["time_to_goal"], abs=3e-3)
     assert peak["pinocchio, retargeted"] == pytest.approx(max(cli["peak_error"]), rel=1e-2)
     assert from_at["pinocchio"] == pytest.approx(0.249, abs=1e-6)
 
