@@ -89,17 +89,20 @@ def test_short_plans_get_faster_velocity_bound_and_braking_law() -> None:
 
 
 def test_default_bandwidth_is_capped_for_the_decoupled_models_only() -> None:
-    """motion_omega: ω = max(40, min(1000, 20/t_f)) rad/s for the decoupled models, whose
-    tracking errors saturate a joint above 1000 rad/s; max(40, 20/t_f) for the full model,
-    whose feedforward leaves the loop little to correct. The same below t_f = 20 ms."""
-    from timescale.experiment import motion_omega
+    """motion_omega: ω = max(100, min(1000, 66.4/t_f)) rad/s for the decoupled models, whose
+    tracking errors saturate a joint above 1000 rad/s; max(100, 66.4/t_f) for the full model,
+    whose feedforward leaves the loop little to correct. 66.4/t_f: the settle of a critically
+    damped loop from 100 δ into δ, (1 + ω t) e^{−ω t} = 0.01, takes a tenth of t_f."""
+    from timescale.experiment import MOTION_OMEGA_PERIODS, SETTLE_SHARE, motion_omega
 
+    x = MOTION_OMEGA_PERIODS * SETTLE_SHARE  # ω t of the settle
+    assert (1 + x) * math.exp(-x) == pytest.approx(0.01, rel=2e-3)
     for model in ("diagonal", "diagonal+gravity", "full"):
-        assert motion_omega(2.0, model) == 40.0
-        assert motion_omega(0.1, model) == pytest.approx(200.0)
-        assert motion_omega(0.02, model) == pytest.approx(1000.0)
-    assert motion_omega(2e-3, "diagonal+gravity") == 1000.0 == motion_omega(2e-3, "diagonal")
-    assert motion_omega(2e-3, "full") == pytest.approx(1e4)
+        assert motion_omega(2.0, model) == 100.0
+        assert motion_omega(0.332, model) == pytest.approx(200.0)
+        assert motion_omega(0.0664, model) == pytest.approx(1000.0)
+    assert motion_omega(6.64e-3, "diagonal+gravity") == 1000.0 == motion_omega(2e-3, "diagonal")
+    assert motion_omega(6.64e-3, "full") == pytest.approx(1e4)
 
 
 def _panda_case() -> tuple[Robot, np.ndarray, np.ndarray]:
@@ -131,8 +134,10 @@ def test_sampled_default_gains_keep_the_held_loop_stable_at_the_goal() -> None:
     """At 1 kHz the default gains keep the coupled arm's zero-order-hold PD loop stable at the
     Panda's standard goal (spectral radius < 1, exact discretisation by scipy's expm, M(q) of
     the URDF, not m̂), where the continuous defaults' gains are unstable (joints 1 and 3 nearly
-    aligned). Only the light joints are slowed, to ω_i m̂_i (M⁻¹)_ii T ≤ 0.5; an arm whose held
-    loop is stable at its goal (UR5's standard case) keeps the continuous gains."""
+    aligned). Only the light joints are slowed, to ω_i m̂_i (M⁻¹)_ii T ≤ 0.5 κ with one κ of
+    1, 0.8, 0.8², … for all (the search of experiment.sampled_gains): every joint past that is
+    slowed to it, every other keeps its continuous gains; an arm whose held loop is stable at
+    its goal (UR5's standard case) keeps the continuous gains."""
     robot, start, goal = _panda_case()
     _, m_hat, sampled = prepare(Task(robot, start, goal, rate=1000.0))
     _, _, continuous = prepare(Task(robot, start, goal))
@@ -143,7 +148,12 @@ def test_sampled_default_gains_keep_the_held_loop_stable_at_the_goal() -> None:
     rho = np.maximum(1.0, m_hat * np.diag(np.linalg.inv(robot.mass_matrix(goal))))
     assert np.all(omega * rho * period <= 0.5 * (1 + 1e-12))
     slowed = sampled.kp < continuous.kp * (1 - 1e-12)
-    assert slowed[0] and slowed[2] and not np.any(slowed[[1, 3, 4, 5, 6]])
+    assert slowed[0] and slowed[2]  # the aligned pair
+    kappa = omega[slowed] * rho[slowed] * period / 0.5
+    assert kappa == pytest.approx(np.full(kappa.size, kappa[0]))
+    assert np.log(kappa[0]) / np.log(0.8) == pytest.approx(round(np.log(kappa[0]) / np.log(0.8)))
+    omega_c = np.sqrt(continuous.kp / m_hat)
+    assert np.array_equal(slowed, omega_c * rho * period > 0.5 * kappa[0] * (1 + 1e-12))
     from timescale.studies.arrival import standard_cases
 
     ur5 = next(c for c in standard_cases() if c.name == "ur5")
