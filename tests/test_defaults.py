@@ -130,6 +130,50 @@ def _zoh_radius(
     return float(np.max(np.abs(np.linalg.eigvals(phi - gam @ k))))
 
 
+def _critically_damped_into_band(e0: float, v0: float, omega: float, band: float) -> float:
+    """When the critically damped e(t) = (e_0 + (ė_0 + ω e_0) t) e^{−ω t} (e_0 [rad], ė_0
+    [rad/s], ω [rad/s]) enters |e| ≤ band for good [s] (0 if it never leaves it)."""
+    t = np.linspace(0.0, 40.0 / omega, 200_001)
+    e = (e0 + (v0 + omega * e0) * t) * np.exp(-omega * t)
+    outside = np.flatnonzero(np.abs(e) > band)
+    return 0.0 if outside.size == 0 else float(t[min(outside[-1] + 1, t.size - 1)])
+
+
+def _settle_task(name: str) -> Task:
+    """UR5's standard case (studies.arrival), or matrix pair 1 of ur3_gripper (seed 11,
+    log-uniform: a 33 % motion that ends 1.9e-2 rad behind its arrived reference)."""
+    from timescale.studies.arrival import standard_cases
+    from timescale.studies.bench.arms import draw_pairs, pair_task
+
+    if name == "ur5":
+        case = next(c for c in standard_cases() if c.name == name)
+        return Task(case.robot(), case.start, case.goal, goal_tol=1e-3, stop_at_rest=True)
+    pair = [p for p in draw_pairs(name, 2, 11, "loguniform") if p.refused is None][1]
+    return pair_task(pair, "defaults", ("time_scaling",))
+
+
+@pytest.mark.parametrize("name", ["ur5", "ur3_gripper"])
+def test_the_settle_after_t_f_is_the_critically_damped_loop_at_omega(name: str) -> None:
+    """The defaults' time into the 1e-3 band after t_f is the settle of each joint's nominal
+    loop, critically damped at its ω_i = sqrt(k_p,i / m̂_i): from the arm's error and velocity
+    at t_f, the closed form e(t) = (e_0 + (ė_0 + ω e_0) t) e^{−ω t} enters the band within 20 %
+    (+ 1 ms) of the measured time (time scaling, the reference arrived at t_f: c = 1; the
+    coupled arm's M_ii ≤ m̂ makes its loop no slower than the nominal one). A slow mode after
+    t_f (friction creep, integral windup, c still moving, a joint at a torque limit) would
+    take longer. This is what sets the defaults' bandwidth (experiment.motion_omega)."""
+    rep = run(_settle_task(name))
+    res, t_f = rep.results["time_scaling"], rep.plan.duration
+    k = int(np.searchsorted(res.t, t_f))
+    assert res.scale[k] == pytest.approx(1.0, abs=1e-4)
+    e0, v0 = (res.q - res.goal)[k], res.v[k]
+    omega = np.sqrt(rep.gains.kp / rep.nominal_inertia)
+    predicted = max(
+        _critically_damped_into_band(e0[i], v0[i], omega[i], 1e-3) for i in range(omega.size)
+    )
+    measured = rep.summary["schemes"]["time_scaling"]["time_to_goal_at"]["0.001"] - t_f
+    assert measured <= 1.2 * predicted + 1e-3
+
+
 def test_sampled_default_gains_keep_the_held_loop_stable_at_the_goal() -> None:
     """At 1 kHz the default gains keep the coupled arm's zero-order-hold PD loop stable at the
     Panda's standard goal (spectral radius < 1, exact discretisation by scipy's expm, M(q) of
