@@ -861,6 +861,8 @@ def motion_omega(t_final: float, model: str = DEFAULT_MODEL) -> float:
       plan's cost of following, about 3 / ω on a velocity-limited motion, falls from 75 to 30 ms.
       At 100 rad/s the same 15 pairs took a median 1.04 × the optimum (1.25 × before), with
       the arm's largest velocity ratio unchanged (1.005 ×).
+      Per joint, :meth:`Gains.for_arm` keeps ω_i ≤ max(40, sqrt(τ_i^hold / (m̂_i δ))), where a
+      goal-band error takes the joint's holding torque.
 
     Above 1000 rad/s (finger_edu) every tracking error saturates the joint (k_p e > τ^max for
     e > τ^max / (m̂ ω²)), time scaling's c̈ interval empties and c falls (0.6 at 3000 rad/s):
