@@ -307,7 +307,9 @@ def _fake_report() -> SimpleNamespace:
         "schemes": {"time_scaling": block},
     }
     return SimpleNamespace(
-        task=SimpleNamespace(robot=None), plan=SimpleNamespace(path=path), summary=summary
+        task=SimpleNamespace(robot=None, start_velocity=None),
+        plan=SimpleNamespace(path=path),
+        summary=summary,
     )
 
 

@@ -344,6 +344,8 @@ def start_velocity(task: Task) -> np.ndarray:
 def start_speed(task: Task) -> float:
     """|q̇₀| [rad/s]: the path speed ṡ(0) of a start while moving (0 at rest); the paths
     through waypoints are parameterised by their arc length, |q_d′| = 1."""
+    if task.start_velocity is None:
+        return 0.0
     return float(np.linalg.norm(start_velocity(task)))
 
 
