@@ -331,3 +331,30 @@ def test_overview_marks_each_via_waypoint_when_the_reference_passes_it(tmp_path:
         fig = plots.overview(results, goal_tol=GOAL_TOL, along=along)
         assert not any(_diamonds(ax) for ax in fig.axes_by_row["q"])
         plt.close(fig)
+
+
+def test_overview_marks_each_retarget_on_every_panel_and_names_the_earlier_goals() -> None:
+    """With retargets (``run --retarget``: the series' goal is the last one), every panel of
+    every scheme has a vertical line at each retarget's time (and none without), the legend
+    names the mark, and the title says which goal held until when."""
+    _, results = _along_blend(lag=0.0)
+    marks = [(0.2, np.array([0.1, 0.2, 0.3])), (0.5, np.array([0.4, 0.5, 0.6]))]
+
+    def retarget_lines(ax: Any) -> list[float]:
+        return [
+            float(line.get_xdata()[0])
+            for line in ax.get_lines()
+            if line.get_color() == "tab:purple" and line.get_linestyle() == "-."
+        ]
+
+    fig = plots.overview(results, goal_tol=GOAL_TOL, retargets=marks)
+    panels = [ax for axs in fig.axes_by_row.values() for ax in axs if ax.axison]
+    assert panels and all(retarget_lines(ax) == [0.2, 0.5] for ax in panels)
+    labels = [lab for _, lab in _legend_entries(fig)]
+    assert "retarget: the goal changes, a new plan from the reference" in labels
+    title = fig._suptitle.get_text()
+    assert "goal (0.1, 0.2, 0.3) until 0.2 s, (0.4, 0.5, 0.6) until 0.5 s" in title
+    plt.close(fig)
+    fig = plots.overview(results, goal_tol=GOAL_TOL)
+    assert not any(retarget_lines(ax) for axs in fig.axes_by_row.values() for ax in axs)
+    plt.close(fig)

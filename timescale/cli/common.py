@@ -438,6 +438,7 @@ def write_outputs(
             note=_figure_note(report),
             accel_max=report.summary.get("accel_max"),
             along=report.plan.path,
+            retargets=_retarget_marks(report),
         )
 
     def page(path: Path) -> Path:
@@ -583,6 +584,16 @@ def view(report: Any) -> None:
     finally:
         for sig, handler in saved.items():
             signal.signal(sig, handler)
+
+
+def _retarget_marks(report: Any) -> list[tuple[float, Any]]:
+    """(time [s], the goal until then) of each retarget of a ``run --retarget`` report (the
+    first scheme's records: every scheme takes a retarget at the same sample), for the
+    figure; [] for a run without."""
+    blocks = list(report.summary["schemes"].values())
+    records = blocks[0].get("retargets") or [] if blocks else []
+    goals = [report.task.goal, *(rec["goal"] for rec in records)]
+    return [(float(rec["time"]), goals[k]) for k, rec in enumerate(records)]
 
 
 def add_optimum(report: Any) -> None:

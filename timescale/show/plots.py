@@ -11,6 +11,7 @@ from __future__ import annotations
 import io
 import math
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -294,6 +295,7 @@ def overview_figure(
     note: str = "",
     accel_max: Any = None,
     along: JointPath | None = None,
+    retargets: Sequence[tuple[float, Any]] = (),
 ) -> Path:
     """Write :func:`overview` (``timescale run --plot``) to ``path``, in the format of its
     extension (.png, .svg, .pdf, .jpg; another is refused before anything is drawn)."""
@@ -306,6 +308,7 @@ def overview_figure(
         note=note,
         accel_max=accel_max,
         along=along,
+        retargets=retargets,
     )
     return save_figure(fig, path)
 
@@ -356,6 +359,7 @@ def overview(
     note: str = "",
     accel_max: Any = None,
     along: JointPath | None = None,
+    retargets: Sequence[tuple[float, Any]] = (),
 ) -> Any:
     """The matplotlib Figure of ``timescale run --plot``: one column per scheme (small
     multiples), rows
@@ -468,6 +472,8 @@ def overview(
                 axs[row["goal"], j].set_xlabel("t [s]")
         for ax in axs[:, j] if scheme == "time_scaling" or "c" not in row else axs[:-1, j]:
             ax.axvline(r.t_final, color="0.45", lw=0.8, ls=(0, (5, 3)))
+            for t_k, _ in retargets:
+                ax.axvline(t_k, **_RETARGET_LINE)
             ax.grid(alpha=0.3)
             plain_numbers(ax)
         axs[-1, j].set_xlabel("t [s]")
@@ -530,6 +536,9 @@ def overview(
             )
         )
         key_labels.append("waypoint k: the reference passes it, its values q_k")
+    if retargets:
+        keys.append(Line2D([], [], **_RETARGET_LINE))
+        key_labels.append("retarget: the goal changes, a new plan from the reference")
     legend = {
         "fontsize": 8,
         "frameon": False,
@@ -572,12 +581,17 @@ def overview(
     if vias:  # a line of its own: with 6 or 7 joints the start → goal line is full already
         plural = "s" if vias > 1 else ""
         line2 += f"\nvia {vias} waypoint{plural} ({getattr(along, 'kind', 'path')})"
+    if retargets:  # the series' goal is the last one: say which goals came before, and when
+        before = ", ".join(f"{_fmt_q(np.asarray(g))} until {t_k:.3g} s" for t_k, g in retargets)
+        line2 += f"\nretargeted: goal {before}"
     line2 += shown
     fig.suptitle(line1 + "\n" + line2, fontsize=11)
     fig.axes_by_row = {name: list(axs[k, :]) for name, k in row.items()}
     return fig
 
 
+#: how a retarget's instant is drawn on every panel (:func:`overview`)
+_RETARGET_LINE: dict[str, Any] = {"color": "tab:purple", "lw": 1.0, "ls": "-.", "zorder": 1.5}
 #: how the passing of a via waypoint is drawn on the position panels (:func:`overview`)
 _WAYPOINT_LINE: dict[str, Any] = {"color": "0.55", "lw": 0.9, "ls": "-", "zorder": 1.5}
 _WAYPOINT_MARK: dict[str, Any] = {
