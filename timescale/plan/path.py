@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Any, ClassVar
@@ -620,20 +621,10 @@ class BlendedPath(JointPath):
         lo = np.asarray(lo, dtype=float).reshape(-1)
         hi = np.asarray(hi, dtype=float).reshape(-1)
         out = np.maximum(np.abs(self(lo, 1)), np.abs(self(hi, 1)))
-        for k in range(self.first, self.last):
-            a = np.maximum(lo, self.bounds[k])
-            b = np.minimum(hi, self.bounds[k + 1])
-            over = a <= b
-            if not np.any(over):
-                continue
-            r = self.radius[k]
-            y = self.uy[k]
-            if not math.isfinite(r):
+        for over, x, y, _r, ta, tb in self._segments_over(lo, hi):
+            if x is None:  # a straight segment
                 out[over] = np.maximum(out[over], np.abs(y))
                 continue
-            x = self.ux[k]
-            ta = ((a[over] - self.bounds[k]) / r)[:, None]
-            tb = ((b[over] - self.bounds[k]) / r)[:, None]
             ends = np.maximum(np.abs(_arc_d1(x, y, ta)), np.abs(_arc_d1(x, y, tb)))
             star = np.arctan2(-x, y)
             first_peak = star + np.ceil((ta - star) / math.pi) * math.pi  # the first ≥ θ_a
@@ -653,6 +644,25 @@ class BlendedPath(JointPath):
         low = np.minimum(np.abs(self(lo, 1)), np.abs(self(hi, 1)))
         d2 = np.zeros_like(low)
         d3 = np.zeros_like(low)
+        for over, x, y, r, ta, tb in self._segments_over(lo, hi):
+            if x is None:  # a straight segment
+                low[over] = np.minimum(low[over], np.abs(y))
+                continue
+            rho = np.hypot(x, y)
+            ends = np.minimum(np.abs(_arc_d1(x, y, ta)), np.abs(_arc_d1(x, y, tb)))
+            zero = np.arctan2(-x, y) + 0.5 * math.pi
+            first_zero = zero + np.ceil((ta - zero) / math.pi) * math.pi
+            low[over] = np.minimum(low[over], np.where(first_zero <= tb, 0.0, ends))
+            d2[over] = np.maximum(d2[over], rho / r)
+            d3[over] = np.maximum(d3[over], rho / (r * r))
+        return low, d2, d3
+
+    def _segments_over(self, lo: np.ndarray, hi: np.ndarray) -> Iterator[tuple[Any, ...]]:
+        """The segments that the intervals [lo_j, hi_j] (shape (m,)) meet, for the bounds of
+        :meth:`speed_bound` and :meth:`derivative_bounds`: per segment k, ``(over, x, y, r,
+        θ_a, θ_b)`` with ``over`` the mask of the intervals that meet it, its unit vectors
+        x, y (shape (n,); x is None on a straight segment, whose direction is y) and radius r,
+        and on an arc the angles [rad] of each met interval's ends on it, shape (m_k, 1)."""
         for k in range(self.first, self.last):
             a = np.maximum(lo, self.bounds[k])
             b = np.minimum(hi, self.bounds[k + 1])
@@ -662,19 +672,11 @@ class BlendedPath(JointPath):
             r = self.radius[k]
             y = self.uy[k]
             if not math.isfinite(r):
-                low[over] = np.minimum(low[over], np.abs(y))
+                yield over, None, y, r, None, None
                 continue
-            x = self.ux[k]
-            rho = np.hypot(x, y)
             ta = ((a[over] - self.bounds[k]) / r)[:, None]
             tb = ((b[over] - self.bounds[k]) / r)[:, None]
-            ends = np.minimum(np.abs(_arc_d1(x, y, ta)), np.abs(_arc_d1(x, y, tb)))
-            zero = np.arctan2(-x, y) + 0.5 * math.pi
-            first_zero = zero + np.ceil((ta - zero) / math.pi) * math.pi
-            low[over] = np.minimum(low[over], np.where(first_zero <= tb, 0.0, ends))
-            d2[over] = np.maximum(d2[over], rho / r)
-            d3[over] = np.maximum(d3[over], rho / (r * r))
-        return low, d2, d3
+            yield over, self.ux[k], y, r, ta, tb
 
     @property
     def curvature_max(self) -> float:
