@@ -442,6 +442,23 @@ def matrix_arms(arms: Sequence[str] | None, n_chains: int, chain_seed: int) -> l
     return names
 
 
+def draw_and_run(
+    names: Sequence[str],
+    seeds: Sequence[int],
+    drawer: Callable[[str, int], Sequence[Pair]],
+    work: Callable[[Pair], Any],
+    workers: int | None,
+    progress: Callable[[str], None] | None,
+) -> tuple[list[Pair], list[tuple[Pair, Any]], int]:
+    """What every matrix does with its pairs: ``drawer(name, seed)`` draws each arm's pairs
+    for each seed (seed by seed, arm by arm), and :func:`run_pairs` runs the feasible ones on
+    ``workers`` processes (default min(2, cores)). Returns the drawn pairs, the (pair, result)
+    list and the worker count."""
+    drawn = [p for k in seeds for name in names for p in drawer(name, k)]
+    n_workers = workers or max(1, min(2, os.cpu_count() or 1))
+    return drawn, run_pairs(drawn, work, n_workers, progress), n_workers
+
+
 def run_pairs(
     drawn: Sequence[Pair],
     work: Callable[[Pair], Any],
@@ -549,13 +566,15 @@ def run_matrix(
     seeds, n_chains = check_options(arms, pairs, seed, configs, draw, chains, chain_seed)
     t_start = time.perf_counter()
     names = matrix_arms(arms, n_chains, chain_seed)
-    drawn: list[Pair] = []
-    for k in seeds:
-        for name in names:
-            drawn += draw_pairs(name, pairs, k, draw)
-    n_workers = workers or max(1, min(2, os.cpu_count() or 1))
-    work = functools.partial(run_pair, configs=configs, schemes=schemes)
-    rows = [r for _, chunk in run_pairs(drawn, work, n_workers, progress) for r in chunk]
+    drawn, done, n_workers = draw_and_run(
+        names,
+        seeds,
+        functools.partial(_draw_line, pairs=pairs, draw=draw),
+        functools.partial(run_pair, configs=configs, schemes=schemes),
+        workers,
+        progress,
+    )
+    rows = [r for _, chunk in done for r in chunk]
     sort_rows(rows, names, seeds, configs, schemes)
     doc: dict[str, Any] = {
         "settings": matrix_settings(
@@ -568,6 +587,10 @@ def run_matrix(
     summarize_groups(doc, names, lambda r, x, _: summarize(r, x, configs, schemes))
     doc["wall_seconds"] = time.perf_counter() - t_start
     return doc
+
+
+def _draw_line(name: str, seed: int, pairs: int, draw: str) -> list[Pair]:
+    return draw_pairs(name, pairs, seed, draw)
 
 
 def matrix_settings(

@@ -32,7 +32,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import os
 import time
 import zlib
 from collections.abc import Callable, Sequence
@@ -51,6 +50,7 @@ from timescale.studies.bench.arms import (
     _stream_key,
     _summary_lines,
     check_options,
+    draw_and_run,
     draw_pairs,
     matrix_arms,
     matrix_settings,
@@ -60,7 +60,6 @@ from timescale.studies.bench.arms import (
     refused_records,
     row_lines,
     run_fields,
-    run_pairs,
     sort_rows,
     summarize,
     summarize_groups,
@@ -221,13 +220,15 @@ def run_retarget_matrix(
     seeds, n_chains = check_options(arms, pairs, seed, configs, draw, chains, chain_seed)
     t_start = time.perf_counter()
     names = matrix_arms(arms, n_chains, chain_seed)
-    drawn: list[Pair] = []
-    for k in seeds:
-        for name in names:
-            drawn += draw_retarget_pairs(name, pairs, k, draw)
-    n_workers = workers or max(1, min(2, os.cpu_count() or 1))
-    work = functools.partial(run_retarget_pair, configs=configs, schemes=schemes)
-    rows = [r for _, chunk in run_pairs(drawn, work, n_workers, progress) for r in chunk]
+    drawn, done, n_workers = draw_and_run(
+        names,
+        seeds,
+        lambda name, k: draw_retarget_pairs(name, pairs, k, draw),
+        functools.partial(run_retarget_pair, configs=configs, schemes=schemes),
+        workers,
+        progress,
+    )
+    rows = [r for _, chunk in done for r in chunk]
     sort_rows(rows, names, seeds, configs, schemes)
     doc: dict[str, Any] = {
         "settings": {

@@ -45,7 +45,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import os
 import statistics
 import time
 import zlib
@@ -64,6 +63,7 @@ from timescale.studies.bench.arms import (
     _stream_key,
     _summary_lines,
     check_options,
+    draw_and_run,
     draw_pairs,
     group_of,
     label,
@@ -74,7 +74,6 @@ from timescale.studies.bench.arms import (
     refused_records,
     row_lines,
     run_pair,
-    run_pairs,
     sort_rows,
     summarize,
     summarize_groups,
@@ -373,13 +372,14 @@ def run_via_matrix(
         raise SettingsError("--via", via, "must be 0 or more")
     t_start = time.perf_counter()
     names = matrix_arms(arms, n_chains, chain_seed)
-    drawn: list[Pair] = []
-    for k in seeds:
-        for name in names:
-            drawn += draw_via_pairs(name, pairs, via, k, draw)
-    n_workers = workers or max(1, min(2, os.cpu_count() or 1))
-    work = functools.partial(run_via_pair, configs=configs, schemes=schemes)
-    done = run_pairs(drawn, work, n_workers, progress)
+    drawn, done, n_workers = draw_and_run(
+        names,
+        seeds,
+        lambda name, k: draw_via_pairs(name, pairs, via, k, draw),
+        functools.partial(run_via_pair, configs=configs, schemes=schemes),
+        workers,
+        progress,
+    )
     rows = [r for _, (_, chunk) in done for r in chunk]
     sort_rows(rows, names, seeds, configs, schemes)
     order = {n: i for i, n in enumerate(names)}
