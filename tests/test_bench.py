@@ -277,10 +277,11 @@ def test_uniform_chain_gains_bound_the_closed_loop_rate() -> None:
 
 # ---- the summary's optimum (timescale run / paper) ---------------------------------------------
 def _no_limits(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The fake report has no robot: the optimum (faked too) gets no task limits."""
-    import timescale.experiment
+    """The fake report has no robot: the optimum (faked too) gets no task limits (patched where
+    :func:`~timescale.experiment.runs.task_optimum` reads them)."""
+    import timescale.experiment.runs
 
-    monkeypatch.setattr(timescale.experiment, "task_limits", lambda task: None)
+    monkeypatch.setattr(timescale.experiment.runs, "task_limits", lambda task: None)
 
 
 def _fake_report() -> SimpleNamespace:
