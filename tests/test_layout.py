@@ -196,6 +196,17 @@ def test_no_same_layer_cycle_through_type_checking_imports() -> None:
     assert cycles == sorted(KNOWN_TYPE_CHECKING_CYCLES)
 
 
+def test_a_package_is_its_modules() -> None:
+    """A package's modules are nodes of their own (``timescale.experiment`` is seven modules,
+    not one node): its set-up imports its task module, and nothing below the set-up imports
+    the set-up, so a cycle between them would be seen."""
+    graph = _graph(type_checking=True)
+    assert "timescale.experiment.task" in graph["timescale.experiment.preparation"]
+    below = ("task", "statics", "defaults", "path", "summary")
+    for name in below:
+        assert "timescale.experiment.preparation" not in graph[f"timescale.experiment.{name}"]
+
+
 def test_imports_point_down_the_layers() -> None:
     """model → plan → control → sim → experiment → studies/show → cli: nothing imports upward."""
     graph = _graph()
