@@ -242,3 +242,22 @@ def test_import_is_light() -> None:
 def test_all_lists_exactly_the_lazy_names() -> None:
     """``__all__`` names every lazily resolved public name, plus the error base and version."""
     assert set(timescale.__all__) == set(timescale._PUBLIC) | {"TimescaleError", "__version__"}
+
+
+def test_the_wheel_ships_every_package() -> None:
+    """Every folder of the package with an ``__init__.py`` is in pyproject.toml's
+    ``packages``: a subpackage left out installs fine editable (the source tree is on the
+    path) and is missing from ``pip install .`` (the Quick start's install), with a
+    ModuleNotFoundError at the first import."""
+    import tomllib
+
+    pyproject = ROOT.parent / "pyproject.toml"
+    if not pyproject.is_file():
+        pytest.skip("an installed copy, not a source tree")
+    listed = set(tomllib.loads(pyproject.read_text())["tool"]["setuptools"]["packages"])
+    found = {
+        ".".join(("timescale", *init.parent.relative_to(ROOT).parts))
+        for init in ROOT.rglob("__init__.py")
+        if "__pycache__" not in init.parts
+    }
+    assert found - listed == set(), sorted(found - listed)
