@@ -852,13 +852,13 @@ class SplinePath(JointPath):
                         out.append(self.knots[k] + float(t.real))
         return np.unique(np.array(out, dtype=float))
 
-    def speed_bound(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """max |q_i′(s)| over each [lo_j, hi_j], shape (m, n), exact: on each knot interval
-        q_i′ = 3 c3 σ² + 2 c2 σ + c1 (σ = s − s_k) is a quadratic, whose largest |value| over
-        [σ_a, σ_b] is at an end or at its vertex σ* = −c2/(3 c3) when that lies inside."""
-        lo = np.asarray(lo, dtype=float).reshape(-1)
-        hi = np.asarray(hi, dtype=float).reshape(-1)
-        out = np.maximum(np.abs(self(lo, 1)), np.abs(self(hi, 1)))
+    def _knots_over(self, lo: np.ndarray, hi: np.ndarray) -> Iterator[tuple[Any, ...]]:
+        """The knot intervals that the intervals [lo_j, hi_j] (shape (m,)) meet, for the bounds
+        of :meth:`speed_bound` and :meth:`derivative_bounds`: per knot interval k,
+        ``(over, c_k, σ_a, σ_b)`` with ``over`` the mask of the intervals that meet it, its
+        cubic's coefficients c_k (shape (4, n), highest power first) and each met interval's
+        ends σ = s − s_k on it, shape (m_k, 1) (the first and last pieces extend beyond the
+        knots, as the spline does)."""
         c = np.asarray(self.spline.c, dtype=float)
         K = c.shape[1]
         for k in range(K):
@@ -867,15 +867,27 @@ class SplinePath(JointPath):
             over = a <= b
             if not np.any(over):
                 continue
-            c3, c2 = c[0, k], c[1, k]
-            sa = (a[over] - self.knots[k])[:, None]
-            sb = (b[over] - self.knots[k])[:, None]
+            yield (
+                over,
+                c[:, k],
+                (a[over] - self.knots[k])[:, None],
+                (b[over] - self.knots[k])[:, None],
+            )
 
-            best = np.maximum(np.abs(_cubic_d1(c[:, k], sa)), np.abs(_cubic_d1(c[:, k], sb)))
+    def speed_bound(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """max |q_i′(s)| over each [lo_j, hi_j], shape (m, n), exact: on each knot interval
+        q_i′ = 3 c3 σ² + 2 c2 σ + c1 (σ = s − s_k) is a quadratic, whose largest |value| over
+        [σ_a, σ_b] is at an end or at its vertex σ* = −c2/(3 c3) when that lies inside."""
+        lo = np.asarray(lo, dtype=float).reshape(-1)
+        hi = np.asarray(hi, dtype=float).reshape(-1)
+        out = np.maximum(np.abs(self(lo, 1)), np.abs(self(hi, 1)))
+        for over, ck, sa, sb in self._knots_over(lo, hi):
+            c3, c2 = ck[0], ck[1]
+            best = np.maximum(np.abs(_cubic_d1(ck, sa)), np.abs(_cubic_d1(ck, sb)))
             with np.errstate(divide="ignore", invalid="ignore"):
                 star = np.where(c3 != 0.0, -c2 / (3.0 * np.where(c3 != 0.0, c3, 1.0)), np.nan)
             inside = (star > sa) & (star < sb)
-            vertex = np.abs(_cubic_d1(c[:, k], np.where(inside, star, sa)))
+            vertex = np.abs(_cubic_d1(ck, np.where(inside, star, sa)))
             out[over] = np.maximum(out[over], np.where(inside, np.maximum(best, vertex), best))
         return out
 
@@ -891,24 +903,15 @@ class SplinePath(JointPath):
         low = np.minimum(np.abs(self(lo, 1)), np.abs(self(hi, 1)))
         d2 = np.maximum(np.abs(self(lo, 2)), np.abs(self(hi, 2)))
         d3 = np.zeros_like(low)
-        c = np.asarray(self.spline.c, dtype=float)
-        K = c.shape[1]
-        for k in range(K):
-            a = np.maximum(lo, self.knots[k]) if k > 0 else lo
-            b = np.minimum(hi, self.knots[k + 1]) if k < K - 1 else hi
-            over = a <= b
-            if not np.any(over):
-                continue
-            c3, c2 = c[0, k], c[1, k]
-            sa = (a[over] - self.knots[k])[:, None]
-            sb = (b[over] - self.knots[k])[:, None]
-            fa, fb = _cubic_d1(c[:, k], sa), _cubic_d1(c[:, k], sb)
+        for over, ck, sa, sb in self._knots_over(lo, hi):
+            c3, c2 = ck[0], ck[1]
+            fa, fb = _cubic_d1(ck, sa), _cubic_d1(ck, sb)
             best = np.minimum(np.abs(fa), np.abs(fb))
             with np.errstate(divide="ignore", invalid="ignore"):
                 star = np.where(c3 != 0.0, -c2 / (3.0 * np.where(c3 != 0.0, c3, 1.0)), np.nan)
             inside = (star > sa) & (star < sb)
             t = np.where(inside, star, sa)
-            fv = _cubic_d1(c[:, k], t)
+            fv = _cubic_d1(ck, t)
             best = np.where(inside, np.minimum(best, np.abs(fv)), best)
             root = (fa * fb <= 0.0) | (inside & (fa * fv <= 0.0))  # q_i′ crosses 0 inside
             best = np.where(root, 0.0, best)
