@@ -251,13 +251,15 @@ def test_the_wheel_ships_every_package() -> None:
     ModuleNotFoundError at the first import."""
     import tomllib
 
-    pyproject = ROOT.parent / "pyproject.toml"
-    if not pyproject.is_file():
-        pytest.skip("an installed copy, not a source tree")
-    listed = set(tomllib.loads(pyproject.read_text())["tool"]["setuptools"]["packages"])
+    repo = Path(__file__).resolve().parent.parent  # the source tree these tests belong to
+    src = repo / "timescale"  # not ROOT: CI tests an installed copy, which lacks what it lost
+    listed = set(
+        tomllib.loads((repo / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    )
     found = {
-        ".".join(("timescale", *init.parent.relative_to(ROOT).parts))
-        for init in ROOT.rglob("__init__.py")
+        ".".join(("timescale", *init.parent.relative_to(src).parts))
+        for init in src.rglob("__init__.py")
         if "__pycache__" not in init.parts
     }
+    assert "timescale.control" in found  # the walk found the source tree's packages
     assert found - listed == set(), sorted(found - listed)
