@@ -265,3 +265,18 @@ def test_the_matrix_retarget_once_refused_on_ur3_now_plans_and_arrives() -> None
     assert row["torque_ratio"] <= 1.0 + 1e-12
     assert max(row["jump_position"], row["jump_velocity"]) <= 1e-9
     assert row["time_to_band"] >= row["optimum_at_band"]
+
+
+def test_the_page_draws_no_planned_path_for_a_retargeted_run(
+    continuous: Report, paper_robot: Robot
+) -> None:
+    """The Meshcat page (``--html``, ``--view``) draws the plan's path for a plain run and none
+    for a retargeted one, whose first path ends at the goal it gave up mid-motion."""
+    from timescale.cli.common import _page_path
+
+    assert _page_path(continuous) is None
+    plain = run(_task(paper_robot, schemes=("time_scaling",), duration=0.5))
+    drawn = _page_path(plain)
+    assert drawn is not None and np.array_equal(
+        drawn(drawn.path_interval), plain.plan.path(plain.plan.path.path_interval)
+    )

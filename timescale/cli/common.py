@@ -551,8 +551,16 @@ def html_page(report: Any, path: Path) -> Path:
         path,
         goal=_goal(report),
         labels=labels,
-        along=report.plan.path,
+        along=_page_path(report),
     )
+
+
+def _page_path(report: Any) -> Any:
+    """The path the page draws (the tool's dashed path, the waypoint ghosts): the plan's; none
+    for a run that retargeted, whose first path ends at a goal given up mid-motion (the tool
+    traces show where the arm went, the ghost stands at the last goal)."""
+    blocks = report.summary["schemes"].values()
+    return None if any(b.get("retargets") for b in blocks) else report.plan.path
 
 
 def view(report: Any) -> None:
@@ -579,7 +587,7 @@ def view(report: Any) -> None:
             tracks,
             goal=_goal(report),
             labels=labels,
-            along=report.plan.path,
+            along=_page_path(report),
         )
     finally:
         for sig, handler in saved.items():
