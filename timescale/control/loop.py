@@ -432,13 +432,10 @@ class LoopController:
                 "while an external speed factor acts: set it back to 1 first",
             )
         q_d, v_d = self.desired
-        moving = bool(np.any(v_d != 0.0))
         via_points = [] if via is None else list(via)
+        # at rest where q̇_d = 0: the replanner's rule (experiment.preparation.moved_task)
         controller = self._replan(
-            q_d.copy(),
-            v_d.copy() if moving else None,
-            np.asarray(goal, dtype=float).copy(),
-            via_points,
+            q_d.copy(), v_d.copy(), np.asarray(goal, dtype=float).copy(), via_points
         )
         controller.reset()
         self._install(controller)

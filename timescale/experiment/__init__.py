@@ -92,6 +92,7 @@ from timescale.experiment.preparation import (
     into_velocity_caps,
     loop_controller,
     make_controller,
+    moved_task,
     prepare,
     setup,
 )
@@ -180,6 +181,7 @@ __all__ = [
     "holding_torque",
     "INSIDE_TOLERANCE",
     "into_velocity_caps",
+    "moved_task",
     "lead_in_deceleration",
     "LEAD_IN_FACTOR",
     "LEAD_IN_PASSES",

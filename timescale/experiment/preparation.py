@@ -44,6 +44,7 @@ from timescale.experiment.task import (
     TaskSettings,
     check_model_friction,
     start_speed,
+    task_limits,
 )
 from timescale.model.nominal import MODELS, make_model
 from timescale.model.robot import Robot
@@ -448,6 +449,36 @@ def loop_controller(
 LOOP_RATE = 1000.0
 
 
+def moved_task(
+    task: Task,
+    start: np.ndarray,
+    start_velocity: np.ndarray | None,
+    goal: np.ndarray,
+    via: Sequence[np.ndarray] = (),
+    velocity_max: np.ndarray | None = None,
+) -> Task:
+    """``task`` from ``start`` [rad] moving at ``start_velocity`` [rad/s] (None or zeros: at
+    rest), shapes (n,), to ``goal`` through ``via``: the one rule of both retargets (the loop's,
+    :class:`Replanner`, and the simulated run's, :func:`~timescale.experiment.runs.retarget_task`).
+    The start velocity is taken into ``velocity_max`` (default the task's own limits) to
+    rounding by :func:`into_velocity_caps`, and a moving start's path is the blended lead-in
+    (``path=None``: :func:`moving_start`, whatever path the task took)."""
+    v = None
+    if start_velocity is not None:
+        vmax = task_limits(task).velocity_max if velocity_max is None else velocity_max
+        v = into_velocity_caps(np.array(start_velocity, dtype=float), vmax)
+        if not np.any(v != 0.0):
+            v = None
+    return dataclasses.replace(
+        task,
+        start=np.array(start, dtype=float),
+        start_velocity=v,
+        goal=np.array(goal, dtype=float),
+        via=list(via),
+        path=task.path if v is None else None,
+    )
+
+
 #: the phase-plane segments N of a retarget's plan (:class:`Replanner`), against
 #: :data:`~timescale.plan.optimum.DEFAULT_GRID` for a task's own
 RETARGET_GRID = 64
@@ -500,19 +531,9 @@ class Replanner:
         by the per-goal part only. Bad waypoints or a start velocity above a limit: one line
         (:func:`goal_path`), before anything is planned.
 
-        A start velocity above a velocity limit to rounding (a reference coasting at a cap)
-        is taken into the limits by :func:`into_velocity_caps`."""
-        if start_velocity is not None:
-            start_velocity = into_velocity_caps(start_velocity, self.arm.own.velocity_max)
-        task = dataclasses.replace(
-            self.task,
-            start=start,
-            start_velocity=start_velocity,
-            goal=goal,
-            via=list(via),
-            # a moving start's lead-in is a blend, whatever path the task took (moving_start)
-            path=self.task.path if start_velocity is None else None,
-        )
+        The task is :func:`moved_task`'s (a start velocity above a limit to rounding taken
+        into it, a moving start's path the blended lead-in)."""
+        task = moved_task(self.task, start, start_velocity, goal, via, self.arm.own.velocity_max)
         path = goal_path(task, self.arm)
         plan = goal_plan(task, path, self.arm, self.grid)
         return goal_controllers(task, plan, self.arm).controllers[self.scheme]

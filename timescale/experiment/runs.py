@@ -25,7 +25,7 @@ from timescale.exceptions import (
 )
 from timescale.experiment.defaults import at_rest_stop, default_duration
 from timescale.experiment.path import task_path
-from timescale.experiment.preparation import Replanner, Setup, Task, into_velocity_caps, setup
+from timescale.experiment.preparation import Replanner, Setup, Task, moved_task, setup
 from timescale.experiment.summary import make_summary, verdict
 from timescale.experiment.task import start_speed, start_velocity, task_limits
 from timescale.plan.base import Plan
@@ -161,19 +161,9 @@ def retarget_task(task: Task, q_d: np.ndarray, v_d: np.ndarray, goal: np.ndarray
     :meth:`LoopController.retarget <timescale.control.loop.LoopController.retarget>` builds the
     same start from its reference.
 
-    A reference that rides a velocity limit is there to rounding: :func:`into_velocity_caps`
-    takes it into the limits, as the loop's retarget does."""
-    v = into_velocity_caps(np.array(v_d, dtype=float), task_limits(task).velocity_max)
-    moving = bool(np.any(v != 0.0))
-    return dataclasses.replace(
-        task,
-        start=np.array(q_d, dtype=float),
-        start_velocity=v if moving else None,
-        goal=np.array(goal, dtype=float),
-        via=(),
-        path=None,
-        duration=None,
-    )
+    The start is :func:`~timescale.experiment.preparation.moved_task`'s, the loop's own rule
+    (a reference that rides a velocity limit to rounding taken into it)."""
+    return dataclasses.replace(moved_task(task, q_d, v_d, goal), via=(), path=None, duration=None)
 
 
 def task_optimum(task: Task, path: JointPath | None = None) -> Optimum:
