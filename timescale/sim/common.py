@@ -270,16 +270,24 @@ def plant_step(
     step's saved start (stick–slip events; across the plan's s̈ ``jumps``,
     :func:`~timescale.sim.plant.advance_across`), with ``flow`` as its input; the state row
     of ``W`` becomes x(t + h)."""
-    size = 2 * plant.n + controller.n_states
-    x0 = W[F.W_X0, :size].copy()
+    x0, first = _saved_start(plant, controller, W)
     if jumps:
         x = advance_across(
             plant, controller, flow, t, x0, h, None, jumps, controller.velocity_clips
         )
     else:
-        first = (W[F.W_TA0, : plant.n].copy(), W[F.W_ZD0, : controller.n_states].copy())
         x = plant.advance(t, x0, h, flow, first)
-    W[F.W_X, :size] = x
+    W[F.W_X, : x0.size] = x
+
+
+def _saved_start(
+    plant: Plant, controller: Controller, W: np.ndarray
+) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """A compiled step's saved start in ``W``, for the plant to take the step again: the state
+    x = (q, q̇, z) and the first stage's (τ, ż), copies."""
+    n, nz = plant.n, controller.n_states
+    first = (W[F.W_TA0, :n].copy(), W[F.W_ZD0, :nz].copy())
+    return W[F.W_X0, : 2 * n + nz].copy(), first
 
 
 #: a crossing of a path break is located to this many seconds: the one piece that straddles
@@ -441,14 +449,11 @@ def break_step(
     """After a compiled step from row k at t [s]: if σ crossed a path break on it (σ = ``s0``
     at its start), redo it by :meth:`PathBreaks.advance` from the step's saved start (the
     state row of ``W`` becomes x(t + h)). Returns σ at the step's end."""
-    n, nz = plant.n, controller.n_states
-    size = 2 * n + nz
     s1 = breaks.sigma(k + 1, W[F.W_X])
     if not breaks.crossed(s0, s1):
         return s1
-    first = (W[F.W_TA0, :n].copy(), W[F.W_ZD0, :nz].copy())
-    x = breaks.advance(plant, flow, t, W[F.W_X0, :size].copy(), h, first)
-    W[F.W_X, :size] = x
+    x0, first = _saved_start(plant, controller, W)
+    W[F.W_X, : x0.size] = breaks.advance(plant, flow, t, x0, h, first)
     return breaks.sigma(k + 1, W[F.W_X])
 
 
