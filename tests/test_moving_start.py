@@ -251,6 +251,25 @@ def test_bad_start_velocity_is_still_one_line(ur5) -> None:
 PROPERTY_ARMS = ("ur3", "ur5", "panda")
 
 
+def _pointwise_stop(task: Task, arm, q0: np.ndarray, v0: np.ndarray) -> float:
+    """The distance to rest [rad] from ṡ = |q̇₀| along the straight lead-in u = q̇₀/|q̇₀|,
+    braking at the plan's deceleration point by point (lead_in_deceleration on a zero-length
+    stretch at each of 400 points; the trapezoid rule for 2 ∫ β ds = ṡ₀²): the independent
+    reference for the pieces of :func:`moving_start`, which take β's least on each piece and
+    so stop no sooner."""
+    from timescale.experiment import lead_in_deceleration
+
+    w = float(np.linalg.norm(v0))
+    u = v0 / w
+    beta0 = lead_in_deceleration(task, q0, u, 0.0, arm.m_hat, arm.limits.accel_max)
+    s = np.linspace(0.0, 4.0 * w * w / (2.0 * beta0), 401)
+    beta = [
+        lead_in_deceleration(task, q0 + x * u, u, 0.0, arm.m_hat, arm.limits.accel_max) for x in s
+    ]
+    spent = np.concatenate([[0.0], np.cumsum(np.diff(s) * (np.array(beta[1:]) + beta[:-1]))])
+    return float(np.interp(w * w, spent, s))
+
+
 @pytest.mark.parametrize("name", PROPERTY_ARMS)
 def test_a_moving_start_can_always_be_planned_where_no_joint_limit_cuts_it(name: str) -> None:
     """Property, over 6 random moving starts per arm (q₀ and the goal uniform in the middle
@@ -264,7 +283,6 @@ def test_a_moving_start_can_always_be_planned_where_no_joint_limit_cuts_it(name:
     from timescale.experiment import (
         LEAD_IN_FACTOR,
         Replanner,
-        lead_in_deceleration,
         setup,
         task_limits,
     )
@@ -293,11 +311,34 @@ def test_a_moving_start_can_always_be_planned_where_no_joint_limit_cuts_it(name:
         path = ctrl.path
         np.testing.assert_allclose(path(path.s0, 1) * w, v0, rtol=0, atol=1e-12)
         assert ctrl.plan.sd[0] == pytest.approx(w, rel=1e-12)
-        arm = first.arm
-        beta = lead_in_deceleration(base, q0, v0 / w, 0.0, arm.m_hat, arm.limits.accel_max)
         lead = float(np.linalg.norm(path.waypoints[1] - q0))  # the lead-in's corner
-        assert lead >= LEAD_IN_FACTOR * w * w / (2 * beta) * (1 - 1e-9)
+        assert lead >= LEAD_IN_FACTOR * _pointwise_stop(base, first.arm, q0, v0) * (1 - 1e-3)
         plan = prepare(dataclasses.replace(base, start=q0, start_velocity=v0, goal=goal))[0]
         assert plan.sd[0] == pytest.approx(w, rel=1e-12)
         planned += 1
     assert planned >= 4  # the box's middle leaves room to stop, most of the time
+
+
+def test_a_reversal_that_gravity_hampers_plans_and_arrives() -> None:
+    """The paper's arm at 2.45 rad/s toward its joint limit, retargeted back (``run
+    two_link_direct_drive --goal 1.2,-0.785 --retarget 0.2:0.6,0.3``): one deceleration for the
+    whole braking stretch never converged there (gravity takes all of joint 1's torque 1.2 rad
+    along q̇₀) and the retarget was refused, "cannot stop in time", though the arm brakes at
+    ≥ 21 rad/s² along it. The lead-in, its deceleration taken piece by piece, stops the
+    reference on a stretch where the torque still holds the arm: the plan exists, starts at the
+    arm's velocity, and every scheme arrives at the new goal within the torque limits."""
+    from timescale.model.catalogue import load_robot as load
+
+    robot = load("two_link_direct_drive", geometry=False)
+    first = run(Task(robot, np.zeros(2), np.array([1.2, -0.785]), schemes=("time_scaling",)))
+    res = first.results["time_scaling"]
+    k = int(np.searchsorted(res.t, 0.2))
+    q0, v0 = res.q_ref[k], res.v_ref[k]
+    assert np.linalg.norm(v0) > 2.0
+    moved = dataclasses.replace(first.task, start=q0, start_velocity=v0, goal=np.array([0.6, 0.3]))
+    rep = run(moved)
+    assert rep.plan.sd[0] == pytest.approx(float(np.linalg.norm(v0)), rel=1e-12)
+    for name, out in rep.results.items():
+        block = rep.summary["schemes"][name]
+        assert block["arrived"], name
+        assert np.all(np.abs(out.tau) <= robot.torque_max * (1 + 1e-12)), name

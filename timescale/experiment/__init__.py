@@ -69,8 +69,9 @@ from timescale.experiment.defaults import (
 )
 from timescale.experiment.path import (
     LEAD_IN_FACTOR,
+    LEAD_IN_GROWTH,
     LEAD_IN_PASSES,
-    LEAD_IN_SPAN,
+    LEAD_IN_PIECE,
     exact_deceleration,
     lead_in_deceleration,
     moving_start,
@@ -185,7 +186,8 @@ __all__ = [
     "lead_in_deceleration",
     "LEAD_IN_FACTOR",
     "LEAD_IN_PASSES",
-    "LEAD_IN_SPAN",
+    "LEAD_IN_GROWTH",
+    "LEAD_IN_PIECE",
     "loop_controller",
     "loop_rate",
     "LOOP_RATE",

@@ -83,11 +83,13 @@ def task_path(task: TaskSettings) -> JointPath:
 
 #: :func:`moving_start` takes the lead-in this many times the braking distance at the start
 LEAD_IN_FACTOR = 2.0
-#: :func:`moving_start` takes the torque left along the stretch the braking covers, d of the
-#: lead-in: in at most this many passes, each on LEAD_IN_SPAN × the last d, until d fits
+#: :func:`moving_start` sizes the plan's m̂ on its own lead-in in at most this many passes
 LEAD_IN_PASSES = 4
-#: ... the stretch of the next pass over the last pass's d
-LEAD_IN_SPAN = 1.5
+#: :func:`moving_start` walks the stretch the braking covers in pieces, the first
+#: LEAD_IN_PIECE × the distance to rest at the start's own deceleration long ...
+LEAD_IN_PIECE = 0.5
+#: ... each next one this many times the last (a stretch to a far joint limit in few pieces)
+LEAD_IN_GROWTH = 1.5
 
 
 def lead_in_deceleration(
@@ -166,8 +168,8 @@ def moving_start(task: TaskSettings, arm: ArmPart | None = None) -> JointPath:
     says). Its tangent at the start is u and its parameter the arc length, so a plan that starts
     at ṡ = |q̇₀| has the reference's q̇_d(0) = q̇₀ exactly.
 
-    ℓ = :data:`LEAD_IN_FACTOR` × d, d = |q̇₀|² / (2 β) the distance to rest at the deceleration
-    β that the plan can use anywhere on the lead-in (:func:`lead_in_deceleration`) with the
+    ℓ = :data:`LEAD_IN_FACTOR` × d, d the distance to rest from |q̇₀| at the deceleration β
+    that the plan can use on the lead-in (:func:`lead_in_deceleration`) with the
     plan's m̂ and acceleration limits: those of ``arm`` where given (a retarget,
     :class:`Replanner`; a first plan's second pass, :func:`_prepared`), else ``nominal_inertia``
     or the largest M_ii along the path itself (passes until the path's own
@@ -179,11 +181,10 @@ def moving_start(task: TaskSettings, arm: ArmPart | None = None) -> JointPath:
     half a segment before its corner (:class:`~timescale.plan.path.BlendedPath`), so the
     straight part left before it is ≥ ℓ/2 = d: braking as hard as β, the plan can always come to
     rest before the corner, and so the blended corner (or, where q̇₀ points back, a stop at
-    q₀ + ℓ u: a 180° reversal, the braking phase) can always be planned. β is the least along
-    the stretch the braking covers, [q₀, q₀ + d u]: passes (:data:`LEAD_IN_PASSES`), each on
-    :data:`LEAD_IN_SPAN` × the last d, until d fits in the stretch its β was taken on (where
-    gravity takes the torque fast along u, a stretch as long as ℓ would not converge: the
-    paper's arm; not fitted after the passes, the plan says whether it can stop).
+    q₀ + ℓ u: a 180° reversal, the braking phase) can always be planned. β is not one number
+    but the least on each piece of the stretch the braking covers (:func:`_braking_distance`),
+    so that a torque that gravity takes along u (the paper's arm) shortens d where it must
+    and no more.
     ℓ is shortened to stay inside the joint limits; where a limit is nearer than d along u the
     arm cannot stop in time: one line naming the joint.
 
@@ -246,18 +247,9 @@ def _lead_in(
     k = int(np.argmin(np.where(moving, room, np.inf)))
     limit = float(room[k]) * (1.0 - 1e-9)
     for exact in (True, False):  # the arm's own rows too, unless no lead-in can take them
-        span = 0.0  # the torque left is taken along [q₀, q₀ + span u]: span ≥ the d it gives
-        for _ in range(LEAD_IN_PASSES):
-            beta = lead_in_deceleration(task, q0, u, span, m_hat, accel_max)
-            if exact:
-                beta = min(beta, exact_deceleration(robot, q0, u, span, w))
-            stop = w * w / (2.0 * beta) if beta > 0 else math.inf
-            if stop <= span or span >= limit:
-                break
-            span = min(LEAD_IN_SPAN * stop, limit)
+        stop, lead, span, beta = _braking_distance(task, q0, u, w, limit, m_hat, accel_max, exact)
         if stop <= limit:
             break
-    lead = min(LEAD_IN_FACTOR * stop, limit)
     if stop > limit:
         brake = (
             f"needs {stop:.3g} to stop at {beta:.4g}/s² (the plan's limits)"
@@ -286,3 +278,64 @@ def _lead_in(
         upper=robot.q_upper,
         joint_names=names,
     )
+
+
+def _braking_distance(
+    task: TaskSettings,
+    q0: np.ndarray,
+    u: np.ndarray,
+    w: float,
+    limit: float,
+    m_hat: np.ndarray,
+    accel_max: np.ndarray,
+    exact: bool,
+) -> tuple[float, float, float, float]:
+    """(d, ℓ, span, β): the distance to rest d [rad] from ṡ = w [1/s] along q₀ + s u, braking
+    at the least deceleration of each piece of the stretch it covers; the lead-in's length ℓ
+    [rad]; the stretch walked [rad]; the last piece's β [rad/s²] (≤ 0: no torque left there,
+    d = inf). Where the arm does not stop within ``limit`` [rad], d > ``limit`` is the
+    distance at the last piece's β.
+
+    Braking at s̈ = −β(s) takes ṡ² down by 2 ∫ β ds, so with β_k ≤ β on the piece
+    [s_k, s_k+1] (:func:`lead_in_deceleration` on it, and :func:`exact_deceleration` where
+    ``exact``), the plan's rows can always bring ṡ = w to rest by the first d where
+    2 Σ β_k (s_k+1 − s_k) reaches w² (inside the last piece, at its constant β). One β, the
+    least on the whole stretch, is the same bound with one piece: where gravity takes the
+    torque fast along u it never converges (the paper's arm reversed at 2.45 rad/s by
+    ``run two_link_direct_drive --goal 1.2,-0.785 --retarget 0.2:0.6,0.3``: 12.9 rad/s² at q₀,
+    0.77 on the first 1.06 rad, none 1.2 rad along u, where gravity takes all of joint 1's
+    45 N m), where the pieces stop it in 0.68 rad. The pieces are :data:`LEAD_IN_PIECE` ×
+    w²/(2 β₀) long at first (β₀ at q₀), then :data:`LEAD_IN_GROWTH` × the last; d ≥ w²/(2 β₀).
+
+    ℓ = min(:data:`LEAD_IN_FACTOR` d, ``limit``), walked on past d and cut where a piece has
+    no torque left (that paper-arm start: 1.36 rad would end beyond 1.2 rad, where the plan
+    could not hold the arm): still ≥ d, so a reversal stops on the lead-in."""
+
+    def piece(x: float, length: float) -> float:
+        q = q0 + x * u
+        beta = lead_in_deceleration(task, q, u, length, m_hat, accel_max)
+        if exact:
+            beta = min(beta, exact_deceleration(task.robot, q, u, length, w))
+        return beta
+
+    beta = piece(0.0, 0.0)
+    if beta <= 0:
+        return math.inf, 0.0, 0.0, beta
+    length = LEAD_IN_PIECE * w * w / (2.0 * beta)
+    left, x, stop = w * w, 0.0, math.inf  # ṡ² still to brake, and where the piece starts
+    while x < limit:
+        length = min(length, limit - x)
+        beta = piece(x, length)
+        if beta <= 0:
+            return (stop, x, x + length, beta) if x >= stop else (math.inf, x, x + length, beta)
+        if stop == math.inf and 2.0 * beta * length >= left:
+            stop = x + left / (2.0 * beta)
+        elif stop == math.inf:
+            left -= 2.0 * beta * length
+        x += length
+        if x >= LEAD_IN_FACTOR * stop:
+            return stop, LEAD_IN_FACTOR * stop, x, beta
+        length *= LEAD_IN_GROWTH
+    if stop == math.inf:
+        stop = limit + left / (2.0 * beta)
+    return stop, min(LEAD_IN_FACTOR * stop, limit), x, beta
