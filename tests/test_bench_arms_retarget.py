@@ -9,6 +9,8 @@ hand.
   plan's deceleration): arrived at the new goal, the reference's jump ≤ 1e-9, the time from the
   retarget no shorter than the exact optimum, the retarget at the fraction of the first plan;
   the summary judges the issue's targets and the jump, the text has the row and the targets;
+- a new goal the arm cannot hold on the line to it from the retarget (assumption (3)) is
+  redrawn, and the pair refused after RETARGET_DRAWS such goals, as a line pair is;
 - the command line: ``--retarget`` only with ``--arms`` and not with ``--via``, one line each.
 """
 
@@ -103,3 +105,38 @@ def test_bad_retarget_options_are_one_line_errors(argv: list[str], match: str) -
         code = main(argv)
     lines = err.getvalue().strip().splitlines()
     assert code == 2 and len(lines) == 1 and match in lines[0], err.getvalue()
+
+
+def test_a_new_goal_the_arm_cannot_hold_on_the_way_is_redrawn_then_refused() -> None:
+    """The paper's arm (45 N m at joint 1, stretched where gravity takes nearly all of it):
+    every retarget pair the matrix keeps has a new goal whose straight line from the first
+    plan's q at the retarget keeps assumption (3) (check_gravity_margin, the line matrix's own
+    test of its pairs); seed 1's pair finds none in RETARGET_DRAWS goals and is refused with
+    the one-line error naming joint 1, as a refused line pair is, its start and goal those of
+    the line matrix."""
+    from timescale.experiment import check_gravity_margin, prepare
+    from timescale.plan.path import LinePath
+    from timescale.studies.bench.arms import pair_task
+
+    name = "two_link_direct_drive"
+    robot = _robot(name)
+    kept, refused = 0, 0
+    for seed in (0, 1, 2):
+        line = [p for p in draw_pairs(name, 1, seed, "loguniform")]
+        pairs = arms_retarget.draw_retarget_pairs(name, 1, seed)
+        assert [(p.start, p.goal) for p in pairs] == [(p.start, p.goal) for p in line]
+        for p, q in zip(pairs, line, strict=True):
+            if q.refused is not None:
+                assert p.refused == q.refused
+                continue
+            plan = prepare(pair_task(p, "defaults", ("time_scaling",)))[0]
+            there = np.asarray(plan.path(plan.sample(p.fraction * plan.duration)[0], 0))
+            if p.refused is None:
+                check_gravity_margin(robot, LinePath.between(there, np.array(p.new_goal)))
+                kept += 1
+            else:
+                assert seed == 1 and "joint1" in p.refused and "assumption (3)" in p.refused
+                refused += 1
+                with pytest.raises(Exception, match="assumption"):
+                    check_gravity_margin(robot, LinePath.between(there, np.array(p.new_goal)))
+    assert kept >= 1 and refused == 1

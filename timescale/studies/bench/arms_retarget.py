@@ -8,7 +8,9 @@ pairs: a time T = u × the first plan's t_f with u uniform in :data:`RETARGET_WI
 goal drawn like the matrix along paths draws its via points
 (:func:`~timescale.studies.bench.path_cost.draw_points`: uniform in the joint box less
 :data:`~timescale.studies.bench.arms_via.VIA_MARGIN` of each range at both ends, redrawn where
-gravity and Coulomb friction take 80 % of a torque limit).
+gravity and Coulomb friction take 80 % of a torque limit, and where the straight line to it
+from the first plan's configuration at T breaks the arm's assumption (3), as a line pair would:
+after :data:`RETARGET_DRAWS` such goals the pair is refused and counted apart, with its error).
 
 Each pair runs as ``timescale run --retarget T:GOAL`` does
 (:func:`~timescale.experiment.run_retargeted`) with the task the line matrix runs for it
@@ -75,6 +77,8 @@ RETARGET_STREAM = 22
 #: ≥ 95 %, its median time from the retarget to the new goal's band ≤ 1.3 × the exact optimum
 #: from that state (defaults); the velocity, torque and position targets as on the line
 RETARGET_TARGETS = {**TARGETS, "time_scaling_arrived_share": 0.95, "median_ratio_defaults": 1.3}
+#: a pair's new goal is drawn up to this many times until the line to it keeps assumption (3)
+RETARGET_DRAWS = 4
 #: the reference's largest position [rad] and velocity [rad/s] jump at a retarget
 JUMP_TARGET = 1e-9
 
@@ -103,8 +107,41 @@ def draw_retarget_pairs(
         fraction = float(rng.uniform(*RETARGET_WINDOW))
         goal = draw_points(robot, rng, 1, VIA_MARGIN)[0]
         fields = {f.name: getattr(p, f.name) for f in dataclasses.fields(Pair)}
+        if p.refused is None:
+            fields["refused"], goal = _holdable_goal(p, fraction, goal, rng)
         out.append(RetargetPair(**fields, fraction=fraction, new_goal=tuple(goal.tolist())))
     return out
+
+
+def _holdable_goal(
+    pair: Pair, fraction: float, goal: np.ndarray, rng: np.random.Generator
+) -> tuple[str | None, np.ndarray]:
+    """(None, the new goal [rad]) where the straight line to it from the first plan's q at the
+    retarget (the nominal plan of the defaults at ``fraction`` × its t_f) keeps the arm's own
+    assumption (3), as the line matrix asks of its pairs (:func:`draw_pairs`); else the next
+    goal of ``rng``, up to :data:`RETARGET_DRAWS` of them, and after that (the one-line error,
+    the last goal): a task the method refuses wherever it starts, counted apart like a refused
+    pair. The paper's arm at seed 1 asks for a goal 45.6 N m of gravity and Coulomb friction
+    away for a 45 N m joint 1."""
+    from timescale.experiment import check_gravity_margin, prepare
+    from timescale.plan.path import LinePath
+    from timescale.studies.bench.path_cost import draw_points
+
+    robot = _robot(pair.arm)
+    try:
+        plan = prepare(pair_task(pair, "defaults", ("time_scaling",)))[0]
+    except TimescaleError:  # the run says why, in its row
+        return None, goal
+    there = plan.path(plan.sample(fraction * plan.duration)[0], 0)
+    for k in range(RETARGET_DRAWS):
+        if k:
+            goal = draw_points(robot, rng, 1, VIA_MARGIN)[0]
+        try:
+            check_gravity_margin(robot, LinePath.between(np.asarray(there), goal))
+            return None, goal
+        except TimescaleError as exc:
+            refused = str(exc)
+    return refused, goal
 
 
 def run_retarget_pair(
