@@ -301,8 +301,10 @@ def _path_lines(summary: dict[str, Any]) -> str:
 
 def retarget_lines(summary: dict[str, Any]) -> list[str]:
     """One line per scheme and retarget (the blocks' ``retargets``, ``run --retarget``): when,
-    the new plan's t_f, the reference's jump, the time to the new goal's band over the exact
-    optimum from the reference's state there."""
+    the via points and the path's kind, the new plan's t_f, the reference's jump, the time to
+    the new goal's band over the exact optimum from the reference's state there; and one per
+    scheme and speed factor change (``speed_factor``, ``run --speed-factor``): when, to what,
+    when f got there."""
     lines = []
     for name, s in summary["schemes"].items():
         for r in s.get("retargets", []):
@@ -314,10 +316,30 @@ def retarget_lines(summary: dict[str, Any]) -> list[str]:
                 if ttg is not None
                 else "never at the new goal before the next retarget or the end"
             )
+            through = "".join(f" via {_vector(q)}" for q in r.get("via", []))
+            if through:
+                through += f" ({r['path']})"
             lines.append(
-                f"{name:14s} retarget at {r['time']:.4f} s to {_vector(r['goal'])}: plan t_f = "
+                f"{name:14s} retarget at {r['time']:.4f} s to {_vector(r['goal'])}{through}: "
+                "plan t_f = "
                 f"{r['t_final']:.4f} s, reference jump {r['jump']['position']:.1e} rad, "
                 f"{r['jump']['velocity']:.1e} rad/s; {reached}"
+            )
+        factor = s.get("speed_factor")
+        for c in factor["changes"] if factor else []:
+            got = (
+                "superseded before f got there"
+                if c["reached"] is None
+                else f"f there at {c['reached']:.4f} s"
+            )
+            lines.append(
+                f"{name:14s} speed factor {c['from']:.3g} → {c['factor']:.3g} at {c['time']:.4f} "
+                f"s: {got}"
+            )
+        if factor:
+            lines.append(
+                f"{name:14s} the plan's clock reached its t_f at {factor['plan_end']:.4f} s "
+                f"(f's rate limit {factor['rate']:.3g} 1/s)"
             )
     return lines
 
@@ -439,6 +461,7 @@ def write_outputs(
             accel_max=report.summary.get("accel_max"),
             along=report.plan.path,
             retargets=_retarget_marks(report),
+            speed_factor=getattr(report, "speed_factor", None) or None,
         )
 
     def page(path: Path) -> Path:
@@ -451,7 +474,9 @@ def write_outputs(
     def trajectory(path: Path) -> Path:
         from timescale.sim import trajectory as tr
 
-        doc = tr.trajectories(report.plans, report.results, trajectory_rate)
+        doc = tr.trajectories(
+            report.plans, report.results, trajectory_rate, getattr(report, "segments", None)
+        )
         return tr.save_trajectories(doc, path)
 
     writers: dict[str, Callable[[Path], Path]] = {
@@ -634,9 +659,13 @@ def add_optimum(report: Any) -> None:
         ttg = block["time_to_goal"]
         block["time_to_goal_ratio"] = (
             None
-            if ttg is None or opt.duration <= 0 or block.get("retargets")
+            if ttg is None
+            or opt.duration <= 0
+            or block.get("retargets")
+            or block.get("speed_factor")
             else ttg / opt.duration
-        )  # with retargets the goal is another: each retarget has its own ratio
+        )  # with retargets the goal is another: each retarget has its own ratio; with a speed
+        # factor the operator's pause is in the time, not the motion's quality
 
 
 def add_output_options(p: argparse.ArgumentParser) -> None:

@@ -123,12 +123,14 @@ def _task_from_args(args: argparse.Namespace) -> Any:
         "start_velocity": floats("--start-velocity", args.start_velocity),
     }
     deviation = floats("--max-deviation", args.max_deviation)
-    if deviation is not None and (not via or args.path == "spline"):
+    # a retarget's via points (T:Q1;…;GOAL) make corners too (a moving start's path is a blend)
+    retarget_via = any(";" in item.partition(":")[2] for item in args.retarget or [])
+    if deviation is not None and (not (via or retarget_via) or args.path == "spline"):
         raise SettingsError(
             "--max-deviation",
             args.max_deviation,
-            "only a blended path has corners: give via points (--via or --waypoints) and "
-            "--path blend",
+            "only a blended path has corners: give via points (--via, --waypoints or "
+            "--retarget T:Q1;…;GOAL) and --path blend",
         )
     if deviation is not None:
         settings["max_deviation"] = deviation if deviation.size > 1 else float(deviation[0])
@@ -172,24 +174,56 @@ def _via_points(text: str | None) -> list[np.ndarray]:
 
 
 def _retargets(items: list[str] | None) -> list[Any]:
-    """``--retarget T:GOAL`` (repeatable): the retargets as typed, T [s] and GOAL
-    comma-separated like ``--goal``; checked against the task by
+    """``--retarget T:GOAL`` or ``T:Q1;Q2;GOAL`` (repeatable): the retargets as typed, T [s]
+    and the configurations ';'-separated like ``--via``, each comma-separated like ``--goal``:
+    the last is the goal, those before it via points; checked against the task by
     :func:`timescale.experiment.check_retargets`."""
     from timescale.experiment import Retarget
 
     out = []
     for k, item in enumerate(items or [], start=1):
-        when, sep, goal = item.partition(":")
-        if not sep or not when.strip() or not goal.strip():
+        when, sep, points = item.partition(":")
+        if not sep or not when.strip() or not points.strip():
             raise SettingsError(
                 f"--retarget {k}",
                 item,
-                "expected T:GOAL, e.g. '0.2:pi/4,0' (T in s, GOAL like --goal)",
+                "expected T:GOAL or T:Q1;…;GOAL, e.g. '0.2:pi/4,0' (T in s, GOAL like --goal, "
+                "via points before it like --via)",
             )
         t = scalar(f"--retarget {k} time", when.strip())
-        q = floats(f"--retarget {k} goal", goal.strip())
+        configs = points.split(";")
+        for j, text in enumerate(configs, start=1):
+            if not text.strip():
+                what = "the goal" if j == len(configs) else f"via point {j}"
+                raise SettingsError(f"--retarget {k}", item, f"{what} is empty")
+        q = floats(f"--retarget {k} goal", configs[-1].strip())
+        via = tuple(
+            floats(f"--retarget {k} via point {j}", text.strip())
+            for j, text in enumerate(configs[:-1], start=1)
+        )
         assert t is not None and q is not None
-        out.append(Retarget(t, q))
+        out.append(Retarget(t, q, via))  # type: ignore[arg-type]
+    return out
+
+
+def _speed_factors(items: list[str] | None) -> list[Any]:
+    """``--speed-factor T:F`` (repeatable): from T [s] the operator's set point is F ∈ [0, 1];
+    checked against the task by :func:`timescale.experiment.runs.check_speed_factors`."""
+    from timescale.experiment.runs import SpeedFactor
+
+    out = []
+    for k, item in enumerate(items or [], start=1):
+        when, sep, factor = item.partition(":")
+        if not sep or not when.strip() or not factor.strip():
+            raise SettingsError(
+                f"--speed-factor {k}",
+                item,
+                "expected T:F, e.g. '0.2:0' (pause at 0.2 s) or '0.6:1' (resume; T in s, F in [0, 1])",
+            )
+        t = scalar(f"--speed-factor {k} time", when.strip())
+        f = scalar(f"--speed-factor {k} factor", factor.strip())
+        assert t is not None and f is not None
+        out.append(SpeedFactor(t, f))
     return out
 
 
@@ -211,6 +245,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     """Plan and simulate one motion: the plan first (before the wait), then the summary, the
     verdicts, the files, the two times and one closing line."""
     from timescale.experiment import check_retargets, run, run_retargeted
+    from timescale.experiment.runs import check_speed_factors
 
     started = time.perf_counter()
     if args.goal is None and args.waypoints is None and not _is_paper(args.robot):
@@ -226,20 +261,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     paths = outputs(args, ("trajectory", "json", "npz", "csv", "plot", "html"))
     task = _task_from_args(args)
     retargets = check_retargets(task, _retargets(args.retarget), "--retarget")
-    if retargets and "trajectory" in paths:
-        raise SettingsError(
-            "--trajectory",
-            args.trajectory,
-            "not with --retarget: the planned trajectory changes at each retarget (not built)",
-        )
+    factors = check_speed_factors(
+        task, _speed_factors(args.speed_factor), retargets, "--speed-factor"
+    )
     if not args.quiet:
-        for line in plan_preview(task, retargets):
+        for line in plan_preview(task, retargets, factors):
             print(line)
         sys.stdout.flush()  # seen before the wait, also through a pipe
     interactive = sys.stderr.isatty() and not args.quiet
     t0 = time.perf_counter()
     shown = progress(interactive)
-    report = run_retargeted(task, retargets, shown) if retargets else run(task, progress=shown)
+    report = (
+        run_retargeted(task, retargets, shown, factors)
+        if retargets or factors
+        else run(task, progress=shown)
+    )
     if not args.no_optimum:
         add_optimum(report)
     simulated = time.perf_counter() - t0
@@ -268,10 +304,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def plan_preview(task: Any, retargets: Any = ()) -> list[str]:
+def plan_preview(task: Any, retargets: Any = (), factors: Any = ()) -> list[str]:
     """What ``run`` prints before it simulates: the plan's t_f, the limits it obeys and the
     joints whose limits cap it (so that a slow motion explains itself before the wait); with
-    ``retargets`` (:class:`timescale.experiment.Retarget`), when the goal changes."""
+    ``retargets`` (:class:`timescale.experiment.Retarget`), when the goal changes; with
+    ``factors`` (:class:`timescale.experiment.runs.SpeedFactor`), when the speed factor does."""
     from timescale.experiment import default_duration, prepare, task_limits
     from timescale.plan.bang_bang import acceleration_bounds
     from timescale.plan.path import LinePath
@@ -286,7 +323,7 @@ def plan_preview(task: Any, retargets: Any = ()) -> list[str]:
         "(--plan optimum, computed next)"
         if task.plan == "optimum"
         else f"; simulating {duration:.4g} s"
-        if not retargets
+        if not retargets and not factors
         else ""
     )
     lines = [
@@ -294,9 +331,14 @@ def plan_preview(task: Any, retargets: Any = ()) -> list[str]:
         f"model m̂){followed}"
     ]
     for r in retargets:  # each new plan is made when its time comes, from the reference there
+        through = "".join(f" via {np.array2string(q, precision=4, separator=', ')}" for q in r.via)
         lines.append(
             f"  retarget at {r.time:g} s to {np.array2string(r.goal, precision=4, separator=', ')}"
-            " (re-planned from the reference's state then)"
+            f"{through} (re-planned from the reference's state then)"
+        )
+    for c in factors:
+        lines.append(
+            f"  speed factor {c.factor:g} from {c.time:g} s (f follows at the loop's rate limit)"
         )
     if not isinstance(plan.path, LinePath):  # the waypoints and the path's corners
         path = plan.path
@@ -570,10 +612,21 @@ def add_parser(sub: Any) -> None:
         metavar="T:GOAL",
         action="append",
         help="at time T [s] of the run the goal becomes GOAL (comma-separated like --goal, "
-        "e.g. '0.2:pi/4,0'); the controller re-plans from its reference's position and "
-        "velocity there, which go on without a jump (repeatable, in increasing T; the run "
-        "lasts to the last T plus max(1, 2.5 t_f) of its plan unless --duration; not with "
-        "--trajectory; default: none)",
+        "e.g. '0.2:pi/4,0'); 'T:Q1;Q2;GOAL' goes there through via points Q1, Q2 (like --via; "
+        "the path as --path and --max-deviation say, a blend from a moving reference); the "
+        "controller re-plans from its reference's position and velocity there, which go on "
+        "without a jump (repeatable, in increasing T; the run lasts to the last T plus "
+        "max(1, 2.5 t_f) of its plan unless --duration; default: none)",
+    )
+    run.add_argument(
+        "--speed-factor",
+        metavar="T:F",
+        action="append",
+        help="an operator's speed factor: from time T [s] the set point becomes F in [0, 1] "
+        "(0 pauses along the path, 1 resumes the plan's speed), followed at the loop's rate "
+        "limit so that the reference's velocity does not jump; composed with time scaling's c "
+        "(repeatable, in increasing T, the last F > 0; tracking and time_scaling only; the "
+        "run is lengthened by the time it held the plan back; default: none)",
     )
     add_plant_option(run)
     add_output_options(run)

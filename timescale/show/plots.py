@@ -296,6 +296,7 @@ def overview_figure(
     accel_max: Any = None,
     along: JointPath | None = None,
     retargets: Sequence[tuple[float, Any]] = (),
+    speed_factor: dict[str, np.ndarray] | None = None,
 ) -> Path:
     """Write :func:`overview` (``timescale run --plot``) to ``path``, in the format of its
     extension (.png, .svg, .pdf, .jpg; another is refused before anything is drawn)."""
@@ -309,6 +310,7 @@ def overview_figure(
         accel_max=accel_max,
         along=along,
         retargets=retargets,
+        speed_factor=speed_factor,
     )
     return save_figure(fig, path)
 
@@ -360,6 +362,7 @@ def overview(
     accel_max: Any = None,
     along: JointPath | None = None,
     retargets: Sequence[tuple[float, Any]] = (),
+    speed_factor: dict[str, np.ndarray] | None = None,
 ) -> Any:
     """The matplotlib Figure of ``timescale run --plot``: one column per scheme (small
     multiples), rows
@@ -377,7 +380,10 @@ def overview(
     3. applied torques as a fraction of their limit (:func:`torque_fraction`, ±1 drawn);
     4. distance to the goal max_i |q_goal,i − q_i| [rad] and tracking error max_i |e_p,i| [rad]
        (log), with the goal band ``goal_tol`` and the time the arm enters it for good;
-    5. c(t) of time scaling, when that scheme ran, on the fixed scale of :func:`scale_limits`.
+    5. c(t) of time scaling, when that scheme ran, on the fixed scale of :func:`scale_limits`;
+       with an operator's speed factor (``speed_factor``: per scheme f at each of its samples,
+       ``run --speed-factor``) f(t) beside it (orange, dashed), in every scheme's cell, the
+       scale then covering [0, 1].
 
     The time axis is the motion and its settling (:func:`time_window`); the title says when the
     run goes on beyond it. No axis uses an offset or a common factor
@@ -406,7 +412,8 @@ def overview(
     colors = _joint_colors(n)
     # joint 1 widest, the last narrowest: where two joints' curves coincide both stay visible
     widths = np.linspace(2.4, 1.0, n) if n > 1 else np.array([1.4])
-    rows = ["q", "v", "tau", "goal"] + (["c"] if "time_scaling" in results else [])
+    factors = {k: np.asarray(f) for k, f in (speed_factor or {}).items() if k in results}
+    rows = ["q", "v", "tau", "goal"] + (["c"] if "time_scaling" in results or factors else [])
     vias = 0 if along is None else path_waypoints(along).shape[0] - 2  # waypoints between
     ncol = len(names)
     fig = plt.figure(
@@ -457,11 +464,16 @@ def overview(
         axs[row["q"], j].set_title(f"{_SHORT.get(scheme, scheme)}\n{text}", fontsize=10)
         if "c" in row:
             ax = axs[row["c"], j]
-            if scheme == "time_scaling":
-                ax.plot(r.t, r.scale, color="tab:green", lw=1.3)
+            if scheme == "time_scaling" or scheme in factors:
+                if scheme == "time_scaling":
+                    ax.plot(r.t, r.scale, color="tab:green", lw=1.3)
                 ax.axhline(1.0, color="0.25", lw=0.8, ls="-.")
                 ax.yaxis.set_tick_params(labelleft=True)  # its own scale, not the row's
-                ax.set_ylim(*scale_limits(r.scale))
+                lo, hi = scale_limits(r.scale) if scheme == "time_scaling" else (1.0, 1.0)
+                if scheme in factors:  # the operator's f(t) beside c: the scale covers [0, 1]
+                    ax.plot(r.t, factors[scheme], color="tab:orange", lw=1.3, ls="--")
+                    lo, hi = min(lo, -0.05), max(hi, 1.05)
+                ax.set_ylim(lo, hi)
                 if ncol > 1:  # the label on the right keeps the columns the same width
                     ax.yaxis.tick_right()
                     ax.yaxis.set_label_position("right")
@@ -470,7 +482,8 @@ def overview(
                 free.append(ax)
                 axs[row["goal"], j].xaxis.set_tick_params(labelbottom=True)
                 axs[row["goal"], j].set_xlabel("t [s]")
-        for ax in axs[:, j] if scheme == "time_scaling" or "c" not in row else axs[:-1, j]:
+        drawn = scheme == "time_scaling" or scheme in factors or "c" not in row
+        for ax in axs[:, j] if drawn else axs[:-1, j]:
             ax.axvline(r.t_final, color="0.45", lw=0.8, ls=(0, (5, 3)))
             for t_k, _ in retargets:
                 ax.axvline(t_k, **_RETARGET_LINE)
@@ -489,7 +502,15 @@ def overview(
     axs[row["tau"], 0].set_ylabel("torque τ / its limit [–]")
     axs[row["goal"], 0].set_ylabel(f"to goal, tracking error [{u_q}]")
     if "c" in row:
-        axs[row["c"], names.index("time_scaling")].set_ylabel("time scale c(t) [–]")
+        label_at = (
+            names.index("time_scaling")
+            if "time_scaling" in names
+            else names.index(next(iter(factors)))
+        )
+        label = "time scale c(t) [–]" if "time_scaling" in names else ""
+        if factors:
+            label = (label + ", " if label else "") + "speed factor f(t) [–]"
+        axs[row["c"], label_at].set_ylabel(label)
     top = max(
         1.15, 1.05 * float(np.nanmax([np.abs(torque_fraction(r)).max() for r in results.values()]))
     )
@@ -536,6 +557,9 @@ def overview(
             )
         )
         key_labels.append("waypoint k: the reference passes it, its values q_k")
+    if factors:
+        keys.append(Line2D([], [], color="tab:orange", lw=1.3, ls="--"))
+        key_labels.append("speed factor f (the operator's; c of time scaling acts on top)")
     if retargets:
         keys.append(Line2D([], [], **_RETARGET_LINE))
         key_labels.append("retarget: the goal changes, a new plan from the reference")

@@ -20,15 +20,28 @@ Two trajectories per run (:func:`trajectories`):
   differences on the log, then interpolated).
 
 Sampled at ``rate`` [Hz] (default 100) from t = 0 to the end of the run, both ends included.
+
+**A run whose goal changed** (``run --retarget``) followed one plan after another: the planned
+trajectory is the first plan up to the first retarget, then each new plan from its retarget on,
+sampled on its own clock (a new plan's t = 0 at its retarget), and the executed one is the
+reference across them (its retarget instants, logged twice, read once: the new plan's, equal to
+the old one's within the reference's jump). The document then has ``segments``, per scheme one
+entry per plan (``time_from_start`` where it took over [s], its ``goal``, its ``t_final`` [s]);
+the CSV a last column ``segment`` (0 the first plan, 1 the plan of the first retarget, …),
+for executed rows too. With an operator's speed factor (``run --speed-factor``) the plan
+followed is on the factor's clock, so the planned trajectory has f applied (not c), the
+executed one both.
 """
 
 from __future__ import annotations
 
+import bisect
 import csv
 import io
 import json
 import math
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -102,38 +115,75 @@ def planned(plan: Plan, joint_names: tuple[str, ...], t: np.ndarray) -> dict[str
     )
 
 
+def piecewise(
+    segments: Sequence[tuple[float, Plan]], joint_names: tuple[str, ...], t: np.ndarray
+) -> dict[str, Any]:
+    """The planned trajectory of plans that took over one after another, ``segments`` =
+    ((from [s] on the run's clock, plan), …) in order: at each time t [s] the last plan that
+    took over by then, sampled at t − its start (:func:`planned`)."""
+    starts = np.array([start for start, _ in segments])
+    which = np.searchsorted(starts, t, side="right") - 1
+    which = np.maximum(which, 0)
+    pieces = [
+        planned(plan, joint_names, t[which == k] - start)
+        for k, (start, plan) in enumerate(segments)
+        if np.any(which == k)
+    ]
+    points = [p for piece in pieces for p in piece["points"]]
+    for p, tk in zip(points, t, strict=True):  # on the run's clock
+        p["time_from_start"] = _stamp(float(tk))
+    return {"joint_names": list(joint_names), "points": points}
+
+
 def executed(result: SimulationResult, t: np.ndarray) -> dict[str, Any]:
     """The scheme's own reference as the run logged it (c applied), at times t [s], with the
-    applied torque as effort."""
+    applied torque as effort. An instant logged twice (a retarget's, :mod:`timescale.sim.retarget`)
+    is read once, the row after (the new plan's)."""
+    once = np.r_[result.t[1:] != result.t[:-1], True]
+    times = result.t[once]
+    q_ref, v_ref, tau = result.q_ref[once], result.v_ref[once], result.tau[once]
 
     def at(series: np.ndarray) -> np.ndarray:
-        return np.column_stack(
-            [np.interp(t, result.t, series[:, j]) for j in range(series.shape[1])]
-        )
+        return np.column_stack([np.interp(t, times, series[:, j]) for j in range(series.shape[1])])
 
-    acc = (
-        np.gradient(result.v_ref, result.t, axis=0)
-        if result.t.size > 1
-        else np.zeros_like(result.v_ref)
-    )
-    return joint_trajectory(
-        result.joint_names, t, at(result.q_ref), at(result.v_ref), at(acc), at(result.tau)
-    )
+    acc = np.gradient(v_ref, times, axis=0) if times.size > 1 else np.zeros_like(v_ref)
+    return joint_trajectory(result.joint_names, t, at(q_ref), at(v_ref), at(acc), at(tau))
 
 
 def trajectories(
     plans: dict[str, Plan],
     results: dict[str, SimulationResult],
     rate: float = TRAJECTORY_RATE,
+    segments: dict[str, Sequence[tuple[float, Plan]]] | None = None,
 ) -> dict[str, Any]:
     """{"rate": rate, "planned": {scheme: JointTrajectory}, "executed": {scheme: JointTrajectory}}:
     each scheme's followed plan and its executed reference, sampled at ``rate`` [Hz] over its
-    run."""
+    run. With ``segments`` of more than one plan (per scheme ((from [s], plan), …): a run with
+    retargets) the planned trajectory is :func:`piecewise` and the document has ``segments``
+    (module docstring); a scheme's single segment is its plan (``plans`` then unused)."""
     out: dict[str, Any] = {"rate": rate, "planned": {}, "executed": {}}
+    several = {s: list(seg) for s, seg in (segments or {}).items() if len(seg) > 1}
     for scheme, res in results.items():
         t = sample_times(float(res.t[-1]), rate)
-        out["planned"][scheme] = planned(plans[scheme], res.joint_names, t)
+        mine = (segments or {}).get(scheme)
+        if scheme in several:
+            out["planned"][scheme] = piecewise(several[scheme], res.joint_names, t)
+        else:
+            plan = mine[0][1] if mine else plans[scheme]
+            out["planned"][scheme] = planned(plan, res.joint_names, t)
         out["executed"][scheme] = executed(res, t)
+    if several:
+        out["segments"] = {
+            scheme: [
+                {
+                    "time_from_start": float(start),
+                    "goal": plan.path.goal.tolist(),
+                    "t_final": float(plan.duration),
+                }
+                for start, plan in seg
+            ]
+            for scheme, seg in several.items()
+        }
     return out
 
 
@@ -164,16 +214,24 @@ def save_trajectories(doc: dict[str, Any], path: str | os.PathLike[str]) -> Path
     cols = ["kind", "scheme", "time_from_start"]
     for what in ("position", "velocity", "acceleration", "effort"):
         cols += [f"{what}_{name}" for name in names]
+    segments = doc.get("segments")
+    if segments:  # which plan each row belongs to (module docstring)
+        cols.append("segment")
     writer.writerow(cols)
     for kind in ("planned", "executed"):
         for scheme, traj in doc[kind].items():
+            starts = [s["time_from_start"] for s in (segments or {}).get(scheme, [])]
             for p in traj["points"]:
                 stamp = p["time_from_start"]
+                t = stamp["sec"] + stamp["nanosec"] * 1e-9
                 effort = p["effort"] or [""] * len(names)
-                writer.writerow(
-                    [kind, scheme, f"{stamp['sec'] + stamp['nanosec'] * 1e-9:.9f}"]
+                row = (
+                    [kind, scheme, f"{t:.9f}"]
                     + [repr(x) for x in p["positions"] + p["velocities"] + p["accelerations"]]
                     + [x if x == "" else repr(x) for x in effort]
                 )
+                if segments:
+                    row.append(str(max(bisect.bisect_right(starts, t + 5e-10) - 1, 0)))
+                writer.writerow(row)
     data = buf.getvalue().encode()
     return atomic_write(path, lambda fh: fh.write(data))
