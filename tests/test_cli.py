@@ -658,9 +658,80 @@ BAD = {
         ["{flat}", "--goal", "1,0", "--retarget", "0.2"],
         "--retarget 1: expected T:GOAL",
     ),
-    "retarget_with_trajectory": (
-        ["{flat}", "--goal", "1,0", "--retarget", "0.2:0.5,0", "--trajectory", "{tmp}/t.json"],
-        "--trajectory: not with --retarget",
+    "retarget_via_outside_limits": (
+        ["{flat}", "--goal", "1,0", "--retarget", "0.2:3,0;0.5,0"],
+        "--retarget 1 via point 1 joint 'shoulder': outside the joint limits",
+    ),
+    "retarget_via_wrong_length": (
+        ["{flat}", "--goal", "1,0", "--retarget", "0.2:0.5;0.5,0"],
+        "--retarget 1 via point 1: expected 2 values",
+    ),
+    "retarget_via_empty": (
+        ["{flat}", "--goal", "1,0", "--retarget", "0.2:;0.5,0"],
+        "--retarget 1: via point 1 is empty",
+    ),
+    "retarget_goal_empty_after_via": (
+        ["{flat}", "--goal", "1,0", "--retarget", "0.2:0.5,0;"],
+        "--retarget 1: the goal is empty",
+    ),
+    "retarget_no_point_after_time": (
+        ["{flat}", "--goal", "1,0", "--retarget", "0.2:"],
+        "--retarget 1: expected T:GOAL or T:Q1;…;GOAL",
+    ),
+    "retarget_via_with_deviation_per_corner": (
+        ["{flat}", "--goal", "1,0", "--via", "0.3,0.2;0.6,-0.2", "--max-deviation", "0.05,0.05"]
+        + ["--retarget", "0.2:0.3,0.2;0.5,0"],
+        "--max-deviation: one value per corner of the first path does not fit --retarget 1",
+    ),
+    "speed_factor_not_time_and_factor": (
+        ["{flat}", "--goal", "1,0", "--speed-factor", "0.2"],
+        "--speed-factor 1: expected T:F",
+    ),
+    "speed_factor_above_one": (
+        ["{flat}", "--goal", "1,0", "--speed-factor", "0.2:1.5"],
+        r"--speed-factor 1 factor: must be in \[0, 1\]",
+    ),
+    "speed_factor_negative": (
+        ["{flat}", "--goal", "1,0", "--speed-factor", "0.2:-0.1"],
+        r"--speed-factor 1 factor: must be in \[0, 1\]",
+    ),
+    "speed_factor_nan": (
+        ["{flat}", "--goal", "1,0", "--speed-factor", "0.2:nan"],
+        r"--speed-factor 1 factor: must be in \[0, 1\]",
+    ),
+    "speed_factor_time_negative": (
+        ["{flat}", "--goal", "1,0", "--speed-factor", "-0.1:0.5"],
+        "--speed-factor 1 time: must be a finite time ≥ 0",
+    ),
+    "speed_factor_beyond_duration": (
+        ["{flat}", "--goal", "1,0", "--duration", "1", "--speed-factor", "1:0.5"],
+        "--speed-factor 1 time: not within the run's duration 1 s",
+    ),
+    "speed_factor_out_of_order": (
+        ["{flat}", "--goal", "1,0", "--speed-factor", "0.4:0", "--speed-factor", "0.2:1"],
+        "--speed-factor 2 time: changes must come in increasing time",
+    ),
+    "speed_factor_ends_paused": (
+        ["{flat}", "--goal", "1,0", "--speed-factor", "0.2:0"],
+        "--speed-factor 1 factor: the run would end paused and never arrive",
+    ),
+    "speed_factor_with_dahl_nielsen": (
+        ["{flat}", "--goal", "1,0", "--scheme", "all", "--speed-factor", "0.2:0.5"],
+        "scheme: a --speed-factor warps the plan's clock, and Dahl–Nielsen",
+    ),
+    "speed_factor_after_the_plan": (
+        ["{flat}", "--goal", "1,0", "--duration", "20", "--speed-factor", "15:0.5"],
+        "speed factor 1 time: the plan has ended by then",
+    ),
+    "retarget_while_paused": (
+        ["{flat}", "--goal", "1,0", "--speed-factor", "0.1:0", "--retarget", "0.3:0.5,0"]
+        + ["--speed-factor", "0.5:1"],
+        "retarget 1 time: the --speed-factor is 0 then",
+    ),
+    "retarget_before_f_is_back": (
+        ["{flat}", "--goal", "1,0", "--speed-factor", "0.1:0.5", "--speed-factor", "0.3:1"]
+        + ["--retarget", "0.3001:0.5,0"],
+        "retarget 1 time: the speed factor is 0.5.* on its way back to 1",
     ),
 }
 OUTPUTS = ("json", "npz", "csv", "plot", "html")

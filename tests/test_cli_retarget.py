@@ -13,6 +13,20 @@
 - a run without ``--retarget`` is the library's :func:`timescale.experiment.run` of the same
   task, its JSON byte for byte.
 
+With via points (``--retarget "0.15:0.6,0.2;0.3,-0.4"``, time scaling, continuous control):
+
+- the retarget's path (the report's second segment's plan) passes the via point at the
+  distance of its blend's closed form ℓ tan(α/4), ℓ = min(half each segment, δ/tan(α/4)),
+  at most ``max_deviation`` δ = 0.1 rad (``JointPath.closest`` against the formula from the
+  waypoints alone);
+- the reference goes on across the retarget without a jump (≤ 1e-9, from the saved series)
+  and the arm arrives at the new goal; the summary's record carries the via points and the
+  path's kind, the text line names them;
+- ``--trajectory`` across the retarget: the executed positions and velocities at its samples
+  are the saved reference's (to 1e-9), time_from_start increases strictly, the planned one is
+  the first plan up to the retarget and the new plan (its own clock from 0 there) after, the
+  document's ``segments`` and the CSV's ``segment`` column say which.
+
 (The bad ``--retarget`` values are in ``tests/test_cli.py``'s bad-input table.)
 """
 
@@ -159,3 +173,118 @@ def test_the_animation_is_written(retargeted: dict[str, Any]) -> None:
     page = retargeted["html"]
     assert page.stat().st_size > 100_000 and f"wrote {page}" in retargeted["out"]
     assert "<html" in page.read_text()[:2000].lower()
+
+
+VIA_RETARGET = "0.15:0.6,0.2;0.3,-0.4"
+VIA = np.array([0.6, 0.2])
+
+
+@pytest.fixture(scope="module")
+def via_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """Time scaling, continuous control, a retarget through one via point, with its report
+    (kept from the CLI's own call of run_retargeted), JSON, series, trajectory and stdout."""
+    import timescale.experiment as experiment
+
+    folder = tmp_path_factory.mktemp("via")
+    argv = [*ARGV, "--retarget", VIA_RETARGET, "--json", str(folder / "s.json")]
+    argv += ["--npz", str(folder / "s.npz"), "--trajectory", str(folder / "t.json")]
+    reports: list[Any] = []
+    original = experiment.run_retargeted
+
+    def keep(*args: Any, **kwargs: Any) -> Any:
+        reports.append(original(*args, **kwargs))
+        return reports[-1]
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(experiment, "run_retargeted", keep)
+        code, out, err = _call(argv)
+    assert code == 0, err
+    with np.load(folder / "s.npz") as npz:
+        series = {k: npz[k] for k in npz.files}
+    return {
+        "out": out,
+        "report": reports[0],
+        "summary": json.loads((folder / "s.json").read_text()),
+        "series": series,
+        "trajectory": json.loads((folder / "t.json").read_text()),
+        "folder": folder,
+    }
+
+
+def _blend_deviation(W: np.ndarray, k: int, delta: float) -> float:
+    """The closed form of a blended corner's distance from its waypoint W[k]: ℓ tan(α/4) with
+    α the turn between the segments and ℓ = min(half of each segment, δ / tan(α/4))."""
+    a, b = W[k] - W[k - 1], W[k + 1] - W[k]
+    alpha = math.acos(float(np.clip(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)), -1, 1)))
+    ell = min(0.5 * np.linalg.norm(a), 0.5 * np.linalg.norm(b), delta / math.tan(alpha / 4))
+    return float(ell * math.tan(alpha / 4))
+
+
+def test_the_retargets_path_passes_its_via_point_within_max_deviation(
+    via_run: dict[str, Any],
+) -> None:
+    """The new plan's path is a blend from the reference through the via point to the new
+    goal; its closest point to the via lies at the corner's closed-form distance (≤ 0.1)."""
+    (_, first), (start, second) = via_run["report"].segments["time_scaling"]
+    path = second.path
+    assert path.kind == "blend" and start == pytest.approx(0.15, abs=1e-3)
+    W = np.asarray(path.waypoints)
+    assert np.array_equal(W[-2], VIA) and np.array_equal(W[-1], NEW_GOAL)
+    _, d = path.closest(VIA)
+    expected = _blend_deviation(W, W.shape[0] - 2, 0.1)
+    assert float(d[0]) == pytest.approx(expected, abs=1e-9)
+    assert float(d[0]) <= 0.1 + 1e-12
+
+
+def test_the_via_retarget_is_continuous_arrives_and_is_recorded(via_run: dict[str, Any]) -> None:
+    """The retarget's instant is logged twice with the reference's q_d, q̇_d equal within
+    1e-9 there; the arm ends within the band of the new goal; the record has the via point and
+    the path's kind (and the README's keys); the text line names the via point."""
+    series = via_run["series"]
+    t = series["time_scaling/t"]
+    (k,) = np.flatnonzero(t[1:] == t[:-1])
+    for name in ("q_ref", "v_ref"):
+        x = series[f"time_scaling/{name}"]
+        assert np.max(np.abs(x[k + 1] - x[k])) <= 1e-9
+    assert np.max(np.abs(series["time_scaling/q"][-1] - NEW_GOAL)) <= 1e-3
+    (rec,) = via_run["summary"]["schemes"]["time_scaling"]["retargets"]
+    assert set(rec) == KEYS | {"via", "path"}
+    assert rec["via"] == [VIA.tolist()] and rec["path"] == "blend"
+    assert max(rec["jump"].values()) <= 1e-9
+    assert "via [0.6, 0.2] (blend): plan t_f = " in via_run["out"]
+
+
+def test_the_trajectory_across_a_retarget_replays_the_reference(via_run: dict[str, Any]) -> None:
+    """Executed: positions and velocities at its samples = the saved reference's (1e-9),
+    strictly increasing stamps; planned: the first plan before the retarget, the new plan's
+    q_d(s(t − t_r)) after (its start at the retarget is the reference there), ``segments``
+    and the CSV's last column say which plan each row follows."""
+    from timescale.sim.trajectory import planned, save_trajectories
+
+    doc, series, report = via_run["trajectory"], via_run["series"], via_run["report"]
+    (first_at, first), (at, second) = report.segments["time_scaling"]
+    assert [s["time_from_start"] for s in doc["segments"]["time_scaling"]] == [first_at, at]
+    points = doc["executed"]["time_scaling"]["points"]
+    stamps = np.array(
+        [p["time_from_start"]["sec"] + 1e-9 * p["time_from_start"]["nanosec"] for p in points]
+    )
+    assert np.all(np.diff(stamps) > 0) and stamps[-1] == pytest.approx(series["time_scaling/t"][-1])
+    t = series["time_scaling/t"]
+    once = np.r_[t[1:] != t[:-1], True]
+    k = np.searchsorted(t[once], stamps - 1e-9)
+    assert np.max(np.abs(t[once][k] - stamps)) <= 1e-9
+    for key, name in (("positions", "q_ref"), ("velocities", "v_ref")):
+        got = np.array([p[key] for p in points])
+        assert np.max(np.abs(got - series[f"time_scaling/{name}"][once][k])) <= 1e-9, key
+    plan_points = doc["planned"]["time_scaling"]["points"]
+    names = ("joint1", "joint2")
+    after = stamps >= at
+    own = planned(second, names, stamps[after] - at)["points"]
+    before = planned(first, names, stamps[~after])["points"]
+    for mine, theirs in zip(plan_points, before + own, strict=True):  # stamps: to the ns
+        assert np.max(np.abs(np.subtract(mine["positions"], theirs["positions"]))) <= 1e-9
+    csv_file = save_trajectories(doc, via_run["folder"] / "t.csv")
+    rows = csv_file.read_text().splitlines()
+    assert rows[0].endswith(",segment")
+    segs = [int(r.rsplit(",", 1)[1]) for r in rows[1:] if r.startswith("planned,")]
+    assert segs == [int(a) for a in after]
