@@ -558,7 +558,7 @@ def run_retargeted(
         [c for c in changes if (bounds[k - 1] if k else -math.inf) <= c.time < bounds[k]]
         for k in range(len(bounds))
     ]
-    rates = {scheme: stop_rate(c.plan) for scheme, c in first.controllers.items()}
+    rates = {s: stop_rate(c.plan) for s, c in first.controllers.items()} if changes else {}
     for scheme, ctrl in first.controllers.items():  # the checks that need the plan, up front
         if not changes:
             break
