@@ -342,3 +342,29 @@ def test_a_reversal_that_gravity_hampers_plans_and_arrives() -> None:
         block = rep.summary["schemes"][name]
         assert block["arrived"], name
         assert np.all(np.abs(out.tau) <= robot.torque_max * (1 + 1e-12)), name
+
+
+def test_a_start_barely_moving_gets_the_shortest_lead_in_and_plans(ur5) -> None:
+    """A retarget after the reference arrived reads q̇_d ≈ 1e-12 rad/s of rounding: the
+    lead-in 2 |q̇₀|²/(2β) ≈ 1e-26 rad put its corner on q₀ ("waypoints 1 and 2 are the same
+    configuration"). The lead-in is at least LEAD_IN_MIN long, leaves q₀ along q̇₀, and the
+    plan starts at ṡ(0) = |q̇₀|; the same retarget at 1 kHz on the paper's arm, after its
+    reference arrived, plans and arrives at the new goal without a jump."""
+    from timescale.experiment import LEAD_IN_MIN, Retarget, run_retargeted
+
+    v0 = 1e-12 * np.array([-0.65, 0.41, 0.0, -0.49, -0.33, 0.24])
+    task = Task(ur5, START, GOAL, start_velocity=v0)
+    path = moving_start(task)
+    assert np.linalg.norm(path.waypoints[1] - START) == pytest.approx(LEAD_IN_MIN, rel=1e-9)
+    u = v0 / np.linalg.norm(v0)
+    np.testing.assert_allclose(path(path.s0, 1), u, atol=1e-12)
+    plan = prepare(task)[0]
+    assert plan.sd[0] == pytest.approx(float(np.linalg.norm(v0)), rel=1e-9)
+
+    robot = load_robot("two_link_direct_drive", geometry=False)
+    first = Task(robot, np.zeros(2), np.array([0.6, -0.4]), rate=1000.0, schemes=("time_scaling",))
+    rep = run_retargeted(first, [Retarget(0.8, np.array([0.2, 0.3]))])
+    block = rep.summary["schemes"]["time_scaling"]
+    assert block["arrived"]
+    (rec,) = block["retargets"]
+    assert max(rec["jump"]["position"], rec["jump"]["velocity"]) <= 1e-9

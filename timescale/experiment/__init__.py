@@ -70,6 +70,7 @@ from timescale.experiment.defaults import (
 from timescale.experiment.path import (
     LEAD_IN_FACTOR,
     LEAD_IN_GROWTH,
+    LEAD_IN_MIN,
     LEAD_IN_PASSES,
     LEAD_IN_PIECE,
     exact_deceleration,
@@ -187,6 +188,7 @@ __all__ = [
     "LEAD_IN_FACTOR",
     "LEAD_IN_PASSES",
     "LEAD_IN_GROWTH",
+    "LEAD_IN_MIN",
     "LEAD_IN_PIECE",
     "loop_controller",
     "loop_rate",

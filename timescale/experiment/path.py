@@ -83,6 +83,10 @@ def task_path(task: TaskSettings) -> JointPath:
 
 #: :func:`moving_start` takes the lead-in this many times the braking distance at the start
 LEAD_IN_FACTOR = 2.0
+#: the shortest lead-in [rad]: 2d is lost in the waypoints' rounding below |q̇₀| ≈ 1e-4 rad/s
+#: (a retarget after the reference arrived reads q̇_d ≈ 1e-12 rad/s, d ≈ 1e-26 rad, and the
+#: lead-in's corner fell on q₀); a longer lead-in only moves the corner
+LEAD_IN_MIN = 1e-6
 #: :func:`moving_start` sizes the plan's m̂ on its own lead-in in at most this many passes
 LEAD_IN_PASSES = 4
 #: :func:`moving_start` walks the stretch the braking covers in pieces, the first
@@ -185,7 +189,8 @@ def moving_start(task: TaskSettings, arm: ArmPart | None = None) -> JointPath:
     but the least on each piece of the stretch the braking covers (:func:`_braking_distance`),
     so that a torque that gravity takes along u (the paper's arm) shortens d where it must
     and no more.
-    ℓ is shortened to stay inside the joint limits; where a limit is nearer than d along u the
+    ℓ is at least :data:`LEAD_IN_MIN` (a start barely moving, a retarget after the reference
+    arrived), and shortened to stay inside the joint limits; where a limit is nearer than d along u the
     arm cannot stop in time: one line naming the joint.
 
     **A start above a velocity limit** (|q̇₀,i| > v_i, e.g. under a lowered velocity scale):
@@ -262,6 +267,7 @@ def _lead_in(
             f"moving at {v[k]:.6g} toward its limit {limit * u[k] + q0[k]:.6g}, {limit:.3g} "
             f"away along the start velocity, the arm {brake}: it cannot stop in time",
         )
+    lead = max(lead, min(LEAD_IN_MIN, limit))  # a lead-in the waypoints' rounding keeps
     point = q0 + lead * u
     rest = [p for p in W[1:] if np.linalg.norm(p - point) > 1e-9 * (1.0 + lead)]
     points = np.array([q0, point, *rest])
