@@ -172,22 +172,6 @@ def grid(
     return s, 6.0 * L * u * (1.0 - u) * du
 
 
-def first_exit(a2: np.ndarray, a1: np.ndarray, a0: np.ndarray) -> np.ndarray:
-    """Smallest y ≥ 0 where a2 y² + a1 y + a0 becomes > 0, given a0 ≤ 0 (inf: never), for
-    arrays of one shape (the compiled :func:`_exits`, elementwise)."""
-    shape = np.broadcast(a2, a1, a0).shape
-    flat = [
-        np.ascontiguousarray(np.broadcast_to(x, shape), dtype=float).reshape(-1)
-        for x in (a2, a1, a0)
-    ]
-    out = np.empty(flat[0].size)
-    if _numba():
-        _exits(flat[0], flat[1], flat[2], out)
-    else:  # plain Python: lists are faster to index than arrays
-        _exits(flat[0].tolist(), flat[1].tolist(), flat[2].tolist(), out)
-    return out.reshape(shape)
-
-
 @njit
 def _exit(c2: float, c1: float, c0: float) -> float:
     """The smallest y ≥ 0 where c2 y² + c1 y + c0 > 0 (c0 ≤ 0), inf where never."""
@@ -201,13 +185,6 @@ def _exit(c2: float, c1: float, c0: float) -> float:
     elif c1 <= 0.0 and c2 > 0.0:
         y = (-c1 + sq) / (2.0 * c2)  # the positive root
     return y if y > 0.0 else 0.0
-
-
-@njit
-def _exits(a2: Any, a1: Any, a0: Any, out: Any) -> None:
-    """out[k] = :func:`_exit` of (a2[k], a1[k], a0[k])."""
-    for k in range(len(out)):
-        out[k] = _exit(a2[k], a1[k], a0[k])
 
 
 @njit
@@ -254,87 +231,159 @@ def canonical_rows(
     test (|q_i′| ≈ 0: the row bounds ṡ² ≤ α_i/|q_i″| through the MVC). On the line use
     ``sdd_cap`` instead (q″ = 0 there, and the rows fold into one).
 
+    The rows are assembled, and the zero-inertia rows' bounds on ṡ found, by the compiled
+    :func:`_assemble` (one scalar loop; plain Python on lists when Numba is off), the pairs'
+    by :func:`_pair_exits`: the two calls of a retarget's plan on UR5 (N = 64 along a
+    blend, 277 points) take 0.26 ms of CPU, 0.74 ms with the NumPy assembly it replaced,
+    the same numbers (most of what is left is the pairs' loop, 12 × 12 rows a point).
+
     Raises:
         InfeasibleError: two rows conflict at rest somewhere (no s̈ keeps both within their
             limits at low speed), or a zero-inertia row is beyond its limits at rest.
     """
     J, n = A.shape
-    scale = float(np.max(np.abs(A)))
-    regular = np.abs(A) > ZERO_INERTIA * scale
-    safe = np.where(regular, A, 1.0)
-    inv = 1.0 / safe
-    lo_lim = np.where(A > 0, lo, hi)
-    hi_lim = np.where(A > 0, hi, lo)
-    P_lo = np.where(regular, (lo_lim - G) * inv, -np.inf)
-    P_hi = np.where(regular, (hi_lim - G) * inv, np.inf)
-    Q = np.where(regular, B * inv, 0.0)
-    R = np.where(regular, D * inv, 0.0)
-    if math.isfinite(sdd_cap):
-        # the acceleration limits: one more (regular) row −cap ≤ s̈ ≤ cap, independent of ṡ
-        col = np.full((J, 1), float(sdd_cap))
-        P_lo = np.hstack([P_lo, -col])
-        P_hi = np.hstack([P_hi, col])
-        Q = np.hstack([Q, np.zeros((J, 1))])
-        R = np.hstack([R, np.zeros((J, 1))])
-        regular = np.hstack([regular, np.ones((J, 1), dtype=bool)])
-        names = (*names, "(acceleration limit)")
-    groups = [(B, D, G, lo, hi, regular[:, :n], slice(0, n))]
     if accel is not None:
         dq, ddq, alpha = (np.asarray(x, dtype=float) for x in accel)
-        cols = np.flatnonzero(np.isfinite(alpha))
-        if cols.size:
-            Aa, Ba, amax = dq[:, cols], ddq[:, cols], alpha[cols]
-            scale_a = float(np.max(np.abs(Aa)))
-            reg_a = np.abs(Aa) > ZERO_INERTIA * scale_a
-            inv_a = 1.0 / np.where(reg_a, Aa, 1.0)
-            lo_a = np.where(Aa > 0, -amax, amax)
-            hi_a = np.where(Aa > 0, amax, -amax)
-            first_col = P_lo.shape[1]
-            P_lo = np.hstack([P_lo, np.where(reg_a, lo_a * inv_a, -np.inf)])
-            P_hi = np.hstack([P_hi, np.where(reg_a, hi_a * inv_a, np.inf)])
-            Q = np.hstack([Q, np.where(reg_a, Ba * inv_a, 0.0)])
-            R = np.hstack([R, np.zeros_like(Aa)])
-            regular = np.hstack([regular, reg_a])
-            names = (*names, *(f"{names[i]} (acceleration limit)" for i in cols))
-            zero = np.zeros_like(Aa)
-            groups.append(
-                (Ba, zero, zero, -amax, amax, reg_a, slice(first_col, first_col + cols.size))
-            )
-
+    else:
+        dq, ddq, alpha = np.zeros((J, 0)), np.zeros((J, 0)), np.zeros(0)
+    cols = np.flatnonzero(np.isfinite(alpha))  # the joints with an acceleration limit
+    Aa, Ba, amax = dq[:, cols], ddq[:, cols], alpha[cols]
+    scalar = math.isfinite(sdd_cap)
+    width = n + int(scalar) + cols.size
+    P_lo, P_hi, Q, R = (np.empty((J, width)) for _ in range(4))
+    regular = np.empty((J, width), dtype=np.bool_)
+    y_sing = np.empty(J)
+    ins = (A, B, D, G, lo, hi, Aa, Ba, amax)
+    if _numba():
+        ins = tuple(np.ascontiguousarray(x, dtype=float) for x in ins)
+    else:  # plain Python: lists are faster to index than arrays
+        ins = tuple(np.asarray(x, dtype=float).tolist() for x in ins)
+    status, j, i = _assemble(*ins, float(sdd_cap), scalar, P_lo, P_hi, Q, R, regular, y_sing)
+    if scalar:
+        names = (*names, "(acceleration limit)")
+    if cols.size:
+        names = (*names, *(f"{names[c]} (acceleration limit)" for c in cols))
     # maximum-velocity curve: the first √x where some lo_k exceeds some hi_m, or where a
-    # zero-inertia row's torque B x + D √x + G leaves its limits
+    # zero-inertia row's torque B x + D √x + G leaves its limits (_assemble's y_sing)
     y_pair = np.empty(J)
     rows = (P_lo, P_hi, Q, R)
-    status, j, k, m = _pair_exits(
-        *(np.ascontiguousarray(x) if _numba() else x.tolist() for x in rows), y_pair
-    )
-    if status:
+    pair, jp, k, m = _pair_exits(*(x if _numba() else x.tolist() for x in rows), y_pair)
+    if pair:
         raise InfeasibleError(
             names[k],
-            float(nodes[j]),
+            float(nodes[jp]),
             f"no path acceleration keeps joints '{names[k]}' and '{names[m]}' within their "
-            f"torque limits at low speed at s = {nodes[j]:.6g}: the arm cannot pass there",
+            f"torque limits at low speed at s = {nodes[jp]:.6g}: the arm cannot pass there",
         )
-    y_sing = np.full(J, np.inf)
-    for gB, gD, gG, glo, ghi, greg, where in groups:
-        sing = ~greg  # the rows' own (not the scalar acceleration-limit row)
-        if not np.any(sing):
-            continue
-        for c2, c1, c0 in ((gB, gD, gG - ghi), (-gB, -gD, glo - gG)):
-            c0s = np.where(sing, c0, -np.inf)
-            conflict_s = c0s > 1e-12 * (1.0 + np.abs(gG) + np.abs(ghi))
-            if np.any(conflict_s):
-                j, i = np.argwhere(conflict_s)[0]
-                raise InfeasibleError(
-                    names[where][i],
-                    float(gG[j, i]),
-                    f"the torque at rest at s = {nodes[j]:.6g} is beyond the limits",
-                )
-            ys = first_exit(np.where(sing, c2, 0.0), np.where(sing, c1, 0.0), np.minimum(c0s, 0.0))
-            y_sing = np.minimum(y_sing, ys.min(axis=1))
+    if status:
+        col = i if i < n else n + int(scalar) + i - n  # the row's column of names
+        at = float(G[j, i]) if i < n else 0.0
+        raise InfeasibleError(
+            names[col], at, f"the torque at rest at s = {nodes[j]:.6g} is beyond the limits"
+        )
     y_rows = np.minimum(y_pair, y_sing)
     y_mvc = np.minimum(y_rows, sd_cap)  # the velocity limits cap it
     return Canonical(P_lo, P_hi, Q, R, regular, y_mvc**2, names, y_rows**2)
+
+
+@njit
+def _assemble(
+    A: Any,
+    B: Any,
+    D: Any,
+    G: Any,
+    lo: Any,
+    hi: Any,
+    Aa: Any,
+    Ba: Any,
+    amax: Any,
+    sdd_cap: float,
+    scalar: bool,
+    P_lo: Any,
+    P_hi: Any,
+    Q: Any,
+    R: Any,
+    regular: Any,
+    y_sing: Any,
+) -> tuple[int, int, int]:
+    """:func:`canonical_rows`' rows, written into P_lo, P_hi, Q, R, regular (J, K), and the
+    first ṡ at each node where a zero-inertia row leaves its limits, into y_sing (J,).
+
+    Columns: the n torque rows (A, B, D, G; lo, hi), then with ``scalar`` the acceleration
+    row −sdd_cap ≤ s̈ ≤ sdd_cap, then one row per column of Aa = q′ (J, m), Ba = q″ (J, m),
+    limits ±amax (m,). A row is regular where |A_k| > :data:`ZERO_INERTIA` × the largest |A|
+    of its group (torque, acceleration); there s̈ ∈ [(lo − G)/A, (hi − G)/A] (lo and hi
+    swapped for A < 0) less (B/A) x + (D/A) √x; a zero-inertia row bounds √x where its torque
+    B x + D √x + G leaves [lo, hi] (:func:`_exit` of each side). Returns (0, 0, 0), or
+    (1, node, column) for the first zero-inertia row beyond its limits at rest (a column
+    ≥ n: of the acceleration rows, counted from n), the torque rows' side G − hi first."""
+    J = len(A)
+    n = len(lo)
+    m = len(amax)
+    first = n + (1 if scalar else 0)
+    scale = 0.0
+    scale_a = 0.0
+    for j in range(J):
+        a, aa = A[j], Aa[j]
+        for i in range(n):
+            if abs(a[i]) > scale:
+                scale = abs(a[i])
+        for i in range(m):
+            if abs(aa[i]) > scale_a:
+                scale_a = abs(aa[i])
+        y_sing[j] = math.inf
+    tiny = ZERO_INERTIA * scale
+    tiny_a = ZERO_INERTIA * scale_a
+    for j in range(J):
+        a, b, d, g = A[j], B[j], D[j], G[j]
+        pl, ph, q, r, reg = P_lo[j], P_hi[j], Q[j], R[j], regular[j]
+        for i in range(n):
+            if abs(a[i]) > tiny:
+                inv = 1.0 / a[i]
+                low, high = (lo[i], hi[i]) if a[i] > 0 else (hi[i], lo[i])
+                pl[i] = (low - g[i]) * inv
+                ph[i] = (high - g[i]) * inv
+                q[i] = b[i] * inv
+                r[i] = d[i] * inv
+                reg[i] = True
+            else:
+                pl[i], ph[i], q[i], r[i], reg[i] = -math.inf, math.inf, 0.0, 0.0, False
+        if scalar:  # the acceleration limits on the line: −cap ≤ s̈ ≤ cap, independent of ṡ
+            pl[n], ph[n], q[n], r[n], reg[n] = -sdd_cap, sdd_cap, 0.0, 0.0, True
+        aa, ba = Aa[j], Ba[j]
+        for i in range(m):
+            c = first + i
+            if abs(aa[i]) > tiny_a:
+                inv = 1.0 / aa[i]
+                low, high = (-amax[i], amax[i]) if aa[i] > 0 else (amax[i], -amax[i])
+                pl[c], ph[c], q[c], r[c], reg[c] = low * inv, high * inv, ba[i] * inv, 0.0, True
+            else:
+                pl[c], ph[c], q[c], r[c], reg[c] = -math.inf, math.inf, 0.0, 0.0, False
+    # the zero-inertia rows, group by group (torque, acceleration), each side in turn over
+    # every node: the first conflict at rest in that order is the one reported
+    for group in range(2):
+        width = n if group == 0 else m
+        for side in range(2):
+            for j in range(J):
+                for i in range(width):
+                    if group == 0:
+                        if abs(A[j][i]) > tiny:
+                            continue
+                        c2, c1, g, top = B[j][i], D[j][i], G[j][i], hi[i]
+                        c0 = g - top if side == 0 else lo[i] - g
+                    else:
+                        if abs(Aa[j][i]) > tiny_a:
+                            continue
+                        c2, c1, g, top = Ba[j][i], 0.0, 0.0, amax[i]
+                        c0 = g - top if side == 0 else -top - g
+                    if side == 1:
+                        c2, c1 = -c2, -c1
+                    if c0 > 1e-12 * (1.0 + abs(g) + abs(top)):
+                        return 1, j, i if group == 0 else n + i
+                    e = _exit(c2, c1, c0 if not (c0 > 0.0) else 0.0)
+                    if e < y_sing[j]:
+                        y_sing[j] = e
+    return 0, 0, 0
 
 
 # ---- the compiled passes -----------------------------------------------------------------
