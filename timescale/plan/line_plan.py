@@ -426,10 +426,14 @@ def plan_path(
     if b.shape != (n,) or not np.all(np.isfinite(b) & (b >= 0)):
         raise SettingsError("viscous", list(b), f"expected {n} values ≥ 0")
 
-    def rows_of(piece: JointPath, nodes: np.ndarray) -> Any:
-        q, d1, d2 = piece(nodes), piece(nodes, 1), piece(nodes, 2)
+    def samples_of(piece: JointPath, s: np.ndarray) -> tuple[np.ndarray, ...]:
+        q, d1, d2 = piece(s), piece(s, 1), piece(s, 2)
         G = offset(q, d1)
-        _check_straddle(G, d1 != 0.0, limits, nodes)
+        _check_straddle(G, d1 != 0.0, limits, s)
+        return d1, d2, G
+
+    def rows_of(piece: JointPath, nodes: np.ndarray, samples: tuple[np.ndarray, ...]) -> Any:
+        d1, d2, G = samples
         return phase_plane.canonical_rows(
             nodes,
             m_hat * d1,
@@ -444,7 +448,8 @@ def plan_path(
             _accel_rows(limits, d1, d2),
         )
 
-    opt = _along_optimum(solve_along(path, rows_of, grid, start_speed), path, "nominal")
+    prof = solve_along(path, samples_of, rows_of, grid, start_speed)
+    opt = _along_optimum(prof, path, "nominal")
     return LinePlan(
         **{f.name: getattr(opt, f.name) for f in dataclasses.fields(Optimum)},
         m_hat=m_hat.copy(),

@@ -330,7 +330,8 @@ def path_dynamics(
 
 def solve_along(
     path: JointPath,
-    rows_of: Callable[[JointPath, np.ndarray], Any],
+    samples_of: Callable[[JointPath, np.ndarray], tuple[np.ndarray, ...]],
+    rows_of: Callable[[JointPath, np.ndarray, tuple[np.ndarray, ...]], Any],
     grid: int = DEFAULT_GRID,
     start_speed: float = 0.0,
 ) -> Any:
@@ -338,8 +339,11 @@ def solve_along(
     by piece: each C¹ piece between rest points (:meth:`~timescale.plan.path.JointPath.pieces`) on
     its own graded grid of ``grid`` segments (a node at each of the piece's breaks, where the
     rows are those of both sides), from rest to rest; the profiles joined at the rest points
-    (ṡ = 0 there on both sides). ``rows_of(piece, nodes)`` gives the
-    :class:`~timescale.plan.phase_plane.Canonical` rows of a piece at its 2N + 1 grid points.
+    (ṡ = 0 there on both sides). ``samples_of(piece, s)`` gives what the rows need at each of
+    the points ``s`` alone (arrays with one row per point: q′, q″, the dynamics, checked
+    there), ``rows_of(piece, nodes, samples)`` the
+    :class:`~timescale.plan.phase_plane.Canonical` rows of a piece at its 2N + 1 grid points
+    from them (and what needs a point's neighbours, the velocity cap).
     The first piece starts at ṡ = ``start_speed`` [1/s in s-units] (a start while moving).
     Returns the joined :class:`~timescale.plan.phase_plane.Profile`."""
     from timescale.plan import phase_plane
@@ -348,13 +352,22 @@ def solve_along(
     for k, piece in enumerate(path.pieces()):
         breaks = piece.breaks
         nodes, dsdxi = phase_plane.grid(piece.s0, piece.sf, grid, breaks)
-        rows = rows_of(piece, nodes)
+        samples = samples_of(piece, nodes)
+        rows = rows_of(piece, nodes, samples)
         at_break = np.isin(nodes, breaks)
         if np.any(at_break):
             # a node where q″ jumps ends one segment and starts the next: it must keep the
-            # limits of both sides (the left one is the path just below the node, an ulp away)
+            # limits of both sides (the left one is the path just below the node, an ulp
+            # away). Elsewhere the left points are the nodes themselves, whose samples are
+            # known: only the breaks' are evaluated (the same values, a point at a time)
             left = np.where(at_break, np.nextafter(nodes, -np.inf), nodes)
-            rows = rows.join(rows_of(piece, left))
+            below = samples_of(piece, left[at_break])
+            both = []
+            for here, there in zip(samples, below, strict=True):
+                here = here.copy()
+                here[at_break] = there
+                both.append(here)
+            rows = rows.join(rows_of(piece, left, tuple(both)))
         parts.append(phase_plane.solve(nodes, dsdxi, rows, start_speed if k == 0 else 0.0))
     if len(parts) == 1:
         return parts[0]
@@ -509,10 +522,14 @@ def _true_optimum(
         )
     from timescale.plan import phase_plane
 
-    def rows_of(piece: JointPath, nodes: np.ndarray) -> Any:
-        A, B, D, G = path_dynamics(r, piece, nodes)
-        d1 = piece(nodes, 1)
-        _check_hold(G - r.coulomb * np.sign(d1), nodes, piece(nodes), tmin, tmax, r.joint_names)
+    def samples_of(piece: JointPath, s: np.ndarray) -> tuple[np.ndarray, ...]:
+        A, B, D, G = path_dynamics(r, piece, s)
+        d1 = piece(s, 1)
+        _check_hold(G - r.coulomb * np.sign(d1), s, piece(s), tmin, tmax, r.joint_names)
+        return A, B, D, G, d1, piece(s, 2)
+
+    def rows_of(piece: JointPath, nodes: np.ndarray, samples: tuple[np.ndarray, ...]) -> Any:
+        A, B, D, G, d1, d2 = samples
         return phase_plane.canonical_rows(
             nodes,
             A,
@@ -524,10 +541,11 @@ def _true_optimum(
             r.joint_names,
             velocity_cap(lim, piece, nodes),
             math.inf,
-            _accel_rows(lim, d1, piece(nodes, 2)),
+            _accel_rows(lim, d1, d2),
         )
 
-    return _along_optimum(solve_along(path, rows_of, grid, start_speed), path, "true")
+    prof = solve_along(path, samples_of, rows_of, grid, start_speed)
+    return _along_optimum(prof, path, "true")
 
 
 def velocity_cap(lim: Limits, piece: JointPath, nodes: np.ndarray) -> np.ndarray:
