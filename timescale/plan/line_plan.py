@@ -426,10 +426,14 @@ def plan_path(
     if b.shape != (n,) or not np.all(np.isfinite(b) & (b >= 0)):
         raise SettingsError("viscous", list(b), f"expected {n} values ≥ 0")
 
+    first: list[tuple[JointPath, np.ndarray, np.ndarray]] = []  # the first piece's grid and G
+
     def samples_of(piece: JointPath, s: np.ndarray) -> tuple[np.ndarray, ...]:
         q, d1, d2 = piece(s), piece(s, 1), piece(s, 2)
         G = offset(q, d1)
         _check_straddle(G, d1 != 0.0, limits, s)
+        if not first:
+            first.append((piece, s, G))
         return d1, d2, G
 
     def rows_of(piece: JointPath, nodes: np.ndarray, samples: tuple[np.ndarray, ...]) -> Any:
@@ -454,9 +458,34 @@ def plan_path(
         **{f.name: getattr(opt, f.name) for f in dataclasses.fields(Optimum)},
         m_hat=m_hat.copy(),
         limits=limits,
-        torque_offset=offset(path(opt.s), path(opt.s, 1)),
+        torque_offset=_offset_at(opt.s, path, offset, *first[0]),
         viscous=b,
     )
+
+
+def _offset_at(
+    s: np.ndarray,
+    path: JointPath,
+    offset: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    piece: JointPath,
+    nodes: np.ndarray,
+    G: np.ndarray,
+) -> np.ndarray:
+    """``offset(q_d(s), q_d′(s))`` at the plan's nodes ``s``, shape (M, n): a path of one piece
+    (``piece`` is ``path``) has it at its grid ``nodes`` already (``G``, the same point, the
+    same numbers), so only the switch nodes the passes inserted are evaluated; a path of
+    several pieces is evaluated whole (at a rest point the path takes the next piece's
+    segment, the piece its own)."""
+    if piece is not path:
+        return offset(path(s), path(s, 1))
+    at = _node_rows(s, nodes)
+    out = np.empty((s.size, G.shape[1]))
+    known = at >= 0
+    out[known] = G[at[known]]
+    if not np.all(known):
+        fresh = s[~known]
+        out[~known] = offset(path(fresh), path(fresh, 1))
+    return out
 
 
 def _check_m_hat(m_hat: Any, n: int, names: tuple[str, ...]) -> np.ndarray:
