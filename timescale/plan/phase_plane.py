@@ -177,13 +177,17 @@ def _exit(c2: float, c1: float, c0: float) -> float:
     """The smallest y ≥ 0 where c2 y² + c1 y + c0 > 0 (c0 ≤ 0), inf where never."""
     if not math.isfinite(c0):
         return math.inf
-    disc = c1 * c1 - 4.0 * c2 * c0
-    sq = math.sqrt(disc if disc > 0.0 else 0.0)
-    y = math.inf
-    if c1 > 0.0 and (disc > 0.0 or c2 >= 0.0):
-        y = -2.0 * c0 / (c1 + sq)  # the root near zero (stable form)
+    # the square root only where a root is taken (most pairs of rows have none)
+    if c1 > 0.0:
+        disc = c1 * c1 - 4.0 * c2 * c0
+        if not (disc > 0.0 or c2 >= 0.0):
+            return math.inf
+        y = -2.0 * c0 / (c1 + math.sqrt(disc if disc > 0.0 else 0.0))  # the root near zero
     elif c1 <= 0.0 and c2 > 0.0:
-        y = (-c1 + sq) / (2.0 * c2)  # the positive root
+        disc = c1 * c1 - 4.0 * c2 * c0
+        y = (-c1 + math.sqrt(disc if disc > 0.0 else 0.0)) / (2.0 * c2)  # the positive root
+    else:
+        return math.inf
     return y if y > 0.0 else 0.0
 
 
