@@ -257,11 +257,12 @@ def canonical_rows(
     P_lo, P_hi, Q, R = (np.empty((J, width)) for _ in range(4))
     regular = np.empty((J, width), dtype=np.bool_)
     y_sing = np.empty(J)
-    ins = (A, B, D, G, lo, hi, Aa, Ba, amax)
+    given = (A, B, D, G, lo, hi, Aa, Ba, amax)
+    ins: tuple[Any, ...]
     if _numba():
-        ins = tuple(np.ascontiguousarray(x, dtype=float) for x in ins)
+        ins = tuple(np.ascontiguousarray(x, dtype=float) for x in given)
     else:  # plain Python: lists are faster to index than arrays
-        ins = tuple(np.asarray(x, dtype=float).tolist() for x in ins)
+        ins = tuple(np.asarray(x, dtype=float).tolist() for x in given)
     status, j, i = _assemble(*ins, float(sdd_cap), scalar, P_lo, P_hi, Q, R, regular, y_sing)
     if scalar:
         names = (*names, "(acceleration limit)")
