@@ -48,8 +48,10 @@ dx/dξ = 2 s̈ ds/dξ:
    inside a segment (a switch point) a node is inserted where the two chords cross.
 
 The passes are compiled (:func:`timescale.jit.njit`; plain Python on lists when Numba is off,
-the same numbers in the same order). On N = 1000 segments of UR5 the passes take 0.4–0.5 ms
-and the canonical rows with the MVC 1.3 ms of CPU (`python -m timescale.studies.bench.plan_cost`).
+the same numbers in the same order), and so is the rows' assembly (:func:`canonical_rows`). On
+N = 1000 segments of UR5 the passes take 0.28 ms and the canonical rows with the MVC 0.31–0.55
+ms of CPU (0.49–0.75 ms with the rows assembled by NumPy; a machine at load 8.5, two runs each:
+`python -m timescale.studies.bench.plan_cost ur5 panda --rounds 100`).
 """
 
 from __future__ import annotations
