@@ -54,8 +54,10 @@ def main(out: Path) -> None:
 
     # 3. The time-optimal plan for the nominal model m̂_i q̈_i = τ_i (eq. 4) with the paper's
     #    m̂ = (2.0, 0.1): bang-bang s̈ (eq. 12), switching at t_s = 0.1868 s, arriving at t_f.
+    #    The paper has torque limits alone (no velocity or acceleration limit).
     m_hat = np.array([2.0, 0.1])
-    plan = plan_bang_bang(path, m_hat, robot.torque_min, robot.torque_max, robot.joint_names)
+    limits = Limits.torque_only(robot.torque_min, robot.torque_max, robot.joint_names)
+    plan = plan_bang_bang(path, m_hat, limits)
     print(
         f"plan: s_dd_max = {plan.sdd_max:g}, t_s = {plan.t_switch:.4f} s, "
         f"t_f = {plan.duration:.4f} s"
@@ -64,10 +66,9 @@ def main(out: Path) -> None:
     # 4. The three controllers. All use the paper's gains (eq. 37: k_p = 4000, k_v = 10;
     #    k_pc = 2500, k_vc = 100 for time scaling; α = 5000 for Dahl-Nielsen), the same
     #    diagonal nominal model (feedforward m̂ ∘ a times the path acceleration), and all
-    #    saturate what they send at the torque limits (eq. 2).
+    #    saturate what they send at the plan's torque limits (eq. 2).
     gains = Gains.paper(2)
     nominal = Diagonal(m_hat, path.a)
-    limits = Limits.torque_only(robot.torque_min, robot.torque_max)
     controllers = [
         TrackingController(plan, gains, nominal, limits),
         DahlNielsenController(plan, gains, nominal, limits),

@@ -118,7 +118,7 @@ def _paper_robot() -> Robot:
 def _paper_plan() -> BangBangPlan:
     robot = _paper_robot()
     path = LinePath.between(PAPER_START, PAPER_GOAL)
-    return plan_bang_bang(path, PAPER_M_HAT, robot.torque_min, robot.torque_max)
+    return plan_bang_bang(path, PAPER_M_HAT, Limits.torque_only(robot.torque_min, robot.torque_max))
 
 
 def make_paper_controller(scheme: str, plan: BangBangPlan | None = None) -> Controller:

@@ -76,9 +76,9 @@ def _paper(scheme: str, bound: ArmBound | None):
     with the torque limits only (ṡ peaks at 4.2 1/s), and ``bound`` on the arm."""
     robot = _paper_robot()
     path = LinePath.between(np.zeros(2), np.full(2, math.pi / 4))
-    plan = plan_bang_bang(path, PAPER_M_HAT, robot.torque_min, robot.torque_max)
-    model = Diagonal(PAPER_M_HAT, path.a)
     limits = Limits.torque_only(robot.torque_min, robot.torque_max)
+    plan = plan_bang_bang(path, PAPER_M_HAT, limits)
+    model = Diagonal(PAPER_M_HAT, path.a)
     ctrl = SCHEMES[scheme](plan, Gains.paper(2), model, limits, arm_bound=bound)
     return robot, ctrl
 

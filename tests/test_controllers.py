@@ -51,7 +51,7 @@ GAINS = Gains(KP, KV, kpc=2500.0, kvc=100.0, alpha=5000.0)
 
 
 def _plan() -> BangBangPlan:
-    return plan_bang_bang(LinePath.between(START, GOAL), M_HAT, TMIN, TMAX)
+    return plan_bang_bang(LinePath.between(START, GOAL), M_HAT, Limits.torque_only(TMIN, TMAX))
 
 
 def _ctrl(scheme: str, plan: BangBangPlan | None = None) -> Controller:
@@ -334,7 +334,7 @@ def test_time_scaling_with_inactive_limits_keeps_c_at_one(paper_robot: Robot) ->
     eq. (22): the run equals plain tracking's."""
     path = LinePath.between(np.zeros(2), np.full(2, math.pi / 4))
     m_hat = np.array([2.0, 0.1])
-    slow = plan_bang_bang(path, m_hat, -np.array([4.5, 0.4]), np.array([4.5, 0.4]))
+    slow = plan_bang_bang(path, m_hat, Limits.torque_only(-np.array([4.5, 0.4]), [4.5, 0.4]))
     big = np.full(2, 1e5)
     runs = {}
     for cls in (TimeScalingController, TrackingController):

@@ -183,7 +183,9 @@ def test_default_duration_and_progress(paper_robot: Robot) -> None:
     assert seen == {"tracking": 1.0, "time_scaling": 1.0}
     assert report.results["tracking"].duration == pytest.approx(1.0)
     path = LinePath.between(np.zeros(2), GOAL)
-    slow = plan_bang_bang(path, np.array([2.0, 0.1]), -np.array([0.5, 0.05]), np.array([0.5, 0.05]))
+    slow = plan_bang_bang(
+        path, np.array([2.0, 0.1]), Limits.torque_only([-0.5, -0.05], [0.5, 0.05])
+    )
     assert slow.duration > 0.4
     assert default_duration(slow) == pytest.approx(2.5 * slow.duration)
 

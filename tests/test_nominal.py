@@ -48,7 +48,8 @@ def _setup(name: str, robot: Robot) -> tuple[BangBangPlan, np.ndarray, Gains]:
     else:
         m_hat = estimate_nominal_inertia(robot.mass_matrix, path)
         gains = Gains.from_bandwidth(m_hat)
-    return plan_bang_bang(path, m_hat, robot.torque_min, robot.torque_max), m_hat, gains
+    limits = Limits.torque_only(robot.torque_min, robot.torque_max)
+    return plan_bang_bang(path, m_hat, limits), m_hat, gains
 
 
 def _model_terms(

@@ -41,7 +41,7 @@ ASYM_TMAX = np.array([30.0, 2.0])
 
 def _asym_plan() -> BangBangPlan:
     path = LinePath.between(ASYM_START, ASYM_GOAL)
-    return plan_bang_bang(path, ASYM_M_HAT, ASYM_TMIN, ASYM_TMAX)
+    return plan_bang_bang(path, ASYM_M_HAT, Limits.torque_only(ASYM_TMIN, ASYM_TMAX))
 
 
 def _feasible(x: float, k: np.ndarray, tmin: np.ndarray, tmax: np.ndarray) -> bool:
@@ -192,7 +192,7 @@ def test_asymmetric_limits_minimum_time_matches_linear_program(
     the LP's velocity peak sits at t_s. Also checks t_f = sqrt(2 L (1/A + 1/|D|)) derived
     from L = ṡ_s²/(2A) + ṡ_s²/(2|D|), t_f = ṡ_s/A + ṡ_s/|D|."""
     path = LinePath.between(ASYM_START, ASYM_GOAL)
-    plan = plan_bang_bang(path, ASYM_M_HAT, tmin, tmax)
+    plan = plan_bang_bang(path, ASYM_M_HAT, Limits.torque_only(tmin, tmax))
     A, D, L = plan.sdd_max, plan.sdd_min, path.length
     assert abs(plan.t_switch - plan.duration / 2) > 0.02 * plan.duration
     assert plan.duration == pytest.approx(math.sqrt(2 * L * (1 / A + 1 / -D)), rel=1e-12)
@@ -288,8 +288,7 @@ def test_non_moving_joint_puts_no_bound_on_sdd() -> None:
     p3 = plan_bang_bang(
         three,
         np.array([1.0, 1e6, 0.5]),
-        np.array([-5.0, -1e-6, -1.5]),
-        np.array([30.0, 1e-6, 2.0]),
+        Limits.torque_only(np.array([-5.0, -1e-6, -1.5]), np.array([30.0, 1e-6, 2.0])),
     )
     p2 = _asym_plan()
     assert (p3.sdd_min, p3.sdd_max) == pytest.approx((p2.sdd_min, p2.sdd_max), rel=1e-15)
@@ -302,7 +301,7 @@ def test_non_moving_joint_puts_no_bound_on_sdd() -> None:
 def test_zero_length_motion_has_zero_duration_and_holds_start() -> None:
     """start == goal: t_f = t_s = 0, and at any time s = s0, ṡ = s̈ = 0, q = start at rest."""
     q = np.array([0.3, -0.4])
-    plan = plan_bang_bang(LinePath.between(q, q), np.ones(2), -np.ones(2), np.ones(2))
+    plan = plan_bang_bang(LinePath.between(q, q), np.ones(2), Limits.torque_only(-1.0, np.ones(2)))
     assert plan.duration == 0.0 and plan.t_switch == 0.0
     t = np.array([-1.0, 0.0, 0.5, 3.0])
     s, sd, sdd = plan.at_time(t)
@@ -392,7 +391,34 @@ def test_bad_nominal_inertia_raises_settings_error(m_hat: list[float]) -> None:
     """m̂ must be positive, finite and of shape (n,)."""
     path = LinePath.between(np.zeros(2), np.ones(2))
     with pytest.raises(SettingsError, match="nominal_inertia"):
-        plan_bang_bang(path, np.array(m_hat), -np.ones(2), np.ones(2))
+        plan_bang_bang(path, np.array(m_hat), Limits.torque_only(-1.0, np.ones(2)))
+
+
+def test_limits_argument_takes_a_limits_and_the_old_arrays_with_a_warning() -> None:
+    """plan_bang_bang(path, m_hat, limits): the form the README showed before, (τ^min, τ^max)
+    with or without the joint names after them, gives the plan of
+    Limits.torque_only(τ^min, τ^max) bit for bit, with a DeprecationWarning naming
+    Limits.torque_only; one array alone, or a Limits with arrays after it, is refused with a
+    one-line SettingsError naming limits."""
+    path = LinePath.between(ASYM_START, ASYM_GOAL)
+    new = plan_bang_bang(path, ASYM_M_HAT, Limits.torque_only(ASYM_TMIN, ASYM_TMAX))
+    names = ("shoulder", "elbow")
+    for old_args in ((ASYM_TMIN, ASYM_TMAX), (ASYM_TMIN, ASYM_TMAX, names)):
+        with pytest.warns(DeprecationWarning, match=r"Limits\.torque_only"):
+            old = plan_bang_bang(path, ASYM_M_HAT, *old_args)
+        for name in ("sdd_max", "sdd_min", "t_switch", "duration", "s_switch", "sd_switch"):
+            assert getattr(old, name) == getattr(new, name), name
+        np.testing.assert_array_equal(old.torque_min, ASYM_TMIN)
+        np.testing.assert_array_equal(old.torque_max, ASYM_TMAX)
+    assert old.limits is not None and old.limits.joint_names == names
+    with pytest.warns(DeprecationWarning), pytest.raises(InfeasibleError, match="elbow"):
+        plan_bang_bang(path, ASYM_M_HAT, ASYM_TMIN, [30.0, -1.0], joint_names=names)
+    for bad in ((ASYM_TMIN,), (Limits.torque_only(ASYM_TMIN, ASYM_TMAX), ASYM_TMAX)):
+        with pytest.raises(SettingsError, match="limits") as info:
+            plan_bang_bang(path, ASYM_M_HAT, *bad)
+        assert "\n" not in str(info.value)
+    with pytest.raises(SettingsError, match=r"Limits\.torque_only"):
+        plan_bang_bang(path, ASYM_M_HAT, ASYM_TMIN)
 
 
 def test_limits_not_straddling_zero_raise_infeasible_naming_joint() -> None:
@@ -403,11 +429,10 @@ def test_limits_not_straddling_zero_raise_infeasible_naming_joint() -> None:
         plan_bang_bang(
             LinePath.between(np.zeros(2), np.ones(2)),
             np.ones(2),
-            np.array([-1.0, 0.5]),
-            np.array([1.0, 2.0]),
+            Limits.torque_only(np.array([-1.0, 0.5]), np.array([1.0, 2.0])),
             joint_names=("shoulder", "elbow"),
         )
-    plan = plan_bang_bang(path, np.ones(2), np.array([-1.0, 0.5]), np.array([1.0, 2.0]))
+    plan = plan_bang_bang(path, np.ones(2), Limits.torque_only([-1.0, 0.5], [1.0, 2.0]))
     assert plan.duration > 0
 
 
@@ -683,7 +708,7 @@ def test_phase_plane_on_constant_limits_is_the_closed_form() -> None:
 
     path = LinePath.between(ASYM_START, ASYM_GOAL)
     G0 = np.array([1.0, -0.3])
-    closed = plan_bang_bang(path, ASYM_M_HAT, ASYM_TMIN - G0, ASYM_TMAX - G0)
+    closed = plan_bang_bang(path, ASYM_M_HAT, Limits.torque_only(ASYM_TMIN - G0, ASYM_TMAX - G0))
     nodes, dsdxi = phase_plane.grid(path.s0, path.sf, 1000)
     G = np.broadcast_to(G0, (nodes.size, 2))
     zero = np.zeros(G.shape)

@@ -60,12 +60,13 @@ class OpenLoop(Controller):
 
 def open_loop(robot: Robot, q0: np.ndarray, tau: Callable[[float], np.ndarray]) -> OpenLoop:
     path = LinePath.between(q0, q0)
-    plan = plan_bang_bang(path, np.ones(robot.n), robot.torque_min, robot.torque_max)
+    limits = Limits.torque_only(robot.torque_min, robot.torque_max)
+    plan = plan_bang_bang(path, np.ones(robot.n), limits)
     ctrl = OpenLoop(
         plan,
         Gains(np.ones(robot.n), np.ones(robot.n)),
         Diagonal(np.ones(robot.n), path.a),
-        Limits.torque_only(robot.torque_min, robot.torque_max),
+        limits,
     )
     ctrl.torque_of_time = tau
     return ctrl

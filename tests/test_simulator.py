@@ -64,12 +64,13 @@ class NaNTorque(ZeroTorque):
 
 def _zero_ctrl(robot: Robot, cls: type[ZeroTorque] = ZeroTorque) -> ZeroTorque:
     path = LinePath.between(np.zeros(robot.n), np.zeros(robot.n))
-    plan = plan_bang_bang(path, np.ones(robot.n), robot.torque_min, robot.torque_max)
+    limits = Limits.torque_only(robot.torque_min, robot.torque_max)
+    plan = plan_bang_bang(path, np.ones(robot.n), limits)
     return cls(
         plan,
         Gains(np.ones(robot.n), np.ones(robot.n)),
         Diagonal(np.ones(robot.n), path.a),
-        Limits.torque_only(robot.torque_min, robot.torque_max),
+        limits,
     )
 
 
@@ -205,14 +206,13 @@ def test_zero_length_motion_holds_the_start(paper_robot: Robot) -> None:
     at rest exactly, with zero torque, and c ≡ 1."""
     for scheme, cls in SCHEMES.items():
         path = LinePath.between(np.zeros(2), np.zeros(2))
-        plan = plan_bang_bang(
-            path, np.array([2.0, 0.1]), paper_robot.torque_min, paper_robot.torque_max
-        )
+        limits = Limits.torque_only(paper_robot.torque_min, paper_robot.torque_max)
+        plan = plan_bang_bang(path, np.array([2.0, 0.1]), limits)
         ctrl = cls(
             plan,
             Gains.paper(2),
             Diagonal(np.array([2.0, 0.1]), path.a),
-            Limits.torque_only(paper_robot.torque_min, paper_robot.torque_max),
+            limits,
         )
         r = simulate(paper_robot, ctrl, 0.1, dt=2e-4)
         np.testing.assert_array_equal(r.q, 0.0, err_msg=scheme)

@@ -31,8 +31,10 @@ with ṡ_s = ṡ_max (the coast length is ≥ 0 exactly when the bang–bang pea
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -220,8 +222,8 @@ def _finite_or_none(x: float) -> float | None:
 def plan_bang_bang(
     path: LinePath,
     m_hat: np.ndarray,
-    torque_min: np.ndarray | Limits,
-    torque_max: np.ndarray | None = None,
+    limits: Limits,
+    *arrays: Any,
     joint_names: tuple[str, ...] | None = None,
 ) -> BangBangPlan:
     """The time-optimal s(t) of eqs. (12)–(20) for the nominal model (4) on ``path``, with the
@@ -230,25 +232,24 @@ def plan_bang_bang(
     Args:
         path: the straight path, eq. (5).
         m_hat: nominal inertias m̂ [kg m^2 or kg], shape (n,), positive.
-        torque_min: a :class:`~timescale.plan.limits.Limits` (torque, velocity and
-            acceleration limits), or τ^min < 0 [N m], shape (n,), with ``torque_max``: then
-            torque limits alone (the paper's case).
-        torque_max: τ^max > 0 [N m], shape (n,), when ``torque_min`` is an array.
+        limits: the torque, velocity and acceleration limits; torque limits alone (the paper's
+            case) are ``Limits.torque_only(tau_min, tau_max)``.
         joint_names: for error messages (default: the limits' names).
 
+    The form the README showed before, ``plan_bang_bang(path, m_hat, tau_min, tau_max)``
+    (τ^min < 0, τ^max > 0 [N m], shape (n,); optionally the joint names after them), still
+    gives the same plan, with a :class:`DeprecationWarning` naming ``Limits.torque_only``.
+
     Raises:
-        SettingsError: a non-positive or non-finite m̂.
+        SettingsError: a non-positive or non-finite m̂; ``limits`` that are neither a
+            :class:`~timescale.plan.limits.Limits` nor the two arrays of the old form.
         InfeasibleError: a moving joint whose limits do not straddle zero.
     """
     n = path.n
-    if isinstance(torque_min, Limits):
-        limits = torque_min
-        if limits.n != n:
-            raise SettingsError("limits", limits.n, f"expected limits for {n} joints")
-    else:
-        if torque_max is None:
-            raise SettingsError("torque_max", None, "give torque_max with torque_min")
-        limits = Limits.torque_only(torque_min, torque_max, tuple(joint_names or ()))
+    if not isinstance(limits, Limits) or arrays:
+        limits, joint_names = _torque_arrays(limits, arrays, joint_names)
+    if limits.n != n:
+        raise SettingsError("limits", limits.n, f"expected limits for {n} joints")
     names = joint_names or limits.joint_names
     m_hat = np.asarray(m_hat, dtype=float).reshape(-1)
     tmin = limits.torque_min.copy()
@@ -288,6 +289,36 @@ def plan_bang_bang(
     return BangBangPlan(
         path, m_hat, tmin, tmax, sdd_max, sdd_min, t_s, t_f, s_s, sd_s, t_c, sd_cap, limits
     )
+
+
+def _torque_arrays(
+    torque_min: Any, rest: tuple[Any, ...], joint_names: tuple[str, ...] | None
+) -> tuple[Limits, tuple[str, ...] | None]:
+    """The old call ``plan_bang_bang(path, m_hat, tau_min, tau_max[, joint_names])`` as
+    ``Limits.torque_only(tau_min, tau_max)`` and the names, with a DeprecationWarning; a
+    ``limits`` that is not a Limits otherwise, or a Limits with arrays after it, is refused
+    with a one-line SettingsError (before anything reads it)."""
+    if isinstance(torque_min, Limits):
+        raise SettingsError(
+            "limits",
+            f"a Limits and {len(rest)} more",
+            "a Limits holds the torque limits: give it alone",
+        )
+    if len(rest) not in (1, 2) or (len(rest) == 2 and joint_names is not None):
+        shown = torque_min.tolist() if isinstance(torque_min, np.ndarray) else torque_min
+        raise SettingsError(
+            "limits",
+            shown,
+            "expected a Limits (torque limits alone: Limits.torque_only(tau_min, tau_max))",
+        )
+    warnings.warn(
+        "plan_bang_bang(path, m_hat, tau_min, tau_max) is deprecated: pass "
+        "Limits.torque_only(tau_min, tau_max) as its limits",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    names = tuple(rest[1]) if len(rest) == 2 else joint_names
+    return Limits.torque_only(torque_min, rest[0], tuple(names or ())), names
 
 
 def estimate_nominal_inertia(

@@ -137,6 +137,7 @@ def cost_row(
     from timescale.experiment import make_controller, prepare
     from timescale.model.nominal import make_model
     from timescale.plan.bang_bang import plan_bang_bang
+    from timescale.plan.limits import Limits
     from timescale.sim.simulator import simulate
 
     rounds = 41 if quick else 201
@@ -237,11 +238,12 @@ def cost_row(
     path, names = plan.path, robot.joint_names
     assert isinstance(path, LinePath)  # the cost study's tasks are lines
     tmin, tmax = robot.torque_min, robot.torque_max
-    limits = plan.limits or tmin  # the task's limits (toppra gets the same: torque and velocity)
+    # the task's limits (toppra gets the same: torque and velocity)
+    limits = plan.limits or Limits.torque_only(tmin, tmax, names)
 
     def plan_batch() -> None:
         for _ in range(4):
-            plan_bang_bang(path, m_hat, limits, tmax, names)
+            plan_bang_bang(path, m_hat, limits, joint_names=names)
 
     batches["planner"] = (plan_batch, 4)
     if progress is not None:
