@@ -20,7 +20,7 @@ import pytest
 
 from timescale.control import SCHEMES, Controller, Gains
 from timescale.exceptions import RobotLoadError, UnknownRobotError
-from timescale.experiment import Report, run
+from timescale.experiment import Report, Task, run
 from timescale.model.catalogue import load_robot
 from timescale.model.nominal import Diagonal
 from timescale.model.robot import Robot
@@ -228,3 +228,29 @@ def paper_report() -> Report:
     """``run(paper_task())``: the Section 6 reproduction as the CLI runs it (all three schemes,
     dt = 1e-4 s, 1 s), once per session."""
     return run(paper_task(_paper_robot()))
+
+
+def _short_paper_task(robot: Robot, **change: Any) -> Task:
+    """The paper's task with the time-scaling scheme only, 0.4 s at dt = 2e-4 s, changed by ``change``."""
+    base: dict[str, Any] = {
+        "robot": robot,
+        "start": np.zeros(2),
+        "goal": PAPER_GOAL,
+        "schemes": ("time_scaling",),
+        "nominal_inertia": np.array([2.0, 0.1]),
+        "gains": Gains.paper(2),
+        "duration": 0.4,
+        "dt": 2e-4,
+    }
+    base.update(change)
+    # the paper's configuration (the defaults of Task are chosen on the arm matrix)
+    robot, start, goal = base.pop("robot"), base.pop("start"), base.pop("goal")
+    return Task.paper_defaults(robot, start, goal, **base)
+
+
+@pytest.fixture(scope="session")
+def short_task() -> Callable[..., Task]:
+    """``short_task(robot, **change)``: the paper's task (:meth:`Task.paper_defaults`, start 0,
+    goal (π/4, π/4), m̂ = (2, 0.1), gains (37)) with the time-scaling scheme only, 0.4 s at
+    dt = 2e-4 s, its fields changed by ``change``."""
+    return _short_paper_task
