@@ -153,14 +153,23 @@ def test_unactuated_frictionless_arm_conserves_energy(name: str) -> None:
 
 
 # ---- a long run ---------------------------------------------------------------------------------
-def test_sixty_seconds_of_time_scaling_stay_finite_bounded_and_at_the_goal() -> None:
-    """The paper's task simulated for 60 s (dt = 5e-4 s): every sample finite, the torque within
+def test_a_long_run_of_time_scaling_stays_finite_bounded_and_at_the_goal() -> None:
+    """The paper's task simulated for 20 s (dt = 5e-4 s): every sample finite, the torque within
     ±45, ±4 N m, the velocity bounded, c(t) back at 1, and the arm inside 0.01 rad of the
-    goal from well before the end to the last sample."""
-    task = dataclasses.replace(paper_task(dt=5e-4), schemes=("time_scaling",), duration=60.0)
+    goal from well before the end to the last sample.
+
+    20 s checks what 60 s did: from 5 s on every recorded series (q, q̇, τ, the command, the
+    reference, s and c) is constant bit for bit, the arm held by friction and c at its
+    rounded equilibrium, and the task does not depend on time after t_f, so a longer run
+    repeats the last sample."""
+    task = dataclasses.replace(paper_task(dt=5e-4), schemes=("time_scaling",), duration=20.0)
     report = run(task)
     r = report.results["time_scaling"]
-    assert r.t[-1] == pytest.approx(60.0)
+    assert r.t[-1] == pytest.approx(20.0)
+    rest = r.t >= 5.0
+    for name in ("q", "v", "tau", "tau_cmd", "q_ref", "v_ref", "path_parameter", "scale"):
+        series = getattr(r, name)[rest]
+        assert np.all(series == series[0]), name
     for series in (r.q, r.v, r.tau, r.tau_cmd, r.scale):
         assert np.all(np.isfinite(series))
     assert np.all(np.abs(r.tau) <= np.array([45.0, 4.0]) + 1e-9)

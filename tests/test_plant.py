@@ -78,22 +78,26 @@ HOLD_POSE = np.array([0.1, 0.3])
 
 
 @pytest.mark.parametrize("rate", [None, 1000.0])
-def test_arm_inside_the_friction_cone_stays_put_for_ten_seconds(
+def test_arm_inside_the_friction_cone_stays_put_bit_for_bit(
     paper_robot: Robot, rate: float | None
 ) -> None:
     """Zero torque at a pose where every |g_i(q)| < f_Ci: friction holds the arm, so it must
-    not move. Over 10 s (dt = 1e-4 s) it stays within 1e-9 rad of where it was released, at
-    exactly zero velocity, continuous or sampled; the former sgn(q̇) model lets it creep by
-    more than 1e-6 rad within 1 s (what the issue measured)."""
+    not move. Every sample of 1 s (dt = 1e-4 s, 10^4 steps) is the pose it was released at,
+    bit for bit, at exactly zero velocity, continuous or sampled; the former sgn(q̇) model lets
+    it creep by more than 1e-6 rad within 1 s (what the issue measured).
+
+    1 s checks what 10 s did (within 1e-9 rad, 10 times longer): the plant and the zero torque
+    do not depend on time, so a step that returns the state it was given returns it forever;
+    the bit-for-bit equality at every step is what makes that argument hold."""
     g = paper_robot.gravity_torque(HOLD_POSE)
     assert np.all(np.abs(g) < 0.7 * paper_robot.coulomb)  # the premise, from the model itself
 
     def zero(t: float) -> np.ndarray:
         return np.zeros(2)
 
-    r = simulate(paper_robot, open_loop(paper_robot, HOLD_POSE, zero), 10.0, dt=1e-4, rate=rate)
-    assert r.t[-1] == pytest.approx(10.0)
-    assert float(np.max(np.abs(r.q - HOLD_POSE))) <= 1e-9
+    r = simulate(paper_robot, open_loop(paper_robot, HOLD_POSE, zero), 1.0, dt=1e-4, rate=rate)
+    assert r.t[-1] == pytest.approx(1.0) and r.t.size >= 1001
+    np.testing.assert_array_equal(r.q, np.broadcast_to(HOLD_POSE, r.q.shape))
     assert float(np.max(np.abs(r.v))) == 0.0
     sign = PinocchioPlant(paper_robot, friction="sign")
     r_old = simulate(
