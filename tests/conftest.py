@@ -39,11 +39,12 @@ PAPER_DURATION = 1.0
 PAPER_GRAVITY = 9.8
 
 
-def warm_kernels() -> None:
-    """Run every compiled path once on the paper's arm (a few ms of motion): the continuous and
-    the sampled single run, with the paper's configuration and with the defaults (arrival
-    parts, diagonal+gravity), and the lockstep batch of all three schemes; Numba writes what
-    it compiles to its on-disk cache. Without Numba (or ``TIMESCALE_NUMBA=0``) nothing runs."""
+def warm_kernels(rates: tuple[float | None, ...] = (None, 1000.0)) -> None:
+    """Run every compiled path once on the paper's arm (a few ms of motion): the continuous
+    (rate None) and the sampled single run (``rates``), with the paper's configuration and
+    with the defaults (arrival parts, diagonal+gravity), and the lockstep batch of all three
+    schemes; Numba writes what it compiles to its on-disk cache. Without Numba (or
+    ``TIMESCALE_NUMBA=0``) nothing runs."""
     import dataclasses
 
     from timescale import jit
@@ -54,7 +55,7 @@ def warm_kernels() -> None:
         return
     robot = load_robot("two_link_direct_drive", geometry=False)
     start, goal = np.zeros(2), np.array([0.3, 0.2])
-    for rate in (None, 1000.0):
+    for rate in rates:
         for task in (
             Task(robot, start, goal, rate=rate),
             Task.paper_defaults(robot, start, goal, rate=rate),
@@ -79,9 +80,20 @@ def _xdist_controller(config: pytest.Config) -> bool:
 def pytest_configure(config: pytest.Config) -> None:
     """Compile the kernels in the controller before the xdist workers start, when the whole
     suite runs (plain ``pytest``: the test paths of pyproject.toml); a run of chosen files
-    leaves it to the workers, which mostly find the kernels cached already."""
+    leaves it to the workers, which mostly find the kernels cached already.
+
+    The sampled half compiles in a second process while the controller compiles the
+    continuous half: the workers have not started yet, so the second core is free (cold, one
+    process: 47 s of CPU; two: 32 and 26 s, the laws they share compiled by both; warm: 2 s).
+    Numba replaces its cache files atomically; if the second process fails, the workers
+    compile what it left out."""
     if _xdist_controller(config) and config.args_source == pytest.Config.ArgsSource.TESTPATHS:
-        warm_kernels()
+        import subprocess
+        import sys
+
+        sampled = subprocess.Popen([sys.executable, __file__, "sampled"])
+        warm_kernels((None,))
+        sampled.wait()
 
 
 #: (test module, module-scoped fixture) pairs whose fixture is a long run shared by the
@@ -95,9 +107,48 @@ SHARED_FIXTURES = {
 }
 
 
+#: The suite's longest tests (``--durations`` of a whole run, slowest first, file::test without
+#: parameters): they are collected first, so that under xdist (which hands the tests out in
+#: collection order, each worker a few at a time) they start early and the two workers finish
+#: together, instead of one of them running a 30 s page test alone at the end. A test missing
+#: from the list runs where it is collected; a stale name here costs nothing.
+SLOW_FIRST = (
+    "test_properties.py::test_time_scaling_reference_never_exceeds_a_velocity_limit",
+    "test_examples.py::test_viewer_media_renders_its_two_pictures",
+    "test_examples.py::test_page_sizes_prints_the_size_of_the_page_it_wrote",
+    "test_plant.py::test_issue_run_converges_and_joint_1_does_not_creep",
+    "test_batch.py::test_sweep_batches_equal_cells_run_one_by_one",
+    "test_matrix.py::test_z1_and_xarm7_arrive_with_the_defaults",
+    "test_viz.py::test_fragment_seeks_the_clock_of_the_readout",
+    "test_matrix.py::test_the_matrix_runs_the_generated_arms_as_their_own_group_and_prints_every_target",
+    "test_numerics.py::test_a_long_run_of_time_scaling_stays_finite_bounded_and_at_the_goal",
+    "test_paper.py::test_example_script_runs_into_the_given_folder",
+    "test_properties.py::test_time_scaling_respects_the_limits_and_stays_finite",
+    "test_properties.py::test_time_scaling_scale_stays_positive_and_reaches_the_goal",
+    "test_loop.py::test_retarget_mid_motion_continues_the_reference_and_arrives",
+    "test_viz.py::test_screenshot_shows_the_tool_path_and_the_waypoint_ghosts",
+    "test_viz.py::test_ghost_reads_as_a_ghost_once_the_arm_has_arrived",
+    "test_bench_arms_retarget.py::test_a_small_arm_arrives_at_its_new_goal_without_a_jump",
+    "test_viz.py::test_largest_arm_page_is_small_and_renders_three_arms",
+    "test_cli.py::test_run_along_a_blend_summarises_the_path",
+    "test_plots.py::test_legend_entries_are_distinct_and_name_the_accel_limit",
+    "test_moving_start.py::test_runs_start_at_the_arms_velocity_and_arrive_within_the_limits",
+    "test_paper.py::test_paper_command_prints_the_verdicts_and_what_the_optimum_is",
+    "test_viz.py::test_screenshot_follows_the_animation",
+    "test_examples.py::test_pick_and_place_plans_and_runs_through_five_waypoints",
+    "test_examples.py::test_mujoco_loop_arrives_in_every_loop",
+    "test_batch.py::test_batch_with_the_default_arrival_parts_equals_single_runs",
+    "test_plant.py::test_halving_the_step_changes_final_errors_by_under_1_percent",
+    "test_numerics.py::test_halving_the_step_changes_every_metric_by_less_than_2_percent",
+    "test_viz.py::test_live_viewer_in_chromium_shows_the_exported_scene",
+    "test_plant.py::test_arm_inside_the_friction_cone_stays_put_bit_for_bit",
+)
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Mark the users of :data:`SHARED_FIXTURES` with one xdist group per fixture (and per
-    parameter of a parametrized one: each parameter is its own run)."""
+    parameter of a parametrized one: each parameter is its own run); put the tests of
+    :data:`SLOW_FIRST` first, in its order (the others keep theirs)."""
     for item in items:
         module = item.path.name
         callspec = getattr(item, "callspec", None)
@@ -107,6 +158,14 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
                 # no "]" in the name: xdist ignores a group that a "]" follows (parameter ids)
                 group = f"{module}:{name}:{param}".replace("]", ")")
                 item.add_marker(pytest.mark.xdist_group(group))
+    rank = {name: i for i, name in enumerate(SLOW_FIRST)}
+    last = len(SLOW_FIRST)
+
+    # a stable sort: the same order in every worker, as xdist requires
+    def key(item: pytest.Item) -> int:
+        return rank.get(f"{item.path.name}::{getattr(item, 'originalname', item.name)}", last)
+
+    items.sort(key=key)
 
 
 @cache
@@ -254,3 +313,7 @@ def short_task() -> Callable[..., Task]:
     goal (π/4, π/4), m̂ = (2, 0.1), gains (37)) with the time-scaling scheme only, 0.4 s at
     dt = 2e-4 s, its fields changed by ``change``."""
     return _short_paper_task
+
+
+if __name__ == "__main__":  # the second process of pytest_configure's warm-up
+    warm_kernels((1000.0,))
