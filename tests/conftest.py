@@ -100,10 +100,15 @@ def pytest_configure(config: pytest.Config) -> None:
 #: module's tests: under ``--dist loadgroup`` every test that uses it goes to one worker
 SHARED_FIXTURES = {
     ("test_bench.py", "quick"),
+    ("test_bench_arms_via.py", "small_run"),
     ("test_sweep.py", "small_rows"),
     ("test_simulator.py", "arm_report"),
     ("test_cli.py", "run_all_outputs"),
     ("test_cli.py", "all_schemes_page"),
+    ("test_cli.py", "via_run"),
+    ("test_cli_retarget.py", "retargeted"),
+    ("test_retarget.py", "continuous"),
+    ("test_viz.py", "ur5_page"),
 }
 
 
