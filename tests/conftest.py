@@ -2,10 +2,11 @@
 loaders for other arms that skip when example-robot-data does not provide them.
 
 Under pytest-xdist (``-n``, on by default in pyproject.toml) the controller process compiles
-the Numba kernels once before the workers start (:func:`warm_kernels`), so the workers load
-them from Numba's on-disk cache instead of each compiling them (about 25 s of CPU each in a
-fresh environment); and the tests that share an expensive module fixture are kept on one
-worker (:data:`SHARED_FIXTURES`), so that the fixture is built once.
+the Numba kernels once before the workers start (:func:`warm_kernels`, in two processes), so
+the workers load them from Numba's on-disk cache instead of each compiling them (47 s of CPU
+in a fresh environment); the tests that share an expensive module fixture are kept on one
+worker (:data:`SHARED_FIXTURES`), so that the fixture is built once; and the longest tests
+are handed out first (:data:`SLOW_FIRST`), so that the workers finish together.
 """
 
 from __future__ import annotations
@@ -152,8 +153,8 @@ SLOW_FIRST = (
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Mark the users of :data:`SHARED_FIXTURES` with one xdist group per fixture (and per
-    parameter of a parametrized one: each parameter is its own run); put the tests of
-    :data:`SLOW_FIRST` first, in its order (the others keep theirs)."""
+    parameter of a parametrized one: each parameter is its own run); in an xdist worker, put
+    the tests of :data:`SLOW_FIRST` first, in its order (the others keep theirs)."""
     for item in items:
         module = item.path.name
         callspec = getattr(item, "callspec", None)
@@ -163,6 +164,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
                 # no "]" in the name: xdist ignores a group that a "]" follows (parameter ids)
                 group = f"{module}:{name}:{param}".replace("]", ")")
                 item.add_marker(pytest.mark.xdist_group(group))
+    if not hasattr(config, "workerinput"):
+        # one process balances nothing, and a module's tests kept together share its fixtures
+        return
     rank = {name: i for i, name in enumerate(SLOW_FIRST)}
     last = len(SLOW_FIRST)
 
