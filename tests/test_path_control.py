@@ -106,12 +106,10 @@ def test_references_along_a_path_stay_within_the_joint_velocity_limits(ur5, rate
     σ̇_max at the path point a period on), and time scaling arrives. The plan's velocity cap
     holds between its grid nodes (optimum.velocity_cap): with the cap taken at the nodes only
     the plan ran at 1 + 4.3e-5 between two nodes of the arc here, and tracking's reference
-    with it. Sampled at 500 Hz, time scaling's reference reaches 1 + 3.7e-6 (held to 1e-5
-    here): at σ = 1.812, the sample after the next-sample bound (kernels.ts_kinematic) first
-    acted, 0.018 short of the arc's end, so not a step across a path break (those are split
-    in continuous mode: sim.common.PathBreaks); σ̇ there is 3.7e-6 above σ̇_max at its σ and
-    4e-6 above it at the σ the bound predicted a period on (which is 1.4e-7 off), so the
-    excess is the sampled bound's, not its σ prediction's; the plan itself is within 1e-9."""
+    with it. Sampled at 500 Hz, the next-sample bound takes σ̇_max at the path point the held
+    c̈ itself puts the next sample at (kernels.path_next_sample_interval): taken at the point
+    c̈ = 0 would give, 1.8e-6 short of it where the cap falls at 4.5 /s, time scaling's
+    reference reached 1 + 3.7e-6 at σ = 1.81, 0.018 before the arc's end."""
     task = Task(
         ur5,
         START,
@@ -125,8 +123,7 @@ def test_references_along_a_path_stay_within_the_joint_velocity_limits(ur5, rate
     vmax = 0.4 * ur5.velocity_max
     for name, res in rep.results.items():
         ratio = float(np.max(np.abs(res.v_ref) / vmax))
-        bound = 1e-5 if (name, rate) == ("time_scaling", 500.0) else 1e-9
-        assert ratio <= 1.0 + bound, (name, ratio)
+        assert ratio <= 1.0 + 1e-9, (name, ratio)
     assert rep.results["time_scaling"].arrived(task.goal_tol)
 
 
@@ -183,3 +180,47 @@ def test_time_scaling_along_a_path_keeps_the_plans_speed_where_it_is(ur5) -> Non
         assert zd[1] <= hi + 1e-9 * (1.0 + abs(hi))
         bound_hit += abs(zd[1] - hi) <= 1e-9 * (1.0 + abs(hi))
     assert bound_hit > 10  # the bound acts ahead of the plan
+
+
+def test_the_sampled_bound_meets_the_cap_at_the_next_samples_own_path_point(ur5) -> None:
+    """kernels.path_next_sample_interval: with c̈ held at its upper end over one period, the
+    next sample's σ and σ̇ (the zero-order hold's closed form c + ċ T + c̈ T²/2, ċ + c̈ T)
+    put the fastest joint's reference velocity |q_d,i′(σ(t+T))| σ̇(t+T) at its limit v_i to
+    1e-12, the path evaluated by BlendedPath itself; at the lower end at −v_i. Where the cap
+    falls along the arc, the bound taken at the C = 0 point (the old one) misses by over 1e-7."""
+    path = BlendedPath.through(np.array([START, VIA, GOAL]), 0.1)
+    P = path.packed()
+    n = 6
+    vlim = 0.4 * ur5.velocity_max
+    arc = int(np.flatnonzero(np.isfinite(path.radius))[0])
+    grid = np.linspace(path.bounds[arc], path.bounds[arc + 1], 401)
+
+    def cap(s: np.ndarray) -> np.ndarray:
+        return np.min(vlim / np.abs(np.atleast_2d(path(s, 1))), axis=1)
+
+    slope = np.gradient(cap(grid), grid)
+    k = int(np.argmin(slope))
+    assert slope[k] < -1.0  # the cap falls along the arc
+    PJ = np.zeros((K.J_ROWS + 2 * n, n))
+    PJ[K.J_VLIM] = vlim
+    PS = np.zeros(K.S_SIZE + P.size)
+    PS[K.S_POFF] = K.S_SIZE
+    PS[K.S_SIZE :] = P
+    T, c, cd = 2e-3, 0.999, 0.01
+    s1 = float(grid[k]) / (c + cd * T)
+    for sd1 in (0.9 * float(cap(grid[k])[0]), 0.95 * float(cap(grid[k])[0])):
+        lo, hi = K.path_next_sample_interval(PJ, PS, c, cd, s1, sd1, T, math.inf)
+        for C, sign in ((hi, 1.0), (lo, -1.0)):
+            sig1 = (c + cd * T + 0.5 * C * T * T) * s1
+            sigd1 = (cd + C * T) * s1 + (c + cd * T + 0.5 * C * T * T) * sd1
+            w = np.abs(path(sig1, 1)) * abs(sigd1) / vlim
+            assert math.copysign(1.0, sigd1) == sign
+            assert abs(float(np.max(w)) - 1.0) <= 1e-12, (sd1, sign, float(np.max(w)) - 1.0)
+        # the bound with the cap where C = 0 would put the sample (the sampled bound before):
+        # C > 0 carries the sample further, where the cap is lower
+        p = cd * s1 + (c + cd * T) * sd1
+        q = T * s1 + 0.5 * T * T * sd1
+        old = (float(cap((c + cd * T) * s1)[0]) - p) / q
+        sig1 = (c + cd * T + 0.5 * old * T * T) * s1
+        sigd1 = p + old * q
+        assert float(np.max(np.abs(path(sig1, 1)) * sigd1 / vlim)) - 1.0 > 1e-7

@@ -1202,6 +1202,75 @@ def next_sample_interval(
     return (-sd_max - p) / q, (sd_max - p) / q
 
 
+#: the fixed-point iterations of :func:`path_next_sample_interval` at most (each one a path point;
+#: the contraction factor is below 1e-2 on the arcs met so far, so three or four are enough)
+AHEAD_ITERATIONS = 8
+
+
+@njit
+def ahead_speed_cap(PJ: Any, PS: Any, sigma: float, cap_now: float) -> float:
+    """min(``cap_now``, σ̇_max(σ)) [1/s]: q_d, q_d′, q_d″ at path point ``sigma`` into rows J_QDA,
+    J_Q1A, J_Q2A and :func:`path_speed_cap` of them (the sampled bound's cap a period on)."""
+    path_point(PS[int(PS[S_POFF]) :], sigma, PJ[J_QDA], PJ[J_Q1A], PJ[J_Q2A])
+    return min(cap_now, path_speed_cap(PJ, J_Q1A))
+
+
+@njit
+def path_next_sample_interval(
+    PJ: Any, PS: Any, c: float, cd: float, s1: float, sd1: float, period: float, cap_now: float
+) -> tuple[float, float]:
+    """The held c̈ [1/s^2] that put the reference of the next sample within its joints'
+    velocity limits along a path: |q_d,i′(σ(t+T))| |σ̇(t+T)| ≤ v_i for every i.
+
+    Over the hold [t, t + T] with c̈ = C held (as :func:`next_sample_interval`),
+
+        σ̇(t+T) = P + C Q,                    P = ċ s_1 + (c + ċ T) ṡ_1,  Q = T s_1 + T² ṡ_1/2,
+        σ(t+T) = c(t+T) s_1 = σ_a + C R,     σ_a = (c + ċ T) s_1,         R = T² s_1/2,
+
+    so the cap the next sample meets, σ̇_max(σ(t+T)) = min_i v_i/|q_d,i′(σ(t+T))|, moves with C
+    too. Taken at σ_a alone (C = 0) it missed by σ̇_max′ C R: on the UR5's blend at 500 Hz,
+    C R = 1.8e-6 where σ̇_max falls at 4.5 /s along σ (joint 1 turning into the arc), and the
+    next sample's |q̇_d| came out 1 + 3.7e-6 above v. The exact condition, with the cap of the
+    sample's own point and, as before, not above the cap at the reference's σ now
+    (``cap_now``), is
+
+        −m(σ_a + C R) ≤ P + C Q ≤ m(σ_a + C R),   m(σ) = min(cap_now, σ̇_max(σ)).
+
+    Its upper end C* solves C = F(C) = (m(σ_a + C R) − P)/Q. F is a contraction: where joint i
+    binds, m′ = −m q_d,i″/q_d,i′ (m is Lipschitz where it switches joint), so
+    |F′| = R |m′|/Q ≤ (T/2) m |q_d,i″/q_d,i′| = half of the angle (in rad) that joint i's
+    direction q_d,i′ turns through in one period at σ̇ = m, below 1e-2 on the arcs met so far.
+    So g(C) = m(σ_a + C R) − P − C Q falls strictly (g′ ≤ R |m′| − Q < 0): the feasible C are
+    exactly C ≤ C*, and the iteration C_{k+1} = F(C_k) from C_0 = (m(σ_a) − P)/Q (the old,
+    C = 0 bound) converges to C* with the error shrinking by |F′| per step. It stops when a
+    step moves σ̇(t+T) by at most 1e-13 m, or after :data:`AHEAD_ITERATIONS`; then the next
+    sample's |q̇_d| is within m (1 + 1e-13 + rounding). The lower end is the same with −m.
+    On a straight segment q_d′ is constant, F is constant and C_1 = C_0: the old numbers bit
+    for bit (the line does not come here: :func:`next_sample_interval`). Returns (lo, hi)."""
+    p = cd * s1 + (c + cd * period) * sd1
+    q = period * s1 + 0.5 * period * period * sd1
+    r = 0.5 * period * period * s1
+    base = (c + cd * period) * s1
+    ends = (1.0, -1.0)
+    out_hi = 0.0
+    out_lo = 0.0
+    for side in ends:
+        m = ahead_speed_cap(PJ, PS, base, cap_now)
+        x = (side * m - p) / q
+        for _ in range(AHEAD_ITERATIONS):
+            m = ahead_speed_cap(PJ, PS, base + x * r, cap_now)
+            y = (side * m - p) / q
+            moved = abs(y - x) * q
+            x = y
+            if not moved > 1e-13 * m:
+                break
+        if side > 0.0:
+            out_hi = x
+        else:
+            out_lo = x
+    return out_lo, out_hi
+
+
 @njit
 def ts_kinematic(
     PJ: Any,
@@ -1220,9 +1289,9 @@ def ts_kinematic(
     sampled: σ̇ at the next sample under the mode the period will run in), which wins over
     both the torque interval and the σ̈ cap (the braking law's held A, c̈^min, c̈^max in PS).
     Along a path the σ̈ bounds are the joints' own (:func:`path_bounds`, q_d′ and q_d″ of this
-    ts_law's :func:`path_at`), mapped to c̈ = (σ̈ − γ)/s, and the sampled bound takes σ̇_max at
-    the path point the reference is at and at the one it will be at a period on
-    (:func:`path_speed_cap`)."""
+    ts_law's :func:`path_at`), mapped to c̈ = (σ̈ − γ)/s, and the sampled bound is
+    :func:`path_next_sample_interval`: σ̇_max at the path point the next sample is at under the
+    held c̈ itself (not above the one at the reference's σ now)."""
     gamma = 2.0 * cd * sd + c * sdd  # eq. (27)
     x = cdd
     cap = PS[S_SDDCAP]
@@ -1244,11 +1313,24 @@ def ts_kinematic(
             if x != before:
                 PS[S_VCLIPS] += 1.0
             return x
-        if sd_max < math.inf:  # sampled: σ̇_max here and a period on
+        if sd_max < math.inf:  # sampled: σ̇_max at the next sample's own path point
             s1, sd1 = sample_ahead(PS, t)
-            ahead = (c + cd * period) * s1
-            path_point(PS[int(PS[S_POFF]) :], ahead, PJ[J_QDA], PJ[J_Q1A], PJ[J_Q2A])
-            sd_max = min(path_speed_cap(PJ, J_Q1), path_speed_cap(PJ, J_Q1A))
+            cap_now = path_speed_cap(PJ, J_Q1)
+            n_lo, n_hi = path_next_sample_interval(PJ, PS, c, cd, s1, sd1, period, cap_now)
+            if x != cdd or kind == HELD:
+                return clip_into(x, n_lo, n_hi)
+            if kind == FREE:  # where would the flow put σ and σ̇ at t + T?
+                x1, cd1 = linear_flow(PS[S_KPC], PS[S_KVC], c - 1.0, cd, period)
+                c1 = 1.0 + x1
+            else:
+                c1, cd1 = braking_flow(PS, t, c, cd, period)
+            sigma_d1 = cd1 * s1 + c1 * sd1
+            m = ahead_speed_cap(PJ, PS, c1 * s1, cap_now)
+            if sigma_d1 > m:
+                x = n_hi
+            elif sigma_d1 < -m:
+                x = n_lo
+            return x
     elif cap < math.inf:
         x = clip_into(x, (-cap - gamma) / s, (cap - gamma) / s)
     if sd_max < math.inf:
