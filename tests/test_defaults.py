@@ -90,17 +90,20 @@ def test_short_plans_get_faster_velocity_bound_and_braking_law() -> None:
 
 
 def test_default_bandwidth_is_capped_for_the_decoupled_models_only() -> None:
-    """motion_omega: ω = max(40, min(1000, 20/t_f)) rad/s for the decoupled models, whose
-    tracking errors saturate a joint above 1000 rad/s; max(40, 20/t_f) for the full model,
-    whose feedforward leaves the loop little to correct. The same below t_f = 20 ms."""
-    from timescale.experiment import motion_omega
+    """motion_omega: ω = max(100, min(1000, 66.4/t_f)) rad/s for the decoupled models, whose
+    tracking errors saturate a joint above 1000 rad/s; max(100, 66.4/t_f) for the full model,
+    whose feedforward leaves the loop little to correct. 66.4/t_f: the settle of a critically
+    damped loop from 100 δ into δ, (1 + ω t) e^{−ω t} = 0.01, takes a tenth of t_f."""
+    from timescale.experiment import MOTION_OMEGA_PERIODS, SETTLE_SHARE, motion_omega
 
+    x = MOTION_OMEGA_PERIODS * SETTLE_SHARE  # ω t of the settle
+    assert (1 + x) * math.exp(-x) == pytest.approx(0.01, rel=2e-3)
     for model in ("diagonal", "diagonal+gravity", "full"):
-        assert motion_omega(2.0, model) == 40.0
-        assert motion_omega(0.1, model) == pytest.approx(200.0)
-        assert motion_omega(0.02, model) == pytest.approx(1000.0)
-    assert motion_omega(2e-3, "diagonal+gravity") == 1000.0 == motion_omega(2e-3, "diagonal")
-    assert motion_omega(2e-3, "full") == pytest.approx(1e4)
+        assert motion_omega(2.0, model) == 100.0
+        assert motion_omega(0.332, model) == pytest.approx(200.0)
+        assert motion_omega(0.0664, model) == pytest.approx(1000.0)
+    assert motion_omega(6.64e-3, "diagonal+gravity") == 1000.0 == motion_omega(2e-3, "diagonal")
+    assert motion_omega(6.64e-3, "full") == pytest.approx(1e4)
 
 
 def _panda_case() -> tuple[Robot, np.ndarray, np.ndarray]:
@@ -128,12 +131,58 @@ def _zoh_radius(
     return float(np.max(np.abs(np.linalg.eigvals(phi - gam @ k))))
 
 
+def _critically_damped_into_band(e0: float, v0: float, omega: float, band: float) -> float:
+    """When the critically damped e(t) = (e_0 + (ė_0 + ω e_0) t) e^{−ω t} (e_0 [rad], ė_0
+    [rad/s], ω [rad/s]) enters |e| ≤ band for good [s] (0 if it never leaves it)."""
+    t = np.linspace(0.0, 40.0 / omega, 200_001)
+    e = (e0 + (v0 + omega * e0) * t) * np.exp(-omega * t)
+    outside = np.flatnonzero(np.abs(e) > band)
+    return 0.0 if outside.size == 0 else float(t[min(outside[-1] + 1, t.size - 1)])
+
+
+def _settle_task(name: str) -> Task:
+    """UR5's standard case (studies.arrival), or matrix pair 1 of ur3_gripper (seed 11,
+    log-uniform: a 33 % motion that ends 1.9e-2 rad behind its arrived reference)."""
+    from timescale.studies.arrival import standard_cases
+    from timescale.studies.bench.arms import draw_pairs, pair_task
+
+    if name == "ur5":
+        case = next(c for c in standard_cases() if c.name == name)
+        return Task(case.robot(), case.start, case.goal, goal_tol=1e-3, stop_at_rest=True)
+    pair = [p for p in draw_pairs(name, 2, 11, "loguniform") if p.refused is None][1]
+    return pair_task(pair, "defaults", ("time_scaling",))
+
+
+@pytest.mark.parametrize("name", ["ur5", "ur3_gripper"])
+def test_the_settle_after_t_f_is_the_critically_damped_loop_at_omega(name: str) -> None:
+    """The defaults' time into the 1e-3 band after t_f is the settle of each joint's nominal
+    loop, critically damped at its ω_i = sqrt(k_p,i / m̂_i): from the arm's error and velocity
+    at t_f, the closed form e(t) = (e_0 + (ė_0 + ω e_0) t) e^{−ω t} enters the band within 20 %
+    (+ 1 ms) of the measured time (time scaling, the reference arrived at t_f: c = 1; the
+    coupled arm's M_ii ≤ m̂ makes its loop no slower than the nominal one). A slow mode after
+    t_f (friction creep, integral windup, c still moving, a joint at a torque limit) would
+    take longer. This is what sets the defaults' bandwidth (experiment.motion_omega)."""
+    rep = run(_settle_task(name))
+    res, t_f = rep.results["time_scaling"], rep.plan.duration
+    k = int(np.searchsorted(res.t, t_f))
+    assert res.scale[k] == pytest.approx(1.0, abs=1e-4)
+    e0, v0 = (res.q - res.goal)[k], res.v[k]
+    omega = np.sqrt(rep.gains.kp / rep.nominal_inertia)
+    predicted = max(
+        _critically_damped_into_band(e0[i], v0[i], omega[i], 1e-3) for i in range(omega.size)
+    )
+    measured = rep.summary["schemes"]["time_scaling"]["time_to_goal_at"]["0.001"] - t_f
+    assert measured <= 1.2 * predicted + 1e-3
+
+
 def test_sampled_default_gains_keep_the_held_loop_stable_at_the_goal() -> None:
     """At 1 kHz the default gains keep the coupled arm's zero-order-hold PD loop stable at the
     Panda's standard goal (spectral radius < 1, exact discretisation by scipy's expm, M(q) of
     the URDF, not m̂), where the continuous defaults' gains are unstable (joints 1 and 3 nearly
-    aligned). Only the light joints are slowed, to ω_i m̂_i (M⁻¹)_ii T ≤ 0.5; an arm whose held
-    loop is stable at its goal (UR5's standard case) keeps the continuous gains."""
+    aligned). Only the light joints are slowed, to ω_i m̂_i (M⁻¹)_ii T ≤ 0.5 κ with one κ of
+    1, 0.8, 0.8², … for all (the search of experiment.sampled_gains): every joint past that is
+    slowed to it, every other keeps its continuous gains; an arm whose held loop is stable at
+    its goal (UR5's standard case) keeps the continuous gains."""
     robot, start, goal = _panda_case()
     _, m_hat, sampled = prepare(Task(robot, start, goal, rate=1000.0))
     _, _, continuous = prepare(Task(robot, start, goal))
@@ -144,7 +193,12 @@ def test_sampled_default_gains_keep_the_held_loop_stable_at_the_goal() -> None:
     rho = np.maximum(1.0, m_hat * np.diag(np.linalg.inv(robot.mass_matrix(goal))))
     assert np.all(omega * rho * period <= 0.5 * (1 + 1e-12))
     slowed = sampled.kp < continuous.kp * (1 - 1e-12)
-    assert slowed[0] and slowed[2] and not np.any(slowed[[1, 3, 4, 5, 6]])
+    assert slowed[0] and slowed[2]  # the aligned pair
+    kappa = omega[slowed] * rho[slowed] * period / 0.5
+    assert kappa == pytest.approx(np.full(kappa.size, kappa[0]))
+    assert np.log(kappa[0]) / np.log(0.8) == pytest.approx(round(np.log(kappa[0]) / np.log(0.8)))
+    omega_c = np.sqrt(continuous.kp / m_hat)
+    assert np.array_equal(slowed, omega_c * rho * period > 0.5 * kappa[0] * (1 + 1e-12))
     from timescale.studies.arrival import standard_cases
 
     ur5 = next(c for c in standard_cases() if c.name == "ur5")

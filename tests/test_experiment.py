@@ -152,24 +152,30 @@ def test_default_nominal_inertia_and_gains(paper_robot: Robot) -> None:
 def test_default_gains_follow_inertia_and_friction(paper_robot: Robot) -> None:
     """The default "arm" rule (Gains.for_arm) on the paper's arm, recomputed from the Appendix's
     closed forms: k_p,i = max(m̂_i ω², min(f_Ci / (0.5 goal_tol), τ_i^hold / goal_tol)) with
-    τ_i^hold = τ_i^max − max_path |g_i| − f_Ci (symmetric limits) and ω = max(40, 20 / t_f) for
-    the t_f of the plan under the URDF's own limits; the actuator cap binds
-    on both joints (8.50e3 and 4.75e2 N m/rad, above m̂ ω²) since the Coulomb floor 1.5e4 and
-    3.4e3 N m/rad would saturate a goal-band error; k_v = 2 sqrt(k_p m̂) (critical damping)."""
+    τ_i^hold = τ_i^max − max_path |g_i| − f_Ci (symmetric limits) and ω = max(100, min(1000,
+    66.4 / t_f)) for the t_f of the plan under the URDF's own limits (experiment.motion_omega);
+    the friction floor (1.5e4 and 3.4e3 N m/rad) is capped by the actuator (8.50e3 and 4.75e2
+    N m/rad, where a goal-band error would saturate the joint), and so is the bandwidth,
+    ω_i ≤ max(40, sqrt(τ_i^hold / (m̂_i δ))): the actuator decides on both joints of this 0.43 s
+    motion (ω = 158 rad/s would saturate them); k_v = 2 sqrt(k_p m̂) (critical damping)."""
     defaults = {"nominal_inertia": None, "gains": None, "gain_rule": "arm", "derived_limits": True}
     plan, m_hat, gains = prepare(_short_task(paper_robot, **defaults))
     ss = np.linspace(0.0, 1.0, 21)
     g = np.array([ref.gravity_torque(s * GOAL, paper_robot.gravity) for s in ss])
     hold = ref.TAU_MAX - np.abs(g).max(axis=0) - ref.FC
     own = plan_bang_bang(plan.path, m_hat, Limits.from_robot(paper_robot))  # no derived limits
-    omega = max(40.0, 20.0 / own.duration)
-    expected = np.maximum(m_hat * omega**2, np.minimum(ref.FC / 0.5e-3, hold / 1e-3))
+    omega = max(100.0, min(1000.0, 66.4 / own.duration))
+    linear = np.minimum(omega, np.maximum(40.0, np.sqrt(hold / (m_hat * 1e-3))))
+    capped = np.minimum(ref.FC / 0.5e-3, hold / 1e-3)
+    expected = np.maximum(m_hat * linear**2, capped)
     np.testing.assert_allclose(gains.kp, expected, rtol=1e-9)
     np.testing.assert_allclose(gains.kv, 2.0 * np.sqrt(expected * m_hat), rtol=1e-12)
-    assert np.all(gains.kp > m_hat * omega**2)  # friction and actuator, not the bandwidth, decide
+    np.testing.assert_allclose(gains.kp, hold / 1e-3, rtol=1e-9)  # the actuator decides
+    assert np.all(m_hat * omega**2 > gains.kp)
     # a looser band lowers the floor below the cap on joint 1: f_C1 / (0.5 · 0.01) = 1500 N m/rad
     loose = prepare(_short_task(paper_robot, **defaults, goal_tol=0.01))[2]
-    assert loose.kp[0] == pytest.approx(max(m_hat[0] * omega**2, ref.FC[0] / 0.005), rel=1e-12)
+    w1 = min(omega, max(40.0, math.sqrt(hold[0] / (m_hat[0] * 0.01))))
+    assert loose.kp[0] == pytest.approx(max(m_hat[0] * w1**2, ref.FC[0] / 0.005), rel=1e-12)
 
 
 def test_default_duration_and_progress(paper_robot: Robot) -> None:

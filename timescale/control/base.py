@@ -162,7 +162,13 @@ class Gains:
           RK4 step or the sampling rate, see :func:`timescale.experiment.prepare`); ω and ω_max
           may be per joint, shape (n,) (:func:`timescale.experiment.sampled_gains`);
         - k_v,i = 2 ζ sqrt(k_p,i m̂_i): every joint's nominal loop critically damped (ζ = 1) at
-          its own ω_i = sqrt(k_p,i / m̂_i).
+          its own ω_i = sqrt(k_p,i / m̂_i);
+        - the bandwidth itself is lowered where a goal-band error would saturate the joint,
+          ω_i ≤ max(40 rad/s, sqrt(τ_i^hold / (m̂_i δ))) (:data:`DEFAULT_OMEGA`: never below the
+          paper-era default): past it the loop near the goal is bang–bang. At ω = 158 rad/s on the
+          paper arm's 0.43 s motion (k_p,2 δ = 2.5 N m against τ_2^hold = 0.47 N m) a 1 kHz
+          loop held paused mid-path in a limit cycle at 0.42 rad/s; borinot_flying_arm_2, whose
+          gravity takes nearly all the torque, ran at 932 rad/s in a ±0.3 rad relay oscillation.
 
         Where the caps win (τ^hold / δ < f_C / (φ δ): an actuator weak against its friction),
         the arrival stage's friction compensation is what removes the dead band.
@@ -177,7 +183,8 @@ class Gains:
         m = np.asarray(m_hat, dtype=float)
         fc = np.broadcast_to(np.asarray(coulomb, dtype=float), m.shape)
         hold = np.broadcast_to(np.asarray(holding, dtype=float), m.shape)
-        base = m * omega**2
+        linear = np.sqrt(np.maximum(hold, 0.0) / (m * goal_tol))  # k_p δ = τ^hold
+        base = m * np.minimum(omega, np.maximum(DEFAULT_OMEGA, linear)) ** 2
         floor = fc / (band_share * goal_tol)
         cap = np.minimum(np.maximum(hold, 0.0) / goal_tol, m * omega_max**2)
         kp = np.maximum(base, np.minimum(floor, cap))

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from timescale.control import Gains
-from timescale.control.base import DEFAULT_OMEGA, PAPER_ALPHA, ArmBound
+from timescale.control.base import PAPER_ALPHA, ArmBound
 
 if TYPE_CHECKING:
     pass
@@ -354,21 +354,51 @@ def nominal_plan(
     return plan_line(path, m_hat, limits, torque_offset=offset, viscous=robot.viscous, grid=grid)
 
 
-#: ω t_f of :func:`motion_omega`: the loop's time constant is at most t_f / this
-MOTION_OMEGA_PERIODS = 20.0
-#: :func:`motion_omega` stays below this [rad/s]
+#: ω t of a critically damped loop's settle from 100 δ into δ: (1 + x) e^{−x} ≤ 0.01 at x = 6.64
+SETTLE_PERIODS = 6.64
+#: :func:`motion_omega` keeps that settle within this share of t_f ...
+SETTLE_SHARE = 0.1
+#: ... so ω t_f ≥ this (66.4)
+MOTION_OMEGA_PERIODS = SETTLE_PERIODS / SETTLE_SHARE
+#: :func:`motion_omega` stays below this [rad/s] (the decoupled models)
 MOTION_OMEGA_MAX = 1000.0
+#: :func:`motion_omega`'s floor [rad/s]: ω T = 0.1 at a robot's 1 kHz loop (T = 1 ms)
+MOTION_OMEGA_MIN = 100.0
 
 
 def motion_omega(t_final: float, model: str = DEFAULT_MODEL) -> float:
-    """The bandwidth ω [rad/s] of the default gains: max(40 rad/s, min(1000 rad/s, 20 / t_f))
+    """The bandwidth ω [rad/s] of the default gains: max(100 rad/s, min(1000 rad/s, 66 / t_f))
     with t_f [s] the nominal plan's duration under the task's own limits; for the ``full``
-    model max(40 rad/s, 20 / t_f) (:meth:`Gains.for_arm` still bounds it by the integration).
+    model max(100 rad/s, 66 / t_f) (:meth:`Gains.for_arm` still bounds it by the integration).
 
-    A critically damped loop takes ωt ≈ 7 to bring an error of 1e-2 rad into a 1e-3 band
-    ((1 + ωt) e^{−ωt} ≤ 0.1 needs ωt ≥ 3.9, ≤ 0.01 needs 6.6): at 40 rad/s that is 0.1–0.17 s,
-    nothing on a 2 s UR motion but twice the whole motion of a light arm (so101: t_f ≈ 0.2 s;
-    finger_edu, 1000 N m on 5e-3 kg m²: 2 ms). 20 / t_f keeps it within about a third of t_f.
+    What the arm does after t_f is the loop's settle. The reference has arrived (c = 1), and
+    the arm lags it by the tracking error the decoupled model leaves, e_f ≈ d / (m̂ ω²) with d
+    the torque it does not know (the coupling M_ij q̈_j, M_ii < m̂ on the braking joints). A
+    critically damped loop closes e_f to the band δ in x / ω, (1 + x) e^{−x} = δ / e_f:
+    x = 3.9 for e_f = 10 δ, 6.6 (:data:`SETTLE_PERIODS`) for 100 δ. Measured on 15 matrix
+    pairs (UR5, Panda, so101, ur3_gripper, gearbox_chain_5_seed2; seed 11, never in the
+    matrix) at the old ω = max(40, min(1000, 20 / t_f)): e_f = 2e-3 … 8e-2 rad at t_f, on the
+    wrist or the forearm, 0.1–0.2 s of exponential settle at 40 rad/s after plans within 1.00 –
+    1.12 × the optimum, so the settle was most of the 1.2–1.6 × of those runs. Both factors
+    fall with ω (e_f as 1/ω², the settle as ln(e_f / δ) / ω). Hence:
+
+    - **66 / t_f** (:data:`SETTLE_PERIODS` / :data:`SETTLE_SHARE`): the settle of an error of
+      100 δ, 6.6 / ω, is at most a tenth of the motion (it was a third at 20 / t_f);
+    - **the floor 100 rad/s** sets the settle of a long motion (66 ms at most, 6.6 / ω), where
+      a share of t_f would let the loop slow without limit. Nothing in the arm bounds ω there:
+      the PD on a mechanical arm is passive, stable at any gain in continuous time; RK4 takes
+      ω dt ≤ 1.39 (1.4e4 rad/s at 1e-4 s; :func:`auto_dt` shortens the step where the coupled
+      loop is faster, :func:`loop_rate`), and a controller held at a robot's 1 kHz keeps
+      ω T = 0.1, a fifth of the nominal joint's held bound ω T ≤ 0.5
+      (:data:`SAMPLED_OMEGA_PERIOD`), which leaves room for the light directions of the coupled
+      M (m̂_i (M⁻¹)_ii up to 5); past that, :func:`sampled_gains` lowers the joints that need
+      it. The following acceleration v_i ω_i / 3 (:func:`derived_limits`) rises with ω, so the
+      plan's cost of following, about 3 / ω on a velocity-limited motion, falls from 75 to 30 ms.
+      At 100 rad/s the same 15 pairs took a median 1.04 × the optimum (1.25 × before), with
+      the arm's largest velocity ratio unchanged (1.005 ×).
+      Per joint, :meth:`Gains.for_arm` keeps ω_i ≤ max(40, sqrt(τ_i^hold / (m̂_i δ))), where a
+      goal-band error takes the joint's holding torque.
+
     Above 1000 rad/s (finger_edu) every tracking error saturates the joint (k_p e > τ^max for
     e > τ^max / (m̂ ω²)), time scaling's c̈ interval empties and c falls (0.6 at 3000 rad/s):
     the arm arrived 34 × later than the optimum at 14000 rad/s, 6 × at 1000 rad/s. That is a
@@ -376,12 +406,12 @@ def motion_omega(t_final: float, model: str = DEFAULT_MODEL) -> float:
     leaves feedback only the model's small errors, and there the cap only slowed the last
     approach: on finger_edu's matrix pair 2 the arm lagged its arrived reference by 1e-3 rad at
     1000 rad/s and reached the band at 1.20 × the optimum, at 1.02 × with 20 / t_f = 2760
-    rad/s (no other arm of the matrix has t_f < 20 ms, where the two rules differ).
+    rad/s (no other arm of the matrix has t_f < 66 ms, where the two rules differ).
     """
     if not (math.isfinite(t_final) and t_final > 0):
-        return DEFAULT_OMEGA
+        return MOTION_OMEGA_MIN
     cap = math.inf if model == "full" else MOTION_OMEGA_MAX
-    return max(DEFAULT_OMEGA, min(cap, MOTION_OMEGA_PERIODS / t_final))
+    return max(MOTION_OMEGA_MIN, min(cap, MOTION_OMEGA_PERIODS / t_final))
 
 
 #: a default step resolves the nominal motion in at least this many steps
