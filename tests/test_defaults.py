@@ -15,6 +15,7 @@ and the statics k_p e = g − ĝ + f, |f| ≤ f_C, at rest.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import json
 import math
@@ -35,12 +36,13 @@ from timescale.control.arrival import (
 )
 from timescale.control.tracking import TrackingController
 from timescale.exceptions import SettingsError
-from timescale.experiment import Task, prepare, run
+from timescale.experiment import Task, arm_part, prepare, run, task_path
+from timescale.model.catalogue import load_robot
 from timescale.model.nominal import Diagonal
 from timescale.model.robot import Robot
 from timescale.plan.bang_bang import BangBangPlan
 from timescale.plan.limits import Limits
-from timescale.plan.path import LinePath
+from timescale.plan.path import JointPath, LinePath
 from timescale.sim.result import SimulationResult
 
 GOAL = np.array([math.pi / 4, math.pi / 4])
@@ -175,37 +177,81 @@ def test_the_settle_after_t_f_is_the_critically_damped_loop_at_omega(name: str) 
     assert measured <= 1.2 * predicted + 1e-3
 
 
-def test_sampled_default_gains_keep_the_held_loop_stable_at_the_goal() -> None:
-    """At 1 kHz the default gains keep the coupled arm's zero-order-hold PD loop stable at the
-    Panda's standard goal (spectral radius < 1, exact discretisation by scipy's expm, M(q) of
-    the URDF, not m̂), where the continuous defaults' gains are unstable (joints 1 and 3 nearly
-    aligned). Only the light joints are slowed, to ω_i m̂_i (M⁻¹)_ii T ≤ 0.5 κ with one κ of
-    1, 0.8, 0.8², … for all (the search of experiment.sampled_gains): every joint past that is
-    slowed to it, every other keeps its continuous gains; an arm whose held loop is stable at
-    its goal (UR5's standard case) keeps the continuous gains."""
-    robot, start, goal = _panda_case()
-    _, m_hat, sampled = prepare(Task(robot, start, goal, rate=1000.0))
+def _path_radii(
+    robot: Robot, path: JointPath, kp: np.ndarray, kv: np.ndarray, period: float, points: int
+) -> np.ndarray:
+    """_zoh_radius at ``points`` evenly spaced points of ``path``."""
+    ss = np.linspace(path.s0, path.sf, points)
+    return np.array([_zoh_radius(robot, path(s), kp, kv, period) for s in ss])
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_sampled_default_gains_keep_the_held_loop_stable_along_the_path(name: str) -> None:
+    """At 1 kHz the default gains keep the coupled arm's zero-order-hold PD loop stable
+    wherever on its path the arm may be held (a paused loop stops mid-path): spectral radius
+    < 1 at 129 points of the path (exact discretisation by scipy's expm, M(q) of the URDF,
+    not m̂; experiment.sampled_gains checks 65 with its own closed form), where the
+    continuous defaults' gains are unstable (the Panda's standard goal, joints 1 and 3 nearly
+    aligned; UR5's standard path, shoulder, elbow and wrist 1 on parallel axes, where the
+    paused example loop chattered at the sample rate). Only the light joints are slowed, to
+    ω_i r_i T ≤ 0.5 κ, r_i = max(1, max along the path of m̂_i (M⁻¹)_ii), with one κ of 1,
+    0.8, 0.8², … for all (the search of sampled_gains): every joint past that is slowed to
+    it, every other keeps its continuous gains."""
+    from timescale.studies.arrival import standard_cases
+
+    if name == "panda":
+        robot, start, goal = _panda_case()
+    else:
+        case = next(c for c in standard_cases() if c.name == name)
+        robot, start, goal = case.robot(), case.start, case.goal
+    plan, m_hat, sampled = prepare(Task(robot, start, goal, rate=1000.0))
     _, _, continuous = prepare(Task(robot, start, goal))
     period = 1e-3
-    assert _zoh_radius(robot, goal, continuous.kp, continuous.kv, period) > 1.05
-    assert _zoh_radius(robot, goal, sampled.kp, sampled.kv, period) < 1.0
+    assert np.max(_path_radii(robot, plan.path, continuous.kp, continuous.kv, period, 129)) > 1.05
+    assert np.max(_path_radii(robot, plan.path, sampled.kp, sampled.kv, period, 129)) < 1.0
     omega = np.sqrt(sampled.kp / m_hat)
-    rho = np.maximum(1.0, m_hat * np.diag(np.linalg.inv(robot.mass_matrix(goal))))
+    ss = np.linspace(plan.path.s0, plan.path.sf, 65)
+    rho = np.max(
+        [m_hat * np.diag(np.linalg.inv(robot.mass_matrix(plan.path(s)))) for s in ss], axis=0
+    )
+    rho = np.maximum(1.0, rho)
     assert np.all(omega * rho * period <= 0.5 * (1 + 1e-12))
     slowed = sampled.kp < continuous.kp * (1 - 1e-12)
-    assert slowed[0] and slowed[2]  # the aligned pair
+    assert np.any(slowed)
     kappa = omega[slowed] * rho[slowed] * period / 0.5
     assert kappa == pytest.approx(np.full(kappa.size, kappa[0]))
     assert np.log(kappa[0]) / np.log(0.8) == pytest.approx(round(np.log(kappa[0]) / np.log(0.8)))
     omega_c = np.sqrt(continuous.kp / m_hat)
     assert np.array_equal(slowed, omega_c * rho * period > 0.5 * kappa[0] * (1 + 1e-12))
-    from timescale.studies.arrival import standard_cases
+    if name == "panda":
+        assert slowed[0] and slowed[2]  # the aligned pair
 
-    ur5 = next(c for c in standard_cases() if c.name == "ur5")
-    arm = ur5.robot()
-    a = prepare(Task(arm, ur5.start, ur5.goal, rate=1000.0))[2]
-    b = prepare(Task(arm, ur5.start, ur5.goal))[2]
-    assert np.array_equal(a.kp, b.kp) and np.array_equal(a.kv, b.kv)
+
+def test_a_start_above_the_limits_follows_within_the_loops_linear_range() -> None:
+    """derived_limits' following acceleration from above a velocity limit, recomputed from its
+    closed form: α_i = v_i min(ω_i, τ_i^hold / (2 m̂_i Δv_i)) / 3 with Δv_i = |q̇₀,i| − v_i > 0
+    (the loop's damping k_v Δv within the torque left), v_i ω_i / 3 on the joints inside
+    their limits; at rest the same task's limits are v_i ω_i / 3 on every joint."""
+    from timescale.experiment.statics import holding_torque
+
+    robot = load_robot("ur5", geometry=False)
+    start = np.array([0.0, -1.2, 1.0, -1.0, -1.5, 0.0])
+    goal = np.array([0.8, -1.7, 1.0, -0.4, -1.1, -0.3])
+    vmax = 0.5 * robot.velocity_max
+    v0 = np.array([1.5, -0.5, 0.0, 0.0, 0.0, 0.0]) * vmax  # joint 0 at 1.5 × its limit
+    task = Task(robot, start, goal, start_velocity=v0, velocity_scale=0.5)
+    arm = arm_part(task, task_path(task))
+    omega = np.sqrt(arm.gains.kp / arm.m_hat)
+    hold = holding_torque(robot, task_path(task))
+    linear = hold[0] / (2.0 * arm.m_hat[0] * 0.5 * vmax[0])
+    assert linear < omega[0]  # the linear range decides on joint 0
+    expected = vmax * omega / 3.0
+    expected[0] = vmax[0] * linear / 3.0
+    np.testing.assert_allclose(arm.limits.accel_max, expected, rtol=1e-12)
+    at_rest = arm_part(dataclasses.replace(task, start_velocity=None), task_path(task))
+    np.testing.assert_allclose(
+        at_rest.limits.accel_max, vmax * np.sqrt(at_rest.gains.kp / at_rest.m_hat) / 3.0, rtol=1e-12
+    )
 
 
 def test_panda_standard_case_arrives_at_1khz_and_rests() -> None:

@@ -23,12 +23,19 @@ if TYPE_CHECKING:
 from timescale.exceptions import (
     SettingsError,
 )
-from timescale.experiment.statics import RK4_STABILITY, friction_speed, holding_torque, loop_rate
+from timescale.experiment.statics import (
+    LOOP_RATE_SAMPLES,
+    RK4_STABILITY,
+    friction_speed,
+    holding_torque,
+    loop_rate,
+)
 from timescale.experiment.task import (
     DEFAULT_DT,
     DEFAULT_MODEL,
     TaskSettings,
     start_speed,
+    start_velocity,
     task_limits,
 )
 from timescale.model.robot import Robot
@@ -83,45 +90,60 @@ def sampled_gains(
     m_hat: np.ndarray,
     rate: float | None,
     gains: Callable[[float | np.ndarray], Gains],
+    samples: int = LOOP_RATE_SAMPLES,
 ) -> Gains:
     """The default gains for a loop sampled at ``rate`` [Hz]: ``gains(ceiling)`` builds them
     with every joint's ω_i (and the cap of its friction floor, ω_max) at most ``ceiling``
     [rad/s], a float or shape (n,) (:meth:`Gains.for_arm`). Continuous (no rate), or where
-    the held loop at the goal is stable with ``gains(inf)`` (:func:`held_loop_radius`, M of the
-    URDF at the goal), those; else the ceiling ω_i ≤ κ 0.5 / (r_i T), T = 1/rate,
-    r_i = max(1, m̂_i (M⁻¹)_ii), with the largest κ of 1, 0.8, 0.8², … (:data:`SAMPLED_SHRINK`,
-    :data:`SAMPLED_TRIES`) that makes the loop stable (the last tried if none does). Joints with
+    the held loop is stable with ``gains(inf)`` at every one of ``samples`` points of the path
+    (:func:`held_loop_radius`, M(q) of the URDF there), those; else the ceiling
+    ω_i ≤ κ 0.5 / (r_i T), T = 1/rate, r_i = max(1, max along the path of m̂_i (M⁻¹)_ii),
+    with the largest κ of 1, 0.8, 0.8², … (:data:`SAMPLED_SHRINK`, :data:`SAMPLED_TRIES`) that
+    makes the loop stable at every point (the last tried if none does). Joints with
     r_i ω T ≤ 0.5 keep their gains at κ = 1.
 
     Why: the gains are set on the nominal joint, k_v,i = 2 m̂_i ω_i, but the velocity feedback
     on the true arm is q̈ = −M⁻¹ K_v q̇ + …, whose rates λ are the eigenvalues of K_v M⁻¹ (real,
-    ≥ 0). Held over a period a rate λ maps to z ≈ 1 − λ T, unstable past λ T = 2; the bound is
-    the nominal rule ω T ≤ :data:`SAMPLED_OMEGA_PERIOD` (r = 1) on the light direction of
-    each joint (1/(M⁻¹)_ii is the inertia a torque on joint i meets), and κ < 1 where two
-    light joints share one direction (their rates add). At the goal only, where the arm must
-    come to rest (a loop unstable there cannot settle), and only where needed: bounding by the
-    worst point of the line starved the gains of Panda pairs that pass near q_2 = 0 and
-    arrived without it, and Gershgorin's row sums Σ_j |(M⁻¹)_ij| in place of the search left
-    ω = 2.7 rad/s on a joint (a 500 Hz pair ending near q_4 = 0 that then stopped 0.43 rad
-    short).
-    The Panda's standard case (:func:`timescale.studies.arrival.standard_cases`) ends at
-    q_2 = −0.4, where joints 1 and 3 are nearly aligned (m̂_i (M⁻¹)_ii = 7.9 and 7.2): radius
+    ≥ 0). Held over a period a rate λ maps to z ≈ 1 − λ T, unstable past λ T = 2 (a real pole
+    leaving through −1: a period-2 oscillation at the sample rate); since λ_max ≥
+    max_i k_v,i (M⁻¹)_ii = 2 ω_i m̂_i (M⁻¹)_ii, the bound is the nominal rule
+    ω T ≤ :data:`SAMPLED_OMEGA_PERIOD` (r = 1) on the light direction of each joint
+    (1/(M⁻¹)_ii is the inertia a torque on joint i meets), and κ < 1 where two light joints
+    share one direction (their rates add).
+
+    **Along the path, not at the goal only.** The arm can be held anywhere on its path: a
+    paused loop (:meth:`LoopController.set_speed_factor` 0) stops mid-path and stays there, a
+    retarget starts from where it is. The same sampling as the continuous step's check
+    (:func:`loop_rate`, :data:`LOOP_RATE_SAMPLES` points). At the goal only it left UR5's
+    standard case, held at 1 kHz mid-path by ``examples/mujoco_loop.py`` with
+    ω = 145 rad/s, at radius 1.109 (0.926 at the goal): K_v M⁻¹ T had the eigenvalue 2.105
+    in the direction of the shoulder, elbow and wrist 1 (parallel axes), and the paused elbow
+    chattered at ±0.234 rad/s alternating every tick (7.5e-3 at the old 20 / t_f). The Panda's
+    standard case (:func:`timescale.studies.arrival.standard_cases`) ends at q_2 = −0.4, where
+    joints 1 and 3 are nearly aligned (m̂_i (M⁻¹)_ii = 7.9 and 7.2): at the goal only, radius
     1.16 at 1 kHz with ω = 73 rad/s, and joints 1 and 3 counter-rotated at the Nyquist rate
     (±0.47 rad/s, the torque saturating every other period) 2.1e-3 rad from the goal.
+    Gershgorin's row sums Σ_j |(M⁻¹)_ij| in place of the search left ω = 2.7 rad/s on a joint
+    (a 500 Hz pair ending near q_4 = 0 that then stopped 0.43 rad short).
     """
     first = gains(math.inf)
     if rate is None or not (math.isfinite(rate) and rate > 0):
         return first
-    mass = robot.mass_matrix(path.goal)
+    ss = np.linspace(path.s0, path.sf, samples) if path.length > 0 else [path.s0]
+    masses = [robot.mass_matrix(path(s)) for s in ss]
     period = 1.0 / rate
-    light = (
-        SAMPLED_OMEGA_PERIOD
-        * rate
-        / np.maximum(1.0, np.asarray(m_hat, dtype=float) * np.diag(np.linalg.inv(mass)))
-    )
+    m = np.asarray(m_hat, dtype=float)
+    r = np.ones(m.size)
+    for mass in masses:
+        r = np.maximum(r, m * np.diag(np.linalg.inv(mass)))
+    light = SAMPLED_OMEGA_PERIOD * rate / r
+
+    def stable(g: Gains) -> bool:
+        return all(held_loop_radius(mass, g.kp, g.kv, period) < 1.0 for mass in masses)
+
     chosen = first
     for k in range(SAMPLED_TRIES):
-        if held_loop_radius(mass, chosen.kp, chosen.kv, period) < 1.0:
+        if stable(chosen):
             break
         chosen = gains(SAMPLED_SHRINK**k * light)
     return chosen
@@ -217,7 +239,10 @@ def arm_part(task: TaskSettings, path: JointPath) -> ArmPart:
 
         gains = sampled_gains(robot, path, m_hat, task.rate, arm_gains)
     if task.derived_limits:  # the following acceleration only: no path in it
-        limits = derived_limits(limits, robot, path, m_hat, gains, task.model, False)
+        excess = np.maximum(np.abs(start_velocity(task)) - own.velocity_max, 0.0)
+        limits = derived_limits(
+            limits, robot, path, m_hat, gains, task.model, False, excess=excess, holding=hold
+        )
     tune = task.gains is None and task.gain_rule == "arm"
     return ArmPart(m_hat, gains, own, limits, tune)
 
@@ -252,6 +277,8 @@ def derived_limits(
     gains: Gains,
     model: str,
     with_friction_speed: bool = False,
+    excess: np.ndarray | None = None,
+    holding: np.ndarray | None = None,
 ) -> Limits:
     """The defaults' limits: the task's, tightened where the arm or its loop cannot do more.
 
@@ -276,6 +303,23 @@ def derived_limits(
       defaults' median time to the band went from 1.106 to 1.094 × the optimum on 12 pairs of
       six arms (seed 1), but the arm ran at up to 1.39 × v_max (so101, Dahl–Nielsen) and 8 of
       36 runs above 1.01 × instead of 3: the bound cannot undo a bang that outruns the loop.
+    - **From above a velocity limit** (``excess``: Δv_i = |q̇₀,i| − v_i > 0 at the start
+      [rad/s], shape (n,); ``holding``: τ_i^hold [N m] of :func:`holding_torque`): the ω_i of
+      the following acceleration is at most the loop's linear range, ω_i ≤ τ_i^hold /
+      (2 m̂_i Δv_i). The reference is brought to its cap within a few milliseconds (the
+      velocity barrier) while the arm is still at q̇₀, so the loop sees the velocity error Δv_i
+      at once, and its damping alone asks k_v,i Δv_i = 2 m̂_i ω_i Δv_i of torque; past
+      τ_i^hold the joint is at its torque limit, the loop no longer linear, and what it follows
+      is what its torque gives, not its bandwidth. UR5 from 1.5 × a halved limit
+      (tests/test_moving_start.py): at ω = 129 rad/s, 2 m̂_0 ω Δv_0 = 359 N m against
+      τ^hold = 150 N m; the plan braked at s̈ = −102.6 1/s², past the −94.4 that the arm's own
+      rows allow there (:func:`~timescale.experiment.path.exact_deceleration`), the shoulder
+      pan stayed at its torque limit for 11 ms, and time scaling's reference (c = 0.994 after
+      the barrier's kick) was inside 0.5 ms before the arm: the arm at 1.020 × v_max there.
+      With ω_0 ≤ 54 and ω_1 ≤ 45 rad/s (the shoulder's linear ranges) the plan brakes at
+      s̈ = −44.7 1/s², 47 % of what the arm's rows allow, and the arm stays within 1.00055 ×
+      once its reference is inside (main, at ω = 40 rad/s: the same). At rest (Δv = 0)
+      nothing changes.
 
     Only finite velocity limits give an acceleration bound: the task's (URDF) ones, as the
     defaults call it (``with_friction_speed=False``, for the nominal plan and for the
@@ -288,7 +332,12 @@ def derived_limits(
         vmax = np.minimum(vmax, np.where(v_f > 0, v_f, np.inf))
     amax = np.asarray(limits.accel_max, dtype=float)
     if model in ("diagonal", "diagonal+gravity"):
-        omega = np.sqrt(gains.kp / np.asarray(m_hat, dtype=float))
+        m = np.asarray(m_hat, dtype=float)
+        omega = np.sqrt(gains.kp / m)
+        if excess is not None and holding is not None and np.any(excess > 0):
+            with np.errstate(divide="ignore"):  # k_v Δv ≤ τ^hold: the loop's linear range
+                linear = np.maximum(holding, 0.0) / (2.0 * m * excess)
+            omega = np.minimum(omega, linear)
         follow = np.where(np.isfinite(vmax), vmax * omega / FOLLOW_CONSTANTS, np.inf)
         amax = np.minimum(amax, follow)
     return dataclasses.replace(limits, velocity_max=vmax, accel_max=amax)
