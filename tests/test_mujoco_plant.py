@@ -118,7 +118,11 @@ def test_a_perturbed_arm_takes_its_inertials_into_mujoco() -> None:
 # ---- closed loop -----------------------------------------------------------------------------
 def _both(robot: Robot, scheme: str = "time_scaling", **kw: Any) -> dict[str, SimulationResult]:
     start, goal = TASKS[robot.name]
-    plan, m_hat, gains = prepare(Task(robot, start, goal))
+    # the gains of a 1 kHz loop (experiment.sampled_gains), as `timescale run --rate 1000`
+    # makes them: the continuous task's gains held at 1 kHz are an unstable loop (UR5:
+    # ω = 223 rad/s, zero-order-hold radius 1.40 at the goal; Panda 2.03), which grows the
+    # engines' round-off into a chatter (7e-5 N m, 6e-5 rad apart) where it must stay round-off
+    plan, m_hat, gains = prepare(Task(robot, start, goal, rate=1000.0))
     duration = kw.pop("duration", plan.duration + 0.5)
     out = {}
     for name in ("pinocchio", "mujoco"):
