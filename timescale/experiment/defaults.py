@@ -335,9 +335,10 @@ def derived_limits(
         m = np.asarray(m_hat, dtype=float)
         omega = np.sqrt(gains.kp / m)
         if excess is not None and holding is not None and np.any(excess > 0):
+            hold = np.asarray(holding, dtype=float)
             with np.errstate(divide="ignore"):  # k_v Δv ≤ τ^hold: the loop's linear range
-                linear = np.maximum(holding, 0.0) / (2.0 * m * excess)
-            omega = np.minimum(omega, linear)
+                linear = np.where(hold > 0, hold, np.inf) / (2.0 * m * excess)
+            omega = np.minimum(omega, linear)  # (τ^hold ≤ 0: refused, assumption (3))
         follow = np.where(np.isfinite(vmax), vmax * omega / FOLLOW_CONSTANTS, np.inf)
         amax = np.minimum(amax, follow)
     return dataclasses.replace(limits, velocity_max=vmax, accel_max=amax)
