@@ -16,19 +16,26 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from timescale.control import Gains
-from timescale.control.base import DEFAULT_OMEGA, PAPER_ALPHA, ArmBound
+from timescale.control.base import PAPER_ALPHA, ArmBound
 
 if TYPE_CHECKING:
     pass
 from timescale.exceptions import (
     SettingsError,
 )
-from timescale.experiment.statics import RK4_STABILITY, friction_speed, holding_torque, loop_rate
+from timescale.experiment.statics import (
+    LOOP_RATE_SAMPLES,
+    RK4_STABILITY,
+    friction_speed,
+    holding_torque,
+    loop_rate,
+)
 from timescale.experiment.task import (
     DEFAULT_DT,
     DEFAULT_MODEL,
     TaskSettings,
     start_speed,
+    start_velocity,
     task_limits,
 )
 from timescale.model.robot import Robot
@@ -83,45 +90,60 @@ def sampled_gains(
     m_hat: np.ndarray,
     rate: float | None,
     gains: Callable[[float | np.ndarray], Gains],
+    samples: int = LOOP_RATE_SAMPLES,
 ) -> Gains:
     """The default gains for a loop sampled at ``rate`` [Hz]: ``gains(ceiling)`` builds them
     with every joint's ω_i (and the cap of its friction floor, ω_max) at most ``ceiling``
     [rad/s], a float or shape (n,) (:meth:`Gains.for_arm`). Continuous (no rate), or where
-    the held loop at the goal is stable with ``gains(inf)`` (:func:`held_loop_radius`, M of the
-    URDF at the goal), those; else the ceiling ω_i ≤ κ 0.5 / (r_i T), T = 1/rate,
-    r_i = max(1, m̂_i (M⁻¹)_ii), with the largest κ of 1, 0.8, 0.8², … (:data:`SAMPLED_SHRINK`,
-    :data:`SAMPLED_TRIES`) that makes the loop stable (the last tried if none does). Joints with
+    the held loop is stable with ``gains(inf)`` at every one of ``samples`` points of the path
+    (:func:`held_loop_radius`, M(q) of the URDF there), those; else the ceiling
+    ω_i ≤ κ 0.5 / (r_i T), T = 1/rate, r_i = max(1, max along the path of m̂_i (M⁻¹)_ii),
+    with the largest κ of 1, 0.8, 0.8², … (:data:`SAMPLED_SHRINK`, :data:`SAMPLED_TRIES`) that
+    makes the loop stable at every point (the last tried if none does). Joints with
     r_i ω T ≤ 0.5 keep their gains at κ = 1.
 
     Why: the gains are set on the nominal joint, k_v,i = 2 m̂_i ω_i, but the velocity feedback
     on the true arm is q̈ = −M⁻¹ K_v q̇ + …, whose rates λ are the eigenvalues of K_v M⁻¹ (real,
-    ≥ 0). Held over a period a rate λ maps to z ≈ 1 − λ T, unstable past λ T = 2; the bound is
-    the nominal rule ω T ≤ :data:`SAMPLED_OMEGA_PERIOD` (r = 1) on the light direction of
-    each joint (1/(M⁻¹)_ii is the inertia a torque on joint i meets), and κ < 1 where two
-    light joints share one direction (their rates add). At the goal only, where the arm must
-    come to rest (a loop unstable there cannot settle), and only where needed: bounding by the
-    worst point of the line starved the gains of Panda pairs that pass near q_2 = 0 and
-    arrived without it, and Gershgorin's row sums Σ_j |(M⁻¹)_ij| in place of the search left
-    ω = 2.7 rad/s on a joint (a 500 Hz pair ending near q_4 = 0 that then stopped 0.43 rad
-    short).
-    The Panda's standard case (:func:`timescale.studies.arrival.standard_cases`) ends at
-    q_2 = −0.4, where joints 1 and 3 are nearly aligned (m̂_i (M⁻¹)_ii = 7.9 and 7.2): radius
+    ≥ 0). Held over a period a rate λ maps to z ≈ 1 − λ T, unstable past λ T = 2 (a real pole
+    leaving through −1: a period-2 oscillation at the sample rate); since λ_max ≥
+    max_i k_v,i (M⁻¹)_ii = 2 ω_i m̂_i (M⁻¹)_ii, the bound is the nominal rule
+    ω T ≤ :data:`SAMPLED_OMEGA_PERIOD` (r = 1) on the light direction of each joint
+    (1/(M⁻¹)_ii is the inertia a torque on joint i meets), and κ < 1 where two light joints
+    share one direction (their rates add).
+
+    **Along the path, not at the goal only.** The arm can be held anywhere on its path: a
+    paused loop (:meth:`LoopController.set_speed_factor` 0) stops mid-path and stays there, a
+    retarget starts from where it is. The same sampling as the continuous step's check
+    (:func:`loop_rate`, :data:`LOOP_RATE_SAMPLES` points). At the goal only it left UR5's
+    standard case, held at 1 kHz mid-path by ``examples/mujoco_loop.py`` with
+    ω = 145 rad/s, at radius 1.109 (0.926 at the goal): K_v M⁻¹ T had the eigenvalue 2.105
+    in the direction of the shoulder, elbow and wrist 1 (parallel axes), and the paused elbow
+    chattered at ±0.234 rad/s alternating every tick (7.5e-3 at the old 20 / t_f). The Panda's
+    standard case (:func:`timescale.studies.arrival.standard_cases`) ends at q_2 = −0.4, where
+    joints 1 and 3 are nearly aligned (m̂_i (M⁻¹)_ii = 7.9 and 7.2): at the goal only, radius
     1.16 at 1 kHz with ω = 73 rad/s, and joints 1 and 3 counter-rotated at the Nyquist rate
     (±0.47 rad/s, the torque saturating every other period) 2.1e-3 rad from the goal.
+    Gershgorin's row sums Σ_j |(M⁻¹)_ij| in place of the search left ω = 2.7 rad/s on a joint
+    (a 500 Hz pair ending near q_4 = 0 that then stopped 0.43 rad short).
     """
     first = gains(math.inf)
     if rate is None or not (math.isfinite(rate) and rate > 0):
         return first
-    mass = robot.mass_matrix(path.goal)
+    ss = np.linspace(path.s0, path.sf, samples) if path.length > 0 else [path.s0]
+    masses = [robot.mass_matrix(path(s)) for s in ss]
     period = 1.0 / rate
-    light = (
-        SAMPLED_OMEGA_PERIOD
-        * rate
-        / np.maximum(1.0, np.asarray(m_hat, dtype=float) * np.diag(np.linalg.inv(mass)))
-    )
+    m = np.asarray(m_hat, dtype=float)
+    r = np.ones(m.size)
+    for mass in masses:
+        r = np.maximum(r, m * np.diag(np.linalg.inv(mass)))
+    light = SAMPLED_OMEGA_PERIOD * rate / r
+
+    def stable(g: Gains) -> bool:
+        return all(held_loop_radius(mass, g.kp, g.kv, period) < 1.0 for mass in masses)
+
     chosen = first
     for k in range(SAMPLED_TRIES):
-        if held_loop_radius(mass, chosen.kp, chosen.kv, period) < 1.0:
+        if stable(chosen):
             break
         chosen = gains(SAMPLED_SHRINK**k * light)
     return chosen
@@ -217,7 +239,10 @@ def arm_part(task: TaskSettings, path: JointPath) -> ArmPart:
 
         gains = sampled_gains(robot, path, m_hat, task.rate, arm_gains)
     if task.derived_limits:  # the following acceleration only: no path in it
-        limits = derived_limits(limits, robot, path, m_hat, gains, task.model, False)
+        excess = np.maximum(np.abs(start_velocity(task)) - own.velocity_max, 0.0)
+        limits = derived_limits(
+            limits, robot, path, m_hat, gains, task.model, False, excess=excess, holding=hold
+        )
     tune = task.gains is None and task.gain_rule == "arm"
     return ArmPart(m_hat, gains, own, limits, tune)
 
@@ -252,6 +277,8 @@ def derived_limits(
     gains: Gains,
     model: str,
     with_friction_speed: bool = False,
+    excess: np.ndarray | None = None,
+    holding: np.ndarray | None = None,
 ) -> Limits:
     """The defaults' limits: the task's, tightened where the arm or its loop cannot do more.
 
@@ -276,6 +303,23 @@ def derived_limits(
       defaults' median time to the band went from 1.106 to 1.094 × the optimum on 12 pairs of
       six arms (seed 1), but the arm ran at up to 1.39 × v_max (so101, Dahl–Nielsen) and 8 of
       36 runs above 1.01 × instead of 3: the bound cannot undo a bang that outruns the loop.
+    - **From above a velocity limit** (``excess``: Δv_i = |q̇₀,i| − v_i > 0 at the start
+      [rad/s], shape (n,); ``holding``: τ_i^hold [N m] of :func:`holding_torque`): the ω_i of
+      the following acceleration is at most the loop's linear range, ω_i ≤ τ_i^hold /
+      (2 m̂_i Δv_i). The reference is brought to its cap within a few milliseconds (the
+      velocity barrier) while the arm is still at q̇₀, so the loop sees the velocity error Δv_i
+      at once, and its damping alone asks k_v,i Δv_i = 2 m̂_i ω_i Δv_i of torque; past
+      τ_i^hold the joint is at its torque limit, the loop no longer linear, and what it follows
+      is what its torque gives, not its bandwidth. UR5 from 1.5 × a halved limit
+      (tests/test_moving_start.py): at ω = 129 rad/s, 2 m̂_0 ω Δv_0 = 359 N m against
+      τ^hold = 150 N m; the plan braked at s̈ = −102.6 1/s², past the −94.4 that the arm's own
+      rows allow there (:func:`~timescale.experiment.path.exact_deceleration`), the shoulder
+      pan stayed at its torque limit for 11 ms, and time scaling's reference (c = 0.994 after
+      the barrier's kick) was inside 0.5 ms before the arm: the arm at 1.020 × v_max there.
+      With ω_0 ≤ 54 and ω_1 ≤ 45 rad/s (the shoulder's linear ranges) the plan brakes at
+      s̈ = −44.7 1/s², 47 % of what the arm's rows allow, and the arm stays within 1.00055 ×
+      once its reference is inside (main, at ω = 40 rad/s: the same). At rest (Δv = 0)
+      nothing changes.
 
     Only finite velocity limits give an acceleration bound: the task's (URDF) ones, as the
     defaults call it (``with_friction_speed=False``, for the nominal plan and for the
@@ -288,7 +332,13 @@ def derived_limits(
         vmax = np.minimum(vmax, np.where(v_f > 0, v_f, np.inf))
     amax = np.asarray(limits.accel_max, dtype=float)
     if model in ("diagonal", "diagonal+gravity"):
-        omega = np.sqrt(gains.kp / np.asarray(m_hat, dtype=float))
+        m = np.asarray(m_hat, dtype=float)
+        omega = np.sqrt(gains.kp / m)
+        if excess is not None and holding is not None and np.any(excess > 0):
+            hold = np.asarray(holding, dtype=float)
+            with np.errstate(divide="ignore"):  # k_v Δv ≤ τ^hold: the loop's linear range
+                linear = np.where(hold > 0, hold, np.inf) / (2.0 * m * excess)
+            omega = np.minimum(omega, linear)  # (τ^hold ≤ 0: refused, assumption (3))
         follow = np.where(np.isfinite(vmax), vmax * omega / FOLLOW_CONSTANTS, np.inf)
         amax = np.minimum(amax, follow)
     return dataclasses.replace(limits, velocity_max=vmax, accel_max=amax)
@@ -354,21 +404,51 @@ def nominal_plan(
     return plan_line(path, m_hat, limits, torque_offset=offset, viscous=robot.viscous, grid=grid)
 
 
-#: ω t_f of :func:`motion_omega`: the loop's time constant is at most t_f / this
-MOTION_OMEGA_PERIODS = 20.0
-#: :func:`motion_omega` stays below this [rad/s]
+#: ω t of a critically damped loop's settle from 100 δ into δ: (1 + x) e^{−x} ≤ 0.01 at x = 6.64
+SETTLE_PERIODS = 6.64
+#: :func:`motion_omega` keeps that settle within this share of t_f ...
+SETTLE_SHARE = 0.1
+#: ... so ω t_f ≥ this (66.4)
+MOTION_OMEGA_PERIODS = SETTLE_PERIODS / SETTLE_SHARE
+#: :func:`motion_omega` stays below this [rad/s] (the decoupled models)
 MOTION_OMEGA_MAX = 1000.0
+#: :func:`motion_omega`'s floor [rad/s]: ω T = 0.1 at a robot's 1 kHz loop (T = 1 ms)
+MOTION_OMEGA_MIN = 100.0
 
 
 def motion_omega(t_final: float, model: str = DEFAULT_MODEL) -> float:
-    """The bandwidth ω [rad/s] of the default gains: max(40 rad/s, min(1000 rad/s, 20 / t_f))
+    """The bandwidth ω [rad/s] of the default gains: max(100 rad/s, min(1000 rad/s, 66 / t_f))
     with t_f [s] the nominal plan's duration under the task's own limits; for the ``full``
-    model max(40 rad/s, 20 / t_f) (:meth:`Gains.for_arm` still bounds it by the integration).
+    model max(100 rad/s, 66 / t_f) (:meth:`Gains.for_arm` still bounds it by the integration).
 
-    A critically damped loop takes ωt ≈ 7 to bring an error of 1e-2 rad into a 1e-3 band
-    ((1 + ωt) e^{−ωt} ≤ 0.1 needs ωt ≥ 3.9, ≤ 0.01 needs 6.6): at 40 rad/s that is 0.1–0.17 s,
-    nothing on a 2 s UR motion but twice the whole motion of a light arm (so101: t_f ≈ 0.2 s;
-    finger_edu, 1000 N m on 5e-3 kg m²: 2 ms). 20 / t_f keeps it within about a third of t_f.
+    What the arm does after t_f is the loop's settle. The reference has arrived (c = 1), and
+    the arm lags it by the tracking error the decoupled model leaves, e_f ≈ d / (m̂ ω²) with d
+    the torque it does not know (the coupling M_ij q̈_j, M_ii < m̂ on the braking joints). A
+    critically damped loop closes e_f to the band δ in x / ω, (1 + x) e^{−x} = δ / e_f:
+    x = 3.9 for e_f = 10 δ, 6.6 (:data:`SETTLE_PERIODS`) for 100 δ. Measured on 15 matrix
+    pairs (UR5, Panda, so101, ur3_gripper, gearbox_chain_5_seed2; seed 11, never in the
+    matrix) at the old ω = max(40, min(1000, 20 / t_f)): e_f = 2e-3 … 8e-2 rad at t_f, on the
+    wrist or the forearm, 0.1–0.2 s of exponential settle at 40 rad/s after plans within 1.00 –
+    1.12 × the optimum, so the settle was most of the 1.2–1.6 × of those runs. Both factors
+    fall with ω (e_f as 1/ω², the settle as ln(e_f / δ) / ω). Hence:
+
+    - **66 / t_f** (:data:`SETTLE_PERIODS` / :data:`SETTLE_SHARE`): the settle of an error of
+      100 δ, 6.6 / ω, is at most a tenth of the motion (it was a third at 20 / t_f);
+    - **the floor 100 rad/s** sets the settle of a long motion (66 ms at most, 6.6 / ω), where
+      a share of t_f would let the loop slow without limit. Nothing in the arm bounds ω there:
+      the PD on a mechanical arm is passive, stable at any gain in continuous time; RK4 takes
+      ω dt ≤ 1.39 (1.4e4 rad/s at 1e-4 s; :func:`auto_dt` shortens the step where the coupled
+      loop is faster, :func:`loop_rate`), and a controller held at a robot's 1 kHz keeps
+      ω T = 0.1, a fifth of the nominal joint's held bound ω T ≤ 0.5
+      (:data:`SAMPLED_OMEGA_PERIOD`), which leaves room for the light directions of the coupled
+      M (m̂_i (M⁻¹)_ii up to 5); past that, :func:`sampled_gains` lowers the joints that need
+      it. The following acceleration v_i ω_i / 3 (:func:`derived_limits`) rises with ω, so the
+      plan's cost of following, about 3 / ω on a velocity-limited motion, falls from 75 to 30 ms.
+      At 100 rad/s the same 15 pairs took a median 1.04 × the optimum (1.25 × before), with
+      the arm's largest velocity ratio unchanged (1.005 ×).
+      Per joint, :meth:`Gains.for_arm` keeps ω_i ≤ max(40, sqrt(τ_i^hold / (m̂_i δ))), where a
+      goal-band error takes the joint's holding torque.
+
     Above 1000 rad/s (finger_edu) every tracking error saturates the joint (k_p e > τ^max for
     e > τ^max / (m̂ ω²)), time scaling's c̈ interval empties and c falls (0.6 at 3000 rad/s):
     the arm arrived 34 × later than the optimum at 14000 rad/s, 6 × at 1000 rad/s. That is a
@@ -376,12 +456,12 @@ def motion_omega(t_final: float, model: str = DEFAULT_MODEL) -> float:
     leaves feedback only the model's small errors, and there the cap only slowed the last
     approach: on finger_edu's matrix pair 2 the arm lagged its arrived reference by 1e-3 rad at
     1000 rad/s and reached the band at 1.20 × the optimum, at 1.02 × with 20 / t_f = 2760
-    rad/s (no other arm of the matrix has t_f < 20 ms, where the two rules differ).
+    rad/s (no other arm of the matrix has t_f < 66 ms, where the two rules differ).
     """
     if not (math.isfinite(t_final) and t_final > 0):
-        return DEFAULT_OMEGA
+        return MOTION_OMEGA_MIN
     cap = math.inf if model == "full" else MOTION_OMEGA_MAX
-    return max(DEFAULT_OMEGA, min(cap, MOTION_OMEGA_PERIODS / t_final))
+    return max(MOTION_OMEGA_MIN, min(cap, MOTION_OMEGA_PERIODS / t_final))
 
 
 #: a default step resolves the nominal motion in at least this many steps
