@@ -50,18 +50,16 @@ def test_a_straight_path_gives_the_lines_laws(ur5, model: str, period: float | N
     those of the line's laws (the a σ + b arithmetic of eq. (5)) to rounding, with velocity and
     acceleration limits active, continuous and sampled: the path-mode kernels (K = M̂ q_d′,
     the joints' own velocity and acceleration rows) reduce to the line's (time scaling without
-    its profile bound, which the line does not take: test below), the line's velocity limits
-    those the path's reference uses (kernels.PATH_VELOCITY_SHARE of the joints')."""
+    its profile bound, which the line does not take: test below)."""
     line, seg = _line_and_segment(START, GOAL)
     m_hat = np.array([3.0, 3.0, 1.0, 0.2, 0.2, 0.1])
     limits = Limits.from_robot(ur5, accel_max=8.0, velocity_scale=0.5)
-    shared = Limits.from_robot(ur5, accel_max=8.0, velocity_scale=0.5 * K.PATH_VELOCITY_SHARE)
     plan_seg = plan_path(seg, m_hat, limits)  # the same profile on the line itself
     plan = dataclasses.replace(plan_seg, along=None, a=line.a, b=line.b)
     gains = Gains.from_bandwidth(m_hat, omega=30.0)
     rng = np.random.default_rng(4)
     for scheme in SCHEMES:
-        a = make_controller(scheme, plan, gains, m_hat, ur5, model, limits=shared)
+        a = make_controller(scheme, plan, gains, m_hat, ur5, model, limits=limits)
         b = make_controller(scheme, plan_seg, gains, m_hat, ur5, model, limits=limits)
         a.period = b.period = period
         if scheme == "time_scaling":  # the line has no profile bound: compare without it
@@ -104,10 +102,7 @@ def test_a_perfect_model_tracks_a_curved_path_exactly(ur5) -> None:
 def test_references_along_a_path_stay_within_the_joint_velocity_limits(ur5, rate) -> None:
     """At a lowered velocity scale the references of Dahl–Nielsen and time scaling along a
     blended path, and tracking's (the plan's own s(t)), keep |q̇_d,i| ≤ (1 + 1e-9) v_i on every
-    joint, as on the line; time scaling's within (1 + 1e-9) s_v v_i (s_v =
-    kernels.PATH_VELOCITY_SHARE: the rest is left to feedback), Dahl–Nielsen's within
-    (1 + 1e-5) s_v v_i (at 500 Hz its RK4 substeps of the barrier, whose q_d′ turns along the
-    arc, reach 1 + 4.3e-6) (the per-joint viability rows of kernels.path_bounds; sampled:
+    joint, as on the line (the per-joint viability rows of kernels.path_bounds; sampled:
     σ̇_max at the path point a period on), and time scaling arrives. The plan's velocity cap
     holds between its grid nodes (optimum.velocity_cap): with the cap taken at the nodes only
     the plan ran at 1 + 4.3e-5 between two nodes of the arc here, and tracking's reference
@@ -129,10 +124,6 @@ def test_references_along_a_path_stay_within_the_joint_velocity_limits(ur5, rate
     for name, res in rep.results.items():
         ratio = float(np.max(np.abs(res.v_ref) / vmax))
         assert ratio <= 1.0 + 1e-9, (name, ratio)
-        if name == "time_scaling":
-            assert ratio <= K.PATH_VELOCITY_SHARE * (1.0 + 1e-9), ratio
-        elif name == "dahl_nielsen":  # sampled: RK4 substeps of a barrier whose q_d′ turns
-            assert ratio <= K.PATH_VELOCITY_SHARE * (1.0 + 1e-5), ratio
     assert rep.results["time_scaling"].arrived(task.goal_tol)
 
 
@@ -194,20 +185,18 @@ def test_time_scaling_along_a_path_keeps_the_plans_speed_where_it_is(ur5) -> Non
 def test_the_sampled_bound_meets_the_cap_at_the_next_samples_own_path_point(ur5) -> None:
     """kernels.path_next_sample_interval: with c̈ held at its upper end over one period, the
     next sample's σ and σ̇ (the zero-order hold's closed form c + ċ T + c̈ T²/2, ċ + c̈ T)
-    put the fastest joint's reference velocity |q_d,i′(σ(t+T))| σ̇(t+T) at its cap s_v v_i
-    (kernels.PATH_VELOCITY_SHARE of its limit) to 1e-12, the path evaluated by BlendedPath
-    itself; at the lower end at −s_v v_i. Where the cap
+    put the fastest joint's reference velocity |q_d,i′(σ(t+T))| σ̇(t+T) at its limit v_i to
+    1e-12, the path evaluated by BlendedPath itself; at the lower end at −v_i. Where the cap
     falls along the arc, the bound taken at the C = 0 point (the old one) misses by over 1e-7."""
     path = BlendedPath.through(np.array([START, VIA, GOAL]), 0.1)
     P = path.packed()
     n = 6
     vlim = 0.4 * ur5.velocity_max
-    vcap = K.PATH_VELOCITY_SHARE * vlim
     arc = int(np.flatnonzero(np.isfinite(path.radius))[0])
     grid = np.linspace(path.bounds[arc], path.bounds[arc + 1], 401)
 
     def cap(s: np.ndarray) -> np.ndarray:
-        return np.min(vcap / np.abs(np.atleast_2d(path(s, 1))), axis=1)
+        return np.min(vlim / np.abs(np.atleast_2d(path(s, 1))), axis=1)
 
     slope = np.gradient(cap(grid), grid)
     k = int(np.argmin(slope))
@@ -224,7 +213,7 @@ def test_the_sampled_bound_meets_the_cap_at_the_next_samples_own_path_point(ur5)
         for C, sign in ((hi, 1.0), (lo, -1.0)):
             sig1 = (c + cd * T + 0.5 * C * T * T) * s1
             sigd1 = (cd + C * T) * s1 + (c + cd * T + 0.5 * C * T * T) * sd1
-            w = np.abs(path(sig1, 1)) * abs(sigd1) / vcap
+            w = np.abs(path(sig1, 1)) * abs(sigd1) / vlim
             assert math.copysign(1.0, sigd1) == sign
             assert abs(float(np.max(w)) - 1.0) <= 1e-12, (sd1, sign, float(np.max(w)) - 1.0)
         # the bound with the cap where C = 0 would put the sample (the sampled bound before):
@@ -234,4 +223,4 @@ def test_the_sampled_bound_meets_the_cap_at_the_next_samples_own_path_point(ur5)
         old = (float(cap((c + cd * T) * s1)[0]) - p) / q
         sig1 = (c + cd * T + 0.5 * old * T * T) * s1
         sigd1 = p + old * q
-        assert float(np.max(np.abs(path(sig1, 1)) * sigd1 / vcap)) - 1.0 > 1e-7
+        assert float(np.max(np.abs(path(sig1, 1)) * sigd1 / vlim)) - 1.0 > 1e-7

@@ -249,31 +249,18 @@ def row_max_abs(PJ: Any, row: int) -> float:
     return big
 
 
-#: the share of each joint's velocity limit v_i that a reference along a path may use
-#: (:func:`path_bounds`, :func:`path_speed_cap`): the rest is left to feedback. The arm's own
-#: bound (base.ArmBound) lets a joint approach v_i only at its rate, ẏ ≥ −5 λ y with
-#: y = v_i − |q̇_i|, on the nominal model, so a joint whose reference runs at v_i cannot make up
-#: a lag it gathered on the way there, and lags alone: the arm leaves the path. On the via
-#: matrix's xarm7 pair (seed 0, ``best``) the reference coasted at 1.0000 v_i into an arc, the
-#: arm's joint 4 at 0.993 v_i, and time scaling's max_path_deviation was 0.027 rad (3.9e-4
-#: without the arm bound); with 2 % left, 7.6e-4 rad, for 1.2 % more time to rest. The line
-#: (eq. (5), ``PS[S_PATH]`` = 0) does not come here and keeps v_i, as the paper has it.
-PATH_VELOCITY_SHARE = 0.98
-
-
 @njit
 def path_speed_cap(PJ: Any, row: int) -> float:
-    """σ̇_max(σ) = min_i s_v v_i / |q_d,i′(σ)| [1/s] with q_d′ in row ``row`` (J_Q1, or J_Q1A one
-    period ahead), v in row J_VLIM and s_v = :data:`PATH_VELOCITY_SHARE`; joints with
-    |q_d,i′| ≤ NEGLIGIBLE max_j |q_d,j′| bound nothing (as in the c̈ bounds); inf where no joint
-    binds."""
+    """σ̇_max(σ) = min_i v_i / |q_d,i′(σ)| [1/s] with q_d′ in row ``row`` (J_Q1, or J_Q1A one
+    period ahead) and v in row J_VLIM; joints with |q_d,i′| ≤ NEGLIGIBLE max_j |q_d,j′| bound
+    nothing (as in the c̈ bounds); inf where no joint binds."""
     n = PJ.shape[1]
     cap = math.inf
     thr = NEGLIGIBLE * row_max_abs(PJ, row)
     for i in range(n):
         d = abs(PJ[row, i])
         if d > thr and d > 0.0:
-            x = PATH_VELOCITY_SHARE * PJ[J_VLIM, i] / d
+            x = PJ[J_VLIM, i] / d
             if x < cap:
                 cap = x
     return cap
@@ -285,8 +272,7 @@ def path_bounds(PJ: Any, sigma_d: float, rate: float) -> tuple[float, float, flo
     (σ, σ̇), q_d′, q_d″ of σ in rows J_Q1, J_Q2: (a_lo, a_hi, v_lo, v_hi).
 
     Joint i's reference velocity is w_i = q_d,i′ σ̇ and its acceleration ẇ_i = q_d,i′ σ̈ +
-    q_d,i″ σ̇². v_i here is :data:`PATH_VELOCITY_SHARE` of the joint's limit (row J_VLIM; the
-    rest is left to feedback). The acceleration limit |ẇ_i| ≤ α_i and the viability condition of
+    q_d,i″ σ̇². The acceleration limit |ẇ_i| ≤ α_i and the viability condition of
     :func:`velocity_interval` written for w_i instead of σ̇ (the velocity limit is a state
     constraint of each joint, not of σ̇, once q_d′ varies),
 
@@ -323,7 +309,7 @@ def path_bounds(PJ: Any, sigma_d: float, rate: float) -> tuple[float, float, flo
                 lo, hi = hi, lo
             a_lo = lo if lo > a_lo else a_lo
             a_hi = hi if hi < a_hi else a_hi
-        vm = PATH_VELOCITY_SHARE * PJ[J_VLIM, i]
+        vm = PJ[J_VLIM, i]
         if vm < math.inf:
             w = d1 * sigma_d
             lo = (-rate * (vm + w) - curv) / d1
