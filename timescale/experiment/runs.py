@@ -145,16 +145,7 @@ def check_retargets(
     last = 0.0
     for k, item in enumerate(retargets, start=1):
         t = item.time
-        if not (isinstance(t, int | float) and math.isfinite(t) and t > 0):
-            raise SettingsError(f"{what} {k} time", t, "must be a positive, finite time [s]")
-        if task.duration is not None and t >= task.duration:
-            raise SettingsError(
-                f"{what} {k} time", t, f"not within the run's duration {task.duration:g} s"
-            )
-        if t <= last:
-            raise SettingsError(
-                f"{what} {k} time", t, f"retargets must come in increasing time (after {last:g} s)"
-            )
+        _check_event_time(task, t, last, f"{what} {k} time", "retargets", positive=True)
         via = tuple(
             task.robot.check_configuration(q, f"{what} {k} via point {j}")
             for j, q in enumerate(item.via, start=1)
@@ -208,6 +199,21 @@ class SpeedFactor:
     factor: float
 
 
+def _check_event_time(
+    task: Task, t: object, last: float, name: str, events: str, positive: bool
+) -> None:
+    """The time [s] of a mid-run event (a retarget, a speed factor) checked before anything is
+    planned: finite, > 0 (``positive``) or ≥ 0, within the task's duration and after the last
+    event's time ``last``; one line naming ``name`` (SettingsError) otherwise."""
+    if not (isinstance(t, int | float) and math.isfinite(t) and (t > 0 if positive else t >= 0)):
+        need = "a positive, finite time [s]" if positive else "a finite time ≥ 0 [s]"
+        raise SettingsError(name, t, f"must be {need}")
+    if task.duration is not None and t >= task.duration:
+        raise SettingsError(name, t, f"not within the run's duration {task.duration:g} s")
+    if t <= last:
+        raise SettingsError(name, t, f"{events} must come in increasing time (after {last:g} s)")
+
+
 def check_speed_factors(
     task: Task,
     factors: Sequence[SpeedFactor],
@@ -232,16 +238,7 @@ def check_speed_factors(
     last = -math.inf
     for k, item in enumerate(factors, start=1):
         t, f = item.time, item.factor
-        if not (isinstance(t, int | float) and math.isfinite(t) and t >= 0):
-            raise SettingsError(f"{what} {k} time", t, "must be a finite time ≥ 0 [s]")
-        if task.duration is not None and t >= task.duration:
-            raise SettingsError(
-                f"{what} {k} time", t, f"not within the run's duration {task.duration:g} s"
-            )
-        if t <= last:
-            raise SettingsError(
-                f"{what} {k} time", t, f"changes must come in increasing time (after {last:g} s)"
-            )
+        _check_event_time(task, t, last, f"{what} {k} time", "changes", positive=False)
         if not (isinstance(f, int | float) and 0.0 <= f <= 1.0):  # NaN fails too
             raise SettingsError(
                 f"{what} {k} factor", f, "must be in [0, 1] (0 pauses along the path, 1: the plan)"
