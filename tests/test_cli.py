@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import base64
 import contextlib
-import io
 import json
 import math
 import os
@@ -34,6 +33,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from cli_call import call as _call
 
 from timescale import cli
 from timescale.cli import main
@@ -94,17 +94,6 @@ class Run:
     files: dict[str, Path]
     goal: np.ndarray
     effort: np.ndarray
-
-
-def _call(argv: list[str]) -> tuple[int, str, str]:
-    """main(argv) with stdout/stderr captured; an argparse error (SystemExit) gives its code."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            code = main(argv)
-        except SystemExit as exc:
-            code = int(exc.code or 0)
-    return code, out.getvalue(), err.getvalue()
 
 
 def _commands(html: str) -> list[dict[str, Any]]:

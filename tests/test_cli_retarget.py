@@ -32,8 +32,6 @@ With via points (``--retarget "0.15:0.6,0.2;0.3,-0.4"``, time scaling, continuou
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import math
 from pathlib import Path
@@ -41,8 +39,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from cli_call import call as _call
 
-from timescale.cli import main
 from timescale.model.catalogue import load_robot
 
 ARGV = ["run", "two_link_direct_drive", "--goal", "pi/4,pi/4"]
@@ -60,13 +58,6 @@ KEYS = {
     "optimum_at_band",
     "time_to_goal_over_optimum_at_band",
 }
-
-
-def _call(argv: list[str]) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(argv)
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")

@@ -20,26 +20,17 @@ defaults, (0, 0) → (π/4, π/4), continuous control), paused at 0.1 s (F = 0) 
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 from typing import Any
 
 import numpy as np
 import pytest
+from cli_call import call as _call
 
-from timescale.cli import main
 from timescale.model.catalogue import load_robot
 
 ARGV = ["run", "two_link_direct_drive", "--goal", "pi/4,pi/4"]
 PAUSE, RESUME = 0.1, 0.6
-
-
-def _call(argv: list[str]) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(argv)
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")

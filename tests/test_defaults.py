@@ -14,9 +14,7 @@ and the statics k_p e = g − ĝ + f, |f| ≤ f_C, at rest.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import io
 import json
 import math
 from collections.abc import Callable
@@ -25,8 +23,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import reference_two_link as ref
+from cli_call import call as _call
 
-from timescale.cli import main
 from timescale.control import Gains
 from timescale.control.arrival import (
     Arrival,
@@ -47,13 +45,6 @@ from timescale.sim.result import SimulationResult
 
 GOAL = np.array([math.pi / 4, math.pi / 4])
 PAPER = {"nominal_inertia": np.array([2.0, 0.1]), "gains": Gains.paper(2), "dt": 2e-4}
-
-
-def _call(argv: list[str]) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(argv)
-    return code, out.getvalue(), err.getvalue()
 
 
 # ---- the gain rule ----------------------------------------------------------------------------
