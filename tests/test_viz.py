@@ -444,11 +444,20 @@ def _three_arms_visible(img: np.ndarray) -> list[tuple[int, float]]:
     return table
 
 
+@pytest.fixture(scope="module")
+def ur5_shot(ur5_page, tmp_path_factory) -> tuple[Path, Path]:
+    """(the PNG asked for, the path screenshot returned): :func:`ur5_page` paused at 0.9 s,
+    800 x 600, in headless Chromium; one launch that the two tests below read."""
+    target = tmp_path_factory.mktemp("shot") / "shot.png"
+    return target, viz.screenshot(ur5_page, target, size=(800, 600), at=0.9)
+
+
 @needs_chromium
-def test_screenshot_shows_the_arm(ur5_page, tmp_path) -> None:
-    """The UR5's black joints, the magenta ghost and the legend are on screen."""
-    png = viz.screenshot(ur5_page, tmp_path / "shot.png", size=(800, 600), at=0.9)
-    assert png == tmp_path / "shot.png" and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+def test_screenshot_shows_the_arm(ur5_shot) -> None:
+    """The UR5's black joints, the magenta ghost and the legend are on screen (0.9 s into the
+    motion)."""
+    target, png = ur5_shot
+    assert png == target and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     img = _pixels(png)
     assert img.shape[:2] == (600, 800)
     bg = _near(img, BACKGROUND, 4.5 / 255)
@@ -461,13 +470,18 @@ def test_screenshot_shows_the_arm(ur5_page, tmp_path) -> None:
 
 
 @needs_chromium
-def test_screenshot_follows_the_animation(ur5_page, tmp_path) -> None:
-    """The arm and the readout change between two instants of the motion."""
-    early = _pixels(viz.screenshot(ur5_page, tmp_path / "a.png", size=(640, 480), at=0.0))
-    late = _pixels(viz.screenshot(ur5_page, tmp_path / "b.png", size=(640, 480), at=1.37))
+def test_screenshot_follows_the_animation(ur5_page, ur5_shot, tmp_path) -> None:
+    """The arm and the readout change between two instants of the motion: 0.45 s against the
+    0.9 s of :func:`test_screenshot_shows_the_arm`'s picture (the same page and size; its own
+    pair of shots, at 0 and 1.37 s, took a Chromium launch more). 0.45 s is a frame of the
+    20 fps page, and its readout differs from 0.90 s in two digits (0.00 s would differ in one:
+    31 pixels, under the threshold that three digits passed)."""
+    early = _pixels(viz.screenshot(ur5_page, tmp_path / "a.png", size=(800, 600), at=0.45))
+    late = _pixels(ur5_shot[1])
     changed = np.any(np.abs(early - late) > 0.1, axis=2)
+    print(f"\nchanged: {changed[100:].mean():.3f} of the scene, {changed[:80, 250:550].sum()} px")
     assert changed[100:].mean() > 0.02  # the arm moved between the two instants
-    assert changed[:80, 200:440].sum() > 40  # and the readout at the top: 0.00 s, 1.37 s
+    assert changed[:80, 250:550].sum() > 40  # and the readout at the top: 0.45 s, 0.90 s
 
 
 def _step(q0: np.ndarray, q1: np.ndarray, jump: float, end: float):
