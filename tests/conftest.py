@@ -3,10 +3,10 @@ loaders for other arms that skip when example-robot-data does not provide them.
 
 Under pytest-xdist (``-n``, on by default in pyproject.toml) the controller process compiles
 the Numba kernels once before the workers start (:func:`warm_kernels`, in two processes), so
-the workers load them from Numba's on-disk cache instead of each compiling them (47 s of CPU
-in a fresh environment); the tests that share an expensive module fixture are kept on one
-worker (:data:`SHARED_FIXTURES`), so that the fixture is built once; and the longest tests
-are handed out first (:data:`SLOW_FIRST`), so that the workers finish together.
+the workers load them from Numba's on-disk cache instead of each compiling them (56 s of CPU
+in a fresh environment, 2026-12-25); the tests that share an expensive module fixture are kept
+on one worker (:data:`SHARED_FIXTURES`), so that the fixture is built once; and the longest
+tests are handed out first (:data:`SLOW_FIRST`), so that the workers finish together.
 """
 
 from __future__ import annotations
@@ -85,9 +85,10 @@ def pytest_configure(config: pytest.Config) -> None:
 
     The sampled half compiles in a second process while the controller compiles the
     continuous half: the workers have not started yet, so the second core is free (cold, one
-    process: 47 s of CPU; two: 32 and 26 s, the laws they share compiled by both; warm: 2 s).
-    Numba replaces its cache files atomically; if the second process fails, the workers
-    compile what it left out."""
+    process: 56 s of user CPU; two: 40 and 34 s, the laws they share compiled by both; warm:
+    2 s). The workers then only load them: the velocity-limit property, run after the warm-up
+    with NUMBA_DEBUG_CACHE=1, saved no kernel. Numba replaces its cache files atomically; if
+    the second process fails, the workers compile what it left out."""
     if _xdist_controller(config) and config.args_source == pytest.Config.ArgsSource.TESTPATHS:
         import subprocess
         import sys
