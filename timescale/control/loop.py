@@ -201,6 +201,18 @@ def _kind(a: Any) -> tuple[Any, ...]:
     return (type(a),)
 
 
+def pack_ramp(PS: np.ndarray, t: float, tau: float, f: float, target: float, rate: float) -> None:
+    """Start the plan clock's ramp (kernels.plan_clock) in the slots PS: from τ(t) = ``tau``
+    [s] and f(t) = ``f`` at t [s] toward the set point ``target`` at the rate limit ``rate``
+    [1/s] (LoopController.set_speed_factor; the segmented runs' FactorPlan)."""
+    PS[K.S_WT] = t
+    PS[K.S_WTAU] = tau
+    PS[K.S_WF] = f
+    PS[K.S_WFT] = target
+    PS[K.S_WRATE] = rate
+    PS[K.S_WARP] = 1.0
+
+
 class WarpedPlan:
     """``plan`` seen on the plan clock τ̇ = f of an external speed factor: ``sample(t)`` is the
     plan's sample at τ(t) composed with f(t), ḟ(t) (:func:`~timescale.control.kernels.warp_sample`),
@@ -563,12 +575,7 @@ class LoopController:
         if self._jump:
             f = 0.0
             self._jump = False
-        PS[K.S_WT] = t
-        PS[K.S_WTAU] = tau
-        PS[K.S_WF] = f
-        PS[K.S_WFT] = self._target
-        PS[K.S_WRATE] = self.speed_factor_rate
-        PS[K.S_WARP] = 1.0
+        pack_ramp(PS, t, tau, f, self._target, self.speed_factor_rate)
         if not fast.bang_bang:  # FastLaw.put_sample samples the plan on the clock
             fast.sample = self._view.sample  # type: ignore[union-attr]
         self._warped = True

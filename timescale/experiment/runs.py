@@ -314,7 +314,7 @@ class FactorPlan:
 
     def __init__(self, plan: Plan, changes: Sequence[tuple[float, float]], rate: float) -> None:
         import timescale.control.kernels as K
-        from timescale.control.loop import WarpedPlan
+        from timescale.control.loop import WarpedPlan, pack_ramp
 
         if not (math.isfinite(rate) and rate > 0):
             raise SettingsError("speed_factor_rate", rate, "must be positive and finite [1/s]")
@@ -330,8 +330,7 @@ class FactorPlan:
         for t, f in self.changes:
             tau, f_now, _ = K.plan_clock(PS, t)
             PS = PS.copy()
-            PS[K.S_WT], PS[K.S_WTAU], PS[K.S_WF], PS[K.S_WFT] = t, tau, f_now, f
-            PS[K.S_WARP] = 1.0
+            pack_ramp(PS, t, tau, f_now, f, self.rate)
             self._slots.append(PS)
         self._clock = K.plan_clock
         self._pieces = [WarpedPlan(plan, P) for P in self._slots]
