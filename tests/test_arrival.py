@@ -330,3 +330,71 @@ def test_optimum_plan_is_feasible_for_the_exact_model(paper_robot: Robot) -> Non
     assert (opt.path.s0, opt.path.sf) == (nominal.path.s0, nominal.path.sf)
     for t in (0.0, 0.1, 0.3, opt.duration, opt.duration + 1.0):
         np.testing.assert_allclose(opt.sample(t), opt.at_time(t), rtol=1e-12)
+
+
+def test_goal_bound_keeps_a_saturated_reference_short_of_the_goal() -> None:
+    """The braking law's goal bound (kernels.goal_bound): σ ≤ s_f although the torque limit
+    holds c̈ above the plan's braking. The paper's arm on the line matrix's seed-0 pair 1 (a 6 %
+    motion whose goal needs 35 of joint 1's 45 N m to hold): without the bound c rose to 1.107
+    and σ ran 0.15 rad past s_f, out of the 1e-3 band until after 1 s (3.3 × the optimum). The
+    reference: the plan's own s_f; the yardstick: the exact optimum along the same line."""
+    from timescale.studies.bench import arms
+
+    pair = arms.draw_pairs("two_link_direct_drive", 3, 0, "loguniform")[1]
+    task = arms.pair_task(pair, "defaults", ("time_scaling",))
+    report = run(task)
+    res = report.results["time_scaling"]
+    sf = report.plan.path.sf
+    assert float(np.max(res.path_parameter)) <= sf + 1e-5 * abs(sf)
+    assert float(np.max(res.scale)) <= 1.0 + 1e-5
+    assert res.arrived
+    optimum = arms.exact_optimum(task).duration
+    assert res.time_to_goal(arms.BAND) <= 1.5 * optimum
+
+
+def test_goal_bound_on_the_plans_own_braking_is_the_plans_deceleration() -> None:
+    """On the plan itself (c = 1: σ = s, σ̇ = ṡ) past where its last braking starts, the goal
+    bound (kernels.goal_bound) is σ̈ ≤ s̈ of the plan, i.e. c̈ ≤ 0: it holds a reference back
+    only where it would outrun the plan's braking. Checked against the plan's own time-domain
+    sample on a bang-bang plan (closed form) and on a phase-plane plan (torque left varying
+    along the line); before s_b, or without the braking law, it bounds nothing."""
+    import timescale.control.kernels as K
+    from timescale.control import SCHEMES
+    from timescale.model.nominal import Diagonal
+    from timescale.plan.bang_bang import plan_bang_bang
+    from timescale.plan.limits import Limits
+    from timescale.plan.line_plan import plan_line
+    from timescale.plan.path import LinePath
+
+    start, goal = np.array([0.2, 0.5]), np.array([0.9, 0.1])
+    m_hat = np.array([1.5, 0.8])
+    limits = Limits.torque_only(np.array([-30.0, -12.0]), np.array([40.0, 10.0]))
+    path = LinePath.between(start, goal)
+    gains = Gains(np.array([400.0, 300.0]), np.array([20.0, 15.0]), kpc=2500.0, kvc=100.0)
+
+    def offset(s: np.ndarray) -> np.ndarray:  # a gravity-like torque that varies along the line
+        return np.outer(np.sin(3.0 * np.asarray(s)), np.array([9.0, 2.0]))
+
+    plans = (
+        plan_bang_bang(path, m_hat, limits),
+        plan_line(path, m_hat, limits, torque_offset=offset),
+    )
+    for plan in plans:
+        tf = plan.duration
+        law = BrakingLaw(path.sf, tf, 200.0, 0.9)
+        ctrl = SCHEMES["time_scaling"](plan, gains, Diagonal(m_hat, path.a), limits, parts=(law,))
+        PS = ctrl._kernel.PS
+        s_b = K.last_braking(plan)
+        assert PS[K.S_BGOAL] == s_b < path.sf
+        checked = 0
+        for t in np.linspace(0.0, tf, 41)[1:-1]:
+            s, sd, sdd = plan.sample(float(t))
+            bound = K.goal_bound(PS, s, sd, 1000.0)
+            if s < s_b:
+                assert bound == math.inf
+            elif sdd < 0.0:
+                assert bound == pytest.approx(sdd, rel=1e-9, abs=1e-9)
+                checked += 1
+        assert checked >= 3
+        bare = SCHEMES["time_scaling"](plan, gains, Diagonal(m_hat, path.a), limits)
+        assert bare._kernel.PS[K.S_BGOAL] == math.inf

@@ -78,6 +78,17 @@ and keeps it within a few percent of t_f on a shorter one (the linear zone settl
 4/ω_0: 20 ms at 200 1/s, which was 14 × the whole motion of finger_edu, t_f = 1.4 ms, and
 10 % of so101's 0.2 s).
 
+Before t_f, on the line, the terminal part also bounds c̈ by the **goal bound** (the kernels'
+``goal_bound``): once the reference is past where the plan's last braking starts (s_b), its
+speed stays under the plan's braking curve at the point it is at, σ̇ ≤ ṡ_p(σ), the viability
+condition of the bound along a path (``profile_bound``). Eq. (35) pulls c back to 1 whatever
+the plan's phase, so while the plan brakes and the torque interval holds c̈ up (the feedback
+takes some of the braking torque), c rose above 1 and σ = c s ran past s_f as s reached it:
+on the paper's arm, a 6 % motion whose goal needs 35 of joint 1's 45 N m to hold, c reached
+1.107, σ went 0.15 rad past the goal and the arm was not back in the 1e-3 band 0.65 s after
+t_f (3.3 × the optimum); with the bound σ stays at s_f (c ≤ 1 + 3e-7) and the arm is in the
+band at 1.4 × the optimum. Along a path ``profile_bound`` already bounds the whole motion.
+
 **online** (default off; a proposal) — the same braking law from t_0 on instead of eq. (35), so
 c is free to exceed 1: the reference then runs as fast as the bounds (31)–(32) allow at every
 instant rather than at the pace of the nominal plan, which matters where m̂ makes the plan

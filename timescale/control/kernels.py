@@ -112,7 +112,10 @@ S_WARP, S_WT, S_WTAU, S_WF, S_WFT, S_WRATE = 51, 52, 53, 54, 55, 56
 # … and (clock_update) τ and f at the last update, the parts' t_f as packed (damping, braking
 # law, integral action: S_DTF, S_BTF, S_ITF then hold them shifted onto the wall clock)
 S_WNOW, S_WFNOW, S_WDTF, S_WBTF, S_WITF = 57, 58, 59, 60, 61
-S_SIZE = 62
+# time scaling on the line with the braking law: where the plan's last braking starts, s_b
+# (goal_bound; inf: none)
+S_BGOAL = 62
+S_SIZE = 63
 #: mode codes of ts_law (PS[S_KIND]): the linear flow of eq. (35), c̈ held, the braking law
 FREE, HELD, BRAKING = 0.0, 1.0, 2.0
 
@@ -216,6 +219,13 @@ def profile_bound(PS: Any, sigma: float, sigma_d: float, rate: float) -> float:
     σ̈ ≤ s̈, i.e. c̈ ≤ 0: c may fall but never carries the reference beyond the plan's speed at
     its own point; a lagging reference follows the plan's speed profile shifted in time."""
     x, u = line_profile(PS, sigma)
+    return speed_bound(x, u, sigma_d, rate)
+
+
+@njit
+def speed_bound(x: float, u: float, sigma_d: float, rate: float) -> float:
+    """σ̈ ≤ λ (v − σ̇) + s̈_p σ̇/v of :func:`profile_bound` (derived there) from x = v² and
+    u = s̈_p of the plan at the reference's point (σ̇/v ≤ 1; s̈_p where v = 0)."""
     v = math.sqrt(x)
     if v > 0.0:
         ratio = sigma_d / v
@@ -223,6 +233,35 @@ def profile_bound(PS: Any, sigma: float, sigma_d: float, rate: float) -> float:
             ratio = 1.0
         return rate * (v - sigma_d) + u * ratio
     return rate * (v - sigma_d) + u
+
+
+@njit
+def goal_bound(PS: Any, sigma: float, sigma_d: float, rate: float) -> float:
+    """The largest σ̈ [1/s^2] that keeps the reference on the line no faster than the plan's
+    last braking at the point it is at, once past where it starts (σ ≥ s_b, PS[S_BGOAL]); inf
+    before. With the braking law (arrival, **terminal**), before t_f.
+
+    Why: eq. (35) pulls c back to 1 whatever the plan's phase. While the plan brakes and the
+    torque interval (31)–(32) holds c̈ above the c̈ that would brake as hard (the feedback
+    takes some of the torque the plan's bang gave to braking), c rises above 1, and σ = c s
+    runs past s_f as s reaches it: the paper's arm on a 6 % motion whose goal needs 35 of
+    joint 1's 45 N m to hold rose to c = 1.107, σ 0.15 rad past the goal, and was not back in
+    the 1e-3 band 0.65 s after t_f. :func:`profile_bound` (the bound along a path) on the
+    braking stretch alone, v(σ) = ṡ of the plan at s = σ, which falls to 0 at s_f: σ̇ ≤ v(σ)
+    keeps σ ≤ s_f, and a reference that lags keeps the plan's braking curve (the plan's own
+    deceleration, the nominal torque's bang) instead of the plan's clock. Before s_b it bounds
+    nothing, so a lagging reference still catches up by eq. (35) where the plan accelerates
+    or coasts. A bang-bang plan's braking is v² = 2 |s̈_min| (s_f − σ), s̈_p = s̈_min; a
+    phase-plane plan's is its profile (:func:`line_profile`)."""
+    if not sigma >= PS[S_BGOAL]:
+        return math.inf
+    if PS[S_NPROF] > 0.0:
+        x, u = line_profile(PS, sigma)
+    else:
+        u = PS[S_SDDMIN]
+        x = -2.0 * u * (PS[S_SF] - sigma)
+        x = 0.0 if 0.0 > x else x
+    return speed_bound(x, u, sigma_d, rate)
 
 
 @njit
@@ -1137,6 +1176,14 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
                 empty = True
             cdd = x
             kind = HELD
+    if not along and PS[S_BRAKE] != 0.0:  # σ ≤ s_f (goal_bound)
+        x = (goal_bound(PS, sigma, sigma_d, PS[S_VRATE]) - gamma) / s
+        if cdd > x:
+            if not lo <= x:
+                empty = True
+            cdd = x
+            kind = HELD
+            PS[S_VCLIPS] += 1.0
     for i in range(n):
         PJ[J_TC, i] = A[i] * cdd + B[i]  # eq. (28)
     if arm:
@@ -1791,6 +1838,24 @@ def batch_held(
     return out
 
 
+def last_braking(plan: Any) -> float:
+    """s_b: where ``plan``'s last braking starts, its s̈ < 0 from there to s_f (goal_bound):
+    a bang-bang plan's s_brake, a phase-plane plan's first node of its last run of segments
+    with s̈ < 0; inf for any other plan (no bound)."""
+    from timescale.plan.bang_bang import BangBangPlan
+    from timescale.plan.optimum import Optimum
+
+    if isinstance(plan, BangBangPlan):
+        return float(plan.s_brake)
+    if isinstance(plan, Optimum):
+        u = np.asarray(plan.sdd_segment)
+        k = u.size
+        while k > 0 and u[k - 1] < 0.0:
+            k -= 1
+        return float(plan.s[k]) if k < u.size else math.inf
+    return math.inf
+
+
 class FastLaw:
     """One controller's law as the kernels run it: its PJ, PS arrays and the scheme code.
 
@@ -1854,7 +1919,7 @@ class FastLaw:
         # the nodes of line_profile: Dahl–Nielsen's profile (42); time scaling's profile_bound
         # along a path (any phase-plane plan, the optimum of --plan optimum too)
         if (scheme == DAHL_NIELSEN and isinstance(plan, LinePlan)) or (
-            scheme == TIME_SCALING and self.along and isinstance(plan, Optimum)
+            scheme == TIME_SCALING and isinstance(plan, Optimum)
         ):
             m = plan.s.size
             PS = np.zeros(S_SIZE + 3 * m - 1)
@@ -1901,6 +1966,9 @@ class FastLaw:
         PS[S_T0] = math.nan
         for part in controller.parts:
             part.pack(PJ, PS)
+        PS[S_BGOAL] = math.inf
+        if scheme == TIME_SCALING and not self.along and PS[S_BRAKE] != 0.0 and PS[S_BFROM] == 0.0:
+            PS[S_BGOAL] = last_braking(plan)
         if bound is not None:
             PS[S_ARM] = 1.0
             PJ[J_VG] = bound.inertia
