@@ -16,6 +16,7 @@ from timescale import jit
 from timescale.control import kernels as K
 from timescale.control.base import Gains
 from timescale.experiment import Task, make_controller, run
+from timescale.experiment.preparation import setup
 from timescale.model.catalogue import load_robot
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import plan_path
@@ -224,3 +225,51 @@ def test_the_sampled_bound_meets_the_cap_at_the_next_samples_own_path_point(ur5)
         sig1 = (c + cd * T + 0.5 * old * T * T) * s1
         sigd1 = p + old * q
         assert float(np.max(np.abs(path(sig1, 1)) * sigd1 / vlim)) - 1.0 > 1e-7
+
+
+def _profile_outside_interval(controller, points: int = 200) -> int:
+    """How many of ``points`` path points σ the profile's v_2(σ) of eq. (42) lies outside the
+    σ̈ interval (40) of ``controller`` (Dahl–Nielsen) at the reference itself: q = q_d(σ),
+    q̇ = q_d′(σ) v_1(σ) on the path, σ̇ = v_1(σ) (the torque rows of its nominal model)."""
+    path = controller.plan.path
+    out = 0
+    for s in np.linspace(path.s0, path.sf, points)[1:-1]:
+        v1_sq, v2 = controller.profile(s)
+        sd = math.sqrt(v1_sq)
+        lo, hi = controller.sdd_interval(0.0, path(s), path(s, 1) * sd, np.array([s, sd]))
+        out += not (lo - 1e-9 <= v2 <= hi + 1e-9)
+    return out
+
+
+def test_dahl_nielsen_under_plan_optimum_follows_a_profile_its_model_can_brake_along() -> None:
+    """With ``--model full --plan optimum`` (the best options) Dahl–Nielsen's velocity profile
+    (42) is the followed exact-model optimum's, and along the whole path the profile's own
+    path acceleration v_2 lies inside the full model's σ̈ interval (40) at the reference on the
+    path: the torque rows of the controller's URDF model, an independent reference for what
+    the profile asks. The nominal plan (diagonal m̂) fails that on this talos via pair (seed 0
+    of the via matrix) at a quarter of the points: it brakes harder into a turn of joint 0
+    than that joint's torque allows, so σ̇ ran to 2.4 × v_1, the σ̈ interval emptied where
+    q_d,0′ → 0 (its curvature torque K_c,0 σ̇² past τ^max, which σ̈ cannot change there) and
+    the arm left the path by 0.091 rad (now 2.4e-5 rad: README)."""
+    robot = load_robot("talos_left_arm")
+    start = np.array([1.1967, -1.0888, -1.7711, 0.1545, -0.4094, -0.3207])
+    via = np.array(
+        [
+            [1.8690, 0.1821, -1.8154, 0.8086, 0.5365, 0.3350],
+            [2.2132, 1.0842, -1.6014, 0.4789, -0.1837, 0.0250],
+            [0.9891, -1.0204, -0.9609, 0.0123, 0.3400, -0.2035],
+        ]
+    )
+    goal = np.array([1.8365, -2.1745, -2.2946, -0.9700, -1.0298, -0.6309])
+    task = Task(
+        robot, start, goal, via=via, schemes=("dahl_nielsen",), model="full", plan="optimum"
+    )
+    prepared = setup(task)
+    dn = prepared.controllers["dahl_nielsen"]
+    assert dn.plan is prepared.followed
+    assert _profile_outside_interval(dn) == 0
+    nominal = make_controller(
+        "dahl_nielsen", prepared.plan, prepared.gains, prepared.m_hat, robot, "full",
+        arrival=task.arrival, limits=prepared.plan.limits, arm=dn.arm_bound,
+    )  # fmt: skip
+    assert _profile_outside_interval(nominal) > 20

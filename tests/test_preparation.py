@@ -48,7 +48,7 @@ def test_plan_optimum_follows_the_exact_model_optimum_and_arrives() -> None:
     same line with optimum_margin (2 %) of each torque limit left to feedback (their t_final
     is the phase-plane optimum's duration at 0.98 × the limits, computed here independently;
     with optimum_margin=0, the exact optimum's), while the controllers keep the full limits;
-    Dahl–Nielsen keeps the nominal bang-bang plan (its profile (42) needs it); ``Report.plan``
+    Dahl–Nielsen's velocity profile (42) is read off that optimum too; ``Report.plan``
     is the optimum they followed and ``Report.nominal_plan`` the nominal plan; with the full
     model and arrival the time-scaling arm reaches the 1e-4 rad band with no torque over a
     limit."""
@@ -76,11 +76,11 @@ def test_plan_optimum_follows_the_exact_model_optimum_and_arrives() -> None:
     np.testing.assert_array_equal(ts.torque_min, robot.torque_min)
     exact = run(dataclasses.replace(task, schemes=("time_scaling",), optimum_margin=0.0))
     assert exact.results["time_scaling"].t_final == pytest.approx(optimum.duration, rel=1e-9)
-    assert report.results["dahl_nielsen"].t_final == pytest.approx(report.nominal_plan.duration)
+    assert report.results["dahl_nielsen"].t_final == pytest.approx(kept.duration, rel=1e-9)
     # Report.plan is the plan the controllers followed; the nominal plan stays reachable
     assert report.plan is report.plans["time_scaling"] is report.plans["tracking"]
     assert report.plan.duration == pytest.approx(kept.duration, rel=1e-9)
-    assert report.plans["dahl_nielsen"] is report.nominal_plan
+    assert report.plans["dahl_nielsen"] is report.plan
     assert report.summary["plan_followed_t_final"] == report.plan.duration
     assert np.all(ts.tau <= ts.torque_max + 1e-9) and np.all(ts.tau >= ts.torque_min - 1e-9)
     assert ts.time_to_goal(1e-4) is not None

@@ -193,9 +193,7 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
     own = np.asarray(summary.get("velocity_max", []), dtype=float)
     planned = np.asarray(summary.get("plan_velocity_max", own), dtype=float)
     lowered = [i for i in range(own.size) if planned[i] < own[i]]
-    nominal_followed = summary.get("plan_source") != "optimum" or "dahl_nielsen" in summary.get(
-        "schemes", {}
-    )
+    nominal_followed = summary.get("plan_source") != "optimum"  # every scheme's plan then
     if lowered and nominal_followed:  # the derived friction speed (friction_speed) binds
         print(
             "  nominal plan's velocity limits lowered to what the torque holds against "

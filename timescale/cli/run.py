@@ -319,7 +319,7 @@ def plan_preview(task: Any, retargets: Any = (), factors: Any = ()) -> list[str]
     duration = default_duration(plan) if task.duration is None else task.duration
     info = plan.summary()
     followed = (
-        "; the schemes but dahl_nielsen follow the exact-model optimum along the line instead "
+        "; the schemes follow the exact-model optimum along the line instead "
         "(--plan optimum, computed next)"
         if task.plan == "optimum"
         else f"; simulating {duration:.4g} s"
@@ -508,8 +508,8 @@ def add_parser(sub: Any) -> None:
         default="nominal",
         choices=["nominal", "optimum"],
         help="s(t) to follow: nominal (the paper's bang-bang plan of the nominal model) or "
-        "optimum (the exact-model time optimum along the line, for tracking and time_scaling; "
-        "dahl_nielsen keeps the nominal plan) (default: nominal)",
+        "optimum (the exact-model time optimum along the line; dahl_nielsen's velocity profile "
+        "too) (default: nominal)",
     )
     run.add_argument(
         "--optimum-margin",

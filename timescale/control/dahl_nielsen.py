@@ -16,6 +16,27 @@ Two choices the paper leaves open, documented here:
   true arm cannot brake as hard as the nominal profile assumes, σ would run past the goal.
 - An empty σ̈ interval takes the midpoint (lo + hi)/2, see :func:`timescale.control.kernels.saturate_in`.
 
+Along a path an empty interval is often a state the rule cannot mend (issue 21, talos' via
+pair of the via matrix, seed 0, best options: empty for 0.28 s after an arc, the arm 0.091 rad
+off the path). Joint i's torque row is τ_i = K_i σ̈ + B_i with K_i = (M̂ q_d′)_i and
+B_i = K_c,i σ̇² + ĥ_i + feedback. At a turning point of a joint, q_d,i′(σ) → 0, K_i → 0 (there
+joint 0, the one that sets the bound before it too), σ̈ stops acting on τ_i and
+τ^min_i ≤ B_i ≤ τ^max_i becomes a bound on σ̇ alone, the model's maximum-velocity curve at σ.
+Just before it, with K_i < 0 and τ_i at τ^max_i, the row's σ̈ ≥ (τ^max_i − B_i)/K_i is the
+most braking the joint allows, and it rises to +∞ as K_i → 0: a reference that arrives above
+that curve is forced to *accelerate* into the turn to keep the joint inside its limit. Once the
+interval is empty no σ̈ keeps joint i on the path: it saturates and overshoots its extremum
+q_d,i(σ) by what its torque cannot brake, whichever end or midpoint a rule takes, and as
+q_d,i is extremal there no other path point is nearer. The remedy is upstream: a profile
+whose braking the controller's torque rows allow, v_2(σ) ∈ [σ̈^min, σ̈^max] at the reference
+on the path (σ̇ = v_1(σ); tests/test_path_control.py). The nominal plan (planned with the
+diagonal m̂) asked more braking than the full model's row of joint 0 gives (σ̈ ≥ −7 1/s²
+against v_2 ≈ −10.5 from s = 5.0 on), so σ̇ was 1.7 × v_1 at the arc and 2.4 × inside it.
+Under ``plan="optimum"`` the profile is now the exact-model optimum's (its torque 2 % inside
+the limits, :func:`timescale.experiment.preparation.goal_controllers`): on that pair 2.4e-5 rad off the
+path, in the band at 2.514 s (was 2.624 s; the optimum 2.486 s). The midpoint rule stays (the
+paper's line, ``timescale paper``'s series.csv, is unchanged).
+
 The arrival stage's stateless parts (``parts``: friction compensation in h, hence in the σ̈
 bounds (40); damping after t_f in the feedback) add their terms; eq. (41) is left as it is.
 
@@ -61,6 +82,7 @@ import numpy as np
 import timescale.control.kernels as K
 from timescale.control.base import Controller
 from timescale.plan.line_plan import NominalPlan
+from timescale.plan.optimum import Optimum
 
 
 class DahlNielsenController(Controller):
@@ -71,8 +93,9 @@ class DahlNielsenController(Controller):
     kernel_scheme: ClassVar[int | None] = K.DAHL_NIELSEN
     n_states: ClassVar[int] = 2
     #: the velocity profile (42) is built from the bang-bang plan's switch point and bounds, or
-    #: read off the nominal plan's phase-plane profile where it has limits along the line
-    plan: NominalPlan
+    #: read off a phase-plane profile: the nominal plan's where it has limits along the line,
+    #: the exact-model optimum's under ``plan="optimum"``
+    plan: NominalPlan | Optimum
 
     def initial_state(self) -> np.ndarray:
         # (σ, σ̇) = (s0, ṡ(0)): the plan's own start (ṡ(0) > 0 for a start while moving)
@@ -85,10 +108,11 @@ class DahlNielsenController(Controller):
         Under a velocity limit the plan is bang–coast–bang (:mod:`timescale.plan.bang_bang`)
         and the profile gets the same coast: v_1(σ) = ṡ_max and v_2(σ) = 0 for
         s_s < σ < s_b (s_b = s(t_b), where the braking branch sqrt(2 s̈^min (σ − s_f)) meets
-        ṡ_max); with s_b = s_s (no velocity limit binding) it is eq. (42) exactly. On the
-        defaults' phase-plane plan (:class:`~timescale.plan.line_plan.LinePlan`) v_1(σ)² is the
-        plan's ṡ² at s = σ and v_2 its s̈ there (:meth:`LinePlan.profile_at`), the same
-        definition v_2 = v_1 dv_1/dσ.
+        ṡ_max); with s_b = s_s (no velocity limit binding) it is eq. (42) exactly. On a
+        phase-plane plan (an :class:`~timescale.plan.optimum.Optimum`: the defaults'
+        :class:`~timescale.plan.line_plan.LinePlan`, or the exact-model optimum of
+        ``plan="optimum"``) v_1(σ)² is the plan's ṡ² at s = σ and v_2 its s̈ there
+        (:meth:`LinePlan.profile_at`), the same definition v_2 = v_1 dv_1/dσ.
         """
         v1_sq, v2 = K.dn_profile(self._kernel.PS, float(sigma))
         return float(v1_sq), float(v2)

@@ -92,7 +92,8 @@ S_SCHEME, S_T0 = 27, 28
 S_FRIC, S_DAMP, S_DTF = 29, 30, 31
 S_BRAKE, S_BSF, S_BTF, S_BW0, S_BBETA, S_BFROM, S_BSTEP = 32, 33, 34, 35, 36, 37, 38
 S_HBRK, S_HLO, S_HHI = 39, 40, 41
-# Dahl–Nielsen on a phase-plane plan (timescale.plan.line_plan.LinePlan): its M nodes; PS then
+# Dahl–Nielsen on a phase-plane plan (timescale.plan.optimum.Optimum: the defaults' LinePlan, the
+# exact-model optimum of --plan optimum): its M nodes; PS then
 # holds s at the nodes, ṡ at the nodes and s̈ per segment from S_SIZE on (0: a bang-bang plan)
 S_NPROF = 42
 # the arm's viability bound: 1.0 when the controller has one
@@ -1808,7 +1809,6 @@ class FastLaw:
     def __init__(self, controller: Any, scheme: int) -> None:
         from timescale.exceptions import SettingsError
         from timescale.plan.bang_bang import BangBangPlan
-        from timescale.plan.line_plan import LinePlan
         from timescale.plan.optimum import Optimum
         from timescale.plan.path import LinePath
 
@@ -1845,15 +1845,16 @@ class FastLaw:
         self.gravity: Any = model.gravity_only()
         plan = controller.plan
         self.bang_bang = type(plan) is BangBangPlan
-        if scheme == DAHL_NIELSEN and not self.bang_bang and not isinstance(plan, LinePlan):
+        if scheme == DAHL_NIELSEN and not self.bang_bang and not isinstance(plan, Optimum):
             raise SettingsError(
                 "plan",
                 type(plan).__name__,
-                "Dahl–Nielsen reads its profile (42) off a bang-bang or phase-plane (LinePlan) plan",
+                "Dahl–Nielsen reads its profile (42) off a bang-bang or phase-plane (Optimum) plan",
             )
-        # the nodes of line_profile: Dahl–Nielsen's profile (42); time scaling's profile_bound
-        # along a path (any phase-plane plan, the optimum of --plan optimum too)
-        if (scheme == DAHL_NIELSEN and isinstance(plan, LinePlan)) or (
+        # the nodes of line_profile: Dahl–Nielsen's profile (42) (the nominal LinePlan, or the
+        # optimum of --plan optimum); time scaling's profile_bound along a path (any
+        # phase-plane plan, the optimum of --plan optimum too)
+        if (scheme == DAHL_NIELSEN and isinstance(plan, Optimum)) or (
             scheme == TIME_SCALING and self.along and isinstance(plan, Optimum)
         ):
             m = plan.s.size

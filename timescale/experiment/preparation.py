@@ -90,8 +90,9 @@ class Task(TaskSettings):
     "optimum": the exact-model time optimum along the same line, computed on the controller's
     URDF model (``controller_robot``, default the plant), as s(t) of ``tracking`` and
     ``time_scaling`` (:class:`timescale.plan.optimum.Optimum`, a
-    :class:`~timescale.plan.base.Plan` itself); Dahl–Nielsen keeps the nominal plan, whose
-    profile its velocity profile (42) is built from.
+    :class:`~timescale.plan.base.Plan` itself), and Dahl–Nielsen's velocity profile (42) is
+    read off it (the nominal plan's, with the diagonal m̂, asked the full model for more braking
+    than its torque rows allow: talos' σ̇ reached 2.4 × v_1 at a turn, 0.091 rad off the path).
     ``optimum_margin`` ∈ [0, 1): with ``plan="optimum"``, the share of each torque limit the
     followed optimum leaves to feedback (default :data:`OPTIMUM_MARGIN`); the controllers and the
     actuators keep the full limits, and the optimum the summary and the benchmark compare
@@ -286,7 +287,7 @@ class Setup:
     gains: Gains
     #: each scheme's controller, in the task's order
     controllers: dict[str, Controller]
-    followed: Plan  #: the plan tracking and time scaling follow
+    followed: Plan  #: the plan every scheme follows (Dahl–Nielsen: its profile (42))
     duration: float  #: simulated [s]
     dt: float  #: the integration step [s]
     velocity_max: np.ndarray  #: the task's own velocity limits, (n,): the ratios' reference
@@ -299,11 +300,12 @@ class Setup:
 def setup(task: Task) -> Setup:
     """Validate ``task`` and build its plans, gains, step, duration and controllers.
 
-    Each scheme runs for the plan it follows (the optimum under ``plan="optimum"``, the
-    nominal plan for Dahl–Nielsen, whose profile (42) is built from it): the default duration
-    is :func:`default_duration` of the longest of them and a given one may not be shorter; the
-    default step resolves each followed plan (:func:`motion_dt`, :func:`phase_dt`) and the
-    closed loop (:func:`auto_dt`).
+    Each scheme runs for the plan it follows (the optimum under ``plan="optimum"``, Dahl–Nielsen's
+    profile (42) read off it too): the default duration is :func:`default_duration` of the
+    longest of the followed plan and, with Dahl–Nielsen in the task, the nominal plan, and a
+    given one may not be shorter; the default step resolves both (:func:`motion_dt`,
+    :func:`phase_dt`) and the closed loop (:func:`auto_dt`); the nominal plan is kept in both
+    for Dahl–Nielsen, as when it followed that plan, so that no run's step changes.
     """
     _, part, plan = _prepared(task)
     if task.plan not in PLANS:
@@ -352,7 +354,7 @@ class GoalPart:
     """The per-goal part of a task's setup past its nominal plan (:func:`goal_controllers`)."""
 
     gains: Gains  #: the per-arm part's gains for this plan (:meth:`ArmPart.gains_for`)
-    followed: Plan  #: the plan tracking and time scaling follow
+    followed: Plan  #: the plan every scheme follows (Dahl–Nielsen: its profile (42))
     controllers: dict[str, Controller]  #: each scheme's, in the task's order
 
 
@@ -393,7 +395,7 @@ def goal_controllers(task: Task, plan: NominalPlan, arm: ArmPart) -> GoalPart:
     controllers = {
         scheme: make_controller(
             scheme,
-            plan if scheme == "dahl_nielsen" else followed,
+            followed,
             gains,
             m_hat,
             task.robot,
@@ -401,7 +403,7 @@ def goal_controllers(task: Task, plan: NominalPlan, arm: ArmPart) -> GoalPart:
             task.model_friction,
             task.controller_robot,
             task.arrival,
-            plan.limits if scheme == "dahl_nielsen" else followed_limits,
+            followed_limits,
             bound,
         )
         for scheme in task.schemes

@@ -45,8 +45,8 @@ class Report:
     the JSON summary."""
 
     task: Task
-    #: the plan tracking and time scaling followed: the nominal plan, or the exact-model
-    #: optimum under ``plan="optimum"`` (Dahl–Nielsen follows the nominal plan always: ``plans``)
+    #: the plan the schemes followed: the nominal plan, or the exact-model optimum under
+    #: ``plan="optimum"`` (Dahl–Nielsen's velocity profile (42) too)
     plan: Plan
     nominal_inertia: np.ndarray
     gains: Gains
