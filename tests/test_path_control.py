@@ -273,3 +273,42 @@ def test_dahl_nielsen_under_plan_optimum_follows_a_profile_its_model_can_brake_a
         arrival=task.arrival, limits=prepared.plan.limits, arm=dn.arm_bound,
     )  # fmt: skip
     assert _profile_outside_interval(nominal) > 20
+
+
+def test_dahl_nielsen_keeps_the_arm_bounds_command_along_the_path(ur5) -> None:
+    """With the coupled arm bound (``--model full``: M̂(q) by CRBA) Dahl–Nielsen's command is
+    a path acceleration: τ_cmd − B ∥ K with B = M q_d″ σ̇² + h(q, q̇) + k_p e + k_v ė and
+    K = M q_d′ from the URDF's own dynamics (Pinocchio, an independent reference), at states on
+    the path with the joint that sets σ̇_max at its velocity limit or 0.2 % over it. The bound
+    then slows the reference along the path (its σ̈ interval within the acceleration box,
+    kernels.arm_path_interval) instead of the projection moving the command joint by joint in
+    the kinetic-energy metric, which on these states left up to 0.50 of |τ| off that direction
+    (29 of 108) and took xarm7's via pair 0.028 rad off the path."""
+    task = Task(
+        ur5, START, GOAL, via=np.array([VIA]), schemes=("dahl_nielsen",), model="full",
+        plan="optimum", arrival=None,
+    )  # fmt: skip
+    dn = setup(task).controllers["dahl_nielsen"]
+    path = dn.plan.path
+    vmax = dn.limits.velocity_max
+    for s in np.linspace(path.s0, path.sf, 60)[3:-3]:
+        d1, d2 = path(s, 1), path(s, 2)
+        j = int(np.argmax(np.abs(d1) / vmax))
+        sd = vmax[j] / abs(d1[j])
+        v1_sq, _ = dn.profile(s)
+        if v1_sq > 0.0:  # at most the profile's speed: the profile asks to speed up
+            sd = min(sd, 0.999 * math.sqrt(v1_sq))
+        for over in (1.0, 1.002):
+            q = path(s)
+            v = d1 * sd
+            v[j] *= over
+            tau, _ = dn.law(0.0, q, v, np.array([s, sd]))
+            M = ur5.mass_matrix(q)
+            B = (
+                M @ d2 * sd**2
+                + ur5.inverse_dynamics(q, v, np.zeros(6))
+                + dn.gains.kv * (d1 * sd - v)
+            )
+            k = M @ d1
+            x = float(k @ (tau - B) / (k @ k))
+            assert np.linalg.norm(tau - B - k * x) <= 1e-9 * (1.0 + np.linalg.norm(tau))

@@ -37,6 +37,14 @@ the limits, :func:`timescale.experiment.preparation.goal_controllers`): on that 
 path, in the band at 2.514 s (was 2.624 s; the optimum 2.486 s). The midpoint rule stays (the
 paper's line, ``timescale paper``'s series.csv, is unchanged).
 
+With the coupled arm bound along a path (``--model full``: M̂(q) by CRBA, the projection of
+:func:`timescale.control.kernels.arm_project`), σ̈'s interval is also taken within the bound's
+acceleration box (:func:`timescale.control.kernels.arm_path_interval`: the box is linear in σ̈),
+so the reference slows along the path where a joint meets its velocity box instead of the
+projection moving that joint alone: xarm7's via pair (seed 0, best) 0.0093 → 3.9e-4 rad off
+the path, for 1.002 → 1.047 × the optimum (README). Where the box and the torque interval do
+not meet, the torque interval stays and the projection guards the arm.
+
 The arrival stage's stateless parts (``parts``: friction compensation in h, hence in the σ̈
 bounds (40); damping after t_f in the feedback) add their terms; eq. (41) is left as it is.
 

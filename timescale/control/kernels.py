@@ -647,6 +647,39 @@ def arm_rows(PJ: Any, PS: Any, q: Any, v: Any) -> None:
 
 
 @njit
+def arm_path_interval(PJ: Any, k: Any, B: Any, lo: float, hi: float) -> tuple[float, float]:
+    """(lo, hi) of a path acceleration x [1/s^2] narrowed to the x whose command τ = k x + B
+    keeps the model's accelerations in the arm bound's box (:func:`arm_accelerations`, rows
+    ALO, AHI), after :func:`arm_rows` with M̂(q) there (``J_MON``: the coupling-aware bound).
+
+    Why: with the coupled bound the scheme's interval is taken within the torque limits alone
+    and :func:`arm_project` then moves a command whose q̈ leaves the box to the nearest
+    acceleration in the kinetic-energy metric, joint by joint in effect: along a path that
+    takes the arm off it (a joint held at v_max while the others follow the curve). The box
+    is linear in x: q̈ = M̂⁻¹ (τ − ĥ) = g x + r, g = M̂⁻¹ k, r = M̂⁻¹ (B − ĥ) (ĥ: row J_HF; with
+    the full model k = M̂ q_d′ and g = q_d′, the path's own direction), so
+    alo_i ≤ g_i x + r_i ≤ ahi_i is :func:`interval` on (g, r). Where that meets [lo, hi] the
+    intersection is returned and the projection has nothing to move (x scales the reference
+    along the path instead); where it does not, (lo, hi) as given (the projection guards)."""
+    n = k.size
+    top = PJ.shape[0] - n
+    M = PJ[top:]
+    g = np.empty(n)
+    r = np.empty(n)
+    y = np.empty(n)
+    solve_small(M, k, g)
+    for i in range(n):
+        y[i] = B[i] - PJ[J_HF, i]
+    solve_small(M, y, r)
+    a, b = interval(g, r, PJ[J_ALO], PJ[J_AHI])
+    x = lo if lo > a else a
+    z = hi if hi < b else b
+    if x <= z:
+        return x, z
+    return lo, hi
+
+
+@njit
 def arm_command(PJ: Any) -> None:
     """The arm bound on the command τ_cmd (row J_TC), after :func:`arm_rows` at this state:
     :func:`arm_project` with the mass table, else the clip into the torque box (VLO, VHI).
@@ -950,6 +983,8 @@ def dn_acceleration(
     if PS[S_ARM] != 0.0:  # eq. (40) within the arm's viability bound (base.ArmBound)
         arm_rows(PJ, PS, q, v)
         lo, hi = interval(k, B, PJ[J_ELO], PJ[J_EHI])
+        if along and PJ[J_MON, 0] != 0.0 and lo <= hi:  # and within its acceleration box
+            lo, hi = arm_path_interval(PJ, k, B, lo, hi)
     else:
         lo, hi = interval(k, B, PJ[J_TMIN], PJ[J_TMAX])  # eq. (40)
     PS[S_HLO] = lo
