@@ -41,8 +41,9 @@ With the coupled arm bound along a path (``--model full``: M̂(q) by CRBA, the p
 :func:`timescale.control.kernels.arm_project`), σ̈'s interval is also taken within the bound's
 acceleration box (:func:`timescale.control.kernels.arm_path_interval`: the box is linear in σ̈),
 so the reference slows along the path where a joint meets its velocity box instead of the
-projection moving that joint alone: xarm7's via pair (seed 0, best) 0.0093 → 3.9e-4 rad off
-the path, for 1.002 → 1.047 × the optimum (README). Where the box and the torque interval do
+projection moving that joint alone: xarm7's via pairs (best) 0.0093 → 3.9e-4 rad off the path
+on seed 0 and 0.019 → 3.9e-4 on seed 3, for 1.002 → 1.047 and 1.008 → 1.118 × the optimum
+(README). Where the box and the torque interval do
 not meet, the torque interval stays and the projection guards the arm.
 
 The arrival stage's stateless parts (``parts``: friction compensation in h, hence in the σ̈
