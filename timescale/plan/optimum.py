@@ -75,6 +75,7 @@ DEFAULT_GRID = 1000
 __all__ = [
     "DEFAULT_GRID",
     "Optimum",
+    "inertial_rows",
     "line_dynamics",
     "optimum_at_band",
     "path_dynamics",
@@ -312,20 +313,42 @@ def path_dynamics(
     data = model.createData()
     m, n = s.size, robot.n
     qs, d1, d2 = path(s), path(s, 1), path(s, 2)
-    A = np.empty((m, n))
-    B = np.empty((m, n))
     G = np.empty((m, n))
-    zero = np.zeros(n)
     for j in range(m):
-        q = qs[j]
-        G[j] = pin.computeGeneralizedGravity(model, data, q)
-        A[j] = pin.rnea(model, data, q, zero, d1[j])  # M q′ + g
-        B[j] = pin.rnea(model, data, q, d1[j], d2[j])  # M q″ + C(q, q′) q′ + g
-    A -= G
-    B -= G
+        G[j] = pin.computeGeneralizedGravity(model, data, qs[j])
+    A, B = inertial_rows(robot, qs, d1, d2, G)
     D = robot.viscous * d1
     G_c = G + robot.coulomb * np.sign(d1)
     return A, B, D, G_c
+
+
+def inertial_rows(
+    robot: Robot, q: np.ndarray, d1: np.ndarray, d2: np.ndarray, gravity: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The s̈ and ṡ² coefficients of eq. (1) along a path, A = M(q) q′ and B = M(q) q″ +
+    C(q, q′) q′ [N m] (per unit s̈ and ṡ², s-units 1/s²), each by one RNEA per point:
+    A = rnea(q, 0, q′) − g(q) and B = rnea(q, q′, q″) − g(q) (:func:`path_dynamics`).
+
+    Args:
+        robot: the arm whose URDF dynamics are used.
+        q, d1, d2: q_d(s), q_d′(s), q_d″(s) at m points, shape (m, n) each.
+        gravity: g(q) [N m] at the same points, shape (m, n) (the caller has it already).
+
+    Returns:
+        (A, B) [N m], shape (m, n) each.
+    """
+    model = robot.model
+    data = model.createData()  # not robot.data: keep this safe alongside other users
+    m, n = np.shape(q)
+    A = np.empty((m, n))
+    B = np.empty((m, n))
+    zero = np.zeros(n)
+    for j in range(m):
+        A[j] = pin.rnea(model, data, q[j], zero, d1[j])  # M q′ + g
+        B[j] = pin.rnea(model, data, q[j], d1[j], d2[j])  # M q″ + C(q, q′) q′ + g
+    A -= gravity
+    B -= gravity
+    return A, B
 
 
 def solve_along(
