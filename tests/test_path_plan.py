@@ -5,7 +5,9 @@ blended path (the line by arc length) gives the line's optimum (the optimum does
 the parameterisation); on every path family (line, blend, blend with stops, spline) of three
 arms the exact optimum and the nominal plan agree with toppra given the same path object
 within 0.5 %; the nominal plan keeps its torque, velocity and acceleration limits along the
-path, and comes to rest at the path's rest points."""
+path, and comes to rest at the path's rest points; with the URDF's inertial rows (the
+defaults along a path) the true arm's inverse dynamics along the plan stays within its torque
+limits, where the nominal rows m̂ q′, m̂ q″ leave it 11–54 % of the range beyond."""
 
 from __future__ import annotations
 
@@ -22,7 +24,7 @@ from timescale.model.robot import Robot
 from timescale.plan.bang_bang import BangBangPlan, plan_bang_bang
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import LinePlan, plan_line, plan_path
-from timescale.plan.optimum import time_optimal_line, time_optimal_path
+from timescale.plan.optimum import inertial_rows, time_optimal_line, time_optimal_path
 from timescale.plan.path import BlendedPath, JointPath, LinePath, SplinePath
 from timescale.studies.bench.toppra import toppra_path_duration
 
@@ -232,6 +234,90 @@ def test_nominal_plan_keeps_its_limits_along_the_path_and_stops_at_rest_points()
     assert plan.summary()["path"]["corners"][1]["stop"] is True
 
 
+def test_inertial_rows_are_the_mass_matrix_and_coriolis_terms() -> None:
+    """inertial_rows (two RNEAs per point) against CRBA's M(q) and the Christoffel C(q, q′):
+    A = M(q) q′, B = M(q) q″ + C(q, q′) q′ on the UR5 and the Panda at random q, q′, q″."""
+    rng = np.random.default_rng(0)
+    for name in ("ur5", "panda"):
+        robot = _arm(name)
+        q, d1, d2 = (_waypoints(robot, 4, seed) for seed in (1, 2, 3))
+        d1, d2 = d1 - d1.mean(axis=0), rng.normal(size=q.shape)
+        G = np.array([robot.gravity_torque(x) for x in q])
+        A, B = inertial_rows(robot, q, d1, d2, G)
+        for j in range(q.shape[0]):
+            M = robot.mass_matrix(q[j])
+            C = robot.coriolis_matrix(q[j], d1[j])
+            np.testing.assert_allclose(A[j], M @ d1[j], rtol=1e-10, atol=1e-10)
+            np.testing.assert_allclose(B[j], M @ d2[j] + C @ d1[j], rtol=1e-10, atol=1e-10)
+
+
+def _true_torque(robot: Robot, plan: LinePlan) -> np.ndarray:
+    """The true arm's torque M q̈ + C q̇ + g + friction (robot.inverse_dynamics) at the plan's
+    nodes, q̇ = q′ ṡ, q̈ = q′ s̈ + q″ ṡ² with s̈ of the segment that starts at each node."""
+    path = plan.along
+    assert path is not None
+    u = np.append(plan.sdd_segment, plan.sdd_segment[-1:])
+    d1, d2 = path(plan.s, 1), path(plan.s, 2)
+    q, qd = path(plan.s), d1 * plan.sd[:, None]
+    qdd = d1 * u[:, None] + d2 * (plan.sd**2)[:, None]
+    return np.array([robot.inverse_dynamics(q[k], qd[k], qdd[k]) for k in range(q.shape[0])])
+
+
+@pytest.mark.parametrize("name", list(ARMS))
+def test_with_the_urdfs_rows_the_true_arm_keeps_its_torque_limits_along_the_plan(name: str) -> None:
+    """Along a blended path (δ = 0.1 rad) through 5 waypoints, the plan with the URDF's
+    inertial rows (A = M q′, B = M q″ + C(q, q′) q′, ĝ, f_C) keeps the true arm's torque, by
+    its inverse dynamics on (q_d, q̇_d, q̈_d) of the plan at the nodes, within the limits to
+    the chord error of a segment (3 % of the range at N = 1000; the nodes where B jumps at an
+    arc's ends take the next segment's s̈); its own :meth:`LinePlan.nominal_torque` is that
+    torque (1e-9 of the range), and its duration is the exact optimum's (the same rows). The
+    nominal rows m̂ q′, m̂ q″ (m̂ = max M_ii along the path) leave the true torque more than
+    10 % of the range beyond a limit on each arm (the case the rows fix)."""
+    robot = _arm(name)
+    path = BlendedPath.through(_waypoints(robot), 0.1)
+    Q = path(np.linspace(path.s0, path.sf, 50))
+    m_hat = np.max([np.diag(robot.mass_matrix(x)) for x in Q], axis=0)
+    limits = Limits.from_robot(robot)
+    gravity = _gravity(robot)
+    span = limits.torque_max - limits.torque_min
+
+    def rows(q: np.ndarray, d1: np.ndarray, d2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return inertial_rows(robot, q, d1, d2, gravity(q))
+
+    def excess(plan: LinePlan) -> tuple[float, np.ndarray]:
+        tau = _true_torque(robot, plan)[1:-1]  # the ends at rest: sgn(q̇) = 0 there, not sgn(q′)
+        over = np.maximum(tau - limits.torque_max, limits.torque_min - tau) / span
+        return float(np.max(over)), tau
+
+    kw: dict[str, Any] = {"gravity": gravity, "coulomb": robot.coulomb}
+    plan = plan_path(path, m_hat, limits, inertia=rows, **kw)
+    assert isinstance(plan, LinePlan) and plan.inertial is not None
+    over, tau = excess(plan)
+    assert over <= 0.03, over
+    assert np.max(np.abs(plan.nominal_torque()[1:-1] - tau) / span) <= 1e-9
+    opt = time_optimal_path(robot, path, limits=limits)
+    assert plan.duration == pytest.approx(opt.duration, rel=1e-9)
+    nominal, _ = excess(plan_path(path, m_hat, limits, **kw))
+    assert nominal > 0.1, nominal
+
+
+def test_the_urdfs_rows_leave_a_line_from_rest_to_the_line_planner() -> None:
+    """On a LinePath from rest ``inertia`` is not asked for: the plan is plan_line's, every
+    array equal (the paper's plans and every straight-line task unchanged)."""
+    robot = load_robot("two_link_direct_drive", gravity=9.8, geometry=False)
+    line = LinePath.between(np.array([0.0, 0.0]), np.array([1.0, -0.5]))
+    limits, m_hat, g = Limits.from_robot(robot), np.array([2.0, 0.1]), _gravity(robot)
+
+    def rows(q: np.ndarray, d1: np.ndarray, d2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        raise AssertionError("asked for the rows of a line")
+
+    a = plan_path(line, m_hat, limits, gravity=g, coulomb=robot.coulomb, inertia=rows)
+    b = plan_path(line, m_hat, limits, gravity=g, coulomb=robot.coulomb)
+    assert type(a) is type(b) and a.duration == b.duration
+    for f in ("t", "s", "sd", "sdd_segment"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+
+
 @pytest.mark.parametrize("kind", ["blend", "spline"])
 def test_plans_keep_the_velocity_limits_between_their_nodes(kind: str, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     """Along the UR5's blend and the Panda's spline at a lowered velocity scale (0.3, so the
@@ -332,8 +418,8 @@ def test_the_path_cost_study_prints_each_family_against_toppra(capsys) -> None: 
 
 
 def test_bad_input_along_a_path_is_one_line() -> None:
-    """A path of the wrong size, a non-positive m̂, Coulomb friction of the wrong shape: a
-    SettingsError naming it; a path on which gravity exceeds a torque limit: InfeasibleError
+    """A path of the wrong size, a non-positive m̂, Coulomb friction of the wrong shape,
+    inertial rows of the wrong shape: a SettingsError naming it; a path on which gravity exceeds a torque limit: InfeasibleError
     naming the joint, for the exact optimum and for the nominal plan alike."""
     from timescale.exceptions import InfeasibleError
 
@@ -346,6 +432,9 @@ def test_bad_input_along_a_path_is_one_line() -> None:
         plan_path(path, np.array([1.0, 0.0]), limits)
     with pytest.raises(SettingsError, match="coulomb"):
         plan_path(path, np.ones(2), limits, coulomb=np.ones(3))
+    with pytest.raises(SettingsError, match=r"inertia \(B\)") as bad:
+        plan_path(path, np.ones(2), limits, inertia=lambda q, d1, d2: (d1, d2[:, :1]))
+    assert "\n" not in str(bad.value)
     weak = Limits(
         np.array([-45.0, -0.5]),
         np.array([45.0, 0.5]),

@@ -75,6 +75,9 @@ __all__ = ["LinePlan", "NominalPlan", "plan_line", "plan_path"]
 
 #: s [s-units] (m,) -> an array of shape (m, n) [N m or rad/s]
 AlongLine = Callable[[np.ndarray], np.ndarray]
+#: (q_d, q_d′, q_d″) at m points, shape (m, n) each -> (A, B), the s̈ and ṡ² coefficients of
+#: the torque rows [N m], shape (m, n) each (:func:`plan_path`'s ``inertia``)
+InertialRows = Callable[[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,6 +100,9 @@ class LinePlan(Optimum):
     torque_offset: np.ndarray
     #: the viscous friction b [N m s/rad] of the torque rows, shape (n,)
     viscous: np.ndarray
+    #: along a path planned with :func:`plan_path`'s ``inertia``: its rows (A, B) [N m] at the
+    #: nodes, shape (N+1, n) each (None: m̂ q′ and m̂ q″, the nominal model's)
+    inertial: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def t_final(self) -> float:
@@ -179,12 +185,19 @@ class LinePlan(Optimum):
     def nominal_torque(self) -> np.ndarray:
         """τ = m̂ a s̈ + b a ṡ + G(s) [N m] at the nodes, shape (N+1, n), with s̈ of the
         segment that starts at each node (the last node: of the last segment); along another
-        path τ = m̂ (q′ s̈ + q″ ṡ²) + b q′ ṡ + G(s)."""
+        path τ = m̂ (q′ s̈ + q″ ṡ²) + b q′ ṡ + G(s), or A(s) s̈ + B(s) ṡ² + b q′ ṡ + G(s) with
+        the :attr:`inertial` rows the plan was made with."""
         u = np.append(self.sdd_segment, self.sdd_segment[-1:]) if self.n_segments else self.sdd
         if self.along is not None:
-            d1, d2 = self.along(self.s, 1), self.along(self.s, 2)
-            acc = d1 * u[:, None] + d2 * (self.sd * self.sd)[:, None]
-            return self.m_hat * acc + self.viscous * d1 * self.sd[:, None] + self.torque_offset
+            d1 = self.along(self.s, 1)
+            x = (self.sd * self.sd)[:, None]
+            if self.inertial is None:
+                acc = d1 * u[:, None] + self.along(self.s, 2) * x
+                inertial = self.m_hat * acc
+            else:
+                A, B = self.inertial
+                inertial = A * u[:, None] + B * x
+            return inertial + self.viscous * d1 * self.sd[:, None] + self.torque_offset
         viscous = np.multiply.outer(self.sd, self.viscous * self.a)
         return np.multiply.outer(u, self.m_hat * self.a) + viscous + self.torque_offset
 
@@ -348,6 +361,7 @@ def plan_path(
     gravity: Callable[[np.ndarray], np.ndarray] | None = None,
     coulomb: np.ndarray | None = None,
     viscous: np.ndarray | None = None,
+    inertia: InertialRows | None = None,
     grid: int = DEFAULT_GRID,
     start_speed: float = 0.0,
 ) -> NominalPlan:
@@ -369,6 +383,39 @@ def plan_path(
     (:func:`~timescale.plan.optimum.solve_along`), a :class:`LinePlan` whose ``along`` is the
     path.
 
+    **The URDF's inertial rows** (``inertia``, the defaults along a path:
+    :func:`timescale.experiment.nominal_plan`). The true arm (1) on the path needs
+
+        τ = M(q) q′ s̈ + (M(q) q″ + C(q, q′) q′) ṡ² + b∘q′ ṡ + g(q) + f_C∘sgn(q′)
+
+    (:func:`~timescale.plan.optimum.path_dynamics`). The nominal rows keep only the diagonal,
+    A_i = m̂_i q_i′, B_i = m̂_i q_i″. On a line (q″ = 0, q′ = a constant) that leaves out
+    Σ_{j≠i} M_ij a_j s̈ and C(q, a) a ṡ², which the paper's controllers were built to absorb.
+    On a blended arc q′ turns within a short s, so q″ is large, and the missing coupling
+    M_ij q_j″ ṡ² and Coriolis C(q, q′) q′ ṡ² can outweigh the diagonal term. A plan on the
+    nominal rows then passes the arcs faster than the arm can. The true arm's torque along the
+    plan of the talos_left_arm via pair (``timescale bench --arms --via 3``, seed 0) reaches
+    1.64 × joint 0's limit, and over a limit for 29 % of the plan's time. The arm saturates and
+    leaves the path: 0.106–0.14 rad. ``inertia(q, q′, q″) -> (A, B)`` replaces both rows.
+    Measured on that pair (max_path_deviation of tracking, Dahl–Nielsen and time scaling):
+
+    - B alone from the URDF, A = m̂ q′ (curvature and Coriolis only): 1.65 × the limit,
+      0.140 / 0.132 / 0.118 rad. The coupling M_ij q_j′ s̈ while braking into an arc matters as
+      much as the ṡ² term.
+    - A = M(q) q′ and B = M(q) q″ + C(q, q′) q′
+      (:func:`~timescale.plan.optimum.inertial_rows`): the rows are the exact model's, so the
+      plan is the time optimum of the URDF model (1.0000 × :func:`time_optimal_path`). The true
+      torque along it stays within 1.02 × (chord error) and the deviation is 0.013 / 0.028 /
+      0.013 rad. The plan rides the limits and leaves no torque to feedback.
+    - The same rows under (1 − 2 %) of the torque limits (the defaults,
+      :attr:`~timescale.experiment.task.Task.optimum_margin`): see the README's path section
+      for the matrix.
+
+    With ``inertia`` the controllers' own nominal model (m̂, their c̈ interval) is unchanged;
+    the plan they follow is one the arm can follow. m̂ stays in the plan for the gains and
+    Dahl–Nielsen's α. The rows are stored (:attr:`LinePlan.inertial`), and
+    :meth:`LinePlan.nominal_torque` evaluates the torque the plan was made with.
+
     Args:
         path: any :class:`~timescale.plan.path.JointPath`.
         m_hat: nominal inertias m̂ [kg m^2 or kg], shape (n,), positive.
@@ -376,6 +423,9 @@ def plan_path(
         gravity: q (m, n) -> ĝ(q) [N m], shape (m, n): the nominal model's gravity (None: 0).
         coulomb: f_C [N m], shape (n,): the Coulomb friction the torque also meets (None: 0).
         viscous: b [N m s/rad], shape (n,) (None: 0).
+        inertia: (q_d, q_d′, q_d″), each shape (m, n) -> (A, B) [N m], each shape (m, n): the
+            s̈ and ṡ² coefficients of the torque rows in place of m̂ q′ and m̂ q″ (None: those;
+            ignored on a :class:`~timescale.plan.path.LinePath` from rest).
         grid: number N of grid segments per piece.
         start_speed: ṡ at the start [1/s in s-units] (0: from rest; a start while moving,
             :func:`timescale.experiment.moving_start`; above the velocity cap it first brakes
@@ -384,7 +434,8 @@ def plan_path(
             :func:`plan_line`'s; at speed it takes the general rows.
 
     Raises:
-        SettingsError: a non-positive m̂, friction of the wrong shape, a bad start speed;
+        SettingsError: a non-positive m̂, friction of the wrong shape, ``inertia`` rows of
+            the wrong shape or not finite, a bad start speed;
             InfeasibleError: too fast at the start to come to rest on the path.
         InfeasibleError (naming the joint): a moving joint whose torque left at some point
             does not straddle 0 (it cannot hold the arm there, assumption (3)).
@@ -426,22 +477,31 @@ def plan_path(
     if b.shape != (n,) or not np.all(np.isfinite(b) & (b >= 0)):
         raise SettingsError("viscous", list(b), f"expected {n} values ≥ 0")
 
-    first: list[tuple[JointPath, np.ndarray, np.ndarray]] = []  # the first piece's grid and G
+    #: the first piece's grid and its samples (G, A, B), kept for the plan's nodes
+    first: list[tuple[JointPath, np.ndarray, tuple[np.ndarray, ...]]] = []
+
+    def at(q: np.ndarray, d1: np.ndarray, d2: np.ndarray) -> tuple[np.ndarray, ...]:
+        if inertia is None:
+            return (offset(q, d1),)
+        return (offset(q, d1), *_rows(inertia, q, d1, d2))
 
     def samples_of(piece: JointPath, s: np.ndarray) -> tuple[np.ndarray, ...]:
         q, d1, d2 = piece(s), piece(s, 1), piece(s, 2)
-        G = offset(q, d1)
+        here = at(q, d1, d2)
+        G = here[0]
         _check_straddle(G, d1 != 0.0, limits, s)
         if not first:
-            first.append((piece, s, G))
-        return d1, d2, G
+            first.append((piece, s, here))
+        if inertia is None:
+            return d1, d2, G, m_hat * d1, m_hat * d2
+        return d1, d2, G, here[1], here[2]
 
     def rows_of(piece: JointPath, nodes: np.ndarray, samples: tuple[np.ndarray, ...]) -> Any:
-        d1, d2, G = samples
+        d1, d2, G, A, B = samples
         return phase_plane.canonical_rows(
             nodes,
-            m_hat * d1,
-            m_hat * d2,
+            A,
+            B,
             b * d1,
             G,
             limits.torque_min,
@@ -454,38 +514,56 @@ def plan_path(
 
     prof = solve_along(path, samples_of, rows_of, grid, start_speed)
     opt = _along_optimum(prof, path, "nominal")
+    G, *AB = _at_nodes(opt.s, path, at, *first[0])
     return LinePlan(
         **{f.name: getattr(opt, f.name) for f in dataclasses.fields(Optimum)},
         m_hat=m_hat.copy(),
         limits=limits,
-        torque_offset=_offset_at(opt.s, path, offset, *first[0]),
+        torque_offset=G,
         viscous=b,
+        inertial=(AB[0], AB[1]) if AB else None,
     )
 
 
-def _offset_at(
+def _rows(
+    inertia: InertialRows, q: np.ndarray, d1: np.ndarray, d2: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``inertia(q, d1, d2)`` as two float arrays of q's shape, checked (finite)."""
+    A, B = (np.asarray(x, dtype=float) for x in inertia(q, d1, d2))
+    for what, x in (("A", A), ("B", B)):
+        if x.shape != q.shape or not np.all(np.isfinite(x)):
+            raise SettingsError(
+                f"inertia ({what})", list(x.shape), f"expected finite, shape {q.shape}"
+            )
+    return A, B
+
+
+def _at_nodes(
     s: np.ndarray,
     path: JointPath,
-    offset: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    at: Callable[[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, ...]],
     piece: JointPath,
     nodes: np.ndarray,
-    G: np.ndarray,
-) -> np.ndarray:
-    """``offset(q_d(s), q_d′(s))`` at the plan's nodes ``s``, shape (M, n): a path of one piece
-    (``piece`` is ``path``) has it at its grid ``nodes`` already (``G``, the same point, the
-    same numbers), so only the switch nodes the passes inserted are evaluated; a path of
-    several pieces is evaluated whole (at a rest point the path takes the next piece's
-    segment, the piece its own)."""
+    known: tuple[np.ndarray, ...],
+) -> tuple[np.ndarray, ...]:
+    """``at(q_d(s), q_d′(s), q_d″(s))`` (G, and A, B with the URDF's rows) at the plan's nodes
+    ``s``, each shape (M, n): a path of one piece (``piece`` is ``path``) has them at its grid
+    ``nodes`` already (``known``, the same point, the same numbers), so only the switch nodes
+    the passes inserted are evaluated; a path of several pieces is evaluated whole (at a rest
+    point the path takes the next piece's segment, the piece its own)."""
     if piece is not path:
-        return offset(path(s), path(s, 1))
-    at = _node_rows(s, nodes)
-    out = np.empty((s.size, G.shape[1]))
-    known = at >= 0
-    out[known] = G[at[known]]
-    if not np.all(known):
-        fresh = s[~known]
-        out[~known] = offset(path(fresh), path(fresh, 1))
-    return out
+        return at(path(s), path(s, 1), path(s, 2))
+    idx = _node_rows(s, nodes)
+    fresh = idx < 0
+    new = at(path(s[fresh]), path(s[fresh], 1), path(s[fresh], 2)) if np.any(fresh) else ()
+    out = []
+    for k, values in enumerate(known):
+        x = np.empty((s.size, values.shape[1]))
+        x[~fresh] = values[idx[~fresh]]
+        if new:
+            x[fresh] = new[k]
+        out.append(x)
+    return tuple(out)
 
 
 def _check_m_hat(m_hat: Any, n: int, names: tuple[str, ...]) -> np.ndarray:
