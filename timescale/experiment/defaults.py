@@ -43,7 +43,7 @@ from timescale.plan.bang_bang import estimate_nominal_inertia, plan_bang_bang
 from timescale.plan.base import Plan
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import NominalPlan, plan_line, plan_path
-from timescale.plan.optimum import DEFAULT_GRID
+from timescale.plan.optimum import DEFAULT_GRID, inertial_rows
 from timescale.plan.path import JointPath, LinePath
 from timescale.sim.result import REST_SPEED
 
@@ -344,6 +344,23 @@ def derived_limits(
     return dataclasses.replace(limits, velocity_max=vmax, accel_max=amax)
 
 
+def torque_kept(limits: Limits, margin: float) -> Limits:
+    """``limits`` with the share ``margin`` ∈ [0, 1) of each torque limit left out: the room a
+    plan that rides the true arm's torque limits leaves to feedback
+    (:attr:`~timescale.experiment.task.Task.optimum_margin`).
+
+    Raises:
+        SettingsError: a margin outside [0, 1).
+    """
+    if not (math.isfinite(margin) and 0.0 <= margin < 1.0):
+        raise SettingsError("optimum_margin", margin, "must be in [0, 1)")
+    return dataclasses.replace(
+        limits,
+        torque_min=limits.torque_min * (1 - margin),
+        torque_max=limits.torque_max * (1 - margin),
+    )
+
+
 def nominal_plan(
     task: TaskSettings, path: JointPath, m_hat: np.ndarray, limits: Limits, grid: int = DEFAULT_GRID
 ) -> NominalPlan:
@@ -362,6 +379,15 @@ def nominal_plan(
 
     Where the limits are constant along the line (no gravity in the model, no viscous
     friction) the result is the closed-form plan. ``grid``: the phase-plane segments N.
+
+    Along a path other than the line the torque rows are the URDF's own, A = M(q) q′ and
+    B = M(q) q″ + C(q, q′) q′ of the controller's URDF model (``inertia`` of
+    :func:`~timescale.plan.line_plan.plan_path`, which derives and measures the choice), under
+    the torque limits less :attr:`~timescale.experiment.task.Task.optimum_margin` (2 %: the room
+    feedback needs, as under ``plan="optimum"``); the plan keeps the full limits for the
+    controllers. With m̂ q″ alone the plan passed the blend arcs faster than the arm can
+    (talos_left_arm: 1.64 × a torque limit, 0.106 rad from the path). The line keeps the
+    nominal rows, bit for bit.
 
     Along a path ĝ is computed once per configuration: the passes ask for it at the nodes,
     again an ulp below the nodes where the curvature jumps (the same q but there) and at the
@@ -384,16 +410,21 @@ def nominal_plan(
                 out[j] = g
             return out
 
-        return plan_path(
+        def inertia(Q: np.ndarray, D1: np.ndarray, D2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return inertial_rows(believed, Q, D1, D2, gravity(Q))
+
+        plan = plan_path(
             path,
             m_hat,
-            limits,
+            torque_kept(limits, task.optimum_margin),
             gravity=None if task.model == "diagonal" else gravity,
             coulomb=robot.coulomb,
             viscous=robot.viscous,
+            inertia=inertia,
             start_speed=start_speed(task),
             grid=grid,
         )
+        return dataclasses.replace(plan, limits=limits)  # the controllers keep the full limits
     friction = robot.coulomb * np.sign(path.a)
 
     def offset(s: np.ndarray) -> np.ndarray:

@@ -34,6 +34,7 @@ from timescale.experiment.defaults import (
     nominal_plan,
     phase_dt,
     quickest_plan,
+    torque_kept,
 )
 from timescale.experiment.path import moving_start, task_path
 from timescale.experiment.statics import check_gravity_margin, check_step
@@ -93,7 +94,9 @@ class Task(TaskSettings):
     :class:`~timescale.plan.base.Plan` itself); Dahl–Nielsen keeps the nominal plan, whose
     profile its velocity profile (42) is built from.
     ``optimum_margin`` ∈ [0, 1): with ``plan="optimum"``, the share of each torque limit the
-    followed optimum leaves to feedback (default :data:`OPTIMUM_MARGIN`); the controllers and the
+    followed optimum leaves to feedback (default :data:`OPTIMUM_MARGIN`), and with
+    ``derived_limits`` the same share of the nominal plan along a path other than the line
+    (:func:`nominal_plan`, whose rows there are the URDF's); the controllers and the
     actuators keep the full limits, and the optimum the summary and the benchmark compare
     against is the one without a margin.
     ``arm_bound`` joins every scheme's torque limits with the viability bound that keeps the
@@ -372,14 +375,7 @@ def goal_controllers(task: Task, plan: NominalPlan, arm: ArmPart) -> GoalPart:
 
         believed = task.controller_robot or task.robot
         limits = arm.limits  # the following acceleration only: the optimum knows friction
-        margin = task.optimum_margin
-        if not (math.isfinite(margin) and 0.0 <= margin < 1.0):
-            raise SettingsError("optimum_margin", margin, "must be in [0, 1)")
-        kept = dataclasses.replace(  # with feedback's share of the torque left out
-            limits,
-            torque_min=limits.torque_min * (1 - margin),
-            torque_max=limits.torque_max * (1 - margin),
-        )
+        kept = torque_kept(limits, task.optimum_margin)  # feedback's share left out
         if isinstance(plan.path, LinePath):
             followed = time_optimal_line(
                 believed, plan.path.start, plan.path.goal, s0=plan.path.s0, limits=kept
