@@ -272,7 +272,8 @@ def test_with_the_urdfs_rows_the_true_arm_keeps_its_torque_limits_along_the_plan
     arc's ends take the next segment's s̈); its own :meth:`LinePlan.nominal_torque` is that
     torque (1e-9 of the range), and its duration is the exact optimum's (the same rows). The
     nominal rows m̂ q′, m̂ q″ (m̂ = max M_ii along the path) leave the true torque more than
-    10 % of the range beyond a limit on each arm (the case the rows fix)."""
+    10 % of the range beyond a limit on each arm (the case the rows fix). The summary says
+    which rows ("rows": "urdf" or "nominal")."""
     robot = _arm(name)
     path = BlendedPath.through(_waypoints(robot), 0.1)
     Q = path(np.linspace(path.s0, path.sf, 50))
@@ -297,8 +298,10 @@ def test_with_the_urdfs_rows_the_true_arm_keeps_its_torque_limits_along_the_plan
     assert np.max(np.abs(plan.nominal_torque()[1:-1] - tau) / span) <= 1e-9
     opt = time_optimal_path(robot, path, limits=limits)
     assert plan.duration == pytest.approx(opt.duration, rel=1e-9)
-    nominal, _ = excess(plan_path(path, m_hat, limits, **kw))
+    nominal_rows = plan_path(path, m_hat, limits, **kw)
+    nominal, _ = excess(nominal_rows)
     assert nominal > 0.1, nominal
+    assert plan.summary()["rows"] == "urdf" and nominal_rows.summary()["rows"] == "nominal"
 
 
 def test_the_urdfs_rows_leave_a_line_from_rest_to_the_line_planner() -> None:

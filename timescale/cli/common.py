@@ -225,6 +225,9 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
             f"feedback, t_f = {followed:.4f} s"
             if summary.get("plan_source") == "optimum" and followed is not None
             else f"not the plan: the plan's t_f = {plan['t_final']:.4f} s is the minimum time "
+            "of the URDF model with a share of each torque limit left to feedback"
+            if plan.get("rows") == "urdf"
+            else f"not the plan: the plan's t_f = {plan['t_final']:.4f} s is the minimum time "
             "of the nominal model m̂, which is not the arm"
         )
         print(

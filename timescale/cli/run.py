@@ -326,9 +326,13 @@ def plan_preview(task: Any, retargets: Any = (), factors: Any = ()) -> list[str]
         if not retargets and not factors
         else ""
     )
+    model = (  # along a path the defaults plan with the URDF's rows (line_plan.plan_path)
+        "the URDF model, a share of each torque limit left to feedback"
+        if info.get("rows") == "urdf"
+        else "the nominal model m̂"
+    )
     lines = [
-        f"plan: t_f = {plan.duration:.4f} s ({info.get('profile', 'plan')} for the nominal "
-        f"model m̂){followed}"
+        f"plan: t_f = {plan.duration:.4f} s ({info.get('profile', 'plan')} for {model}){followed}"
     ]
     for r in retargets:  # each new plan is made when its time comes, from the reference there
         through = "".join(f" via {np.array2string(q, precision=4, separator=', ')}" for q in r.via)

@@ -243,6 +243,8 @@ class LinePlan(Optimum):
             "velocity_limited_by": ", ".join(by) if by else None,
             "grid": self.n_segments,
             **({} if along is None else {"path": along.summary()}),
+            # along a path: whose torque rows the plan obeyed (the line's are always m̂'s)
+            **({} if along is None else {"rows": "nominal" if self.inertial is None else "urdf"}),
             "phases": {
                 "accelerate": [0.0, self.t_switch],
                 "coast": [self.t_switch, self.t_brake],
@@ -395,8 +397,7 @@ def plan_path(
     M_ij q_j″ ṡ² and Coriolis C(q, q′) q′ ṡ² can outweigh the diagonal term. A plan on the
     nominal rows then passes the arcs faster than the arm can. The true arm's torque along the
     plan of the talos_left_arm via pair (``timescale bench --arms --via 3``, seed 0) reaches
-    1.64 × joint 0's limit, and over a limit for 29 % of the plan's time. The arm saturates and
-    leaves the path: 0.106–0.14 rad. ``inertia(q, q′, q″) -> (A, B)`` replaces both rows.
+    1.64 × joint 0's limit. The arm saturates and leaves the path: 0.088–0.13 rad. ``inertia(q, q′, q″) -> (A, B)`` replaces both rows.
     Measured on that pair (max_path_deviation of tracking, Dahl–Nielsen and time scaling):
 
     - B alone from the URDF, A = m̂ q′ (curvature and Coriolis only): 1.65 × the limit,
@@ -407,9 +408,21 @@ def plan_path(
       plan is the time optimum of the URDF model (1.0000 × :func:`time_optimal_path`). The true
       torque along it stays within 1.02 × (chord error) and the deviation is 0.013 / 0.028 /
       0.013 rad. The plan rides the limits and leaves no torque to feedback.
-    - The same rows under (1 − 2 %) of the torque limits (the defaults,
-      :attr:`~timescale.experiment.task.Task.optimum_margin`): see the README's path section
-      for the matrix.
+    - The same rows under (1 − 2 %) of the torque limits, the defaults
+      (:attr:`~timescale.experiment.task.Task.optimum_margin`, the room ``plan="optimum"``
+      leaves to feedback too): 1.0135 × the optimum's duration, the true torque within
+      1.002 ×, and 0.0056 / 0.0124 / 0.0092 rad; time scaling reaches the band at 1.130 × the
+      optimum (1.059 × without the margin, 1.049 × on the nominal rows; 1.130 × under
+      ``plan="optimum"`` too: presumably its c̈ interval, on m̂, judges the braking harder).
+
+    So the defaults take the exact rows with the margin: the plan is one the arm can follow,
+    derived rather than tuned, the exact optimum under 98 % of the torque, at about twice the
+    nominal rows' cost (one more RNEA
+    pair per grid point: 29–43 ms CPU against 13–27 ms on the via subset's blends, about the
+    exact optimum's). A torque margin on the arcs alone was not tried: it needs a threshold
+    for what an arc is, and the coupling that mattered is in A. A :class:`LinePath` keeps the
+    nominal rows, the paper's plan: there q″ = 0 and only the coupling and C(q, a) a are left
+    out, as the paper's controllers assume.
 
     With ``inertia`` the controllers' own nominal model (m̂, their c̈ interval) is unchanged;
     the plan they follow is one the arm can follow. m̂ stays in the plan for the gains and
