@@ -386,7 +386,7 @@ def nominal_plan(
     the torque limits less :attr:`~timescale.experiment.task.Task.optimum_margin` (2 %: the room
     feedback needs, as under ``plan="optimum"``); the plan keeps the full limits for the
     controllers. With m̂ q″ alone the plan passed the blend arcs faster than the arm can
-    (talos_left_arm: 1.64 × a torque limit, 0.106 rad from the path). The line keeps the
+    (talos_left_arm: 1.64 × a torque limit, 0.13 rad from the path). The line keeps the
     nominal rows, bit for bit.
 
     Along a path ĝ is computed once per configuration: the passes ask for it at the nodes,
