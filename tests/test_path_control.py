@@ -246,7 +246,8 @@ def test_dahl_nielsen_under_plan_optimum_follows_a_profile_its_model_can_brake_a
     (42) is the followed exact-model optimum's, and along the whole path the profile's own
     path acceleration v_2 lies inside the full model's σ̈ interval (40) at the reference on the
     path: the torque rows of the controller's URDF model, an independent reference for what
-    the profile asks. The nominal plan (diagonal m̂) fails that on this talos via pair (seed 0
+    the profile asks. A plan on the diagonal rows m̂ q′, m̂ q″ (the defaults' plan along a
+    path before it took the URDF's rows) fails that on this talos via pair (seed 0
     of the via matrix) at a quarter of the points: it brakes harder into a turn of joint 0
     than that joint's torque allows, so σ̇ ran to 2.4 × v_1, the σ̈ interval emptied where
     q_d,0′ → 0 (its curvature torque K_c,0 σ̇² past τ^max, which σ̈ cannot change there) and
@@ -268,8 +269,13 @@ def test_dahl_nielsen_under_plan_optimum_follows_a_profile_its_model_can_brake_a
     dn = prepared.controllers["dahl_nielsen"]
     assert dn.plan is prepared.followed
     assert _profile_outside_interval(dn) == 0
+    diagonal = plan_path(
+        dn.plan.path, prepared.m_hat, prepared.plan.limits,
+        gravity=lambda Q: np.array([robot.gravity_torque(x) for x in Q]),
+        coulomb=robot.coulomb, viscous=robot.viscous,
+    )  # fmt: skip
     nominal = make_controller(
-        "dahl_nielsen", prepared.plan, prepared.gains, prepared.m_hat, robot, "full",
+        "dahl_nielsen", diagonal, prepared.gains, prepared.m_hat, robot, "full",
         arrival=task.arrival, limits=prepared.plan.limits, arm=dn.arm_bound,
     )  # fmt: skip
     assert _profile_outside_interval(nominal) > 20
