@@ -17,7 +17,15 @@ from conftest import PAPER_M_HAT, _paper_robot
 from timescale import jit
 from timescale.control import SCHEMES
 from timescale.control.base import ArmBound, Gains
-from timescale.control.kernels import arm_limits, arm_project, arm_rate, braking_cap, mass_at
+from timescale.control.kernels import (
+    ARM_MARGIN_MAX,
+    arm_limits,
+    arm_project,
+    arm_rate,
+    braking_cap,
+    mass_at,
+    position_margin,
+)
 from timescale.exceptions import SettingsError
 from timescale.model.nominal import Diagonal
 from timescale.plan.bang_bang import plan_bang_bang
@@ -31,6 +39,7 @@ V_ARM = 1.5
 
 def test_box_is_the_closed_form() -> None:
     """Per joint: [ĥ + m̂ λ_i (v̲ − q̇), ĥ + m̂ λ_i (v̄ − q̇)] with v̄ = min(v, sqrt(2 β d), κ d),
+    d = q^upper − δ − q,
     λ_i = λ/ρ_i, κ = λ_i/2, then clipped into [τ^min, τ^max], written out by hand for three joints: one far
     from its limits, one near its upper position limit, one beyond its velocity limit."""
     m = np.array([2.0, 0.5, 1.0])
@@ -52,8 +61,10 @@ def test_box_is_the_closed_form() -> None:
     assert vhi[0] == pytest.approx(1.0 + 2.0 * 1000.0 * (3.0 - 2.5))
     assert vlo[0] == pytest.approx(1.0 + 2.0 * 1000.0 * (-3.0 - 2.5))
     assert (elo[0], ehi[0]) == (-45.0, 45.0)
-    # joint 1: 0.01 rad below its upper limit: v̄ = min(3, sqrt(0.2), 5) = 0.4472
-    assert vhi[1] == pytest.approx(-2.0 + 0.5 * 1000.0 * (math.sqrt(0.2) - 1.0))
+    # joint 1: 0.01 rad below its upper limit, braking toward δ = 3 β / (2 κ²) = 6e-5 rad short
+    # of it: v̄ = min(3, sqrt(2 β (0.01 − δ)), κ (0.01 − δ)) = 0.4459
+    assert position_margin(10.0, 500.0, 2.0) == pytest.approx(6e-5)
+    assert vhi[1] == pytest.approx(-2.0 + 0.5 * 1000.0 * (math.sqrt(20.0 * (0.01 - 6e-5)) - 1.0))
     assert ehi[1] == -45.0  # 1 rad/s toward it: brake as hard as the limit allows
     # joint 2: no position term (β = 0), ρ = 2 (λ/2), 0.2 rad/s beyond its limit: the box's
     # top is below τ^min, and the torque limit wins
@@ -62,6 +73,70 @@ def test_box_is_the_closed_form() -> None:
     assert braking_cap(-0.01, 10.0, 500.0) == pytest.approx(-5.0)  # beyond: back inside
     assert braking_cap(1e-6, 10.0, 500.0) == pytest.approx(5e-4)  # κ d near the limit
     assert arm_rate(1000.0, 0.0) == 5000.0 and arm_rate(1000.0, 1e-3) == 500.0
+
+
+def _pushed_joint(error: float, beta: float, rate: float, seconds: float) -> np.ndarray:
+    """q(t) [rad] of one joint (m = m̂ = 1 kg m², limits ±1 rad, ĥ = 0) whose command pushes it
+    into its upper limit at the torque limit 100 N m, while the true arm has a torque m e the
+    model does not know (e = ``error`` [rad/s^2] toward the limit): the command clipped into
+    the bound's box (:func:`arm_limits`, β = ``beta``, λ = ``rate``), RK4 at 1e-5 s from rest
+    at 0.99 rad. The bound's velocity loop of gain λ makes it the closed loop
+    d̈ + λ ḋ + λ κ d = −e on the linear part of the cap (d = q^upper − δ − q, κ = λ/2)."""
+    one = np.ones(1)
+    box = [np.zeros(1) for _ in range(4)]
+
+    def accel(q: float, v: float) -> float:
+        arm_limits(
+            one,
+            one,
+            np.full(1, 10.0),
+            np.full(1, beta),
+            -one,
+            one,
+            -100.0 * one,
+            100.0 * one,
+            np.zeros(1),
+            np.full(1, q),
+            np.full(1, v),
+            rate,
+            *box,
+        )
+        tau = min(max(100.0, box[2][0]), box[3][0])
+        return tau + error
+
+    h = 1e-5
+    q, v = 0.99, 0.0
+    out = np.empty(int(round(seconds / h)))
+    for k in range(out.size):
+        k1 = (v, accel(q, v))
+        k2 = (v + 0.5 * h * k1[1], accel(q + 0.5 * h * k1[0], v + 0.5 * h * k1[1]))
+        k3 = (v + 0.5 * h * k2[1], accel(q + 0.5 * h * k2[0], v + 0.5 * h * k2[1]))
+        k4 = (v + h * k3[1], accel(q + h * k3[0], v + h * k3[1]))
+        q += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+        v += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        out[k] = q
+    return out
+
+
+def test_a_model_error_does_not_push_a_joint_past_its_limit() -> None:
+    """The position rows' margin δ (:func:`position_margin`) against the closed form of the
+    offset a model acceleration error e leaves: one joint pushed into its upper limit settles
+    at q^upper − q = δ − e / (λ κ) (the equilibrium of d̈ + λ ḋ + λ κ d = −e), and for every
+    e ≤ 2 β the joint never leaves its range, the approach from the braking curve included.
+    Without the margin (δ = 0, the rule before issue 20) it settled e / (λ κ) beyond the limit
+    (3e-5 rad at e = 15 rad/s²; gearbox_chain_7_seed4's joint 5 1.0e-5 rad, e ≈ 130 rad/s² of
+    M̂'s and ĥ's error while a neighbour braked at 1200 N m). An error of 4 β, past what δ
+    covers, settles where the closed form says, e / (λ κ) − δ beyond."""
+    beta, rate = 10.0, 1000.0
+    kappa = rate / 2.0
+    delta = position_margin(beta, kappa, 2.0)
+    assert delta == pytest.approx(3.0 * beta / (2.0 * kappa**2)) and delta < ARM_MARGIN_MAX
+    for error in (0.0, 15.0, 2.0 * beta, 4.0 * beta):
+        q = _pushed_joint(error, beta, rate, 0.08)
+        settled = 1.0 - q[-1]
+        assert settled == pytest.approx(delta - error / (rate * kappa), abs=1e-9)
+        if error <= 2.0 * beta:
+            assert np.max(q) <= 1.0  # the approach's overshoot included
 
 
 def test_bad_bound_is_refused() -> None:

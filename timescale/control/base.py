@@ -250,13 +250,39 @@ class ArmBound:
     The position limits enter as a cap on the velocity toward them, the braking curve of a
     deceleration β_i [rad/s^2] (``braking``), linear within the last κ = λ/2 of it:
 
-        v̄_i = min(v_i, sqrt(2 β_i d_i^+), κ d_i^+),   d_i^+ = q_i^upper − q_i,
-        v̲_i = max(−v_i, −sqrt(2 β_i d_i^−), −κ d_i^−),  d_i^− = q_i − q_i^lower,
+        v̄_i = min(v_i, sqrt(2 β_i d_i^+), κ d_i^+),   d_i^+ = q_i^upper − δ_i − q_i,
+        v̲_i = max(−v_i, −sqrt(2 β_i d_i^−), −κ d_i^−),  d_i^− = q_i − q_i^lower − δ_i,
 
-    (beyond a limit, d < 0, the cap is κ d: back inside). Along q̇_i ≤ sqrt(2 β d) the joint
-    can still stop at the limit with deceleration β; the defaults take β_i as half the
-    acceleration the torque left after gravity and Coulomb friction gives the nominal joint
-    (:func:`timescale.experiment.arm_bound`); β_i = 0: no position term.
+    with a margin δ_i ≥ 0 (below; beyond, d < 0, the cap is κ d: back inside). Along q̇_i ≤ sqrt(2 β d) the joint
+    can still stop at the limit with deceleration β; the defaults take β_i from the torque left
+    after gravity and Coulomb friction on the nominal joint (:func:`timescale.experiment.arm_bound`);
+    β_i = 0: no position term.
+
+    **The margin** δ_i. Where the model's acceleration is off by e_i (the true q̈_i =
+    λ (v̄_i − q̇_i) + e_i while the bound holds), the bound is a velocity loop of gain λ around
+    the cap, and on its linear part, with d_i the distance to the point the cap aims at,
+
+        d̈_i + λ ḋ_i + λ κ d_i = −e_i,   so the joint settles at d_i = −e_i / (λ κ) = −e_i / (2 κ²)
+
+    (ζ = 1/√2, κ = λ/2): beyond the limit by e_i / (2 κ²) whenever e_i pushes toward it. That is
+    not a shortage of β: on the arm matrix's ``gearbox_chain_7_seed4`` (seed 0, pair 2,
+    Dahl–Nielsen) joint 5 sat at its −28 N m limit while joint 4 braked and joint 1 held −1200 N m;
+    the projection's M̂ (the table's end node, the arm past the goal: |M̂ − M| ≤ 0.69 kg m²) and
+    ĥ (1.8 N m low on joint 5) promised −275 rad/s² and the true arm got −175, e ≈ 130 rad/s²
+    against λ κ = 1.25e7 1/s²: 1.0e-5 rad beyond (1.9e-5 with ``--model full --plan optimum``);
+    with β halved or quartered the arm still left the range (tracking 1.8e-5, 1.7e-5 rad). So the
+    caps aim at q^upper − δ_i and q^lower + δ_i, δ_i = 3 β_i / (2 κ²)
+    (:func:`~timescale.control.kernels.position_margin`): a model error up to 2 β_i with the
+    approach's overshoot from the square root's branch (≤ 0.4 β / (2 κ²), measured;
+    tests/test_arm_bound.py) stays inside; β_i is the error's scale because it is the
+    acceleration the joint's own torque gives it, the order of what a mismodelled coupling
+    gives it too (the case above: e ≈ 0.5 β). δ is at most
+    ``ARM_MARGIN_MAX`` = 1e-4 rad (a goal at a limit is still reached within the 1e-3 band) and
+    a quarter of the range; continuous, κ = 2500 1/s, it is 2.4e-7 β_i [rad], 6.4e-5 rad on that
+    joint 5 (β = 265 rad/s²); sampled at 1 kHz, κ = 250 1/s, the cap 1e-4 rad takes over from
+    β = 4.2 rad/s² up and covers e ≤ 12.5 rad/s² only. (κ is the box's own: λ_i/2 per joint,
+    λ/2 with the mass table below.)
+
     v̲_i < v̄_i whenever q_i^lower < q_i^upper, so the box is never empty; its clip into the
     torque limits [τ^min, τ^max] may be a single point, a limit: **torque limits win** where the
     two conflict (they are physical; a command beyond them is clipped by the actuator anyway),

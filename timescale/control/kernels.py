@@ -362,19 +362,44 @@ def braking_cap(d: float, beta: float, kappa: float) -> float:
     return x if x < y else y
 
 
+#: the position rows' margin δ = this × β / (2 κ²) (base.ArmBound): a model acceleration error
+#: up to 2 β with the approach's overshoot (≤ 0.4 β / (2 κ²)) stays inside the range
+ARM_MARGIN_ERROR = 3.0
+#: and is at most this [rad] (a tenth of the default goal band: a goal at a limit is reached)
+ARM_MARGIN_MAX = 1e-4
+
+
+@njit
+def position_margin(beta: float, kappa: float, span: float) -> float:
+    """δ [rad] the position rows brake short of a limit (base.ArmBound, where it is derived):
+    δ = ``ARM_MARGIN_ERROR`` β / (2 κ²), β [rad/s^2], κ [1/s]: a model acceleration error e
+    holds a joint e / (λ κ) = e / (2 κ²) beyond the point the cap aims at; at most
+    ``ARM_MARGIN_MAX`` and a quarter of the joint's range ``span`` [rad] (the box stays
+    non-empty)."""
+    if not (beta > 0.0 and kappa > 0.0):
+        return 0.0
+    x = ARM_MARGIN_ERROR * beta / (2.0 * kappa * kappa)
+    if x > ARM_MARGIN_MAX:
+        x = ARM_MARGIN_MAX
+    y = 0.25 * span
+    return y if y < x else x
+
+
 @njit
 def viable_speeds(
     vmax: float, beta: float, qlo: float, qhi: float, q: float, kappa: float
 ) -> tuple[float, float]:
     """(v̲, v̄) [rad/s] of one joint at position q [rad] (base.ArmBound):
-    v̄ = min(v, braking_cap(q^upper − q)), v̲ = max(−v, −braking_cap(q − q^lower)); β = 0: ±v."""
+    v̄ = min(v, braking_cap(q^upper − δ − q)), v̲ = max(−v, −braking_cap(q − q^lower − δ)),
+    δ = :func:`position_margin`; β = 0: ±v."""
     up = vmax
     dn = -up
     if beta > 0.0:
-        x = braking_cap(qhi - q, beta, kappa)
+        delta = position_margin(beta, kappa, qhi - qlo)
+        x = braking_cap(qhi - delta - q, beta, kappa)
         if x < up:
             up = x
-        x = -braking_cap(q - qlo, beta, kappa)
+        x = -braking_cap(q - qlo - delta, beta, kappa)
         if x > dn:
             dn = x
     return dn, up
