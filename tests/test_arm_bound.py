@@ -79,7 +79,7 @@ def _pushed_joint(error: float, beta: float, rate: float, seconds: float) -> np.
     """q(t) [rad] of one joint (m = m̂ = 1 kg m², limits ±1 rad, ĥ = 0) whose command pushes it
     into its upper limit at the torque limit 100 N m, while the true arm has a torque m e the
     model does not know (e = ``error`` [rad/s^2] toward the limit): the command clipped into
-    the bound's box (:func:`arm_limits`, β = ``beta``, λ = ``rate``), RK4 at 1e-5 s from rest
+    the bound's box (:func:`arm_limits`, β = ``beta``, λ = ``rate``), RK4 at 2e-5 s from rest
     at 0.99 rad. The bound's velocity loop of gain λ makes it the closed loop
     d̈ + λ ḋ + λ κ d = −e on the linear part of the cap (d = q^upper − δ − q, κ = λ/2)."""
     one = np.ones(1)
@@ -104,7 +104,7 @@ def _pushed_joint(error: float, beta: float, rate: float, seconds: float) -> np.
         tau = min(max(100.0, box[2][0]), box[3][0])
         return tau + error
 
-    h = 1e-5
+    h = 2e-5
     q, v = 0.99, 0.0
     out = np.empty(int(round(seconds / h)))
     for k in range(out.size):
@@ -411,3 +411,19 @@ def test_finger_edu_pair_that_diverged_stays_near_its_velocity_limits() -> None:
     rep = run(Task(robot, start=start, goal=goal, schemes=("dahl_nielsen",), duration=0.03))
     res = rep.results["dahl_nielsen"]
     assert np.max(np.abs(res.v) / robot.velocity_max) <= 1.01
+
+
+def test_the_gearbox_pair_that_left_its_range_stays_inside() -> None:
+    """gearbox_chain_7_seed4 (seed 0, pair 2 of the arm matrix's log-uniform draw), Dahl–Nielsen
+    with ``--model full --plan optimum``: joint 5's goal is 0.069 rad below its upper limit; the
+    arm overshoots it, joint 5 at its −28 N m limit while joint 4 brakes, and the model error of
+    the projection (e ≈ 240 rad/s² here) held it 1.9e-5 rad beyond the limit. With the margin the
+    true arm stays inside every position limit and still arrives."""
+    from timescale.experiment import run
+    from timescale.studies.bench.arms import draw_pairs, pair_task
+
+    pair = draw_pairs("gearbox_chain_7_seed4", 3, 0, "loguniform")[2]
+    report = run(pair_task(pair, "best", ("dahl_nielsen",)))
+    block = report.summary["schemes"]["dahl_nielsen"]
+    assert block["max_position_violation"] == 0.0
+    assert block["arrived"]
