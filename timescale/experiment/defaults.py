@@ -588,7 +588,11 @@ def arm_bound(
     (Half the torque limit throughout made finger_edu's matrix pair 2, whose goal is 0.19 rad
     from a limit, brake early: 1.09 × the optimum instead of 1.004 ×.) Where gravity takes most
     of a joint's torque, τ^hold ≈ 0, half the torque limit is the floor (with τ^hold alone a joint
-    nearly too weak at one point of the line crawled at 0.3 rad/s everywhere)."""
+    nearly too weak at one point of the line crawled at 0.3 rad/s everywhere). The curve aims a
+    margin δ_i ∝ β_i inside each limit (:class:`~timescale.control.base.ArmBound`): not a
+    smaller β, since what carried gearbox_chain_7_seed4's joint 5 past its limit was the
+    model's acceleration error, which holds a joint beyond the aim point whatever β is
+    (β halved: tracking 1.8e-5 rad outside instead of Dahl–Nielsen's 1.0e-5)."""
     if not task.arm_bound:
         return None
     own = task_limits(task) if limits is None else limits
