@@ -1211,8 +1211,6 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
     if arm:  # eqs. (31)–(32) within the arm's viability bound (base.ArmBound)
         arm_rows(PJ, PS, q, v)
         lo, hi = interval(A, B, PJ[J_ELO], PJ[J_EHI])
-        if along and PJ[J_MON, 0] != 0.0 and lo <= hi:  # and within its acceleration box
-            lo, hi = arm_path_interval(PJ, A, B, lo, hi)
     else:
         lo, hi = interval(A, B, PJ[J_TMIN], PJ[J_TMAX])  # eqs. (31)–(32)
     steer = PS[S_BRAKE] != 0.0 and (PS[S_BFROM] != 0.0 or t >= PS[S_BTF])
