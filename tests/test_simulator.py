@@ -439,7 +439,10 @@ def test_a_step_across_a_path_break_is_as_accurate_as_ten_smaller_ones() -> None
     equals ten such steps of h/10 to 1e-7 (measured ≤ 2e-8), for time scaling and
     Dahl–Nielsen, the break 0.3 and 0.7 of the way through the step. The plain RK4 step is
     first-order accurate there: ≥ 1e-4 off (measured 7.6e-4 to 1.9e-3 in q̇ or σ̇)."""
+    from timescale.experiment import make_controller
+    from timescale.experiment.preparation import setup
     from timescale.model.catalogue import load_robot
+    from timescale.plan.line_plan import plan_path
     from timescale.sim.common import LawFlow, Noise, PathBreaks, ready, schedule
     from timescale.sim.plant import PinocchioPlant
 
@@ -448,9 +451,23 @@ def test_a_step_across_a_path_break_is_as_accurate_as_ten_smaller_ones() -> None
     via = np.array([0.4, -1.0, 0.6, -0.8, -1.2, 0.2])
     goal = np.array([0.8, -1.7, 1.0, -0.4, -1.1, -0.3])
     task = Task(ur5, start, goal, via=[via], schemes=("dahl_nielsen", "time_scaling"))
+    prepared = setup(task)
+    # a plan on the nominal rows m̂ q′, m̂ q″, whose s̈ is constant across this break: the
+    # defaults' plan along a path (the URDF's rows) changes s̈ at its nodes, each a kink of
+    # time scaling's profile bound inside the step, which no split at the break removes
+    # (1.1e-6 here)
+    nominal = plan_path(
+        prepared.plan.path, prepared.m_hat, prepared.plan.limits,
+        gravity=lambda Q: np.array([ur5.gravity_torque(x) for x in Q]),
+        coulomb=ur5.coulomb, viscous=ur5.viscous,
+    )  # fmt: skip
     h = 1e-4
     for name in ("time_scaling", "dahl_nielsen"):
-        ctrl = task.controller(name)
+        ctrl = make_controller(
+            name, nominal, prepared.gains, prepared.m_hat, ur5, task.model,
+            arrival=task.arrival, limits=prepared.plan.limits,
+            arm=prepared.controllers[name].arm_bound,
+        )  # fmt: skip
         plan, path = ctrl.plan, ctrl.path
         grid = schedule(plan.duration, h, None)
         ready(ctrl, grid)
