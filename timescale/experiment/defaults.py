@@ -413,17 +413,25 @@ def nominal_plan(
         def inertia(Q: np.ndarray, D1: np.ndarray, D2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             return inertial_rows(believed, Q, D1, D2, gravity(Q))
 
-        plan = plan_path(
-            path,
-            m_hat,
-            torque_kept(limits, task.optimum_margin),
-            gravity=None if task.model == "diagonal" else gravity,
-            coulomb=robot.coulomb,
-            viscous=robot.viscous,
-            inertia=inertia,
-            start_speed=start_speed(task),
-            grid=grid,
-        )
+        common: dict[str, Any] = {
+            "gravity": None if task.model == "diagonal" else gravity,
+            "coulomb": robot.coulomb,
+            "viscous": robot.viscous,
+            "start_speed": start_speed(task),
+            "grid": grid,
+        }
+        try:
+            plan = plan_path(
+                path, m_hat, torque_kept(limits, task.optimum_margin), inertia=inertia, **common
+            )
+        except SettingsError as exc:
+            # a moving start's lead-in is sized on the nominal rows under the full limits
+            # (experiment.path.moving_start); the URDF's rows under the margin may brake less
+            # there (talos_left_arm, retarget matrix seed 2: "too fast to stop on the path"),
+            # so that lead-in is planned on the rows it was sized on
+            if exc.name != "start_speed" or common["start_speed"] == 0.0:
+                raise
+            return plan_path(path, m_hat, limits, **common)
         return dataclasses.replace(plan, limits=limits)  # the controllers keep the full limits
     friction = robot.coulomb * np.sign(path.a)
 
