@@ -252,16 +252,11 @@ def goal_bound(PS: Any, sigma: float, sigma_d: float, rate: float) -> float:
     keeps σ ≤ s_f, and a reference that lags keeps the plan's braking curve (the plan's own
     deceleration, the nominal torque's bang) instead of the plan's clock. Before s_b it bounds
     nothing, so a lagging reference still catches up by eq. (35) where the plan accelerates
-    or coasts. A bang-bang plan's braking is v² = 2 |s̈_min| (s_f − σ), s̈_p = s̈_min; a
-    phase-plane plan's is its profile (:func:`line_profile`)."""
+    or coasts. The plan's (ṡ², s̈) at σ are :func:`dn_profile`'s, the profile (42) reads them
+    from (a bang-bang plan's braking v² = 2 |s̈_min| (s_f − σ), a phase-plane plan's nodes)."""
     if not sigma >= PS[S_BGOAL]:
         return math.inf
-    if PS[S_NPROF] > 0.0:
-        x, u = line_profile(PS, sigma)
-    else:
-        u = PS[S_SDDMIN]
-        x = -2.0 * u * (PS[S_SF] - sigma)
-        x = 0.0 if 0.0 > x else x
+    x, u = dn_profile(PS, sigma)
     return speed_bound(x, u, sigma_d, rate)
 
 
@@ -1979,9 +1974,7 @@ class FastLaw:
         # the nodes of line_profile: Dahl–Nielsen's profile (42) (the nominal LinePlan, or the
         # optimum of --plan optimum); time scaling's profile_bound along a path and its goal
         # bound on the line (any phase-plane plan, the optimum of --plan optimum too)
-        if (scheme == DAHL_NIELSEN and isinstance(plan, Optimum)) or (
-            scheme == TIME_SCALING and isinstance(plan, Optimum)
-        ):
+        if scheme in (DAHL_NIELSEN, TIME_SCALING) and isinstance(plan, Optimum):
             m = plan.s.size
             PS = np.zeros(S_SIZE + 3 * m - 1)
             PS[S_NPROF] = m
