@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 import pytest
 from cli_call import call as _call
+from cli_call import call_keeping, npz_series
 
 from timescale.model.catalogue import load_robot
 
@@ -70,8 +71,7 @@ def retargeted(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     argv += ["--html", str(folder / "s.html")]
     code, out, err = _call(argv)
     assert code == 0, err
-    with np.load(folder / "s.npz") as npz:
-        series = {k: npz[k] for k in npz.files}
+    series = npz_series(folder / "s.npz")
     return {
         "html": folder / "s.html",
         "out": out,
@@ -179,19 +179,9 @@ def via_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     folder = tmp_path_factory.mktemp("via")
     argv = [*ARGV, "--retarget", VIA_RETARGET, "--json", str(folder / "s.json")]
     argv += ["--npz", str(folder / "s.npz"), "--trajectory", str(folder / "t.json")]
-    reports: list[Any] = []
-    original = experiment.run_retargeted
-
-    def keep(*args: Any, **kwargs: Any) -> Any:
-        reports.append(original(*args, **kwargs))
-        return reports[-1]
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(experiment, "run_retargeted", keep)
-        code, out, err = _call(argv)
+    code, out, err, reports = call_keeping(argv, experiment, "run_retargeted")
     assert code == 0, err
-    with np.load(folder / "s.npz") as npz:
-        series = {k: npz[k] for k in npz.files}
+    series = npz_series(folder / "s.npz")
     return {
         "out": out,
         "report": reports[0],

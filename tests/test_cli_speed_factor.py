@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from cli_call import call as _call
+from cli_call import call_keeping, npz_series
 
 from timescale.model.catalogue import load_robot
 
@@ -44,19 +44,9 @@ def paused(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     argv += ["--trajectory", str(folder / "t.json"), "--plot", str(folder / "s.png")]
     import timescale.show.plots as plots
 
-    figures: list[Any] = []
-    drawn = plots.overview
-
-    def keep(*args: Any, **kwargs: Any) -> Any:
-        figures.append(drawn(*args, **kwargs))
-        return figures[-1]
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(plots, "overview", keep)
-        code, out, err = _call(argv)
+    code, out, err, figures = call_keeping(argv, plots, "overview")
     assert code == 0, err
-    with np.load(folder / "s.npz") as npz:
-        series = {k: npz[k] for k in npz.files}
+    series = npz_series(folder / "s.npz")
     return {
         "out": out,
         "summary": json.loads((folder / "s.json").read_text()),
