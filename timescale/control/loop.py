@@ -213,6 +213,16 @@ def pack_ramp(PS: np.ndarray, t: float, tau: float, f: float, target: float, rat
     PS[K.S_WARP] = 1.0
 
 
+def sample_at_times(sample: Any, t: object) -> tuple[Any, Any, Any]:
+    """(s, ṡ, s̈) of a plan's scalar ``sample(t)`` at the time(s) t [s]: floats for a float,
+    arrays of t's shape else (WarpedPlan, the segmented runs' FactorPlan)."""
+    arr = np.asarray(t, dtype=float)
+    if arr.ndim == 0:
+        return sample(float(arr))  # type: ignore[no-any-return]
+    out = np.array([sample(float(x)) for x in arr.ravel()]).reshape(arr.shape + (3,))
+    return out[..., 0], out[..., 1], out[..., 2]
+
+
 class WarpedPlan:
     """``plan`` seen on the plan clock τ̇ = f of an external speed factor: ``sample(t)`` is the
     plan's sample at τ(t) composed with f(t), ḟ(t) (:func:`~timescale.control.kernels.warp_sample`),
@@ -244,11 +254,7 @@ class WarpedPlan:
 
     def at_time(self, t: object) -> tuple[object, object, object]:
         """(s, ṡ, s̈) at the time(s) t [s]: floats for a float, arrays of t's shape else."""
-        arr = np.asarray(t, dtype=float)
-        if arr.ndim == 0:
-            return self.sample(float(arr))
-        out = np.array([self.sample(float(x)) for x in arr.ravel()]).reshape(arr.shape + (3,))
-        return out[..., 0], out[..., 1], out[..., 2]
+        return sample_at_times(self.sample, t)
 
 
 class LoopController:

@@ -393,11 +393,9 @@ class FactorPlan:
 
     def at_time(self, t: object) -> tuple[Any, Any, Any]:
         """(s, ṡ, s̈) at the time(s) t [s]: floats for a float, arrays of t's shape else."""
-        arr = np.asarray(t, dtype=float)
-        if arr.ndim == 0:
-            return self.sample(float(arr))
-        out = np.array([self.sample(float(x)) for x in arr.ravel()]).reshape(arr.shape + (3,))
-        return out[..., 0], out[..., 1], out[..., 2]
+        from timescale.control.loop import sample_at_times
+
+        return sample_at_times(self.sample, t)
 
 
 def on_factor_clock(controller: Controller, plan: FactorPlan) -> Controller:
