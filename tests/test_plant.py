@@ -8,6 +8,8 @@
 - the constrained dynamics of the stuck set: the friction a stuck joint needs is the
   constraint force of eq. (1) with q̈_j = 0 (checked by RNEA), and the mode choice is the
   minimiser of the convex maximum-dissipation problem (checked by brute force);
+- the event location's trial steps taken by the compiled stages (the lean loop's) give the
+  plant's own steps bit for bit;
 - convergence: halving dt changes the final errors of the paper's arm, where the arm ends up
   stuck, by < 1 % (the former model: up to 30 %).
 """
@@ -30,7 +32,8 @@ from timescale.model.robot import Robot
 from timescale.plan.bang_bang import plan_bang_bang
 from timescale.plan.limits import Limits
 from timescale.plan.path import LinePath
-from timescale.sim.plant import PinocchioPlant, make_plant
+from timescale.sim.common import HeldSlip
+from timescale.sim.plant import HeldTorque, PinocchioPlant, make_plant
 from timescale.sim.result import SimulationResult
 from timescale.sim.simulator import simulate
 
@@ -288,6 +291,35 @@ def test_mode_choice_is_the_maximum_dissipation_minimiser(panda_plant: Pinocchio
         np.testing.assert_allclose(a, expected, rtol=0, atol=1e-9)
         n_stuck.append(0 if stuck is None else int(stuck.sum()))
     assert 0 < np.mean(n_stuck) < robot.n  # the draws really mix stuck and slipping joints
+
+
+# ---- the event location's compiled trial steps ------------------------------------------------
+def test_compiled_trial_steps_are_the_plants_own(panda_plant: PinocchioPlant) -> None:
+    """Held-torque steps of 1e-3 s on the Panda with f_C = 2 N m from states where some
+    velocities are small enough to reach zero inside the step and some joints are at rest
+    (held, or released by the mode with q̇ = 0 and s = ±1): the plant's step with the trial
+    steps of its event location taken by the sampled mode's compiled stages (HeldSlip) is its
+    NumPy step (_rk4, _holds) to the last bit, with the same events located; the draws locate
+    more than 40 events, so the bisections themselves are compared."""
+    plant = panda_plant
+    robot = plant.robot
+    slip = HeldSlip(plant)
+    rng = np.random.default_rng(5)
+    events = 0
+    for _ in range(40):
+        q = robot.neutral() + rng.uniform(-0.5, 0.5, robot.n)
+        v = rng.uniform(-0.02, 0.02, robot.n)
+        v[rng.random(robot.n) < 0.3] = 0.0
+        hold = HeldTorque(robot.gravity_torque(q) + rng.uniform(-4.0, 4.0, robot.n))
+        x = np.concatenate((q, v))
+        before = plant.events
+        want = plant.advance(0.0, x.copy(), 1e-3, hold, hold.value)
+        located = plant.events - before
+        got = plant.advance(0.0, x.copy(), 1e-3, hold, hold.value, slip)
+        np.testing.assert_array_equal(got, want)
+        assert plant.events - before == 2 * located
+        events += located
+    assert events > 40, events
 
 
 # ---- convergence ------------------------------------------------------------------------------------

@@ -38,6 +38,7 @@ from timescale.control.sampled import SampledController
 from timescale.exceptions import SettingsError, SimulationError, TimescaleError
 from timescale.model.robot import Robot
 from timescale.sim.common import (
+    HeldSlip,
     LawFlow,
     Noise,
     PathBreaks,
@@ -437,6 +438,7 @@ class _Lockstep:
         live = self.live
         stage = jit.entry(K.batch_held, W3, Q, V, TF, A, live, status, 0, h, fr)
         holds = [HeldTorque(np.zeros(n)) for _ in range(B)]
+        slips = [HeldSlip(p) for p in self.plants]  # the plants' event location, compiled
         for k in range(steps + 1):
             t = k * h
             for b in range(B):
@@ -474,8 +476,9 @@ class _Lockstep:
                 self._aba(Q, V, TF, A)
             if stage(W3, Q, V, TF, A, live, status, 4, h, fr) & K.GUARD:
                 for bb in np.flatnonzero(status & K.GUARD):
-                    held_step(self.plants[int(bb)], W3[int(bb)], t, h, holds[int(bb)])
+                    b = int(bb)
+                    held_step(self.plants[b], W3[b], t, h, holds[b], slips[b])
             for b in stuck:
                 live[b] = True
-                held_step(self.plants[b], W3[b], t, h, holds[b])
+                held_step(self.plants[b], W3[b], t, h, holds[b], slips[b])
         return [tuple(a[: rows[b]] for a in logs[b]) for b in range(B)]

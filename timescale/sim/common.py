@@ -27,7 +27,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
+from timescale import jit
 from timescale.control import kernels as F
 from timescale.control.base import Controller, velocity_rate_for
 from timescale.control.sampled import SampledController
@@ -38,6 +40,7 @@ from timescale.sim.plant import (
     HeldTorque,
     PinocchioPlant,
     Plant,
+    SlipTrial,
     advance_across,
     jumps_in,
     plan_jumps,
@@ -265,16 +268,21 @@ def plant_step(
     t: float,
     h: float,
     jumps: list[float] | None = None,
+    slip: SlipTrial | None = None,
 ) -> None:
     """A continuous step the compiled stages cannot take, taken by the plant itself from the
     step's saved start (stick–slip events; across the plan's s̈ ``jumps``,
-    :func:`~timescale.sim.plant.advance_across`), with ``flow`` as its input; the state row
-    of ``W`` becomes x(t + h)."""
+    :func:`~timescale.sim.plant.advance_across`), with ``flow`` as its input and, on a
+    :class:`~timescale.sim.plant.PinocchioPlant` outside ``jumps``, its slipping trial steps
+    by ``slip`` (the lean loop's compiled stages; None: the plant's own); the state row of
+    ``W`` becomes x(t + h)."""
     x0, first = _saved_start(plant, controller, W)
     if jumps:
         x = advance_across(
             plant, controller, flow, t, x0, h, None, jumps, controller.velocity_clips
         )
+    elif slip is not None and isinstance(plant, PinocchioPlant):
+        x = plant.advance(t, x0, h, flow, first, slip)
     else:
         x = plant.advance(t, x0, h, flow, first)
     W[F.W_X, : x0.size] = x
@@ -457,10 +465,64 @@ def break_step(
     return breaks.sigma(k + 1, W[F.W_X])
 
 
-def held_step(plant: Plant, W: np.ndarray, t: float, h: float, hold: HeldTorque) -> None:
+def held_step(
+    plant: PinocchioPlant,
+    W: np.ndarray,
+    t: float,
+    h: float,
+    hold: HeldTorque,
+    slip: HeldSlip | None = None,
+) -> None:
     """A sampled step the compiled stages cannot take, taken by the plant under the held
-    torque from the step's saved start; the state row of ``W`` becomes x(t + h)."""
-    W[F.W_X] = plant.advance(t, W[F.W_X0].copy(), h, hold, hold.value)
+    torque from the step's saved start, its slipping trial steps by ``slip`` (None: the
+    plant's own); the state row of ``W`` becomes x(t + h)."""
+    W[F.W_X] = plant.advance(t, W[F.W_X0].copy(), h, hold, hold.value, slip)
+
+
+class HeldSlip:
+    """The trial steps of the plant's event location (:data:`~timescale.sim.plant.SlipTrial`)
+    under a held torque, by the sampled mode's compiled stages (:func:`kernels.held_stage
+    <timescale.control.kernels.held_stage>`) and one bare ``pinocchio.aba`` per stage, as the
+    lean loop takes a step.
+
+    Why: a velocity that reaches zero inside a step is located by bisection to
+    :data:`~timescale.sim.plant.EVENT_TOL`, ≈ 30 RK4 trials from the step's start; in NumPy
+    (:meth:`PinocchioPlant._rk4 <timescale.sim.plant.PinocchioPlant._rk4>`) they were 90 % of
+    the stick–slip runs' time. The stages are the plant's arithmetic operation for operation
+    (x + h/2 k₁, …, x + (h/6)(k₁ + 2 k₂ + 2 k₃ + k₄), friction τ − (b q̇ + f_C s)) and the
+    end's GUARD bit is the slipping guard s_j q̇_j > 0 of ``_holds``, so the located events and
+    the run are the same to the bit. Stage 1 starts from the plant's k₁ and mode signs s
+    (a joint released from rest has q̇ = 0 but s = ±1), not from the stages' own start.
+    """
+
+    def __init__(self, plant: PinocchioPlant) -> None:
+        n = plant.n
+        self.n = n
+        self.W = work(plant, 2 * n)
+        self.model, self.data = plant.model, plant.model.createData()
+        self.stage = jit.entry(F.held_stage, self.W, np.zeros(n), 0, 1.0, F.STICK_SLIP)
+
+    def __call__(
+        self, t: float, x: np.ndarray, tau: np.ndarray, sign: np.ndarray, k1: np.ndarray
+    ) -> Callable[[float], tuple[np.ndarray, bool]]:
+        n, W, stage, fr = self.n, self.W, self.stage, F.STICK_SLIP
+        model, data, aba = self.model, self.data, pin.aba
+        W[F.W_TA, :n] = tau
+        W[F.W_SG, :n] = sign
+        a1 = np.ascontiguousarray(k1[n : 2 * n])
+        X, XS, tf = W[F.W_X], W[F.W_XS], W[F.W_TF, :n]
+        qs, vs = XS[:n], XS[n : 2 * n]
+
+        def trial(h: float) -> tuple[np.ndarray, bool]:
+            X[:] = x
+            XS[:] = x
+            stage(W, a1, 1, h, fr)
+            stage(W, aba(model, data, qs, vs, tf), 2, h, fr)
+            stage(W, aba(model, data, qs, vs, tf), 3, h, fr)
+            guard = stage(W, aba(model, data, qs, vs, tf), 4, h, fr) & F.GUARD
+            return X.copy(), not guard
+
+        return trial
 
 
 def result(

@@ -7,7 +7,10 @@ RK4 stage: one call of :mod:`timescale.control.kernels` and one bare ``pinocchio
 compiled stages cannot take (stick–slip: a joint at rest, or a velocity reaching zero inside
 the step) is taken by the plant's own :meth:`~timescale.sim.plant.PinocchioPlant.advance`
 from the saved start of the step, with the controller's :meth:`law` (the same kernel) as its
-input, so the run is the NumPy loop's, bit for bit (tests/test_speed.py).
+input, so the run is the NumPy loop's, bit for bit (tests/test_speed.py). Its event location's
+trial steps in a mode where every joint slips (≈ 30 per event, bisected to
+:data:`~timescale.sim.plant.EVENT_TOL`) are these compiled stages again (``slip``,
+:class:`~timescale.sim.common.HeldSlip`): the same arithmetic, a quarter of the cost.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from timescale.control import kernels as F
 from timescale.control.base import Controller
 from timescale.control.sampled import SampledController
 from timescale.sim.common import (
+    HeldSlip,
     LawFlow,
     Noise,
     PathBreaks,
@@ -84,7 +88,8 @@ def continuous(
     refresh = fast.refresh  # the nominal model's k, h at the stage's measurement
     law_only = base | F.LAW
 
-    def at(t: float, j: int) -> int:
+    def at(t: float, j: int, a: np.ndarray, h: float = h) -> int:
+        """Stage j at t [s] of a step of h [s] from the ABA result ``a`` of the stage before."""
         if constant:
             put(t)
             return int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, both))
@@ -93,6 +98,30 @@ def continuous(
         if not bang_bang:
             put(t)
         return status | int(stage(scheme, W, PJ, PS, a, log, t, j, h, row, law_only))
+
+    def slip(
+        t0: float, x0: np.ndarray, tau0: np.ndarray, sign: np.ndarray, k1: np.ndarray
+    ) -> Callable[[float], tuple[np.ndarray, bool]]:
+        """The plant's trial steps from (t0, x0) in a slipping mode by these stages
+        (:data:`~timescale.sim.plant.SlipTrial`; see :class:`~timescale.sim.common.HeldSlip`):
+        stage 1 from the plant's k₁ and signs, the law at every later stage as ``flow``."""
+        a1 = np.ascontiguousarray(k1[n:n2])
+        zd1 = k1[n2:]
+
+        def trial(hs: float) -> tuple[np.ndarray, bool]:
+            x[:] = x0
+            W[F.W_XS] = x0
+            W[F.W_ZD, : N - n2] = zd1
+            W[F.W_SG, :n] = sign
+            hh = 0.5 * hs
+            at(t0 + hh, 1, a1, hs)
+            at(t0 + hh, 2, aba(model, data, qs, vs, tf), hs)
+            at(t0 + hs, 3, aba(model, data, qs, vs, tf), hs)
+            a4 = aba(model, data, qs, vs, tf)
+            guard = stage(scheme, W, PJ, PS, a4, log, t0, 4, hs, row, prep) & F.GUARD
+            return x.copy(), not guard
+
+        return trial
 
     # the plant's input in a step it takes itself: Controller.law (simulate's flow)
     flow = LawFlow(controller, noise, n)
@@ -111,7 +140,7 @@ def continuous(
         if constant and bang_bang:  # the common case, inline: one call per stage
             status = stage(scheme, W, PJ, PS, a, log, t, 0, h, row, both)
         else:
-            status = at(t, 0)
+            status = at(t, 0, a)
         row += 1
         error = status_error(status, controller.scheme, t) if status & bad else None
         if error is not None:
@@ -124,7 +153,7 @@ def continuous(
         if inside:
             plant_step(plant, controller, W, flow, t, h, inside)
         elif status & F.STUCK:
-            plant_step(plant, controller, W, flow, t, h)
+            plant_step(plant, controller, W, flow, t, h, slip=slip)
         else:
             a = aba(model, data, qs, vs, tf)
             if constant and bang_bang:
@@ -136,10 +165,10 @@ def continuous(
             else:
                 for j in (1, 2, 3):
                     a = aba(model, data, qs, vs, tf) if j > 1 else a
-                    at(t + offsets[j], j)
+                    at(t + offsets[j], j, a)
             a = aba(model, data, qs, vs, tf)
             if stage(scheme, W, PJ, PS, a, log, t, 4, h, row, prep) & F.GUARD:
-                plant_step(plant, controller, W, flow, t, h)
+                plant_step(plant, controller, W, flow, t, h, slip=slip)
         if breaks.on:
             s0 = break_step(breaks, plant, controller, W, flow, t, h, k, s0)
         if progress is not None and k % report_every == 0:
@@ -179,6 +208,7 @@ def sampled_mode(
     report_every = max(1, steps // 100)
     row = 0
     hold = HeldTorque(held_row.copy())
+    slip = HeldSlip(plant)  # the plant's event location by compiled trial steps
     for k in range(steps + 1):
         t = k * h
         if k % every == 0:
@@ -197,14 +227,14 @@ def sampled_mode(
         if k == steps:
             break
         if stage(W, a, 0, h, fr) & F.STUCK:
-            held_step(plant, W, t, h, hold)
+            held_step(plant, W, t, h, hold, slip)
         else:
             a = aba(model, data, qs, vs, tf)
             for j in (1, 2, 3):
                 stage(W, a, j, h, fr)
                 a = aba(model, data, qs, vs, tf)
             if stage(W, a, 4, h, fr) & F.GUARD:
-                held_step(plant, W, t, h, hold)
+                held_step(plant, W, t, h, hold, slip)
         if progress is not None and k % report_every == 0:
             progress(k / steps)
     if progress is not None:

@@ -73,6 +73,15 @@ MAX_EVENTS = 32
 
 _EMPTY = np.zeros(0)
 
+#: compiled trial steps of :meth:`PinocchioPlant.advance` in a mode where every joint with
+#: Coulomb friction slips: ``slip(t, x, τ(t), sign, k1)`` [s, state, N m, ±1/0 shape (n,),
+#: ẋ(t) shape x] -> ``trial(h) -> (x(t + h) by one RK4 step of h [s], guards hold there)``,
+#: bit for bit :meth:`PinocchioPlant._rk4` and :meth:`PinocchioPlant._holds` in that mode
+SlipTrial = Callable[
+    [float, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    Callable[[float], tuple[np.ndarray, bool]],
+]
+
 
 class Plant(Protocol):
     """What the simulator needs of a plant."""
@@ -390,8 +399,15 @@ class PinocchioPlant:
         h: float,
         inputs: Inputs,
         first: tuple[np.ndarray, np.ndarray] | None = None,
+        slip: SlipTrial | None = None,
     ) -> np.ndarray:
-        """One RK4 step of ``h`` [s] of x = (q, q̇, z) from t [s], events located inside it."""
+        """One RK4 step of ``h`` [s] of x = (q, q̇, z) from t [s], events located inside it.
+
+        ``slip``: the trial steps in a mode where every joint slips taken by compiled stages
+        (:data:`SlipTrial`, the lean loop's; the same arithmetic, so the same bits); None: by
+        :meth:`_rk4` and :meth:`_holds`. Each located event costs ≈ log2(h / EVENT_TOL) ≈ 30
+        trials, which is why the lean loop passes its compiled ones.
+        """
         if self.friction == "sign" or not self._any_coulomb:
             return self._rk4_sign(t, x, h, inputs, first)
         n = self.n
@@ -400,16 +416,20 @@ class PinocchioPlant:
             sign, stuck = self.mode(x[:n], x[n : 2 * n], tau0)
             d = self._flow(sign, stuck)
             k1 = d(x, tau0, zd0)
-            x1 = self._rk4(t, x, h, inputs, d, stuck, k1)
-            if self._holds(t + h, x1, inputs, sign, stuck):
+            if stuck is None and slip is not None:
+                trial = slip(t, x, tau0, sign, k1)
+            else:
+                trial = self._trial(t, x, inputs, d, sign, stuck, k1)
+            x1, ok = trial(h)
+            if ok:
                 return x1
             # the guard failed inside the step: bisect for the first instant it fails
             self.events += 1
             lo, hi, x_hi = 0.0, h, x1
             while hi - lo > EVENT_TOL:
                 mid = 0.5 * (lo + hi)
-                xm = self._rk4(t, x, mid, inputs, d, stuck, k1)
-                if self._holds(t + mid, xm, inputs, sign, stuck):
+                xm, ok = trial(mid)
+                if ok:
                     lo = mid
                 else:
                     hi, x_hi = mid, xm
@@ -425,6 +445,25 @@ class PinocchioPlant:
         sign, stuck = self.mode(x[:n], x[n : 2 * n], tau0)
         d = self._flow(sign, stuck)
         return self._rk4(t, x, h, inputs, d, stuck, d(x, tau0, zd0))
+
+    def _trial(
+        self,
+        t: float,
+        x: np.ndarray,
+        inputs: Inputs,
+        d: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+        sign: np.ndarray,
+        stuck: np.ndarray | None,
+        k1: np.ndarray,
+    ) -> Callable[[float], tuple[np.ndarray, bool]]:
+        """The trial step of :meth:`advance` from (t, x) in the mode (sign, stuck): step length
+        h [s] -> (x(t + h) by :meth:`_rk4`, whether the mode's guards hold there)."""
+
+        def trial(h: float) -> tuple[np.ndarray, bool]:
+            x1 = self._rk4(t, x, h, inputs, d, stuck, k1)
+            return x1, self._holds(t + h, x1, inputs, sign, stuck)
+
+        return trial
 
     def _flow(
         self, sign: np.ndarray, stuck: np.ndarray | None
