@@ -707,19 +707,48 @@ def arm_rows(PJ: Any, PS: Any, q: Any, v: Any) -> None:
 
 @njit
 def arm_path_interval(PJ: Any, k: Any, B: Any, lo: float, hi: float) -> tuple[float, float]:
-    """(lo, hi) of a path acceleration x [1/s^2] narrowed to the x whose command τ = k x + B
-    keeps the model's accelerations in the arm bound's box (:func:`arm_accelerations`, rows
-    ALO, AHI), after :func:`arm_rows` with M̂(q) there (``J_MON``: the coupling-aware bound).
+    """(lo, hi) of a path acceleration x [1/s^2] (Dahl–Nielsen's σ̈ of eq. 40, time scaling's
+    c̈ of eqs. 31–32) narrowed towards the x whose command τ = k x + B keeps the model's
+    accelerations in the arm bound's box (:func:`arm_accelerations`, rows ALO, AHI), after
+    :func:`arm_rows` with M̂(q) there (``J_MON``: the coupling-aware bound); k, B of shape (n,).
 
     Why: with the coupled bound the scheme's interval is taken within the torque limits alone
     and :func:`arm_project` then moves a command whose q̈ leaves the box to the nearest
     acceleration in the kinetic-energy metric, joint by joint in effect: along a path that
     takes the arm off it (a joint held at v_max while the others follow the curve). The box
     is linear in x: q̈ = M̂⁻¹ (τ − ĥ) = g x + r, g = M̂⁻¹ k, r = M̂⁻¹ (B − ĥ) (ĥ: row J_HF; with
-    the full model k = M̂ q_d′ and g = q_d′, the path's own direction), so
-    alo_i ≤ g_i x + r_i ≤ ahi_i is :func:`interval` on (g, r). Where that meets [lo, hi] the
-    intersection is returned and the projection has nothing to move (x scales the reference
-    along the path instead); where it does not, (lo, hi) as given (the projection guards)."""
+    the full model k = M̂ q_d′ and g = q_d′, the path's own direction; time scaling's
+    k = A = M̂ q_d′ s, g = q_d′ s), so alo_i ≤ g_i x + r_i ≤ ahi_i is :func:`interval` on
+    (g, r), an interval [a, b] of x.
+
+    The rule, with [lo, hi] the scheme's torque interval (lo ≤ hi, the callers' condition):
+
+        x = clip(a′, lo, hi),   z = clip(b′, lo, hi),   (a′, b′) = (a, b) if a ≤ b, else (m, m),
+        m = (a + b)/2,
+
+    - where [a, b] meets [lo, hi] (a ≤ hi, b ≥ lo) this is their intersection [max(a, lo),
+      min(b, hi)]: the projection has nothing to move, x scales the reference along the path;
+    - where it does not, the point of [lo, hi] nearest to [a, b] (lo when b < lo, hi when
+      a > hi): the torque limits win (they are physical, the box is the bound's choice) and,
+      within them, the x that leaves the box least; the projection then guards the rest;
+    - where the box alone admits no x (a > b: two joints ask opposite x), its point m that
+      leaves it least in the larger of the two violations, max(a − x, x − b), clipped alike.
+
+    It is continuous in (a, b, lo, hi), hence in the state wherever :func:`interval` is: clip
+    is 1-Lipschitz in its argument and in each end, and (a′, b′) is continuous across a = b
+    (both tend to m). Each returned end moves by at most the largest change of a, b, lo, hi,
+    and it equals lo or hi where the box is far. The rule it replaces, the intersection where
+    they meet and (lo, hi) unchanged where they do not, jumped by up to hi − lo when the box
+    left the torque interval: inside a RK4 step that took the small via run's time-scaling
+    reference 1 + 9.9e-8 past v_max (tests/test_bench_arms_via.py).
+
+    The same for both schemes (one copy): each saturates its internal feedback into the
+    returned interval, (39)–(40) and (34), and the degenerate interval x = z leaves a single
+    admissible value, which both handle as any saturation (sat(u; x, x) = x; no division by
+    its width anywhere: time scaling's braking law takes its A from the interval's ends,
+    :func:`braking_accel`, clamped into [A_MIN, A_MAX]). The torque interval's own empty case
+    (lo > hi) is not narrowed: the callers keep its rule (:func:`saturate_in`), and at lo = hi
+    both give the point lo, so the narrowing adds no jump there either."""
     n = k.size
     top = PJ.shape[0] - n
     M = PJ[top:]
@@ -731,11 +760,10 @@ def arm_path_interval(PJ: Any, k: Any, B: Any, lo: float, hi: float) -> tuple[fl
         y[i] = B[i] - PJ[J_HF, i]
     solve_small(M, y, r)
     a, b = interval(g, r, PJ[J_ALO], PJ[J_AHI])
-    x = lo if lo > a else a
-    z = hi if hi < b else b
-    if x <= z:
-        return x, z
-    return lo, hi
+    if a > b:  # the box alone is empty: its least-violation point (halves: no overflow)
+        a = 0.5 * a + 0.5 * b
+        b = a
+    return clip_into(a, lo, hi), clip_into(b, lo, hi)
 
 
 @njit
@@ -1042,7 +1070,7 @@ def dn_acceleration(
     if PS[S_ARM] != 0.0:  # eq. (40) within the arm's viability bound (base.ArmBound)
         arm_rows(PJ, PS, q, v)
         lo, hi = interval(k, B, PJ[J_ELO], PJ[J_EHI])
-        if along and PJ[J_MON, 0] != 0.0 and lo <= hi:  # and within its acceleration box
+        if along and PJ[J_MON, 0] != 0.0 and lo <= hi:  # and towards its acceleration box
             lo, hi = arm_path_interval(PJ, k, B, lo, hi)
     else:
         lo, hi = interval(k, B, PJ[J_TMIN], PJ[J_TMAX])  # eq. (40)
@@ -1208,6 +1236,10 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
         lo, hi = interval(A, B, PJ[J_ELO], PJ[J_EHI])
     else:
         lo, hi = interval(A, B, PJ[J_TMIN], PJ[J_TMAX])  # eqs. (31)–(32)
+    t_lo = lo
+    t_hi = hi
+    if arm and along and PJ[J_MON, 0] != 0.0 and lo <= hi:  # and towards its acceleration box
+        lo, hi = arm_path_interval(PJ, A, B, lo, hi)
     steer = PS[S_BRAKE] != 0.0 and (PS[S_BFROM] != 0.0 or t >= PS[S_BTF])
     brake = 0.0
     if steer:  # the braking law replaces eq. (35) (BrakingLaw.braking, .u)
@@ -1216,6 +1248,12 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
     else:
         u = -PS[S_KVC] * cd + PS[S_KPC] * (1.0 - c)  # eq. (35)
     cdd, empty = saturate_in(u, lo, hi, False)  # eq. (34)
+    if (cdd == lo and lo != t_lo) or (cdd == hi and hi != t_hi):
+        # the box's velocity viability bound (its rows are λ (v̲ − q̇), λ (v̄ − q̇)) set c̈: a
+        # velocity clip, so that the simulator splits a step across the plan's s̈ jumps while
+        # it acts (sim.plant.advance_across; first-order otherwise: the small via run's
+        # reference, held just inside its cap by the box, went 1 + 9.9e-8 past v_max)
+        PS[S_VCLIPS] += 1.0
     if steer:
         kind = BRAKING  # saturated or not: its flow saturates (TimeScalingController.law)
     else:
