@@ -43,8 +43,12 @@ acceleration box (:func:`timescale.control.kernels.arm_path_interval`: the box i
 so the reference slows along the path where a joint meets its velocity box instead of the
 projection moving that joint alone: xarm7's via pairs (best) 0.0093 → 3.9e-4 rad off the path
 on seed 0 and 0.019 → 3.9e-4 on seed 3, for 1.002 → 1.047 and 1.008 → 1.118 × the optimum
-(README). Where the box and the torque interval do
-not meet, the torque interval stays and the projection guards the arm.
+(README). Where the box's interval and the torque interval do not
+meet, σ̈ is held at the torque interval's end nearest to the box (the torque limits win;
+within them, the box is preferred) and the projection guards the rest. Before, the torque
+interval was left unchanged there: a jump of σ̈'s interval inside a RK4 step. The rule is
+continuous, and it is the one copy time scaling's c̈ takes too (derivation:
+:func:`~timescale.control.kernels.arm_path_interval`).
 
 The arrival stage's stateless parts (``parts``: friction compensation in h, hence in the σ̈
 bounds (40); damping after t_f in the feedback) add their terms; eq. (41) is left as it is.

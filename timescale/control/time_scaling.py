@@ -16,6 +16,18 @@ With a general nominal model (``timescale.model.nominal``) m̂ ∘ a becomes k(q
 added to B: the bounds then reflect the torque really left for acceleration (the derivation
 is in :mod:`timescale.model.nominal`).
 
+With the coupled arm bound along a path (``--model full``: M̂(q) by CRBA, the projection of
+:func:`timescale.control.kernels.arm_project`) the interval (31)–(32) is also narrowed towards
+the bound's acceleration box, which is linear in c̈ (q̈ = M̂⁻¹ (A c̈ + B − ĥ)):
+:func:`timescale.control.kernels.arm_path_interval`, the rule Dahl–Nielsen's σ̈ takes. Where the
+box's interval meets the torque interval, c̈ is saturated into their intersection, so that the
+reference slows along the path where a joint meets its velocity box instead of the projection
+moving that joint alone (a joint held at v_max while the others follow the curve took xarm7's
+via pair, best options, 0.028 rad off the path); where they miss, into the torque interval's
+end nearest to the box. The rule is continuous in the state: an intersection that switched off
+where the two missed was a jump inside a RK4 step, and took a small via run's reference
+1 + 9.9e-8 past v_max. On the line nothing changes.
+
 The optional arrival stage (:mod:`timescale.control.arrival`) is a tuple of parts the controller
 calls through one small interface (:class:`~timescale.control.arrival.ArrivalPart`): friction
 compensation (a feedforward term of h), damping after t_f and integral action (feedback terms;
