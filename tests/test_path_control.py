@@ -21,6 +21,7 @@ from timescale.model.catalogue import load_robot
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import plan_path
 from timescale.plan.path import BlendedPath, LinePath
+from timescale.sim.simulator import simulate
 
 SCHEMES = ("tracking", "dahl_nielsen", "time_scaling")
 START = np.array([0.0, -1.2, 1.0, -1.0, -1.5, 0.0])
@@ -318,3 +319,29 @@ def test_dahl_nielsen_keeps_the_arm_bounds_command_along_the_path(ur5) -> None:
             k = M @ d1
             x = float(k @ (tau - B) / (k @ k))
             assert np.linalg.norm(tau - B - k * x) <= 1e-9 * (1.0 + np.linalg.norm(tau))
+
+
+def test_time_scaling_with_the_best_options_stays_on_the_path_under_the_coupled_bound() -> None:
+    """With ``--model full --plan optimum`` (the coupled arm bound along a path) time scaling's
+    c̈ interval (31)–(32) is narrowed towards the bound's acceleration box
+    (kernels.arm_path_interval), so where a joint meets its velocity box the reference slows
+    along the path instead of the projection moving that joint alone: the true arm (the
+    simulated URDF, its distance to the geometric path by JointPath.closest) stays within
+    issue 21's 2e-3 rad over the first 0.4 s of xarm7's via pair (seed 0 of the via matrix,
+    one via point), and its reference within the velocity limits (1 + 1e-9). With the c̈
+    interval taken within the torque limits alone it left the path by 2e-3 rad at 0.18 s and
+    by 5.1e-3 rad at 0.4 s (0.027 rad by 1.95 s): joint 4 at v_max while the others followed
+    the curve."""
+    robot = load_robot("xarm7")
+    start = np.array([-3.6982, -0.7636, 6.1018, 1.1335, 4.8207, -1.5695, -5.3924])
+    via = np.array([[2.4046, -0.4400, 1.4136, 2.3418, -1.3652, 0.1479, -2.8567]])
+    goal = np.array([-4.7918, -0.4022, 5.0082, 1.4920, 5.9143, -1.1488, -4.2988])
+    task = Task(
+        robot, start, goal, via=via, schemes=("time_scaling",), model="full", plan="optimum"
+    )  # fmt: skip
+    prepared = setup(task)  # the run's controller and step, simulated for 0.4 s of its 4.3 s
+    ctrl = prepared.controllers["time_scaling"]
+    res = simulate(robot, ctrl, 0.4, dt=prepared.dt)
+    assert res.t[-1] >= 0.4 - 1e-9
+    assert res.max_path_deviation(prepared.plan.path) <= 2e-3
+    assert float(np.max(np.abs(res.v_ref) / robot.velocity_max)) <= 1.0 + 1e-9
