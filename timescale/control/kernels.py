@@ -98,7 +98,8 @@ S_HBRK, S_HLO, S_HHI = 39, 40, 41
 S_NPROF = 42
 # the arm's viability bound: 1.0 when the controller has one
 S_ARM = 43
-# the law evaluations whose path acceleration the velocity bound clipped (a counter)
+# the law evaluations whose path acceleration the velocity bound clipped (a counter; time
+# scaling's c̈ set by the arm box's end along a path counts too: ts_law)
 S_VCLIPS = 44
 # integral action (arrival.IntegralAction): flag, its t_f, band and speed; its state ξ is
 # z[2 : 2 + n] and its rows J_KI (k_I), J_XIMAX (ξ_max), J_GOAL (q_goal)
@@ -739,8 +740,8 @@ def arm_path_interval(PJ: Any, k: Any, B: Any, lo: float, hi: float) -> tuple[fl
     (both tend to m). Each returned end moves by at most the largest change of a, b, lo, hi,
     and it equals lo or hi where the box is far. The rule it replaces, the intersection where
     they meet and (lo, hi) unchanged where they do not, jumped by up to hi − lo when the box
-    left the torque interval: inside a RK4 step that took the small via run's time-scaling
-    reference 1 + 9.9e-8 past v_max (tests/test_bench_arms_via.py).
+    left the torque interval, inside a RK4 step. (Time scaling's reference on the small via
+    run, 1 + 9.9e-8 past v_max with either rule, had another cause: :func:`ts_law`.)
 
     The same for both schemes (one copy): each saturates its internal feedback into the
     returned interval, (39)–(40) and (34), and the degenerate interval x = z leaves a single

@@ -24,9 +24,13 @@ box's interval meets the torque interval, c̈ is saturated into their intersecti
 reference slows along the path where a joint meets its velocity box instead of the projection
 moving that joint alone (a joint held at v_max while the others follow the curve took xarm7's
 via pair, best options, 0.028 rad off the path); where they miss, into the torque interval's
-end nearest to the box. The rule is continuous in the state: an intersection that switched off
-where the two missed was a jump inside a RK4 step, and took a small via run's reference
-1 + 9.9e-8 past v_max. On the line nothing changes.
+end nearest to the box. The rule is continuous in the state (an intersection that switched off
+where the two missed was a jump inside a RK4 step). A c̈ the box's end sets counts as a velocity
+clip, as the box's rows are the arm's velocity viability bound: the simulator then splits a step
+across the plan's s̈ jumps while it acts, as for the reference's own velocity bound (below). Held
+just inside its cap by the box, where the barrier itself never clipped, a small via run's
+reference went 1 + 9.9e-8 past v_max from one such unsplit step; now 1 + 4.4e-16. On the line
+nothing changes.
 
 The optional arrival stage (:mod:`timescale.control.arrival`) is a tuple of parts the controller
 calls through one small interface (:class:`~timescale.control.arrival.ArrivalPart`): friction
