@@ -161,6 +161,51 @@ def test_paper_arm_true_model(two_link: Robot) -> None:
     assert_time_optimal_and_admissible(two_link, opt)
 
 
+def test_a_torque_margin_keeps_its_share_of_the_torque_left_after_the_statics(
+    two_link: Robot,
+) -> None:
+    """``torque_margin`` m leaves (1 − m) of the torque the statics leave: against the
+    Appendix's closed-form dynamics (tests/reference_two_link.py, not Pinocchio) the torque on
+    the optimum, M q̈ + C q̇ + g + b q̇ + f_C, stays within G + (1 − m)(τ^lim − G), G = g +
+    f_C sgn(a), at every node (to the chord error, 1e-3 of the limit) and rides it somewhere;
+    the optimum is slower than without; m = 0 is the optimum itself, bit for bit. A goal held
+    at 99 % of joint 1's limit (τ^max lowered to g(q_f)/0.99) still plans with m = 2 %,
+    where 2 % off the whole limit cannot hold it (refused)."""
+    import reference_two_link as ref
+
+    m = 0.1
+    start, goal = np.zeros(2), np.array(PAPER_DQ)
+    full = time_optimal_line(two_link, start, goal)
+    opt = time_optimal_line(two_link, start, goal, torque_margin=m)
+    zero = time_optimal_line(two_link, start, goal, torque_margin=0.0)
+    np.testing.assert_array_equal(zero.sd, full.sd)
+    assert opt.duration > full.duration
+    a = opt.a
+    s, sd, sdd = opt.s[1:-1], opt.sd[1:-1], opt.sdd_segment[1:]
+    tau = np.array(
+        [
+            ref.inverse_dynamics(opt.a * x + opt.b, a * v, a * u)
+            for x, v, u in zip(s, sd, sdd, strict=True)
+        ]
+    )
+    G = np.array([ref.gravity_torque(opt.a * x + opt.b) for x in s]) + ref.FC * np.sign(a)
+    hi, lo = G + (1 - m) * (ref.TAU_MAX - G), G + (1 - m) * (ref.TAU_MIN - G)
+    tol = 1e-3 * ref.TAU_MAX
+    assert np.all(tau <= hi + tol) and np.all(tau >= lo - tol)
+    assert np.any((tau >= hi - tol) | (tau <= lo + tol))
+    # a goal held at 99 % of the limit
+    near = np.array([1.0, 0.0])
+    hold = two_link.gravity_torque(near)[0]
+    limit = [hold / 0.99, 4.0]
+    kept = time_optimal_line(two_link, start, near, torque_max=limit, torque_margin=0.02)
+    assert kept.duration > time_optimal_line(two_link, start, near, torque_max=limit).duration
+    with pytest.raises(InfeasibleError, match="cannot hold still"):
+        time_optimal_line(two_link, start, near, torque_max=[0.98 * x for x in limit])
+    for bad in (-0.1, 1.0, math.nan):
+        with pytest.raises(SettingsError, match="torque_margin"):
+            time_optimal_line(two_link, start, goal, torque_margin=bad)
+
+
 def test_grid_convergence(two_link: Robot) -> None:
     coarse = time_optimal_line(two_link, [0.0, 0.0], list(PAPER_DQ), grid=300)
     fine = time_optimal_line(two_link, [0.0, 0.0], list(PAPER_DQ), grid=3000)

@@ -254,8 +254,7 @@ def test_inertial_rows_are_the_mass_matrix_and_coriolis_terms() -> None:
 def _true_torque(robot: Robot, plan: LinePlan) -> np.ndarray:
     """The true arm's torque M q̈ + C q̇ + g + friction (robot.inverse_dynamics) at the plan's
     nodes, q̇ = q′ ṡ, q̈ = q′ s̈ + q″ ṡ² with s̈ of the segment that starts at each node."""
-    path = plan.along
-    assert path is not None
+    path = plan.path
     u = np.append(plan.sdd_segment, plan.sdd_segment[-1:])
     d1, d2 = path(plan.s, 1), path(plan.s, 2)
     q, qd = path(plan.s), d1 * plan.sd[:, None]
@@ -304,21 +303,44 @@ def test_with_the_urdfs_rows_the_true_arm_keeps_its_torque_limits_along_the_plan
     assert plan.summary()["rows"] == "urdf" and nominal_rows.summary()["rows"] == "nominal"
 
 
-def test_the_urdfs_rows_leave_a_line_from_rest_to_the_line_planner() -> None:
-    """On a LinePath from rest ``inertia`` is not asked for: the plan is plan_line's, every
-    array equal (the paper's plans and every straight-line task unchanged)."""
-    robot = load_robot("two_link_direct_drive", gravity=9.8, geometry=False)
-    line = LinePath.between(np.array([0.0, 0.0]), np.array([1.0, -0.5]))
-    limits, m_hat, g = Limits.from_robot(robot), np.array([2.0, 0.1]), _gravity(robot)
+@pytest.mark.parametrize("name", list(ARMS))
+def test_with_the_urdfs_rows_a_line_from_rest_is_the_exact_optimum_of_the_line(name: str) -> None:
+    """On a LinePath from rest the URDF's rows (A = M a, B = C(q, a) a) give a
+    :class:`LinePlan` of the line itself (a and b kept, no ``along``: the line's controllers
+    and goal bound apply) whose :meth:`LinePlan.nominal_torque` is the true arm's inverse
+    dynamics on the plan at the nodes (1e-8 of the range), and whose duration is
+    :func:`time_optimal_line`'s (the same rows), also with a torque margin m, under which the
+    true torque stays within G + (1 − m)(τ^lim − G) (to the chord error, 1e-3 of the range)
+    and rides it somewhere. Without ``inertia`` the line keeps the nominal rows."""
+    robot = _arm(name)
+    W = _waypoints(robot)
+    line = LinePath.between(W[0], W[-1])
+    limits, gravity = Limits.from_robot(robot), _gravity(robot)
+    m_hat = np.max([np.diag(robot.mass_matrix(x)) for x in line(np.linspace(1, line.sf, 9))], 0)
+    span = limits.torque_max - limits.torque_min
 
     def rows(q: np.ndarray, d1: np.ndarray, d2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        raise AssertionError("asked for the rows of a line")
+        return inertial_rows(robot, q, d1, d2, gravity(q))
 
-    a = plan_path(line, m_hat, limits, gravity=g, coulomb=robot.coulomb, inertia=rows)
-    b = plan_path(line, m_hat, limits, gravity=g, coulomb=robot.coulomb)
-    assert type(a) is type(b) and a.duration == b.duration
-    for f in ("t", "s", "sd", "sdd_segment"):
-        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    kw: dict[str, Any] = {"gravity": gravity, "coulomb": robot.coulomb, "viscous": robot.viscous}
+    for margin in (0.0, 0.05):
+        plan = plan_path(line, m_hat, limits, inertia=rows, torque_margin=margin, **kw)
+        assert isinstance(plan, LinePlan) and plan.along is None and plan.inertial is not None
+        np.testing.assert_array_equal(plan.a, line.a)
+        tau = _true_torque(robot, plan)[1:-1]  # the ends at rest: sgn(q̇) = 0 there
+        # 1e-8: G is interpolated at the switch nodes the passes insert (≤ 3e-9 here)
+        assert np.max(np.abs(plan.nominal_torque()[1:-1] - tau) / span) <= 1e-8
+        opt = time_optimal_line(robot, W[0], W[-1], limits=limits, torque_margin=margin)
+        assert plan.duration == pytest.approx(opt.duration, rel=1e-9)
+        G = plan.torque_offset[1:-1]
+        lo, hi = (
+            G + (1 - margin) * (limits.torque_min - G),
+            G + (1 - margin) * (limits.torque_max - G),
+        )
+        assert np.all(tau <= hi + 1e-3 * span) and np.all(tau >= lo - 1e-3 * span)
+        assert np.any((tau >= hi - 1e-3 * span) | (tau <= lo + 1e-3 * span))
+    nominal = plan_path(line, m_hat, limits, **kw)
+    assert nominal.inertial is None and nominal.duration != plan.duration
 
 
 @pytest.mark.parametrize("kind", ["blend", "spline"])

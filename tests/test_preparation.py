@@ -45,9 +45,9 @@ def test_bad_tasks_raise_one_line_timescale_errors(
 
 def test_plan_optimum_follows_the_exact_model_optimum_and_arrives() -> None:
     """Task(plan="optimum"): tracking and time scaling follow the exact-model optimum of the
-    same line with optimum_margin (2 %) of each torque limit left to feedback (their t_final
-    is the phase-plane optimum's duration at 0.98 × the limits, computed here independently;
-    with optimum_margin=0, the exact optimum's), while the controllers keep the full limits;
+    same line with optimum_margin (2 %) of the torque the statics leave kept for feedback
+    (their t_final is time_optimal_line's with torque_margin = 0.02, whose rows
+    test_optimum checks against the Appendix's dynamics), while the controllers keep the full limits;
     Dahl–Nielsen's velocity profile (42) is read off that optimum too; ``Report.plan``
     is the optimum they followed and ``Report.nominal_plan`` the nominal plan; with the full
     model and arrival the time-scaling arm reaches the 1e-4 rad band with no torque over a
@@ -62,15 +62,12 @@ def test_plan_optimum_follows_the_exact_model_optimum_and_arrives() -> None:
     report = run(task)
     robot = base.robot
     optimum = time_optimal_line(robot, base.start, base.goal)
-    kept = time_optimal_line(
-        robot, base.start, base.goal, torque_min=0.98 * robot.torque_min,
-        torque_max=0.98 * robot.torque_max,
-    )  # fmt: skip
+    kept = time_optimal_line(robot, base.start, base.goal, torque_margin=0.02)
     ts = report.results["time_scaling"]
     assert ts.t_final == pytest.approx(kept.duration, rel=1e-9)
-    # less torque, a slower optimum: +2.4 % here, where gravity and Coulomb friction take up to
-    # 36.5 of joint 1's 45 N m and the 0.9 N m kept is up to 11 % of what is left to accelerate
-    assert optimum.duration < kept.duration < 1.05 * optimum.duration
+    # less torque, a slower optimum: +1.07 % here (2 % off the whole limit took +2.4 %, where
+    # gravity and Coulomb friction take up to 36.5 of joint 1's 45 N m)
+    assert optimum.duration < kept.duration < 1.02 * optimum.duration
     assert report.results["tracking"].t_final == pytest.approx(kept.duration, rel=1e-9)
     np.testing.assert_array_equal(ts.torque_max, robot.torque_max)
     np.testing.assert_array_equal(ts.torque_min, robot.torque_min)

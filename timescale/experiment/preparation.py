@@ -34,7 +34,6 @@ from timescale.experiment.defaults import (
     nominal_plan,
     phase_dt,
     quickest_plan,
-    torque_kept,
 )
 from timescale.experiment.path import moving_start, task_path
 from timescale.experiment.statics import check_gravity_margin, check_step
@@ -94,12 +93,12 @@ class Task(TaskSettings):
     :class:`~timescale.plan.base.Plan` itself), and Dahl–Nielsen's velocity profile (42) is
     read off it (the nominal plan's, with the diagonal m̂, asked the full model for more braking
     than its torque rows allow: talos' σ̇ reached 2.4 × v_1 at a turn, 0.091 rad off the path).
-    ``optimum_margin`` ∈ [0, 1): with ``plan="optimum"``, the share of each torque limit the
-    followed optimum leaves to feedback (default :data:`OPTIMUM_MARGIN`), and with
-    ``derived_limits`` the same share of the nominal plan along a path other than the line
-    (:func:`nominal_plan`, whose rows there are the URDF's); the controllers and the
-    actuators keep the full limits, and the optimum the summary and the benchmark compare
-    against is the one without a margin.
+    ``optimum_margin`` ∈ [0, 1): with ``plan="optimum"``, the share of the torque left after
+    gravity and Coulomb friction that the followed optimum leaves to feedback (default
+    :data:`OPTIMUM_MARGIN`), and with ``derived_limits`` the same share of the nominal plan
+    (:func:`nominal_plan`, whose rows are the URDF's); the controllers and the actuators
+    keep the full limits, and the optimum the summary and the benchmark compare against is
+    the one without a margin.
     ``arm_bound`` joins every scheme's torque limits with the viability bound that keeps the
     true arm inside its velocity and position limits (:func:`arm_bound`,
     :class:`~timescale.control.base.ArmBound`; the paper's configuration has none).
@@ -373,18 +372,31 @@ def goal_controllers(task: Task, plan: NominalPlan, arm: ArmPart) -> GoalPart:
     followed: Plan = plan
     followed_limits = plan.limits
     if task.plan == "optimum":
-        from timescale.plan.optimum import time_optimal_line, time_optimal_path
+        from timescale.plan.optimum import (
+            check_torque_margin,
+            time_optimal_line,
+            time_optimal_path,
+        )
 
         believed = task.controller_robot or task.robot
         limits = arm.limits  # the following acceleration only: the optimum knows friction
-        kept = torque_kept(limits, task.optimum_margin)  # feedback's share left out
+        margin = check_torque_margin(task.optimum_margin, "optimum_margin")  # feedback's share
         if isinstance(plan.path, LinePath):
             followed = time_optimal_line(
-                believed, plan.path.start, plan.path.goal, s0=plan.path.s0, limits=kept
+                believed,
+                plan.path.start,
+                plan.path.goal,
+                s0=plan.path.s0,
+                limits=limits,
+                torque_margin=margin,
             )
         else:
             followed = time_optimal_path(
-                believed, plan.path, limits=kept, start_speed=start_speed(task)
+                believed,
+                plan.path,
+                limits=limits,
+                start_speed=start_speed(task),
+                torque_margin=margin,
             )
         followed_limits = limits
     bound = arm_bound(task, m_hat, plan.path, own)

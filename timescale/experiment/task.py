@@ -39,15 +39,20 @@ GAIN_RULES = ("arm", "bandwidth")
 DEFAULT_DT = 1e-4
 
 
-#: the default share of each torque limit the followed optimum (``--plan optimum``) leaves to
-#: feedback (:attr:`Task.optimum_margin`). The optimum rides a torque limit in every bang, so a
-#: controller following it exactly has no torque left for the smallest correction: time
-#: scaling's c̈ interval then pushes c off 1 (on talos, c = 1.015 at t_f while a joint rode its
-#: limit braking), and the arm reached the goal band at 1.12 × the optimum. With 2 % left that
-#: run took 1.01 ×. The cost is the bang phases' share of the torque left for acceleration:
-#: little on a motion that coasts at a velocity limit (UR5: 0.9988 → 0.9992 × on a matrix
-#: pair), 2.4 % on the paper arm's Section 6 line, where gravity and Coulomb friction take up to
-#: 36.5 of joint 1's 45 N m.
+#: the default share of the torque left after gravity and Coulomb friction that a plan riding
+#: the arm's limits leaves to feedback (:attr:`Task.optimum_margin`): the followed optimum
+#: (``--plan optimum``) and the defaults' nominal plan, whose rows are the URDF's
+#: (:func:`~timescale.experiment.defaults.nominal_plan`); each keeps G + (1 − m)(τ^lim − G)
+#: (:func:`~timescale.plan.phase_plane.canonical_rows`). The optimum rides a torque limit in
+#: every bang, so a controller following it exactly has no torque left for the smallest
+#: correction: time scaling's c̈ interval then pushes c off 1 (on talos, c = 1.015 at t_f while
+#: a joint rode its limit braking), and the arm reached the goal band at 1.12 × the optimum.
+#: With 2 % left that run took 1.01 ×. Taken off what the statics leave, not off the whole
+#: limit: a goal held within 2 % of a limit still plans (the paper arm's matrix pairs whose
+#: goals hold at more than 98 % of joint 1's 45 N m were refused), and the cost is the share
+#: of the dynamic torque alone: the paper arm's Section 6 optimum is 1.0107 × the exact one
+#: (2.4 % off the whole limit took 1.0235 ×, gravity and Coulomb friction taking up to 36.5 of
+#: joint 1's 45 N m).
 OPTIMUM_MARGIN = 0.02
 
 #: the path kinds of :attr:`Task.path` (``--path``)

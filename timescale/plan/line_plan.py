@@ -45,6 +45,14 @@ form of eqs. (12)–(20) for the torque left τ − G is exact, and is the plan 
 returns a :class:`~timescale.plan.bang_bang.BangBangPlan` then); with G = 0 it is the paper's
 plan under the task's limits, bit for bit.
 
+**The URDF's rows and a torque margin** (``inertia``, ``torque_margin``; the defaults use
+both, :func:`timescale.experiment.nominal_plan`). With ``inertia`` the rows are A_i = (M(q) a)_i
+and B_i = (C(q, a) a)_i in place of m̂_i a_i and 0, the exact model's: the plan is then
+:func:`~timescale.plan.optimum.time_optimal_line`'s for that model, and no closed form
+applies. ``torque_margin`` m keeps (1 − m) of the torque left after G,
+G + (1 − m)(τ^lim − G) (:func:`~timescale.plan.phase_plane.canonical_rows`; in the closed form
+the room τ^lim − G scaled by 1 − m).
+
 **The controllers' velocity bound.** The controllers bound the reference's path velocity by
 one constant σ̇_max = min_i v_max,i/|a_i| from their :class:`~timescale.plan.limits.Limits`
 (:attr:`LinePlan.limits`: the task's velocity limits). The plan respects the same cap, and its
@@ -199,7 +207,10 @@ class LinePlan(Optimum):
                 inertial = A * u[:, None] + B * x
             return inertial + self.viscous * d1 * self.sd[:, None] + self.torque_offset
         viscous = np.multiply.outer(self.sd, self.viscous * self.a)
-        return np.multiply.outer(u, self.m_hat * self.a) + viscous + self.torque_offset
+        if self.inertial is None:
+            return np.multiply.outer(u, self.m_hat * self.a) + viscous + self.torque_offset
+        A, B = self.inertial
+        return A * u[:, None] + B * (self.sd * self.sd)[:, None] + viscous + self.torque_offset
 
     def capped_by(self) -> list[str]:
         """The joints whose velocity limit the plan rides somewhere (ṡ |a_i| within 1e-6 of
@@ -265,6 +276,8 @@ def plan_line(
     torque_offset: AlongLine | None = None,
     viscous: np.ndarray | None = None,
     grid: int = DEFAULT_GRID,
+    inertia: InertialRows | None = None,
+    torque_margin: float = 0.0,
 ) -> NominalPlan:
     """The nominal model's time-optimal s(t) on ``path`` under limits that vary along it
     (module docstring).
@@ -279,11 +292,15 @@ def plan_line(
         viscous: b [N m s/rad], shape (n,): the viscous friction the torque must also meet,
             b_i q̇_i = b_i a_i ṡ (the D term of the canonical form); None: none.
         grid: number N of grid segments for the phase-plane plan.
+        inertia: the URDF's rows in place of A = m̂ a, B = 0 (:func:`plan_path`'s
+            ``inertia``, called with q′ = a and q″ = 0: A = M(q) a, B = C(q, a) a).
+        torque_margin: the share m ∈ [0, 1) of the torque left after G that the plan leaves
+            to feedback, (1 − m)(τ^max − G) (:func:`~timescale.plan.phase_plane.canonical_rows`).
 
     Returns:
         the closed-form :class:`~timescale.plan.bang_bang.BangBangPlan` (its ``limits`` the
-        given ones) where G is the same at every node and there is no viscous friction, else a
-        :class:`LinePlan`.
+        given ones) where G is the same at every node, there is no viscous friction and the
+        rows are the nominal ones, else a :class:`LinePlan`.
 
     Raises:
         SettingsError: a non-positive m̂, offsets or caps of the wrong shape.
@@ -291,12 +308,13 @@ def plan_line(
             the line does not straddle 0 (it cannot hold the arm there, assumption (3)).
     """
     from timescale.plan import phase_plane
-    from timescale.plan.optimum import _check_grid
+    from timescale.plan.optimum import _check_grid, check_torque_margin
 
     n = path.n
     names = limits.joint_names
     m_hat = _check_m_hat(m_hat, n, names)
     _check_grid(grid)
+    keep = 1.0 - check_torque_margin(torque_margin)
     if path.length <= 0:
         return plan_bang_bang(path, m_hat, limits)
     nodes, dsdxi = phase_plane.grid(path.s0, path.sf, grid)
@@ -306,10 +324,11 @@ def plan_line(
         raise SettingsError("viscous", list(b), f"expected {n} values ≥ 0")
     _check_straddle(G, path.a != 0.0, limits, nodes)  # the torque left must straddle 0
     D = b * path.a
-    if np.all(G == G[0]) and np.all(D == 0.0):  # constant limits: the closed form is exact
+    constant = inertia is None and np.all(G == G[0]) and np.all(D == 0.0)
+    if constant:  # constant limits: the closed form is exact
         room = Limits(
-            limits.torque_min - G[0],
-            limits.torque_max - G[0],
+            keep * (limits.torque_min - G[0]),
+            keep * (limits.torque_max - G[0]),
             limits.velocity_max,
             limits.accel_max,
             names,
@@ -319,10 +338,15 @@ def plan_line(
         # the controllers keep the task's limits; the plan obeyed the room
         return dataclasses.replace(plan_bang_bang(path, m_hat, room), limits=limits)
     shape = G.shape
+    if inertia is None:
+        A, B = np.broadcast_to(m_hat * path.a, shape), np.zeros(shape)
+    else:
+        q = path(nodes)
+        A, B = _rows(inertia, q, np.broadcast_to(path.a, shape), np.zeros(shape))
     rows = phase_plane.canonical_rows(
         nodes,
-        np.broadcast_to(m_hat * path.a, shape),
-        np.zeros(shape),
+        A,
+        B,
         np.broadcast_to(D, shape),
         G,
         limits.torque_min,
@@ -330,9 +354,10 @@ def plan_line(
         names,
         limits.path_velocity_max(path.a),
         limits.path_accel_max(path.a),
+        torque_margin=torque_margin,
     )
     opt = profile_to_optimum(phase_plane.solve(nodes, dsdxi, rows), path.a, path.b, "nominal")
-    keep = _node_rows(opt.s, nodes)
+    at = _node_rows(opt.s, nodes)
     return LinePlan(
         duration=opt.duration,
         t=opt.t,
@@ -348,11 +373,34 @@ def plan_line(
         mvc=opt.mvc,
         m_hat=m_hat.copy(),
         limits=limits,
-        torque_offset=_rows_at(G, nodes, opt.s, keep),
+        torque_offset=_rows_at(G, nodes, opt.s, at),
         viscous=b,
         q_start=path.start,
         q_goal=path.goal,
+        inertial=None if inertia is None else _line_rows(inertia, path, A, B, opt.s, at),
     )
+
+
+def _line_rows(
+    inertia: InertialRows,
+    path: LinePath,
+    A: np.ndarray,
+    B: np.ndarray,
+    s: np.ndarray,
+    at: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The line's URDF rows (A, B) at the plan's nodes ``s``: the grid's own where a node is a
+    grid node (``at`` ≥ 0), ``inertia`` at the switch nodes the passes inserted."""
+    fresh = at < 0
+    out = (np.empty((s.size, A.shape[1])), np.empty((s.size, A.shape[1])))
+    for x, grid_rows in zip(out, (A, B), strict=True):
+        x[~fresh] = grid_rows[at[~fresh]]
+    if np.any(fresh):
+        q = path(s[fresh])
+        new = _rows(inertia, q, np.broadcast_to(path.a, q.shape), np.zeros(q.shape))
+        for x, rows in zip(out, new, strict=True):
+            x[fresh] = rows
+    return out
 
 
 def plan_path(
@@ -366,8 +414,10 @@ def plan_path(
     inertia: InertialRows | None = None,
     grid: int = DEFAULT_GRID,
     start_speed: float = 0.0,
+    torque_margin: float = 0.0,
 ) -> NominalPlan:
-    """The nominal model's time-optimal s(t) along any path (:func:`plan_line`, generalised).
+    """The time-optimal s(t) along any path (:func:`plan_line`, generalised) of the nominal
+    model, or of the URDF's rows with ``inertia``.
 
     On a path q_d(s) with q′ = dq_d/ds and q″ = d²q_d/ds², q̇ = q′ ṡ and q̈ = q′ s̈ + q″ ṡ², so
     the nominal torque m̂_i q̈_i + b_i q̇_i + ĝ_i(q) + f_Ci sgn(q̇_i) is the canonical row (C) of
@@ -416,13 +466,15 @@ def plan_path(
       ``plan="optimum"`` too: presumably its c̈ interval, on m̂, judges the braking harder).
 
     So the defaults take the exact rows with the margin: the plan is one the arm can follow,
-    derived rather than tuned, the exact optimum under 98 % of the torque, at about twice the
+    derived rather than tuned, the exact optimum under 98 % of the torque (the margin since
+    taken off the torque left after the statics, ``torque_margin``), at about twice the
     nominal rows' cost (one more RNEA
     pair per grid point: 29–43 ms CPU against 13–27 ms on the via subset's blends, about the
     exact optimum's). A torque margin on the arcs alone was not tried: it needs a threshold
-    for what an arc is, and the coupling that mattered is in A. A :class:`LinePath` keeps the
-    nominal rows, the paper's plan: there q″ = 0 and only the coupling and C(q, a) a are left
-    out, as the paper's controllers assume.
+    for what an arc is, and the coupling that mattered is in A. On a :class:`LinePath` from
+    rest ``inertia`` goes to :func:`plan_line`, whose plan stays the line's (its a and b; the
+    defaults use these rows there too, :func:`timescale.experiment.nominal_plan` says why);
+    without it the line keeps the nominal rows, the paper's plan.
 
     With ``inertia`` the controllers' own nominal model (m̂, their c̈ interval) is unchanged;
     the plan they follow is one the arm can follow. m̂ stays in the plan for the gains and
@@ -438,13 +490,15 @@ def plan_path(
         viscous: b [N m s/rad], shape (n,) (None: 0).
         inertia: (q_d, q_d′, q_d″), each shape (m, n) -> (A, B) [N m], each shape (m, n): the
             s̈ and ṡ² coefficients of the torque rows in place of m̂ q′ and m̂ q″ (None: those;
-            ignored on a :class:`~timescale.plan.path.LinePath` from rest).
+            on a :class:`~timescale.plan.path.LinePath` from rest :func:`plan_line`'s).
         grid: number N of grid segments per piece.
         start_speed: ṡ at the start [1/s in s-units] (0: from rest; a start while moving,
             :func:`timescale.experiment.moving_start`; above the velocity cap it first brakes
             as hard as the torque allows, :func:`timescale.plan.phase_plane.solve`); it ends
             at rest. A line from rest is
             :func:`plan_line`'s; at speed it takes the general rows.
+        torque_margin: the share m ∈ [0, 1) of the torque left after G that the plan leaves
+            to feedback (:func:`~timescale.plan.phase_plane.canonical_rows`).
 
     Raises:
         SettingsError: a non-positive m̂, friction of the wrong shape, ``inertia`` rows of
@@ -459,6 +513,7 @@ def plan_path(
         _along_optimum,
         _check_grid,
         _start_speed,
+        check_torque_margin,
         solve_along,
         velocity_cap,
     )
@@ -476,6 +531,7 @@ def plan_path(
         return g + fc * np.sign(d1)
 
     start_speed = _start_speed(start_speed)
+    check_torque_margin(torque_margin)
     if isinstance(path, LinePath) and start_speed == 0.0:
         line = path
 
@@ -483,7 +539,16 @@ def plan_path(
             q = line(s)
             return offset(q, np.broadcast_to(line.a, q.shape))
 
-        return plan_line(path, m_hat, limits, torque_offset=along_line, viscous=viscous, grid=grid)
+        return plan_line(
+            path,
+            m_hat,
+            limits,
+            torque_offset=along_line,
+            viscous=viscous,
+            grid=grid,
+            inertia=inertia,
+            torque_margin=torque_margin,
+        )
     m_hat = _check_m_hat(m_hat, n, names)
     _check_grid(grid)
     b = np.zeros(n) if viscous is None else np.asarray(viscous, dtype=float).reshape(-1)
@@ -523,6 +588,7 @@ def plan_path(
             velocity_cap(limits, piece, nodes),
             math.inf,
             _accel_rows(limits, d1, d2),
+            torque_margin,
         )
 
     prof = solve_along(path, samples_of, rows_of, grid, start_speed)

@@ -413,6 +413,7 @@ def time_optimal_line(
     grid: int = DEFAULT_GRID,
     s0: float = 1.0,
     limits: Limits | None = None,
+    torque_margin: float = 0.0,
 ) -> Optimum:
     """Minimum-time traversal of the straight path from ``q_start`` to ``q_goal``.
 
@@ -430,6 +431,10 @@ def time_optimal_line(
         m_hat: the nominal inertias m̂_i [N m s^2/rad], shape (n,) (required for "nominal").
         grid: number N of grid segments (the duration's error goes as N⁻²; the cost as N).
         s0: start of the path parameter (eq. (5) needs s0 > 0); sf = s0 + max_i |Δq_i|.
+        torque_margin: the share m ∈ [0, 1) of the torque left after gravity and Coulomb
+            friction that the optimum leaves to feedback, (1 − m)(τ^max − G) at each point
+            (:func:`~timescale.plan.phase_plane.canonical_rows`; 0: the limits themselves; the
+            "true" model only).
 
     Returns:
         the :class:`Optimum` profile; ṡ = 0 at both ends.
@@ -460,7 +465,7 @@ def time_optimal_line(
         )
     if model != "true":
         raise SettingsError("model", model, "expected 'true' or 'nominal'")
-    return _true_optimum(r, LinePath.between(qs, qg, s0=s0), lim, grid)
+    return _true_optimum(r, LinePath.between(qs, qg, s0=s0), lim, grid, torque_margin=torque_margin)
 
 
 def time_optimal_path(
@@ -472,6 +477,7 @@ def time_optimal_path(
     torque_max: Any = None,
     grid: int = DEFAULT_GRID,
     start_speed: float = 0.0,
+    torque_margin: float = 0.0,
 ) -> Optimum:
     """Minimum-time traversal of any path (:func:`time_optimal_line`, generalised) by the true
     arm (1) under its torque, velocity and acceleration limits.
@@ -492,6 +498,7 @@ def time_optimal_path(
         start_speed: ṡ at the start [1/s in s-units] (0: from rest; a start while moving:
             the arm's q̇ = q_d′(s0) ṡ there; above the velocity cap it first brakes as hard
             as the torque allows, :func:`timescale.plan.phase_plane.solve`); it ends at rest.
+        torque_margin: as for :func:`time_optimal_line`.
 
     Returns:
         the :class:`Optimum`; on a path other than the line ``along`` is the path and ``a``,
@@ -505,7 +512,7 @@ def time_optimal_path(
     lim = _limits_for(r, limits, torque_min, torque_max)
     if path.n != r.n:
         raise SettingsError("path", path.n, f"expected a path of {r.n} joints")
-    return _true_optimum(r, path, lim, grid, _start_speed(start_speed))
+    return _true_optimum(r, path, lim, grid, _start_speed(start_speed), torque_margin)
 
 
 def _start_speed(x: Any) -> float:
@@ -516,10 +523,17 @@ def _start_speed(x: Any) -> float:
 
 
 def _true_optimum(
-    r: Robot, path: JointPath, lim: Limits, grid: int, start_speed: float = 0.0
+    r: Robot,
+    path: JointPath,
+    lim: Limits,
+    grid: int,
+    start_speed: float = 0.0,
+    torque_margin: float = 0.0,
 ) -> Optimum:
-    """The true arm's optimum along ``path`` (limits already resolved), from ṡ = start_speed."""
+    """The true arm's optimum along ``path`` (limits already resolved), from ṡ = start_speed,
+    with ``torque_margin`` of the torque left after the statics left out."""
     _check_grid(grid)
+    torque_margin = check_torque_margin(torque_margin)
     tmin, tmax = lim.torque_min, lim.torque_max
     s0 = path.s0
     if isinstance(path, LinePath) and start_speed == 0.0:
@@ -541,7 +555,21 @@ def _true_optimum(
         hold = G - r.coulomb * np.sign(a)
         _check_hold(hold, nodes, np.outer(nodes, a) + b, tmin, tmax, r.joint_names)
         return _profile(
-            nodes, dsdxi, A, B, D, G, tmin, tmax, r.joint_names, a, b, "true", sd_cap, sdd_cap
+            nodes,
+            dsdxi,
+            A,
+            B,
+            D,
+            G,
+            tmin,
+            tmax,
+            r.joint_names,
+            a,
+            b,
+            "true",
+            sd_cap,
+            sdd_cap,
+            torque_margin,
         )
     from timescale.plan import phase_plane
 
@@ -565,10 +593,20 @@ def _true_optimum(
             velocity_cap(lim, piece, nodes),
             math.inf,
             _accel_rows(lim, d1, d2),
+            torque_margin,
         )
 
     prof = solve_along(path, samples_of, rows_of, grid, start_speed)
     return _along_optimum(prof, path, "true")
+
+
+def check_torque_margin(margin: Any, name: str = "torque_margin") -> float:
+    """A torque margin m ∈ [0, 1) checked (one line naming ``name``): the share of the torque
+    left after the statics that a plan leaves to feedback
+    (:func:`~timescale.plan.phase_plane.canonical_rows`)."""
+    if not (isinstance(margin, int | float) and math.isfinite(margin) and 0.0 <= margin < 1.0):
+        raise SettingsError(name, margin, "must be in [0, 1)")
+    return float(margin)
 
 
 def velocity_cap(lim: Limits, piece: JointPath, nodes: np.ndarray) -> np.ndarray:
@@ -951,17 +989,22 @@ def _profile(
     model: str,
     sd_max: float | np.ndarray = math.inf,
     sdd_cap: float = math.inf,
+    torque_margin: float = 0.0,
 ) -> Optimum:
     """Phase-plane optimum for (★) given on ``nodes`` (2N+1 points: grid nodes and midpoints).
 
     ``nodes`` = s(ξ) on a uniform ξ grid (:func:`timescale.plan.phase_plane.grid`), ``dsdxi`` = ds/dξ there; A, B, D, G
     have shape (2N+1, n). The passes integrate dx/dξ = 2 s̈ ds/dξ. ``sd_max`` caps the MVC
     (velocity limits), ``sdd_cap`` adds |s̈| ≤ sdd_cap (acceleration limits) as one more row
-    of the bounds. Returns the Optimum on the N+1 even nodes.
+    of the bounds; ``torque_margin`` leaves that share of the torque left after G out
+    (:func:`~timescale.plan.phase_plane.canonical_rows`). Returns the Optimum on the N+1 even
+    nodes.
     """
     from timescale.plan import phase_plane
 
-    rows = phase_plane.canonical_rows(nodes, A, B, D, G, tmin, tmax, names, sd_max, sdd_cap)
+    rows = phase_plane.canonical_rows(
+        nodes, A, B, D, G, tmin, tmax, names, sd_max, sdd_cap, torque_margin=torque_margin
+    )
     prof = phase_plane.solve(nodes, dsdxi, rows)
     return profile_to_optimum(prof, a, b, model)
 

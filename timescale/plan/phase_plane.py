@@ -226,10 +226,22 @@ def canonical_rows(
     sd_cap: float | np.ndarray = math.inf,
     sdd_cap: float = math.inf,
     accel: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    torque_margin: float = 0.0,
 ) -> Canonical:
     """The canonical form of the torque rows (C) (A, B, D, G of shape (J, n) on ``nodes``,
     limits lo < hi of shape (n,)), plus the acceleration row |s̈| ≤ ``sdd_cap`` [1/s^2] and the
     velocity cap ṡ ≤ ``sd_cap`` [1/s] (a scalar or one value per node), with the MVC.
+
+    ``torque_margin`` m ∈ [0, 1): the share of the torque left after the statics that the
+    rows leave out, the room a plan that rides the limits leaves to feedback. The rows become
+
+        (1 − m)(lo − G) ≤ A s̈ + B ṡ² + D ṡ ≤ (1 − m)(hi − G),
+
+    which is (C) with A, B, D scaled by 1/(1 − m) and G, lo, hi as given. Taken off the whole
+    limit instead, lo(1 − m) ≤ … + G, a point where G holds within m of a limit (the paper
+    arm's goal at 44.87 of 45 N m) would have no torque left to hold, and the plan is refused
+    there although the arm can hold and move; taken off what the statics leave, the plan is
+    slower in proportion to the dynamic torque only, and m = 0 is (C) itself, bit for bit.
 
     ``accel`` = (q′, q″, α): the joint acceleration limits on a curved path, q′ and q″ of shape
     (J, n) at the nodes, α [rad/s^2] of shape (n,): the rows −α_i ≤ q_i′ s̈ + q_i″ ṡ² ≤ α_i
@@ -248,6 +260,9 @@ def canonical_rows(
             limits at low speed), or a zero-inertia row is beyond its limits at rest.
     """
     J, n = A.shape
+    if torque_margin:  # (1 − m) of the torque left after G: the dynamic rows scaled by 1/(1 − m)
+        keep = 1.0 - torque_margin
+        A, B, D = A / keep, B / keep, D / keep
     if accel is not None:
         dq, ddq, alpha = (np.asarray(x, dtype=float) for x in accel)
     else:
