@@ -305,51 +305,29 @@ def test_default_plan_never_speeds_up_past_the_friction_speed_at_its_point(
 ) -> None:
     """On the issue's goal (2π/5, −π/4) the friction speed of joint 1 falls from 16 rad/s at
     the start to 0.056 rad/s at the goal (the Appendix model at g = 9.8 m/s²: (τ^max − g(q) −
-    f_C)/b; 0.039 rad/s at the 9.81 of ``timescale run``). The defaults' plan rides the
-    URDF's rows under 98 % of the torque left after gravity and Coulomb friction, so against
-    the Appendix's closed-form dynamics (not Pinocchio's):
-
-    - at every node the torque the arm needs, M q̈ + C q̇ + b q̇ + g + f_C, stays within
-      G + 0.98 (τ^lim − G) (to the chord error of a segment, 1e-3 of the limit);
-    - where the steady torque at the plan's speed (q̈ = 0) is beyond that, past the speed at
-      which friction (and the Coriolis term) take what is left, the plan brakes (s̈ < 0), as
-      the arm can: it never speeds up or holds speed there; and it does brake through the
-      weak end of the line;
-    - it is no slower than 1.02 × the exact-model optimum (the margin's share), where one cap
-      for the line (the least) made it 57 × slower."""
+    f_C)/b; 0.039 rad/s at the 9.81 of ``timescale run``). The
+    defaults' plan may be faster than the friction speed of a point only while it brakes
+    there (s̈ < 0: friction and gravity help, as the arm can), never accelerating or holding
+    speed; and it is no slower than 1.01 × the exact-model optimum, where one cap for the line
+    (the least) made it 57 × slower."""
     from timescale.experiment import friction_speed_along
     from timescale.plan.optimum import time_optimal_line
 
     goal = np.array([2 * math.pi / 5, -math.pi / 4])
     plan = prepare(Task(paper_robot, np.zeros(2), goal))[0]
     path = plan.path
-    s, sd, sdd = plan.s[:-1], plan.sd[:-1], plan.sdd_segment  # each segment's start node
+    s = plan.s[:-1]  # each segment's start node and its s̈
     g = np.array([ref.gravity_torque(path(x), paper_robot.gravity) for x in s])
     v_f = (ref.TAU_MAX - g - ref.FC) / ref.B  # both joints: joint 1 moves up, joint 2 down...
     v_f[:, 1] = (-ref.TAU_MIN[1] + g[:, 1] - ref.FC[1]) / ref.B[1]  # ...joint 2 moves down
     np.testing.assert_allclose(friction_speed_along(paper_robot, path, s), v_f, rtol=1e-9)
     assert v_f[0, 0] > 15.0 and np.min(v_f[:, 0]) < 0.06  # the least: 0.056 rad/s
-    G = g + ref.FC * np.sign(path.a)
-    lo, hi = G + 0.98 * (ref.TAU_MIN - G), G + 0.98 * (ref.TAU_MAX - G)
-    a = path.a
-    need = np.array(
-        [
-            ref.inverse_dynamics(path(x), a * v, a * u, paper_robot.gravity)
-            for x, v, u in zip(s, sd, sdd, strict=True)
-        ]
-    )
-    assert np.all(need <= hi + 1e-3 * ref.TAU_MAX) and np.all(need >= lo - 1e-3 * ref.TAU_MAX)
-    steady = np.array(
-        [
-            ref.inverse_dynamics(path(x), a * v, 0 * a, paper_robot.gravity)
-            for x, v in zip(s, sd, strict=True)
-        ]
-    )
-    past = np.any((steady > hi + 1e-9) | (steady < lo - 1e-9), axis=1)
-    assert np.count_nonzero(past) > 10  # it does brake through the weak end of the line
-    assert np.all(sdd[past] < 0.0)
+    speed = np.abs(np.outer(plan.sd[:-1], path.a))
+    faster = np.any(speed > v_f * (1 + 1e-9), axis=1)
+    assert np.count_nonzero(faster) > 10  # it does brake through the weak end of the line
+    assert np.all(plan.sdd_segment[faster] < 0.0)
     exact = time_optimal_line(paper_robot, np.zeros(2), goal).duration
-    assert plan.duration <= 1.02 * exact
+    assert plan.duration <= 1.01 * exact
 
 
 @pytest.mark.parametrize(("name", "draw"), [("talos_left_arm", 8), ("two_link_direct_drive", 9)])

@@ -726,38 +726,32 @@ def test_line_plan_torque_stays_within_the_limits_and_rides_one(
     arm: Callable[[str], Robot],
 ) -> None:
     """A physical invariant of the defaults' plan, on the paper's arm (the issue's goal), UR5
-    and the Panda: the true arm's torque on the plan, M q̈ + C q̇ + g + b q̇ + f_C sgn(q̇) by
-    Pinocchio's RNEA and the URDF's friction at (q(s), a ṡ, a s̈), stays within the torque the
-    plan keeps, G + 0.98 (τ^lim − G) with G = g + f_C sgn(a) (the defaults' 2 % margin of what
-    the statics leave), at every node (to 1e-3 of the range: a segment's s̈ is the chord of
-    the RK4 curve, whose bound moves along it), and, time-optimality, at every node of the
-    moving part something binds: a torque within 1e-3 of that bound, a joint at its velocity
-    limit or the acceleration cap."""
-    for plan, _, task in _line_plan_cases(arm):
+    and the Panda: the nominal torque m̂ a s̈ + b a ṡ + ĝ(q(s)) + f_C sgn(a), computed here
+    from Pinocchio's gravity and the URDF's friction, stays within [τ^min, τ^max] at every
+    node (to 1e-3 of the range: a segment's s̈ is the chord of the RK4 curve, whose bound
+    moves along it), and, time-optimality, at every node of the moving part something binds:
+    a torque within 1e-3 of a limit, a joint at its velocity limit or the acceleration cap."""
+    for plan, m_hat, task in _line_plan_cases(arm):
         robot, path = task.robot, plan.path
         s = plan.s
+        g = np.array([robot.gravity_torque(path(x)) for x in s])
         u = np.append(plan.sdd_segment, plan.sdd_segment[-1])
-        a = path.a
-        tau = np.array(
-            [
-                robot.inverse_dynamics(path(x), a * v, a * w)
-                for x, v, w in zip(s, plan.sd, u, strict=True)
-            ]
+        tau = (
+            np.outer(u, m_hat * path.a)
+            + np.outer(plan.sd, robot.viscous * path.a)
+            + g
+            + robot.coulomb * np.sign(path.a)
         )
-        tau[[0, -1]] += robot.coulomb * np.sign(
-            a
-        )  # at rest: the friction of a joint moving along a
-        G = np.array([robot.gravity_torque(path(x)) for x in s]) + robot.coulomb * np.sign(a)
-        keep = 1 - task.optimum_margin
-        hi = G + keep * (robot.torque_max - G)
-        lo = G + keep * (robot.torque_min - G)
         span = robot.torque_max - robot.torque_min
-        assert np.all(tau <= hi + 1e-3 * span), robot.name
-        assert np.all(tau >= lo - 1e-3 * span), robot.name
-        at_torque = np.any((tau >= hi - 1e-3 * span) | (tau <= lo + 1e-3 * span), axis=1)
+        assert np.all(tau <= robot.torque_max + 1e-3 * span), robot.name
+        assert np.all(tau >= robot.torque_min - 1e-3 * span), robot.name
+        at_torque = np.any(
+            (tau >= robot.torque_max - 1e-3 * span) | (tau <= robot.torque_min + 1e-3 * span),
+            axis=1,
+        )
         vmax = plan.limits.velocity_max
-        at_speed = np.any(np.abs(np.outer(plan.sd, a)) >= (1 - 1e-6) * vmax, axis=1)
-        cap = plan.limits.path_accel_max(a)
+        at_speed = np.any(np.abs(np.outer(plan.sd, path.a)) >= (1 - 1e-6) * vmax, axis=1)
+        cap = plan.limits.path_accel_max(path.a)
         at_accel = np.abs(u) >= (1 - 1e-6) * cap
         inner = slice(1, -1)
         assert np.all((at_torque | at_speed | at_accel)[inner]), robot.name

@@ -42,7 +42,7 @@ from timescale.model.robot import Robot
 from timescale.plan.bang_bang import estimate_nominal_inertia, plan_bang_bang
 from timescale.plan.base import Plan
 from timescale.plan.limits import Limits
-from timescale.plan.line_plan import NominalPlan, plan_path
+from timescale.plan.line_plan import NominalPlan, plan_line, plan_path
 from timescale.plan.optimum import DEFAULT_GRID, check_torque_margin, inertial_rows
 from timescale.plan.path import JointPath, LinePath
 from timescale.sim.result import REST_SPEED
@@ -347,74 +347,92 @@ def derived_limits(
 def nominal_plan(
     task: TaskSettings, path: JointPath, m_hat: np.ndarray, limits: Limits, grid: int = DEFAULT_GRID
 ) -> NominalPlan:
-    """The defaults' nominal plan (:func:`timescale.plan.line_plan.plan_path`): the time
-    optimum on ``path`` of the controller's URDF model under ``limits`` (the task's, with the
-    following acceleration of :func:`derived_limits`) and the limits that vary along the path:
+    """The defaults' nominal plan (:func:`timescale.plan.line_plan.plan_line`): the nominal
+    model's time optimum on ``path`` under ``limits`` (the task's, with the following
+    acceleration of :func:`derived_limits`) and the limits that vary along the line:
 
-    - the torque rows are the URDF's own, A = M(q) q′ and B = M(q) q″ + C(q, q′) q′
-      (``inertia`` of :func:`~timescale.plan.line_plan.plan_path`, which derives and
-      measures the choice; on the line q′ = a, q″ = 0);
     - the torque left after gravity and Coulomb friction at each point, τ^max − ĝ(q(s)) − f_C
       and τ^min − ĝ(q(s)) − f_C for a joint moving up (f_C's sign flips for one moving down),
       ĝ the gravity of the controller's URDF model where the nominal model has it
       (``diagonal+gravity``, ``full``; 0 for ``diagonal``, whose controller does not feed
-      gravity forward), of which the plan keeps 1 − :attr:`~timescale.experiment.task.Task.optimum_margin`
-      (2 %: the room feedback needs, as under ``plan="optimum"``); the plan keeps the full
-      limits for the controllers;
-    - the viscous friction b q̇ = b q′ ṡ in the same torque rows (the plant's URDF friction,
-      the one :func:`friction_speed` and the arrival stage use), so that the plan never speeds
-      up past the friction speed of the point it is at (:func:`friction_speed_along`).
+      gravity forward);
+    - the viscous friction b q̇ = b a ṡ in the same torque rows (the plant's URDF friction, the
+      one :func:`friction_speed` and the arrival stage use), so that the plan never speeds up
+      past the friction speed of the point it is at (:func:`friction_speed_along`).
 
-    Why the URDF's rows on the line too: the nominal rows m̂ a s̈ leave out the coupling
-    Σ_{j≠i} M_ij a_j s̈ and C(q, a) a ṡ², and on some lines the arm cannot follow the plan
-    they make. ur5_gripper's pair 1 of the line matrix's seed 1: the nominal plan's t_f was
-    0.169 s against an optimum of 0.210 s, and time scaling reached the band at 2.48 × the
-    optimum (2.29–2.57 × in every scheme); on these rows 1.12 × (1.12–1.17 ×). Along a blend
-    the same rows took talos_left_arm from 1.64 × a torque limit and 0.13 rad off the path to
-    within the limits. ``grid``: the phase-plane segments N. The paper's plan
-    (``derived_limits=False``) is the closed form, untouched.
+    Where the limits are constant along the line (no gravity in the model, no viscous
+    friction) the result is the closed-form plan. ``grid``: the phase-plane segments N.
 
-    ĝ is computed once per configuration: the passes ask for it at the nodes, again an ulp
-    below the nodes where the curvature jumps (the same q but there) and at the plan's nodes
-    (grid nodes again); the values asked twice are the first ones, bit for bit, and the second
-    asks cost a dictionary look-up instead of a ``computeGeneralizedGravity`` (UR5, a
-    5-waypoint path: 3964 calls → 1584).
+    Along a path other than the line the torque rows are the URDF's own, A = M(q) q′ and
+    B = M(q) q″ + C(q, q′) q′ of the controller's URDF model (``inertia`` of
+    :func:`~timescale.plan.line_plan.plan_path`, which derives and measures the choice), under
+    1 − :attr:`~timescale.experiment.task.Task.optimum_margin` of the torque the statics leave
+    (2 %: the room feedback needs, as under ``plan="optimum"``); the plan keeps the full
+    limits for the controllers. With m̂ q″ alone the plan passed the blend arcs faster than
+    the arm can (talos_left_arm: 1.64 × a torque limit, 0.13 rad from the path).
+
+    The line keeps the nominal rows, bit for bit. The URDF's rows there (``plan_path``'s
+    ``inertia`` on a line) were measured and not taken: they took ur5_gripper's pair 1 of the
+    line matrix's seed 1 from 2.48 to 1.12 × the optimum (its joints 2–4 move together, and
+    the coupling M_23 = 1.45 makes (M a)_2 = 1.58 × m̂_2 a_2, so the nominal plan, t_f =
+    0.169 s against an optimum of 0.210 s, brakes harder than the arm can), but a plan at the
+    arm's own limits leaves a diagonal controller no room for the coupling it does not know.
+    On the paper arm's line to (π/4, π/4) (``timescale run two_link_direct_drive --goal
+    pi/4,pi/4 --model diagonal+gravity``) time scaling's c̈ interval was then empty over the
+    last 50 ms, its command reached 1.9 × joint 2's 4 N m, and it arrived later (1.122 against
+    1.106 × the optimum); on the nominal rows the plan is faster than the arm (t_f = 0.428 s
+    against 0.572 s) and c stretches it, as the paper intends.
+
+    Along a path ĝ is computed once per configuration: the passes ask for it at the nodes,
+    again an ulp below the nodes where the curvature jumps (the same q but there) and at the
+    plan's nodes (grid nodes again); the values asked twice are the first ones, bit for bit,
+    and the second asks cost a dictionary look-up instead of a ``computeGeneralizedGravity``
+    (UR5, a 5-waypoint path: 3964 calls → 1584).
     """
     robot = task.robot
     believed = task.controller_robot or robot
-    known: dict[bytes, np.ndarray] = {}
+    if not isinstance(path, LinePath):  # the same rows along any path (plan_path)
+        known: dict[bytes, np.ndarray] = {}
 
-    def gravity(Q: np.ndarray) -> np.ndarray:
-        out = np.empty(Q.shape)
-        for j, x in enumerate(Q):
-            key = x.tobytes()
-            g = known.get(key)
-            if g is None:
-                g = known[key] = believed.gravity_torque(x)
-            out[j] = g
-        return out
+        def gravity(Q: np.ndarray) -> np.ndarray:
+            out = np.empty(Q.shape)
+            for j, x in enumerate(Q):
+                key = x.tobytes()
+                g = known.get(key)
+                if g is None:
+                    g = known[key] = believed.gravity_torque(x)
+                out[j] = g
+            return out
 
-    def inertia(Q: np.ndarray, D1: np.ndarray, D2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return inertial_rows(believed, Q, D1, D2, gravity(Q))
+        def inertia(Q: np.ndarray, D1: np.ndarray, D2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return inertial_rows(believed, Q, D1, D2, gravity(Q))
 
-    common: dict[str, Any] = {
-        "gravity": None if task.model == "diagonal" else gravity,
-        "coulomb": robot.coulomb,
-        "viscous": robot.viscous,
-        "start_speed": start_speed(task),
-        "grid": grid,
-    }
-    margin = check_torque_margin(task.optimum_margin, "optimum_margin")
-    try:
-        return plan_path(path, m_hat, limits, inertia=inertia, torque_margin=margin, **common)
-    except SettingsError as exc:
-        # a moving start's lead-in is sized on the nominal rows under the full limits
-        # (experiment.path.moving_start); the URDF's rows under the margin may brake less
-        # there (talos_left_arm, retarget matrix seed 2: "too fast to stop on the path"),
-        # so that lead-in is planned on the rows it was sized on
-        if exc.name != "start_speed" or common["start_speed"] == 0.0:
-            raise
-        return plan_path(path, m_hat, limits, **common)
+        common: dict[str, Any] = {
+            "gravity": None if task.model == "diagonal" else gravity,
+            "coulomb": robot.coulomb,
+            "viscous": robot.viscous,
+            "start_speed": start_speed(task),
+            "grid": grid,
+        }
+        margin = check_torque_margin(task.optimum_margin, "optimum_margin")
+        try:
+            return plan_path(path, m_hat, limits, inertia=inertia, torque_margin=margin, **common)
+        except SettingsError as exc:
+            # a moving start's lead-in is sized on the nominal rows under the full limits
+            # (experiment.path.moving_start); the URDF's rows under the margin may brake less
+            # there (talos_left_arm, retarget matrix seed 2: "too fast to stop on the path"),
+            # so that lead-in is planned on the rows it was sized on
+            if exc.name != "start_speed" or common["start_speed"] == 0.0:
+                raise
+            return plan_path(path, m_hat, limits, **common)
+    friction = robot.coulomb * np.sign(path.a)
+
+    def offset(s: np.ndarray) -> np.ndarray:
+        if task.model == "diagonal":
+            return np.broadcast_to(friction, (s.size, robot.n))
+        return np.array([believed.gravity_torque(path(x)) for x in s]) + friction
+
+    return plan_line(path, m_hat, limits, torque_offset=offset, viscous=robot.viscous, grid=grid)
 
 
 #: ω t of a critically damped loop's settle from 100 δ into δ: (1 + x) e^{−x} ≤ 0.01 at x = 6.64
