@@ -519,8 +519,9 @@ def add_parser(sub: Any) -> None:
         "--optimum-margin",
         default=None,
         metavar="F",
-        help="with --plan optimum: the share of each torque limit the followed optimum leaves "
-        "to feedback, 0 <= F < 1 (default: 0.02; the controllers keep the full limits)",
+        help="the share of the torque left after gravity and Coulomb friction that the "
+        "followed optimum (--plan optimum) and the plan along a path leave to feedback, "
+        "0 <= F < 1 (default: 0.02; the controllers keep the full limits)",
     )
     run.add_argument(
         "--model-friction",
