@@ -12,8 +12,10 @@ max_deviation R), the same polyline stopping at every waypoint (max_deviation 0)
 spline (``SplinePath.through``; refused where it leaves the joint limits) — the duration [s]
 and CPU time [ms, the least of two calls] of:
 
-- the nominal plan (``plan_path``: m̂ q̈ + ĝ(q) + f_C sgn(q̇) = τ, m̂ the largest diagonal
-  inertia along the line, ĝ the URDF's gravity, under the torque and URDF velocity limits);
+- the defaults' nominal plan (:func:`timescale.experiment.nominal_plan`, m̂ the largest
+  diagonal inertia along the line, ĝ the URDF's gravity, under the torque and URDF velocity
+  limits): along a path the URDF's rows M q′ s̈ + (M q″ + C(q, q′) q′) ṡ² + ĝ(q) + f_C
+  sgn(q̇) under 98 % of the torque the statics leave, on the line m̂ a s̈ + ĝ(q) + f_C sgn(a);
 - the exact-model optimum (``time_optimal_path``), the yardstick;
 - toppra (``toppra_path_duration``) on the same path object, with the same limits.
 
@@ -40,7 +42,6 @@ from timescale.model.catalogue import load_robot
 from timescale.model.robot import Robot
 from timescale.plan.bang_bang import estimate_nominal_inertia
 from timescale.plan.limits import Limits
-from timescale.plan.line_plan import plan_path
 from timescale.plan.optimum import time_optimal_path
 from timescale.plan.path import BlendedPath, JointPath, LinePath, SplinePath
 from timescale.studies.bench.toppra import toppra_path_duration
@@ -96,15 +97,6 @@ def without_viscous(robot: Robot) -> Robot:
     return dataclasses.replace(robot, viscous=np.zeros(robot.n), model=robot.model.copy())
 
 
-def nominal_gravity(robot: Robot) -> Callable[[np.ndarray], np.ndarray]:
-    """ĝ(q) for q of shape (m, n) [N m]: the URDF's gravity, the nominal plan's."""
-
-    def gravity(q: np.ndarray) -> np.ndarray:
-        return np.array([robot.gravity_torque(x) for x in q]).reshape(np.shape(q))
-
-    return gravity
-
-
 #: the planners :func:`planner_costs` runs, in order
 PLANNERS = ("nominal", "optimum", "toppra")
 
@@ -123,25 +115,18 @@ def planner_costs(
     """Per planner of ``planners``: (its duration along ``path`` [s], or its error, its least
     CPU time over ``rounds`` calls [ms]):
 
-    - ``nominal``: :func:`plan_path` with m̂ = ``m_hat``, the URDF's gravity ĝ, the arm's
-      Coulomb and viscous friction;
+    - ``nominal``: the defaults' plan (:func:`timescale.experiment.nominal_plan`) with m̂ =
+      ``m_hat``, the URDF's gravity ĝ, the arm's Coulomb and viscous friction;
     - ``optimum``: :func:`time_optimal_path`, the true arm (the yardstick);
     - ``toppra``: :func:`toppra_path_duration` on the same path object (ignores viscous
       friction: compare on :func:`without_viscous`); an ImportError when toppra is missing.
     """
-    gravity = nominal_gravity(robot)
+    from timescale.experiment import Task, nominal_plan
+
+    task = Task(robot, path.start, path.goal)  # the defaults: model, margin, at rest
 
     def nominal() -> float:
-        plan = plan_path(
-            path,
-            m_hat,
-            limits,
-            gravity=gravity,
-            coulomb=robot.coulomb,
-            viscous=robot.viscous,
-            grid=grid,
-        )
-        return plan.duration
+        return nominal_plan(task, path, m_hat, limits, grid).duration
 
     def optimum() -> float:
         return time_optimal_path(robot, path, limits=limits, grid=grid).duration
