@@ -43,7 +43,7 @@ from timescale.plan.bang_bang import estimate_nominal_inertia, plan_bang_bang
 from timescale.plan.base import Plan
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import NominalPlan, plan_line, plan_path
-from timescale.plan.optimum import DEFAULT_GRID, inertial_rows
+from timescale.plan.optimum import DEFAULT_GRID, check_torque_margin, inertial_rows
 from timescale.plan.path import JointPath, LinePath
 from timescale.sim.result import REST_SPEED
 
@@ -344,23 +344,6 @@ def derived_limits(
     return dataclasses.replace(limits, velocity_max=vmax, accel_max=amax)
 
 
-def torque_kept(limits: Limits, margin: float) -> Limits:
-    """``limits`` with the share ``margin`` ∈ [0, 1) of each torque limit left out: the room a
-    plan that rides the true arm's torque limits leaves to feedback
-    (:attr:`~timescale.experiment.task.Task.optimum_margin`).
-
-    Raises:
-        SettingsError: a margin outside [0, 1).
-    """
-    if not (math.isfinite(margin) and 0.0 <= margin < 1.0):
-        raise SettingsError("optimum_margin", margin, "must be in [0, 1)")
-    return dataclasses.replace(
-        limits,
-        torque_min=limits.torque_min * (1 - margin),
-        torque_max=limits.torque_max * (1 - margin),
-    )
-
-
 def nominal_plan(
     task: TaskSettings, path: JointPath, m_hat: np.ndarray, limits: Limits, grid: int = DEFAULT_GRID
 ) -> NominalPlan:
@@ -383,11 +366,22 @@ def nominal_plan(
     Along a path other than the line the torque rows are the URDF's own, A = M(q) q′ and
     B = M(q) q″ + C(q, q′) q′ of the controller's URDF model (``inertia`` of
     :func:`~timescale.plan.line_plan.plan_path`, which derives and measures the choice), under
-    the torque limits less :attr:`~timescale.experiment.task.Task.optimum_margin` (2 %: the room
-    feedback needs, as under ``plan="optimum"``); the plan keeps the full limits for the
-    controllers. With m̂ q″ alone the plan passed the blend arcs faster than the arm can
-    (talos_left_arm: 1.64 × a torque limit, 0.13 rad from the path). The line keeps the
-    nominal rows, bit for bit.
+    1 − :attr:`~timescale.experiment.task.Task.optimum_margin` of the torque the statics leave
+    (2 %: the room feedback needs, as under ``plan="optimum"``); the plan keeps the full
+    limits for the controllers. With m̂ q″ alone the plan passed the blend arcs faster than
+    the arm can (talos_left_arm: 1.64 × a torque limit, 0.13 rad from the path).
+
+    The line keeps the nominal rows, bit for bit. The URDF's rows there (``plan_path``'s
+    ``inertia`` on a line) were measured and not taken: they took ur5_gripper's pair 1 of the
+    line matrix's seed 1 from 2.48 to 1.12 × the optimum (its joints 2–4 move together, and
+    the coupling M_23 = 1.45 makes (M a)_2 = 1.58 × m̂_2 a_2, so the nominal plan, t_f =
+    0.169 s against an optimum of 0.210 s, brakes harder than the arm can), but a plan at the
+    arm's own limits leaves a diagonal controller no room for the coupling it does not know.
+    On the paper arm's line to (π/4, π/4) (``timescale run two_link_direct_drive --goal
+    pi/4,pi/4 --model diagonal+gravity``) time scaling's c̈ interval was then empty over the
+    last 50 ms, its command reached 1.9 × joint 2's 4 N m, and it arrived later (1.122 against
+    1.106 × the optimum); on the nominal rows the plan is faster than the arm (t_f = 0.428 s
+    against 0.572 s) and c stretches it, as the paper intends.
 
     Along a path ĝ is computed once per configuration: the passes ask for it at the nodes,
     again an ulp below the nodes where the curvature jumps (the same q but there) and at the
@@ -420,10 +414,9 @@ def nominal_plan(
             "start_speed": start_speed(task),
             "grid": grid,
         }
+        margin = check_torque_margin(task.optimum_margin, "optimum_margin")
         try:
-            plan = plan_path(
-                path, m_hat, torque_kept(limits, task.optimum_margin), inertia=inertia, **common
-            )
+            return plan_path(path, m_hat, limits, inertia=inertia, torque_margin=margin, **common)
         except SettingsError as exc:
             # a moving start's lead-in is sized on the nominal rows under the full limits
             # (experiment.path.moving_start); the URDF's rows under the margin may brake less
@@ -432,7 +425,6 @@ def nominal_plan(
             if exc.name != "start_speed" or common["start_speed"] == 0.0:
                 raise
             return plan_path(path, m_hat, limits, **common)
-        return dataclasses.replace(plan, limits=limits)  # the controllers keep the full limits
     friction = robot.coulomb * np.sign(path.a)
 
     def offset(s: np.ndarray) -> np.ndarray:
