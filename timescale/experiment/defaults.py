@@ -372,16 +372,22 @@ def nominal_plan(
     the arm can (talos_left_arm: 1.64 × a torque limit, 0.13 rad from the path).
 
     The line keeps the nominal rows, bit for bit. The URDF's rows there (``plan_path``'s
-    ``inertia`` on a line) were measured and not taken: they took ur5_gripper's pair 1 of the
-    line matrix's seed 1 from 2.48 to 1.12 × the optimum (its joints 2–4 move together, and
-    the coupling M_23 = 1.45 makes (M a)_2 = 1.58 × m̂_2 a_2, so the nominal plan, t_f =
-    0.169 s against an optimum of 0.210 s, brakes harder than the arm can), but a plan at the
-    arm's own limits leaves a diagonal controller no room for the coupling it does not know.
-    On the paper arm's line to (π/4, π/4) (``timescale run two_link_direct_drive --goal
-    pi/4,pi/4 --model diagonal+gravity``) time scaling's c̈ interval was then empty over the
-    last 50 ms, its command reached 1.9 × joint 2's 4 N m, and it arrived later (1.122 against
-    1.106 × the optimum); on the nominal rows the plan is faster than the arm (t_f = 0.428 s
-    against 0.572 s) and c stretches it, as the paper intends.
+    ``inertia`` on a line, under the same margin) were measured and not taken. On the line
+    matrix (``timescale bench --arms --configs defaults``, 72 pairs a seed) they took time
+    scaling's median from 1.059 to 1.033 (seed 0) and from 1.074 to 1.046 × the optimum
+    (seed 1), and the worst runs of seed 1 down: ur5_gripper's pair 1 2.48 → 1.12 (its joints
+    2–4 move together and M_23 = 1.45 makes (M a)_2 = 1.58 × m̂_2 a_2, so the nominal plan,
+    t_f = 0.169 s against an optimum of 0.210 s, brakes harder than the arm can),
+    ur5_joint_limited 1.97 → 1.13, panda_collision 1.65 → 1.04, and gearbox_chain_7_seed4's
+    arm 1.024 → 1.000 × its velocity limit. But a plan at the arm's own limits leaves a
+    decoupled controller little room for the coupling it does not know, and the paper's arm,
+    whose 4 N m joint 2 the coupling dominates, lost: issue 20's goal (2π/5, −π/4) took
+    1.35 × the optimum (1.117 × on the nominal rows; the issue asks ≤ 1.3 ×), the arm 7e-3
+    rad behind at t_f and then crawling in against joint 1's 0.6 N m left at the goal; on
+    (π/4, π/4) time scaling's c̈ interval was empty over the plan's last 55 ms and its command
+    reached 1.9 × joint 2's limit (1.122 against 1.106 ×); and a Dahl–Nielsen run of seed 1
+    no longer came to rest. The room a plan must leave grows with the coupling the
+    controller's model leaves out; a margin sized by it is the next step.
 
     Along a path ĝ is computed once per configuration: the passes ask for it at the nodes,
     again an ulp below the nodes where the curvature jumps (the same q but there) and at the
