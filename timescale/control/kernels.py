@@ -117,7 +117,10 @@ S_WNOW, S_WFNOW, S_WDTF, S_WBTF, S_WITF = 57, 58, 59, 60, 61
 # time scaling on the line with the braking law: where the plan's last braking starts, s_b
 # (goal_bound; inf: none)
 S_BGOAL = 62
-S_SIZE = 63
+# 1: the scheme's nominal model is coupled (M̂(q)): its σ̈ / c̈ interval along a path is narrowed
+# towards the arm bound's acceleration box (arm_path_interval); 0: a decoupled model
+S_BOX = 63
+S_SIZE = 64
 #: mode codes of ts_law (PS[S_KIND]): the linear flow of eq. (35), c̈ held, the braking law
 FREE, HELD, BRAKING = 0.0, 1.0, 2.0
 
@@ -1071,7 +1074,7 @@ def dn_acceleration(
     if PS[S_ARM] != 0.0:  # eq. (40) within the arm's viability bound (base.ArmBound)
         arm_rows(PJ, PS, q, v)
         lo, hi = interval(k, B, PJ[J_ELO], PJ[J_EHI])
-        if along and PJ[J_MON, 0] != 0.0 and lo <= hi:  # and towards its acceleration box
+        if along and PJ[J_MON, 0] != 0.0 and PS[S_BOX] != 0.0 and lo <= hi:  # towards the box
             lo, hi = arm_path_interval(PJ, k, B, lo, hi)
     else:
         lo, hi = interval(k, B, PJ[J_TMIN], PJ[J_TMAX])  # eq. (40)
@@ -1239,7 +1242,7 @@ def ts_law(PJ: Any, PS: Any, t: float, q: Any, v: Any, z: Any, zd: Any) -> bool:
         lo, hi = interval(A, B, PJ[J_TMIN], PJ[J_TMAX])  # eqs. (31)–(32)
     t_lo = lo
     t_hi = hi
-    if arm and along and PJ[J_MON, 0] != 0.0 and lo <= hi:  # and towards its acceleration box
+    if arm and along and PJ[J_MON, 0] != 0.0 and PS[S_BOX] != 0.0 and lo <= hi:  # towards the box
         lo, hi = arm_path_interval(PJ, A, B, lo, hi)
     steer = PS[S_BRAKE] != 0.0 and (PS[S_BFROM] != 0.0 or t >= PS[S_BTF])
     brake = 0.0
@@ -2060,6 +2063,11 @@ class FastLaw:
         for part in controller.parts:
             part.pack(PJ, PS)
         PS[S_BGOAL] = math.inf
+        # the box's narrowing needs the command's own model to predict q̈: a decoupled model's
+        # feedback on one joint moves its neighbours as well, and with the narrowing on the
+        # defaults lost 4 % on xarm7's via pair and a Dahl–Nielsen run from above the limits
+        # went 1.02 × past v_max (the projection guards a decoupled model's command instead)
+        PS[S_BOX] = 1.0 if model.inertia() is None else 0.0
         if scheme == TIME_SCALING and not self.along and PS[S_BRAKE] != 0.0 and PS[S_BFROM] == 0.0:
             PS[S_BGOAL] = last_braking(plan)
         if bound is not None:
