@@ -20,12 +20,19 @@ from timescale.model.robot import Robot
 from timescale.plan.path import JointPath, LinePath
 
 
+def _gravity_at(robot: Robot, path: JointPath, s: np.ndarray) -> np.ndarray:
+    """g(q_d(s)) [N m], shape (m, n), at the path points ``s`` (shape (m,)): the path evaluated
+    in one call (its kernel's loop; the same points as one call per s, bit for bit), then one
+    Pinocchio call per point."""
+    return np.array([robot.gravity_torque(q) for q in path(s)]).reshape(-1, robot.n)
+
+
 def _gravity_range(
     robot: Robot, path: JointPath, samples: int = 21
 ) -> tuple[np.ndarray, np.ndarray]:
     """(min, max) over ``samples`` points of the path of g(q) [N m], shape (n,) each."""
-    ss = np.linspace(path.s0, path.sf, samples) if path.length > 0 else [path.s0]
-    g = np.array([robot.gravity_torque(path(s)) for s in ss])
+    ss = np.linspace(path.s0, path.sf, samples) if path.length > 0 else np.array([path.s0])
+    g = _gravity_at(robot, path, ss)
     return g.min(axis=0), g.max(axis=0)
 
 
@@ -65,8 +72,8 @@ def friction_speed_along(robot: Robot, path: LinePath, s: np.ndarray) -> np.ndar
     feedback alone exceeds the limit, whatever σ̈), the arm falls behind and then catches up
     beyond its velocity limit (talos, with the median: 1.41 × its URDF limit). A cap that
     follows the line is nowhere faster than the arm and nowhere slower than it needs to be."""
-    g = np.array([robot.gravity_torque(path(x)) for x in np.asarray(s, dtype=float)])
-    return _friction_speed(robot, path, g.reshape(-1, robot.n), g.reshape(-1, robot.n))
+    g = _gravity_at(robot, path, np.asarray(s, dtype=float))
+    return _friction_speed(robot, path, g, g)
 
 
 def _friction_speed(
