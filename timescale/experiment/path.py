@@ -152,17 +152,21 @@ def exact_deceleration(
     joint, moving or not, through the coupling (M u)_i, so β ≤ (e_i − τ_i^min)/(M u)_i where
     (M u)_i > 0 and (τ_i^max − e_i)/|(M u)_i| where < 0; taken at the stretch's ends and middle
     and at ṡ = 0, ṡ₀/2, ṡ₀. ≤ 0: a row is at its limit already at that speed."""
-    exact = math.inf
-    for x in (0.0, 0.5 * length, length) if length > 0 else (0.0,):
+    points = (0.0, 0.5 * length, length) if length > 0 else (0.0,)
+    a, c, g = (np.empty((len(points), robot.n)) for _ in range(3))
+    for k, x in enumerate(points):  # the arm's terms at each point, shape (points, n)
         q = q0 + x * u
-        a = robot.mass_matrix(q) @ u
-        c, g = robot.coriolis(q, u), robot.gravity_torque(q) + robot.coulomb * np.sign(u)
-        coupled = np.abs(a) > 1e-12
-        for sd in (0.0, 0.5 * speed, speed):
-            e = c * sd * sd + g + robot.viscous * u * sd  # the row's torque at s̈ = 0
-            room = np.where(a > 0, e - robot.torque_min, robot.torque_max - e)
-            exact = min(exact, float(np.min(room[coupled] / np.abs(a[coupled]))))
-    return exact
+        a[k] = robot.mass_matrix(q) @ u
+        c[k], g[k] = robot.coriolis(q, u), robot.gravity_torque(q) + robot.coulomb * np.sign(u)
+    # every point at every speed in one go (speeds × points × n): the same products and sums
+    # element by element as a point and a speed at a time, and the least of them is exact
+    sd = np.array([0.0, 0.5 * speed, speed])[:, None, None]
+    e = c * sd * sd + g + robot.viscous * u * sd  # the row's torque at s̈ = 0
+    room = np.where(a > 0, e - robot.torque_min, robot.torque_max - e)
+    coupled = np.abs(a) > 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):  # the uncoupled rows are left out
+        ratio = np.where(coupled, room / np.abs(a), math.inf)
+    return float(np.min(ratio))
 
 
 def moving_start(task: TaskSettings, arm: ArmPart | None = None) -> JointPath:
