@@ -614,11 +614,10 @@ def velocity_cap(lim: Limits, piece: JointPath, nodes: np.ndarray) -> np.ndarray
     lo, hi = even[:-1], even[1:]
     v = lim.velocity_max[None, :]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        Q = piece.speed_bound(lo, hi)
+        Q, bounds = piece.interval_bounds(lo, hi)  # speed_bound, derivative_bounds: one pass
         flat = np.where(Q > 0.0, (v / np.where(Q > 0.0, Q, 1.0)) ** 2, math.inf)  # (N, n)
         w = np.abs(d1[::2])
         C = np.where(w > 0.0, (v / np.where(w > 0.0, w, 1.0)) ** 2, math.inf)  # (N+1, n)
-        bounds = piece.derivative_bounds(lo, hi)
         if bounds is None:
             left, right = flat, flat
         else:

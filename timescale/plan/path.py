@@ -135,6 +135,15 @@ class JointPath(ABC):
         the cap takes :meth:`speed_bound` alone)."""
         return None
 
+    def interval_bounds(
+        self, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray] | None]:
+        """(:meth:`speed_bound`, :meth:`derivative_bounds`) over the same intervals, the two
+        that :func:`~timescale.plan.optimum.velocity_cap` needs, the same numbers; a family
+        computes them in one pass where they share their work (the blend and the spline: the
+        end values, the segments met, the arcs' angles)."""
+        return self.speed_bound(lo, hi), self.derivative_bounds(lo, hi)
+
     def closest(self, q: Any, nodes: int = 2000) -> tuple[np.ndarray, np.ndarray]:
         """(s*, d): for each configuration q_j (shape (m, n), or (n,)) the path point s* of the
         geometric path closest to it and the joint-space distance d_j = |q_j − q_d(s*)| [rad]
@@ -618,19 +627,7 @@ class BlendedPath(JointPath):
         some θ_i* + mπ lies in it, else the larger of |q_i′(θ_a)|, |q_i′(θ_b)|. The interval
         is cut at the segment bounds it crosses, and the kernel's own values at lo and hi are
         included (the bound is never below what the planners evaluate at the nodes)."""
-        lo = np.asarray(lo, dtype=float).reshape(-1)
-        hi = np.asarray(hi, dtype=float).reshape(-1)
-        out = np.maximum(np.abs(self(lo, 1)), np.abs(self(hi, 1)))
-        for over, x, y, _r, ta, tb in self._segments_over(lo, hi):
-            if x is None:  # a straight segment
-                out[over] = np.maximum(out[over], np.abs(y))
-                continue
-            ends = np.maximum(np.abs(_arc_d1(x, y, ta)), np.abs(_arc_d1(x, y, tb)))
-            star = np.arctan2(-x, y)
-            first_peak = star + np.ceil((ta - star) / math.pi) * math.pi  # the first ≥ θ_a
-            peak = np.where(first_peak <= tb, np.hypot(x, y), 0.0)
-            out[over] = np.maximum(out[over], np.maximum(ends, peak))
-        return out
+        return self.interval_bounds(lo, hi)[0]
 
     def derivative_bounds(
         self, lo: np.ndarray, hi: np.ndarray
@@ -639,23 +636,38 @@ class BlendedPath(JointPath):
         straight segment (|y_i|, 0, 0); on an arc q_i′ = ρ_i cos(θ − θ_i*) (:meth:`speed_bound`)
         so |q_i″| ≤ ρ_i/r and |q_i‴| ≤ ρ_i/r², and min |q_i′| is 0 where some
         θ_i* + π/2 + mπ lies in [θ_a, θ_b] (q_i′ crosses 0), else the smaller end value."""
+        return self.interval_bounds(lo, hi)[1]
+
+    def interval_bounds(
+        self, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """:meth:`speed_bound` and :meth:`derivative_bounds` in one pass over the segments (the
+        one copy of both): the end values |q_i′(lo)|, |q_i′(hi)|, the segments met and, on an
+        arc, |q_i′| at θ_a, θ_b, ρ_i and θ_i* serve the two."""
         lo = np.asarray(lo, dtype=float).reshape(-1)
         hi = np.asarray(hi, dtype=float).reshape(-1)
-        low = np.minimum(np.abs(self(lo, 1)), np.abs(self(hi, 1)))
+        at_lo, at_hi = np.abs(self(lo, 1)), np.abs(self(hi, 1))
+        top = np.maximum(at_lo, at_hi)
+        low = np.minimum(at_lo, at_hi)
         d2 = np.zeros_like(low)
         d3 = np.zeros_like(low)
         for over, x, y, r, ta, tb in self._segments_over(lo, hi):
             if x is None:  # a straight segment
+                top[over] = np.maximum(top[over], np.abs(y))
                 low[over] = np.minimum(low[over], np.abs(y))
                 continue
+            fa, fb = np.abs(_arc_d1(x, y, ta)), np.abs(_arc_d1(x, y, tb))
+            star = np.arctan2(-x, y)
             rho = np.hypot(x, y)
-            ends = np.minimum(np.abs(_arc_d1(x, y, ta)), np.abs(_arc_d1(x, y, tb)))
-            zero = np.arctan2(-x, y) + 0.5 * math.pi
+            first_peak = star + np.ceil((ta - star) / math.pi) * math.pi  # the first ≥ θ_a
+            peak = np.where(first_peak <= tb, rho, 0.0)
+            top[over] = np.maximum(top[over], np.maximum(np.maximum(fa, fb), peak))
+            zero = star + 0.5 * math.pi  # where q_i′ crosses 0
             first_zero = zero + np.ceil((ta - zero) / math.pi) * math.pi
-            low[over] = np.minimum(low[over], np.where(first_zero <= tb, 0.0, ends))
+            low[over] = np.minimum(low[over], np.where(first_zero <= tb, 0.0, np.minimum(fa, fb)))
             d2[over] = np.maximum(d2[over], rho / r)
             d3[over] = np.maximum(d3[over], rho / (r * r))
-        return low, d2, d3
+        return top, (low, d2, d3)
 
     def _segments_over(self, lo: np.ndarray, hi: np.ndarray) -> Iterator[tuple[Any, ...]]:
         """The segments that the intervals [lo_j, hi_j] (shape (m,)) meet, for the bounds of
@@ -878,18 +890,7 @@ class SplinePath(JointPath):
         """max |q_i′(s)| over each [lo_j, hi_j], shape (m, n), exact: on each knot interval
         q_i′ = 3 c3 σ² + 2 c2 σ + c1 (σ = s − s_k) is a quadratic, whose largest |value| over
         [σ_a, σ_b] is at an end or at its vertex σ* = −c2/(3 c3) when that lies inside."""
-        lo = np.asarray(lo, dtype=float).reshape(-1)
-        hi = np.asarray(hi, dtype=float).reshape(-1)
-        out = np.maximum(np.abs(self(lo, 1)), np.abs(self(hi, 1)))
-        for over, ck, sa, sb in self._knots_over(lo, hi):
-            c3, c2 = ck[0], ck[1]
-            best = np.maximum(np.abs(_cubic_d1(ck, sa)), np.abs(_cubic_d1(ck, sb)))
-            with np.errstate(divide="ignore", invalid="ignore"):
-                star = np.where(c3 != 0.0, -c2 / (3.0 * np.where(c3 != 0.0, c3, 1.0)), np.nan)
-            inside = (star > sa) & (star < sb)
-            vertex = np.abs(_cubic_d1(ck, np.where(inside, star, sa)))
-            out[over] = np.maximum(out[over], np.where(inside, np.maximum(best, vertex), best))
-        return out
+        return self.interval_bounds(lo, hi)[0]
 
     def derivative_bounds(
         self, lo: np.ndarray, hi: np.ndarray
@@ -898,31 +899,41 @@ class SplinePath(JointPath):
         knot interval q_i′ is the quadratic of :meth:`speed_bound` (its least |value|: 0 where
         it has a root inside, else at an end or the vertex), q_i″ = 6 c3 σ + 2 c2 is linear (its
         largest |value| at an end) and q_i‴ = 6 c3 constant."""
+        return self.interval_bounds(lo, hi)[1]
+
+    def interval_bounds(
+        self, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """:meth:`speed_bound` and :meth:`derivative_bounds` in one pass over the knots (the one
+        copy of both): the end values q_i′(lo), q_i′(hi), the knot intervals met and q_i′ at
+        σ_a, σ_b and at the vertex serve the two."""
         lo = np.asarray(lo, dtype=float).reshape(-1)
         hi = np.asarray(hi, dtype=float).reshape(-1)
-        low = np.minimum(np.abs(self(lo, 1)), np.abs(self(hi, 1)))
+        at_lo, at_hi = np.abs(self(lo, 1)), np.abs(self(hi, 1))
+        top = np.maximum(at_lo, at_hi)
+        low = np.minimum(at_lo, at_hi)
         d2 = np.maximum(np.abs(self(lo, 2)), np.abs(self(hi, 2)))
         d3 = np.zeros_like(low)
         for over, ck, sa, sb in self._knots_over(lo, hi):
             c3, c2 = ck[0], ck[1]
             fa, fb = _cubic_d1(ck, sa), _cubic_d1(ck, sb)
-            best = np.minimum(np.abs(fa), np.abs(fb))
             with np.errstate(divide="ignore", invalid="ignore"):
                 star = np.where(c3 != 0.0, -c2 / (3.0 * np.where(c3 != 0.0, c3, 1.0)), np.nan)
             inside = (star > sa) & (star < sb)
-            t = np.where(inside, star, sa)
-            fv = _cubic_d1(ck, t)
-            best = np.where(inside, np.minimum(best, np.abs(fv)), best)
+            fv = _cubic_d1(ck, np.where(inside, star, sa))  # q_i′ at the vertex where inside
+            best = np.maximum(np.abs(fa), np.abs(fb))
+            top[over] = np.maximum(top[over], np.where(inside, np.maximum(best, np.abs(fv)), best))
+            least = np.minimum(np.abs(fa), np.abs(fb))
+            least = np.where(inside, np.minimum(least, np.abs(fv)), least)
             root = (fa * fb <= 0.0) | (inside & (fa * fv <= 0.0))  # q_i′ crosses 0 inside
-            best = np.where(root, 0.0, best)
-            low[over] = np.minimum(low[over], best)
+            low[over] = np.minimum(low[over], np.where(root, 0.0, least))
             ea = np.abs(6.0 * c3 * sa + 2.0 * c2)
             eb = np.abs(6.0 * c3 * sb + 2.0 * c2)
             d2[over] = np.maximum(d2[over], np.maximum(ea, eb))
             d3[over] = np.maximum(
                 d3[over], np.broadcast_to(np.abs(6.0 * c3), sa.shape[:1] + c3.shape)
             )
-        return low, d2, d3
+        return top, (low, d2, d3)
 
     def _check_inside(self, lo: np.ndarray, hi: np.ndarray, names: tuple[str, ...]) -> None:
         """ConfigurationError at the spline's largest excursion beyond [lo, hi] (1e-9 slack)."""
