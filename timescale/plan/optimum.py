@@ -617,14 +617,17 @@ def velocity_cap(lim: Limits, piece: JointPath, nodes: np.ndarray) -> np.ndarray
         Q, bounds = piece.interval_bounds(lo, hi)  # speed_bound, derivative_bounds: one pass
         flat = np.where(Q > 0.0, (v / np.where(Q > 0.0, Q, 1.0)) ** 2, math.inf)  # (N, n)
         w = np.abs(d1[::2])
-        C = np.where(w > 0.0, (v / np.where(w > 0.0, w, 1.0)) ** 2, math.inf)  # (N+1, n)
+        moving = w > 0.0
+        exact = np.where(moving, v / np.where(moving, w, 1.0), math.inf)  # v_i/|q_i′| (N+1, n)
+        C = exact**2  # (inf² = inf where q_i′ = 0)
         if bounds is None:
             left, right = flat, flat
         else:
             m, D2, D3 = bounds
-            mm = np.where(m > 0.0, m, 1.0)
-            M = np.where(m > 0.0, v * v * (6.0 * D2 * D2 / mm**4 + 2.0 * D3 / mm**3), math.inf)
-            M = np.where((D2 == 0.0) & (D3 == 0.0) & (m > 0.0), 0.0, M)
+            nonzero = m > 0.0  # q_i′ keeps off 0 on the segment
+            mm = np.where(nonzero, m, 1.0)
+            M = np.where(nonzero, v * v * (6.0 * D2 * D2 / mm**4 + 2.0 * D3 / mm**3), math.inf)
+            M = np.where((D2 == 0.0) & (D3 == 0.0) & nonzero, 0.0, M)
             drop = (hi - lo)[:, None] ** 2 * M / 8.0
             cl, cr = C[:-1] - drop, C[1:] - drop
             chord = cl + cr > 2.0 * flat
@@ -633,8 +636,6 @@ def velocity_cap(lim: Limits, piece: JointPath, nodes: np.ndarray) -> np.ndarray
     ratio_l = np.sqrt(np.maximum(left, 0.0))
     ratio_r = np.sqrt(np.maximum(right, 0.0))
     if bounds is not None:
-        with np.errstate(divide="ignore"):
-            exact = np.where(w > 0.0, v / np.where(w > 0.0, w, 1.0), math.inf)
         ratio_l = np.where(straight, exact[:-1], ratio_l)
         ratio_r = np.where(straight, exact[1:], ratio_r)
     start = ratio_l.min(axis=1)  # the cap each segment puts on its first node
