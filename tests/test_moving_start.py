@@ -368,3 +368,34 @@ def test_a_start_barely_moving_gets_the_shortest_lead_in_and_plans(ur5) -> None:
     assert block["arrived"]
     (rec,) = block["retargets"]
     assert max(rec["jump"]["position"], rec["jump"]["velocity"]) <= 1e-9
+
+
+def test_the_exact_deceleration_is_the_largest_the_arms_torque_rows_allow(ur5) -> None:
+    """``exact_deceleration``'s β is the largest rate at which the arm, moving along u at the
+    stretch's ends and middle at ṡ ∈ {0, ṡ₀/2, ṡ₀} and braking at q̈ = −β u, needs a torque
+    within its limits (:meth:`Robot.inverse_dynamics`, the URDF's RNEA, with Coulomb friction
+    in the direction of motion at ṡ = 0 too): every such torque inside them to rounding at β,
+    one of them outside at 1.001 β."""
+    from timescale.experiment import exact_deceleration
+
+    robot = ur5
+    q0 = np.array([0.3, -1.1, 1.2, -0.9, 0.6, 0.2])
+    u = np.array([0.5, -0.3, 0.6, 0.2, -0.4, 0.3])
+    u /= np.linalg.norm(u)
+    length, speed = 0.4, 2.0
+    beta = exact_deceleration(robot, q0, u, length, speed)
+    assert 0.0 < beta < np.inf
+
+    def worst(rate: float) -> float:  # the largest torque over its limit [N m] (< 0: inside)
+        out = -np.inf
+        for x in (0.0, 0.5 * length, length):
+            q = q0 + x * u
+            for sd in (0.0, 0.5 * speed, speed):
+                tau = robot.inverse_dynamics(q, sd * u, -rate * u)
+                tau += robot.coulomb * np.sign(u) * (sd == 0.0)  # sgn(q̇) = sgn(u) braking
+                out = max(out, float(np.max(tau - robot.torque_max)))
+                out = max(out, float(np.max(robot.torque_min - tau)))
+        return out
+
+    assert worst(beta) <= 1e-9 * float(np.max(robot.torque_max))
+    assert worst(1.001 * beta) > 0.0

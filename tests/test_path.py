@@ -390,7 +390,8 @@ def test_speed_bound_is_the_largest_joint_speed_between_two_points() -> None:
     where an arc meets a segment or another arc and |q_i′| peaks there, κ the curvature, Δs
     the scan's step; 1e-6 on the spline), where the end values alone are up to 1e-1 low; on
     the line it is |a|. ``derivative_bounds`` gives no more than the least |q_i′| and no less
-    than the largest |q_i″| of a scan. The intervals are random, some inside one arc or spline
+    than the largest |q_i″| of a scan. ``interval_bounds``, the velocity cap's one call, is
+    the two at once, the same arrays. The intervals are random, some inside one arc or spline
     piece, some across several."""
     rng = np.random.default_rng(3)
     W = np.array([[0.0, 0.0, 0.0], [0.5, 1.0, -0.3], [1.5, 0.8, 0.2], [2.0, -0.2, 0.4]])
@@ -405,6 +406,11 @@ def test_speed_bound_is_the_largest_joint_speed_between_two_points() -> None:
         lo, hi = a, np.minimum(a + width, p.sf)
         bound = p.speed_bound(lo, hi)
         assert bound.shape == (40, 3)
+        both, derivatives = p.interval_bounds(lo, hi)
+        assert np.array_equal(both, bound)
+        assert derivatives is not None
+        for x, y in zip(derivatives, p.derivative_bounds(lo, hi), strict=True):
+            assert np.array_equal(x, y)
         for j in range(40):
             scan = np.abs(p(np.linspace(lo[j], hi[j], 20001), 1)).max(axis=0)
             kappa = p.curvature_max if isinstance(p, BlendedPath) else 0.0
