@@ -37,7 +37,11 @@ the limits, :func:`timescale.experiment.preparation.goal_controllers`): on that 
 path, in the band at 2.514 s (was 2.624 s; the optimum 2.486 s). The midpoint rule stays (the
 paper's line, ``timescale paper``'s series.csv, is unchanged).
 
-With the coupled arm bound along a path (``--model full``: M̂(q) by CRBA, the projection of
+Only where the scheme's own nominal model is coupled (``full``; kernels slot ``S_BOX``): a
+decoupled model's feedback on one joint moves its neighbours, the box then misses the torque
+interval most of the time, and the narrowing cost the defaults 4 % on xarm7's via pair and
+let a Dahl–Nielsen run from above a lowered limit reach 1.02 × v_max; the projection guards a
+decoupled command instead. With the coupled arm bound along a path (``--model full``: M̂(q) by CRBA, the projection of
 :func:`timescale.control.kernels.arm_project`), σ̈'s interval is also taken within the bound's
 acceleration box (:func:`timescale.control.kernels.arm_path_interval`: the box is linear in σ̈),
 so the reference slows along the path where a joint meets its velocity box instead of the

@@ -16,7 +16,11 @@ With a general nominal model (``timescale.model.nominal``) m̂ ∘ a becomes k(q
 added to B: the bounds then reflect the torque really left for acceleration (the derivation
 is in :mod:`timescale.model.nominal`).
 
-With the coupled arm bound along a path (``--model full``: M̂(q) by CRBA, the projection of
+Only where the scheme's own nominal model is coupled (``full``; kernels slot ``S_BOX``): a
+decoupled model's feedback on one joint moves its neighbours, the box then misses the torque
+interval most of the time, and the narrowing cost the defaults 4 % on xarm7's via pair and
+let a Dahl–Nielsen run from above a lowered limit reach 1.02 × v_max; the projection guards a
+decoupled command instead. With the coupled arm bound along a path (``--model full``: M̂(q) by CRBA, the projection of
 :func:`timescale.control.kernels.arm_project`) the interval (31)–(32) is also narrowed towards
 the bound's acceleration box, which is linear in c̈ (q̈ = M̂⁻¹ (A c̈ + B − ĥ)):
 :func:`timescale.control.kernels.arm_path_interval`, the rule Dahl–Nielsen's σ̈ takes. Where the
