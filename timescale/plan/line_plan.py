@@ -377,30 +377,27 @@ def plan_line(
         viscous=b,
         q_start=path.start,
         q_goal=path.goal,
-        inertial=None if inertia is None else _line_rows(inertia, path, A, B, opt.s, at),
+        inertial=None if inertia is None else _line_rows(inertia, path, nodes, A, B, opt.s),
     )
 
 
 def _line_rows(
     inertia: InertialRows,
     path: LinePath,
+    nodes: np.ndarray,
     A: np.ndarray,
     B: np.ndarray,
     s: np.ndarray,
-    at: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The line's URDF rows (A, B) at the plan's nodes ``s``: the grid's own where a node is a
-    grid node (``at`` ≥ 0), ``inertia`` at the switch nodes the passes inserted."""
-    fresh = at < 0
-    out = (np.empty((s.size, A.shape[1])), np.empty((s.size, A.shape[1])))
-    for x, grid_rows in zip(out, (A, B), strict=True):
-        x[~fresh] = grid_rows[at[~fresh]]
-    if np.any(fresh):
-        q = path(s[fresh])
-        new = _rows(inertia, q, np.broadcast_to(path.a, q.shape), np.zeros(q.shape))
-        for x, rows in zip(out, new, strict=True):
-            x[fresh] = rows
-    return out
+    """The line's URDF rows (A, B) at the plan's nodes ``s``: :func:`_at_nodes` with the
+    grid's rows ``A``, ``B`` on ``nodes`` (``inertia`` at the switch nodes the passes
+    inserted, where q′ = a and q″ = 0)."""
+
+    def rows(q: np.ndarray, d1: np.ndarray, d2: np.ndarray) -> tuple[np.ndarray, ...]:
+        return _rows(inertia, q, d1, d2)
+
+    A_s, B_s = _at_nodes(s, path, rows, path, nodes, (A, B))
+    return A_s, B_s
 
 
 def plan_path(
