@@ -43,7 +43,7 @@ from timescale.plan.bang_bang import estimate_nominal_inertia, plan_bang_bang
 from timescale.plan.base import Plan
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import NominalPlan, plan_line, plan_path
-from timescale.plan.optimum import DEFAULT_GRID, check_torque_margin, inertial_rows
+from timescale.plan.optimum import DEFAULT_GRID, inertial_rows
 from timescale.plan.path import JointPath, LinePath
 from timescale.sim.result import REST_SPEED
 
@@ -420,7 +420,7 @@ def nominal_plan(
             "start_speed": start_speed(task),
             "grid": grid,
         }
-        margin = check_torque_margin(task.optimum_margin, "optimum_margin")
+        margin = task.optimum_margin  # checked with the task (preparation._prepared)
         try:
             return plan_path(path, m_hat, limits, inertia=inertia, torque_margin=margin, **common)
         except SettingsError as exc:

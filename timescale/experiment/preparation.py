@@ -51,7 +51,7 @@ from timescale.model.robot import Robot
 from timescale.plan.base import Plan
 from timescale.plan.limits import Limits
 from timescale.plan.line_plan import NominalPlan
-from timescale.plan.optimum import DEFAULT_GRID
+from timescale.plan.optimum import DEFAULT_GRID, check_torque_margin
 from timescale.plan.path import JointPath, LinePath
 from timescale.sim.common import control_step
 from timescale.sim.plant import Plant, make_plant
@@ -199,6 +199,7 @@ def _prepared(task: Task) -> tuple[JointPath, ArmPart, NominalPlan]:
         raise SettingsError("goal_tol", task.goal_tol, "the goal tolerance must be positive")
     if task.dt is not None and not (math.isfinite(task.dt) and task.dt > 0):
         raise SettingsError("dt", task.dt, "the integration step must be positive")
+    check_torque_margin(task.optimum_margin, "optimum_margin")  # before any plan is made
     path = goal_path(task)
     arm = arm_part(task, path)
     if start_speed(task) > 0.0:  # the lead-in sized again by the plan's own limits and m̂
@@ -372,15 +373,11 @@ def goal_controllers(task: Task, plan: NominalPlan, arm: ArmPart) -> GoalPart:
     followed: Plan = plan
     followed_limits = plan.limits
     if task.plan == "optimum":
-        from timescale.plan.optimum import (
-            check_torque_margin,
-            time_optimal_line,
-            time_optimal_path,
-        )
+        from timescale.plan.optimum import time_optimal_line, time_optimal_path
 
         believed = task.controller_robot or task.robot
         limits = arm.limits  # the following acceleration only: the optimum knows friction
-        margin = check_torque_margin(task.optimum_margin, "optimum_margin")  # feedback's share
+        margin = task.optimum_margin  # feedback's share (checked with the task: _prepared)
         if isinstance(plan.path, LinePath):
             followed = time_optimal_line(
                 believed,
