@@ -37,11 +37,7 @@ the limits, :func:`timescale.experiment.preparation.goal_controllers`): on that 
 path, in the band at 2.514 s (was 2.624 s; the optimum 2.486 s). The midpoint rule stays (the
 paper's line, ``timescale paper``'s series.csv, is unchanged).
 
-Only where the scheme's own nominal model is coupled (``full``; kernels slot ``S_BOX``): a
-decoupled model's feedback on one joint moves its neighbours, the box then misses the torque
-interval most of the time, and the narrowing cost the defaults 4 % on xarm7's via pair and
-let a Dahl–Nielsen run from above a lowered limit reach 1.02 × v_max; the projection guards a
-decoupled command instead. With the coupled arm bound along a path (``--model full``: M̂(q) by CRBA, the projection of
+With the coupled arm bound along a path (``--model full``: M̂(q) by CRBA, the projection of
 :func:`timescale.control.kernels.arm_project`), σ̈'s interval is also taken within the bound's
 acceleration box (:func:`timescale.control.kernels.arm_path_interval`: the box is linear in σ̈),
 so the reference slows along the path where a joint meets its velocity box instead of the
@@ -53,6 +49,9 @@ within them, the box is preferred) and the projection guards the rest. Before, t
 interval was left unchanged there: a jump of σ̈'s interval inside a RK4 step. The rule is
 continuous, and it is the one copy time scaling's c̈ takes too (derivation:
 :func:`~timescale.control.kernels.arm_path_interval`).
+The narrowing acts only where the scheme's own nominal model is coupled (``full``; kernels
+slot ``S_BOX``, set by :class:`~timescale.control.kernels.FastLaw`, which says why); a
+decoupled model's command is guarded by the projection.
 
 The arrival stage's stateless parts (``parts``: friction compensation in h, hence in the σ̈
 bounds (40); damping after t_f in the feedback) add their terms; eq. (41) is left as it is.

@@ -16,11 +16,7 @@ With a general nominal model (``timescale.model.nominal``) m̂ ∘ a becomes k(q
 added to B: the bounds then reflect the torque really left for acceleration (the derivation
 is in :mod:`timescale.model.nominal`).
 
-Only where the scheme's own nominal model is coupled (``full``; kernels slot ``S_BOX``): a
-decoupled model's feedback on one joint moves its neighbours, the box then misses the torque
-interval most of the time, and the narrowing cost the defaults 4 % on xarm7's via pair and
-let a Dahl–Nielsen run from above a lowered limit reach 1.02 × v_max; the projection guards a
-decoupled command instead. With the coupled arm bound along a path (``--model full``: M̂(q) by CRBA, the projection of
+With the coupled arm bound along a path (``--model full``: M̂(q) by CRBA, the projection of
 :func:`timescale.control.kernels.arm_project`) the interval (31)–(32) is also narrowed towards
 the bound's acceleration box, which is linear in c̈ (q̈ = M̂⁻¹ (A c̈ + B − ĥ)):
 :func:`timescale.control.kernels.arm_path_interval`, the rule Dahl–Nielsen's σ̈ takes. Where the
@@ -35,6 +31,9 @@ across the plan's s̈ jumps while it acts, as for the reference's own velocity b
 just inside its cap by the box, where the barrier itself never clipped, a small via run's
 reference went 1 + 9.9e-8 past v_max from one such unsplit step; now 1 + 4.4e-16. On the line
 nothing changes.
+The narrowing acts only where the scheme's own nominal model is coupled (``full``; kernels
+slot ``S_BOX``, set by :class:`~timescale.control.kernels.FastLaw`, which says why); a
+decoupled model's command is guarded by the projection.
 
 The optional arrival stage (:mod:`timescale.control.arrival`) is a tuple of parts the controller
 calls through one small interface (:class:`~timescale.control.arrival.ArrivalPart`): friction
