@@ -14,6 +14,7 @@ from timescale.model.catalogue import load_robot
 from timescale.model.robot import Robot
 from timescale.plan.optimum import (
     Optimum,
+    inertial_rows,
     line_dynamics,
     time_optimal_line,
     time_optimal_line_nominal,
@@ -284,6 +285,32 @@ def test_line_dynamics_reproduce_inverse_dynamics(two_link: Robot) -> None:
     for k, (sd, sdd) in enumerate([(0.5, 2.0), (1.5, -3.0), (2.0, 0.0)]):
         tau = two_link.inverse_dynamics(a * s[k] + b, a * sd, a * sdd)
         np.testing.assert_allclose(A[k] * sdd + B[k] * sd**2 + D[k] * sd + G[k], tau, atol=1e-10)
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_inertial_rows_are_one_rnea_per_point_bit_for_bit(name: str) -> None:
+    """inertial_rows' batched RNEAs give, at every point, the bits of the definition evaluated
+    a point at a time, A = rnea(q, 0, q′) − g and B = rnea(q, q′, q″) − g, and their torque
+    A s̈ + B ṡ² + g is the arm's inverse dynamics at q̇ = q′ ṡ, q̈ = q′ s̈ + q″ ṡ² (eq. (1)
+    without friction); rows given as strided views are read the same."""
+    import pinocchio as pin
+
+    robot = load_robot(name, geometry=False)
+    rng = np.random.default_rng(3)
+    m, n = 41, robot.n
+    q = rng.uniform(robot.q_lower, robot.q_upper, (2 * m, n))[::2]  # a strided view
+    d1, d2 = rng.normal(size=(m, n)), 5.0 * rng.normal(size=(m, n))
+    g = np.array([robot.gravity_torque(x) for x in q])
+    A, B = inertial_rows(robot, q, d1, d2, g)
+    data, zero = robot.model.createData(), np.zeros(n)
+    for j in range(m):
+        a = pin.rnea(robot.model, data, q[j], zero, d1[j]) - g[j]
+        b = pin.rnea(robot.model, data, q[j], d1[j], d2[j]) - g[j]
+        assert A[j].tobytes() == a.tobytes() and B[j].tobytes() == b.tobytes()
+        sd, sdd = 0.7, -1.3
+        tau = pin.rnea(robot.model, data, q[j], d1[j] * sd, d1[j] * sdd + d2[j] * sd**2)
+        np.testing.assert_allclose(A[j] * sdd + B[j] * sd**2 + g[j], tau, rtol=1e-12, atol=1e-9)
+    assert A.flags.c_contiguous and B.flags.c_contiguous
 
 
 def test_singular_arc_on_a_zero_inertia_velocity_limit() -> None:
