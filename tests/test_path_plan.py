@@ -369,10 +369,8 @@ def test_plans_keep_the_velocity_limits_between_their_nodes(kind: str, monkeypat
         "optimum": lambda: time_optimal_path(robot, path, limits=limits),
     }
     segment_cap = {what: make() for what, make in plans.items()}
-    monkeypatch.setattr(  # the cap at the nodes only, as before
-        optimum,
-        "velocity_cap",
-        lambda lim, piece, nodes: lim.path_velocity_max_along(piece(nodes, 1)),
+    monkeypatch.setattr(  # the cap at the nodes only, as before: the pointwise one
+        optimum, "_node_caps", lambda start, stop, pointwise: pointwise
     )
     for what, make in plans.items():
         plan, at_nodes = segment_cap[what], make()
@@ -407,6 +405,33 @@ def test_the_velocity_cap_is_the_pointwise_one_where_q_prime_is_constant() -> No
     arc[1::2] = False  # the grid's nodes (a midpoint takes its segment's ends' values)
     assert np.all(cap[arc] <= pointwise[arc]) and np.all(cap[arc] > (1 - 1e-3) * pointwise[arc])
     assert np.any(cap[arc] < pointwise[arc])
+
+
+@pytest.mark.parametrize("kind", ["blend", "spline"])
+def test_the_velocity_cap_below_the_breaks_is_the_cap_of_that_grid(kind: str) -> None:
+    """``VelocityCaps.below`` (the cap of the rows an ulp below a path's breaks, which
+    recomputes only the segments a moved node ends) is ``velocity_cap`` of the grid with those
+    nodes moved, bit for bit, on the UR5's blend and the Panda's spline with a node moved at
+    every break and at some midpoints, under a lowered velocity scale and without velocity
+    limits; and it differs from the grid's own cap somewhere (the test can tell)."""
+    from timescale.plan import phase_plane
+    from timescale.plan.optimum import VelocityCaps, velocity_cap
+
+    robot = _arm("ur5" if kind == "blend" else "panda")
+    path = _families(robot)[kind]
+    nodes, _ = phase_plane.grid(path.s0, path.sf, 64, path.breaks)
+    moved = np.isin(nodes, path.breaks)
+    moved[1::14] = True  # some midpoints too
+    assert moved[::2].sum() >= 3
+    left = np.where(moved, np.nextafter(nodes, -np.inf), nodes)
+    scaled = Limits.from_robot(robot, velocity_scale=0.3)
+    unlimited = dataclasses.replace(scaled, velocity_max=np.full(robot.n, np.inf))
+    for lim in (scaled, unlimited):
+        caps = VelocityCaps.along(lim, path, nodes)
+        assert caps.cap.tobytes() == velocity_cap(lim, path, nodes).tobytes()
+        assert caps.below(moved).tobytes() == velocity_cap(lim, path, left).tobytes()
+    caps = VelocityCaps.along(scaled, path, nodes)
+    assert not np.array_equal(caps.below(moved), caps.cap)
 
 
 def test_a_plan_along_a_path_gives_that_path() -> None:

@@ -512,7 +512,6 @@ def plan_path(
         _start_speed,
         check_torque_margin,
         solve_along,
-        velocity_cap,
     )
 
     n = path.n
@@ -571,7 +570,9 @@ def plan_path(
             return d1, d2, G, m_hat * d1, m_hat * d2
         return d1, d2, G, here[1], here[2]
 
-    def rows_of(piece: JointPath, nodes: np.ndarray, samples: tuple[np.ndarray, ...]) -> Any:
+    def rows_of(
+        piece: JointPath, nodes: np.ndarray, samples: tuple[np.ndarray, ...], cap: np.ndarray
+    ) -> Any:
         d1, d2, G, A, B = samples
         return phase_plane.canonical_rows(
             nodes,
@@ -582,13 +583,13 @@ def plan_path(
             limits.torque_min,
             limits.torque_max,
             names,
-            velocity_cap(limits, piece, nodes),
+            cap,
             math.inf,
             _accel_rows(limits, d1, d2),
             torque_margin,
         )
 
-    prof = solve_along(path, samples_of, rows_of, grid, start_speed)
+    prof = solve_along(path, samples_of, rows_of, limits, grid, start_speed)
     opt = _along_optimum(prof, path, "nominal")
     G, *AB = _at_nodes(opt.s, path, at, *first[0])
     return LinePlan(

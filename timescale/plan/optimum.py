@@ -85,6 +85,7 @@ __all__ = [
     "time_optimal_path",
     "time_optimal_profile",
     "velocity_cap",
+    "VelocityCaps",
 ]
 
 
@@ -360,7 +361,8 @@ def inertial_rows(
 def solve_along(
     path: JointPath,
     samples_of: Callable[[JointPath, np.ndarray], tuple[np.ndarray, ...]],
-    rows_of: Callable[[JointPath, np.ndarray, tuple[np.ndarray, ...]], Any],
+    rows_of: Callable[[JointPath, np.ndarray, tuple[np.ndarray, ...], np.ndarray], Any],
+    limits: Limits,
     grid: int = DEFAULT_GRID,
     start_speed: float = 0.0,
 ) -> Any:
@@ -370,9 +372,10 @@ def solve_along(
     rows are those of both sides), from rest to rest; the profiles joined at the rest points
     (ṡ = 0 there on both sides). ``samples_of(piece, s)`` gives what the rows need at each of
     the points ``s`` alone (arrays with one row per point: q′, q″, the dynamics, checked
-    there), ``rows_of(piece, nodes, samples)`` the
+    there), ``rows_of(piece, nodes, samples, cap)`` the
     :class:`~timescale.plan.phase_plane.Canonical` rows of a piece at its 2N + 1 grid points
-    from them (and what needs a point's neighbours, the velocity cap).
+    from them under the velocity cap ``cap`` of ``limits`` there (:func:`velocity_cap`, the
+    one that needs a point's neighbours, made here).
     The first piece starts at ṡ = ``start_speed`` [1/s in s-units] (a start while moving).
     Returns the joined :class:`~timescale.plan.phase_plane.Profile`."""
     from timescale.plan import phase_plane
@@ -382,13 +385,15 @@ def solve_along(
         breaks = piece.breaks
         nodes, dsdxi = phase_plane.grid(piece.s0, piece.sf, grid, breaks)
         samples = samples_of(piece, nodes)
-        rows = rows_of(piece, nodes, samples)
+        caps = VelocityCaps.along(limits, piece, nodes)
+        rows = rows_of(piece, nodes, samples, caps.cap)
         at_break = np.isin(nodes, breaks)
         if np.any(at_break):
             # a node where q″ jumps ends one segment and starts the next: it must keep the
             # limits of both sides (the left one is the path just below the node, an ulp
-            # away). Elsewhere the left points are the nodes themselves, whose samples are
-            # known: only the breaks' are evaluated (the same values, a point at a time)
+            # away). Elsewhere the left points are the nodes themselves, whose samples (and
+            # segments' caps) are known: only the breaks' are evaluated (the same values, a
+            # point at a time)
             left = np.where(at_break, np.nextafter(nodes, -np.inf), nodes)
             below = samples_of(piece, left[at_break])
             both = []
@@ -396,7 +401,7 @@ def solve_along(
                 here = here.copy()
                 here[at_break] = there
                 both.append(here)
-            rows = rows.join(rows_of(piece, left, tuple(both)))
+            rows = rows.join(rows_of(piece, left, tuple(both), caps.below(at_break)))
         parts.append(phase_plane.solve(nodes, dsdxi, rows, start_speed if k == 0 else 0.0))
     if len(parts) == 1:
         return parts[0]
@@ -585,7 +590,9 @@ def _true_optimum(
         _check_hold(G - r.coulomb * np.sign(d1), s, piece(s), tmin, tmax, r.joint_names)
         return A, B, D, G, d1, piece(s, 2)
 
-    def rows_of(piece: JointPath, nodes: np.ndarray, samples: tuple[np.ndarray, ...]) -> Any:
+    def rows_of(
+        piece: JointPath, nodes: np.ndarray, samples: tuple[np.ndarray, ...], cap: np.ndarray
+    ) -> Any:
         A, B, D, G, d1, d2 = samples
         return phase_plane.canonical_rows(
             nodes,
@@ -596,13 +603,13 @@ def _true_optimum(
             tmin,
             tmax,
             r.joint_names,
-            velocity_cap(lim, piece, nodes),
+            cap,
             math.inf,
             _accel_rows(lim, d1, d2),
             torque_margin,
         )
 
-    prof = solve_along(path, samples_of, rows_of, grid, start_speed)
+    prof = solve_along(path, samples_of, rows_of, lim, grid, start_speed)
     return _along_optimum(prof, path, "true")
 
 
@@ -650,20 +657,83 @@ def velocity_cap(lim: Limits, piece: JointPath, nodes: np.ndarray) -> np.ndarray
     N = 1000, 0.001 % at N = 2000 (tests/test_path_plan.py; with the constant bound alone it
     was 0.61 % and 0.31 %, first order).
     """
-    d1 = piece(nodes, 1)
-    pointwise = lim.path_velocity_max_along(d1)
+    return VelocityCaps.along(lim, piece, nodes).cap
+
+
+@dataclass(frozen=True, eq=False)
+class VelocityCaps:
+    """:func:`velocity_cap` at the 2N + 1 points of a grid, with what it was made of: the caps
+    each of the N segments puts on its two end nodes (``start``, ``stop``) and the pointwise
+    cap at every point, so that the cap of the same grid with a few nodes moved (the rows an
+    ulp below a path's breaks, :func:`solve_along`) recomputes only the segments those nodes
+    end (:meth:`below`): every value is a segment's or a point's own, so the others are the
+    same numbers."""
+
+    lim: Limits  #: the limits
+    piece: JointPath  #: the path (piece) the grid lies on
+    nodes: np.ndarray  #: the grid's points [s-units], shape (2N+1,)
+    speed: np.ndarray  #: |q′| at the grid's nodes (the even points), shape (N+1, n)
+    #: the cap [1/s] each segment puts on its first node, shape (N,) (None: no velocity limits)
+    start: np.ndarray | None
+    stop: np.ndarray | None  #: … and on its last node, shape (N,)
+    pointwise: np.ndarray  #: min_i v_i/|q_i′| at every point [1/s], shape (2N+1,)
+    cap: np.ndarray  #: the cap at every point [1/s], shape (2N+1,) (:func:`velocity_cap`)
+
+    @classmethod
+    def along(cls, lim: Limits, piece: JointPath, nodes: np.ndarray) -> VelocityCaps:
+        """The caps of the grid ``nodes`` along ``piece``."""
+        d1 = piece(nodes, 1)
+        pointwise = lim.path_velocity_max_along(d1)
+        w = np.abs(d1[::2])
+        even = nodes[::2]
+        start, stop = _segment_caps(lim, piece, even[:-1], even[1:], w[:-1], w[1:])
+        return cls(lim, piece, nodes, w, start, stop, pointwise, _node_caps(start, stop, pointwise))
+
+    def below(self, moved: np.ndarray) -> np.ndarray:
+        """The cap at the grid's points with those at ``moved`` (a mask, shape (2N+1,)) taken an
+        ulp below (``nextafter(s, −inf)``): the pointwise cap there and the segments that end at
+        a moved node anew, the rest as they are."""
+        at = np.flatnonzero(moved)
+        left = np.nextafter(self.nodes[at], -np.inf)
+        pointwise = self.pointwise.copy()
+        pointwise[at] = self.lim.path_velocity_max_along(self.piece(left, 1))
+        if self.start is None:  # no velocity limits: the pointwise cap alone
+            return pointwise
+        node = at[at % 2 == 0] // 2  # the moved nodes among the grid's nodes (not midpoints)
+        even = self.nodes[::2].copy()
+        even[node] = left[at % 2 == 0]
+        w = self.speed.copy()
+        w[node] = np.abs(self.piece(even[node], 1))
+        seg = np.unique(np.concatenate([node - 1, node]))
+        seg = seg[(seg >= 0) & (seg < self.start.size)]
+        start, stop = self.start.copy(), self.stop.copy()
+        start[seg], stop[seg] = _segment_caps(
+            self.lim, self.piece, even[seg], even[seg + 1], w[seg], w[seg + 1]
+        )
+        return _node_caps(start, stop, pointwise)
+
+
+def _segment_caps(
+    lim: Limits,
+    piece: JointPath,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    w_lo: np.ndarray,
+    w_hi: np.ndarray,
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The caps [1/s] that the segments [lo_k, hi_k] (shape (m,)) put on their first and last
+    node (:func:`velocity_cap`'s two linear bounds, joint by joint, the least over the joints),
+    from |q′| at their ends (``w_lo``, ``w_hi``, shape (m, n)); (None, None) without velocity
+    limits."""
     if not lim.has_velocity_limits:
-        return pointwise  # inf everywhere
-    even = nodes[::2]
-    lo, hi = even[:-1], even[1:]
+        return None, None
     v = lim.velocity_max[None, :]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         Q, bounds = piece.interval_bounds(lo, hi)  # speed_bound, derivative_bounds: one pass
-        flat = np.where(Q > 0.0, (v / np.where(Q > 0.0, Q, 1.0)) ** 2, math.inf)  # (N, n)
-        w = np.abs(d1[::2])
-        moving = w > 0.0
-        exact = np.where(moving, v / np.where(moving, w, 1.0), math.inf)  # v_i/|q_i′| (N+1, n)
-        C = exact**2  # (inf² = inf where q_i′ = 0)
+        flat = np.where(Q > 0.0, (v / np.where(Q > 0.0, Q, 1.0)) ** 2, math.inf)  # (m, n)
+        e_lo, e_hi = (
+            np.where(w > 0.0, v / np.where(w > 0.0, w, 1.0), math.inf) for w in (w_lo, w_hi)
+        )
         if bounds is None:
             left, right = flat, flat
         else:
@@ -673,18 +743,27 @@ def velocity_cap(lim: Limits, piece: JointPath, nodes: np.ndarray) -> np.ndarray
             M = np.where(nonzero, v * v * (6.0 * D2 * D2 / mm**4 + 2.0 * D3 / mm**3), math.inf)
             M = np.where((D2 == 0.0) & (D3 == 0.0) & nonzero, 0.0, M)
             drop = (hi - lo)[:, None] ** 2 * M / 8.0
-            cl, cr = C[:-1] - drop, C[1:] - drop
+            cl, cr = e_lo**2 - drop, e_hi**2 - drop  # C_i = v_i²/q_i′² (inf² = inf at q_i′ = 0)
             chord = cl + cr > 2.0 * flat
             left, right = np.where(chord, cl, flat), np.where(chord, cr, flat)
             straight = M == 0.0  # the pointwise cap, the same numbers (and no √ of a square)
     ratio_l = np.sqrt(np.maximum(left, 0.0))
     ratio_r = np.sqrt(np.maximum(right, 0.0))
     if bounds is not None:
-        ratio_l = np.where(straight, exact[:-1], ratio_l)
-        ratio_r = np.where(straight, exact[1:], ratio_r)
-    start = ratio_l.min(axis=1)  # the cap each segment puts on its first node
-    stop = ratio_r.min(axis=1)  # and on its last
-    cap = np.empty(nodes.size)
+        ratio_l = np.where(straight, e_lo, ratio_l)
+        ratio_r = np.where(straight, e_hi, ratio_r)
+    return ratio_l.min(axis=1), ratio_r.min(axis=1)
+
+
+def _node_caps(
+    start: np.ndarray | None, stop: np.ndarray | None, pointwise: np.ndarray
+) -> np.ndarray:
+    """The cap at the 2N + 1 points from the segments' (:func:`_segment_caps`): at a node the
+    lower of the two segments that meet there, at a midpoint its segment's lower end value;
+    none above the pointwise cap."""
+    if start is None or stop is None:
+        return pointwise  # inf everywhere without velocity limits
+    cap = np.empty(pointwise.size)
     cap[2:-1:2] = np.minimum(stop[:-1], start[1:])
     cap[0], cap[-1] = start[0], stop[-1]
     cap[1::2] = np.minimum(start, stop)
