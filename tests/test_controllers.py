@@ -461,6 +461,33 @@ def test_stateful_torque_at_t0_equals_law_and_reset_restores_it(scheme: str) -> 
     assert ctrl.empty_count == 0
 
 
+@pytest.mark.parametrize("scheme", list(SCHEMES))
+def test_warm_up_leaves_the_law_as_it_was(scheme: str) -> None:
+    """Controller.warm_up mid-motion (it ticks the controller's own kernel) leaves the kernel's
+    arrays and the state byte for byte as they were: the torques that follow are those of a
+    twin controller never warmed up, bit for bit, and its ticks did write (the arrays differ
+    from the twin's right after them)."""
+    rng = _rng(7)
+    q = START + rng.normal(0, 0.05, (9, 3))
+    v = rng.normal(0, 0.3, (9, 3))
+    warmed, twin = _ctrl(scheme), _ctrl(scheme)
+    for ctrl in (warmed, twin):
+        ctrl.period = 1e-3
+        for k in range(4):
+            ctrl.torque(1e-3 * k, q[k], v[k])
+    fast = warmed.fast()
+    before = [x.tobytes() for x in (fast.PJ, fast.PS, fast.zd, warmed.state)]
+    warmed.warm_up()
+    assert [x.tobytes() for x in (fast.PJ, fast.PS, fast.zd, warmed.state)] == before
+    for k in range(4, 9):
+        tau = warmed.torque(1e-3 * k, q[k], v[k]).copy()
+        assert tau.tobytes() == twin.torque(1e-3 * k, q[k], v[k]).tobytes()
+    assert warmed.state.tobytes() == twin.state.tobytes()
+    z = warmed.initial_state()
+    fast.tick(z, 0.0, START, START * 0)  # what warm_up ticks: it writes
+    assert fast.PS.tobytes() != twin.fast().PS.tobytes()
+
+
 @pytest.mark.parametrize("scheme", ["time_scaling", "dahl_nielsen"])
 def test_sampled_state_advance_matches_solve_ivp(scheme: str) -> None:
     """Between samples the internal state follows ż = law(t, q̂(t), q̇, z)[1] with the

@@ -608,15 +608,22 @@ class Controller(ABC):
 
     def warm_up(self) -> None:
         """Compile (or load from Numba's cache) what :meth:`torque` runs, so that the first
-        tick of a real-time loop is as fast as the others. The state is left as it was."""
+        tick of a real-time loop is as fast as the others: two ticks of the controller's own
+        kernel (its entry point made once, here), whose arrays (PJ, PS, ż: all a tick
+        writes) are then put back as they were, bit for bit. The state is left as it was."""
         fast = self.fast()
         if fast is None:
             return
-        scratch = self._synced(FastLaw(self, fast.scheme))
+        # its own law, not a scratch FastLaw: the scratch's entry point was typed by Numba and
+        # then the law's own again at its first tick (a retarget's warm-up on UR5: 0.31 →
+        # 0.20 ms of CPU, and no typing left for the first tick)
+        kept = [(x, x.copy()) for x in (fast.PJ, fast.PS, fast.zd)]
         z = self.initial_state()
         start = self.path.start
-        scratch.tick(z, 0.0, start, start * 0)
-        scratch.tick(z, 1e-3, start, start * 0)
+        fast.tick(z, 0.0, start, start * 0)
+        fast.tick(z, 1e-3, start, start * 0)
+        for now, before in kept:
+            now[...] = before
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The saturated torque [N m] to apply from time t [s] on, for a sampled loop.
