@@ -252,6 +252,25 @@ def arm(request: pytest.FixtureRequest) -> Robot:
     return _arm(request.param)
 
 
+def test_mass_matrix_is_crbas_upper_triangle_mirrored(arm: Robot) -> None:
+    """M(q) is exactly symmetric, its upper triangle CRBA's (the bytes of the symmetrisation
+    np.triu(M) + np.triu(M, 1).T it replaced, −0.0 made 0.0 as there), and its columns are the
+    RNEA's M e_j = rnea(q, 0, e_j) − g(q) (an independent algorithm, to rounding)."""
+    rng = _rng(arm.name, "Mtri")
+    data = arm.model.createData()
+    zero = np.zeros(arm.n)
+    for _ in range(N_SANITY):
+        q = _random_q(arm, rng)
+        M = arm.mass_matrix(q)
+        C = pin.crba(arm.model, data, q)
+        assert M.tobytes() == M.T.tobytes()
+        assert M.tobytes() == (np.triu(C) + np.triu(C, 1).T).tobytes()
+        g = pin.computeGeneralizedGravity(arm.model, data, q).copy()
+        for j, e in enumerate(np.eye(arm.n)):
+            col = pin.rnea(arm.model, data, q, zero, e) - g
+            np.testing.assert_allclose(M[:, j], col, rtol=0, atol=1e-12 * np.abs(M).max())
+
+
 def test_mass_matrix_symmetric_positive_definite(arm: Robot) -> None:
     """M(q) is symmetric positive definite, and ½ q̇ᵀ M q̇ is the kinetic energy."""
     rng = _rng(arm.name, "M")

@@ -13,6 +13,7 @@ Loading it from a URDF is :mod:`timescale.model.urdf`; finding the URDF of a nam
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -138,9 +139,14 @@ class Robot:
 
     # ---- dynamics of the true arm, eq. (1) ---------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """M(q) [kg m^2], shape (n, n), symmetric (CRBA fills only the upper triangle)."""
-        M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        """M(q) [kg m^2], shape (n, n), symmetric (CRBA fills only the upper triangle): its
+        copy, + 0.0 as the upper triangle's sum with the zeros of the lower had (−0.0 → 0.0),
+        then the upper triangle put into the lower (a third of np.triu(M) + np.triu(M, 1).T's
+        cost, the same bytes)."""
+        M = pin.crba(self.model, self.data, q) + 0.0
+        lower, upper = _triangles(M.shape[0])
+        M[lower] = M[upper]
+        return M
 
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """g(q) [N m], shape (n,)."""
@@ -192,6 +198,14 @@ class Robot:
             "gravity": self.gravity,
             "locked": dict(self.locked),
         }
+
+
+@functools.cache
+def _triangles(n: int) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """The indices (i, j), i > j, of an (n, n) matrix's strict lower triangle and their
+    mirrors (j, i) in the upper one (:meth:`Robot.mass_matrix`)."""
+    i, j = np.tril_indices(n, -1)
+    return (i, j), (j, i)
 
 
 def per_joint(value: Any, n: int, what: str) -> np.ndarray:
