@@ -99,6 +99,27 @@ def test_path_shapes_and_derivatives_by_finite_differences() -> None:
     np.testing.assert_array_equal(path(s, 2), np.zeros((11, 3)))
 
 
+def test_derivatives_are_the_three_orders_bit_for_bit() -> None:
+    """path.derivatives(s) (one pass of the path kernel for a blend or a spline) is
+    (path(s), path(s, 1), path(s, 2)) byte for byte, for an array of s (at the blend's
+    segment ends too) and a scalar, on the line, a blend and a spline; and q′ is the central
+    difference of q (the orders are not mixed up)."""
+    W = np.array([[0.0, 0.0, 0.0], [0.6, -0.3, 0.2], [0.9, 0.4, -0.1], [1.2, 0.1, 0.5]])
+    for path in (_line(), BlendedPath.through(W, 0.1), SplinePath.through(W)):
+        s = np.linspace(path.s0, path.sf, 37)
+        if isinstance(path, BlendedPath):
+            s = np.sort(np.concatenate([s, path.bounds[1:-1]]))
+        for x in (s, float(s[5])):
+            got = path.derivatives(x)
+            for order, value in enumerate(got):
+                assert value.shape == np.shape(path(x, order))
+                assert value.tobytes() == path(x, order).tobytes()
+        h = 1e-6
+        inner = s[(s > path.s0 + h) & (s < path.sf - h)]
+        fd = (path(inner + h) - path(inner - h)) / (2 * h)
+        np.testing.assert_allclose(path.derivatives(inner)[1], fd, atol=1e-4)
+
+
 def test_path_rejects_unknown_derivative_order() -> None:
     """Only orders 0, 1, 2 exist for a line."""
     with pytest.raises(ValueError, match="order"):

@@ -560,7 +560,7 @@ def plan_path(
         return (offset(q, d1), *_rows(inertia, q, d1, d2))
 
     def samples_of(piece: JointPath, s: np.ndarray) -> tuple[np.ndarray, ...]:
-        q, d1, d2 = piece(s), piece(s, 1), piece(s, 2)
+        q, d1, d2 = piece.derivatives(s)  # one pass of the path for the three orders
         here = at(q, d1, d2)
         G = here[0]
         _check_straddle(G, d1 != 0.0, limits, s)

@@ -286,7 +286,10 @@ def line_dynamics(
 
 
 def path_dynamics(
-    robot: Robot, path: JointPath, s: np.ndarray
+    robot: Robot,
+    path: JointPath,
+    s: np.ndarray,
+    derivatives: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Coefficients of τ = A s̈ + B ṡ² + D ṡ + G along any path q_d(s), for ṡ > 0 (★ with
     curvature).
@@ -303,6 +306,8 @@ def path_dynamics(
         robot: the true arm, eq. (1).
         path: any :class:`~timescale.plan.path.JointPath` (C¹ on the interval of ``s``).
         s: path parameters [s-units], shape (m,).
+        derivatives: ``path.derivatives(s)`` where the caller has it already (q_d, q_d′,
+            q_d″, shape (m, n) each); None: evaluated here.
 
     Returns:
         A, B, D, G, each shape (m, n) (units as :func:`line_dynamics`).
@@ -310,10 +315,16 @@ def path_dynamics(
     s = np.asarray(s, dtype=float).reshape(-1)
     if isinstance(path, LinePath):
         return line_dynamics(robot, path.a, path.b, s)
+    return _dynamics_at(robot, *(path.derivatives(s) if derivatives is None else derivatives))
+
+
+def _dynamics_at(
+    robot: Robot, qs: np.ndarray, d1: np.ndarray, d2: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`path_dynamics` from q_d, q_d′, q_d″ at the points, shape (m, n) each."""
     model = robot.model
     data = model.createData()
-    m, n = s.size, robot.n
-    qs, d1, d2 = path(s), path(s, 1), path(s, 2)
+    m, n = qs.shape
     G = np.empty((m, n))
     for j in range(m):
         G[j] = pin.computeGeneralizedGravity(model, data, qs[j])
@@ -585,10 +596,10 @@ def _true_optimum(
     from timescale.plan import phase_plane
 
     def samples_of(piece: JointPath, s: np.ndarray) -> tuple[np.ndarray, ...]:
-        A, B, D, G = path_dynamics(r, piece, s)
-        d1 = piece(s, 1)
-        _check_hold(G - r.coulomb * np.sign(d1), s, piece(s), tmin, tmax, r.joint_names)
-        return A, B, D, G, d1, piece(s, 2)
+        q, d1, d2 = piece.derivatives(s)  # one pass of the path for the three orders
+        A, B, D, G = path_dynamics(r, piece, s, (q, d1, d2))
+        _check_hold(G - r.coulomb * np.sign(d1), s, q, tmin, tmax, r.joint_names)
+        return A, B, D, G, d1, d2
 
     def rows_of(
         piece: JointPath, nodes: np.ndarray, samples: tuple[np.ndarray, ...], cap: np.ndarray

@@ -49,6 +49,12 @@ class JointPath(ABC):
     def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
         """q_d(s) [rad or m] (order 0), q_d′(s) (1) or q_d″(s) (2); shape (n,) or (len(s), n)."""
 
+    def derivatives(self, s: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_d(s), q_d′(s), q_d″(s)), each as ``path(s, order)`` gives it: the three orders
+        at the same points, which the planners need together (a family evaluated by the path
+        kernel computes them in one pass, :func:`~timescale.plan.path_kernel.evaluate_all`)."""
+        return self(s), self(s, 1), self(s, 2)
+
     @property
     def path_interval(self) -> np.ndarray:
         """[s0, sf], as toppra names it."""
@@ -725,6 +731,13 @@ class BlendedPath(JointPath):
 
         return evaluate(self._packed, s, order)
 
+    def derivatives(self, s: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_d(s), q_d′(s), q_d″(s)) in one pass of the kernel (the same numbers as three
+        calls)."""
+        from timescale.plan.path_kernel import evaluate_all
+
+        return evaluate_all(self._packed, s)
+
     def packed(self) -> np.ndarray:
         """``P`` of :mod:`timescale.plan.path_kernel` (kind ARCS): the bounds, and per segment
         r (inf on a line), the origin C, x and y; the piece's segments first ≤ k < last."""
@@ -976,6 +989,13 @@ class SplinePath(JointPath):
         from timescale.plan.path_kernel import evaluate
 
         return evaluate(self._packed, s, order)
+
+    def derivatives(self, s: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_d(s), q_d′(s), q_d″(s)) in one pass of the kernel (the same numbers as three
+        calls)."""
+        from timescale.plan.path_kernel import evaluate_all
+
+        return evaluate_all(self._packed, s)
 
     def packed(self) -> np.ndarray:
         """``P`` of :mod:`timescale.plan.path_kernel` (kind CUBIC): the knots, and per interval

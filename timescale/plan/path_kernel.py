@@ -137,26 +137,28 @@ def path_point(P: Any, s: float, q: Any, dq: Any, ddq: Any) -> None:
 
 
 @njit
-def path_points(P: Any, s: Any, order: int, out: Any) -> None:
-    """:func:`path_point` at each s[j] (shape (m,)), order 0, 1 or 2 into out[j] (shape (m, n))."""
-    n = int(P[H_N])
-    q = np.empty(n)
-    dq = np.empty(n)
-    ddq = np.empty(n)
+def path_points(P: Any, s: Any, q: Any, dq: Any, ddq: Any) -> None:
+    """:func:`path_point` at each s[j] (shape (m,)) into q[j], dq[j], ddq[j] (shape (m, n)
+    each): q_d, q_d′ and q_d″, the one pass that computes all three."""
     for j in range(s.size):
-        path_point(P, s[j], q, dq, ddq)
-        src = q if order == 0 else (dq if order == 1 else ddq)
-        for i in range(n):
-            out[j, i] = src[i]
+        path_point(P, s[j], q[j], dq[j], ddq[j])
 
 
-def evaluate(P: np.ndarray, s: float | np.ndarray, order: int) -> np.ndarray:
-    """``path(s, order)`` of a packed path: shape (n,) for a scalar s, (m, n) for shape (m,)."""
-    if order not in (0, 1, 2):
-        raise ValueError(f"order must be 0, 1 or 2, not {order}")
+def evaluate_all(P: np.ndarray, s: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(path(s), path(s, 1), path(s, 2))`` of a packed path in one pass: each shape (n,) for
+    a scalar s, (m, n) for shape (m,)."""
     s_arr = np.asarray(s, dtype=float)
     flat = np.ascontiguousarray(s_arr.reshape(-1))
     n = int(P[H_N])
-    out = np.empty((flat.size, n))
-    path_points(P, flat, order, out)
-    return out.reshape(s_arr.shape + (n,))
+    q, dq, ddq = (np.empty((flat.size, n)) for _ in range(3))
+    path_points(P, flat, q, dq, ddq)
+    shape = s_arr.shape + (n,)
+    return q.reshape(shape), dq.reshape(shape), ddq.reshape(shape)
+
+
+def evaluate(P: np.ndarray, s: float | np.ndarray, order: int) -> np.ndarray:
+    """``path(s, order)`` of a packed path: shape (n,) for a scalar s, (m, n) for shape (m,)
+    (:func:`evaluate_all`'s, the order asked)."""
+    if order not in (0, 1, 2):
+        raise ValueError(f"order must be 0, 1 or 2, not {order}")
+    return evaluate_all(P, s)[order]
