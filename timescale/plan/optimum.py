@@ -706,16 +706,18 @@ class VelocityCaps:
         a moved node anew, the rest as they are."""
         at = np.flatnonzero(moved)
         left = np.nextafter(self.nodes[at], -np.inf)
+        d1 = self.piece(left, 1)
         pointwise = self.pointwise.copy()
-        pointwise[at] = self.lim.path_velocity_max_along(self.piece(left, 1))
-        if self.start is None:  # no velocity limits: the pointwise cap alone
+        pointwise[at] = self.lim.path_velocity_max_along(d1)
+        if self.start is None or self.stop is None:  # no velocity limits: the pointwise cap
             return pointwise
-        node = at[at % 2 == 0] // 2  # the moved nodes among the grid's nodes (not midpoints)
+        on_node = at % 2 == 0  # the moved nodes among the grid's nodes (not midpoints)
+        node = at[on_node] // 2
         even = self.nodes[::2].copy()
-        even[node] = left[at % 2 == 0]
+        even[node] = left[on_node]
         w = self.speed.copy()
-        w[node] = np.abs(self.piece(even[node], 1))
-        seg = np.unique(np.concatenate([node - 1, node]))
+        w[node] = np.abs(d1[on_node])
+        seg = np.unique(np.concatenate([node - 1, node]))  # the segments they end
         seg = seg[(seg >= 0) & (seg < self.start.size)]
         start, stop = self.start.copy(), self.stop.copy()
         start[seg], stop[seg] = _segment_caps(
