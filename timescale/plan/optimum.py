@@ -85,6 +85,7 @@ __all__ = [
     "time_optimal_path",
     "time_optimal_profile",
     "velocity_cap",
+    "VelocityCaps",
 ]
 
 
@@ -285,7 +286,10 @@ def line_dynamics(
 
 
 def path_dynamics(
-    robot: Robot, path: JointPath, s: np.ndarray
+    robot: Robot,
+    path: JointPath,
+    s: np.ndarray,
+    derivatives: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Coefficients of τ = A s̈ + B ṡ² + D ṡ + G along any path q_d(s), for ṡ > 0 (★ with
     curvature).
@@ -302,6 +306,8 @@ def path_dynamics(
         robot: the true arm, eq. (1).
         path: any :class:`~timescale.plan.path.JointPath` (C¹ on the interval of ``s``).
         s: path parameters [s-units], shape (m,).
+        derivatives: ``path.derivatives(s)`` where the caller has it already (q_d, q_d′,
+            q_d″, shape (m, n) each); None: evaluated here.
 
     Returns:
         A, B, D, G, each shape (m, n) (units as :func:`line_dynamics`).
@@ -309,10 +315,16 @@ def path_dynamics(
     s = np.asarray(s, dtype=float).reshape(-1)
     if isinstance(path, LinePath):
         return line_dynamics(robot, path.a, path.b, s)
+    return _dynamics_at(robot, *(path.derivatives(s) if derivatives is None else derivatives))
+
+
+def _dynamics_at(
+    robot: Robot, qs: np.ndarray, d1: np.ndarray, d2: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`path_dynamics` from q_d, q_d′, q_d″ at the points, shape (m, n) each."""
     model = robot.model
     data = model.createData()
-    m, n = s.size, robot.n
-    qs, d1, d2 = path(s), path(s, 1), path(s, 2)
+    m, n = qs.shape
     G = np.empty((m, n))
     for j in range(m):
         G[j] = pin.computeGeneralizedGravity(model, data, qs[j])
@@ -329,6 +341,12 @@ def inertial_rows(
     C(q, q′) q′ [N m] (per unit s̈ and ṡ², s-units 1/s²), each by one RNEA per point:
     A = rnea(q, 0, q′) − g(q) and B = rnea(q, q′, q″) − g(q) (:func:`path_dynamics`).
 
+    The RNEAs of all the points are one call each, Pinocchio's ``rneaInParallel`` (on one
+    thread, its own ``ModelPool``: safe alongside other users of ``robot.data``), which runs
+    ``pinocchio.rnea`` on each column: the same numbers bit for bit (tests/test_optimum.py),
+    without a Python call per point (UR5, the 767 points of a retarget's plan along a
+    5-waypoint path: the RNEAs take 1.3 ms of CPU instead of 2.3).
+
     Args:
         robot: the arm whose URDF dynamics are used.
         q, d1, d2: q_d(s), q_d′(s), q_d″(s) at m points, shape (m, n) each.
@@ -337,15 +355,15 @@ def inertial_rows(
     Returns:
         (A, B) [N m], shape (m, n) each.
     """
-    model = robot.model
-    data = model.createData()  # not robot.data: keep this safe alongside other users
+    pool = pin.ModelPool(robot.model, 1)
     m, n = np.shape(q)
     A = np.empty((m, n))
     B = np.empty((m, n))
-    zero = np.zeros(n)
-    for j in range(m):
-        A[j] = pin.rnea(model, data, q[j], zero, d1[j])  # M q′ + g
-        B[j] = pin.rnea(model, data, q[j], d1[j], d2[j])  # M q″ + C(q, q′) q′ + g
+    # (n, m) column-major views of the (m, n) rows: Eigen maps them without a copy, and the
+    # results land in A, B in place
+    Q, V = np.asarray(q, dtype=float).T, np.asarray(d1, dtype=float).T
+    pin.rneaInParallel(1, pool, Q, np.zeros((n, m), order="F"), V, A.T)  # M q′ + g
+    pin.rneaInParallel(1, pool, Q, V, np.asarray(d2, dtype=float).T, B.T)  # M q″ + C q′ + g
     A -= gravity
     B -= gravity
     return A, B
@@ -354,7 +372,8 @@ def inertial_rows(
 def solve_along(
     path: JointPath,
     samples_of: Callable[[JointPath, np.ndarray], tuple[np.ndarray, ...]],
-    rows_of: Callable[[JointPath, np.ndarray, tuple[np.ndarray, ...]], Any],
+    rows_of: Callable[[JointPath, np.ndarray, tuple[np.ndarray, ...], np.ndarray], Any],
+    limits: Limits,
     grid: int = DEFAULT_GRID,
     start_speed: float = 0.0,
 ) -> Any:
@@ -364,9 +383,10 @@ def solve_along(
     rows are those of both sides), from rest to rest; the profiles joined at the rest points
     (ṡ = 0 there on both sides). ``samples_of(piece, s)`` gives what the rows need at each of
     the points ``s`` alone (arrays with one row per point: q′, q″, the dynamics, checked
-    there), ``rows_of(piece, nodes, samples)`` the
+    there), ``rows_of(piece, nodes, samples, cap)`` the
     :class:`~timescale.plan.phase_plane.Canonical` rows of a piece at its 2N + 1 grid points
-    from them (and what needs a point's neighbours, the velocity cap).
+    from them under the velocity cap ``cap`` of ``limits`` there (:func:`velocity_cap`, the
+    one that needs a point's neighbours, made here).
     The first piece starts at ṡ = ``start_speed`` [1/s in s-units] (a start while moving).
     Returns the joined :class:`~timescale.plan.phase_plane.Profile`."""
     from timescale.plan import phase_plane
@@ -376,13 +396,15 @@ def solve_along(
         breaks = piece.breaks
         nodes, dsdxi = phase_plane.grid(piece.s0, piece.sf, grid, breaks)
         samples = samples_of(piece, nodes)
-        rows = rows_of(piece, nodes, samples)
+        caps = VelocityCaps.along(limits, piece, nodes)
+        rows = rows_of(piece, nodes, samples, caps.cap)
         at_break = np.isin(nodes, breaks)
         if np.any(at_break):
             # a node where q″ jumps ends one segment and starts the next: it must keep the
             # limits of both sides (the left one is the path just below the node, an ulp
-            # away). Elsewhere the left points are the nodes themselves, whose samples are
-            # known: only the breaks' are evaluated (the same values, a point at a time)
+            # away). Elsewhere the left points are the nodes themselves, whose samples (and
+            # segments' caps) are known: only the breaks' are evaluated (the same values, a
+            # point at a time)
             left = np.where(at_break, np.nextafter(nodes, -np.inf), nodes)
             below = samples_of(piece, left[at_break])
             both = []
@@ -390,7 +412,7 @@ def solve_along(
                 here = here.copy()
                 here[at_break] = there
                 both.append(here)
-            rows = rows.join(rows_of(piece, left, tuple(both)))
+            rows = rows.join(rows_of(piece, left, tuple(both), caps.below(at_break)))
         parts.append(phase_plane.solve(nodes, dsdxi, rows, start_speed if k == 0 else 0.0))
     if len(parts) == 1:
         return parts[0]
@@ -574,12 +596,14 @@ def _true_optimum(
     from timescale.plan import phase_plane
 
     def samples_of(piece: JointPath, s: np.ndarray) -> tuple[np.ndarray, ...]:
-        A, B, D, G = path_dynamics(r, piece, s)
-        d1 = piece(s, 1)
-        _check_hold(G - r.coulomb * np.sign(d1), s, piece(s), tmin, tmax, r.joint_names)
-        return A, B, D, G, d1, piece(s, 2)
+        q, d1, d2 = piece.derivatives(s)  # one pass of the path for the three orders
+        A, B, D, G = path_dynamics(r, piece, s, (q, d1, d2))
+        _check_hold(G - r.coulomb * np.sign(d1), s, q, tmin, tmax, r.joint_names)
+        return A, B, D, G, d1, d2
 
-    def rows_of(piece: JointPath, nodes: np.ndarray, samples: tuple[np.ndarray, ...]) -> Any:
+    def rows_of(
+        piece: JointPath, nodes: np.ndarray, samples: tuple[np.ndarray, ...], cap: np.ndarray
+    ) -> Any:
         A, B, D, G, d1, d2 = samples
         return phase_plane.canonical_rows(
             nodes,
@@ -590,13 +614,13 @@ def _true_optimum(
             tmin,
             tmax,
             r.joint_names,
-            velocity_cap(lim, piece, nodes),
+            cap,
             math.inf,
             _accel_rows(lim, d1, d2),
             torque_margin,
         )
 
-    prof = solve_along(path, samples_of, rows_of, grid, start_speed)
+    prof = solve_along(path, samples_of, rows_of, lim, grid, start_speed)
     return _along_optimum(prof, path, "true")
 
 
@@ -644,20 +668,85 @@ def velocity_cap(lim: Limits, piece: JointPath, nodes: np.ndarray) -> np.ndarray
     N = 1000, 0.001 % at N = 2000 (tests/test_path_plan.py; with the constant bound alone it
     was 0.61 % and 0.31 %, first order).
     """
-    d1 = piece(nodes, 1)
-    pointwise = lim.path_velocity_max_along(d1)
+    return VelocityCaps.along(lim, piece, nodes).cap
+
+
+@dataclass(frozen=True, eq=False)
+class VelocityCaps:
+    """:func:`velocity_cap` at the 2N + 1 points of a grid, with what it was made of: the caps
+    each of the N segments puts on its two end nodes (``start``, ``stop``) and the pointwise
+    cap at every point, so that the cap of the same grid with a few nodes moved (the rows an
+    ulp below a path's breaks, :func:`solve_along`) recomputes only the segments those nodes
+    end (:meth:`below`): every value is a segment's or a point's own, so the others are the
+    same numbers."""
+
+    lim: Limits  #: the limits
+    piece: JointPath  #: the path (piece) the grid lies on
+    nodes: np.ndarray  #: the grid's points [s-units], shape (2N+1,)
+    speed: np.ndarray  #: |q′| at the grid's nodes (the even points), shape (N+1, n)
+    #: the cap [1/s] each segment puts on its first node, shape (N,) (None: no velocity limits)
+    start: np.ndarray | None
+    stop: np.ndarray | None  #: … and on its last node, shape (N,)
+    pointwise: np.ndarray  #: min_i v_i/|q_i′| at every point [1/s], shape (2N+1,)
+    cap: np.ndarray  #: the cap at every point [1/s], shape (2N+1,) (:func:`velocity_cap`)
+
+    @classmethod
+    def along(cls, lim: Limits, piece: JointPath, nodes: np.ndarray) -> VelocityCaps:
+        """The caps of the grid ``nodes`` along ``piece``."""
+        d1 = piece(nodes, 1)
+        pointwise = lim.path_velocity_max_along(d1)
+        w = np.abs(d1[::2])
+        even = nodes[::2]
+        start, stop = _segment_caps(lim, piece, even[:-1], even[1:], w[:-1], w[1:])
+        return cls(lim, piece, nodes, w, start, stop, pointwise, _node_caps(start, stop, pointwise))
+
+    def below(self, moved: np.ndarray) -> np.ndarray:
+        """The cap at the grid's points with those at ``moved`` (a mask, shape (2N+1,)) taken an
+        ulp below (``nextafter(s, −inf)``): the pointwise cap there and the segments that end at
+        a moved node anew, the rest as they are."""
+        at = np.flatnonzero(moved)
+        left = np.nextafter(self.nodes[at], -np.inf)
+        d1 = self.piece(left, 1)
+        pointwise = self.pointwise.copy()
+        pointwise[at] = self.lim.path_velocity_max_along(d1)
+        if self.start is None or self.stop is None:  # no velocity limits: the pointwise cap
+            return pointwise
+        on_node = at % 2 == 0  # the moved nodes among the grid's nodes (not midpoints)
+        node = at[on_node] // 2
+        even = self.nodes[::2].copy()
+        even[node] = left[on_node]
+        w = self.speed.copy()
+        w[node] = np.abs(d1[on_node])
+        seg = np.unique(np.concatenate([node - 1, node]))  # the segments they end
+        seg = seg[(seg >= 0) & (seg < self.start.size)]
+        start, stop = self.start.copy(), self.stop.copy()
+        start[seg], stop[seg] = _segment_caps(
+            self.lim, self.piece, even[seg], even[seg + 1], w[seg], w[seg + 1]
+        )
+        return _node_caps(start, stop, pointwise)
+
+
+def _segment_caps(
+    lim: Limits,
+    piece: JointPath,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    w_lo: np.ndarray,
+    w_hi: np.ndarray,
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The caps [1/s] that the segments [lo_k, hi_k] (shape (m,)) put on their first and last
+    node (:func:`velocity_cap`'s two linear bounds, joint by joint, the least over the joints),
+    from |q′| at their ends (``w_lo``, ``w_hi``, shape (m, n)); (None, None) without velocity
+    limits."""
     if not lim.has_velocity_limits:
-        return pointwise  # inf everywhere
-    even = nodes[::2]
-    lo, hi = even[:-1], even[1:]
+        return None, None
     v = lim.velocity_max[None, :]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         Q, bounds = piece.interval_bounds(lo, hi)  # speed_bound, derivative_bounds: one pass
-        flat = np.where(Q > 0.0, (v / np.where(Q > 0.0, Q, 1.0)) ** 2, math.inf)  # (N, n)
-        w = np.abs(d1[::2])
-        moving = w > 0.0
-        exact = np.where(moving, v / np.where(moving, w, 1.0), math.inf)  # v_i/|q_i′| (N+1, n)
-        C = exact**2  # (inf² = inf where q_i′ = 0)
+        flat = np.where(Q > 0.0, (v / np.where(Q > 0.0, Q, 1.0)) ** 2, math.inf)  # (m, n)
+        e_lo, e_hi = (
+            np.where(w > 0.0, v / np.where(w > 0.0, w, 1.0), math.inf) for w in (w_lo, w_hi)
+        )
         if bounds is None:
             left, right = flat, flat
         else:
@@ -667,18 +756,27 @@ def velocity_cap(lim: Limits, piece: JointPath, nodes: np.ndarray) -> np.ndarray
             M = np.where(nonzero, v * v * (6.0 * D2 * D2 / mm**4 + 2.0 * D3 / mm**3), math.inf)
             M = np.where((D2 == 0.0) & (D3 == 0.0) & nonzero, 0.0, M)
             drop = (hi - lo)[:, None] ** 2 * M / 8.0
-            cl, cr = C[:-1] - drop, C[1:] - drop
+            cl, cr = e_lo**2 - drop, e_hi**2 - drop  # C_i = v_i²/q_i′² (inf² = inf at q_i′ = 0)
             chord = cl + cr > 2.0 * flat
             left, right = np.where(chord, cl, flat), np.where(chord, cr, flat)
             straight = M == 0.0  # the pointwise cap, the same numbers (and no √ of a square)
     ratio_l = np.sqrt(np.maximum(left, 0.0))
     ratio_r = np.sqrt(np.maximum(right, 0.0))
     if bounds is not None:
-        ratio_l = np.where(straight, exact[:-1], ratio_l)
-        ratio_r = np.where(straight, exact[1:], ratio_r)
-    start = ratio_l.min(axis=1)  # the cap each segment puts on its first node
-    stop = ratio_r.min(axis=1)  # and on its last
-    cap = np.empty(nodes.size)
+        ratio_l = np.where(straight, e_lo, ratio_l)
+        ratio_r = np.where(straight, e_hi, ratio_r)
+    return ratio_l.min(axis=1), ratio_r.min(axis=1)
+
+
+def _node_caps(
+    start: np.ndarray | None, stop: np.ndarray | None, pointwise: np.ndarray
+) -> np.ndarray:
+    """The cap at the 2N + 1 points from the segments' (:func:`_segment_caps`): at a node the
+    lower of the two segments that meet there, at a midpoint its segment's lower end value;
+    none above the pointwise cap."""
+    if start is None or stop is None:
+        return pointwise  # inf everywhere without velocity limits
+    cap = np.empty(pointwise.size)
     cap[2:-1:2] = np.minimum(stop[:-1], start[1:])
     cap[0], cap[-1] = start[0], stop[-1]
     cap[1::2] = np.minimum(start, stop)
