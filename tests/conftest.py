@@ -111,7 +111,13 @@ SHARED_FIXTURES = {
     ("test_cli_retarget.py", "retargeted"),
     ("test_retarget.py", "continuous"),
     ("test_viz.py", "ur5_page"),
+    ("test_cli_speed_factor.py", "paused"),
+    ("test_plots.py", "so101_report"),
 }
+
+#: session fixtures of this file that are long runs read by tests of several modules: every
+#: test that uses one goes to one worker (else each worker runs it: paper_report, 1.2 s)
+SHARED_SESSION_FIXTURES = {"paper_report"}
 
 
 #: The suite's longest tests (``--durations`` of a whole run, slowest first, file::test without
@@ -166,13 +172,17 @@ SLOW_FIRST = (
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Mark the users of :data:`SHARED_FIXTURES` with one xdist group per fixture (and per
-    parameter of a parametrized one: each parameter is its own run); in an xdist worker, put
-    the tests of :data:`SLOW_FIRST` first, in its order (the others keep theirs)."""
+    parameter of a parametrized one: each parameter is its own run), and those of
+    :data:`SHARED_SESSION_FIXTURES` with one group per fixture whatever their module; in an
+    xdist worker, put the tests of :data:`SLOW_FIRST` first, in its order (the others keep
+    theirs)."""
     for item in items:
         module = item.path.name
         callspec = getattr(item, "callspec", None)
         for name in getattr(item, "fixturenames", ()):
-            if (module, name) in SHARED_FIXTURES:
+            if name in SHARED_SESSION_FIXTURES:
+                item.add_marker(pytest.mark.xdist_group(f"session:{name}"))
+            elif (module, name) in SHARED_FIXTURES:
                 param = callspec.params.get(name, "") if callspec is not None else ""
                 # no "]" in the name: xdist ignores a group that a "]" follows (parameter ids)
                 group = f"{module}:{name}:{param}".replace("]", ")")

@@ -48,6 +48,13 @@ def _so101(accel_max: float | None = None) -> Report:
     return run(task)
 
 
+@pytest.fixture(scope="module")
+def so101_report() -> Report:
+    """``_so101()``: the module's so101 run, made once; its tests stay on one xdist worker
+    (tests/conftest.py, SHARED_FIXTURES), where each worker made it before."""
+    return _so101()
+
+
 def _overview(report: Report, **kw: Any) -> Any:
     fig = plots.overview(
         report.results, robot=report.task.robot, goal_tol=report.task.goal_tol, **kw
@@ -73,12 +80,12 @@ def _legend_entries(fig: Any) -> list[tuple[tuple[Any, ...], str]]:
     return out
 
 
-def test_c_axis_is_fixed_and_honest_when_c_barely_moves() -> None:
+def test_c_axis_is_fixed_and_honest_when_c_barely_moves(so101_report: Report) -> None:
     """so101's c(t) stays within 0.01 of 1 (the issue saw 1e-5, drawn by matplotlib's own
     scale and offset notation as a fall to -0.05): its axis is [0.9, 1.02] (so the curve reads
     nearly flat at 1, not as a fall), the ticks are the values themselves (no '+1' offset, no
     '1e-5' factor at the axis's end), and no other linear axis has an offset text either."""
-    report = _so101()
+    report = so101_report
     c = report.results["time_scaling"].scale
     assert 0 < np.max(np.abs(c - 1)) < 0.01
     fig = _overview(report)
@@ -111,11 +118,11 @@ def test_c_axis_shows_the_paper_dip_whole(paper_report: Report) -> None:
     plt.close(fig7)
 
 
-def test_time_axis_fits_the_motion_and_its_settling() -> None:
+def test_time_axis_fits_the_motion_and_its_settling(so101_report: Report) -> None:
     """so101's plan is about 0.07 s of a 1 s run: the time axis ends before 0.2 s, after each
     scheme's planned t_f and its time to goal at goal_tol/10 (the settling shown in row 4),
     and the title says how much of the 1 s run is shown."""
-    report = _so101()
+    report = so101_report
     fig = _overview(report)
     lo, hi = fig.axes_by_row["q"][0].get_xlim()
     assert lo == 0.0 and hi < 0.2
@@ -147,11 +154,11 @@ def _style(drawn: tuple[Any, ...]) -> tuple[Any, ...]:
     )
 
 
-def test_legend_entries_are_distinct_and_name_the_accel_limit() -> None:
+def test_legend_entries_are_distinct_and_name_the_accel_limit(so101_report: Report) -> None:
     """No two entries of the overview's legends look alike (colour, line style, width; the
     'measured' entry is the joints' colours side by side); with accel_max = 30 rad/s² every
     joint's entry gives |q̈| ≤ 30, without it none does."""
-    report = _so101()
+    report = so101_report
     fig = _overview(report)
     entries = _legend_entries(fig)
     styles = [_style(h) for h, lab in entries if lab]
@@ -173,11 +180,11 @@ def _pixels(fig: Any) -> np.ndarray:
     return np.asarray(fig.canvas.buffer_rgba())[..., :3].astype(int)
 
 
-def test_dashed_reference_shows_where_tracking_is_tight() -> None:
+def test_dashed_reference_shows_where_tracking_is_tight(so101_report: Report) -> None:
     """so101 tracks its reference within 0.01 rad (less than a line's width): the reference
     lines, drawn over the measured ones in a darker shade, change hundreds of the q panels'
     pixels when they are hidden (drawn under, in the joint's own colour, they changed none)."""
-    report = _so101()
+    report = so101_report
     assert max(float(np.max(np.abs(r.error))) for r in report.results.values()) < 0.011
     fig = _overview(report)
     refs = [
