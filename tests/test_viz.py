@@ -18,6 +18,7 @@ import sys
 import urllib.error
 import urllib.request
 from collections.abc import Iterator
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,7 @@ import pytest
 
 from timescale.exceptions import OutputError
 from timescale.model.catalogue import load_robot, robot_names
+from timescale.model.robot import Robot
 from timescale.show import viz
 from timescale.show.viz import meshes, scene, server, threejs
 
@@ -38,6 +40,8 @@ ROBOTS = ["ur5"] + (["two_link_direct_drive"] if "two_link_direct_drive" in robo
 SCHEMES = ["tracking", "dahl_nielsen", "time_scaling"]
 #: the arm with the most triangles of ``timescale robots`` (398 884; z1 is next with 244 392)
 LARGEST = "so101"
+#: its tests run on one xdist worker, which loads it once (:func:`_arm`: 3–4 s of CPU a load)
+ON_LARGEST = pytest.mark.xdist_group("test_viz.py:largest")
 FPS = 20.0
 BACKGROUND = (0.20, 0.40, 0.60)  # uniform, so "background" is one colour in the screenshot
 MAGENTA = np.array(viz.GHOST_RGBA[:3])
@@ -84,9 +88,15 @@ def _object(cmds: list[dict], path: str) -> dict:
     return payload
 
 
+@cache
+def _arm(name: str) -> Robot:
+    """``load_robot(name)`` (meshes included), once per process: the tests only read it."""
+    return load_robot(name)
+
+
 @pytest.fixture(scope="module")
 def robots() -> dict:
-    return {name: load_robot(name) for name in ROBOTS}
+    return {name: _arm(name) for name in ROBOTS}
 
 
 @pytest.fixture(scope="module")
@@ -140,11 +150,11 @@ def test_mesh_files_read_by_trimesh_sit_where_coal_has_them(robots) -> None:
     assert None not in colours and len(colours) >= 3
 
 
-@pytest.mark.parametrize("name", ["ur5", LARGEST])
+@pytest.mark.parametrize("name", ["ur5", pytest.param(LARGEST, marks=ON_LARGEST)])
 def test_decimated_arm_keeps_its_shape(name) -> None:
     """Decimated to the triangle budget, each link keeps its box (within 3 % of its size) and
     its surface area (within 8 %), and every part has unit normals, one per vertex."""
-    robot = load_robot(name)
+    robot = _arm(name)
     _, links = meshes.arm_meshes(robot)
     _, full = meshes.arm_meshes(robot, max_triangles=10**9)
     before = sum(link.triangles_in for link in links)
@@ -173,7 +183,7 @@ def test_decimated_parts_are_kept_between_runs(tmp_path, monkeypatch) -> None:
     TIMESCALE_MESH_CACHE=0 writes nothing."""
     import time
 
-    robot = load_robot("ur5")
+    robot = _arm("ur5")
     monkeypatch.setenv(meshes.CACHE_ENV, str(tmp_path / "cache"))
     monkeypatch.setattr(meshes, "_CACHE", {})
     t0 = time.perf_counter()
@@ -521,7 +531,7 @@ def test_fragment_seeks_the_clock_of_the_readout(robots, tmp_path) -> None:
 
 
 @needs_chromium
-@pytest.mark.parametrize("name", ["ur5", LARGEST])
+@pytest.mark.parametrize("name", ["ur5", pytest.param(LARGEST, marks=ON_LARGEST)])
 def test_ghost_reads_as_a_ghost_once_the_arm_has_arrived(tmp_path, name) -> None:
     """The arm ends exactly at the goal: against the same page without a ghost, the ghost's
     shell tints the arm's moving links evenly (the fixed base has no ghost): at least 60 % of
@@ -529,7 +539,7 @@ def test_ghost_reads_as_a_ghost_once_the_arm_has_arrived(tmp_path, name) -> None
     pixels (fewer than 1 per 10 tinted pixels). A ghost on the arm's own surface, or a coarser
     copy crossing it, showed as scattered magenta speckles on so101 and not at all on the UR5.
     Off the arm it changes nearly nothing: the shell stands a few mm out of the arm."""
-    robot = load_robot(name)
+    robot = _arm(name)
     q0, q1 = _goal(robot)
     track = [_move(q0, q1, 0.5, 11)]
     opts = {"fps": FPS, "background": BACKGROUND, "grid": False}
@@ -560,12 +570,13 @@ def test_screenshot_without_chromium(tmp_path, ur5_page) -> None:
 
 
 @needs_chromium
+@ON_LARGEST
 def test_largest_arm_page_is_small_and_renders_three_arms(tmp_path) -> None:
     """The --scheme all page of the arm with the most triangles is at most 15 MB, and headless
     Chromium shows its three arms (red, blue, green discs and labels from left to right) with
     their magenta goal ghosts. (Its render time is measured by
     examples/page_sizes.py, not here.)"""
-    robot = load_robot(LARGEST)
+    robot = _arm(LARGEST)
     tracks, goal = _three(robot)
     page = viz.record_html(robot, tracks, tmp_path / "page.html", goal=goal, labels=SCHEMES)
     mb = page.stat().st_size / 1e6
