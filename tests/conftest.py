@@ -124,49 +124,57 @@ SHARED_SESSION_FIXTURES = {"paper_report"}
 #: parameters): they are collected first, so that under xdist (which hands the tests out in
 #: collection order, each worker a few at a time) they start early and the two workers finish
 #: together, instead of one of them running a 30 s page test alone at the end. A test that
-#: shares a module fixture of :data:`SHARED_FIXTURES` brings its whole group (the fixture's
-#: setup counted: the quick bench's is the second longest unit). A test missing from the list
-#: runs where it is collected; a stale name here costs nothing. Order of 2026-12-25 (a run on
-#: the shared machine, so the relative order, not the seconds, is what carries over).
+#: shares a module fixture of :data:`SHARED_FIXTURES` (or an xdist group of its own) brings its
+#: whole group, ranked here by the group's total: the so101 page tests' group (86 s under load)
+#: is the longest unit, the quick bench's the fourth. A test missing from the list runs where
+#: it is collected; a stale name here costs nothing. Order of 2026-12-25 (per-test wall time of
+#: two half-suite runs on the shared machine, load average 4-6, so the relative order, not the
+#: seconds, is what carries over).
 SLOW_FIRST = (
-    "test_properties.py::test_time_scaling_reference_never_exceeds_a_velocity_limit",
-    "test_bench.py::test_quick_bench_prints_every_table_and_writes_the_json",
-    "test_properties.py::test_time_scaling_scale_stays_positive_and_reaches_the_goal",
-    "test_viz.py::test_screenshot_shows_the_tool_path_and_the_waypoint_ghosts",
-    "test_viz.py::test_fragment_seeks_the_clock_of_the_readout",
-    "test_examples.py::test_viewer_media_renders_its_two_pictures",
-    "test_viz.py::test_ghost_reads_as_a_ghost_once_the_arm_has_arrived",
     "test_viz.py::test_largest_arm_page_is_small_and_renders_three_arms",
-    "test_batch.py::test_sweep_batches_equal_cells_run_one_by_one",
+    "test_viz.py::test_ghost_reads_as_a_ghost_once_the_arm_has_arrived",
+    "test_viz.py::test_fragment_seeks_the_clock_of_the_readout",
+    "test_bench.py::test_quick_bench_prints_every_table_and_writes_the_json",
+    "test_viz.py::test_screenshot_shows_the_tool_path_and_the_waypoint_ghosts",
     "test_examples.py::test_page_sizes_prints_the_size_of_the_page_it_wrote",
-    "test_viz.py::test_live_viewer_in_chromium_shows_the_exported_scene",
-    "test_plant.py::test_issue_run_converges_and_joint_1_does_not_creep",
+    "test_examples.py::test_viewer_media_renders_its_two_pictures",
+    "test_cli_speed_factor.py::test_f_follows_each_set_point_at_the_rate_limit",
+    "test_properties.py::test_time_scaling_reference_never_exceeds_a_velocity_limit",
     "test_bench_arms_retarget.py::test_a_small_arm_arrives_at_its_new_goal_without_a_jump",
-    "test_cli_retarget.py::test_the_saved_reference_goes_on_without_a_jump",
     "test_viz.py::test_screenshot_follows_the_animation",
-    "test_examples.py::test_mujoco_loop_arrives_in_every_loop",
-    "test_batch.py::test_batch_with_the_default_arrival_parts_equals_single_runs",
-    "test_loop.py::test_retarget_mid_motion_continues_the_reference_and_arrives",
-    "test_matrix.py::test_the_matrix_runs_the_generated_arms_as_their_own_group_and_prints_every_target",
-    "test_sweep.py::test_dask_local_cluster_gives_the_same_rows",
-    "test_moving_start.py::test_runs_start_at_the_arms_velocity_and_arrive_within_the_limits",
-    "test_paper.py::test_paper_command_prints_the_verdicts_and_what_the_optimum_is",
-    "test_bench_arms_via.py::test_a_small_arm_follows_its_path_through_two_via_points",
-    "test_properties.py::test_time_scaling_respects_the_limits_and_stays_finite",
-    "test_paper.py::test_example_script_runs_into_the_given_folder",
-    "test_matrix.py::test_z1_and_xarm7_arrive_with_the_defaults",
+    "test_batch.py::test_sweep_batches_equal_cells_run_one_by_one",
     "test_plots.py::test_legend_entries_are_distinct_and_name_the_accel_limit",
-    "test_examples.py::test_pick_and_place_plans_and_runs_through_five_waypoints",
+    "test_batch.py::test_batch_with_the_default_arrival_parts_equals_single_runs",
+    "test_plant.py::test_issue_run_converges_and_joint_1_does_not_creep",
+    "test_bench_arms_via.py::test_a_small_arm_follows_its_path_through_two_via_points",
+    "test_matrix.py::test_the_matrix_runs_the_generated_arms_as_their_own_group_and_prints_every_target",
+    "test_loop.py::test_a_pause_holds_the_arm_on_its_path_and_resumes",
+    "test_viz.py::test_live_viewer_in_chromium_shows_the_exported_scene",
     "test_cli.py::test_scheme_all_page_renders_three_arms_in_chromium",
+    "test_speed.py::test_tick_with_arrival_parts_is_the_advance_then_the_law",
+    "test_cli_ux.py::test_plot_format_follows_the_extension",
+    "test_sweep.py::test_dask_local_cluster_gives_the_same_rows",
+    "test_batch.py::test_loop_batch_equals_single_runs_bit_for_bit",
+    "test_loop.py::test_retarget_mid_motion_continues_the_reference_and_arrives",
+    "test_speed.py::test_lean_path_equals_the_numpy_path",
+    "test_speed.py::test_lean_path_with_the_default_arrival_parts_equals_the_numpy_path",
+    "test_cli.py::test_run_along_a_blend_summarises_the_path",
+    "test_properties.py::test_time_scaling_respects_the_limits_and_stays_finite",
+    "test_properties.py::test_time_scaling_scale_stays_positive_and_reaches_the_goal",
+    "test_moving_start.py::test_runs_start_at_the_arms_velocity_and_arrive_within_the_limits",
+    "test_cli_ux.py::test_run_plot_title_legend_and_units_name_everything",
+    "test_plant.py::test_halving_the_step_changes_final_errors_by_under_1_percent",
+    "test_bench_arms_via.py::test_no_configuration_runs_the_plan_layer_alone_and_counts_every_pair",
+    "test_plots.py::test_c_axis_shows_the_paper_dip_whole",
+    "test_retarget.py::test_the_reference_goes_on_without_a_jump",
+    "test_numerics.py::test_halving_the_step_changes_every_metric_by_less_than_2_percent",
+    "test_retarget.py::test_up_to_the_retarget_it_is_the_run_without_one",
+    "test_cli.py::test_view_loops_until_interrupted_and_stops_its_server",
+    "test_paper.py::test_example_script_runs_into_the_given_folder",
     "test_cli.py::test_run_prints_the_summary_and_the_files",
     "test_numerics.py::test_a_long_run_of_time_scaling_stays_finite_bounded_and_at_the_goal",
-    "test_numerics.py::test_halving_the_step_changes_every_metric_by_less_than_2_percent",
-    "test_sweep.py::test_process_pool_gives_the_rows_of_the_in_process_run",
-    "test_arm_bound.py::test_a_coupled_matrix_run_stays_within_its_velocity_limits",
-    "test_plant.py::test_halving_the_step_changes_final_errors_by_under_1_percent",
-    "test_arrival.py::test_optimum_plan_is_feasible_for_the_exact_model",
-    "test_retarget.py::test_up_to_the_retarget_it_is_the_run_without_one",
-    "test_plant.py::test_arm_inside_the_friction_cone_stays_put_bit_for_bit",
+    "test_matrix.py::test_z1_and_xarm7_arrive_with_the_defaults",
+    "test_examples.py::test_mujoco_loop_arrives_in_every_loop",
 )
 
 
