@@ -387,7 +387,12 @@ def nominal_plan(
     (π/4, π/4) time scaling's c̈ interval was empty over the plan's last 55 ms and its command
     reached 1.9 × joint 2's limit (1.122 against 1.106 ×); and a Dahl–Nielsen run of seed 1
     no longer came to rest. The room a plan must leave grows with the coupling the
-    controller's model leaves out; a margin sized by it is the next step.
+    controller's model leaves out; a margin sized by it is the next step. Measured again on four
+    seeds (stop 31; the README's "Measured again at stop 31"): time scaling's median 1.067 →
+    1.043 (seeds 0, 1) and 1.059 → 1.037 (seeds 8, 11), every arm's worst run the same or
+    lower, but time scaling's command (before the saturation) then leaves the limits on the
+    paper arm (53.4 against 45 N m), where the c̈ interval is empty near the end of braking;
+    stacking the nominal rows beside the URDF's lost to the URDF's rows alone.
 
     Along a path ĝ is computed once per configuration: the passes ask for it at the nodes,
     again an ulp below the nodes where the curvature jumps (the same q but there) and at the
