@@ -41,3 +41,27 @@ def test_importing_the_kernels_compiles_nothing() -> None:
     lines = out.stdout.split("\n")
     assert lines[0] == "False _Lazy"
     assert lines[1] == "1.0 True"
+
+
+def test_an_entry_point_is_found_once_per_kind_of_arguments() -> None:
+    """:func:`jit.entry` looked up again for arguments of the same kinds (dtype, dimensions,
+    layout, writability; a scalar's type) is the entry point it found first, and it computes
+    what the kernel computes; arrays Numba types differently (read-only, Fortran-ordered) get
+    their own entry point, each also right."""
+    import numpy as np
+    import pytest
+
+    import timescale.control.kernels as K
+
+    if not jit.enabled():
+        pytest.skip("Numba is off: entry is the Python function itself")
+    P = np.array([[1.0, -7.0, 2.0], [-3.0, 0.5, 4.0]])
+    first = jit.entry(K.row_max_abs, P, 0)
+    assert jit.entry(K.row_max_abs, np.zeros((5, 2)), 3) is first
+    assert first(P, 0) == 7.0 and first(P, 1) == 4.0
+    frozen = P.copy()
+    frozen.flags.writeable = False
+    for other in (frozen, np.asfortranarray(P)):
+        found = jit.entry(K.row_max_abs, other, 0)
+        assert found is not first and found(other, 1) == 4.0
+        assert jit.entry(K.row_max_abs, other, 1) is found

@@ -155,18 +155,51 @@ def njit(fn: Callable[..., Any]) -> Callable[..., Any]:
     return lazy
 
 
+#: the compiled entry points :func:`entry` found, by kernel and argument kinds (:func:`_kind`)
+_ENTRIES: dict[tuple[Any, ...], Callable[..., Any]] = {}
+
+
 def entry(fn: Callable[..., Any], *example: Any) -> Callable[..., Any]:
     """The compiled entry point of kernel ``fn`` for arguments typed like ``example``.
 
     Calling it skips Numba's dispatcher, which types every argument of every call (a third of
     a small kernel's cost). The caller must pass arguments of exactly those types (float64
     C-contiguous arrays, floats, ints). Without Numba: ``fn`` itself.
+
+    Looked up once per process by the kernel and what Numba types each argument by
+    (:func:`_kind`): a retarget installs a new plan and builds its controller's law again,
+    whose arrays are typed as the last ones were, and Numba's typing of the examples took
+    0.03 ms per entry point, 0.15–0.2 ms of a retarget on UR5 (a law's tick, its evaluation
+    and its advance, the plan clock's three).
     """
     if isinstance(fn, _Lazy):
         fn = fn.resolve()
     nb = _numba()
     if not nb:
         return fn
-    sig = tuple(nb.typeof(a) for a in example)
-    fn.compile(sig)  # type: ignore[attr-defined]
-    return fn.overloads[sig].entry_point  # type: ignore[attr-defined, no-any-return]
+    kinds = tuple(_kind(a) for a in example)
+    key = (fn, *kinds) if None not in kinds else None
+    found = _ENTRIES.get(key) if key is not None else None
+    if found is None:
+        sig = tuple(nb.typeof(a) for a in example)
+        fn.compile(sig)  # type: ignore[attr-defined]
+        found = fn.overloads[sig].entry_point  # type: ignore[attr-defined]
+        if key is not None:
+            _ENTRIES[key] = found
+    return found  # type: ignore[no-any-return]
+
+
+def _kind(a: Any) -> Any:
+    """What Numba types an argument by: an array's dtype, dimensions, layout, writability and
+    alignment; a scalar's Python type; a tuple's items. None: not known here (not cached)."""
+    import numpy as np
+
+    if isinstance(a, np.ndarray):
+        f = a.flags
+        return (a.dtype.str, a.ndim, f.c_contiguous, f.f_contiguous, f.writeable, f.aligned)
+    if isinstance(a, bool | int | float | complex | np.generic):
+        return type(a)
+    if isinstance(a, tuple):
+        items = tuple(_kind(x) for x in a)
+        return None if None in items else ("tuple", *items)
+    return None

@@ -179,28 +179,6 @@ def stop_rate(plan: Plan) -> float:
     return 1.0 / max(stop, 1e-3 * t_f)
 
 
-#: the compiled entry points :func:`_entry` found, by kernel and argument types
-_ENTRIES: dict[tuple[Any, ...], Any] = {}
-
-
-def _entry(fn: Any, *example: Any) -> Any:
-    """:func:`timescale.jit.entry` of ``fn`` for arguments typed like ``example``, looked up
-    once per process: every plan's ``PS`` is typed alike, and a retarget installs a new plan
-    (Numba's typing of the examples took 0.03 ms of the retarget per entry point)."""
-    key = (fn.__name__, *(_kind(a) for a in example))
-    found = _ENTRIES.get(key)
-    if found is None:
-        found = _ENTRIES[key] = jit.entry(fn, *example)
-    return found
-
-
-def _kind(a: Any) -> tuple[Any, ...]:
-    """What Numba types an argument by: an array's dtype, dimensions, layout, writability."""
-    if isinstance(a, np.ndarray):
-        return (a.dtype.str, a.ndim, a.flags.c_contiguous, a.flags.writeable)
-    return (type(a),)
-
-
 def pack_ramp(PS: np.ndarray, t: float, tau: float, f: float, target: float, rate: float) -> None:
     """Start the plan clock's ramp (kernels.plan_clock) in the slots PS: from τ(t) = ``tau``
     [s] and f(t) = ``f`` at t [s] toward the set point ``target`` at the rate limit ``rate``
@@ -235,8 +213,8 @@ class WarpedPlan:
         self.plan = plan
         self.PS = PS
         # the compiled entry points (Numba's dispatcher types every argument of every call)
-        self._clock = _entry(K.plan_clock, PS, 0.0)
-        self._warp = _entry(K.warp_sample, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self._clock = jit.entry(K.plan_clock, PS, 0.0)
+        self._warp = jit.entry(K.warp_sample, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     @property
     def path(self) -> JointPath:
@@ -399,7 +377,7 @@ class LoopController:
             # plan clock, kernels.clock_update shifts them by t − τ at every update
             PS[K.S_WDTF], PS[K.S_WBTF], PS[K.S_WITF] = PS[K.S_DTF], PS[K.S_BTF], PS[K.S_ITF]
             # the compiled entry point: Numba's dispatcher allocates as it types the arguments
-            self._clock_update = _entry(K.clock_update, PS, 0.0)
+            self._clock_update = jit.entry(K.clock_update, PS, 0.0)
 
     @classmethod
     def for_task(
