@@ -26,6 +26,7 @@ from timescale.exceptions import (
 from timescale.experiment.statics import (
     LOOP_RATE_SAMPLES,
     RK4_STABILITY,
+    _gravity_at,
     friction_speed,
     holding_torque,
     loop_rate,
@@ -441,7 +442,7 @@ def nominal_plan(
     def offset(s: np.ndarray) -> np.ndarray:
         if task.model == "diagonal":
             return np.broadcast_to(friction, (s.size, robot.n))
-        return np.array([believed.gravity_torque(path(x)) for x in s]) + friction
+        return _gravity_at(believed, path, s) + friction
 
     return plan_line(path, m_hat, limits, torque_offset=offset, viscous=robot.viscous, grid=grid)
 

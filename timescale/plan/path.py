@@ -31,7 +31,7 @@ import numpy as np
 
 from timescale.exceptions import ConfigurationError, SettingsError
 
-__all__ = ["BlendedPath", "LinePath", "JointPath", "SplinePath", "check_waypoints"]
+__all__ = ["BlendedPath", "JointPath", "KernelPath", "LinePath", "SplinePath", "check_waypoints"]
 
 
 class JointPath(ABC):
@@ -408,8 +408,29 @@ def _deviations(value: Any, corners: int) -> np.ndarray:
     return dev.copy()
 
 
+class KernelPath(JointPath):
+    """A path that the compiled path kernel evaluates (the blend and the spline):
+    ``path(s, order)`` and :meth:`derivatives` are :func:`~timescale.plan.path_kernel.path_point`
+    on :meth:`packed`, the array the controllers' kernels read, so the planners and the
+    controllers see the same numbers."""
+
+    def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
+        """q_d(s) (order 0), q_d′(s) (1), q_d″(s) (2); shape (n,) or (len(s), n), by the
+        compiled kernel on :meth:`packed`."""
+        from timescale.plan.path_kernel import evaluate
+
+        return evaluate(self.packed(), s, order)
+
+    def derivatives(self, s: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_d(s), q_d′(s), q_d″(s)) in one pass of the kernel (the same numbers as three
+        calls)."""
+        from timescale.plan.path_kernel import evaluate_all
+
+        return evaluate_all(self.packed(), s)
+
+
 @dataclass(frozen=True, eq=False)
-class BlendedPath(JointPath):
+class BlendedPath(KernelPath):
     """The polyline through waypoints, each corner blended by a circular arc (Kunz–Stilman).
 
     Build it with :meth:`through`. s is the Euclidean arc length in joint space [rad, or m
@@ -722,25 +743,11 @@ class BlendedPath(JointPath):
             for a, b in zip(cuts[:-1], cuts[1:], strict=True)
         )
 
-    def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
-        """q_d(s) (order 0), q_d′(s) (1), q_d″(s) (2); shape (n,) or (len(s), n). At a segment
-        end the next segment's value (the same for orders 0 and 1: C¹), except at the end of
-        this path (or piece), which takes its last segment's. Evaluated by the compiled kernel
-        (:func:`timescale.plan.path_kernel.path_point`) on :meth:`packed`."""
-        from timescale.plan.path_kernel import evaluate
-
-        return evaluate(self._packed, s, order)
-
-    def derivatives(self, s: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q_d(s), q_d′(s), q_d″(s)) in one pass of the kernel (the same numbers as three
-        calls)."""
-        from timescale.plan.path_kernel import evaluate_all
-
-        return evaluate_all(self._packed, s)
-
     def packed(self) -> np.ndarray:
         """``P`` of :mod:`timescale.plan.path_kernel` (kind ARCS): the bounds, and per segment
-        r (inf on a line), the origin C, x and y; the piece's segments first ≤ k < last."""
+        r (inf on a line), the origin C, x and y; the piece's segments first ≤ k < last. At a
+        segment end the kernel gives the next segment's value (the same for orders 0 and 1:
+        C¹), except at the end of this path (or piece), which takes its last segment's."""
         return self._packed
 
     @cached_property
@@ -772,7 +779,7 @@ class BlendedPath(JointPath):
 
 
 @dataclass(frozen=True, eq=False)
-class SplinePath(JointPath):
+class SplinePath(KernelPath):
     """The cubic spline through the waypoints, on a chord-length parameter (as toppra's
     ``SplineInterpolator`` and its users build it).
 
@@ -982,20 +989,6 @@ class SplinePath(JointPath):
     def n(self) -> int:
         """Number of joints."""
         return int(self.waypoints.shape[1])
-
-    def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
-        """q_d(s) (order 0), q_d′(s) (1), q_d″(s) (2); shape (n,) or (len(s), n), by the
-        compiled kernel (:func:`timescale.plan.path_kernel.path_point`) on :meth:`packed`."""
-        from timescale.plan.path_kernel import evaluate
-
-        return evaluate(self._packed, s, order)
-
-    def derivatives(self, s: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q_d(s), q_d′(s), q_d″(s)) in one pass of the kernel (the same numbers as three
-        calls)."""
-        from timescale.plan.path_kernel import evaluate_all
-
-        return evaluate_all(self._packed, s)
 
     def packed(self) -> np.ndarray:
         """``P`` of :mod:`timescale.plan.path_kernel` (kind CUBIC): the knots, and per interval
