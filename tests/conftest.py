@@ -355,5 +355,24 @@ def short_task() -> Callable[..., Task]:
     return _short_paper_task
 
 
+def arm_line_torque(robot: Robot, plan: Any) -> np.ndarray:
+    """The true arm's torque along a line plan at its nodes [N m], shape (N+1, n): Pinocchio's
+    RNEA at q(s), q̇ = a ṡ, q̈ = a s̈ (s̈ of the segment that starts at each node, the last
+    node's of the last segment) plus the URDF's friction b q̇ + f_C sgn(a): what the arm itself
+    needs to follow the plan, independent of the planner's rows."""
+    import pinocchio as pin
+
+    a = plan.path.a
+    u = np.append(plan.sdd_segment, plan.sdd_segment[-1:]) if plan.sdd_segment.size else plan.sdd
+    data = robot.model.createData()
+    out = np.array(
+        [
+            pin.rnea(robot.model, data, plan.path(s), a * sd, a * sdd)
+            for s, sd, sdd in zip(plan.s, plan.sd, u, strict=True)
+        ]
+    )
+    return out + np.outer(plan.sd, robot.viscous * a) + robot.coulomb * np.sign(a)
+
+
 if __name__ == "__main__":  # the second process of pytest_configure's warm-up
     warm_kernels((1000.0,))

@@ -350,6 +350,13 @@ CASES = [
         )
         for label, value in (("negative", -0.1), ("one", 1.0), ("nan", math.nan))
     ],
+    Case(
+        "line_rows_unknown",
+        SettingsError,
+        "line_rows: expected one of nominal, both",
+        _paper(line_rows="urdf"),
+        None,  # argparse's choices refuse it on the command line
+    ),
     # ---- settings --------------------------------------------------------------------------
     Case(  # the arrival's friction part would drop it without a word
         "model_friction_with_arrival_friction",

@@ -47,7 +47,13 @@ def paused(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     code, out, err, figures = call_keeping(argv, plots, "overview")
     assert code == 0, err
     series = npz_series(folder / "s.npz")
+    from timescale.control.loop import stop_rate
+    from timescale.experiment import Task, prepare
+
+    robot = load_robot("two_link_direct_drive", geometry=False)
+    plan = prepare(Task(robot, np.zeros(2), np.array([np.pi / 4, np.pi / 4])))[0]
     return {
+        "reach": 1.0 / stop_rate(plan),  # |ΔF| / r for a change of 1 [s]
         "out": out,
         "summary": json.loads((folder / "s.json").read_text()),
         "series": series,
@@ -79,7 +85,8 @@ def test_f_follows_each_set_point_at_the_rate_limit(paused: dict[str, Any]) -> N
     out = paused["out"].splitlines()
     assert "  speed factor 0 from 0.1 s (f follows at the loop's rate limit)" in out
     lines = [line for line in out if line.startswith("time_scaling   speed factor ")]
-    assert len(lines) == 2 and "1 → 0 at 0.1000 s: f there at 0.1898 s" in lines[0]
+    there = f"1 → 0 at {PAUSE:.4f} s: f there at {PAUSE + 1.0 / r:.4f} s"
+    assert len(lines) == 2 and there in lines[0], lines
 
 
 def test_a_pause_holds_the_reference_still_without_a_jump(paused: dict[str, Any]) -> None:
@@ -141,7 +148,8 @@ def test_the_trajectory_file_replays_the_executed_reference(paused: dict[str, An
         assert np.max(np.abs(q - series[f"{scheme}/q_ref"][k])) <= 1e-9
         assert np.max(np.abs(v - series[f"{scheme}/v_ref"][k])) <= 1e-9
         planned = doc["planned"][scheme]["points"]
-        during = [p for p, s in zip(planned, stamps, strict=True) if 0.2 <= s < RESUME]
+        held = PAUSE + paused["reach"]
+        during = [p for p, s in zip(planned, stamps, strict=True) if held <= s < RESUME]
         assert during and max(abs(x) for p in during for x in p["velocities"]) <= 1e-12
 
 
@@ -156,7 +164,8 @@ def test_the_figure_draws_f_beside_c(paused: dict[str, Any]) -> None:
         assert f_line.get_linestyle() == "--"
         t, f = np.asarray(f_line.get_xdata()), np.asarray(f_line.get_ydata())
         assert np.array_equal(t, series[f"{scheme}/t"])
-        assert np.all(f[t <= PAUSE] == 1.0) and np.all(f[(t >= 0.2) & (t <= RESUME)] == 0.0)
-        assert np.all(f[t >= 0.7] == 1.0) and np.all((f >= 0) & (f <= 1))
+        held, back = PAUSE + paused["reach"], RESUME + paused["reach"]
+        assert np.all(f[t <= PAUSE] == 1.0) and np.all(f[(t >= held) & (t <= RESUME)] == 0.0)
+        assert np.all(f[t >= back] == 1.0) and np.all((f >= 0) & (f <= 1))
         greens = [line for line in ax.get_lines() if line.get_color() == "tab:green"]
         assert len(greens) == (scheme == "time_scaling")

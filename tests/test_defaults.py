@@ -25,7 +25,7 @@ import pytest
 import reference_two_link as ref
 from cli_call import call as _call
 
-from timescale.control import Gains
+from timescale.control import SCHEMES, Gains
 from timescale.control.arrival import (
     Arrival,
     ArrivalPart,
@@ -560,3 +560,42 @@ def test_require_arrival_exits_3_with_the_cause_line(tmp_path: Path) -> None:
     assert summary["model"] == "diagonal+gravity" and summary["gain_rule"] == "arm"
     assert summary["arrival"]["parts"] == ["friction", "damping", "terminal"]
     assert summary["schemes"]["time_scaling"]["arrived"] is True
+
+
+@pytest.mark.parametrize(
+    ("name", "check", "schemes"),
+    [
+        ("borinot_flying_arm_2", "position", tuple(SCHEMES)),
+        ("gearbox_chain_7_seed4", "velocity", ("time_scaling",)),  # 7 joints: one scheme
+    ],
+)
+def test_both_rows_keep_a_coupled_pair_inside_the_arms_limits(
+    name: str, check: str, schemes: tuple[str, ...]
+) -> None:
+    """Two pairs of the arm matrix (seed 17, pair 1) where the nominal plan asks more than the
+    arm has and the defaults leave the arm's limits, every scheme: borinot_flying_arm_2's link
+    2 swings with link 1 ((M a)_1 up to 1.36 × m̂_1 a_1; t_f 0.207 s against the arm's
+    optimum 0.224 s) and joint 1 ran 0.74–0.88 rad past its position limit at its full 2.5
+    N m; gearbox_chain_7_seed4's joints 3, 4 and 6 fell 0.1–0.5 rad behind while braking and
+    came back at 1.05–1.06 × v_max (time scaling 1.061 ×, checked here). On both rows (``line_rows="both"``, the bench's ``rows``
+    configuration) the plan is one the arm can follow: every scheme arrives, inside every
+    position limit, within 1.01 × the velocity limits; with the nominal rows the same pair
+    leaves them (the property is the option's, not the pair's)."""
+    from timescale.experiment import run
+    from timescale.studies.bench.arms import draw_pairs, pair_task
+
+    pair = draw_pairs(name, 3, 17, "loguniform")[1]
+    left = 0
+    for config in ("defaults", "rows"):
+        blocks = run(pair_task(pair, config, schemes)).summary["schemes"].values()
+        for block in blocks:
+            inside = (
+                block["max_position_violation"] == 0.0
+                if check == "position"
+                else block["max_velocity_ratio"] <= 1.01
+            )
+            if config == "rows":
+                assert inside and block["arrived"], block["verdict"]
+            else:
+                left += not inside
+    assert left == len(schemes)

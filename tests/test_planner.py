@@ -15,6 +15,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 import reference_two_link as ref
+from conftest import arm_line_torque
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
@@ -755,6 +756,47 @@ def test_line_plan_torque_stays_within_the_limits_and_rides_one(
         at_accel = np.abs(u) >= (1 - 1e-6) * cap
         inner = slice(1, -1)
         assert np.all((at_torque | at_speed | at_accel)[inner]), robot.name
+
+
+def test_line_plan_on_both_rows_keeps_the_arm_and_the_model_inside_and_rides_one(
+    arm: Callable[[str], Robot],
+) -> None:
+    """``line_rows="both"``: the plan obeys the nominal rows and the URDF's at once. On the
+    paper's arm (the issue's goal), UR5 and the Panda, the nominal torque (m̂ a s̈ + b a ṡ + ĝ
+    + f_C) and the true arm's own (Pinocchio's RNEA along the plan plus the URDF's friction,
+    ``arm_line_torque``, not the planner's rows) both stay within [τ^min, τ^max] at every node
+    (to 1e-3 of the range), at every inner node one of them is within 1e-3 of a limit (or a
+    joint at its velocity limit, or the acceleration cap), and the plan is never faster than
+    the exact-model optimum under the same limits, whose rows it obeys."""
+    import dataclasses
+
+    from timescale.experiment import prepare
+    from timescale.plan.optimum import time_optimal_line
+
+    for *_, task in _line_plan_cases(arm):
+        task = dataclasses.replace(task, line_rows="both")
+        plan = prepare(task)[0]
+        robot, path = task.robot, plan.path
+        nominal = plan.nominal_torque()
+        own = arm_line_torque(robot, plan)
+        span = robot.torque_max - robot.torque_min
+        at_torque = np.zeros(plan.s.size, dtype=bool)
+        for torque in (nominal, own):
+            assert np.all(torque <= robot.torque_max + 1e-3 * span), robot.name
+            assert np.all(torque >= robot.torque_min - 1e-3 * span), robot.name
+            at_torque |= np.any(
+                (torque >= robot.torque_max - 1e-3 * span)
+                | (torque <= robot.torque_min + 1e-3 * span),
+                axis=1,
+            )
+        u = np.append(plan.sdd_segment, plan.sdd_segment[-1])
+        vmax = plan.limits.velocity_max
+        at_speed = np.any(np.abs(np.outer(plan.sd, path.a)) >= (1 - 1e-6) * vmax, axis=1)
+        at_accel = np.abs(u) >= (1 - 1e-6) * plan.limits.path_accel_max(path.a)
+        assert np.all((at_torque | at_speed | at_accel)[1:-1]), robot.name
+        limits = plan.limits
+        exact = time_optimal_line(robot, path.start, path.goal, limits=limits).duration
+        assert plan.duration >= exact * (1 - 1e-3), robot.name
 
 
 def test_line_plan_agrees_with_toppra_on_the_same_constraints(

@@ -111,6 +111,7 @@ def _task_from_args(args: argparse.Namespace) -> Any:
         "derived_limits": not paper_mode,
         "model_friction": args.model_friction,
         "plan": args.plan,
+        "line_rows": args.line_rows,
         "dt": args.dt if args.dt is not None else (DEFAULT_DT if paper_mode else None),
         "rate": args.rate,
         "goal_tol": args.goal_tol,
@@ -514,6 +515,15 @@ def add_parser(sub: Any) -> None:
         help="s(t) to follow: nominal (the paper's bang-bang plan of the nominal model) or "
         "optimum (the exact-model time optimum along the line; dahl_nielsen's velocity profile "
         "too) (default: nominal)",
+    )
+    run.add_argument(
+        "--line-rows",
+        default="nominal",
+        choices=["nominal", "both"],
+        help="the torque rows of the nominal plan on a straight line: nominal (the nominal "
+        "model's, m̂ a s̈ + ĝ + friction) or both (those and the URDF's own, M(q) a s̈ + "
+        "C(q, a) a ṡ² + g + friction, at once: a plan the arm itself can follow, for arms "
+        "whose coupling the nominal model leaves out) (default: nominal)",
     )
     run.add_argument(
         "--optimum-margin",

@@ -26,7 +26,6 @@ from timescale.exceptions import (
 from timescale.experiment.statics import (
     LOOP_RATE_SAMPLES,
     RK4_STABILITY,
-    _gravity_at,
     friction_speed,
     holding_torque,
     loop_rate,
@@ -359,10 +358,32 @@ def nominal_plan(
       gravity forward);
     - the viscous friction b q̇ = b a ṡ in the same torque rows (the plant's URDF friction, the
       one :func:`friction_speed` and the arrival stage use), so that the plan never speeds up
-      past the friction speed of the point it is at (:func:`friction_speed_along`).
+      past the friction speed of the point it is at (:func:`friction_speed_along`);
+    - on the line with ``task.line_rows == "both"``, two sets of torque rows at once
+      (``plan_line``'s ``stack``): the nominal model's, A = m̂ a, B = 0, and the URDF's, A =
+      M(q) a, B = C(q, a) a of the controller's URDF model, both under the full torque left.
+      The nominal rows keep every command the decoupled controller computes for the reference
+      inside the limits (its feedforward is m̂ q̈_d + ĝ); the URDF's keep the reference one the
+      arm itself can follow. Where the coupling raises the torque a joint needs, (M a)_i >
+      m̂_i a_i, a plan on the nominal rows alone asks more than the arm has: on ``timescale
+      bench --arms --seed 17`` borinot_flying_arm_2's pair 1 (t_f = 0.207 s against the
+      arm's optimum of 0.224 s; (M a)_1 up to 1.36 × m̂_1 a_1) overshot joint 1's position
+      limit by 0.77 rad (time scaling) and 0.88 rad (Dahl–Nielsen) at its full 2.5 N m, and
+      gearbox_chain_7_seed4's pair 1 braked late and came back at 1.06 × v_max; on both rows
+      neither happens (the README's *The nominal plan*, stop 32). It is not the default: on
+      the paper's arm, whose 4 N m joint 2 the coupling dominates, time scaling's c̈ interval
+      (31)–(32) is then empty over the last 57 ms of braking on (π/4, π/4) (the command,
+      before the actuator's saturation, 58.7 N m against 45 and 11.1 against 4), where on the
+      nominal rows the plan is faster than the arm (t_f = 0.428 s against 0.572 s) and c
+      stretches it, as the paper intends. The URDF's rows alone, under a margin of 2 %, were
+      measured at stops 30–31 and not taken (issue 20's goal (2π/5, −π/4) 1.35 × the optimum;
+      1.18 × on both rows without the margin).
 
     Where the limits are constant along the line (no gravity in the model, no viscous
-    friction) the result is the closed-form plan. ``grid``: the phase-plane segments N.
+    friction) the nominal rows alone give the closed-form plan; with the URDF's beside them
+    (``line_rows="both"``) the plan is the phase-plane one (``timescale paper`` and
+    ``--paper-defaults`` do not come here: :func:`~timescale.experiment.preparation.goal_plan`).
+    ``grid``: the phase-plane segments N.
 
     Along a path other than the line the torque rows are the URDF's own, A = M(q) q′ and
     B = M(q) q″ + C(q, q′) q′ of the controller's URDF model (``inertia`` of
@@ -372,30 +393,7 @@ def nominal_plan(
     limits for the controllers. With m̂ q″ alone the plan passed the blend arcs faster than
     the arm can (talos_left_arm: 1.64 × a torque limit, 0.13 rad from the path).
 
-    The line keeps the nominal rows, bit for bit. The URDF's rows there (``plan_path``'s
-    ``inertia`` on a line, under the same margin) were measured and not taken. On the line
-    matrix (``timescale bench --arms --configs defaults``, 72 pairs a seed) they took time
-    scaling's median from 1.059 to 1.033 (seed 0) and from 1.074 to 1.046 × the optimum
-    (seed 1), and the worst runs of seed 1 down: ur5_gripper's pair 1 2.48 → 1.12 (its joints
-    2–4 move together and M_23 = 1.45 makes (M a)_2 = 1.58 × m̂_2 a_2, so the nominal plan,
-    t_f = 0.169 s against an optimum of 0.210 s, brakes harder than the arm can),
-    ur5_joint_limited 1.97 → 1.13, panda_collision 1.65 → 1.04, and gearbox_chain_7_seed4's
-    arm 1.024 → 1.000 × its velocity limit. But a plan at the arm's own limits leaves a
-    decoupled controller little room for the coupling it does not know, and the paper's arm,
-    whose 4 N m joint 2 the coupling dominates, lost: issue 20's goal (2π/5, −π/4) took
-    1.35 × the optimum (1.117 × on the nominal rows; the issue asks ≤ 1.3 ×), the arm 7e-3
-    rad behind at t_f and then crawling in against joint 1's 0.6 N m left at the goal; on
-    (π/4, π/4) time scaling's c̈ interval was empty over the plan's last 55 ms and its command
-    reached 1.9 × joint 2's limit (1.122 against 1.106 ×); and a Dahl–Nielsen run of seed 1
-    no longer came to rest. The room a plan must leave grows with the coupling the
-    controller's model leaves out; a margin sized by it is the next step. Measured again on four
-    seeds (stop 31; the README's "Measured again at stop 31"): time scaling's median 1.067 →
-    1.043 (seeds 0, 1) and 1.059 → 1.037 (seeds 8, 11), every arm's worst run the same or
-    lower, but time scaling's command (before the saturation) then leaves the limits on the
-    paper arm (53.4 against 45 N m), where the c̈ interval is empty near the end of braking;
-    stacking the nominal rows beside the URDF's lost to the URDF's rows alone.
-
-    Along a path ĝ is computed once per configuration: the passes ask for it at the nodes,
+    ĝ is computed once per configuration: the passes ask for it at the nodes, along a path
     again an ulp below the nodes where the curvature jumps (the same q but there) and at the
     plan's nodes (grid nodes again); the values asked twice are the first ones, bit for bit,
     and the second asks cost a dictionary look-up instead of a ``computeGeneralizedGravity``
@@ -403,22 +401,22 @@ def nominal_plan(
     """
     robot = task.robot
     believed = task.controller_robot or robot
+    known: dict[bytes, np.ndarray] = {}
+
+    def gravity(Q: np.ndarray) -> np.ndarray:
+        out = np.empty(Q.shape)
+        for j, x in enumerate(Q):
+            key = x.tobytes()
+            g = known.get(key)
+            if g is None:
+                g = known[key] = believed.gravity_torque(x)
+            out[j] = g
+        return out
+
+    def inertia(Q: np.ndarray, D1: np.ndarray, D2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return inertial_rows(believed, Q, D1, D2, gravity(Q))
+
     if not isinstance(path, LinePath):  # the same rows along any path (plan_path)
-        known: dict[bytes, np.ndarray] = {}
-
-        def gravity(Q: np.ndarray) -> np.ndarray:
-            out = np.empty(Q.shape)
-            for j, x in enumerate(Q):
-                key = x.tobytes()
-                g = known.get(key)
-                if g is None:
-                    g = known[key] = believed.gravity_torque(x)
-                out[j] = g
-            return out
-
-        def inertia(Q: np.ndarray, D1: np.ndarray, D2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            return inertial_rows(believed, Q, D1, D2, gravity(Q))
-
         common: dict[str, Any] = {
             "gravity": None if task.model == "diagonal" else gravity,
             "coulomb": robot.coulomb,
@@ -442,9 +440,22 @@ def nominal_plan(
     def offset(s: np.ndarray) -> np.ndarray:
         if task.model == "diagonal":
             return np.broadcast_to(friction, (s.size, robot.n))
-        return _gravity_at(believed, path, s) + friction
+        return gravity(path(s)) + friction
 
-    return plan_line(path, m_hat, limits, torque_offset=offset, viscous=robot.viscous, grid=grid)
+    if task.line_rows == "nominal":
+        return plan_line(
+            path, m_hat, limits, torque_offset=offset, viscous=robot.viscous, grid=grid
+        )
+    return plan_line(
+        path,
+        m_hat,
+        limits,
+        torque_offset=offset,
+        viscous=robot.viscous,
+        grid=grid,
+        inertia=inertia,
+        stack=True,
+    )
 
 
 #: ω t of a critically damped loop's settle from 100 δ into δ: (1 + x) e^{−x} ≤ 0.01 at x = 6.64

@@ -40,6 +40,7 @@ from timescale.experiment.statics import check_gravity_margin, check_step
 from timescale.experiment.task import (
     DEFAULT_DT,
     GAIN_RULES,
+    LINE_ROWS,
     PLANS,
     TaskSettings,
     check_model_friction,
@@ -99,6 +100,11 @@ class Task(TaskSettings):
     (:func:`nominal_plan`, whose rows are the URDF's); the controllers and the actuators
     keep the full limits, and the optimum the summary and the benchmark compare against is
     the one without a margin.
+    ``line_rows`` (one of :data:`LINE_ROWS`; with ``derived_limits``): the torque rows of the
+    nominal plan on a straight line, "nominal" (the nominal model's: the default) or "both"
+    (those and the controller URDF's own at once, :func:`nominal_plan`: a reference the arm
+    can follow where the coupling makes the nominal plan ask more than the arm has; measured
+    on the arm matrix's ``rows`` configuration, the README's *The nominal plan*).
     ``arm_bound`` joins every scheme's torque limits with the viability bound that keeps the
     true arm inside its velocity and position limits (:func:`arm_bound`,
     :class:`~timescale.control.base.ArmBound`; the paper's configuration has none).
@@ -195,6 +201,8 @@ def _prepared(task: Task) -> tuple[JointPath, ArmPart, NominalPlan]:
         raise SettingsError("model", task.model, "expected one of " + ", ".join(MODELS))
     if task.gain_rule not in GAIN_RULES:
         raise SettingsError("gain_rule", task.gain_rule, "expected one of " + ", ".join(GAIN_RULES))
+    if task.line_rows not in LINE_ROWS:
+        raise SettingsError("line_rows", task.line_rows, "expected one of " + ", ".join(LINE_ROWS))
     if not (math.isfinite(task.goal_tol) and task.goal_tol > 0):
         raise SettingsError("goal_tol", task.goal_tol, "the goal tolerance must be positive")
     if task.dt is not None and not (math.isfinite(task.dt) and task.dt > 0):

@@ -54,6 +54,7 @@ def make_summary(
         "model_friction": task.model_friction,
         "arrival": None if task.arrival is None else task.arrival.summary(),
         "plan_source": task.plan,
+        "line_rows": task.line_rows,
         "plant": task.plant,
         "gain_rule": "given" if task.gains is not None else task.gain_rule,
         "dt": task.dt if dt is None else dt,

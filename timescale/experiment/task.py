@@ -90,6 +90,7 @@ class TaskSettings:
     check_gravity: bool = True
     arrival: Arrival | None = DEFAULT_ARRIVAL
     plan: str = "nominal"
+    line_rows: str = "nominal"
     velocity_max: Any = None
     accel_max: Any = None
     velocity_scale: float = 1.0
@@ -109,6 +110,8 @@ class TaskSettings:
 
 
 PLANS = ("nominal", "optimum")
+#: the torque rows of the defaults' nominal plan on a line (:attr:`Task.line_rows`)
+LINE_ROWS = ("nominal", "both")
 
 
 def check_model_friction(model_friction: bool, arrival: Arrival | None) -> None:

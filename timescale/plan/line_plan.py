@@ -278,6 +278,7 @@ def plan_line(
     grid: int = DEFAULT_GRID,
     inertia: InertialRows | None = None,
     torque_margin: float = 0.0,
+    stack: bool = False,
 ) -> NominalPlan:
     """The nominal model's time-optimal s(t) on ``path`` under limits that vary along it
     (module docstring).
@@ -295,12 +296,20 @@ def plan_line(
         inertia: the URDF's rows in place of A = m̂ a, B = 0 (:func:`plan_path`'s
             ``inertia``, called with q′ = a and q″ = 0: A = M(q) a, B = C(q, a) a).
         torque_margin: the share m ∈ [0, 1) of the torque left after G that the plan leaves
-            to feedback, (1 − m)(τ^max − G) (:func:`~timescale.plan.phase_plane.canonical_rows`).
+            to feedback, (1 − m)(τ^max − G) (:func:`~timescale.plan.phase_plane.canonical_rows`);
+            with ``stack``, on the ``inertia`` rows only.
+        stack: with ``inertia``, obey the nominal rows A = m̂ a, B = 0 (under the full torque
+            left) beside the URDF's, both sets at once (:meth:`Canonical.join
+            <timescale.plan.phase_plane.Canonical.join>`): a reference the decoupled
+            controller's feedforward keeps inside the limits and the arm can follow
+            (:func:`timescale.experiment.defaults.nominal_plan`); the plan is then a nominal
+            one (no :attr:`LinePlan.inertial`: the controllers and :meth:`LinePlan.nominal_torque`
+            read m̂).
 
     Returns:
         the closed-form :class:`~timescale.plan.bang_bang.BangBangPlan` (its ``limits`` the
         given ones) where G is the same at every node, there is no viscous friction and the
-        rows are the nominal ones, else a :class:`LinePlan`.
+        rows are the nominal ones alone, else a :class:`LinePlan`.
 
     Raises:
         SettingsError: a non-positive m̂, offsets or caps of the wrong shape.
@@ -343,19 +352,26 @@ def plan_line(
     else:
         q = path(nodes)
         A, B = _rows(inertia, q, np.broadcast_to(path.a, shape), np.zeros(shape))
-    rows = phase_plane.canonical_rows(
-        nodes,
-        A,
-        B,
-        np.broadcast_to(D, shape),
-        G,
-        limits.torque_min,
-        limits.torque_max,
-        names,
-        limits.path_velocity_max(path.a),
-        limits.path_accel_max(path.a),
-        torque_margin=torque_margin,
-    )
+
+    def canonical(A: np.ndarray, B: np.ndarray, margin: float) -> phase_plane.Canonical:
+        return phase_plane.canonical_rows(
+            nodes,
+            A,
+            B,
+            np.broadcast_to(D, shape),
+            G,
+            limits.torque_min,
+            limits.torque_max,
+            names,
+            limits.path_velocity_max(path.a),
+            limits.path_accel_max(path.a),
+            torque_margin=margin,
+        )
+
+    rows = canonical(A, B, torque_margin)
+    if stack and inertia is not None:
+        nominal = np.broadcast_to(m_hat * path.a, shape)
+        rows = canonical(nominal, np.zeros(shape), 0.0).join(rows)
     opt = profile_to_optimum(phase_plane.solve(nodes, dsdxi, rows), path.a, path.b, "nominal")
     at = _node_rows(opt.s, nodes)
     return LinePlan(
@@ -377,7 +393,9 @@ def plan_line(
         viscous=b,
         q_start=path.start,
         q_goal=path.goal,
-        inertial=None if inertia is None else _line_rows(inertia, path, nodes, A, B, opt.s),
+        inertial=None
+        if inertia is None or stack
+        else _line_rows(inertia, path, nodes, A, B, opt.s),
     )
 
 

@@ -77,11 +77,13 @@ if TYPE_CHECKING:
     from timescale.plan.optimum import Optimum
 
 #: the configurations the matrix can run (module docstring)
-CONFIGS = ("defaults", "best", "paper")
-#: what each configuration sets on top of the Task defaults
+CONFIGS = ("defaults", "best", "paper", "rows")
+#: what each configuration sets on top of the Task defaults (``rows``: the defaults with the
+#: line planned on the nominal and the URDF's torque rows at once, ``--line-rows both``)
 CONFIG_SETTINGS: dict[str, dict[str, Any]] = {
     "defaults": {},
     "best": {"model": "full", "plan": "optimum"},
+    "rows": {"line_rows": "both"},
 }
 #: the goal band of the verdict and of the time measured [rad]
 BAND = 1e-3
