@@ -308,8 +308,9 @@ def test_default_plan_never_speeds_up_past_the_friction_speed_at_its_point(
     f_C)/b; 0.039 rad/s at the 9.81 of ``timescale run``). The
     defaults' plan may be faster than the friction speed of a point only while it brakes
     there (s̈ < 0: friction and gravity help, as the arm can), never accelerating or holding
-    speed; and it is no slower than 1.01 × the exact-model optimum, where one cap for the line
-    (the least) made it 57 × slower."""
+    speed; and it is within 2 % of the exact-model optimum, where one cap for the line (the
+    least) made it 57 × slower: never faster (it obeys the arm's own rows, the optimum's), at
+    most 2 % slower (it obeys the nominal model's rows too: 1.018 × here)."""
     from timescale.experiment import friction_speed_along
     from timescale.plan.optimum import time_optimal_line
 
@@ -327,7 +328,7 @@ def test_default_plan_never_speeds_up_past_the_friction_speed_at_its_point(
     assert np.count_nonzero(faster) > 10  # it does brake through the weak end of the line
     assert np.all(plan.sdd_segment[faster] < 0.0)
     exact = time_optimal_line(paper_robot, np.zeros(2), goal).duration
-    assert plan.duration <= 1.01 * exact
+    assert exact * (1 - 1e-3) <= plan.duration <= 1.02 * exact
 
 
 @pytest.mark.parametrize(("name", "draw"), [("talos_left_arm", 8), ("two_link_direct_drive", 9)])
@@ -573,20 +574,21 @@ def test_both_rows_keep_a_coupled_pair_inside_the_arms_limits(
     name: str, check: str, schemes: tuple[str, ...]
 ) -> None:
     """Two pairs of the arm matrix (seed 17, pair 1) where the nominal plan asks more than the
-    arm has and the defaults leave the arm's limits, every scheme: borinot_flying_arm_2's link
-    2 swings with link 1 ((M a)_1 up to 1.36 × m̂_1 a_1; t_f 0.207 s against the arm's
-    optimum 0.224 s) and joint 1 ran 0.74–0.88 rad past its position limit at its full 2.5
-    N m; gearbox_chain_7_seed4's joints 3, 4 and 6 fell 0.1–0.5 rad behind while braking and
-    came back at 1.05–1.06 × v_max (time scaling 1.061 ×, checked here). On both rows (``line_rows="both"``, the bench's ``rows``
-    configuration) the plan is one the arm can follow: every scheme arrives, inside every
-    position limit, within 1.01 × the velocity limits; with the nominal rows the same pair
-    leaves them (the property is the option's, not the pair's)."""
+    arm has: on the nominal rows alone (``line_rows="nominal"``, the bench's ``nominal_rows``,
+    the defaults before stop 32) borinot_flying_arm_2's link 2 swings with link 1 ((M a)_1 up
+    to 1.36 × m̂_1 a_1; t_f 0.207 s against the arm's optimum 0.224 s) and joint 1 ran
+    0.74–0.88 rad past its position limit at its full 2.5 N m in every scheme;
+    gearbox_chain_7_seed4's joints 3, 4 and 6 fell 0.1–0.5 rad behind while braking and came
+    back at 1.05–1.06 × v_max (time scaling 1.061 ×, checked here). With the defaults (both
+    rows at once) the plan is one the arm can follow: every scheme arrives, inside every
+    position limit, within 1.01 × the velocity limits (the property is the rows', not the
+    pair's: on the nominal rows the same pair leaves them)."""
     from timescale.experiment import run
     from timescale.studies.bench.arms import draw_pairs, pair_task
 
     pair = draw_pairs(name, 3, 17, "loguniform")[1]
     left = 0
-    for config in ("defaults", "rows"):
+    for config in ("nominal_rows", "defaults"):
         blocks = run(pair_task(pair, config, schemes)).summary["schemes"].values()
         for block in blocks:
             inside = (
@@ -594,7 +596,7 @@ def test_both_rows_keep_a_coupled_pair_inside_the_arms_limits(
                 if check == "position"
                 else block["max_velocity_ratio"] <= 1.01
             )
-            if config == "rows":
+            if config == "defaults":
                 assert inside and block["arrived"], block["verdict"]
             else:
                 left += not inside

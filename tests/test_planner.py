@@ -653,11 +653,14 @@ def test_velocity_limit_coasts_at_the_cap_in_closed_form() -> None:
 
 
 # ---- the nominal plan under limits that follow the line (timescale.plan.line_plan) --------------
-def _line_task(robot: Robot, start: list[float], goal: list[float]) -> tuple:
-    """The defaults' nominal plan of ``robot`` on start → goal, with its path and task."""
+def _line_task(
+    robot: Robot, start: list[float], goal: list[float], line_rows: str = "nominal"
+) -> tuple:
+    """The defaults' nominal plan of ``robot`` on start → goal with ``line_rows`` (the nominal
+    rows alone unless asked: the both-rows plan has tests of its own), its m̂ and task."""
     from timescale.experiment import Task, prepare
 
-    task = Task(robot, np.array(start), np.array(goal))
+    task = Task(robot, np.array(start), np.array(goal), line_rows=line_rows)
     plan, m_hat, _ = prepare(task)
     return plan, m_hat, task
 

@@ -275,7 +275,7 @@ def test_the_page_draws_no_planned_path_for_a_retargeted_run(
     from timescale.cli.common import _page_path
 
     assert _page_path(continuous) is None
-    plain = run(_task(paper_robot, schemes=("time_scaling",), duration=0.5))
+    plain = run(_task(paper_robot, schemes=("time_scaling",)))
     drawn = _page_path(plain)
     assert drawn is not None and np.array_equal(
         drawn(drawn.path_interval), plain.plan.path(plain.plan.path.path_interval)

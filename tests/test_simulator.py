@@ -380,20 +380,29 @@ def test_plan_uses_the_arm_limits(arm_report: ArmReport) -> None:
     """The nominal torques m̂ a s̈ of the arm's plan stay inside every limit (eq. 15), and the
     accelerating phase is on a constraint: a torque limit, or (with the default derived limits)
     the plan's acceleration limit |a_i| s̈_max = a_max,i of some joint. For the defaults' plan
-    that follows the line (LinePlan) the torques are m̂ a s̈ + b a ṡ + ĝ + f_C at every node."""
+    that follows the line (LinePlan) the torques are m̂ a s̈ + b a ṡ + ĝ + f_C at every node
+    and the true arm's own (RNEA plus friction), both inside, one of them on the limit."""
     robot, report = arm_report
     plan = report.plan
     if not isinstance(plan, BangBangPlan):  # the defaults' plan that follows the line
+        from conftest import arm_line_torque
+
         from timescale.plan.line_plan import LinePlan
 
         assert isinstance(plan, LinePlan)
         every = plan.nominal_torque()  # m̂ a s̈ + b a ṡ + ĝ + f_C at every node
+        own = arm_line_torque(robot, plan)  # the true arm's, by RNEA: the plan's other rows
         # to 1e-3 of the range: a segment's s̈ is the chord of the curve whose bound moves along it
         span = robot.torque_max - robot.torque_min
-        assert np.all(every <= robot.torque_max + 1e-3 * span)
-        assert np.all(every >= robot.torque_min - 1e-3 * span)
-        first = every[0]  # at rest: the first segment accelerates on a torque or acceleration limit
-        gap = np.minimum(np.abs(first - robot.torque_max), np.abs(first - robot.torque_min)) / span
+        gap = np.full(robot.n, np.inf)
+        for torque in (every, own):
+            assert np.all(torque <= robot.torque_max + 1e-3 * span)
+            assert np.all(torque >= robot.torque_min - 1e-3 * span)
+            first = torque[0]  # at rest: the first segment accelerates on a torque or accel limit
+            to_limit = np.minimum(
+                np.abs(first - robot.torque_max), np.abs(first - robot.torque_min)
+            )
+            gap = np.minimum(gap, to_limit / span)
         accel = np.abs(plan.path.a) * abs(plan.sdd_segment[0])
         accel_gap = np.abs(accel - plan.limits.accel_max) / plan.limits.accel_max
         assert min(gap.min(), accel_gap.min()) < 1e-3, (gap, accel_gap)

@@ -393,7 +393,9 @@ def test_integral_action_runs_on_the_kernels(paper_robot: Robot) -> None:
     """Integral action (a state ξ of its own, in z after (c, ċ)) is in the kernels: the lean
     loop's compiled stages give the series of the simulator's NumPy loop around the same law
     bit for bit, continuous and sampled; sampled, ξ moved after t_f, and each tick's update is
-    ξ += T ξ̇ with ξ̇ = e_p = q_d(c s_f) − q of the settled arm (the kernels' integral_rate)."""
+    ξ += T ξ̇ with ξ̇ = e_p = q_d(c s_f) − q of the settled arm (the kernels' integral_rate),
+    on every joint whose command is not saturated in the direction e_p pushes (and 0 on one
+    that is: the anti-windup's conditional integration)."""
     from timescale.control.arrival import Arrival
     from timescale.control.sampled import SampledController
 
@@ -432,8 +434,14 @@ def test_integral_action_runs_on_the_kernels(paper_robot: Robot) -> None:
     sf, goal = plan.path.sf, plan.path.goal
     q = goal + np.array([2e-3, -1e-3])
     v = np.zeros(2)
-    loop.step(q, v)
+    first = loop.step(q, v)
     c = ctrl.state[0]
     loop.step(q, v)
     e = plan.path(c * sf) - q  # eq. (29) at the first tick's c, the mode of its period
-    np.testing.assert_allclose(ctrl.state[2:], 1e-3 * e, rtol=1e-12, atol=0)
+    # conditional integration: a joint whose command is saturated in the direction its e_p
+    # pushes does not integrate (here joint 1, at τ^min with e_1 < 0: the first tick's c̈
+    # moves c from 1 while joint 2 rides its 4 N m); the other integrates exactly
+    pushed = ((first >= ctrl.torque_max) & (e > 0)) | ((first <= ctrl.torque_min) & (e < 0))
+    assert np.any(~pushed)
+    want = np.where(pushed, 0.0, 1e-3 * e)
+    np.testing.assert_allclose(ctrl.state[2:], want, rtol=1e-12, atol=0)

@@ -90,7 +90,7 @@ class TaskSettings:
     check_gravity: bool = True
     arrival: Arrival | None = DEFAULT_ARRIVAL
     plan: str = "nominal"
-    line_rows: str = "nominal"
+    line_rows: str = "both"
     velocity_max: Any = None
     accel_max: Any = None
     velocity_scale: float = 1.0

@@ -77,13 +77,14 @@ if TYPE_CHECKING:
     from timescale.plan.optimum import Optimum
 
 #: the configurations the matrix can run (module docstring)
-CONFIGS = ("defaults", "best", "paper", "rows")
-#: what each configuration sets on top of the Task defaults (``rows``: the defaults with the
-#: line planned on the nominal and the URDF's torque rows at once, ``--line-rows both``)
+CONFIGS = ("defaults", "best", "paper", "nominal_rows")
+#: what each configuration sets on top of the Task defaults (``nominal_rows``: the defaults
+#: with the line planned on the nominal model's torque rows alone, ``--line-rows nominal``,
+#: the defaults before stop 32)
 CONFIG_SETTINGS: dict[str, dict[str, Any]] = {
     "defaults": {},
     "best": {"model": "full", "plan": "optimum"},
-    "rows": {"line_rows": "both"},
+    "nominal_rows": {"line_rows": "nominal"},
 }
 #: the goal band of the verdict and of the time measured [rad]
 BAND = 1e-3
