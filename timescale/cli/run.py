@@ -523,7 +523,7 @@ def add_parser(sub: Any) -> None:
         help="the torque rows of the nominal plan on a straight line: nominal (the nominal "
         "model's, m̂ a s̈ + ĝ + friction) or both (those and the URDF's own, M(q) a s̈ + "
         "C(q, a) a ṡ² + g + friction, at once: a plan the arm itself can follow, for arms "
-        "whose coupling the nominal model leaves out) (default: both)",
+        "whose coupling the nominal model leaves out; the default since stop 32) (default: both)",
     )
     run.add_argument(
         "--optimum-margin",

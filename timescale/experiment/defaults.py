@@ -359,7 +359,7 @@ def nominal_plan(
     - the viscous friction b q̇ = b a ṡ in the same torque rows (the plant's URDF friction, the
       one :func:`friction_speed` and the arrival stage use), so that the plan never speeds up
       past the friction speed of the point it is at (:func:`friction_speed_along`);
-    - on the line with ``task.line_rows == "both"``, two sets of torque rows at once
+    - on the line with ``task.line_rows == "both"`` (the default), two sets of torque rows at once
       (``plan_line``'s ``stack``): the nominal model's, A = m̂ a, B = 0, and the URDF's, A =
       M(q) a, B = C(q, a) a of the controller's URDF model, both under the full torque left.
       The nominal rows keep every command the decoupled controller computes for the reference
@@ -370,12 +370,12 @@ def nominal_plan(
       arm's optimum of 0.224 s; (M a)_1 up to 1.36 × m̂_1 a_1) overshot joint 1's position
       limit by 0.77 rad (time scaling) and 0.88 rad (Dahl–Nielsen) at its full 2.5 N m, and
       gearbox_chain_7_seed4's pair 1 braked late and came back at 1.06 × v_max; on both rows
-      neither happens (the README's *The nominal plan*, stop 32). It is not the default: on
-      the paper's arm, whose 4 N m joint 2 the coupling dominates, time scaling's c̈ interval
-      (31)–(32) is then empty over the last 57 ms of braking on (π/4, π/4) (the command,
-      before the actuator's saturation, 58.7 N m against 45 and 11.1 against 4), where on the
-      nominal rows the plan is faster than the arm (t_f = 0.428 s against 0.572 s) and c
-      stretches it, as the paper intends. The URDF's rows alone, under a margin of 2 %, were
+      neither happens (the README's *The nominal plan*, stop 32). The cost: on the paper's
+      arm, whose 4 N m joint 2 the coupling dominates, time scaling's c̈ interval (31)–(32)
+      is then empty over the last 57 ms of braking on (π/4, π/4) (the command, before the
+      actuator's saturation, 58.7 N m against 45 and 11.1 against 4), where on the nominal
+      rows alone (``line_rows="nominal"``) the plan is faster than the arm (t_f = 0.428 s
+      against 0.572 s) and c stretches it, as the paper intends. The URDF's rows alone, under a margin of 2 %, were
       measured at stops 30–31 and not taken (issue 20's goal (2π/5, −π/4) 1.35 × the optimum;
       1.18 × on both rows without the margin).
 

@@ -101,10 +101,11 @@ class Task(TaskSettings):
     keep the full limits, and the optimum the summary and the benchmark compare against is
     the one without a margin.
     ``line_rows`` (one of :data:`LINE_ROWS`; with ``derived_limits``): the torque rows of the
-    nominal plan on a straight line, "nominal" (the nominal model's: the default) or "both"
-    (those and the controller URDF's own at once, :func:`nominal_plan`: a reference the arm
-    can follow where the coupling makes the nominal plan ask more than the arm has; measured
-    on the arm matrix's ``rows`` configuration, the README's *The nominal plan*).
+    nominal plan on a straight line, "both" (the default: the nominal model's and the
+    controller URDF's own at once, :func:`nominal_plan`, a reference the arm can follow where
+    the coupling makes the nominal plan ask more than the arm has) or "nominal" (the nominal
+    model's alone, the defaults before stop 32: the arm matrix's ``nominal_rows``
+    configuration; the README's *The nominal plan*).
     ``arm_bound`` joins every scheme's torque limits with the viability bound that keeps the
     true arm inside its velocity and position limits (:func:`arm_bound`,
     :class:`~timescale.control.base.ArmBound`; the paper's configuration has none).
