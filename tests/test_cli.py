@@ -215,6 +215,20 @@ def test_time_scaling_torques_stay_within_the_urdf_limits(run_all_outputs: Run) 
     assert np.abs(series["time_scaling/tau"]).max(axis=0)[0] > 0.9 * run_all_outputs.effort[0]
 
 
+def test_the_summary_names_the_line_rows_and_the_plan_says_what_it_obeys(
+    run_all_outputs: Run,
+) -> None:
+    """The defaults plan the line on both rows: the JSON says ``line_rows`` "both", and the
+    printed summary says that the plan's t_f is the minimum time under both models' rows (not
+    "of the nominal model m̂" alone, which it no longer is)."""
+    doc = json.loads(run_all_outputs.files["json"].read_text())
+    assert doc["line_rows"] == "both"
+    assert "for the nominal model m̂ and the URDF model at once" in run_all_outputs.out
+    assert "under the torque rows of the nominal model m̂ and of the URDF model at once" in (
+        run_all_outputs.out
+    )
+
+
 def test_time_scaling_command_stays_within_the_limits_on_the_nominal_rows() -> None:
     """The paper's arm, (0, 0) → (π/4, π/4) as ``timescale run`` with ``--line-rows nominal``:
     the nominal plan is faster than the arm, time scaling stretches it through c, and its

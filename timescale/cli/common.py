@@ -226,6 +226,11 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
             "of the URDF model with a share of each torque limit left to feedback"
             if plan.get("rows") == "urdf"
             else f"not the plan: the plan's t_f = {plan['t_final']:.4f} s is the minimum time "
+            "under the torque rows of the nominal model m̂ and of the URDF model at once"
+            if kind == "line"
+            and summary.get("line_rows") == "both"
+            and plan.get("profile") == "phase-plane"
+            else f"not the plan: the plan's t_f = {plan['t_final']:.4f} s is the minimum time "
             "of the nominal model m̂, which is not the arm"
         )
         print(

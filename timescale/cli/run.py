@@ -111,7 +111,7 @@ def _task_from_args(args: argparse.Namespace) -> Any:
         "derived_limits": not paper_mode,
         "model_friction": args.model_friction,
         "plan": args.plan,
-        "line_rows": args.line_rows,
+        "line_rows": args.line_rows or ("nominal" if paper_mode else "both"),
         "dt": args.dt if args.dt is not None else (DEFAULT_DT if paper_mode else None),
         "rate": args.rate,
         "goal_tol": args.goal_tol,
@@ -327,9 +327,12 @@ def plan_preview(task: Any, retargets: Any = (), factors: Any = ()) -> list[str]
         if not retargets and not factors
         else ""
     )
+    both = task.derived_limits and task.line_rows == "both" and isinstance(plan.path, LinePath)
     model = (  # along a path the defaults plan with the URDF's rows (line_plan.plan_path)
         "the URDF model, a share of each torque limit left to feedback"
         if info.get("rows") == "urdf"
+        else "the nominal model m̂ and the URDF model at once"
+        if both
         else "the nominal model m̂"
     )
     lines = [
@@ -518,12 +521,13 @@ def add_parser(sub: Any) -> None:
     )
     run.add_argument(
         "--line-rows",
-        default="both",
+        default=None,
         choices=["nominal", "both"],
         help="the torque rows of the nominal plan on a straight line: nominal (the nominal "
         "model's, m̂ a s̈ + ĝ + friction) or both (those and the URDF's own, M(q) a s̈ + "
         "C(q, a) a ṡ² + g + friction, at once: a plan the arm itself can follow, for arms "
-        "whose coupling the nominal model leaves out; the default since stop 32) (default: both)",
+        "whose coupling the nominal model leaves out; the default since stop 32) (default: both; "
+        "nominal with --paper-defaults or for 'paper')",
     )
     run.add_argument(
         "--optimum-margin",

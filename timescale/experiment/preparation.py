@@ -140,7 +140,7 @@ class Task(TaskSettings):
         """The paper's configuration on any arm: the diagonal model (4) without gravity or
         friction, no arrival stage (eqs. 28, 33–35 as written), k_p = m̂ ω², k_v = 2 m̂ ω with
         ω = 40 rad/s (:meth:`Gains.from_bandwidth`), the nominal bang-bang plan under the
-        task's own limits only (no :func:`derived_limits`), dt = 1e-4 s.
+        task's own limits only (no :func:`derived_limits`; ``line_rows="nominal"``), dt = 1e-4 s.
         Keywords override (e.g. ``gains=Gains.paper(2)`` for the paper's own arm)."""
         settings: dict[str, Any] = dict(
             model="diagonal",
@@ -151,6 +151,7 @@ class Task(TaskSettings):
             dt=DEFAULT_DT,
             derived_limits=False,
             arm_bound=False,
+            line_rows="nominal",
         )
         settings.update(kw)
         return cls(robot, start, goal, **settings)
