@@ -201,7 +201,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--configs",
         help="with --arms: comma list of defaults, best (--model full --plan optimum), paper "
-        "(--paper-defaults) (default: defaults,best; defaults with --retarget)",
+        "(--paper-defaults), nominal_rows (--line-rows nominal, the defaults before stop 32) "
+        "(default: defaults,best; defaults with --retarget)",
     )
     p.add_argument(
         "--scheme",

@@ -25,7 +25,9 @@ Every pair is run with every scheme under one or more *configurations*:
 - ``best``: the defaults with ``--model full --plan optimum``;
 - ``paper``: the paper's configuration (:meth:`Task.paper_defaults
   <timescale.experiment.Task.paper_defaults>`, ``--paper-defaults``; what ``run`` did before
-  its defaults were chosen on this matrix), shown for comparison and judged by no target.
+  its defaults were chosen on this matrix), shown for comparison and judged by no target;
+- ``nominal_rows``: the defaults with the line planned on the nominal model's torque rows alone
+  (``--line-rows nominal``, the defaults before stop 32), for comparison, judged by no target.
 
 A pair whose straight line breaks the arm's own assumption (3) (gravity and Coulomb friction
 beyond a torque limit somewhere on the line) is refused with the task's one-line error and
@@ -78,6 +80,8 @@ if TYPE_CHECKING:
 
 #: the configurations the matrix can run (module docstring)
 CONFIGS = ("defaults", "best", "paper", "nominal_rows")
+#: shown for comparison and judged by no target: the paper's configuration, the plan of before
+UNJUDGED = ("paper", "nominal_rows")
 #: what each configuration sets on top of the Task defaults (``nominal_rows``: the defaults
 #: with the line planned on the nominal model's torque rows alone, ``--line-rows nominal``,
 #: the defaults before stop 32)
@@ -717,7 +721,7 @@ def summarize(
         per_arm = [a["median_ratio"] for a in out["by_arm"].get(config, {}).values()]
         return max(per_arm) if per_arm else None
 
-    judged = [c for c in configs if c != "paper"]
+    judged = [c for c in configs if c not in UNJUDGED]
     main = "defaults" if "defaults" in configs else (judged[0] if judged else None)
     product = None if main is None else block(main, PRODUCT)
     if main is not None and product is not None:
@@ -759,7 +763,7 @@ def summarize(
                 bounds["arm_velocity_share"],
                 below=False,
             )
-    judged_rows = [r for r in ok if r["config"] != "paper"]
+    judged_rows = [r for r in ok if r["config"] not in UNJUDGED]
     if judged_rows:
         target(
             "every run and scheme: reference velocity ratio ≤ 1 + 1e-9 (share)",
