@@ -218,11 +218,11 @@ def test_time_scaling_torques_stay_within_the_urdf_limits(run_all_outputs: Run) 
 def test_the_summary_names_the_line_rows_and_the_plan_says_what_it_obeys(
     run_all_outputs: Run,
 ) -> None:
-    """The defaults plan the line on both rows: the JSON says ``line_rows`` "both", and the
-    printed summary says that the plan's t_f is the minimum time under both models' rows (not
+    """The defaults plan the line on both rows: the JSON says ``line_rows`` "both" and the plan
+    block's ``rows`` "both", and the printed summary says that the plan's t_f is the minimum time under both models' rows (not
     "of the nominal model m̂" alone, which it no longer is)."""
     doc = json.loads(run_all_outputs.files["json"].read_text())
-    assert doc["line_rows"] == "both"
+    assert doc["line_rows"] == "both" and doc["plan"]["rows"] == "both"
     assert "for the nominal model m̂ and the URDF model at once" in run_all_outputs.out
     assert "under the torque rows of the nominal model m̂ and of the URDF model at once" in (
         run_all_outputs.out

@@ -665,14 +665,22 @@ def _line_task(
     return plan, m_hat, task
 
 
-def _line_plan_cases(arm: Callable[[str], Robot]) -> list[tuple]:
+def _line_plan_cases(arm: Callable[[str], Robot], line_rows: str = "nominal") -> list[tuple]:
     return [
-        _line_task(arm("two_link_direct_drive"), [0.0, 0.0], [2 * math.pi / 5, -math.pi / 4]),
-        _line_task(arm("ur5"), [0.0, -1.57, 1.57, 0.0, 0.0, 0.0], [1.0, -0.5, 0.5, 1.0, -1.0, 2.0]),
+        _line_task(
+            arm("two_link_direct_drive"), [0.0, 0.0], [2 * math.pi / 5, -math.pi / 4], line_rows
+        ),
+        _line_task(
+            arm("ur5"),
+            [0.0, -1.57, 1.57, 0.0, 0.0, 0.0],
+            [1.0, -0.5, 0.5, 1.0, -1.0, 2.0],
+            line_rows,
+        ),
         _line_task(
             arm("panda"),
             [0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.5],
             [1.0, 0.3, -0.6, -1.2, 0.6, 2.2, -0.4],
+            line_rows,
         ),
     ]
 
@@ -726,16 +734,23 @@ def test_phase_plane_on_constant_limits_is_the_closed_form() -> None:
     np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("line_rows", ["nominal", "both"])
 def test_line_plan_torque_stays_within_the_limits_and_rides_one(
-    arm: Callable[[str], Robot],
+    arm: Callable[[str], Robot], line_rows: str
 ) -> None:
     """A physical invariant of the defaults' plan, on the paper's arm (the issue's goal), UR5
     and the Panda: the nominal torque m̂ a s̈ + b a ṡ + ĝ(q(s)) + f_C sgn(a), computed here
     from Pinocchio's gravity and the URDF's friction, stays within [τ^min, τ^max] at every
     node (to 1e-3 of the range: a segment's s̈ is the chord of the RK4 curve, whose bound
     moves along it), and, time-optimality, at every node of the moving part something binds:
-    a torque within 1e-3 of a limit, a joint at its velocity limit or the acceleration cap."""
-    for plan, m_hat, task in _line_plan_cases(arm):
+    a torque within 1e-3 of a limit, a joint at its velocity limit or the acceleration cap.
+    With ``line_rows="both"`` the plan obeys the URDF's rows too: the true arm's own torque
+    along it (Pinocchio's RNEA plus the URDF's friction, ``arm_line_torque``, not the
+    planner's rows) stays inside as well, the binding torque may be either, and the plan is
+    never faster than the exact-model optimum under the same limits, whose rows it obeys."""
+    from timescale.plan.optimum import time_optimal_line
+
+    for plan, m_hat, task in _line_plan_cases(arm, line_rows):
         robot, path = task.robot, plan.path
         s = plan.s
         g = np.array([robot.gravity_torque(path(x)) for x in s])
@@ -746,45 +761,10 @@ def test_line_plan_torque_stays_within_the_limits_and_rides_one(
             + g
             + robot.coulomb * np.sign(path.a)
         )
+        torques = [tau] if line_rows == "nominal" else [tau, arm_line_torque(robot, plan)]
         span = robot.torque_max - robot.torque_min
-        assert np.all(tau <= robot.torque_max + 1e-3 * span), robot.name
-        assert np.all(tau >= robot.torque_min - 1e-3 * span), robot.name
-        at_torque = np.any(
-            (tau >= robot.torque_max - 1e-3 * span) | (tau <= robot.torque_min + 1e-3 * span),
-            axis=1,
-        )
-        vmax = plan.limits.velocity_max
-        at_speed = np.any(np.abs(np.outer(plan.sd, path.a)) >= (1 - 1e-6) * vmax, axis=1)
-        cap = plan.limits.path_accel_max(path.a)
-        at_accel = np.abs(u) >= (1 - 1e-6) * cap
-        inner = slice(1, -1)
-        assert np.all((at_torque | at_speed | at_accel)[inner]), robot.name
-
-
-def test_line_plan_on_both_rows_keeps_the_arm_and_the_model_inside_and_rides_one(
-    arm: Callable[[str], Robot],
-) -> None:
-    """``line_rows="both"``: the plan obeys the nominal rows and the URDF's at once. On the
-    paper's arm (the issue's goal), UR5 and the Panda, the nominal torque (m̂ a s̈ + b a ṡ + ĝ
-    + f_C) and the true arm's own (Pinocchio's RNEA along the plan plus the URDF's friction,
-    ``arm_line_torque``, not the planner's rows) both stay within [τ^min, τ^max] at every node
-    (to 1e-3 of the range), at every inner node one of them is within 1e-3 of a limit (or a
-    joint at its velocity limit, or the acceleration cap), and the plan is never faster than
-    the exact-model optimum under the same limits, whose rows it obeys."""
-    import dataclasses
-
-    from timescale.experiment import prepare
-    from timescale.plan.optimum import time_optimal_line
-
-    for *_, task in _line_plan_cases(arm):
-        task = dataclasses.replace(task, line_rows="both")
-        plan = prepare(task)[0]
-        robot, path = task.robot, plan.path
-        nominal = plan.nominal_torque()
-        own = arm_line_torque(robot, plan)
-        span = robot.torque_max - robot.torque_min
-        at_torque = np.zeros(plan.s.size, dtype=bool)
-        for torque in (nominal, own):
+        at_torque = np.zeros(s.size, dtype=bool)
+        for torque in torques:
             assert np.all(torque <= robot.torque_max + 1e-3 * span), robot.name
             assert np.all(torque >= robot.torque_min - 1e-3 * span), robot.name
             at_torque |= np.any(
@@ -792,14 +772,16 @@ def test_line_plan_on_both_rows_keeps_the_arm_and_the_model_inside_and_rides_one
                 | (torque <= robot.torque_min + 1e-3 * span),
                 axis=1,
             )
-        u = np.append(plan.sdd_segment, plan.sdd_segment[-1])
         vmax = plan.limits.velocity_max
         at_speed = np.any(np.abs(np.outer(plan.sd, path.a)) >= (1 - 1e-6) * vmax, axis=1)
-        at_accel = np.abs(u) >= (1 - 1e-6) * plan.limits.path_accel_max(path.a)
-        assert np.all((at_torque | at_speed | at_accel)[1:-1]), robot.name
-        limits = plan.limits
-        exact = time_optimal_line(robot, path.start, path.goal, limits=limits).duration
-        assert plan.duration >= exact * (1 - 1e-3), robot.name
+        cap = plan.limits.path_accel_max(path.a)
+        at_accel = np.abs(u) >= (1 - 1e-6) * cap
+        inner = slice(1, -1)
+        assert np.all((at_torque | at_speed | at_accel)[inner]), robot.name
+        if line_rows == "both":
+            limits = plan.limits
+            exact = time_optimal_line(robot, path.start, path.goal, limits=limits).duration
+            assert plan.duration >= exact * (1 - 1e-3), robot.name
 
 
 def test_line_plan_agrees_with_toppra_on_the_same_constraints(

@@ -227,9 +227,7 @@ def print_summary(summary: dict[str, Any], file: Any = None) -> None:
             if plan.get("rows") == "urdf"
             else f"not the plan: the plan's t_f = {plan['t_final']:.4f} s is the minimum time "
             "under the torque rows of the nominal model m̂ and of the URDF model at once"
-            if kind == "line"
-            and summary.get("line_rows") == "both"
-            and plan.get("profile") == "phase-plane"
+            if plan.get("rows") == "both"
             else f"not the plan: the plan's t_f = {plan['t_final']:.4f} s is the minimum time "
             "of the nominal model m̂, which is not the arm"
         )

@@ -327,12 +327,11 @@ def plan_preview(task: Any, retargets: Any = (), factors: Any = ()) -> list[str]
         if not retargets and not factors
         else ""
     )
-    both = task.derived_limits and task.line_rows == "both" and isinstance(plan.path, LinePath)
     model = (  # along a path the defaults plan with the URDF's rows (line_plan.plan_path)
         "the URDF model, a share of each torque limit left to feedback"
         if info.get("rows") == "urdf"
         else "the nominal model m̂ and the URDF model at once"
-        if both
+        if info.get("rows") == "both"
         else "the nominal model m̂"
     )
     lines = [

@@ -375,9 +375,9 @@ def nominal_plan(
       is then empty over the last 57 ms of braking on (π/4, π/4) (the command, before the
       actuator's saturation, 58.7 N m against 45 and 11.1 against 4), where on the nominal
       rows alone (``line_rows="nominal"``) the plan is faster than the arm (t_f = 0.428 s
-      against 0.572 s) and c stretches it, as the paper intends. The URDF's rows alone, under a margin of 2 %, were
-      measured at stops 30–31 and not taken (issue 20's goal (2π/5, −π/4) 1.35 × the optimum;
-      1.18 × on both rows without the margin).
+      against 0.572 s) and c stretches it, as the paper intends. The URDF's rows alone, under
+      a margin of 2 %, were measured at stops 30–31 and not taken (issue 20's goal (2π/5,
+      −π/4) 1.35 × the optimum; 1.18 × on both rows without the margin).
 
     Where the limits are constant along the line (no gravity in the model, no viscous
     friction) the nominal rows alone give the closed-form plan; with the URDF's beside them
@@ -442,19 +442,9 @@ def nominal_plan(
             return np.broadcast_to(friction, (s.size, robot.n))
         return gravity(path(s)) + friction
 
-    if task.line_rows == "nominal":
-        return plan_line(
-            path, m_hat, limits, torque_offset=offset, viscous=robot.viscous, grid=grid
-        )
+    both: dict[str, Any] = {"inertia": inertia, "stack": True} if task.line_rows == "both" else {}
     return plan_line(
-        path,
-        m_hat,
-        limits,
-        torque_offset=offset,
-        viscous=robot.viscous,
-        grid=grid,
-        inertia=inertia,
-        stack=True,
+        path, m_hat, limits, torque_offset=offset, viscous=robot.viscous, grid=grid, **both
     )
 
 

@@ -111,11 +111,20 @@ class LinePlan(Optimum):
     #: along a path planned with :func:`plan_path`'s ``inertia``: its rows (A, B) [N m] at the
     #: nodes, shape (N+1, n) each (None: m̂ q′ and m̂ q″, the nominal model's)
     inertial: tuple[np.ndarray, np.ndarray] | None = None
+    #: on a line planned with :func:`plan_line`'s ``stack``: the URDF's rows were obeyed beside
+    #: the nominal ones (the summary's ``rows`` "both")
+    stacked: bool = False
 
     @property
     def t_final(self) -> float:
         """t_f [s], the same as :attr:`duration`."""
         return self.duration
+
+    @property
+    def rows(self) -> str:
+        """Whose torque rows the plan obeyed: "nominal" (m̂'s), "urdf" (:attr:`inertial`) or
+        "both" (:attr:`stacked`)."""
+        return "both" if self.stacked else "nominal" if self.inertial is None else "urdf"
 
     @property
     def sd_switch(self) -> float:
@@ -254,8 +263,8 @@ class LinePlan(Optimum):
             "velocity_limited_by": ", ".join(by) if by else None,
             "grid": self.n_segments,
             **({} if along is None else {"path": along.summary()}),
-            # along a path: whose torque rows the plan obeyed (the line's are always m̂'s)
-            **({} if along is None else {"rows": "nominal" if self.inertial is None else "urdf"}),
+            # whose torque rows the plan obeyed: along a path, and on a line planned on both
+            **({} if along is None and not self.stacked else {"rows": self.rows}),
             "phases": {
                 "accelerate": [0.0, self.t_switch],
                 "coast": [self.t_switch, self.t_brake],
@@ -396,6 +405,7 @@ def plan_line(
         inertial=None
         if inertia is None or stack
         else _line_rows(inertia, path, nodes, A, B, opt.s),
+        stacked=stack and inertia is not None,
     )
 
 
